@@ -1,0 +1,245 @@
+"""The result of planning: paths, schedule, per-constraint report, history; to/from JSON.
+
+The file format is the contract of ``shared/scenario-format.md`` plus the fields
+listed in ``docs/plan-schema.md``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .constraints import KEEP_IN, NO_FENCE
+from .errors import ScenarioError
+from .files import write_text_atomic
+from .problem import CONSTRAINTS, Evaluation, Problem
+
+
+@dataclass
+class Plan:
+    """A plan; every field is JSON-ready (see ``docs/plan-schema.md``)."""
+
+    scenario: str
+    feasible: bool
+    att_s: float
+    fitness: float
+    violation_total: float
+    time_check: str
+    penalty: str
+    constraint_mode: str
+    mission_time_s: float
+    platforms: list[dict]
+    pairs: list[dict]
+    failures: list[dict]
+    solver: dict = field(default_factory=dict)
+    history: dict = field(default_factory=dict)
+    geo: dict | None = None
+
+    # -- views ---------------------------------------------------------------------
+
+    @property
+    def paths(self) -> list[np.ndarray]:
+        """Path of each platform, arrays (n_i + 2, 2) in metres."""
+        return [np.asarray(p["path"], dtype=float) for p in self.platforms]
+
+    @property
+    def departures(self) -> np.ndarray:
+        """Departure time of each platform, seconds."""
+        return np.array([p["departure_s"] for p in self.platforms])
+
+    def status(self) -> dict[str, dict[str, bool]]:
+        """``{platform id: {constraint: holds}}``."""
+        return {p["id"]: dict(p["constraints"]) for p in self.platforms}
+
+    # -- JSON ----------------------------------------------------------------------
+
+    def to_dict(self) -> dict[str, Any]:
+        d = asdict(self)
+        if d["geo"] is None:
+            del d["geo"]
+        return _json_ready(d)
+
+    def to_json(self, indent: int | None = 1) -> str:
+        return json.dumps(self.to_dict(), indent=indent, allow_nan=False)
+
+    def write(self, path: str | Path) -> Path:
+        """Write the plan file atomically."""
+        return write_text_atomic(path, self.to_json() + "\n")
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "Plan":
+        try:
+            plats = d["platforms"]
+            if not isinstance(plats, list) or not plats:
+                raise ScenarioError("plan.platforms: must be a non-empty list")
+            for k, p in enumerate(plats):
+                for key in ("id", "path"):
+                    if key not in p:
+                        raise ScenarioError(f"plan.platforms[{k}].{key}: is required")
+                path = np.asarray(p["path"], dtype=float)
+                if path.ndim != 2 or path.shape[1] != 2 or len(path) < 2 or not np.isfinite(path).all():
+                    raise ScenarioError(f"plan.platforms[{k}].path: must be a list of >= 2 finite [x, y] points")
+        except (KeyError, TypeError, ValueError) as exc:
+            if isinstance(exc, ScenarioError):
+                raise
+            raise ScenarioError(f"plan: not a swarmplan plan ({exc.__class__.__name__}: {exc})") from None
+        known = {f for f in cls.__dataclass_fields__}
+        defaults = dict(feasible=False, att_s=math.nan, fitness=math.nan, violation_total=math.nan,
+                        time_check="continuous", penalty="feasibility", constraint_mode="polyline",
+                        mission_time_s=math.nan, pairs=[], failures=[], scenario="")
+        return cls(**{**defaults, **{k: v for k, v in d.items() if k in known}})
+
+    @classmethod
+    def read(cls, path: str | Path) -> "Plan":
+        path = Path(path)
+        try:
+            d = json.loads(path.read_text(encoding="utf-8"))
+        except FileNotFoundError:
+            raise ScenarioError(f"{path}: file not found") from None
+        except (OSError, UnicodeDecodeError) as exc:
+            raise ScenarioError(f"{path}: cannot read ({exc.__class__.__name__})") from None
+        except json.JSONDecodeError as exc:
+            raise ScenarioError(f"{path}: not valid JSON (line {exc.lineno}: {exc.msg})") from None
+        if not isinstance(d, dict):
+            raise ScenarioError(f"{path}: not a swarmplan plan")
+        return cls.from_dict(d)
+
+
+def _json_ready(obj):
+    """numpy scalars to Python, non-finite floats to None (JSON has no inf/nan)."""
+    if isinstance(obj, dict):
+        return {k: _json_ready(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_json_ready(v) for v in obj]
+    if isinstance(obj, (np.floating, float)):
+        v = float(obj)
+        return v if math.isfinite(v) else None
+    if isinstance(obj, np.integer):
+        return int(obj)
+    if isinstance(obj, np.bool_):
+        return bool(obj)
+    if isinstance(obj, np.ndarray):
+        return _json_ready(obj.tolist())
+    return obj
+
+
+def _point_name(k: int, m: int) -> str:
+    if k == 0:
+        return "start"
+    if k == m - 1:
+        return "finish"
+    return f"waypoint {k}"
+
+
+def build_plan(problem: Problem, x: np.ndarray, solver: dict | None = None, history: dict | None = None) -> Plan:
+    """Evaluate one candidate and describe it completely.
+
+    Parameters
+    ----------
+    problem : Problem
+    x : array (D,), the candidate
+    solver, history : dicts copied into the plan
+    """
+    sc = problem.scenario
+    ev: Evaluation = problem.evaluate(np.asarray(x, dtype=float)[None, :])
+    raw = ev.raw
+    paths = problem.decode(x)
+    travel = ev.travel_time[0]
+    t_end = float(travel.max())
+    platforms = []
+    for k, (p, path) in enumerate(zip(sc.platforms, paths)):
+        v = ev.violation[0, k]
+        platforms.append({
+            "id": p.id,
+            "domain": p.domain,
+            "speed_mps": p.speed_mps,
+            "path": path.tolist(),
+            "length_m": float(raw.length[0, k]),
+            "travel_time_s": float(travel[k]),
+            "departure_s": t_end - float(travel[k]),
+            "arrival_s": t_end,
+            "constraints": {c: bool(v[n] <= 0.0) for n, c in enumerate(CONSTRAINTS)},
+            "violations": {c: float(v[n]) for n, c in enumerate(CONSTRAINTS)},
+        })
+    pairs = []
+    for q, (i, j) in enumerate(problem.pairs):
+        pairs.append({
+            "between": [sc.platforms[i].id, sc.platforms[j].id],
+            "same_domain": sc.platforms[i].domain == sc.platforms[j].domain,
+            "safe_distance_m": sc.safe_distance(i, j),
+            "range_m": sc.link_range(i, j),
+            "min_distance_m": float(raw.dmin[0, q]),
+            "min_time_s": float(raw.tmin[0, q]),
+            "max_distance_m": float(raw.dmax[0, q]),
+            "max_time_s": float(raw.tmax[0, q]),
+        })
+    return Plan(
+        scenario=sc.name,
+        feasible=bool(ev.feasible[0]),
+        att_s=float(ev.att[0]),
+        fitness=float(ev.fitness[0]),
+        violation_total=float(ev.violation[0, :, :2].sum() + ev.pair_collision[0].sum() + ev.pair_link[0].sum()),
+        time_check=problem.time_check,
+        penalty=problem.penalty,
+        constraint_mode="polyline",
+        mission_time_s=t_end,
+        platforms=platforms,
+        pairs=pairs,
+        failures=_failures(problem, ev, paths),
+        solver=dict(solver or {}),
+        history=dict(history or {}),
+        geo=dict(sc.geo) if sc.geo else None,
+    )
+
+
+def _failures(problem: Problem, ev: Evaluation, paths: list[np.ndarray]) -> list[dict]:
+    """One entry per failed check, saying what failed, where and by how much."""
+    sc = problem.scenario
+    raw = ev.raw
+    out = []
+    for k, p in enumerate(sc.platforms):
+        m = len(paths[k])
+        if raw.geofence[0, k] > 0.0:
+            fence = int(raw.geo_fence[0, k])
+            seg = int(raw.geo_seg[0, k])
+            name = f"{p.domain} keep-in" if fence == KEEP_IN else f"{p.domain} keep_out[{fence}]"
+            where = "outside the" if fence == KEEP_IN else "inside"
+            out.append({
+                "constraint": "geofence", "platforms": [p.id], "fence": name,
+                "segment": [_point_name(seg, m), _point_name(seg + 1, m)],
+                "length_m": float(raw.geofence[0, k]),
+                "message": (f"{p.id}: {raw.geofence[0, k]:.1f} m of path violate fences; worst: segment "
+                            f"{_point_name(seg, m)} -> {_point_name(seg + 1, m)} {where} {name}"),
+            })
+        if raw.turning[0, k] > 0.0:
+            wp = int(raw.rho_wp[0, k])
+            out.append({
+                "constraint": "turning", "platforms": [p.id], "waypoint": wp,
+                "radius_m": float(raw.rho_min[0, k]), "required_m": p.min_turn_radius_m,
+                "message": (f"{p.id}: turn at {_point_name(wp, m)} fits a radius of {raw.rho_min[0, k]:.1f} m, "
+                            f"needs >= {p.min_turn_radius_m:g} m"),
+            })
+    for q, (i, j) in enumerate(problem.pairs):
+        a, b = sc.platforms[i].id, sc.platforms[j].id
+        if ev.pair_collision[0, q] > 0.0:
+            out.append({
+                "constraint": "collision", "platforms": [a, b],
+                "distance_m": float(raw.dmin[0, q]), "time_s": float(raw.tmin[0, q]),
+                "required_m": float(problem.safe[q]),
+                "message": (f"{a}-{b}: {raw.dmin[0, q]:.1f} m apart at t={raw.tmin[0, q]:.1f} s, "
+                            f"need >= {problem.safe[q]:g} m"),
+            })
+        if ev.pair_link[0, q] > 0.0:
+            out.append({
+                "constraint": "communication", "platforms": [a, b],
+                "distance_m": float(raw.dmax[0, q]), "time_s": float(raw.tmax[0, q]),
+                "range_m": float(problem.range[q]),
+                "message": (f"{a}-{b}: {raw.dmax[0, q]:.1f} m apart at t={raw.tmax[0, q]:.1f} s, "
+                            f"link range {problem.range[q]:g} m"),
+            })
+    return out

@@ -1,0 +1,123 @@
+"""Planning and checking: scenario in, verified plan out.
+
+This is the glue between the scenario, the problem, a solver and the plan; the
+command line and the Python API both call :func:`plan` and :func:`check`.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Callable
+
+import numpy as np
+
+from .errors import ScenarioError
+from .plan import Plan, build_plan
+from .problem import Problem
+from .scenario import Scenario, load_scenario
+from .solvers import Progress, make_solver
+
+
+def plan(scenario: Scenario | dict | str | None = None, *, seed: int | None = 0,
+         rng: np.random.Generator | None = None, algorithm: str | None = None,
+         population: int | None = None, generations: int | None = None,
+         F0: float | None = None, CR: float | None = None, penalty_M: float | None = None,
+         time_check: str = "continuous", penalty: str = "feasibility",
+         progress: Callable[[dict], None] | None = None) -> Plan:
+    """Plan routes and departures for every platform of a scenario.
+
+    Parameters
+    ----------
+    scenario : Scenario, dict, path or None (the built-in paper lake)
+    seed : int, used when ``rng`` is not given
+    rng : numpy Generator, the only source of randomness
+    algorithm, population, generations, F0, CR, penalty_M : override the scenario's
+        ``solver`` block
+    time_check : "continuous" (exact) or "discrete" (the seed's samples every dT)
+    penalty : "feasibility" (graded violations, feasibility rules) or "paper" (eq. 18)
+    progress : called after each generation with a dict (generation, generations,
+        best_fitness, best_att, feasible_fraction, nfev)
+
+    Returns
+    -------
+    Plan, with ``feasible`` true only when every constraint of every platform holds.
+    Ctrl-C stops the search; the plan then holds the best candidate so far and
+    ``solver["interrupted"]`` is true.
+    """
+    sc = load_scenario(scenario)
+    cfg = sc.solver
+    name = algorithm or cfg.algorithm
+    gens = cfg.generations if generations is None else generations
+    pop = cfg.population if population is None else population
+    problem = Problem(sc, time_check=time_check, penalty=penalty, penalty_M=penalty_M)
+    try:
+        solver = make_solver(name, population=pop, generations=gens, F0=F0 if F0 is not None else cfg.F0,
+                             CR=CR if CR is not None else cfg.CR)
+    except ValueError as exc:
+        raise ScenarioError(f"solver.algorithm: {exc}") from None
+    rng = rng if rng is not None else np.random.default_rng(seed)
+
+    history = {"best_fitness": [], "best_att": [], "feasible_fraction": [], "first_feasible_generation": None}
+
+    def func(X):
+        ev = problem.evaluate(X)
+        return ev.f, ev.cv, np.column_stack([ev.fitness, ev.att, ev.feasible])
+
+    def callback(state: Progress) -> None:
+        fitness, att, feas = state.aux[:, 0], state.aux[:, 1], state.aux[:, 2] > 0
+        best_att = float(att[feas].min()) if feas.any() else None
+        history["best_fitness"].append(float(fitness[state.best]))
+        history["best_att"].append(best_att)
+        history["feasible_fraction"].append(float(feas.mean()))
+        if feas.any() and history["first_feasible_generation"] is None:
+            history["first_feasible_generation"] = state.generation
+        if progress is not None:
+            progress({"generation": state.generation, "generations": gens, "nfev": state.nfev,
+                      "best_fitness": history["best_fitness"][-1], "best_att": best_att,
+                      "feasible_fraction": history["feasible_fraction"][-1]})
+
+    t0 = time.perf_counter()
+    result = solver.solve(func, problem.lower, problem.upper, rng, callback=callback)
+    wall = time.perf_counter() - t0
+    info = {"algorithm": name, "population": pop, "generations": gens, "seed": seed,
+            "evaluations": result.nfev, "generations_run": result.nit, "wall_s": wall,
+            "interrupted": result.interrupted, "message": result.message}
+    info.update({k: v for k, v in vars(solver).items() if k in ("F0", "CR")})
+    info["penalty_M"] = problem.M
+    return build_plan(problem, result.x, solver=info, history=history)
+
+
+def check(scenario: Scenario | dict | str | None, plan: Plan | dict | str, *,
+          time_check: str | None = None, penalty: str | None = None) -> Plan:
+    """Re-evaluate any plan against a scenario.
+
+    The plan's paths must match the scenario's platforms (same ids, starts, finishes
+    and waypoint counts).  The checks default to those the plan was made with.
+
+    Returns
+    -------
+    Plan, freshly evaluated (solver and history are carried over).
+    """
+    sc = load_scenario(scenario)
+    if isinstance(plan, dict):
+        plan = Plan.from_dict(plan)
+    elif not isinstance(plan, Plan):
+        plan = Plan.read(plan)
+    problem = Problem(sc, time_check=time_check or plan.time_check, penalty=penalty or plan.penalty)
+    by_id = {p["id"]: np.asarray(p["path"], dtype=float) for p in plan.platforms}
+    paths = []
+    for k, p in enumerate(sc.platforms):
+        if p.id not in by_id:
+            raise ScenarioError(f"plan.platforms: no path for platform {p.id!r}")
+        path = by_id[p.id]
+        if len(path) != p.waypoints + 2:
+            raise ScenarioError(f"plan.platforms[{p.id}].path: has {len(path)} points, "
+                                f"the scenario gives {p.id} {p.waypoints} waypoints ({p.waypoints + 2} points)")
+        for end, pt in (("start", path[0]), ("finish", path[-1])):
+            if np.hypot(*(pt - np.asarray(getattr(p, end)))) > 1e-6:
+                raise ScenarioError(f"plan.platforms[{p.id}].path: {end} {pt.tolist()} differs from the scenario's")
+        paths.append(path)
+    extra = set(by_id) - {p.id for p in sc.platforms}
+    if extra:
+        raise ScenarioError(f"plan.platforms: unknown platform {sorted(extra)[0]!r} for this scenario")
+    return build_plan(problem, problem.encode(paths), solver=plan.solver, history=plan.history)

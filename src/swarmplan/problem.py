@@ -1,0 +1,218 @@
+"""The optimisation problem: decode candidate vectors into paths and evaluate them.
+
+A candidate is one real vector of length ``D = 2 * sum(n_i)`` (seed eq. 19): for each
+platform, in scenario order, its free waypoints ``x1, y1, x2, y2, ...`` in metres.
+:meth:`Problem.evaluate` takes a whole population ``(n_pop, D)`` and returns the
+objective (ATT, eq. 7), the graded violation of each constraint for each platform,
+and the two numbers a solver needs: a value ``f`` to minimise and a total violation
+``cv`` (the solver applies feasibility rules to ``(f, cv)`` and knows nothing else).
+
+Penalty modes
+-------------
+``feasibility`` (default): ``f = ATT``, ``cv`` = sum of violation magnitudes (metres).
+``paper``: seed eq. 18, ``f = ATT + M * (number of failed platform constraints)`` and
+``cv = 0``, so the solver compares ``f`` alone, as the paper's SaDE does.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .constraints import CONTINUOUS, DISCRETE, Raw, Tables, measure
+from .geometry import polygon_arrays
+from .scenario import Circle, Scenario
+
+CONSTRAINTS = ("geofence", "turning", "collision", "communication")
+TIME_CHECKS = {"continuous": CONTINUOUS, "discrete": DISCRETE}
+PENALTIES = ("feasibility", "paper")
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    """Evaluation of a population of ``b`` candidates with ``n`` platforms and ``P`` pairs.
+
+    Attributes
+    ----------
+    att : (b,) average travel time, seconds
+    travel_time : (b, n) seconds
+    violation : (b, n, 4) violation magnitude per platform and constraint, metres;
+        a pair's collision or link violation counts for both of its platforms
+    pair_collision, pair_link : (b, P) violation per pair, metres
+    feasible : (b,) bool
+    f, cv : (b,) what the solver minimises (see module docstring)
+    raw : Raw, the underlying measurements
+    """
+
+    att: np.ndarray
+    travel_time: np.ndarray
+    violation: np.ndarray
+    pair_collision: np.ndarray
+    pair_link: np.ndarray
+    feasible: np.ndarray
+    fitness: np.ndarray
+    f: np.ndarray
+    cv: np.ndarray
+    raw: Raw
+
+
+class Problem:
+    """Scenario + options -> vectorised evaluation.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    time_check : "continuous" or "discrete"
+    penalty : "feasibility" or "paper"
+    penalty_M : float, the seed's M (eq. 18); default from the scenario's solver block
+    """
+
+    def __init__(self, scenario: Scenario, time_check: str = "continuous", penalty: str = "feasibility",
+                 penalty_M: float | None = None):
+        if time_check not in TIME_CHECKS:
+            raise ValueError(f"time_check must be one of {sorted(TIME_CHECKS)}")
+        if penalty not in PENALTIES:
+            raise ValueError(f"penalty must be one of {PENALTIES}")
+        self.scenario = scenario
+        self.time_check = time_check
+        self.penalty = penalty
+        self.M = float(scenario.solver.penalty_M if penalty_M is None else penalty_M)
+        self.tables = build_tables(scenario)
+        self.pairs = scenario.pairs()
+        n_pairs = len(self.pairs)
+        self.safe = np.array([scenario.safe_distance(i, j) or np.nan for i, j in self.pairs], dtype=float)
+        self.range = np.array([_inf_if_none(scenario.link_range(i, j)) for i, j in self.pairs], dtype=float)
+        n = len(scenario.platforms)
+        # incidence (P, n): which platforms each pair touches, to spread pair violations
+        self._incidence = np.zeros((n_pairs, n))
+        for q, (i, j) in enumerate(self.pairs):
+            self._incidence[q, i] = self._incidence[q, j] = 1.0
+        self.lower, self.upper = self._bounds()
+        self.n_evaluations = 0
+
+    @property
+    def dim(self) -> int:
+        """Length D of a candidate vector (eq. 19)."""
+        return int(self.lower.size)
+
+    def _bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        # Each waypoint lives in its domain's keep-in bounding box (seed Step 2).
+        lo, hi = [], []
+        for p in self.scenario.platforms:
+            xmin, ymin, xmax, ymax = self.scenario.domains[p.domain].bounds()
+            lo += [xmin, ymin] * p.waypoints
+            hi += [xmax, ymax] * p.waypoints
+        return np.array(lo, dtype=float), np.array(hi, dtype=float)
+
+    def decode(self, x: np.ndarray) -> list[np.ndarray]:
+        """Paths of one candidate: for each platform an array (n_i + 2, 2), metres."""
+        x = np.asarray(x, dtype=float)
+        paths = []
+        for k, p in enumerate(self.scenario.platforms):
+            g = self.tables.gene_off[k]
+            wps = x[g:g + 2 * p.waypoints].reshape(-1, 2)
+            paths.append(np.vstack([p.start, wps, p.finish]))
+        return paths
+
+    def encode(self, paths: list[np.ndarray]) -> np.ndarray:
+        """Inverse of :meth:`decode`: the free waypoints of each path, concatenated."""
+        parts = []
+        for path, p in zip(paths, self.scenario.platforms):
+            path = np.asarray(path, dtype=float)
+            if path.shape != (p.waypoints + 2, 2):
+                raise ValueError(f"path of {p.id} must have {p.waypoints + 2} points, has {len(path)}")
+            parts.append(path[1:-1].ravel())
+        return np.concatenate(parts) if parts else np.zeros(0)
+
+    def evaluate(self, X: np.ndarray) -> Evaluation:
+        """Evaluate a population ``X`` of shape (n_pop, D)."""
+        X = np.atleast_2d(np.asarray(X, dtype=float))
+        raw = measure(self.tables, X, TIME_CHECKS[self.time_check])
+        self.n_evaluations += X.shape[0]
+        travel = raw.length / self.tables.speed
+        att = travel.mean(axis=1)
+        with np.errstate(invalid="ignore"):
+            pair_col = np.where(np.isnan(self.safe), 0.0, np.maximum(0.0, self.safe - raw.dmin))
+            pair_link = np.where(np.isinf(self.range), 0.0, np.maximum(0.0, raw.dmax - self.range))
+        viol = np.stack(
+            [raw.geofence, raw.turning, pair_col @ self._incidence, pair_link @ self._incidence], axis=-1
+        )
+        failed = viol > 0.0
+        feasible = ~failed.any(axis=(1, 2))
+        fitness = att + self.M * failed.sum(axis=(1, 2))  # eq. 18
+        if self.penalty == "paper":
+            f, cv = fitness, np.zeros_like(att)
+        else:
+            # Each pair counted once; the graded sum says how far from feasible a candidate is.
+            cv = raw.geofence.sum(axis=1) + raw.turning.sum(axis=1) + pair_col.sum(axis=1) + pair_link.sum(axis=1)
+            f = att
+        return Evaluation(att, travel, viol, pair_col, pair_link, feasible, fitness, f, cv, raw)
+
+
+def _inf_if_none(v):
+    return np.inf if v is None else float(v)
+
+
+def build_tables(scenario: Scenario) -> Tables:
+    """Flatten a scenario into the arrays the compiled kernels read."""
+    names = list(scenario.domains)
+    plats = scenario.platforms
+    n_wp = np.array([p.waypoints for p in plats], dtype=np.int64)
+    gene_off = np.concatenate([[0], np.cumsum(2 * n_wp)[:-1]]).astype(np.int64)
+    pt_off = np.concatenate([[0], np.cumsum(n_wp + 2)]).astype(np.int64)
+
+    kin_kind, kin_polys, kin_circ = [], [], []
+    ko_polys, ko_index, ko_dom_off = [], [], [0]
+    kc, kc_index, kc_dom_off = [], [], [0]
+    for name in names:
+        dom = scenario.domains[name]
+        if isinstance(dom.keep_in, Circle):
+            kin_kind.append(1)
+            kin_polys.append(np.zeros((0, 2)))
+            kin_circ.append([*dom.keep_in.center, dom.keep_in.radius])
+        else:
+            kin_kind.append(0)
+            kin_polys.append(np.asarray(dom.keep_in.points, dtype=float))
+            kin_circ.append([0.0, 0.0, 0.0])
+        for k, fence in enumerate(dom.keep_out):
+            if isinstance(fence, Circle):
+                kc.append([*fence.center, fence.radius])
+                kc_index.append(k)
+            else:
+                ko_polys.append(np.asarray(fence.points, dtype=float))
+                ko_index.append(k)
+        ko_dom_off.append(len(ko_polys))
+        kc_dom_off.append(len(kc))
+
+    kin_xy = np.concatenate(kin_polys) if kin_polys else np.zeros((0, 2))
+    kin_off = np.concatenate([[0], np.cumsum([len(p) for p in kin_polys])]).astype(np.int64)
+    ko_xy, ko_off, ko_bbox = polygon_arrays(ko_polys)
+    sizes = [len(p) for p in kin_polys + ko_polys] or [0]
+    pairs = scenario.pairs()
+    return Tables(
+        start=np.array([p.start for p in plats], dtype=float),
+        finish=np.array([p.finish for p in plats], dtype=float),
+        speed=np.array([p.speed_mps for p in plats], dtype=float),
+        turn_r=np.array([p.min_turn_radius_m for p in plats], dtype=float),
+        n_wp=n_wp,
+        gene_off=gene_off,
+        pt_off=pt_off,
+        dom=np.array([names.index(p.domain) for p in plats], dtype=np.int64),
+        kin_kind=np.array(kin_kind, dtype=np.int64),
+        kin_xy=np.ascontiguousarray(kin_xy.reshape(-1, 2)),
+        kin_off=kin_off,
+        kin_circ=np.array(kin_circ, dtype=float).reshape(-1, 3),
+        ko_xy=np.ascontiguousarray(ko_xy.reshape(-1, 2)),
+        ko_off=ko_off,
+        ko_bbox=ko_bbox.reshape(-1, 4),
+        ko_index=np.array(ko_index, dtype=np.int64),
+        ko_dom_off=np.array(ko_dom_off, dtype=np.int64),
+        kc=np.array(kc, dtype=float).reshape(-1, 3),
+        kc_index=np.array(kc_index, dtype=np.int64),
+        kc_dom_off=np.array(kc_dom_off, dtype=np.int64),
+        pair_i=np.array([i for i, _ in pairs], dtype=np.int64),
+        pair_j=np.array([j for _, j in pairs], dtype=np.int64),
+        dt=float(scenario.time_step_s),
+        buf_len=int(max(sizes) + 2),
+    )

@@ -1,0 +1,347 @@
+"""The scenario: fences per domain, platforms, link ranges; loading and validation.
+
+A scenario file (JSON or YAML, see ``shared/scenario-format.md``) is validated with
+pydantic.  Every refusal becomes a :class:`~swarmplan.errors.ScenarioError` with one
+line that names the field, e.g. ``platforms[3].speed_mps: must be > 0``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from functools import cached_property
+from importlib import resources
+from pathlib import Path
+from typing import Annotated, Any, Literal, Union
+
+import numpy as np
+import shapely
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+
+from .errors import ScenarioError
+
+DEFAULT_SCENARIO = "paper_lake.json"
+
+Finite = Annotated[float, Field(allow_inf_nan=False)]
+Positive = Annotated[float, Field(gt=0, allow_inf_nan=False)]
+NonNegative = Annotated[float, Field(ge=0, allow_inf_nan=False)]
+Point = tuple[Finite, Finite]
+
+
+class _Model(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class Circle(_Model):
+    """A circular fence: centre (metres) and radius (metres)."""
+
+    type: Literal["circle"]
+    center: Point
+    radius: Positive
+    name: str | None = None
+
+    def contains(self, p) -> bool:
+        """True when the point lies strictly inside the disc."""
+        return math.hypot(p[0] - self.center[0], p[1] - self.center[1]) < self.radius
+
+    def covers(self, p) -> bool:
+        """True when the point lies inside the disc or on its boundary."""
+        return math.hypot(p[0] - self.center[0], p[1] - self.center[1]) <= self.radius
+
+    def shape(self, quad_segs: int = 64) -> shapely.Geometry:
+        """A shapely polygon inscribed in the circle (for drawing and previews)."""
+        return shapely.Point(self.center).buffer(self.radius, quad_segs=quad_segs)
+
+
+class Polygon(_Model):
+    """A simple polygon fence, not closed (the first point is not repeated)."""
+
+    type: Literal["polygon"]
+    points: list[Point] = Field(min_length=3)
+    name: str | None = None
+
+    @field_validator("points")
+    @classmethod
+    def _simple(cls, pts: list[Point]) -> list[Point]:
+        if len(pts) > 3 and tuple(pts[0]) == tuple(pts[-1]):
+            pts = pts[:-1]  # tolerate an explicitly closed ring
+        ring = shapely.LinearRing(pts)
+        if not ring.is_simple:
+            raise ValueError("polygon is self-intersecting")
+        if shapely.Polygon(ring).area <= 0.0:
+            raise ValueError("polygon has zero area")
+        return pts
+
+    @cached_property
+    def _shape(self) -> shapely.Polygon:
+        poly = shapely.Polygon(self.points)
+        shapely.prepare(poly)
+        return poly
+
+    def contains(self, p) -> bool:
+        """True when the point lies strictly inside the polygon."""
+        return bool(self._shape.contains(shapely.Point(p)))
+
+    def covers(self, p) -> bool:
+        """True when the point lies inside the polygon or on its boundary."""
+        return bool(self._shape.covers(shapely.Point(p)))
+
+    def shape(self, quad_segs: int = 64) -> shapely.Geometry:
+        return self._shape
+
+
+Fence = Annotated[Union[Circle, Polygon], Field(discriminator="type")]
+
+
+class Domain(_Model):
+    """One domain (``air`` or ``sea``): one keep-in fence, any number of keep-outs."""
+
+    altitude_m: NonNegative = 0.0
+    keep_in: Fence
+    keep_out: list[Fence] = Field(default_factory=list)
+
+    def bounds(self) -> tuple[float, float, float, float]:
+        """Bounding box of the keep-in, ``(xmin, ymin, xmax, ymax)`` in metres."""
+        if isinstance(self.keep_in, Circle):
+            (cx, cy), r = self.keep_in.center, self.keep_in.radius
+            return cx - r, cy - r, cx + r, cy + r
+        pts = np.asarray(self.keep_in.points)
+        return (*pts.min(axis=0), *pts.max(axis=0))
+
+
+class Platform(_Model):
+    """One vehicle: a start, a finish, n_i free waypoints between them."""
+
+    id: str = Field(min_length=1)
+    domain: str
+    start: Point
+    finish: Point
+    speed_mps: Positive
+    min_turn_radius_m: Positive
+    safety_radius_m: Positive
+    waypoints: int = Field(ge=0)
+
+
+class Override(_Model):
+    """A link range for one pair of platforms; ``None`` means no link is needed."""
+
+    between: tuple[str, str]
+    range_m: Positive | None
+
+
+class SolverConfig(_Model):
+    """Solver settings from the scenario file; command-line options override them."""
+
+    algorithm: str = "sade"
+    population: int = Field(200, ge=4)
+    generations: int = Field(500, ge=0)
+    F0: Positive = 0.3
+    CR: Annotated[float, Field(ge=0, le=1)] = 0.1
+    penalty_M: Positive = 1000.0
+
+
+class Scenario(_Model):
+    """A validated scenario.  Coordinates are metres in a local plane (x east, y north)."""
+
+    name: str = "scenario"
+    description: str = ""
+    time_step_s: Positive
+    domains: dict[str, Domain] = Field(min_length=1)
+    communication_range_m: dict[str, Positive | None] = Field(default_factory=dict)
+    communication_overrides: list[Override] = Field(default_factory=list)
+    platforms: list[Platform] = Field(min_length=1)
+    solver: SolverConfig = Field(default_factory=SolverConfig)
+    geo: dict[str, str] | None = None
+
+    @model_validator(mode="after")
+    def _consistent(self) -> "Scenario":
+        seen: dict[str, int] = {}
+        for i, p in enumerate(self.platforms):
+            where = f"platforms[{i}]"
+            if p.id in seen:
+                raise _FieldError(f"{where}.id", f"duplicate platform id {p.id!r} (also platforms[{seen[p.id]}])")
+            seen[p.id] = i
+            if p.domain not in self.domains:
+                raise _FieldError(f"{where}.domain", f"domain {p.domain!r} is not defined in 'domains'")
+            dom = self.domains[p.domain]
+            for end in ("start", "finish"):
+                pt = getattr(p, end)
+                if not dom.keep_in.covers(pt):
+                    raise _FieldError(f"{where}.{end}", f"{tuple(pt)} is outside the {p.domain} keep-in")
+                for k, f in enumerate(dom.keep_out):
+                    if f.covers(pt):
+                        raise _FieldError(f"{where}.{end}", f"{tuple(pt)} is inside {p.domain} keep_out[{k}]")
+        for key in self.communication_range_m:
+            parts = key.split("-")
+            if len(parts) != 2 or not all(parts):
+                raise _FieldError(f"communication_range_m.{key}", "key must be '<domain>-<domain>'")
+        for i, o in enumerate(self.communication_overrides):
+            for pid in o.between:
+                if pid not in seen:
+                    raise _FieldError(f"communication_overrides[{i}].between", f"unknown platform id {pid!r}")
+            if o.between[0] == o.between[1]:
+                raise _FieldError(f"communication_overrides[{i}].between", "a pair needs two different platforms")
+        for i, j in self.pairs():
+            a, b = self.platforms[i], self.platforms[j]
+            if self._override(a.id, b.id) is None and _range_key(self.communication_range_m, a.domain, b.domain) is None:
+                raise _FieldError(
+                    "communication_range_m",
+                    f"no range for '{a.domain}-{b.domain}' (needed by {a.id}-{b.id}; use null for no link)",
+                )
+        return self
+
+    # -- derived views -------------------------------------------------------------
+
+    def pairs(self) -> list[tuple[int, int]]:
+        """All unordered platform pairs ``(i, j)`` with ``i < j``."""
+        n = len(self.platforms)
+        return [(i, j) for i in range(n) for j in range(i + 1, n)]
+
+    def _override(self, a: str, b: str):
+        for o in self.communication_overrides:
+            if set(o.between) == {a, b}:
+                return o
+        return None
+
+    def link_range(self, i: int, j: int) -> float | None:
+        """Link range of platforms ``i`` and ``j`` in metres, ``None`` when no link is needed."""
+        a, b = self.platforms[i], self.platforms[j]
+        o = self._override(a.id, b.id)
+        if o is not None:
+            return o.range_m
+        key = _range_key(self.communication_range_m, a.domain, b.domain)
+        return self.communication_range_m[key]
+
+    def safe_distance(self, i: int, j: int) -> float | None:
+        """Separation needed by a same-domain pair (seed eq. 15), ``None`` across domains."""
+        a, b = self.platforms[i], self.platforms[j]
+        if a.domain != b.domain:
+            return None
+        return a.safety_radius_m + b.safety_radius_m
+
+    def to_dict(self) -> dict[str, Any]:
+        """The scenario in the JSON contract form."""
+        return self.model_dump(mode="json", exclude_none=True)
+
+
+def _range_key(ranges: dict, d1: str, d2: str) -> str | None:
+    for key in (f"{d1}-{d2}", f"{d2}-{d1}"):
+        if key in ranges:
+            return key
+    return None
+
+
+class _FieldError(ValueError):
+    """Raised inside validators to name a field precisely."""
+
+    def __init__(self, field: str, problem: str):
+        super().__init__(f"{field}: {problem}")
+
+
+# -- loading ---------------------------------------------------------------------
+
+
+def _loc(loc: tuple) -> str:
+    out = ""
+    for part in loc:
+        if isinstance(part, int):
+            out += f"[{part}]"
+        elif part in ("circle", "polygon"):
+            continue  # discriminator tag, not a field the user wrote
+        else:
+            out += f".{part}" if out else str(part)
+    return out
+
+
+_MESSAGES = {
+    "greater_than": lambda e: f"must be > {e['ctx']['gt']:g}",
+    "greater_than_equal": lambda e: f"must be >= {e['ctx']['ge']:g}",
+    "less_than_equal": lambda e: f"must be <= {e['ctx']['le']:g}",
+    "missing": lambda e: "is required",
+    "extra_forbidden": lambda e: "is not a known field",
+    "finite_number": lambda e: "must be a finite number (not NaN or Infinity)",
+    "too_short": lambda e: f"needs at least {e['ctx']['min_length']} items",
+    "union_tag_invalid": lambda e: f"unknown fence type {e['ctx'].get('tag')!r} (expected 'polygon' or 'circle')",
+    "union_tag_not_found": lambda e: "needs a 'type' ('polygon' or 'circle')",
+    "int_from_float": lambda e: "must be a whole number",
+}
+
+
+def _one_line(err: ValidationError) -> str:
+    e = err.errors(include_url=False)[0]
+    loc = _loc(e["loc"])
+    ctx_err = (e.get("ctx") or {}).get("error")
+    if isinstance(ctx_err, _FieldError):
+        return str(ctx_err)
+    fmt = _MESSAGES.get(e["type"])
+    msg = fmt(e) if fmt else e["msg"].removeprefix("Value error, ")
+    return f"{loc}: {msg}" if loc else msg
+
+
+def _read_file(path: Path) -> dict:
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ScenarioError(f"{path}: file not found") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ScenarioError(f"{path}: cannot read ({exc.__class__.__name__})") from None
+    if not text.strip():
+        raise ScenarioError(f"{path}: file is empty")
+    if path.suffix.lower() in (".yaml", ".yml"):
+        import yaml
+
+        try:
+            data = yaml.safe_load(text)
+        except yaml.YAMLError as exc:
+            mark = getattr(exc, "problem_mark", None)
+            where = f" at line {mark.line + 1}" if mark else ""
+            raise ScenarioError(f"{path}: not valid YAML{where}") from None
+    else:
+        try:
+            data = json.loads(text)
+        except json.JSONDecodeError as exc:
+            raise ScenarioError(f"{path}: not valid JSON (line {exc.lineno}: {exc.msg})") from None
+    if not isinstance(data, dict):
+        raise ScenarioError(f"{path}: the top level must be a mapping")
+    return data
+
+
+def load_scenario(source: str | Path | dict | Scenario | None = None) -> Scenario:
+    """Load and validate a scenario.
+
+    Parameters
+    ----------
+    source : path, dict, Scenario or None
+        A JSON or YAML file, a dict in the contract form, or ``None`` for the built-in
+        example (the paper lake).
+
+    Raises
+    ------
+    ScenarioError
+        With one line naming the field and the problem.
+    """
+    if isinstance(source, Scenario):
+        return source
+    base_dir = Path.cwd()
+    if source is None:
+        raw = json.loads(resources.files("swarmplan.data").joinpath(DEFAULT_SCENARIO).read_text())
+    elif isinstance(source, dict):
+        raw = source
+    else:
+        path = Path(source)
+        raw = _read_file(path)
+        base_dir = path.parent
+    raw = _resolve_extensions(raw, base_dir)
+    try:
+        return Scenario.model_validate(raw)
+    except ValidationError as err:
+        raise ScenarioError(_one_line(err)) from None
+
+
+def _resolve_extensions(raw: dict, base_dir: Path) -> dict:
+    """Geographic coordinates and chart-file fences become the basic form (see ``io``)."""
+    try:
+        from .io import resolve_scenario
+    except ImportError:  # io layer not available: basic form only
+        return raw
+    return resolve_scenario(raw, base_dir)

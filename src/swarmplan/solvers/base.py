@@ -1,0 +1,110 @@
+"""What every solver shares: the result object and the feasibility rules.
+
+A solver minimises a black box ``func(X) -> (f, cv, aux)`` over a box ``[lower, upper]``:
+
+- ``X``: array (n_pop, D), a whole population per call;
+- ``f``: array (n_pop,), the value to minimise;
+- ``cv``: array (n_pop,), total constraint violation, >= 0, zero when feasible;
+- ``aux``: array (n_pop, k) of anything the caller wants carried along with each
+  candidate (the solver selects its rows with the candidates and hands it to the
+  callback; it never reads it).
+
+Candidates are compared by feasibility rules (Deb; Lampinen for DE): a feasible
+candidate beats an infeasible one, two feasible ones compare by ``f``, two infeasible
+ones by ``cv``.  With ``cv`` identically zero this is plain comparison of ``f``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Callable, Protocol
+
+import numpy as np
+
+Func = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray]]
+Callback = Callable[["Progress"], bool | None]
+
+
+@dataclass
+class Progress:
+    """State handed to the callback after each generation (return True to stop)."""
+
+    generation: int
+    nfev: int
+    X: np.ndarray
+    f: np.ndarray
+    cv: np.ndarray
+    aux: np.ndarray
+    best: int
+
+
+@dataclass
+class SolverResult:
+    """Outcome of a run, in the spirit of ``scipy.optimize.OptimizeResult``."""
+
+    x: np.ndarray
+    fun: float
+    cv: float
+    nfev: int
+    nit: int
+    success: bool
+    message: str
+    interrupted: bool = False
+    extra: dict = field(default_factory=dict)
+
+
+class Solver(Protocol):
+    name: str
+
+    def solve(self, func: Func, lower: np.ndarray, upper: np.ndarray, rng: np.random.Generator,
+              callback: Callback | None = None, x0: np.ndarray | None = None) -> SolverResult: ...
+
+
+def better_or_equal(f1, cv1, f2, cv2) -> np.ndarray:
+    """Feasibility rules, elementwise: is candidate 1 at least as good as candidate 2?"""
+    feas1 = cv1 <= 0.0
+    feas2 = cv2 <= 0.0
+    return np.where(feas1 & feas2, f1 <= f2, np.where(feas1 | feas2, feas1, cv1 <= cv2))
+
+
+def best_index(f: np.ndarray, cv: np.ndarray) -> int:
+    """Index of the best candidate by the feasibility rules."""
+    feas = cv <= 0.0
+    if feas.any():
+        return int(np.flatnonzero(feas)[np.argmin(f[feas])])
+    return int(np.argmin(cv))
+
+
+def rank_order(f: np.ndarray, cv: np.ndarray) -> np.ndarray:
+    """Indices from best to worst by the feasibility rules."""
+    feas = cv <= 0.0
+    # Feasible first by f, then infeasible by cv.
+    return np.lexsort((np.where(feas, f, 0.0), np.where(feas, 0.0, cv), ~feas))
+
+
+def distinct_others(rng: np.random.Generator, n: int, k: int) -> np.ndarray:
+    """For each of ``n`` targets, ``k`` distinct indices in ``range(n)`` other than itself.
+
+    Returns
+    -------
+    int array (n, k)
+    """
+    if n < k + 1:
+        raise ValueError(f"population must be at least {k + 1}")
+    keys = rng.random((n, n))
+    np.fill_diagonal(keys, np.inf)
+    idx = np.argpartition(keys, k, axis=1)[:, :k]
+    # argpartition leaves the k smallest in arbitrary order; order them by key so the
+    # draw is a uniform random ordered sample.
+    order = np.argsort(np.take_along_axis(keys, idx, axis=1), axis=1)
+    return np.take_along_axis(idx, order, axis=1)
+
+
+def redraw_out_of_bounds(trial: np.ndarray, lower: np.ndarray, upper: np.ndarray,
+                         rng: np.random.Generator) -> np.ndarray:
+    """Seed Step 4: genes outside their bounds are drawn again, uniformly inside."""
+    bad = (trial < lower) | (trial > upper)
+    if bad.any():
+        fresh = rng.uniform(np.broadcast_to(lower, trial.shape), np.broadcast_to(upper, trial.shape))
+        trial = np.where(bad, fresh, trial)
+    return trial
