@@ -260,7 +260,8 @@ _MESSAGES = {
     "missing": lambda e: "is required",
     "extra_forbidden": lambda e: "is not a known field",
     "finite_number": lambda e: "must be a finite number (not NaN or Infinity)",
-    "too_short": lambda e: f"needs at least {e['ctx']['min_length']} items",
+    "too_short": lambda e: ("must not be empty" if e["ctx"]["min_length"] == 1
+                            else f"needs at least {e['ctx']['min_length']} items"),
     "union_tag_invalid": lambda e: f"unknown fence type {e['ctx'].get('tag')!r} (expected 'polygon' or 'circle')",
     "union_tag_not_found": lambda e: "needs a 'type' ('polygon' or 'circle')",
     "int_from_float": lambda e: "must be a whole number",

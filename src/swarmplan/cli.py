@@ -1,0 +1,191 @@
+"""The command line: a thin layer over :mod:`swarmplan.planner`.
+
+Exit codes: 0 the plan is feasible, 1 it is not (the plan file is still written and
+says what fails), 2 bad input (one line on stderr, nothing written).
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+from typing import Optional
+
+import typer
+from rich.console import Console
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.table import Table
+
+from .errors import ScenarioError
+from .plan import Plan
+from .problem import CONSTRAINTS, PENALTIES, TIME_CHECKS
+
+app = typer.Typer(add_completion=False, no_args_is_help=True,
+                  help="Plan safe routes and a departure schedule for mixed USV/UAV swarms.")
+err = Console(stderr=True)
+out = Console(width=None if sys.stdout.isatty() else 110)
+
+ScenarioArg = typer.Argument(None, help="Scenario file (JSON or YAML); omit for the built-in paper lake.",
+                             show_default=False)
+
+
+def _fail(message: str) -> None:
+    err.print(f"[bold red]error:[/] {message}", highlight=False, soft_wrap=True)
+    raise typer.Exit(2)
+
+
+def _choice(name: str, value: str, allowed) -> str:
+    if value not in allowed:
+        _fail(f"{name}: {value!r} is not one of {', '.join(sorted(allowed))}")
+    return value
+
+
+@app.command("plan")
+def plan_cmd(
+    scenario: Optional[Path] = ScenarioArg,
+    output: Path = typer.Option(Path("plan.json"), "-o", "--output", help="Plan file to write."),
+    seed: int = typer.Option(1, "--seed", help="Random seed: the same seed gives the same plan."),
+    population: Optional[int] = typer.Option(None, "--population", help="Population size NP."),
+    generations: Optional[int] = typer.Option(None, "--generations", help="Generations Gm."),
+    algorithm: Optional[str] = typer.Option(None, "--algorithm", help="Solver (default: the scenario's)."),
+    time_check: str = typer.Option("continuous", "--time-check",
+                                   help="continuous (exact) or discrete (the paper's samples every time step)."),
+    penalty: str = typer.Option("feasibility", "--penalty",
+                                help="feasibility (graded violations) or paper (eq. 18 penalty)."),
+    report: Optional[Path] = typer.Option(None, "--report", help="Also write the figures to this folder."),
+    quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar."),
+) -> None:
+    """Plan routes and departures; write the plan file."""
+    from .planner import plan
+    from .scenario import load_scenario
+
+    _choice("--time-check", time_check, TIME_CHECKS)
+    _choice("--penalty", penalty, PENALTIES)
+    if population is not None and population < 4:
+        _fail("--population: must be >= 4")
+    if generations is not None and generations < 0:
+        _fail("--generations: must be >= 0")
+    try:
+        sc = load_scenario(scenario)
+        gens = sc.solver.generations if generations is None else generations
+        with _progress(quiet, gens) as update:
+            result = plan(sc, seed=seed, algorithm=algorithm, population=population, generations=generations,
+                          time_check=time_check, penalty=penalty, progress=update)
+    except ScenarioError as exc:
+        _fail(str(exc))
+    except KeyboardInterrupt:
+        err.print("interrupted before the search started: nothing written")
+        raise typer.Exit(130)
+    result.write(output)
+    if result.solver.get("interrupted"):
+        err.print(f"[yellow]interrupted:[/] wrote the best plan found so far to {output}")
+    _summary(result)
+    out.print(f"plan written to {output}")
+    if report is not None:
+        _write_report(sc, result, report)
+    raise typer.Exit(0 if result.feasible else 1)
+
+
+@app.command("check")
+def check_cmd(
+    scenario: Path = typer.Argument(..., help="Scenario file."),
+    plan_file: Path = typer.Argument(..., metavar="PLAN", help="Plan file to check."),
+    time_check: Optional[str] = typer.Option(None, "--time-check", help="Override the plan's time check."),
+) -> None:
+    """Re-evaluate a plan file against a scenario: every constraint for every platform."""
+    from .planner import check
+
+    if time_check is not None:
+        _choice("--time-check", time_check, TIME_CHECKS)
+    try:
+        result = check(scenario, plan_file, time_check=time_check)
+    except ScenarioError as exc:
+        _fail(str(exc))
+    _summary(result)
+    raise typer.Exit(0 if result.feasible else 1)
+
+
+@app.command("report")
+def report_cmd(
+    plan_file: Path = typer.Argument(..., metavar="PLAN", help="Plan file."),
+    scenario: Optional[Path] = typer.Option(None, "--scenario", help="Scenario file (default: built-in)."),
+    output: Path = typer.Option(Path("report"), "-o", "--output", help="Folder for the figures."),
+) -> None:
+    """Draw the figures of a plan (map, convergence, schedule, distances, animation, HTML)."""
+    from .scenario import load_scenario
+
+    try:
+        sc = load_scenario(scenario)
+        result = Plan.read(plan_file)
+    except ScenarioError as exc:
+        _fail(str(exc))
+    _write_report(sc, result, output)
+
+
+def _write_report(sc, result: Plan, folder: Path) -> None:
+    from .report import write_report
+
+    paths = write_report(sc.to_dict(), result.to_dict(), folder)
+    out.print(f"report: {len(paths)} files in {folder}")
+
+
+class _progress:
+    """Live progress on stderr: generation, best fitness, ATT, share of feasible candidates."""
+
+    def __init__(self, quiet: bool, total: int):
+        self.quiet = quiet
+        self.total = total
+
+    def __enter__(self):
+        if self.quiet:
+            return None
+        self.bar = Progress(TextColumn("gen"), MofNCompleteColumn(), BarColumn(),
+                            TextColumn("{task.fields[info]}"), TimeElapsedColumn(), console=err, transient=False)
+        self.bar.start()
+        self.task = self.bar.add_task("plan", total=self.total, info="")
+        return self.update
+
+    def update(self, s: dict) -> None:
+        att = "-" if s["best_att"] is None else f"{s['best_att']:.1f} s"
+        info = f"fitness {s['best_fitness']:.1f}  ATT {att}  feasible {100 * s['feasible_fraction']:.0f}%"
+        self.bar.update(self.task, completed=s["generation"], info=info)
+
+    def __exit__(self, *exc):
+        if not self.quiet:
+            self.bar.stop()
+        return False
+
+
+def _summary(p: Plan) -> None:
+    table = Table(title=f"{p.scenario}: {'FEASIBLE' if p.feasible else 'NOT FEASIBLE'}  "
+                        f"ATT {p.att_s:.1f} s  ({p.time_check} time check)")
+    for col in ("id", "domain", "length m", "travel s", "depart s", "geo-fence", "turning", "collision", "link"):
+        table.add_column(col, justify="right" if col.endswith((" m", " s")) else "left")
+    for pl in p.platforms:
+        marks = []
+        for c in CONSTRAINTS:
+            ok = pl["constraints"][c]
+            v = pl.get("violations", {}).get(c, 0.0) or 0.0
+            marks.append("[green]ok[/]" if ok else f"[red]FAIL {v:.1f} m[/]")
+        table.add_row(pl["id"], pl["domain"], f"{pl['length_m']:.0f}", f"{pl['travel_time_s']:.1f}",
+                      f"{pl['departure_s']:.1f}", *marks)
+    out.print(table)
+    for f in p.failures:
+        out.print(f"  [red]✗[/] {f['constraint']}: {f['message']}", highlight=False)
+    solver = p.solver or {}
+    if "evaluations" in solver:
+        first = (p.history or {}).get("first_feasible_generation")
+        out.print(f"{solver.get('algorithm')} seed {solver.get('seed')}: {solver['evaluations']} evaluations in "
+                  f"{solver.get('wall_s', 0):.2f} s; first feasible at generation "
+                  f"{'-' if first is None else first}", highlight=False)
+
+
+def main() -> None:
+    try:
+        app()
+    except KeyboardInterrupt:  # outside the search: nothing was written
+        err.print("interrupted")
+        sys.exit(130)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,159 @@
+"""Coordinate reference systems: the automatic local plane and cached transforms.
+
+Planning runs in metres on a local plane (x east, y north). A scenario that gives
+its points in another CRS (``"crs": "EPSG:4326"``, or anything pyproj knows) is
+projected onto a transverse Mercator centred on the scenario's own area.
+
+Why transverse Mercator centred on the area: it is conformal, so headings and turn
+radii keep their shape, and its scale error grows with the square of the distance
+from the central meridian (about 5e-6 at 20 km, i.e. 5 mm per km), far below what
+a path planner resolves. An azimuthal equidistant projection keeps distances from
+the centre only and distorts angles away from it; a UTM zone may put the area near
+a zone edge (scale error up to 1e-3) and gives seven-digit coordinates.
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+
+import numpy as np
+import pyproj
+from pyproj.exceptions import CRSError
+
+from swarmplan.errors import ScenarioError
+
+#: The CRS of every geographic output (GeoJSON, QGC, ``path_lonlat``): WGS84 lon/lat.
+WGS84 = "EPSG:4326"
+
+
+@lru_cache(maxsize=64)
+def parse_crs(crs: str, field: str = "crs") -> pyproj.CRS:
+    """Parse a CRS string, or raise ScenarioError naming ``field``.
+
+    Parameters
+    ----------
+    crs : str
+        Anything ``pyproj.CRS.from_user_input`` accepts ("EPSG:4326", a PROJ
+        string, WKT).
+    field : str
+        Field name used in the error message.
+    """
+    if not isinstance(crs, str) or not crs.strip():
+        raise ScenarioError(f"{field}: must be a CRS string such as 'EPSG:4326', got {crs!r}")
+    try:
+        return pyproj.CRS.from_user_input(crs)
+    except CRSError:
+        raise ScenarioError(f"{field}: unknown CRS {crs!r}") from None
+
+
+@lru_cache(maxsize=64)
+def transformer(src: str, dst: str) -> pyproj.Transformer:
+    """Cached pyproj transformer with x/y = lon/lat (or east/north) order.
+
+    ``always_xy`` makes EPSG:4326 take (lon, lat), whatever the CRS's axis order.
+    """
+    return pyproj.Transformer.from_crs(parse_crs(src), parse_crs(dst), always_xy=True)
+
+
+def transform_xy(xy, src: str, dst: str) -> np.ndarray:
+    """Transform points between two CRSs.
+
+    Parameters
+    ----------
+    xy : array_like, shape (n, 2)
+        Points in ``src`` (x, y order; lon, lat for geographic CRSs).
+    src, dst : str
+        CRS strings.
+
+    Returns
+    -------
+    ndarray, shape (n, 2)
+        Points in ``dst``.
+    """
+    pts = np.asarray(xy, dtype=float).reshape(-1, 2)
+    if src == dst or pts.size == 0:
+        return pts.copy()
+    x, y = transformer(src, dst).transform(pts[:, 0], pts[:, 1])
+    out = np.column_stack([x, y])
+    if not np.all(np.isfinite(out)):
+        raise ScenarioError(f"crs: points fall outside the area of use of {src!r} -> {dst!r}")
+    return out
+
+
+def local_plane(lon0: float, lat0: float) -> str:
+    """PROJ string of the transverse Mercator plane centred on (lon0, lat0), metres.
+
+    The centre is rounded to 1e-6 degree so the string is short and stable.
+    """
+    return (
+        f"+proj=tmerc +lat_0={lat0:.6f} +lon_0={lon0:.6f} +k=1 +x_0=0 +y_0=0 "
+        "+datum=WGS84 +units=m +no_defs +type=crs"
+    )
+
+
+def choose_local_plane(points, crs: str) -> str:
+    """Pick the local plane for points given in ``crs``: centred on their bounding box.
+
+    Parameters
+    ----------
+    points : array_like, shape (n, 2)
+        Representative points of the scenario (fence vertices, starts, finishes).
+    crs : str
+        CRS of ``points``.
+
+    Returns
+    -------
+    str
+        PROJ string (see :func:`local_plane`).
+    """
+    lonlat = transform_xy(points, crs, WGS84)
+    if lonlat.size == 0:
+        raise ScenarioError("crs: the scenario has no points to centre the local plane on")
+    lon_lo, lat_lo = lonlat.min(axis=0)
+    lon_hi, lat_hi = lonlat.max(axis=0)
+    if lon_hi - lon_lo > 180.0:
+        raise ScenarioError("crs: scenarios that cross the antimeridian are not supported")
+    return local_plane(0.5 * (lon_lo + lon_hi), 0.5 * (lat_lo + lat_hi))
+
+
+def _geo_local_crs(geo: dict) -> str:
+    try:
+        return geo["local_crs"]
+    except (TypeError, KeyError):
+        raise ScenarioError("geo.local_crs: missing (the scenario has no geographic reference)") from None
+
+
+def to_geographic(xy, geo: dict) -> np.ndarray:
+    """Local-plane metres to WGS84 lon/lat.
+
+    Parameters
+    ----------
+    xy : array_like, shape (n, 2)
+        Local coordinates, metres (x east, y north).
+    geo : dict
+        The ``"geo"`` block of a resolved scenario or plan (needs ``local_crs``).
+
+    Returns
+    -------
+    ndarray, shape (n, 2)
+        Longitude, latitude in degrees (EPSG:4326, lon first).
+    """
+    return transform_xy(xy, _geo_local_crs(geo), WGS84)
+
+
+def from_geographic(lonlat, geo: dict) -> np.ndarray:
+    """WGS84 lon/lat to local-plane metres; the inverse of :func:`to_geographic`.
+
+    Parameters
+    ----------
+    lonlat : array_like, shape (n, 2)
+        Longitude, latitude in degrees.
+    geo : dict
+        The ``"geo"`` block (needs ``local_crs``).
+
+    Returns
+    -------
+    ndarray, shape (n, 2)
+        Local coordinates, metres.
+    """
+    return transform_xy(lonlat, WGS84, _geo_local_crs(geo))

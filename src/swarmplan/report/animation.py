@@ -1,0 +1,177 @@
+"""Animated GIF of the swarm moving along its routes (matplotlib + PillowWriter).
+
+Every platform waits at its start until its departure, moves at constant speed
+along its flown path (or its planned path when the plan has no flown path) and
+stays at its finish.  Thin link lines join every pair that needs a link; a link
+turns red when the pair is farther apart than ``near_limit`` times its range.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+from matplotlib.animation import PillowWriter
+from PIL import Image
+from matplotlib.collections import LineCollection
+from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
+
+from . import style
+from .data import ReportData
+from .figures import HALO, draw_fences, draw_paths, setup_map_axes
+
+#: Default frame count and frame rate: a loop of about 8 s that renders in seconds.
+GIF_FRAMES = 100
+GIF_FPS = 12
+GIF_DPI = 80
+#: A link is "near its limit" above this fraction of its range.
+NEAR_LIMIT = 0.9
+
+
+def frame_indices(data: ReportData, n_frames: int) -> np.ndarray:
+    """Indices into ``data.times`` of ``n_frames`` evenly spaced frames, first and last included.
+
+    Returns
+    -------
+    array (n_frames,) of int.
+    """
+    t = np.linspace(0.0, data.mission_time_s, max(int(n_frames), 1))
+    return np.clip(np.searchsorted(data.times, t), 0, data.times.size - 1)
+
+
+class SwarmAnimation:
+    """The GIF's figure and a per-frame update.
+
+    Parameters
+    ----------
+    data : ReportData
+    near_limit : float
+        Fraction of a link's range above which the link is drawn red.
+    figsize : (float, float), inches
+    """
+
+    def __init__(self, data: ReportData, *, near_limit: float = NEAR_LIMIT,
+                 figsize: tuple[float, float] = (7.0, 6.0)):
+        self.data = data
+        self.near_limit = near_limit
+        self.fig = Figure(figsize=figsize, layout="constrained")
+        ax = self.ax = self.fig.add_subplot()
+        colours = style.platform_colors(data.ids, [p.domain for p in data.platforms])
+        draw_fences(ax, data, labels=False)
+        draw_paths(ax, data, colours, labels=False, alpha=0.35)
+        setup_map_axes(ax, data)
+        self.links = LineCollection([], linewidths=1.0, zorder=6, gid="links")
+        ax.add_collection(self.links)
+        self.markers = []
+        self.labels = []
+        for p in data.platforms:
+            (m,) = ax.plot([], [], marker=style.waypoint_marker(p.domain), markersize=9,
+                           color=colours[p.id], markeredgecolor="k", linestyle="none", zorder=7,
+                           gid=f"platform:{p.id}")
+            self.markers.append(m)
+            self.labels.append(ax.text(0, 0, p.id, fontsize=8, fontweight="bold", color=colours[p.id],
+                                       path_effects=HALO, zorder=8))
+        self.clock = ax.text(0.02, 0.98, "", transform=ax.transAxes, ha="left", va="top",
+                             fontsize=10, path_effects=HALO, zorder=9)
+        ax.legend(handles=[Line2D([], [], color=style.LINK_OK_COLOR, label="link"),
+                           Line2D([], [], color=style.LINK_NEAR_COLOR,
+                                  label=f"link > {near_limit:.0%} of range")],
+                  loc="lower right", fontsize=8)
+        ax.set_title(f"Swarm motion ({data.plan.get('scenario', data.scenario.get('name', ''))})",
+                     fontsize=10)
+
+    def freeze_background(self, dpi: float) -> None:
+        """Render the static map once and show it as an image behind the moving parts.
+
+        Redrawing fences, paths, ticks and legend costs most of a frame; drawn
+        once at the GIF's dpi, each frame only draws markers, links and clock.
+        """
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+        dynamic = {self.links, self.clock, *self.markers, *self.labels}
+        for art in self.dynamic_hidden():
+            art.set_visible(False)
+        canvas = FigureCanvasAgg(self.fig)
+        self.fig.set_dpi(dpi)
+        canvas.draw()
+        background = np.asarray(canvas.buffer_rgba()).copy()
+        self.fig.set_layout_engine("none")  # keep the axes exactly where the image has them
+        for art in self.ax.get_children():
+            art.set_visible(art in dynamic)
+        self.ax.set_axis_off()
+        self.fig.figimage(background, 0, 0, origin="upper", zorder=-1)  # below the axes
+        for art in self.dynamic_hidden():
+            art.set_visible(True)
+
+    def dynamic_hidden(self) -> list:
+        """Moving artists, hidden while the background is rendered."""
+        return [self.links, self.clock, *self.markers, *self.labels]
+
+    def update(self, k: int) -> None:
+        """Move everything to time index ``k`` of ``data.times``."""
+        pos = self.data.positions[:, k]
+        for m, txt, xy in zip(self.markers, self.labels, pos):
+            m.set_data([xy[0]], [xy[1]])
+            txt.set_position((xy[0] + 150.0, xy[1] + 150.0))
+        state = self.data.link_state(k, self.near_limit)
+        self.links.set_segments([pos[[i, j]] for i, j, _ in state])
+        self.links.set_colors([style.LINK_NEAR_COLOR if near else style.LINK_OK_COLOR
+                               for _, _, near in state])
+        n_near = sum(near for _, _, near in state)
+        self.clock.set_text(f"t = {self.data.times[k]:6.1f} s"
+                            + (f"   {n_near} link(s) near limit" if n_near else ""))
+
+
+class SharedPaletteWriter(PillowWriter):
+    """PillowWriter that maps every frame onto the first frame's palette.
+
+    Quantising each frame on its own gives each a different palette and
+    dithering, so every pixel changes and the GIF grows to megabytes; with one
+    palette and no dithering only the moving parts differ between frames, which
+    the GIF encoder stores as small deltas.
+    """
+
+    def setup(self, fig, outfile, dpi=None):
+        super().setup(fig, outfile, dpi=dpi)
+        self._palette = None
+
+    def grab_frame(self, **savefig_kwargs):
+        super().grab_frame(**savefig_kwargs)
+        frame = self._frames[-1].convert("RGB")
+        if self._palette is None:
+            self._palette = frame.quantize(colors=255, method=Image.Quantize.MEDIANCUT,
+                                           dither=Image.Dither.NONE)
+        self._frames[-1] = frame.quantize(palette=self._palette, dither=Image.Dither.NONE)
+
+
+def write_gif(data: ReportData, path: Path, *, frames: int = GIF_FRAMES, fps: int = GIF_FPS,
+              dpi: int = GIF_DPI, near_limit: float = NEAR_LIMIT) -> Path:
+    """Render the swarm animation to a GIF file (not atomic; see ``write_report``).
+
+    Parameters
+    ----------
+    data : ReportData
+    path : Path
+        Output file; must end in ``.gif``.
+    frames : int
+        Number of frames, evenly spread over the mission time.
+    fps : int
+        Frames per second of the GIF.
+    dpi : int
+        Resolution; the frame is ``figsize * dpi`` pixels.
+    near_limit : float
+        Fraction of a link's range above which the link is drawn red.
+
+    Returns
+    -------
+    Path written.
+    """
+    anim = SwarmAnimation(data, near_limit=near_limit)
+    anim.freeze_background(dpi)
+    writer = SharedPaletteWriter(fps=fps)
+    with writer.saving(anim.fig, str(path), dpi):
+        for k in frame_indices(data, frames):
+            anim.update(int(k))
+            writer.grab_frame()
+    return Path(path)
