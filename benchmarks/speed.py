@@ -1,0 +1,52 @@
+"""Evaluation speed on the paper lake, and the wall time of the paper's full configuration.
+
+Run by hand: ``python benchmarks/speed.py`` (numba's cache is warmed first, so the
+figures exclude compilation).  Pins numba to one thread: the target is one core.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+
+os.environ.setdefault("NUMBA_NUM_THREADS", "1")
+
+import numpy as np  # noqa: E402
+
+import swarmplan  # noqa: E402
+from swarmplan.problem import Problem  # noqa: E402
+
+
+def rate(problem: Problem, X: np.ndarray, seconds: float = 1.5) -> float:
+    problem.evaluate(X)  # compile / load cache
+    n, t0 = 0, time.perf_counter()
+    while time.perf_counter() - t0 < seconds:
+        problem.evaluate(X)
+        n += X.shape[0]
+    return n / (time.perf_counter() - t0)
+
+
+def main() -> None:
+    sc = swarmplan.load_scenario(None)
+    rng = np.random.default_rng(0)
+    converged = swarmplan.plan(sc, seed=1, time_check="discrete", penalty="paper", generations=300)
+    base = Problem(sc).encode(converged.paths)
+    print(f"{'time check':<12}{'population':<12}{'evaluations/s':>15}")
+    for tc in ("discrete", "continuous"):
+        pr = Problem(sc, time_check=tc, penalty="paper")
+        random_pop = rng.uniform(pr.lower, pr.upper, size=(200, pr.dim))
+        near = base + rng.normal(0.0, 30.0, size=(200, base.size))
+        print(f"{tc:<12}{'random':<12}{rate(pr, random_pop):>15,.0f}")
+        print(f"{tc:<12}{'converged':<12}{rate(pr, near):>15,.0f}")
+    print()
+    for tc, pen in (("discrete", "paper"), ("continuous", "feasibility")):
+        t0 = time.perf_counter()
+        p = swarmplan.plan(sc, seed=1, time_check=tc, penalty=pen)
+        wall = time.perf_counter() - t0
+        print(f"full paper configuration (NP=200, Gm=500, {tc}, {pen}): {p.solver['evaluations']} evaluations "
+              f"in {wall:.2f} s ({p.solver['evaluations'] / wall:,.0f}/s), feasible={p.feasible}, "
+              f"ATT={p.att_s:.1f} s")
+
+
+if __name__ == "__main__":
+    main()
