@@ -61,7 +61,7 @@ class SwarmAnimation:
         draw_fences(ax, data, labels=False)
         draw_paths(ax, data, colours, labels=False, alpha=0.35)
         setup_map_axes(ax, data)
-        self.links = LineCollection([], linewidths=1.0, zorder=6, gid="links")
+        self.links = LineCollection([], linewidths=0.8, alpha=0.8, zorder=6, gid="links")
         ax.add_collection(self.links)
         self.markers = []
         self.labels = []

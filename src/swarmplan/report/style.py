@@ -6,6 +6,7 @@ sequence, the distance curves, the GIF and the HTML viewer all agree.
 
 from __future__ import annotations
 
+from matplotlib.colors import to_rgb
 from matplotlib.ticker import FuncFormatter
 
 #: Human name of a platform class by domain (the paper says UAV and USV).
@@ -114,3 +115,9 @@ def category_color(category: tuple[str, str], categories: list[tuple[str, str]])
         return _CATEGORY_COLOR[category]
     others = [c for c in categories if c not in _CATEGORY_COLOR]
     return _OTHER_CATEGORY[others.index(category) % len(_OTHER_CATEGORY)] if category in others else "k"
+
+
+def css_rgba(colour: str, alpha: float) -> str:
+    """A matplotlib colour as a CSS ``rgba(...)`` string (for plotly fills)."""
+    r, g, b = (int(round(255 * v)) for v in to_rgb(colour))
+    return f"rgba({r},{g},{b},{alpha})"

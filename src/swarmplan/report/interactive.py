@@ -1,0 +1,222 @@
+"""Self-contained interactive HTML viewer of a plan (plotly, JavaScript embedded).
+
+Left: the map with fences and paths, and a time slider (and play button) that
+moves every platform and redraws the links.  Right: the minimum same-domain
+distances with their safety distances and the maximum linked distances with
+their ranges, each with a cursor at the slider's time.  Hovering a platform
+shows its speed, departure, arrival and constraint status.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import plotly.graph_objects as go
+from plotly.subplots import make_subplots
+
+from . import style
+from .animation import NEAR_LIMIT, frame_indices
+from .data import ReportData
+from .figures import plan_summary
+
+#: Slider positions; every one is a plotly frame with the platforms' positions.
+HTML_FRAMES = 120
+KM = 1000.0
+
+
+def fence_outline(fence: dict, n_circle: int = 72) -> np.ndarray | None:
+    """Closed outline of a fence, metres.
+
+    Returns
+    -------
+    array (n, 2), first point repeated at the end; None for an unknown shape.
+    """
+    if fence.get("type") == "circle":
+        a = np.linspace(0.0, 2.0 * np.pi, n_circle + 1)
+        c = np.asarray(fence["center"], dtype=float)
+        return c + float(fence["radius"]) * np.stack([np.cos(a), np.sin(a)], axis=-1)
+    if "points" in fence:
+        pts = np.asarray(fence["points"], dtype=float)
+        return np.vstack([pts, pts[:1]])
+    return None
+
+
+def _status_lines(constraints: dict) -> str:
+    return "<br>".join(f"&nbsp;&nbsp;{c}: {'ok' if ok else 'FAILED'}" for c, ok in constraints.items())
+
+
+def platform_hover(data: ReportData, n: int, k: int) -> str:
+    """Hover text of platform ``n`` at time index ``k`` (HTML)."""
+    p = data.platforms[n]
+    x, y = data.positions[n, k]
+    return (f"<b>{p.id}</b> ({style.domain_label(p.domain)}, {p.domain})<br>"
+            f"speed {p.speed_mps:.2f} m/s<br>departure {p.departure_s:.1f} s<br>"
+            f"arrival {p.arrival_s:.1f} s<br>path {p.length_m / KM:.2f} km<br>"
+            f"status: {p.status}<br>{_status_lines(p.constraints)}<br>"
+            f"t = {data.times[k]:.1f} s at ({x / KM:.2f}, {y / KM:.2f}) km")
+
+
+def _link_xy(data: ReportData, k: int, near_limit: float) -> tuple[list, list, list, list]:
+    """Link segments at time index ``k`` as plotly line data (None-separated), km.
+
+    Returns
+    -------
+    (x_ok, y_ok, x_near, y_near)
+    """
+    out = ([], [], [], [])
+    pos = data.positions[:, k] / KM
+    for i, j, near in data.link_state(k, near_limit):
+        xs, ys = out[2:] if near else out[:2]
+        xs.extend([pos[i, 0], pos[j, 0], None])
+        ys.extend([pos[i, 1], pos[j, 1], None])
+    return out
+
+
+def _add_map(fig: go.Figure, data: ReportData, colours: dict[str, str]) -> None:
+    """Fences and planned paths on the map subplot (row 1, col 1)."""
+    for dom in data.domains:
+        spec = data.scenario.get("domains", {}).get(dom) or {}
+        name = style.domain_label(dom)
+        fcol = style.fence_color(dom, data.domains)
+        dash = "dot" if style.keep_in_style(dom) == ":" else "dashdot"
+        fences = [("keep-in", spec.get("keep_in"))] + [("keep-out", f) for f in spec.get("keep_out", []) or []]
+        for k, (kind, fence) in enumerate(fences):
+            xy = None if fence is None else fence_outline(fence)
+            if xy is None:
+                continue
+            keep_in = kind == "keep-in"
+            fig.add_trace(go.Scatter(
+                x=xy[:, 0] / KM, y=xy[:, 1] / KM, mode="lines", name=f"{dom} {kind} ({name})",
+                legendgroup=f"{dom}-{kind}", showlegend=k <= 1,
+                line=dict(color="black" if keep_in else fcol, width=1.5, dash=dash if keep_in else "solid"),
+                fill=None if keep_in else "toself", fillcolor=None if keep_in else style.css_rgba(fcol, 0.12),
+                hoverinfo="name"), row=1, col=1)
+    for p in data.platforms:
+        symbol = {"^": "triangle-up", "o": "circle"}.get(style.waypoint_marker(p.domain), "square")
+        sizes = [9] + [7] * (len(p.path) - 2) + [9]
+        symbols = ["circle"] + [symbol + "-open"] * (len(p.path) - 2) + ["square"]
+        fig.add_trace(go.Scatter(
+            x=p.path[:, 0] / KM, y=p.path[:, 1] / KM, mode="lines+markers",
+            name=f"{p.id} ({style.domain_label(p.domain)})", legendgroup=p.id,
+            line=dict(color=colours[p.id], width=2, dash="solid" if style.path_style(p.domain) == "-" else "dash"),
+            marker=dict(size=sizes, symbol=symbols, color=colours[p.id], line=dict(color="black", width=1)),
+            hovertemplate=f"{p.id} path point (%{{x:.2f}}, %{{y:.2f}}) km<extra></extra>"), row=1, col=1)
+        if p.flown_path is not None:
+            fig.add_trace(go.Scatter(
+                x=p.flown_path[:, 0] / KM, y=p.flown_path[:, 1] / KM, mode="lines",
+                name=f"{p.id} flown", legendgroup=p.id, showlegend=False,
+                line=dict(color=colours[p.id], width=1), hoverinfo="skip"), row=1, col=1)
+
+
+def _add_distances(fig: go.Figure, data: ReportData) -> None:
+    """Fig. 8 and Fig. 9 curves with their limits (col 2, rows 1 and 2)."""
+    cats = data.categories()
+    for dom in data.domains:
+        res = data.min_distance(dom)
+        if res is None:
+            continue
+        curve, safe = res
+        name = style.domain_label(dom)
+        colour = style.category_color((dom, dom), cats)
+        fig.add_trace(go.Scatter(x=data.times, y=curve, mode="lines", name=f"min {name}-{name} distance",
+                                 line=dict(color=colour, width=2), legendgroup="dist",
+                                 hovertemplate="t=%{x:.0f} s: %{y:.0f} m<extra></extra>"), row=1, col=2)
+        for s in safe:
+            fig.add_trace(go.Scatter(x=[0, data.mission_time_s], y=[s, s], mode="lines",
+                                     name=f"{name} safety distance {s:.0f} m", legendgroup="dist",
+                                     line=dict(color=colour, width=1.2, dash="dash")), row=1, col=2)
+    for cat in cats:
+        res = data.max_distance(cat)
+        if res is None:
+            continue
+        curve, ranges = res
+        name = style.pair_category_label(cat)
+        colour = style.category_color(cat, cats)
+        fig.add_trace(go.Scatter(x=data.times, y=curve / KM, mode="lines", name=f"max {name} distance",
+                                 line=dict(color=colour, width=2), legendgroup="dist",
+                                 hovertemplate="t=%{x:.0f} s: %{y:.2f} km<extra></extra>"), row=2, col=2)
+        for r in ranges:
+            fig.add_trace(go.Scatter(x=[0, data.mission_time_s], y=[r / KM, r / KM], mode="lines",
+                                     name=f"{name} link range {r / KM:g} km", legendgroup="dist",
+                                     line=dict(color=colour, width=1.2, dash="dot")), row=2, col=2)
+
+
+def _dynamic(data: ReportData, colours: dict[str, str], k: int, near_limit: float) -> list[go.Scatter]:
+    """Traces that move with the slider, at time index ``k``: platforms, links, cursors."""
+    t = float(data.times[k])
+    traces = []
+    for n, p in enumerate(data.platforms):
+        x, y = data.positions[n, k] / KM
+        symbol = {"^": "triangle-up", "o": "circle"}.get(style.waypoint_marker(p.domain), "square")
+        traces.append(go.Scatter(
+            x=[x], y=[y], mode="markers+text", text=[p.id], textposition="top right",
+            name=f"{p.id} now", showlegend=False, hovertext=[platform_hover(data, n, k)],
+            hoverinfo="text", marker=dict(size=14, symbol=symbol, color=colours[p.id],
+                                          line=dict(color="black", width=1.5))))
+    xo, yo, xn, yn = _link_xy(data, k, near_limit)
+    traces.append(go.Scatter(x=xo, y=yo, mode="lines", name="link", hoverinfo="skip",
+                             line=dict(color=style.LINK_OK_COLOR, width=1)))
+    traces.append(go.Scatter(x=xn, y=yn, mode="lines", name=f"link > {near_limit:.0%} of range",
+                             hoverinfo="skip", line=dict(color=style.LINK_NEAR_COLOR, width=2)))
+    y_min = max([1.0] + [max(r[0].max(), *r[1]) for d in data.domains if (r := data.min_distance(d))])
+    y_max = max([1.0] + [max(r[0].max(), *r[1]) for c in data.categories() if (r := data.max_distance(c))])
+    for top, name in ((y_min * 1.05, "cursor-min"), (y_max * 1.05 / KM, "cursor-max")):
+        traces.append(go.Scatter(x=[t, t], y=[0, top], mode="lines", name=name, showlegend=False,
+                                 hoverinfo="skip", line=dict(color="#555", width=1)))
+    return traces
+
+
+def plan_html_figure(data: ReportData, *, frames: int = HTML_FRAMES,
+                     near_limit: float = NEAR_LIMIT) -> go.Figure:
+    """The interactive viewer as a plotly figure with animation frames and a time slider.
+
+    Parameters
+    ----------
+    data : ReportData
+    frames : int
+        Number of slider positions over the mission time.
+    near_limit : float
+        Fraction of a link's range above which the link is drawn red.
+    """
+    colours = style.platform_colors(data.ids, [p.domain for p in data.platforms])
+    fig = make_subplots(rows=2, cols=2, column_widths=[0.6, 0.4], horizontal_spacing=0.08,
+                        vertical_spacing=0.12, specs=[[{"rowspan": 2}, {}], [None, {}]],
+                        subplot_titles=("Map (Fig. 5)", "Minimum same-domain distance (Fig. 8)",
+                                        "Maximum linked distance (Fig. 9)"))
+    _add_map(fig, data, colours)
+    _add_distances(fig, data)
+    first = len(fig.data)
+    ks = frame_indices(data, frames)
+    rows_cols = [(1, 1)] * (len(data.platforms) + 2) + [(1, 2), (2, 2)]
+    for trace, (r, c) in zip(_dynamic(data, colours, int(ks[0]), near_limit), rows_cols):
+        fig.add_trace(trace, row=r, col=c)
+    moving = list(range(first, len(fig.data)))
+    fig.frames = [go.Frame(name=f"{data.times[k]:.1f}", traces=moving,
+                           data=_dynamic(data, colours, int(k), near_limit)) for k in ks]
+    step_args = dict(mode="immediate", frame=dict(duration=0, redraw=False), transition=dict(duration=0))
+    fig.update_layout(
+        title=f"swarmplan: {plan_summary(data)}", height=820, template="plotly_white",
+        legend=dict(font=dict(size=10), groupclick="toggleitem"),
+        sliders=[dict(active=0, currentvalue=dict(prefix="t = ", suffix=" s"), pad=dict(t=40),
+                      x=0.1, len=0.9, y=0.0, yanchor="top",
+                      steps=[dict(label=f.name, method="animate", args=[[f.name], step_args])
+                             for f in fig.frames])],
+        updatemenus=[dict(type="buttons", direction="left", x=0.0, y=0.0, xanchor="left", yanchor="top",
+                          pad=dict(t=75, r=10), showactive=False,
+                          buttons=[dict(label="Play", method="animate",
+                                        args=[None, dict(frame=dict(duration=80, redraw=False),
+                                                         fromcurrent=True, transition=dict(duration=0))]),
+                                   dict(label="Pause", method="animate",
+                                        args=[[None], dict(mode="immediate", frame=dict(duration=0))])])])
+    fig.update_xaxes(title_text="x east (km)", row=1, col=1)
+    fig.update_yaxes(title_text="y north (km)", scaleanchor="x", scaleratio=1, row=1, col=1)
+    fig.update_xaxes(title_text="time (s)", row=1, col=2)
+    fig.update_xaxes(title_text="time (s)", row=2, col=2)
+    fig.update_yaxes(title_text="distance (m)", rangemode="tozero", row=1, col=2)
+    fig.update_yaxes(title_text="distance (km)", rangemode="tozero", row=2, col=2)
+    return fig
+
+
+def plan_html(data: ReportData, **kw) -> str:
+    """The viewer as one self-contained HTML page (plotly.js embedded, works offline)."""
+    return plan_html_figure(data, **kw).to_html(include_plotlyjs=True, full_html=True,
+                                                 auto_play=False, config={"displaylogo": False})
