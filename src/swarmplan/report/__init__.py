@@ -41,6 +41,9 @@ def _atomic(target: Path, write: Callable[[Path], None]) -> Path:
     """
     fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.stem}-", suffix=target.suffix)
     os.close(fd)
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; give the usual file mode
     try:
         write(Path(tmp))
         os.replace(tmp, target)

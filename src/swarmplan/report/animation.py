@@ -73,7 +73,8 @@ class SwarmAnimation:
             self.labels.append(ax.text(0, 0, p.id, fontsize=8, fontweight="bold", color=colours[p.id],
                                        path_effects=HALO, zorder=8))
         self.clock = ax.text(0.02, 0.98, "", transform=ax.transAxes, ha="left", va="top",
-                             fontsize=10, path_effects=HALO, zorder=9)
+                             fontsize=10, zorder=9,
+                             bbox=dict(facecolor="white", edgecolor="none", alpha=0.85, pad=2))
         ax.legend(handles=[Line2D([], [], color=style.LINK_OK_COLOR, label="link"),
                            Line2D([], [], color=style.LINK_NEAR_COLOR,
                                   label=f"link > {near_limit:.0%} of range")],
