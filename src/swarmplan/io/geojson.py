@@ -1,0 +1,121 @@
+"""GeoJSON (RFC 7946) export of a plan's paths and its scenario's fences.
+
+RFC 7946 fixes the CRS to WGS84 lon/lat and removed the ``crs`` member, so a
+local-plane-only scenario cannot be written as is: :func:`export_geojson` refuses
+it with a ScenarioError unless the caller names the CRS the local metres are in
+(``crs="EPSG:2193"`` say), in which case positions are transformed from it.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import shapely
+from shapely.geometry import Point, Polygon
+
+from swarmplan.io._common import atomic_write_text, basic_scenario, domain_fences, geo_block, path_lonlat
+from swarmplan.io.geo import parse_crs, to_geographic
+
+#: Decimal places of a position: 1e-7 degree is about 1 cm.
+COORD_DECIMALS = 7
+#: Vertices of a circle fence written as a polygon.
+CIRCLE_VERTICES = 64
+
+
+def _positions(lonlat) -> list[list[float]]:
+    return np.round(np.asarray(lonlat, dtype=float), COORD_DECIMALS).tolist()
+
+
+def fence_ring_local(fence: dict) -> np.ndarray:
+    """A fence's boundary on the local plane, shape (n, 2), not closed.
+
+    Circles become regular polygons of CIRCLE_VERTICES vertices.
+    """
+    if fence["type"] == "circle":
+        circle = Point(fence["center"]).buffer(float(fence["radius"]), quad_segs=CIRCLE_VERTICES // 4)
+        return np.asarray(circle.exterior.coords)[:-1]
+    return np.asarray(fence["points"], dtype=float)
+
+
+def _polygon_geometry(ring_lonlat: np.ndarray) -> dict:
+    """GeoJSON Polygon, exterior ring closed and counter-clockwise (right-hand rule)."""
+    ring = shapely.orient_polygons(Polygon(ring_lonlat)).exterior
+    return {"type": "Polygon", "coordinates": [_positions(ring.coords)]}
+
+
+def _fence_features(scenario: dict, geo: dict) -> list[dict]:
+    features = []
+    for domain in sorted(scenario.get("domains") or {}):
+        keep_in, keep_out = domain_fences(scenario, domain)
+        fences = ([("keep_in", 0, keep_in)] if keep_in else []) + [("keep_out", j, f) for j, f in enumerate(keep_out)]
+        for kind, index, fence in fences:
+            props = {"kind": kind, "domain": domain, "index": index, "shape": fence["type"]}
+            if fence["type"] == "circle":
+                props["radius_m"] = float(fence["radius"])
+                props["center"] = _positions(to_geographic([fence["center"]], geo))[0]
+            geometry = _polygon_geometry(to_geographic(fence_ring_local(fence), geo))
+            features.append({"type": "Feature", "geometry": geometry, "properties": props})
+    return features
+
+
+def _path_features(plan: dict, geo: dict) -> list[dict]:
+    features = []
+    for p in plan.get("platforms", []):
+        props = {"kind": "path"}
+        for key in ("id", "domain", "departure_s", "arrival_s", "travel_time_s", "length_m", "speed_mps"):
+            if p.get(key) is not None:
+                props[key] = p[key]
+        geometry = {"type": "LineString", "coordinates": _positions(path_lonlat(p, geo))}
+        features.append({"type": "Feature", "geometry": geometry, "properties": props})
+    return features
+
+
+def geojson_dict(scenario: dict, plan: dict, *, base_dir=None, crs: str | None = None) -> dict:
+    """The FeatureCollection written by :func:`export_geojson`."""
+    scenario = basic_scenario(scenario, base_dir)
+    if crs is not None:
+        parse_crs(crs, "crs")
+        # Local metres that are already in a known CRS: transform from it directly.
+        geo = {"crs": crs, "local_crs": crs}
+        plan = {**plan, "platforms": [{k: v for k, v in p.items() if k != "path_lonlat"} for p in plan.get("platforms", [])]}
+    else:
+        geo = geo_block(plan, scenario, "GeoJSON (RFC 7946, WGS84 only)")
+    return {"type": "FeatureCollection", "features": _path_features(plan, geo) + _fence_features(scenario, geo)}
+
+
+def export_geojson(scenario: dict, plan: dict, path, *, base_dir=None, crs: str | None = None) -> Path:
+    """Write paths and fences as an RFC 7946 FeatureCollection.
+
+    Parameters
+    ----------
+    scenario : dict
+        Scenario (basic form with ``geo``, or raw with ``crs``: it is resolved).
+    plan : dict
+        A plan (docs/plan-schema.md); ``path_lonlat`` is used if present.
+    path : str or Path
+        Output file; written atomically.
+    base_dir : Path, optional
+        Where a raw scenario's chart files are (default: current directory).
+    crs : str, optional
+        For a scenario without ``geo``: the CRS its local metres are in. Without
+        it such a scenario is refused (RFC 7946 allows WGS84 only).
+
+    Returns
+    -------
+    Path
+        ``path``. Features: one LineString per platform path (properties
+        ``kind="path"``, ``id``, ``domain``, ``departure_s``, ``arrival_s``,
+        ``travel_time_s``, ``length_m``, ``speed_mps``), then one Polygon per
+        fence (``kind`` keep_in/keep_out, ``domain``, ``index``, ``shape``; circles
+        as 64-gons with ``radius_m`` and ``center``). Rings are closed, exterior
+        counter-clockwise; positions [lon, lat] rounded to 1e-7 degree.
+
+    Raises
+    ------
+    ScenarioError
+        No ``geo`` and no ``crs``; bad ``crs``.
+    """
+    data = geojson_dict(scenario, plan, base_dir=base_dir, crs=crs)
+    return atomic_write_text(path, json.dumps(data) + "\n")
