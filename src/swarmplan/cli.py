@@ -51,6 +51,8 @@ def plan_cmd(
                                    help="continuous (exact) or discrete (the paper's samples every time step)."),
     penalty: str = typer.Option("feasibility", "--penalty",
                                 help="feasibility (graded violations) or paper (eq. 18 penalty)."),
+    flyable: bool = typer.Option(False, "--flyable",
+                                 help="Check the flown paths (legs joined by turn arcs), not the corners."),
     report: Optional[Path] = typer.Option(None, "--report", help="Also write the figures to this folder."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar."),
 ) -> None:
@@ -69,7 +71,8 @@ def plan_cmd(
         gens = sc.solver.generations if generations is None else generations
         with _progress(quiet, gens) as update:
             result = plan(sc, seed=seed, algorithm=algorithm, population=population, generations=generations,
-                          time_check=time_check, penalty=penalty, progress=update)
+                          time_check=time_check, penalty=penalty,
+                          constraint_mode="flyable" if flyable else "polyline", progress=update)
     except ScenarioError as exc:
         _fail(str(exc))
     except KeyboardInterrupt:
@@ -90,14 +93,17 @@ def check_cmd(
     scenario: Path = typer.Argument(..., help="Scenario file."),
     plan_file: Path = typer.Argument(..., metavar="PLAN", help="Plan file to check."),
     time_check: Optional[str] = typer.Option(None, "--time-check", help="Override the plan's time check."),
+    flyable: Optional[bool] = typer.Option(None, "--flyable/--polyline",
+                                           help="Override the plan's constraint mode."),
 ) -> None:
     """Re-evaluate a plan file against a scenario: every constraint for every platform."""
     from .planner import check
 
     if time_check is not None:
         _choice("--time-check", time_check, TIME_CHECKS)
+    mode = None if flyable is None else ("flyable" if flyable else "polyline")
     try:
-        result = check(scenario, plan_file, time_check=time_check)
+        result = check(scenario, plan_file, time_check=time_check, constraint_mode=mode)
     except ScenarioError as exc:
         _fail(str(exc))
     _summary(result)

@@ -69,6 +69,9 @@ class Tables(NamedTuple):
     pair_j: np.ndarray  # (P,)
     dt: float  # seconds, the discrete check's time step
     buf_len: int  # scratch size for segment crossings
+    flyable: int  # 1: check the flown paths (legs joined by turn arcs), 0: the polylines
+    arc_tol: float  # metres, largest gap between a turn arc and its chords
+    arc_pts: int  # most points one turn adds to a flown path
 
 
 class Raw(NamedTuple):
@@ -133,29 +136,42 @@ def _measure(X, tb, time_check, length, geofence, geo_fence, geo_seg, turning, r
     cum = np.empty(n_pts)
     dep = np.empty(n)
     buf = np.empty(tb.buf_len)
+    n_fly = n_pts + (n_pts - 2 * n) * tb.arc_pts
+    fpts = np.empty((n_fly, 2))
+    fcum = np.empty(n_fly)
+    foff = np.empty(n + 1, dtype=np.int64)
+    fit = np.empty(n)
     for b in range(X.shape[0]):
         _build_paths(X[b], tb, pts, cum)
         for p in range(n):
-            o = tb.pt_off[p]
-            m = tb.pt_off[p + 1] - o
-            length[b, p] = cum[o + m - 1]
-            g, f, s = _geofence(pts, o, m, tb, tb.dom[p], buf)
+            t, r, w = _turning(pts, tb.pt_off[p], tb.pt_off[p + 1] - tb.pt_off[p], tb.turn_r[p])
+            rho_min[b, p] = r
+            rho_wp[b, p] = w
+            turning[b, p] = t
+        if tb.flyable:
+            # The flown path is what is checked; the turn constraint becomes "the arcs fit".
+            _build_flown(pts, tb, fpts, fcum, foff, fit)
+            turning[b] = fit
+            gp, gc, goff = fpts, fcum, foff
+        else:
+            gp, gc, goff = pts, cum, tb.pt_off
+        for p in range(n):
+            o = goff[p]
+            m = goff[p + 1] - o
+            length[b, p] = gc[o + m - 1]
+            g, f, s = _geofence(gp, o, m, tb, tb.dom[p], buf)
             geofence[b, p] = g
             geo_fence[b, p] = f
             geo_seg[b, p] = s
-            t, r, w = _turning(pts, o, m, tb.turn_r[p])
-            turning[b, p] = t
-            rho_min[b, p] = r
-            rho_wp[b, p] = w
         t_end = 0.0
         for p in range(n):
             t_end = max(t_end, length[b, p] / tb.speed[p])
         for p in range(n):
             dep[p] = t_end - length[b, p] / tb.speed[p]  # eq. 14
         if time_check == CONTINUOUS:
-            _pairs_continuous(pts, cum, dep, t_end, tb, dmin[b], tmin[b], dmax[b], tmax[b])
+            _pairs_continuous(gp, gc, goff, dep, t_end, tb, dmin[b], tmin[b], dmax[b], tmax[b])
         else:
-            _pairs_discrete(pts, cum, dep, t_end, tb, dmin[b], tmin[b], dmax[b], tmax[b])
+            _pairs_discrete(gp, gc, goff, dep, t_end, tb, dmin[b], tmin[b], dmax[b], tmax[b])
 
 
 @njit(cache=True)
@@ -277,14 +293,13 @@ def _arc(t, dep, v, total):
 
 
 @njit(cache=True)
-def _pairs_continuous(pts, cum, dep, t_end, tb, dmin, tmin, dmax, tmax):
-    n = tb.speed.shape[0]
-    times = np.empty(2 * (np.max(tb.pt_off[1:] - tb.pt_off[:-1])) + 2)
+def _pairs_continuous(pts, cum, off, dep, t_end, tb, dmin, tmin, dmax, tmax):
+    times = np.empty(2 * (np.max(off[1:] - off[:-1])) + 2)
     for q in range(tb.pair_i.shape[0]):
         i = tb.pair_i[q]
         j = tb.pair_j[q]
-        oi, mi = tb.pt_off[i], tb.pt_off[i + 1] - tb.pt_off[i]
-        oj, mj = tb.pt_off[j], tb.pt_off[j + 1] - tb.pt_off[j]
+        oi, mi = off[i], off[i + 1] - off[i]
+        oj, mj = off[j], off[j + 1] - off[j]
         li, lj = cum[oi + mi - 1], cum[oj + mj - 1]
         vi, vj = tb.speed[i], tb.speed[j]
         # Merge both platforms' breakpoint times (each already sorted) into one list.
@@ -346,12 +361,12 @@ def _pairs_continuous(pts, cum, dep, t_end, tb, dmin, tmin, dmax, tmax):
 
 
 @njit(cache=True)
-def _pairs_discrete(pts, cum, dep, t_end, tb, dmin, tmin, dmax, tmax):
+def _pairs_discrete(pts, cum, off, dep, t_end, tb, dmin, tmin, dmax, tmax):
     n = tb.speed.shape[0]
     n_t = int(math.ceil(t_end / tb.dt)) + 1
     pos = np.empty((n, n_t, 2))
     for p in range(n):
-        o, m = tb.pt_off[p], tb.pt_off[p + 1] - tb.pt_off[p]
+        o, m = off[p], off[p + 1] - off[p]
         total = cum[o + m - 1]
         k = 0
         for s in range(n_t):
@@ -378,3 +393,138 @@ def _pairs_discrete(pts, cum, dep, t_end, tb, dmin, tmin, dmax, tmax):
         tmin[q] = min(smin * tb.dt, t_end)
         dmax[q] = math.sqrt(best_max)
         tmax[q] = min(smax * tb.dt, t_end)
+
+
+# -- flyable turns -----------------------------------------------------------------
+
+
+@njit(cache=True)
+def arc_step(radius, tol):
+    """Largest angle (radians) one chord may span so it stays within ``tol`` of the arc."""
+    if tol >= radius:
+        return 0.5 * math.pi
+    return 2.0 * math.acos(1.0 - tol / radius)
+
+
+@njit(cache=True)
+def _build_flown(pts, tb, fpts, fcum, foff, fit):
+    """Flown paths: straight legs joined by arcs of radius R_t tangent to both legs.
+
+    At a waypoint with interior angle alpha, the arc starts and ends at
+    ``d = R_t / tan(alpha/2)`` from the corner along each leg and turns the heading by
+    ``pi - alpha``.  Arcs are sampled so no chord strays more than ``tb.arc_tol`` from
+    the arc, and ``fcum`` holds the *arc* length at each sample, so positions in time
+    are exact at the samples and within ``arc_tol`` in between.
+
+    ``fit[p]`` receives how far the arcs fail to fit on their legs, metres: a leg must
+    hold the tangent lengths of both its turns, ``d_k + d_{k+1} <= |p_k p_{k+1}|``.
+    When they do not fit, the tangent lengths are scaled down so a path still exists.
+    """
+    n = tb.speed.shape[0]
+    w = 0
+    dbuf = np.zeros(np.max(tb.n_wp) + 2)
+    for p in range(n):
+        o = tb.pt_off[p]
+        m = tb.pt_off[p + 1] - o
+        r = tb.turn_r[p]
+        # tangent lengths d[k] for interior points
+        for k in range(m):
+            dbuf[k] = 0.0
+        for k in range(1, m - 1):
+            ux = pts[o + k - 1, 0] - pts[o + k, 0]
+            uy = pts[o + k - 1, 1] - pts[o + k, 1]
+            vx = pts[o + k + 1, 0] - pts[o + k, 0]
+            vy = pts[o + k + 1, 1] - pts[o + k, 1]
+            lu = math.hypot(ux, uy)
+            lv = math.hypot(vx, vy)
+            if lu == 0.0 or lv == 0.0:
+                continue
+            cross = abs(ux * vy - uy * vx) / (lu * lv)
+            dot = (ux * vx + uy * vy) / (lu * lv)
+            if cross < 1e-12:
+                dbuf[k] = 0.0 if dot < 0.0 else np.inf  # straight on, or a full reversal
+            else:
+                dbuf[k] = r * (1.0 + dot) / cross
+        misfit = 0.0
+        for k in range(m - 1):
+            leg = math.hypot(pts[o + k + 1, 0] - pts[o + k, 0], pts[o + k + 1, 1] - pts[o + k, 1])
+            need = dbuf[k] + dbuf[k + 1]
+            if need > leg:
+                misfit += min(need - leg, 1e7)  # a reversal counts as a large, finite misfit
+        fit[p] = misfit
+        foff[p] = w
+        fpts[w, 0] = pts[o, 0]
+        fpts[w, 1] = pts[o, 1]
+        fcum[w] = 0.0
+        w += 1
+        for k in range(1, m - 1):
+            d = dbuf[k]
+            if d == 0.0 or not np.isfinite(d):
+                w = _append(fpts, fcum, w, pts[o + k, 0], pts[o + k, 1])
+                continue
+            lin = math.hypot(pts[o + k - 1, 0] - pts[o + k, 0], pts[o + k - 1, 1] - pts[o + k, 1])
+            lout = math.hypot(pts[o + k + 1, 0] - pts[o + k, 0], pts[o + k + 1, 1] - pts[o + k, 1])
+            # Shrink tangent lengths that do not fit (the misfit is already counted).
+            d = min(d, lin * d / (dbuf[k - 1] + d), lout * d / (dbuf[k + 1] + d))
+            rk = r * d / dbuf[k]
+            ux = (pts[o + k - 1, 0] - pts[o + k, 0]) / lin
+            uy = (pts[o + k - 1, 1] - pts[o + k, 1]) / lin
+            vx = (pts[o + k + 1, 0] - pts[o + k, 0]) / lout
+            vy = (pts[o + k + 1, 1] - pts[o + k, 1]) / lout
+            tix = pts[o + k, 0] + d * ux
+            tiy = pts[o + k, 1] + d * uy
+            w = _append(fpts, fcum, w, tix, tiy)
+            # heading in h = -u; turn left if h x v > 0; centre on that side of the leg
+            side = 1.0 if (-ux) * vy - (-uy) * vx > 0.0 else -1.0
+            cx = tix + side * rk * uy  # left normal of h=(-ux,-uy) is (uy, -ux)
+            cy = tiy - side * rk * ux
+            theta = math.pi - math.acos(max(-1.0, min(1.0, ux * vx + uy * vy)))
+            n_ch = max(1, int(math.ceil(theta / arc_step(rk, tb.arc_tol))))
+            n_ch = min(n_ch, tb.arc_pts - 1)
+            phi0 = math.atan2(tiy - cy, tix - cx)
+            step = side * theta / n_ch  # left turns run counter-clockwise around the centre
+            for c in range(1, n_ch + 1):
+                phi = phi0 + c * step
+                fpts[w, 0] = cx + rk * math.cos(phi)
+                fpts[w, 1] = cy + rk * math.sin(phi)
+                fcum[w] = fcum[w - 1] + rk * abs(step)
+                w += 1
+        w = _append(fpts, fcum, w, pts[o + m - 1, 0], pts[o + m - 1, 1])
+    foff[n] = w
+
+
+@njit(cache=True, inline="always")
+def _append(fpts, fcum, w, x, y):
+    """Append a straight-line point to the flown path, skipping exact repeats."""
+    dist = math.hypot(x - fpts[w - 1, 0], y - fpts[w - 1, 1])
+    if dist == 0.0:
+        return w
+    fpts[w, 0] = x
+    fpts[w, 1] = y
+    fcum[w] = fcum[w - 1] + dist
+    return w + 1
+
+
+def flown_paths(tables: Tables, x: np.ndarray) -> tuple[list[np.ndarray], np.ndarray, np.ndarray]:
+    """Flown paths of one candidate.
+
+    Returns
+    -------
+    paths : list of arrays (k_i, 2), metres, densely sampled along the turn arcs
+    lengths : array (n,), flown lengths (arcs counted at their true length), metres
+    misfit : array (n,), metres by which turn arcs fail to fit on their legs
+    """
+    n = tables.speed.shape[0]
+    n_pts = tables.pt_off[n]
+    pts = np.empty((n_pts, 2))
+    cum = np.empty(n_pts)
+    _build_paths(np.ascontiguousarray(x, dtype=np.float64), tables, pts, cum)
+    n_fly = n_pts + (n_pts - 2 * n) * tables.arc_pts
+    fpts = np.empty((n_fly, 2))
+    fcum = np.empty(n_fly)
+    foff = np.empty(n + 1, dtype=np.int64)
+    fit = np.empty(n)
+    _build_flown(pts, tables, fpts, fcum, foff, fit)
+    paths = [fpts[foff[p]:foff[p + 1]].copy() for p in range(n)]
+    lengths = np.array([fcum[foff[p + 1] - 1] for p in range(n)])
+    return paths, lengths, fit

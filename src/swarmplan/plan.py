@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from .constraints import KEEP_IN, NO_FENCE
+from .constraints import KEEP_IN, flown_paths
 from .errors import ScenarioError
 from .files import write_text_atomic
 from .problem import CONSTRAINTS, Evaluation, Problem
@@ -149,6 +149,7 @@ def build_plan(problem: Problem, x: np.ndarray, solver: dict | None = None, hist
     ev: Evaluation = problem.evaluate(np.asarray(x, dtype=float)[None, :])
     raw = ev.raw
     paths = problem.decode(x)
+    flown, flown_len, misfit = flown_paths(problem.tables, x)
     travel = ev.travel_time[0]
     t_end = float(travel.max())
     platforms = []
@@ -159,12 +160,18 @@ def build_plan(problem: Problem, x: np.ndarray, solver: dict | None = None, hist
             "domain": p.domain,
             "speed_mps": p.speed_mps,
             "path": path.tolist(),
+            # What is checked and scheduled: the polyline, or the flown path in flyable mode.
             "length_m": float(raw.length[0, k]),
             "travel_time_s": float(travel[k]),
             "departure_s": t_end - float(travel[k]),
             "arrival_s": t_end,
             "constraints": {c: bool(v[n] <= 0.0) for n, c in enumerate(CONSTRAINTS)},
             "violations": {c: float(v[n]) for n, c in enumerate(CONSTRAINTS)},
+            "polyline_length_m": float(np.hypot(*np.diff(path, axis=0).T).sum()),
+            "flown_length_m": float(flown_len[k]),
+            "flown_time_s": float(flown_len[k]) / p.speed_mps,
+            "turns_fit": bool(misfit[k] <= 0.0),
+            "flown_path": flown[k].tolist(),
         })
     pairs = []
     for q, (i, j) in enumerate(problem.pairs):
@@ -186,7 +193,7 @@ def build_plan(problem: Problem, x: np.ndarray, solver: dict | None = None, hist
         violation_total=float(ev.violation[0, :, :2].sum() + ev.pair_collision[0].sum() + ev.pair_link[0].sum()),
         time_check=problem.time_check,
         penalty=problem.penalty,
-        constraint_mode="polyline",
+        constraint_mode=problem.constraint_mode,
         mission_time_s=t_end,
         platforms=platforms,
         pairs=pairs,
@@ -216,7 +223,13 @@ def _failures(problem: Problem, ev: Evaluation, paths: list[np.ndarray]) -> list
                 "message": (f"{p.id}: {raw.geofence[0, k]:.1f} m of path violate fences; worst: segment "
                             f"{_point_name(seg, m)} -> {_point_name(seg + 1, m)} {where} {name}"),
             })
-        if raw.turning[0, k] > 0.0:
+        if raw.turning[0, k] > 0.0 and problem.flyable:
+            out.append({
+                "constraint": "turning", "platforms": [p.id], "misfit_m": float(raw.turning[0, k]),
+                "message": (f"{p.id}: turn arcs of radius {p.min_turn_radius_m:g} m do not fit on the legs "
+                            f"(short by {raw.turning[0, k]:.1f} m in total)"),
+            })
+        elif raw.turning[0, k] > 0.0:
             wp = int(raw.rho_wp[0, k])
             out.append({
                 "constraint": "turning", "platforms": [p.id], "waypoint": wp,

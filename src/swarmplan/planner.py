@@ -22,7 +22,7 @@ def plan(scenario: Scenario | dict | str | None = None, *, seed: int | None = 0,
          rng: np.random.Generator | None = None, algorithm: str | None = None,
          population: int | None = None, generations: int | None = None,
          F0: float | None = None, CR: float | None = None, penalty_M: float | None = None,
-         time_check: str = "continuous", penalty: str = "feasibility",
+         time_check: str = "continuous", penalty: str = "feasibility", constraint_mode: str = "polyline",
          progress: Callable[[dict], None] | None = None) -> Plan:
     """Plan routes and departures for every platform of a scenario.
 
@@ -35,6 +35,8 @@ def plan(scenario: Scenario | dict | str | None = None, *, seed: int | None = 0,
         ``solver`` block
     time_check : "continuous" (exact) or "discrete" (the seed's samples every dT)
     penalty : "feasibility" (graded violations, feasibility rules) or "paper" (eq. 18)
+    constraint_mode : "polyline" (the paper: corners) or "flyable" (the flown turn arcs
+        are what the constraints check)
     progress : called after each generation with a dict (generation, generations,
         best_fitness, best_att, feasible_fraction, nfev)
 
@@ -49,7 +51,8 @@ def plan(scenario: Scenario | dict | str | None = None, *, seed: int | None = 0,
     name = algorithm or cfg.algorithm
     gens = cfg.generations if generations is None else generations
     pop = cfg.population if population is None else population
-    problem = Problem(sc, time_check=time_check, penalty=penalty, penalty_M=penalty_M)
+    problem = Problem(sc, time_check=time_check, penalty=penalty, penalty_M=penalty_M,
+                      constraint_mode=constraint_mode)
     try:
         solver = make_solver(name, population=pop, generations=gens, F0=F0 if F0 is not None else cfg.F0,
                              CR=CR if CR is not None else cfg.CR)
@@ -88,7 +91,7 @@ def plan(scenario: Scenario | dict | str | None = None, *, seed: int | None = 0,
 
 
 def check(scenario: Scenario | dict | str | None, plan: Plan | dict | str, *,
-          time_check: str | None = None, penalty: str | None = None) -> Plan:
+          time_check: str | None = None, penalty: str | None = None, constraint_mode: str | None = None) -> Plan:
     """Re-evaluate any plan against a scenario.
 
     The plan's paths must match the scenario's platforms (same ids, starts, finishes
@@ -103,7 +106,8 @@ def check(scenario: Scenario | dict | str | None, plan: Plan | dict | str, *,
         plan = Plan.from_dict(plan)
     elif not isinstance(plan, Plan):
         plan = Plan.read(plan)
-    problem = Problem(sc, time_check=time_check or plan.time_check, penalty=penalty or plan.penalty)
+    problem = Problem(sc, time_check=time_check or plan.time_check, penalty=penalty or plan.penalty,
+                      constraint_mode=constraint_mode or plan.constraint_mode)
     by_id = {p["id"]: np.asarray(p["path"], dtype=float) for p in plan.platforms}
     paths = []
     for k, p in enumerate(sc.platforms):

@@ -20,13 +20,17 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .constraints import CONTINUOUS, DISCRETE, Raw, Tables, measure
+import shapely
+
+from .constraints import CONTINUOUS, DISCRETE, Raw, Tables, arc_step, measure
 from .geometry import polygon_arrays
 from .scenario import Circle, Scenario
 
 CONSTRAINTS = ("geofence", "turning", "collision", "communication")
 TIME_CHECKS = {"continuous": CONTINUOUS, "discrete": DISCRETE}
 PENALTIES = ("feasibility", "paper")
+CONSTRAINT_MODES = ("polyline", "flyable")
+ARC_TOL_M = 0.5  # metres: how far a sampled turn arc may stray from the true arc
 
 
 @dataclass(frozen=True)
@@ -69,20 +73,32 @@ class Problem:
     """
 
     def __init__(self, scenario: Scenario, time_check: str = "continuous", penalty: str = "feasibility",
-                 penalty_M: float | None = None):
+                 penalty_M: float | None = None, constraint_mode: str = "polyline", arc_tol: float = ARC_TOL_M):
         if time_check not in TIME_CHECKS:
             raise ValueError(f"time_check must be one of {sorted(TIME_CHECKS)}")
         if penalty not in PENALTIES:
             raise ValueError(f"penalty must be one of {PENALTIES}")
+        if constraint_mode not in CONSTRAINT_MODES:
+            raise ValueError(f"constraint_mode must be one of {CONSTRAINT_MODES}")
         self.scenario = scenario
         self.time_check = time_check
         self.penalty = penalty
+        self.constraint_mode = constraint_mode
+        self.flyable = constraint_mode == "flyable"
+        self.arc_tol = float(arc_tol)
         self.M = float(scenario.solver.penalty_M if penalty_M is None else penalty_M)
-        self.tables = build_tables(scenario)
+        # Flown arcs are checked through chords that stray up to arc_tol from them, so in
+        # flyable mode every limit is tightened by that much: what passes is safe.
+        margin = self.arc_tol if self.flyable else 0.0
+        self.tables = build_tables(scenario, flyable=self.flyable, arc_tol=self.arc_tol, margin=margin)
+        # Polyline tables, for the flown-path report in polyline mode.
+        self.polyline_tables = self.tables if not self.flyable else build_tables(scenario, arc_tol=self.arc_tol)
         self.pairs = scenario.pairs()
         n_pairs = len(self.pairs)
         self.safe = np.array([scenario.safe_distance(i, j) or np.nan for i, j in self.pairs], dtype=float)
         self.range = np.array([_inf_if_none(scenario.link_range(i, j)) for i, j in self.pairs], dtype=float)
+        self.safe_checked = self.safe + 2.0 * margin
+        self.range_checked = self.range - 2.0 * margin
         n = len(scenario.platforms)
         # incidence (P, n): which platforms each pair touches, to spread pair violations
         self._incidence = np.zeros((n_pairs, n))
@@ -133,8 +149,8 @@ class Problem:
         travel = raw.length / self.tables.speed
         att = travel.mean(axis=1)
         with np.errstate(invalid="ignore"):
-            pair_col = np.where(np.isnan(self.safe), 0.0, np.maximum(0.0, self.safe - raw.dmin))
-            pair_link = np.where(np.isinf(self.range), 0.0, np.maximum(0.0, raw.dmax - self.range))
+            pair_col = np.where(np.isnan(self.safe), 0.0, np.maximum(0.0, self.safe_checked - raw.dmin))
+            pair_link = np.where(np.isinf(self.range), 0.0, np.maximum(0.0, raw.dmax - self.range_checked))
         viol = np.stack(
             [raw.geofence, raw.turning, pair_col @ self._incidence, pair_link @ self._incidence], axis=-1
         )
@@ -154,8 +170,16 @@ def _inf_if_none(v):
     return np.inf if v is None else float(v)
 
 
-def build_tables(scenario: Scenario) -> Tables:
-    """Flatten a scenario into the arrays the compiled kernels read."""
+def build_tables(scenario: Scenario, flyable: bool = False, arc_tol: float = ARC_TOL_M,
+                 margin: float = 0.0) -> Tables:
+    """Flatten a scenario into the arrays the compiled kernels read.
+
+    Parameters
+    ----------
+    flyable : check flown paths (turn arcs) instead of polylines
+    arc_tol : metres, chord tolerance of sampled arcs
+    margin : metres by which keep-outs grow and keep-ins shrink (conservative checks)
+    """
     names = list(scenario.domains)
     plats = scenario.platforms
     n_wp = np.array([p.waypoints for p in plats], dtype=np.int64)
@@ -170,17 +194,17 @@ def build_tables(scenario: Scenario) -> Tables:
         if isinstance(dom.keep_in, Circle):
             kin_kind.append(1)
             kin_polys.append(np.zeros((0, 2)))
-            kin_circ.append([*dom.keep_in.center, dom.keep_in.radius])
+            kin_circ.append([*dom.keep_in.center, dom.keep_in.radius - margin])
         else:
             kin_kind.append(0)
-            kin_polys.append(np.asarray(dom.keep_in.points, dtype=float))
+            kin_polys.append(_offset(dom.keep_in.points, -margin))
             kin_circ.append([0.0, 0.0, 0.0])
         for k, fence in enumerate(dom.keep_out):
             if isinstance(fence, Circle):
-                kc.append([*fence.center, fence.radius])
+                kc.append([*fence.center, fence.radius + margin])
                 kc_index.append(k)
             else:
-                ko_polys.append(np.asarray(fence.points, dtype=float))
+                ko_polys.append(_offset(fence.points, margin))
                 ko_index.append(k)
         ko_dom_off.append(len(ko_polys))
         kc_dom_off.append(len(kc))
@@ -215,4 +239,27 @@ def build_tables(scenario: Scenario) -> Tables:
         pair_j=np.array([j for _, j in pairs], dtype=np.int64),
         dt=float(scenario.time_step_s),
         buf_len=int(max(sizes) + 2),
+        flyable=int(flyable),
+        arc_tol=float(arc_tol),
+        arc_pts=int(np.ceil(np.pi / arc_step(min(p.min_turn_radius_m for p in plats), arc_tol))) + 3,
     )
+
+
+def _offset(points, distance: float) -> np.ndarray:
+    """Polygon vertices grown (``distance > 0``) or shrunk by ``distance`` metres.
+
+    Growing uses mitred corners, which contain the exact (round) offset; shrinking uses
+    round corners with a 1 % extra, because their chords cut slightly inside the exact
+    arcs.  Either way the result is conservative.
+    """
+    pts = np.asarray(points, dtype=float)
+    if distance == 0.0:
+        return pts
+    poly = shapely.Polygon(pts)
+    if distance > 0:
+        out = poly.buffer(distance, join_style="mitre", mitre_limit=10.0)
+    else:
+        out = poly.buffer(distance * 1.01, quad_segs=4)
+    if out.geom_type == "MultiPolygon":  # a shrunken keep-in can split; keep the largest part
+        out = max(out.geoms, key=lambda g: g.area)
+    return np.asarray(out.exterior.coords[:-1], dtype=float)
