@@ -6,9 +6,12 @@ Polygons are stored flattened: the vertices of polygon ``k`` are
 matters: touching a keep-out's boundary is allowed, entering its interior is not;
 the keep-in is closed (its boundary is inside).
 
-Geo-fence violations are *lengths*: how many metres of a segment lie inside a
-keep-out or outside the keep-in.  A length of zero is the seed's S1 = 1; a positive
-length is S1 = 0 and also says how far the candidate is from feasible.
+Geo-fence violations are measured per offending piece of a segment (the part inside
+a keep-out, or outside the keep-in) as its *length plus its penetration depth* (how far
+its deepest point is from the fence boundary), in metres.  Zero is the seed's S1 = 1;
+a positive value is S1 = 0 and also says how far the candidate is from feasible.  The
+depth matters: a path through the middle of a square island keeps the same length
+inside while it is moved towards the shore, but its depth shrinks.
 """
 
 from __future__ import annotations
@@ -19,6 +22,7 @@ import numpy as np
 from numba import njit
 
 _PARALLEL_EPS = 1e-15
+_ON_EDGE_REL = 1e-12  # on an edge: closer than this times the coordinates' size
 
 
 @njit(cache=True, inline="always")
@@ -70,10 +74,14 @@ def _sort_small(a, n):
 
 @njit(cache=True)
 def segment_polygon_length(ax, ay, bx, by, xy, start, stop, want_inside, buf):
-    """Length of segment AB that lies inside (or outside) a polygon.
+    """Violation of segment AB against a polygon: length plus depth of the pieces inside
+    (or outside) it.
 
     The segment is cut at every crossing with a polygon edge; each piece is
-    classified by its midpoint.
+    classified by its midpoint.  A piece's depth is the largest distance to the
+    polygon boundary over a few points along it and its waypoint ends (a lower
+    estimate of the true depth; positive whenever the piece is).  A piece running along an edge lies on the boundary
+    and is never counted: the keep-in is closed, a keep-out's boundary is allowed.
 
     Parameters
     ----------
@@ -93,6 +101,8 @@ def segment_polygon_length(ax, ay, bx, by, xy, start, stop, want_inside, buf):
     dx = bx - ax
     dy = by - ay
     seg_len = math.sqrt(dx * dx + dy * dy)
+    tol = _ON_EDGE_REL * (abs(ax) + abs(ay) + abs(bx) + abs(by) + seg_len)
+    collinear = False  # does an edge lie on the segment's line?
     n = 0
     buf[n] = 0.0
     n += 1
@@ -102,14 +112,16 @@ def segment_polygon_length(ax, ay, bx, by, xy, start, stop, want_inside, buf):
         ex = xy[i, 0] - cx
         ey = xy[i, 1] - cy
         denom = dx * ey - dy * ex
+        wx = cx - ax
+        wy = cy - ay
         if abs(denom) > _PARALLEL_EPS * (abs(dx * ey) + abs(dy * ex)) and denom != 0.0:
-            wx = cx - ax
-            wy = cy - ay
             t = (wx * ey - wy * ex) / denom
             u = (wx * dy - wy * dx) / denom
             if 0.0 < t < 1.0 and 0.0 <= u <= 1.0:
                 buf[n] = t
                 n += 1
+        elif seg_len > 0.0 and abs(wx * dy - wy * dx) <= tol * seg_len:
+            collinear = True
         j = i
     buf[n] = 1.0
     n += 1
@@ -121,19 +133,58 @@ def segment_polygon_length(ax, ay, bx, by, xy, start, stop, want_inside, buf):
         if t1 <= t0:
             continue
         tm = 0.5 * (t0 + t1)
-        ins = point_in_polygon(ax + tm * dx, ay + tm * dy, xy, start, stop)
+        mx = ax + tm * dx
+        my = ay + tm * dy
+        if collinear and _on_boundary(mx, my, xy, start, stop, tol):
+            continue
+        ins = point_in_polygon(mx, my, xy, start, stop)
         if ins == want_inside:
-            total += (t1 - t0) * seg_len
+            depth = 0.0
+            for q in range(1, _DEPTH_SAMPLES + 1):
+                tq = t0 + (t1 - t0) * q / (_DEPTH_SAMPLES + 1)
+                depth = max(depth, _boundary_distance(ax + tq * dx, ay + tq * dy, xy, start, stop))
+            # end points that are waypoints (not crossings) can be the deepest points
+            if t0 == 0.0:
+                depth = max(depth, _boundary_distance(ax, ay, xy, start, stop))
+            if t1 == 1.0:
+                depth = max(depth, _boundary_distance(bx, by, xy, start, stop))
+            total += (t1 - t0) * seg_len + depth
     return total
+
+
+_DEPTH_SAMPLES = 7
+
+
+@njit(cache=True)
+def _boundary_distance(px, py, xy, start, stop):
+    """Distance from P to the nearest edge of polygon ``xy[start:stop]``, metres."""
+    best = np.inf
+    j = stop - 1
+    for i in range(start, stop):
+        best = min(best, segment_distance_to_point(xy[j, 0], xy[j, 1], xy[i, 0], xy[i, 1], px, py))
+        j = i
+    return best
+
+
+@njit(cache=True)
+def _on_boundary(px, py, xy, start, stop, tol):
+    """True when ``(px, py)`` is within ``tol`` metres of an edge of polygon ``xy[start:stop]``."""
+    j = stop - 1
+    for i in range(start, stop):
+        if segment_distance_to_point(xy[j, 0], xy[j, 1], xy[i, 0], xy[i, 1], px, py) <= tol:
+            return True
+        j = i
+    return False
 
 
 @njit(cache=True)
 def segment_circle_length(ax, ay, bx, by, cx, cy, r, want_inside):
-    """Length of segment AB inside (or outside) the open disc of centre C, radius r.
+    """Violation of segment AB against the open disc of centre C, radius r: length plus
+    depth of the piece inside (or of the pieces outside) it.
 
     Returns
     -------
-    float, metres.  A segment tangent to the circle has zero length inside.
+    float, metres.  A segment tangent to the circle has zero inside.
     """
     dx = bx - ax
     dy = by - ay
@@ -147,16 +198,26 @@ def segment_circle_length(ax, ay, bx, by, cx, cy, r, want_inside):
     px = fx + t_mid * dx
     py = fy + t_mid * dy
     h2 = r * r - (px * px + py * py)  # squared half chord, metres^2
-    inside_len = 0.0
+    t0 = t1 = 0.0
     if h2 > 0.0:
         half = math.sqrt(h2) / seg_len
         t0 = max(0.0, t_mid - half)
         t1 = min(1.0, t_mid + half)
-        if t1 > t0:
-            inside_len = (t1 - t0) * seg_len
     if want_inside:
-        return inside_len
-    return seg_len - inside_len
+        if t1 <= t0:
+            return 0.0
+        # deepest point: the point of the piece closest to the centre
+        tc = min(t1, max(t0, t_mid))
+        depth = r - math.hypot(fx + tc * dx, fy + tc * dy)
+        return (t1 - t0) * seg_len + depth
+    if t1 <= t0:  # entirely outside
+        return seg_len + max(0.0, max(math.hypot(fx, fy), math.hypot(bx - cx, by - cy)) - r)
+    total = 0.0
+    if t0 > 0.0:  # piece before entering; deepest outside point is its start A
+        total += t0 * seg_len + math.hypot(fx, fy) - r
+    if t1 < 1.0:
+        total += (1.0 - t1) * seg_len + math.hypot(bx - cx, by - cy) - r
+    return total
 
 
 @njit(cache=True)
