@@ -163,6 +163,7 @@ def test_simplification_preserves_topology_and_cuts_vertices(tmp_path):
     assert local_island.area > island.area
 
 
+@pytest.mark.filterwarnings("ignore:'crs' was not provided")
 def test_local_scenario_with_a_crs_less_file(tmp_path):
     path = tmp_path / "local.gpkg"
     write_layer(path, "land", [shapely.box(0, 0, 100, 100)], ["block"], crs=None)

@@ -1,0 +1,183 @@
+"""QGroundControl: import a hand-written .plan, export per-vehicle plans, round trip."""
+
+from __future__ import annotations
+
+import copy
+import csv
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import shapely
+from io_samples import QGC_PLAN
+
+from swarmplan.errors import ScenarioError
+from swarmplan.io import export_qgc_plans, import_qgc_fences, read_qgc_mission, resolve_scenario
+
+TOL_DEG = 1e-7
+
+
+def canonical(fence: dict):
+    """A fence as comparable numbers: CCW ring from its smallest vertex, or circle."""
+    if fence["type"] == "circle":
+        return ("circle", np.asarray(fence["center"]), fence["radius"])
+    pts = np.asarray(fence["points"], dtype=float)
+    if not shapely.is_ccw(shapely.linearrings(np.vstack([pts, pts[:1]]))):
+        pts = pts[::-1]
+    start = np.lexsort((pts[:, 1], pts[:, 0]))[0]
+    return ("polygon", np.roll(pts, -start, axis=0), None)
+
+
+def assert_same_fences(a: list[dict], b: list[dict]):
+    assert len(a) == len(b)
+    for fa, fb in zip(a, b):
+        (ka, pa, ra), (kb, pb, rb) = canonical(fa), canonical(fb)
+        assert ka == kb and pa.shape == pb.shape
+        assert np.abs(pa - pb).max() < TOL_DEG
+        assert ra == pytest.approx(rb, abs=1e-6) if ra is not None else rb is None
+
+
+def write(tmp_path, data, name="x.plan") -> Path:
+    path = tmp_path / name
+    path.write_text(json.dumps(data))
+    return path
+
+
+def test_import_hand_written_plan(qgc_plan_file):
+    fences = import_qgc_fences(qgc_plan_file)
+    # QGC's [lat, lon] become [lon, lat]
+    assert fences["keep_in"] == {
+        "type": "polygon", "points": [[174.10, -35.20], [174.20, -35.20], [174.20, -35.28], [174.10, -35.28]]
+    }
+    circle, square = sorted(fences["keep_out"], key=lambda f: f["type"])
+    assert circle == {"type": "circle", "center": [174.15, -35.23], "radius": 400.5}
+    assert square["points"][0] == [174.17, -35.25] and len(square["points"]) == 4
+    mission = read_qgc_mission(qgc_plan_file)
+    assert mission["home"] == [174.11, -35.21, 12.5]
+    assert mission["waypoints"] == [[174.12, -35.21, 50.0]]
+    assert mission["vehicle_type"] == 2
+
+
+def test_hand_written_plan_fences_plan_in_a_scenario(qgc_plan_file, geo_scenario):
+    """A domain can take its fences straight from a .plan file (``qgc_fence``)."""
+    raw = copy.deepcopy(geo_scenario)
+    raw["domains"]["air"] = {"altitude_m": 300, "qgc_fence": qgc_plan_file.name}
+    out = resolve_scenario(raw, qgc_plan_file.parent)
+    air = out["domains"]["air"]
+    assert "qgc_fence" not in air
+    assert air["keep_in"]["type"] == "polygon" and len(air["keep_out"]) == 2
+    xs = np.asarray(air["keep_in"]["points"])[:, 0]
+    assert xs.max() - xs.min() == pytest.approx(9090, rel=0.01)  # 0.1 deg of longitude at 35 S
+
+
+def test_several_inclusion_fences(tmp_path):
+    data = copy.deepcopy(QGC_PLAN)
+    polygons = data["geoFence"]["polygons"]
+    # an overlapping second inclusion polygon and an inclusion circle on the edge
+    polygons.append({"inclusion": True, "version": 1,
+                     "polygon": [[-35.19, 174.15], [-35.19, 174.25], [-35.24, 174.25], [-35.24, 174.15]]})
+    data["geoFence"]["circles"].append({"circle": {"center": [-35.28, 174.10], "radius": 500}, "inclusion": True, "version": 1})
+    fences = import_qgc_fences(write(tmp_path, data))
+    union = shapely.Polygon(fences["keep_in"]["points"])
+    assert union.is_valid and union.bounds[2] == pytest.approx(174.25)
+    assert len(fences["keep_out"]) == 2
+    # disjoint inclusion fences cannot be one keep-in
+    polygons[-1]["polygon"] = [[-35.10, 174.30], [-35.10, 174.40], [-35.15, 174.40]]
+    with pytest.raises(ScenarioError, match="inclusion fences make 2 separate areas"):
+        import_qgc_fences(write(tmp_path, data))
+
+
+@pytest.mark.parametrize(
+    "edit, match",
+    [
+        (lambda d: d.update(fileType="Mission"), r"^x\.plan: fileType: must be \"Plan\""),
+        (lambda d: d["geoFence"].update(version=1), r"geoFence\.version: 1 not supported"),
+        (lambda d: d["geoFence"]["polygons"][0].pop("inclusion"), r"geoFence\.polygons\[0\]\.inclusion: must be"),
+        (lambda d: d["geoFence"]["polygons"][1].update(polygon=[[-35.2, 174.1], [-35.3, 174.1]]), r"polygons\[1\]\.polygon: needs at least 3"),
+        (lambda d: d["geoFence"]["circles"][0]["circle"].update(radius=-1), r"circles\[0\]\.circle\.radius: must be"),
+        (lambda d: d["geoFence"]["circles"][0]["circle"].update(center=[174.15, -35.23]), r"circle\.center: must be \[latitude, longitude\]"),
+    ],
+)
+def test_bad_plan_files(tmp_path, edit, match):
+    data = copy.deepcopy(QGC_PLAN)
+    edit(data)
+    with pytest.raises(ScenarioError, match=match):
+        import_qgc_fences(write(tmp_path, data))
+
+
+def test_missing_and_non_json_files(tmp_path):
+    with pytest.raises(ScenarioError, match="file not found"):
+        import_qgc_fences(tmp_path / "none.plan")
+    (tmp_path / "bad.plan").write_text("{")
+    with pytest.raises(ScenarioError, match="not a JSON file"):
+        import_qgc_fences(tmp_path / "bad.plan")
+
+
+def test_export_format(tmp_path, geo_scenario, make_plan):
+    scenario = resolve_scenario(geo_scenario, Path("."))
+    plan = make_plan(scenario)
+    paths = export_qgc_plans(scenario, plan, tmp_path / "out")
+    assert [p.name for p in paths] == ["S1.plan", "A1.plan", "schedule.csv"]
+    boat, plane = (json.loads(p.read_text()) for p in paths[:2])
+    for doc in (boat, plane):
+        assert (doc["fileType"], doc["version"], doc["groundStation"]) == ("Plan", 1, "QGroundControl")
+        assert doc["rallyPoints"] == {"points": [], "version": 2}
+        m = doc["mission"]
+        assert m["version"] == 2 and isinstance(m["firmwareType"], int) and len(m["plannedHomePosition"]) == 3
+        assert [i["doJumpId"] for i in m["items"]] == [1, 2, 3]
+        for item in m["items"]:
+            assert (item["type"], item["command"], item["frame"], item["autoContinue"]) == ("SimpleItem", 16, 3, True)
+            assert len(item["params"]) == 7 and item["params"][3] is None
+        fence = doc["geoFence"]
+        assert fence["version"] == 2 and set(fence) >= {"polygons", "circles"}
+        assert all(p["version"] == 1 and len(p["polygon"][0]) == 2 for p in fence["polygons"])
+        assert all(c["version"] == 1 and set(c["circle"]) == {"center", "radius"} for c in fence["circles"])
+        # the guide asks for clockwise polygons (in lon/lat)
+        for p in fence["polygons"]:
+            lonlat = np.asarray(p["polygon"])[:, ::-1]
+            assert not shapely.is_ccw(shapely.linearrings(np.vstack([lonlat, lonlat[:1]])))
+    assert boat["mission"]["vehicleType"] == 11 and {i["params"][6] for i in boat["mission"]["items"]} == {0.0}
+    assert plane["mission"]["vehicleType"] == 1 and {i["params"][6] for i in plane["mission"]["items"]} == {300.0}
+    assert plane["mission"]["cruiseSpeed"] == 25.0
+    assert [f["inclusion"] for f in plane["geoFence"]["polygons"]] == [True]
+    assert [c["inclusion"] for c in plane["geoFence"]["circles"]] == [False]
+    assert boat["swarmplan"]["departure_s"] == 0.0 and plane["swarmplan"]["departure_s"] == 100.0
+    rows = list(csv.DictReader(paths[2].open()))
+    assert [r["id"] for r in rows] == ["S1", "A1"]
+    assert list(rows[0]) == ["id", "domain", "departure_s", "arrival_s", "travel_time_s", "length_m", "speed_mps"]
+    assert float(rows[1]["departure_s"]) == 100.0 and float(rows[1]["speed_mps"]) == 25.0
+
+
+def test_round_trip_import_plan_export_import(tmp_path, qgc_plan_file, geo_scenario, make_plan):
+    """QGC fences -> scenario -> plan -> export -> import: same fences and waypoints."""
+    imported = import_qgc_fences(qgc_plan_file)
+    raw = copy.deepcopy(geo_scenario)
+    raw["domains"]["air"] = {"altitude_m": 300, **imported}
+    scenario = resolve_scenario(raw, tmp_path)
+    plan = make_plan(scenario, with_lonlat=True)
+    paths = export_qgc_plans(scenario, plan, tmp_path / "out", schedule=False)
+    again = import_qgc_fences(tmp_path / "out" / "A1.plan")
+    assert_same_fences([again["keep_in"]], [imported["keep_in"]])
+    assert_same_fences(again["keep_out"], imported["keep_out"])
+    for path, platform in zip(paths, plan["platforms"]):
+        mission = read_qgc_mission(path)
+        waypoints = np.asarray(mission["waypoints"])[:, :2]
+        assert np.abs(waypoints - np.asarray(platform["path_lonlat"])).max() < TOL_DEG
+        assert mission["swarmplan"]["platform"] == platform["id"]
+
+
+def test_export_computes_lonlat_from_path(tmp_path, geo_scenario, make_plan):
+    scenario = resolve_scenario(geo_scenario, Path("."))
+    with_ll, without = make_plan(scenario, with_lonlat=True), make_plan(scenario)
+    a = export_qgc_plans(scenario, with_ll, tmp_path / "a", schedule=False)
+    b = export_qgc_plans(geo_scenario, without, tmp_path / "b", schedule=False)  # raw scenario is resolved
+    for pa, pb in zip(a, b):
+        wa, wb = (np.asarray(read_qgc_mission(p)["waypoints"]) for p in (pa, pb))
+        assert np.abs(wa - wb).max() < 1e-9
+
+
+def test_export_needs_geo(tmp_path, make_plan):
+    lake = json.loads((Path(__file__).resolve().parents[2] / "src/swarmplan/data/paper_lake.json").read_text())
+    with pytest.raises(ScenarioError, match=r"^geo: QGroundControl export needs geographic coordinates"):
+        export_qgc_plans(lake, make_plan(lake), tmp_path)
