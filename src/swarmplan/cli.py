@@ -127,6 +127,80 @@ def report_cmd(
     _write_report(sc, result, output)
 
 
+EXPORT_FORMATS = ("qgc", "geojson", "csv", "all")
+
+
+@app.command("export")
+def export_cmd(
+    plan_file: Path = typer.Argument(..., metavar="PLAN", help="Plan file."),
+    scenario: Optional[Path] = typer.Option(None, "--scenario", help="Scenario file (default: built-in)."),
+    fmt: str = typer.Option("all", "--format", help="qgc (one QGroundControl .plan per vehicle), geojson, "
+                                                    "csv (departure schedule) or all."),
+    crs: Optional[str] = typer.Option(None, "--crs", help="CRS of a local-plane scenario's metres, for "
+                                                          "geographic exports (e.g. EPSG:32760)."),
+    output: Path = typer.Option(Path("export"), "-o", "--output", help="Folder for the files."),
+) -> None:
+    """Export a plan for the tools vehicles run on: QGroundControl missions, GeoJSON, CSV."""
+    from . import io
+
+    _choice("--format", fmt, EXPORT_FORMATS)
+    try:
+        sc_raw, base = _raw_scenario(scenario)
+        plan_dict = Plan.read(plan_file).to_dict()
+        written = []
+        if fmt == "all" and crs is None and "crs" not in sc_raw:
+            err.print("note: a local-plane scenario without --crs: writing the CSV schedule only "
+                      "(GeoJSON and QGroundControl need geographic coordinates)")
+            fmt = "csv"
+        if fmt in ("csv", "all"):
+            written.append(io.export_schedule_csv(plan_dict, output / "schedule.csv"))
+        if fmt in ("geojson", "all"):
+            written.append(io.export_geojson(sc_raw, plan_dict, output / "plan.geojson", base_dir=base, crs=crs))
+        if fmt in ("qgc", "all"):
+            written += io.export_qgc_plans(_with_crs(sc_raw, crs), plan_dict, output, base_dir=base,
+                                           schedule=False)
+    except ScenarioError as exc:
+        _fail(str(exc))
+    for path in written:
+        out.print(f"wrote {path}")
+
+
+@app.command("import-qgc")
+def import_qgc_cmd(
+    qgc_plan: Path = typer.Argument(..., metavar="FILE.plan", help="QGroundControl plan file."),
+    output: Path = typer.Option(Path("fences.json"), "-o", "--output", help="Fences file (JSON)."),
+) -> None:
+    """Read the geo-fence of a QGroundControl .plan into a domain block (lon/lat, EPSG:4326)."""
+    import json
+
+    from . import io
+    from .files import write_text_atomic
+
+    try:
+        fences = io.import_qgc_fences(qgc_plan)
+    except ScenarioError as exc:
+        _fail(str(exc))
+    write_text_atomic(output, json.dumps({"crs": "EPSG:4326", **fences}, indent=1) + "\n")
+    out.print(f"wrote {output}: keep-in and {len(fences.get('keep_out', []))} keep-out fences "
+              f"(use them in a domain with \"crs\": \"EPSG:4326\", or point a domain's \"qgc_fence\" at the file)")
+
+
+def _raw_scenario(path: Optional[Path]):
+    """The scenario as written (with its ``crs`` and chart references) and its folder."""
+    import json
+    from importlib import resources
+
+    from .scenario import DEFAULT_SCENARIO, _read_file
+
+    if path is None:
+        return json.loads(resources.files("swarmplan.data").joinpath(DEFAULT_SCENARIO).read_text()), Path.cwd()
+    return _read_file(path), path.parent
+
+
+def _with_crs(raw: dict, crs: Optional[str]) -> dict:
+    return raw if crs is None or "crs" in raw else {**raw, "crs": crs}
+
+
 def _write_report(sc, result: Plan, folder: Path) -> None:
     from .report import write_report
 

@@ -173,6 +173,12 @@ def build_plan(problem: Problem, x: np.ndarray, solver: dict | None = None, hist
             "turns_fit": bool(misfit[k] <= 0.0),
             "flown_path": flown[k].tolist(),
         })
+    if sc.geo:
+        from .io import to_geographic
+
+        for entry in platforms:
+            entry["path_lonlat"] = to_geographic(np.asarray(entry["path"]), sc.geo).tolist()
+            entry["flown_path_lonlat"] = to_geographic(np.asarray(entry["flown_path"]), sc.geo).tolist()
     pairs = []
     for q, (i, j) in enumerate(problem.pairs):
         pairs.append({
