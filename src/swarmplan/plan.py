@@ -39,6 +39,7 @@ class Plan:
     solver: dict = field(default_factory=dict)
     history: dict = field(default_factory=dict)
     geo: dict | None = None
+    bound: dict | None = None  # ATT lower bound and gap (swarmplan.bound), set by planner.plan
 
     # -- views ---------------------------------------------------------------------
 

@@ -11,11 +11,18 @@ from typing import Callable
 
 import numpy as np
 
+from .bound import lower_bound
 from .errors import ScenarioError
 from .plan import Plan, build_plan
 from .problem import Problem
 from .scenario import Scenario, load_scenario
+from .seeding import auto_waypoints, seed_paths, seed_population
 from .solvers import Progress, make_solver
+
+
+#: Share of the initial population built from the shortest paths (measured: 10-50 %
+#: all help on the paper lake; a quarter leaves room for random exploration).
+SEED_FRACTION = 0.25
 
 
 def plan(scenario: Scenario | dict | str | None = None, *, seed: int | None = 0,
@@ -23,6 +30,7 @@ def plan(scenario: Scenario | dict | str | None = None, *, seed: int | None = 0,
          population: int | None = None, generations: int | None = None,
          F0: float | None = None, CR: float | None = None, penalty_M: float | None = None,
          time_check: str = "continuous", penalty: str = "feasibility", constraint_mode: str = "polyline",
+         waypoints: str | None = None, seeding: bool | None = None,
          progress: Callable[[dict], None] | None = None) -> Plan:
     """Plan routes and departures for every platform of a scenario.
 
@@ -37,6 +45,10 @@ def plan(scenario: Scenario | dict | str | None = None, *, seed: int | None = 0,
     penalty : "feasibility" (graded violations, feasibility rules) or "paper" (eq. 18)
     constraint_mode : "polyline" (the paper: corners) or "flyable" (the flown turn arcs
         are what the constraints check)
+    waypoints : None (the scenario's n_i) or "auto" (n_i from the bends of each
+        platform's shortest path, see :func:`swarmplan.seeding.auto_waypoints`)
+    seeding : start a quarter of the population from the shortest paths; ``None`` means
+        yes, except for the paper's ``sade`` (which starts at random, as in the paper)
     progress : called after each generation with a dict (generation, generations,
         best_fitness, best_att, feasible_fraction, nfev)
 
@@ -47,6 +59,11 @@ def plan(scenario: Scenario | dict | str | None = None, *, seed: int | None = 0,
     ``solver["interrupted"]`` is true.
     """
     sc = load_scenario(scenario)
+    if waypoints not in (None, "auto"):
+        raise ScenarioError(f"waypoints: must be 'auto' or omitted, not {waypoints!r}")
+    paths = seed_paths(sc)
+    if waypoints == "auto":
+        sc = auto_waypoints(sc, paths=paths)
     cfg = sc.solver
     name = algorithm or cfg.algorithm
     gens = cfg.generations if generations is None else generations
@@ -59,8 +76,14 @@ def plan(scenario: Scenario | dict | str | None = None, *, seed: int | None = 0,
     except ValueError as exc:
         raise ScenarioError(f"solver.algorithm: {exc}") from None
     rng = rng if rng is not None else np.random.default_rng(seed)
+    seeding = name != "sade" if seeding is None else seeding
+    x0 = None
+    if seeding and problem.dim:
+        n0 = solver.initial_size(problem.dim) if hasattr(solver, "initial_size") else pop
+        x0 = seed_population(problem, max(1, round(SEED_FRACTION * n0)), rng, paths=paths)
 
-    history = {"best_fitness": [], "best_att": [], "feasible_fraction": [], "first_feasible_generation": None}
+    history = {"best_fitness": [], "best_att": [], "feasible_fraction": [], "first_feasible_generation": None,
+               "nfev": []}
 
     def func(X):
         ev = problem.evaluate(X)
@@ -72,6 +95,7 @@ def plan(scenario: Scenario | dict | str | None = None, *, seed: int | None = 0,
         history["best_fitness"].append(float(fitness[state.best]))
         history["best_att"].append(best_att)
         history["feasible_fraction"].append(float(feas.mean()))
+        history["nfev"].append(int(state.nfev))
         if feas.any() and history["first_feasible_generation"] is None:
             history["first_feasible_generation"] = state.generation
         if progress is not None:
@@ -80,14 +104,19 @@ def plan(scenario: Scenario | dict | str | None = None, *, seed: int | None = 0,
                       "feasible_fraction": history["feasible_fraction"][-1]})
 
     t0 = time.perf_counter()
-    result = solver.solve(func, problem.lower, problem.upper, rng, callback=callback)
+    result = solver.solve(func, problem.lower, problem.upper, rng, callback=callback, x0=x0)
     wall = time.perf_counter() - t0
     info = {"algorithm": name, "population": pop, "generations": gens, "seed": seed,
             "evaluations": result.nfev, "generations_run": result.nit, "wall_s": wall,
-            "interrupted": result.interrupted, "message": result.message}
+            "interrupted": result.interrupted, "message": result.message, "seeded": bool(seeding)}
     info.update({k: v for k, v in vars(solver).items() if k in ("F0", "CR")})
     info["penalty_M"] = problem.M
-    return build_plan(problem, result.x, solver=info, history=history)
+    info.update(result.extra)  # e.g. L-SHADE's initial and final population sizes
+    if waypoints == "auto":
+        info["waypoints"] = {p.id: p.waypoints for p in sc.platforms}
+    out = build_plan(problem, result.x, solver=info, history=history)
+    out.bound = lower_bound(sc).report(out.att_s)
+    return out
 
 
 def check(scenario: Scenario | dict | str | None, plan: Plan | dict | str, *,

@@ -132,7 +132,7 @@ class Override(_Model):
 class SolverConfig(_Model):
     """Solver settings from the scenario file; command-line options override them."""
 
-    algorithm: str = "sade"
+    algorithm: str = "lshade"
     population: int = Field(200, ge=4)
     generations: int = Field(500, ge=0)
     F0: Positive = 0.3

@@ -4,9 +4,10 @@ of bounds, nothing of boats or drones (see :mod:`swarmplan.solvers.base`)."""
 from __future__ import annotations
 
 from .base import Progress, SolverResult
+from .lshade import LSHADE
 from .sade import SaDE
 
-SOLVERS = {"sade": SaDE}
+SOLVERS = {"sade": SaDE, "lshade": LSHADE}
 
 
 def make_solver(name: str, **options):
@@ -21,4 +22,4 @@ def make_solver(name: str, **options):
     return cls(**{k: v for k, v in options.items() if k in accepted and v is not None})
 
 
-__all__ = ["SOLVERS", "make_solver", "Progress", "SolverResult", "SaDE"]
+__all__ = ["SOLVERS", "make_solver", "Progress", "SolverResult", "SaDE", "LSHADE"]

@@ -60,6 +60,18 @@ class Solver(Protocol):
               callback: Callback | None = None, x0: np.ndarray | None = None) -> SolverResult: ...
 
 
+def final_result(X: np.ndarray, f: np.ndarray, cv: np.ndarray, nfev: int, nit: int, interrupted: bool,
+                 message: str, extra: dict | None = None) -> SolverResult:
+    """The result of a run that ended with population ``X`` (n, D) and its ``f``, ``cv``."""
+    b = best_index(f, cv)
+    return SolverResult(
+        x=X[b].copy(), fun=float(f[b]), cv=float(cv[b]), nfev=nfev, nit=nit,
+        success=bool(cv[b] <= 0.0) and not interrupted,
+        message="interrupted" if interrupted else message,
+        interrupted=interrupted, extra=dict(extra or {}),
+    )
+
+
 def better_or_equal(f1, cv1, f2, cv2) -> np.ndarray:
     """Feasibility rules, elementwise: is candidate 1 at least as good as candidate 2?"""
     feas1 = cv1 <= 0.0

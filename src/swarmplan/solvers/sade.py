@@ -13,7 +13,7 @@ import math
 import numpy as np
 
 from .base import (Callback, Func, Progress, SolverResult, best_index, better_or_equal, distinct_others,
-                   redraw_out_of_bounds)
+                   final_result, redraw_out_of_bounds)
 
 
 def mutation_factor(G: int, Gm: int, F0: float) -> float:
@@ -78,10 +78,4 @@ class SaDE:
             pass
         except KeyboardInterrupt:
             interrupted = True
-        b = best_index(f, cv)
-        return SolverResult(
-            x=X[b].copy(), fun=float(f[b]), cv=float(cv[b]), nfev=nfev, nit=G,
-            success=bool(cv[b] <= 0.0) and not interrupted,
-            message="interrupted" if interrupted else f"finished {G} generations",
-            interrupted=interrupted,
-        )
+        return final_result(X, f, cv, nfev, G, interrupted, f"finished {G} generations")

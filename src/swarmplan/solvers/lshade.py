@@ -1,0 +1,189 @@
+"""L-SHADE: success-history adaptive DE with linear population size reduction.
+
+Tanabe & Fukunaga, "Improving the search performance of SHADE using linear population
+size reduction", IEEE CEC 2014.  Per generation:
+
+- each target draws a memory slot ``r``; ``CR ~ N(M_CR[r], 0.1)`` clipped to [0, 1],
+  ``F ~ Cauchy(M_F[r], 0.1)`` redrawn while <= 0, truncated at 1;
+- mutation current-to-pbest/1 with an archive of replaced parents,
+  ``v = x_i + F (x_pbest - x_i) + F (x_r1 - x~_r2)``, ``x_pbest`` among the best
+  ``p * NP``, ``x~_r2`` from the population or the archive; genes that leave the box
+  go half-way back to the parent's value; binomial crossover;
+- one-to-one selection by the feasibility rules of :mod:`.base`; the F and CR of
+  successful trials update one memory slot (weighted Lehmer means, weights = the
+  improvement);
+- the population shrinks linearly with the evaluations used, from ``NP_init`` to
+  ``NP_min``, dropping the worst (by the feasibility rules).
+
+The whole population is evaluated in one call per generation.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .base import Callback, Func, Progress, SolverResult, best_index, better_or_equal, final_result, rank_order
+
+
+class LSHADE:
+    """L-SHADE with feasibility rules.
+
+    Parameters
+    ----------
+    max_evaluations : int or None
+        Budget of function evaluations; ``None`` means ``population * (generations + 1)``,
+        the budget of a SaDE run with the same settings (so runs are comparable).
+    population, generations : int, only used to derive ``max_evaluations``
+    init_population : int or None, ``NP_init``; ``None`` means ``pop_per_dim * D``,
+        clipped to ``[min_init, max_init]``
+    pop_per_dim : float, ``r_Ninit`` (18 in the paper)
+    min_population : int, ``NP_min``
+    memory : int, ``H``, slots of the success history
+    p_best : float, fraction of the population that pbest is drawn from
+    archive_rate : float, archive size as a multiple of the population
+    """
+
+    name = "lshade"
+
+    def __init__(self, max_evaluations: int | None = None, population: int = 200, generations: int = 500,
+                 init_population: int | None = None, pop_per_dim: float = 18.0, min_init: int = 30,
+                 max_init: int = 300, min_population: int = 4, memory: int = 6, p_best: float = 0.11,
+                 archive_rate: float = 2.6):
+        self.max_evaluations = int(max_evaluations if max_evaluations is not None
+                                   else population * (generations + 1))
+        self.init_population = init_population
+        self.pop_per_dim = float(pop_per_dim)
+        self.min_init, self.max_init = int(min_init), int(max_init)
+        self.min_population = int(min_population)
+        self.memory = int(memory)
+        self.p_best = float(p_best)
+        self.archive_rate = float(archive_rate)
+
+    def initial_size(self, D: int) -> int:
+        """``NP_init`` for a problem of dimension ``D`` (never above the budget)."""
+        if self.init_population is not None:
+            n = int(self.init_population)
+        else:
+            n = int(np.clip(round(self.pop_per_dim * D), self.min_init, self.max_init))
+        return max(self.min_population, min(n, self.max_evaluations))
+
+    def solve(self, func: Func, lower, upper, rng: np.random.Generator,
+              callback: Callback | None = None, x0: np.ndarray | None = None) -> SolverResult:
+        lower = np.asarray(lower, dtype=float)
+        upper = np.asarray(upper, dtype=float)
+        D = lower.size
+        NP0 = self.initial_size(D)
+        NPmin = self.min_population
+        X = rng.uniform(lower, upper, size=(NP0, D))
+        if x0 is not None:
+            x0 = np.atleast_2d(x0)[:NP0]
+            X[: len(x0)] = np.clip(x0, lower, upper)
+        f, cv, aux = func(X)
+        nfev = NP0
+        H = self.memory
+        MF, MCR = np.full(H, 0.5), np.full(H, 0.5)
+        k_mem = 0
+        archive = np.zeros((0, D))
+        interrupted = False
+        G = 0
+        try:
+            if callback is not None and callback(Progress(0, nfev, X, f, cv, aux, best_index(f, cv))):
+                raise StopIteration
+            while D > 0 and nfev < self.max_evaluations:
+                G += 1
+                NP = len(X)
+                # Never overrun the budget: the last generation may use fewer trials.
+                n_trial = min(NP, self.max_evaluations - nfev)
+                targets = np.arange(NP) if n_trial == NP else rng.choice(NP, n_trial, replace=False)
+                F, CR = self._parameters(rng, MF, MCR, n_trial)
+                U = self._trials(rng, X, f, cv, archive, targets, F, CR, lower, upper)
+                fu, cvu, auxu = func(U)
+                nfev += n_trial
+                fp, cvp = f[targets], cv[targets]
+                keep = better_or_equal(fu, cvu, fp, cvp)
+                strict = keep & ~better_or_equal(fp, cvp, fu, cvu)
+                if strict.any():
+                    archive = np.vstack([archive, X[targets[strict]]])
+                    delta = _improvement(fp[strict], cvp[strict], fu[strict], cvu[strict])
+                    if delta.sum() > 0.0:
+                        w = delta / delta.sum()
+                        sf, scr = F[strict], CR[strict]
+                        MF[k_mem] = np.sum(w * sf**2) / np.sum(w * sf)
+                        # The paper's "terminal" CR: once every success had CR = 0, stay at 0.
+                        MCR[k_mem] = 0.0 if scr.max() <= 0.0 else np.sum(w * scr**2) / np.sum(w * scr)
+                        k_mem = (k_mem + 1) % H
+                t = targets[keep]
+                X[t], f[t], cv[t], aux[t] = U[keep], fu[keep], cvu[keep], auxu[keep]
+                # Linear population size reduction (LPSR): drop the worst.
+                NP_next = int(round(NP0 + (NPmin - NP0) * nfev / self.max_evaluations))
+                NP_next = max(NPmin, min(NP, NP_next))
+                if NP_next < NP:
+                    order = rank_order(f, cv)[:NP_next]
+                    X, f, cv, aux = X[order], f[order], cv[order], aux[order]
+                cap = int(round(self.archive_rate * len(X)))
+                if len(archive) > cap:
+                    archive = archive[rng.choice(len(archive), cap, replace=False)]
+                if callback is not None and callback(Progress(G, nfev, X, f, cv, aux, best_index(f, cv))):
+                    break
+        except StopIteration:
+            pass
+        except KeyboardInterrupt:
+            interrupted = True
+        return final_result(X, f, cv, nfev, G, interrupted, f"finished {G} generations, {nfev} evaluations",
+                            {"initial_population": NP0, "final_population": len(X)})
+
+    def _parameters(self, rng, MF, MCR, n):
+        """F (Cauchy) and CR (normal) for ``n`` trials from random memory slots; (n,) each."""
+        r = rng.integers(0, len(MF), n)
+        CR = np.clip(rng.normal(MCR[r], 0.1), 0.0, 1.0)
+        CR[MCR[r] <= 0.0] = 0.0
+        F = np.empty(n)
+        todo = np.arange(n)
+        while todo.size:
+            F[todo] = MF[r[todo]] + 0.1 * rng.standard_cauchy(todo.size)
+            todo = todo[F[todo] <= 0.0]
+        return np.minimum(F, 1.0), CR
+
+    def _trials(self, rng, X, f, cv, archive, targets, F, CR, lower, upper):
+        """current-to-pbest/1/bin trial vectors for ``targets``; (len(targets), D)."""
+        NP, D = X.shape
+        n = len(targets)
+        order = rank_order(f, cv)
+        n_best = max(2, int(round(self.p_best * NP)))
+        pbest = order[rng.integers(0, min(n_best, NP), n)]
+        # r1 from the population, r2 from population + archive, all distinct from i.
+        r1 = _other(rng, NP, targets)
+        pool = np.vstack([X, archive]) if len(archive) else X
+        r2 = _other(rng, len(pool), targets, r1)
+        xi = X[targets]
+        V = xi + F[:, None] * (X[pbest] - xi) + F[:, None] * (X[r1] - pool[r2])
+        # Out of the box: half-way between the parent and the violated bound.
+        V = np.where(V < lower, 0.5 * (lower + xi), V)
+        V = np.where(V > upper, 0.5 * (upper + xi), V)
+        cross = rng.random((n, D)) < CR[:, None]
+        cross[np.arange(n), rng.integers(0, D, n)] = True
+        return np.where(cross, V, xi)
+
+
+def _other(rng, size, *avoid):
+    """One random index in ``range(size)`` per row, different from each array in ``avoid``."""
+    n = len(avoid[0])
+    out = rng.integers(0, size, n)
+    if size <= len(avoid):
+        return out  # too small a pool to avoid everything (only with NP < 3)
+    bad = np.zeros(n, dtype=bool)
+    for a in avoid:
+        bad |= out == a
+    while bad.any():
+        out[bad] = rng.integers(0, size, int(bad.sum()))
+        bad[:] = False
+        for a in avoid:
+            bad |= out == a
+    return out
+
+
+def _improvement(f_old, cv_old, f_new, cv_new):
+    """How much each successful trial improved on its parent (the memory weights); (k,)."""
+    feas_old, feas_new = cv_old <= 0.0, cv_new <= 0.0
+    return np.where(feas_old & feas_new, f_old - f_new,
+                    np.where(feas_new, cv_old, cv_old - cv_new))
