@@ -60,6 +60,11 @@ class Solver(Protocol):
               callback: Callback | None = None, x0: np.ndarray | None = None) -> SolverResult: ...
 
 
+def notify(callback: Callback | None, generation: int, nfev: int, X, f, cv, aux) -> bool:
+    """Hand the state to the callback (if any); True when it asks to stop."""
+    return callback is not None and bool(callback(Progress(generation, nfev, X, f, cv, aux, best_index(f, cv))))
+
+
 def final_result(X: np.ndarray, f: np.ndarray, cv: np.ndarray, nfev: int, nit: int, interrupted: bool,
                  message: str, extra: dict | None = None) -> SolverResult:
     """The result of a run that ended with population ``X`` (n, D) and its ``f``, ``cv``."""

@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .base import Callback, Func, Progress, SolverResult, best_index, better_or_equal, final_result, rank_order
+from .base import Callback, Func, SolverResult, better_or_equal, final_result, notify, rank_order
 
 
 class LSHADE:
@@ -87,7 +87,7 @@ class LSHADE:
         interrupted = False
         G = 0
         try:
-            if callback is not None and callback(Progress(0, nfev, X, f, cv, aux, best_index(f, cv))):
+            if notify(callback, 0, nfev, X, f, cv, aux):
                 raise StopIteration
             while D > 0 and nfev < self.max_evaluations:
                 G += 1
@@ -123,7 +123,7 @@ class LSHADE:
                 cap = int(round(self.archive_rate * len(X)))
                 if len(archive) > cap:
                     archive = archive[rng.choice(len(archive), cap, replace=False)]
-                if callback is not None and callback(Progress(G, nfev, X, f, cv, aux, best_index(f, cv))):
+                if notify(callback, G, nfev, X, f, cv, aux):
                     break
         except StopIteration:
             pass

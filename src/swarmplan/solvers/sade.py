@@ -12,8 +12,8 @@ import math
 
 import numpy as np
 
-from .base import (Callback, Func, Progress, SolverResult, best_index, better_or_equal, distinct_others,
-                   final_result, redraw_out_of_bounds)
+from .base import (Callback, Func, SolverResult, better_or_equal, distinct_others,
+                   final_result, notify, redraw_out_of_bounds)
 
 
 def mutation_factor(G: int, Gm: int, F0: float) -> float:
@@ -57,7 +57,7 @@ class SaDE:
         G = 0
         generations = self.generations if D > 0 else 0  # nothing to search without waypoints
         try:
-            if callback is not None and callback(Progress(0, nfev, X, f, cv, aux, best_index(f, cv))):
+            if notify(callback, 0, nfev, X, f, cv, aux):
                 raise StopIteration
             for G in range(1, generations + 1):
                 # Step 4: mutate (DE/rand/1, eq. 20), cross over, redraw, select one-to-one.
@@ -72,7 +72,7 @@ class SaDE:
                 keep = better_or_equal(fu, cvu, f, cv)
                 X[keep], f[keep], cv[keep], aux[keep] = U[keep], fu[keep], cvu[keep], auxu[keep]
                 # Step 5: terminate at Gm generations (or when the callback asks).
-                if callback is not None and callback(Progress(G, nfev, X, f, cv, aux, best_index(f, cv))):
+                if notify(callback, G, nfev, X, f, cv, aux):
                     break
         except StopIteration:
             pass
