@@ -181,3 +181,7 @@ def test_export_needs_geo(tmp_path, make_plan):
     lake = json.loads((Path(__file__).resolve().parents[2] / "src/swarmplan/data/paper_lake.json").read_text())
     with pytest.raises(ScenarioError, match=r"^geo: QGroundControl export needs geographic coordinates"):
         export_qgc_plans(lake, make_plan(lake), tmp_path)
+    # naming the CRS of the local metres makes it exportable
+    paths = export_qgc_plans(lake, make_plan(lake), tmp_path, crs="EPSG:32760", schedule=False)
+    assert len(paths) == len(lake["platforms"])
+    assert all(-90 <= w[1] <= 90 for w in read_qgc_mission(paths[0])["waypoints"])

@@ -1,40 +1,14 @@
-"""Helpers shared by the exporters: atomic writes, geo look-up, lon/lat paths."""
+"""Helpers shared by the exporters: resolved scenario, geo look-up, lon/lat paths."""
 
 from __future__ import annotations
 
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
 from swarmplan.errors import ScenarioError
-from swarmplan.io.geo import to_geographic
+from swarmplan.io.geo import parse_crs, to_geographic
 from swarmplan.io.resolve import resolve_scenario
-
-
-def atomic_write_text(path, text: str) -> Path:
-    """Write ``text`` to ``path`` atomically: temp file in the same directory, then os.replace.
-
-    A reader never sees a half-written file, and a failed write leaves the old file.
-    """
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        # mkstemp creates 0600 files; give the result the usual umask-based mode.
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)
-        with os.fdopen(fd, "w", encoding="utf-8", newline="") as fh:
-            fh.write(text)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
 
 
 def basic_scenario(scenario: dict, base_dir) -> dict:
@@ -65,3 +39,18 @@ def domain_fences(scenario: dict, domain: str) -> tuple[dict | None, list[dict]]
     """(keep_in, keep_out list) of a basic-form scenario's domain; (None, []) if absent."""
     d = (scenario.get("domains") or {}).get(domain) or {}
     return d.get("keep_in"), list(d.get("keep_out") or [])
+
+
+def export_inputs(scenario: dict, plan: dict, base_dir, crs: str | None, what: str) -> tuple[dict, dict, dict]:
+    """(basic-form scenario, plan, geo block) for a geographic export.
+
+    With ``crs`` (for a scenario without ``geo``), the local metres are taken to be
+    in that CRS and transformed from it directly; a plan's ``path_lonlat`` is then
+    ignored. Without it, the plan's or scenario's ``geo`` block is required.
+    """
+    scenario = basic_scenario(scenario, base_dir)
+    if crs is None:
+        return scenario, plan, geo_block(plan, scenario, what)
+    parse_crs(crs, "crs")
+    platforms = [{k: v for k, v in p.items() if k != "path_lonlat"} for p in plan.get("platforms", [])]
+    return scenario, {**plan, "platforms": platforms}, {"crs": crs, "local_crs": crs}

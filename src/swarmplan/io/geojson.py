@@ -15,8 +15,9 @@ import numpy as np
 import shapely
 from shapely.geometry import Point, Polygon
 
-from swarmplan.io._common import atomic_write_text, basic_scenario, domain_fences, geo_block, path_lonlat
-from swarmplan.io.geo import parse_crs, to_geographic
+from swarmplan.files import write_text_atomic
+from swarmplan.io._common import domain_fences, export_inputs, path_lonlat
+from swarmplan.io.geo import to_geographic
 
 #: Decimal places of a position: 1e-7 degree is about 1 cm.
 COORD_DECIMALS = 7
@@ -74,14 +75,7 @@ def _path_features(plan: dict, geo: dict) -> list[dict]:
 
 def geojson_dict(scenario: dict, plan: dict, *, base_dir=None, crs: str | None = None) -> dict:
     """The FeatureCollection written by :func:`export_geojson`."""
-    scenario = basic_scenario(scenario, base_dir)
-    if crs is not None:
-        parse_crs(crs, "crs")
-        # Local metres that are already in a known CRS: transform from it directly.
-        geo = {"crs": crs, "local_crs": crs}
-        plan = {**plan, "platforms": [{k: v for k, v in p.items() if k != "path_lonlat"} for p in plan.get("platforms", [])]}
-    else:
-        geo = geo_block(plan, scenario, "GeoJSON (RFC 7946, WGS84 only)")
+    scenario, plan, geo = export_inputs(scenario, plan, base_dir, crs, "GeoJSON (RFC 7946, WGS84 only)")
     return {"type": "FeatureCollection", "features": _path_features(plan, geo) + _fence_features(scenario, geo)}
 
 
@@ -118,4 +112,4 @@ def export_geojson(scenario: dict, plan: dict, path, *, base_dir=None, crs: str 
         No ``geo`` and no ``crs``; bad ``crs``.
     """
     data = geojson_dict(scenario, plan, base_dir=base_dir, crs=crs)
-    return atomic_write_text(path, json.dumps(data) + "\n")
+    return write_text_atomic(path, json.dumps(data) + "\n")

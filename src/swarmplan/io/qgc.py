@@ -46,7 +46,8 @@ import shapely
 from shapely.geometry import Point, Polygon
 
 from swarmplan.errors import ScenarioError
-from swarmplan.io._common import atomic_write_text, basic_scenario, domain_fences, geo_block, path_lonlat
+from swarmplan.files import write_text_atomic
+from swarmplan.io._common import domain_fences, export_inputs, path_lonlat
 from swarmplan.io.charts import polygons_of, ring_points
 from swarmplan.io.geo import WGS84, choose_local_plane, to_geographic, transform_xy
 from swarmplan.io.schedule import export_schedule_csv
@@ -244,7 +245,8 @@ def read_qgc_mission(plan_path) -> dict:
 
 
 def _latlon(lonlat) -> list[list[float]]:
-    return [[float(lat), float(lon)] for lon, lat in np.asarray(lonlat, dtype=float).reshape(-1, 2)]
+    """[[lon, lat], ...] -> QGC's [[lat, lon], ...], rounded to 1e-9 degree (0.1 mm)."""
+    return np.round(np.asarray(lonlat, dtype=float).reshape(-1, 2)[:, ::-1], 9).tolist()
 
 
 def _qgc_fence_item(fence: dict, inclusion: bool, geo: dict) -> tuple[str, dict]:
@@ -329,7 +331,7 @@ def qgc_plan_dict(
     speed = float(speed) if speed is not None else 0.0
     # Every path point, start included, is a waypoint: an airborne UAV's start is
     # a point to fly to at mission altitude, and a boat's start is its home.
-    items = [_waypoint_item(n, lon, lat, altitude) for n, (lon, lat) in enumerate(lonlat, start=1)]
+    items = [_waypoint_item(n, lon, lat, altitude) for n, (lat, lon) in enumerate(_latlon(lonlat), start=1)]
     return {
         "fileType": "Plan",
         "geoFence": qgc_geofence(scenario, domain, geo),
@@ -339,7 +341,7 @@ def qgc_plan_dict(
             "firmwareType": int(firmware_type),
             "hoverSpeed": speed,
             "items": items,
-            "plannedHomePosition": [float(lonlat[0, 1]), float(lonlat[0, 0]), 0.0],
+            "plannedHomePosition": [*_latlon(lonlat[:1])[0], 0.0],
             "vehicleType": int(vehicle_type),
             "version": 2,
         },
@@ -370,6 +372,7 @@ def export_qgc_plans(
     firmware_type: int = MAV_AUTOPILOT_ARDUPILOTMEGA,
     air_vehicle_type: int = MAV_TYPE_FIXED_WING,
     schedule: bool = True,
+    crs: str | None = None,
 ) -> list[Path]:
     """Write one QGroundControl ``.plan`` per vehicle (and ``schedule.csv``).
 
@@ -387,14 +390,15 @@ def export_qgc_plans(
         See :func:`qgc_plan_dict`.
     schedule : bool
         Also write ``schedule.csv`` (departure times; QGC missions have none).
+    crs : str, optional
+        For a scenario without ``geo``: the CRS its local metres are in.
 
     Returns
     -------
     list of Path
         The ``.plan`` files in plan order, then ``schedule.csv`` if written.
     """
-    scenario = basic_scenario(scenario, base_dir)
-    geo = geo_block(plan, scenario, "QGroundControl export")
+    scenario, plan, geo = export_inputs(scenario, plan, base_dir, crs, "QGroundControl export")
     out_dir = Path(out_dir)
     name = plan.get("scenario") or scenario.get("name")
     written = []
@@ -402,7 +406,7 @@ def export_qgc_plans(
         data = qgc_plan_dict(
             scenario, platform, geo, firmware_type=firmware_type, air_vehicle_type=air_vehicle_type, scenario_name=name
         )
-        written.append(atomic_write_text(out_dir / plan_file_name(platform.get("id")), json.dumps(data, indent=4) + "\n"))
+        written.append(write_text_atomic(out_dir / plan_file_name(platform.get("id")), json.dumps(data, indent=4) + "\n"))
     if schedule:
         written.append(export_schedule_csv(plan, out_dir / "schedule.csv"))
     return written

@@ -6,7 +6,7 @@ import csv
 import io
 from pathlib import Path
 
-from swarmplan.io._common import atomic_write_text
+from swarmplan.files import write_text_atomic
 
 #: Column order of :func:`export_schedule_csv`.
 SCHEDULE_COLUMNS = ("id", "domain", "departure_s", "arrival_s", "travel_time_s", "length_m", "speed_mps")
@@ -42,4 +42,4 @@ def export_schedule_csv(plan: dict, path) -> Path:
     for p in plan.get("platforms", []):
         row = {**p, "speed_mps": _speed(p)}
         writer.writerow(["" if row.get(c) is None else row.get(c) for c in SCHEDULE_COLUMNS])
-    return atomic_write_text(path, buf.getvalue())
+    return write_text_atomic(path, buf.getvalue())
