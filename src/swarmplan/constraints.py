@@ -244,8 +244,10 @@ def _turning(pts, o, m, r_t):
     """Turning violation (S2, eq. 9-13) of one path.
 
     ``rho = l tan(alpha/2)`` with ``alpha`` the angle between the two legs at the
-    waypoint and ``l`` the shorter leg.  ``tan(alpha/2) = |u x w| / (|u||w| + u.w)``
-    is eq. 9-11 written without arccos, which loses precision for near-straight legs.
+    waypoint and ``l`` the shorter leg.  ``tan(alpha/2) = |u x w| / (|u||w| + u.w)
+    = (|u||w| - u.w) / |u x w|`` is eq. 9-11 written without arccos, which loses
+    precision for near-straight legs; the second form is used for obtuse angles,
+    where the first divides two rounding errors (a waypoint on a straight line).
     """
     total = 0.0
     rho_min = np.inf
@@ -257,14 +259,14 @@ def _turning(pts, o, m, r_t):
         wy = pts[o + k + 1, 1] - pts[o + k, 1]
         lu = math.hypot(ux, uy)
         lw = math.hypot(wx, wy)
-        denom = lu * lw + (ux * wx + uy * wy)
+        dot = ux * wx + uy * wy
         cross = abs(ux * wy - uy * wx)
         if lu == 0.0 or lw == 0.0:
             rho = 0.0
-        elif denom <= 0.0:
-            rho = np.inf  # straight on: alpha = pi
+        elif dot < 0.0:
+            rho = min(lu, lw) * (lu * lw - dot) / cross if cross > 0.0 else np.inf  # inf: straight on
         else:
-            rho = min(lu, lw) * cross / denom
+            rho = min(lu, lw) * cross / (lu * lw + dot)
         if rho < rho_min:
             rho_min = rho
             wp = k

@@ -341,8 +341,6 @@ def load_scenario(source: str | Path | dict | Scenario | None = None) -> Scenari
 
 def _resolve_extensions(raw: dict, base_dir: Path) -> dict:
     """Geographic coordinates and chart-file fences become the basic form (see ``io``)."""
-    try:
-        from .io import resolve_scenario
-    except ImportError:  # io layer not available: basic form only
-        return raw
+    from .io import resolve_scenario
+
     return resolve_scenario(raw, base_dir)
