@@ -51,6 +51,9 @@ def plan_cmd(
                                    help="continuous (exact) or discrete (the paper's samples every time step)."),
     penalty: str = typer.Option("feasibility", "--penalty",
                                 help="feasibility (graded violations) or paper (eq. 18 penalty)."),
+    waypoints: Optional[str] = typer.Option(None, "--waypoints",
+                                            help="auto: choose each platform's waypoint count from the "
+                                                 "bends of its shortest path."),
     flyable: bool = typer.Option(False, "--flyable",
                                  help="Check the flown paths (legs joined by turn arcs), not the corners."),
     report: Optional[Path] = typer.Option(None, "--report", help="Also write the figures to this folder."),
@@ -62,6 +65,8 @@ def plan_cmd(
 
     _choice("--time-check", time_check, TIME_CHECKS)
     _choice("--penalty", penalty, PENALTIES)
+    if waypoints is not None:
+        _choice("--waypoints", waypoints, ("auto",))
     if population is not None and population < 4:
         _fail("--population: must be >= 4")
     if generations is not None and generations < 0:
@@ -71,7 +76,7 @@ def plan_cmd(
         gens = sc.solver.generations if generations is None else generations
         with _progress(quiet, gens) as update:
             result = plan(sc, seed=seed, algorithm=algorithm, population=population, generations=generations,
-                          time_check=time_check, penalty=penalty,
+                          time_check=time_check, penalty=penalty, waypoints=waypoints,
                           constraint_mode="flyable" if flyable else "polyline", progress=update)
     except ScenarioError as exc:
         _fail(str(exc))

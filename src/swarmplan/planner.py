@@ -123,8 +123,9 @@ def check(scenario: Scenario | dict | str | None, plan: Plan | dict | str, *,
           time_check: str | None = None, penalty: str | None = None, constraint_mode: str | None = None) -> Plan:
     """Re-evaluate any plan against a scenario.
 
-    The plan's paths must match the scenario's platforms (same ids, starts, finishes
-    and waypoint counts).  The checks default to those the plan was made with.
+    The plan's paths must match the scenario's platforms (same ids, starts and
+    finishes); their waypoint counts may differ (plans made with ``waypoints="auto"``).
+    The checks default to those the plan was made with.
 
     Returns
     -------
@@ -135,22 +136,25 @@ def check(scenario: Scenario | dict | str | None, plan: Plan | dict | str, *,
         plan = Plan.from_dict(plan)
     elif not isinstance(plan, Plan):
         plan = Plan.read(plan)
-    problem = Problem(sc, time_check=time_check or plan.time_check, penalty=penalty or plan.penalty,
-                      constraint_mode=constraint_mode or plan.constraint_mode)
     by_id = {p["id"]: np.asarray(p["path"], dtype=float) for p in plan.platforms}
+    extra = set(by_id) - {p.id for p in sc.platforms}
+    if extra:
+        raise ScenarioError(f"plan.platforms: unknown platform {sorted(extra)[0]!r} for this scenario")
     paths = []
-    for k, p in enumerate(sc.platforms):
+    for p in sc.platforms:
         if p.id not in by_id:
             raise ScenarioError(f"plan.platforms: no path for platform {p.id!r}")
         path = by_id[p.id]
-        if len(path) != p.waypoints + 2:
-            raise ScenarioError(f"plan.platforms[{p.id}].path: has {len(path)} points, "
-                                f"the scenario gives {p.id} {p.waypoints} waypoints ({p.waypoints + 2} points)")
         for end, pt in (("start", path[0]), ("finish", path[-1])):
             if np.hypot(*(pt - np.asarray(getattr(p, end)))) > 1e-6:
                 raise ScenarioError(f"plan.platforms[{p.id}].path: {end} {pt.tolist()} differs from the scenario's")
         paths.append(path)
-    extra = set(by_id) - {p.id for p in sc.platforms}
-    if extra:
-        raise ScenarioError(f"plan.platforms: unknown platform {sorted(extra)[0]!r} for this scenario")
+    # A plan may carry other waypoint counts than the scenario (--waypoints auto): the
+    # plan's paths are what is checked.
+    counts = [len(path) - 2 for path in paths]
+    if counts != [p.waypoints for p in sc.platforms]:
+        sc = sc.model_copy(update={"platforms": [p.model_copy(update={"waypoints": c})
+                                                 for p, c in zip(sc.platforms, counts)]})
+    problem = Problem(sc, time_check=time_check or plan.time_check, penalty=penalty or plan.penalty,
+                      constraint_mode=constraint_mode or plan.constraint_mode)
     return build_plan(problem, problem.encode(paths), solver=plan.solver, history=plan.history)
