@@ -101,6 +101,8 @@ def segment_polygon_length(ax, ay, bx, by, xy, start, stop, want_inside, buf):
     dx = bx - ax
     dy = by - ay
     seg_len = math.sqrt(dx * dx + dy * dy)
+    if seg_len == 0.0:
+        return 0.0  # a repeated point covers no ground (as in segment_circle_length)
     tol = _ON_EDGE_REL * (abs(ax) + abs(ay) + abs(bx) + abs(by) + seg_len)
     collinear = False  # does an edge lie on the segment's line?
     n = 0

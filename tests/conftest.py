@@ -1,0 +1,40 @@
+"""Shared fixtures for the core tests (scenarios, the CLI runner)."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+
+import pytest
+
+import swarmplan
+from builders import minimal, notched
+
+
+@pytest.fixture(scope="session")
+def lake():
+    """The built-in paper lake."""
+    return swarmplan.load_scenario(None)
+
+
+@pytest.fixture(scope="session")
+def notched_sc():
+    return swarmplan.load_scenario(notched())
+
+
+@pytest.fixture
+def minimal_dict():
+    return minimal()
+
+
+def run_cli(*args, cwd=None, timeout=120) -> subprocess.CompletedProcess:
+    """``swarmplan ARGS`` in a fresh interpreter (real exit code, real stderr)."""
+    env = dict(os.environ, COLUMNS="80", NO_COLOR="1")
+    return subprocess.run([sys.executable, "-m", "swarmplan.cli", *map(str, args)], cwd=cwd, env=env,
+                          capture_output=True, text=True, timeout=timeout)
+
+
+@pytest.fixture
+def cli():
+    return run_cli
