@@ -16,15 +16,24 @@ from typing import Annotated, Any, Literal, Union
 
 import numpy as np
 import shapely
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from .errors import ScenarioError
 
 DEFAULT_SCENARIO = "paper_lake.json"
 
-Finite = Annotated[float, Field(allow_inf_nan=False)]
-Positive = Annotated[float, Field(gt=0, allow_inf_nan=False)]
-NonNegative = Annotated[float, Field(ge=0, allow_inf_nan=False)]
+
+def _not_bool(v):
+    """pydantic turns true/false into 1/0; in a scenario they are a mistake."""
+    if isinstance(v, bool):
+        raise ValueError(f"must be a number, not {str(v).lower()}")
+    return v
+
+
+# (the before-validator goes last: placed first, it would make NaN fail "> 0" instead)
+Finite = Annotated[float, Field(allow_inf_nan=False), BeforeValidator(_not_bool)]
+Positive = Annotated[float, Field(gt=0, allow_inf_nan=False), BeforeValidator(_not_bool)]
+NonNegative = Annotated[float, Field(ge=0, allow_inf_nan=False), BeforeValidator(_not_bool)]
 Point = tuple[Finite, Finite]
 
 
@@ -119,7 +128,7 @@ class Platform(_Model):
     speed_mps: Positive
     min_turn_radius_m: Positive
     safety_radius_m: Positive
-    waypoints: int = Field(ge=0)
+    waypoints: Annotated[int, BeforeValidator(_not_bool)] = Field(ge=0)
 
 
 class Override(_Model):
@@ -265,7 +274,31 @@ _MESSAGES = {
     "union_tag_invalid": lambda e: f"unknown fence type {e['ctx'].get('tag')!r} (expected 'polygon' or 'circle')",
     "union_tag_not_found": lambda e: "needs a 'type' ('polygon' or 'circle')",
     "int_from_float": lambda e: "must be a whole number",
+    "int_parsing": lambda e: _got("a whole number", e),
+    "int_type": lambda e: _got("a whole number", e),
+    "float_parsing": lambda e: _got("a number", e),
+    "float_type": lambda e: _got("a number", e),
+    "string_type": lambda e: _got("a string", e),
+    "string_too_short": lambda e: "must not be empty",
+    "list_type": lambda e: _got("a list", e),
+    "tuple_type": lambda e: _got("a list", e),
+    "too_long": lambda e: f"must have {e['ctx']['max_length']} items, has {e['ctx']['actual_length']}",
+    "dict_type": lambda e: _got("a mapping", e),
+    "model_type": lambda e: _got("a mapping", e),
+    "model_attributes_type": lambda e: _got("a mapping", e),
 }
+
+
+def _got(wanted: str, e: dict) -> str:
+    """``must be <wanted> (got <what the file has, in JSON/YAML words>)``."""
+    v = e["input"]
+    if isinstance(v, str):
+        got = repr(v) if len(v) <= 40 else "a string"
+    elif v is None or isinstance(v, bool):
+        got = json.dumps(v)
+    else:
+        got = {int: "a number", float: "a number", list: "a list", dict: "a mapping"}.get(type(v), type(v).__name__)
+    return f"must be {wanted} (got {got})"
 
 
 def _one_line(err: ValidationError) -> str:
@@ -284,8 +317,12 @@ def _read_file(path: Path) -> dict:
         text = path.read_text(encoding="utf-8")
     except FileNotFoundError:
         raise ScenarioError(f"{path}: file not found") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ScenarioError(f"{path}: cannot read ({exc.__class__.__name__})") from None
+    except IsADirectoryError:
+        raise ScenarioError(f"{path}: is a directory, not a scenario file") from None
+    except UnicodeDecodeError:
+        raise ScenarioError(f"{path}: not a text file (not UTF-8)") from None
+    except OSError as exc:
+        raise ScenarioError(f"{path}: cannot read ({exc.strerror or exc.__class__.__name__})") from None
     if not text.strip():
         raise ScenarioError(f"{path}: file is empty")
     if path.suffix.lower() in (".yaml", ".yml"):
@@ -296,7 +333,8 @@ def _read_file(path: Path) -> dict:
         except yaml.YAMLError as exc:
             mark = getattr(exc, "problem_mark", None)
             where = f" at line {mark.line + 1}" if mark else ""
-            raise ScenarioError(f"{path}: not valid YAML{where}") from None
+            problem = getattr(exc, "problem", None)
+            raise ScenarioError(f"{path}: not valid YAML{where}{': ' + problem if problem else ''}") from None
     else:
         try:
             data = json.loads(text)
