@@ -36,7 +36,10 @@ class LSHADE:
     population, generations : int, only used to derive ``max_evaluations``
     init_population : int or None, ``NP_init``; ``None`` means ``pop_per_dim * D``,
         clipped to ``[min_init, max_init]``
-    pop_per_dim : float, ``r_Ninit`` (18 in the paper)
+    pop_per_dim : float, ``r_Ninit``; the paper's 18 suits budgets of 10,000 D evaluations,
+        ours are about 5,000 D and start from seeded candidates, where a small population
+        that exploits early measured better (paper lake: 3 D reaches SaDE's final ATT
+        about 4x sooner than 18 D, with the same final ATT)
     min_population : int, ``NP_min``
     memory : int, ``H``, slots of the success history
     p_best : float, fraction of the population that pbest is drawn from
@@ -46,7 +49,7 @@ class LSHADE:
     name = "lshade"
 
     def __init__(self, max_evaluations: int | None = None, population: int = 200, generations: int = 500,
-                 init_population: int | None = None, pop_per_dim: float = 18.0, min_init: int = 30,
+                 init_population: int | None = None, pop_per_dim: float = 3.0, min_init: int = 30,
                  max_init: int = 300, min_population: int = 4, memory: int = 6, p_best: float = 0.11,
                  archive_rate: float = 2.6):
         self.max_evaluations = int(max_evaluations if max_evaluations is not None
