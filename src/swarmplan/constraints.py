@@ -9,7 +9,8 @@ the collision (eq. 15) and link (eq. 16) violations.
 Every violation is a non-negative magnitude in metres, zero when the constraint
 holds:
 
-- geo-fence: length of path outside the keep-in plus length inside keep-outs;
+- geo-fence: for each piece of path outside the keep-in or inside a keep-out, its
+  length plus its penetration depth (see :mod:`swarmplan.geometry`);
 - turning: sum over waypoints of ``max(0, R_t - rho)``, ``rho = l tan(alpha/2)``
   (eq. 9-11);
 - collision, link: the worst shortfall of separation / excess over the range,
