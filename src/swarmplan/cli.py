@@ -7,6 +7,7 @@ says what fails), 2 bad input (one line on stderr, nothing written).
 from __future__ import annotations
 
 import sys
+import time
 from pathlib import Path
 from typing import Optional
 
@@ -231,9 +232,15 @@ class _progress:
         return self.update
 
     def update(self, s: dict) -> None:
+        # Redraw at most 20 times a second: L-SHADE runs thousands of small generations.
+        now = time.monotonic()
+        if now - getattr(self, "_last", -1.0) < 0.05 and s["done"] < 1.0:
+            return
+        self._last = now
         att = "-" if s["best_att"] is None else f"{s['best_att']:.1f} s"
         info = f"fitness {s['best_fitness']:.1f}  ATT {att}  feasible {100 * s['feasible_fraction']:.0f}%"
-        self.bar.update(self.task, completed=s["generation"], info=info)
+        # In SaDE generations (L-SHADE runs more, smaller generations on the same budget).
+        self.bar.update(self.task, completed=round(s["done"] * self.total), info=info)
 
     def __exit__(self, *exc):
         if not self.quiet:

@@ -6,6 +6,9 @@ command line and the Python API both call :func:`plan` and :func:`check`.
 
 from __future__ import annotations
 
+import contextlib
+import signal
+import threading
 import time
 from typing import Callable
 
@@ -14,7 +17,7 @@ import numpy as np
 from .bound import lower_bound
 from .errors import ScenarioError
 from .plan import Plan, build_plan
-from .problem import Problem
+from .problem import Problem, effective_clearance
 from .scenario import Scenario, load_scenario
 from .seeding import auto_waypoints, seed_paths, seed_population
 from .solvers import Progress, make_solver
@@ -23,6 +26,12 @@ from .solvers import Progress, make_solver
 #: Share of the initial population built from the shortest paths (measured: 10-50 %
 #: all help on the paper lake; a quarter leaves room for random exploration).
 SEED_FRACTION = 0.25
+
+
+CLEARANCE_M = 0.01
+"""Metres of slack the planner keeps from every limit (fences, turning radius, separation,
+link range): its plans pass an exact check with room to spare, whatever the rounding of
+the checker.  :func:`check` applies the limits exactly."""
 
 
 def plan(scenario: Scenario | dict | str | None = None, *, seed: int | None = 0,
@@ -50,7 +59,7 @@ def plan(scenario: Scenario | dict | str | None = None, *, seed: int | None = 0,
     seeding : start a quarter of the population from the shortest paths; ``None`` means
         yes, except for the paper's ``sade`` (which starts at random, as in the paper)
     progress : called after each generation with a dict (generation, generations,
-        best_fitness, best_att, feasible_fraction, nfev)
+        best_fitness, best_att, feasible_fraction, nfev, done = share of the budget used)
 
     Returns
     -------
@@ -68,7 +77,7 @@ def plan(scenario: Scenario | dict | str | None = None, *, seed: int | None = 0,
     name = algorithm or cfg.algorithm
     gens = cfg.generations if generations is None else generations
     pop = cfg.population if population is None else population
-    problem = Problem(sc, time_check=time_check, penalty=penalty, penalty_M=penalty_M,
+    problem = Problem(sc, time_check=time_check, penalty=penalty, penalty_M=penalty_M, clearance_m=effective_clearance(sc, CLEARANCE_M),
                       constraint_mode=constraint_mode)
     try:
         solver = make_solver(name, population=pop, generations=gens, F0=F0 if F0 is not None else cfg.F0,
@@ -89,7 +98,7 @@ def plan(scenario: Scenario | dict | str | None = None, *, seed: int | None = 0,
         ev = problem.evaluate(X)
         return ev.f, ev.cv, np.column_stack([ev.fitness, ev.att, ev.feasible])
 
-    def callback(state: Progress) -> None:
+    def callback(state: Progress) -> bool:
         fitness, att, feas = state.aux[:, 0], state.aux[:, 1], state.aux[:, 2] > 0
         best_att = float(att[feas].min()) if feas.any() else None
         history["best_fitness"].append(float(fitness[state.best]))
@@ -101,22 +110,55 @@ def plan(scenario: Scenario | dict | str | None = None, *, seed: int | None = 0,
         if progress is not None:
             progress({"generation": state.generation, "generations": gens, "nfev": state.nfev,
                       "best_fitness": history["best_fitness"][-1], "best_att": best_att,
-                      "feasible_fraction": history["feasible_fraction"][-1]})
+                      "feasible_fraction": history["feasible_fraction"][-1],
+                      # Share of the evaluation budget used: solvers differ in generation sizes.
+                      "done": min(1.0, state.nfev / (pop * (gens + 1)))})
+        return stop.is_set()
 
     t0 = time.perf_counter()
-    result = solver.solve(func, problem.lower, problem.upper, rng, callback=callback, x0=x0)
+    with _stop_on_sigint() as stop:
+        result = solver.solve(func, problem.lower, problem.upper, rng, callback=callback, x0=x0)
     wall = time.perf_counter() - t0
     info = {"algorithm": name, "population": pop, "generations": gens, "seed": seed,
             "evaluations": result.nfev, "generations_run": result.nit, "wall_s": wall,
-            "interrupted": result.interrupted, "message": result.message, "seeded": bool(seeding)}
+            "interrupted": result.interrupted or stop.is_set(), "message": result.message, "seeded": bool(seeding)}
     info.update({k: v for k, v in vars(solver).items() if k in ("F0", "CR")})
     info["penalty_M"] = problem.M
+    info["clearance_m"] = problem.clearance
     info.update(result.extra)  # e.g. L-SHADE's initial and final population sizes
+    if stop.is_set():
+        info["message"] = f"interrupted by Ctrl-C after {result.nit} generations"
     if waypoints == "auto":
         info["waypoints"] = {p.id: p.waypoints for p in sc.platforms}
     out = build_plan(problem, result.x, solver=info, history=history)
     out.bound = lower_bound(sc).report(out.att_s)
     return out
+
+
+@contextlib.contextmanager
+def _stop_on_sigint():
+    """Ctrl-C asks the search to stop after the current generation (a second one aborts).
+
+    Stopping at a generation boundary keeps the population consistent, so the plan
+    written is the best candidate found so far.
+    """
+    stop = threading.Event()
+    if threading.current_thread() is not threading.main_thread():
+        yield stop
+        return
+    previous = signal.getsignal(signal.SIGINT)
+
+    def handler(signum, frame):
+        if stop.is_set():
+            signal.signal(signal.SIGINT, previous)
+            raise KeyboardInterrupt
+        stop.set()
+
+    signal.signal(signal.SIGINT, handler)
+    try:
+        yield stop
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 def check(scenario: Scenario | dict | str | None, plan: Plan | dict | str, *,

@@ -16,6 +16,7 @@ Penalty modes
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -24,7 +25,7 @@ import shapely
 
 from .constraints import CONTINUOUS, DISCRETE, Raw, Tables, arc_step, measure
 from .geometry import polygon_arrays
-from .scenario import Circle, Scenario
+from .scenario import Circle, Polygon, Scenario
 
 CONSTRAINTS = ("geofence", "turning", "collision", "communication")
 TIME_CHECKS = {"continuous": CONTINUOUS, "discrete": DISCRETE}
@@ -70,10 +71,15 @@ class Problem:
     time_check : "continuous" or "discrete"
     penalty : "feasibility" or "paper"
     penalty_M : float, the seed's M (eq. 18); default from the scenario's solver block
+    constraint_mode : "polyline" (corners, as the seed) or "flyable" (turn arcs)
+    arc_tol : metres, how far sampled arcs may stray from the true arcs (flyable mode)
+    clearance_m : metres by which every limit is tightened (fences, turning radius,
+        separation, link range); 0 checks the limits exactly
     """
 
     def __init__(self, scenario: Scenario, time_check: str = "continuous", penalty: str = "feasibility",
-                 penalty_M: float | None = None, constraint_mode: str = "polyline", arc_tol: float = ARC_TOL_M):
+                 penalty_M: float | None = None, constraint_mode: str = "polyline", arc_tol: float = ARC_TOL_M,
+                 clearance_m: float = 0.0):
         if time_check not in TIME_CHECKS:
             raise ValueError(f"time_check must be one of {sorted(TIME_CHECKS)}")
         if penalty not in PENALTIES:
@@ -89,10 +95,12 @@ class Problem:
         self.M = float(scenario.solver.penalty_M if penalty_M is None else penalty_M)
         # Flown arcs are checked through chords that stray up to arc_tol from them, so in
         # flyable mode every limit is tightened by that much: what passes is safe.
-        margin = self.arc_tol if self.flyable else 0.0
-        self.tables = build_tables(scenario, flyable=self.flyable, arc_tol=self.arc_tol, margin=margin)
-        # Polyline tables, for the flown-path report in polyline mode.
-        self.polyline_tables = self.tables if not self.flyable else build_tables(scenario, arc_tol=self.arc_tol)
+        # ``clearance_m`` keeps a candidate that passes a hair away from every limit, so
+        # that no other implementation's rounding can find it touching one.
+        self.clearance = float(clearance_m)
+        margin = self.clearance + (self.arc_tol if self.flyable else 0.0)
+        self.tables = build_tables(scenario, flyable=self.flyable, arc_tol=self.arc_tol, margin=margin,
+                                   turn_margin=self.clearance)
         self.pairs = scenario.pairs()
         n_pairs = len(self.pairs)
         self.safe = np.array([scenario.safe_distance(i, j) or np.nan for i, j in self.pairs], dtype=float)
@@ -166,12 +174,46 @@ class Problem:
         return Evaluation(att, travel, viol, pair_col, pair_link, feasible, fitness, f, cv, raw)
 
 
+def effective_clearance(scenario: Scenario, wanted: float) -> float:
+    """The clearance a planner can keep: ``wanted``, or less where the scenario itself
+    sits closer than that to a limit.
+
+    Starts and finishes are given, and at ``t = 0`` (mission end) every platform is at
+    its start (finish).  A start on the keep-in boundary, or two starts exactly a safe
+    distance apart, must not make every candidate infeasible, so the clearance is at
+    most half the slack of those fixed configurations.
+
+    Returns
+    -------
+    float, metres (>= 0).
+    """
+    slack = [2.0 * wanted]
+    plats = scenario.platforms
+    for p in plats:
+        dom = scenario.domains[p.domain]
+        for pt in (p.start, p.finish):
+            point = shapely.Point(pt)
+            slack.append(dom.keep_in.shape().exterior.distance(point))
+            slack += [f.shape().exterior.distance(point) for f in dom.keep_out if isinstance(f, Polygon)]
+            slack += [math.hypot(pt[0] - f.center[0], pt[1] - f.center[1]) - f.radius
+                      for f in [*dom.keep_out, dom.keep_in] if isinstance(f, Circle)]
+    for i, j in scenario.pairs():
+        safe, rng = scenario.safe_distance(i, j), scenario.link_range(i, j)
+        for end in ("start", "finish"):
+            d = math.dist(getattr(plats[i], end), getattr(plats[j], end))
+            if safe is not None:
+                slack.append(d - safe)
+            if rng is not None:
+                slack.append(rng - d)
+    return max(0.0, min(abs(v) for v in slack) / 2.0)
+
+
 def _inf_if_none(v):
     return np.inf if v is None else float(v)
 
 
 def build_tables(scenario: Scenario, flyable: bool = False, arc_tol: float = ARC_TOL_M,
-                 margin: float = 0.0) -> Tables:
+                 margin: float = 0.0, turn_margin: float = 0.0) -> Tables:
     """Flatten a scenario into the arrays the compiled kernels read.
 
     Parameters
@@ -179,6 +221,7 @@ def build_tables(scenario: Scenario, flyable: bool = False, arc_tol: float = ARC
     flyable : check flown paths (turn arcs) instead of polylines
     arc_tol : metres, chord tolerance of sampled arcs
     margin : metres by which keep-outs grow and keep-ins shrink (conservative checks)
+    turn_margin : metres added to every minimum turning radius
     """
     names = list(scenario.domains)
     plats = scenario.platforms
@@ -218,7 +261,7 @@ def build_tables(scenario: Scenario, flyable: bool = False, arc_tol: float = ARC
         start=np.array([p.start for p in plats], dtype=float),
         finish=np.array([p.finish for p in plats], dtype=float),
         speed=np.array([p.speed_mps for p in plats], dtype=float),
-        turn_r=np.array([p.min_turn_radius_m for p in plats], dtype=float),
+        turn_r=np.array([p.min_turn_radius_m + turn_margin for p in plats], dtype=float),
         n_wp=n_wp,
         gene_off=gene_off,
         pt_off=pt_off,
