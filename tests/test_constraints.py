@@ -118,7 +118,7 @@ def test_segment_crossing_a_concave_keep_ins_notch():
     (f,) = failures(plan, "geofence")
     assert f["platforms"] == ["S1"] and f["fence"] == "sea keep-in"
     assert f["segment"] == ["waypoint 1", "waypoint 2"]
-    assert f["length_m"] == pytest.approx(3000.0)
+    assert f["violation_m"] == pytest.approx(3000.0)
     assert "outside the sea keep-in" in f["message"]
 
 

@@ -226,9 +226,10 @@ def _failures(problem: Problem, ev: Evaluation, paths: list[np.ndarray]) -> list
             out.append({
                 "constraint": "geofence", "platforms": [p.id], "fence": name,
                 "segment": [_point_name(seg, m), _point_name(seg + 1, m)],
-                "length_m": float(raw.geofence[0, k]),
-                "message": (f"{p.id}: {raw.geofence[0, k]:.1f} m of path violate fences; worst: segment "
-                            f"{_point_name(seg, m)} -> {_point_name(seg + 1, m)} {where} {name}"),
+                "violation_m": float(raw.geofence[0, k]),
+                "message": (f"{p.id}: geo-fence violation {raw.geofence[0, k]:.1f} m (length plus depth of path "
+                            f"outside the fences); worst: segment {_point_name(seg, m)} -> "
+                            f"{_point_name(seg + 1, m)} {where} {name}"),
             })
         if raw.turning[0, k] > 0.0 and problem.flyable:
             out.append({
