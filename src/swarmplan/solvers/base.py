@@ -102,19 +102,26 @@ def rank_order(f: np.ndarray, cv: np.ndarray) -> np.ndarray:
 def distinct_others(rng: np.random.Generator, n: int, k: int) -> np.ndarray:
     """For each of ``n`` targets, ``k`` distinct indices in ``range(n)`` other than itself.
 
+    Each column is drawn uniformly from the indices not yet excluded in its row (the
+    target and the earlier columns): a draw ``r`` from ``range(n - 1 - c)`` is mapped
+    past the sorted exclusions (``r += r >= e`` for each), which is O(n k^2) instead
+    of sorting an (n, n) array of keys.
+
     Returns
     -------
     int array (n, k)
     """
     if n < k + 1:
         raise ValueError(f"population must be at least {k + 1}")
-    keys = rng.random((n, n))
-    np.fill_diagonal(keys, np.inf)
-    idx = np.argpartition(keys, k, axis=1)[:, :k]
-    # argpartition leaves the k smallest in arbitrary order; order them by key so the
-    # draw is a uniform random ordered sample.
-    order = np.argsort(np.take_along_axis(keys, idx, axis=1), axis=1)
-    return np.take_along_axis(idx, order, axis=1)
+    out = np.empty((n, k), dtype=np.int64)
+    excluded = np.arange(n, dtype=np.int64)[:, None]
+    for c in range(k):
+        r = rng.integers(0, n - 1 - c, size=n)
+        for e in np.sort(excluded, axis=1).T:
+            r += r >= e
+        out[:, c] = r
+        excluded = np.concatenate([excluded, r[:, None]], axis=1)
+    return out
 
 
 def redraw_out_of_bounds(trial: np.ndarray, lower: np.ndarray, upper: np.ndarray,
