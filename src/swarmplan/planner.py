@@ -23,9 +23,11 @@ from .seeding import auto_waypoints, seed_paths, seed_population
 from .solvers import Progress, make_solver
 
 
-#: Share of the initial population built from the shortest paths (measured: 10-50 %
-#: all help on the paper lake; a quarter leaves room for random exploration).
-SEED_FRACTION = 0.25
+#: Share of the initial population built from the shortest paths.  Measured on the paper
+#: lake (8 seeds): 10 % reaches SaDE's final median ATT after ~8,300 evaluations, 25 %
+#: ~8,000 (NP_init 60) ... 75 % ~1,050 and 100 % ~750, same final ATT; on the archipelago
+#: 75 % and 100 % both work.  The rest stays random, to keep other routes in reach.
+SEED_FRACTION = 0.75
 
 
 CLEARANCE_M = 0.01
@@ -56,7 +58,7 @@ def plan(scenario: Scenario | dict | str | None = None, *, seed: int | None = 0,
         are what the constraints check)
     waypoints : None (the scenario's n_i) or "auto" (n_i from the bends of each
         platform's shortest path, see :func:`swarmplan.seeding.auto_waypoints`)
-    seeding : start a quarter of the population from the shortest paths; ``None`` means
+    seeding : start most of the population from the shortest paths; ``None`` means
         yes, except for the paper's ``sade`` (which starts at random, as in the paper)
     progress : called after each generation with a dict (generation, generations,
         best_fitness, best_att, feasible_fraction, nfev, done = share of the budget used)
