@@ -28,13 +28,40 @@ common arrival time, where the swarm surely is).
 
 from __future__ import annotations
 
+import hashlib
 import math
+from pathlib import Path
 from typing import NamedTuple
 
 import numpy as np
 from numba import njit
 
 from .geometry import segment_circle_length, segment_polygon_length
+
+
+def _drop_stale_cache() -> None:
+    """Forget this module's compiled kernels when ``geometry.py`` has changed.
+
+    Numba's on-disk cache is keyed on the file that defines a kernel only, but these
+    kernels inline the geometry kernels: after an edit of ``geometry.py`` they would
+    silently keep running the old geometry.
+    """
+    here = Path(__file__).parent
+    cache = here / "__pycache__"
+    marker = cache / "constraints.geometry-stamp"
+    try:
+        stamp = hashlib.sha1((here / "geometry.py").read_bytes()).hexdigest()
+        if marker.exists() and marker.read_text() == stamp:
+            return
+        for f in cache.glob("constraints.*.nb[ic]"):
+            f.unlink()
+        cache.mkdir(exist_ok=True)
+        marker.write_text(stamp)
+    except OSError:  # read-only install: numba then caches elsewhere or not at all
+        pass
+
+
+_drop_stale_cache()
 
 CONTINUOUS = 0
 DISCRETE = 1
