@@ -72,11 +72,12 @@ def plan(scenario: Scenario | dict | str | None = None, *, seed: int | None = 0,
     sc = load_scenario(scenario)
     if waypoints not in (None, "auto"):
         raise ScenarioError(f"waypoints: must be 'auto' or omitted, not {waypoints!r}")
-    paths = seed_paths(sc)
-    if waypoints == "auto":
-        sc = auto_waypoints(sc, paths=paths)
     cfg = sc.solver
     name = algorithm or cfg.algorithm
+    seeding = name != "sade" if seeding is None else seeding
+    paths = seed_paths(sc) if seeding or waypoints == "auto" else None
+    if waypoints == "auto":
+        sc = auto_waypoints(sc, paths=paths)
     gens = cfg.generations if generations is None else generations
     pop = cfg.population if population is None else population
     problem = Problem(sc, time_check=time_check, penalty=penalty, penalty_M=penalty_M, clearance_m=effective_clearance(sc, CLEARANCE_M),
@@ -87,7 +88,6 @@ def plan(scenario: Scenario | dict | str | None = None, *, seed: int | None = 0,
     except ValueError as exc:
         raise ScenarioError(f"solver.algorithm: {exc}") from None
     rng = rng if rng is not None else np.random.default_rng(seed)
-    seeding = name != "sade" if seeding is None else seeding
     x0 = None
     if seeding and problem.dim:
         n0 = solver.initial_size(problem.dim) if hasattr(solver, "initial_size") else pop
