@@ -96,7 +96,7 @@ def path_length(path) -> float:
 # largest boundary distance over DEPTH_SAMPLES evenly spaced interior points of the piece
 # and those of its ends that are path points (not crossings), as swarmplan defines it.
 
-DEPTH_SAMPLES = 7
+DEPTH_SAMPLES = 3
 
 
 def _circle_chord(a, b, center, r):

@@ -154,7 +154,7 @@ def segment_polygon_length(ax, ay, bx, by, xy, start, stop, want_inside, buf):
     return total
 
 
-_DEPTH_SAMPLES = 7
+_DEPTH_SAMPLES = 3
 
 
 @njit(cache=True)
