@@ -1,15 +1,14 @@
 """Evaluation speed on the paper lake, and the wall time of the paper's full configuration.
 
 Run by hand: ``python benchmarks/speed.py`` (numba's cache is warmed first, so the
-figures exclude compilation).  Pins numba to one thread: the target is one core.
+figures exclude compilation).  Evaluation rates are for one thread (one core); the
+full runs are shown with one worker and with every core.
 """
 
 from __future__ import annotations
 
 import os
 import time
-
-os.environ.setdefault("NUMBA_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
 
@@ -29,7 +28,7 @@ def rate(problem: Problem, X: np.ndarray, seconds: float = 1.5) -> float:
 def main() -> None:
     sc = swarmplan.load_scenario(None)
     rng = np.random.default_rng(0)
-    converged = swarmplan.plan(sc, seed=1, time_check="discrete", penalty="paper", generations=300)
+    converged = swarmplan.plan(sc, seed=1, time_check="discrete", penalty="paper", generations=300, workers=1)
     base = Problem(sc).encode(converged.paths)
     print(f"{'time check':<12}{'population':<12}{'evaluations/s':>15}")
     for tc in ("discrete", "continuous"):
@@ -39,13 +38,14 @@ def main() -> None:
         print(f"{tc:<12}{'random':<12}{rate(pr, random_pop):>15,.0f}")
         print(f"{tc:<12}{'converged':<12}{rate(pr, near):>15,.0f}")
     print()
-    for tc, pen in (("discrete", "paper"), ("continuous", "feasibility")):
-        t0 = time.perf_counter()
-        p = swarmplan.plan(sc, seed=1, time_check=tc, penalty=pen)
-        wall = time.perf_counter() - t0
-        print(f"full paper configuration (NP=200, Gm=500, {tc}, {pen}): {p.solver['evaluations']} evaluations "
-              f"in {wall:.2f} s ({p.solver['evaluations'] / wall:,.0f}/s), feasible={p.feasible}, "
-              f"ATT={p.att_s:.1f} s")
+    for workers in (1, os.cpu_count()):
+        for tc, pen in (("discrete", "paper"), ("continuous", "feasibility")):
+            t0 = time.perf_counter()
+            p = swarmplan.plan(sc, seed=1, time_check=tc, penalty=pen, workers=workers)
+            wall = time.perf_counter() - t0
+            print(f"full paper configuration (sade, NP=200, Gm=500, {tc}, {pen}, {workers} worker(s)): "
+                  f"{p.solver['evaluations']} evaluations in {wall:.2f} s "
+                  f"({p.solver['evaluations'] / wall:,.0f}/s), feasible={p.feasible}, ATT={p.att_s:.1f} s")
 
 
 if __name__ == "__main__":

@@ -7,9 +7,16 @@ import subprocess
 import sys
 
 import pytest
+from hypothesis import settings
 
 import swarmplan
 from builders import minimal, notched
+
+# CI runs the property tests derandomized, so a green run stays green; locally they
+# explore new examples each run (use --hypothesis-seed to repeat one).
+settings.register_profile("ci", derandomize=True, database=None)
+if os.environ.get("CI"):
+    settings.load_profile("ci")
 
 
 @pytest.fixture(scope="session")

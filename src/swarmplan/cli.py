@@ -59,6 +59,8 @@ def plan_cmd(
     flyable: bool = typer.Option(False, "--flyable",
                                  help="Check the flown paths (legs joined by turn arcs), not the corners."),
     report: Optional[Path] = typer.Option(None, "--report", help="Also write the figures to this folder."),
+    workers: Optional[int] = typer.Option(None, "--workers", help="Threads evaluating candidates "
+                                                                   "(default: every core; the plan is the same)."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar."),
 ) -> None:
     """Plan routes and departures; write the plan file."""
@@ -69,6 +71,8 @@ def plan_cmd(
     _choice("--penalty", penalty, PENALTIES)
     if waypoints is not None:
         _choice("--waypoints", waypoints, ("auto",))
+    if workers is not None and workers < 1:
+        _fail("--workers: must be >= 1")
     if population is not None and population < 4:
         _fail("--population: must be >= 4")
     if generations is not None and generations < 0:
@@ -78,7 +82,7 @@ def plan_cmd(
         gens = sc.solver.generations if generations is None else generations
         with _progress(quiet, gens) as update:
             result = plan(sc, seed=seed, algorithm=algorithm, population=population, generations=generations,
-                          time_check=time_check, penalty=penalty, waypoints=waypoints,
+                          time_check=time_check, penalty=penalty, waypoints=waypoints, workers=workers,
                           constraint_mode="flyable" if flyable else "polyline", progress=update)
     except ScenarioError as exc:
         _fail(str(exc))

@@ -33,8 +33,9 @@ import math
 from pathlib import Path
 from typing import NamedTuple
 
+import numba
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 from .geometry import segment_circle_length, segment_polygon_length
 
@@ -119,7 +120,7 @@ class Raw(NamedTuple):
     tmax: np.ndarray  # (b, P) its time, seconds
 
 
-def measure(tables: Tables, X: np.ndarray, time_check: int = CONTINUOUS) -> Raw:
+def measure(tables: Tables, X: np.ndarray, time_check: int = CONTINUOUS, workers: int = 1) -> Raw:
     """Measure a population.
 
     Parameters
@@ -128,6 +129,7 @@ def measure(tables: Tables, X: np.ndarray, time_check: int = CONTINUOUS) -> Raw:
     X : array (n_pop, D)
         Candidate vectors: for each platform its waypoints ``x1, y1, x2, y2, ...``.
     time_check : CONTINUOUS or DISCRETE
+    workers : threads to spread the candidates over (same results for any number)
 
     Returns
     -------
@@ -152,12 +154,38 @@ def measure(tables: Tables, X: np.ndarray, time_check: int = CONTINUOUS) -> Raw:
         dmax=np.empty((b, p)),
         tmax=np.empty((b, p)),
     )
-    _measure(X, tables, int(time_check), *raw)
+    workers = max(1, min(int(workers), numba.config.NUMBA_NUM_THREADS))
+    if workers > 1 and b >= 4 * workers:
+        numba.set_num_threads(workers)
+        _measure_parallel(X, tables, int(time_check), workers, *raw)
+    else:
+        _measure(X, tables, int(time_check), *raw)
     return raw
 
 
 @njit(cache=True)
 def _measure(X, tb, time_check, length, geofence, geo_fence, geo_seg, turning, rho_min, rho_wp, dmin, tmin, dmax, tmax):
+    _measure_range(X, tb, time_check, 0, X.shape[0],
+                   length, geofence, geo_fence, geo_seg, turning, rho_min, rho_wp, dmin, tmin, dmax, tmax)
+
+
+@njit(cache=True, parallel=True)
+def _measure_parallel(X, tb, time_check, n_chunks,
+                      length, geofence, geo_fence, geo_seg, turning, rho_min, rho_wp, dmin, tmin, dmax, tmax):
+    # One chunk of candidates per thread, each with its own scratch space; candidates are
+    # independent, so the results are the same as the serial pass.
+    size = (X.shape[0] + n_chunks - 1) // n_chunks
+    for c in prange(n_chunks):
+        lo = c * size
+        hi = min(X.shape[0], lo + size)
+        if lo < hi:
+            _measure_range(X, tb, time_check, lo, hi,
+                           length, geofence, geo_fence, geo_seg, turning, rho_min, rho_wp, dmin, tmin, dmax, tmax)
+
+
+@njit(cache=True)
+def _measure_range(X, tb, time_check, lo, hi,
+                   length, geofence, geo_fence, geo_seg, turning, rho_min, rho_wp, dmin, tmin, dmax, tmax):
     n = tb.speed.shape[0]
     n_pts = tb.pt_off[n]
     pts = np.empty((n_pts, 2))
@@ -169,7 +197,7 @@ def _measure(X, tb, time_check, length, geofence, geo_fence, geo_seg, turning, r
     fcum = np.empty(n_fly)
     foff = np.empty(n + 1, dtype=np.int64)
     fit = np.empty(n)
-    for b in range(X.shape[0]):
+    for b in range(lo, hi):
         _build_paths(X[b], tb, pts, cum)
         for p in range(n):
             t, r, w = _turning(pts, tb.pt_off[p], tb.pt_off[p + 1] - tb.pt_off[p], tb.turn_r[p])

@@ -21,7 +21,6 @@ import math
 import numpy as np
 from numba import njit
 
-_PARALLEL_EPS = 1e-15
 _ON_EDGE_REL = 1e-12  # on an edge: closer than this times the coordinates' size
 
 
@@ -91,7 +90,7 @@ def segment_polygon_length(ax, ay, bx, by, xy, start, stop, want_inside, buf):
         Flattened polygon vertices; the polygon is ``xy[start:stop]``.
     want_inside : bool
         True to measure the part inside, False the part outside.
-    buf : array (>= stop - start + 2,)
+    buf : array (>= 2 * (stop - start) + 2,)
         Scratch space for the crossing parameters.
 
     Returns
@@ -109,22 +108,33 @@ def segment_polygon_length(ax, ay, bx, by, xy, start, stop, want_inside, buf):
     buf[n] = 0.0
     n += 1
     j = stop - 1
+    inv2 = 1.0 / (seg_len * seg_len)
     for i in range(start, stop):
         cx, cy = xy[j, 0], xy[j, 1]
-        ex = xy[i, 0] - cx
-        ey = xy[i, 1] - cy
-        denom = dx * ey - dy * ex
-        wx = cx - ax
-        wy = cy - ay
-        if abs(denom) > _PARALLEL_EPS * (abs(dx * ey) + abs(dy * ex)) and denom != 0.0:
-            t = (wx * ey - wy * ex) / denom
-            u = (wx * dy - wy * dx) / denom
-            if 0.0 < t < 1.0 and 0.0 <= u <= 1.0:
-                buf[n] = t
-                n += 1
-        elif seg_len > 0.0 and abs(wx * dy - wy * dx) <= tol * seg_len:
-            collinear = True
+        ex, ey = xy[i, 0], xy[i, 1]
         j = i
+        # Signed distances of the edge's ends from the segment's line: robust where the
+        # edge is (nearly) parallel, unlike solving the 2x2 system.
+        sc = (dx * (cy - ay) - dy * (cx - ax)) / seg_len
+        se = (dx * (ey - ay) - dy * (ex - ax)) / seg_len
+        if abs(sc) <= tol and abs(se) <= tol:
+            # The edge lies on the segment's line: its ends cut the segment into pieces
+            # that are on the boundary (skipped below) or off it.
+            collinear = True
+            for qx, qy in ((cx, cy), (ex, ey)):
+                t = ((qx - ax) * dx + (qy - ay) * dy) * inv2
+                if 0.0 < t < 1.0:
+                    buf[n] = t
+                    n += 1
+            continue
+        if (sc > tol and se > tol) or (sc < -tol and se < -tol):
+            continue  # both ends on one side: no crossing
+        u = sc / (sc - se)  # where the edge meets the line, as a fraction of the edge
+        u = min(1.0, max(0.0, u))
+        t = ((cx + u * (ex - cx) - ax) * dx + (cy + u * (ey - cy) - ay) * dy) * inv2
+        if 0.0 < t < 1.0:
+            buf[n] = t
+            n += 1
     buf[n] = 1.0
     n += 1
     _sort_small(buf, n)

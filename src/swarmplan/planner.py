@@ -7,6 +7,7 @@ command line and the Python API both call :func:`plan` and :func:`check`.
 from __future__ import annotations
 
 import contextlib
+import os
 import signal
 import threading
 import time
@@ -41,7 +42,7 @@ def plan(scenario: Scenario | dict | str | None = None, *, seed: int | None = 0,
          population: int | None = None, generations: int | None = None,
          F0: float | None = None, CR: float | None = None, penalty_M: float | None = None,
          time_check: str = "continuous", penalty: str = "feasibility", constraint_mode: str = "polyline",
-         waypoints: str | None = None, seeding: bool | None = None,
+         waypoints: str | None = None, seeding: bool | None = None, workers: int | None = None,
          progress: Callable[[dict], None] | None = None) -> Plan:
     """Plan routes and departures for every platform of a scenario.
 
@@ -60,6 +61,8 @@ def plan(scenario: Scenario | dict | str | None = None, *, seed: int | None = 0,
         platform's shortest path, see :func:`swarmplan.seeding.auto_waypoints`)
     seeding : start most of the population from the shortest paths; ``None`` means
         yes, except for the paper's ``sade`` (which starts at random, as in the paper)
+    workers : threads evaluating the population (default: every core); plans do not
+        depend on it
     progress : called after each generation with a dict (generation, generations,
         best_fitness, best_att, feasible_fraction, nfev, done = share of the budget used)
 
@@ -80,8 +83,10 @@ def plan(scenario: Scenario | dict | str | None = None, *, seed: int | None = 0,
         sc = auto_waypoints(sc, paths=paths)
     gens = cfg.generations if generations is None else generations
     pop = cfg.population if population is None else population
-    problem = Problem(sc, time_check=time_check, penalty=penalty, penalty_M=penalty_M, clearance_m=effective_clearance(sc, CLEARANCE_M),
-                      constraint_mode=constraint_mode)
+    workers = workers or os.cpu_count() or 1
+    problem = Problem(sc, time_check=time_check, penalty=penalty, penalty_M=penalty_M,
+                      clearance_m=effective_clearance(sc, CLEARANCE_M), constraint_mode=constraint_mode,
+                      workers=workers)
     try:
         solver = make_solver(name, population=pop, generations=gens, F0=F0 if F0 is not None else cfg.F0,
                              CR=CR if CR is not None else cfg.CR)
@@ -127,6 +132,7 @@ def plan(scenario: Scenario | dict | str | None = None, *, seed: int | None = 0,
     info.update({k: v for k, v in vars(solver).items() if k in ("F0", "CR")})
     info["penalty_M"] = problem.M
     info["clearance_m"] = problem.clearance
+    info["workers"] = workers
     info.update(result.extra)  # e.g. L-SHADE's initial and final population sizes
     if stop.is_set():
         info["message"] = f"interrupted by Ctrl-C after {result.nit} generations"

@@ -75,11 +75,12 @@ class Problem:
     arc_tol : metres, how far sampled arcs may stray from the true arcs (flyable mode)
     clearance_m : metres by which every limit is tightened (fences, turning radius,
         separation, link range); 0 checks the limits exactly
+    workers : threads for evaluating a population (results do not depend on it)
     """
 
     def __init__(self, scenario: Scenario, time_check: str = "continuous", penalty: str = "feasibility",
                  penalty_M: float | None = None, constraint_mode: str = "polyline", arc_tol: float = ARC_TOL_M,
-                 clearance_m: float = 0.0):
+                 clearance_m: float = 0.0, workers: int = 1):
         if time_check not in TIME_CHECKS:
             raise ValueError(f"time_check must be one of {sorted(TIME_CHECKS)}")
         if penalty not in PENALTIES:
@@ -98,6 +99,7 @@ class Problem:
         # ``clearance_m`` keeps a candidate that passes a hair away from every limit, so
         # that no other implementation's rounding can find it touching one.
         self.clearance = float(clearance_m)
+        self.workers = int(workers)
         margin = self.clearance + (self.arc_tol if self.flyable else 0.0)
         self.tables = build_tables(scenario, flyable=self.flyable, arc_tol=self.arc_tol, margin=margin,
                                    turn_margin=self.clearance)
@@ -152,7 +154,7 @@ class Problem:
     def evaluate(self, X: np.ndarray) -> Evaluation:
         """Evaluate a population ``X`` of shape (n_pop, D)."""
         X = np.atleast_2d(np.asarray(X, dtype=float))
-        raw = measure(self.tables, X, TIME_CHECKS[self.time_check])
+        raw = measure(self.tables, X, TIME_CHECKS[self.time_check], workers=self.workers)
         self.n_evaluations += X.shape[0]
         travel = raw.length / self.tables.speed
         att = travel.mean(axis=1)
@@ -281,7 +283,7 @@ def build_tables(scenario: Scenario, flyable: bool = False, arc_tol: float = ARC
         pair_i=np.array([i for i, _ in pairs], dtype=np.int64),
         pair_j=np.array([j for _, j in pairs], dtype=np.int64),
         dt=float(scenario.time_step_s),
-        buf_len=int(max(sizes) + 2),
+        buf_len=int(2 * max(sizes) + 2),  # crossings, or both ends of collinear edges
         flyable=int(flyable),
         arc_tol=float(arc_tol),
         arc_pts=int(np.ceil(np.pi / arc_step(min(p.min_turn_radius_m for p in plats), arc_tol))) + 3,
