@@ -1,0 +1,48 @@
+"""The command line end to end: plan with a report, report from a plan file, exports."""
+
+from __future__ import annotations
+
+import csv
+import json
+
+from swarmplan.report import FIGURES, GIF_NAME, HTML_NAME
+
+
+def test_plan_with_report_then_report_from_the_plan_file(cli, tmp_path):
+    plan_file = tmp_path / "plan.json"
+    res = cli("plan", "--generations", "30", "-q", "-o", plan_file, "--report", tmp_path / "a")
+    assert res.returncode in (0, 1), res.stderr
+    expected = {*FIGURES, GIF_NAME, HTML_NAME}
+    assert {p.name for p in (tmp_path / "a").iterdir()} == expected
+    res = cli("report", plan_file, "-o", tmp_path / "b")
+    assert res.returncode == 0, res.stderr
+    assert {p.name for p in (tmp_path / "b").iterdir()} == expected
+    # the same plan gives the same static map
+    assert (tmp_path / "a" / "fig5_map.png").stat().st_size > 50_000
+
+
+def test_report_of_a_missing_plan_is_one_line_and_exit_2(cli, tmp_path):
+    res = cli("report", tmp_path / "nope.json", "-o", tmp_path / "out")
+    assert res.returncode == 2
+    assert len(res.stderr.strip().splitlines()) == 1 and "nope.json" in res.stderr
+    assert not (tmp_path / "out").exists()
+
+
+def test_export_schedule_matches_the_plan(cli, tmp_path):
+    plan_file = tmp_path / "plan.json"
+    cli("plan", "--generations", "20", "-q", "-o", plan_file)
+    res = cli("export", plan_file, "-o", tmp_path / "exp")
+    assert res.returncode == 0, res.stderr
+    plan = json.loads(plan_file.read_text())
+    rows = list(csv.DictReader((tmp_path / "exp" / "schedule.csv").open()))
+    assert [r["id"] for r in rows] == [p["id"] for p in plan["platforms"]]
+    for r, p in zip(rows, plan["platforms"]):
+        assert float(r["departure_s"]) == p["departure_s"]
+    # geographic exports of a local-plane scenario need its CRS
+    res = cli("export", plan_file, "--format", "qgc", "--crs", "EPSG:32760", "-o", tmp_path / "qgc")
+    assert res.returncode == 0, res.stderr
+    files = sorted(p.name for p in (tmp_path / "qgc").glob("*.plan"))
+    assert files == sorted(f"{p['id']}.plan" for p in plan["platforms"])
+    mission = json.loads((tmp_path / "qgc" / "U1.plan").read_text())
+    assert mission["fileType"] == "Plan" and mission["geoFence"]["version"] == 2
+    assert len(mission["mission"]["items"]) == len(plan["platforms"][0]["path"])
