@@ -38,7 +38,7 @@ def main() -> None:
         print(f"{tc:<12}{'random':<12}{rate(pr, random_pop):>15,.0f}")
         print(f"{tc:<12}{'converged':<12}{rate(pr, near):>15,.0f}")
     print()
-    for workers in (1, os.cpu_count()):
+    for workers in (1, os.cpu_count() or 1):
         for tc, pen in (("discrete", "paper"), ("continuous", "feasibility")):
             t0 = time.perf_counter()
             p = swarmplan.plan(sc, seed=1, time_check=tc, penalty=pen, workers=workers)

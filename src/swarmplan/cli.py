@@ -60,7 +60,7 @@ def plan_cmd(
                                  help="Check the flown paths (legs joined by turn arcs), not the corners."),
     report: Optional[Path] = typer.Option(None, "--report", help="Also write the figures to this folder."),
     workers: Optional[int] = typer.Option(None, "--workers", help="Threads evaluating candidates "
-                                                                   "(default: every core; the plan is the same)."),
+                                                                   "(default 1; the plan is the same)."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar."),
 ) -> None:
     """Plan routes and departures; write the plan file."""

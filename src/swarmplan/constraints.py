@@ -155,7 +155,7 @@ def measure(tables: Tables, X: np.ndarray, time_check: int = CONTINUOUS, workers
         tmax=np.empty((b, p)),
     )
     workers = max(1, min(int(workers), numba.config.NUMBA_NUM_THREADS))
-    if workers > 1 and b >= 4 * workers:
+    if workers > 1 and b >= 32 * workers:  # below that, waking threads costs more than it saves
         numba.set_num_threads(workers)
         _measure_parallel(X, tables, int(time_check), workers, *raw)
     else:

@@ -7,7 +7,6 @@ command line and the Python API both call :func:`plan` and :func:`check`.
 from __future__ import annotations
 
 import contextlib
-import os
 import signal
 import threading
 import time
@@ -61,8 +60,9 @@ def plan(scenario: Scenario | dict | str | None = None, *, seed: int | None = 0,
         platform's shortest path, see :func:`swarmplan.seeding.auto_waypoints`)
     seeding : start most of the population from the shortest paths; ``None`` means
         yes, except for the paper's ``sade`` (which starts at random, as in the paper)
-    workers : threads evaluating the population (default: every core); plans do not
-        depend on it
+    workers : threads evaluating the population (default 1); plans do not depend on
+        it.  Worth it for large populations on an idle machine: a busy core stalls the
+        others at every generation
     progress : called after each generation with a dict (generation, generations,
         best_fitness, best_att, feasible_fraction, nfev, done = share of the budget used)
 
@@ -83,7 +83,7 @@ def plan(scenario: Scenario | dict | str | None = None, *, seed: int | None = 0,
         sc = auto_waypoints(sc, paths=paths)
     gens = cfg.generations if generations is None else generations
     pop = cfg.population if population is None else population
-    workers = workers or os.cpu_count() or 1
+    workers = workers or 1
     problem = Problem(sc, time_check=time_check, penalty=penalty, penalty_M=penalty_M,
                       clearance_m=effective_clearance(sc, CLEARANCE_M), constraint_mode=constraint_mode,
                       workers=workers)
