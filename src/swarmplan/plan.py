@@ -228,7 +228,7 @@ def _failures(problem: Problem, ev: Evaluation, paths: list[np.ndarray]) -> list
                 "segment": [_point_name(seg, m), _point_name(seg + 1, m)],
                 "violation_m": float(raw.geofence[0, k]),
                 "message": (f"{p.id}: geo-fence violation {raw.geofence[0, k]:.1f} m (length plus depth of path "
-                            f"outside the fences); worst: segment {_point_name(seg, m)} -> "
+                            f"where it may not go); worst: segment {_point_name(seg, m)} -> "
                             f"{_point_name(seg + 1, m)} {where} {name}"),
             })
         if raw.turning[0, k] > 0.0 and problem.flyable:
