@@ -32,6 +32,7 @@ to one thread) with compilation excluded.
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import os
 import sys
@@ -75,6 +76,14 @@ class Run:
     nfev: np.ndarray
     best: np.ndarray
     t: np.ndarray
+
+    def summary(self) -> dict:
+        """JSON-ready: final numbers and the curve (where the best changed)."""
+        keep = np.flatnonzero(np.r_[True, np.diff(self.best) != 0, True][: len(self.best)])
+        keep = np.union1d(keep, [len(self.best) - 1])
+        best = [b if math.isfinite(b) else None for b in self.best[keep].tolist()]
+        return {"att_s": self.att if self.feasible else None, "feasible": self.feasible, "wall_s": self.wall,
+                "nfev": self.nfev[keep].tolist(), "best_att_s": best, "t_s": self.t[keep].round(4).tolist()}
 
     def first(self, target: float = math.inf, of: str = "nfev") -> float:
         """Evaluations (or seconds, ``of="t"``) until a feasible best <= ``target``; inf if never."""
@@ -140,8 +149,8 @@ def _median(values) -> float:
     return float(np.median(v)) if v.size else math.nan
 
 
-def _fmt(v: float, digits: int = 1) -> str:
-    return "-" if not math.isfinite(v) else f"{v:,.{digits}f}"
+def _fmt(v: float, digits: int = 1, unit: str = "") -> str:
+    return "-" if not math.isfinite(v) else f"{v:,.{digits}f}{unit}"
 
 
 def scenarios(paths: list[str] | None) -> list[tuple[str, object]]:
@@ -167,7 +176,7 @@ def table(name: str, sc, runs: dict[str, list[Run]], bound_s: float, budget: int
              f"{len(sc.platforms)} platforms, D = {Problem(sc).dim}, budget {budget:,} evaluations, "
              f"ATT lower bound {bound_s:.1f} s; SaDE's median final ATT {_fmt(sade_target)} s, "
              f"scipy's {_fmt(scipy_target)} s.", "",
-             "| method | feasible | median ATT (s) | best ATT (s) | gap to bound | evals to 1st feasible "
+             "| method | feasible | median ATT (s) of feasible runs | best ATT (s) | gap to bound | evals to 1st feasible "
              "| wall (s) | evals to SaDE median | time to scipy median (s) |",
              "|---|---|---|---|---|---|---|---|---|"]
     claims = {"sade_target": sade_target, "scipy_target": scipy_target}
@@ -179,7 +188,7 @@ def table(name: str, sc, runs: dict[str, list[Run]], bound_s: float, budget: int
         wall = _median(r.wall for r in rs)
         to_sade = _median(r.first(sade_target) for r in rs) if math.isfinite(sade_target) else math.inf
         to_scipy = _median(r.first(scipy_target, "t") for r in rs) if math.isfinite(scipy_target) else math.inf
-        lines.append(f"| {m} | {len(finals[m])}/{len(rs)} | {_fmt(med)} | {_fmt(best)} | {_fmt(gap, 2)} % "
+        lines.append(f"| {m} | {len(finals[m])}/{len(rs)} | {_fmt(med)} | {_fmt(best)} | {_fmt(gap, 2, ' %')} "
                      f"| {_fmt(first, 0)} | {_fmt(wall, 2)} | {_fmt(to_sade, 0)} | {_fmt(to_scipy, 2)} |")
         claims[m] = dict(median=med, feasible=len(finals[m]), runs=len(rs), wall=wall, to_sade=to_sade,
                          to_scipy=to_scipy)
@@ -190,13 +199,17 @@ def verdict(claims: dict, budget: int) -> list[str]:
     """The issue's criteria on the paper lake, measured."""
     s, l, d = claims.get("sade"), claims.get("lshade"), claims.get("scipy-de")
     out = []
-    if s and l:
+    if s and l and not math.isfinite(claims["sade_target"]):
+        out.append(f"- L-SHADE feasible in {l['feasible']}/{l['runs']} runs, SaDE in {s['feasible']}/{s['runs']}.")
+    elif s and l:
         out.append(f"- L-SHADE feasible in {l['feasible']}/{l['runs']} runs; median ATT "
                    f"{_fmt(l['median'])} s vs SaDE's {_fmt(s['median'])} s: "
                    f"{_fmt(100 * (1 - l['median'] / s['median']), 2)} % lower.")
         out.append(f"- L-SHADE reaches SaDE's median final ATT after {_fmt(l['to_sade'], 0)} evaluations "
                    f"(median), {_fmt(100 * l['to_sade'] / budget, 1)} % of the {budget:,} budget.")
-    if d and l:
+    if d and l and not math.isfinite(claims["scipy_target"]):
+        out.append(f"- scipy DE feasible in {d['feasible']}/{d['runs']} runs.")
+    elif d and l:
         out.append(f"- scipy DE: {_fmt(d['wall'], 2)} s for its run (median); L-SHADE reaches scipy's median "
                    f"final ATT in {_fmt(l['to_scipy'], 3)} s: {_fmt(d['wall'] / l['to_scipy'], 0)}x faster "
                    f"(scipy itself needs {_fmt(d['to_scipy'], 2)} s to get there, median).")
@@ -268,7 +281,10 @@ def main(argv: list[str] | None = None) -> None:
         print("\n".join(lines + verdict(claims, budget)), flush=True)
     (args.out / "quality.md").write_text("\n".join(md) + "\n", encoding="utf-8")
     plot(results, args.out / "quality.png")
-    print(f"wrote {args.out / 'quality.md'} and {args.out / 'quality.png'}")
+    raw = {name: {"bound_s": b, "runs": {m: [r.summary() for r in rs] for m, rs in runs.items()}}
+           for name, (runs, b) in results.items()}
+    (args.out / "quality.json").write_text(json.dumps(raw, indent=None) + "\n", encoding="utf-8")
+    print(f"wrote {args.out / 'quality.md'}, quality.png and quality.json (every run's final ATT and curve)")
 
 
 if __name__ == "__main__":
