@@ -1,6 +1,7 @@
 """Plan quality side by side: the paper's SaDE, the default L-SHADE and scipy's DE.
 
-``python benchmarks/quality.py [--seeds 10] [--quick] [--scenario PATH ...]``
+``python benchmarks/quality.py [--seeds 10] [--quick] [--scenario PATH ...] [--methods a,b]``
+(``--from-json benchmarks/results/quality.json`` redoes the table and plot from saved runs).
 
 Every scenario in ``examples/`` (``*.json`` and ``*/scenario.json``; one that fails to
 load is skipped with a message) is planned with each method and seeds 1..N, all at the
@@ -9,7 +10,7 @@ on the paper lake) and under the same constraint checks (continuous time check,
 graded violations):
 
 - ``sade``: the paper's SaDE (``--algorithm sade``: random start, eq. 20);
-- ``lshade``: the default (L-SHADE, a quarter of the start from the shortest paths);
+- ``lshade``: the default (L-SHADE, three quarters of the start from the shortest paths);
 - ``scipy-de``: ``scipy.optimize.differential_evolution`` (its defaults, best1bin,
   vectorised, no polish, no early stop) on the penalised scalar ``ATT + M * cv``
   with the scenario's ``M``, population as close to the scenario's as ``popsize * D``
@@ -79,11 +80,18 @@ class Run:
 
     def summary(self) -> dict:
         """JSON-ready: final numbers and the curve (where the best changed)."""
-        keep = np.flatnonzero(np.r_[True, np.diff(self.best) != 0, True][: len(self.best)])
+        with np.errstate(invalid="ignore"):  # inf - inf before the first feasible plan
+            keep = np.flatnonzero(np.r_[True, np.diff(self.best) != 0, True][: len(self.best)])
         keep = np.union1d(keep, [len(self.best) - 1])
         best = [b if math.isfinite(b) else None for b in self.best[keep].tolist()]
         return {"att_s": self.att if self.feasible else None, "feasible": self.feasible, "wall_s": self.wall,
                 "nfev": self.nfev[keep].tolist(), "best_att_s": best, "t_s": self.t[keep].round(4).tolist()}
+
+    @classmethod
+    def from_summary(cls, d: dict) -> "Run":
+        best = np.array([math.inf if b is None else b for b in d["best_att_s"]], dtype=float)
+        att = math.nan if d["att_s"] is None else d["att_s"]
+        return cls(att, d["feasible"], d["wall_s"], np.array(d["nfev"]), best, np.array(d["t_s"]))
 
     def first(self, target: float = math.inf, of: str = "nfev") -> float:
         """Evaluations (or seconds, ``of="t"``) until a feasible best <= ``target``; inf if never."""
@@ -211,8 +219,8 @@ def verdict(claims: dict, budget: int) -> list[str]:
         out.append(f"- scipy DE feasible in {d['feasible']}/{d['runs']} runs.")
     elif d and l:
         out.append(f"- scipy DE: {_fmt(d['wall'], 2)} s for its run (median); L-SHADE reaches scipy's median "
-                   f"final ATT in {_fmt(l['to_scipy'], 3)} s: {_fmt(d['wall'] / l['to_scipy'], 0)}x faster "
-                   f"(scipy itself needs {_fmt(d['to_scipy'], 2)} s to get there, median).")
+                   f"final ATT in {_fmt(l['to_scipy'], 3)} s (median, seeding included): "
+                   f"{_fmt(d['wall'] / l['to_scipy'], 0)}x faster.")
     return out
 
 
@@ -235,7 +243,7 @@ def plot(results: dict, path: Path) -> None:
             ok = np.isfinite(med)
             if ok.any():
                 ax.step(grid[ok], med[ok], where="post", label=m, lw=1.6 if m in MAIN else 1.0,
-                        ls="-" if m in MAIN else "--")
+                        ls="-" if m in MAIN else "--", color=f"C{(MAIN + ABLATIONS).index(m)}")
                 top.append(med[ok][0])
         ax.axhline(bound_s, color="k", lw=0.8, ls=":", label="lower bound")
         ax.set_xscale("log")
@@ -249,25 +257,12 @@ def plot(results: dict, path: Path) -> None:
     fig.savefig(path, dpi=120)
 
 
-def main(argv: list[str] | None = None) -> None:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--seeds", type=int, default=10)
-    ap.add_argument("--quick", action="store_true", help="3 seeds, main methods only")
-    ap.add_argument("--scenario", action="append", help="scenario file(s) instead of examples/")
-    ap.add_argument("--methods", help="comma-separated subset of " + ",".join(MAIN + ABLATIONS))
-    ap.add_argument("--out", type=Path, default=RESULTS)
-    args = ap.parse_args(argv)
-    seeds = 3 if args.quick and args.seeds == 10 else args.seeds
-    methods = args.methods.split(",") if args.methods else list(MAIN if args.quick else MAIN + ABLATIONS)
-    args.out.mkdir(parents=True, exist_ok=True)
+def collect(args, seeds: int, methods: list[str]) -> dict:
+    """Run every method on every scenario: ``{name: (runs by method, bound)}``."""
     swarmplan.plan(None, seed=0, generations=2)  # compile the kernels outside the timings
-    md = ["# Plan quality: SaDE vs L-SHADE vs scipy DE", "",
-          f"Seeds 1..{seeds}; command: `python benchmarks/quality.py{' --quick' if args.quick else ''}"
-          f"{f' --seeds {args.seeds}' if args.seeds != 10 else ''}`. See the module docstring for the setup.", ""]
     results = {}
     for name, sc in scenarios(args.scenario):
         budget = sc.solver.population * (sc.solver.generations + 1)
-        bound_s = lower_bound(sc).att_lower_bound_s
         runs = {}
         for m in methods:
             runs[m] = []
@@ -275,15 +270,46 @@ def main(argv: list[str] | None = None) -> None:
                 runs[m].append(run(sc, seed, m, budget))
                 r = runs[m][-1]
                 print(f"{name} {m} seed {seed}: ATT {_fmt(r.att)} feasible={r.feasible} {r.wall:.2f} s", flush=True)
+        results[name] = (runs, lower_bound(sc).att_lower_bound_s)
+    return results
+
+
+def load_runs(path: Path) -> dict:
+    """The results saved in ``quality.json`` (to redo the table and plot without running)."""
+    raw = json.loads(path.read_text(encoding="utf-8"))
+    return {name: ({m: [Run.from_summary(d) for d in rs] for m, rs in entry["runs"].items()}, entry["bound_s"])
+            for name, entry in raw.items()}
+
+
+def main(argv: list[str] | None = None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--seeds", type=int, default=10)
+    ap.add_argument("--quick", action="store_true", help="3 seeds, main methods only")
+    ap.add_argument("--scenario", action="append", help="scenario file(s) instead of examples/")
+    ap.add_argument("--methods", help="comma-separated subset of " + ",".join(MAIN + ABLATIONS))
+    ap.add_argument("--out", type=Path, default=RESULTS)
+    ap.add_argument("--from-json", type=Path, help="redo table and plot from a saved quality.json")
+    args = ap.parse_args(argv)
+    seeds = 3 if args.quick and args.seeds == 10 else args.seeds
+    methods = args.methods.split(",") if args.methods else list(MAIN if args.quick else MAIN + ABLATIONS)
+    args.out.mkdir(parents=True, exist_ok=True)
+    results = load_runs(args.from_json) if args.from_json else collect(args, seeds, methods)
+    seeds = max(len(rs) for runs, _ in results.values() for rs in runs.values())
+    md = ["# Plan quality: SaDE vs L-SHADE vs scipy DE", "",
+          f"Seeds 1..{seeds}; command: `python benchmarks/quality.py{' --quick' if args.quick else ''}"
+          f"{f' --seeds {args.seeds}' if args.seeds != 10 else ''}`. See the module docstring for the setup.", ""]
+    for name, (runs, bound_s) in results.items():
+        sc = swarmplan.load_scenario(ROOT / name if not Path(name).is_absolute() else name)
+        budget = sc.solver.population * (sc.solver.generations + 1)
         lines, claims = table(name, sc, runs, bound_s, budget)
         md += lines + [""] + verdict(claims, budget) + [""]
-        results[name] = (runs, bound_s)
         print("\n".join(lines + verdict(claims, budget)), flush=True)
     (args.out / "quality.md").write_text("\n".join(md) + "\n", encoding="utf-8")
     plot(results, args.out / "quality.png")
-    raw = {name: {"bound_s": b, "runs": {m: [r.summary() for r in rs] for m, rs in runs.items()}}
-           for name, (runs, b) in results.items()}
-    (args.out / "quality.json").write_text(json.dumps(raw, indent=None) + "\n", encoding="utf-8")
+    if not args.from_json:
+        raw = {name: {"bound_s": b, "runs": {m: [r.summary() for r in rs] for m, rs in runs.items()}}
+               for name, (runs, b) in results.items()}
+        (args.out / "quality.json").write_text(json.dumps(raw) + "\n", encoding="utf-8")
     print(f"wrote {args.out / 'quality.md'}, quality.png and quality.json (every run's final ATT and curve)")
 
 
