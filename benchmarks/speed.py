@@ -40,6 +40,7 @@ def main() -> None:
     print()
     for workers in (1, os.cpu_count() or 1):
         for tc, pen in (("discrete", "paper"), ("continuous", "feasibility")):
+            swarmplan.plan(sc, seed=1, time_check=tc, penalty=pen, workers=workers, generations=2)  # compile
             t0 = time.perf_counter()
             p = swarmplan.plan(sc, seed=1, time_check=tc, penalty=pen, workers=workers)
             wall = time.perf_counter() - t0
