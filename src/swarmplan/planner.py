@@ -36,7 +36,7 @@ link range): its plans pass an exact check with room to spare, whatever the roun
 the checker.  :func:`check` applies the limits exactly."""
 
 
-def plan(scenario: Scenario | dict | str | None = None, *, seed: int | None = 0,
+def plan(scenario: Scenario | dict | str | None = None, *, seed: int | None = 1,
          rng: np.random.Generator | None = None, algorithm: str | None = None,
          population: int | None = None, generations: int | None = None,
          F0: float | None = None, CR: float | None = None, penalty_M: float | None = None,
