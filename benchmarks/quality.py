@@ -80,10 +80,11 @@ class Run:
 
     def summary(self) -> dict:
         """JSON-ready: final numbers and the curve (where the best changed)."""
-        with np.errstate(invalid="ignore"):  # inf - inf before the first feasible plan
-            keep = np.flatnonzero(np.r_[True, np.diff(self.best) != 0, True][: len(self.best)])
+        best = np.round(self.best, 2)  # centiseconds: finer steps only bloat the file
+        changed = best[1:] != best[:-1]  # inf == inf before the first feasible plan
+        keep = np.flatnonzero(np.r_[True, changed])
         keep = np.union1d(keep, [len(self.best) - 1])
-        best = [b if math.isfinite(b) else None for b in self.best[keep].tolist()]
+        best = [b if math.isfinite(b) else None for b in best[keep].tolist()]
         return {"att_s": self.att if self.feasible else None, "feasible": self.feasible, "wall_s": self.wall,
                 "nfev": self.nfev[keep].tolist(), "best_att_s": best, "t_s": self.t[keep].round(4).tolist()}
 
@@ -231,8 +232,12 @@ def plot(results: dict, path: Path) -> None:
     import matplotlib.pyplot as plt
 
     n = len(results)
-    fig, axes = plt.subplots(1, n, figsize=(6 * n, 4.5), squeeze=False)
-    for ax, (name, (runs, bound_s)) in zip(axes[0], results.items()):
+    cols = min(n, 2)
+    rows = -(-n // cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(6.5 * cols, 4.5 * rows), squeeze=False)
+    for ax in axes.flat[n:]:
+        ax.set_visible(False)
+    for ax, (name, (runs, bound_s)) in zip(axes.flat, results.items()):
         top = []
         for m, rs in runs.items():
             grid = np.unique(np.concatenate([r.nfev for r in rs]))
