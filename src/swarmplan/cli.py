@@ -268,6 +268,10 @@ def _summary(p: Plan) -> None:
     out.print(table)
     for f in p.failures:
         out.print(f"  [red]✗[/] {f['constraint']}: {f['message']}", highlight=False)
+    bound = getattr(p, "bound", None)
+    if bound:
+        out.print(f"ATT lower bound {bound['att_lower_bound_s']:.1f} s (shortest fence-respecting paths): "
+                  f"gap {bound['gap_s']:.1f} s ({bound['gap_pct']:.2f} %)", highlight=False)
     solver = p.solver or {}
     if "evaluations" in solver:
         first = (p.history or {}).get("first_feasible_generation")
