@@ -41,25 +41,6 @@ def point_in_polygon(px, py, xy, start, stop):
 
 
 @njit(cache=True)
-def point_in_polygon_many(pts, xy):
-    """Vectorised :func:`point_in_polygon` for one polygon.
-
-    Parameters
-    ----------
-    pts : array (n, 2), metres
-    xy : array (m, 2), polygon vertices, metres
-
-    Returns
-    -------
-    bool array (n,)
-    """
-    out = np.empty(pts.shape[0], dtype=np.bool_)
-    for k in range(pts.shape[0]):
-        out[k] = point_in_polygon(pts[k, 0], pts[k, 1], xy, 0, xy.shape[0])
-    return out
-
-
-@njit(cache=True)
 def _sort_small(a, n):
     """Insertion sort of ``a[:n]`` in place (n is a handful of crossings)."""
     for i in range(1, n):
