@@ -5,7 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from swarmplan.solvers import LSHADE, make_solver
+from swarmplan.options import PlanOptions
+from swarmplan.scenario import load_scenario
+from swarmplan.solvers import LSHADE
 
 D = 5
 LO, HI = np.full(D, -5.0), np.full(D, 5.0)
@@ -64,7 +66,10 @@ def test_stays_in_bounds_and_uses_given_starts():
 
 
 def test_budget_from_population_and_generations_matches_sade():
-    assert make_solver("lshade", population=200, generations=500).max_evaluations == 100_200
+    sc = load_scenario(None)
+    opts = PlanOptions.of(algorithm="lshade", population=200, generations=500).resolve(sc)
+    assert opts.solver.max_evaluations == 100_200 == opts.solver.max_evaluations
+    assert PlanOptions.of(algorithm="sade", max_evaluations=20_100, population=100).resolve(sc).solver.generations == 200
     assert LSHADE().initial_size(20) == 60 and LSHADE().initial_size(1000) == LSHADE().max_init
 
 

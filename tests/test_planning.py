@@ -155,3 +155,21 @@ def test_ctrl_c_writes_the_best_plan_so_far(tmp_path):
     # counts the generation that Ctrl-C cut short)
     assert len(plan.history["best_fitness"]) - 1 in (plan.solver["generations_run"], plan.solver["generations_run"] - 1)
     assert proc.returncode == (0 if plan.feasible else 1)
+
+
+@pytest.mark.parametrize("gap, feasible, text", [
+    (100.005, True, None),
+    (99.996, False, "99.996 m apart at t=0.0 s, need >= 100.000 m (safety radii 50 + 50)"),
+])
+def test_plan_and_check_give_the_same_verdict_at_the_limit(tmp_path, gap, feasible, text):
+    from builders import open_water, platform
+
+    sc = swarmplan.load_scenario(open_water([
+        platform("A", "sea", [0, 0], [1000, 0], waypoints=0, safety=50),
+        platform("B", "sea", [0, gap], [1000, gap], waypoints=0, safety=50)]))
+    made = swarmplan.plan(sc)
+    made.write(tmp_path / "p.json")
+    again = swarmplan.check(sc, tmp_path / "p.json")
+    assert made.feasible is again.feasible is feasible
+    if text:
+        assert made.failures[0]["message"] == f"A-B: {text}" == again.failures[0]["message"]

@@ -260,3 +260,15 @@ def test_loading_other_sources():
     sc = load_scenario(minimal())
     assert load_scenario(sc) is sc
     assert swarmplan.load_scenario(sc.to_dict()) == sc
+
+
+def test_duplicate_link_override_for_one_pair_is_refused():
+    from builders import minimal
+
+    d = minimal()
+    d["communication_overrides"] = [{"between": ["S1", "A1"], "range_m": 100},
+                                    {"between": ["A1", "S1"], "range_m": None}]
+    with pytest.raises(ScenarioError) as exc:
+        swarmplan.load_scenario(d)
+    assert str(exc.value) == ("communication_overrides[1].between: pair A1-S1 already has an override "
+                              "(communication_overrides[0]); give one range per pair")

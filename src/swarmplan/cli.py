@@ -19,7 +19,7 @@ from rich.table import Table
 
 from .errors import ScenarioError
 from .plan import Plan
-from .problem import CONSTRAINTS, PENALTIES, TIME_CHECKS
+from .problem import CONSTRAINTS, TIME_CHECKS
 
 app = typer.Typer(add_completion=False, no_args_is_help=True,
                   help="Plan safe routes and a departure schedule for mixed USV/UAV swarms.")
@@ -48,6 +48,9 @@ def plan_cmd(
     seed: int = typer.Option(1, "--seed", help="Random seed: the same seed gives the same plan."),
     population: Optional[int] = typer.Option(None, "--population", help="Population size NP."),
     generations: Optional[int] = typer.Option(None, "--generations", help="Generations Gm."),
+    max_evaluations: Optional[int] = typer.Option(None, "--max-evaluations",
+                                                  help="Budget in evaluations (default: population x "
+                                                       "(generations + 1))."),
     algorithm: Optional[str] = typer.Option(None, "--algorithm", help="Solver (default: the scenario's)."),
     time_check: str = typer.Option("continuous", "--time-check",
                                    help="continuous (exact) or discrete (the paper's samples every time step)."),
@@ -59,31 +62,24 @@ def plan_cmd(
     flyable: bool = typer.Option(False, "--flyable",
                                  help="Check the flown paths (legs joined by turn arcs), not the corners."),
     report: Optional[Path] = typer.Option(None, "--report", help="Also write the figures to this folder."),
-    workers: Optional[int] = typer.Option(None, "--workers", help="Threads evaluating candidates "
+    workers: int = typer.Option(1, "--workers", help="Threads evaluating candidates "
                                                                    "(default 1; the plan is the same)."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar."),
 ) -> None:
     """Plan routes and departures; write the plan file."""
+    from .options import PlanOptions
     from .planner import plan
     from .scenario import load_scenario
 
-    _choice("--time-check", time_check, TIME_CHECKS)
-    _choice("--penalty", penalty, PENALTIES)
-    if waypoints is not None:
-        _choice("--waypoints", waypoints, ("auto",))
-    if workers is not None and workers < 1:
-        _fail("--workers: must be >= 1")
-    if population is not None and population < 4:
-        _fail("--population: must be >= 4")
-    if generations is not None and generations < 0:
-        _fail("--generations: must be >= 0")
     try:
+        options = PlanOptions.of(seed=seed, algorithm=algorithm, population=population, generations=generations,
+                                 max_evaluations=max_evaluations, time_check=time_check, penalty=penalty,
+                                 waypoints=waypoints, workers=workers,
+                                 constraint_mode="flyable" if flyable else "polyline")
         sc = load_scenario(scenario)
-        gens = sc.solver.generations if generations is None else generations
-        with _progress(quiet, gens) as update:
-            result = plan(sc, seed=seed, algorithm=algorithm, population=population, generations=generations,
-                          time_check=time_check, penalty=penalty, waypoints=waypoints, workers=workers,
-                          constraint_mode="flyable" if flyable else "polyline", progress=update)
+        options.resolve(sc)  # refuse bad options before the progress bar starts
+        with _progress(quiet) as update:
+            result = plan(sc, options, progress=update)
     except ScenarioError as exc:
         _fail(str(exc))
     except KeyboardInterrupt:
@@ -220,31 +216,32 @@ def _write_report(sc, result: Plan, folder: Path) -> None:
 
 
 class _progress:
-    """Live progress on stderr: generation, best fitness, ATT, share of feasible candidates."""
+    """Live progress on stderr: evaluations used of the budget, best fitness, ATT, feasible share."""
 
-    def __init__(self, quiet: bool, total: int):
+    def __init__(self, quiet: bool):
         self.quiet = quiet
-        self.total = total
+        self.task = None
 
     def __enter__(self):
         if self.quiet:
             return None
-        self.bar = Progress(TextColumn("gen"), MofNCompleteColumn(), BarColumn(),
+        self.bar = Progress(TextColumn("evaluations"), MofNCompleteColumn(), BarColumn(),
                             TextColumn("{task.fields[info]}"), TimeElapsedColumn(), console=err, transient=False)
         self.bar.start()
-        self.task = self.bar.add_task("plan", total=self.total, info="")
         return self.update
 
     def update(self, s: dict) -> None:
+        if self.task is None:
+            self.task = self.bar.add_task("plan", total=s["max_evaluations"], info="")
         # Redraw at most 20 times a second: L-SHADE runs thousands of small generations.
         now = time.monotonic()
         if now - getattr(self, "_last", -1.0) < 0.05 and s["done"] < 1.0:
             return
         self._last = now
         att = "-" if s["best_att"] is None else f"{s['best_att']:.1f} s"
-        info = f"fitness {s['best_fitness']:.1f}  ATT {att}  feasible {100 * s['feasible_fraction']:.0f}%"
-        # In SaDE generations (L-SHADE runs more, smaller generations on the same budget).
-        self.bar.update(self.task, completed=round(s["done"] * self.total), info=info)
+        info = s.get("status") or (f"fitness {s['best_fitness']:.1f}  ATT {att}  "
+                                   f"feasible {100 * s['feasible_fraction']:.0f}%")
+        self.bar.update(self.task, completed=s["evaluations"], total=s["max_evaluations"], info=info)
 
     def __exit__(self, *exc):
         if not self.quiet:

@@ -38,30 +38,39 @@ import numpy as np
 from numba import njit, prange
 
 from .geometry import segment_circle_length, segment_polygon_length
+from .timeline import departures_into
 
 
 def _drop_stale_cache() -> None:
-    """Forget this module's compiled kernels when ``geometry.py`` has changed.
+    """Forget this module's compiled kernels when a module they inline has changed.
 
     Numba's on-disk cache is keyed on the file that defines a kernel only, but these
-    kernels inline the geometry kernels: after an edit of ``geometry.py`` they would
-    silently keep running the old geometry.
+    kernels inline the kernels of ``geometry.py`` and ``timeline.py``: after an edit of
+    those they would silently keep running old code.  Only a source checkout (the
+    ``pyproject.toml`` two levels up) is edited in place; an installed package changes
+    only by reinstalling, which rewrites this file too, so nothing is written there.
     """
     here = Path(__file__).parent
+    if not (here.parent.parent / "pyproject.toml").is_file():
+        return
     cache = here / "__pycache__"
-    marker = cache / "constraints.geometry-stamp"
+    marker = cache / "constraints.inlined-stamp"
     try:
-        stamp = hashlib.sha1((here / "geometry.py").read_bytes()).hexdigest()
+        digest = hashlib.sha1()
+        for name in _INLINED:
+            digest.update((here / name).read_bytes())
+        stamp = digest.hexdigest()
         if marker.exists() and marker.read_text() == stamp:
             return
         for f in cache.glob("constraints.*.nb[ic]"):
             f.unlink()
         cache.mkdir(exist_ok=True)
         marker.write_text(stamp)
-    except OSError:  # read-only install: numba then caches elsewhere or not at all
+    except OSError:  # read-only checkout: numba then caches elsewhere or not at all
         pass
 
 
+_INLINED = ("geometry.py", "timeline.py")
 _drop_stale_cache()
 
 CONTINUOUS = 0
@@ -120,6 +129,20 @@ class Raw(NamedTuple):
     tmax: np.ndarray  # (b, P) its time, seconds
 
 
+#: dtype of each :class:`Raw` field and whether it is per pair ``(b, P)`` or per platform
+#: ``(b, n)``.  A new measurement is a field of ``Raw``, an entry here and its computation.
+_RAW_LAYOUT = {
+    "length": (np.float64, False), "geofence": (np.float64, False), "geo_fence": (np.int64, False),
+    "geo_seg": (np.int64, False), "turning": (np.float64, False), "rho_min": (np.float64, False),
+    "rho_wp": (np.int64, False), "dmin": (np.float64, True), "tmin": (np.float64, True),
+    "dmax": (np.float64, True), "tmax": (np.float64, True),
+}
+assert tuple(_RAW_LAYOUT) == Raw._fields
+
+#: Candidates per thread below which waking threads costs more than it saves.
+PARALLEL_MIN_PER_WORKER = 32
+
+
 def measure(tables: Tables, X: np.ndarray, time_check: int = CONTINUOUS, workers: int = 1) -> Raw:
     """Measure a population.
 
@@ -141,37 +164,28 @@ def measure(tables: Tables, X: np.ndarray, time_check: int = CONTINUOUS, workers
     b = X.shape[0]
     n = tables.speed.shape[0]
     p = tables.pair_i.shape[0]
-    raw = Raw(
-        length=np.empty((b, n)),
-        geofence=np.empty((b, n)),
-        geo_fence=np.empty((b, n), dtype=np.int64),
-        geo_seg=np.empty((b, n), dtype=np.int64),
-        turning=np.empty((b, n)),
-        rho_min=np.empty((b, n)),
-        rho_wp=np.empty((b, n), dtype=np.int64),
-        dmin=np.empty((b, p)),
-        tmin=np.empty((b, p)),
-        dmax=np.empty((b, p)),
-        tmax=np.empty((b, p)),
-    )
+    raw = Raw(**{name: np.empty((b, p if per_pair else n), dtype=dtype)
+                 for name, (dtype, per_pair) in _RAW_LAYOUT.items()})
     workers = max(1, min(int(workers), numba.config.NUMBA_NUM_THREADS))
-    if workers > 1 and b >= 32 * workers:  # below that, waking threads costs more than it saves
+    if workers > 1 and b >= PARALLEL_MIN_PER_WORKER * workers:
+        previous = numba.get_num_threads()
         numba.set_num_threads(workers)
-        _measure_parallel(X, tables, int(time_check), workers, *raw)
+        try:
+            _measure_parallel(X, tables, int(time_check), workers, raw)
+        finally:
+            numba.set_num_threads(previous)  # the caller's setting, not ours
     else:
-        _measure(X, tables, int(time_check), *raw)
+        _measure(X, tables, int(time_check), raw)
     return raw
 
 
 @njit(cache=True)
-def _measure(X, tb, time_check, length, geofence, geo_fence, geo_seg, turning, rho_min, rho_wp, dmin, tmin, dmax, tmax):
-    _measure_range(X, tb, time_check, 0, X.shape[0],
-                   length, geofence, geo_fence, geo_seg, turning, rho_min, rho_wp, dmin, tmin, dmax, tmax)
+def _measure(X, tb, time_check, out):
+    _measure_range(X, tb, time_check, 0, X.shape[0], out)
 
 
 @njit(cache=True, parallel=True)
-def _measure_parallel(X, tb, time_check, n_chunks,
-                      length, geofence, geo_fence, geo_seg, turning, rho_min, rho_wp, dmin, tmin, dmax, tmax):
+def _measure_parallel(X, tb, time_check, n_chunks, out):
     # One chunk of candidates per thread, each with its own scratch space; candidates are
     # independent, so the results are the same as the serial pass.
     size = (X.shape[0] + n_chunks - 1) // n_chunks
@@ -179,18 +193,17 @@ def _measure_parallel(X, tb, time_check, n_chunks,
         lo = c * size
         hi = min(X.shape[0], lo + size)
         if lo < hi:
-            _measure_range(X, tb, time_check, lo, hi,
-                           length, geofence, geo_fence, geo_seg, turning, rho_min, rho_wp, dmin, tmin, dmax, tmax)
+            _measure_range(X, tb, time_check, lo, hi, out)
 
 
 @njit(cache=True)
-def _measure_range(X, tb, time_check, lo, hi,
-                   length, geofence, geo_fence, geo_seg, turning, rho_min, rho_wp, dmin, tmin, dmax, tmax):
+def _measure_range(X, tb, time_check, lo, hi, out):
     n = tb.speed.shape[0]
     n_pts = tb.pt_off[n]
     pts = np.empty((n_pts, 2))
     cum = np.empty(n_pts)
     dep = np.empty(n)
+    travel = np.empty(n)
     buf = np.empty(tb.buf_len)
     n_fly = n_pts + (n_pts - 2 * n) * tb.arc_pts
     fpts = np.empty((n_fly, 2))
@@ -201,33 +214,31 @@ def _measure_range(X, tb, time_check, lo, hi,
         _build_paths(X[b], tb, pts, cum)
         for p in range(n):
             t, r, w = _turning(pts, tb.pt_off[p], tb.pt_off[p + 1] - tb.pt_off[p], tb.turn_r[p])
-            rho_min[b, p] = r
-            rho_wp[b, p] = w
-            turning[b, p] = t
+            out.rho_min[b, p] = r
+            out.rho_wp[b, p] = w
+            out.turning[b, p] = t
         if tb.flyable:
             # The flown path is what is checked; the turn constraint becomes "the arcs fit".
             _build_flown(pts, tb, fpts, fcum, foff, fit)
-            turning[b] = fit
+            out.turning[b] = fit
             gp, gc, goff = fpts, fcum, foff
         else:
             gp, gc, goff = pts, cum, tb.pt_off
         for p in range(n):
             o = goff[p]
             m = goff[p + 1] - o
-            length[b, p] = gc[o + m - 1]
+            out.length[b, p] = gc[o + m - 1]
             g, f, s = _geofence(gp, o, m, tb, tb.dom[p], buf)
-            geofence[b, p] = g
-            geo_fence[b, p] = f
-            geo_seg[b, p] = s
-        t_end = 0.0
+            out.geofence[b, p] = g
+            out.geo_fence[b, p] = f
+            out.geo_seg[b, p] = s
         for p in range(n):
-            t_end = max(t_end, length[b, p] / tb.speed[p])
-        for p in range(n):
-            dep[p] = t_end - length[b, p] / tb.speed[p]  # eq. 14
+            travel[p] = out.length[b, p] / tb.speed[p]
+        t_end = departures_into(travel, dep)
         if time_check == CONTINUOUS:
-            _pairs_continuous(gp, gc, goff, dep, t_end, tb, dmin[b], tmin[b], dmax[b], tmax[b])
+            _pairs_continuous(gp, gc, goff, dep, t_end, tb, out.dmin[b], out.tmin[b], out.dmax[b], out.tmax[b])
         else:
-            _pairs_discrete(gp, gc, goff, dep, t_end, tb, dmin[b], tmin[b], dmax[b], tmax[b])
+            _pairs_discrete(gp, gc, goff, dep, t_end, tb, out.dmin[b], out.tmin[b], out.dmax[b], out.tmax[b])
 
 
 @njit(cache=True)

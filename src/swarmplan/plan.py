@@ -129,6 +129,16 @@ def _json_ready(obj):
     return obj
 
 
+def _distinct(value: float, limit: float) -> tuple[str, str]:
+    """Both numbers with one decimal, or as many more as it takes for them to differ
+    (a pair 99.996 m apart against 100 m must not read "100.0 m, need >= 100 m")."""
+    for digits in range(1, 7):
+        a, b = f"{value:.{digits}f}", f"{limit:.{digits}f}"
+        if a != b:
+            return a, b.rstrip("0").rstrip(".") if digits == 1 else b
+    return f"{value:.6g}", f"{limit:.6g}"
+
+
 def _point_name(k: int, m: int) -> str:
     if k == 0:
         return "start"
@@ -174,12 +184,6 @@ def build_plan(problem: Problem, x: np.ndarray, solver: dict | None = None, hist
             "turns_fit": bool(misfit[k] <= 0.0),
             "flown_path": flown[k].tolist(),
         })
-    if sc.geo:
-        from .io import to_geographic
-
-        for entry in platforms:
-            entry["path_lonlat"] = to_geographic(np.asarray(entry["path"]), sc.geo).tolist()
-            entry["flown_path_lonlat"] = to_geographic(np.asarray(entry["flown_path"]), sc.geo).tolist()
     pairs = []
     for q, (i, j) in enumerate(problem.pairs):
         pairs.append({
@@ -197,7 +201,7 @@ def build_plan(problem: Problem, x: np.ndarray, solver: dict | None = None, hist
         feasible=bool(ev.feasible[0]),
         att_s=float(ev.att[0]),
         fitness=float(ev.fitness[0]),
-        violation_total=float(ev.violation[0, :, :2].sum() + ev.pair_collision[0].sum() + ev.pair_link[0].sum()),
+        violation_total=float(ev.total[0]),
         time_check=problem.time_check,
         penalty=problem.penalty,
         constraint_mode=problem.constraint_mode,
@@ -246,21 +250,25 @@ def _failures(problem: Problem, ev: Evaluation, paths: list[np.ndarray]) -> list
                             f"needs >= {p.min_turn_radius_m:g} m"),
             })
     for q, (i, j) in enumerate(problem.pairs):
-        a, b = sc.platforms[i].id, sc.platforms[j].id
+        a, b = sc.platforms[i], sc.platforms[j]
         if ev.pair_collision[0, q] > 0.0:
+            need = float(problem.safe_checked[q])
+            d, lim = _distinct(float(raw.dmin[0, q]), need)
+            why = f"safety radii {a.safety_radius_m:g} + {b.safety_radius_m:g}"
+            if need != problem.safe[q]:
+                why += f", plus {need - problem.safe[q]:g} m for sampled turn arcs"
             out.append({
-                "constraint": "collision", "platforms": [a, b],
-                "distance_m": float(raw.dmin[0, q]), "time_s": float(raw.tmin[0, q]),
-                "required_m": float(problem.safe[q]),
-                "message": (f"{a}-{b}: {raw.dmin[0, q]:.1f} m apart at t={raw.tmin[0, q]:.1f} s, "
-                            f"need >= {problem.safe[q]:g} m"),
+                "constraint": "collision", "platforms": [a.id, b.id],
+                "distance_m": float(raw.dmin[0, q]), "time_s": float(raw.tmin[0, q]), "required_m": need,
+                "message": f"{a.id}-{b.id}: {d} m apart at t={raw.tmin[0, q]:.1f} s, need >= {lim} m ({why})",
             })
         if ev.pair_link[0, q] > 0.0:
+            limit = float(problem.range_checked[q])
+            d, lim = _distinct(float(raw.dmax[0, q]), limit)
+            why = "" if limit == problem.range[q] else f" ({problem.range[q]:g} m less {problem.range[q] - limit:g} m for sampled turn arcs)"
             out.append({
-                "constraint": "communication", "platforms": [a, b],
-                "distance_m": float(raw.dmax[0, q]), "time_s": float(raw.tmax[0, q]),
-                "range_m": float(problem.range[q]),
-                "message": (f"{a}-{b}: {raw.dmax[0, q]:.1f} m apart at t={raw.tmax[0, q]:.1f} s, "
-                            f"link range {problem.range[q]:g} m"),
+                "constraint": "communication", "platforms": [a.id, b.id],
+                "distance_m": float(raw.dmax[0, q]), "time_s": float(raw.tmax[0, q]), "range_m": limit,
+                "message": f"{a.id}-{b.id}: {d} m apart at t={raw.tmax[0, q]:.1f} s, link range {lim} m{why}",
             })
     return out

@@ -20,7 +20,8 @@ from .plan import Plan, build_plan
 from .problem import Problem, effective_clearance
 from .scenario import Scenario, load_scenario
 from .seeding import auto_waypoints, seed_paths, seed_population
-from .solvers import Progress, make_solver
+from .options import PlanOptions
+from .solvers import Progress
 
 
 #: Share of the initial population built from the shortest paths.  Measured on the paper
@@ -36,68 +37,70 @@ link range): its plans pass an exact check with room to spare, whatever the roun
 the checker.  :func:`check` applies the limits exactly."""
 
 
-def plan(scenario: Scenario | dict | str | None = None, *, seed: int | None = 1,
-         rng: np.random.Generator | None = None, algorithm: str | None = None,
-         population: int | None = None, generations: int | None = None,
-         F0: float | None = None, CR: float | None = None, penalty_M: float | None = None,
-         time_check: str = "continuous", penalty: str = "feasibility", constraint_mode: str = "polyline",
-         waypoints: str | None = None, seeding: bool | None = None, workers: int | None = None,
-         progress: Callable[[dict], None] | None = None) -> Plan:
+def plan(scenario: Scenario | dict | str | None = None, options: PlanOptions | None = None, *,
+         rng: np.random.Generator | None = None, progress: Callable[[dict], None] | None = None,
+         **given) -> Plan:
     """Plan routes and departures for every platform of a scenario.
 
     Parameters
     ----------
     scenario : Scenario, dict, path or None (the built-in paper lake)
-    seed : int, used when ``rng`` is not given
-    rng : numpy Generator, the only source of randomness
-    algorithm, population, generations, F0, CR, penalty_M : override the scenario's
-        ``solver`` block
-    time_check : "continuous" (exact) or "discrete" (the seed's samples every dT)
-    penalty : "feasibility" (graded violations, feasibility rules) or "paper" (eq. 18)
-    constraint_mode : "polyline" (the paper: corners) or "flyable" (the flown turn arcs
-        are what the constraints check)
-    waypoints : None (the scenario's n_i) or "auto" (n_i from the bends of each
-        platform's shortest path, see :func:`swarmplan.seeding.auto_waypoints`)
-    seeding : start most of the population from the shortest paths; ``None`` means
-        yes, except for the paper's ``sade`` (which starts at random, as in the paper)
-    workers : threads evaluating the population (default 1); plans do not depend on
-        it.  Worth it for large populations on an idle machine: a busy core stalls the
-        others at every generation
-    progress : called after each generation with a dict (generation, generations,
-        best_fitness, best_att, feasible_fraction, nfev, done = share of the budget used)
+    options : PlanOptions, optional; keyword options (``seed=``, ``algorithm=``,
+        ``population=``, ``generations=``, ``max_evaluations=``, ``F0=``, ``CR=``,
+        ``penalty_M=``, ``time_check=``, ``penalty=``, ``constraint_mode=``,
+        ``waypoints=``, ``seeding=``, ``workers=``, ``solver_options=``) override it;
+        see :class:`swarmplan.options.PlanOptions`
+    rng : numpy Generator, the only source of randomness; when given, ``seed`` is not
+        used and the plan records no seed
+    progress : called after each generation with a dict (generation, evaluations,
+        max_evaluations, best_fitness, best_att, feasible_fraction, done = share of
+        the budget used)
 
     Returns
     -------
-    Plan, with ``feasible`` true only when every constraint of every platform holds.
+    Plan, with ``feasible`` true only when every constraint of every platform holds
+    exactly (the search keeps :data:`CLEARANCE_M` of slack; the verdict does not).
     Ctrl-C stops the search; the plan then holds the best candidate so far and
     ``solver["interrupted"]`` is true.
     """
     sc = load_scenario(scenario)
-    if waypoints not in (None, "auto"):
-        raise ScenarioError(f"waypoints: must be 'auto' or omitted, not {waypoints!r}")
-    cfg = sc.solver
-    name = algorithm or cfg.algorithm
-    seeding = name != "sade" if seeding is None else seeding
-    paths = seed_paths(sc) if seeding or waypoints == "auto" else None
-    if waypoints == "auto":
-        sc = auto_waypoints(sc, paths=paths)
-    gens = cfg.generations if generations is None else generations
-    pop = cfg.population if population is None else population
-    workers = workers or 1
-    problem = Problem(sc, time_check=time_check, penalty=penalty, penalty_M=penalty_M,
-                      clearance_m=effective_clearance(sc, CLEARANCE_M), constraint_mode=constraint_mode,
-                      workers=workers)
-    try:
-        solver = make_solver(name, population=pop, generations=gens, F0=F0 if F0 is not None else cfg.F0,
-                             CR=CR if CR is not None else cfg.CR)
-    except ValueError as exc:
-        raise ScenarioError(f"solver.algorithm: {exc}") from None
-    rng = rng if rng is not None else np.random.default_rng(seed)
-    x0 = None
-    if seeding and problem.dim:
-        n0 = solver.initial_size(problem.dim) if hasattr(solver, "initial_size") else pop
-        x0 = seed_population(problem, max(1, round(SEED_FRACTION * n0)), rng, paths=paths)
+    opts = PlanOptions.of(options, **given).resolve(sc)
+    sc, paths = _choose_waypoints(sc, opts)
+    problem = Problem(sc, time_check=opts.time_check, penalty=opts.penalty, penalty_M=opts.penalty_M,
+                      clearance_m=effective_clearance(sc, CLEARANCE_M), constraint_mode=opts.constraint_mode,
+                      workers=opts.workers)
+    seed = None if rng is not None else opts.seed  # a plan claims no seed it did not use
+    rng = rng if rng is not None else np.random.default_rng(opts.seed)
+    x0 = _initial_candidates(problem, opts, rng, paths)
+    result, history, wall, stopped = _search(problem, opts, rng, x0, progress)
+    info = _solver_info(opts, problem, result, wall, stopped, seed=seed)
+    out = build_plan(Problem(sc, time_check=opts.time_check, penalty=opts.penalty, penalty_M=opts.penalty_M,
+                             constraint_mode=opts.constraint_mode), result.x, solver=info, history=history)
+    out.bound = lower_bound(sc).report(out.att_s)
+    _add_geographic(out, sc)
+    return out
 
+
+def _choose_waypoints(sc: Scenario, opts) -> tuple[Scenario, list[np.ndarray] | None]:
+    """The scenario with its final n_i, and the shortest paths when they are needed."""
+    paths = seed_paths(sc) if opts.seeding or opts.waypoints == "auto" else None
+    if opts.waypoints == "auto":
+        sc = auto_waypoints(sc, paths=paths)
+    return sc, paths
+
+
+def _initial_candidates(problem: Problem, opts, rng, paths) -> np.ndarray | None:
+    """Seeded candidates for the first population (:data:`SEED_FRACTION` of it), or None."""
+    if not (opts.seeding and problem.dim):
+        return None
+    n0 = opts.solver.initial_size(problem.dim)
+    return seed_population(problem, max(1, round(SEED_FRACTION * n0)), rng, paths=paths)
+
+
+def _search(problem: Problem, opts, rng, x0, progress):
+    """Run the solver on the problem; returns (result, history, wall seconds, stopped by Ctrl-C)."""
+    solver = opts.solver
+    budget = solver.max_evaluations
     history = {"best_fitness": [], "best_att": [], "feasible_fraction": [], "first_feasible_generation": None,
                "nfev": []}
 
@@ -115,32 +118,46 @@ def plan(scenario: Scenario | dict | str | None = None, *, seed: int | None = 1,
         if feas.any() and history["first_feasible_generation"] is None:
             history["first_feasible_generation"] = state.generation
         if progress is not None:
-            progress({"generation": state.generation, "generations": gens, "nfev": state.nfev,
+            progress({"generation": state.generation, "evaluations": state.nfev, "max_evaluations": budget,
                       "best_fitness": history["best_fitness"][-1], "best_att": best_att,
                       "feasible_fraction": history["feasible_fraction"][-1],
-                      # Share of the evaluation budget used: solvers differ in generation sizes.
-                      "done": min(1.0, state.nfev / (pop * (gens + 1)))})
+                      "done": min(1.0, state.nfev / budget)})
         return stop.is_set()
 
     t0 = time.perf_counter()
     with _stop_on_sigint() as stop:
         result = solver.solve(func, problem.lower, problem.upper, rng, callback=callback, x0=x0)
-    wall = time.perf_counter() - t0
-    info = {"algorithm": name, "population": pop, "generations": gens, "seed": seed,
+    return result, history, time.perf_counter() - t0, stop.is_set()
+
+
+def _solver_info(opts, problem: Problem, result, wall: float, stopped: bool, seed: int | None) -> dict:
+    """The plan's ``solver`` block: what ran, with which settings, and how it ended."""
+    solver = opts.solver
+    info = {"algorithm": opts.algorithm, "max_evaluations": solver.max_evaluations, "seed": seed,
             "evaluations": result.nfev, "generations_run": result.nit, "wall_s": wall,
-            "interrupted": result.interrupted or stop.is_set(), "message": result.message, "seeded": bool(seeding)}
-    info.update({k: v for k, v in vars(solver).items() if k in ("F0", "CR")})
+            "interrupted": result.interrupted or stopped, "message": result.message, "seeded": bool(opts.seeding)}
+    if opts.algorithm == "sade":
+        info.update(population=solver.population, generations=solver.generations, F0=solver.F0, CR=solver.CR)
     info["penalty_M"] = problem.M
     info["clearance_m"] = problem.clearance
-    info["workers"] = workers
+    info["workers"] = opts.workers
     info.update(result.extra)  # e.g. L-SHADE's initial and final population sizes
-    if stop.is_set():
+    if stopped:
         info["message"] = f"interrupted by Ctrl-C after {result.nit} generations"
-    if waypoints == "auto":
-        info["waypoints"] = {p.id: p.waypoints for p in sc.platforms}
-    out = build_plan(problem, result.x, solver=info, history=history)
-    out.bound = lower_bound(sc).report(out.att_s)
-    return out
+    if opts.waypoints == "auto":
+        info["waypoints"] = {p.id: p.waypoints for p in problem.scenario.platforms}
+    return info
+
+
+def _add_geographic(out: Plan, sc: Scenario) -> None:
+    """Lon/lat copies of the paths, for a geographic scenario (an :mod:`swarmplan.io` step)."""
+    if not sc.geo:
+        return
+    from .io import to_geographic
+
+    for entry in out.platforms:
+        entry["path_lonlat"] = to_geographic(np.asarray(entry["path"]), sc.geo).tolist()
+        entry["flown_path_lonlat"] = to_geographic(np.asarray(entry["flown_path"]), sc.geo).tolist()
 
 
 @contextlib.contextmanager

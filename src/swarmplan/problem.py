@@ -27,6 +27,7 @@ from .constraints import CONTINUOUS, DISCRETE, Raw, Tables, arc_step, measure
 from .geometry import polygon_arrays
 from .scenario import Circle, Polygon, Scenario
 
+#: The paper's four constraints, in the order of :attr:`Evaluation.violation`'s last axis.
 CONSTRAINTS = ("geofence", "turning", "collision", "communication")
 TIME_CHECKS = {"continuous": CONTINUOUS, "discrete": DISCRETE}
 PENALTIES = ("feasibility", "paper")
@@ -45,6 +46,9 @@ class Evaluation:
     violation : (b, n, 4) violation magnitude per platform and constraint, metres;
         a pair's collision or link violation counts for both of its platforms
     pair_collision, pair_link : (b, P) violation per pair, metres
+    total : (b,) total violation, metres: every platform's geo-fence and turning
+        violation plus every pair's collision and link violation, each pair counted once
+        (:func:`total_violation`)
     feasible : (b,) bool
     f, cv : (b,) what the solver minimises (see module docstring)
     raw : Raw, the underlying measurements
@@ -55,6 +59,7 @@ class Evaluation:
     violation: np.ndarray
     pair_collision: np.ndarray
     pair_link: np.ndarray
+    total: np.ndarray
     feasible: np.ndarray
     fitness: np.ndarray
     f: np.ndarray
@@ -167,13 +172,28 @@ class Problem:
         failed = viol > 0.0
         feasible = ~failed.any(axis=(1, 2))
         fitness = att + self.M * failed.sum(axis=(1, 2))  # eq. 18
+        total = total_violation(raw.geofence, raw.turning, pair_col, pair_link)
         if self.penalty == "paper":
             f, cv = fitness, np.zeros_like(att)
         else:
-            # Each pair counted once; the graded sum says how far from feasible a candidate is.
-            cv = raw.geofence.sum(axis=1) + raw.turning.sum(axis=1) + pair_col.sum(axis=1) + pair_link.sum(axis=1)
-            f = att
-        return Evaluation(att, travel, viol, pair_col, pair_link, feasible, fitness, f, cv, raw)
+            f, cv = att, total  # the graded sum says how far from feasible a candidate is
+        return Evaluation(att, travel, viol, pair_col, pair_link, total, feasible, fitness, f, cv, raw)
+
+
+def total_violation(geofence: np.ndarray, turning: np.ndarray, pair_collision: np.ndarray,
+                    pair_link: np.ndarray) -> np.ndarray:
+    """The one measure of how far candidates are from feasible, metres.
+
+    Parameters
+    ----------
+    geofence, turning : (b, n) per platform
+    pair_collision, pair_link : (b, P) per pair (each pair counted once)
+
+    Returns
+    -------
+    (b,) sum of all four, zero exactly when every constraint holds.
+    """
+    return geofence.sum(axis=1) + turning.sum(axis=1) + pair_collision.sum(axis=1) + pair_link.sum(axis=1)
 
 
 def effective_clearance(scenario: Scenario, wanted: float) -> float:

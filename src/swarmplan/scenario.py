@@ -190,6 +190,11 @@ class Scenario(_Model):
                     raise _FieldError(f"communication_overrides[{i}].between", f"unknown platform id {pid!r}")
             if o.between[0] == o.between[1]:
                 raise _FieldError(f"communication_overrides[{i}].between", "a pair needs two different platforms")
+            for k, earlier in enumerate(self.communication_overrides[:i]):
+                if set(earlier.between) == set(o.between):
+                    raise _FieldError(f"communication_overrides[{i}].between",
+                                      f"pair {o.between[0]}-{o.between[1]} already has an override "
+                                      f"(communication_overrides[{k}]); give one range per pair")
         for i, j in self.pairs():
             a, b = self.platforms[i], self.platforms[j]
             if self._override(a.id, b.id) is None and _range_key(self.communication_range_m, a.domain, b.domain) is None:
@@ -209,11 +214,15 @@ class Scenario(_Model):
     def _override(self, a: str, b: str):
         for o in self.communication_overrides:
             if set(o.between) == {a, b}:
-                return o
+                return o  # at most one: duplicates are refused when validating
         return None
 
     def link_range(self, i: int, j: int) -> float | None:
-        """Link range of platforms ``i`` and ``j`` in metres, ``None`` when no link is needed."""
+        """Link range of platforms ``i`` and ``j`` in metres, ``None`` when no link is needed.
+
+        The one rule: the pair's override if it has one (``range_m: null`` = no link),
+        else the range of its two domains (``"air-sea"`` or ``"sea-air"``).
+        """
         a, b = self.platforms[i], self.platforms[j]
         o = self._override(a.id, b.id)
         if o is not None:

@@ -1,17 +1,42 @@
-"""Departure alignment (seed eq. 14) and positions over time.
+"""Departure alignment (the paper's eq. 14) and positions over time.
 
 Every platform moves at constant speed along its path.  Departures are chosen so
 that all platforms arrive at the same moment; before its departure a platform
 waits at its start point, after its arrival it stays at its finish point.
+
+:func:`departures_into` is the one implementation of eq. 14: the compiled kernels
+call it per candidate, :func:`departures` (NumPy, any batch shape) and the plan use it.
 """
 
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
+
+
+@njit(cache=True)
+def departures_into(travel_times, out):
+    """Departure times that align all arrivals (eq. 14), written into ``out``.
+
+    Parameters
+    ----------
+    travel_times : array (n_platforms,), seconds
+    out : array (n_platforms,), receives ``max(T) - T_i``, seconds
+
+    Returns
+    -------
+    float, the common arrival time ``max(T)`` (0 for no platform), seconds.
+    """
+    t_end = 0.0
+    for p in range(travel_times.shape[0]):
+        t_end = max(t_end, travel_times[p])
+    for p in range(travel_times.shape[0]):
+        out[p] = t_end - travel_times[p]
+    return t_end
 
 
 def departures(travel_times: np.ndarray) -> np.ndarray:
-    """Departure times that align all arrivals (seed eq. 14).
+    """Departure times that align all arrivals (eq. 14).
 
     Parameters
     ----------
@@ -21,8 +46,12 @@ def departures(travel_times: np.ndarray) -> np.ndarray:
     -------
     array (..., n_platforms), seconds: ``max(T) - T_i``.
     """
-    t = np.asarray(travel_times, dtype=float)
-    return t.max(axis=-1, keepdims=True) - t
+    t = np.ascontiguousarray(travel_times, dtype=float)
+    out = np.empty_like(t)
+    flat_t, flat_out = t.reshape(-1, t.shape[-1]), out.reshape(-1, t.shape[-1])
+    for row in range(flat_t.shape[0]):
+        departures_into(flat_t[row], flat_out[row])
+    return out
 
 
 def positions_at(path: np.ndarray, speed: float, departure: float, times: np.ndarray) -> np.ndarray:

@@ -176,32 +176,22 @@ class ReportData:
                 for n, p in enumerate(self.pairs) if p.range_m is not None]
 
 
-def _range_from_scenario(scenario: dict, a: dict, b: dict) -> float | None:
-    """Link range of a pair from the scenario: domain-pair range, then overrides."""
-    ranges = scenario.get("communication_range_m", {}) or {}
-    da, db = a["domain"], b["domain"]
-    rng = ranges.get(f"{da}-{db}", ranges.get(f"{db}-{da}"))
-    for ov in scenario.get("communication_overrides", []) or []:
-        if set(ov.get("between", [])) == {a["id"], b["id"]}:
-            rng = ov.get("range_m")
-    return None if rng is None else float(rng)
-
-
 def _pairs_from_scenario(scenario: dict, platforms: list[PlatformView]) -> list[dict]:
-    """Pair entries in plan-schema form, for plans written without ``pairs``."""
-    by_id = {p["id"]: p for p in scenario.get("platforms", [])}
+    """Pair entries in plan-schema form, for plans written without ``pairs``.
+
+    Safe distances and link ranges come from :class:`~swarmplan.scenario.Scenario`
+    (``safe_distance``, ``link_range``): the report applies the planner's rules.
+    """
+    from swarmplan.scenario import Scenario
+
+    sc = Scenario.model_validate(scenario)
+    index = {p.id: k for k, p in enumerate(sc.platforms)}
     out = []
-    for i, a in enumerate(platforms):
-        for b in platforms[i + 1:]:
-            sa, sb = by_id.get(a.id, {}), by_id.get(b.id, {})
-            same = a.domain == b.domain
-            safe = None
-            if same and "safety_radius_m" in sa and "safety_radius_m" in sb:
-                safe = float(sa["safety_radius_m"]) + float(sb["safety_radius_m"])
-            rng = _range_from_scenario(scenario, {"id": a.id, "domain": a.domain},
-                                       {"id": b.id, "domain": b.domain})
-            out.append({"between": [a.id, b.id], "same_domain": same,
-                        "safe_distance_m": safe, "range_m": rng})
+    for n, a in enumerate(platforms):
+        for b in platforms[n + 1:]:
+            i, j = index[a.id], index[b.id]
+            out.append({"between": [a.id, b.id], "same_domain": a.domain == b.domain,
+                        "safe_distance_m": sc.safe_distance(i, j), "range_m": sc.link_range(i, j)})
     return out
 
 

@@ -3,23 +3,11 @@ of bounds, nothing of boats or drones (see :mod:`swarmplan.solvers.base`)."""
 
 from __future__ import annotations
 
-from .base import Progress, SolverResult
+from .base import EvolutionarySolver, Progress, Solver, SolverResult
 from .lshade import LSHADE
 from .sade import SaDE
 
-SOLVERS = {"sade": SaDE, "lshade": LSHADE}
+#: Algorithm name -> solver class.  Each is built explicitly by the planner's options.
+SOLVERS: dict[str, type[EvolutionarySolver]] = {"sade": SaDE, "lshade": LSHADE}
 
-
-def make_solver(name: str, **options):
-    """Instantiate the solver called ``name`` with the options it understands."""
-    try:
-        cls = SOLVERS[name]
-    except KeyError:
-        raise ValueError(f"unknown algorithm {name!r} (choose from {', '.join(sorted(SOLVERS))})") from None
-    import inspect
-
-    accepted = inspect.signature(cls).parameters
-    return cls(**{k: v for k, v in options.items() if k in accepted and v is not None})
-
-
-__all__ = ["SOLVERS", "make_solver", "Progress", "SolverResult", "SaDE", "LSHADE"]
+__all__ = ["SOLVERS", "EvolutionarySolver", "Progress", "Solver", "SolverResult", "SaDE", "LSHADE"]

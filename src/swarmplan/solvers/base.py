@@ -54,10 +54,93 @@ class SolverResult:
 
 
 class Solver(Protocol):
-    name: str
+    """What the planner relies on; :class:`EvolutionarySolver` implements it."""
 
-    def solve(self, func: Func, lower: np.ndarray, upper: np.ndarray, rng: np.random.Generator,
+    name: str
+    max_evaluations: int
+
+    def initial_size(self, dim: int) -> int:
+        """Size of the first population for a problem of ``dim`` genes."""
+
+    def solve(self, func: Func, lower: np.ndarray, upper: np.ndarray, rng: np.random.Generator, *,
               callback: Callback | None = None, x0: np.ndarray | None = None) -> SolverResult: ...
+
+
+@dataclass
+class Population:
+    """The current population and what ``func`` said of it; arrays with ``n`` rows."""
+
+    X: np.ndarray  # (n, D)
+    f: np.ndarray  # (n,)
+    cv: np.ndarray  # (n,)
+    aux: np.ndarray  # (n, k)
+
+    def replace(self, rows: np.ndarray, other: "Population", take: np.ndarray) -> None:
+        """Rows ``rows[take]`` become ``other``'s rows ``take`` (one-to-one selection)."""
+        t = rows[take]
+        self.X[t], self.f[t], self.cv[t], self.aux[t] = other.X[take], other.f[take], other.cv[take], other.aux[take]
+
+    def subset(self, rows: np.ndarray) -> "Population":
+        return Population(self.X[rows], self.f[rows], self.cv[rows], self.aux[rows])
+
+
+def evaluate(func: Func, X: np.ndarray) -> Population:
+    f, cv, aux = func(X)
+    return Population(X, np.asarray(f, dtype=float), np.asarray(cv, dtype=float), np.asarray(aux))
+
+
+class EvolutionarySolver:
+    """The loop every population solver shares; subclasses write one generation.
+
+    :meth:`solve` draws the first population uniformly in the box (rows of ``x0``
+    replace its first rows), evaluates it, then calls :meth:`generation` until the
+    budget of ``max_evaluations`` is used, the callback asks to stop or Ctrl-C comes.
+    A generation never overruns the budget.
+    """
+
+    name = "abstract"
+    max_evaluations: int
+
+    def initial_size(self, dim: int) -> int:
+        raise NotImplementedError
+
+    def start(self, dim: int, rng: np.random.Generator) -> None:
+        """Reset the solver's adaptive state before a run."""
+
+    def generation(self, G: int, pop: Population, func: Func, lower: np.ndarray, upper: np.ndarray,
+                   rng: np.random.Generator, nfev: int, budget: int) -> tuple[Population, int]:
+        """Generation ``G`` (1-based) from ``pop``; returns the next population and the
+        evaluations it used (at most ``budget``).  ``nfev`` counts those used so far."""
+        raise NotImplementedError
+
+    def extra(self, pop: Population) -> dict:
+        """Solver-specific facts for the result (population sizes...)."""
+        return {}
+
+    def solve(self, func: Func, lower, upper, rng: np.random.Generator, *,
+              callback: Callback | None = None, x0: np.ndarray | None = None) -> SolverResult:
+        lower = np.asarray(lower, dtype=float)
+        upper = np.asarray(upper, dtype=float)
+        D = lower.size
+        n0 = self.initial_size(D)
+        X = rng.uniform(lower, upper, size=(n0, D))
+        if x0 is not None:
+            x0 = np.atleast_2d(x0)[:n0]
+            X[: len(x0)] = np.clip(x0, lower, upper)
+        self.start(D, rng)
+        pop = evaluate(func, X)
+        nfev, G, interrupted = n0, 0, False
+        try:
+            stop = notify(callback, 0, nfev, pop.X, pop.f, pop.cv, pop.aux)
+            while not stop and D > 0 and nfev < self.max_evaluations:
+                G += 1
+                pop, used = self.generation(G, pop, func, lower, upper, rng, nfev, self.max_evaluations - nfev)
+                nfev += used
+                stop = notify(callback, G, nfev, pop.X, pop.f, pop.cv, pop.aux)
+        except KeyboardInterrupt:
+            interrupted = True
+        return final_result(pop.X, pop.f, pop.cv, nfev, G, interrupted,
+                            f"finished {G} generations, {nfev} evaluations", self.extra(pop))
 
 
 def notify(callback: Callback | None, generation: int, nfev: int, X, f, cv, aux) -> bool:

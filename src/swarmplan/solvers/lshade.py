@@ -22,25 +22,22 @@ from __future__ import annotations
 
 import numpy as np
 
-from .base import Callback, Func, SolverResult, better_or_equal, final_result, notify, rank_order
+from .base import EvolutionarySolver, better_or_equal, evaluate, rank_order
 
 
-class LSHADE:
+class LSHADE(EvolutionarySolver):
     """L-SHADE with feasibility rules.
 
     Parameters
     ----------
-    max_evaluations : int or None
-        Budget of function evaluations; ``None`` means ``population * (generations + 1)``,
-        the budget of a SaDE run with the same settings (so runs are comparable).
-    population, generations : int, only used to derive ``max_evaluations``
+    max_evaluations : int, budget of function evaluations (>= 1)
     init_population : int or None, ``NP_init``; ``None`` means ``pop_per_dim * D``,
         clipped to ``[min_init, max_init]``
     pop_per_dim : float, ``r_Ninit``; the paper's 18 suits budgets of 10,000 D evaluations,
         ours are about 5,000 D and start from seeded candidates, where a small population
         that exploits early measured better (paper lake: 3 D reaches SaDE's final ATT
         about 4x sooner than 18 D, with the same final ATT)
-    min_population : int, ``NP_min``
+    min_population : int, ``NP_min`` (>= 4: pbest, r1 and r2 besides the target)
     memory : int, ``H``, slots of the success history
     p_best : float, fraction of the population that pbest is drawn from
     archive_rate : float, archive size as a multiple of the population
@@ -48,13 +45,19 @@ class LSHADE:
 
     name = "lshade"
 
-    def __init__(self, max_evaluations: int | None = None, population: int = 200, generations: int = 500,
-                 init_population: int | None = None, pop_per_dim: float = 3.0, min_init: int = 30,
-                 max_init: int = 300, min_population: int = 4, memory: int = 6, p_best: float = 0.11,
-                 archive_rate: float = 2.6):
-        self.max_evaluations = int(max_evaluations if max_evaluations is not None
-                                   else population * (generations + 1))
-        self.init_population = init_population
+    def __init__(self, max_evaluations: int = 100_200, init_population: int | None = None,
+                 pop_per_dim: float = 3.0, min_init: int = 30, max_init: int = 300, min_population: int = 4,
+                 memory: int = 6, p_best: float = 0.11, archive_rate: float = 2.6):
+        if int(max_evaluations) < 1:
+            raise ValueError(f"max_evaluations: must be >= 1, not {max_evaluations}")
+        if int(min_population) < 4:
+            raise ValueError(f"min_population: must be >= 4 for L-SHADE, not {min_population}")
+        if init_population is not None and int(init_population) < int(min_population):
+            raise ValueError(f"init_population: must be >= min_population ({min_population}), not {init_population}")
+        if int(memory) < 1 or not 0 < p_best <= 1 or archive_rate < 0 or pop_per_dim <= 0:
+            raise ValueError("memory must be >= 1, p_best in (0, 1], archive_rate >= 0 and pop_per_dim > 0")
+        self.max_evaluations = int(max_evaluations)
+        self.init_population = None if init_population is None else int(init_population)
         self.pop_per_dim = float(pop_per_dim)
         self.min_init, self.max_init = int(min_init), int(max_init)
         self.min_population = int(min_population)
@@ -62,78 +65,58 @@ class LSHADE:
         self.p_best = float(p_best)
         self.archive_rate = float(archive_rate)
 
-    def initial_size(self, D: int) -> int:
-        """``NP_init`` for a problem of dimension ``D`` (never above the budget)."""
+    def initial_size(self, dim: int) -> int:
+        """``NP_init`` for a problem of dimension ``dim`` (never above the budget)."""
         if self.init_population is not None:
-            n = int(self.init_population)
+            n = self.init_population
         else:
-            n = int(np.clip(round(self.pop_per_dim * D), self.min_init, self.max_init))
+            n = int(np.clip(round(self.pop_per_dim * dim), self.min_init, self.max_init))
         return max(self.min_population, min(n, self.max_evaluations))
 
-    def solve(self, func: Func, lower, upper, rng: np.random.Generator,
-              callback: Callback | None = None, x0: np.ndarray | None = None) -> SolverResult:
-        lower = np.asarray(lower, dtype=float)
-        upper = np.asarray(upper, dtype=float)
-        D = lower.size
-        NP0 = self.initial_size(D)
-        NPmin = self.min_population
-        X = rng.uniform(lower, upper, size=(NP0, D))
-        if x0 is not None:
-            x0 = np.atleast_2d(x0)[:NP0]
-            X[: len(x0)] = np.clip(x0, lower, upper)
-        f, cv, aux = func(X)
-        nfev = NP0
-        H = self.memory
-        MF, MCR = np.full(H, 0.5), np.full(H, 0.5)
-        k_mem = 0
-        archive = np.zeros((0, D))
-        interrupted = False
-        G = 0
-        try:
-            if notify(callback, 0, nfev, X, f, cv, aux):
-                raise StopIteration
-            while D > 0 and nfev < self.max_evaluations:
-                G += 1
-                NP = len(X)
-                # Never overrun the budget: the last generation may use fewer trials.
-                n_trial = min(NP, self.max_evaluations - nfev)
-                targets = np.arange(NP) if n_trial == NP else rng.choice(NP, n_trial, replace=False)
-                F, CR = self._parameters(rng, MF, MCR, n_trial)
-                U = self._trials(rng, X, f, cv, archive, targets, F, CR, lower, upper)
-                fu, cvu, auxu = func(U)
-                nfev += n_trial
-                fp, cvp = f[targets], cv[targets]
-                keep = better_or_equal(fu, cvu, fp, cvp)
-                strict = keep & ~better_or_equal(fp, cvp, fu, cvu)
-                if strict.any():
-                    archive = np.vstack([archive, X[targets[strict]]])
-                    delta = _improvement(fp[strict], cvp[strict], fu[strict], cvu[strict])
-                    if delta.sum() > 0.0:
-                        w = delta / delta.sum()
-                        sf, scr = F[strict], CR[strict]
-                        MF[k_mem] = np.sum(w * sf**2) / np.sum(w * sf)
-                        # The paper's "terminal" CR: once every success had CR = 0, stay at 0.
-                        MCR[k_mem] = 0.0 if scr.max() <= 0.0 else np.sum(w * scr**2) / np.sum(w * scr)
-                        k_mem = (k_mem + 1) % H
-                t = targets[keep]
-                X[t], f[t], cv[t], aux[t] = U[keep], fu[keep], cvu[keep], auxu[keep]
-                # Linear population size reduction (LPSR): drop the worst.
-                NP_next = int(round(NP0 + (NPmin - NP0) * nfev / self.max_evaluations))
-                NP_next = max(NPmin, min(NP, NP_next))
-                if NP_next < NP:
-                    order = rank_order(f, cv)[:NP_next]
-                    X, f, cv, aux = X[order], f[order], cv[order], aux[order]
-                cap = int(round(self.archive_rate * len(X)))
-                if len(archive) > cap:
-                    archive = archive[rng.choice(len(archive), cap, replace=False)]
-                if notify(callback, G, nfev, X, f, cv, aux):
-                    break
-        except StopIteration:
-            pass
-        except KeyboardInterrupt:
-            interrupted = True
-        return final_result(X, f, cv, nfev, G, interrupted, f"finished {G} generations, {nfev} evaluations",
-                            {"initial_population": NP0, "final_population": len(X)})
+    def start(self, dim, rng):
+        self._MF = np.full(self.memory, 0.5)
+        self._MCR = np.full(self.memory, 0.5)
+        self._k = 0
+        self._archive = np.zeros((0, dim))
+        self._NP0 = None
+
+    def generation(self, G, pop, func, lower, upper, rng, nfev, budget):
+        if self._NP0 is None:
+            self._NP0 = len(pop.X)
+        NP0, NPmin = self._NP0, self.min_population
+        NP = len(pop.X)
+        # Never overrun the budget: the last generation may use fewer trials.
+        n_trial = min(NP, budget)
+        targets = np.arange(NP) if n_trial == NP else rng.choice(NP, n_trial, replace=False)
+        F, CR = self._parameters(rng, self._MF, self._MCR, n_trial)
+        trial = evaluate(func, self._trials(rng, pop.X, pop.f, pop.cv, self._archive, targets, F, CR, lower, upper))
+        fp, cvp = pop.f[targets], pop.cv[targets]
+        keep = better_or_equal(trial.f, trial.cv, fp, cvp)
+        strict = keep & ~better_or_equal(fp, cvp, trial.f, trial.cv)
+        if strict.any():
+            self._archive = np.vstack([self._archive, pop.X[targets[strict]]])
+            delta = _improvement(fp[strict], cvp[strict], trial.f[strict], trial.cv[strict])
+            if delta.sum() > 0.0:
+                w = delta / delta.sum()
+                sf, scr = F[strict], CR[strict]
+                self._MF[self._k] = np.sum(w * sf**2) / np.sum(w * sf)
+                # The paper's "terminal" CR: once every success had CR = 0, stay at 0.
+                self._MCR[self._k] = 0.0 if scr.max() <= 0.0 else np.sum(w * scr**2) / np.sum(w * scr)
+                self._k = (self._k + 1) % self.memory
+        pop.replace(targets, trial, keep)
+        # Linear population size reduction (LPSR): drop the worst.
+        used = nfev + n_trial
+        NP_next = int(round(NP0 + (NPmin - NP0) * used / self.max_evaluations))
+        NP_next = max(NPmin, min(NP, NP_next))
+        if NP_next < NP:
+            pop = pop.subset(rank_order(pop.f, pop.cv)[:NP_next])
+        cap = int(round(self.archive_rate * len(pop.X)))
+        if len(self._archive) > cap:
+            self._archive = self._archive[rng.choice(len(self._archive), cap, replace=False)]
+        return pop, n_trial
+
+    def extra(self, pop):
+        return {"initial_population": self._NP0 or len(pop.X), "final_population": len(pop.X)}
 
     def _parameters(self, rng, MF, MCR, n):
         """F (Cauchy) and CR (normal) for ``n`` trials from random memory slots; (n,) each."""

@@ -12,8 +12,7 @@ import math
 
 import numpy as np
 
-from .base import (Callback, Func, SolverResult, better_or_equal, distinct_others,
-                   final_result, notify, redraw_out_of_bounds)
+from .base import EvolutionarySolver, better_or_equal, distinct_others, evaluate, redraw_out_of_bounds
 
 
 def mutation_factor(G: int, Gm: int, F0: float) -> float:
@@ -22,60 +21,48 @@ def mutation_factor(G: int, Gm: int, F0: float) -> float:
     return 2.0**lam * F0
 
 
-class SaDE:
+class SaDE(EvolutionarySolver):
     """The paper's SaDE.
 
     Parameters
     ----------
-    population : int, NP
-    generations : int, Gm
-    F0 : float, constant mutation factor
-    CR : float, crossover rate
+    population : int, NP (>= 4: DE/rand/1 needs three donors besides the target)
+    generations : int, Gm (>= 0); the budget is ``NP * (Gm + 1)`` evaluations
+    F0 : float, constant mutation factor (> 0)
+    CR : float, crossover rate in [0, 1]
     """
 
     name = "sade"
 
     def __init__(self, population: int = 200, generations: int = 500, F0: float = 0.3, CR: float = 0.1):
+        if int(population) < 4:
+            raise ValueError(f"population: must be >= 4 for SaDE (DE/rand/1 needs 3 donors), not {population}")
+        if int(generations) < 0:
+            raise ValueError(f"generations: must be >= 0, not {generations}")
+        if not F0 > 0:
+            raise ValueError(f"F0: must be > 0, not {F0}")
+        if not 0 <= CR <= 1:
+            raise ValueError(f"CR: must be in [0, 1], not {CR}")
         self.population = int(population)
         self.generations = int(generations)
         self.F0 = float(F0)
         self.CR = float(CR)
+        self.max_evaluations = self.population * (self.generations + 1)
 
-    def solve(self, func: Func, lower, upper, rng: np.random.Generator,
-              callback: Callback | None = None, x0: np.ndarray | None = None) -> SolverResult:
-        lower = np.asarray(lower, dtype=float)
-        upper = np.asarray(upper, dtype=float)
-        NP, D = self.population, lower.size
-        # Step 2: random individuals inside the bounds (plus any seeds the caller gives).
-        X = rng.uniform(lower, upper, size=(NP, D))
-        if x0 is not None:
-            x0 = np.atleast_2d(x0)[:NP]
-            X[: len(x0)] = np.clip(x0, lower, upper)
-        f, cv, aux = func(X)  # Step 3
-        nfev = NP
-        interrupted = False
-        G = 0
-        generations = self.generations if D > 0 else 0  # nothing to search without waypoints
-        try:
-            if notify(callback, 0, nfev, X, f, cv, aux):
-                raise StopIteration
-            for G in range(1, generations + 1):
-                # Step 4: mutate (DE/rand/1, eq. 20), cross over, redraw, select one-to-one.
-                F = mutation_factor(G, self.generations, self.F0)
-                r = distinct_others(rng, NP, 3)
-                V = X[r[:, 0]] + F * (X[r[:, 1]] - X[r[:, 2]])
-                cross = rng.random((NP, D)) < self.CR
-                cross[np.arange(NP), rng.integers(0, D, NP)] = True
-                U = redraw_out_of_bounds(np.where(cross, V, X), lower, upper, rng)
-                fu, cvu, auxu = func(U)
-                nfev += NP
-                keep = better_or_equal(fu, cvu, f, cv)
-                X[keep], f[keep], cv[keep], aux[keep] = U[keep], fu[keep], cvu[keep], auxu[keep]
-                # Step 5: terminate at Gm generations (or when the callback asks).
-                if notify(callback, G, nfev, X, f, cv, aux):
-                    break
-        except StopIteration:
-            pass
-        except KeyboardInterrupt:
-            interrupted = True
-        return final_result(X, f, cv, nfev, G, interrupted, f"finished {G} generations")
+    def initial_size(self, dim: int) -> int:
+        return self.population  # Step 2: NP random individuals inside the bounds
+
+    def generation(self, G, pop, func, lower, upper, rng, nfev, budget):
+        # Step 4: mutate (DE/rand/1, eq. 20), cross over, redraw, select one-to-one.
+        # Step 5 (terminate at Gm) is the budget of NP (Gm + 1) evaluations.
+        X = pop.X
+        NP, D = X.shape
+        F = mutation_factor(G, self.generations, self.F0)
+        r = distinct_others(rng, NP, 3)
+        V = X[r[:, 0]] + F * (X[r[:, 1]] - X[r[:, 2]])
+        cross = rng.random((NP, D)) < self.CR
+        cross[np.arange(NP), rng.integers(0, D, NP)] = True
+        trial = evaluate(func, redraw_out_of_bounds(np.where(cross, V, X), lower, upper, rng))
+        keep = better_or_equal(trial.f, trial.cv, pop.f, pop.cv)
+        pop.replace(np.arange(NP), trial, keep)
+        return pop, NP

@@ -1,0 +1,136 @@
+"""Planning options: one validated object for :func:`swarmplan.plan` and the command line.
+
+:class:`PlanOptions` holds what the caller asked for (``None`` = not said); its
+:meth:`~PlanOptions.resolve` combines it with the scenario's ``solver`` block and
+returns :class:`Resolved`, where every choice is concrete and the solver is built.
+Every refusal is a :class:`~swarmplan.errors.ScenarioError` naming the option, for the
+API and the CLI alike (exit 2).
+
+The budget is counted in evaluations (``max_evaluations``), the quantity all solvers
+share.  ``population`` and ``generations`` are SaDE's (and the paper's) way to state it:
+``population * (generations + 1)`` evaluations.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
+
+from .errors import ScenarioError
+from .scenario import Scenario
+from .solvers import SOLVERS, EvolutionarySolver
+
+TimeCheck = Literal["continuous", "discrete"]
+Penalty = Literal["feasibility", "paper"]
+ConstraintMode = Literal["polyline", "flyable"]
+
+#: Options of each solver that ``solver_options`` may set (the rest come from the
+#: common options: budget, population, F0, CR).
+SOLVER_OPTIONS = {
+    "sade": (),
+    "lshade": ("init_population", "pop_per_dim", "min_init", "max_init", "min_population", "memory",
+               "p_best", "archive_rate"),
+}
+
+
+class PlanOptions(BaseModel):
+    """What a planning run may be told; ``None`` leaves the choice to the scenario or default.
+
+    Attributes
+    ----------
+    seed : random seed, used when no ``rng`` is given (>= 0)
+    algorithm : one of :data:`swarmplan.solvers.SOLVERS`; default the scenario's
+    population, generations : SaDE's NP and Gm; for other solvers they only state
+        the budget ``population * (generations + 1)``
+    max_evaluations : the budget in evaluations (overrides population x generations)
+    F0, CR : SaDE's mutation factor and crossover rate
+    penalty_M : the paper's M (eq. 18)
+    time_check, penalty, constraint_mode : see :class:`swarmplan.problem.Problem`
+    waypoints : ``"auto"`` chooses each n_i from the shortest path's bends
+    seeding : start from the shortest paths (default: yes, except SaDE as in the paper)
+    workers : threads evaluating a population (>= 1; plans do not depend on it)
+    solver_options : further options of the chosen solver (see :data:`SOLVER_OPTIONS`)
+    """
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    seed: int | None = Field(1, ge=0)
+    algorithm: str | None = None
+    population: int | None = Field(None, ge=1)
+    generations: int | None = Field(None, ge=0)
+    max_evaluations: int | None = Field(None, ge=1)
+    F0: float | None = Field(None, gt=0, allow_inf_nan=False)
+    CR: float | None = Field(None, ge=0, le=1)
+    penalty_M: float | None = Field(None, gt=0, allow_inf_nan=False)
+    time_check: TimeCheck = "continuous"
+    penalty: Penalty = "feasibility"
+    constraint_mode: ConstraintMode = "polyline"
+    waypoints: Literal["auto"] | None = None
+    seeding: bool | None = None
+    workers: int = Field(1, ge=1)
+    solver_options: dict[str, Any] = Field(default_factory=dict)
+
+    @classmethod
+    def of(cls, options: "PlanOptions | None" = None, **given) -> "PlanOptions":
+        """Validate keyword options (``None`` values mean "not given") on top of ``options``."""
+        given = {k: v for k, v in given.items() if v is not None}
+        base = options.model_dump(exclude_unset=True) if options is not None else {}
+        try:
+            return cls.model_validate({**base, **given})
+        except ValidationError as err:
+            e = err.errors(include_url=False)[0]
+            where = ".".join(str(p) for p in e["loc"])
+            msg = e["msg"].removeprefix("Value error, ")
+            if e["type"] == "extra_forbidden":
+                msg = "is not a planning option"
+            elif e["type"] == "literal_error":
+                msg = f"{e['input']!r} is not one of {e['ctx']['expected']}"
+            raise ScenarioError(f"{where}: {msg}") from None
+
+    def resolve(self, scenario: Scenario) -> "Resolved":
+        """Concrete choices for ``scenario``: its ``solver`` block fills what was not given."""
+        cfg = scenario.solver
+        name = self.algorithm or cfg.algorithm
+        if name not in SOLVERS:
+            raise ScenarioError(f"algorithm: unknown algorithm {name!r} (choose from {', '.join(sorted(SOLVERS))})")
+        population = cfg.population if self.population is None else self.population
+        generations = cfg.generations if self.generations is None else self.generations
+        budget = self.max_evaluations or population * (generations + 1)
+        unknown = sorted(set(self.solver_options) - set(SOLVER_OPTIONS[name]))
+        if unknown:
+            allowed = ", ".join(SOLVER_OPTIONS[name]) or "none"
+            raise ScenarioError(f"solver_options.{unknown[0]}: not an option of {name} (its options: {allowed})")
+        if name != "sade" and (self.F0 is not None or self.CR is not None):
+            raise ScenarioError(f"{'F0' if self.F0 is not None else 'CR'}: a SaDE option; {name} adapts its own")
+        try:
+            if name == "sade":
+                if self.max_evaluations is not None:  # the budget in SaDE's terms
+                    generations = max(0, self.max_evaluations // population - 1)
+                solver = SOLVERS[name](population=population, generations=generations,
+                                       F0=cfg.F0 if self.F0 is None else self.F0,
+                                       CR=cfg.CR if self.CR is None else self.CR)
+            else:
+                solver = SOLVERS[name](max_evaluations=budget, **self.solver_options)
+        except (TypeError, ValueError) as exc:
+            raise ScenarioError(str(exc) if ":" in str(exc) else f"solver: {exc}") from None
+        return Resolved(
+            options=self, algorithm=name, solver=solver,
+            seeding=(name != "sade") if self.seeding is None else self.seeding,
+            penalty_M=cfg.penalty_M if self.penalty_M is None else self.penalty_M,
+        )
+
+
+@dataclass(frozen=True)
+class Resolved:
+    """Options with every choice made (see :meth:`PlanOptions.resolve`)."""
+
+    options: PlanOptions
+    algorithm: str
+    solver: EvolutionarySolver
+    seeding: bool
+    penalty_M: float
+
+    def __getattr__(self, name):  # the caller's options read through: time_check, workers...
+        return getattr(self.options, name)

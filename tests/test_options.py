@@ -1,0 +1,76 @@
+"""Planning options: validated once, the same refusal from the API and the CLI."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import swarmplan
+from swarmplan.errors import ScenarioError
+from swarmplan.options import PlanOptions
+
+from builders import open_water, platform
+
+
+@pytest.fixture(scope="module")
+def tiny():
+    return swarmplan.load_scenario(open_water([platform("S1", "sea", [0, 0], [1000, 0])]))
+
+
+@pytest.mark.parametrize("given, message", [
+    (dict(algorithm="sade", population=3), "population: must be >= 4 for SaDE"),
+    (dict(generations=-1), "generations: Input should be greater than or equal to 0"),
+    (dict(max_evaluations=0), "max_evaluations: Input should be greater than or equal to 1"),
+    (dict(workers=0), "workers: Input should be greater than or equal to 1"),
+    (dict(algorithm="cmaes"), "algorithm: unknown algorithm 'cmaes' (choose from lshade, sade)"),
+    (dict(algorithm="lshade", solver_options={"memroy": 5}), "solver_options.memroy: not an option of lshade"),
+    (dict(algorithm="sade", solver_options={"memory": 5}), "solver_options.memory: not an option of sade"),
+    (dict(algorithm="lshade", F0=0.5), "F0: a SaDE option; lshade adapts its own"),
+    (dict(algorithm="lshade", solver_options={"min_population": 2}), "min_population: must be >= 4"),
+    (dict(time_check="sampled"), "time_check: 'sampled' is not one of 'continuous' or 'discrete'"),
+    (dict(seed=-1), "seed: Input should be greater than or equal to 0"),
+    (dict(populaton=10), "populaton: is not a planning option"),
+])
+def test_bad_options_are_refused_by_the_api(tiny, given, message):
+    with pytest.raises(ScenarioError) as exc:
+        swarmplan.plan(tiny, **given)
+    assert str(exc.value).startswith(message), str(exc.value)
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--population", "3", "--algorithm", "sade"], "population: must be >= 4 for SaDE"),
+    (["--workers", "0"], "workers: Input should be greater than or equal to 1"),
+    (["--algorithm", "cmaes"], "algorithm: unknown algorithm 'cmaes'"),
+    (["--max-evaluations", "0"], "max_evaluations: Input should be greater than or equal to 1"),
+])
+def test_bad_options_are_refused_by_the_cli_the_same_way(tmp_path, args, message):
+    out = tmp_path / "plan.json"
+    run = subprocess.run([sys.executable, "-m", "swarmplan.cli", "plan", "-q", "-o", str(out), *args],
+                         capture_output=True, text=True)
+    assert run.returncode == 2
+    lines = run.stderr.strip().splitlines()
+    assert len(lines) == 1 and message in lines[0], run.stderr
+    assert not out.exists()
+
+
+def test_budget_is_counted_in_evaluations(tiny):
+    p = swarmplan.plan(tiny, algorithm="lshade", max_evaluations=500)
+    assert p.solver["evaluations"] == 500 == p.solver["max_evaluations"]
+    assert p.history["nfev"][-1] == 500
+    q = swarmplan.plan(tiny, algorithm="sade", population=10, generations=4)
+    assert q.solver["evaluations"] == 50 and q.history["nfev"] == [10, 20, 30, 40, 50]
+
+
+def test_a_plan_made_with_rng_claims_no_seed(tiny):
+    with_rng = swarmplan.plan(tiny, rng=np.random.default_rng(7), max_evaluations=200)
+    assert with_rng.solver["seed"] is None
+    assert swarmplan.plan(tiny, seed=7, max_evaluations=200).solver["seed"] == 7
+
+
+def test_options_object_and_keywords_combine(tiny):
+    base = PlanOptions.of(algorithm="sade", population=8, generations=2)
+    p = swarmplan.plan(tiny, base, generations=3)
+    assert p.solver["algorithm"] == "sade" and p.solver["generations"] == 3 and p.solver["population"] == 8
