@@ -51,8 +51,21 @@ def candidates(name: str, time_check: str):
     return st.lists(st.one_of(uniform, near, near), min_size=1, max_size=4)
 
 
+def assert_broad_phase_is_exact(ev_exact, ev_broad) -> None:
+    """The search's broad phase skips pairs only when they are provably clear: same
+    violations, and the bounds it reports for skipped pairs hold."""
+    np.testing.assert_array_equal(ev_broad.pair_collision, ev_exact.pair_collision)
+    np.testing.assert_array_equal(ev_broad.pair_link, ev_exact.pair_link)
+    np.testing.assert_array_equal(ev_broad.feasible, ev_exact.feasible)
+    skipped = np.isnan(ev_broad.raw.tmin)
+    assert (ev_broad.raw.dmin[skipped] <= ev_exact.raw.dmin[skipped] + 1e-9).all()
+    assert (ev_broad.raw.dmax[skipped] >= ev_exact.raw.dmax[skipped] - 1e-9).all()
+    np.testing.assert_array_equal(ev_broad.raw.dmin[~skipped], ev_exact.raw.dmin[~skipped])
+
+
 def assert_agrees(sc, problem: Problem, X: np.ndarray) -> None:
-    ev = problem.evaluate(X)
+    ev = problem.evaluate(X, exact=True)
+    assert_broad_phase_is_exact(ev, problem.evaluate(X))
     ids = [p.id for p in sc.platforms]
     for b, x in enumerate(X):
         ref = reference.evaluate(sc, x, problem.time_check)

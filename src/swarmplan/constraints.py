@@ -103,8 +103,12 @@ class Tables(NamedTuple):
     kc: np.ndarray  # (C, 3) keep-out circles cx, cy, r, grouped by domain
     kc_index: np.ndarray  # (C,)
     kc_dom_off: np.ndarray  # (n_dom + 1,)
-    pair_i: np.ndarray  # (P,)
+    pair_i: np.ndarray  # (P,) the pairs measured (all pairs, or those of a sub-problem)
     pair_j: np.ndarray  # (P,)
+    pair_safe: np.ndarray  # (P,) metres a pair must keep apart as checked; -inf: no collision check
+    pair_range: np.ndarray  # (P,) metres a pair may be apart as checked; inf: no link needed
+    active: np.ndarray  # (n,) 1: measure this platform's fences and turns, 0: skip (held fixed)
+    broad: int  # 1: skip pairs whose path boxes prove them clear, reporting the boxes' bounds
     dt: float  # seconds, the discrete check's time step
     buf_len: int  # scratch size for segment crossings
     flyable: int  # 1: check the flown paths (legs joined by turn arcs), 0: the polylines
@@ -210,17 +214,21 @@ def _measure_range(X, tb, time_check, lo, hi, out):
     fcum = np.empty(n_fly)
     foff = np.empty(n + 1, dtype=np.int64)
     fit = np.empty(n)
+    box = np.empty((n, 4))
     for b in range(lo, hi):
         _build_paths(X[b], tb, pts, cum)
         for p in range(n):
-            t, r, w = _turning(pts, tb.pt_off[p], tb.pt_off[p + 1] - tb.pt_off[p], tb.turn_r[p])
+            t, r, w = 0.0, np.inf, -1
+            if tb.active[p]:
+                t, r, w = _turning(pts, tb.pt_off[p], tb.pt_off[p + 1] - tb.pt_off[p], tb.turn_r[p])
             out.rho_min[b, p] = r
             out.rho_wp[b, p] = w
             out.turning[b, p] = t
         if tb.flyable:
             # The flown path is what is checked; the turn constraint becomes "the arcs fit".
             _build_flown(pts, tb, fpts, fcum, foff, fit)
-            out.turning[b] = fit
+            for p in range(n):
+                out.turning[b, p] = fit[p] if tb.active[p] else 0.0
             gp, gc, goff = fpts, fcum, foff
         else:
             gp, gc, goff = pts, cum, tb.pt_off
@@ -228,17 +236,21 @@ def _measure_range(X, tb, time_check, lo, hi, out):
             o = goff[p]
             m = goff[p + 1] - o
             out.length[b, p] = gc[o + m - 1]
-            g, f, s = _geofence(gp, o, m, tb, tb.dom[p], buf)
+            g, f, s = 0.0, NO_FENCE, -1
+            if tb.active[p]:
+                g, f, s = _geofence(gp, o, m, tb, tb.dom[p], buf)
             out.geofence[b, p] = g
             out.geo_fence[b, p] = f
             out.geo_seg[b, p] = s
+        if tb.broad:
+            _path_boxes(gp, goff, box)
         for p in range(n):
             travel[p] = out.length[b, p] / tb.speed[p]
         t_end = departures_into(travel, dep)
         if time_check == CONTINUOUS:
-            _pairs_continuous(gp, gc, goff, dep, t_end, tb, out.dmin[b], out.tmin[b], out.dmax[b], out.tmax[b])
+            _pairs_continuous(gp, gc, goff, dep, t_end, tb, box, out.dmin[b], out.tmin[b], out.dmax[b], out.tmax[b])
         else:
-            _pairs_discrete(gp, gc, goff, dep, t_end, tb, out.dmin[b], out.tmin[b], out.dmax[b], out.tmax[b])
+            _pairs_discrete(gp, gc, goff, dep, t_end, tb, box, out.dmin[b], out.tmin[b], out.dmax[b], out.tmax[b])
 
 
 @njit(cache=True)
@@ -362,11 +374,50 @@ def _arc(t, dep, v, total):
 
 
 @njit(cache=True)
-def _pairs_continuous(pts, cum, off, dep, t_end, tb, dmin, tmin, dmax, tmax):
+def _path_boxes(pts, off, box):
+    """Bounding box ``xmin, ymin, xmax, ymax`` of each platform's path, metres."""
+    for p in range(off.shape[0] - 1):
+        box[p, 0] = box[p, 1] = np.inf
+        box[p, 2] = box[p, 3] = -np.inf
+        for k in range(off[p], off[p + 1]):
+            box[p, 0] = min(box[p, 0], pts[k, 0])
+            box[p, 1] = min(box[p, 1], pts[k, 1])
+            box[p, 2] = max(box[p, 2], pts[k, 0])
+            box[p, 3] = max(box[p, 3], pts[k, 1])
+
+
+@njit(cache=True, inline="always")
+def _clear_by_boxes(tb, box, q, i, j, dmin, tmin, dmax, tmax):
+    """Broad phase: True when pair ``q`` is provably clear from the boxes of its paths.
+
+    A platform never leaves its path's box (it waits at its start, then stops at its
+    finish), so the boxes' smallest gap bounds the pair's closest approach from below
+    and their farthest corners bound its largest separation from above.  When those
+    bounds already pass both checks, the bounds are reported (times as NaN).
+    """
+    gx = max(0.0, max(box[i, 0], box[j, 0]) - min(box[i, 2], box[j, 2]))
+    gy = max(0.0, max(box[i, 1], box[j, 1]) - min(box[i, 3], box[j, 3]))
+    low = math.hypot(gx, gy)
+    fx = max(box[i, 2], box[j, 2]) - min(box[i, 0], box[j, 0])
+    fy = max(box[i, 3], box[j, 3]) - min(box[i, 1], box[j, 1])
+    high = math.hypot(fx, fy)
+    if low >= tb.pair_safe[q] and high <= tb.pair_range[q]:
+        dmin[q] = low
+        dmax[q] = high
+        tmin[q] = np.nan
+        tmax[q] = np.nan
+        return True
+    return False
+
+
+@njit(cache=True)
+def _pairs_continuous(pts, cum, off, dep, t_end, tb, box, dmin, tmin, dmax, tmax):
     times = np.empty(2 * (np.max(off[1:] - off[:-1])) + 2)
     for q in range(tb.pair_i.shape[0]):
         i = tb.pair_i[q]
         j = tb.pair_j[q]
+        if tb.broad and _clear_by_boxes(tb, box, q, i, j, dmin, tmin, dmax, tmax):
+            continue
         oi, mi = off[i], off[i + 1] - off[i]
         oj, mj = off[j], off[j + 1] - off[j]
         li, lj = cum[oi + mi - 1], cum[oj + mj - 1]
@@ -430,7 +481,7 @@ def _pairs_continuous(pts, cum, off, dep, t_end, tb, dmin, tmin, dmax, tmax):
 
 
 @njit(cache=True)
-def _pairs_discrete(pts, cum, off, dep, t_end, tb, dmin, tmin, dmax, tmax):
+def _pairs_discrete(pts, cum, off, dep, t_end, tb, box, dmin, tmin, dmax, tmax):
     n = tb.speed.shape[0]
     n_t = int(math.ceil(t_end / tb.dt)) + 1
     pos = np.empty((n, n_t, 2))
@@ -446,6 +497,8 @@ def _pairs_discrete(pts, cum, off, dep, t_end, tb, dmin, tmin, dmax, tmax):
     for q in range(tb.pair_i.shape[0]):
         i = tb.pair_i[q]
         j = tb.pair_j[q]
+        if tb.broad and _clear_by_boxes(tb, box, q, i, j, dmin, tmin, dmax, tmax):
+            continue
         best_min = np.inf
         best_max = -1.0
         smin = 0

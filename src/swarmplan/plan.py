@@ -157,7 +157,7 @@ def build_plan(problem: Problem, x: np.ndarray, solver: dict | None = None, hist
     solver, history : dicts copied into the plan
     """
     sc = problem.scenario
-    ev: Evaluation = problem.evaluate(np.asarray(x, dtype=float)[None, :])
+    ev: Evaluation = problem.evaluate(np.asarray(x, dtype=float)[None, :], exact=True)
     raw = ev.raw
     paths = problem.decode(x)
     flown, flown_len, misfit = flown_paths(problem.tables, x)

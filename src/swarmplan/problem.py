@@ -114,6 +114,9 @@ class Problem:
         self.range = np.array([_inf_if_none(scenario.link_range(i, j)) for i, j in self.pairs], dtype=float)
         self.safe_checked = self.safe + 2.0 * margin
         self.range_checked = self.range - 2.0 * margin
+        # The kernels' broad phase skips pairs that their path boxes prove clear of both.
+        self.tables = self.tables._replace(pair_safe=np.where(np.isnan(self.safe), -np.inf, self.safe_checked),
+                                           pair_range=self.range_checked.copy(), broad=1)
         n = len(scenario.platforms)
         # incidence (P, n): which platforms each pair touches, to spread pair violations
         self._incidence = np.zeros((n_pairs, n))
@@ -156,10 +159,16 @@ class Problem:
             parts.append(path[1:-1].ravel())
         return np.concatenate(parts) if parts else np.zeros(0)
 
-    def evaluate(self, X: np.ndarray) -> Evaluation:
-        """Evaluate a population ``X`` of shape (n_pop, D)."""
+    def evaluate(self, X: np.ndarray, exact: bool = False) -> Evaluation:
+        """Evaluate a population ``X`` of shape (n_pop, D).
+
+        With ``exact=False`` (the search) a pair that its path boxes prove clear is not
+        measured: its ``dmin``/``dmax`` are the boxes' bounds and its times NaN.  The
+        verdict is the same either way; ``exact=True`` measures every pair (reports).
+        """
         X = np.atleast_2d(np.asarray(X, dtype=float))
-        raw = measure(self.tables, X, TIME_CHECKS[self.time_check], workers=self.workers)
+        tables = self.tables._replace(broad=0) if exact else self.tables
+        raw = measure(tables, X, TIME_CHECKS[self.time_check], workers=self.workers)
         self.n_evaluations += X.shape[0]
         travel = raw.length / self.tables.speed
         att = travel.mean(axis=1)
@@ -302,6 +311,10 @@ def build_tables(scenario: Scenario, flyable: bool = False, arc_tol: float = ARC
         kc_dom_off=np.array(kc_dom_off, dtype=np.int64),
         pair_i=np.array([i for i, _ in pairs], dtype=np.int64),
         pair_j=np.array([j for _, j in pairs], dtype=np.int64),
+        pair_safe=np.full(len(pairs), -np.inf),  # set by Problem
+        pair_range=np.full(len(pairs), np.inf),
+        active=np.ones(len(plats), dtype=np.int64),
+        broad=0,
         dt=float(scenario.time_step_s),
         buf_len=int(2 * max(sizes) + 2),  # crossings, or both ends of collinear edges
         flyable=int(flyable),
