@@ -7,9 +7,10 @@
 """
 
 from .errors import ScenarioError
+from .io.loader import load_scenario
 from .plan import Plan
 from .planner import check, plan
-from .scenario import Scenario, load_scenario
+from .scenario import Scenario
 
 __all__ = ["Plan", "Scenario", "ScenarioError", "check", "load_scenario", "plan"]
 __version__ = "0.1.0"

@@ -50,9 +50,7 @@ def _fence_polygon(fence, grow: bool) -> shapely.Geometry:
     ``grow=True``: circumscribed (polygon contains the disc).
     """
     if isinstance(fence, Circle):
-        r = fence.radius / math.cos(math.pi / CIRCLE_SIDES) if grow else fence.radius
-        # shapely's buffer puts its vertices on the circle of the given radius.
-        return shapely.Point(fence.center).buffer(r, quad_segs=CIRCLE_SIDES // 4)
+        return fence.polygon(CIRCLE_SIDES, contains_disc=grow)
     return shapely.Polygon(fence.points)
 
 

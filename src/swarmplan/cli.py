@@ -65,7 +65,7 @@ def plan_cmd(
 ) -> None:
     """Plan routes and departures; write the plan file."""
     from .planner import plan
-    from .scenario import load_scenario
+    from .io import load_scenario
 
     _choice("--time-check", time_check, TIME_CHECKS)
     _choice("--penalty", penalty, PENALTIES)
@@ -128,7 +128,7 @@ def report_cmd(
     output: Path = typer.Option(Path("report"), "-o", "--output", help="Folder for the figures."),
 ) -> None:
     """Draw the figures of a plan (map, convergence, schedule, distances, animation, HTML)."""
-    from .scenario import load_scenario
+    from .io import load_scenario
 
     try:
         sc = load_scenario(scenario)
@@ -156,7 +156,7 @@ def export_cmd(
 
     _choice("--format", fmt, EXPORT_FORMATS)
     try:
-        sc_raw, base = _raw_scenario(scenario)
+        sc_raw, base = io.raw_scenario(scenario)
         plan_dict = Plan.read(plan_file).to_dict()
         written = []
         if fmt == "all" and crs is None and "crs" not in sc_raw:
@@ -194,18 +194,6 @@ def import_qgc_cmd(
     write_text_atomic(output, json.dumps({"crs": "EPSG:4326", **fences}, indent=1) + "\n")
     out.print(f"wrote {output}: keep-in and {len(fences.get('keep_out', []))} keep-out fences "
               f"(use them in a domain with \"crs\": \"EPSG:4326\", or point a domain's \"qgc_fence\" at the file)")
-
-
-def _raw_scenario(path: Optional[Path]):
-    """The scenario as written (with its ``crs`` and chart references) and its folder."""
-    import json
-    from importlib import resources
-
-    from .scenario import DEFAULT_SCENARIO, _read_file
-
-    if path is None:
-        return json.loads(resources.files("swarmplan.data").joinpath(DEFAULT_SCENARIO).read_text()), Path.cwd()
-    return _read_file(path), path.parent
 
 
 def _with_crs(raw: dict, crs: Optional[str]) -> dict:

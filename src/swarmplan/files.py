@@ -1,12 +1,79 @@
-"""Atomic file output: a reader sees the old file or the new one, never half of one."""
+"""File access shared by every reader and writer.
+
+:func:`read_mapping` is the one JSON/YAML reader (scenarios, plans, QGroundControl
+files): every way a file can be unusable becomes one line of
+:class:`~swarmplan.errors.ScenarioError`.  :func:`atomic_path` is the one writer:
+a reader sees the old file or the new one, never half of one.
+"""
 
 from __future__ import annotations
 
 import contextlib
+import json
 import os
 import tempfile
 from pathlib import Path
 from typing import Iterator
+
+from .errors import ScenarioError
+
+#: File suffixes read as YAML; anything else is read as JSON.
+YAML_SUFFIXES = (".yaml", ".yml")
+
+
+def read_mapping(path: str | Path, what: str = "scenario") -> dict:
+    """Read a JSON or YAML file whose top level is a mapping.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file; ``.yaml``/``.yml`` is parsed as YAML, anything else as JSON.
+    what : str
+        What the file should be, for messages (``"scenario"``, ``"plan"``,
+        ``"QGroundControl plan"``).
+
+    Returns
+    -------
+    dict
+        The parsed top level.
+
+    Raises
+    ------
+    ScenarioError
+        One line starting with the path: not found, a directory, unreadable, not
+        UTF-8, empty, not valid JSON/YAML (with the line), or not a mapping.
+    """
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ScenarioError(f"{path}: file not found") from None
+    except IsADirectoryError:
+        raise ScenarioError(f"{path}: is a directory, not a {what} file") from None
+    except UnicodeDecodeError:
+        raise ScenarioError(f"{path}: not a text file (not UTF-8)") from None
+    except OSError as exc:  # PermissionError included
+        raise ScenarioError(f"{path}: cannot read ({exc.strerror or exc.__class__.__name__})") from None
+    if not text.strip():
+        raise ScenarioError(f"{path}: file is empty")
+    if path.suffix.lower() in YAML_SUFFIXES:
+        import yaml  # only YAML files need it
+
+        try:
+            data = yaml.safe_load(text)
+        except yaml.YAMLError as exc:
+            mark = getattr(exc, "problem_mark", None)
+            where = f" at line {mark.line + 1}" if mark else ""
+            problem = getattr(exc, "problem", None)
+            raise ScenarioError(f"{path}: not valid YAML{where}{': ' + problem if problem else ''}") from None
+    else:
+        try:
+            data = json.loads(text)
+        except json.JSONDecodeError as exc:
+            raise ScenarioError(f"{path}: not valid JSON (line {exc.lineno}: {exc.msg})") from None
+    if not isinstance(data, dict):
+        raise ScenarioError(f"{path}: the top level must be a mapping (is this a {what} file?)")
+    return data
 
 
 @contextlib.contextmanager

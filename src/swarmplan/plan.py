@@ -16,7 +16,7 @@ import numpy as np
 
 from .constraints import KEEP_IN, flown_paths
 from .errors import ScenarioError
-from .files import write_text_atomic
+from .files import read_mapping, write_text_atomic
 from .problem import CONSTRAINTS, Evaluation, Problem
 
 
@@ -97,18 +97,8 @@ class Plan:
 
     @classmethod
     def read(cls, path: str | Path) -> "Plan":
-        path = Path(path)
-        try:
-            d = json.loads(path.read_text(encoding="utf-8"))
-        except FileNotFoundError:
-            raise ScenarioError(f"{path}: file not found") from None
-        except (OSError, UnicodeDecodeError) as exc:
-            raise ScenarioError(f"{path}: cannot read ({exc.__class__.__name__})") from None
-        except json.JSONDecodeError as exc:
-            raise ScenarioError(f"{path}: not valid JSON (line {exc.lineno}: {exc.msg})") from None
-        if not isinstance(d, dict):
-            raise ScenarioError(f"{path}: not a swarmplan plan")
-        return cls.from_dict(d)
+        """Read a plan file (JSON); every problem is a one-line ScenarioError."""
+        return cls.from_dict(read_mapping(path, what="plan"))
 
 
 def _json_ready(obj):
@@ -139,6 +129,9 @@ def _point_name(k: int, m: int) -> str:
 
 def build_plan(problem: Problem, x: np.ndarray, solver: dict | None = None, history: dict | None = None) -> Plan:
     """Evaluate one candidate and describe it completely.
+
+    Paths are in local metres only: for a geographic scenario the caller adds the
+    lon/lat paths with :func:`swarmplan.io.geo.add_lonlat` (this module does no I/O).
 
     Parameters
     ----------
@@ -174,12 +167,6 @@ def build_plan(problem: Problem, x: np.ndarray, solver: dict | None = None, hist
             "turns_fit": bool(misfit[k] <= 0.0),
             "flown_path": flown[k].tolist(),
         })
-    if sc.geo:
-        from .io import to_geographic
-
-        for entry in platforms:
-            entry["path_lonlat"] = to_geographic(np.asarray(entry["path"]), sc.geo).tolist()
-            entry["flown_path_lonlat"] = to_geographic(np.asarray(entry["flown_path"]), sc.geo).tolist()
     pairs = []
     for q, (i, j) in enumerate(problem.pairs):
         pairs.append({

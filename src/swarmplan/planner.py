@@ -18,7 +18,8 @@ from .bound import lower_bound
 from .errors import ScenarioError
 from .plan import Plan, build_plan
 from .problem import Problem, effective_clearance
-from .scenario import Scenario, load_scenario
+from .io.loader import load_scenario
+from .scenario import Scenario
 from .seeding import auto_waypoints, seed_paths, seed_population
 from .solvers import Progress, make_solver
 
@@ -139,6 +140,10 @@ def plan(scenario: Scenario | dict | str | None = None, *, seed: int | None = 1,
     if waypoints == "auto":
         info["waypoints"] = {p.id: p.waypoints for p in sc.platforms}
     out = build_plan(problem, result.x, solver=info, history=history)
+    if sc.geo:
+        from .io.geo import add_lonlat  # pyproj only for geographic scenarios
+
+        add_lonlat(out, sc.geo)
     out.bound = lower_bound(sc).report(out.att_s)
     return out
 
@@ -207,4 +212,9 @@ def check(scenario: Scenario | dict | str | None, plan: Plan | dict | str, *,
                                                  for p, c in zip(sc.platforms, counts)]})
     problem = Problem(sc, time_check=time_check or plan.time_check, penalty=penalty or plan.penalty,
                       constraint_mode=constraint_mode or plan.constraint_mode)
-    return build_plan(problem, problem.encode(paths), solver=plan.solver, history=plan.history)
+    out = build_plan(problem, problem.encode(paths), solver=plan.solver, history=plan.history)
+    if sc.geo:
+        from .io.geo import add_lonlat  # pyproj only for geographic scenarios
+
+        add_lonlat(out, sc.geo)
+    return out

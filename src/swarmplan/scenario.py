@@ -1,17 +1,16 @@
-"""The scenario: fences per domain, platforms, link ranges; loading and validation.
+"""The scenario: fences per domain, platforms, link ranges; validation.
 
-A scenario file (JSON or YAML, see ``shared/scenario-format.md``) is validated with
-pydantic.  Every refusal becomes a :class:`~swarmplan.errors.ScenarioError` with one
-line that names the field, e.g. ``platforms[3].speed_mps: must be > 0``.
+A scenario in the contract form (``shared/scenario-format.md``) is validated with
+pydantic by :func:`validate_scenario`.  Every refusal becomes a
+:class:`~swarmplan.errors.ScenarioError` with one line that names the field, e.g.
+``platforms[3].speed_mps: must be > 0``.  This module knows no file format: files,
+the built-in example and geographic extensions are read by :mod:`swarmplan.io.loader`.
 """
 
 from __future__ import annotations
 
-import json
 import math
 from functools import cached_property
-from importlib import resources
-from pathlib import Path
 from typing import Annotated, Any, Literal, Union
 
 import numpy as np
@@ -19,8 +18,6 @@ import shapely
 from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from .errors import ScenarioError
-
-DEFAULT_SCENARIO = "paper_lake.json"
 
 
 def _not_bool(v):
@@ -57,9 +54,35 @@ class Circle(_Model):
         """True when the point lies inside the disc or on its boundary."""
         return math.hypot(p[0] - self.center[0], p[1] - self.center[1]) <= self.radius
 
+    def polygon(self, sides: int = 64, *, contains_disc: bool) -> shapely.Polygon:
+        """The circle as a regular polygon; the caller says which side of it is safe.
+
+        Parameters
+        ----------
+        sides : int
+            Number of vertices, a multiple of 4 (>= 4).
+        contains_disc : bool
+            ``False``: *inscribed*, vertices on the circle, so the polygon lies inside
+            the disc (area ``sides/2 * r^2 * sin(2 pi/sides)``).  ``True``:
+            *circumscribed*, vertex radius ``r / cos(pi/sides)``, so the polygon
+            contains the disc.  Pick the one that errs on the safe side: a polygon
+            standing for a keep-out should contain the disc, one standing for a
+            keep-in should lie inside it.
+
+        Returns
+        -------
+        shapely.Polygon
+            Coordinates in metres, same frame as :attr:`center`.
+        """
+        if sides < 4 or sides % 4:
+            raise ValueError(f"sides must be a positive multiple of 4, not {sides}")
+        r = self.radius / math.cos(math.pi / sides) if contains_disc else self.radius
+        # shapely's buffer puts its vertices on the circle of the given radius.
+        return shapely.Point(self.center).buffer(r, quad_segs=sides // 4)
+
     def shape(self, quad_segs: int = 64) -> shapely.Geometry:
-        """A shapely polygon inscribed in the circle (for drawing and previews)."""
-        return shapely.Point(self.center).buffer(self.radius, quad_segs=quad_segs)
+        """The inscribed polygon of ``4 * quad_segs`` sides (drawing, distance previews)."""
+        return self.polygon(4 * quad_segs, contains_disc=False)
 
 
 class Polygon(_Model):
@@ -102,9 +125,29 @@ class Polygon(_Model):
 Fence = Annotated[Union[Circle, Polygon], Field(discriminator="type")]
 
 
-class Domain(_Model):
-    """One domain (``air`` or ``sea``): one keep-in fence, any number of keep-outs."""
+#: Domain names whose platforms default to ``kind: surface`` (boats); others are air.
+SURFACE_NAMES = frozenset({"sea", "water", "surface", "usv"})
 
+
+def default_kind(domain_name: str) -> str:
+    """The ``kind`` of a domain that does not state one: ``"surface"`` or ``"air"``.
+
+    ``sea``, ``water``, ``surface`` and ``usv`` (any case) are surface; anything
+    else is air.
+    """
+    return "surface" if str(domain_name).lower() in SURFACE_NAMES else "air"
+
+
+class Domain(_Model):
+    """One domain: one keep-in fence, any number of keep-outs.
+
+    ``kind`` says what its platforms are: ``"surface"`` (boats, USVs) or ``"air"``
+    (aircraft, UAVs).  Exports (the QGroundControl vehicle type) and figures use it,
+    never the domain's name.  When a scenario omits it, it follows the name (see
+    :func:`default_kind`); a lone ``Domain`` defaults to air.
+    """
+
+    kind: Literal["surface", "air"] = "air"
     altitude_m: NonNegative = 0.0
     keep_in: Fence
     keep_out: list[Fence] = Field(default_factory=list)
@@ -161,6 +204,17 @@ class Scenario(_Model):
     platforms: list[Platform] = Field(min_length=1)
     solver: SolverConfig = Field(default_factory=SolverConfig)
     geo: dict[str, str] | None = None
+
+    @model_validator(mode="before")
+    @classmethod
+    def _domain_kinds(cls, data: Any) -> Any:
+        # A domain's kind defaults from its name, which only the scenario knows.
+        domains = data.get("domains") if isinstance(data, dict) else None
+        if isinstance(domains, dict) and any(isinstance(d, dict) and "kind" not in d for d in domains.values()):
+            data = {**data, "domains": {name: {**d, "kind": default_kind(name)}
+                                        if isinstance(d, dict) and "kind" not in d else d
+                                        for name, d in domains.items()}}
+        return data
 
     @model_validator(mode="after")
     def _consistent(self) -> "Scenario":
@@ -247,7 +301,7 @@ class _FieldError(ValueError):
         super().__init__(f"{field}: {problem}")
 
 
-# -- loading ---------------------------------------------------------------------
+# -- validation errors as one line ----------------------------------------------
 
 
 def _loc(loc: tuple) -> str:
@@ -286,6 +340,7 @@ _MESSAGES = {
     "dict_type": lambda e: _got("a mapping", e),
     "model_type": lambda e: _got("a mapping", e),
     "model_attributes_type": lambda e: _got("a mapping", e),
+    "literal_error": lambda e: _got(e["ctx"]["expected"], e),
 }
 
 
@@ -295,7 +350,7 @@ def _got(wanted: str, e: dict) -> str:
     if isinstance(v, str):
         got = repr(v) if len(v) <= 40 else "a string"
     elif v is None or isinstance(v, bool):
-        got = json.dumps(v)
+        got = "null" if v is None else str(v).lower()  # JSON/YAML spelling
     else:
         got = {int: "a number", float: "a number", list: "a list", dict: "a mapping"}.get(type(v), type(v).__name__)
     return f"must be {wanted} (got {got})"
@@ -312,73 +367,21 @@ def _one_line(err: ValidationError) -> str:
     return f"{loc}: {msg}" if loc else msg
 
 
-def _read_file(path: Path) -> dict:
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ScenarioError(f"{path}: file not found") from None
-    except IsADirectoryError:
-        raise ScenarioError(f"{path}: is a directory, not a scenario file") from None
-    except UnicodeDecodeError:
-        raise ScenarioError(f"{path}: not a text file (not UTF-8)") from None
-    except OSError as exc:
-        raise ScenarioError(f"{path}: cannot read ({exc.strerror or exc.__class__.__name__})") from None
-    if not text.strip():
-        raise ScenarioError(f"{path}: file is empty")
-    if path.suffix.lower() in (".yaml", ".yml"):
-        import yaml
-
-        try:
-            data = yaml.safe_load(text)
-        except yaml.YAMLError as exc:
-            mark = getattr(exc, "problem_mark", None)
-            where = f" at line {mark.line + 1}" if mark else ""
-            problem = getattr(exc, "problem", None)
-            raise ScenarioError(f"{path}: not valid YAML{where}{': ' + problem if problem else ''}") from None
-    else:
-        try:
-            data = json.loads(text)
-        except json.JSONDecodeError as exc:
-            raise ScenarioError(f"{path}: not valid JSON (line {exc.lineno}: {exc.msg})") from None
-    if not isinstance(data, dict):
-        raise ScenarioError(f"{path}: the top level must be a mapping")
-    return data
-
-
-def load_scenario(source: str | Path | dict | Scenario | None = None) -> Scenario:
-    """Load and validate a scenario.
+def validate_scenario(raw: dict) -> Scenario:
+    """Validate a scenario in the contract's basic form.
 
     Parameters
     ----------
-    source : path, dict, Scenario or None
-        A JSON or YAML file, a dict in the contract form, or ``None`` for the built-in
-        example (the paper lake).
+    raw : dict
+        The scenario as parsed (local metres, explicit fences; see
+        :func:`swarmplan.io.loader.load_scenario` for files and extensions).
 
     Raises
     ------
     ScenarioError
         With one line naming the field and the problem.
     """
-    if isinstance(source, Scenario):
-        return source
-    base_dir = Path.cwd()
-    if source is None:
-        raw = json.loads(resources.files("swarmplan.data").joinpath(DEFAULT_SCENARIO).read_text())
-    elif isinstance(source, dict):
-        raw = source
-    else:
-        path = Path(source)
-        raw = _read_file(path)
-        base_dir = path.parent
-    raw = _resolve_extensions(raw, base_dir)
     try:
         return Scenario.model_validate(raw)
     except ValidationError as err:
         raise ScenarioError(_one_line(err)) from None
-
-
-def _resolve_extensions(raw: dict, base_dir: Path) -> dict:
-    """Geographic coordinates and chart-file fences become the basic form (see ``io``)."""
-    from .io import resolve_scenario
-
-    return resolve_scenario(raw, base_dir)

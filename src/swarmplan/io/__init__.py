@@ -1,30 +1,55 @@
-"""Input/output around the planning core: geographic scenarios, chart files, exports.
+"""Input/output around the planning core: scenario files, geographic scenarios, exports.
 
+Loading:
+    :func:`load_scenario` (file, dict, ``None`` for the built-in example -> a validated
+    :class:`~swarmplan.scenario.Scenario`), :func:`raw_scenario` (the scenario as
+    written, and its folder).
 Pre-processing (before the scenario model validates):
     :func:`resolve_scenario` turns ``"crs"``, ``{"type": "file"}`` chart fences and
     ``"qgc_fence"`` into the contract's basic form (local metres, explicit fences).
 Post-processing (from a plan):
-    :func:`export_qgc_plans`, :func:`export_geojson`, :func:`export_schedule_csv`.
+    :func:`export_qgc_plans`, :func:`export_geojson`, :func:`export_schedule_csv`,
+    :func:`add_lonlat`.
 QGroundControl:
     :func:`import_qgc_fences`, :func:`read_qgc_mission`.
 Coordinates:
     :func:`to_geographic`, :func:`from_geographic` (local metres <-> WGS84 lon/lat).
+
+The names are imported on first use: pyproj and pyogrio load only when a
+geographic feature is used, never for a local-metre scenario.
 """
 
-from swarmplan.io.geo import from_geographic, to_geographic
-from swarmplan.io.geojson import export_geojson
-from swarmplan.io.qgc import export_qgc_plans, import_qgc_fences, read_qgc_mission
-from swarmplan.io.resolve import resolve_scenario, uses_extensions
-from swarmplan.io.schedule import export_schedule_csv
+from __future__ import annotations
 
-__all__ = [
-    "export_geojson",
-    "export_qgc_plans",
-    "export_schedule_csv",
-    "from_geographic",
-    "import_qgc_fences",
-    "read_qgc_mission",
-    "resolve_scenario",
-    "to_geographic",
-    "uses_extensions",
-]
+import importlib
+
+# public name -> submodule that defines it
+_WHERE = {
+    "add_lonlat": "geo",
+    "export_geojson": "geojson",
+    "export_qgc_plans": "qgc",
+    "export_schedule_csv": "schedule",
+    "from_geographic": "geo",
+    "import_qgc_fences": "qgc_import",
+    "load_scenario": "loader",
+    "raw_scenario": "loader",
+    "read_qgc_mission": "qgc_import",
+    "read_scenario_file": "loader",
+    "resolve_scenario": "resolve",
+    "to_geographic": "geo",
+    "uses_extensions": "extensions",
+}
+
+__all__ = sorted(_WHERE)
+
+
+def __getattr__(name: str):
+    if name not in _WHERE:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(f"{__name__}.{_WHERE[name]}"), name)
+    globals()[name] = value  # later look-ups skip this function
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_WHERE))

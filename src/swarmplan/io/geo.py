@@ -157,3 +157,23 @@ def from_geographic(lonlat, geo: dict) -> np.ndarray:
         Local coordinates, metres.
     """
     return transform_xy(lonlat, WGS84, _geo_local_crs(geo))
+
+
+def add_lonlat(plan, geo: dict) -> None:
+    """Add the WGS84 paths to a plan made from a geographic scenario (in place).
+
+    Sets ``path_lonlat`` and ``flown_path_lonlat`` (lists of [lon, lat], degrees)
+    on every entry of ``plan.platforms``, after its other keys so the plan file
+    keeps its field order.  Lives here, not in :mod:`swarmplan.plan`, so that
+    planning a local-metre scenario never imports pyproj.
+
+    Parameters
+    ----------
+    plan : swarmplan.Plan
+        Its platforms need ``path`` and ``flown_path`` (local metres, shape (n, 2)).
+    geo : dict
+        The scenario's ``geo`` block (needs ``local_crs``).
+    """
+    for entry in plan.platforms:
+        entry["path_lonlat"] = to_geographic(np.asarray(entry["path"]), geo).tolist()
+        entry["flown_path_lonlat"] = to_geographic(np.asarray(entry["flown_path"]), geo).tolist()

@@ -13,11 +13,12 @@ from pathlib import Path
 
 import numpy as np
 import shapely
-from shapely.geometry import Point, Polygon
+from shapely.geometry import Polygon
 
 from swarmplan.files import write_text_atomic
 from swarmplan.io._common import domain_fences, export_inputs, path_lonlat
 from swarmplan.io.geo import to_geographic
+from swarmplan.scenario import Circle
 
 #: Decimal places of a position: 1e-7 degree is about 1 cm.
 COORD_DECIMALS = 7
@@ -29,14 +30,17 @@ def _positions(lonlat) -> list[list[float]]:
     return np.round(np.asarray(lonlat, dtype=float), COORD_DECIMALS).tolist()
 
 
-def fence_ring_local(fence: dict) -> np.ndarray:
-    """A fence's boundary on the local plane, shape (n, 2), not closed.
+def fence_ring_local(fence: dict, *, keep_out: bool) -> np.ndarray:
+    """A fence's boundary on the local plane, shape (n, 2) metres, not closed.
 
-    Circles become regular polygons of CIRCLE_VERTICES vertices.
+    Circles become regular polygons of CIRCLE_VERTICES vertices, on the safe side
+    for a vehicle that obeys the polygon: a keep-out's polygon contains the disc
+    (circumscribed), a keep-in's lies inside it (inscribed).
     """
     if fence["type"] == "circle":
-        circle = Point(fence["center"]).buffer(float(fence["radius"]), quad_segs=CIRCLE_VERTICES // 4)
-        return np.asarray(circle.exterior.coords)[:-1]
+        circle = Circle(type="circle", center=tuple(fence["center"]), radius=float(fence["radius"]))
+        poly = circle.polygon(CIRCLE_VERTICES, contains_disc=keep_out)
+        return np.asarray(poly.exterior.coords)[:-1]
     return np.asarray(fence["points"], dtype=float)
 
 
@@ -56,7 +60,8 @@ def _fence_features(scenario: dict, geo: dict) -> list[dict]:
             if fence["type"] == "circle":
                 props["radius_m"] = float(fence["radius"])
                 props["center"] = _positions(to_geographic([fence["center"]], geo))[0]
-            geometry = _polygon_geometry(to_geographic(fence_ring_local(fence), geo))
+            ring = fence_ring_local(fence, keep_out=kind == "keep_out")
+            geometry = _polygon_geometry(to_geographic(ring, geo))
             features.append({"type": "Feature", "geometry": geometry, "properties": props})
     return features
 
@@ -103,8 +108,10 @@ def export_geojson(scenario: dict, plan: dict, path, *, base_dir=None, crs: str 
         ``kind="path"``, ``id``, ``domain``, ``departure_s``, ``arrival_s``,
         ``travel_time_s``, ``length_m``, ``speed_mps``), then one Polygon per
         fence (``kind`` keep_in/keep_out, ``domain``, ``index``, ``shape``; circles
-        as 64-gons with ``radius_m`` and ``center``). Rings are closed, exterior
-        counter-clockwise; positions [lon, lat] rounded to 1e-7 degree.
+        as 64-gons with ``radius_m`` and ``center``, circumscribed for keep-outs
+        and inscribed for keep-ins, so obeying the polygon obeys the circle).
+        Rings are closed, exterior counter-clockwise; positions [lon, lat]
+        rounded to 1e-7 degree.
 
     Raises
     ------

@@ -11,7 +11,7 @@ Extensions handled here (all optional; a basic-form scenario passes unchanged):
     Keep-in or keep-out read from a chart file (:mod:`swarmplan.io.charts`). A
     keep-in's holes are appended to the domain's ``keep_out``.
 ``"qgc_fence": "<file.plan>"`` (in a domain)
-    The geo-fence of a QGroundControl plan (:func:`swarmplan.io.qgc.import_qgc_fences`):
+    The geo-fence of a QGroundControl plan (:func:`swarmplan.io.qgc_import.import_qgc_fences`):
     its inclusion fence is the keep-in (the domain must then not give one), its
     exclusion fences are appended to ``keep_out``.
 """
@@ -25,39 +25,11 @@ import numpy as np
 
 from swarmplan.errors import ScenarioError
 from swarmplan.io.charts import chart_fences, clip_polygon
+from swarmplan.io.extensions import domains_of as _domains
+from swarmplan.io.extensions import fences_of as _fences
+from swarmplan.io.extensions import uses_extensions
 from swarmplan.io.geo import WGS84, choose_local_plane, parse_crs, transform_xy
-
-
-def _domains(raw: dict) -> dict:
-    domains = raw.get("domains")
-    return domains if isinstance(domains, dict) else {}
-
-
-def _fences(domain: dict):
-    """(field suffix, fence) for the keep-in and every keep-out of a domain dict."""
-    if not isinstance(domain, dict):
-        return
-    if isinstance(domain.get("keep_in"), dict):
-        yield "keep_in", domain["keep_in"]
-    keep_out = domain.get("keep_out")
-    if isinstance(keep_out, list):
-        for j, fence in enumerate(keep_out):
-            if isinstance(fence, dict):
-                yield f"keep_out[{j}]", fence
-
-
-def uses_extensions(raw: dict) -> bool:
-    """True when the scenario needs :func:`resolve_scenario` to become basic form."""
-    if not isinstance(raw, dict):
-        return False
-    if "crs" in raw:
-        return True
-    for domain in _domains(raw).values():
-        if isinstance(domain, dict) and "qgc_fence" in domain:
-            return True
-        if any(f.get("type") == "file" for _, f in _fences(domain)):
-            return True
-    return False
+from swarmplan.io.qgc_import import import_qgc_fences
 
 
 def _points(value, field: str, single: bool) -> np.ndarray:
@@ -137,8 +109,6 @@ def _explicit_fence(fence: dict, field: str, frame: _Frame) -> dict:
 
 
 def _qgc_fences(domain: dict, field: str, base_dir: Path, frame: _Frame):
-    from swarmplan.io.qgc import import_qgc_fences  # qgc imports this module
-
     rel = domain["qgc_fence"]
     if not isinstance(rel, str):
         raise ScenarioError(f"{field}.qgc_fence: must be a .plan file name")
