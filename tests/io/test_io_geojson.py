@@ -75,7 +75,9 @@ def test_circle_fence_as_polygon(exported):
     assert len(ring) == 65
     lon0, lat0 = circle["properties"]["center"]
     _, _, dist = pyproj.Geod(ellps="WGS84").inv(np.full(64, lon0), np.full(64, lat0), ring[:-1, 0], ring[:-1, 1])
-    assert np.allclose(dist, 400.0, atol=0.05)
+    # a keep-out: circumscribed, so a vehicle that avoids the polygon avoids the disc
+    assert circle["properties"]["kind"] == "keep_out"
+    assert np.allclose(dist, 400.0 / np.cos(np.pi / 64), atol=0.05)
 
 
 def test_local_scenario_refused_without_crs(tmp_path, make_plan):

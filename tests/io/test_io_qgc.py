@@ -110,7 +110,7 @@ def test_missing_and_non_json_files(tmp_path):
     with pytest.raises(ScenarioError, match="file not found"):
         import_qgc_fences(tmp_path / "none.plan")
     (tmp_path / "bad.plan").write_text("{")
-    with pytest.raises(ScenarioError, match="not a JSON file"):
+    with pytest.raises(ScenarioError, match=r"bad\.plan: not valid JSON \(line 1"):
         import_qgc_fences(tmp_path / "bad.plan")
 
 

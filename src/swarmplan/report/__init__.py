@@ -6,10 +6,10 @@ Entry point: :func:`write_report`.  The figure builders return matplotlib
 
 from __future__ import annotations
 
-import os
-import tempfile
 from collections.abc import Callable
 from pathlib import Path
+
+from swarmplan.files import atomic_path
 
 from .animation import GIF_FRAMES, NEAR_LIMIT, write_gif
 from .data import ReportData, build_report_data
@@ -32,25 +32,6 @@ FIGURES: dict[str, Callable[[ReportData], object]] = {
 }
 GIF_NAME = "swarm.gif"
 HTML_NAME = "plan.html"
-
-
-def _atomic(target: Path, write: Callable[[Path], None]) -> Path:
-    """Run ``write(tmp)`` on a temporary file next to ``target``, then move it into place.
-
-    A reader never sees a half-written file, and a failed write leaves the old one.
-    """
-    fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.stem}-", suffix=target.suffix)
-    os.close(fd)
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; give the usual file mode
-    try:
-        write(Path(tmp))
-        os.replace(tmp, target)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return target
 
 
 def write_report(scenario: dict, plan: dict, out_dir: Path, *, gif: bool = True, html: bool = True,
@@ -89,11 +70,16 @@ def write_report(scenario: dict, plan: dict, out_dir: Path, *, gif: bool = True,
         if build is convergence_figure and not (plan.get("history") or {}).get("best_fitness"):
             continue  # nothing to plot: the plan was not made by an evolutionary run
         fig = build(data)
-        written.append(_atomic(out_dir / name, lambda p, fig=fig: fig.savefig(p, dpi=dpi, format="png")))
+        with atomic_path(out_dir / name) as tmp:  # a reader never sees half a file
+            fig.savefig(tmp, dpi=dpi, format="png")
+        written.append(out_dir / name)
     if gif:
-        written.append(_atomic(out_dir / GIF_NAME, lambda p: write_gif(data, p, frames=gif_frames,
-                                                                       near_limit=near_limit)))
+        with atomic_path(out_dir / GIF_NAME) as tmp:
+            write_gif(data, tmp, frames=gif_frames, near_limit=near_limit)
+        written.append(out_dir / GIF_NAME)
     if html:
         page = plan_html(data, frames=html_frames, near_limit=near_limit)
-        written.append(_atomic(out_dir / HTML_NAME, lambda p: p.write_text(page, encoding="utf-8")))
+        with atomic_path(out_dir / HTML_NAME) as tmp:
+            tmp.write_text(page, encoding="utf-8")
+        written.append(out_dir / HTML_NAME)
     return written

@@ -57,7 +57,7 @@ class SwarmAnimation:
         self.near_limit = near_limit
         self.fig = Figure(figsize=figsize, layout="constrained")
         ax = self.ax = self.fig.add_subplot()
-        colours = style.platform_colors(data.ids, [p.domain for p in data.platforms])
+        colours = style.platform_colors(data.ids, [p.kind for p in data.platforms])
         draw_fences(ax, data, labels=False)
         draw_paths(ax, data, colours, labels=False, alpha=0.35)
         setup_map_axes(ax, data)
@@ -66,7 +66,7 @@ class SwarmAnimation:
         self.markers = []
         self.labels = []
         for p in data.platforms:
-            (m,) = ax.plot([], [], marker=style.waypoint_marker(p.domain), markersize=9,
+            (m,) = ax.plot([], [], marker=style.waypoint_marker(p.kind), markersize=9,
                            color=colours[p.id], markeredgecolor="k", linestyle="none", zorder=7,
                            gid=f"platform:{p.id}")
             self.markers.append(m)

@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from swarmplan.scenario import default_kind
 from swarmplan.timeline import positions_at
 
 #: Sampling step of the distance curves, seconds (bounded by the limits below).
@@ -47,6 +48,8 @@ class PlatformView:
     length_m: float = float("nan")
     travel_time_s: float = float("nan")
     constraints: dict = field(default_factory=dict)
+    #: ``"surface"`` or ``"air"``: how the platform is drawn (its domain's ``kind``).
+    kind: str = "air"
 
     @property
     def motion_path(self) -> np.ndarray:
@@ -108,6 +111,16 @@ class ReportData:
     times: np.ndarray
     positions: np.ndarray
     distances: np.ndarray
+    #: Domain name -> ``"surface"`` or ``"air"`` (the figures style by kind, not by name).
+    kinds: dict[str, str] = field(default_factory=dict)
+
+    def kind(self, domain: str) -> str:
+        """``"surface"`` or ``"air"``: the domain's ``kind``, else the default for its name."""
+        return self.kinds.get(domain) or default_kind(domain)
+
+    def kind_pair(self, category: tuple[str, str]) -> tuple[str, str]:
+        """A pair category (two domain names) as the two domains' kinds."""
+        return self.kind(category[0]), self.kind(category[1])
 
     @property
     def ids(self) -> list[str]:
@@ -269,6 +282,10 @@ def build_report_data(scenario: dict, plan: dict) -> ReportData:
     for p in platforms:  # a plan may use a domain the scenario has no fences for
         if p.domain not in domains:
             domains.append(p.domain)
+    specs = scenario.get("domains", {}) or {}
+    kinds = {d: (specs.get(d) or {}).get("kind") or default_kind(d) for d in domains}
+    for p in platforms:
+        p.kind = kinds[p.domain]
 
     index = {p.id: k for k, p in enumerate(platforms)}
     order = {d: k for k, d in enumerate(domains)}
@@ -291,4 +308,4 @@ def build_report_data(scenario: dict, plan: dict) -> ReportData:
         distances = np.linalg.norm(positions[ii] - positions[jj], axis=-1)
     else:
         distances = np.zeros((0, times.size))
-    return ReportData(scenario, plan, domains, platforms, pairs, times, positions, distances)
+    return ReportData(scenario, plan, domains, platforms, pairs, times, positions, distances, kinds)

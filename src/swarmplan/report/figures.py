@@ -61,11 +61,11 @@ def draw_fences(ax: Axes, data: ReportData, *, labels: bool = True) -> None:
         spec = data.scenario.get("domains", {}).get(dom)
         if not spec:
             continue
-        name = style.domain_label(dom)
-        colour = style.fence_color(dom, data.domains)
+        name = style.domain_label(data.kind(dom))
+        colour = style.fence_color(data.kind(dom))
         if spec.get("keep_in"):
             patch = fence_patch(spec["keep_in"], fill=False, edgecolor="k", linewidth=1.4,
-                                linestyle=style.keep_in_style(dom), zorder=1,
+                                linestyle=style.keep_in_style(data.kind(dom)), zorder=1,
                                 label=f"{dom} keep-in ({name})" if labels else None)
             if patch is not None:
                 patch.set_gid(f"keep_in:{dom}")
@@ -91,9 +91,9 @@ def draw_paths(ax: Axes, data: ReportData, colours: dict[str, str], *,
     for p in data.platforms:
         c = colours[p.id]
         interior = list(range(1, len(p.path) - 1))
-        kind = style.domain_label(p.domain)
-        (line,) = ax.plot(p.path[:, 0], p.path[:, 1], color=c, linestyle=style.path_style(p.domain),
-                          linewidth=1.8, marker=style.waypoint_marker(p.domain), markevery=interior,
+        kind = style.domain_label(p.kind)
+        (line,) = ax.plot(p.path[:, 0], p.path[:, 1], color=c, linestyle=style.path_style(p.kind),
+                          linewidth=1.8, marker=style.waypoint_marker(p.kind), markevery=interior,
                           markersize=6, markerfacecolor="white", markeredgewidth=1.4,
                           alpha=alpha, zorder=3, label=f"{p.id} ({kind})" if labels else None,
                           gid=f"path:{p.id}")
@@ -170,14 +170,14 @@ def map_figure(data: ReportData) -> Figure:
     """
     fig = Figure(figsize=(9.5, 7.2), layout="constrained")
     ax = fig.add_subplot()
-    colours = style.platform_colors(data.ids, [p.domain for p in data.platforms])
+    colours = style.platform_colors(data.ids, [p.kind for p in data.platforms])
     draw_fences(ax, data)
     draw_paths(ax, data, colours)
     setup_map_axes(ax, data)
     handles, _ = ax.get_legend_handles_labels()
     handles += [h for h in _marker_legend_handles()
                 if "waypoint" not in h.get_label()
-                or h.get_label().split()[0] in {style.domain_label(p.domain) for p in data.platforms}]
+                or h.get_label().split()[0] in {style.domain_label(p.kind) for p in data.platforms}]
     ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8.5,
               frameon=False, borderaxespad=0.0)
     ax.set_title(f"Planned paths of the USV/UAV swarm ({plan_summary(data)})", fontsize=11)
@@ -266,17 +266,17 @@ def time_sequence_figure(data: ReportData) -> Figure:
     n = len(data.platforms)
     fig = Figure(figsize=(8.0, 1.2 + 0.5 * n), layout="constrained")
     ax = fig.add_subplot()
-    colours = style.platform_colors(data.ids, [p.domain for p in data.platforms])
+    colours = style.platform_colors(data.ids, [p.kind for p in data.platforms])
     for row, p in enumerate(data.platforms):
         c = colours[p.id]
         ax.plot([0, p.departure_s], [row, row], color="0.6", linestyle=":", linewidth=1.0)
         ax.plot([p.departure_s, p.arrival_s], [row, row], color=c, linewidth=3.0,
-                linestyle=style.path_style(p.domain), solid_capstyle="butt", gid=f"row:{p.id}")
+                linestyle=style.path_style(p.kind), solid_capstyle="butt", gid=f"row:{p.id}")
         ax.plot(p.departure_s, row, marker="o", markersize=8, color=c, markeredgecolor="k", linestyle="none")
         ax.plot(p.arrival_s, row, marker="s", markersize=8, color=c, markeredgecolor="k", linestyle="none")
         ax.annotate(f"{p.departure_s:.1f} s", (p.departure_s, row), xytext=(0, 7),
                     textcoords="offset points", ha="center", fontsize=8, path_effects=HALO)
-    ax.set_yticks(range(n), [f"{p.id} ({style.domain_label(p.domain)})" for p in data.platforms])
+    ax.set_yticks(range(n), [f"{p.id} ({style.domain_label(p.kind)})" for p in data.platforms])
     arrival = max(p.arrival_s for p in data.platforms)
     ax.axvline(arrival, color="0.4", linewidth=0.8, linestyle="--")
     ax.annotate(f"common arrival {arrival:.1f} s", (arrival, n - 0.4), xytext=(-4, 4),
@@ -324,8 +324,8 @@ def min_distance_figure(data: ReportData) -> Figure:
     axes = fig.subplots(max(len(doms), 1), 1, sharex=True, squeeze=False)[:, 0]
     for ax, dom in zip(axes, doms):
         curve, safe = data.min_distance(dom)
-        name = style.domain_label(dom)
-        colour = style.category_color((dom, dom), data.categories())
+        name = style.domain_label(data.kind(dom))
+        colour = style.category_color(data.kind_pair((dom, dom)))
         ax.plot(data.times, curve, color=colour, linewidth=1.6, label=f"min {name}-{name} distance",
                 gid=f"min_distance:{dom}")
         for k, s in enumerate(safe):
@@ -358,8 +358,8 @@ def max_distance_figure(data: ReportData) -> Figure:
         if res is None:
             continue
         curve, ranges = res
-        colour = style.category_color(cat, cats)
-        name = style.pair_category_label(cat)
+        colour = style.category_color(data.kind_pair(cat))
+        name = style.pair_category_label(data.kind_pair(cat))
         key = "-".join(cat)
         ax.plot(data.times, curve, color=colour, linewidth=1.7, label=f"max {name} distance",
                 gid=f"max_distance:{key}")

@@ -48,7 +48,7 @@ def platform_hover(data: ReportData, n: int, k: int) -> str:
     """Hover text of platform ``n`` at time index ``k`` (HTML)."""
     p = data.platforms[n]
     x, y = data.positions[n, k]
-    return (f"<b>{p.id}</b> ({style.domain_label(p.domain)}, {p.domain})<br>"
+    return (f"<b>{p.id}</b> ({style.domain_label(p.kind)}, {p.domain})<br>"
             f"speed {p.speed_mps:.2f} m/s<br>departure {p.departure_s:.1f} s<br>"
             f"arrival {p.arrival_s:.1f} s<br>path {p.length_m / KM:.2f} km<br>"
             f"status: {p.status}<br>{_status_lines(p.constraints)}<br>"
@@ -75,9 +75,9 @@ def _add_map(fig: go.Figure, data: ReportData, colours: dict[str, str]) -> None:
     """Fences and planned paths on the map subplot (row 1, col 1)."""
     for dom in data.domains:
         spec = data.scenario.get("domains", {}).get(dom) or {}
-        name = style.domain_label(dom)
-        fcol = style.fence_color(dom, data.domains)
-        dash = "dot" if style.keep_in_style(dom) == ":" else "dashdot"
+        name = style.domain_label(data.kind(dom))
+        fcol = style.fence_color(data.kind(dom))
+        dash = "dot" if style.keep_in_style(data.kind(dom)) == ":" else "dashdot"
         fences = [("keep-in", spec.get("keep_in"))] + [("keep-out", f) for f in spec.get("keep_out", []) or []]
         for k, (kind, fence) in enumerate(fences):
             xy = None if fence is None else fence_outline(fence)
@@ -91,13 +91,13 @@ def _add_map(fig: go.Figure, data: ReportData, colours: dict[str, str]) -> None:
                 fill=None if keep_in else "toself", fillcolor=None if keep_in else style.css_rgba(fcol, 0.12),
                 hoverinfo="name"), row=1, col=1)
     for p in data.platforms:
-        symbol = {"^": "triangle-up", "o": "circle"}.get(style.waypoint_marker(p.domain), "square")
+        symbol = {"^": "triangle-up", "o": "circle"}.get(style.waypoint_marker(p.kind), "square")
         sizes = [9] + [7] * (len(p.path) - 2) + [9]
         symbols = ["circle"] + [symbol + "-open"] * (len(p.path) - 2) + ["square"]
         fig.add_trace(go.Scatter(
             x=p.path[:, 0] / KM, y=p.path[:, 1] / KM, mode="lines+markers",
-            name=f"{p.id} ({style.domain_label(p.domain)})", legendgroup=p.id,
-            line=dict(color=colours[p.id], width=2, dash="solid" if style.path_style(p.domain) == "-" else "dash"),
+            name=f"{p.id} ({style.domain_label(p.kind)})", legendgroup=p.id,
+            line=dict(color=colours[p.id], width=2, dash="solid" if style.path_style(p.kind) == "-" else "dash"),
             marker=dict(size=sizes, symbol=symbols, color=colours[p.id], line=dict(color="black", width=1)),
             hovertemplate=f"{p.id} path point (%{{x:.2f}}, %{{y:.2f}}) km<extra></extra>"), row=1, col=1)
         if p.flown_path is not None:
@@ -115,8 +115,8 @@ def _add_distances(fig: go.Figure, data: ReportData) -> None:
         if res is None:
             continue
         curve, safe = res
-        name = style.domain_label(dom)
-        colour = style.category_color((dom, dom), cats)
+        name = style.domain_label(data.kind(dom))
+        colour = style.category_color(data.kind_pair((dom, dom)))
         fig.add_trace(go.Scatter(x=data.times, y=curve, mode="lines", name=f"min {name}-{name} distance",
                                  line=dict(color=colour, width=2), legendgroup="dist",
                                  hovertemplate="t=%{x:.0f} s: %{y:.0f} m<extra></extra>"), row=1, col=2)
@@ -129,8 +129,8 @@ def _add_distances(fig: go.Figure, data: ReportData) -> None:
         if res is None:
             continue
         curve, ranges = res
-        name = style.pair_category_label(cat)
-        colour = style.category_color(cat, cats)
+        name = style.pair_category_label(data.kind_pair(cat))
+        colour = style.category_color(data.kind_pair(cat))
         fig.add_trace(go.Scatter(x=data.times, y=curve / KM, mode="lines", name=f"max {name} distance",
                                  line=dict(color=colour, width=2), legendgroup="dist",
                                  hovertemplate="t=%{x:.0f} s: %{y:.2f} km<extra></extra>"), row=2, col=2)
@@ -146,7 +146,7 @@ def _dynamic(data: ReportData, colours: dict[str, str], k: int, near_limit: floa
     traces = []
     for n, p in enumerate(data.platforms):
         x, y = data.positions[n, k] / KM
-        symbol = {"^": "triangle-up", "o": "circle"}.get(style.waypoint_marker(p.domain), "square")
+        symbol = {"^": "triangle-up", "o": "circle"}.get(style.waypoint_marker(p.kind), "square")
         traces.append(go.Scatter(
             x=[x], y=[y], mode="markers+text", text=[p.id], textposition="top right",
             name=f"{p.id} now", showlegend=False, hovertext=[platform_hover(data, n, k)],
@@ -177,7 +177,7 @@ def plan_html_figure(data: ReportData, *, frames: int = HTML_FRAMES,
     near_limit : float
         Fraction of a link's range above which the link is drawn red.
     """
-    colours = style.platform_colors(data.ids, [p.domain for p in data.platforms])
+    colours = style.platform_colors(data.ids, [p.kind for p in data.platforms])
     fig = make_subplots(rows=2, cols=2, column_widths=[0.6, 0.4], horizontal_spacing=0.08,
                         vertical_spacing=0.12, specs=[[{"rowspan": 2}, {}], [None, {}]],
                         subplot_titles=("Map (Fig. 5)", "Minimum same-domain distance (Fig. 8)",

@@ -9,26 +9,29 @@ from __future__ import annotations
 from matplotlib.colors import to_rgb
 from matplotlib.ticker import FuncFormatter
 
-#: Human name of a platform class by domain (the paper says UAV and USV).
-DOMAIN_LABEL = {"air": "UAV", "sea": "USV"}
+from swarmplan.scenario import default_kind
 
-#: Fence colour by domain, as in the paper's Fig. 5 (red air, blue sea keep-out).
-DOMAIN_FENCE_COLOR = {"air": "#c62828", "sea": "#1565c0"}
-#: Keep-in fence line style by domain (paper: black dotted; sea gets dash-dot so
+# Every table is keyed by a domain's ``kind`` ("air" or "surface", see
+# swarmplan.scenario.Domain), never by its name, so domains may be named freely.
+
+#: Human name of a platform class by kind (the paper says UAV and USV).
+DOMAIN_LABEL = {"air": "UAV", "surface": "USV"}
+
+#: Fence colour by kind, as in the paper's Fig. 5 (red air, blue sea keep-out).
+DOMAIN_FENCE_COLOR = {"air": "#c62828", "surface": "#1565c0"}
+#: Keep-in fence line style by kind (paper: black dotted; surface gets dash-dot so
 #: the two keep-in fences stay apart where they run side by side).
-DOMAIN_KEEP_IN_STYLE = {"air": ":", "sea": "-."}
-#: Path line style by domain: UAVs solid, USVs dashed.
-DOMAIN_PATH_STYLE = {"air": "-", "sea": "--"}
-#: Waypoint marker by domain.
-DOMAIN_MARKER = {"air": "^", "sea": "o"}
+DOMAIN_KEEP_IN_STYLE = {"air": ":", "surface": "-."}
+#: Path line style by kind: UAVs solid, USVs dashed.
+DOMAIN_PATH_STYLE = {"air": "-", "surface": "--"}
+#: Waypoint marker by kind.
+DOMAIN_MARKER = {"air": "^", "surface": "o"}
 #: Colour families for paths: warm for UAVs, cool/green for USVs, so a platform's
-#: domain is readable from its colour alone, and none clash with the fence red/blue.
+#: kind is readable from its colour alone, and none clash with the fence red/blue.
 DOMAIN_PALETTE = {
     "air": ["#ef6c00", "#8e24aa", "#6d4c41", "#d81b60", "#9e9d24", "#ffa000"],
-    "sea": ["#2e7d32", "#0097a7", "#283593", "#546e7a", "#7cb342", "#004d40"],
+    "surface": ["#2e7d32", "#0097a7", "#283593", "#546e7a", "#7cb342", "#004d40"],
 }
-_OTHER_PALETTE = ["#616161", "#37474f", "#795548", "#827717"]
-_OTHER_FENCE = ["#6a1b9a", "#ef6c00", "#4e342e"]
 
 #: Colour of link lines in the GIF / HTML: within limits, and near the limit.
 LINK_OK_COLOR = "#78909c"
@@ -38,52 +41,55 @@ LINK_NEAR_COLOR = "#d50000"
 PNG_DPI = 220
 
 
-def domain_label(domain: str) -> str:
-    """Platform class name for a domain: ``"UAV"``, ``"USV"`` or the domain name."""
-    return DOMAIN_LABEL.get(domain, domain)
+def _kind(kind: str) -> str:
+    """``"air"`` or ``"surface"``; a domain name (``"sea"``) is read as its default kind."""
+    return kind if kind in DOMAIN_LABEL else default_kind(kind)
 
 
-def pair_category_label(domains: tuple[str, str]) -> str:
+def domain_label(kind: str) -> str:
+    """Platform class name for a kind: ``"UAV"`` (air) or ``"USV"`` (surface)."""
+    return DOMAIN_LABEL[_kind(kind)]
+
+
+def pair_category_label(kinds: tuple[str, str]) -> str:
     """Label of a pair category such as ``"UAV-UAV"`` or ``"UAV-USV"``.
 
     Parameters
     ----------
-    domains : (str, str)
-        The two domains, in canonical order (see ``data.pair_category``).
+    kinds : (str, str)
+        The kinds of the two domains, in canonical order (see ``data.pair_category``).
     """
-    return "-".join(domain_label(d) for d in domains)
+    return "-".join(domain_label(k) for k in kinds)
 
 
-def fence_color(domain: str, domain_order: list[str]) -> str:
-    """Colour of a domain's keep-out fences."""
-    if domain in DOMAIN_FENCE_COLOR:
-        return DOMAIN_FENCE_COLOR[domain]
-    others = [d for d in domain_order if d not in DOMAIN_FENCE_COLOR]
-    return _OTHER_FENCE[others.index(domain) % len(_OTHER_FENCE)] if domain in others else "k"
+def fence_color(kind: str) -> str:
+    """Colour of the keep-out fences of a domain of this kind."""
+    return DOMAIN_FENCE_COLOR[_kind(kind)]
 
 
-def keep_in_style(domain: str) -> str:
-    """Line style of a domain's keep-in fence."""
-    return DOMAIN_KEEP_IN_STYLE.get(domain, "--")
+def keep_in_style(kind: str) -> str:
+    """Line style of the keep-in fence of a domain of this kind."""
+    return DOMAIN_KEEP_IN_STYLE[_kind(kind)]
 
 
-def path_style(domain: str) -> str:
-    """Line style of a platform path in a domain."""
-    return DOMAIN_PATH_STYLE.get(domain, "-.")
+def path_style(kind: str) -> str:
+    """Line style of the path of a platform of this kind."""
+    return DOMAIN_PATH_STYLE[_kind(kind)]
 
 
-def waypoint_marker(domain: str) -> str:
-    """Marker of the free waypoints of a platform in a domain."""
-    return DOMAIN_MARKER.get(domain, "s")
+def waypoint_marker(kind: str) -> str:
+    """Marker of the free waypoints of a platform of this kind."""
+    return DOMAIN_MARKER[_kind(kind)]
 
 
-def platform_colors(ids: list[str], domains: list[str]) -> dict[str, str]:
-    """One colour per platform, drawn from its domain's colour family.
+def platform_colors(ids: list[str], kinds: list[str]) -> dict[str, str]:
+    """One colour per platform, drawn from its kind's colour family.
 
     Parameters
     ----------
     ids : list of str, length n_platforms
-    domains : list of str, length n_platforms
+    kinds : list of str, length n_platforms
+        ``"air"`` or ``"surface"`` of each platform's domain.
 
     Returns
     -------
@@ -91,10 +97,11 @@ def platform_colors(ids: list[str], domains: list[str]) -> dict[str, str]:
     """
     used: dict[str, int] = {}
     out = {}
-    for pid, dom in zip(ids, domains):
-        palette = DOMAIN_PALETTE.get(dom, _OTHER_PALETTE)
-        k = used.get(dom, 0)
-        used[dom] = k + 1
+    for pid, kind in zip(ids, kinds):
+        kind = _kind(kind)
+        palette = DOMAIN_PALETTE[kind]
+        k = used.get(kind, 0)
+        used[kind] = k + 1
         out[pid] = palette[k % len(palette)]
     return out
 
@@ -104,17 +111,13 @@ def km_formatter(decimals: int = 0) -> FuncFormatter:
     return FuncFormatter(lambda v, _pos: f"{v / 1000.0:.{decimals}f}")
 
 
-#: Curve colour of a pair category in the distance figures (Fig. 8-9).
-_CATEGORY_COLOR = {("air", "air"): "#c62828", ("sea", "sea"): "#1565c0", ("air", "sea"): "#6a1b9a"}
-_OTHER_CATEGORY = ["#2e7d32", "#ef6c00", "#4e342e", "#00838f"]
+#: Curve colour of a pair category (two kinds, in any order) in the distance figures (Fig. 8-9).
+_CATEGORY_COLOR = {("air", "air"): "#c62828", ("surface", "surface"): "#1565c0", ("air", "surface"): "#6a1b9a"}
 
 
-def category_color(category: tuple[str, str], categories: list[tuple[str, str]]) -> str:
+def category_color(kinds: tuple[str, str]) -> str:
     """Colour of a pair category (UAV-UAV red, USV-USV blue, UAV-USV purple)."""
-    if category in _CATEGORY_COLOR:
-        return _CATEGORY_COLOR[category]
-    others = [c for c in categories if c not in _CATEGORY_COLOR]
-    return _OTHER_CATEGORY[others.index(category) % len(_OTHER_CATEGORY)] if category in others else "k"
+    return _CATEGORY_COLOR[tuple(sorted(_kind(k) for k in kinds))]
 
 
 def css_rgba(colour: str, alpha: float) -> str:
