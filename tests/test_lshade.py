@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from swarmplan.options import PlanOptions
-from swarmplan.scenario import load_scenario
+from swarmplan import load_scenario
 from swarmplan.solvers import LSHADE
 
 D = 5

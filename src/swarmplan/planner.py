@@ -18,7 +18,8 @@ from .bound import lower_bound
 from .errors import ScenarioError
 from .plan import Plan, build_plan
 from .problem import Problem, effective_clearance
-from .scenario import Scenario, load_scenario
+from .io.loader import load_scenario
+from .scenario import Scenario
 from .seeding import auto_waypoints, seed_paths, seed_population
 from .options import PlanOptions
 from .solvers import Progress
@@ -151,13 +152,10 @@ def _solver_info(opts, problem: Problem, result, wall: float, stopped: bool, see
 
 def _add_geographic(out: Plan, sc: Scenario) -> None:
     """Lon/lat copies of the paths, for a geographic scenario (an :mod:`swarmplan.io` step)."""
-    if not sc.geo:
-        return
-    from .io import to_geographic
+    if sc.geo:
+        from .io.geo import add_lonlat  # pyproj only for geographic scenarios
 
-    for entry in out.platforms:
-        entry["path_lonlat"] = to_geographic(np.asarray(entry["path"]), sc.geo).tolist()
-        entry["flown_path_lonlat"] = to_geographic(np.asarray(entry["flown_path"]), sc.geo).tolist()
+        add_lonlat(out, sc.geo)
 
 
 @contextlib.contextmanager
@@ -224,4 +222,6 @@ def check(scenario: Scenario | dict | str | None, plan: Plan | dict | str, *,
                                                  for p, c in zip(sc.platforms, counts)]})
     problem = Problem(sc, time_check=time_check or plan.time_check, penalty=penalty or plan.penalty,
                       constraint_mode=constraint_mode or plan.constraint_mode)
-    return build_plan(problem, problem.encode(paths), solver=plan.solver, history=plan.history)
+    out = build_plan(problem, problem.encode(paths), solver=plan.solver, history=plan.history)
+    _add_geographic(out, sc)
+    return out
