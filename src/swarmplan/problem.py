@@ -21,6 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+import scipy.sparse
 import shapely
 
 from .constraints import CONTINUOUS, DISCRETE, Raw, Tables, arc_step, measure
@@ -117,11 +118,7 @@ class Problem:
         # The kernels' broad phase skips pairs that their path boxes prove clear of both.
         self.tables = self.tables._replace(pair_safe=np.where(np.isnan(self.safe), -np.inf, self.safe_checked),
                                            pair_range=self.range_checked.copy(), broad=1)
-        n = len(scenario.platforms)
-        # incidence (P, n): which platforms each pair touches, to spread pair violations
-        self._incidence = np.zeros((n_pairs, n))
-        for q, (i, j) in enumerate(self.pairs):
-            self._incidence[q, i] = self._incidence[q, j] = 1.0
+        self._incidence = _incidence(self.tables.pair_i, self.tables.pair_j, len(scenario.platforms))
         self.lower, self.upper = self._bounds()
         self.n_evaluations = 0
 
@@ -168,15 +165,25 @@ class Problem:
         """
         X = np.atleast_2d(np.asarray(X, dtype=float))
         tables = self.tables._replace(broad=0) if exact else self.tables
+        return self._evaluate_with(tables, X, slice(None), self._incidence)
+
+    def restrict(self, platforms, base: np.ndarray) -> SubProblem:
+        """The sub-problem of moving only ``platforms``, the others held as in ``base``."""
+        return SubProblem(self, platforms, base)
+
+    def _evaluate_with(self, tables: Tables, X: np.ndarray, pairs, incidence: np.ndarray) -> Evaluation:
         raw = measure(tables, X, TIME_CHECKS[self.time_check], workers=self.workers)
         self.n_evaluations += X.shape[0]
         travel = raw.length / self.tables.speed
         att = travel.mean(axis=1)
+        safe, safe_checked = self.safe[pairs], self.safe_checked[pairs]
+        rng, range_checked = self.range[pairs], self.range_checked[pairs]
         with np.errstate(invalid="ignore"):
-            pair_col = np.where(np.isnan(self.safe), 0.0, np.maximum(0.0, self.safe_checked - raw.dmin))
-            pair_link = np.where(np.isinf(self.range), 0.0, np.maximum(0.0, raw.dmax - self.range_checked))
+            pair_col = np.where(np.isnan(safe), 0.0, np.maximum(0.0, safe_checked - raw.dmin))
+            pair_link = np.where(np.isinf(rng), 0.0, np.maximum(0.0, raw.dmax - range_checked))
         viol = np.stack(
-            [raw.geofence, raw.turning, pair_col @ self._incidence, pair_link @ self._incidence], axis=-1
+            [raw.geofence, raw.turning, _per_platform(pair_col, incidence), _per_platform(pair_link, incidence)],
+            axis=-1
         )
         failed = viol > 0.0
         feasible = ~failed.any(axis=(1, 2))
@@ -203,6 +210,70 @@ def total_violation(geofence: np.ndarray, turning: np.ndarray, pair_collision: n
     (b,) sum of all four, zero exactly when every constraint holds.
     """
     return geofence.sum(axis=1) + turning.sum(axis=1) + pair_collision.sum(axis=1) + pair_link.sum(axis=1)
+
+
+class SubProblem:
+    """Some platforms' waypoints free, every other platform held on its path.
+
+    The genes are those of ``platforms`` (in scenario order), the other genes stay as in
+    ``base``.  Only what the free platforms can change is measured: their fences and
+    turns, and the pairs that involve one of them.  The pairs of two held platforms
+    cannot change: the departures (eq. 14) move together when the slowest platform
+    changes, which shifts those pairs' whole distance curves in time without changing
+    them (everybody waits at the start until then), so their verdict stays as it was.
+
+    Parameters
+    ----------
+    problem : Problem
+    platforms : int array (k,), the free platforms
+    base : array (D,), the whole candidate the others are taken from
+    """
+
+    def __init__(self, problem: "Problem", platforms, base: np.ndarray):
+        self.problem = problem
+        self.platforms = np.asarray(sorted(set(int(k) for k in platforms)), dtype=np.int64)
+        tb = problem.tables
+        self.genes = np.concatenate([np.arange(tb.gene_off[k], tb.gene_off[k] + 2 * tb.n_wp[k])
+                                     for k in self.platforms] + [np.zeros(0, dtype=np.int64)]).astype(np.int64)
+        self.base = np.asarray(base, dtype=float).copy()
+        free = np.zeros(len(problem.scenario.platforms), dtype=bool)
+        free[self.platforms] = True
+        # The whole problem's tables hold every pair; keep those touching a free platform.
+        self.pairs = np.flatnonzero(free[tb.pair_i] | free[tb.pair_j])
+        self.tables = tb._replace(pair_i=tb.pair_i[self.pairs], pair_j=tb.pair_j[self.pairs],
+                                  pair_safe=tb.pair_safe[self.pairs], pair_range=tb.pair_range[self.pairs],
+                                  active=free.astype(np.int64))
+        self.lower = problem.lower[self.genes]
+        self.upper = problem.upper[self.genes]
+        self._incidence = _incidence(self.tables.pair_i, self.tables.pair_j, len(free))
+
+    @property
+    def dim(self) -> int:
+        return int(self.genes.size)
+
+    def full(self, Xs: np.ndarray) -> np.ndarray:
+        """Whole candidates (b, D) from sub-candidates (b, dim)."""
+        Xs = np.atleast_2d(Xs)
+        X = np.repeat(self.base[None, :], Xs.shape[0], axis=0)
+        X[:, self.genes] = Xs
+        return X
+
+    def evaluate(self, Xs: np.ndarray) -> Evaluation:
+        """Evaluate sub-candidates (b, dim); pair arrays cover :attr:`pairs` only."""
+        return self.problem._evaluate_with(self.tables, self.full(Xs), self.pairs, self._incidence)
+
+
+def _incidence(pair_i: np.ndarray, pair_j: np.ndarray, n: int):
+    """Sparse (n, P) matrix: which platforms each pair touches (to spread pair violations)."""
+    P = len(pair_i)
+    rows = np.concatenate([pair_i, pair_j])
+    cols = np.concatenate([np.arange(P), np.arange(P)])
+    return scipy.sparse.csr_matrix((np.ones(2 * P), (rows, cols)), shape=(n, P))
+
+
+def _per_platform(per_pair: np.ndarray, incidence) -> np.ndarray:
+    """(b, P) per-pair values summed onto their two platforms: (b, n)."""
+    return np.asarray((incidence @ per_pair.T).T)
 
 
 def effective_clearance(scenario: Scenario, wanted: float) -> float:
