@@ -1,0 +1,345 @@
+"""Swarm scenarios of any size for the scaling benchmark (issue 10, "Swarms, not squads").
+
+:func:`make_swarm` ``(n, seed)`` returns a scenario dict in the contract form of
+``docs/scenario-format.md`` (local metres, no ``crs``): ``n`` platforms, half UAVs and
+half USVs, cross a ``width x height`` sound from west to east.
+
+Rules
+-----
+- **Area.**  ``width_m x height_m`` (default 40 x 30 km) for ``n <= 256``; above that
+  both sides are scaled by ``sqrt(n / 256)`` (so the area per vehicle stays that of
+  256), and the islands, rocks, coastline bumps, no-fly zones and the clear edge bands
+  are scaled with them (same counts).
+- **Layout first.**  One ``numpy.random.default_rng(seed)`` draws the coastline, the
+  islands and the no-fly zones *before* anything about the vehicles, and without
+  looking at ``n``: for the same seed (and the same area, i.e. every ``n <= 256``) the
+  map is the same; only the fleet changes with ``n``.
+- **Sea.**  Keep-in: the rectangle with three trapezoidal headlands on the south and
+  three on the north coast (a simple polygon).  Keep-outs: ``islands`` star-shaped
+  islands (7-11 vertices) plus ``islands // 6`` round rocks, each >= 300 m inside the
+  coast and >= 400 m from every other island (so the free sea is connected and every
+  USV has a route).  No island, rock, headland or no-fly zone enters the clear bands
+  of width ``2 km * scale`` along the west and east edges, where starts and finishes are
+  (wider when the start lattice needs it: lattice width + 400 m; this only happens for
+  ``n > 256`` with the default area).
+- **Air.**  Keep-in: the same rectangle; keep-outs: ``no_fly`` circular no-fly zones
+  (radius 1.5-3 km * scale) in the middle, 1 km apart and 1 km from the edges.
+- **Fleet.**  ``n // 2`` UAVs (ids ``A001``...: domain ``air``, 35-50 m/s, turn radius
+  80-150 m, safety radius 50-100 m) and ``n - n // 2`` USVs (``S001``...: ``sea``,
+  8-15 m/s, turn radius 50-150 m, safety radius 20-60 m).
+- **Starts and finishes.**  Per domain, a lattice of columns in the west band (starts)
+  and its mirror image in the east band (finishes).  Lattice spacing (row pitch and
+  column distance) >= ``3 x`` the largest possible safety sum of the domain (3 x 200 =
+  600 m for UAVs, 3 x 120 = 360 m for USVs), row pitch at most 1 km; a column holds as
+  many rows as fit in the height minus 1.5 km * scale at each end, and as many columns
+  as needed are used (column ``c`` shifted north by ``c * pitch / columns`` so no two
+  points share a y), the lattice centred on the sound's middle.  Air and sea lattices are offset by half a pitch.  Routes cross: the k-th
+  north-most start of a domain goes to the k-th south-most finish of that domain.
+- **Link ranges.**  For each domain pair ("air-air", "sea-sea", "air-sea"),
+  ``communication_range_m = max(15 km, 1.15 x d)`` rounded up to 100 m, where ``d`` is
+  the largest distance between two platforms of that pair at the start and at the
+  finish: the start and finish configurations always satisfy every link, so the link
+  constraint bites mid-route only (fast UAVs depart late and wait at their starts
+  while the USVs are out at sea).
+- **Waypoints.**  Every platform gets ``waypoints`` free waypoints (default 3).
+- ``time_step_s`` is 5; there is no ``solver`` block (the planner's defaults apply).
+- ``structural_break=True`` moves the north-most UAV's start to the north-east corner
+  of the air keep-in (400 m in from both edges), after the link ranges are set: its
+  start distance to other platforms then exceeds their link range, so no plan can be
+  feasible (for tests of structural infeasibility).
+
+Command line: ``python benchmarks/scale_scenarios.py 64 --seed 3 -o /tmp/s64.json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+import shapely
+
+#: Below this many platforms the area is ``width_m x height_m``; above, it grows as sqrt(n).
+BASE_N = 256
+#: Width of the island-free bands along the west and east edges (metres, at scale 1).
+BAND_M = 2000.0
+#: Distance of the first start column from the west edge (and of finishes from the east).
+EDGE_M = 400.0
+#: Clear distance kept from the north and south edges by the start lattice (at scale 1).
+END_MARGIN_M = 1500.0
+#: Largest row pitch of the start lattice.
+MAX_PITCH_M = 1000.0
+#: Lattice spacing as a multiple of the domain's largest possible safety sum.
+SPACING_FACTOR = 3.0
+#: Link range rule: factor on the largest start/finish distance, and a floor.
+LINK_FACTOR = 1.15
+LINK_FLOOR_M = 15000.0
+
+#: Platform parameter ranges per domain: speed (m/s), turn radius (m), safety radius (m).
+FLEET = {
+    "air": {"prefix": "A", "speed": (35.0, 50.0), "turn": (80.0, 150.0), "safety": (50.0, 100.0)},
+    "sea": {"prefix": "S", "speed": (8.0, 15.0), "turn": (50.0, 150.0), "safety": (20.0, 60.0)},
+}
+
+
+def area_scale(n: int) -> float:
+    """Side-length factor of the area: 1 up to :data:`BASE_N` platforms, ``sqrt(n / 256)`` above."""
+    return 1.0 if n <= BASE_N else math.sqrt(n / BASE_N)
+
+
+def _island(rng, center, radius) -> list[list[float]]:
+    """A star-shaped island: 7-11 vertices at jittered angles and radii (metres)."""
+    k = int(rng.integers(7, 12))
+    ang = np.sort(rng.uniform(0, 2 * math.pi, k))
+    # Distinct angles keep the star simple; a repeated draw is nudged apart.
+    ang = ang + np.arange(k) * 1e-6
+    rad = radius * rng.uniform(0.6, 1.0, k)
+    pts = np.column_stack([center[0] + rad * np.cos(ang), center[1] + rad * np.sin(ang)])
+    return np.round(pts, 1).tolist()
+
+
+def _coast(rng, W: float, H: float, band: float, s: float) -> list[list[float]]:
+    """Sea keep-in: the rectangle with three headlands on each of the south and north coasts."""
+    lo, hi = band + 1000.0 * s, W - band - 1000.0 * s
+    slots = np.linspace(lo, hi, 4)
+
+    def bumps():
+        out = []
+        for a, b in zip(slots[:-1], slots[1:]):
+            width = rng.uniform(0.35, 0.8) * (b - a)
+            x0 = rng.uniform(a, b - width)
+            depth = rng.uniform(800.0, 2500.0) * s
+            top = 0.3 * width  # trapezoid: narrower at its tip
+            out.append((x0, x0 + (width - top) / 2, x0 + (width + top) / 2, x0 + width, depth))
+        return out
+
+    south, north = bumps(), bumps()
+    pts = [[0.0, 0.0]]
+    for x0, x1, x2, x3, d in south:
+        pts += [[x0, 0.0], [x1, d], [x2, d], [x3, 0.0]]
+    pts += [[W, 0.0], [W, H]]
+    for x0, x1, x2, x3, d in reversed(north):
+        pts += [[x3, H], [x2, H - d], [x1, H - d], [x0, H]]
+    pts.append([0.0, H])
+    return [[round(x, 1), round(y, 1)] for x, y in pts]
+
+
+def _islands(rng, sea: shapely.Polygon, W: float, H: float, band: float, s: float,
+             count: int, rocks: int) -> list[dict]:
+    """``count`` star islands then ``rocks`` round rocks, kept apart from each other and the coast."""
+    inner = sea.buffer(-300.0 * s)
+    middle = shapely.box(band, 0.0, W - band, H)
+    out, taken = [], shapely.Polygon()
+    for want, rock in ((count, False), (rocks, True)):
+        placed, tries = 0, 0
+        while placed < want and tries < 20000:
+            tries += 1
+            c = (float(rng.uniform(band, W - band)), float(rng.uniform(0.0, H)))
+            r = float(rng.uniform(300.0, 1200.0)) * s
+            if rock:
+                r *= 0.5
+                shape = {"type": "circle", "center": [round(c[0], 1), round(c[1], 1)], "radius": round(r, 1)}
+                geom = shapely.Point(shape["center"]).buffer(shape["radius"])
+            else:
+                pts = _island(rng, c, r)
+                geom = shapely.Polygon(pts)
+                if not geom.is_valid:
+                    continue
+                shape = {"type": "polygon", "points": pts}
+            if not (inner.contains(geom) and middle.contains(geom)) or geom.buffer(400.0 * s).intersects(taken):
+                continue
+            out.append(shape)
+            taken = taken.union(geom)
+            placed += 1
+    return out
+
+
+def _no_fly(rng, W: float, H: float, band: float, s: float, count: int) -> list[dict]:
+    """``count`` circular no-fly zones in the middle, 1 km (scaled) from each other and the edges."""
+    out: list[tuple[float, float, float]] = []
+    tries = 0
+    gap = 1000.0 * s
+    while len(out) < count and tries < 5000:
+        tries += 1
+        r = float(rng.uniform(1500.0, 3000.0)) * s
+        x_lo, x_hi, y_lo, y_hi = band + r + gap, W - band - r - gap, r + gap, H - r - gap
+        if x_lo >= x_hi or y_lo >= y_hi:
+            continue
+        c = (float(rng.uniform(x_lo, x_hi)), float(rng.uniform(y_lo, y_hi)))
+        if all(math.dist(c, (x, y)) > r + q + gap for x, y, q in out):
+            out.append((round(c[0], 1), round(c[1], 1), round(r, 1)))
+    return [{"type": "circle", "center": [x, y], "radius": q} for x, y, q in out]
+
+
+def _lattice(count: int, spacing: float, H: float, s: float, y_offset: float) -> np.ndarray:
+    """Start lattice of one domain: (count, 2) points, x measured from the west edge.
+
+    Rows ``pitch`` apart (``spacing <= pitch <= MAX_PITCH_M``), columns ``spacing``
+    apart, column ``c`` shifted north by ``c * pitch / columns``; centred on ``H / 2``.
+    """
+    if count == 0:
+        return np.zeros((0, 2))
+    span = H - 2.0 * END_MARGIN_M * s - spacing  # room for the shifts and the half-pitch offset
+    per_col = int(span // spacing) + 1
+    cols = math.ceil(count / per_col)
+    rows = math.ceil(count / cols)
+    pitch = spacing if rows == 1 else max(spacing, min(MAX_PITCH_M, span / (rows - 1)))
+    pts = []
+    for k in range(count):
+        c, r = k % cols, k // cols
+        pts.append((EDGE_M + c * spacing, r * pitch + c * pitch / cols))
+    pts = np.array(pts)
+    pts[:, 1] += H / 2.0 + y_offset - 0.5 * (pts[:, 1].min() + pts[:, 1].max())
+    return pts
+
+
+def _max_dist(a: np.ndarray, b: np.ndarray | None = None) -> float:
+    """Largest distance between points of ``a`` and ``b`` (within ``a`` when ``b`` is None)."""
+    b = a if b is None else b
+    if len(a) == 0 or len(b) == 0:
+        return 0.0
+    d = np.hypot(a[:, None, 0] - b[None, :, 0], a[:, None, 1] - b[None, :, 1])
+    return float(d.max())
+
+
+def link_ranges(starts: dict[str, np.ndarray], finishes: dict[str, np.ndarray]) -> dict[str, float]:
+    """The link-range rule: ``max(15 km, 1.15 x largest start/finish distance)`` per domain pair."""
+    out = {}
+    for key, (a, b) in {"air-air": ("air", None), "sea-sea": ("sea", None), "air-sea": ("air", "sea")}.items():
+        d = max(_max_dist(starts[a], None if b is None else starts[b]),
+                _max_dist(finishes[a], None if b is None else finishes[b]))
+        out[key] = float(max(LINK_FLOOR_M, math.ceil(LINK_FACTOR * d / 100.0) * 100.0))
+    return out
+
+
+def make_swarm(n: int, seed: int, *, width_m: float = 40000.0, height_m: float = 30000.0, islands: int = 30,
+               no_fly: int = 2, waypoints: int = 3, structural_break: bool = False) -> dict:
+    """A west-to-east crossing scenario with ``n`` platforms (see the module docstring).
+
+    Parameters
+    ----------
+    n : int >= 2, platforms (``n // 2`` UAVs, the rest USVs)
+    seed : int, seed of the one ``numpy.random.default_rng`` that draws everything
+    width_m, height_m : size of the sound for ``n <= 256``; above 256 platforms both are
+        multiplied by ``sqrt(n / 256)``
+    islands : star-shaped islands (``islands // 6`` round rocks come on top)
+    no_fly : circular no-fly zones in the air
+    waypoints : free waypoints per platform
+    structural_break : move one UAV's start so that its start distance to other
+        platforms exceeds their link range (no feasible plan exists)
+
+    Returns
+    -------
+    dict in the scenario contract form (local metres).
+    """
+    n = int(n)
+    if n < 2:
+        raise ValueError("make_swarm: n must be >= 2 (one UAV and one USV at least)")
+    s = area_scale(n)
+    W, H = round(float(width_m) * s, 1), round(float(height_m) * s, 1)
+    counts = {"air": n // 2, "sea": n - n // 2}
+    # Start lattices first (no randomness): the west band must hold them.
+    lattices = {}
+    for dom, count in counts.items():
+        spacing = SPACING_FACTOR * 2.0 * FLEET[dom]["safety"][1]
+        offset = 0.0 if dom == "air" else 0.5 * min(spacing, MAX_PITCH_M)
+        lattices[dom] = _lattice(count, spacing, H, s, offset)
+    widest = max(float(p[:, 0].max()) for p in lattices.values() if len(p))
+    band = max(BAND_M * s, widest + 400.0)
+    rng = np.random.default_rng(seed)
+
+    # -- the map: drawn first, independent of n (for the same area) --------------
+    sea_in = _coast(rng, W, H, band, s)
+    sea_poly = shapely.Polygon(sea_in)
+    assert sea_poly.is_valid, "coastline is not a simple polygon"
+    sea_out = _islands(rng, sea_poly, W, H, band, s, int(islands), int(islands) // 6)
+    air_out = _no_fly(rng, W, H, band, s, int(no_fly))
+
+    # -- the fleet -------------------------------------------------------------
+    starts, finishes, params = {}, {}, {}
+    for dom, count in counts.items():
+        spec = FLEET[dom]
+        start = lattices[dom]
+        # Finishes: the mirror image; the k-th north-most start goes to the k-th south-most finish.
+        finish = start.copy()
+        finish[:, 0] = W - finish[:, 0]
+        north_first = np.argsort(-start[:, 1], kind="stable")
+        south_first = np.argsort(finish[:, 1], kind="stable")
+        paired = np.empty_like(finish)
+        paired[north_first] = finish[south_first]
+        # Platforms listed north to south by start.
+        starts[dom], finishes[dom] = start[north_first], paired[north_first]
+        params[dom] = {
+            "speed": rng.uniform(*spec["speed"], count),
+            "turn": rng.uniform(*spec["turn"], count),
+            "safety": rng.uniform(*spec["safety"], count),
+        }
+    for dom in counts:
+        starts[dom] = np.round(starts[dom], 1)
+        finishes[dom] = np.round(finishes[dom], 1)
+    ranges = link_ranges(starts, finishes)
+
+    if structural_break:
+        if counts["air"] == 0:
+            raise ValueError("make_swarm: structural_break needs a UAV")
+        starts["air"][0] = (W - EDGE_M, H - EDGE_M)  # the north-most UAV, to the far corner
+
+    platforms = []
+    for dom, count in counts.items():
+        spec, par = FLEET[dom], params[dom]
+        for k in range(count):
+            platforms.append({
+                "id": f"{spec['prefix']}{k + 1:03d}", "domain": dom,
+                "start": starts[dom][k].tolist(), "finish": finishes[dom][k].tolist(),
+                "speed_mps": round(float(par["speed"][k]), 2),
+                "min_turn_radius_m": round(float(par["turn"][k]), 1),
+                "safety_radius_m": round(float(par["safety"][k]), 1),
+                "waypoints": int(waypoints),
+            })
+
+    note = " (structural break: A001 starts in the north-east corner)" if structural_break else ""
+    return {
+        "name": f"swarm-{n}-seed{seed}" + ("-broken" if structural_break else ""),
+        "description": (f"Synthetic swarm (benchmarks/scale_scenarios.py): {counts['air']} UAVs and "
+                        f"{counts['sea']} USVs cross a {W / 1000:.1f} x {H / 1000:.1f} km sound west to east in "
+                        f"reversed order; {len(sea_out)} islands and rocks, {len(air_out)} no-fly zones{note}."),
+        "time_step_s": 5.0,
+        "domains": {
+            "air": {"altitude_m": 400.0,
+                    "keep_in": {"type": "polygon", "points": [[0.0, 0.0], [W, 0.0], [W, H], [0.0, H]]},
+                    "keep_out": air_out},
+            "sea": {"keep_in": {"type": "polygon", "points": sea_in}, "keep_out": sea_out},
+        },
+        "communication_range_m": ranges,
+        "platforms": platforms,
+    }
+
+
+def main(argv: list[str] | None = None) -> None:
+    ap = argparse.ArgumentParser(description="Write one swarm scenario (see the module docstring).")
+    ap.add_argument("n", type=int, help="number of platforms (half UAVs, half USVs)")
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--islands", type=int, default=30)
+    ap.add_argument("--no-fly", type=int, default=2)
+    ap.add_argument("--waypoints", type=int, default=3)
+    ap.add_argument("--structural-break", action="store_true")
+    ap.add_argument("-o", "--output", type=Path, help="output file (default: standard output)")
+    a = ap.parse_args(argv)
+    data = make_swarm(a.n, a.seed, islands=a.islands, no_fly=a.no_fly, waypoints=a.waypoints,
+                      structural_break=a.structural_break)
+    text = json.dumps(data, indent=1) + "\n"
+    if a.output is None:
+        sys.stdout.write(text)
+    else:
+        a.output.write_text(text, encoding="utf-8")
+        print(f"wrote {a.output}: {len(data['platforms'])} platforms, "
+              f"{len(data['domains']['sea']['keep_out'])} sea keep-outs, "
+              f"{len(data['domains']['air']['keep_out'])} no-fly zones, links {data['communication_range_m']}",
+              file=sys.stderr)
+
+
+if __name__ == "__main__":
+    main()
