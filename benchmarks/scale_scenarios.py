@@ -36,11 +36,18 @@ Rules
   points share a y), the lattice centred on the sound's middle.  Air and sea lattices are offset by half a pitch.  Routes cross: the k-th
   north-most start of a domain goes to the k-th south-most finish of that domain.
 - **Link ranges.**  For each domain pair ("air-air", "sea-sea", "air-sea"),
-  ``communication_range_m = max(15 km, 1.15 x d)`` rounded up to 100 m, where ``d`` is
-  the largest distance between two platforms of that pair at the start and at the
-  finish: the start and finish configurations always satisfy every link, so the link
-  constraint bites mid-route only (fast UAVs depart late and wait at their starts
-  while the USVs are out at sea).
+  ``communication_range_m`` is ``max(15 km, 1.15 x d_ends)``, where ``d_ends`` is the
+  largest distance between two platforms of that pair at the start and at the finish,
+  so the start and finish configurations always satisfy every link.  With
+  ``link_rule="routes"`` (the default) the range is also at least ``1.10 x d_routes``,
+  ``d_routes`` the largest distance of such a pair while every platform flies its
+  *straight line* on the planner's schedule (seed eq. 14: everyone arrives together, so
+  the fast UAVs wait at their starts while the slow USVs are far out at sea).  Without
+  that, ``link_rule="ends"``, the mixed speeds make the scenarios structurally
+  infeasible: on ``make_swarm(8, 1)`` the joint L-SHADE ends with 12 link failures
+  (air-sea pairs ~35 km apart mid-route against a 15 km range).  With it, routes near
+  the straight lines keep every link, and the link constraint bites mid-route only,
+  on plans that detour by more than the ~10 % slack.  Ranges are rounded up to 100 m.
 - **Waypoints.**  Every platform gets ``waypoints`` free waypoints (default 3).
 - ``time_step_s`` is 5; there is no ``solver`` block (the planner's defaults apply).
 - ``structural_break=True`` moves the north-most UAV's start to the north-east corner
@@ -77,6 +84,8 @@ SPACING_FACTOR = 3.0
 #: Link range rule: factor on the largest start/finish distance, and a floor.
 LINK_FACTOR = 1.15
 LINK_FLOOR_M = 15000.0
+#: Link range rule "routes": factor on the largest distance along straight-line routes.
+ROUTE_LINK_FACTOR = 1.10
 
 #: Platform parameter ranges per domain: speed (m/s), turn radius (m), safety radius (m).
 FLEET = {
@@ -205,18 +214,66 @@ def _max_dist(a: np.ndarray, b: np.ndarray | None = None) -> float:
     return float(d.max())
 
 
-def link_ranges(starts: dict[str, np.ndarray], finishes: dict[str, np.ndarray]) -> dict[str, float]:
-    """The link-range rule: ``max(15 km, 1.15 x largest start/finish distance)`` per domain pair."""
+PAIRS = {"air-air": ("air", "air"), "sea-sea": ("sea", "sea"), "air-sea": ("air", "sea")}
+
+
+def _hull(pts: np.ndarray) -> np.ndarray:
+    """Vertices of the convex hull of ``pts`` (the farthest pair of two sets lies on their hulls)."""
+    if len(pts) <= 8:
+        return pts
+    hull = shapely.MultiPoint(pts).convex_hull
+    return np.asarray(hull.exterior.coords if hull.geom_type == "Polygon" else hull.coords)
+
+
+def route_distances(starts: dict[str, np.ndarray], finishes: dict[str, np.ndarray],
+                    speeds: dict[str, np.ndarray], samples: int = 400) -> dict[str, float]:
+    """Largest distance per domain pair while every platform flies its straight line.
+
+    Departures follow the planner's schedule (seed eq. 14: all arrive together; a
+    platform waits at its start before departing).  Two platforms moving linearly are
+    farthest apart at a breakpoint (a departure, the start or the end), so the
+    distances are evaluated at every departure time (thinned to ``samples`` quantiles
+    for large swarms).
+    """
+    travel = {d: np.hypot(*(finishes[d] - starts[d]).T) / speeds[d] for d in starts}
+    t_end = max(float(t.max()) for t in travel.values() if len(t))
+    dep = {d: t_end - travel[d] for d in starts}
+    times = np.unique(np.concatenate([[0.0, t_end], *dep.values()]))
+    if len(times) > samples:
+        times = np.unique(np.quantile(times, np.linspace(0.0, 1.0, samples)))
+    out = dict.fromkeys(PAIRS, 0.0)
+    for t in times:
+        pos = {}
+        for d in starts:
+            frac = np.clip((t - dep[d]) / np.maximum(travel[d], 1e-9), 0.0, 1.0)[:, None]
+            pos[d] = _hull(starts[d] + frac * (finishes[d] - starts[d]))
+        for key, (a, b) in PAIRS.items():
+            out[key] = max(out[key], _max_dist(pos[a], pos[b]))
+    return out
+
+
+def link_ranges(starts: dict[str, np.ndarray], finishes: dict[str, np.ndarray],
+                speeds: dict[str, np.ndarray] | None = None) -> dict[str, float]:
+    """The link-range rule, per domain pair, rounded up to 100 m.
+
+    ``max(15 km, 1.15 x d_ends)``, ``d_ends`` the largest distance at the start and at the
+    finish; with ``speeds`` also ``>= 1.10 x d_routes``, the largest distance while every
+    platform flies its straight line on the eq. 14 schedule (:func:`route_distances`).
+    """
+    routes = route_distances(starts, finishes, speeds) if speeds is not None else None
     out = {}
-    for key, (a, b) in {"air-air": ("air", None), "sea-sea": ("sea", None), "air-sea": ("air", "sea")}.items():
-        d = max(_max_dist(starts[a], None if b is None else starts[b]),
-                _max_dist(finishes[a], None if b is None else finishes[b]))
-        out[key] = float(max(LINK_FLOOR_M, math.ceil(LINK_FACTOR * d / 100.0) * 100.0))
+    for key, (a, b) in PAIRS.items():
+        d = max(_max_dist(starts[a], starts[b]), _max_dist(finishes[a], finishes[b]))
+        need = max(LINK_FLOOR_M, LINK_FACTOR * d)
+        if routes is not None:
+            need = max(need, ROUTE_LINK_FACTOR * routes[key])
+        out[key] = float(math.ceil(need / 100.0) * 100.0)
     return out
 
 
 def make_swarm(n: int, seed: int, *, width_m: float = 40000.0, height_m: float = 30000.0, islands: int = 30,
-               no_fly: int = 2, waypoints: int = 3, structural_break: bool = False) -> dict:
+               no_fly: int = 2, waypoints: int = 3, link_rule: str = "routes",
+               structural_break: bool = False) -> dict:
     """A west-to-east crossing scenario with ``n`` platforms (see the module docstring).
 
     Parameters
@@ -228,6 +285,7 @@ def make_swarm(n: int, seed: int, *, width_m: float = 40000.0, height_m: float =
     islands : star-shaped islands (``islands // 6`` round rocks come on top)
     no_fly : circular no-fly zones in the air
     waypoints : free waypoints per platform
+    link_rule : "routes" (default) or "ends", see the module docstring
     structural_break : move one UAV's start so that its start distance to other
         platforms exceeds their link range (no feasible plan exists)
 
@@ -280,7 +338,10 @@ def make_swarm(n: int, seed: int, *, width_m: float = 40000.0, height_m: float =
     for dom in counts:
         starts[dom] = np.round(starts[dom], 1)
         finishes[dom] = np.round(finishes[dom], 1)
-    ranges = link_ranges(starts, finishes)
+    if link_rule not in ("routes", "ends"):
+        raise ValueError(f"make_swarm: link_rule must be 'routes' or 'ends', not {link_rule!r}")
+    speeds = {d: np.round(params[d]["speed"], 2) for d in counts} if link_rule == "routes" else None
+    ranges = link_ranges(starts, finishes, speeds)
 
     if structural_break:
         if counts["air"] == 0:
@@ -325,11 +386,12 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--islands", type=int, default=30)
     ap.add_argument("--no-fly", type=int, default=2)
     ap.add_argument("--waypoints", type=int, default=3)
+    ap.add_argument("--link-rule", choices=("routes", "ends"), default="routes")
     ap.add_argument("--structural-break", action="store_true")
     ap.add_argument("-o", "--output", type=Path, help="output file (default: standard output)")
     a = ap.parse_args(argv)
     data = make_swarm(a.n, a.seed, islands=a.islands, no_fly=a.no_fly, waypoints=a.waypoints,
-                      structural_break=a.structural_break)
+                      link_rule=a.link_rule, structural_break=a.structural_break)
     text = json.dumps(data, indent=1) + "\n"
     if a.output is None:
         sys.stdout.write(text)

@@ -1,0 +1,417 @@
+"""How planning scales with the swarm size (issue 10, "Swarms, not squads").
+
+``python benchmarks/scale.py [--sizes 8,16,32,64,128,256] [--seeds 1,2,3,4,5]
+[--methods default,lshade] [--timeout-s 900] [--out benchmarks/results]``
+
+For every size N, seed s and method M, the scenario ``make_swarm(N, s)`` of
+``benchmarks/scale_scenarios.py`` is planned with ``swarmplan.plan(scenario, seed=s)``
+(method ``default``: no ``algorithm=``, whatever the planner's default is) or
+``swarmplan.plan(scenario, seed=s, algorithm=M)``, **each run in a fresh subprocess**
+(``python benchmarks/scale.py --one N SEED METHOD OUT.json``), so that peak memory
+(the child's ``VmHWM``) is per run.  A run that exceeds ``--timeout-s`` is killed and
+counts as infeasible with wall = timeout.  Before the sweep one tiny warm-up child
+fills numba's on-disk cache, so the runs exclude compilation.
+
+Each child times ``plan()`` with ``time.perf_counter``, writes the plan file to a
+temporary directory, re-checks it independently with ``swarmplan.check(scenario,
+plan_file, time_check="continuous")`` and reports: feasible, wall time, evaluations,
+time per evaluation, gap to the ATT lower bound, peak RSS after ``plan()``, plan file
+size, failures per constraint and whether the re-check agrees.
+
+Output: per (method, N) feasible k/runs, median wall, evaluations, microseconds per
+evaluation, gap (feasible runs), max peak RSS, median plan size; the growth exponent
+of the median wall time in N (least squares on log-log, over the N where every run
+was feasible and over all N) and wall(128) / wall(32).  Files: ``scale.md``,
+``scale.json`` (raw rows, written after every run) and ``scale.png`` in ``--out``.
+``--from-json PATH`` redraws table and plot from saved rows without running.
+
+``--push``: N = 512 and 1000, one seed (the first of ``--seeds``), 600 s timeout
+(unless ``--timeout-s`` is given); writes ``scale-push.*`` and reports the largest N
+planned feasibly within the timeout.  Once a size times out, larger ones are skipped.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import platform
+import shlex
+import signal
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from collections import Counter
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent
+RESULTS = HERE / "results"
+SIZES = (8, 16, 32, 64, 128, 256)
+PUSH_SIZES = (512, 1000)
+CONSTRAINTS = ("geofence", "turning", "collision", "communication")
+
+
+# -- the child: one run ------------------------------------------------------------
+
+
+def _vm_hwm_mib(pid: int | str = "self") -> float | None:
+    """Peak resident set size (``VmHWM``) of a process in MiB, None when unreadable."""
+    try:
+        for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+            if line.startswith("VmHWM:"):
+                return int(line.split()[1]) / 1024.0
+    except (OSError, ValueError, IndexError):
+        pass
+    return None
+
+
+def _plan_kwargs(method: str) -> dict:
+    return {} if method == "default" else {"algorithm": method}
+
+
+def run_one(n: int, seed: int, method: str, out: Path) -> dict:
+    """Plan ``make_swarm(n, seed)`` with ``method`` in this process; write the row to ``out``."""
+    import resource
+
+    sys.path.insert(0, str(HERE))
+    import swarmplan
+    from scale_scenarios import make_swarm
+
+    sc = swarmplan.load_scenario(make_swarm(n, seed))
+    t0 = time.perf_counter()
+    p = swarmplan.plan(sc, seed=seed, **_plan_kwargs(method))
+    wall = time.perf_counter() - t0
+    rss = _vm_hwm_mib()
+    if rss is None:  # not Linux: ru_maxrss is KiB on Linux, bytes on macOS
+        rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / (1024.0 if sys.platform != "darwin" else 2**20)
+    plan_path = out.with_suffix(".plan.json")
+    p.write(plan_path)
+    checked = swarmplan.check(sc, plan_path, time_check="continuous")
+    evals = int(p.solver.get("evaluations") or 0)
+    fails = Counter(f["constraint"] for f in p.failures)
+    row = {
+        "n": n, "seed": seed, "method": method, "algorithm": p.solver.get("algorithm"),
+        "status": "ok", "feasible": bool(p.feasible), "att_s": p.att_s,
+        "wall_s": wall, "solver_wall_s": p.solver.get("wall_s"), "evaluations": evals,
+        "us_per_eval": 1e6 * wall / evals if evals else None,
+        "gap_pct": (p.bound or {}).get("gap_pct"),
+        "peak_rss_mib": rss, "peak_rss_mib_after_check": _vm_hwm_mib(),
+        "plan_kb": plan_path.stat().st_size / 1024.0,
+        "failures": len(p.failures), "failures_by_constraint": {c: fails.get(c, 0) for c in CONSTRAINTS},
+        "check_feasible": bool(checked.feasible), "check_agrees": bool(checked.feasible) == bool(p.feasible),
+        "dim": sum(2 * pl.waypoints for pl in sc.platforms), "pairs": n * (n - 1) // 2,
+        "solver": {k: v for k, v in p.solver.items() if isinstance(v, (int, float, str, bool)) or v is None},
+    }
+    out.write_text(json.dumps(row, allow_nan=False, default=float) + "\n", encoding="utf-8")
+    return row
+
+
+def warm_up(methods: list[str]) -> None:
+    """Fill numba's on-disk cache (a tiny scenario, two generations per method)."""
+    sys.path.insert(0, str(HERE))
+    import swarmplan
+    from scale_scenarios import make_swarm
+
+    sc = swarmplan.load_scenario(make_swarm(4, 0))
+    for m in methods:
+        swarmplan.plan(sc, seed=0, generations=2, **_plan_kwargs(m))
+
+
+# -- the parent: the sweep ---------------------------------------------------------
+
+
+def _child_cmd(*args: str) -> list[str]:
+    return [sys.executable, str(Path(__file__).resolve()), *args]
+
+
+def _child_env() -> dict:
+    env = dict(os.environ)
+    src = str(ROOT / "src")
+    env["PYTHONPATH"] = src + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
+    return env
+
+
+def spawn(n: int, seed: int, method: str, timeout_s: float) -> dict:
+    """One run in a fresh subprocess, killed after ``timeout_s``."""
+    with tempfile.TemporaryDirectory(prefix="swarmplan-scale-") as tmp:
+        out = Path(tmp) / f"run-{n}-{seed}-{method}.json"
+        log = Path(tmp) / "child.log"
+        t0 = time.perf_counter()
+        with log.open("wb") as fh:
+            proc = subprocess.Popen(_child_cmd("--one", str(n), str(seed), method, str(out)), env=_child_env(),
+                                    stdout=fh, stderr=subprocess.STDOUT, start_new_session=True)
+            peak, timed_out = None, False
+            while proc.poll() is None:
+                peak = _vm_hwm_mib(proc.pid) or peak
+                if time.perf_counter() - t0 > timeout_s:
+                    timed_out = True
+                    os.killpg(proc.pid, signal.SIGKILL)  # our own child's process group
+                    proc.wait()
+                    break
+                time.sleep(0.2)
+        elapsed = time.perf_counter() - t0
+        base = {"n": n, "seed": seed, "method": method, "process_s": elapsed}
+        if timed_out:
+            return {**base, "status": "timeout", "feasible": False, "wall_s": float(timeout_s), "peak_rss_mib": peak}
+        if proc.returncode != 0 or not out.exists():
+            tail = log.read_text(errors="replace").strip().splitlines()[-5:]
+            return {**base, "status": f"error (exit {proc.returncode})", "feasible": False, "wall_s": None,
+                    "peak_rss_mib": peak, "error": "\n".join(tail)}
+        return {**base, **json.loads(out.read_text())}
+
+
+# -- summaries, table, plot --------------------------------------------------------
+
+
+def _median(xs):
+    xs = [x for x in xs if x is not None and math.isfinite(x)]
+    return statistics.median(xs) if xs else None
+
+
+def summarize(rows: list[dict]) -> list[dict]:
+    """One entry per (method, N)."""
+    out = []
+    methods = list(dict.fromkeys(r["method"] for r in rows))
+    for m in methods:
+        for n in sorted({r["n"] for r in rows if r["method"] == m}):
+            rs = [r for r in rows if r["method"] == m and r["n"] == n]
+            feas = [r for r in rs if r.get("feasible")]
+            fails = Counter()
+            for r in rs:
+                fails.update(r.get("failures_by_constraint") or {})
+            rss = [r.get("peak_rss_mib") for r in rs if r.get("peak_rss_mib") is not None]
+            out.append({
+                "method": m, "n": n, "runs": len(rs), "feasible": len(feas),
+                "timeouts": sum(r.get("status") == "timeout" for r in rs),
+                "errors": sum(str(r.get("status", "")).startswith("error") for r in rs),
+                "check_disagrees": sum(r.get("check_agrees") is False for r in rs),
+                "wall_s": _median([r.get("wall_s") for r in rs]),
+                "evaluations": _median([r.get("evaluations") for r in rs]),
+                "us_per_eval": _median([r.get("us_per_eval") for r in rs]),
+                "gap_pct": _median([r.get("gap_pct") for r in feas]),
+                "peak_rss_mib": max(rss) if rss else None,
+                "plan_kb": _median([r.get("plan_kb") for r in rs]),
+                "failures": _median([r.get("failures") for r in rs if "failures" in r]),
+                "failures_by_constraint": {c: fails.get(c, 0) for c in CONSTRAINTS},
+            })
+    return out
+
+
+def _slope(points: list[tuple[float, float]]) -> float | None:
+    pts = [(n, w) for n, w in points if w is not None and w > 0]
+    if len({n for n, _ in pts}) < 2:
+        return None
+    xs, ys = [math.log(n) for n, _ in pts], [math.log(w) for _, w in pts]
+    mx, my = sum(xs) / len(xs), sum(ys) / len(ys)
+    return sum((x - mx) * (y - my) for x, y in zip(xs, ys)) / sum((x - mx) ** 2 for x in xs)
+
+
+def growth(summary: list[dict]) -> dict:
+    """Per method: log-log slope of median wall in N (all-feasible N, all N) and wall(128)/wall(32)."""
+    out = {}
+    for m in dict.fromkeys(s["method"] for s in summary):
+        ss = [s for s in summary if s["method"] == m]
+        wall = {s["n"]: s["wall_s"] for s in ss}
+        ratio = wall[128] / wall[32] if wall.get(128) and wall.get(32) else None
+        out[m] = {
+            "exponent_all_feasible": _slope([(s["n"], s["wall_s"]) for s in ss if s["feasible"] == s["runs"]]),
+            "exponent_all": _slope([(s["n"], s["wall_s"]) for s in ss]),
+            "ratio_128_32": ratio,
+        }
+    return out
+
+
+def _fmt(v, spec: str = ",.2f", none: str = "-") -> str:
+    return none if v is None else format(v, spec)
+
+
+def table(summary: list[dict]) -> list[str]:
+    head = ("| method | N | feasible | median wall (s) | median evaluations | median µs/eval | median gap % "
+            "(feasible) | max peak RSS (MiB) | median plan (kB) | failures (geo/turn/coll/link, all runs) |")
+    lines = [head, "|" + "---|" * head.count(" | ") + "---|"]
+    for s in summary:
+        f = s["failures_by_constraint"]
+        extra = []
+        if s["timeouts"]:
+            extra.append(f"{s['timeouts']} timed out")
+        if s["errors"]:
+            extra.append(f"{s['errors']} errors")
+        if s["check_disagrees"]:
+            extra.append(f"re-check disagrees {s['check_disagrees']}x")
+        feas = f"{s['feasible']}/{s['runs']}" + (f" ({', '.join(extra)})" if extra else "")
+        lines.append(f"| {s['method']} | {s['n']} | {feas} | {_fmt(s['wall_s'])} | {_fmt(s['evaluations'], ',.0f')} "
+                     f"| {_fmt(s['us_per_eval'], ',.1f')} | {_fmt(s['gap_pct'])} | {_fmt(s['peak_rss_mib'], ',.0f')} "
+                     f"| {_fmt(s['plan_kb'], ',.0f')} | {f['geofence']}/{f['turning']}/{f['collision']}/"
+                     f"{f['communication']} |")
+    return lines
+
+
+def growth_lines(g: dict) -> list[str]:
+    lines = []
+    for m, e in g.items():
+        lines.append(f"- `{m}`: wall ~ N^{_fmt(e['exponent_all_feasible'], '.2f', '?')} over the N where every run "
+                     f"was feasible, N^{_fmt(e['exponent_all'], '.2f', '?')} over all N; "
+                     f"wall(128) / wall(32) = {_fmt(e['ratio_128_32'], '.1f')}")
+    return lines
+
+
+def plot(rows: list[dict], summary: list[dict], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 5))
+    methods = list(dict.fromkeys(s["method"] for s in summary))
+    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for k, m in enumerate(methods):
+        c = colors[k % len(colors)]
+        ss = [s for s in summary if s["method"] == m and s["wall_s"]]
+        ax.plot([s["n"] for s in ss], [s["wall_s"] for s in ss], "-o", color=c, label=f"{m} (median)")
+        ok = [r for r in rows if r["method"] == m and r.get("wall_s") and r.get("feasible")]
+        bad = [r for r in rows if r["method"] == m and r.get("wall_s") and not r.get("feasible")]
+        ax.scatter([r["n"] for r in ok], [r["wall_s"] for r in ok], s=12, color=c, alpha=0.5)
+        ax.scatter([r["n"] for r in bad], [r["wall_s"] for r in bad], s=40, color=c, marker="x",
+                   label=f"{m}: infeasible run" if bad else None)
+    ref = [s for s in summary if s["wall_s"]]
+    if ref:
+        n0 = min(s["n"] for s in ref)
+        w0 = min(s["wall_s"] for s in ref if s["n"] == n0)
+        ns = sorted({s["n"] for s in ref})
+        ax.plot(ns, [w0 * n / n0 for n in ns], "k--", lw=1, label="linear in N (reference)")
+    timeouts = sorted({r["wall_s"] for r in rows if r.get("status") == "timeout"})
+    for t in timeouts:
+        ax.axhline(t, color="grey", lw=0.8, ls=":")
+    ax.set_xscale("log", base=2)
+    ax.set_yscale("log")
+    ax.set_xlabel("platforms N")
+    ax.set_ylabel("wall time of plan() (s)")
+    ax.set_title("swarmplan scaling: make_swarm(N, seed)")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def machine_note() -> str:
+    return (f"{os.cpu_count()} cores ({platform.machine()}, {platform.system()} {platform.release()}), "
+            f"Python {platform.python_version()}; one run at a time, each in a fresh process")
+
+
+def report(rows: list[dict], out: Path, stem: str, command: str, meta: dict | None = None,
+           push: bool = False) -> str:
+    """Print and write the table, exponents, ``<stem>.md`` and ``<stem>.png``."""
+    summary = summarize(rows)
+    g = growth(summary)
+    meta = meta or {}
+    lines = [f"# Scaling: plan() wall time vs swarm size{' (push)' if push else ''}", "",
+             f"Command: `{command}`", "",
+             f"Machine: {meta.get('machine', machine_note())}.", "",
+             "Scenarios: `benchmarks/scale_scenarios.py` `make_swarm(N, seed)` (half UAVs, half USVs, "
+             "west-to-east crossing in reversed order, 30 islands + 5 rocks, 2 no-fly zones, 3 waypoints each). "
+             "`default` = `swarmplan.plan(scenario, seed=s)` with no `algorithm=`; other methods pass "
+             "`algorithm=`. Wall = `time.perf_counter()` around `plan()` in the child (timeout runs: the "
+             f"timeout, counted infeasible). Timeout per run: {meta.get('timeout_s', '?')} s.", "",
+             *table(summary), "", "Growth of the median wall time (least squares on log N, log wall):", "",
+             *growth_lines(g), ""]
+    if push:
+        best = {}
+        for r in rows:
+            if r.get("feasible"):
+                best[r["method"]] = max(best.get(r["method"], 0), r["n"])
+        for m in dict.fromkeys(r["method"] for r in rows):
+            lines.append(f"- `{m}`: largest N planned feasibly within {meta.get('timeout_s', '?')} s: "
+                         f"{best.get(m, 'none')}")
+        lines.append("")
+    bad = [r for r in rows if str(r.get("status", "")).startswith("error")]
+    if bad:
+        lines += ["Errors:", ""] + [f"- {r['method']} N={r['n']} seed={r['seed']}: "
+                                    f"{r.get('error', '').splitlines()[-1] if r.get('error') else r['status']}"
+                                    for r in bad] + [""]
+    text = "\n".join(lines)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / f"{stem}.md").write_text(text, encoding="utf-8")
+    plot(rows, summary, out / f"{stem}.png")
+    print(text)
+    print(f"wrote {out / (stem + '.md')}, {out / (stem + '.png')}, {out / (stem + '.json')}")
+    return text
+
+
+def _ints(s: str) -> list[int]:
+    out = []
+    for part in s.split(","):
+        part = part.strip()
+        if "-" in part or ".." in part:
+            a, b = part.replace("..", "-").split("-")
+            out += list(range(int(a), int(b) + 1))
+        elif part:
+            out.append(int(part))
+    return out
+
+
+def main(argv: list[str] | None = None) -> None:
+    argv = sys.argv[1:] if argv is None else argv
+    if argv[:1] == ["--one"]:
+        n, seed, method, out = argv[1:5]
+        run_one(int(n), int(seed), method, Path(out))
+        return
+    if argv[:1] == ["--warm-up"]:
+        warm_up(argv[1].split(","))
+        return
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--sizes", type=_ints, default=list(SIZES), help="e.g. 8,16,32 (default 8..256)")
+    ap.add_argument("--seeds", type=_ints, default=[1, 2, 3, 4, 5], help="e.g. 1,2 or 1-5 (default 1-5)")
+    ap.add_argument("--methods", default="default,lshade", help="comma-separated; 'default' = plan() without algorithm=")
+    ap.add_argument("--timeout-s", type=float, default=None, help="per run (default 900; 600 with --push)")
+    ap.add_argument("--out", type=Path, default=RESULTS)
+    ap.add_argument("--from-json", type=Path, help="redraw table and plot from saved rows; no runs")
+    ap.add_argument("--push", action="store_true", help="N = 512 and 1000, one seed, 600 s timeout")
+    ap.add_argument("--no-warm-up", action="store_true", help="skip the numba cache warm-up child")
+    a = ap.parse_args(argv)
+    command = "python benchmarks/scale.py " + " ".join(shlex.quote(x) for x in argv)
+
+    if a.from_json:
+        data = json.loads(a.from_json.read_text())
+        report(data["rows"], a.out, a.from_json.stem, data.get("command", command), meta=data,
+               push=bool(data.get("push")))
+        return
+
+    methods = [m.strip() for m in a.methods.split(",") if m.strip()]
+    sizes = list(PUSH_SIZES) if a.push else a.sizes
+    seeds = a.seeds[:1] if a.push else a.seeds
+    timeout = a.timeout_s if a.timeout_s is not None else (600.0 if a.push else 900.0)
+    stem = "scale-push" if a.push else "scale"
+    meta = {"command": command, "machine": machine_note(), "timeout_s": timeout, "sizes": sizes, "seeds": seeds,
+            "methods": methods, "push": a.push, "started": time.strftime("%Y-%m-%d %H:%M:%S")}
+    a.out.mkdir(parents=True, exist_ok=True)
+    if not a.no_warm_up:
+        t0 = time.perf_counter()
+        subprocess.run(_child_cmd("--warm-up", ",".join(methods)), env=_child_env(), check=True)
+        print(f"warm-up (numba cache) {time.perf_counter() - t0:.1f} s", flush=True)
+    rows: list[dict] = []
+    skip: set[str] = set()
+    for n in sizes:
+        for seed in seeds:
+            for m in methods:
+                if m in skip:
+                    continue
+                r = spawn(n, seed, m, timeout)
+                rows.append(r)
+                print(f"{m:>10} N={n:<5} seed={seed}: {r['status']:<8} feasible={r['feasible']!s:<5} "
+                      f"wall={_fmt(r.get('wall_s'))} s evals={_fmt(r.get('evaluations'), ',.0f')} "
+                      f"gap={_fmt(r.get('gap_pct'))} % rss={_fmt(r.get('peak_rss_mib'), ',.0f')} MiB "
+                      f"re-check agrees={r.get('check_agrees', '-')}", flush=True)
+                (a.out / f"{stem}.json").write_text(json.dumps({**meta, "rows": rows}, indent=1, default=float)
+                                                    + "\n", encoding="utf-8")
+                if a.push and r["status"] == "timeout":
+                    skip.add(m)  # a larger swarm will not be faster
+    report(rows, a.out, stem, command, meta=meta, push=a.push)
+
+
+if __name__ == "__main__":
+    main()
