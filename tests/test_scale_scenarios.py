@@ -1,0 +1,118 @@
+"""The swarm scenario generator of the scaling benchmark (benchmarks/scale_scenarios.py)."""
+
+from __future__ import annotations
+
+import importlib.util
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import swarmplan
+from swarmplan.bound import lower_bound
+
+_PATH = Path(__file__).parents[1] / "benchmarks" / "scale_scenarios.py"
+_spec = importlib.util.spec_from_file_location("scale_scenarios", _PATH)
+scale_scenarios = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(scale_scenarios)
+make_swarm = scale_scenarios.make_swarm
+
+
+def _by_domain(data: dict) -> dict[str, list[dict]]:
+    out: dict[str, list[dict]] = {}
+    for p in data["platforms"]:
+        out.setdefault(p["domain"], []).append(p)
+    return out
+
+
+def _range(data: dict, d1: str, d2: str) -> float:
+    r = data["communication_range_m"]
+    return r.get(f"{d1}-{d2}", r.get(f"{d2}-{d1}"))
+
+
+@pytest.mark.parametrize("n", [8, 64])
+def test_loads_and_every_platform_has_a_route(n):
+    data = make_swarm(n, 1)
+    sc = swarmplan.load_scenario(data)
+    assert len(sc.platforms) == n
+    assert sum(p.domain == "air" for p in sc.platforms) == n // 2
+    assert "crs" not in data and data["time_step_s"] == 5.0
+    assert all(p.waypoints == 3 for p in sc.platforms)
+    assert np.isfinite(lower_bound(sc).shortest_m).all()
+
+
+def test_deterministic_and_same_map_for_every_size():
+    a, b = make_swarm(32, 7), make_swarm(32, 7)
+    assert a == b
+    assert make_swarm(32, 8) != a
+    small, large = make_swarm(8, 7), make_swarm(256, 7)
+    for key in ("air", "sea"):
+        assert small["domains"][key] == a["domains"][key] == large["domains"][key]
+
+
+def test_parameter_ranges():
+    for p in make_swarm(64, 2)["platforms"]:
+        if p["domain"] == "air":
+            assert 35 <= p["speed_mps"] <= 50 and 80 <= p["min_turn_radius_m"] <= 150
+            assert 50 <= p["safety_radius_m"] <= 100
+        else:
+            assert 8 <= p["speed_mps"] <= 15 and 50 <= p["min_turn_radius_m"] <= 150
+            assert 20 <= p["safety_radius_m"] <= 60
+
+
+@pytest.mark.parametrize("n", [8, 64, 256])
+def test_routes_cross_in_reversed_order(n):
+    data = make_swarm(n, 3)
+    for dom, ps in _by_domain(data).items():
+        sy = np.array([p["start"][1] for p in ps])
+        fy = np.array([p["finish"][1] for p in ps])
+        assert len(set(sy)) == len(ps) and len(set(fy)) == len(ps)
+        # The north-most start goes to the south-most finish, and so on.
+        assert list(np.argsort(sy)) == list(np.argsort(-fy))
+        assert all(p["start"][0] < p["finish"][0] for p in ps)  # west to east
+
+
+@pytest.mark.parametrize("n", [8, 16, 64, 256])
+def test_start_and_finish_configurations_are_feasible(n):
+    data = make_swarm(n, 4)
+    ps = data["platforms"]
+    for end in ("start", "finish"):
+        xy = np.array([p[end] for p in ps])
+        d = np.hypot(xy[:, None, 0] - xy[None, :, 0], xy[:, None, 1] - xy[None, :, 1])
+        for i in range(n):
+            for j in range(i + 1, n):
+                a, b = ps[i], ps[j]
+                assert d[i, j] <= _range(data, a["domain"], b["domain"]), (end, a["id"], b["id"])
+                if a["domain"] == b["domain"]:
+                    assert d[i, j] >= a["safety_radius_m"] + b["safety_radius_m"], (end, a["id"], b["id"])
+    # Link ranges follow the rule: at least 15 km.
+    assert min(data["communication_range_m"].values()) >= 15000
+
+
+def test_large_swarms_get_a_larger_area():
+    base = make_swarm(256, 1)["domains"]["air"]["keep_in"]["points"][2]
+    big = make_swarm(1024, 1)["domains"]["air"]["keep_in"]["points"][2]
+    assert base == [40000.0, 30000.0]
+    assert big == pytest.approx([80000.0, 60000.0])
+
+
+def test_structural_break_breaks_a_link_at_the_start():
+    data = make_swarm(16, 1, structural_break=True)
+    sc = swarmplan.load_scenario(data)
+    ps = data["platforms"]
+    broken = [(a["id"], b["id"]) for k, a in enumerate(ps) for b in ps[k + 1:]
+              if math.dist(a["start"], b["start"]) > _range(data, a["domain"], b["domain"])]
+    assert broken
+    # Only the start moved; the rest is the ordinary scenario.
+    plain = make_swarm(16, 1)
+    assert data["communication_range_m"] == plain["communication_range_m"]
+    assert [p["start"] for p in ps[1:]] == [p["start"] for p in plain["platforms"][1:]]
+    assert len(sc.platforms) == 16
+
+
+def test_cli_writes_a_scenario(tmp_path):
+    out = tmp_path / "s8.json"
+    scale_scenarios.main(["8", "--seed", "3", "-o", str(out)])
+    sc = swarmplan.load_scenario(out)
+    assert len(sc.platforms) == 8
