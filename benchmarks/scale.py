@@ -8,8 +8,9 @@ For every size N, seed s and method M, the scenario ``make_swarm(N, s)`` of
 (method ``default``: no ``algorithm=``, whatever the planner's default is) or
 ``swarmplan.plan(scenario, seed=s, algorithm=M)``, **each run in a fresh subprocess**
 (``python benchmarks/scale.py --one N SEED METHOD OUT.json``), so that peak memory
-(the child's ``VmHWM``) is per run.  A run that exceeds ``--timeout-s`` is killed and
-counts as infeasible with wall = timeout.  Before the sweep one tiny warm-up child
+(the child's ``VmHWM``) is per run.  A run whose process exceeds ``--timeout-s`` (the
+whole child: start-up, scenario, plan, re-check) is killed and counts as infeasible
+with wall = timeout.  Before the sweep one tiny warm-up child
 fills numba's on-disk cache, so the runs exclude compilation.
 
 Each child times ``plan()`` with ``time.perf_counter``, writes the plan file to a
@@ -338,7 +339,7 @@ def report(rows: list[dict], out: Path, stem: str, command: str, meta: dict | No
     (out / f"{stem}.md").write_text(text, encoding="utf-8")
     plot(rows, summary, out / f"{stem}.png")
     print(text)
-    print(f"wrote {out / (stem + '.md')}, {out / (stem + '.png')}, {out / (stem + '.json')}")
+    print(f"wrote {out / (stem + '.md')}, {out / (stem + '.png')}")
     return text
 
 
@@ -368,7 +369,8 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--seeds", type=_ints, default=[1, 2, 3, 4, 5], help="e.g. 1,2 or 1-5 (default 1-5)")
     ap.add_argument("--methods", default="default,lshade", help="comma-separated; 'default' = plan() without algorithm=")
     ap.add_argument("--timeout-s", type=float, default=None, help="per run (default 900; 600 with --push)")
-    ap.add_argument("--out", type=Path, default=RESULTS)
+    ap.add_argument("--out", type=Path, default=None,
+                    help="output directory (default benchmarks/results; with --from-json, that file's directory)")
     ap.add_argument("--from-json", type=Path, help="redraw table and plot from saved rows; no runs")
     ap.add_argument("--push", action="store_true", help="N = 512 and 1000, one seed, 600 s timeout")
     ap.add_argument("--no-warm-up", action="store_true", help="skip the numba cache warm-up child")
@@ -377,7 +379,7 @@ def main(argv: list[str] | None = None) -> None:
 
     if a.from_json:
         data = json.loads(a.from_json.read_text())
-        report(data["rows"], a.out, a.from_json.stem, data.get("command", command), meta=data,
+        report(data["rows"], a.out or a.from_json.parent, a.from_json.stem, data.get("command", command), meta=data,
                push=bool(data.get("push")))
         return
 
@@ -386,6 +388,7 @@ def main(argv: list[str] | None = None) -> None:
     seeds = a.seeds[:1] if a.push else a.seeds
     timeout = a.timeout_s if a.timeout_s is not None else (600.0 if a.push else 900.0)
     stem = "scale-push" if a.push else "scale"
+    a.out = a.out or RESULTS
     meta = {"command": command, "machine": machine_note(), "timeout_s": timeout, "sizes": sizes, "seeds": seeds,
             "methods": methods, "push": a.push, "started": time.strftime("%Y-%m-%d %H:%M:%S")}
     a.out.mkdir(parents=True, exist_ok=True)
@@ -411,6 +414,7 @@ def main(argv: list[str] | None = None) -> None:
                 if a.push and r["status"] == "timeout":
                     skip.add(m)  # a larger swarm will not be faster
     report(rows, a.out, stem, command, meta=meta, push=a.push)
+    print(f"raw rows: {a.out / (stem + '.json')}")
 
 
 if __name__ == "__main__":
