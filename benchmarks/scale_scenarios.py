@@ -48,6 +48,12 @@ Rules
   (air-sea pairs ~35 km apart mid-route against a 15 km range).  With it, routes near
   the straight lines keep every link, and the link constraint bites mid-route only,
   on plans that detour by more than the ~10 % slack.  Ranges are rounded up to 100 m.
+- **Difficulty.**  Finishes mirror the starts through the centre of the sound, so every
+  straight line passes near that centre: a deliberate pinch where every same-domain
+  pair must cross (the reversed order makes each pair's routes intersect somewhere).
+  Straight-line routes (3 waypoints on the line, seed 1) have 1 / 0 / 5 / 30 / 117 / 520
+  colliding pairs for N = 8 / 16 / 32 / 64 / 128 / 256, besides crossing islands and
+  no-fly zones; no link failures.
 - **Waypoints.**  Every platform gets ``waypoints`` free waypoints (default 3).
 - ``time_step_s`` is 5; there is no ``solver`` block (the planner's defaults apply).
 - ``structural_break=True`` moves the north-most UAV's start to the north-east corner
