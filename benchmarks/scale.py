@@ -190,6 +190,7 @@ def summarize(rows: list[dict]) -> list[dict]:
                 "timeouts": sum(r.get("status") == "timeout" for r in rs),
                 "errors": sum(str(r.get("status", "")).startswith("error") for r in rs),
                 "check_disagrees": sum(r.get("check_agrees") is False for r in rs),
+                "checked": sum(r.get("check_agrees") is not None for r in rs),
                 "wall_s": _median([r.get("wall_s") for r in rs]),
                 "evaluations": _median([r.get("evaluations") for r in rs]),
                 "us_per_eval": _median([r.get("us_per_eval") for r in rs]),
@@ -232,7 +233,7 @@ def _fmt(v, spec: str = ",.2f", none: str = "-") -> str:
 
 def table(summary: list[dict]) -> list[str]:
     head = ("| method | N | feasible | median wall (s) | median evaluations | median µs/eval | median gap % "
-            "(feasible) | max peak RSS (MiB) | median plan (kB) | failures (geo/turn/coll/link, all runs) |")
+            "(feasible) | max peak RSS (MiB) | median plan (kB) | failures (geo/turn/coll/link, all runs) | re-check agrees |")
     lines = [head, "|" + "---|" * head.count(" | ") + "---|"]
     for s in summary:
         f = s["failures_by_constraint"]
@@ -241,13 +242,11 @@ def table(summary: list[dict]) -> list[str]:
             extra.append(f"{s['timeouts']} timed out")
         if s["errors"]:
             extra.append(f"{s['errors']} errors")
-        if s["check_disagrees"]:
-            extra.append(f"re-check disagrees {s['check_disagrees']}x")
         feas = f"{s['feasible']}/{s['runs']}" + (f" ({', '.join(extra)})" if extra else "")
         lines.append(f"| {s['method']} | {s['n']} | {feas} | {_fmt(s['wall_s'])} | {_fmt(s['evaluations'], ',.0f')} "
                      f"| {_fmt(s['us_per_eval'], ',.1f')} | {_fmt(s['gap_pct'])} | {_fmt(s['peak_rss_mib'], ',.0f')} "
                      f"| {_fmt(s['plan_kb'], ',.0f')} | {f['geofence']}/{f['turning']}/{f['collision']}/"
-                     f"{f['communication']} |")
+                     f"{f['communication']} | {s['checked'] - s['check_disagrees']}/{s['checked']} |")
     return lines
 
 
