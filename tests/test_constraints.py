@@ -22,7 +22,8 @@ def run(d: dict, paths, time_check="continuous"):
     sc = load_scenario(d)
     problem = Problem(sc, time_check=time_check)
     x = problem.encode([np.asarray(p, dtype=float) for p in paths])
-    ev = problem.evaluate(x[None])
+    ev = problem.evaluate(x[None], exact=True)  # measurements of every pair, no broad phase
+    assert (problem.evaluate(x[None]).pair_collision == ev.pair_collision).all()
     return problem, x, ev, build_plan(problem, x)
 
 

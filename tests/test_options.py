@@ -25,7 +25,7 @@ def tiny():
     (dict(generations=-1), "generations: Input should be greater than or equal to 0"),
     (dict(max_evaluations=0), "max_evaluations: Input should be greater than or equal to 1"),
     (dict(workers=0), "workers: Input should be greater than or equal to 1"),
-    (dict(algorithm="cmaes"), "algorithm: unknown algorithm 'cmaes' (choose from lshade, sade)"),
+    (dict(algorithm="cmaes"), "algorithm: unknown algorithm 'cmaes' (choose from auto, decompose, sade, lshade)"),
     (dict(algorithm="lshade", solver_options={"memroy": 5}), "solver_options.memroy: not an option of lshade"),
     (dict(algorithm="sade", solver_options={"memory": 5}), "solver_options.memory: not an option of sade"),
     (dict(algorithm="lshade", F0=0.5), "F0: a SaDE option; lshade adapts its own"),

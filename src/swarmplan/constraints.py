@@ -214,7 +214,7 @@ def _measure_range(X, tb, time_check, lo, hi, out):
     fcum = np.empty(n_fly)
     foff = np.empty(n + 1, dtype=np.int64)
     fit = np.empty(n)
-    box = np.empty((n, 4))
+    box = np.empty((n, SLABS, 4))
     for b in range(lo, hi):
         _build_paths(X[b], tb, pts, cum)
         for p in range(n):
@@ -242,11 +242,11 @@ def _measure_range(X, tb, time_check, lo, hi, out):
             out.geofence[b, p] = g
             out.geo_fence[b, p] = f
             out.geo_seg[b, p] = s
-        if tb.broad:
-            _path_boxes(gp, goff, box)
         for p in range(n):
             travel[p] = out.length[b, p] / tb.speed[p]
         t_end = departures_into(travel, dep)
+        if tb.broad:
+            _slab_boxes(gp, gc, goff, dep, tb.speed, t_end, box)
         if time_check == CONTINUOUS:
             _pairs_continuous(gp, gc, goff, dep, t_end, tb, box, out.dmin[b], out.tmin[b], out.dmax[b], out.tmax[b])
         else:
@@ -373,41 +373,70 @@ def _arc(t, dep, v, total):
     return min(total, max(0.0, (t - dep) * v))
 
 
+#: Time slabs of the broad phase: each platform's whereabouts are boxed per slab.
+SLABS = 16
+
+
 @njit(cache=True)
-def _path_boxes(pts, off, box):
-    """Bounding box ``xmin, ymin, xmax, ymax`` of each platform's path, metres."""
+def _slab_boxes(pts, cum, off, dep, speed, t_end, box):
+    """Box ``xmin, ymin, xmax, ymax`` of each platform's positions in each time slab.
+
+    Slab ``s`` is ``[s, s + 1] * t_end / S``; in it a platform covers the arc lengths
+    from ``(t - dep) v`` at its start to that at its end (clipped to the path), so its
+    positions lie in the box of the two points there and the corners between.
+    ``box`` is (n, S, 4), metres.
+    """
+    n_slabs = box.shape[1]
     for p in range(off.shape[0] - 1):
-        box[p, 0] = box[p, 1] = np.inf
-        box[p, 2] = box[p, 3] = -np.inf
-        for k in range(off[p], off[p + 1]):
-            box[p, 0] = min(box[p, 0], pts[k, 0])
-            box[p, 1] = min(box[p, 1], pts[k, 1])
-            box[p, 2] = max(box[p, 2], pts[k, 0])
-            box[p, 3] = max(box[p, 3], pts[k, 1])
+        o = off[p]
+        m = off[p + 1] - o
+        total = cum[o + m - 1]
+        k = 0
+        for s in range(n_slabs):
+            a0 = _arc(t_end * s / n_slabs, dep[p], speed[p], total)
+            a1 = _arc(t_end * (s + 1) / n_slabs, dep[p], speed[p], total)
+            x0, y0, k = _locate(pts, cum, o, m, a0, k)
+            x1, y1, k1 = _locate(pts, cum, o, m, a1, k)
+            bx0, bx1 = min(x0, x1), max(x0, x1)
+            by0, by1 = min(y0, y1), max(y0, y1)
+            for c in range(k + 1, k1 + 1):  # corners passed within the slab
+                bx0 = min(bx0, pts[o + c, 0])
+                bx1 = max(bx1, pts[o + c, 0])
+                by0 = min(by0, pts[o + c, 1])
+                by1 = max(by1, pts[o + c, 1])
+            box[p, s, 0] = bx0
+            box[p, s, 1] = by0
+            box[p, s, 2] = bx1
+            box[p, s, 3] = by1
+            k = k1
 
 
 @njit(cache=True, inline="always")
 def _clear_by_boxes(tb, box, q, i, j, dmin, tmin, dmax, tmax):
-    """Broad phase: True when pair ``q`` is provably clear from the boxes of its paths.
+    """Broad phase: True when pair ``q`` is provably clear from its slab boxes.
 
-    A platform never leaves its path's box (it waits at its start, then stops at its
-    finish), so the boxes' smallest gap bounds the pair's closest approach from below
-    and their farthest corners bound its largest separation from above.  When those
-    bounds already pass both checks, the bounds are reported (times as NaN).
+    In every time slab both platforms stay in their boxes, so the boxes' smallest gap
+    bounds the pair's distance from below and their farthest corners from above.  When
+    those bounds pass both checks in every slab, the bounds are reported (times NaN).
     """
-    gx = max(0.0, max(box[i, 0], box[j, 0]) - min(box[i, 2], box[j, 2]))
-    gy = max(0.0, max(box[i, 1], box[j, 1]) - min(box[i, 3], box[j, 3]))
-    low = math.hypot(gx, gy)
-    fx = max(box[i, 2], box[j, 2]) - min(box[i, 0], box[j, 0])
-    fy = max(box[i, 3], box[j, 3]) - min(box[i, 1], box[j, 1])
-    high = math.hypot(fx, fy)
-    if low >= tb.pair_safe[q] and high <= tb.pair_range[q]:
-        dmin[q] = low
-        dmax[q] = high
-        tmin[q] = np.nan
-        tmax[q] = np.nan
-        return True
-    return False
+    low = np.inf
+    high = 0.0
+    for s in range(box.shape[1]):
+        gx = max(0.0, max(box[i, s, 0], box[j, s, 0]) - min(box[i, s, 2], box[j, s, 2]))
+        gy = max(0.0, max(box[i, s, 1], box[j, s, 1]) - min(box[i, s, 3], box[j, s, 3]))
+        fx = max(box[i, s, 2], box[j, s, 2]) - min(box[i, s, 0], box[j, s, 0])
+        fy = max(box[i, s, 3], box[j, s, 3]) - min(box[i, s, 1], box[j, s, 1])
+        lo = math.hypot(gx, gy)
+        hi = math.hypot(fx, fy)
+        if lo < tb.pair_safe[q] or hi > tb.pair_range[q]:
+            return False
+        low = min(low, lo)
+        high = max(high, hi)
+    dmin[q] = low
+    dmax[q] = high
+    tmin[q] = np.nan
+    tmax[q] = np.nan
+    return True
 
 
 @njit(cache=True)

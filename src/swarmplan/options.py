@@ -30,9 +30,22 @@ ConstraintMode = Literal["polyline", "flyable"]
 #: common options: budget, population, F0, CR).
 SOLVER_OPTIONS = {
     "sade": (),
+    "decompose": ("init_population", "pop_per_dim", "min_init", "max_init", "min_population", "memory",
+                  "p_best", "archive_rate"),
     "lshade": ("init_population", "pop_per_dim", "min_init", "max_init", "min_population", "memory",
                "p_best", "archive_rate"),
 }
+
+
+#: Search strategies: the solvers run jointly over every waypoint, ``decompose`` repairs
+#: conflicts group by group (:mod:`swarmplan.decompose`, L-SHADE on each group), and
+#: ``auto`` picks by swarm size (:data:`JOINT_MAX_VEHICLES`).
+ALGORITHMS = ("auto", "decompose", *SOLVERS)
+
+#: ``auto`` searches jointly up to this many vehicles (measured: joint L-SHADE plans the
+#: examples of up to 16 vehicles feasibly, and at most 0.5 % above the bound) and
+#: decomposes larger swarms.
+JOINT_MAX_VEHICLES = 16
 
 
 class PlanOptions(BaseModel):
@@ -92,9 +105,12 @@ class PlanOptions(BaseModel):
     def resolve(self, scenario: Scenario) -> "Resolved":
         """Concrete choices for ``scenario``: its ``solver`` block fills what was not given."""
         cfg = scenario.solver
-        name = self.algorithm or cfg.algorithm
-        if name not in SOLVERS:
-            raise ScenarioError(f"algorithm: unknown algorithm {name!r} (choose from {', '.join(sorted(SOLVERS))})")
+        asked = self.algorithm or cfg.algorithm
+        if asked not in ALGORITHMS:
+            raise ScenarioError(f"algorithm: unknown algorithm {asked!r} (choose from {', '.join(ALGORITHMS)})")
+        name = asked
+        if asked == "auto":
+            name = "lshade" if len(scenario.platforms) <= JOINT_MAX_VEHICLES else "decompose"
         population = cfg.population if self.population is None else self.population
         generations = cfg.generations if self.generations is None else self.generations
         budget = self.max_evaluations or population * (generations + 1)
@@ -112,11 +128,13 @@ class PlanOptions(BaseModel):
                                        F0=cfg.F0 if self.F0 is None else self.F0,
                                        CR=cfg.CR if self.CR is None else self.CR)
             else:
-                solver = SOLVERS[name](max_evaluations=budget, **self.solver_options)
+                solver = SOLVERS["lshade"](max_evaluations=budget, **self.solver_options)
         except (TypeError, ValueError) as exc:
             raise ScenarioError(str(exc) if ":" in str(exc) else f"solver: {exc}") from None
+        if name == "decompose" and self.seeding is False:
+            raise ScenarioError("seeding: decompose starts from the shortest paths; it cannot be turned off")
         return Resolved(
-            options=self, algorithm=name, solver=solver,
+            options=self, algorithm=name, asked=asked, solver=solver,
             seeding=(name != "sade") if self.seeding is None else self.seeding,
             penalty_M=cfg.penalty_M if self.penalty_M is None else self.penalty_M,
         )
@@ -127,8 +145,9 @@ class Resolved:
     """Options with every choice made (see :meth:`PlanOptions.resolve`)."""
 
     options: PlanOptions
-    algorithm: str
-    solver: EvolutionarySolver
+    algorithm: str  # what runs: a solver's name or "decompose"
+    asked: str  # what was asked for ("auto" or one of the above)
+    solver: EvolutionarySolver  # the joint solver, or the one "decompose" repairs with (its budget: the cap)
     seeding: bool
     penalty_M: float
 

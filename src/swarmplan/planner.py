@@ -72,8 +72,11 @@ def plan(scenario: Scenario | dict | str | None = None, options: PlanOptions | N
                       workers=opts.workers)
     seed = None if rng is not None else opts.seed  # a plan claims no seed it did not use
     rng = rng if rng is not None else np.random.default_rng(opts.seed)
-    x0 = _initial_candidates(problem, opts, rng, paths)
-    result, history, wall, stopped = _search(problem, opts, rng, x0, progress)
+    if opts.algorithm == "decompose":
+        result, history, wall, stopped = _search_decomposed(problem, opts, rng, paths, progress)
+    else:
+        x0 = _initial_candidates(problem, opts, rng, paths)
+        result, history, wall, stopped = _search(problem, opts, rng, x0, progress)
     info = _solver_info(opts, problem, result, wall, stopped, seed=seed)
     out = build_plan(Problem(sc, time_check=opts.time_check, penalty=opts.penalty, penalty_M=opts.penalty_M,
                              constraint_mode=opts.constraint_mode), result.x, solver=info, history=history)
@@ -131,10 +134,31 @@ def _search(problem: Problem, opts, rng, x0, progress):
     return result, history, time.perf_counter() - t0, stop.is_set()
 
 
+def _search_decomposed(problem: Problem, opts, rng, paths, progress):
+    """Conflict-driven decomposition from the fitted shortest paths (:mod:`swarmplan.decompose`)."""
+    from .decompose import solve_decomposed
+    from .solvers import LSHADE, SolverResult
+
+    x0 = seed_population(problem, 1, rng, paths=paths)[0] if problem.dim else np.zeros(0)
+    t0 = time.perf_counter()
+    with _stop_on_sigint() as stop:
+        bound = lower_bound(problem.scenario)
+        out = solve_decomposed(problem, x0, rng, max_evaluations=opts.solver.max_evaluations,
+                               shortest_s=bound.time_s,
+                               make_solver=lambda budget: LSHADE(max_evaluations=budget, **opts.solver_options),
+                               progress=progress, should_stop=stop.is_set)
+    wall = time.perf_counter() - t0
+    result = SolverResult(x=out.x, fun=float("nan"), cv=float(out.conflicts_left), nfev=out.nfev, nit=out.repairs,
+                          success=out.conflicts_left == 0, message=out.message, interrupted=out.interrupted,
+                          extra={"rounds": out.rounds, "repairs": out.repairs, "polished": out.polished,
+                                 "conflicts_left": out.conflicts_left})
+    return result, out.history, wall, stop.is_set()
+
+
 def _solver_info(opts, problem: Problem, result, wall: float, stopped: bool, seed: int | None) -> dict:
     """The plan's ``solver`` block: what ran, with which settings, and how it ended."""
     solver = opts.solver
-    info = {"algorithm": opts.algorithm, "max_evaluations": solver.max_evaluations, "seed": seed,
+    info = {"algorithm": opts.algorithm, "asked": opts.asked, "max_evaluations": solver.max_evaluations, "seed": seed,
             "evaluations": result.nfev, "generations_run": result.nit, "wall_s": wall,
             "interrupted": result.interrupted or stopped, "message": result.message, "seeded": bool(opts.seeding)}
     if opts.algorithm == "sade":

@@ -184,7 +184,7 @@ class Override(_Model):
 class SolverConfig(_Model):
     """Solver settings from the scenario file; command-line options override them."""
 
-    algorithm: str = "lshade"
+    algorithm: str = "auto"
     population: int = Field(200, ge=4)
     generations: int = Field(500, ge=0)
     F0: Positive = 0.3

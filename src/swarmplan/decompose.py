@@ -1,0 +1,333 @@
+"""Conflict-driven decomposition: plan a swarm by repairing its conflicts one group at a time.
+
+One differential evolution over every waypoint of every vehicle (D = 2 sum n_i) stops
+finding feasible plans at a few dozen vehicles, although the shortest paths are almost
+right: what fails are local conflicts between a few vehicles.  So:
+
+1. start from each vehicle's shortest fence-respecting path (fitted to its n_i
+   waypoints): the ATT is then at its lower bound, up to the fitting;
+2. measure the whole plan and list its conflicts: vehicles whose own fences or turns
+   fail, pairs that come too close or lose their link;
+3. group the conflicts (vehicles sharing a conflict join one group, at most
+   :data:`GROUP_MAX` vehicles) and repair each group in turn: a solver optimises only
+   the group's waypoints (ATT under feasibility rules) while every other vehicle holds
+   its path (:class:`~swarmplan.problem.SubProblem`: the cost of a candidate is
+   O(k N) pair checks, not O(N^2));
+4. repeat until no conflict is left or the budget is spent.  A group that stays in
+   conflict grows by the vehicles that constrain it most, and its budget doubles.
+
+Departures couple everybody only through the slowest vehicle (eq. 14); a repair that
+changes which vehicle is slowest shifts every departure alike, which leaves the pairs
+of held vehicles as they were.  The final plan is measured whole, exactly.
+
+The solver used on each group is any :class:`~swarmplan.solvers.Solver` (L-SHADE by
+default); it sees a black box and bounds, as in a joint run.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from .problem import Problem
+
+#: Most vehicles repaired together (a group of conflicts that would be larger is split).
+GROUP_MAX = 6
+#: Most vehicles a group grows to after failed repairs.
+GROUP_GROWN_MAX = 12
+#: Evaluations per gene for one repair (doubled after each failed repair of a group).
+EVALS_PER_GENE = 120
+#: A repair stops early once feasible and its best ATT has not improved by more than
+#: this fraction over :data:`PATIENCE` generations.
+IMPROVEMENT_TOL = 1e-7
+PATIENCE = 25
+#: Polish vehicles whose travel time exceeds their shortest possible one by this fraction.
+POLISH_MIN_EXCESS = 1e-3
+
+
+@dataclass
+class Conflicts:
+    """What fails in one whole candidate.
+
+    Attributes
+    ----------
+    own : (n,) metres of geo-fence and turning violation per vehicle
+    pair : (P,) metres of collision and link violation per pair
+    pair_i, pair_j : (P,) the pairs' vehicles
+    """
+
+    own: np.ndarray
+    pair: np.ndarray
+    pair_i: np.ndarray
+    pair_j: np.ndarray
+    att: float = np.nan
+    fitness: float = np.nan
+
+    @property
+    def count(self) -> int:
+        return int((self.own > 0).sum() + (self.pair > 0).sum())
+
+    def vehicles(self) -> np.ndarray:
+        """Vehicles involved in any conflict, (k,)."""
+        bad = self.own > 0
+        q = self.pair > 0
+        bad[self.pair_i[q]] = True
+        bad[self.pair_j[q]] = True
+        return np.flatnonzero(bad)
+
+    def groups(self, limit: int = GROUP_MAX) -> list[list[int]]:
+        """Vehicles to repair together, worst conflicts first.
+
+        Conflicts are taken by decreasing violation; one joins the group of any vehicle
+        it shares, unless the group would exceed ``limit`` vehicles (it then waits for
+        the next round).  Groups are returned by decreasing total violation.
+        """
+        items = [(float(v), (int(k),)) for k, v in enumerate(self.own) if v > 0]
+        items += [(float(self.pair[q]), (int(self.pair_i[q]), int(self.pair_j[q])))
+                  for q in np.flatnonzero(self.pair > 0)]
+        items.sort(key=lambda t: -t[0])
+        member: dict[int, int] = {}
+        groups: list[set[int]] = []
+        weight: list[float] = []
+        for v, vehicles in items:
+            touched = sorted({member[k] for k in vehicles if k in member})
+            merged = set(vehicles).union(*(groups[g] for g in touched))
+            if len(merged) > limit:
+                continue
+            if touched:
+                g = touched[0]
+                for other in touched[1:]:
+                    groups[other] = set()
+                    weight[g] += weight[other]
+                    weight[other] = 0.0
+            else:
+                g = len(groups)
+                groups.append(set())
+                weight.append(0.0)
+            groups[g] = merged
+            weight[g] += v
+            for k in merged:
+                member[k] = g
+        order = sorted((g for g in range(len(groups)) if groups[g]), key=lambda g: -weight[g])
+        return [sorted(groups[g]) for g in order]
+
+
+def conflicts(problem: Problem, x: np.ndarray) -> Conflicts:
+    """Measure one whole candidate (D,) and list what fails."""
+    ev = problem.evaluate(np.asarray(x, dtype=float)[None, :])
+    return Conflicts(own=ev.raw.geofence[0] + ev.raw.turning[0],
+                     pair=ev.pair_collision[0] + ev.pair_link[0],
+                     pair_i=problem.tables.pair_i, pair_j=problem.tables.pair_j,
+                     att=float(ev.att[0]), fitness=float(ev.fitness[0]))
+
+
+def margins(problem: Problem, x: np.ndarray, vehicles) -> np.ndarray:
+    """For each vehicle, how tightly the others constrain ``vehicles``: (n,) metres.
+
+    The smallest margin (separation above its limit, link range left) over the pairs
+    between a vehicle and a member of ``vehicles``; ``inf`` for members themselves and
+    for vehicles that share no checked pair with them.
+    """
+    sub = problem.restrict(vehicles, x)
+    ev = problem._evaluate_with(sub.tables._replace(broad=0), x[None, :], sub.pairs, sub._incidence)
+    with np.errstate(invalid="ignore"):
+        col = np.where(np.isnan(problem.safe[sub.pairs]), np.inf, ev.raw.dmin[0] - problem.safe_checked[sub.pairs])
+        link = np.where(np.isinf(problem.range[sub.pairs]), np.inf,
+                        problem.range_checked[sub.pairs] - ev.raw.dmax[0])
+    m = np.minimum(col, link)
+    out = np.full(len(problem.scenario.platforms), np.inf)
+    members = set(int(k) for k in vehicles)
+    for q, (i, j) in enumerate(zip(sub.tables.pair_i, sub.tables.pair_j)):
+        other = j if int(i) in members else i
+        if int(other) not in members:
+            out[other] = min(out[other], m[q])
+    return out
+
+
+@dataclass
+class Outcome:
+    """The end of a decomposed search."""
+
+    x: np.ndarray
+    nfev: int
+    rounds: int
+    repairs: int
+    conflicts_left: int
+    interrupted: bool
+    message: str
+    history: dict = field(default_factory=dict)
+    polished: int = 0
+
+
+def repair_start(sub, x_sub: np.ndarray, size: int, rng: np.random.Generator, scale: np.ndarray,
+                 jitter: float = 0.03) -> np.ndarray:
+    """Candidates around the group's current waypoints: the current ones first, then
+    copies jittered by up to ``jitter`` times each vehicle's path length (``scale``)."""
+    spread = np.linspace(0.0, jitter, size)[:, None]
+    X = x_sub + spread * scale * rng.standard_normal((size, x_sub.size))
+    return np.clip(X, sub.lower, sub.upper)
+
+
+def solve_decomposed(problem: Problem, x0: np.ndarray, rng: np.random.Generator, *,
+                     make_solver: Callable[[int], object], max_evaluations: int,
+                     shortest_s: np.ndarray | None = None, seed_fraction: float = 0.75, progress: Callable[[dict], None] | None = None,
+                     should_stop: Callable[[], bool] = lambda: False) -> Outcome:
+    """Repair the conflicts of ``x0`` group by group (see the module docstring).
+
+    Parameters
+    ----------
+    problem : Problem (the search's, with its clearance)
+    x0 : (D,) the starting candidate (fitted shortest paths)
+    rng : the only source of randomness
+    make_solver : budget in evaluations -> a solver for one repair
+    max_evaluations : cap on candidate evaluations over all repairs
+    shortest_s : (n,) each vehicle's shortest possible travel time, seconds; when given,
+        a feasible plan is polished: the vehicles furthest above it are re-optimised
+        alone (from their current route and from ``x0``'s), while budget remains
+    seed_fraction : share of a repair's first population built around the current paths
+    progress : called after each repair generation with a dict (evaluations,
+        max_evaluations, conflicts, settled, vehicles, best_att, status)
+    should_stop : polled after every generation (Ctrl-C)
+    """
+    x = np.asarray(x0, dtype=float).copy()
+    n = len(problem.scenario.platforms)
+    tb = problem.tables
+    lengths = problem.evaluate(x[None, :]).raw.length[0]
+    gene_scale = np.repeat(lengths, 2 * tb.n_wp)  # each gene's vehicle's path length
+    nfev = 1
+    rounds = repairs = 0
+    failures: dict[tuple, int] = {}
+    history = {"nfev": [], "conflicts": [], "best_att": [], "best_fitness": [], "feasible_fraction": [],
+               "first_feasible_generation": None}
+    interrupted = False
+    state = conflicts(problem, x)
+
+    def record(c: Conflicts) -> None:
+        history["nfev"].append(nfev)
+        history["conflicts"].append(c.count)
+        history["best_fitness"].append(c.fitness)
+        history["best_att"].append(c.att if c.count == 0 else None)
+        history["feasible_fraction"].append(1.0 if c.count == 0 else 0.0)
+        if c.count == 0 and history["first_feasible_generation"] is None:
+            history["first_feasible_generation"] = len(history["nfev"]) - 1
+
+    record(state)
+    while state.count and nfev < max_evaluations and not interrupted:
+        rounds += 1
+        for group in state.groups():
+            if nfev >= max_evaluations or interrupted:
+                break
+            key = tuple(group)
+            tries = failures.get(key, 0)
+            if tries:
+                group = _grown(problem, x, group, tries)
+            sub = problem.restrict(group, x)
+            if sub.dim == 0:
+                continue  # nothing to move: a fixed-path vehicle (its conflict stays)
+            budget = min(max_evaluations - nfev, EVALS_PER_GENE * sub.dim * 2 ** min(tries, 4))
+            solver = make_solver(max(budget, 1))
+            n0 = solver.initial_size(sub.dim)
+            start = repair_start(sub, x[sub.genes], max(1, round(seed_fraction * n0)), rng, gene_scale[sub.genes])
+            settled_before = n - len(state.vehicles())
+            result, used, interrupted = _repair(sub, solver, start, rng, progress, should_stop,
+                                                nfev, max_evaluations, state.count, settled_before, n)
+            nfev += used
+            repairs += 1
+            x[sub.genes] = result.x
+            state = conflicts(problem, x)
+            nfev += 1
+            if result.cv > 0:
+                failures[key] = tries + 1
+            record(state)
+    polished = 0
+    if not state.count and not interrupted and shortest_s is not None:
+        x, used, polished, interrupted = _polish(problem, x, x0, shortest_s, rng, make_solver, gene_scale,
+                                                 seed_fraction, max_evaluations - nfev, progress, should_stop,
+                                                 nfev, max_evaluations)
+        nfev += used
+        state = conflicts(problem, x)
+        record(state)
+    message = ("no conflict left" if not state.count else
+               "interrupted" if interrupted else f"budget spent with {state.count} conflicts left")
+    return Outcome(x=x, nfev=nfev, rounds=rounds, repairs=repairs, conflicts_left=state.count,
+                   interrupted=interrupted, message=message, history=history, polished=polished)
+
+
+def _polish(problem, x, x0, shortest_s, rng, make_solver, gene_scale, seed_fraction, budget, progress,
+            should_stop, nfev0, cap):
+    """Shorten the routes that conflicts made longest, one vehicle at a time.
+
+    Each vehicle whose travel time exceeds its shortest possible one by more than
+    :data:`POLISH_MIN_EXCESS` (worst first) is re-optimised alone, from its current
+    route (feasible: the result stays feasible) and from its original one (often just
+    a small move away from feasible).  Returns (x, evaluations, vehicles polished,
+    interrupted).
+    """
+    tb = problem.tables
+    travel = problem.evaluate(x[None, :]).travel_time[0]
+    excess = (travel - shortest_s) / np.maximum(shortest_s, 1e-9)
+    used = polished = 0
+    for k in np.argsort(-excess, kind="stable"):
+        if excess[k] <= POLISH_MIN_EXCESS or used >= budget:
+            break
+        sub = problem.restrict([k], x)
+        if sub.dim == 0:
+            continue
+        solver = make_solver(int(min(budget - used, EVALS_PER_GENE * sub.dim)))
+        n0 = solver.initial_size(sub.dim)
+        start = repair_start(sub, x[sub.genes], max(1, round(seed_fraction * n0)), rng, gene_scale[sub.genes],
+                             jitter=0.01)
+        # Half of the copies start between the current route and the original one.
+        half = len(start) // 2
+        w = np.linspace(0.0, 1.0, half)[:, None]
+        start[len(start) - half:] = np.clip((1 - w) * x[sub.genes] + w * x0[sub.genes], sub.lower, sub.upper)
+        result, n_used, stop = _repair(sub, solver, start, rng, progress, should_stop, nfev0 + used, cap,
+                                       0, len(travel), len(travel), label=f"polishing {k + 1}")
+        used += n_used
+        if result.cv <= 0:
+            x[sub.genes] = result.x
+            polished += 1
+        if stop:
+            return x, used, polished, True
+    return x, used, polished, False
+
+
+def _grown(problem: Problem, x: np.ndarray, group: list[int], tries: int) -> list[int]:
+    """``group`` plus the vehicles that constrain it most (two more per failed try)."""
+    room = max(0, min(GROUP_GROWN_MAX, len(group) + 2 * tries) - len(group))
+    m = margins(problem, x, group)
+    extra = [int(k) for k in np.argsort(m, kind="stable")[:room] if np.isfinite(m[k])]
+    return sorted(set(group) | set(extra))
+
+
+def _repair(sub, solver, start, rng, progress, should_stop, nfev0, cap, n_conflicts, settled, n, label=None):
+    """One repair: the solver on the sub-problem, stopped early once it has converged."""
+    best = {"f": np.inf, "gen": 0}
+    stopped = {"now": False}
+
+    def func(X):
+        ev = sub.evaluate(X)
+        return ev.f, ev.cv, np.column_stack([ev.fitness, ev.att, ev.feasible])
+
+    def callback(state) -> bool:
+        b = state.best
+        feasible = state.cv[b] <= 0
+        f = float(state.f[b])
+        if feasible and f < best["f"] * (1.0 - IMPROVEMENT_TOL):
+            best["f"], best["gen"] = f, state.generation
+        if progress is not None:
+            progress({"evaluations": nfev0 + state.nfev, "max_evaluations": cap, "conflicts": n_conflicts,
+                      "settled": settled, "vehicles": n, "best_att": None, "best_fitness": f,
+                      "feasible_fraction": float((state.cv <= 0).mean()),
+                      "done": min(1.0, (nfev0 + state.nfev) / cap),
+                      "status": f"conflicts {n_conflicts}  settled {settled}/{n}  "
+                                f"{label or f'repairing {len(sub.platforms)} vehicles'}"})
+        if should_stop():
+            stopped["now"] = True
+            return True
+        return bool(feasible and state.generation - best["gen"] >= PATIENCE)
+
+    result = solver.solve(func, sub.lower, sub.upper, rng, callback=callback, x0=start)
+    return result, result.nfev, stopped["now"] or result.interrupted
