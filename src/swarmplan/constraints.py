@@ -109,6 +109,7 @@ class Tables(NamedTuple):
     pair_range: np.ndarray  # (P,) metres a pair may be apart as checked; inf: no link needed
     active: np.ndarray  # (n,) 1: measure this platform's fences and turns, 0: skip (held fixed)
     broad: int  # 1: skip pairs whose path boxes prove them clear, reporting the boxes' bounds
+    t_floor: float  # seconds: the common arrival is at least this (platforms left out of a sub-problem)
     dt: float  # seconds, the discrete check's time step
     buf_len: int  # scratch size for segment crossings
     flyable: int  # 1: check the flown paths (legs joined by turn arcs), 0: the polylines
@@ -244,7 +245,7 @@ def _measure_range(X, tb, time_check, lo, hi, out):
             out.geo_seg[b, p] = s
         for p in range(n):
             travel[p] = out.length[b, p] / tb.speed[p]
-        t_end = departures_into(travel, dep)
+        t_end = departures_into(travel, dep, tb.t_floor)
         if tb.broad:
             _slab_boxes(gp, gc, goff, dep, tb.speed, t_end, box)
         if time_check == CONTINUOUS:

@@ -43,6 +43,9 @@ EVALS_PER_GENE = 120
 #: this fraction over :data:`PATIENCE` generations.
 IMPROVEMENT_TOL = 1e-7
 PATIENCE = 25
+#: A repair moves waypoints within this fraction of their vehicle's path length (doubled
+#: after each failed repair of the group, up to 8 times).
+WINDOW = 0.08
 #: Polish vehicles whose travel time exceeds their shortest possible one by this fraction.
 POLISH_MIN_EXCESS = 1e-3
 
@@ -62,6 +65,7 @@ class Conflicts:
     pair: np.ndarray
     pair_i: np.ndarray
     pair_j: np.ndarray
+    lengths: np.ndarray | None = None  # (n,) metres, each measured path
     att: float = np.nan
     fitness: float = np.nan
 
@@ -119,30 +123,31 @@ def conflicts(problem: Problem, x: np.ndarray) -> Conflicts:
     ev = problem.evaluate(np.asarray(x, dtype=float)[None, :])
     return Conflicts(own=ev.raw.geofence[0] + ev.raw.turning[0],
                      pair=ev.pair_collision[0] + ev.pair_link[0],
-                     pair_i=problem.tables.pair_i, pair_j=problem.tables.pair_j,
+                     pair_i=problem.tables.pair_i, pair_j=problem.tables.pair_j, lengths=ev.raw.length[0],
                      att=float(ev.att[0]), fitness=float(ev.fitness[0]))
 
 
-def margins(problem: Problem, x: np.ndarray, vehicles) -> np.ndarray:
-    """For each vehicle, how tightly the others constrain ``vehicles``: (n,) metres.
+def margins(problem: Problem, x: np.ndarray, vehicles, lengths: np.ndarray) -> np.ndarray:
+    """For each vehicle, how tightly it constrains ``vehicles``: (n,) metres.
 
     The smallest margin (separation above its limit, link range left) over the pairs
     between a vehicle and a member of ``vehicles``; ``inf`` for members themselves and
     for vehicles that share no checked pair with them.
     """
-    sub = problem.restrict(vehicles, x)
-    ev = problem._evaluate_with(sub.tables._replace(broad=0), x[None, :], sub.pairs, sub._incidence)
+    sub = problem.restrict(vehicles, x, lengths)
+    ev = sub.evaluate(x[sub.genes][None, :], exact=True)
+    q = sub.pairs
     with np.errstate(invalid="ignore"):
-        col = np.where(np.isnan(problem.safe[sub.pairs]), np.inf, ev.raw.dmin[0] - problem.safe_checked[sub.pairs])
-        link = np.where(np.isinf(problem.range[sub.pairs]), np.inf,
-                        problem.range_checked[sub.pairs] - ev.raw.dmax[0])
+        col = np.where(np.isnan(problem.safe[q]), np.inf, ev.raw.dmin[0] - problem.safe_checked[q])
+        link = np.where(np.isinf(problem.range[q]), np.inf, problem.range_checked[q] - ev.raw.dmax[0])
     m = np.minimum(col, link)
     out = np.full(len(problem.scenario.platforms), np.inf)
-    members = set(int(k) for k in vehicles)
-    for q, (i, j) in enumerate(zip(sub.tables.pair_i, sub.tables.pair_j)):
-        other = j if int(i) in members else i
-        if int(other) not in members:
-            out[other] = min(out[other], m[q])
+    i, j = sub.members[sub.tables.pair_i], sub.members[sub.tables.pair_j]
+    free = np.zeros(len(out), dtype=bool)
+    free[sub.platforms] = True
+    other = np.where(free[i], j, i)
+    ok = ~free[other]
+    np.minimum.at(out, other[ok], m[ok])
     return out
 
 
@@ -222,8 +227,8 @@ def solve_decomposed(problem: Problem, x0: np.ndarray, rng: np.random.Generator,
             key = tuple(group)
             tries = failures.get(key, 0)
             if tries:
-                group = _grown(problem, x, group, tries)
-            sub = problem.restrict(group, x)
+                group = _grown(problem, x, group, tries, state.lengths)
+            sub = _window(problem, x, group, state.lengths, gene_scale, WINDOW * 2 ** min(tries, 3))
             if sub.dim == 0:
                 continue  # nothing to move: a fixed-path vehicle (its conflict stays)
             budget = min(max_evaluations - nfev, EVALS_PER_GENE * sub.dim * 2 ** min(tries, 4))
@@ -265,14 +270,14 @@ def _polish(problem, x, x0, shortest_s, rng, make_solver, gene_scale, seed_fract
     a small move away from feasible).  Returns (x, evaluations, vehicles polished,
     interrupted).
     """
-    tb = problem.tables
-    travel = problem.evaluate(x[None, :]).travel_time[0]
+    ev = problem.evaluate(x[None, :])
+    travel, lengths = ev.travel_time[0], ev.raw.length[0].copy()
     excess = (travel - shortest_s) / np.maximum(shortest_s, 1e-9)
     used = polished = 0
     for k in np.argsort(-excess, kind="stable"):
         if excess[k] <= POLISH_MIN_EXCESS or used >= budget:
             break
-        sub = problem.restrict([k], x)
+        sub = problem.restrict([k], x, lengths)  # the whole box: the original route may be far
         if sub.dim == 0:
             continue
         solver = make_solver(int(min(budget - used, EVALS_PER_GENE * sub.dim)))
@@ -288,16 +293,31 @@ def _polish(problem, x, x0, shortest_s, rng, make_solver, gene_scale, seed_fract
         used += n_used
         if result.cv <= 0:
             x[sub.genes] = result.x
+            lengths[k] = sub.evaluate(result.x[None, :]).raw.length[0][np.searchsorted(sub.members, k)]
             polished += 1
         if stop:
             return x, used, polished, True
     return x, used, polished, False
 
 
-def _grown(problem: Problem, x: np.ndarray, group: list[int], tries: int) -> list[int]:
+def _window(problem: Problem, x: np.ndarray, group, lengths: np.ndarray, gene_scale: np.ndarray,
+            fraction: float):
+    """The sub-problem of ``group``, its waypoints free within ``fraction`` of their
+    vehicle's path length around where they are (a repair is a local change; a small box
+    also leaves out the vehicles it cannot reach)."""
+    tb = problem.tables
+    idx = np.concatenate([np.arange(tb.gene_off[k], tb.gene_off[k] + 2 * tb.n_wp[k]) for k in sorted(group)]
+                         + [np.zeros(0, dtype=np.int64)]).astype(np.int64)
+    half = fraction * gene_scale[idx]
+    lower = np.maximum(problem.lower[idx], x[idx] - half)
+    upper = np.minimum(problem.upper[idx], x[idx] + half)
+    return problem.restrict(group, x, lengths, lower, upper)
+
+
+def _grown(problem: Problem, x: np.ndarray, group: list[int], tries: int, lengths: np.ndarray) -> list[int]:
     """``group`` plus the vehicles that constrain it most (two more per failed try)."""
     room = max(0, min(GROUP_GROWN_MAX, len(group) + 2 * tries) - len(group))
-    m = margins(problem, x, group)
+    m = margins(problem, x, group, lengths)
     extra = [int(k) for k in np.argsort(m, kind="stable")[:room] if np.isfinite(m[k])]
     return sorted(set(group) | set(extra))
 

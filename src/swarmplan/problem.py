@@ -167,15 +167,20 @@ class Problem:
         tables = self.tables._replace(broad=0) if exact else self.tables
         return self._evaluate_with(tables, X, slice(None), self._incidence)
 
-    def restrict(self, platforms, base: np.ndarray) -> SubProblem:
-        """The sub-problem of moving only ``platforms``, the others held as in ``base``."""
-        return SubProblem(self, platforms, base)
+    def restrict(self, platforms, base: np.ndarray, lengths: np.ndarray | None = None,
+                 lower: np.ndarray | None = None, upper: np.ndarray | None = None) -> SubProblem:
+        """The sub-problem of moving only ``platforms``, the others held as in ``base``
+        (see :class:`SubProblem`; ``lengths`` are measured when not given)."""
+        if lengths is None:
+            lengths = self.evaluate(np.asarray(base, dtype=float)[None, :]).raw.length[0]
+        return SubProblem(self, platforms, base, lengths, lower, upper)
 
-    def _evaluate_with(self, tables: Tables, X: np.ndarray, pairs, incidence: np.ndarray) -> Evaluation:
+    def _evaluate_with(self, tables: Tables, X: np.ndarray, pairs, incidence, held_travel: float = 0.0,
+                       n_total: int | None = None) -> Evaluation:
         raw = measure(tables, X, TIME_CHECKS[self.time_check], workers=self.workers)
         self.n_evaluations += X.shape[0]
-        travel = raw.length / self.tables.speed
-        att = travel.mean(axis=1)
+        travel = raw.length / tables.speed
+        att = (travel.sum(axis=1) + held_travel) / (n_total or travel.shape[1])
         safe, safe_checked = self.safe[pairs], self.safe_checked[pairs]
         rng, range_checked = self.range[pairs], self.range_checked[pairs]
         with np.errstate(invalid="ignore"):
@@ -215,37 +220,90 @@ def total_violation(geofence: np.ndarray, turning: np.ndarray, pair_collision: n
 class SubProblem:
     """Some platforms' waypoints free, every other platform held on its path.
 
-    The genes are those of ``platforms`` (in scenario order), the other genes stay as in
-    ``base``.  Only what the free platforms can change is measured: their fences and
-    turns, and the pairs that involve one of them.  The pairs of two held platforms
-    cannot change: the departures (eq. 14) move together when the slowest platform
-    changes, which shifts those pairs' whole distance curves in time without changing
-    them (everybody waits at the start until then), so their verdict stays as it was.
+    The genes are those of ``platforms`` (in scenario order) within ``[lower, upper]``;
+    the other genes stay as in ``base``.  Only what the free platforms can change is
+    measured: their fences and turns, and the pairs that involve one of them.
+
+    - The pairs of two held platforms cannot change: the departures (eq. 14) move
+      together when the slowest platform changes, which shifts those pairs' distance
+      curves in time without changing them (everybody waits at the start until then).
+    - A held platform whose path box is provably clear of every free platform's reach
+      (the box of its start, finish and waypoint bounds) for both checks is left out
+      altogether; it only counts through its travel time (the common arrival is at least
+      its arrival, and it adds to the ATT).  So a candidate costs O(k * m) for the m
+      platforms that can still meet or lose a free one, not O(N).
 
     Parameters
     ----------
     problem : Problem
     platforms : int array (k,), the free platforms
     base : array (D,), the whole candidate the others are taken from
+    lengths : (n,) metres, the measured length of every path of ``base`` (flown or not)
+    lower, upper : (dim,) bounds of the free genes; default the problem's
     """
 
-    def __init__(self, problem: "Problem", platforms, base: np.ndarray):
+    def __init__(self, problem: "Problem", platforms, base: np.ndarray, lengths: np.ndarray,
+                 lower: np.ndarray | None = None, upper: np.ndarray | None = None):
         self.problem = problem
-        self.platforms = np.asarray(sorted(set(int(k) for k in platforms)), dtype=np.int64)
         tb = problem.tables
-        self.genes = np.concatenate([np.arange(tb.gene_off[k], tb.gene_off[k] + 2 * tb.n_wp[k])
-                                     for k in self.platforms] + [np.zeros(0, dtype=np.int64)]).astype(np.int64)
+        n = len(problem.scenario.platforms)
+        self.platforms = np.asarray(sorted(set(int(k) for k in platforms)), dtype=np.int64)
+        self.genes = _genes(tb, self.platforms)
         self.base = np.asarray(base, dtype=float).copy()
-        free = np.zeros(len(problem.scenario.platforms), dtype=bool)
+        self.lower = problem.lower[self.genes] if lower is None else np.asarray(lower, dtype=float)
+        self.upper = problem.upper[self.genes] if upper is None else np.asarray(upper, dtype=float)
+        free = np.zeros(n, dtype=bool)
         free[self.platforms] = True
-        # The whole problem's tables hold every pair; keep those touching a free platform.
-        self.pairs = np.flatnonzero(free[tb.pair_i] | free[tb.pair_j])
-        self.tables = tb._replace(pair_i=tb.pair_i[self.pairs], pair_j=tb.pair_j[self.pairs],
-                                  pair_safe=tb.pair_safe[self.pairs], pair_range=tb.pair_range[self.pairs],
-                                  active=free.astype(np.int64))
-        self.lower = problem.lower[self.genes]
-        self.upper = problem.upper[self.genes]
-        self._incidence = _incidence(self.tables.pair_i, self.tables.pair_j, len(free))
+        keep = free | self._may_meet(free)
+        self.members = np.flatnonzero(keep)  # platforms measured, in scenario order
+        local = np.full(n, -1, dtype=np.int64)
+        local[self.members] = np.arange(len(self.members))
+        travel = np.asarray(lengths, dtype=float) / tb.speed
+        self._held_travel = float(travel[~keep].sum())
+        self._n = n
+        # Pairs with a free platform, among the members, as full-problem pair indices.
+        m_i, m_j = np.meshgrid(self.members, self.members, indexing="ij")
+        sel = (m_i < m_j) & (free[m_i] | free[m_j])
+        pi, pj = m_i[sel], m_j[sel]
+        self.pairs = pi * n - pi * (pi + 1) // 2 + (pj - pi - 1)
+        mem = self.members
+        n_wp = tb.n_wp[mem]
+        self.tables = tb._replace(
+            start=tb.start[mem], finish=tb.finish[mem], speed=tb.speed[mem], turn_r=tb.turn_r[mem], n_wp=n_wp,
+            gene_off=np.concatenate([[0], np.cumsum(2 * n_wp)[:-1]]).astype(np.int64),
+            pt_off=np.concatenate([[0], np.cumsum(n_wp + 2)]).astype(np.int64), dom=tb.dom[mem],
+            pair_i=local[pi], pair_j=local[pj], pair_safe=tb.pair_safe[self.pairs],
+            pair_range=tb.pair_range[self.pairs], active=free[mem].astype(np.int64),
+            t_floor=float(travel[~keep].max(initial=0.0)))
+        self._member_genes = _genes(tb, mem)
+        self._free_cols = np.searchsorted(self._member_genes, self.genes)
+        self._incidence = _incidence(self.tables.pair_i, self.tables.pair_j, len(mem))
+
+    def _may_meet(self, free: np.ndarray) -> np.ndarray:
+        """Held platforms that some candidate could bring too close to, or too far from, a
+        free one: (n,) bool.  Boxes: each free platform's reach, each held path's extent."""
+        pr, tb = self.problem, self.problem.tables
+        n = len(free)
+        held_box = np.empty((n, 4))
+        for k, path in enumerate(pr.decode(self.base)):
+            held_box[k] = (*path.min(axis=0), *path.max(axis=0))
+        out = np.zeros(n, dtype=bool)
+        others = ~free
+        lo_all, hi_all = np.full(pr.dim, np.nan), np.full(pr.dim, np.nan)
+        lo_all[self.genes], hi_all[self.genes] = self.lower, self.upper
+        for a in self.platforms:
+            g = slice(tb.gene_off[a], tb.gene_off[a] + 2 * tb.n_wp[a])
+            xs = np.concatenate([[tb.start[a, 0], tb.finish[a, 0]], lo_all[g][0::2], hi_all[g][0::2]])
+            ys = np.concatenate([[tb.start[a, 1], tb.finish[a, 1]], lo_all[g][1::2], hi_all[g][1::2]])
+            reach = np.array([xs.min(), ys.min(), xs.max(), ys.max()])
+            gap = np.hypot(np.maximum(0.0, np.maximum(reach[0], held_box[:, 0]) - np.minimum(reach[2], held_box[:, 2])),
+                           np.maximum(0.0, np.maximum(reach[1], held_box[:, 1]) - np.minimum(reach[3], held_box[:, 3])))
+            far = np.hypot(np.maximum(reach[2], held_box[:, 2]) - np.minimum(reach[0], held_box[:, 0]),
+                           np.maximum(reach[3], held_box[:, 3]) - np.minimum(reach[1], held_box[:, 1]))
+            i, j = np.minimum(a, np.arange(n)), np.maximum(a, np.arange(n))
+            q = np.where(i == j, 0, i * n - i * (i + 1) // 2 + (j - i - 1))
+            out |= others & (i != j) & ((gap < tb.pair_safe[q]) | (far > tb.pair_range[q]))
+        return out
 
     @property
     def dim(self) -> int:
@@ -258,9 +316,24 @@ class SubProblem:
         X[:, self.genes] = Xs
         return X
 
-    def evaluate(self, Xs: np.ndarray) -> Evaluation:
-        """Evaluate sub-candidates (b, dim); pair arrays cover :attr:`pairs` only."""
-        return self.problem._evaluate_with(self.tables, self.full(Xs), self.pairs, self._incidence)
+    def evaluate(self, Xs: np.ndarray, exact: bool = False) -> Evaluation:
+        """Evaluate sub-candidates (b, dim).
+
+        Per-platform arrays cover :attr:`members`, pair arrays the pairs :attr:`pairs`
+        (full-problem indices); ``att`` is the whole swarm's.
+        """
+        Xs = np.atleast_2d(np.asarray(Xs, dtype=float))
+        X = np.repeat(self.base[self._member_genes][None, :], Xs.shape[0], axis=0)
+        X[:, self._free_cols] = Xs
+        tables = self.tables._replace(broad=0) if exact else self.tables
+        return self.problem._evaluate_with(tables, X, self.pairs, self._incidence,
+                                           held_travel=self._held_travel, n_total=self._n)
+
+
+def _genes(tb: Tables, platforms: np.ndarray) -> np.ndarray:
+    """Gene indices of ``platforms`` in a whole candidate, in their order."""
+    parts = [np.arange(tb.gene_off[k], tb.gene_off[k] + 2 * tb.n_wp[k]) for k in platforms]
+    return np.concatenate(parts + [np.zeros(0, dtype=np.int64)]).astype(np.int64)
 
 
 def _incidence(pair_i: np.ndarray, pair_j: np.ndarray, n: int):
@@ -386,6 +459,7 @@ def build_tables(scenario: Scenario, flyable: bool = False, arc_tol: float = ARC
         pair_range=np.full(len(pairs), np.inf),
         active=np.ones(len(plats), dtype=np.int64),
         broad=0,
+        t_floor=0.0,
         dt=float(scenario.time_step_s),
         buf_len=int(2 * max(sizes) + 2),  # crossings, or both ends of collinear edges
         flyable=int(flyable),

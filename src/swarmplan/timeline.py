@@ -15,19 +15,21 @@ from numba import njit
 
 
 @njit(cache=True)
-def departures_into(travel_times, out):
+def departures_into(travel_times, out, t_floor=0.0):
     """Departure times that align all arrivals (eq. 14), written into ``out``.
 
     Parameters
     ----------
     travel_times : array (n_platforms,), seconds
     out : array (n_platforms,), receives ``max(T) - T_i``, seconds
+    t_floor : float, seconds: the slowest travel time of platforms not listed (a
+        sub-problem leaves some out; they arrive with everybody else)
 
     Returns
     -------
-    float, the common arrival time ``max(T)`` (0 for no platform), seconds.
+    float, the common arrival time ``max(T)`` (``t_floor`` for no platform), seconds.
     """
-    t_end = 0.0
+    t_end = t_floor
     for p in range(travel_times.shape[0]):
         t_end = max(t_end, travel_times[p])
     for p in range(travel_times.shape[0]):
