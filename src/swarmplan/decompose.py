@@ -219,6 +219,12 @@ def solve_decomposed(problem: Problem, x0: np.ndarray, rng: np.random.Generator,
             history["first_feasible_generation"] = len(history["nfev"]) - 1
 
     record(state)
+    if state.count:
+        x, used, interrupted = _prioritised(problem, x, state, rng, make_solver, gene_scale, seed_fraction,
+                                            max_evaluations - nfev, progress, should_stop, nfev, max_evaluations)
+        nfev += used
+        state = conflicts(problem, x)
+        record(state)
     while state.count and nfev < max_evaluations and not interrupted:
         rounds += 1
         for group in state.groups():
@@ -258,6 +264,52 @@ def solve_decomposed(problem: Problem, x0: np.ndarray, rng: np.random.Generator,
                "interrupted" if interrupted else f"budget spent with {state.count} conflicts left")
     return Outcome(x=x, nfev=nfev, rounds=rounds, repairs=repairs, conflicts_left=state.count,
                    interrupted=interrupted, message=message, history=history, polished=polished)
+
+
+def _prioritised(problem, x, state: Conflicts, rng, make_solver, gene_scale, seed_fraction, budget, progress,
+                 should_stop, nfev0, cap):
+    """One prioritised pass: vehicles in turn, each repaired against those before it.
+
+    Vehicles without conflicts come first and keep their routes; then those in conflict,
+    fewest conflicts first.  Each one's route is checked against the vehicles already
+    placed (the rest are ignored for now) and, when it fails, repaired alone in a window
+    around it.  Every pair is thus checked once, by its later vehicle, at O(N) pair work
+    per candidate.  Returns (x, evaluations, interrupted).
+    """
+    n = len(state.own)
+    involved = (state.own > 0).astype(int)
+    q = state.pair > 0
+    np.add.at(involved, state.pair_i[q], 1)
+    np.add.at(involved, state.pair_j[q], 1)
+    order = np.lexsort((np.arange(n), involved))
+    placed = np.zeros(n, dtype=bool)
+    lengths = state.lengths.copy()
+    used = 0
+    for rank, v in enumerate(order):
+        if involved[v] == 0:
+            placed[v] = True
+            continue
+        if used >= budget:
+            break
+        sub = _window(problem, x, [v], lengths, gene_scale, WINDOW, ignore=~placed)
+        placed[v] = True
+        if sub.dim == 0:
+            continue
+        ev = sub.evaluate(x[sub.genes][None, :])
+        used += 1
+        if ev.cv[0] <= 0:
+            continue
+        solver = make_solver(int(min(budget - used, EVALS_PER_GENE * sub.dim)))
+        n0 = solver.initial_size(sub.dim)
+        start = repair_start(sub, x[sub.genes], max(1, round(seed_fraction * n0)), rng, gene_scale[sub.genes])
+        result, n_used, stop = _repair(sub, solver, start, rng, progress, should_stop, nfev0 + used, cap,
+                                       int(n - placed.sum()), rank, n, label=f"placing {rank + 1}/{n}")
+        used += n_used
+        x[sub.genes] = result.x
+        lengths[v] = sub.evaluate(result.x[None, :]).raw.length[0][np.searchsorted(sub.members, v)]
+        if stop:
+            return x, used, True
+    return x, used, False
 
 
 def _polish(problem, x, x0, shortest_s, rng, make_solver, gene_scale, seed_fraction, budget, progress,
@@ -301,7 +353,7 @@ def _polish(problem, x, x0, shortest_s, rng, make_solver, gene_scale, seed_fract
 
 
 def _window(problem: Problem, x: np.ndarray, group, lengths: np.ndarray, gene_scale: np.ndarray,
-            fraction: float):
+            fraction: float, ignore: np.ndarray | None = None):
     """The sub-problem of ``group``, its waypoints free within ``fraction`` of their
     vehicle's path length around where they are (a repair is a local change; a small box
     also leaves out the vehicles it cannot reach)."""
@@ -311,7 +363,7 @@ def _window(problem: Problem, x: np.ndarray, group, lengths: np.ndarray, gene_sc
     half = fraction * gene_scale[idx]
     lower = np.maximum(problem.lower[idx], x[idx] - half)
     upper = np.minimum(problem.upper[idx], x[idx] + half)
-    return problem.restrict(group, x, lengths, lower, upper)
+    return problem.restrict(group, x, lengths, lower, upper, ignore)
 
 
 def _grown(problem: Problem, x: np.ndarray, group: list[int], tries: int, lengths: np.ndarray) -> list[int]:

@@ -168,12 +168,13 @@ class Problem:
         return self._evaluate_with(tables, X, slice(None), self._incidence)
 
     def restrict(self, platforms, base: np.ndarray, lengths: np.ndarray | None = None,
-                 lower: np.ndarray | None = None, upper: np.ndarray | None = None) -> SubProblem:
+                 lower: np.ndarray | None = None, upper: np.ndarray | None = None,
+                 ignore: np.ndarray | None = None) -> SubProblem:
         """The sub-problem of moving only ``platforms``, the others held as in ``base``
         (see :class:`SubProblem`; ``lengths`` are measured when not given)."""
         if lengths is None:
             lengths = self.evaluate(np.asarray(base, dtype=float)[None, :]).raw.length[0]
-        return SubProblem(self, platforms, base, lengths, lower, upper)
+        return SubProblem(self, platforms, base, lengths, lower, upper, ignore)
 
     def _evaluate_with(self, tables: Tables, X: np.ndarray, pairs, incidence, held_travel: float = 0.0,
                        n_total: int | None = None) -> Evaluation:
@@ -240,10 +241,13 @@ class SubProblem:
     base : array (D,), the whole candidate the others are taken from
     lengths : (n,) metres, the measured length of every path of ``base`` (flown or not)
     lower, upper : (dim,) bounds of the free genes; default the problem's
+    ignore : (n,) bool, held platforms whose pairs are not measured at all (not yet
+        planned, in a prioritised pass); they still count through their travel time
     """
 
     def __init__(self, problem: "Problem", platforms, base: np.ndarray, lengths: np.ndarray,
-                 lower: np.ndarray | None = None, upper: np.ndarray | None = None):
+                 lower: np.ndarray | None = None, upper: np.ndarray | None = None,
+                 ignore: np.ndarray | None = None):
         self.problem = problem
         tb = problem.tables
         n = len(problem.scenario.platforms)
@@ -255,6 +259,8 @@ class SubProblem:
         free = np.zeros(n, dtype=bool)
         free[self.platforms] = True
         keep = free | self._may_meet(free)
+        if ignore is not None:
+            keep &= free | ~np.asarray(ignore, dtype=bool)
         self.members = np.flatnonzero(keep)  # platforms measured, in scenario order
         local = np.full(n, -1, dtype=np.int64)
         local[self.members] = np.arange(len(self.members))
