@@ -1,6 +1,6 @@
 """Small scenarios as dicts, for the hand-computed and property tests.
 
-Every builder returns a fresh dict in the contract form of ``shared/scenario-format.md``
+Every builder returns a fresh dict in the contract form of ``docs/scenario-format.md``
 so a test can break one field and load it with ``swarmplan.load_scenario(dict)``.
 """
 

@@ -17,7 +17,7 @@ from swarmplan.io import from_geographic, resolve_scenario, to_geographic, uses_
 from swarmplan.io.geo import local_plane
 
 ROOT = Path(__file__).resolve().parents[2]
-BASIC = [ROOT / "src/swarmplan/data/paper_lake.json", Path("/work/shared/scenarios/paper_lake.json")]
+BASIC = [ROOT / "src/swarmplan/data/paper_lake.json", ROOT / "examples/paper_lake.json", ROOT / "examples/crossing_fast.json"]
 
 
 @pytest.fixture
@@ -53,7 +53,7 @@ def test_local_plane_keeps_distances(geo):
     assert abs(np.linalg.norm(xy[1] - xy[0]) / geodesic - 1) < 1e-5
 
 
-@pytest.mark.parametrize("path", [p for p in BASIC if p.is_file()], ids=lambda p: p.parent.name)
+@pytest.mark.parametrize("path", BASIC, ids=lambda p: f"{p.parent.name}/{p.name}")
 def test_basic_form_passes_unchanged(path):
     raw = json.loads(path.read_text())
     before = copy.deepcopy(raw)
