@@ -21,13 +21,27 @@ from .errors import ScenarioError
 from .plan import Plan
 from .problem import CONSTRAINTS, PENALTIES, TIME_CHECKS
 
-app = typer.Typer(add_completion=False, no_args_is_help=True,
+app = typer.Typer(add_completion=False, no_args_is_help=True, context_settings={"help_option_names": ["-h", "--help"]},
                   help="Plan safe routes and a departure schedule for mixed USV/UAV swarms.")
 err = Console(stderr=True)
 out = Console(width=None if sys.stdout.isatty() else 110)
 
 ScenarioArg = typer.Argument(None, help="Scenario file (JSON or YAML); omit for the built-in paper lake.",
                              show_default=False)
+
+
+def _print_version(value: bool) -> None:
+    if value:
+        from . import __version__
+
+        print(f"swarmplan {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _main(version: bool = typer.Option(False, "--version", callback=_print_version, is_eager=True,
+                                       help="Print the version and exit.")) -> None:
+    """Plan safe routes and a departure schedule for mixed USV/UAV swarms."""
 
 
 def _fail(message: str) -> None:
