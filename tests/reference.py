@@ -1,4 +1,5 @@
-"""An independent, scalar reference evaluator written from the seed paper (sec. 2, eq. 5-16).
+"""An independent, scalar reference evaluator written from the paper (*Cooperative path
+planning of USV and UAV swarms under multiple constraints*, sec. 2, eq. 5-16).
 
 It does not call any swarmplan kernel: only the validated ``Scenario`` (for its data),
 plain Python loops, ``math`` and, for polygon fences, shapely's overlay operations.
@@ -12,12 +13,28 @@ The violation magnitudes follow swarmplan's definitions (``constraints.py`` docs
 - collision: for each same-domain pair, ``max(0, R_i + R_j - min distance)``;
 - communication: for each pair with a range, ``max(0, max distance - range)``;
   a platform's pair violation is the sum over the pairs it belongs to.
+
+Options, as swarmplan documents them (``problem.py``, ``constraints.py``):
+
+- ``clearance``: every limit tightened by that many metres: keep-outs grown (polygons
+  with mitred corners, limit 10), keep-ins shrunk (polygons with round corners, by 1 %
+  more), turning radii grown, safe distances grown and link ranges shrunk by twice it;
+- ``constraint_mode="flyable"``: the flown path (straight legs joined by arcs of the
+  minimum turning radius tangent to both legs, the arcs sampled by chords at most
+  ``arc_tol`` from them) is what the fences and the pairs see, timed by arc length;
+  limits are tightened by ``arc_tol`` more; the turning violation is how far the
+  arcs' tangent lengths fail to fit on their legs.
+
+Besides the violations it reports what failure messages use: the time of each pair's
+closest approach and largest separation, each platform's waypoint with the smallest
+inscribed radius, and the fence and segment of its worst geo-fence violation.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from types import SimpleNamespace
 
 import shapely
 
@@ -54,6 +71,19 @@ class Result:
     fence_length: list[float]  # metres of path outside the keep-in / inside keep-outs
     violation: list[dict[str, float]]  # per platform, keyed by CONSTRAINTS
     pairs: list[PairResult] = field(default_factory=list)
+    rho_wp: list[int] = field(default_factory=list)  # 1-based path index of rho_min, -1 if none
+    fence_costs: list[dict[tuple[int, int], float]] = field(default_factory=list)  # (fence, segment)
+    checked: list = field(default_factory=list)  # the checked paths: (points, arc lengths)
+    domains: dict = field(default_factory=dict)  # the fences as checked (tightened)
+
+    def distance(self, q: int, t: float) -> float:
+        """Distance of pair ``q`` at time ``t``."""
+        pr = self.pairs[q]
+        a = position_on(*self.checked[pr.i], self._speed[pr.i], self.departure[pr.i], t)
+        b = position_on(*self.checked[pr.j], self._speed[pr.j], self.departure[pr.j], t)
+        return math.dist(a, b)
+
+    _speed: list = field(default_factory=list)
 
     @property
     def att(self) -> float:
@@ -183,21 +213,64 @@ def polygon_keep_out(a, b, points) -> float:
     return total
 
 
+KEEP_IN = -1  # fence numbers: the keep-in, then keep-outs by their index in the domain
+
+
+def segment_fence_costs(a, b, domain) -> dict[int, float]:
+    """Violation of one segment against each fence of a domain, metres."""
+    if a == b:
+        return {}  # a repeated point covers no ground
+    tiny = math.dist(a, b) <= 1e-9
+    kin = domain.keep_in
+    out = {KEEP_IN: circle_keep_in(a, b, kin.center, kin.radius) if kin.type == "circle"
+           else _tiny_polygon(a, b, kin.points, False) if tiny else polygon_keep_in(a, b, kin.points)}
+    for k, fence in enumerate(domain.keep_out):
+        out[k] = (circle_keep_out(a, b, fence.center, fence.radius) if fence.type == "circle"
+                  else _tiny_polygon(a, b, fence.points, True) if tiny else polygon_keep_out(a, b, fence.points))
+    return out
+
+
+def _tiny_polygon(a, b, points, keep_out: bool) -> float:
+    """A segment shorter than a nanometre (flown paths whose turns were shrunk to fit
+    repeat points up to rounding), judged as the point it is: shapely's overlay can
+    misjudge such a segment, its point predicates do not."""
+    poly, mid = _polygon(points), shapely.Point(0.5 * (a[0] + b[0]), 0.5 * (a[1] + b[1]))
+    offends = poly.contains(mid) if keep_out else not poly.covers(mid)
+    return math.dist(a, b) + poly.exterior.distance(mid) if offends else 0.0
+
+
+def path_fence_costs(pts, domain) -> dict[tuple[int, int], float]:
+    """Violation of each segment of a path against each fence: {(fence, segment): metres}."""
+    costs = {}
+    for s in range(len(pts) - 1):
+        for f, v in segment_fence_costs(tuple(pts[s]), tuple(pts[s + 1]), domain).items():
+            costs[(f, s)] = v
+    return costs
+
+
 def segment_geofence(a, b, domain) -> float:
     """Violation of one segment against a domain's keep-in and keep-outs, metres."""
-    if a == b:
-        return 0.0  # a repeated point covers no ground
-    kin = domain.keep_in
-    if kin.type == "circle":
-        total = circle_keep_in(a, b, kin.center, kin.radius)
-    else:
-        total = polygon_keep_in(a, b, kin.points)
-    for fence in domain.keep_out:
-        if fence.type == "circle":
-            total += circle_keep_out(a, b, fence.center, fence.radius)
-        else:
-            total += polygon_keep_out(a, b, fence.points)
-    return total
+    return sum(segment_fence_costs(a, b, domain).values())
+
+
+def tightened(domain, margin: float):
+    """The domain's fences with every limit tightened by ``margin`` metres: circles
+    exactly; polygon keep-outs grown with mitred corners (limit 10), polygon keep-ins
+    shrunk with round corners by 1 % more (both contain the exact offset)."""
+    if margin == 0.0:
+        return domain
+
+    def fence(f, grow: bool):
+        if f.type == "circle":
+            return SimpleNamespace(type="circle", center=tuple(f.center), radius=f.radius + (margin if grow else -margin))
+        poly = _polygon(f.points)
+        off = (poly.buffer(margin, join_style="mitre", mitre_limit=10.0) if grow
+               else poly.buffer(-1.01 * margin, quad_segs=4))
+        if off.geom_type == "MultiPolygon":
+            off = max(off.geoms, key=lambda g: g.area)
+        return SimpleNamespace(type="polygon", points=list(off.exterior.coords)[:-1])
+
+    return SimpleNamespace(keep_in=fence(domain.keep_in, False), keep_out=[fence(f, True) for f in domain.keep_out])
 
 
 def geofence_violation(path, domain) -> float:
@@ -248,55 +321,142 @@ def inscribed_radius(p0, p1, p2) -> float:
     return min(a, b) * math.tan(alpha / 2.0)
 
 
-def turning(path, r_t) -> tuple[float, float]:
-    """(violation, smallest inscribed radius) of one path."""
-    total, rho_min = 0.0, math.inf
+def turning(path, r_t) -> tuple[float, float, int]:
+    """(violation, smallest inscribed radius, its 1-based path index or -1) of one path."""
+    total, rho_min, wp = 0.0, math.inf, -1
     for k in range(1, len(path) - 1):
         rho = inscribed_radius(path[k - 1], path[k], path[k + 1])
-        rho_min = min(rho_min, rho)
+        if rho < rho_min:
+            rho_min, wp = rho, k
         total += max(0.0, r_t - rho)
-    return total, rho_min
+    return total, rho_min, wp
+
+
+# -- flown paths (flyable mode) ----------------------------------------------------------
+
+
+def arc_chord_angle(radius, tol) -> float:
+    """Largest angle one chord may span so it stays within ``tol`` of an arc of ``radius``:
+    the sagitta r (1 - cos(phi/2)) equals tol."""
+    return 0.5 * math.pi if tol >= radius else 2.0 * math.acos(1.0 - tol / radius)
+
+
+def max_arc_points(sc, tol) -> int:
+    """Most chords one turn gets (+ 3): enough for a half turn of the smallest radius."""
+    return int(math.ceil(math.pi / arc_chord_angle(min(p.min_turn_radius_m for p in sc.platforms), tol))) + 3
+
+
+def flown(path, r, tol, arc_pts):
+    """(points, arc lengths, misfit) of the flown path: at each corner of interior angle
+    alpha, an arc of radius r tangent to both legs at d = r / tan(alpha/2) from the corner.
+
+    Where the tangent lengths of a leg's two turns exceed the leg (the misfit, summed
+    over legs, each at most 1e7 m), each turn's d is scaled down to its share of the leg
+    and its radius with it.  A corner where the legs are collinear (|sin alpha| < 1e-12)
+    has no arc: straight on, or (a reversal) d infinite.
+    """
+    m = len(path)
+    d = [0.0] * m
+    for k in range(1, m - 1):
+        u = (path[k - 1][0] - path[k][0], path[k - 1][1] - path[k][1])
+        w = (path[k + 1][0] - path[k][0], path[k + 1][1] - path[k][1])
+        lu, lw = math.hypot(*u), math.hypot(*w)
+        if lu == 0.0 or lw == 0.0:
+            continue
+        sin_a = abs(u[0] * w[1] - u[1] * w[0]) / (lu * lw)
+        cos_a = (u[0] * w[0] + u[1] * w[1]) / (lu * lw)
+        if sin_a < 1e-12:
+            d[k] = 0.0 if cos_a < 0.0 else math.inf
+        else:
+            d[k] = r / math.tan(0.5 * math.atan2(sin_a, cos_a))
+    misfit = sum(min(max(0.0, d[k] + d[k + 1] - math.dist(path[k], path[k + 1])), 1e7) for k in range(m - 1))
+    pts, cum = [tuple(path[0])], [0.0]
+
+    def straight_to(q):
+        step = math.dist(pts[-1], q)
+        if step > 0.0:
+            pts.append(tuple(q))
+            cum.append(cum[-1] + step)
+
+    for k in range(1, m - 1):
+        c = path[k]
+        if d[k] == 0.0 or math.isinf(d[k]):
+            straight_to(c)
+            continue
+        lin, lout = math.dist(path[k - 1], c), math.dist(path[k + 1], c)
+        dk = min(d[k], lin * d[k] / (d[k - 1] + d[k]), lout * d[k] / (d[k + 1] + d[k]))
+        rk = r * dk / d[k]
+        ui = ((path[k - 1][0] - c[0]) / lin, (path[k - 1][1] - c[1]) / lin)
+        uo = ((path[k + 1][0] - c[0]) / lout, (path[k + 1][1] - c[1]) / lout)
+        t_in = (c[0] + dk * ui[0], c[1] + dk * ui[1])
+        straight_to(t_in)
+        # the centre is on the bisector, rk / sin(alpha/2) from the corner
+        bis = (ui[0] + uo[0], ui[1] + uo[1])
+        nb = math.hypot(*bis)
+        alpha = math.acos(max(-1.0, min(1.0, ui[0] * uo[0] + ui[1] * uo[1])))
+        h = math.hypot(dk, rk)
+        centre = (c[0] + h * bis[0] / nb, c[1] + h * bis[1] / nb)
+        sweep = math.pi - alpha
+        # a left turn (heading -ui, then uo) runs counter-clockwise around the centre
+        ax, ay = t_in[0] - centre[0], t_in[1] - centre[1]
+        sign = 1.0 if -ui[0] * uo[1] + ui[1] * uo[0] > 0.0 else -1.0
+        n_ch = min(max(1, math.ceil(sweep / arc_chord_angle(rk, tol))), arc_pts - 1)
+        phi0 = math.atan2(ay, ax)
+        for q in range(1, n_ch + 1):
+            phi = phi0 + sign * sweep * q / n_ch
+            pts.append((centre[0] + rk * math.cos(phi), centre[1] + rk * math.sin(phi)))
+            cum.append(cum[-1] + rk * sweep / n_ch)  # arc length, not chord length
+    straight_to(path[-1])
+    return pts, cum, misfit
 
 
 # -- time (eq. 14-16) ------------------------------------------------------------------
 
 
-def position(path, speed, departure, t) -> tuple[float, float]:
+def polyline(path):
+    """(points, arc lengths) of a polyline."""
+    cum = [0.0]
+    for k in range(len(path) - 1):
+        cum.append(cum[-1] + math.dist(path[k], path[k + 1]))
+    return [tuple(p) for p in path], cum
+
+
+def position_on(pts, cum, speed, departure, t) -> tuple[float, float]:
     """Where a platform is at time t: waiting at its start before departure, then moving at
-    constant speed along its path, then staying at its finish."""
+    constant speed along its path (``cum``: arc length at each point), then at its finish."""
     s = (t - departure) * speed
     if s <= 0.0:
-        return path[0]
-    for k in range(len(path) - 1):
-        seg = math.dist(path[k], path[k + 1])
-        if s <= seg:
-            f = s / seg if seg > 0 else 0.0
-            return (path[k][0] + f * (path[k + 1][0] - path[k][0]), path[k][1] + f * (path[k + 1][1] - path[k][1]))
-        s -= seg
-    return path[-1]
+        return pts[0]
+    for k in range(len(pts) - 1):
+        seg = cum[k + 1] - cum[k]
+        if s <= cum[k + 1]:
+            f = (s - cum[k]) / seg if seg > 0 else 0.0
+            return (pts[k][0] + f * (pts[k + 1][0] - pts[k][0]), pts[k][1] + f * (pts[k + 1][1] - pts[k][1]))
+    return pts[-1]
+
+
+def position(path, speed, departure, t) -> tuple[float, float]:
+    """:func:`position_on` for a polyline."""
+    return position_on(*polyline(path), speed, departure, t)
 
 
 def discrete_times(t_end, dt) -> list[float]:
-    """The seed's detection times k dT, k = 0 .. ceil(T / dT), the last clamped to T."""
+    """The paper's detection times k dT, k = 0 .. ceil(T / dT), the last clamped to T."""
     return [min(k * dt, t_end) for k in range(int(math.ceil(t_end / dt)) + 1)]
 
 
-def breakpoints(path, speed, departure) -> list[float]:
+def breakpoints(cum, speed, departure) -> list[float]:
     """Departure, every corner and the arrival of one platform, seconds."""
-    out, s = [departure], 0.0
-    for k in range(len(path) - 1):
-        s += math.dist(path[k], path[k + 1])
-        out.append(departure + s / speed)
-    return out
+    return [departure + c / speed for c in cum]
 
 
-def continuous_times(paths, speeds, deps, t_end, samples=200) -> list[float]:
+def continuous_times(cums, speeds, deps, t_end, samples=200) -> list[float]:
     """Dense samples of [0, T] plus every breakpoint of every platform: between two
     consecutive times every platform, hence every pair's relative position, moves linearly."""
     times = {0.0, t_end}
     times.update(t_end * k / samples for k in range(samples + 1))
-    for path, v, dep in zip(paths, speeds, deps):
-        times.update(min(t_end, max(0.0, t)) for t in breakpoints(path, v, dep))
+    for cum, v, dep in zip(cums, speeds, deps):
+        times.update(min(t_end, max(0.0, t)) for t in breakpoints(cum, v, dep))
     return sorted(times)
 
 
@@ -339,38 +499,59 @@ def link_range(sc, i, j) -> float | None:
 # -- everything -----------------------------------------------------------------------
 
 
-def evaluate(sc, x, time_check: str = "continuous") -> Result:
+def evaluate(sc, x, time_check: str = "continuous", constraint_mode: str = "polyline", clearance: float = 0.0,
+             arc_tol: float = 0.5) -> Result:
     """Evaluate one candidate vector against a scenario, constraint by constraint."""
     paths = decode(sc, x)
     plats = sc.platforms
+    fly = constraint_mode == "flyable"
+    if constraint_mode not in ("polyline", "flyable"):
+        raise ValueError(constraint_mode)
+    margin = clearance + (arc_tol if fly else 0.0)
+    domains = {name: tightened(dom, margin) for name, dom in sc.domains.items()}
     speeds = [p.speed_mps for p in plats]
-    length = [path_length(path) for path in paths]
+    violation, rho, rho_wp, checked = [], [], [], []
+    arc_pts = max_arc_points(sc, arc_tol)
+    for p, path in zip(plats, paths):
+        r_t = p.min_turn_radius_m + clearance
+        turn, r, wp = turning(path, r_t)
+        rho.append(r)
+        rho_wp.append(wp)
+        if fly:
+            pts, cum, turn = flown(path, r_t, arc_tol, arc_pts)
+        else:
+            pts, cum = polyline(path)
+        checked.append((pts, cum))
+        violation.append({"geofence": 0.0, "turning": turn, "collision": 0.0, "communication": 0.0})
+    length = [cum[-1] for _, cum in checked]
     travel = [L / v for L, v in zip(length, speeds)]  # eq. 6
     t_end = max(travel)
     deps = [t_end - T for T in travel]  # eq. 14
-    violation, rho = [], []
-    fence_length = [geofence_length(path, sc.domains[p.domain]) for p, path in zip(plats, paths)]
-    for p, path in zip(plats, paths):
-        turn, r = turning(path, p.min_turn_radius_m)
-        rho.append(r)
-        violation.append({"geofence": geofence_violation(path, sc.domains[p.domain]), "turning": turn,
-                          "collision": 0.0, "communication": 0.0})
+    fence_costs, fence_length = [], []
+    for k, (p, (pts, _)) in enumerate(zip(plats, checked)):
+        dom = domains[p.domain]
+        costs = path_fence_costs(pts, dom)
+        fence_costs.append(costs)
+        violation[k]["geofence"] = sum(costs.values())
+        fence_length.append(geofence_length(pts, dom))
     if time_check == "continuous":
-        times = continuous_times(paths, speeds, deps, t_end)
+        times = continuous_times([cum for _, cum in checked], speeds, deps, t_end)
     elif time_check == "discrete":
         times = discrete_times(t_end, sc.time_step_s)
     else:
         raise ValueError(time_check)
-    pos = [[position(path, v, dep, t) for t in times] for path, v, dep in zip(paths, speeds, deps)]
+    pos = [[position_on(pts, cum, v, dep, t) for t in times] for (pts, cum), v, dep in zip(checked, speeds, deps)]
     pairs = []
     for i in range(len(plats)):
         for j in range(i + 1, len(plats)):
             ext = extremes(times, pos[i], pos[j], exact=time_check == "continuous")
             same = plats[i].domain == plats[j].domain
-            safe = plats[i].safety_radius_m + plats[j].safety_radius_m if same else None
-            pr = PairResult(i, j, safe, link_range(sc, i, j), *ext)
+            safe = plats[i].safety_radius_m + plats[j].safety_radius_m + 2.0 * margin if same else None
+            rng = link_range(sc, i, j)
+            pr = PairResult(i, j, safe, None if rng is None else rng - 2.0 * margin, *ext)
             pairs.append(pr)
             for k in (i, j):
                 violation[k]["collision"] += pr.collision
                 violation[k]["communication"] += pr.link
-    return Result(paths, length, travel, deps, rho, fence_length, violation, pairs)
+    return Result(paths, length, travel, deps, rho, fence_length, violation, pairs, rho_wp, fence_costs, checked,
+                  domains, speeds)

@@ -13,6 +13,7 @@ from hypothesis import strategies as st
 import reference
 import swarmplan
 from builders import lake_plan, notched, straight_x
+from swarmplan.constraints import NO_FENCE, flown_paths
 from swarmplan.problem import CONSTRAINTS, Problem
 
 LENGTH_RTOL = 1e-9
@@ -22,15 +23,15 @@ BAND = 1e-6  # metres: a violation this small may be zero on the other side
 
 
 @functools.lru_cache(maxsize=None)
-def _case(name: str, time_check: str):
-    """(scenario, problem, base candidates to perturb) for one scenario and time check."""
+def _case(name: str, time_check: str, mode: str = "polyline", clearance: float = 0.0):
+    """(scenario, problem, base candidates to perturb) for one scenario and configuration."""
     if name == "lake":
         sc = swarmplan.load_scenario(None)
         good = [lake_plan("discrete")]
     else:
         sc = swarmplan.load_scenario(notched())
         good = [_notched_plan()]
-    problem = Problem(sc, time_check=time_check)
+    problem = Problem(sc, time_check=time_check, constraint_mode=mode, clearance_m=clearance)
     bases = [straight_x(problem)] + [problem.encode(p.paths) for p in good]
     return sc, problem, bases
 
@@ -40,9 +41,9 @@ def _notched_plan():
     return swarmplan.plan(notched(), seed=1, generations=150, population=60, time_check="continuous")
 
 
-def candidates(name: str, time_check: str):
+def candidates(name: str, *config):
     """A batch of candidates: uniform in the bounds, or a straight / planned path plus noise."""
-    _, problem, bases = _case(name, time_check)
+    _, problem, bases = _case(name, *config)
     lo, hi, D = problem.lower, problem.upper, problem.dim
     uniform = st.lists(st.floats(0.0, 1.0), min_size=D, max_size=D).map(lambda u: lo + np.asarray(u) * (hi - lo))
     near = st.builds(lambda base, scale, n: base + scale * np.asarray(n),
@@ -51,11 +52,31 @@ def candidates(name: str, time_check: str):
     return st.lists(st.one_of(uniform, near, near), min_size=1, max_size=4)
 
 
+def _dedup(points) -> np.ndarray:
+    """Points without the ones less than a nanometre from their predecessor."""
+    pts = np.asarray(points, dtype=float)
+    keep = np.r_[True, np.hypot(*np.diff(pts, axis=0).T) > 1e-9]
+    return pts[keep]
+
+
 def assert_agrees(sc, problem: Problem, X: np.ndarray) -> None:
     ev = problem.evaluate(X)
     ids = [p.id for p in sc.platforms]
     for b, x in enumerate(X):
-        ref = reference.evaluate(sc, x, problem.time_check)
+        ref = reference.evaluate(sc, x, problem.time_check, problem.constraint_mode, problem.clearance,
+                                 problem.arc_tol)
+        flown = flown_paths(problem.tables, x)[0] if problem.flyable else None
+        fence_costs = ref.fence_costs
+        if problem.flyable:
+            # The flown paths agree (up to the sub-nanometre chords where two shrunk turns
+            # meet, which either side may or may not produce) ...
+            for k, pid in enumerate(ids):
+                mine, theirs = _dedup(flown[k]), _dedup(ref.checked[k][0])
+                assert mine.shape == theirs.shape, f"candidate {b}, {pid}: flown path points"
+                np.testing.assert_allclose(mine, theirs, rtol=0, atol=1e-6, err_msg=f"candidate {b}, {pid} flown path")
+            # ... and the fences are judged on the kernel's chords, those tiny ones included.
+            fence_costs = [reference.path_fence_costs(flown[k], ref.domains[p.domain])
+                           for k, p in enumerate(sc.platforms)]
         np.testing.assert_allclose(ev.raw.length[b], ref.length, rtol=LENGTH_RTOL, err_msg="length")
         np.testing.assert_allclose(ev.travel_time[b], ref.travel_time, rtol=LENGTH_RTOL, err_msg="travel time")
         assert ev.att[b] == pytest.approx(ref.att, rel=LENGTH_RTOL)
@@ -65,6 +86,14 @@ def assert_agrees(sc, problem: Problem, X: np.ndarray) -> None:
             assert ev.raw.dmax[b, q] == pytest.approx(pr.dmax, abs=VIOL_ATOL, rel=VIOL_RTOL), where
             assert ev.pair_collision[b, q] == pytest.approx(pr.collision, abs=VIOL_ATOL, rel=VIOL_RTOL), where
             assert ev.pair_link[b, q] == pytest.approx(pr.link, abs=VIOL_ATOL, rel=VIOL_RTOL), where
+            # the moments failure messages give: the reference's distance then is the extreme
+            # (ties, e.g. both waiting at their starts, may pick another moment)
+            for t, d, what in ((ev.raw.tmin[b, q], pr.dmin, "tmin"), (ev.raw.tmax[b, q], pr.dmax, "tmax")):
+                assert 0.0 <= t <= max(ref.travel_time) * (1 + 1e-12), f"{where} {what}"
+                assert ref.distance(q, t) == pytest.approx(d, abs=VIOL_ATOL, rel=VIOL_RTOL), f"{where} {what}"
+                if problem.time_check == "discrete":  # a detection time
+                    k = t / sc.time_step_s
+                    assert abs(k - round(k)) < 1e-9 or t == pytest.approx(max(ref.travel_time)), f"{where} {what}"
         for k, pid in enumerate(ids):
             # eq. 9's arccos is ill-conditioned near alpha = 0: the reference's alpha is off by
             # up to ~sqrt(eps), so rho by up to ~1e-8 of the legs' length.
@@ -73,25 +102,62 @@ def assert_agrees(sc, problem: Problem, X: np.ndarray) -> None:
             rho_k, rho_r = ev.raw.rho_min[b, k], ref.rho_min[k]
             if rho_r < 1e6:  # beyond that, straight on: both are huge or infinite
                 assert rho_k == pytest.approx(rho_r, abs=turn_atol, rel=1e-6), f"candidate {b}, {pid} rho_min"
+            # the waypoint failure messages name: its radius is the smallest (straight on,
+            # both radii are huge or infinite and either waypoint, or none, may be named)
+            wp = int(ev.raw.rho_wp[b, k])
+            if rho_r < 1e6:
+                path = ref.paths[k]
+                assert 1 <= wp <= len(path) - 2, f"candidate {b}, {pid} rho_wp {wp}"
+                rho_at = reference.inscribed_radius(path[wp - 1], path[wp], path[wp + 1])
+                assert rho_at == pytest.approx(rho_r, abs=turn_atol, rel=1e-6), f"candidate {b}, {pid} rho_wp {wp}"
+            elif ref.rho_wp[k] == -1:
+                assert wp == -1 or rho_k >= 1e6, f"candidate {b}, {pid} rho_wp {wp}"
+            # the fence and segment failure messages name: the worst single violation
+            costs = fence_costs[k]
+            worst = max(costs.values(), default=0.0)
+            fence, seg = int(ev.raw.geo_fence[b, k]), int(ev.raw.geo_seg[b, k])
+            if worst > BAND:
+                assert fence != NO_FENCE, f"candidate {b}, {pid}: no worst fence, reference {worst}"
+                # the segment as the kernel numbers it (flown paths: its points may differ from
+                # the reference's by a repeated point, which shifts the numbering)
+                pts = flown[k] if problem.flyable else ref.checked[k][0]
+                got = reference.segment_fence_costs(tuple(pts[seg]), tuple(pts[seg + 1]),
+                                                    ref.domains[sc.platforms[k].domain]).get(fence, 0.0)
+                assert got == pytest.approx(worst, abs=VIOL_ATOL, rel=VIOL_RTOL), \
+                    f"candidate {b}, {pid}: fence {fence} segment {seg}, reference {max(costs, key=costs.get)}"
+            elif worst == 0.0 and ev.raw.geofence[b, k] == 0.0:
+                assert fence == NO_FENCE and seg == -1, f"candidate {b}, {pid}: fence {fence} segment {seg}"
             for c, name in enumerate(CONSTRAINTS):
                 kv, rv = float(ev.violation[b, k, c]), ref.violation[k][name]
+                if name == "geofence":
+                    rv = sum(costs.values())
                 where = f"candidate {b}, {pid} {name}: kernel {kv!r}, reference {rv!r}"
                 atol = turn_atol if name == "turning" else VIOL_ATOL
                 assert kv == pytest.approx(rv, abs=atol, rel=VIOL_RTOL), where
                 if (kv > 0.0) != (rv > 0.0):
                     assert max(kv, rv) <= BAND, where
         if bool(ev.feasible[b]) != ref.feasible:
-            worst = max(max(v.values()) for v in ref.violation)
+            worst = max(max(*v.values(), sum(fence_costs[k].values())) for k, v in enumerate(ref.violation))
             assert worst <= BAND, f"candidate {b}: feasible {ev.feasible[b]} vs reference {ref.feasible}"
 
 
-@pytest.mark.parametrize("time_check", ["continuous", "discrete"])
-@pytest.mark.parametrize("name", ["lake", "notched"])
-def test_kernel_matches_reference(name, time_check):
-    sc, problem, _ = _case(name, time_check)
+#: (scenario, time check, constraint mode, clearance): the paper's configurations, the
+#: flown paths, and the clearance the planner keeps (``clearance_m``).
+CONFIGS = [(name, tc, "polyline", 0.0) for name in ("lake", "notched") for tc in ("continuous", "discrete")] + [
+    ("lake", "continuous", "flyable", 0.0), ("notched", "discrete", "flyable", 0.0),
+    ("notched", "continuous", "flyable", 0.01), ("lake", "continuous", "polyline", 0.01),
+    ("notched", "discrete", "polyline", 0.01),
+]
 
-    @settings(max_examples=50, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-    @given(batch=candidates(name, time_check))
+
+@pytest.mark.parametrize("config", CONFIGS, ids=lambda c: "-".join(map(str, c)))
+def test_kernel_matches_reference(config):
+    name = config[0]
+    sc, problem, _ = _case(*config)
+    examples = 50 if config[2:] == ("polyline", 0.0) else 30
+
+    @settings(max_examples=examples, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+    @given(batch=candidates(*config))
     def check(batch):
         assert_agrees(sc, problem, np.array(batch))
 
