@@ -108,7 +108,7 @@ def _notch(paths, keep_out=(), finish=(9000, 8000)):
 def test_segment_crossing_a_concave_keep_ins_notch():
     path = [[1000, 8000], [3000, 5000], [7000, 5000], [9000, 8000]]
     keep_in = shapely.Polygon(NOTCHED_SEA)
-    assert all(keep_in.covers(shapely.Point(p)) for p in path)  # every point inside: the seed's convex test passes
+    assert all(keep_in.covers(shapely.Point(p)) for p in path)  # every point inside: the paper's convex test passes
     problem, x, ev, plan = _notch([path])
     ref = reference.evaluate(problem.scenario, x)
     assert ref.fence_length[0] == pytest.approx(2000.0, rel=1e-12)  # x = 4000 .. 6000 at y = 5000

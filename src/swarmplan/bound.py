@@ -3,7 +3,7 @@
 Any plan moves platform ``i`` along some curve from its start to its finish that
 stays inside the keep-in and outside every keep-out of its domain, so its length is
 at least that of the *shortest* such curve.  Dividing by the speed and averaging over
-platforms gives a lower bound on the ATT (seed eq. 7) that holds whatever the
+platforms gives a lower bound on the ATT (eq. 7 of the paper) that holds whatever the
 waypoint counts, turning radii, schedule, collision and link constraints are.
 
 The shortest path in a polygonal domain bends only at reflex vertices of the free

@@ -8,7 +8,7 @@ the keep-in is closed (its boundary is inside).
 
 Geo-fence violations are measured per offending piece of a segment (the part inside
 a keep-out, or outside the keep-in) as its *length plus its penetration depth* (how far
-its deepest point is from the fence boundary), in metres.  Zero is the seed's S1 = 1;
+its deepest point is from the fence boundary), in metres.  Zero is the paper's S1 = 1;
 a positive value is S1 = 0 and also says how far the candidate is from feasible.  The
 depth matters: a path through the middle of a square island keeps the same length
 inside while it is moved towards the shore, but its depth shrinks.
