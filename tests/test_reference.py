@@ -188,3 +188,15 @@ def test_reference_inscribed_radius():
     assert reference.inscribed_radius((0, 0), (1000, 0), (1000, 1000)) == pytest.approx(1000.0)
     assert reference.inscribed_radius((0, 0), (1000, 0), (2000, 0)) > 1e12
     assert reference.inscribed_radius((0, 0), (1000, 0), (0, 0)) == pytest.approx(0.0, abs=1e-9)
+
+
+@pytest.mark.xfail(strict=True, reason="kernel: a segment 2e-12 m inside the keep-in's top edge counts as outside "
+                                       "(0.105 m of violation); the closed keep-in allows it")
+def test_segment_hugging_the_keep_in_edge_is_inside():
+    sc, problem, _ = _case("notched", "continuous")
+    u = np.array([0, 0, 0, 0, 0, 0, 1, 1, 0.9999895095825195, 0.9999999999999999, 0, 0, 0, 0, 0, 0, 0, 0.0])
+    x = problem.lower + u * (problem.upper - problem.lower)
+    ref = reference.evaluate(sc, x)
+    # S3 runs along the top edge y = 10000 from the corner, just inside it (by 2e-12 m)
+    assert reference.segment_geofence(ref.paths[2][1], ref.paths[2][2], sc.domains["sea"]) == 0.0
+    assert_agrees(sc, problem, x[None])
