@@ -43,6 +43,8 @@ EVALS_PER_GENE = 120
 #: this fraction over :data:`PATIENCE` generations.
 IMPROVEMENT_TOL = 1e-7
 PATIENCE = 25
+#: Attempts to place one vehicle in the prioritised pass.
+PLACE_TRIES = 3
 #: A repair moves waypoints within this fraction of their vehicle's path length (doubled
 #: after each failed repair of the group, up to 8 times).
 WINDOW = 0.08
@@ -291,24 +293,30 @@ def _prioritised(problem, x, state: Conflicts, rng, make_solver, gene_scale, see
             continue
         if used >= budget:
             break
-        sub = _window(problem, x, [v], lengths, gene_scale, WINDOW, ignore=~placed)
+        ignore = ~placed
         placed[v] = True
-        if sub.dim == 0:
-            continue
-        ev = sub.evaluate(x[sub.genes][None, :])
-        used += 1
-        if ev.cv[0] <= 0:
-            continue
-        solver = make_solver(int(min(budget - used, EVALS_PER_GENE * sub.dim)))
-        n0 = solver.initial_size(sub.dim)
-        start = repair_start(sub, x[sub.genes], max(1, round(seed_fraction * n0)), rng, gene_scale[sub.genes])
-        result, n_used, stop = _repair(sub, solver, start, rng, progress, should_stop, nfev0 + used, cap,
-                                       int(n - placed.sum()), rank, n, label=f"placing {rank + 1}/{n}")
-        used += n_used
-        x[sub.genes] = result.x
-        lengths[v] = sub.evaluate(result.x[None, :]).raw.length[0][np.searchsorted(sub.members, v)]
-        if stop:
-            return x, used, True
+        for attempt in range(PLACE_TRIES):
+            # A failed placement tries again in a window and with a budget twice as large.
+            sub = _window(problem, x, [v], lengths, gene_scale, WINDOW * 2 ** attempt, ignore=ignore)
+            if sub.dim == 0 or used >= budget:
+                break
+            if attempt == 0:
+                used += 1
+                if sub.evaluate(x[sub.genes][None, :]).cv[0] <= 0:
+                    break
+            solver = make_solver(int(min(budget - used, EVALS_PER_GENE * sub.dim * 2 ** attempt)))
+            n0 = solver.initial_size(sub.dim)
+            start = repair_start(sub, x[sub.genes], max(1, round(seed_fraction * n0)), rng,
+                                 gene_scale[sub.genes], jitter=0.03 * 2 ** attempt)
+            result, n_used, stop = _repair(sub, solver, start, rng, progress, should_stop, nfev0 + used, cap,
+                                           int(n - placed.sum()), rank, n, label=f"placing {rank + 1}/{n}")
+            used += n_used
+            x[sub.genes] = result.x
+            lengths[v] = sub.evaluate(result.x[None, :]).raw.length[0][np.searchsorted(sub.members, v)]
+            if stop:
+                return x, used, True
+            if result.cv <= 0:
+                break
     return x, used, False
 
 

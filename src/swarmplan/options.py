@@ -47,6 +47,9 @@ ALGORITHMS = ("auto", "decompose", *SOLVERS)
 #: decomposes larger swarms.
 JOINT_MAX_VEHICLES = 16
 
+#: Default evaluation cap of ``decompose`` per vehicle (when no budget is stated).
+DECOMPOSE_EVALS_PER_VEHICLE = 2_000
+
 
 class PlanOptions(BaseModel):
     """What a planning run may be told; ``None`` leaves the choice to the scenario or default.
@@ -114,6 +117,12 @@ class PlanOptions(BaseModel):
         population = cfg.population if self.population is None else self.population
         generations = cfg.generations if self.generations is None else self.generations
         budget = self.max_evaluations or population * (generations + 1)
+        stated = (self.max_evaluations, self.population, self.generations) != (None, None, None) or \
+            bool({"population", "generations"} & cfg.model_fields_set)
+        if name == "decompose" and not stated:
+            # Repairs are cheap and the search stops once no conflict is left and the
+            # longest routes are polished: the default cap grows with the swarm.
+            budget = max(budget, DECOMPOSE_EVALS_PER_VEHICLE * len(scenario.platforms))
         unknown = sorted(set(self.solver_options) - set(SOLVER_OPTIONS[name]))
         if unknown:
             allowed = ", ".join(SOLVER_OPTIONS[name]) or "none"
