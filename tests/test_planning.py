@@ -159,7 +159,8 @@ def test_ctrl_c_writes_the_best_plan_so_far(tmp_path):
 
 @pytest.mark.parametrize("gap, feasible, text", [
     (100.005, True, None),
-    (99.996, False, "99.996 m apart at t=0.0 s, need >= 100.000 m (safety radii 50 + 50)"),
+    (99.996, False, "start points 99.996 m apart, need >= 100.000 m apart; no routes can fix this "
+                    "(everybody is at its start at t = 0, before anyone departs)"),
 ])
 def test_plan_and_check_give_the_same_verdict_at_the_limit(tmp_path, gap, feasible, text):
     from builders import open_water, platform

@@ -119,7 +119,7 @@ def _json_ready(obj):
     return obj
 
 
-def _distinct(value: float, limit: float) -> tuple[str, str]:
+def format_against(value: float, limit: float) -> tuple[str, str]:
     """Both numbers with one decimal, or as many more as it takes for them to differ
     (a pair 99.996 m apart against 100 m must not read "100.0 m, need >= 100 m")."""
     for digits in range(1, 7):
@@ -246,7 +246,7 @@ def _failures(problem: Problem, ev: Evaluation, paths: list[np.ndarray]) -> list
         a, b = sc.platforms[i], sc.platforms[j]
         if ev.pair_collision[0, q] > 0.0:
             need = float(problem.safe_checked[q])
-            d, lim = _distinct(float(raw.dmin[0, q]), need)
+            d, lim = format_against(float(raw.dmin[0, q]), need)
             why = f"safety radii {a.safety_radius_m:g} + {b.safety_radius_m:g}"
             if need != problem.safe[q]:
                 why += f", plus {need - problem.safe[q]:g} m for sampled turn arcs"
@@ -257,7 +257,7 @@ def _failures(problem: Problem, ev: Evaluation, paths: list[np.ndarray]) -> list
             })
         if ev.pair_link[0, q] > 0.0:
             limit = float(problem.range_checked[q])
-            d, lim = _distinct(float(raw.dmax[0, q]), limit)
+            d, lim = format_against(float(raw.dmax[0, q]), limit)
             why = "" if limit == problem.range[q] else f" ({problem.range[q]:g} m less {problem.range[q] - limit:g} m for sampled turn arcs)"
             out.append({
                 "constraint": "communication", "platforms": [a.id, b.id],

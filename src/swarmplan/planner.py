@@ -16,7 +16,7 @@ import numpy as np
 
 from .bound import lower_bound
 from .errors import ScenarioError
-from .plan import Plan, build_plan
+from .plan import Plan, build_plan, format_against
 from .problem import Problem, effective_clearance
 from .io.loader import load_scenario
 from .scenario import Scenario
@@ -66,6 +66,9 @@ def plan(scenario: Scenario | dict | str | None = None, options: PlanOptions | N
     """
     sc = load_scenario(scenario)
     opts = PlanOptions.of(options, **given).resolve(sc)
+    impossible = structural_failures(sc)
+    if impossible:
+        return _impossible_plan(sc, opts, impossible, seed=None if rng is not None else opts.seed)
     sc, paths = _choose_waypoints(sc, opts)
     problem = Problem(sc, time_check=opts.time_check, penalty=opts.penalty, penalty_M=opts.penalty_M,
                       clearance_m=effective_clearance(sc, CLEARANCE_M), constraint_mode=opts.constraint_mode,
@@ -81,6 +84,54 @@ def plan(scenario: Scenario | dict | str | None = None, options: PlanOptions | N
     out = build_plan(Problem(sc, time_check=opts.time_check, penalty=opts.penalty, penalty_M=opts.penalty_M,
                              constraint_mode=opts.constraint_mode), result.x, solver=info, history=history)
     out.bound = lower_bound(sc).report(out.att_s)
+    _add_geographic(out, sc)
+    return out
+
+
+def structural_failures(sc: Scenario) -> list[dict]:
+    """Conflicts no routes can avoid: where everybody is at the same moment.
+
+    At ``t = 0`` every platform is at its start, and at the common arrival every one is
+    at its finish (eq. 14), whatever the routes.  A pair farther apart there than its
+    link range, or closer than its separation, makes every plan infeasible.
+
+    Returns
+    -------
+    list of failure entries (plan-file form, ``"structural": true``), empty if none.
+    """
+    pair_i, pair_j, safe, link = sc.pair_limits()
+    out = []
+    for end, moment in (("start", "t = 0, before anyone departs"), ("finish", "the common arrival")):
+        xy = np.array([getattr(p, end) for p in sc.platforms], dtype=float)
+        d = np.hypot(*(xy[pair_i] - xy[pair_j]).T)
+        with np.errstate(invalid="ignore"):
+            bad_link = np.flatnonzero(d > link)
+            bad_sep = np.flatnonzero(d < safe)
+        for q, kind in [(q, "communication") for q in bad_link] + [(q, "collision") for q in bad_sep]:
+            a, b = sc.platforms[pair_i[q]], sc.platforms[pair_j[q]]
+            limit = link[q] if kind == "communication" else safe[q]
+            dist, lim = format_against(float(d[q]), float(limit))
+            what = f"link range {lim} m" if kind == "communication" else f"need >= {lim} m apart"
+            out.append({"constraint": kind, "platforms": [a.id, b.id], "structural": True, "at": end,
+                        "distance_m": float(d[q]), ("range_m" if kind == "communication" else "required_m"):
+                        float(limit),
+                        "message": (f"{a.id}-{b.id}: {end} points {dist} m apart, {what}; no routes can "
+                                    f"fix this (everybody is at its {end} at {moment})")})
+    return out
+
+
+def _impossible_plan(sc: Scenario, opts, impossible: list[dict], seed) -> Plan:
+    """The plan of straight routes, marked infeasible with the structural failures first
+    (no search: nothing a search finds could hold)."""
+    problem = Problem(sc, time_check=opts.time_check, penalty=opts.penalty, penalty_M=opts.penalty_M,
+                      constraint_mode=opts.constraint_mode)
+    straight = [np.linspace(p.start, p.finish, p.waypoints + 2) for p in sc.platforms]
+    info = {"algorithm": opts.algorithm, "asked": opts.asked, "seed": seed, "evaluations": 0, "wall_s": 0.0,
+            "interrupted": False, "message": f"structurally infeasible ({len(impossible)} pair conflicts at the "
+                                             f"starts or finishes): search skipped"}
+    out = build_plan(problem, problem.encode(straight), solver=info, history={})
+    out.failures = impossible + out.failures
+    out.feasible = False
     _add_geographic(out, sc)
     return out
 
@@ -247,5 +298,8 @@ def check(scenario: Scenario | dict | str | None, plan: Plan | dict | str, *,
     problem = Problem(sc, time_check=time_check or plan.time_check, penalty=penalty or plan.penalty,
                       constraint_mode=constraint_mode or plan.constraint_mode)
     out = build_plan(problem, problem.encode(paths), solver=plan.solver, history=plan.history)
+    impossible = structural_failures(sc)
+    if impossible:  # said first, as plan() does: no routes could fix these
+        out.failures = impossible + out.failures
     _add_geographic(out, sc)
     return out

@@ -109,10 +109,8 @@ class Problem:
         margin = self.clearance + (self.arc_tol if self.flyable else 0.0)
         self.tables = build_tables(scenario, flyable=self.flyable, arc_tol=self.arc_tol, margin=margin,
                                    turn_margin=self.clearance)
-        self.pairs = scenario.pairs()
-        n_pairs = len(self.pairs)
-        self.safe = np.array([scenario.safe_distance(i, j) or np.nan for i, j in self.pairs], dtype=float)
-        self.range = np.array([_inf_if_none(scenario.link_range(i, j)) for i, j in self.pairs], dtype=float)
+        pair_i, pair_j, self.safe, self.range = scenario.pair_limits()
+        self.pairs = list(zip(pair_i.tolist(), pair_j.tolist()))
         self.safe_checked = self.safe + 2.0 * margin
         self.range_checked = self.range - 2.0 * margin
         # The kernels' broad phase skips pairs that their path boxes prove clear of both.
@@ -378,19 +376,13 @@ def effective_clearance(scenario: Scenario, wanted: float) -> float:
             slack += [f.shape().exterior.distance(point) for f in dom.keep_out if isinstance(f, Polygon)]
             slack += [math.hypot(pt[0] - f.center[0], pt[1] - f.center[1]) - f.radius
                       for f in [*dom.keep_out, dom.keep_in] if isinstance(f, Circle)]
-    for i, j in scenario.pairs():
-        safe, rng = scenario.safe_distance(i, j), scenario.link_range(i, j)
-        for end in ("start", "finish"):
-            d = math.dist(getattr(plats[i], end), getattr(plats[j], end))
-            if safe is not None:
-                slack.append(d - safe)
-            if rng is not None:
-                slack.append(rng - d)
+    pair_i, pair_j, safe, link = scenario.pair_limits()
+    for end in ("start", "finish"):
+        xy = np.array([getattr(p, end) for p in plats], dtype=float)
+        d = np.hypot(*(xy[pair_i] - xy[pair_j]).T)
+        slack.append(float(np.min(np.abs(d - safe)[~np.isnan(safe)], initial=np.inf)))
+        slack.append(float(np.min(np.abs(link - d)[np.isfinite(link)], initial=np.inf)))
     return max(0.0, min(abs(v) for v in slack) / 2.0)
-
-
-def _inf_if_none(v):
-    return np.inf if v is None else float(v)
 
 
 def build_tables(scenario: Scenario, flyable: bool = False, arc_tol: float = ARC_TOL_M,

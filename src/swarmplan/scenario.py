@@ -249,13 +249,18 @@ class Scenario(_Model):
                     raise _FieldError(f"communication_overrides[{i}].between",
                                       f"pair {o.between[0]}-{o.between[1]} already has an override "
                                       f"(communication_overrides[{k}]); give one range per pair")
-        for i, j in self.pairs():
-            a, b = self.platforms[i], self.platforms[j]
-            if self._override(a.id, b.id) is None and _range_key(self.communication_range_m, a.domain, b.domain) is None:
-                raise _FieldError(
-                    "communication_range_m",
-                    f"no range for '{a.domain}-{b.domain}' (needed by {a.id}-{b.id}; use null for no link)",
-                )
+        used = list(dict.fromkeys(p.domain for p in self.platforms))
+        missing = {frozenset((a, b)) for a in used for b in used
+                   if _range_key(self.communication_range_m, a, b) is None}
+        if missing:  # then every pair of those domains needs an override
+            overridden = {frozenset(o.between) for o in self.communication_overrides}
+            for i, j in self.pairs():
+                a, b = self.platforms[i], self.platforms[j]
+                if frozenset((a.domain, b.domain)) in missing and frozenset((a.id, b.id)) not in overridden:
+                    raise _FieldError(
+                        "communication_range_m",
+                        f"no range for '{a.domain}-{b.domain}' (needed by {a.id}-{b.id}; use null for no link)",
+                    )
         return self
 
     # -- derived views -------------------------------------------------------------
@@ -264,6 +269,35 @@ class Scenario(_Model):
         """All unordered platform pairs ``(i, j)`` with ``i < j``."""
         n = len(self.platforms)
         return [(i, j) for i in range(n) for j in range(i + 1, n)]
+
+    def pair_limits(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Every pair's limits at once, by the rules of :meth:`safe_distance` and
+        :meth:`link_range` (for swarms of hundreds, without a Python loop per pair).
+
+        Returns
+        -------
+        pair_i, pair_j : (P,) int, ``i < j``, in the order of :meth:`pairs`
+        safe : (P,) metres, sum of the safety radii for same-domain pairs, NaN across
+        link : (P,) metres, the link range, ``inf`` where no link is needed
+        """
+        n = len(self.platforms)
+        pair_i, pair_j = (a.astype(np.int64) for a in np.triu_indices(n, k=1))
+        names = list(self.domains)
+        dom = np.array([names.index(p.domain) for p in self.platforms], dtype=np.int64)
+        radius = np.array([p.safety_radius_m for p in self.platforms], dtype=float)
+        safe = np.where(dom[pair_i] == dom[pair_j], radius[pair_i] + radius[pair_j], np.nan)
+        by_domains = np.full((len(names), len(names)), np.inf)
+        for a, da in enumerate(names):
+            for b, db in enumerate(names):
+                key = _range_key(self.communication_range_m, da, db)
+                if key is not None and self.communication_range_m[key] is not None:
+                    by_domains[a, b] = self.communication_range_m[key]
+        link = by_domains[dom[pair_i], dom[pair_j]]
+        index = {p.id: k for k, p in enumerate(self.platforms)}
+        for o in self.communication_overrides:
+            i, j = sorted((index[o.between[0]], index[o.between[1]]))
+            link[i * n - i * (i + 1) // 2 + (j - i - 1)] = np.inf if o.range_m is None else o.range_m
+        return pair_i, pair_j, safe, link
 
     def _override(self, a: str, b: str):
         for o in self.communication_overrides:

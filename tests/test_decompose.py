@@ -1,0 +1,139 @@
+"""Planning swarms: sub-problems, conflict groups, the decomposed search, structural checks."""
+
+from __future__ import annotations
+
+import importlib.util
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import reference
+import swarmplan
+from swarmplan.decompose import Conflicts, conflicts
+from swarmplan.problem import Problem
+from swarmplan.seeding import seed_population
+
+_PATH = Path(__file__).parents[1] / "benchmarks" / "scale_scenarios.py"
+_spec = importlib.util.spec_from_file_location("scale_scenarios", _PATH)
+scale_scenarios = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(scale_scenarios)
+
+
+@pytest.fixture(scope="module")
+def swarm24():
+    return swarmplan.load_scenario(scale_scenarios.make_swarm(24, 2))
+
+
+@pytest.mark.parametrize("mode", ["polyline", "flyable"])
+@pytest.mark.parametrize("window", [None, 0.05])
+def test_sub_problem_measures_what_the_whole_problem_does(swarm24, mode, window):
+    problem = Problem(swarm24, constraint_mode=mode, clearance_m=0.01)
+    rng = np.random.default_rng(3)
+    x = seed_population(problem, 1, rng)[0]
+    lengths = problem.evaluate(x[None]).raw.length[0]
+    group = [1, 5, 17]
+    tb = problem.tables
+    genes = np.concatenate([np.arange(tb.gene_off[k], tb.gene_off[k] + 2 * tb.n_wp[k]) for k in group])
+    lower = upper = None
+    if window:
+        half = window * 40000.0
+        lower, upper = np.maximum(problem.lower[genes], x[genes] - half), np.minimum(problem.upper[genes],
+                                                                                     x[genes] + half)
+    sub = problem.restrict(group, x, lengths, lower, upper)
+    lo, hi = sub.lower, sub.upper
+    Xs = np.vstack([x[genes], lo + rng.random((12, sub.dim)) * (hi - lo)])
+    ev_sub = sub.evaluate(Xs)
+    ev_full = problem.evaluate(sub.full(Xs), exact=True)
+    np.testing.assert_allclose(ev_sub.att, ev_full.att, rtol=1e-12)
+    np.testing.assert_array_equal(ev_sub.pair_collision, ev_full.pair_collision[:, sub.pairs])
+    np.testing.assert_array_equal(ev_sub.pair_link, ev_full.pair_link[:, sub.pairs])
+    local = np.searchsorted(sub.members, group)
+    np.testing.assert_array_equal(ev_sub.raw.geofence[:, local], ev_full.raw.geofence[:, group])
+    np.testing.assert_array_equal(ev_sub.raw.turning[:, local], ev_full.raw.turning[:, group])
+    # Pairs of a free vehicle with a vehicle left out are provably clear for every candidate.
+    free = np.zeros(len(swarm24.platforms), bool)
+    free[group] = True
+    touching = np.flatnonzero(free[tb.pair_i] | free[tb.pair_j])
+    left_out = np.setdiff1d(touching, sub.pairs)
+    assert (ev_full.pair_collision[:, left_out] == 0).all() and (ev_full.pair_link[:, left_out] == 0).all()
+
+
+def test_vehicles_out_of_reach_are_left_out_and_still_count_in_time():
+    from builders import open_water, platform
+
+    lanes = [platform(f"S{k}", "sea", [0, 20000 * (k // 2) + 300 * (k % 2)], [10000 + 5000 * k, 20000 * (k // 2)],
+                      waypoints=1) for k in range(6)]
+    sc = swarmplan.load_scenario(open_water(lanes, ranges={"sea-sea": 100000}))
+    problem = Problem(sc)
+    x = problem.encode([np.linspace(p.start, p.finish, 3) for p in sc.platforms])
+    lengths = problem.evaluate(x[None]).raw.length[0]
+    sub = problem.restrict([0, 1], x, lengths, x[:4] - 1000, x[:4] + 1000)
+    assert sub.members.tolist() == [0, 1]  # the other lanes are beyond reach: never near, always in range
+    assert sub.tables.t_floor == pytest.approx(lengths[5] / sc.platforms[5].speed_mps)  # the slowest, left out
+    Xs = x[:4] + np.random.default_rng(0).uniform(-1000, 1000, (6, 4))
+    ev, full = sub.evaluate(Xs), problem.evaluate(sub.full(Xs), exact=True)
+    np.testing.assert_allclose(ev.att, full.att, rtol=1e-12)
+    np.testing.assert_array_equal(ev.pair_link, full.pair_link[:, sub.pairs])
+    near = problem.restrict([0, 1], x, lengths, x[:4] - 1000, x[:4] + 1000)
+    assert near.members.tolist() == [0, 1]
+    wide = problem.restrict([0, 1], x, lengths)  # the whole box: every lane within reach
+    assert wide.members.tolist() == list(range(6))
+
+
+def test_conflict_groups_respect_the_limit_and_put_the_worst_first():
+    pair_i, pair_j = np.triu_indices(8, k=1)
+    pair = np.zeros(len(pair_i))
+
+    def q(i, j):
+        return int(np.flatnonzero((pair_i == i) & (pair_j == j))[0])
+
+    pair[q(0, 1)] = 5.0
+    pair[q(1, 2)] = 1.0
+    pair[q(2, 3)] = 1.0
+    pair[q(6, 7)] = 50.0
+    own = np.zeros(8)
+    own[4] = 2.0
+    c = Conflicts(own=own, pair=pair, pair_i=pair_i, pair_j=pair_j)
+    assert c.count == 5 and c.vehicles().tolist() == [0, 1, 2, 3, 4, 6, 7]
+    assert c.groups(limit=3) == [[6, 7], [0, 1, 2], [4]]  # (2, 3) would make a group of 4: next round
+    assert c.groups(limit=6) == [[6, 7], [0, 1, 2, 3], [4]]
+
+
+def test_decomposed_plan_is_feasible_near_the_bound_and_independently_checked(swarm24, tmp_path):
+    p = swarmplan.plan(swarm24, algorithm="decompose", seed=1)
+    assert p.feasible and p.solver["algorithm"] == "decompose" and p.solver["conflicts_left"] == 0
+    assert p.bound["gap_pct"] < 1.0
+    problem = Problem(swarm24)
+    x = problem.encode(p.paths)
+    assert reference.evaluate(swarm24, x, "continuous").feasible  # the loop-based evaluator agrees
+    p.write(tmp_path / "p.json")
+    assert swarmplan.check(swarm24, tmp_path / "p.json").feasible
+    again = swarmplan.plan(swarm24, algorithm="decompose", seed=1)
+    assert again.paths[0].tolist() == p.paths[0].tolist() and again.att_s == p.att_s  # deterministic
+
+
+def test_auto_decomposes_large_swarms_and_keeps_joint_search_for_small_ones(swarm24):
+    small = swarmplan.load_scenario(None)
+    assert swarmplan.options.PlanOptions.of(algorithm="auto").resolve(small).algorithm == "lshade"
+    assert swarmplan.options.PlanOptions.of().resolve(swarm24).algorithm == "decompose"
+
+
+def test_structural_infeasibility_is_reported_at_once_with_the_pair(tmp_path):
+    data = scale_scenarios.make_swarm(64, 1, structural_break=True)
+    t0 = time.perf_counter()
+    p = swarmplan.plan(data)
+    assert time.perf_counter() - t0 < 5.0  # no search (well under a second once compiled)
+    assert not p.feasible and p.solver["evaluations"] == 0
+    first = p.failures[0]
+    assert first["structural"] and first["constraint"] == "communication" and "A001" in first["platforms"]
+    assert first["distance_m"] > first["range_m"]
+    assert "start points" in first["message"]
+    path = tmp_path / "s.json"
+    path.write_text(__import__("json").dumps(data))
+    run = subprocess.run([sys.executable, "-m", "swarmplan.cli", "plan", str(path), "-q", "-o",
+                          str(tmp_path / "p.json")], capture_output=True, text=True)
+    assert run.returncode == 1 and "start points" in run.stdout and "A001-" in run.stdout
