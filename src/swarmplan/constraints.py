@@ -1,4 +1,4 @@
-"""The four constraints of the seed (sec. 2.2), for a whole population at once.
+"""The four constraints of the paper (sec. 2.2), for a whole population at once.
 
 One compiled pass per candidate builds every platform's path, its length, its
 geo-fence and turning violations, the departure schedule (eq. 14) and, for every
@@ -22,7 +22,7 @@ Time checks
 two consecutive breakpoints of a pair (a departure, a corner or an arrival of
 either platform) their relative position is linear in time.  The distance is then
 convex on the interval: its maximum is at an end and its minimum has a closed form.
-``discrete``: the seed's samples at ``t = k * dT`` (we also include ``t = 0`` and the
+``discrete``: the paper's samples at ``t = k * dT`` (we also include ``t = 0`` and the
 common arrival time, where the swarm surely is).
 """
 

@@ -1,6 +1,6 @@
 """The result of planning: paths, schedule, per-constraint report, history; to/from JSON.
 
-The file format is the contract of ``shared/scenario-format.md`` plus the fields
+The file format is the contract of ``docs/scenario-format.md`` plus the fields
 listed in ``docs/plan-schema.md``.
 """
 

@@ -1,6 +1,6 @@
 """The optimisation problem: decode candidate vectors into paths and evaluate them.
 
-A candidate is one real vector of length ``D = 2 * sum(n_i)`` (seed eq. 19): for each
+A candidate is one real vector of length ``D = 2 * sum(n_i)`` (the paper's eq. 19): for each
 platform, in scenario order, its free waypoints ``x1, y1, x2, y2, ...`` in metres.
 :meth:`Problem.evaluate` takes a whole population ``(n_pop, D)`` and returns the
 objective (ATT, eq. 7), the graded violation of each constraint for each platform,
@@ -10,7 +10,7 @@ and the two numbers a solver needs: a value ``f`` to minimise and a total violat
 Penalty modes
 -------------
 ``feasibility`` (default): ``f = ATT``, ``cv`` = sum of violation magnitudes (metres).
-``paper``: seed eq. 18, ``f = ATT + M * (number of failed platform constraints)`` and
+``paper``: the paper's eq. 18, ``f = ATT + M * (number of failed platform constraints)`` and
 ``cv = 0``, so the solver compares ``f`` alone, as the paper's SaDE does.
 """
 
@@ -76,7 +76,7 @@ class Problem:
     scenario : Scenario
     time_check : "continuous" or "discrete"
     penalty : "feasibility" or "paper"
-    penalty_M : float, the seed's M (eq. 18); default from the scenario's solver block
+    penalty_M : float, the paper's M (eq. 18); default from the scenario's solver block
     constraint_mode : "polyline" (corners, as the seed) or "flyable" (turn arcs)
     arc_tol : metres, how far sampled arcs may stray from the true arcs (flyable mode)
     clearance_m : metres by which every limit is tightened (fences, turning radius,
@@ -126,7 +126,7 @@ class Problem:
         return int(self.lower.size)
 
     def _bounds(self) -> tuple[np.ndarray, np.ndarray]:
-        # Each waypoint lives in its domain's keep-in bounding box (seed Step 2).
+        # Each waypoint lives in its domain's keep-in bounding box (the paper's Step 2).
         lo, hi = [], []
         for p in self.scenario.platforms:
             xmin, ymin, xmax, ymax = self.scenario.domains[p.domain].bounds()

@@ -1,6 +1,6 @@
 """The scenario: fences per domain, platforms, link ranges; validation.
 
-A scenario in the contract form (``shared/scenario-format.md``) is validated with
+A scenario in the contract form (``docs/scenario-format.md``) is validated with
 pydantic by :func:`validate_scenario`.  Every refusal becomes a
 :class:`~swarmplan.errors.ScenarioError` with one line that names the field, e.g.
 ``platforms[3].speed_mps: must be > 0``.  This module knows no file format: files,
@@ -319,7 +319,7 @@ class Scenario(_Model):
         return self.communication_range_m[key]
 
     def safe_distance(self, i: int, j: int) -> float | None:
-        """Separation needed by a same-domain pair (seed eq. 15), ``None`` across domains."""
+        """Separation needed by a same-domain pair (the paper's eq. 15), ``None`` across domains."""
         a, b = self.platforms[i], self.platforms[j]
         if a.domain != b.domain:
             return None

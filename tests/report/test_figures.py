@@ -158,3 +158,17 @@ def test_write_report_without_history(tmp_path, scenario, plan):
     plan = {k: v for k, v in plan.items() if k != "history"}
     names = [p.name for p in write_report(scenario, plan, tmp_path, gif=False, html=False, dpi=60)]
     assert "fig6_convergence.png" not in names and "fig5_map.png" in names
+
+
+def test_convergence_counts_evaluations_like_the_progress_bar(scenario, plan):
+    hist = plan["history"]
+    nfev = [100 + 37 * k for k in range(len(hist["best_fitness"]))]  # uneven generations, as L-SHADE's
+    plan = {**plan, "penalty": "paper", "history": {**hist, "nfev": nfev}}
+    fig = convergence_figure(build_report_data(scenario, plan))
+    ax = fig.axes[0]
+    best = next(a for a in ax.get_lines() if a.get_gid() == "best_fitness")
+    assert list(best.get_xdata()) == nfev
+    assert fig.axes[-1].get_xlabel() == "evaluations" and ax.get_xlim()[1] == nfev[-1]
+    mark = next(a for a in ax.get_lines() if a.get_gid() == "first_feasible")
+    assert list(mark.get_xdata()) == [nfev[hist["first_feasible_generation"]]]
+    assert "eq. 18 penalty" in best.get_label()

@@ -2,7 +2,7 @@
 
 A fence ``{"type": "file", ...}`` is read, reprojected onto the local plane,
 clipped, grown or shrunk by a safety margin, rid of small islands, simplified
-with topology preserved and turned into plain polygon dicts (seed sec. 1.2:
+with topology preserved and turned into plain polygon dicts (the paper's sec. 1.2:
 coastline as keep-in, islands as keep-outs, coarse-grained outlines).
 
 Order of operations and what it guarantees

@@ -17,7 +17,7 @@ from swarmplan.files import read_mapping
 from swarmplan.io.extensions import uses_extensions
 from swarmplan.scenario import Scenario, validate_scenario
 
-#: The built-in example (the seed paper's lake), in the package data.
+#: The built-in example (the paper's lake trial), in the package data.
 DEFAULT_SCENARIO = "paper_lake.json"
 
 

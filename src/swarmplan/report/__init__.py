@@ -1,4 +1,4 @@
-"""Pictures of a plan: the seed paper's Figures 5-9, an animated GIF and an HTML viewer.
+"""Pictures of a plan: the paper's Figures 5-9, an animated GIF and an HTML viewer.
 
 Entry point: :func:`write_report`.  The figure builders return matplotlib
 ``Figure`` objects (no pyplot state), so they can be inspected or embedded.
@@ -22,7 +22,7 @@ __all__ = ["write_report", "build_report_data", "ReportData", "map_figure", "con
            "time_sequence_figure", "min_distance_figure", "max_distance_figure", "write_gif",
            "plan_html", "plan_html_figure", "FIGURES", "GIF_NAME", "HTML_NAME"]
 
-#: PNG file name -> figure builder, numbered after the seed paper's figures.
+#: PNG file name -> figure builder, numbered after the paper's figures.
 FIGURES: dict[str, Callable[[ReportData], object]] = {
     "fig5_map.png": map_figure,
     "fig6_convergence.png": convergence_figure,
@@ -42,7 +42,7 @@ def write_report(scenario: dict, plan: dict, out_dir: Path, *, gif: bool = True,
     Parameters
     ----------
     scenario : dict
-        Scenario in the JSON contract form (``shared/scenario-format.md``).
+        Scenario in the JSON contract form (``docs/scenario-format.md``).
     plan : dict
         Plan as written by ``swarmplan plan`` (``docs/plan-schema.md``).
     out_dir : Path

@@ -1,6 +1,6 @@
 """What every report picture needs, read once from a scenario dict and a plan dict.
 
-The scenario is the JSON contract form (``shared/scenario-format.md``) and the plan
+The scenario is the JSON contract form (``docs/scenario-format.md``) and the plan
 is the dict ``swarmplan plan`` writes (``docs/plan-schema.md``).  Both are taken as
 plain dicts so the report does not depend on how the core models them.
 

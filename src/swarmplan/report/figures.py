@@ -1,4 +1,4 @@
-"""The seed paper's Figures 5-9 for one plan, as matplotlib ``Figure`` objects.
+"""The paper's Figures 5-9 for one plan, as matplotlib ``Figure`` objects.
 
 Figures are built with ``matplotlib.figure.Figure`` directly (no pyplot), so
 building them touches no global state and tests can inspect the artists.
@@ -207,7 +207,7 @@ def _finite(values: list) -> np.ndarray:
 def convergence_figure(data: ReportData) -> Figure:
     """Paper Fig. 6: best fitness per generation (log scale) and best feasible ATT.
 
-    The top axes show the best fitness (seed eq. 18) and the ATT of the best
+    The top axes show the best fitness (the paper's eq. 18) and the ATT of the best
     feasible candidate against the generation, with a marker where the first
     feasible plan appeared; the bottom axes show the feasible fraction of the
     population when the history has it.
@@ -221,20 +221,28 @@ def convergence_figure(data: ReportData) -> Figure:
         ax, axf = fig.subplots(2, 1, sharex=True, height_ratios=[3, 1])
     else:
         ax, axf = fig.add_subplot(), None
-    gens = np.arange(best.size)
-    ax.plot(gens, best, color="#263238", linewidth=1.8, label="best fitness (eq. 18)", gid="best_fitness")
+    # The x axis counts evaluations, as the progress bar and the plan's budget do
+    # (generations differ in size between solvers); plans without them fall back.
+    nfev = _finite(hist.get("nfev") or [])
+    by_evals = nfev.size == best.size and best.size > 0
+    gens = nfev if by_evals else np.arange(best.size)
+    penalty = data.plan.get("penalty", "feasibility")
+    compared = "eq. 18 penalty" if penalty == "paper" else "graded violations, feasibility rules"
+    ax.plot(gens, best, color="#263238", linewidth=1.8, label=f"best fitness (eq. 18); search compared {compared}",
+            gid="best_fitness")
     if att.size and np.isfinite(att).any():
         # Once feasible, fitness equals ATT: a wide dashed line keeps both visible.
-        ax.plot(np.arange(att.size), att, color="#43a047", linewidth=2.6, linestyle=(0, (4, 3)),
+        ax.plot(gens[:att.size], att, color="#43a047", linewidth=2.6, linestyle=(0, (4, 3)),
                 label="ATT of best feasible plan (s)", gid="best_att", zorder=3)
     ax.set_yscale("log")
     ax.set_ylabel("fitness / ATT (s)")
     ax.grid(True, which="both", color="0.9", linewidth=0.6)
     g0 = first_feasible_generation(hist)
     if g0 is not None and g0 < best.size:
-        ax.axvline(g0, color="#ef6c00", linestyle=":", linewidth=1.2)
-        ax.plot([g0], [best[g0]], marker="*", markersize=14, color="#ef6c00", markeredgecolor="k",
-                linestyle="none", label=f"first feasible plan (generation {g0})", gid="first_feasible")
+        ax.axvline(gens[g0], color="#ef6c00", linestyle=":", linewidth=1.2)
+        where = f"{int(gens[g0]):,} evaluations" if by_evals else f"generation {g0}"
+        ax.plot([gens[g0]], [best[g0]], marker="*", markersize=14, color="#ef6c00", markeredgecolor="k",
+                linestyle="none", label=f"first feasible plan ({where})", gid="first_feasible")
     if best.size and np.isfinite(best[-1]):
         text = f"final fitness {best[-1]:.1f}"
         if att.size and np.isfinite(att[-1]):
@@ -245,12 +253,12 @@ def convergence_figure(data: ReportData) -> Figure:
     ax.set_title(f"Optimization process ({plan_summary(data)})", fontsize=11)
     last = axf if axf is not None else ax
     if axf is not None:
-        axf.fill_between(np.arange(frac.size), 0, frac, color="#90a4ae", step="mid", gid="feasible_fraction")
+        axf.fill_between(gens[:frac.size], 0, frac, color="#90a4ae", step="mid", gid="feasible_fraction")
         axf.set_ylim(0, 1.02)
         axf.set_ylabel("feasible\nfraction")
         axf.grid(True, color="0.9", linewidth=0.6)
-    last.set_xlabel("generation")
-    last.set_xlim(0, max(best.size - 1, 1))
+    last.set_xlabel("evaluations" if by_evals else "generation")
+    last.set_xlim(0, max(gens[-1] if best.size else 1, 1))
     return fig
 
 

@@ -209,7 +209,7 @@ def distinct_others(rng: np.random.Generator, n: int, k: int) -> np.ndarray:
 
 def redraw_out_of_bounds(trial: np.ndarray, lower: np.ndarray, upper: np.ndarray,
                          rng: np.random.Generator) -> np.ndarray:
-    """Seed Step 4: genes outside their bounds are drawn again, uniformly inside."""
+    """The paper's Step 4: genes outside their bounds are drawn again, uniformly inside."""
     bad = (trial < lower) | (trial > upper)
     if bad.any():
         fresh = rng.uniform(np.broadcast_to(lower, trial.shape), np.broadcast_to(upper, trial.shape))

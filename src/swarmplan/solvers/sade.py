@@ -1,4 +1,4 @@
-"""The seed paper's self-adaptive differential evolution (sec. 2.3, Steps 1-5).
+"""The paper's self-adaptive differential evolution (sec. 2.3, Steps 1-5).
 
 DE/rand/1 mutation with the self-adaptive factor of eq. 20,
 ``F = 2**lambda * F0``, ``lambda = exp(1 - Gm / (Gm + 1 - G))`` (``2 F0`` at the first
@@ -16,7 +16,7 @@ from .base import EvolutionarySolver, better_or_equal, distinct_others, evaluate
 
 
 def mutation_factor(G: int, Gm: int, F0: float) -> float:
-    """Seed eq. 20 for generation ``G`` (1-based) of ``Gm``."""
+    """The paper's eq. 20 for generation ``G`` (1-based) of ``Gm``."""
     lam = math.exp(1.0 - Gm / (Gm + 1.0 - G))
     return 2.0**lam * F0
 
