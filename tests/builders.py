@@ -102,7 +102,7 @@ def straight_x(problem, jitter: float = 0.0, rng=None) -> np.ndarray:
 def _lake_plan(time_check: str):
     import swarmplan
 
-    return swarmplan.plan(None, seed=1, generations=150, time_check=time_check, penalty="paper")
+    return swarmplan.plan(None, seed=1, algorithm="sade", generations=150, time_check=time_check, penalty="paper")
 
 
 def lake_plan(time_check: str = "discrete"):

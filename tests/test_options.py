@@ -74,3 +74,20 @@ def test_options_object_and_keywords_combine(tiny):
     base = PlanOptions.of(algorithm="sade", population=8, generations=2)
     p = swarmplan.plan(tiny, base, generations=3)
     assert p.solver["algorithm"] == "sade" and p.solver["generations"] == 3 and p.solver["population"] == 8
+
+
+def test_paper_switch_is_the_papers_method_and_refuses_other_settings():
+    lake = swarmplan.load_scenario(None)
+    opts = PlanOptions.of(paper=True).resolve(lake)
+    assert (opts.algorithm, opts.time_check, opts.penalty, opts.seeding) == ("sade", "discrete", "paper", False)
+    assert (opts.solver.population, opts.solver.generations, opts.solver.F0, opts.solver.CR) == (200, 500, 0.3, 0.1)
+    with pytest.raises(ScenarioError, match="algorithm: --paper runs the paper's method with algorithm='sade'"):
+        PlanOptions.of(paper=True, algorithm="lshade")
+
+
+def test_sade_without_a_penalty_uses_the_papers_and_the_default_solver_is_the_best():
+    lake = swarmplan.load_scenario(None)
+    assert PlanOptions.of(algorithm="sade").resolve(lake).penalty == "paper"
+    assert PlanOptions.of(algorithm="sade", penalty="feasibility").resolve(lake).penalty == "feasibility"
+    default = PlanOptions.of().resolve(lake)
+    assert (default.algorithm, default.penalty) == ("lshade", "feasibility")  # the built-in example too

@@ -91,7 +91,7 @@ def test_cli_plan_then_check(tmp_path, lake):
     scenario = tmp_path / "lake.json"
     scenario.write_text(json.dumps(lake.to_dict()))
     out = tmp_path / "plan.json"
-    r = runner.invoke(app, ["plan", str(scenario), "-o", str(out), "--seed", "1", "--generations", "150",
+    r = runner.invoke(app, ["plan", str(scenario), "-o", str(out), "--seed", "1", "--algorithm", "sade", "--generations", "150",
                             "--time-check", "discrete", "--penalty", "paper", "--quiet"])
     assert r.exit_code == 0, r.output
     assert "FEASIBLE" in r.stdout and f"plan written to {out}" in r.stdout

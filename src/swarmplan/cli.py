@@ -66,10 +66,13 @@ def plan_cmd(
                                                   help="Budget in evaluations (default: population x "
                                                        "(generations + 1))."),
     algorithm: Optional[str] = typer.Option(None, "--algorithm", help="Solver (default: the scenario's)."),
-    time_check: str = typer.Option("continuous", "--time-check",
+    paper: bool = typer.Option(False, "--paper", help="The paper's method exactly: SaDE, samples every time "
+                                                       "step, eq. 18 penalty, NP 200, Gm 500, F0 0.3, CR 0.1."),
+    time_check: Optional[str] = typer.Option(None, "--time-check",
                                    help="continuous (exact) or discrete (the paper's samples every time step)."),
-    penalty: str = typer.Option("feasibility", "--penalty",
-                                help="feasibility (graded violations) or paper (eq. 18 penalty)."),
+    penalty: Optional[str] = typer.Option(None, "--penalty",
+                                          help="feasibility (graded violations; the default) or paper (eq. 18 "
+                                               "penalty; the default for sade)."),
     waypoints: Optional[str] = typer.Option(None, "--waypoints",
                                             help="auto: choose each platform's waypoint count from the "
                                                  "bends of its shortest path."),
@@ -86,7 +89,7 @@ def plan_cmd(
     from .io import load_scenario
 
     try:
-        options = PlanOptions.of(seed=seed, algorithm=algorithm, population=population, generations=generations,
+        options = PlanOptions.of(paper=paper, seed=seed, algorithm=algorithm, population=population, generations=generations,
                                  max_evaluations=max_evaluations, time_check=time_check, penalty=penalty,
                                  waypoints=waypoints, workers=workers,
                                  constraint_mode="flyable" if flyable else "polyline")

@@ -37,6 +37,11 @@ SOLVER_OPTIONS = {
 }
 
 
+#: The paper's method exactly: SaDE from random candidates, samples every time step,
+#: eq. 18 penalty, NP = 200, Gm = 500, F0 = 0.3, CR = 0.1, M = 1000.
+PAPER = {"algorithm": "sade", "time_check": "discrete", "penalty": "paper", "population": 200,
+         "generations": 500, "F0": 0.3, "CR": 0.1, "penalty_M": 1000.0, "seeding": False}
+
 #: Search strategies: the solvers run jointly over every waypoint, ``decompose`` repairs
 #: conflicts group by group (:mod:`swarmplan.decompose`, L-SHADE on each group), and
 #: ``auto`` picks by swarm size (:data:`JOINT_MAX_VEHICLES`).
@@ -63,7 +68,9 @@ class PlanOptions(BaseModel):
     max_evaluations : the budget in evaluations (overrides population x generations)
     F0, CR : SaDE's mutation factor and crossover rate
     penalty_M : the paper's M (eq. 18)
-    time_check, penalty, constraint_mode : see :class:`swarmplan.problem.Problem`
+    time_check, constraint_mode : see :class:`swarmplan.problem.Problem`
+    penalty : "feasibility" (graded violations) or "paper" (eq. 18); default the
+        paper's for SaDE (the paper's method), graded violations otherwise
     waypoints : ``"auto"`` chooses each n_i from the shortest path's bends
     seeding : start from the shortest paths (default: yes, except SaDE as in the paper)
     workers : threads evaluating a population (>= 1; plans do not depend on it)
@@ -81,7 +88,7 @@ class PlanOptions(BaseModel):
     CR: float | None = Field(None, ge=0, le=1)
     penalty_M: float | None = Field(None, gt=0, allow_inf_nan=False)
     time_check: TimeCheck = "continuous"
-    penalty: Penalty = "feasibility"
+    penalty: Penalty | None = None
     constraint_mode: ConstraintMode = "polyline"
     waypoints: Literal["auto"] | None = None
     seeding: bool | None = None
@@ -89,9 +96,19 @@ class PlanOptions(BaseModel):
     solver_options: dict[str, Any] = Field(default_factory=dict)
 
     @classmethod
-    def of(cls, options: "PlanOptions | None" = None, **given) -> "PlanOptions":
-        """Validate keyword options (``None`` values mean "not given") on top of ``options``."""
+    def of(cls, options: "PlanOptions | None" = None, *, paper: bool = False, **given) -> "PlanOptions":
+        """Validate keyword options (``None`` values mean "not given") on top of ``options``.
+
+        ``paper=True`` is the paper's method exactly (:data:`PAPER`); an option given
+        with another value than the paper's is refused.
+        """
         given = {k: v for k, v in given.items() if v is not None}
+        if paper:
+            for key, value in PAPER.items():
+                if key in given and given[key] != value:
+                    raise ScenarioError(f"{key}: --paper runs the paper's method with {key}={value!r}; "
+                                        f"drop one of them")
+            given = {**given, **PAPER}
         base = options.model_dump(exclude_unset=True) if options is not None else {}
         try:
             return cls.model_validate({**base, **given})
@@ -145,6 +162,7 @@ class PlanOptions(BaseModel):
         return Resolved(
             options=self, algorithm=name, asked=asked, solver=solver,
             seeding=(name != "sade") if self.seeding is None else self.seeding,
+            penalty=self.penalty or ("paper" if name == "sade" else "feasibility"),
             penalty_M=cfg.penalty_M if self.penalty_M is None else self.penalty_M,
         )
 
@@ -158,6 +176,7 @@ class Resolved:
     asked: str  # what was asked for ("auto" or one of the above)
     solver: EvolutionarySolver  # the joint solver, or the one "decompose" repairs with (its budget: the cap)
     seeding: bool
+    penalty: str
     penalty_M: float
 
     def __getattr__(self, name):  # the caller's options read through: time_check, workers...
