@@ -1,13 +1,15 @@
 """How planning scales with the swarm size (issue 10, "Swarms, not squads").
 
 ``python benchmarks/scale.py [--sizes 8,16,32,64,128,256] [--seeds 1,2,3,4,5]
-[--methods default,lshade] [--timeout-s 900] [--out benchmarks/results]``
+[--methods default,lshade] [--crossing mirror|local] [--timeout-s 900] [--out benchmarks/results]``
 
-For every size N, seed s and method M, the scenario ``make_swarm(N, s)`` of
-``benchmarks/scale_scenarios.py`` is planned with ``swarmplan.plan(scenario, seed=s)``
+For every size N, seed s and method M, the scenario ``make_swarm(N, s, crossing=C)`` of
+``benchmarks/scale_scenarios.py`` (``--crossing``: ``mirror``, the default, every route
+of a domain crossing near the centre; ``local``, routes crossing only within small
+blocks, so the conflicts grow about linearly in N) is planned with ``swarmplan.plan(scenario, seed=s)``
 (method ``default``: no ``algorithm=``, whatever the planner's default is) or
 ``swarmplan.plan(scenario, seed=s, algorithm=M)``, **each run in a fresh subprocess**
-(``python benchmarks/scale.py --one N SEED METHOD OUT.json``), so that peak memory
+(``python benchmarks/scale.py --one N SEED METHOD OUT.json [CROSSING]``), so that peak memory
 (the child's ``VmHWM``) is per run.  A run whose process exceeds ``--timeout-s`` (the
 whole child: start-up, scenario, plan, re-check) is killed and counts as infeasible
 with wall = timeout.  Before the sweep one tiny warm-up child
@@ -17,7 +19,8 @@ Each child times ``plan()`` with ``time.perf_counter``, writes the plan file to 
 temporary directory, re-checks it independently with ``swarmplan.check(scenario,
 plan_file, time_check="continuous")`` and reports: feasible, wall time, evaluations,
 time per evaluation, gap to the ATT lower bound, peak RSS after ``plan()``, plan file
-size, failures per constraint and whether the re-check agrees.
+size, failures per constraint and whether the re-check agrees.  Rows record the
+``crossing``; ``scale.md`` names it in its title and above the table.
 
 Output: per (method, N) feasible k/runs, median wall, evaluations, microseconds per
 evaluation, gap (feasible runs), max peak RSS, median plan size; the growth exponent
@@ -74,15 +77,15 @@ def _plan_kwargs(method: str) -> dict:
     return {} if method == "default" else {"algorithm": method}
 
 
-def run_one(n: int, seed: int, method: str, out: Path) -> dict:
-    """Plan ``make_swarm(n, seed)`` with ``method`` in this process; write the row to ``out``."""
+def run_one(n: int, seed: int, method: str, out: Path, crossing: str = "mirror") -> dict:
+    """Plan ``make_swarm(n, seed, crossing=crossing)`` with ``method`` in this process; write the row to ``out``."""
     import resource
 
     sys.path.insert(0, str(HERE))
     import swarmplan
     from scale_scenarios import make_swarm
 
-    sc = swarmplan.load_scenario(make_swarm(n, seed))
+    sc = swarmplan.load_scenario(make_swarm(n, seed, crossing=crossing))
     t0 = time.perf_counter()
     p = swarmplan.plan(sc, seed=seed, **_plan_kwargs(method))
     wall = time.perf_counter() - t0
@@ -95,7 +98,7 @@ def run_one(n: int, seed: int, method: str, out: Path) -> dict:
     evals = int(p.solver.get("evaluations") or 0)
     fails = Counter(f["constraint"] for f in p.failures)
     row = {
-        "n": n, "seed": seed, "method": method, "algorithm": p.solver.get("algorithm"),
+        "n": n, "seed": seed, "method": method, "crossing": crossing, "algorithm": p.solver.get("algorithm"),
         "status": "ok", "feasible": bool(p.feasible), "att_s": p.att_s,
         "wall_s": wall, "solver_wall_s": p.solver.get("wall_s"), "evaluations": evals,
         "us_per_eval": 1e6 * wall / evals if evals else None,
@@ -136,14 +139,14 @@ def _child_env() -> dict:
     return env
 
 
-def spawn(n: int, seed: int, method: str, timeout_s: float) -> dict:
+def spawn(n: int, seed: int, method: str, timeout_s: float, crossing: str = "mirror") -> dict:
     """One run in a fresh subprocess, killed after ``timeout_s``."""
     with tempfile.TemporaryDirectory(prefix="swarmplan-scale-") as tmp:
         out = Path(tmp) / f"run-{n}-{seed}-{method}.json"
         log = Path(tmp) / "child.log"
         t0 = time.perf_counter()
         with log.open("wb") as fh:
-            proc = subprocess.Popen(_child_cmd("--one", str(n), str(seed), method, str(out)), env=_child_env(),
+            proc = subprocess.Popen(_child_cmd("--one", str(n), str(seed), method, str(out), crossing), env=_child_env(),
                                     stdout=fh, stderr=subprocess.STDOUT, start_new_session=True)
             peak, timed_out = None, False
             while proc.poll() is None:
@@ -155,7 +158,7 @@ def spawn(n: int, seed: int, method: str, timeout_s: float) -> dict:
                     break
                 time.sleep(0.2)
         elapsed = time.perf_counter() - t0
-        base = {"n": n, "seed": seed, "method": method, "process_s": elapsed}
+        base = {"n": n, "seed": seed, "method": method, "crossing": crossing, "process_s": elapsed}
         if timed_out:
             return {**base, "status": "timeout", "feasible": False, "wall_s": float(timeout_s), "peak_rss_mib": peak}
         if proc.returncode != 0 or not out.exists():
@@ -259,7 +262,7 @@ def growth_lines(g: dict) -> list[str]:
     return lines
 
 
-def plot(rows: list[dict], summary: list[dict], path: Path) -> None:
+def plot(rows: list[dict], summary: list[dict], path: Path, crossing: str = "mirror") -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -290,7 +293,7 @@ def plot(rows: list[dict], summary: list[dict], path: Path) -> None:
     ax.set_yscale("log")
     ax.set_xlabel("platforms N")
     ax.set_ylabel("wall time of plan() (s)")
-    ax.set_title("swarmplan scaling: make_swarm(N, seed)")
+    ax.set_title(f"swarmplan scaling: make_swarm(N, seed, crossing={crossing!r})")
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=8)
     fig.tight_layout()
@@ -309,14 +312,17 @@ def report(rows: list[dict], out: Path, stem: str, command: str, meta: dict | No
     summary = summarize(rows)
     g = growth(summary)
     meta = meta or {}
-    lines = [f"# Scaling: plan() wall time vs swarm size{' (push)' if push else ''}", "",
+    crossing = _crossing(rows, meta)
+    lines = [f"# Scaling: plan() wall time vs swarm size{' (push)' if push else ''}, crossing = {crossing}", "",
              f"Command: `{command}`", "",
              f"Machine: {meta.get('machine', machine_note())}.", "",
-             "Scenarios: `benchmarks/scale_scenarios.py` `make_swarm(N, seed)` (half UAVs, half USVs, "
-             "west-to-east crossing in reversed order, 30 islands + 5 rocks, 2 no-fly zones, 3 waypoints each). "
+             f"Scenarios: `benchmarks/scale_scenarios.py` `make_swarm(N, seed, crossing=\"{crossing}\")` "
+             f"(half UAVs, half USVs, west-to-east crossing in reversed order {CROSSING_NOTES.get(crossing, '')}, "
+             "30 islands + 5 rocks, 2 no-fly zones, 3 waypoints each). "
              "`default` = `swarmplan.plan(scenario, seed=s)` with no `algorithm=`; other methods pass "
              "`algorithm=`. Wall = `time.perf_counter()` around `plan()` in the child (timeout runs: the "
              f"timeout, counted infeasible). Timeout per run: {meta.get('timeout_s', '?')} s.", "",
+             f"Per (method, N), crossing = {crossing}:", "",
              *table(summary), "", "Growth of the median wall time (least squares on log N, log wall):", "",
              *growth_lines(g), ""]
     if push:
@@ -336,10 +342,23 @@ def report(rows: list[dict], out: Path, stem: str, command: str, meta: dict | No
     text = "\n".join(lines)
     out.mkdir(parents=True, exist_ok=True)
     (out / f"{stem}.md").write_text(text, encoding="utf-8")
-    plot(rows, summary, out / f"{stem}.png")
+    plot(rows, summary, out / f"{stem}.png", crossing)
     print(text)
     print(f"wrote {out / (stem + '.md')}, {out / (stem + '.png')}")
     return text
+
+
+CROSSINGS = ("mirror", "local")
+CROSSING_NOTES = {"mirror": "(whole domain: one central conflict knot)",
+                  "local": "within blocks of ~6 y-adjacent vehicles (conflicts ~ linear in N)"}
+
+
+def _crossing(rows: list[dict], meta: dict) -> str:
+    """The layout of a sweep: from its metadata, else its rows (rows before the option: mirror)."""
+    if meta.get("crossing"):
+        return str(meta["crossing"])
+    found = sorted({r.get("crossing", "mirror") for r in rows}) or ["mirror"]
+    return "+".join(found)
 
 
 def _ints(s: str) -> list[int]:
@@ -358,7 +377,7 @@ def main(argv: list[str] | None = None) -> None:
     argv = sys.argv[1:] if argv is None else argv
     if argv[:1] == ["--one"]:
         n, seed, method, out = argv[1:5]
-        run_one(int(n), int(seed), method, Path(out))
+        run_one(int(n), int(seed), method, Path(out), *argv[5:6])
         return
     if argv[:1] == ["--warm-up"]:
         warm_up(argv[1].split(","))
@@ -367,6 +386,9 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--sizes", type=_ints, default=list(SIZES), help="e.g. 8,16,32 (default 8..256)")
     ap.add_argument("--seeds", type=_ints, default=[1, 2, 3, 4, 5], help="e.g. 1,2 or 1-5 (default 1-5)")
     ap.add_argument("--methods", default="default,lshade", help="comma-separated; 'default' = plan() without algorithm=")
+    ap.add_argument("--crossing", choices=CROSSINGS, default="mirror",
+                    help="scenario layout (make_swarm crossing=): 'mirror' (default, one central knot) or "
+                         "'local' (routes cross within small blocks)")
     ap.add_argument("--timeout-s", type=float, default=None, help="per run (default 900; 600 with --push)")
     ap.add_argument("--out", type=Path, default=None,
                     help="output directory (default benchmarks/results; with --from-json, that file's directory)")
@@ -389,7 +411,7 @@ def main(argv: list[str] | None = None) -> None:
     stem = "scale-push" if a.push else "scale"
     a.out = a.out or RESULTS
     meta = {"command": command, "machine": machine_note(), "timeout_s": timeout, "sizes": sizes, "seeds": seeds,
-            "methods": methods, "push": a.push, "started": time.strftime("%Y-%m-%d %H:%M:%S")}
+            "methods": methods, "crossing": a.crossing, "push": a.push, "started": time.strftime("%Y-%m-%d %H:%M:%S")}
     a.out.mkdir(parents=True, exist_ok=True)
     if not a.no_warm_up:
         t0 = time.perf_counter()
@@ -402,7 +424,7 @@ def main(argv: list[str] | None = None) -> None:
             for m in methods:
                 if m in skip:
                     continue
-                r = spawn(n, seed, m, timeout)
+                r = spawn(n, seed, m, timeout, a.crossing)
                 rows.append(r)
                 print(f"{m:>10} N={n:<5} seed={seed}: {r['status']:<8} feasible={r['feasible']!s:<5} "
                       f"wall={_fmt(r.get('wall_s'))} s evals={_fmt(r.get('evaluations'), ',.0f')} "

@@ -33,8 +33,24 @@ Rules
   600 m for UAVs, 3 x 120 = 360 m for USVs), row pitch at most 1 km; a column holds as
   many rows as fit in the height minus 1.5 km * scale at each end, and as many columns
   as needed are used (column ``c`` shifted north by ``c * pitch / columns`` so no two
-  points share a y), the lattice centred on the sound's middle.  Air and sea lattices are offset by half a pitch.  Routes cross: the k-th
-  north-most start of a domain goes to the k-th south-most finish of that domain.
+  points share a y), the lattice centred on the sound's middle.  Air and sea lattices are offset by half a pitch.  The finishes
+  are the same set in both layouts (``crossing=``, below); only which vehicle goes where differs.
+- **Crossing layouts** (``crossing=``).  Both keep the same starts, finishes as a set,
+  fleet and map (the random draws are identical), and reversed order, so routes cross:
+
+  - ``"mirror"`` (default): the k-th north-most start of a domain goes to the k-th
+    south-most finish of the *whole domain*.  Every same-domain pair's routes
+    intersect, all near the centre of the sound: one dense conflict knot whose
+    colliding pairs grow faster than N (see *Difficulty*).
+  - ``"local"``: per domain, the starts sorted north to south are cut into
+    ``max(1, round(count / 6))`` blocks of y-adjacent starts of near-equal length
+    (4-8 platforms when the domain has at least 4; :func:`local_blocks`), and within a
+    block the k-th north-most start goes to the mirror of the block's k-th south-most
+    start.  Routes cross only inside their block (a block's routes stay within its
+    own y band, which no other block's routes enter), so the crossing points spread
+    north to south over the sound, one small knot per block, and the conflicts grow
+    about linearly in N.  With a domain of at most 8 platforms (N <= 16) this is the
+    "mirror" layout.
 - **Link ranges.**  For each domain pair ("air-air", "sea-sea", "air-sea"),
   ``communication_range_m`` is ``max(15 km, 1.15 x d_ends)``, where ``d_ends`` is the
   largest distance between two platforms of that pair at the start and at the finish,
@@ -48,12 +64,33 @@ Rules
   (air-sea pairs ~35 km apart mid-route against a 15 km range).  With it, routes near
   the straight lines keep every link, and the link constraint bites mid-route only,
   on plans that detour by more than the ~10 % slack.  Ranges are rounded up to 100 m.
-- **Difficulty.**  Finishes mirror the starts through the centre of the sound, so every
-  straight line passes near that centre: a deliberate pinch where every same-domain
-  pair must cross (the reversed order makes each pair's routes intersect somewhere).
-  Straight-line routes (3 waypoints on the line, seed 1) have 1 / 0 / 5 / 30 / 117 / 520
-  colliding pairs for N = 8 / 16 / 32 / 64 / 128 / 256, besides crossing islands and
-  no-fly zones; no link failures.
+  The rule is the same for both crossing layouts; ``d_ends`` is too (same start and
+  finish sets), ``d_routes`` differs with the pairing: for seed 1 and N = 32 / 64 / 128 /
+  256 the air-sea range is 36.8 / 39.1 / 41.9 / 43.1 km with ``"mirror"`` and 38.5 /
+  44.0 / 44.7 / 45.0 km with ``"local"`` (same-domain ranges within 0-4 km of each other).
+- **Difficulty.**  With ``"mirror"`` the finishes mirror the starts through the centre
+  of the sound, so every straight line passes near that centre: a deliberate pinch
+  where every same-domain pair must cross (the reversed order makes each pair's routes
+  intersect somewhere).  With ``"local"`` each block has its own small pinch at the
+  middle of the sound, at the block's latitude.  Colliding pairs of the straight-line
+  routes (3 waypoints on the line, flown on the eq. 14 schedule: all arrive together,
+  departures ``max(T) - T_i``; a pair counts when it comes closer than its safety sum,
+  ``Problem(scenario).evaluate(x, exact=True).pair_collision > 0``), besides crossing
+  islands and no-fly zones; no link failures in either layout:
+
+  ========  ======  ======  ======  ======  ======  ======
+  N         8       16      32      64      128     256
+  ========  ======  ======  ======  ======  ======  ======
+  mirror    1       0       5       30      117     520       (seed 1)
+  local     1       0       1       6       13      56        (seed 1)
+  local     -       -       4/3     2/6     12/12   63/53     (seeds 2/3)
+  ========  ======  ======  ======  ======  ======  ======
+
+  ``"local"`` stays near 0.1 colliding pairs per platform up to N = 128 and reaches ~0.2
+  at N = 256: all its collisions are between routes of one block, and they get likelier
+  as the lattice gets denser (at N = 256 the 128 UAVs stand in 3 columns, 209 m apart in
+  y, so a block's routes cross at shallower angles and stay close for longer).  It is
+  still ~10x fewer than ``"mirror"`` at N = 256.
 - **Waypoints.**  Every platform gets ``waypoints`` free waypoints (default 3).
 - ``time_step_s`` is 5; there is no ``solver`` block (the planner's defaults apply).
 - ``structural_break=True`` moves the north-most UAV's start to the north-east corner
@@ -61,7 +98,7 @@ Rules
   start distance to other platforms then exceeds their link range, so no plan can be
   feasible (for tests of structural infeasibility).
 
-Command line: ``python benchmarks/scale_scenarios.py 64 --seed 3 -o /tmp/s64.json``.
+Command line: ``python benchmarks/scale_scenarios.py 64 --seed 3 [--crossing local] -o /tmp/s64.json``.
 """
 
 from __future__ import annotations
@@ -220,6 +257,11 @@ def _max_dist(a: np.ndarray, b: np.ndarray | None = None) -> float:
     return float(d.max())
 
 
+#: Start/finish layouts of :func:`make_swarm` (see the module docstring).
+CROSSINGS = ("mirror", "local")
+#: Target block length of the "local" layout (platforms of one domain, adjacent in y).
+LOCAL_BLOCK = 6
+
 PAIRS = {"air-air": ("air", "air"), "sea-sea": ("sea", "sea"), "air-sea": ("air", "sea")}
 
 
@@ -277,9 +319,19 @@ def link_ranges(starts: dict[str, np.ndarray], finishes: dict[str, np.ndarray],
     return out
 
 
+def local_blocks(north_first: np.ndarray, size: int = LOCAL_BLOCK) -> list[np.ndarray]:
+    """Split platform indices (ordered north to south by start) into blocks of y-adjacent starts.
+
+    ``max(1, round(count / size))`` blocks of near-equal length (lengths differ by at most
+    one), so blocks hold 4-8 platforms when a domain has at least 4 (fewer: one block).
+    """
+    count = len(north_first)
+    return [b for b in np.array_split(north_first, max(1, round(count / size))) if len(b)]
+
+
 def make_swarm(n: int, seed: int, *, width_m: float = 40000.0, height_m: float = 30000.0, islands: int = 30,
                no_fly: int = 2, waypoints: int = 3, link_rule: str = "routes",
-               structural_break: bool = False) -> dict:
+               structural_break: bool = False, crossing: str = "mirror") -> dict:
     """A west-to-east crossing scenario with ``n`` platforms (see the module docstring).
 
     Parameters
@@ -294,6 +346,9 @@ def make_swarm(n: int, seed: int, *, width_m: float = 40000.0, height_m: float =
     link_rule : "routes" (default) or "ends", see the module docstring
     structural_break : move one UAV's start so that its start distance to other
         platforms exceeds their link range (no feasible plan exists)
+    crossing : "mirror" (default: every route of a domain crosses every other near the
+        centre) or "local" (routes cross only within blocks of ~6 y-adjacent starts),
+        see the module docstring
 
     Returns
     -------
@@ -302,6 +357,8 @@ def make_swarm(n: int, seed: int, *, width_m: float = 40000.0, height_m: float =
     n = int(n)
     if n < 2:
         raise ValueError("make_swarm: n must be >= 2 (one UAV and one USV at least)")
+    if crossing not in CROSSINGS:
+        raise ValueError(f"make_swarm: crossing must be one of {CROSSINGS}, not {crossing!r}")
     s = area_scale(n)
     W, H = round(float(width_m) * s, 1), round(float(height_m) * s, 1)
     counts = {"air": n // 2, "sea": n - n // 2}
@@ -327,13 +384,18 @@ def make_swarm(n: int, seed: int, *, width_m: float = 40000.0, height_m: float =
     for dom, count in counts.items():
         spec = FLEET[dom]
         start = lattices[dom]
-        # Finishes: the mirror image; the k-th north-most start goes to the k-th south-most finish.
+        # Finishes: the mirror image; the k-th north-most start goes to the k-th south-most finish
+        # (of the whole domain, "mirror"; of its block of y-adjacent starts, "local").
         finish = start.copy()
         finish[:, 0] = W - finish[:, 0]
         north_first = np.argsort(-start[:, 1], kind="stable")
-        south_first = np.argsort(finish[:, 1], kind="stable")
         paired = np.empty_like(finish)
-        paired[north_first] = finish[south_first]
+        if crossing == "mirror":
+            south_first = np.argsort(finish[:, 1], kind="stable")
+            paired[north_first] = finish[south_first]
+        else:
+            for block in local_blocks(north_first):
+                paired[block] = finish[block[::-1]]
         # Platforms listed north to south by start.
         starts[dom], finishes[dom] = start[north_first], paired[north_first]
         params[dom] = {
@@ -367,12 +429,15 @@ def make_swarm(n: int, seed: int, *, width_m: float = 40000.0, height_m: float =
                 "waypoints": int(waypoints),
             })
 
+    order = f" within blocks of ~{LOCAL_BLOCK} y-adjacent vehicles" if crossing == "local" else ""
     note = " (structural break: A001 starts in the north-east corner)" if structural_break else ""
     return {
-        "name": f"swarm-{n}-seed{seed}" + ("-broken" if structural_break else ""),
+        "name": (f"swarm-{n}-seed{seed}" + ("-local" if crossing == "local" else "")
+                 + ("-broken" if structural_break else "")),
         "description": (f"Synthetic swarm (benchmarks/scale_scenarios.py): {counts['air']} UAVs and "
                         f"{counts['sea']} USVs cross a {W / 1000:.1f} x {H / 1000:.1f} km sound west to east in "
-                        f"reversed order; {len(sea_out)} islands and rocks, {len(air_out)} no-fly zones{note}."),
+                        f"reversed order{order}; {len(sea_out)} islands and rocks, {len(air_out)} no-fly "
+                        f"zones{note}."),
         "time_step_s": 5.0,
         "domains": {
             "air": {"altitude_m": 400.0,
@@ -394,10 +459,12 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--waypoints", type=int, default=3)
     ap.add_argument("--link-rule", choices=("routes", "ends"), default="routes")
     ap.add_argument("--structural-break", action="store_true")
+    ap.add_argument("--crossing", choices=CROSSINGS, default="mirror",
+                    help="start/finish layout: 'mirror' (one central knot) or 'local' (crossings within blocks)")
     ap.add_argument("-o", "--output", type=Path, help="output file (default: standard output)")
     a = ap.parse_args(argv)
     data = make_swarm(a.n, a.seed, islands=a.islands, no_fly=a.no_fly, waypoints=a.waypoints,
-                      link_rule=a.link_rule, structural_break=a.structural_break)
+                      link_rule=a.link_rule, structural_break=a.structural_break, crossing=a.crossing)
     text = json.dumps(data, indent=1) + "\n"
     if a.output is None:
         sys.stdout.write(text)

@@ -116,3 +116,96 @@ def test_cli_writes_a_scenario(tmp_path):
     scale_scenarios.main(["8", "--seed", "3", "-o", str(out)])
     sc = swarmplan.load_scenario(out)
     assert len(sc.platforms) == 8
+
+
+# -- the "local" crossing layout ------------------------------------------------------
+
+
+def test_local_is_deterministic_and_differs_from_mirror_only_in_the_finishes():
+    a, b = make_swarm(64, 5, crossing="local"), make_swarm(64, 5, crossing="local")
+    assert a == b
+    mirror = make_swarm(64, 5)
+    assert a["domains"] == mirror["domains"]
+    assert [p["start"] for p in a["platforms"]] == [p["start"] for p in mirror["platforms"]]
+    assert sorted(p["finish"] for p in a["platforms"]) == sorted(p["finish"] for p in mirror["platforms"])
+    assert [p["finish"] for p in a["platforms"]] != [p["finish"] for p in mirror["platforms"]]
+    for key in ("speed_mps", "min_turn_radius_m", "safety_radius_m"):
+        assert [p[key] for p in a["platforms"]] == [p[key] for p in mirror["platforms"]]
+    # Small domains are one block: the same as the mirror layout (but the name).
+    small, small_mirror = make_swarm(16, 5, crossing="local"), make_swarm(16, 5)
+    assert small["platforms"] == small_mirror["platforms"]
+    assert small["communication_range_m"] == small_mirror["communication_range_m"]
+
+
+def test_unknown_crossing_is_refused():
+    with pytest.raises(ValueError, match="crossing"):
+        make_swarm(8, 1, crossing="diagonal")
+
+
+@pytest.mark.parametrize("n", [32, 64, 256])
+def test_local_routes_cross_within_blocks_only(n):
+    data = make_swarm(n, 3, crossing="local")
+    for dom, ps in _by_domain(data).items():
+        sy = np.array([p["start"][1] for p in ps])
+        fy = np.array([p["finish"][1] for p in ps])
+        assert list(np.argsort(-sy, kind="stable")) == list(range(len(ps)))  # listed north to south
+        assert all(p["start"][0] < p["finish"][0] for p in ps)  # west to east
+        blocks = scale_scenarios.local_blocks(np.arange(len(ps)))
+        assert len(blocks) > 1 and all(4 <= len(b) <= 8 for b in blocks)
+        assert sorted(np.concatenate(blocks).tolist()) == list(range(len(ps)))
+        for b in blocks:
+            # The block's finishes are its starts' y values, in reversed order: routes cross.
+            assert sorted(fy[b]) == sorted(sy[b])
+            assert list(np.argsort(sy[b])) == list(np.argsort(-fy[b]))
+        # ... and only there: each block's routes stay in its own y band.
+        # (blocks run north to south: each lies wholly south of the one before it).
+        assert all(sy[b].max() < sy[a].min() for a, b in zip(blocks[:-1], blocks[1:]))
+
+
+@pytest.mark.parametrize("n", [16, 64, 256])
+def test_local_start_and_finish_configurations_are_feasible(n):
+    data = make_swarm(n, 4, crossing="local")
+    ps = data["platforms"]
+    for end in ("start", "finish"):
+        xy = np.array([p[end] for p in ps])
+        d = np.hypot(xy[:, None, 0] - xy[None, :, 0], xy[:, None, 1] - xy[None, :, 1])
+        rng = np.array([[_range(data, a["domain"], b["domain"]) for b in ps] for a in ps])
+        same = np.array([[a["domain"] == b["domain"] for b in ps] for a in ps])
+        safe = np.array([p["safety_radius_m"] for p in ps])
+        assert (d <= rng).all(), end
+        off = same & ~np.eye(n, dtype=bool)
+        assert (d[off] >= (safe[:, None] + safe[None, :])[off]).all(), end
+    assert min(data["communication_range_m"].values()) >= 15000
+
+
+def test_local_link_ranges_follow_the_routes_rule():
+    data = make_swarm(64, 1, crossing="local")
+    starts, finishes, speeds = {}, {}, {}
+    for dom, ps in _by_domain(data).items():
+        starts[dom] = np.array([p["start"] for p in ps])
+        finishes[dom] = np.array([p["finish"] for p in ps])
+        speeds[dom] = np.array([p["speed_mps"] for p in ps])
+    assert data["communication_range_m"] == scale_scenarios.link_ranges(starts, finishes, speeds)
+
+
+def test_local_loads_and_has_few_straight_line_conflicts():
+    from swarmplan.problem import Problem
+
+    data = make_swarm(64, 1, crossing="local")
+    sc = swarmplan.load_scenario(data)
+    assert len(sc.platforms) == 64 and data["name"] == "swarm-64-seed1-local"
+    assert np.isfinite(lower_bound(sc).shortest_m).all()
+    problem = Problem(sc)
+    x = problem.encode([np.linspace(p.start, p.finish, p.waypoints + 2) for p in sc.platforms])
+    ev = problem.evaluate(x[None], exact=True)
+    assert not (ev.pair_link[0] > 0).any()
+    # Far fewer conflicts than the central knot of the mirror layout (6 vs 30 for seed 1).
+    assert (ev.pair_collision[0] > 0).sum() <= 12
+
+
+def test_cli_writes_a_local_scenario(tmp_path):
+    out = tmp_path / "s32.json"
+    scale_scenarios.main(["32", "--seed", "2", "--crossing", "local", "-o", str(out)])
+    sc = swarmplan.load_scenario(out)
+    assert len(sc.platforms) == 32
+    assert swarmplan.load_scenario(make_swarm(32, 2, crossing="local")).platforms == sc.platforms
