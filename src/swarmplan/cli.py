@@ -65,7 +65,8 @@ def plan_cmd(
     max_evaluations: Optional[int] = typer.Option(None, "--max-evaluations",
                                                   help="Budget in evaluations (default: population x "
                                                        "(generations + 1))."),
-    algorithm: Optional[str] = typer.Option(None, "--algorithm", help="Solver (default: the scenario's)."),
+    algorithm: Optional[str] = typer.Option(None, "--algorithm", help="auto (the default: joint lshade up to 16 vehicles, "
+                                                              "decompose above), decompose, lshade or sade."),
     paper: bool = typer.Option(False, "--paper", help="The paper's method exactly: SaDE, samples every time "
                                                        "step, eq. 18 penalty, NP 200, Gm 500, F0 0.3, CR 0.1."),
     time_check: Optional[str] = typer.Option(None, "--time-check",
