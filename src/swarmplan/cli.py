@@ -251,6 +251,9 @@ class _progress:
 
     def __exit__(self, *exc):
         if not self.quiet:
+            if self.task is not None:  # converged before the cap: the bar ends full, at what was used
+                used = self.bar.tasks[0].completed
+                self.bar.update(self.task, total=max(used, 1), completed=used)
             self.bar.stop()
         return False
 
@@ -277,10 +280,13 @@ def _summary(p: Plan) -> None:
                   f"gap {bound['gap_s']:.1f} s ({bound['gap_pct']:.2f} %)", highlight=False)
     solver = p.solver or {}
     if "evaluations" in solver:
-        first = (p.history or {}).get("first_feasible_generation")
-        out.print(f"{solver.get('algorithm')} seed {solver.get('seed')}: {solver['evaluations']} evaluations in "
-                  f"{solver.get('wall_s', 0):.2f} s; first feasible at generation "
-                  f"{'-' if first is None else first}", highlight=False)
+        hist = p.history or {}
+        first = hist.get("first_feasible_generation")
+        nfev = hist.get("nfev") or []
+        when = ("-" if first is None else f"{nfev[first]:,} evaluations" if first < len(nfev)
+                else f"generation {first}")
+        out.print(f"{solver.get('algorithm')} seed {solver.get('seed')}: {solver['evaluations']:,} evaluations in "
+                  f"{solver.get('wall_s', 0):.2f} s; first feasible after {when}", highlight=False)
 
 
 def main() -> None:
