@@ -127,6 +127,13 @@ def path_length(path) -> float:
 # and those of its ends that are path points (not crossings), as swarmplan defines it.
 
 DEPTH_SAMPLES = 3
+ON_EDGE_REL = 1e-12  # swarmplan's on-edge tolerance, relative to the segment's coordinates
+
+
+def on_edge_tol(a, b) -> float:
+    """Metres: a piece of segment ab with all its points this close to the boundary is on
+    it (allowed either way), and a segment shorter than this is a point (costs nothing)."""
+    return ON_EDGE_REL * (abs(a[0]) + abs(a[1]) + abs(b[0]) + abs(b[1]) + math.dist(a, b))
 
 
 def _circle_chord(a, b, center, r):
@@ -190,7 +197,10 @@ def _piece_cost(piece, a, b, boundary) -> float:
         for p in (a, b):
             if math.dist(end, p) <= 1e-9 * (1.0 + abs(p[0]) + abs(p[1])):
                 pts.append(shapely.Point(p))
-    return piece.length + max(boundary.distance(q) for q in pts)
+    depth = max(boundary.distance(q) for q in pts)
+    if depth <= on_edge_tol(a, b):
+        return 0.0  # on the boundary, whichever side of it rounding put the piece
+    return piece.length + depth
 
 
 def _polygon(points) -> shapely.Polygon:
@@ -218,8 +228,8 @@ KEEP_IN = -1  # fence numbers: the keep-in, then keep-outs by their index in the
 
 def segment_fence_costs(a, b, domain) -> dict[int, float]:
     """Violation of one segment against each fence of a domain, metres."""
-    if a == b:
-        return {}  # a repeated point covers no ground
+    if math.dist(a, b) <= on_edge_tol(a, b):
+        return {}  # a repeated point (up to rounding) covers no ground
     tiny = math.dist(a, b) <= 1e-9
     kin = domain.keep_in
     out = {KEEP_IN: circle_keep_in(a, b, kin.center, kin.radius) if kin.type == "circle"

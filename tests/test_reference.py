@@ -203,9 +203,10 @@ def test_reference_inscribed_radius():
     assert reference.inscribed_radius((0, 0), (1000, 0), (0, 0)) == pytest.approx(0.0, abs=1e-9)
 
 
-@pytest.mark.xfail(strict=True, reason="kernel: a segment 2e-12 m inside the keep-in's top edge counts as outside "
-                                       "(0.105 m of violation); the closed keep-in allows it")
 def test_segment_hugging_the_keep_in_edge_is_inside():
+    # The kernel used to count this segment as 0.105 m outside: its midpoint rounds onto the
+    # edge y = 10000, which the half-open crossing-number test puts outside.  A piece within
+    # the on-edge tolerance of the boundary is on it (geometry.segment_polygon_length).
     sc, problem, _ = _case("notched", "continuous")
     u = np.array([0, 0, 0, 0, 0, 0, 1, 1, 0.9999895095825195, 0.9999999999999999, 0, 0, 0, 0, 0, 0, 0, 0.0])
     x = problem.lower + u * (problem.upper - problem.lower)

@@ -647,9 +647,12 @@ def _build_flown(pts, tb, fpts, fcum, foff, fit):
 
 @njit(cache=True, inline="always")
 def _append(fpts, fcum, w, x, y):
-    """Append a straight-line point to the flown path, skipping exact repeats."""
+    """Append a straight-line point to the flown path, skipping repeats: points within
+    rounding (1e-12 of the coordinates' size, as ``geometry._ON_EDGE_REL``) of their
+    predecessor, e.g. where two shrunk turns meet.  Such a sub-nanometre chord covers
+    no ground; the fence kernels count it as 0 (its ends' depths are its neighbours')."""
     dist = math.hypot(x - fpts[w - 1, 0], y - fpts[w - 1, 1])
-    if dist == 0.0:
+    if dist <= 1e-12 * (abs(x) + abs(y)):
         return w
     fpts[w, 0] = x
     fpts[w, 1] = y

@@ -4,7 +4,9 @@ All kernels work on plain float64 arrays so Numba can compile them (``cache=True
 Polygons are stored flattened: the vertices of polygon ``k`` are
 ``xy[off[k]:off[k + 1]]`` (not closed).  Fences are treated as sets whose interior
 matters: touching a keep-out's boundary is allowed, entering its interior is not;
-the keep-in is closed (its boundary is inside).
+the keep-in is closed (its boundary is inside).  "On the boundary" is up to rounding:
+within ``_ON_EDGE_REL`` of the coordinates' size, on either side (see
+``segment_polygon_length``).
 
 Geo-fence violations are measured per offending piece of a segment (the part inside
 a keep-out, or outside the keep-in) as its *length plus its penetration depth* (how far
@@ -60,8 +62,16 @@ def segment_polygon_length(ax, ay, bx, by, xy, start, stop, want_inside, buf):
     The segment is cut at every crossing with a polygon edge; each piece is
     classified by its midpoint.  A piece's depth is the largest distance to the
     polygon boundary over a few points along it and its waypoint ends (a lower
-    estimate of the true depth; positive whenever the piece is).  A piece running along an edge lies on the boundary
-    and is never counted: the keep-in is closed, a keep-out's boundary is allowed.
+    estimate of the true depth; positive whenever the piece is).
+
+    On-boundary rule: a piece whose points are all within the on-edge tolerance
+    ``tol = _ON_EDGE_REL * (|ax| + |ay| + |bx| + |by| + |AB|)`` of the boundary (its
+    depth is at most ``tol``) lies on the boundary and is never counted, whichever side
+    of the edge rounding puts it: the keep-in is closed, a keep-out's boundary is
+    allowed.  This covers pieces along an edge, and pieces a hair inside (or outside)
+    an edge whose midpoint the crossing-number test, being half-open, puts on the
+    wrong side.  A segment shorter than ``tol`` is a point: it covers no ground and
+    costs 0 (its neighbours on the path carry that point's depth).
 
     Parameters
     ----------
@@ -81,10 +91,9 @@ def segment_polygon_length(ax, ay, bx, by, xy, start, stop, want_inside, buf):
     dx = bx - ax
     dy = by - ay
     seg_len = math.sqrt(dx * dx + dy * dy)
-    if seg_len == 0.0:
-        return 0.0  # a repeated point covers no ground (as in segment_circle_length)
     tol = _ON_EDGE_REL * (abs(ax) + abs(ay) + abs(bx) + abs(by) + seg_len)
-    collinear = False  # does an edge lie on the segment's line?
+    if seg_len <= tol:
+        return 0.0  # a (nearly) repeated point covers no ground
     n = 0
     buf[n] = 0.0
     n += 1
@@ -100,8 +109,7 @@ def segment_polygon_length(ax, ay, bx, by, xy, start, stop, want_inside, buf):
         se = (dx * (ey - ay) - dy * (ex - ax)) / seg_len
         if abs(sc) <= tol and abs(se) <= tol:
             # The edge lies on the segment's line: its ends cut the segment into pieces
-            # that are on the boundary (skipped below) or off it.
-            collinear = True
+            # that are on the boundary (depth <= tol, skipped below) or off it.
             for qx, qy in ((cx, cy), (ex, ey)):
                 t = ((qx - ax) * dx + (qy - ay) * dy) * inv2
                 if 0.0 < t < 1.0:
@@ -128,8 +136,6 @@ def segment_polygon_length(ax, ay, bx, by, xy, start, stop, want_inside, buf):
         tm = 0.5 * (t0 + t1)
         mx = ax + tm * dx
         my = ay + tm * dy
-        if collinear and _on_boundary(mx, my, xy, start, stop, tol):
-            continue
         ins = point_in_polygon(mx, my, xy, start, stop)
         if ins == want_inside:
             depth = 0.0
@@ -141,6 +147,11 @@ def segment_polygon_length(ax, ay, bx, by, xy, start, stop, want_inside, buf):
                 depth = max(depth, _boundary_distance(ax, ay, xy, start, stop))
             if t1 == 1.0:
                 depth = max(depth, _boundary_distance(bx, by, xy, start, stop))
+            if depth <= tol:
+                # On the boundary (the rule above).  No edge crosses the piece inside it,
+                # so an edge within tol of it runs nearly along it to one of its ends: the
+                # points between the samples are within about 4/3 tol as well.
+                continue
             total += (t1 - t0) * seg_len + depth
     return total
 
@@ -160,29 +171,19 @@ def _boundary_distance(px, py, xy, start, stop):
 
 
 @njit(cache=True)
-def _on_boundary(px, py, xy, start, stop, tol):
-    """True when ``(px, py)`` is within ``tol`` metres of an edge of polygon ``xy[start:stop]``."""
-    j = stop - 1
-    for i in range(start, stop):
-        if segment_distance_to_point(xy[j, 0], xy[j, 1], xy[i, 0], xy[i, 1], px, py) <= tol:
-            return True
-        j = i
-    return False
-
-
-@njit(cache=True)
 def segment_circle_length(ax, ay, bx, by, cx, cy, r, want_inside):
     """Violation of segment AB against the open disc of centre C, radius r: length plus
     depth of the piece inside (or of the pieces outside) it.
 
     Returns
     -------
-    float, metres.  A segment tangent to the circle has zero inside.
+    float, metres.  A segment tangent to the circle has zero inside; one shorter than
+    the on-edge tolerance is a point and costs 0, as in segment_polygon_length.
     """
     dx = bx - ax
     dy = by - ay
     seg_len = math.sqrt(dx * dx + dy * dy)
-    if seg_len == 0.0:
+    if seg_len <= _ON_EDGE_REL * (abs(ax) + abs(ay) + abs(bx) + abs(by) + seg_len):
         return 0.0
     # |A + t d - C|^2 = r^2  ->  t = t_mid -/+ half, in units of the segment.
     fx = ax - cx
