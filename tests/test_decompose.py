@@ -137,3 +137,25 @@ def test_structural_infeasibility_is_reported_at_once_with_the_pair(tmp_path):
     run = subprocess.run([sys.executable, "-m", "swarmplan.cli", "plan", str(path), "-q", "-o",
                           str(tmp_path / "p.json")], capture_output=True, text=True)
     assert run.returncode == 1 and "start points" in run.stdout and "A001-" in run.stdout
+
+
+def test_large_swarm_plans_list_only_pairs_near_a_limit():
+    from swarmplan.plan import PAIRS_LISTED_MAX, Plan, build_plan
+
+    sc = swarmplan.load_scenario(scale_scenarios.make_swarm(PAIRS_LISTED_MAX + 8, 1))
+    problem = Problem(sc)
+    x = seed_population(problem, 1, np.random.default_rng(0))[0]
+    plan = build_plan(problem, x)
+    n_pairs = len(problem.pairs)
+    assert plan.pairs_listed == "near limits" and 0 < len(plan.pairs) < n_pairs / 4
+    ev = problem.evaluate(x[None], exact=True)
+    failing = {tuple(f["platforms"]) for f in plan.failures if f["constraint"] in ("collision", "communication")}
+    listed = {tuple(p["between"]) for p in plan.pairs}
+    assert failing <= listed  # a failing pair is always listed
+    for p in plan.pairs:
+        near_sep = p["safe_distance_m"] is not None and p["min_distance_m"] < 2 * p["safe_distance_m"]
+        near_link = p["range_m"] is not None and p["max_distance_m"] > 0.8 * p["range_m"]
+        assert near_sep or near_link
+    assert np.isfinite(ev.raw.dmin).all()
+    again = Plan.from_dict(plan.to_dict())
+    assert again.pairs_listed == "near limits"

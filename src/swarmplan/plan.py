@@ -40,6 +40,7 @@ class Plan:
     history: dict = field(default_factory=dict)
     geo: dict | None = None
     bound: dict | None = None  # ATT lower bound and gap (swarmplan.bound), set by planner.plan
+    pairs_listed: str = "all"  # or "near limits": large swarms list only the pairs that matter
 
     # -- views ---------------------------------------------------------------------
 
@@ -119,6 +120,25 @@ def _json_ready(obj):
     return obj
 
 
+#: Above this many vehicles a plan lists only the pairs near a limit (the file would grow
+#: as N^2: 32,640 pairs, about 9 MB, at 256 vehicles).
+PAIRS_LISTED_MAX = 64
+#: "Near a limit": closest approach within this multiple of the separation, or largest
+#: distance above this share of the link range.
+NEAR_SEPARATION, NEAR_RANGE = 2.0, 0.8
+
+
+def _listed_pairs(problem: Problem, raw) -> np.ndarray:
+    """Indices of the pairs the plan lists: all of them for small swarms, else those near
+    a limit (failing pairs always are)."""
+    q = np.arange(len(problem.pairs))
+    if len(problem.scenario.platforms) <= PAIRS_LISTED_MAX:
+        return q
+    with np.errstate(invalid="ignore"):
+        near = (raw.dmin[0] < NEAR_SEPARATION * problem.safe) | (raw.dmax[0] > NEAR_RANGE * problem.range)
+    return q[near]
+
+
 def format_against(value: float, limit: float) -> tuple[str, str]:
     """Both numbers with one decimal, or as many more as it takes for them to differ
     (a pair 99.996 m apart against 100 m must not read "100.0 m, need >= 100 m")."""
@@ -177,13 +197,16 @@ def build_plan(problem: Problem, x: np.ndarray, solver: dict | None = None, hist
             "turns_fit": bool(misfit[k] <= 0.0),
             "flown_path": flown[k].tolist(),
         })
+    listed = _listed_pairs(problem, raw)
     pairs = []
-    for q, (i, j) in enumerate(problem.pairs):
+    for q in listed:
+        i, j = problem.pairs[q]
+        safe, rng = problem.safe[q], problem.range[q]
         pairs.append({
             "between": [sc.platforms[i].id, sc.platforms[j].id],
             "same_domain": sc.platforms[i].domain == sc.platforms[j].domain,
-            "safe_distance_m": sc.safe_distance(i, j),
-            "range_m": sc.link_range(i, j),
+            "safe_distance_m": None if np.isnan(safe) else float(safe),
+            "range_m": None if np.isinf(rng) else float(rng),
             "min_distance_m": float(raw.dmin[0, q]),
             "min_time_s": float(raw.tmin[0, q]),
             "max_distance_m": float(raw.dmax[0, q]),
@@ -201,6 +224,7 @@ def build_plan(problem: Problem, x: np.ndarray, solver: dict | None = None, hist
         mission_time_s=t_end,
         platforms=platforms,
         pairs=pairs,
+        pairs_listed="all" if len(listed) == len(problem.pairs) else "near limits",
         failures=_failures(problem, ev, paths),
         solver=dict(solver or {}),
         history=dict(history or {}),

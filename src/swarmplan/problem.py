@@ -226,6 +226,9 @@ class SubProblem:
     - The pairs of two held platforms cannot change: the departures (eq. 14) move
       together when the slowest platform changes, which shifts those pairs' distance
       curves in time without changing them (everybody waits at the start until then).
+      That is exact for the continuous check; the discrete check's samples do move
+      against the curves, so a caller re-measures the whole candidate after a change
+      (as :mod:`swarmplan.decompose` does after every repair).
     - A held platform whose path box is provably clear of every free platform's reach
       (the box of its start, finish and waypoint bounds) for both checks is left out
       altogether; it only counts through its travel time (the common arrival is at least

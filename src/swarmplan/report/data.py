@@ -279,7 +279,9 @@ def build_report_data(scenario: dict, plan: dict) -> ReportData:
 
     index = {p.id: k for k, p in enumerate(platforms)}
     order = {d: k for k, d in enumerate(domains)}
-    pair_entries = plan.get("pairs") or _pairs_from_scenario(scenario, platforms)
+    # A large swarm's plan lists only the pairs near a limit; the figures want them all.
+    listed_all = plan.get("pairs_listed", "all") == "all"
+    pair_entries = (plan.get("pairs") if listed_all else None) or _pairs_from_scenario(scenario, platforms)
     pairs = []
     for e in pair_entries:
         a, b = (index[x] for x in e["between"])
