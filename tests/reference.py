@@ -403,7 +403,9 @@ def flown(path, r, tol, arc_pts):
         # the centre is on the bisector, rk / sin(alpha/2) from the corner
         bis = (ui[0] + uo[0], ui[1] + uo[1])
         nb = math.hypot(*bis)
-        alpha = math.acos(max(-1.0, min(1.0, ui[0] * uo[0] + ui[1] * uo[1])))
+        # atan2, not acos: acos of a dot product near -1 (a nearly straight corner) loses
+        # half the digits
+        alpha = math.atan2(abs(ui[0] * uo[1] - ui[1] * uo[0]), ui[0] * uo[0] + ui[1] * uo[1])
         h = math.hypot(dk, rk)
         centre = (c[0] + h * bis[0] / nb, c[1] + h * bis[1] / nb)
         sweep = math.pi - alpha

@@ -351,3 +351,28 @@ def test_override_comes_before_the_domain_range(override, feasible):
     _, _, ev, plan = run(d, _straight_paths(d))
     assert bool(ev.feasible[0]) is feasible
     assert plan.pairs[0]["range_m"] == override
+
+
+@pytest.mark.parametrize("rotation", [0.0, 1.1, 2.5])
+@pytest.mark.parametrize("deflection", [0.0, 1e-15, 1e-12, 1e-9, 1e-6, 1e-3])
+def test_nearly_straight_corners_give_tiny_arcs_not_wild_points(deflection, rotation):
+    # A corner turning by `deflection` rad (the whole path rotated, so that rounding puts
+    # u.w below -1): the tangent points sit r tan(theta/2) from it, on the legs.
+    from swarmplan.constraints import flown_paths
+
+    r, leg = 200.0, 5000.0
+    c, s = math.cos(rotation), math.sin(rotation)
+    turn = np.array([[c, -s], [s, c]])
+    corner = turn @ [leg, 0.0]
+    finish = turn @ [leg + leg * math.cos(deflection), leg * math.sin(deflection)]
+    d = open_water([platform("S1", "sea", [0, 0], finish.tolist(), turn=r, waypoints=1)])
+    problem = Problem(load_scenario(d), constraint_mode="flyable")
+    x = problem.encode([np.vstack([[0.0, 0.0], corner, finish])])
+    paths, lengths, misfit = flown_paths(problem.tables, x)
+    pts = paths[0]
+    assert np.isfinite(pts).all() and misfit[0] == 0.0
+    tangent = r * math.tan(deflection / 2)
+    assert np.hypot(*(pts - corner).T).min() <= tangent + 1e-6
+    along = pts @ (turn @ [1.0, 0.0])  # position along the first leg's direction
+    assert (along >= -1e-6).all() and (along <= 2 * leg + 1e-6).all()  # nothing far off
+    assert 2 * leg - 2 * tangent - 1e-6 <= lengths[0] <= 2 * leg + 1e-9

@@ -11,7 +11,7 @@ import pytest
 from builders import NOTCHED_SEA, open_water, platform
 from swarmplan import load_scenario
 from swarmplan.constraints import flown_paths
-from swarmplan.geometry import _ON_EDGE_REL, segment_polygon_length
+from swarmplan.geometry import _ON_EDGE_REL, polygon_chunks, segment_polygon_length
 from swarmplan.problem import Problem
 
 #: Counter-clockwise: bottom y = 0, right x = 1000, top y = 1000 (x 400..1000), a sloped
@@ -24,8 +24,10 @@ KEEP_IN, KEEP_OUT = False, True  # want_inside: a keep-in counts the outside, a 
 
 def violation(a, b, poly=POLY, want_inside=KEEP_IN) -> float:
     buf = np.zeros(2 * len(poly) + 2)
+    xy = np.ascontiguousarray(poly, dtype=float)
+    cbox, coff = polygon_chunks(xy, np.array([0, len(xy)]))
     return segment_polygon_length(float(a[0]), float(a[1]), float(b[0]), float(b[1]),
-                                  np.ascontiguousarray(poly, dtype=float), 0, len(poly), want_inside, buf)
+                                  xy, 0, len(poly), cbox, 0, want_inside, buf)
 
 
 def tol(a, b) -> float:

@@ -91,3 +91,29 @@ def test_sade_without_a_penalty_uses_the_papers_and_the_default_solver_is_the_be
     assert PlanOptions.of(algorithm="sade", penalty="feasibility").resolve(lake).penalty == "feasibility"
     default = PlanOptions.of().resolve(lake)
     assert (default.algorithm, default.penalty) == ("lshade", "feasibility")  # the built-in example too
+
+
+@pytest.mark.parametrize("given, message", [
+    (dict(algorithm="sade", population=200, max_evaluations=50), "max_evaluations: must be >= the population (200)"),
+    (dict(algorithm="sade", generations=5, max_evaluations=5000), "max_evaluations: give it or generations"),
+    (dict(algorithm="lshade", population=50, max_evaluations=5000), "max_evaluations: give it or population"),
+    (dict(algorithm="decompose", penalty="paper"), "penalty: decompose repairs graded violations"),
+])
+def test_budgets_and_penalties_that_would_be_ignored_are_refused(tiny, given, message):
+    with pytest.raises(ScenarioError) as exc:
+        swarmplan.plan(tiny, **given)
+    assert str(exc.value).startswith(message), str(exc.value)
+
+
+def test_a_vehicle_that_does_not_move_is_measured_in_flyable_mode():
+    # start = finish and no waypoint: a one-point flown path must not read its neighbour's points
+    sc = swarmplan.load_scenario(open_water([platform("S1", "sea", [0, 0], [3000, 0]),
+                                             platform("S2", "sea", [1500, 60], [1500, 60], waypoints=0)]))
+    from swarmplan.plan import build_plan
+    from swarmplan.problem import Problem
+
+    for mode in ("polyline", "flyable"):
+        problem = Problem(sc, constraint_mode=mode)
+        p = build_plan(problem, problem.encode([np.array([[0, 0], [1500, 0], [3000, 0]]), np.array([[1500, 60]] * 2)]))
+        assert p.pairs[0]["min_distance_m"] == pytest.approx(60.0, abs=0.5) and not p.feasible, mode
+        assert [f["constraint"] for f in p.failures] == ["collision"]

@@ -272,3 +272,12 @@ def test_duplicate_link_override_for_one_pair_is_refused():
         swarmplan.load_scenario(d)
     assert str(exc.value) == ("communication_overrides[1].between: pair A1-S1 already has an override "
                               "(communication_overrides[0]); give one range per pair")
+
+
+def test_a_range_given_for_both_orders_of_a_domain_pair_is_refused():
+    d = minimal()
+    d["communication_range_m"] = {"sea-sea": 5000, "air-air": 5000, "air-sea": 1000, "sea-air": 5000}
+    with pytest.raises(ScenarioError) as exc:
+        swarmplan.load_scenario(d)
+    assert str(exc.value) == ("communication_range_m.air-sea: 'sea-air' gives the same pair of domains; "
+                              "give one range per pair")

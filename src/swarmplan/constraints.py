@@ -98,6 +98,10 @@ class Tables(NamedTuple):
     ko_xy: np.ndarray  # (M, 2) keep-out polygon vertices, flattened, grouped by domain
     ko_off: np.ndarray  # (K + 1,)
     ko_bbox: np.ndarray  # (K, 4)
+    kin_cbox: np.ndarray  # (C, 4) chunk boxes of the keep-ins (geometry.polygon_chunks)
+    kin_coff: np.ndarray  # (n_dom + 1,) first chunk of each domain's keep-in polygon
+    ko_cbox: np.ndarray  # (C', 4) chunk boxes of the keep-out polygons
+    ko_coff: np.ndarray  # (K + 1,) first chunk of each keep-out polygon
     ko_index: np.ndarray  # (K,) index of the polygon in its domain's keep_out list
     ko_dom_off: np.ndarray  # (n_dom + 1,) polygons of domain d: ko_dom_off[d]:ko_dom_off[d+1]
     kc: np.ndarray  # (C, 3) keep-out circles cx, cy, r, grouped by domain
@@ -287,7 +291,8 @@ def _geofence(pts, o, m, tb, d, buf):
         ax, ay = pts[o + s, 0], pts[o + s, 1]
         bx, by = pts[o + s + 1, 0], pts[o + s + 1, 1]
         if tb.kin_kind[d] == 0:
-            v = segment_polygon_length(ax, ay, bx, by, tb.kin_xy, tb.kin_off[d], tb.kin_off[d + 1], False, buf)
+            v = segment_polygon_length(ax, ay, bx, by, tb.kin_xy, tb.kin_off[d], tb.kin_off[d + 1],
+                                           tb.kin_cbox, tb.kin_coff[d], False, buf)
         else:
             c = tb.kin_circ[d]
             v = _circle_outside(ax, ay, bx, by, c[0], c[1], c[2])
@@ -300,7 +305,8 @@ def _geofence(pts, o, m, tb, d, buf):
             bb = tb.ko_bbox[k]
             if x1 <= bb[0] or x0 >= bb[2] or y1 <= bb[1] or y0 >= bb[3]:
                 continue  # bounding boxes apart: the segment cannot enter this polygon
-            v = segment_polygon_length(ax, ay, bx, by, tb.ko_xy, tb.ko_off[k], tb.ko_off[k + 1], True, buf)
+            v = segment_polygon_length(ax, ay, bx, by, tb.ko_xy, tb.ko_off[k], tb.ko_off[k + 1],
+                                       tb.ko_cbox, tb.ko_coff[k], True, buf)
             total += v
             if v > worst:
                 worst, worst_fence, worst_seg = v, tb.ko_index[k], s
@@ -358,6 +364,8 @@ def _turning(pts, o, m, r_t):
 @njit(cache=True, inline="always")
 def _locate(pts, cum, o, m, s, k):
     """Point at arc length ``s`` on path ``o``; ``k`` is a segment hint that only grows."""
+    if m < 2:  # a path of one point (start = finish, no move): never read past it
+        return pts[o, 0], pts[o, 1], 0
     while k < m - 2 and cum[o + k + 1] < s:
         k += 1
     seg = cum[o + k + 1] - cum[o + k]
@@ -596,7 +604,7 @@ def _build_flown(pts, tb, fpts, fcum, foff, fit):
             if cross < 1e-12:
                 dbuf[k] = 0.0 if dot < 0.0 else np.inf  # straight on, or a full reversal
             else:
-                dbuf[k] = r * (1.0 + dot) / cross
+                dbuf[k] = r * _half_turn_tan(ux / lu, uy / lu, vx / lv, vy / lv)
         misfit = 0.0
         for k in range(m - 1):
             leg = math.hypot(pts[o + k + 1, 0] - pts[o + k, 0], pts[o + k + 1, 1] - pts[o + k, 1])
@@ -630,7 +638,7 @@ def _build_flown(pts, tb, fpts, fcum, foff, fit):
             side = 1.0 if (-ux) * vy - (-uy) * vx > 0.0 else -1.0
             cx = tix + side * rk * uy  # left normal of h=(-ux,-uy) is (uy, -ux)
             cy = tiy - side * rk * ux
-            theta = math.pi - math.acos(max(-1.0, min(1.0, ux * vx + uy * vy)))
+            theta = 2.0 * math.atan(_half_turn_tan(ux, uy, vx, vy))
             n_ch = max(1, int(math.ceil(theta / arc_step(rk, tb.arc_tol))))
             n_ch = min(n_ch, tb.arc_pts - 1)
             phi0 = math.atan2(tiy - cy, tix - cx)
@@ -643,6 +651,18 @@ def _build_flown(pts, tb, fpts, fcum, foff, fit):
                 w += 1
         w = _append(fpts, fcum, w, pts[o + m - 1, 0], pts[o + m - 1, 1])
     foff[n] = w
+
+
+@njit(cache=True, inline="always")
+def _half_turn_tan(ux, uy, vx, vy):
+    """``tan(theta / 2)`` of the turn at a corner, from the unit vectors towards the
+    previous (u) and next (v) points: ``|u + v| / |u - v|``.
+
+    The textbook ``(1 + u.v) / |u x v|`` cancels catastrophically on nearly straight
+    corners (``1 + u.v`` is a rounding error there), which once put tangent points
+    kilometres off; the sum and difference of the unit vectors keep full precision.
+    """
+    return math.hypot(ux + vx, uy + vy) / math.hypot(ux - vx, uy - vy)
 
 
 @njit(cache=True, inline="always")

@@ -18,7 +18,9 @@ right: what fails are local conflicts between a few vehicles.  So:
 
 Departures couple everybody only through the slowest vehicle (eq. 14); a repair that
 changes which vehicle is slowest shifts every departure alike, which leaves the pairs
-of held vehicles as they were.  The final plan is measured whole, exactly.
+of held vehicles as they were (exactly so for the continuous check; the discrete
+check's samples move, which the whole-plan measurement after every repair catches).
+The final plan is measured whole, exactly.
 
 The solver used on each group is any :class:`~swarmplan.solvers.Solver` (L-SHADE by
 default); it sees a black box and bounds, as in a joint run.
@@ -352,7 +354,13 @@ def _polish(problem, x, x0, shortest_s, rng, make_solver, gene_scale, seed_fract
                                        0, len(travel), len(travel), label=f"polishing {k + 1}")
         used += n_used
         if result.cv <= 0:
+            before = x[sub.genes].copy()
             x[sub.genes] = result.x
+            if problem.time_check == "discrete" and conflicts(problem, x).count:
+                # A new slowest vehicle moves every departure, and with them the samples of
+                # the pairs the repair did not measure: keep the route that held.
+                x[sub.genes] = before
+                continue
             lengths[k] = sub.evaluate(result.x[None, :]).raw.length[0][np.searchsorted(sub.members, k)]
             polished += 1
         if stop:

@@ -26,19 +26,42 @@ from numba import njit
 _ON_EDGE_REL = 1e-12  # on an edge: closer than this times the coordinates' size
 
 
+#: Edges per chunk of the polygon index: each chunk of consecutive edges has a bounding
+#: box, so a query skips whole chunks that cannot matter (a coast of thousands of
+#: vertices costs little more than a small polygon).
+CHUNK = 16
+
+
 @njit(cache=True, inline="always")
-def point_in_polygon(px, py, xy, start, stop):
-    """Crossing-number test: True when ``(px, py)`` is inside polygon ``xy[start:stop]``."""
+def _chunk_edges(start, stop, c):
+    """Edges ``i`` (from vertex ``i - 1``, wrapping, to ``i``) of chunk ``c``: ``[i0, i1)``."""
+    i0 = start + c * CHUNK
+    return i0, min(stop, i0 + CHUNK)
+
+
+@njit(cache=True)
+def point_in_polygon(px, py, xy, start, stop, cbox, c0):
+    """Crossing-number test: True when ``(px, py)`` is inside polygon ``xy[start:stop]``.
+
+    ``cbox[c0:]`` are the polygon's chunk boxes (:func:`polygon_chunks`): a chunk whose
+    y-range does not straddle ``py``, or that lies left of ``px``, has no edge that the
+    ray to +x crosses.
+    """
     inside = False
-    j = stop - 1
-    for i in range(start, stop):
-        xi, yi = xy[i, 0], xy[i, 1]
-        xj, yj = xy[j, 0], xy[j, 1]
-        if (yi > py) != (yj > py):
-            xc = xi + (py - yi) * (xj - xi) / (yj - yi)
-            if px < xc:
-                inside = not inside
-        j = i
+    for c in range((stop - start + CHUNK - 1) // CHUNK):
+        box = cbox[c0 + c]
+        if py < box[1] or py >= box[3] or box[2] <= px:
+            continue
+        i0, i1 = _chunk_edges(start, stop, c)
+        j = i0 - 1 if i0 > start else stop - 1
+        for i in range(i0, i1):
+            xi, yi = xy[i, 0], xy[i, 1]
+            xj, yj = xy[j, 0], xy[j, 1]
+            if (yi > py) != (yj > py):
+                xc = xi + (py - yi) * (xj - xi) / (yj - yi)
+                if px < xc:
+                    inside = not inside
+            j = i
     return inside
 
 
@@ -55,7 +78,7 @@ def _sort_small(a, n):
 
 
 @njit(cache=True)
-def segment_polygon_length(ax, ay, bx, by, xy, start, stop, want_inside, buf):
+def segment_polygon_length(ax, ay, bx, by, xy, start, stop, cbox, c0, want_inside, buf):
     """Violation of segment AB against a polygon: length plus depth of the pieces inside
     (or outside) it.
 
@@ -79,6 +102,10 @@ def segment_polygon_length(ax, ay, bx, by, xy, start, stop, want_inside, buf):
         Segment end points, metres.
     xy : array (m, 2)
         Flattened polygon vertices; the polygon is ``xy[start:stop]``.
+    cbox, c0 : array (C, 4) and int
+        Chunk boxes (:func:`polygon_chunks`); the polygon's first chunk is ``cbox[c0]``.
+        Chunks that cannot matter are skipped; the result is the same as scanning
+        every edge.
     want_inside : bool
         True to measure the part inside, False the part outside.
     buf : array (>= 2 * (stop - start) + 2,)
@@ -97,9 +124,55 @@ def segment_polygon_length(ax, ay, bx, by, xy, start, stop, want_inside, buf):
     n = 0
     buf[n] = 0.0
     n += 1
-    j = stop - 1
     inv2 = 1.0 / (seg_len * seg_len)
-    for i in range(start, stop):
+    # An edge can cut the segment only if it comes within tol of it: chunks whose box is
+    # farther than that (2 tol, for rounding) from the segment's box are skipped.
+    pad = 2.0 * tol
+    sx0, sx1 = min(ax, bx) - pad, max(ax, bx) + pad
+    sy0, sy1 = min(ay, by) - pad, max(ay, by) + pad
+    for c in range((stop - start + CHUNK - 1) // CHUNK):
+        box = cbox[c0 + c]
+        if box[2] < sx0 or box[0] > sx1 or box[3] < sy0 or box[1] > sy1:
+            continue
+        i0, i1 = _chunk_edges(start, stop, c)
+        n = _cuts(ax, ay, dx, dy, seg_len, inv2, tol, xy, i0, i1, i0 - 1 if i0 > start else stop - 1, buf, n)
+    buf[n] = 1.0
+    n += 1
+    _sort_small(buf, n)
+    total = 0.0
+    for k in range(n - 1):
+        t0 = buf[k]
+        t1 = buf[k + 1]
+        if t1 <= t0:
+            continue
+        tm = 0.5 * (t0 + t1)
+        mx = ax + tm * dx
+        my = ay + tm * dy
+        ins = point_in_polygon(mx, my, xy, start, stop, cbox, c0)
+        if ins == want_inside:
+            depth = 0.0
+            for q in range(1, _DEPTH_SAMPLES + 1):
+                tq = t0 + (t1 - t0) * q / (_DEPTH_SAMPLES + 1)
+                depth = max(depth, _boundary_distance(ax + tq * dx, ay + tq * dy, xy, start, stop, cbox, c0))
+            # end points that are waypoints (not crossings) can be the deepest points
+            if t0 == 0.0:
+                depth = max(depth, _boundary_distance(ax, ay, xy, start, stop, cbox, c0))
+            if t1 == 1.0:
+                depth = max(depth, _boundary_distance(bx, by, xy, start, stop, cbox, c0))
+            if depth <= tol:
+                # On the boundary (the rule above).  No edge crosses the piece inside it,
+                # so an edge within tol of it runs nearly along it to one of its ends: the
+                # points between the samples are within about 4/3 tol as well.
+                continue
+            total += (t1 - t0) * seg_len + depth
+    return total
+
+
+@njit(cache=True, inline="always")
+def _cuts(ax, ay, dx, dy, seg_len, inv2, tol, xy, i0, i1, j, buf, n):
+    """Append to ``buf[n:]`` where edges ``i0..i1 - 1`` cut segment A + t (dx, dy);
+    returns the new count.  ``j`` is the vertex before ``i0``."""
+    for i in range(i0, i1):
         cx, cy = xy[j, 0], xy[j, 1]
         ex, ey = xy[i, 0], xy[i, 1]
         j = i
@@ -124,49 +197,28 @@ def segment_polygon_length(ax, ay, bx, by, xy, start, stop, want_inside, buf):
         if 0.0 < t < 1.0:
             buf[n] = t
             n += 1
-    buf[n] = 1.0
-    n += 1
-    _sort_small(buf, n)
-    total = 0.0
-    for k in range(n - 1):
-        t0 = buf[k]
-        t1 = buf[k + 1]
-        if t1 <= t0:
-            continue
-        tm = 0.5 * (t0 + t1)
-        mx = ax + tm * dx
-        my = ay + tm * dy
-        ins = point_in_polygon(mx, my, xy, start, stop)
-        if ins == want_inside:
-            depth = 0.0
-            for q in range(1, _DEPTH_SAMPLES + 1):
-                tq = t0 + (t1 - t0) * q / (_DEPTH_SAMPLES + 1)
-                depth = max(depth, _boundary_distance(ax + tq * dx, ay + tq * dy, xy, start, stop))
-            # end points that are waypoints (not crossings) can be the deepest points
-            if t0 == 0.0:
-                depth = max(depth, _boundary_distance(ax, ay, xy, start, stop))
-            if t1 == 1.0:
-                depth = max(depth, _boundary_distance(bx, by, xy, start, stop))
-            if depth <= tol:
-                # On the boundary (the rule above).  No edge crosses the piece inside it,
-                # so an edge within tol of it runs nearly along it to one of its ends: the
-                # points between the samples are within about 4/3 tol as well.
-                continue
-            total += (t1 - t0) * seg_len + depth
-    return total
+    return n
 
 
 _DEPTH_SAMPLES = 3
 
 
 @njit(cache=True)
-def _boundary_distance(px, py, xy, start, stop):
-    """Distance from P to the nearest edge of polygon ``xy[start:stop]``, metres."""
+def _boundary_distance(px, py, xy, start, stop, cbox, c0):
+    """Distance from P to the nearest edge of polygon ``xy[start:stop]``, metres (chunks
+    whose box is farther than the best distance so far are skipped)."""
     best = np.inf
-    j = stop - 1
-    for i in range(start, stop):
-        best = min(best, segment_distance_to_point(xy[j, 0], xy[j, 1], xy[i, 0], xy[i, 1], px, py))
-        j = i
+    for c in range((stop - start + CHUNK - 1) // CHUNK):
+        box = cbox[c0 + c]
+        gx = max(0.0, box[0] - px, px - box[2])
+        gy = max(0.0, box[1] - py, py - box[3])
+        if gx * gx + gy * gy >= best * best:
+            continue
+        i0, i1 = _chunk_edges(start, stop, c)
+        j = i0 - 1 if i0 > start else stop - 1
+        for i in range(i0, i1):
+            best = min(best, segment_distance_to_point(xy[j, 0], xy[j, 1], xy[i, 0], xy[i, 1], px, py))
+            j = i
     return best
 
 
@@ -226,6 +278,31 @@ def segment_distance_to_point(ax, ay, bx, by, px, py):
     qx = ax + t * dx - px
     qy = ay + t * dy - py
     return math.sqrt(qx * qx + qy * qy)
+
+
+def polygon_chunks(xy: np.ndarray, off: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The chunk index of flattened polygons: boxes of :data:`CHUNK` consecutive edges.
+
+    Parameters
+    ----------
+    xy : array (m, 2), the vertices of every polygon
+    off : int array (n + 1,), polygon ``k`` is ``xy[off[k]:off[k + 1]]``
+
+    Returns
+    -------
+    cbox : array (C, 4), ``xmin, ymin, xmax, ymax`` of each chunk's edges (both ends)
+    coff : int array (n + 1,), polygon ``k``'s chunks are ``cbox[coff[k]:coff[k + 1]]``
+    """
+    boxes, coff = [], [0]
+    for k in range(len(off) - 1):
+        start, stop = int(off[k]), int(off[k + 1])
+        for i0 in range(start, stop, CHUNK):
+            i1 = min(stop, i0 + CHUNK)
+            idx = np.r_[i0 - 1 if i0 > start else stop - 1, np.arange(i0, i1)]
+            pts = xy[idx]
+            boxes.append([*pts.min(axis=0), *pts.max(axis=0)])
+        coff.append(len(boxes))
+    return np.array(boxes, dtype=float).reshape(-1, 4), np.array(coff, dtype=np.int64)
 
 
 def polygon_arrays(polys: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

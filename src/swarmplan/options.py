@@ -20,7 +20,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from .errors import ScenarioError
 from .scenario import Scenario
-from .solvers import SOLVERS, EvolutionarySolver
+from .solvers import SOLVERS, Solver
 
 TimeCheck = Literal["continuous", "discrete"]
 Penalty = Literal["feasibility", "paper"]
@@ -133,6 +133,10 @@ class PlanOptions(BaseModel):
             name = "lshade" if len(scenario.platforms) <= JOINT_MAX_VEHICLES else "decompose"
         population = cfg.population if self.population is None else self.population
         generations = cfg.generations if self.generations is None else self.generations
+        if name != "sade" and self.max_evaluations is not None and (
+                self.population is not None or self.generations is not None):
+            raise ScenarioError("max_evaluations: give it or population and generations, not both "
+                                f"({name} only uses them to state the budget)")
         budget = self.max_evaluations or population * (generations + 1)
         stated = (self.max_evaluations, self.population, self.generations) != (None, None, None) or \
             bool({"population", "generations"} & cfg.model_fields_set)
@@ -149,7 +153,13 @@ class PlanOptions(BaseModel):
         try:
             if name == "sade":
                 if self.max_evaluations is not None:  # the budget in SaDE's terms
-                    generations = max(0, self.max_evaluations // population - 1)
+                    if self.generations is not None:
+                        raise ScenarioError("max_evaluations: give it or generations, not both "
+                                            "(SaDE's budget is population x (generations + 1))")
+                    if self.max_evaluations < population:
+                        raise ScenarioError(f"max_evaluations: must be >= the population ({population}) for "
+                                            f"SaDE, not {self.max_evaluations}")
+                    generations = self.max_evaluations // population - 1
                 solver = SOLVERS[name](population=population, generations=generations,
                                        F0=cfg.F0 if self.F0 is None else self.F0,
                                        CR=cfg.CR if self.CR is None else self.CR)
@@ -157,6 +167,9 @@ class PlanOptions(BaseModel):
                 solver = SOLVERS["lshade"](max_evaluations=budget, **self.solver_options)
         except (TypeError, ValueError) as exc:
             raise ScenarioError(str(exc) if ":" in str(exc) else f"solver: {exc}") from None
+        if name == "decompose" and self.penalty == "paper":
+            raise ScenarioError("penalty: decompose repairs graded violations; the paper's eq. 18 penalty "
+                                "goes with a joint solver (algorithm sade or lshade)")
         if name == "decompose" and self.seeding is False:
             raise ScenarioError("seeding: decompose starts from the shortest paths; it cannot be turned off")
         return Resolved(
@@ -174,7 +187,7 @@ class Resolved:
     options: PlanOptions
     algorithm: str  # what runs: a solver's name or "decompose"
     asked: str  # what was asked for ("auto" or one of the above)
-    solver: EvolutionarySolver  # the joint solver, or the one "decompose" repairs with (its budget: the cap)
+    solver: Solver  # the joint solver, or the one "decompose" repairs with (its budget: the cap)
     seeding: bool
     penalty: str
     penalty_M: float

@@ -18,6 +18,7 @@ from .constraints import KEEP_IN, flown_paths
 from .errors import ScenarioError
 from .files import read_mapping, write_text_atomic
 from .problem import CONSTRAINTS, Evaluation, Problem
+from .timeline import departures
 
 
 @dataclass
@@ -176,6 +177,7 @@ def build_plan(problem: Problem, x: np.ndarray, solver: dict | None = None, hist
     flown, flown_len, misfit = flown_paths(problem.tables, x)
     travel = ev.travel_time[0]
     t_end = float(travel.max())
+    depart = departures(travel)  # eq. 14
     platforms = []
     for k, (p, path) in enumerate(zip(sc.platforms, paths)):
         v = ev.violation[0, k]
@@ -187,7 +189,7 @@ def build_plan(problem: Problem, x: np.ndarray, solver: dict | None = None, hist
             # What is checked and scheduled: the polyline, or the flown path in flyable mode.
             "length_m": float(raw.length[0, k]),
             "travel_time_s": float(travel[k]),
-            "departure_s": t_end - float(travel[k]),
+            "departure_s": float(depart[k]),
             "arrival_s": t_end,
             "constraints": {c: bool(v[n] <= 0.0) for n, c in enumerate(CONSTRAINTS)},
             "violations": {c: float(v[n]) for n, c in enumerate(CONSTRAINTS)},

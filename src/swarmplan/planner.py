@@ -17,7 +17,7 @@ import numpy as np
 from .bound import lower_bound
 from .errors import ScenarioError
 from .plan import Plan, build_plan, format_against
-from .problem import Problem, effective_clearance
+from .problem import ARC_TOL_M, Problem, effective_clearance
 from .io.loader import load_scenario
 from .scenario import Scenario
 from .seeding import auto_waypoints, seed_paths, seed_population
@@ -53,9 +53,10 @@ def plan(scenario: Scenario | dict | str | None = None, options: PlanOptions | N
         see :class:`swarmplan.options.PlanOptions`
     rng : numpy Generator, the only source of randomness; when given, ``seed`` is not
         used and the plan records no seed
-    progress : called after each generation with a dict (generation, evaluations,
-        max_evaluations, best_fitness, best_att, feasible_fraction, done = share of
-        the budget used)
+    progress : called after each generation with a dict (evaluations, max_evaluations,
+        best_fitness, best_att, feasible_fraction, done = share of the budget used;
+        ``generation`` for the joint solvers; ``conflicts``, ``settled``, ``vehicles``
+        and a ``status`` line for ``decompose``)
 
     Returns
     -------
@@ -66,7 +67,7 @@ def plan(scenario: Scenario | dict | str | None = None, options: PlanOptions | N
     """
     sc = load_scenario(scenario)
     opts = PlanOptions.of(options, **given).resolve(sc)
-    impossible = structural_failures(sc)
+    impossible = structural_failures(sc, _fixed_end_margin(opts.constraint_mode))
     if impossible:
         return _impossible_plan(sc, opts, impossible, seed=None if rng is not None else opts.seed)
     sc, paths = _choose_waypoints(sc, opts)
@@ -88,18 +89,30 @@ def plan(scenario: Scenario | dict | str | None = None, options: PlanOptions | N
     return out
 
 
-def structural_failures(sc: Scenario) -> list[dict]:
+def _fixed_end_margin(constraint_mode: str) -> float:
+    """Metres by which the checks tighten every pair limit, even at the starts and finishes
+    (flyable mode: twice the arc tolerance, see :class:`~swarmplan.problem.Problem`)."""
+    return 2.0 * ARC_TOL_M if constraint_mode == "flyable" else 0.0
+
+
+def structural_failures(sc: Scenario, margin: float = 0.0) -> list[dict]:
     """Conflicts no routes can avoid: where everybody is at the same moment.
 
     At ``t = 0`` every platform is at its start, and at the common arrival every one is
     at its finish (eq. 14), whatever the routes.  A pair farther apart there than its
     link range, or closer than its separation, makes every plan infeasible.
 
+    Parameters
+    ----------
+    margin : metres by which the checks tighten the pair limits (separation grown,
+        range shrunk), as the verdict applies them
+
     Returns
     -------
     list of failure entries (plan-file form, ``"structural": true``), empty if none.
     """
     pair_i, pair_j, safe, link = sc.pair_limits()
+    safe, link = safe + margin, link - margin
     out = []
     for end, moment in (("start", "t = 0, before anyone departs"), ("finish", "the common arrival")):
         xy = np.array([getattr(p, end) for p in sc.platforms], dtype=float)
@@ -112,12 +125,20 @@ def structural_failures(sc: Scenario) -> list[dict]:
             limit = link[q] if kind == "communication" else safe[q]
             dist, lim = format_against(float(d[q]), float(limit))
             what = f"link range {lim} m" if kind == "communication" else f"need >= {lim} m apart"
+            if margin:
+                what += f" (with {margin:g} m for sampled turn arcs)"
             out.append({"constraint": kind, "platforms": [a.id, b.id], "structural": True, "at": end,
                         "distance_m": float(d[q]), ("range_m" if kind == "communication" else "required_m"):
                         float(limit),
                         "message": (f"{a.id}-{b.id}: {end} points {dist} m apart, {what}; no routes can "
                                     f"fix this (everybody is at its {end} at {moment})")})
     return out
+
+
+def _with_structural(impossible: list[dict], failures: list[dict]) -> list[dict]:
+    """Structural failures first, then the others, without saying a pair's failure twice."""
+    said = {(f["constraint"], tuple(f["platforms"])) for f in impossible}
+    return impossible + [f for f in failures if (f["constraint"], tuple(f["platforms"])) not in said]
 
 
 def _impossible_plan(sc: Scenario, opts, impossible: list[dict], seed) -> Plan:
@@ -130,7 +151,7 @@ def _impossible_plan(sc: Scenario, opts, impossible: list[dict], seed) -> Plan:
             "interrupted": False, "message": f"structurally infeasible ({len(impossible)} pair conflicts at the "
                                              f"starts or finishes): search skipped"}
     out = build_plan(problem, problem.encode(straight), solver=info, history={})
-    out.failures = impossible + out.failures
+    out.failures = _with_structural(impossible, out.failures)
     out.feasible = False
     _add_geographic(out, sc)
     return out
@@ -219,7 +240,8 @@ def _solver_info(opts, problem: Problem, result, wall: float, stopped: bool, see
     info["workers"] = opts.workers
     info.update(result.extra)  # e.g. L-SHADE's initial and final population sizes
     if stopped:
-        info["message"] = f"interrupted by Ctrl-C after {result.nit} generations"
+        steps = "repairs" if opts.algorithm == "decompose" else "generations"
+        info["message"] = f"interrupted by Ctrl-C after {result.nit} {steps}"
     if opts.waypoints == "auto":
         info["waypoints"] = {p.id: p.waypoints for p in problem.scenario.platforms}
     return info
@@ -298,8 +320,8 @@ def check(scenario: Scenario | dict | str | None, plan: Plan | dict | str, *,
     problem = Problem(sc, time_check=time_check or plan.time_check, penalty=penalty or plan.penalty,
                       constraint_mode=constraint_mode or plan.constraint_mode)
     out = build_plan(problem, problem.encode(paths), solver=plan.solver, history=plan.history)
-    impossible = structural_failures(sc)
+    impossible = structural_failures(sc, _fixed_end_margin(problem.constraint_mode))
     if impossible:  # said first, as plan() does: no routes could fix these
-        out.failures = impossible + out.failures
+        out.failures = _with_structural(impossible, out.failures)
     _add_geographic(out, sc)
     return out

@@ -25,7 +25,7 @@ import scipy.sparse
 import shapely
 
 from .constraints import CONTINUOUS, DISCRETE, Raw, Tables, arc_step, measure
-from .geometry import polygon_arrays
+from .geometry import polygon_arrays, polygon_chunks
 from .scenario import Circle, Polygon, Scenario
 
 #: The paper's four constraints, in the order of :attr:`Evaluation.violation`'s last axis.
@@ -431,6 +431,8 @@ def build_tables(scenario: Scenario, flyable: bool = False, arc_tol: float = ARC
     kin_xy = np.concatenate(kin_polys) if kin_polys else np.zeros((0, 2))
     kin_off = np.concatenate([[0], np.cumsum([len(p) for p in kin_polys])]).astype(np.int64)
     ko_xy, ko_off, ko_bbox = polygon_arrays(ko_polys)
+    kin_cbox, kin_coff = polygon_chunks(kin_xy.reshape(-1, 2), kin_off)
+    ko_cbox, ko_coff = polygon_chunks(ko_xy.reshape(-1, 2), ko_off)
     sizes = [len(p) for p in kin_polys + ko_polys] or [0]
     pairs = scenario.pairs()
     return Tables(
@@ -449,6 +451,7 @@ def build_tables(scenario: Scenario, flyable: bool = False, arc_tol: float = ARC
         ko_xy=np.ascontiguousarray(ko_xy.reshape(-1, 2)),
         ko_off=ko_off,
         ko_bbox=ko_bbox.reshape(-1, 4),
+        kin_cbox=kin_cbox, kin_coff=kin_coff, ko_cbox=ko_cbox, ko_coff=ko_coff,
         ko_index=np.array(ko_index, dtype=np.int64),
         ko_dom_off=np.array(ko_dom_off, dtype=np.int64),
         kc=np.array(kc, dtype=float).reshape(-1, 3),

@@ -238,6 +238,10 @@ class Scenario(_Model):
             parts = key.split("-")
             if len(parts) != 2 or not all(parts):
                 raise _FieldError(f"communication_range_m.{key}", "key must be '<domain>-<domain>'")
+            a, b = parts
+            if a != b and f"{b}-{a}" in self.communication_range_m:
+                raise _FieldError(f"communication_range_m.{key}",
+                                  f"'{b}-{a}' gives the same pair of domains; give one range per pair")
         for i, o in enumerate(self.communication_overrides):
             for pid in o.between:
                 if pid not in seen:
