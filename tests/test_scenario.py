@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 import yaml
 from typer.testing import CliRunner
@@ -281,3 +282,17 @@ def test_a_range_given_for_both_orders_of_a_domain_pair_is_refused():
         swarmplan.load_scenario(d)
     assert str(exc.value) == ("communication_range_m.air-sea: 'sea-air' gives the same pair of domains; "
                               "give one range per pair")
+
+
+def test_pair_limits_apply_the_same_rules_as_link_range_and_safe_distance():
+    d = minimal()
+    d["platforms"].append({**d["platforms"][0], "id": "S2", "start": [150, 150], "finish": [850, 850]})
+    d["communication_overrides"] = [{"between": ["S2", "A1"], "range_m": 777}, {"between": ["S1", "S2"],
+                                                                                "range_m": None}]
+    sc = swarmplan.load_scenario(d)
+    pair_i, pair_j, safe, link = sc.pair_limits()
+    assert list(zip(pair_i.tolist(), pair_j.tolist())) == sc.pairs()
+    for q, (i, j) in enumerate(sc.pairs()):
+        assert (None if np.isnan(safe[q]) else safe[q]) == sc.safe_distance(i, j)
+        assert (None if np.isinf(link[q]) else link[q]) == sc.link_range(i, j)
+    assert sc.link_range(1, 2) == 777 and sc.link_range(0, 2) is None

@@ -26,7 +26,7 @@ import shapely
 
 from .constraints import CONTINUOUS, DISCRETE, Raw, Tables, arc_step, measure
 from .geometry import polygon_arrays, polygon_chunks
-from .scenario import Circle, Polygon, Scenario
+from .scenario import Circle, Polygon, Scenario, pair_index
 
 #: The paper's four constraints, in the order of :attr:`Evaluation.violation`'s last axis.
 CONSTRAINTS = ("geofence", "turning", "collision", "communication")
@@ -272,7 +272,7 @@ class SubProblem:
         m_i, m_j = np.meshgrid(self.members, self.members, indexing="ij")
         sel = (m_i < m_j) & (free[m_i] | free[m_j])
         pi, pj = m_i[sel], m_j[sel]
-        self.pairs = pi * n - pi * (pi + 1) // 2 + (pj - pi - 1)
+        self.pairs = pair_index(pi, pj, n)
         mem = self.members
         n_wp = tb.n_wp[mem]
         self.tables = tb._replace(
@@ -308,7 +308,7 @@ class SubProblem:
             far = np.hypot(np.maximum(reach[2], held_box[:, 2]) - np.minimum(reach[0], held_box[:, 0]),
                            np.maximum(reach[3], held_box[:, 3]) - np.minimum(reach[1], held_box[:, 1]))
             i, j = np.minimum(a, np.arange(n)), np.maximum(a, np.arange(n))
-            q = np.where(i == j, 0, i * n - i * (i + 1) // 2 + (j - i - 1))
+            q = np.where(i == j, 0, pair_index(i, j, n))
             out |= others & (i != j) & ((gap < tb.pair_safe[q]) | (far > tb.pair_range[q]))
         return out
 

@@ -278,6 +278,9 @@ class Scenario(_Model):
         """Every pair's limits at once, by the rules of :meth:`safe_distance` and
         :meth:`link_range` (for swarms of hundreds, without a Python loop per pair).
 
+        :meth:`link_range` and :meth:`safe_distance` give the same for one pair (tested
+        pair by pair in ``tests/test_scenario.py``).
+
         Returns
         -------
         pair_i, pair_j : (P,) int, ``i < j``, in the order of :meth:`pairs`
@@ -300,7 +303,7 @@ class Scenario(_Model):
         index = {p.id: k for k, p in enumerate(self.platforms)}
         for o in self.communication_overrides:
             i, j = sorted((index[o.between[0]], index[o.between[1]]))
-            link[i * n - i * (i + 1) // 2 + (j - i - 1)] = np.inf if o.range_m is None else o.range_m
+            link[pair_index(i, j, n)] = np.inf if o.range_m is None else o.range_m
         return pair_i, pair_j, safe, link
 
     def _override(self, a: str, b: str):
@@ -332,6 +335,12 @@ class Scenario(_Model):
     def to_dict(self) -> dict[str, Any]:
         """The scenario in the JSON contract form."""
         return self.model_dump(mode="json", exclude_none=True)
+
+
+def pair_index(i, j, n: int):
+    """Index of pair ``(i, j)``, ``i < j``, in the order of :meth:`Scenario.pairs` (NumPy
+    arrays work too)."""
+    return i * n - i * (i + 1) // 2 + (j - i - 1)
 
 
 def _range_key(ranges: dict, d1: str, d2: str) -> str | None:
