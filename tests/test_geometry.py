@@ -169,3 +169,21 @@ def test_shrunk_turns_meet_without_a_tiny_chord():
     assert len(rotated) == len(aligned)
     assert np.hypot(*np.diff(rotated, axis=0).T).min() > 1.0
     assert v_rotated == pytest.approx(v_aligned, rel=1e-12, abs=1e-9)
+
+
+@pytest.mark.parametrize("keep_out", [False, True])
+def test_the_chunk_index_gives_what_a_scan_of_every_edge_gives_on_a_detailed_coast(keep_out):
+    # A 400-vertex star (25 chunks): crossings, point-in-polygon and depth all skip chunks.
+    import reference
+
+    rng = np.random.default_rng(7)
+    k = 400
+    ang = np.sort(rng.uniform(0, 2 * math.pi, k))
+    rad = 5000.0 * rng.uniform(0.7, 1.0, k)
+    star = np.column_stack([rad * np.cos(ang), rad * np.sin(ang)])
+    cost = reference.polygon_keep_out if keep_out else reference.polygon_keep_in
+    for _ in range(60):
+        a, b = rng.uniform(-6000, 6000, 2), rng.uniform(-6000, 6000, 2)
+        mine = violation(a, b, poly=star, want_inside=keep_out)
+        theirs = cost(tuple(a), tuple(b), [tuple(p) for p in star])
+        assert mine == pytest.approx(theirs, rel=1e-6, abs=1e-6)
