@@ -55,9 +55,9 @@ RESULTS = ROOT / "benchmarks" / "results"
 MAIN = ("sade", "lshade", "scipy-de")
 ABLATIONS = ("sade+seeds", "lshade-noseed", "sade-paper")
 PLAN_OPTIONS = {
-    "sade": dict(algorithm="sade"),
+    "sade": dict(algorithm="sade", penalty="feasibility"),
     "lshade": dict(algorithm="lshade"),
-    "sade+seeds": dict(algorithm="sade", seeding=True),
+    "sade+seeds": dict(algorithm="sade", penalty="feasibility", seeding=True),
     "lshade-noseed": dict(algorithm="lshade", seeding=False),
     "sade-paper": dict(algorithm="sade", time_check="discrete", penalty="paper"),
 }
@@ -110,7 +110,7 @@ def run_plan(sc, seed: int, method: str, budget: int) -> Run:
 
     def progress(d):
         best = d["best_att"] if d["best_att"] is not None else math.inf
-        curve.append((d["nfev"], best, time.perf_counter() - t0))
+        curve.append((d["evaluations"], best, time.perf_counter() - t0))
 
     p = swarmplan.plan(sc, seed=seed, population=pop, generations=gens, progress=progress, **opts)
     wall = time.perf_counter() - t0

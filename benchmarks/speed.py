@@ -28,7 +28,8 @@ def rate(problem: Problem, X: np.ndarray, seconds: float = 1.5) -> float:
 def main() -> None:
     sc = swarmplan.load_scenario(None)
     rng = np.random.default_rng(0)
-    converged = swarmplan.plan(sc, seed=1, time_check="discrete", penalty="paper", generations=300, workers=1)
+    converged = swarmplan.plan(sc, seed=1, algorithm="sade", time_check="discrete", penalty="paper", generations=300,
+                               workers=1)
     base = Problem(sc).encode(converged.paths)
     print(f"{'time check':<12}{'population':<12}{'evaluations/s':>15}")
     for tc in ("discrete", "continuous"):
@@ -40,9 +41,9 @@ def main() -> None:
     print()
     for workers in (1, os.cpu_count() or 1):
         for tc, pen in (("discrete", "paper"), ("continuous", "feasibility")):
-            swarmplan.plan(sc, seed=1, time_check=tc, penalty=pen, workers=workers, generations=2)  # compile
+            swarmplan.plan(sc, seed=1, algorithm="sade", time_check=tc, penalty=pen, workers=workers, generations=2)
             t0 = time.perf_counter()
-            p = swarmplan.plan(sc, seed=1, time_check=tc, penalty=pen, workers=workers)
+            p = swarmplan.plan(sc, seed=1, algorithm="sade", time_check=tc, penalty=pen, workers=workers)
             wall = time.perf_counter() - t0
             print(f"full paper configuration (sade, NP=200, Gm=500, {tc}, {pen}, {workers} worker(s)): "
                   f"{p.solver['evaluations']} evaluations in {wall:.2f} s "

@@ -20,7 +20,7 @@ GEO, TURN, COL, LINK = range(4)
 def run(d: dict, paths, time_check="continuous"):
     """Load a dict scenario, evaluate the given paths; return (problem, x, evaluation, plan)."""
     sc = load_scenario(d)
-    problem = Problem(sc, time_check=time_check)
+    problem = Problem(sc, time_check=time_check, broad_phase=True)  # so the check below means something
     x = problem.encode([np.asarray(p, dtype=float) for p in paths])
     ev = problem.evaluate(x[None], exact=True)  # measurements of every pair, no broad phase
     assert (problem.evaluate(x[None]).pair_collision == ev.pair_collision).all()

@@ -73,7 +73,9 @@ def _dedup(points) -> np.ndarray:
 
 def assert_agrees(sc, problem: Problem, X: np.ndarray) -> None:
     ev = problem.evaluate(X, exact=True)
-    assert_broad_phase_is_exact(ev, problem.evaluate(X))
+    broad = Problem(sc, time_check=problem.time_check, constraint_mode=problem.constraint_mode,
+                    clearance_m=problem.clearance, broad_phase=True)  # small scenarios: forced on
+    assert_broad_phase_is_exact(ev, broad.evaluate(X))
     ids = [p.id for p in sc.platforms]
     for b, x in enumerate(X):
         ref = reference.evaluate(sc, x, problem.time_check, problem.constraint_mode, problem.clearance,

@@ -33,6 +33,10 @@ CONSTRAINTS = ("geofence", "turning", "collision", "communication")
 TIME_CHECKS = {"continuous": CONTINUOUS, "discrete": DISCRETE}
 PENALTIES = ("feasibility", "paper")
 CONSTRAINT_MODES = ("polyline", "flyable")
+#: Platforms from which the search uses the kernels' broad phase.  Below, boxing every
+#: platform in every time slab costs more than the few pairs it skips (paper lake, 7
+#: platforms: 36k evaluations/s with it, 62k without).
+BROAD_PHASE_MIN = 24
 ARC_TOL_M = 0.5  # metres: how far a sampled turn arc may stray from the true arc
 
 
@@ -82,11 +86,13 @@ class Problem:
     clearance_m : metres by which every limit is tightened (fences, turning radius,
         separation, link range); 0 checks the limits exactly
     workers : threads for evaluating a population (results do not depend on it)
+    broad_phase : skip pairs that their slab boxes prove clear (the verdict is the same);
+        default: from :data:`BROAD_PHASE_MIN` platforms on
     """
 
     def __init__(self, scenario: Scenario, time_check: str = "continuous", penalty: str = "feasibility",
                  penalty_M: float | None = None, constraint_mode: str = "polyline", arc_tol: float = ARC_TOL_M,
-                 clearance_m: float = 0.0, workers: int = 1):
+                 clearance_m: float = 0.0, workers: int = 1, broad_phase: bool | None = None):
         if time_check not in TIME_CHECKS:
             raise ValueError(f"time_check must be one of {sorted(TIME_CHECKS)}")
         if penalty not in PENALTIES:
@@ -113,9 +119,11 @@ class Problem:
         self.pairs = list(zip(pair_i.tolist(), pair_j.tolist()))
         self.safe_checked = self.safe + 2.0 * margin
         self.range_checked = self.range - 2.0 * margin
-        # The kernels' broad phase skips pairs that their path boxes prove clear of both.
+        # The kernels' broad phase skips pairs that their slab boxes prove clear of both;
+        # for a handful of platforms, boxing each in every slab costs more than it saves.
+        broad = len(scenario.platforms) >= BROAD_PHASE_MIN if broad_phase is None else broad_phase
         self.tables = self.tables._replace(pair_safe=np.where(np.isnan(self.safe), -np.inf, self.safe_checked),
-                                           pair_range=self.range_checked.copy(), broad=1)
+                                           pair_range=self.range_checked.copy(), broad=int(broad))
         self._incidence = _incidence(self.tables.pair_i, self.tables.pair_j, len(scenario.platforms))
         self.lower, self.upper = self._bounds()
         self.n_evaluations = 0
