@@ -85,15 +85,19 @@ def plan_cmd(
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar."),
 ) -> None:
     """Plan routes and departures; write the plan file."""
+    from .files import check_output, check_output_dir
+    from .io import load_scenario
     from .options import PlanOptions
     from .planner import plan
-    from .io import load_scenario
 
     try:
         options = PlanOptions.of(paper=paper, seed=seed, algorithm=algorithm, population=population, generations=generations,
                                  max_evaluations=max_evaluations, time_check=time_check, penalty=penalty,
                                  waypoints=waypoints, workers=workers,
                                  constraint_mode="flyable" if flyable else "polyline")
+        check_output(output, inputs=[scenario])  # before the search, not after it
+        if report is not None:
+            check_output_dir(report, "--report")
         sc = load_scenario(scenario)
         options.resolve(sc)  # refuse bad options before the progress bar starts
         with _progress(quiet) as update:
@@ -142,9 +146,11 @@ def report_cmd(
     output: Path = typer.Option(Path("report"), "-o", "--output", help="Folder for the figures."),
 ) -> None:
     """Draw the figures of a plan (map, convergence, schedule, distances, animation, HTML)."""
+    from .files import check_output_dir
     from .io import load_scenario
 
     try:
+        check_output_dir(output)
         sc = load_scenario(scenario)
         result = Plan.read(plan_file)
     except ScenarioError as exc:
@@ -168,8 +174,11 @@ def export_cmd(
     """Export a plan for the tools vehicles run on: QGroundControl missions, GeoJSON, CSV."""
     from . import io
 
+    from .files import check_output_dir
+
     _choice("--format", fmt, EXPORT_FORMATS)
     try:
+        check_output_dir(output)
         sc_raw, base = io.raw_scenario(scenario)
         plan_dict = Plan.read(plan_file).to_dict()
         written = []
@@ -199,9 +208,10 @@ def import_qgc_cmd(
     import json
 
     from . import io
-    from .files import write_text_atomic
+    from .files import check_output, write_text_atomic
 
     try:
+        check_output(output, inputs=[qgc_plan])
         fences = io.import_qgc_fences(qgc_plan)
     except ScenarioError as exc:
         _fail(str(exc))

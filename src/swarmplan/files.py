@@ -76,6 +76,58 @@ def read_mapping(path: str | Path, what: str = "scenario") -> dict:
     return data
 
 
+def check_output(path: str | Path, inputs=(), option: str = "-o") -> Path:
+    """Refuse an output file that cannot or must not be written, before any work.
+
+    Refused: a directory, a device, FIFO or anything else that is not a regular file
+    (swarmplan replaces only files, never what sits behind a special file), one of the
+    run's ``inputs`` (it would be overwritten), a path whose folder is missing, is a
+    file, or is not writable.
+
+    Returns
+    -------
+    Path, the output path.
+
+    Raises
+    ------
+    ScenarioError
+        One line naming the option and the problem.
+    """
+    path = Path(path)
+    if path.exists() or path.is_symlink():
+        if path.is_dir():
+            raise ScenarioError(f"{option} {path}: is a directory; give a file name")
+        if not path.is_file():
+            raise ScenarioError(f"{option} {path}: is not a regular file (a device or FIFO?); "
+                                f"swarmplan replaces only regular files")
+        for source in inputs:
+            if source is not None and Path(source).exists() and path.resolve() == Path(source).resolve():
+                raise ScenarioError(f"{option} {path}: is an input of this run; choose another output file")
+    parent = path.parent
+    if not parent.exists():
+        raise ScenarioError(f"{option} {path}: folder {parent} does not exist")
+    if not parent.is_dir():
+        raise ScenarioError(f"{option} {path}: {parent} is not a folder")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise ScenarioError(f"{option} {path}: cannot write in {parent}")
+    return path
+
+
+def check_output_dir(path: str | Path, option: str = "-o") -> Path:
+    """Refuse an output folder that cannot be made or written (missing folders are made)."""
+    path = Path(path)
+    if path.exists() and not path.is_dir():
+        raise ScenarioError(f"{option} {path}: is a file, not a folder")
+    ancestor = path
+    while not ancestor.exists():
+        ancestor = ancestor.parent
+    if not ancestor.is_dir():
+        raise ScenarioError(f"{option} {path}: {ancestor} is a file, not a folder")
+    if not os.access(ancestor, os.W_OK | os.X_OK):
+        raise ScenarioError(f"{option} {path}: cannot write in {ancestor}")
+    return path
+
+
 @contextlib.contextmanager
 def atomic_path(path: str | Path, suffix: str | None = None) -> Iterator[Path]:
     """Yield a temporary path beside ``path``; on success it replaces ``path``.
