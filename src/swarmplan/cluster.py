@@ -1,0 +1,69 @@
+"""Where distributed work runs: a Dask cluster given by address, or a local one.
+
+Studies (:mod:`swarmplan.study`) and robustness rollouts (:mod:`swarmplan.robustness`) both
+hand their tasks to a ``distributed.Client`` obtained here, so the choice between a running
+scheduler and an embedded :class:`distributed.LocalCluster` is made in one place.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+from contextlib import contextmanager
+from typing import Iterator, Optional
+
+from .errors import ScenarioError
+
+
+def default_workers() -> int:
+    """Worker processes of the local default: one per usable core."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # not on Linux
+        return max(1, os.cpu_count() or 1)
+
+
+@contextmanager
+def connect(scheduler: Optional[str] = None, local_workers: Optional[int] = None) -> Iterator["object"]:
+    """Yield a ``distributed.Client``; close what was opened here on exit.
+
+    Parameters
+    ----------
+    scheduler
+        Address of a running Dask scheduler (``tcp://host:8786``). None starts a
+        ``LocalCluster`` of worker *processes* (the kernels hold the GIL in places, and a
+        process that dies must not take the others with it).
+    local_workers
+        Worker processes of the local cluster (default: one per core). Refused together
+        with ``scheduler``: a running cluster already has its workers.
+
+    Raises
+    ------
+    ScenarioError
+        Bad options, or a scheduler that cannot be reached (one line, the address named).
+    """
+    from distributed import Client, LocalCluster
+
+    if scheduler is not None and local_workers is not None:
+        raise ScenarioError("--local-workers: not used with --scheduler (the cluster has its own workers)")
+    if local_workers is not None and local_workers < 1:
+        raise ScenarioError(f"--local-workers: must be at least 1, got {local_workers}")
+    if scheduler is not None:
+        try:
+            client = Client(scheduler, timeout="10s")
+        except (OSError, TimeoutError, ValueError) as exc:
+            raise ScenarioError(f"--scheduler: cannot reach {scheduler}: {exc}") from None
+        try:
+            yield client
+        finally:
+            client.close()
+        return
+    n = local_workers or default_workers()
+    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
+                           silence_logs=logging.ERROR)
+    client = Client(cluster)
+    try:
+        yield client
+    finally:
+        client.close()
+        cluster.close()
