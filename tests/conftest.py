@@ -36,9 +36,10 @@ def minimal_dict():
 
 
 def run_cli(*args, cwd=None, timeout=120) -> subprocess.CompletedProcess:
-    """``swarmplan ARGS`` in a fresh interpreter (real exit code, real stderr)."""
+    """``swarmplan ARGS`` in a fresh interpreter, through the real entry point (real exit
+    code, real stderr)."""
     env = dict(os.environ, COLUMNS="80", NO_COLOR="1")
-    return subprocess.run([sys.executable, "-m", "swarmplan.cli", *map(str, args)], cwd=cwd, env=env,
+    return subprocess.run([sys.executable, "-m", "swarmplan", *map(str, args)], cwd=cwd, env=env,
                           capture_output=True, text=True, timeout=timeout)
 
 

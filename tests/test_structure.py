@@ -49,7 +49,7 @@ def _under(name: str, package: str) -> bool:
 
 def test_the_import_helper_sees_relative_and_function_level_imports(tmp_path):
     # The checks below are only as good as this parser: prove it on the real files.
-    assert "swarmplan.io.loader" in _imports(SRC / "__init__.py")
+    assert "swarmplan.cli" in _imports(SRC / "__main__.py")  # relative, inside a function
     assert "swarmplan.io.geo" in _imports(SRC / "planner.py")  # imported inside a function
     assert "swarmplan.files" in _imports(SRC / "plan.py")
 

@@ -8,46 +8,42 @@
 ``swarmplan.plan`` is both the module :mod:`swarmplan.plan` (the :class:`Plan` result
 object; ``import swarmplan.plan`` gives it) and, being callable, the planning function
 :func:`swarmplan.planner.plan`.
+
+Names are imported on first use: ``import swarmplan`` itself loads neither NumPy nor
+the compiled kernels, so the command line starts (and answers ``--version``) at once.
 """
 
 from __future__ import annotations
 
-import inspect
-import sys
-import types
+import importlib
 from pathlib import Path
 
 from .errors import ScenarioError
-from .io.loader import load_scenario
-from .plan import Plan
-from .planner import check
-from .scenario import Scenario
+
+# public name -> (module, attribute); None: the module itself.
+_LAZY = {
+    "Plan": (".plan", "Plan"),
+    "Scenario": (".scenario", "Scenario"),
+    "load_scenario": (".io.loader", "load_scenario"),
+    "check": (".planner", "check"),
+    "plan": (".plan", None),
+}
 
 
-class _CallableModule(types.ModuleType):
-    """A module that plans when called: ``swarmplan.plan(scenario, ...)``."""
-
-    def __call__(self, *args, **kwargs):
-        from .planner import plan
-
-        return plan(*args, **kwargs)
-
-
-def _make_plan_callable() -> types.ModuleType:
-    from . import planner
-
-    module = sys.modules[f"{__name__}.plan"]
-    module.__class__ = _CallableModule
-    # What help() and inspect.signature() show: the planning function's documentation.
-    module.__wrapped__ = planner.plan
-    module.__doc__ = (f"{planner.plan.__doc__}\n\nThe module: {_PLAN_MODULE_DOC}"
-                      if planner.plan.__doc__ else _PLAN_MODULE_DOC)
-    module.__signature__ = inspect.signature(planner.plan)
-    return module
+def __getattr__(name: str):
+    try:
+        module, attr = _LAZY[name]
+    except KeyError:
+        raise AttributeError(f"module 'swarmplan' has no attribute {name!r}") from None
+    obj = importlib.import_module(module, __name__)
+    if attr is not None:
+        obj = getattr(obj, attr)
+    globals()[name] = obj
+    return obj
 
 
-_PLAN_MODULE_DOC = sys.modules[f"{__name__}.plan"].__doc__ or ""
-plan = _make_plan_callable()
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_LAZY))
 
 
 def _version() -> str:

@@ -21,11 +21,23 @@ from .errors import ScenarioError
 from .plan import Plan
 from .problem import CONSTRAINTS, TIME_CHECKS
 
-app = typer.Typer(add_completion=False, no_args_is_help=True, context_settings={"help_option_names": ["-h", "--help"]},
+# Plain help (no rich panels): flags show no "<bool>" value and options with choices list them.
+app = typer.Typer(add_completion=False, no_args_is_help=True, rich_markup_mode=None, pretty_exceptions_enable=False,
+                  context_settings={"help_option_names": ["-h", "--help"], "max_content_width": 100},
                   help="Plan safe routes and a departure schedule for mixed USV/UAV swarms.")
-err = Console(stderr=True)
-out = Console(width=None if sys.stdout.isatty() else 110)
+class _Console(Console):
+    """A console that outlives its reader: `swarmplan plan | head -1` still writes the
+    plan and exits with the plan's code (rich's default exits 1, read as "infeasible")."""
 
+    def on_broken_pipe(self) -> None:
+        self.quiet = True
+        _silence_stdout() if not self.stderr else None
+
+
+err = _Console(stderr=True)
+out = _Console(width=None if sys.stdout.isatty() else 110)
+
+TIME_CHECK_CHOICES = "[" + "|".join(TIME_CHECKS) + "]"
 ScenarioArg = typer.Argument(None, help="Scenario file (JSON or YAML); omit for the built-in paper lake.",
                              show_default=False)
 
@@ -34,7 +46,7 @@ def _print_version(value: bool) -> None:
     if value:
         from . import __version__
 
-        print(f"swarmplan {__version__}")
+        out.print(f"swarmplan {__version__}", highlight=False)
         raise typer.Exit()
 
 
@@ -65,16 +77,16 @@ def plan_cmd(
     max_evaluations: Optional[int] = typer.Option(None, "--max-evaluations",
                                                   help="Budget in evaluations (default: population x "
                                                        "(generations + 1))."),
-    algorithm: Optional[str] = typer.Option(None, "--algorithm", help="auto (the default: joint lshade up to 16 vehicles, "
+    algorithm: Optional[str] = typer.Option(None, "--algorithm", metavar="[auto|decompose|lshade|sade]", help="auto (the default: joint lshade up to 16 vehicles, "
                                                               "decompose above), decompose, lshade or sade."),
     paper: bool = typer.Option(False, "--paper", help="The paper's method exactly: SaDE, samples every time "
                                                        "step, eq. 18 penalty, NP 200, Gm 500, F0 0.3, CR 0.1."),
-    time_check: Optional[str] = typer.Option(None, "--time-check",
+    time_check: Optional[str] = typer.Option(None, "--time-check", metavar=TIME_CHECK_CHOICES,
                                    help="continuous (exact) or discrete (the paper's samples every time step)."),
-    penalty: Optional[str] = typer.Option(None, "--penalty",
+    penalty: Optional[str] = typer.Option(None, "--penalty", metavar="[feasibility|paper]",
                                           help="feasibility (graded violations; the default) or paper (eq. 18 "
                                                "penalty; the default for sade)."),
-    waypoints: Optional[str] = typer.Option(None, "--waypoints",
+    waypoints: Optional[str] = typer.Option(None, "--waypoints", metavar="[auto]",
                                             help="auto: choose each platform's waypoint count from the "
                                                  "bends of its shortest path."),
     flyable: bool = typer.Option(False, "--flyable",
@@ -121,7 +133,8 @@ def plan_cmd(
 def check_cmd(
     scenario: Path = typer.Argument(..., help="Scenario file."),
     plan_file: Path = typer.Argument(..., metavar="PLAN", help="Plan file to check."),
-    time_check: Optional[str] = typer.Option(None, "--time-check", help="Override the plan's time check."),
+    time_check: Optional[str] = typer.Option(None, "--time-check", metavar=TIME_CHECK_CHOICES,
+                                             help="Override the plan's time check."),
     flyable: Optional[bool] = typer.Option(None, "--flyable/--polyline",
                                            help="Override the plan's constraint mode."),
 ) -> None:
@@ -165,7 +178,7 @@ EXPORT_FORMATS = ("qgc", "geojson", "csv", "all")
 def export_cmd(
     plan_file: Path = typer.Argument(..., metavar="PLAN", help="Plan file."),
     scenario: Optional[Path] = typer.Option(None, "--scenario", help="Scenario file (default: built-in)."),
-    fmt: str = typer.Option("all", "--format", help="qgc (one QGroundControl .plan per vehicle), geojson, "
+    fmt: str = typer.Option("all", "--format", metavar="[" + "|".join(EXPORT_FORMATS) + "]", help="qgc (one QGroundControl .plan per vehicle), geojson, "
                                                     "csv (departure schedule) or all."),
     crs: Optional[str] = typer.Option(None, "--crs", help="CRS of a local-plane scenario's metres, for "
                                                           "geographic exports (e.g. EPSG:32760)."),
@@ -299,12 +312,46 @@ def _summary(p: Plan) -> None:
                   f"{solver.get('wall_s', 0):.2f} s; first feasible after {when}", highlight=False)
 
 
+# The command-line parser's usage error (typer's own, or click's in older typers).
+_UsageError = next(c for c in typer.BadParameter.__mro__ if c.__name__ == "UsageError")
+
+
 def main() -> None:
+    """Run the command line: exit 0 feasible, 1 infeasible, 2 bad input, 130 interrupted."""
     try:
-        app()
+        code = app(standalone_mode=False)
+    except _UsageError as exc:  # one line, like every other bad input
+        if type(exc).__name__ == "NoArgsIsHelpError":  # bare `swarmplan`: the help, not an error
+            print(exc.format_message())
+            sys.exit(2)
+        hint = f" (see '{exc.ctx.command_path} --help')" if getattr(exc, "ctx", None) is not None else ""
+        err.print(f"[bold red]error:[/] {escape(exc.format_message())}{escape(hint)}", highlight=False,
+                  soft_wrap=True)
+        sys.exit(2)
     except KeyboardInterrupt:  # outside the search: nothing was written
         err.print("interrupted")
         sys.exit(130)
+    except BrokenPipeError:  # a plain print() to a reader that left
+        _silence_stdout()
+        sys.exit(0)
+    except typer.Abort:
+        err.print("interrupted")
+        sys.exit(130)
+    try:
+        sys.stdout.flush()
+    except BrokenPipeError:
+        _silence_stdout()
+    sys.exit(code if isinstance(code, int) else 0)
+
+
+def _silence_stdout() -> None:
+    """Point stdout at /dev/null so the interpreter's final flush cannot fail again."""
+    import os
+
+    try:
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+    except (OSError, ValueError):
+        pass
 
 
 if __name__ == "__main__":

@@ -6,8 +6,11 @@ listed in ``docs/plan-schema.md``.
 
 from __future__ import annotations
 
+import inspect
 import json
 import math
+import sys
+import types
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -291,3 +294,33 @@ def _failures(problem: Problem, ev: Evaluation, paths: list[np.ndarray]) -> list
                 "message": f"{a.id}-{b.id}: {d} m apart at t={raw.tmax[0, q]:.1f} s, link range {lim} m{why}",
             })
     return out
+
+
+_MODULE_DOC = __doc__
+
+
+class _CallableModule(types.ModuleType):
+    # This module, callable: ``swarmplan.plan(scenario, ...)`` plans. ``help()`` and
+    # ``inspect.signature()`` show the planning function's documentation, then the module's.
+
+    def __call__(self, *args, **kwargs):
+        from .planner import plan
+
+        return plan(*args, **kwargs)
+
+    @property
+    def __wrapped__(self):
+        from .planner import plan
+
+        return plan
+
+    @property
+    def __doc__(self):
+        return f"{self.__wrapped__.__doc__ or ''}\n\nThe module: {_MODULE_DOC}"
+
+    @property
+    def __signature__(self):
+        return inspect.signature(self.__wrapped__)
+
+
+sys.modules[__name__].__class__ = _CallableModule
