@@ -37,6 +37,8 @@ class _Console(Console):
 err = _Console(stderr=True)
 out = _Console(width=None if sys.stdout.isatty() else 110)
 
+SCENARIO_OF_PLAN_HELP = ("Scenario file (default: the one the plan was made for, which the plan records; "
+                         "another is refused).")
 TIME_CHECK_CHOICES = "[" + "|".join(TIME_CHECKS) + "]"
 ScenarioArg = typer.Argument(None, help="Scenario file (JSON or YAML); omit for the built-in paper lake.",
                              show_default=False)
@@ -145,9 +147,14 @@ def check_cmd(
         _choice("--time-check", time_check, TIME_CHECKS)
     mode = None if flyable is None else ("flyable" if flyable else "polyline")
     try:
+        made_for = Plan.read(plan_file).source
         result = check(scenario, plan_file, time_check=time_check, constraint_mode=mode)
     except ScenarioError as exc:
         _fail(str(exc))
+    if made_for and made_for.get("sha256") not in (None, (result.source or {}).get("sha256")):
+        err.print(f"note: the plan was made for a different scenario ({escape(str(made_for.get('name')))!r}, "
+                  f"{escape(str(made_for.get('sha256')))[:19]}); checking it against {escape(str(scenario))}",
+                  highlight=False, soft_wrap=True)
     _summary(result)
     raise typer.Exit(0 if result.feasible else 1)
 
@@ -155,19 +162,21 @@ def check_cmd(
 @app.command("report")
 def report_cmd(
     plan_file: Path = typer.Argument(..., metavar="PLAN", help="Plan file."),
-    scenario: Optional[Path] = typer.Option(None, "--scenario", help="Scenario file (default: built-in)."),
+    scenario: Optional[Path] = typer.Option(None, "--scenario", help=SCENARIO_OF_PLAN_HELP),
     output: Path = typer.Option(Path("report"), "-o", "--output", help="Folder for the figures."),
 ) -> None:
     """Draw the figures of a plan (map, convergence, schedule, distances, animation, HTML)."""
     from .files import check_output_dir
-    from .io import load_scenario
+    from .io.loader import scenario_for_plan
 
     try:
         check_output_dir(output)
-        sc = load_scenario(scenario)
         result = Plan.read(plan_file)
+        sc, note = scenario_for_plan(result.source, scenario)
     except ScenarioError as exc:
         _fail(str(exc))
+    if note:
+        err.print(f"note: {escape(note)}", highlight=False, soft_wrap=True)
     _write_report(sc, result, output)
 
 
@@ -177,7 +186,7 @@ EXPORT_FORMATS = ("qgc", "geojson", "csv", "all")
 @app.command("export")
 def export_cmd(
     plan_file: Path = typer.Argument(..., metavar="PLAN", help="Plan file."),
-    scenario: Optional[Path] = typer.Option(None, "--scenario", help="Scenario file (default: built-in)."),
+    scenario: Optional[Path] = typer.Option(None, "--scenario", help=SCENARIO_OF_PLAN_HELP),
     fmt: str = typer.Option("all", "--format", metavar="[" + "|".join(EXPORT_FORMATS) + "]", help="qgc (one QGroundControl .plan per vehicle), geojson, "
                                                     "csv (departure schedule) or all."),
     crs: Optional[str] = typer.Option(None, "--crs", help="CRS of a local-plane scenario's metres, for "
@@ -192,8 +201,12 @@ def export_cmd(
     _choice("--format", fmt, EXPORT_FORMATS)
     try:
         check_output_dir(output)
+        result = Plan.read(plan_file)
+        io.scenario_for_plan(result.source, scenario)  # the plan's own, or refused
+        if scenario is None and result.source and result.source.get("path"):
+            scenario = Path(result.source["path"])
         sc_raw, base = io.raw_scenario(scenario)
-        plan_dict = Plan.read(plan_file).to_dict()
+        plan_dict = result.to_dict()
         written = []
         if fmt == "all" and crs is None and "crs" not in sc_raw:
             err.print("note: a local-plane scenario without --crs: writing the CSV schedule only "

@@ -45,6 +45,7 @@ class Plan:
     geo: dict | None = None
     bound: dict | None = None  # ATT lower bound and gap (swarmplan.bound), set by planner.plan
     pairs_listed: str = "all"  # or "near limits": large swarms list only the pairs that matter
+    source: dict | None = None  # the scenario it was made for: Scenario.source()
 
     # -- views ---------------------------------------------------------------------
 
@@ -66,8 +67,9 @@ class Plan:
 
     def to_dict(self) -> dict[str, Any]:
         d = asdict(self)
-        if d["geo"] is None:
-            del d["geo"]
+        for key in ("geo", "source"):
+            if d[key] is None:
+                del d[key]
         return _json_ready(d)
 
     def to_json(self, indent: int | None = 1) -> str:
@@ -234,6 +236,7 @@ def build_plan(problem: Problem, x: np.ndarray, solver: dict | None = None, hist
         solver=dict(solver or {}),
         history=dict(history or {}),
         geo=dict(sc.geo) if sc.geo else None,
+        source=sc.source(),
     )
 
 

@@ -15,7 +15,8 @@ from typing import Annotated, Any, Literal, Union
 
 import numpy as np
 import shapely
-from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import (BaseModel, BeforeValidator, ConfigDict, Field, PrivateAttr, ValidationError, field_validator,
+                      model_validator)
 
 from .errors import ScenarioError
 
@@ -204,6 +205,9 @@ class Scenario(_Model):
     platforms: list[Platform] = Field(min_length=1)
     solver: SolverConfig = Field(default_factory=SolverConfig)
     geo: dict[str, str] | None = None
+    # Set by the loader: the file it was read from (absolute), or the built-in example.
+    _path: str | None = PrivateAttr(default=None)
+    _builtin: bool = PrivateAttr(default=False)
 
     @model_validator(mode="before")
     @classmethod
@@ -335,6 +339,36 @@ class Scenario(_Model):
     def to_dict(self) -> dict[str, Any]:
         """The scenario in the JSON contract form."""
         return self.model_dump(mode="json", exclude_none=True)
+
+    def __eq__(self, other: object) -> bool:
+        # The same scenario wherever it was read from: where it came from is not compared.
+        if not isinstance(other, Scenario):
+            return NotImplemented
+        return self.__dict__ == other.__dict__
+
+    def content_hash(self) -> str:
+        """``sha256:<hex>`` of the problem this scenario poses: domains and their fences
+        (as validated, so chart files count by their content), platforms, link ranges,
+        time step and CRS. Its name, description, solver block and waypoint counts are left
+        out: renaming a scenario or changing its search settings does not change which
+        plans are valid."""
+        import hashlib
+        import json
+
+        body = {k: v for k, v in self.to_dict().items() if k not in _NOT_HASHED}
+        # A platform's waypoint count is a search setting too (``--waypoints auto``).
+        body["platforms"] = [{k: v for k, v in p.items() if k != "waypoints"} for p in body["platforms"]]
+        text = json.dumps(body, sort_keys=True, separators=(",", ":"), allow_nan=False)
+        return "sha256:" + hashlib.sha256(text.encode()).hexdigest()
+
+    def source(self) -> dict[str, Any]:
+        """Where this scenario came from, as a plan records it: name, file path (absolute;
+        None for the built-in example or a mapping), ``builtin`` and :meth:`content_hash`."""
+        return {"name": self.name, "path": self._path, "builtin": self._builtin, "sha256": self.content_hash()}
+
+
+#: What a plan's validity does not depend on, so not part of ``Scenario.content_hash``.
+_NOT_HASHED = ("name", "description", "solver")
 
 
 def pair_index(i, j, n: int):

@@ -33,6 +33,7 @@ _WHERE = {
     "import_qgc_fences": "qgc_import",
     "load_scenario": "loader",
     "raw_scenario": "loader",
+    "scenario_for_plan": "loader",
     "read_qgc_mission": "qgc_import",
     "read_scenario_file": "loader",
     "resolve_scenario": "resolve",

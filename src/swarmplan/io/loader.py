@@ -81,4 +81,68 @@ def load_scenario(source: str | Path | dict | Scenario | None = None) -> Scenari
         from swarmplan.io.resolve import resolve_scenario  # pyproj/pyogrio: only when needed
 
         raw = resolve_scenario(raw, base_dir)
-    return validate_scenario(raw)
+    sc = validate_scenario(raw)
+    if source is None:
+        sc._builtin = True
+    elif not isinstance(source, dict):
+        sc._path = str(Path(source).resolve())
+    return sc
+
+
+def scenario_for_plan(source: dict | None, given: str | Path | None,
+                      option: str = "--scenario") -> tuple[Scenario, str | None]:
+    """The scenario to draw, export or check a plan against, and a note for the user.
+
+    Parameters
+    ----------
+    source : dict or None
+        The plan's record of its scenario (:meth:`Scenario.source`); None for plans
+        written before plans recorded it.
+    given : path or None
+        The scenario the user named. None: the plan's own (its file, or the built-in).
+    option : str
+        How the user names a scenario, for messages.
+
+    Returns
+    -------
+    (Scenario, str or None)
+        The scenario, and a note to show (or None).
+
+    Raises
+    ------
+    ScenarioError
+        ``given`` is not the scenario the plan was made for (content hashes differ), or
+        the plan's own scenario file is gone or has changed.
+    """
+    from swarmplan.errors import ScenarioError
+
+    if given is not None:
+        sc = load_scenario(given)
+        if source and source.get("sha256") and source["sha256"] != sc.content_hash():
+            raise ScenarioError(f"{option}: {given} is not the scenario this plan was made for "
+                                f"({_describe(source)}; {given} poses a different problem: "
+                                f"{sc.content_hash()[:19]}); omit {option} to use the plan's own")
+        return sc, None
+    if not source:
+        return load_scenario(None), (f"the plan does not record its scenario: using the built-in example "
+                                     f"(give {option} for another)")
+    if source.get("builtin"):
+        sc = load_scenario(None)
+    elif source.get("path"):
+        path = Path(source["path"])
+        if not path.is_file():
+            raise ScenarioError(f"{option}: the plan's scenario {path} is no longer there; give {option}")
+        sc = load_scenario(path)
+    else:
+        raise ScenarioError(f"{option}: the plan was made for a scenario given as a mapping, not a file; "
+                            f"give {option}")
+    if source.get("sha256") and source["sha256"] != sc.content_hash():
+        where = "the built-in example" if source.get("builtin") else str(source["path"])
+        raise ScenarioError(f"{option}: {where} has changed since this plan was made ({_describe(source)}, "
+                            f"now {sc.content_hash()[:19]}): plan again, or `swarmplan check` the plan against it")
+    return sc, None
+
+
+def _describe(source: dict) -> str:
+    where = "built-in" if source.get("builtin") else source.get("path") or "a mapping"
+    return f"plan: {source.get('name')!r} from {where}, {str(source.get('sha256'))[:19]}"
