@@ -329,8 +329,22 @@ def _summary(p: Plan) -> None:
 _UsageError = next(c for c in typer.BadParameter.__mro__ if c.__name__ == "UsageError")
 
 
+def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    """Warnings about the user's input as one line each; others as Python prints them."""
+    from .errors import ScenarioWarning
+
+    if issubclass(category, ScenarioWarning):
+        err.print(f"[yellow]warning:[/] {escape(str(message))}", highlight=False, soft_wrap=True)
+    else:
+        _python_showwarning(message, category, filename, lineno, file, line)
+
+
 def main() -> None:
     """Run the command line: exit 0 feasible, 1 infeasible, 2 bad input, 130 interrupted."""
+    import warnings
+
+    global _python_showwarning
+    _python_showwarning, warnings.showwarning = warnings.showwarning, _show_warning
     try:
         code = app(standalone_mode=False)
     except _UsageError as exc:  # one line, like every other bad input

@@ -7,3 +7,9 @@ class ScenarioError(ValueError):
     The message is one line that names the field and the problem, e.g.
     ``platforms[3].speed_mps: must be > 0``.
     """
+
+
+class ScenarioWarning(UserWarning):
+    """A likely mistake in a scenario that is still usable as written (e.g. coordinates
+    that look like degrees in a scenario without a ``crs``). The command line prints it as
+    one ``warning:`` line."""

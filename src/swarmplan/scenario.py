@@ -234,10 +234,10 @@ class Scenario(_Model):
             for end in ("start", "finish"):
                 pt = getattr(p, end)
                 if not dom.keep_in.covers(pt):
-                    raise _FieldError(f"{where}.{end}", f"{tuple(pt)} is outside the {p.domain} keep-in")
+                    raise _FieldError(f"{where}.{end}", f"{{point}} is outside the {p.domain} keep-in", pt)
                 for k, f in enumerate(dom.keep_out):
                     if f.covers(pt):
-                        raise _FieldError(f"{where}.{end}", f"{tuple(pt)} is inside {p.domain} keep_out[{k}]")
+                        raise _FieldError(f"{where}.{end}", f"{{point}} is inside {p.domain} keep_out[{k}]", pt)
         for key in self.communication_range_m:
             parts = key.split("-")
             if len(parts) != 2 or not all(parts):
@@ -385,10 +385,22 @@ def _range_key(ranges: dict, d1: str, d2: str) -> str | None:
 
 
 class _FieldError(ValueError):
-    """Raised inside validators to name a field precisely."""
+    """Raised inside validators to name a field precisely.
 
-    def __init__(self, field: str, problem: str):
-        super().__init__(f"{field}: {problem}")
+    ``problem`` may hold ``{point}``: the point is then quoted in the user's own
+    coordinates when the loader knows them (lon/lat for a geographic scenario), else in
+    the local plane's metres.
+    """
+
+    def __init__(self, field: str, problem: str, point=None):
+        self.field, self.problem, self.point = field, problem, point
+        super().__init__(self.render())
+
+    def render(self, point_format=None) -> str:
+        if self.point is None:
+            return f"{self.field}: {self.problem}"
+        where = point_format(self.point) if point_format else str(tuple(float(v) for v in self.point))
+        return f"{self.field}: {self.problem.format(point=where)}"
 
 
 # -- validation errors as one line ----------------------------------------------
@@ -446,18 +458,56 @@ def _got(wanted: str, e: dict) -> str:
     return f"must be {wanted} (got {got})"
 
 
-def _one_line(err: ValidationError) -> str:
-    e = err.errors(include_url=False)[0]
+def _one_line(err: ValidationError, point_format=None) -> str:
+    errors = err.errors(include_url=False)
+    e = errors[0]
+    if e["type"] == "missing":  # a misspelt key shows up as missing + unknown: name the unknown one
+        e = next((x for x in errors if x["type"] == "extra_forbidden" and x["loc"][:-1] == e["loc"][:-1]), e)
     loc = _loc(e["loc"])
     ctx_err = (e.get("ctx") or {}).get("error")
     if isinstance(ctx_err, _FieldError):
-        return str(ctx_err)
+        return ctx_err.render(point_format)
     fmt = _MESSAGES.get(e["type"])
     msg = fmt(e) if fmt else e["msg"].removeprefix("Value error, ")
+    if e["type"] == "extra_forbidden":
+        msg += _did_you_mean(e["loc"])
     return f"{loc}: {msg}" if loc else msg
 
 
-def validate_scenario(raw: dict) -> Scenario:
+def _did_you_mean(loc: tuple) -> str:
+    """`` (did you mean 'speed_mps'?)`` when an unknown key is close to a known one there."""
+    import difflib
+
+    known = _known_keys(Scenario, loc[:-1])
+    close = difflib.get_close_matches(str(loc[-1]), sorted(known), n=1, cutoff=0.6)
+    return f" (did you mean {close[0]!r}?)" if close else ""
+
+
+def _known_keys(annotation, path: tuple) -> set[str]:
+    """Field names of the models found by following ``path`` (a pydantic error location)
+    down the type annotations from ``annotation``; every branch of a union counts."""
+    import typing
+
+    if isinstance(annotation, type) and issubclass(annotation, BaseModel):
+        if not path:
+            return set(annotation.model_fields)
+        head, rest = path[0], path[1:]
+        if head in ("circle", "polygon"):  # a discriminated union's tag
+            return _known_keys(annotation, rest)
+        field = annotation.model_fields.get(head) if isinstance(head, str) else None
+        return _known_keys(field.annotation, rest) if field is not None else set()
+    args = typing.get_args(annotation)
+    origin = typing.get_origin(annotation)
+    if origin in (list, tuple, dict) and path:  # an index or a key of the container
+        return _known_keys(args[-1] if args else None, path[1:])
+    out: set[str] = set()
+    for arg in args:  # Union / Annotated / Optional: any branch may be the one
+        if arg is not None:
+            out |= _known_keys(arg, path)
+    return out
+
+
+def validate_scenario(raw: dict, point_format=None) -> Scenario:
     """Validate a scenario in the contract's basic form.
 
     Parameters
@@ -465,6 +515,9 @@ def validate_scenario(raw: dict) -> Scenario:
     raw : dict
         The scenario as parsed (local metres, explicit fences; see
         :func:`swarmplan.io.loader.load_scenario` for files and extensions).
+    point_format : callable, optional
+        ``(x, y) metres -> str``: how messages quote a point (the loader passes one that
+        writes lon/lat for a geographic scenario).
 
     Raises
     ------
@@ -474,4 +527,4 @@ def validate_scenario(raw: dict) -> Scenario:
     try:
         return Scenario.model_validate(raw)
     except ValidationError as err:
-        raise ScenarioError(_one_line(err)) from None
+        raise ScenarioError(_one_line(err, point_format)) from None

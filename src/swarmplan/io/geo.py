@@ -177,3 +177,22 @@ def add_lonlat(plan, geo: dict) -> None:
     for entry in plan.platforms:
         entry["path_lonlat"] = to_geographic(np.asarray(entry["path"]), geo).tolist()
         entry["flown_path_lonlat"] = to_geographic(np.asarray(entry["flown_path"]), geo).tolist()
+
+
+def point_formatter(geo: dict):
+    """``(x, y) local metres -> str`` in the scenario's own CRS, for messages.
+
+    A geographic CRS gives ``lon 174.12345, lat -35.12345`` (5 decimals: about a metre);
+    a projected one its own easting/northing to 0.1 m.
+    """
+    crs = geo["crs"]
+    geographic = parse_crs(crs).is_geographic
+
+    def fmt(xy) -> str:
+        try:
+            x, y = transform_xy([xy], geo["local_crs"], crs)[0]
+        except ScenarioError:
+            return f"({xy[0]:g}, {xy[1]:g}) m in the local plane"
+        return f"(lon {x:.5f}, lat {y:.5f})" if geographic else f"({x:.1f}, {y:.1f} in {crs})"
+
+    return fmt

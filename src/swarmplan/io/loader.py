@@ -77,16 +77,68 @@ def load_scenario(source: str | Path | dict | Scenario | None = None) -> Scenari
         raw, base_dir = source, Path.cwd()
     else:
         raw, base_dir = raw_scenario(source)
+    point_format = None
     if uses_extensions(raw):
         from swarmplan.io.resolve import resolve_scenario  # pyproj/pyogrio: only when needed
 
         raw = resolve_scenario(raw, base_dir)
-    sc = validate_scenario(raw)
+        if isinstance(raw.get("geo"), dict) and "crs" in raw["geo"]:
+            from swarmplan.io.geo import point_formatter
+
+            point_format = point_formatter(raw["geo"])
+    else:
+        warn_degree_like(raw)
+    sc = validate_scenario(raw, point_format)
     if source is None:
         sc._builtin = True
     elif not isinstance(source, dict):
         sc._path = str(Path(source).resolve())
     return sc
+
+
+def warn_degree_like(raw: dict) -> None:
+    """Warn when a scenario without a ``crs`` has coordinates that look like lon/lat.
+
+    Such a scenario is read as metres: a harbour of 0.05 "metres". The test: every
+    point lies within lon/lat bounds (|x| <= 180, |y| <= 90), the points span less
+    than 2 units, and some are not whole numbers (metre scenarios rarely have all
+    three).
+    """
+    import warnings
+
+    from swarmplan.errors import ScenarioWarning
+
+    pts = list(_points_of(raw))
+    if len(pts) < 2:
+        return
+    try:
+        xs, ys = [float(p[0]) for p in pts], [float(p[1]) for p in pts]
+    except (TypeError, ValueError, IndexError):
+        return  # malformed: validation will say so
+    span = max(max(xs) - min(xs), max(ys) - min(ys))
+    if (all(abs(x) <= 180 for x in xs) and all(abs(y) <= 90 for y in ys) and span < 2.0
+            and any(v != int(v) for v in xs + ys if v == v)):
+        warnings.warn(f"coordinates look like degrees (all within lon/lat bounds, spanning {span:.3g}) but "
+                      f"the scenario has no \"crs\": they are read as metres; add \"crs\": \"EPSG:4326\" "
+                      f"if they are lon/lat", ScenarioWarning, stacklevel=3)
+
+
+def _points_of(raw: dict):
+    """Starts, finishes and fence points of a scenario as written (no validation)."""
+    for p in raw.get("platforms") or []:
+        if isinstance(p, dict):
+            yield from (p[k] for k in ("start", "finish") if isinstance(p.get(k), (list, tuple)))
+    domains = raw.get("domains")
+    for d in domains.values() if isinstance(domains, dict) else []:
+        if not isinstance(d, dict):
+            continue
+        keep_out = d.get("keep_out") if isinstance(d.get("keep_out"), list) else []
+        for f in [d.get("keep_in"), *keep_out]:
+            if isinstance(f, dict):
+                if isinstance(f.get("points"), list):
+                    yield from (q for q in f["points"] if isinstance(q, (list, tuple)))
+                if isinstance(f.get("center"), (list, tuple)):
+                    yield f["center"]
 
 
 def scenario_for_plan(source: dict | None, given: str | Path | None,

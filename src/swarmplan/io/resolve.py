@@ -87,16 +87,48 @@ def _frame(raw: dict) -> _Frame:
     crs = raw.get("crs")
     geo = raw.get("geo")
     if crs is not None:
-        parse_crs(crs)
+        geographic = parse_crs(crs).is_geographic
         pts = _sample_points(raw)
         if not pts:
             raise ScenarioError("crs: the scenario has no points to centre the local plane on")
+        if geographic:
+            _check_lonlat(np.asarray(pts, dtype=float).reshape(-1, 2), crs)
+            _warn_degree_radii(raw)
         return _Frame(crs, choose_local_plane(pts, crs))
     if isinstance(geo, dict) and "local_crs" in geo:
         # Already resolved once: points are local, files still need reprojection.
         parse_crs(geo["local_crs"], "geo.local_crs")
         return _Frame(None, geo["local_crs"])
     return _Frame(None, None)
+
+
+def _check_lonlat(lonlat: np.ndarray, crs: str) -> None:
+    """Refuse lon/lat out of range, and say when they look swapped ([lat, lon] given)."""
+    lon, lat = lonlat[:, 0], lonlat[:, 1]
+    if np.any(np.abs(lat) > 90.0):
+        bad = float(lat[np.argmax(np.abs(lat))])
+        if np.all(np.abs(lon) <= 90.0):
+            raise ScenarioError(f"crs: latitude {bad:g} is beyond +-90 while every longitude is within +-90: "
+                                f"longitude and latitude look swapped (points are [lon, lat], x first, in {crs})")
+        raise ScenarioError(f"crs: latitude {bad:g} is beyond +-90 (points are [lon, lat] in {crs})")
+    if np.any(np.abs(lon) > 180.0):
+        bad = float(lon[np.argmax(np.abs(lon))])
+        raise ScenarioError(f"crs: longitude {bad:g} is beyond +-180 (points are [lon, lat] in {crs})")
+
+
+def _warn_degree_radii(raw: dict) -> None:
+    """In a lon/lat scenario, a circle radius below 1 is almost surely meant in degrees."""
+    import warnings
+
+    from swarmplan.errors import ScenarioWarning
+
+    for name, domain in _domains(raw).items():
+        for suffix, fence in _fences(domain):
+            r = fence.get("radius") if fence.get("type") == "circle" else None
+            if isinstance(r, (int, float)) and not isinstance(r, bool) and 0 < r < 1.0:
+                warnings.warn(f"domains.{name}.{suffix}.radius: {r:g} m; radii are metres even when points "
+                              f"are lon/lat ({r:g} looks like degrees: about {r * 111_320:,.0f} m)",
+                              ScenarioWarning, stacklevel=2)
 
 
 def _explicit_fence(fence: dict, field: str, frame: _Frame) -> dict:
