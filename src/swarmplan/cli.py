@@ -158,7 +158,7 @@ def report_cmd(
     _write_report(sc, result, output)
 
 
-EXPORT_FORMATS = ("qgc", "geojson", "csv", "all")
+EXPORT_FORMATS = ("qgc", "geojson", "csv", "kml", "all")
 
 
 @app.command("export")
@@ -166,37 +166,69 @@ def export_cmd(
     plan_file: Path = typer.Argument(..., metavar="PLAN", help="Plan file."),
     scenario: Optional[Path] = typer.Option(None, "--scenario", help="Scenario file (default: built-in)."),
     fmt: str = typer.Option("all", "--format", help="qgc (one QGroundControl .plan per vehicle), geojson, "
-                                                    "csv (departure schedule) or all."),
+                                                    "csv (schedule.csv and waypoints.csv), kml (Google Earth) "
+                                                    "or all."),
+    firmware: str = typer.Option("ardupilot", "--firmware", help="ardupilot or px4: the fence and mission "
+                                                                 "limits the .plan files must fit."),
+    start_time: Optional[str] = typer.Option(None, "--start-time", help="UTC of the plan's t = 0, ISO 8601 "
+                                                                        "(e.g. 2025-03-01T09:30:00Z): absolute "
+                                                                        "departures where the firmware can, UTC "
+                                                                        "columns, KML times."),
+    finish: str = typer.Option("none", "--finish", help="What a mission does at its finish: none, loiter or "
+                                                        "land (aircraft; boats hold)."),
+    margin: float = typer.Option(0.0, "--margin", help="Clearance in metres each route must keep from its "
+                                                       "exported fences."),
+    fence_items: Optional[int] = typer.Option(None, "--fence-items", help="Override the firmware's fence item "
+                                                                          "limit (e.g. 127 for PX4 before 2023)."),
     crs: Optional[str] = typer.Option(None, "--crs", help="CRS of a local-plane scenario's metres, for "
                                                           "geographic exports (e.g. EPSG:32760)."),
     output: Path = typer.Option(Path("export"), "-o", "--output", help="Folder for the files."),
 ) -> None:
-    """Export a plan for the tools vehicles run on: QGroundControl missions, GeoJSON, CSV."""
+    """Export a plan for the tools vehicles run on: QGroundControl missions, GeoJSON, KML, CSV."""
     from . import io
 
-    from .files import check_output_dir
+    from .files import check_output_dir, write_text_atomic
 
     _choice("--format", fmt, EXPORT_FORMATS)
+    _choice("--firmware", firmware, ("ardupilot", "px4"))
+    _choice("--finish", finish, ("none", "loiter", "land"))
     try:
         check_output_dir(output)
+        start = io.parse_start_time(start_time)
         sc_raw, base = io.raw_scenario(scenario)
         plan_dict = Plan.read(plan_file).to_dict()
-        written = []
         if fmt == "all" and crs is None and "crs" not in sc_raw:
-            err.print("note: a local-plane scenario without --crs: writing the CSV schedule only "
-                      "(GeoJSON and QGroundControl need geographic coordinates)")
+            err.print("note: a local-plane scenario without --crs: writing the CSV files only "
+                      "(GeoJSON, KML and QGroundControl need geographic coordinates)")
             fmt = "csv"
-        if fmt in ("csv", "all"):
-            written.append(io.export_schedule_csv(plan_dict, output / "schedule.csv"))
+        geographic = crs is not None or "crs" in sc_raw
+        report: list[str] = []
+        missions = []
+        if fmt in ("qgc", "all"):  # every mission built and checked before any file is written
+            basic, plan_geo, geo = io.export_inputs(_with_crs(sc_raw, crs), plan_dict, base, None,
+                                                    "QGroundControl export")
+            missions = io.vehicle_missions(basic, plan_geo, geo, firmware=firmware, start_time=start,
+                                           finish=finish, margin_m=margin, fence_items=fence_items)
+        texts = {}  # built (and checked) before anything is written
         if fmt in ("geojson", "all"):
-            written.append(io.export_geojson(sc_raw, plan_dict, output / "plan.geojson", base_dir=base, crs=crs))
-        if fmt in ("qgc", "all"):
-            written += io.export_qgc_plans(_with_crs(sc_raw, crs), plan_dict, output, base_dir=base,
-                                           schedule=False)
+            texts[output / "plan.geojson"] = io.geojson_text(sc_raw, plan_dict, base_dir=base, crs=crs)
+        if fmt in ("kml", "all"):
+            texts[output / "plan.kml"] = io.kml_document(sc_raw, plan_dict, base_dir=base, crs=crs, start_time=start)
+        written = []
+        if fmt in ("csv", "all"):
+            basic, plan_geo, geo_csv = (io.export_inputs(sc_raw, plan_dict, base, crs, "CSV export") if geographic
+                                        else (sc_raw, plan_dict, None))
+            written += io.export_schedule_files(basic, plan_geo, output, geo=geo_csv, start_time=start)
+        written += [write_text_atomic(path, text) for path, text in texts.items()]
+        if missions:
+            written += io.write_qgc_plans(missions, geo, output, scenario_name=plan_dict.get("scenario"),
+                                          start_time=start, report=report)
     except ScenarioError as exc:
         _fail(str(exc))
+    for line in report:
+        out.print(escape(line), highlight=False)
     for path in written:
-        out.print(f"wrote {path}")
+        out.print(f"wrote {escape(str(path))}", highlight=False)
 
 
 @app.command("import-qgc")

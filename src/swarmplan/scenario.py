@@ -162,7 +162,13 @@ class Domain(_Model):
 
 
 class Platform(_Model):
-    """One vehicle: a start, a finish, n_i free waypoints between them."""
+    """One vehicle: a start, a finish, n_i free waypoints between them.
+
+    ``vehicle_type`` (optional) is what the vehicle is, for exports (the autopilot's
+    vehicle type, takeoff and landing items): ``boat`` or ``rover`` in a surface
+    domain, ``plane``, ``copter`` or ``vtol`` in an air domain.  Without it a surface
+    platform is a boat and an air platform a plane (see :func:`vehicle_type_of`).
+    """
 
     id: str = Field(min_length=1)
     domain: str
@@ -172,6 +178,20 @@ class Platform(_Model):
     min_turn_radius_m: Positive
     safety_radius_m: Positive
     waypoints: Annotated[int, BeforeValidator(_not_bool)] = Field(ge=0)
+    vehicle_type: Literal["boat", "rover", "plane", "copter", "vtol"] | None = None
+
+
+#: The vehicle types each domain kind allows; the first is the default.
+VEHICLE_TYPES = {"surface": ("boat", "rover"), "air": ("plane", "copter", "vtol")}
+
+
+def vehicle_type_of(platform: dict, domain_kind: str) -> str:
+    """A platform's vehicle type: its ``vehicle_type``, else the default of its domain's kind.
+
+    Surface platforms default to ``boat``; air platforms to ``plane`` (the paper's
+    UAVs fly 20-30 m/s with turn radii of tens of metres: a fixed-wing profile).
+    """
+    return platform.get("vehicle_type") or VEHICLE_TYPES[domain_kind][0]
 
 
 class Override(_Model):
@@ -227,6 +247,10 @@ class Scenario(_Model):
             if p.domain not in self.domains:
                 raise _FieldError(f"{where}.domain", f"domain {p.domain!r} is not defined in 'domains'")
             dom = self.domains[p.domain]
+            if p.vehicle_type is not None and p.vehicle_type not in VEHICLE_TYPES[dom.kind]:
+                raise _FieldError(f"{where}.vehicle_type",
+                                  f"{p.vehicle_type!r} does not fit {dom.kind} domain {p.domain!r} "
+                                  f"(use {', '.join(VEHICLE_TYPES[dom.kind][:-1])} or {VEHICLE_TYPES[dom.kind][-1]})")
             for end in ("start", "finish"):
                 pt = getattr(p, end)
                 if not dom.keep_in.covers(pt):

@@ -8,8 +8,9 @@ Pre-processing (before the scenario model validates):
     :func:`resolve_scenario` turns ``"crs"``, ``{"type": "file"}`` chart fences and
     ``"qgc_fence"`` into the contract's basic form (local metres, explicit fences).
 Post-processing (from a plan):
-    :func:`export_qgc_plans`, :func:`export_geojson`, :func:`export_schedule_csv`,
-    :func:`add_lonlat`.
+    :func:`export_qgc_plans` (missions fitted to :func:`firmware_limits`),
+    :func:`export_geojson`, :func:`export_kml`, :func:`export_schedule_files`
+    (:func:`export_schedule_csv` and per-waypoint times), :func:`add_lonlat`.
 QGroundControl:
     :func:`import_qgc_fences`, :func:`read_qgc_mission`.
 Coordinates:
@@ -27,8 +28,15 @@ import importlib
 _WHERE = {
     "add_lonlat": "geo",
     "export_geojson": "geojson",
+    "export_inputs": "_common",
+    "geojson_text": "geojson",
+    "kml_document": "kml",
+    "export_kml": "kml",
     "export_qgc_plans": "qgc",
     "export_schedule_csv": "schedule",
+    "export_schedule_files": "schedule",
+    "firmware_limits": "firmware",
+    "parse_start_time": "schedule",
     "from_geographic": "geo",
     "import_qgc_fences": "qgc_import",
     "load_scenario": "loader",
@@ -38,6 +46,8 @@ _WHERE = {
     "resolve_scenario": "resolve",
     "to_geographic": "geo",
     "uses_extensions": "extensions",
+    "vehicle_missions": "qgc",
+    "write_qgc_plans": "qgc",
 }
 
 __all__ = sorted(_WHERE)

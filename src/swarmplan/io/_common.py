@@ -9,6 +9,7 @@ import numpy as np
 from swarmplan.errors import ScenarioError
 from swarmplan.io.geo import parse_crs, to_geographic
 from swarmplan.io.resolve import resolve_scenario
+from swarmplan.io.schedule import checked_lonlat
 
 
 def basic_scenario(scenario: dict, base_dir) -> dict:
@@ -26,13 +27,17 @@ def geo_block(plan: dict, scenario: dict, what: str) -> dict:
     return geo
 
 
-def path_lonlat(platform: dict, geo: dict) -> np.ndarray:
-    """A plan platform's path as lon/lat, shape (n, 2): ``path_lonlat`` or computed from ``path``."""
-    if platform.get("path_lonlat") is not None:
-        return np.asarray(platform["path_lonlat"], dtype=float).reshape(-1, 2)
-    if platform.get("path") is None:
-        raise ScenarioError(f"platforms[{platform.get('id')}].path: missing")
-    return to_geographic(platform["path"], geo)
+def path_lonlat(platform: dict, geo: dict, key: str = "path") -> np.ndarray:
+    """A plan platform's path as lon/lat, shape (n, 2): ``path_lonlat`` or computed from ``path``.
+
+    Either way the points are checked (finite, in range): a plan file is input too.
+    """
+    field = f"plan.platforms[{platform.get('id')}].{key}"
+    if platform.get(f"{key}_lonlat") is not None:
+        return checked_lonlat(platform[f"{key}_lonlat"], field + "_lonlat")
+    if platform.get(key) is None:
+        raise ScenarioError(f"{field}: missing")
+    return checked_lonlat(to_geographic(platform[key], geo), field + " (as lon/lat)")
 
 
 def domain_fences(scenario: dict, domain: str) -> tuple[dict | None, list[dict]]:

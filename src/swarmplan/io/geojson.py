@@ -118,5 +118,9 @@ def export_geojson(scenario: dict, plan: dict, path, *, base_dir=None, crs: str 
     ScenarioError
         No ``geo`` and no ``crs``; bad ``crs``.
     """
-    data = geojson_dict(scenario, plan, base_dir=base_dir, crs=crs)
-    return write_text_atomic(path, json.dumps(data) + "\n")
+    return write_text_atomic(path, geojson_text(scenario, plan, base_dir=base_dir, crs=crs))
+
+
+def geojson_text(scenario: dict, plan: dict, *, base_dir=None, crs: str | None = None) -> str:
+    """The text :func:`export_geojson` writes (JSON, no NaN or Infinity)."""
+    return json.dumps(geojson_dict(scenario, plan, base_dir=base_dir, crs=crs), allow_nan=False) + "\n"

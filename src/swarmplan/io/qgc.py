@@ -30,55 +30,86 @@ docs/en/qgc-dev-guide/file_formats/plan.md) and its source (src/MissionManager):
 * ``rallyPoints`` (``RallyPointController``): ``version`` 2, ``points`` [[lat, lon, alt]].
 
 QGC stores latitude first; swarmplan's geographic points are lon, lat.
-A mission has no start time, so a vehicle's departure time goes into an extra
-top-level ``"swarmplan"`` object (kept by QGC on load, dropped on re-save) and
-into ``schedule.csv`` next to the plans.
+
+Each mission carries the plan's schedule (``docs/export.md``): a takeoff for aircraft
+(MAV_CMD_NAV_TAKEOFF 22, MAV_CMD_NAV_VTOL_TAKEOFF 84), the planned speed
+(MAV_CMD_DO_CHANGE_SPEED 178), a waypoint at the start, the wait until the departure
+(MAV_CMD_NAV_DELAY 93, or MAV_CMD_NAV_LOITER_TIME 19 on ArduPlane, which skips a delay
+when armed), the route's waypoints (MAV_CMD_NAV_WAYPOINT 16; in flyable mode the turn
+arcs as chords) and optionally a landing (21, 85) or an unlimited loiter (17). The
+fences are fitted to the firmware's storage (:mod:`swarmplan.io.firmware`). The extra
+top-level ``"swarmplan"`` object (kept by QGC on load, dropped on re-save) records
+the schedule again, and ``schedule.csv``/``waypoints.csv`` list it.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
+import math
 import re
+from dataclasses import dataclass, field
+from datetime import datetime, timedelta
 from pathlib import Path
 
 import numpy as np
 import shapely
 
+from swarmplan.errors import ScenarioError
 from swarmplan.files import write_text_atomic
-from swarmplan.io._common import domain_fences, export_inputs, path_lonlat
+from swarmplan.io._common import domain_fences, export_inputs
+from swarmplan.io.firmware import (DEFAULT_FIRMWARE, MAV_AUTOPILOT, MAV_TYPE, FirmwareLimits, FittedFences,
+                                   firmware_limits, fit_fences)
 from swarmplan.io.geo import to_geographic
 from swarmplan.io.qgc_import import MAV_CMD_NAV_WAYPOINT, import_qgc_fences, read_qgc_mission
-from swarmplan.io.schedule import export_schedule_csv
-from swarmplan.scenario import default_kind
+from swarmplan.io.schedule import MissionRoute, checked_lonlat, export_schedule_files, mission_route, utc
+from swarmplan.scenario import VEHICLE_TYPES, default_kind, vehicle_type_of
 
-__all__ = ["export_qgc_plans", "import_qgc_fences", "qgc_geofence", "qgc_plan_dict", "read_qgc_mission"]
+__all__ = ["export_qgc_plans", "import_qgc_fences", "plan_file_names", "qgc_geofence", "read_qgc_mission",
+           "vehicle_missions", "write_qgc_plans"]
 
+MAV_FRAME_MISSION = 2
 MAV_FRAME_GLOBAL_RELATIVE_ALT = 3
-MAV_AUTOPILOT_ARDUPILOTMEGA = 3
-MAV_TYPE_FIXED_WING = 1
-MAV_TYPE_QUADROTOR = 2
-MAV_TYPE_SURFACE_BOAT = 11
+MAV_CMD_NAV_LOITER_UNLIM = 17
+MAV_CMD_NAV_LOITER_TIME = 19
+MAV_CMD_NAV_LAND = 21
+MAV_CMD_NAV_TAKEOFF = 22
+MAV_CMD_NAV_VTOL_TAKEOFF = 84
+MAV_CMD_NAV_VTOL_LAND = 85
+MAV_CMD_NAV_DELAY = 93
+MAV_CMD_DO_CHANGE_SPEED = 178
+#: DO_CHANGE_SPEED param1: airspeed for planes (ArduPlane reads a ground speed as its
+#: minimum ground speed), ground speed for the rest.
+SPEED_TYPE = {"plane": 0, "vtol": 0, "copter": 1, "boat": 1, "rover": 1}
+#: Waypoint acceptance radius (param2), metres: ArduPilot Rover's default WP_RADIUS.
+ACCEPTANCE_RADIUS_M = 2.0
+#: Takeoff param1: ArduPlane's minimum climb pitch, degrees (multicopters ignore it).
+TAKEOFF_PITCH_DEG = 15.0
+FINISHES = ("none", "loiter", "land")
+#: Why one inclusion fence (printed with the export).
+INCLUSION_NOTE = ("one inclusion fence per mission: ArduPilot intersects several inclusion fences "
+                  "(unless FENCE_OPTIONS has INCLUSION_UNION) and PX4 unions them, so only one means the same area")
 # QGC's default fence action (QGCFenceCircle.h: DEFAULT_FENCE_ACTION = 2).
 _QGC_DEFAULT_FENCE_ACTION = 2
 
 
-# --------------------------------------------------------------------------- export
+# --------------------------------------------------------------------------- fences
 
 
-def _latlon(lonlat) -> list[list[float]]:
-    """[[lon, lat], ...] -> QGC's [[lat, lon], ...], rounded to 1e-9 degree (0.1 mm)."""
-    return np.round(np.asarray(lonlat, dtype=float).reshape(-1, 2)[:, ::-1], 9).tolist()
+def _latlon(lonlat, field: str = "lon/lat") -> list[list[float]]:
+    """[[lon, lat], ...] (checked) -> QGC's [[lat, lon], ...], rounded to 1e-9 degree (0.1 mm)."""
+    return np.round(checked_lonlat(lonlat, field)[:, ::-1], 9).tolist()
 
 
 def _qgc_fence_item(fence: dict, inclusion: bool, geo: dict) -> tuple[str, dict]:
     """A swarmplan fence (local metres) as a QGC polygon or circle item."""
     if fence["type"] == "circle":
-        center = _latlon(to_geographic([fence["center"]], geo))[0]
+        center = _latlon(to_geographic([fence["center"]], geo), "fence centre")[0]
         # The local plane is conformal and centred: its scale error is < 1e-5, so
         # the radius in metres carries over as is.
         item = {"circle": {"center": center, "radius": float(fence["radius"])}, "inclusion": inclusion, "version": 1}
         return "circles", item
-    lonlat = to_geographic(fence["points"], geo)
+    lonlat = checked_lonlat(to_geographic(fence["points"], geo), "fence vertices")
     # The guide asks for clockwise vertices: reverse a counter-clockwise ring.
     if shapely.is_ccw(shapely.linearrings(np.vstack([lonlat, lonlat[:1]]))):
         lonlat = lonlat[::-1]
@@ -91,9 +122,8 @@ def _qgc_fence_item(fence: dict, inclusion: bool, geo: dict) -> tuple[str, dict]
     return "polygons", item
 
 
-def qgc_geofence(scenario: dict, domain: str, geo: dict) -> dict:
-    """The ``geoFence`` object (version 2) of one domain of a basic-form scenario."""
-    keep_in, keep_out = domain_fences(scenario, domain)
+def qgc_geofence(keep_in: dict | None, keep_out: list[dict], geo: dict) -> dict:
+    """The ``geoFence`` object (version 2) of a keep-in and keep-outs (local metres)."""
     fence = {"circles": [], "polygons": [], "version": 2}
     for f, inclusion in ([(keep_in, True)] if keep_in else []) + [(f, False) for f in keep_out]:
         key, item = _qgc_fence_item(f, inclusion, geo)
@@ -101,89 +131,210 @@ def qgc_geofence(scenario: dict, domain: str, geo: dict) -> dict:
     return fence
 
 
-def _waypoint_item(n: int, lon: float, lat: float, alt: float) -> dict:
-    # params: hold 0 s, acceptance radius 0 (firmware default), pass through,
-    # yaw NaN (= unchanged; QGC writes null), lat, lon, altitude above home.
-    return {
-        "autoContinue": True,
-        "command": MAV_CMD_NAV_WAYPOINT,
-        "doJumpId": n,
-        "frame": MAV_FRAME_GLOBAL_RELATIVE_ALT,
-        "params": [0, 0, 0, None, float(lat), float(lon), float(alt)],
-        "type": "SimpleItem",
-    }
+# --------------------------------------------------------------------------- missions
 
 
-def qgc_plan_dict(
-    scenario: dict,
-    platform: dict,
-    geo: dict,
-    *,
-    firmware_type: int = MAV_AUTOPILOT_ARDUPILOTMEGA,
-    air_vehicle_type: int = MAV_TYPE_FIXED_WING,
-    scenario_name: str | None = None,
-) -> dict:
-    """The ``.plan`` JSON of one plan platform (see the module notes for the keys).
+def _item(command: int, params, frame: int = MAV_FRAME_GLOBAL_RELATIVE_ALT) -> dict:
+    # params 1-7; NaN (yaw "unchanged") is written as null, as QGC does
+    values = [None if isinstance(v, float) and math.isnan(v) else (float(v) if isinstance(v, float) else v)
+              for v in params]
+    return {"autoContinue": True, "command": command, "frame": frame, "params": values, "type": "SimpleItem"}
+
+
+def _at(command: int, p1, p2, p3, lat: float, lon: float, alt: float) -> dict:
+    return _item(command, [p1, p2, p3, math.nan, float(lat), float(lon), float(alt)])
+
+
+@dataclass
+class VehicleMission:
+    """One vehicle's exported mission, before it is written."""
+
+    id: str
+    domain: str
+    vehicle_type: str
+    limits: FirmwareLimits
+    route: MissionRoute
+    fences: FittedFences
+    altitude_m: float
+    items: list[dict]
+    wait: dict
+    notes: list[str] = field(default_factory=list)
+
+
+def _wait_item(vtype: str, limits: FirmwareLimits, departure_s: float, start: datetime | None,
+               lat: float, lon: float, alt: float) -> tuple[dict, dict, str | None]:
+    """The wait before departure: (item, what it encodes, a note or None)."""
+    if not limits.delay_while_flying:
+        item = _at(MAV_CMD_NAV_LOITER_TIME, departure_s, 0, 0, lat, lon, alt)
+        note = ("ArduPlane skips MAV_CMD_NAV_DELAY when armed: the wait is a loiter of "
+                "departure_s seconds at the start, counted from reaching it") if start else None
+        return item, {"kind": "loiter", "seconds": departure_s}, note
+    if start is not None and limits.absolute_delay:
+        # whole seconds of UTC (ArduPilot stores hour/min/sec as integers): the departure
+        # moves by at most 0.5 s
+        when = start + timedelta(seconds=departure_s)
+        when = (when + timedelta(microseconds=500_000)).replace(microsecond=0)
+        item = _item(MAV_CMD_NAV_DELAY, [-1, when.hour, when.minute, when.second, 0, 0, 0], MAV_FRAME_MISSION)
+        return item, {"kind": "utc", "utc": utc(when, 0.0)}, None
+    item = _item(MAV_CMD_NAV_DELAY, [departure_s, -1, -1, -1, 0, 0, 0], MAV_FRAME_MISSION)
+    note = (f"{limits.firmware} reads only the seconds of MAV_CMD_NAV_DELAY: delays count from reaching "
+            "the start; start every mission at --start-time") if start else None
+    return item, {"kind": "delay", "seconds": departure_s}, note
+
+
+def _mission_items(vtype: str, limits: FirmwareLimits, route: MissionRoute, alt: float, start: datetime | None,
+                   finish: str) -> tuple[list[dict], dict, list[str]]:
+    latlon = _latlon(route.lonlat, "route")
+    (lat0, lon0), (lat1, lon1) = latlon[0], latlon[-1]
+    items, notes = [], []
+    if vtype in ("plane", "copter"):
+        items.append(_at(MAV_CMD_NAV_TAKEOFF, TAKEOFF_PITCH_DEG if vtype == "plane" else 0.0, 0, 0, lat0, lon0, alt))
+    elif vtype == "vtol":
+        items.append(_at(MAV_CMD_NAV_VTOL_TAKEOFF, 0, 0, 0, lat0, lon0, alt))
+    items.append(_item(MAV_CMD_DO_CHANGE_SPEED, [SPEED_TYPE[vtype], float(route.speed_mps), -1, 0, 0, 0, 0],
+                       MAV_FRAME_MISSION))
+    wait, what, note = _wait_item(vtype, limits, float(route.departure_s), start, lat0, lon0, alt)
+    if wait["command"] != MAV_CMD_NAV_LOITER_TIME:  # a loiter is itself at the start
+        items.append(_at(MAV_CMD_NAV_WAYPOINT, 0, ACCEPTANCE_RADIUS_M, 0, lat0, lon0, alt))
+    items.append(wait)
+    notes += [note] if note else []
+    items += [_at(MAV_CMD_NAV_WAYPOINT, 0, ACCEPTANCE_RADIUS_M, 0, lat, lon, alt) for lat, lon in latlon[1:]]
+    if finish == "loiter" or (finish == "land" and vtype in VEHICLE_TYPES["surface"]):
+        items.append(_at(MAV_CMD_NAV_LOITER_UNLIM, 0, 0, 0, lat1, lon1, alt))
+        if finish == "land":
+            notes.append("surface vehicles cannot land: --finish land holds them at the finish (an unlimited loiter)")
+    elif finish == "land":
+        items.append(_at(MAV_CMD_NAV_VTOL_LAND if vtype == "vtol" else MAV_CMD_NAV_LAND, 0, 0, 0, lat1, lon1, 0.0))
+    for n, item in enumerate(items, start=1):
+        item["doJumpId"] = n
+    return [dict(sorted(i.items())) for i in items], what, notes
+
+
+def vehicle_missions(scenario: dict, plan: dict, geo: dict, *, firmware: str = DEFAULT_FIRMWARE,
+                     start_time: datetime | None = None, finish: str = "none", margin_m: float = 0.0,
+                     fence_items: int | None = None) -> list[VehicleMission]:
+    """Every vehicle's mission and fences, checked against the firmware (nothing written).
 
     Parameters
     ----------
-    scenario : dict
-        Basic-form scenario (with ``geo``).
-    platform : dict
-        One entry of ``plan["platforms"]``.
-    geo : dict
-        The ``geo`` block.
-    firmware_type : int
-        MAV_AUTOPILOT (3 ArduPilot, 12 PX4).
-    air_vehicle_type : int
-        MAV_TYPE of platforms of an air domain (a surface domain, see the domain's
-        ``kind``, gives 11 surface boat at altitude 0): 1 fixed wing (default: 20-30 m/s with turn
-        radii of tens of metres is a fixed-wing profile) or 2 quadrotor.
+    scenario, plan, geo : dict
+        Basic-form scenario, plan, ``geo`` block (see :func:`export_qgc_plans`).
+    firmware : str
+        ``"ardupilot"`` or ``"px4"`` (:data:`swarmplan.io.firmware.LIMITS`).
+    start_time : datetime, optional
+        UTC of the plan's t = 0.
+    finish : str
+        ``"none"``, ``"loiter"`` or ``"land"``.
+    margin_m : float
+        Clearance each route must keep from its exported fences, metres.
+    fence_items : int, optional
+        Overrides the firmware's fence item limit.
+
+    Raises
+    ------
+    ScenarioError
+        A vehicle's fences or mission do not fit, its route is too close to its fences,
+        bad lon/lat in the plan, an unknown option.
     """
-    domain = platform.get("domain")
-    spec = (scenario.get("domains") or {}).get(domain) or {}
-    if (spec.get("kind") or default_kind(domain)) == "surface":
-        vehicle_type, altitude = MAV_TYPE_SURFACE_BOAT, 0.0
-    else:
-        vehicle_type = air_vehicle_type
-        altitude = float(spec.get("altitude_m", 0.0))
-    lonlat = path_lonlat(platform, geo)
-    speed = platform.get("speed_mps")
-    if speed is None:
-        speed = next((p.get("speed_mps") for p in scenario.get("platforms", []) if p.get("id") == platform.get("id")), None)
-    speed = float(speed) if speed is not None else 0.0
-    # Every path point, start included, is a waypoint: an airborne UAV's start is
-    # a point to fly to at mission altitude, and a boat's start is its home.
-    items = [_waypoint_item(n, lon, lat, altitude) for n, (lat, lon) in enumerate(_latlon(lonlat), start=1)]
+    if finish not in FINISHES:
+        raise ScenarioError(f"--finish: {finish!r} is not one of {', '.join(FINISHES)}")
+    if not (isinstance(margin_m, (int, float)) and math.isfinite(margin_m) and 0 <= margin_m <= 10_000):
+        raise ScenarioError(f"--margin: must be a number of metres from 0 to 10000, not {margin_m!r}")
+    by_id = {p.get("id"): p for p in scenario.get("platforms", [])}
+    mode = plan.get("constraint_mode") or "polyline"
+    missions = []
+    for platform in plan.get("platforms", []):
+        pid, domain = str(platform.get("id")), platform.get("domain")
+        spec = (scenario.get("domains") or {}).get(domain)
+        if not isinstance(spec, dict):
+            raise ScenarioError(f"plan.platforms[{pid}].domain: {domain!r} is not a domain of the scenario")
+        kind = spec.get("kind") or default_kind(domain)
+        vtype = vehicle_type_of(by_id.get(platform.get("id"), {}), kind)
+        if vtype not in VEHICLE_TYPES[kind]:
+            raise ScenarioError(f"platforms[{pid}].vehicle_type: {vtype!r} does not fit {kind} domain {domain!r}")
+        limits = firmware_limits(firmware, vtype, fence_items=fence_items)
+        route = mission_route(platform, mode, lonlat_of=lambda xy: to_geographic(xy, geo))
+        keep_in, keep_out = domain_fences(scenario, domain)
+        fences = fit_fences(keep_in, keep_out, route.xy, limits, margin_m=margin_m, who=pid)
+        alt = 0.0 if kind == "surface" else float(spec.get("altitude_m", 0.0))
+        items, wait, notes = _mission_items(vtype, limits, route, alt, start_time, finish)
+        if fences.clearance_m < limits.fence_margin_default_m:
+            notes.append("some routes pass closer to their fences than the firmware's default fence margin "
+                         f"({limits.fence_margin_default_m:g} m, FENCE_MARGIN): the autopilot may stop or steer away "
+                         "there; plan with a fence margin, or lower FENCE_MARGIN")
+        if len(items) + 1 > limits.mission_items_max:  # the home position is item 0 on the vehicle
+            raise ScenarioError(f"{pid}: its mission has {len(items)} items and the home position, "
+                                f"{limits.label} holds {limits.mission_items_max}")
+        missions.append(VehicleMission(pid, domain, vtype, limits, route, fences, alt, items, wait, notes))
+    return missions
+
+
+def qgc_plan_dict(mission: VehicleMission, geo: dict, *, scenario_name: str | None = None,
+                  start_time: datetime | None = None) -> dict:
+    """The ``.plan`` JSON of one vehicle's mission (see the module notes for the keys)."""
+    firmware = mission.limits.firmware
+    route = mission.route
     return {
         "fileType": "Plan",
-        "geoFence": qgc_geofence(scenario, domain, geo),
+        "geoFence": qgc_geofence(mission.fences.keep_in, mission.fences.keep_out, geo),
         "groundStation": "QGroundControl",
         "mission": {
-            "cruiseSpeed": speed,
-            "firmwareType": int(firmware_type),
-            "hoverSpeed": speed,
-            "items": items,
-            "plannedHomePosition": [*_latlon(lonlat[:1])[0], 0.0],
-            "vehicleType": int(vehicle_type),
+            "cruiseSpeed": route.speed_mps,
+            "firmwareType": MAV_AUTOPILOT[firmware],
+            "hoverSpeed": route.speed_mps,
+            "items": mission.items,
+            "plannedHomePosition": [*_latlon(route.lonlat[:1], "route")[0], 0.0],
+            "vehicleType": MAV_TYPE[mission.vehicle_type],
             "version": 2,
         },
         "rallyPoints": {"points": [], "version": 2},
         "swarmplan": {
             "scenario": scenario_name,
-            "platform": platform.get("id"),
-            "domain": domain,
-            "departure_s": platform.get("departure_s"),
-            "arrival_s": platform.get("arrival_s"),
-            "travel_time_s": platform.get("travel_time_s"),
+            "platform": mission.id,
+            "domain": mission.domain,
+            "vehicle_type": mission.vehicle_type,
+            "firmware": firmware,
+            "start_time": utc(start_time, 0.0) or None,
+            "departure_s": route.departure_s,
+            "arrival_s": float(route.arrival_s[-1]),
+            "travel_time_s": float(route.arrival_s[-1] - route.departure_s),
+            "wait": mission.wait,
+            "waypoint_arrival_s": np.round(route.arrival_s, 3).tolist(),
         },
         "version": 1,
     }
 
 
-def plan_file_name(platform_id) -> str:
-    """``<platform-id>.plan`` with characters unsafe in file names replaced."""
-    return re.sub(r"[^A-Za-z0-9._-]", "_", str(platform_id)) + ".plan"
+def plan_file_names(ids) -> list[str]:
+    """``<platform-id>.plan`` per id, unsafe characters replaced; never two alike.
+
+    Ids that would share a name (``a/b`` and ``a_b``, or ``A1`` and ``a1`` on a
+    case-insensitive disk) or need shortening get ``-`` and 8 hex digits of a hash of
+    the id, so every vehicle keeps its own file and the names do not depend on order.
+    """
+    ids = [str(i) for i in ids]
+    base = [re.sub(r"[^A-Za-z0-9._-]", "_", i)[:100] or "_" for i in ids]
+    seen: dict[str, int] = {}
+    for b in base:
+        seen[b.lower()] = seen.get(b.lower(), 0) + 1
+    names = [f"{b}-{hashlib.sha1(i.encode()).hexdigest()[:8]}" if seen[b.lower()] > 1 or len(i) > 100 else b
+             for i, b in zip(ids, base)]
+    if len({n.lower() for n in names}) != len(names):
+        raise ScenarioError("platforms: ids map to the same export file name; rename them")
+    return [n + ".plan" for n in names]
+
+
+def fence_report(m: VehicleMission) -> str:
+    """One line: the vehicle's fence before and after fitting, and its route's clearance."""
+    f, lim = m.fences, m.limits
+    (bp, bv, bc), (ap, av, ac) = f.before, f.after
+    how = "as in the scenario" if f.corridor_m is None else f"within {f.corridor_m:g} m of its route"
+    if f.hulls:
+        how += f", {f.hulls} islands as convex hulls"
+    storage = "" if f.storage_bytes is None else f", {f.storage_bytes}/{lim.fence_storage_bytes} bytes"
+    return (f"{m.id} ({m.vehicle_type}, {lim.label}): fence {bp} polygons/{bv} vertices/{bc} circles -> "
+            f"{ap}/{av}/{ac} ({how}); {f.items}/{lim.fence_items_max} items{storage}; "
+            f"route clearance {f.clearance_m:.2f} m ({f.nearest}); {len(m.items)} mission items")
 
 
 def export_qgc_plans(
@@ -192,12 +343,16 @@ def export_qgc_plans(
     out_dir,
     *,
     base_dir=None,
-    firmware_type: int = MAV_AUTOPILOT_ARDUPILOTMEGA,
-    air_vehicle_type: int = MAV_TYPE_FIXED_WING,
+    firmware: str = DEFAULT_FIRMWARE,
+    start_time: datetime | None = None,
+    finish: str = "none",
+    margin_m: float = 0.0,
+    fence_items: int | None = None,
     schedule: bool = True,
     crs: str | None = None,
+    report: list | None = None,
 ) -> list[Path]:
-    """Write one QGroundControl ``.plan`` per vehicle (and ``schedule.csv``).
+    """Write one QGroundControl ``.plan`` per vehicle (and ``schedule.csv``, ``waypoints.csv``).
 
     Parameters
     ----------
@@ -209,27 +364,42 @@ def export_qgc_plans(
         Output directory (created).
     base_dir : Path, optional
         Where a raw scenario's chart files are (default: current directory).
-    firmware_type, air_vehicle_type : int
-        See :func:`qgc_plan_dict`.
+    firmware, start_time, finish, margin_m, fence_items
+        See :func:`vehicle_missions`.
     schedule : bool
-        Also write ``schedule.csv`` (departure times; QGC missions have none).
+        Also write ``schedule.csv`` (per vehicle) and ``waypoints.csv`` (per waypoint).
     crs : str, optional
         For a scenario without ``geo``: the CRS its local metres are in.
+    report : list, optional
+        Receives one line per vehicle (:func:`fence_report`) and the notes.
 
     Returns
     -------
     list of Path
-        The ``.plan`` files in plan order, then ``schedule.csv`` if written.
+        The ``.plan`` files in plan order, then the CSV files if written. Every
+        mission is built and checked before the first file is written.
     """
     scenario, plan, geo = export_inputs(scenario, plan, base_dir, crs, "QGroundControl export")
-    out_dir = Path(out_dir)
-    name = plan.get("scenario") or scenario.get("name")
-    written = []
-    for platform in plan.get("platforms", []):
-        data = qgc_plan_dict(
-            scenario, platform, geo, firmware_type=firmware_type, air_vehicle_type=air_vehicle_type, scenario_name=name
-        )
-        written.append(write_text_atomic(out_dir / plan_file_name(platform.get("id")), json.dumps(data, indent=4) + "\n"))
+    missions = vehicle_missions(scenario, plan, geo, firmware=firmware, start_time=start_time, finish=finish,
+                                margin_m=margin_m, fence_items=fence_items)
+    written = write_qgc_plans(missions, geo, out_dir, scenario_name=plan.get("scenario") or scenario.get("name"),
+                              start_time=start_time, report=report)
     if schedule:
-        written.append(export_schedule_csv(plan, out_dir / "schedule.csv"))
+        written += export_schedule_files(scenario, plan, out_dir, geo=geo, start_time=start_time)
     return written
+
+
+def write_qgc_plans(missions: list[VehicleMission], geo: dict, out_dir, *, scenario_name: str | None = None,
+                    start_time: datetime | None = None, report: list | None = None) -> list[Path]:
+    """Write the ``.plan`` files of :func:`vehicle_missions` (names from :func:`plan_file_names`).
+
+    ``report`` receives one line per vehicle (:func:`fence_report`) and the notes.
+    """
+    names = plan_file_names(m.id for m in missions)
+    docs = [json.dumps(qgc_plan_dict(m, geo, scenario_name=scenario_name, start_time=start_time), indent=4,
+                       allow_nan=False) + "\n" for m in missions]
+    if report is not None:
+        report += [fence_report(m) for m in missions]
+        report += ["note: " + n for n in dict.fromkeys([INCLUSION_NOTE] + [n for m in missions for n in m.notes])]
+    out_dir = Path(out_dir)
+    return [write_text_atomic(out_dir / name, doc) for name, doc in zip(names, docs)]

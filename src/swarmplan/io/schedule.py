@@ -1,15 +1,167 @@
-"""Departure schedule as CSV: one row per platform."""
+"""The schedule as missions fly it: waypoints with planned arrival times; CSV files.
+
+:func:`mission_route` gives the waypoints an exported mission flies for one plan
+platform, and when it reaches each of them: the plan's path in polyline mode; in
+flyable mode its flown path (legs joined by turn arcs), the arcs kept as chords that
+stay within :data:`ARC_TOLERANCE_M` of them. Times are seconds from the mission start
+(the plan's t = 0): a vehicle waits at its start until ``departure_s``, then moves at
+its constant speed, so it reaches a point ``s`` metres along its route at
+``departure_s + travel_time_s * s / length``.
+
+CSV cells that hold text (ids, domain names) and start with ``=``, ``+``, ``-``,
+``@``, a tab or a carriage return get a leading ``'``, so spreadsheets do not run them
+as formulas.
+"""
 
 from __future__ import annotations
 
 import csv
 import io
+from dataclasses import dataclass
+from datetime import datetime, timedelta, timezone
 from pathlib import Path
 
+import numpy as np
+from shapely.geometry import LineString
+
+from swarmplan.errors import ScenarioError
 from swarmplan.files import write_text_atomic
 
-#: Column order of :func:`export_schedule_csv`.
+#: Column order of :func:`export_schedule_csv` (``departure_utc``, ``arrival_utc`` follow with a start time).
 SCHEDULE_COLUMNS = ("id", "domain", "departure_s", "arrival_s", "travel_time_s", "length_m", "speed_mps")
+#: Column order of :func:`export_waypoints_csv`.
+WAYPOINT_COLUMNS = ("id", "seq", "x_m", "y_m", "lon", "lat", "alt_m", "arrival_s", "arrival_utc")
+#: Largest distance between a turn arc and the chords a flyable mission flies instead, metres.
+ARC_TOLERANCE_M = 0.5
+_FORMULA_START = ("=", "+", "-", "@", "\t", "\r")
+
+
+def safe_cell(value):
+    """A CSV cell: text that a spreadsheet would read as a formula gets a leading ``'``."""
+    if isinstance(value, str) and value.startswith(_FORMULA_START):
+        return "'" + value
+    return "" if value is None else value
+
+
+def parse_start_time(text: str | None) -> datetime | None:
+    """``--start-time``: ISO 8601 with a time zone (``2025-03-01T09:30:00Z``), as UTC."""
+    if text is None:
+        return None
+    try:
+        when = datetime.fromisoformat(str(text).strip())
+    except ValueError:
+        when = None
+    if when is None or when.tzinfo is None:
+        raise ScenarioError(f"--start-time: {str(text)[:40]!r} is not an ISO 8601 time with a time zone "
+                            "(e.g. 2025-03-01T09:30:00Z)")
+    return when.astimezone(timezone.utc)
+
+
+def utc(start: datetime | None, seconds: float) -> str:
+    """``start + seconds`` as ISO 8601 UTC to the millisecond; '' without a start."""
+    if start is None:
+        return ""
+    return (start + timedelta(seconds=float(seconds))).isoformat(timespec="milliseconds").replace("+00:00", "Z")
+
+
+def checked_lonlat(lonlat, field: str) -> np.ndarray:
+    """Lon/lat points, shape (n, 2), refused unless finite, lon in [-180, 180] and lat in [-90, 90]."""
+    try:
+        pts = np.asarray(lonlat, dtype=float).reshape(-1, 2)
+    except (TypeError, ValueError):
+        raise ScenarioError(f"{field}: must be a list of [lon, lat] numbers") from None
+    bad = ~(np.isfinite(pts).all(axis=1) & (np.abs(pts[:, 0]) <= 180.0) & (np.abs(pts[:, 1]) <= 90.0))
+    if bad.any():
+        k = int(np.flatnonzero(bad)[0])
+        lon, lat = pts[k]
+        raise ScenarioError(f"{field}[{k}]: [{lon:.6g}, {lat:.6g}] is not a longitude in [-180, 180] "
+                            "and a latitude in [-90, 90]")
+    return pts
+
+
+@dataclass
+class MissionRoute:
+    """The waypoints one vehicle's mission flies.
+
+    Attributes
+    ----------
+    xy : array (k, 2)
+        Waypoints in local metres, start first, finish last.
+    lonlat : array (k, 2) or None
+        The same in WGS84 degrees (None for a local-plane export).
+    arrival_s : array (k,)
+        Planned arrival at each, seconds from the mission start (``arrival_s[0]`` is the departure).
+    departure_s, speed_mps : float
+    """
+
+    xy: np.ndarray
+    lonlat: np.ndarray | None
+    arrival_s: np.ndarray
+    departure_s: float
+    speed_mps: float
+
+
+def _subset_index(dense: np.ndarray, kept: np.ndarray) -> np.ndarray:
+    """Indices into ``dense`` of the points ``kept`` (a subsequence of it, as simplify keeps)."""
+    idx, start = [], 0
+    for p in kept:
+        hit = np.flatnonzero((dense[start:] == p).all(axis=1))
+        idx.append(start + int(hit[0]))
+        start = idx[-1]
+    return np.asarray(idx)
+
+
+def _cumulative(xy: np.ndarray) -> np.ndarray:
+    return np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(xy, axis=0).T))])
+
+
+def mission_route(platform: dict, constraint_mode: str = "polyline", *, lonlat_of=None) -> MissionRoute:
+    """Waypoints and planned arrival times of one plan platform.
+
+    Parameters
+    ----------
+    platform : dict
+        One entry of ``plan["platforms"]`` (``path``, ``departure_s``, ``travel_time_s``;
+        ``flown_path`` in flyable mode; ``path_lonlat``/``flown_path_lonlat`` if geographic).
+    constraint_mode : str
+        ``"polyline"`` (the path's corners are the waypoints) or ``"flyable"`` (the
+        flown path, arcs as chords within :data:`ARC_TOLERANCE_M`).
+    lonlat_of : callable, optional
+        Local metres (k, 2) -> lon/lat (k, 2), used when the plan has no lon/lat of its own.
+    """
+    pid = platform.get("id")
+    flyable = constraint_mode == "flyable" and platform.get("flown_path") is not None
+    key = "flown_path" if flyable else "path"
+    dense = np.asarray(platform[key], dtype=float).reshape(-1, 2)
+    if len(dense) < 2 or not np.isfinite(dense).all():
+        raise ScenarioError(f"plan.platforms[{pid}].{key}: must be >= 2 finite [x, y] points")
+    along = _cumulative(dense)
+    if flyable:
+        kept = np.asarray(LineString(dense).simplify(ARC_TOLERANCE_M, preserve_topology=False).coords)
+        idx = _subset_index(dense, kept)
+    else:
+        idx = np.arange(len(dense))
+    total = float(along[-1])
+    departure = float(platform.get("departure_s") or 0.0)
+    travel = platform.get("travel_time_s")
+    speed = platform.get("speed_mps")
+    if travel is None and speed:
+        travel = total / float(speed)
+    if travel is None or not np.isfinite(travel) or travel < 0:
+        raise ScenarioError(f"plan.platforms[{pid}].travel_time_s: must be a finite number >= 0")
+    speed = float(speed) if speed else (total / travel if travel else 0.0)
+    arrival = departure + (float(travel) * along[idx] / total if total > 0 else np.zeros(len(idx)))
+    ll = platform.get(f"{key}_lonlat")
+    if ll is not None:
+        lonlat = checked_lonlat(ll, f"plan.platforms[{pid}].{key}_lonlat")
+        if len(lonlat) != len(dense):
+            raise ScenarioError(f"plan.platforms[{pid}].{key}_lonlat: has {len(lonlat)} points, {key} has {len(dense)}")
+        lonlat = lonlat[idx]
+    elif lonlat_of is not None:
+        lonlat = checked_lonlat(lonlat_of(dense[idx]), f"plan.platforms[{pid}].{key} (as lon/lat)")
+    else:
+        lonlat = None
+    return MissionRoute(xy=dense[idx], lonlat=lonlat, arrival_s=arrival, departure_s=departure, speed_mps=speed)
 
 
 def _speed(platform: dict):
@@ -19,7 +171,15 @@ def _speed(platform: dict):
     return length / time if length is not None and time else None
 
 
-def export_schedule_csv(plan: dict, path) -> Path:
+def _csv(rows) -> str:
+    buf = io.StringIO()
+    writer = csv.writer(buf, lineterminator="\n")
+    for row in rows:
+        writer.writerow([safe_cell(v) for v in row])
+    return buf.getvalue()
+
+
+def export_schedule_csv(plan: dict, path, *, start_time: datetime | None = None) -> Path:
     """Write the departure schedule of a plan.
 
     Parameters
@@ -28,6 +188,8 @@ def export_schedule_csv(plan: dict, path) -> Path:
         A plan (docs/plan-schema.md).
     path : str or Path
         Output CSV file; written atomically.
+    start_time : datetime, optional
+        UTC of the mission start; adds ``departure_utc`` and ``arrival_utc``.
 
     Returns
     -------
@@ -36,10 +198,78 @@ def export_schedule_csv(plan: dict, path) -> Path:
         length_m, speed_mps (seconds from mission start, metres, m/s); rows in
         plan order. ``speed_mps`` is length / travel time if the plan lacks it.
     """
-    buf = io.StringIO()
-    writer = csv.writer(buf, lineterminator="\n")
-    writer.writerow(SCHEDULE_COLUMNS)
+    columns = SCHEDULE_COLUMNS + (("departure_utc", "arrival_utc") if start_time else ())
+    rows = [columns]
     for p in plan.get("platforms", []):
         row = {**p, "speed_mps": _speed(p)}
-        writer.writerow(["" if row.get(c) is None else row.get(c) for c in SCHEDULE_COLUMNS])
-    return write_text_atomic(path, buf.getvalue())
+        if start_time:
+            row["departure_utc"] = utc(start_time, p.get("departure_s") or 0.0)
+            row["arrival_utc"] = "" if p.get("arrival_s") is None else utc(start_time, p["arrival_s"])
+        rows.append([row.get(c) for c in columns])
+    return write_text_atomic(path, _csv(rows))
+
+
+def export_waypoints_csv(routes: list[tuple[str, MissionRoute, float]], path, *,
+                         start_time: datetime | None = None) -> Path:
+    """Write every mission waypoint with its planned arrival time.
+
+    Parameters
+    ----------
+    routes : list of (id, MissionRoute, altitude_m)
+    path : str or Path
+        Output CSV; written atomically.
+    start_time : datetime, optional
+        UTC of the mission start (fills ``arrival_utc``).
+
+    Returns
+    -------
+    Path
+        ``path``. Columns :data:`WAYPOINT_COLUMNS`: ``seq`` counts a vehicle's waypoints
+        from 0 (its start), ``x_m``/``y_m`` local metres, ``lon``/``lat`` degrees (empty
+        without geographic coordinates), ``arrival_s`` seconds from mission start.
+    """
+    rows = [WAYPOINT_COLUMNS]
+    for pid, route, alt in routes:
+        for k, (x, y) in enumerate(route.xy):
+            lon, lat = (route.lonlat[k] if route.lonlat is not None else (None, None))
+            t = float(route.arrival_s[k])
+            rows.append([pid, k, round(float(x), 3), round(float(y), 3),
+                         None if lon is None else round(float(lon), 9), None if lat is None else round(float(lat), 9),
+                         alt, round(t, 3), utc(start_time, t) or None])
+    return write_text_atomic(path, _csv(rows))
+
+
+def export_schedule_files(scenario: dict, plan: dict, out_dir, *, geo: dict | None = None,
+                          start_time: datetime | None = None) -> list[Path]:
+    """Write ``schedule.csv`` (per vehicle) and ``waypoints.csv`` (per mission waypoint).
+
+    Parameters
+    ----------
+    scenario : dict
+        Basic-form scenario (domain kinds and altitudes).
+    plan : dict
+    out_dir : str or Path
+    geo : dict, optional
+        ``geo`` block for lon/lat when the plan has none of its own.
+    start_time : datetime, optional
+        UTC of the plan's t = 0 (adds the UTC columns).
+    """
+    from swarmplan.scenario import default_kind
+
+    lonlat_of = None
+    if geo is not None:
+        from swarmplan.io.geo import to_geographic
+
+        def lonlat_of(xy):
+            return to_geographic(xy, geo)
+
+    mode = plan.get("constraint_mode") or "polyline"
+    routes = []
+    for p in plan.get("platforms", []):
+        spec = (scenario.get("domains") or {}).get(p.get("domain")) or {}
+        air = (spec.get("kind") or default_kind(p.get("domain"))) == "air"
+        routes.append((p.get("id"), mission_route(p, mode, lonlat_of=lonlat_of),
+                       float(spec.get("altitude_m", 0.0)) if air else 0.0))
+    out_dir = Path(out_dir)
+    return [export_schedule_csv(plan, out_dir / "schedule.csv", start_time=start_time),
+            export_waypoints_csv(routes, out_dir / "waypoints.csv", start_time=start_time)]
