@@ -30,7 +30,7 @@ def test_report_of_a_missing_plan_is_one_line_and_exit_2(cli, tmp_path):
 
 def test_export_schedule_matches_the_plan(cli, tmp_path):
     plan_file = tmp_path / "plan.json"
-    cli("plan", "--generations", "20", "-q", "-o", plan_file)
+    cli("plan", "--max-evaluations", "1500", "-q", "-o", plan_file)
     res = cli("export", plan_file, "-o", tmp_path / "exp")
     assert res.returncode == 0, res.stderr
     plan = json.loads(plan_file.read_text())
@@ -45,4 +45,6 @@ def test_export_schedule_matches_the_plan(cli, tmp_path):
     assert files == sorted(f"{p['id']}.plan" for p in plan["platforms"])
     mission = json.loads((tmp_path / "qgc" / "U1.plan").read_text())
     assert mission["fileType"] == "Plan" and mission["geoFence"]["version"] == 2
-    assert len(mission["mission"]["items"]) == len(plan["platforms"][0]["path"])
+    waypoints = [i for i in mission["mission"]["items"] if i["command"] in (16, 19)]  # start (a loiter) and route
+    assert len(waypoints) == len(plan["platforms"][0]["path"])
+    assert "U1 (plane, ArduPilot Plane): fence 2 polygons/8 vertices/1 circles" in res.stdout

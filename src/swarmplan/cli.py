@@ -196,6 +196,9 @@ def export_cmd(
         check_output_dir(output)
         start = io.parse_start_time(start_time)
         sc_raw, base = io.raw_scenario(scenario)
+        if crs is not None and "crs" in sc_raw:
+            raise ScenarioError(f"--crs: the scenario gives its own crs ({str(sc_raw['crs'])[:40]!r}); "
+                                "--crs is for local-plane scenarios")
         plan_dict = Plan.read(plan_file).to_dict()
         if fmt == "all" and crs is None and "crs" not in sc_raw:
             err.print("note: a local-plane scenario without --crs: writing the CSV files only "
@@ -205,8 +208,8 @@ def export_cmd(
         report: list[str] = []
         missions = []
         if fmt in ("qgc", "all"):  # every mission built and checked before any file is written
-            basic, plan_geo, geo = io.export_inputs(_with_crs(sc_raw, crs), plan_dict, base, None,
-                                                    "QGroundControl export")
+            # with --crs the plan's metres are in that CRS (not re-projected onto a new plane)
+            basic, plan_geo, geo = io.export_inputs(sc_raw, plan_dict, base, crs, "QGroundControl export")
             missions = io.vehicle_missions(basic, plan_geo, geo, firmware=firmware, start_time=start,
                                            finish=finish, margin_m=margin, fence_items=fence_items)
         texts = {}  # built (and checked) before anything is written
@@ -218,7 +221,8 @@ def export_cmd(
         if fmt in ("csv", "all"):
             basic, plan_geo, geo_csv = (io.export_inputs(sc_raw, plan_dict, base, crs, "CSV export") if geographic
                                         else (sc_raw, plan_dict, None))
-            written += io.export_schedule_files(basic, plan_geo, output, geo=geo_csv, start_time=start)
+            written += io.export_schedule_files(basic, plan_geo, output, geo=geo_csv, start_time=start,
+                                                routes={m.id: m.route for m in missions})
         written += [write_text_atomic(path, text) for path, text in texts.items()]
         if missions:
             written += io.write_qgc_plans(missions, geo, output, scenario_name=plan_dict.get("scenario"),
@@ -250,10 +254,6 @@ def import_qgc_cmd(
     write_text_atomic(output, json.dumps({"crs": "EPSG:4326", **fences}, indent=1) + "\n")
     out.print(f"wrote {output}: keep-in and {len(fences.get('keep_out', []))} keep-out fences "
               f"(use them in a domain with \"crs\": \"EPSG:4326\", or point a domain's \"qgc_fence\" at the file)")
-
-
-def _with_crs(raw: dict, crs: Optional[str]) -> dict:
-    return raw if crs is None or "crs" in raw else {**raw, "crs": crs}
 
 
 def _write_report(sc, result: Plan, folder: Path) -> None:

@@ -60,8 +60,11 @@ def test_freely_named_domains_plan_export_and_draw_by_kind(tmp_path, geo_scenari
 
     boat, drone = (json.loads(p.read_text())
                    for p in export_qgc_plans(sc.to_dict(), result.to_dict(), tmp_path / "qgc", schedule=False))
-    assert boat["mission"]["vehicleType"] == 11 and {i["params"][6] for i in boat["mission"]["items"]} == {0.0}
-    assert drone["mission"]["vehicleType"] == 1 and {i["params"][6] for i in drone["mission"]["items"]} == {300.0}
+    def altitudes(doc):  # of the position items
+        return {i["params"][6] for i in doc["mission"]["items"] if i["command"] in (16, 19, 22)}
+
+    assert boat["mission"]["vehicleType"] == 11 and altitudes(boat) == {0.0}
+    assert drone["mission"]["vehicleType"] == 1 and altitudes(drone) == {300.0}
     # the raw form (kind written, names free) exports the same way
     raw_boat = json.loads(export_qgc_plans(raw, make_plan(resolve_scenario(raw, Path("."))),
                                            tmp_path / "raw", schedule=False)[0].read_text())

@@ -11,6 +11,9 @@ import numpy as np
 import pytest
 import shapely
 from io_samples import QGC_PLAN
+from qgc_rules import check_qgc_plan
+
+import swarmplan
 
 from swarmplan.errors import ScenarioError
 from swarmplan.io import export_qgc_plans, import_qgc_fences, read_qgc_mission, resolve_scenario
@@ -118,35 +121,37 @@ def test_export_format(tmp_path, geo_scenario, make_plan):
     scenario = resolve_scenario(geo_scenario, Path("."))
     plan = make_plan(scenario)
     paths = export_qgc_plans(scenario, plan, tmp_path / "out")
-    assert [p.name for p in paths] == ["S1.plan", "A1.plan", "schedule.csv"]
-    boat, plane = (json.loads(p.read_text()) for p in paths[:2])
+    assert [p.name for p in paths] == ["S1.plan", "A1.plan", "schedule.csv", "waypoints.csv"]
+    boat, plane = (check_qgc_plan(p.read_text()) for p in paths[:2])  # QGC's loader rules
     for doc in (boat, plane):
-        assert (doc["fileType"], doc["version"], doc["groundStation"]) == ("Plan", 1, "QGroundControl")
-        assert doc["rallyPoints"] == {"points": [], "version": 2}
-        m = doc["mission"]
-        assert m["version"] == 2 and isinstance(m["firmwareType"], int) and len(m["plannedHomePosition"]) == 3
-        assert [i["doJumpId"] for i in m["items"]] == [1, 2, 3]
-        for item in m["items"]:
-            assert (item["type"], item["command"], item["frame"], item["autoContinue"]) == ("SimpleItem", 16, 3, True)
-            assert len(item["params"]) == 7 and item["params"][3] is None
-        fence = doc["geoFence"]
-        assert fence["version"] == 2 and set(fence) >= {"polygons", "circles"}
-        assert all(p["version"] == 1 and len(p["polygon"][0]) == 2 for p in fence["polygons"])
-        assert all(c["version"] == 1 and set(c["circle"]) == {"center", "radius"} for c in fence["circles"])
+        assert doc["groundStation"] == "QGroundControl" and doc["rallyPoints"] == {"points": [], "version": 2}
+        assert doc["mission"]["firmwareType"] == 3  # ArduPilot by default
         # the guide asks for clockwise polygons (in lon/lat)
-        for p in fence["polygons"]:
+        for p in doc["geoFence"]["polygons"]:
             lonlat = np.asarray(p["polygon"])[:, ::-1]
             assert not shapely.is_ccw(shapely.linearrings(np.vstack([lonlat, lonlat[:1]])))
-    assert boat["mission"]["vehicleType"] == 11 and {i["params"][6] for i in boat["mission"]["items"]} == {0.0}
-    assert plane["mission"]["vehicleType"] == 1 and {i["params"][6] for i in plane["mission"]["items"]} == {300.0}
+    # boat: speed, start, wait, waypoints; plane: takeoff, speed, loiter at the start (ArduPlane), waypoints
+    assert [i["command"] for i in boat["mission"]["items"]] == [178, 16, 93, 16, 16]
+    assert [i["command"] for i in plane["mission"]["items"]] == [22, 178, 19, 16, 16]
+    assert boat["mission"]["vehicleType"] == 11 and plane["mission"]["vehicleType"] == 1
+    assert {i["params"][6] for i in boat["mission"]["items"] if i["command"] == 16} == {0.0}
+    assert {i["params"][6] for i in plane["mission"]["items"] if i["command"] in (16, 19, 22)} == {300.0}
     assert plane["mission"]["cruiseSpeed"] == 25.0
     assert [f["inclusion"] for f in plane["geoFence"]["polygons"]] == [True]
     assert [c["inclusion"] for c in plane["geoFence"]["circles"]] == [False]
     assert boat["swarmplan"]["departure_s"] == 0.0 and plane["swarmplan"]["departure_s"] == 100.0
+    loiter = plane["mission"]["items"][2]
+    assert loiter["params"][0] == 100.0 and loiter["params"][4:6] == plane["mission"]["items"][0]["params"][4:6]
     rows = list(csv.DictReader(paths[2].open()))
     assert [r["id"] for r in rows] == ["S1", "A1"]
     assert list(rows[0]) == ["id", "domain", "departure_s", "arrival_s", "travel_time_s", "length_m", "speed_mps"]
     assert float(rows[1]["departure_s"]) == 100.0 and float(rows[1]["speed_mps"]) == 25.0
+    waypoints = list(csv.DictReader(paths[3].open()))
+    assert [(w["id"], w["seq"]) for w in waypoints] == [("S1", "0"), ("S1", "1"), ("S1", "2"),
+                                                       ("A1", "0"), ("A1", "1"), ("A1", "2")]
+    a1 = plan["platforms"][1]
+    assert float(waypoints[3]["arrival_s"]) == 100.0
+    assert float(waypoints[5]["arrival_s"]) == pytest.approx(a1["arrival_s"], abs=1e-3)
 
 
 def test_round_trip_import_plan_export_import(tmp_path, qgc_plan_file, geo_scenario, make_plan):
@@ -154,6 +159,8 @@ def test_round_trip_import_plan_export_import(tmp_path, qgc_plan_file, geo_scena
     imported = import_qgc_fences(qgc_plan_file)
     raw = copy.deepcopy(geo_scenario)
     raw["domains"]["air"] = {"altitude_m": 300, **imported}
+    raw["platforms"][1]["finish"] = [174.19, -35.21]  # a route clear of the imported keep-outs
+    raw["platforms"][1]["vehicle_type"] = "copter"  # its start is a waypoint (a plane's is a loiter)
     scenario = resolve_scenario(raw, tmp_path)
     plan = make_plan(scenario, with_lonlat=True)
     paths = export_qgc_plans(scenario, plan, tmp_path / "out", schedule=False)
@@ -177,11 +184,12 @@ def test_export_computes_lonlat_from_path(tmp_path, geo_scenario, make_plan):
         assert np.abs(wa - wb).max() < 1e-9
 
 
-def test_export_needs_geo(tmp_path, make_plan):
+def test_export_needs_geo(tmp_path):
     lake = json.loads((Path(__file__).resolve().parents[2] / "src/swarmplan/data/paper_lake.json").read_text())
+    plan = swarmplan.plan(lake, seed=1, max_evaluations=1500).to_dict()
     with pytest.raises(ScenarioError, match=r"^geo: QGroundControl export needs geographic coordinates"):
-        export_qgc_plans(lake, make_plan(lake), tmp_path)
+        export_qgc_plans(lake, plan, tmp_path)
     # naming the CRS of the local metres makes it exportable
-    paths = export_qgc_plans(lake, make_plan(lake), tmp_path, crs="EPSG:32760", schedule=False)
+    paths = export_qgc_plans(lake, plan, tmp_path, crs="EPSG:32760", schedule=False)
     assert len(paths) == len(lake["platforms"])
     assert all(-90 <= w[1] <= 90 for w in read_qgc_mission(paths[0])["waypoints"])

@@ -165,6 +165,11 @@ def firmware_limits(firmware: str, vehicle_type: str, *, fence_items: int | None
 
 # --------------------------------------------------------------------------- fitting
 
+
+class RouteTooClose(ScenarioError):
+    """A route does not keep the margin from its exported fences."""
+
+
 #: Widths tried for the corridor around a route (metres), widest first.
 CORRIDOR_WIDTHS_M = (5000.0, 2000.0, 1000.0, 500.0, 250.0, 120.0, 60.0)
 #: A circle keep-in clipped to a corridor is a polygon inside the circle, at most this far from it.
@@ -185,7 +190,8 @@ class FittedFences:
         None: the domain's fences as they are; else only the area within about this
         distance of the route (the route simplified by a quarter of it, then buffered).
     hulls : int
-        Exclusion polygons replaced by their convex hull (which contains them).
+        Exclusion polygons replaced by a simpler polygon that contains them
+        (:func:`_outer_simplified`).
     clearance_m : float
         Smallest distance from the route to an exported fence it must stay clear of.
     nearest : str
@@ -279,6 +285,26 @@ def _ring(poly: Polygon) -> dict:
     return {"type": "polygon", "points": np.asarray(poly.exterior.coords)[:-1].tolist()}
 
 
+def _outer_simplified(poly: Polygon, route: LineString, floor: float) -> Polygon:
+    """A polygon with fewer vertices that contains ``poly`` and keeps ``floor`` from the route (or ``poly``).
+
+    Candidates: the convex hull, and the polygon grown by ``e`` and simplified by
+    ``0.8 e`` (a Douglas-Peucker boundary within ``0.8 e`` of the grown one cannot reach
+    the original), with ``e`` half the room the route leaves; each is checked.
+    """
+    room = route.distance(poly) - floor
+    candidates = [poly.convex_hull]
+    if room > 0:
+        for e in (room / 2, room / 8):
+            candidates.append(poly.buffer(e, quad_segs=2).simplify(0.8 * e, preserve_topology=False))
+    best = poly
+    for c in candidates:
+        if (isinstance(c, Polygon) and c.is_valid and not c.interiors and c.contains(poly)
+                and route.distance(c) >= floor and len(c.exterior.coords) < len(best.exterior.coords)):
+            best = c
+    return best
+
+
 def _corridor_candidate(keep_in, keep_out, route: LineString, width: float, hull_floor: float | None):
     """Fences of the free space within about ``width`` of the route (None if the route leaves it)."""
     corridor = route.simplify(width / 4).buffer(width, quad_segs=2)
@@ -296,9 +322,9 @@ def _corridor_candidate(keep_in, keep_out, route: LineString, width: float, hull
     for hole in area.interiors:
         poly = Polygon(hole)
         if hull_floor is not None and len(hole.coords) > 5:
-            hull = poly.convex_hull  # contains the hole: still conservative
-            if route.distance(hull) >= hull_floor and not route.intersects(hull):
-                poly, hulls = hull, hulls + 1
+            simpler = _outer_simplified(poly, route, hull_floor)
+            if simpler is not poly:
+                poly, hulls = simpler, hulls + 1
         outs.append(_ring(poly))
     outs += [c for c in circles if area.distance(Point(c["center"])) < float(c["radius"])]
     return _ring(area), outs, hulls
@@ -363,7 +389,7 @@ def _checked(keep_in, keep_out, corridor, hulls, route, limits, margin_m, who, b
     clearance, nearest = route_clearance(np.asarray(route.coords), keep_in, keep_out)
     if clearance < margin_m:
         where = "crosses" if clearance < 0 else f"comes {clearance:.2f} m from"
-        raise ScenarioError(f"{who}: its route {where} its exported {nearest}, needs >= {margin_m:g} m (--margin)")
+        raise RouteTooClose(f"{who}: its route {where} its exported {nearest}, needs >= {margin_m:g} m (--margin)")
     vertices, circles = _census(keep_in, keep_out)
     return FittedFences(keep_in=keep_in, keep_out=keep_out, corridor_m=corridor, hulls=hulls, clearance_m=clearance,
                         nearest=nearest, before=before, after=_counts(keep_in, keep_out),

@@ -59,10 +59,11 @@ from swarmplan.errors import ScenarioError
 from swarmplan.files import write_text_atomic
 from swarmplan.io._common import domain_fences, export_inputs
 from swarmplan.io.firmware import (DEFAULT_FIRMWARE, MAV_AUTOPILOT, MAV_TYPE, FirmwareLimits, FittedFences,
-                                   firmware_limits, fit_fences)
+                                   RouteTooClose, firmware_limits, fit_fences)
 from swarmplan.io.geo import to_geographic
 from swarmplan.io.qgc_import import MAV_CMD_NAV_WAYPOINT, import_qgc_fences, read_qgc_mission
-from swarmplan.io.schedule import MissionRoute, checked_lonlat, export_schedule_files, mission_route, utc
+from swarmplan.io.schedule import (ARC_TOLERANCES_M, MissionRoute, checked_lonlat, export_schedule_files,
+                                   mission_route, utc)
 from swarmplan.scenario import VEHICLE_TYPES, default_kind, vehicle_type_of
 
 __all__ = ["export_qgc_plans", "import_qgc_fences", "plan_file_names", "qgc_geofence", "read_qgc_mission",
@@ -210,6 +211,17 @@ def _mission_items(vtype: str, limits: FirmwareLimits, route: MissionRoute, alt:
     return [dict(sorted(i.items())) for i in items], what, notes
 
 
+def _fitted_route(platform, mode, geo, keep_in, keep_out, limits, margin_m, pid):
+    """The mission route and its fences; flyable chords tighten until they keep the margin."""
+    for k, tol in enumerate(ARC_TOLERANCES_M if mode == "flyable" else ARC_TOLERANCES_M[:1]):
+        route = mission_route(platform, mode, lonlat_of=lambda xy: to_geographic(xy, geo), tolerance_m=tol)
+        try:
+            return route, fit_fences(keep_in, keep_out, route.xy, limits, margin_m=margin_m, who=pid)
+        except RouteTooClose:
+            if k == len(ARC_TOLERANCES_M) - 1 or mode != "flyable":
+                raise
+
+
 def vehicle_missions(scenario: dict, plan: dict, geo: dict, *, firmware: str = DEFAULT_FIRMWARE,
                      start_time: datetime | None = None, finish: str = "none", margin_m: float = 0.0,
                      fence_items: int | None = None) -> list[VehicleMission]:
@@ -253,9 +265,8 @@ def vehicle_missions(scenario: dict, plan: dict, geo: dict, *, firmware: str = D
         if vtype not in VEHICLE_TYPES[kind]:
             raise ScenarioError(f"platforms[{pid}].vehicle_type: {vtype!r} does not fit {kind} domain {domain!r}")
         limits = firmware_limits(firmware, vtype, fence_items=fence_items)
-        route = mission_route(platform, mode, lonlat_of=lambda xy: to_geographic(xy, geo))
         keep_in, keep_out = domain_fences(scenario, domain)
-        fences = fit_fences(keep_in, keep_out, route.xy, limits, margin_m=margin_m, who=pid)
+        route, fences = _fitted_route(platform, mode, geo, keep_in, keep_out, limits, margin_m, pid)
         alt = 0.0 if kind == "surface" else float(spec.get("altitude_m", 0.0))
         items, wait, notes = _mission_items(vtype, limits, route, alt, start_time, finish)
         if fences.clearance_m < limits.fence_margin_default_m:
@@ -330,7 +341,7 @@ def fence_report(m: VehicleMission) -> str:
     (bp, bv, bc), (ap, av, ac) = f.before, f.after
     how = "as in the scenario" if f.corridor_m is None else f"within {f.corridor_m:g} m of its route"
     if f.hulls:
-        how += f", {f.hulls} islands as convex hulls"
+        how += f", {f.hulls} islands simplified outward"
     storage = "" if f.storage_bytes is None else f", {f.storage_bytes}/{lim.fence_storage_bytes} bytes"
     return (f"{m.id} ({m.vehicle_type}, {lim.label}): fence {bp} polygons/{bv} vertices/{bc} circles -> "
             f"{ap}/{av}/{ac} ({how}); {f.items}/{lim.fence_items_max} items{storage}; "
@@ -385,7 +396,8 @@ def export_qgc_plans(
     written = write_qgc_plans(missions, geo, out_dir, scenario_name=plan.get("scenario") or scenario.get("name"),
                               start_time=start_time, report=report)
     if schedule:
-        written += export_schedule_files(scenario, plan, out_dir, geo=geo, start_time=start_time)
+        written += export_schedule_files(scenario, plan, out_dir, geo=geo, start_time=start_time,
+                                         routes={m.id: m.route for m in missions})
     return written
 
 

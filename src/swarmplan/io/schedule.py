@@ -3,7 +3,7 @@
 :func:`mission_route` gives the waypoints an exported mission flies for one plan
 platform, and when it reaches each of them: the plan's path in polyline mode; in
 flyable mode its flown path (legs joined by turn arcs), the arcs kept as chords that
-stay within :data:`ARC_TOLERANCE_M` of them. Times are seconds from the mission start
+stay within :data:`ARC_TOLERANCES_M` of them. Times are seconds from the mission start
 (the plan's t = 0): a vehicle waits at its start until ``departure_s``, then moves at
 its constant speed, so it reaches a point ``s`` metres along its route at
 ``departure_s + travel_time_s * s / length``.
@@ -31,8 +31,9 @@ from swarmplan.files import write_text_atomic
 SCHEDULE_COLUMNS = ("id", "domain", "departure_s", "arrival_s", "travel_time_s", "length_m", "speed_mps")
 #: Column order of :func:`export_waypoints_csv`.
 WAYPOINT_COLUMNS = ("id", "seq", "x_m", "y_m", "lon", "lat", "alt_m", "arrival_s", "arrival_utc")
-#: Largest distance between a turn arc and the chords a flyable mission flies instead, metres.
-ARC_TOLERANCE_M = 0.5
+#: Largest distance between a turn arc and the chords a flyable mission flies instead, metres
+#: (the exporter tries them in turn until the chords keep the route's margin from the fences).
+ARC_TOLERANCES_M = (0.5, 0.1, 0.02)
 _FORMULA_START = ("=", "+", "-", "@", "\t", "\r")
 
 
@@ -115,7 +116,8 @@ def _cumulative(xy: np.ndarray) -> np.ndarray:
     return np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(xy, axis=0).T))])
 
 
-def mission_route(platform: dict, constraint_mode: str = "polyline", *, lonlat_of=None) -> MissionRoute:
+def mission_route(platform: dict, constraint_mode: str = "polyline", *, lonlat_of=None,
+                  tolerance_m: float = ARC_TOLERANCES_M[0]) -> MissionRoute:
     """Waypoints and planned arrival times of one plan platform.
 
     Parameters
@@ -125,9 +127,11 @@ def mission_route(platform: dict, constraint_mode: str = "polyline", *, lonlat_o
         ``flown_path`` in flyable mode; ``path_lonlat``/``flown_path_lonlat`` if geographic).
     constraint_mode : str
         ``"polyline"`` (the path's corners are the waypoints) or ``"flyable"`` (the
-        flown path, arcs as chords within :data:`ARC_TOLERANCE_M`).
+        flown path, arcs as chords within ``tolerance_m`` of them).
     lonlat_of : callable, optional
         Local metres (k, 2) -> lon/lat (k, 2), used when the plan has no lon/lat of its own.
+    tolerance_m : float
+        Flyable mode: largest distance between the flown path and the chords, metres.
     """
     pid = platform.get("id")
     flyable = constraint_mode == "flyable" and platform.get("flown_path") is not None
@@ -137,7 +141,7 @@ def mission_route(platform: dict, constraint_mode: str = "polyline", *, lonlat_o
         raise ScenarioError(f"plan.platforms[{pid}].{key}: must be >= 2 finite [x, y] points")
     along = _cumulative(dense)
     if flyable:
-        kept = np.asarray(LineString(dense).simplify(ARC_TOLERANCE_M, preserve_topology=False).coords)
+        kept = np.asarray(LineString(dense).simplify(tolerance_m, preserve_topology=False).coords)
         idx = _subset_index(dense, kept)
     else:
         idx = np.arange(len(dense))
@@ -240,7 +244,7 @@ def export_waypoints_csv(routes: list[tuple[str, MissionRoute, float]], path, *,
 
 
 def export_schedule_files(scenario: dict, plan: dict, out_dir, *, geo: dict | None = None,
-                          start_time: datetime | None = None) -> list[Path]:
+                          start_time: datetime | None = None, routes: dict | None = None) -> list[Path]:
     """Write ``schedule.csv`` (per vehicle) and ``waypoints.csv`` (per mission waypoint).
 
     Parameters
@@ -253,6 +257,8 @@ def export_schedule_files(scenario: dict, plan: dict, out_dir, *, geo: dict | No
         ``geo`` block for lon/lat when the plan has none of its own.
     start_time : datetime, optional
         UTC of the plan's t = 0 (adds the UTC columns).
+    routes : dict, optional
+        id -> :class:`MissionRoute` the missions fly (default: :func:`mission_route`).
     """
     from swarmplan.scenario import default_kind
 
@@ -264,12 +270,12 @@ def export_schedule_files(scenario: dict, plan: dict, out_dir, *, geo: dict | No
             return to_geographic(xy, geo)
 
     mode = plan.get("constraint_mode") or "polyline"
-    routes = []
+    rows = []
     for p in plan.get("platforms", []):
         spec = (scenario.get("domains") or {}).get(p.get("domain")) or {}
         air = (spec.get("kind") or default_kind(p.get("domain"))) == "air"
-        routes.append((p.get("id"), mission_route(p, mode, lonlat_of=lonlat_of),
-                       float(spec.get("altitude_m", 0.0)) if air else 0.0))
+        route = (routes or {}).get(str(p.get("id"))) or mission_route(p, mode, lonlat_of=lonlat_of)
+        rows.append((p.get("id"), route, float(spec.get("altitude_m", 0.0)) if air else 0.0))
     out_dir = Path(out_dir)
     return [export_schedule_csv(plan, out_dir / "schedule.csv", start_time=start_time),
-            export_waypoints_csv(routes, out_dir / "waypoints.csv", start_time=start_time)]
+            export_waypoints_csv(rows, out_dir / "waypoints.csv", start_time=start_time)]

@@ -1,0 +1,307 @@
+"""Firmware-aware export: every example fits ArduPilot and PX4, stays in its own fence, and
+replays its schedule from the .plan alone; KML; names; hostile plan values."""
+
+from __future__ import annotations
+
+import copy
+import csv
+import json
+import xml.etree.ElementTree as ET
+from datetime import timedelta
+from pathlib import Path
+
+import numpy as np
+import pytest
+import shapely
+from qgc_rules import check_qgc_plan, replay
+from shapely.geometry import LineString, Point, Polygon
+
+import swarmplan
+from swarmplan.errors import ScenarioError
+from swarmplan.io import from_geographic, parse_start_time, resolve_scenario
+from swarmplan.io.firmware import LIMITS, fit_fences, firmware_limits
+from swarmplan.io.kml import export_kml
+from swarmplan.io.qgc import export_qgc_plans, plan_file_names
+from swarmplan.io.schedule import export_schedule_csv
+
+ROOT = Path(__file__).resolve().parents[2]
+#: The metres of the local examples placed near the Bay of Islands (any conformal plane would do).
+LOCAL_CRS = "+proj=tmerc +lat_0=-35.2 +lon_0=174.1 +k=1 +x_0=0 +y_0=0 +datum=WGS84 +units=m +no_defs"
+EXAMPLES = {
+    "paper_lake": ("examples/paper_lake.json", 1500),
+    "archipelago": ("examples/archipelago.json", 1500),
+    "crossing_fast": ("examples/crossing_fast.json", 600),
+    "bay_of_islands": ("examples/bay_of_islands/scenario.json", 800),
+    "qgc_fence": ("examples/qgc_fence/scenario.json", 600),
+}
+START = parse_start_time("2025-03-01T09:30:00Z")
+
+
+@pytest.fixture(scope="session")
+def example_plans():
+    """Each example planned once (small budgets, seed 1): name -> (basic scenario, plan dict, geo)."""
+    out = {}
+    for name, (path, budget) in EXAMPLES.items():
+        sc = swarmplan.load_scenario(ROOT / path)
+        plan = swarmplan.plan(sc, seed=1, max_evaluations=budget).to_dict()
+        assert all(p["constraints"]["geofence"] for p in plan["platforms"]), name
+        out[name] = (sc.to_dict(), plan, sc.to_dict().get("geo") or {"crs": LOCAL_CRS, "local_crs": LOCAL_CRS})
+    sc = swarmplan.load_scenario(None)
+    plan = swarmplan.plan(sc, seed=1, max_evaluations=1500, constraint_mode="flyable").to_dict()
+    out["paper_lake_flyable"] = (sc.to_dict(), plan, {"crs": LOCAL_CRS, "local_crs": LOCAL_CRS})
+    return out
+
+
+def _export(case, tmp_path, **kw):
+    scenario, plan, geo = case
+    crs = None if "geo" in scenario else LOCAL_CRS
+    report = []
+    paths = export_qgc_plans(scenario, plan, tmp_path, crs=crs, report=report, **kw)
+    return paths, report
+
+
+def _local(latlon, geo) -> np.ndarray:
+    return from_geographic(np.asarray(latlon, dtype=float)[:, ::-1], geo)
+
+
+def _exported_fences(doc: dict, geo: dict):
+    """The file's fences on the local plane: (inclusions, exclusions) as shapely geometries."""
+    inc, exc = [], []
+    for p in doc["geoFence"]["polygons"]:
+        (inc if p["inclusion"] else exc).append(Polygon(_local(p["polygon"], geo)))
+    for c in doc["geoFence"]["circles"]:
+        disc = Point(_local([c["circle"]["center"]], geo)[0]).buffer(c["circle"]["radius"], quad_segs=256)
+        (inc if c["inclusion"] else exc).append(disc)
+    return inc, exc
+
+
+def _route(doc: dict, geo: dict) -> LineString:
+    items = [i for i in doc["mission"]["items"] if i["command"] in (16, 19)]
+    return LineString(_local([i["params"][4:6] for i in items], geo))
+
+
+def _scenario_free_space(scenario: dict, domain: str):
+    d = scenario["domains"][domain]
+
+    def shape(f):
+        if f["type"] == "circle":
+            return Point(f["center"]).buffer(f["radius"], quad_segs=256)
+        return Polygon(f["points"])
+
+    return shape(d["keep_in"]).difference(shapely.union_all([shape(f) for f in d.get("keep_out", [])]))
+
+
+@pytest.mark.parametrize("firmware", ["ardupilot", "px4"])
+@pytest.mark.parametrize("name", list(EXAMPLES) + ["paper_lake_flyable"])
+def test_every_example_fits_the_firmware_and_stays_in_its_fence(example_plans, tmp_path, name, firmware):
+    scenario, plan, geo = example_plans[name]
+    paths, report = _export(example_plans[name], tmp_path, firmware=firmware)
+    missions = [p for p in paths if p.suffix == ".plan"]
+    assert len(missions) == len(plan["platforms"])
+    assert len([r for r in report if " -> " in r]) == len(missions)  # vertex counts before and after, per vehicle
+    for path, platform in zip(missions, plan["platforms"]):
+        doc = check_qgc_plan(path.read_text())
+        vtype = {11: "boat", 1: "plane"}[doc["mission"]["vehicleType"]]
+        limits = LIMITS[(firmware, vtype)]
+        polys, circles = doc["geoFence"]["polygons"], doc["geoFence"]["circles"]
+        vertices = [len(p["polygon"]) for p in polys]
+        assert not limits.fence_problems(vertices, len(circles)), (name, platform["id"])
+        assert sum(vertices) + len(circles) <= limits.fence_items_max
+        assert len(doc["mission"]["items"]) + 1 <= limits.mission_items_max
+        # one inclusion fence: ArduPilot's intersection and PX4's union are the same area
+        assert sum(p["inclusion"] for p in polys) + sum(c["inclusion"] for c in circles) == 1
+        inc, exc = _exported_fences(doc, geo)
+        route = _route(doc, geo)
+        assert inc[0].buffer(1e-3).covers(route), (name, platform["id"])
+        assert all(route.distance(e) > -1e-3 and not route.crosses(e.buffer(-1e-3)) for e in exc)
+        # conservative: the exported free space lies inside the scenario's
+        free = inc[0].difference(shapely.union_all(exc)) if exc else inc[0]
+        assert _scenario_free_space(scenario, platform["domain"]).buffer(0.01).covers(free)
+
+
+def test_bay_of_islands_fences_are_fitted_for_ardupilot_rover_and_px4(example_plans, tmp_path):
+    for firmware, limit in (("ardupilot", 84), ("px4", 63)):
+        _, report = _export(example_plans["bay_of_islands"], tmp_path / firmware, firmware=firmware)
+        boats = [r for r in report if r.startswith("S")]
+        assert len(boats) == 4
+        for line in boats:
+            assert "31 polygons/948 vertices/0 circles -> " in line and "of its route" in line
+            used = int(line.split(" items")[0].rsplit("; ", 1)[1].split("/")[0])
+            assert used <= limit and line.split(" items")[0].endswith(f"/{limit}")
+
+
+@pytest.mark.parametrize("firmware", ["ardupilot", "px4"])
+@pytest.mark.parametrize("start", [None, START])
+@pytest.mark.parametrize("name", ["paper_lake", "paper_lake_flyable", "bay_of_islands"])
+def test_a_mission_replayed_from_the_plan_file_keeps_the_schedule(example_plans, tmp_path, name, start, firmware):
+    scenario, plan, geo = example_plans[name]
+    paths, _ = _export(example_plans[name], tmp_path, firmware=firmware, start_time=start)
+    rows = list(csv.DictReader((tmp_path / "waypoints.csv").open()))
+    for path, platform in zip([p for p in paths if p.suffix == ".plan"], plan["platforms"]):
+        doc = json.loads(path.read_text())
+        flown = replay(doc, start)
+        times = np.array([t for _, _, t in flown])
+        # the plan's own numbers: departure, then arrival at the finish
+        assert abs(times[0] - platform["departure_s"]) < 1.0
+        assert abs(times[-1] - platform["arrival_s"]) < 1.0, (name, platform["id"])
+        mine = [r for r in rows if r["id"] == platform["id"]]
+        assert len(mine) == len(flown)
+        planned = np.array([float(r["arrival_s"]) for r in mine])
+        assert np.abs(times - planned).max() < 1.0
+        if start is not None:
+            utc = parse_start_time(mine[-1]["arrival_utc"])
+            assert abs((utc - START).total_seconds() - platform["arrival_s"]) < 0.01
+        if name == "paper_lake":  # polyline: the waypoints are the plan's path
+            assert len(flown) == len(platform["path"])
+
+
+def test_mission_layout_per_vehicle_type_and_firmware(tmp_path, geo_scenario, make_plan):
+    raw = copy.deepcopy(geo_scenario)
+    raw["platforms"][1]["vehicle_type"] = "copter"
+    raw["platforms"].append({**raw["platforms"][1], "id": "V1", "vehicle_type": "vtol",
+                             "start": [174.105, -35.205], "finish": [174.11, -35.275]})
+    raw["platforms"].append({**raw["platforms"][1], "id": "P1", "vehicle_type": "plane",
+                             "start": [174.193, -35.205], "finish": [174.188, -35.275]})
+    raw["platforms"].append({**raw["platforms"][0], "id": "R1", "vehicle_type": "rover"})
+    sc = resolve_scenario(raw, Path("."))
+    plan = make_plan(sc)
+
+    def layout(**kw):
+        paths = export_qgc_plans(sc, plan, tmp_path / str(len(list(tmp_path.iterdir()))), schedule=False, **kw)
+        docs = [check_qgc_plan(p.read_text()) for p in paths]
+        return {d["swarmplan"]["platform"]: ([i["command"] for i in d["mission"]["items"]], d) for d in docs}
+
+    ap = layout(firmware="ardupilot", finish="land")
+    assert ap["S1"][0] == [178, 16, 93, 16, 16, 17]  # boats hold at the finish
+    assert ap["A1"][0] == [22, 178, 16, 93, 16, 16, 21]  # copter: takeoff, ..., land
+    assert ap["V1"][0] == [84, 178, 16, 93, 16, 16, 85]
+    assert ap["P1"][0] == [22, 178, 19, 16, 16, 21]  # ArduPlane waits in a loiter at the start
+    assert {k: d["mission"]["vehicleType"] for k, (_, d) in ap.items()} == {"S1": 11, "A1": 2, "V1": 22,
+                                                                           "P1": 1, "R1": 10}
+    assert {d["mission"]["firmwareType"] for _, d in ap.values()} == {3}
+    speed = {k: next(i["params"][:2] for i in d["mission"]["items"] if i["command"] == 178) for k, (_, d) in ap.items()}
+    assert speed["S1"] == [1, 10.0] and speed["A1"] == [1, 25.0] and speed["P1"] == [0, 25.0]  # type, m/s
+    wp = next(i for i in ap["A1"][1]["mission"]["items"] if i["command"] == 16)
+    assert wp["params"][1] == 2.0 and wp["params"][6] == 300.0  # acceptance radius, altitude
+    px = layout(firmware="px4", finish="loiter", start_time=START)
+    assert px["P1"][0] == [22, 178, 16, 93, 16, 16, 17]
+    assert {d["mission"]["firmwareType"] for _, d in px.values()} == {12}
+    delay = next(i for i in px["S1"][1]["mission"]["items"] if i["command"] == 93)
+    assert delay["params"][:4] == [0.0, -1, -1, -1]  # PX4 reads the seconds only
+    ap_utc = layout(firmware="ardupilot", start_time=START + timedelta(seconds=0.6))
+    delay = next(i for i in ap_utc["R1"][1]["mission"]["items"] if i["command"] == 93)
+    # R1 departs at 400 s: 09:36:40.6 UTC, to the whole second
+    assert delay["params"][:4] == [-1, 9, 36, 41]
+
+
+def test_fences_that_cannot_fit_are_refused_in_one_line(example_plans, tmp_path):
+    with pytest.raises(ScenarioError, match=r"^S1: its fences \(31 polygons, 948 vertices, 0 circles\) do not fit "
+                                            r"ArduPilot Rover \(boat\), 6 fence items, even within 60 m"):
+        _export(example_plans["bay_of_islands"], tmp_path, fence_items=6)
+    with pytest.raises(ScenarioError, match=r"^U1: its route comes [\d.]+ m from its exported "
+                                            r"(keep-in|keep_out\[\d\]), needs >= 3000 m \(--margin\)$"):
+        _export(example_plans["paper_lake"], tmp_path, margin_m=3000.0)
+    assert not list(tmp_path.iterdir())  # nothing half-written
+
+
+def test_fitting_keeps_the_route_clearance_and_is_conservative():
+    # a keep-in of 400 vertices, an island of 300 vertices 80 m from a straight route, a rock 10 m from it
+    t = np.linspace(0, 2 * np.pi, 400, endpoint=False)
+    keep_in = {"type": "polygon", "points": np.c_[5000 * np.cos(t), 3000 * np.sin(t) * (1 + 0.02 * np.sin(9 * t))].tolist()}
+    s = np.linspace(0, 2 * np.pi, 300, endpoint=False)
+    island = {"type": "polygon", "points": np.c_[200 * np.cos(s), 120 + 40 * np.sin(s)].tolist()}
+    rock = {"type": "polygon", "points": [[500.0, -10.0], [510.0, -10.0], [510.0, -20.0], [500.0, -20.0]]}
+    far = {"type": "circle", "center": [0.0, 2700.0], "radius": 100.0}
+    route = np.array([[-3000.0, 0.0], [3000.0, 0.0]])
+    limits = firmware_limits("ardupilot", "boat")
+    fitted = fit_fences(keep_in, [island, rock, far], route, limits)
+    assert fitted.corridor_m is not None and fitted.items <= 84 and fitted.storage_bytes <= 672
+    assert fitted.before == (3, 704, 1) and fitted.after[2] == 0  # the far circle lies outside the corridor
+    assert fitted.hulls == 1  # the island, grown and simplified
+    assert fitted.clearance_m == pytest.approx(10.0, abs=0.01)  # the rock, as before
+    original = Polygon(keep_in["points"]).difference(Polygon(island["points"])).difference(Polygon(rock["points"]))
+    exported = Polygon(fitted.keep_in["points"]).difference(
+        shapely.union_all([Polygon(f["points"]) for f in fitted.keep_out]))
+    assert original.buffer(1e-6).covers(exported) and exported.buffer(1e-6).covers(LineString(route))
+
+
+def test_hostile_plan_values_are_refused_before_writing(tmp_path, geo_scenario, make_plan):
+    sc = resolve_scenario(geo_scenario, Path("."))
+    for bad, match in ((float("inf"), r"path_lonlat\[1\]: \[inf, "), (200.0, r"path_lonlat\[1\]: \[200, ")):
+        plan = make_plan(sc, with_lonlat=True)
+        plan["platforms"][0]["path_lonlat"][1][0] = bad
+        with pytest.raises(ScenarioError, match=r"^plan\.platforms\[S1\]\." + match):
+            export_qgc_plans(sc, plan, tmp_path / "out")
+        with pytest.raises(ScenarioError, match=r"^plan\.platforms\[S1\]\." + match):
+            export_kml(sc, plan, tmp_path / "out.kml")
+    assert not (tmp_path / "out").exists() and not (tmp_path / "out.kml").exists()
+
+
+def test_ids_that_share_a_file_name_keep_their_own_files(tmp_path, geo_scenario, make_plan):
+    names = plan_file_names(["a/b", "a_b", "A_B", "ok", "x" * 300])
+    assert len({n.lower() for n in names}) == 5 and names[3] == "ok.plan"
+    assert names == plan_file_names(["a/b", "a_b", "A_B", "ok", "x" * 300])  # stable
+    assert all(len(n) < 120 for n in names)
+    sc = resolve_scenario(geo_scenario, Path("."))
+    plan = make_plan(sc)
+    plan["platforms"][0]["id"], plan["platforms"][1]["id"] = "=HYPERLINK(x)", "=HYPERLINK_x_"
+    for p, new in zip(sc["platforms"], ("=HYPERLINK(x)", "=HYPERLINK_x_")):
+        p["id"] = new
+    paths = export_qgc_plans(sc, plan, tmp_path)
+    plans = [p for p in paths if p.suffix == ".plan"]
+    assert len(set(plans)) == 2 and all(p.exists() for p in plans)
+    assert {json.loads(p.read_text())["swarmplan"]["platform"] for p in plans} == {"=HYPERLINK(x)", "=HYPERLINK_x_"}
+    for name in ("schedule.csv", "waypoints.csv"):
+        cells = [r[0] for r in csv.reader((tmp_path / name).open())][1:]
+        assert cells and all(c.startswith("'=") for c in cells)
+
+
+def test_schedule_csv_has_utc_columns_with_a_start_time(tmp_path, geo_scenario, make_plan):
+    plan = make_plan(resolve_scenario(geo_scenario, Path(".")))
+    rows = list(csv.DictReader(export_schedule_csv(plan, tmp_path / "s.csv", start_time=START).open()))
+    assert rows[1]["departure_utc"] == "2025-03-01T09:31:40.000Z"  # 100 s after the start
+    with pytest.raises(ScenarioError, match=r"^--start-time: '9:30' is not an ISO 8601 time with a time zone"):
+        parse_start_time("9:30")
+    with pytest.raises(ScenarioError, match="with a time zone"):
+        parse_start_time("2025-03-01T09:30:00")  # naive: which zone?
+
+
+def test_kml_parses_and_has_the_route_coordinates(tmp_path, example_plans):
+    scenario, plan, _ = example_plans["bay_of_islands"]
+    path = export_kml(scenario, plan, tmp_path / "plan.kml", start_time=START)
+    ns = {"k": "http://www.opengis.net/kml/2.2", "gx": "http://www.google.com/kml/ext/2.2"}
+    root = ET.parse(path).getroot()
+    marks = {m.findtext("k:name", namespaces=ns): m for m in root.iter(f"{{{ns['k']}}}Placemark")}
+    for p in plan["platforms"]:
+        line = marks[f"{p['id']} route"]
+        coords = np.array([[float(v) for v in c.split(",")]
+                           for c in line.findtext(".//k:LineString/k:coordinates", namespaces=ns).split()])
+        assert np.abs(coords[:, :2] - np.asarray(p["path_lonlat"])).max() < 1e-7
+        assert line.findtext(".//k:TimeSpan/k:begin", namespaces=ns).startswith("2025-03-01T09:")
+        whens = marks[f"{p['id']} track"].findall(".//k:when", namespaces=ns)
+        assert len(whens) == len(p["path"])
+        for end in ("start", "finish"):
+            assert f"{p['id']} {end}" in marks
+    fences = [m for name, m in marks.items() if "keep-" in name]
+    assert len(fences) == sum(1 + len(d.get("keep_out", [])) for d in scenario["domains"].values())
+
+
+def test_cli_export_reports_counts_and_refuses_bad_options(cli, tmp_path, example_plans):
+    _, plan, _ = example_plans["qgc_fence"]
+    plan_file = tmp_path / "plan.json"
+    plan_file.write_text(json.dumps(plan))
+    scen = ROOT / "examples/qgc_fence/scenario.json"
+    res = cli("export", plan_file, "--scenario", scen, "--firmware", "px4", "--start-time", "2025-03-01T09:30:00Z",
+              "--finish", "land", "-o", tmp_path / "out")
+    assert res.returncode == 0, res.stderr
+    assert "A1 (plane, PX4 (plane)): fence 2 polygons/8 vertices/1 circles -> 2/8/1" in res.stdout
+    assert "note: one inclusion fence per mission" in res.stdout
+    assert {p.name for p in (tmp_path / "out").iterdir()} == {"A1.plan", "A2.plan", "A3.plan", "plan.geojson",
+                                                              "plan.kml", "schedule.csv", "waypoints.csv"}
+    for args, match in ((["--firmware", "inav"], "--firmware: 'inav' is not one of ardupilot, px4"),
+                        (["--start-time", "tomorrow"], "--start-time: 'tomorrow' is not an ISO 8601"),
+                        (["--finish", "crash"], "--finish: 'crash' is not one of"),
+                        (["--margin", "nan"], "--margin: must be a number of metres")):
+        res = cli("export", plan_file, "--scenario", scen, *args, "-o", tmp_path / "bad")
+        assert res.returncode == 2 and match in res.stderr and len(res.stderr.strip().splitlines()) == 1, res.stderr
+        assert not (tmp_path / "bad").exists()
