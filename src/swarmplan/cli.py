@@ -230,7 +230,7 @@ def export_cmd(
     except ScenarioError as exc:
         _fail(str(exc))
     for line in report:
-        out.print(escape(line), highlight=False)
+        out.print(escape(line), highlight=False, soft_wrap=True)
     for path in written:
         out.print(f"wrote {escape(str(path))}", highlight=False)
 
