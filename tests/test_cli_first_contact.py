@@ -22,7 +22,9 @@ def test_help_shows_no_bool_placeholder_and_lists_choices(cli, command):
                           "--time-check": "[continuous|discrete]",
                           "--penalty": "[feasibility|paper]",
                           "--waypoints": "[auto]",
-                          "--format": "[qgc|geojson|csv|all]"}.items():
+                          "--format": "[qgc|geojson|csv|kml|all]",
+                          "--firmware": "[ardupilot|px4]",
+                          "--finish": "[none|loiter|land]"}.items():
         if re.search(rf"{flag}\b", res.stdout):
             assert f"{flag} {choices}" in res.stdout, (flag, res.stdout)
 
