@@ -124,6 +124,9 @@ def check_cmd(
     time_check: Optional[str] = typer.Option(None, "--time-check", help="Override the plan's time check."),
     flyable: Optional[bool] = typer.Option(None, "--flyable/--polyline",
                                            help="Override the plan's constraint mode."),
+    tolerances: bool = typer.Option(False, "--tolerances",
+                                    help="Also the exact delay and speed-error tolerances of each vehicle alone "
+                                         "(continuous check)."),
 ) -> None:
     """Re-evaluate a plan file against a scenario: every constraint for every platform."""
     from .planner import check
@@ -133,10 +136,107 @@ def check_cmd(
     mode = None if flyable is None else ("flyable" if flyable else "polyline")
     try:
         result = check(scenario, plan_file, time_check=time_check, constraint_mode=mode)
+        if tolerances:
+            from .robustness import mission, tolerances_of
+
+            tol = tolerances_of(mission(plan_file, scenario))
     except ScenarioError as exc:
         _fail(str(exc))
     _summary(result)
+    if tolerances:
+        _tolerance_table(tol)
     raise typer.Exit(0 if result.feasible else 1)
+
+
+@app.command("robustness")
+def robustness_cmd(
+    plan_file: Path = typer.Argument(..., metavar="PLAN", help="Plan file."),
+    scenario: Optional[Path] = typer.Option(None, "--scenario", help="Scenario file (default: built-in)."),
+    output: Path = typer.Option(Path("robustness"), "-o", "--output",
+                                help="Folder for robustness.json, rollouts.parquet and robustness.png."),
+    rollouts: int = typer.Option(1000, "--rollouts", help="Monte-Carlo rollouts."),
+    speed_sd: float = typer.Option(0.03, "--speed-sd", help="Standard deviation of each vehicle's relative "
+                                                            "speed error (0.03 = 3 %)."),
+    delay_max: float = typer.Option(10.0, "--delay-max", help="Departure delays are uniform in [0, this] s."),
+    current: Optional[str] = typer.Option(None, "--current", help="Steady current on surface vehicles: SPEED,DIR "
+                                                                  "(m/s, degrees it flows toward, clockwise from "
+                                                                  "north)."),
+    wind: Optional[str] = typer.Option(None, "--wind", help="Steady wind on air vehicles: SPEED,DIR (m/s, degrees "
+                                                            "it blows toward, clockwise from north)."),
+    seed: int = typer.Option(1, "--seed", help="Random seed: the same seed gives the same rollouts."),
+    scheduler: Optional[str] = typer.Option(None, "--scheduler", help="Dask scheduler address "
+                                                                      "(tcp://host:8786); default: a local cluster."),
+    local_workers: Optional[int] = typer.Option(None, "--local-workers",
+                                                help="Worker processes of the local cluster (default: all cores)."),
+    quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar."),
+) -> None:
+    """Monte-Carlo rollouts of a plan under speed errors, delays, current and wind; exact tolerances."""
+    from .files import check_output, check_output_dir
+    from .robustness import OUTPUT_FILES, robustness
+
+    try:
+        check_output_dir(output)
+        if output.is_dir():  # what is there must be files we may replace
+            for name in OUTPUT_FILES:
+                check_output(output / name, inputs=[plan_file, scenario])
+        bar = None if quiet else Progress(TextColumn("rollouts"), MofNCompleteColumn(), BarColumn(),
+                                          TimeElapsedColumn(), console=err, transient=False)
+        task = [None]
+
+        def update(done: int, total: int) -> None:
+            if task[0] is None:
+                bar.start()
+                task[0] = bar.add_task("rollouts", total=total)
+            bar.update(task[0], completed=done)
+
+        try:
+            result = robustness(plan_file, scenario, rollouts=rollouts, speed_sd=speed_sd, delay_max=delay_max,
+                                current=current, wind=wind, seed=seed, scheduler=scheduler,
+                                local_workers=local_workers, progress=None if quiet else update)
+        finally:
+            if bar is not None and task[0] is not None:
+                bar.stop()
+    except ScenarioError as exc:
+        _fail(str(exc))
+    result.write(output)
+    _robustness_summary(result.summary)
+    out.print(f"wrote {', '.join(str(output / n) for n in OUTPUT_FILES)}")
+
+
+def _robustness_summary(s: dict) -> None:
+    pr = s["probability"]
+    run = s["run"]
+    out.print(f"{s['model']['rollouts']} rollouts ({run['ran_on']}, {run['wall_s']:.1f} s): "
+              f"P(all hold) = {pr['all']:.3f}   collision {pr['collision']:.3f}   link {pr['communication']:.3f}   "
+              f"geo-fence {pr['geofence']:.3f}   turning {pr['turning']:.3f}   flyable {pr['flyable']:.3f}",
+              highlight=False)
+    worst = [p for p in s["pairs"] if p["probability"] < 1.0][:5]
+    for p in worst:
+        out.print(f"  {p['constraint']} {'-'.join(p['between'])}: holds in {100 * p['probability']:.1f} % "
+                  f"(margin as planned {p['nominal_margin_m']:.2f} m, worst {p['worst_margin_m']:.2f} m)",
+                  highlight=False)
+    ranked = ", ".join(f"{v['id']} {100 * v['failure_rate_alone']:.1f} %" for v in s["vehicles"][:3])
+    out.print(f"vehicles whose errors matter most (failure rate when only they err): {ranked}", highlight=False)
+    _tolerance_table(s["tolerances"]["vehicles"])
+
+
+def _tolerance_table(tol: list[dict]) -> None:
+    table = Table(title="Exact tolerances, each vehicle alone (continuous check)")
+    for col in ("id", "delay s", "faster %", "slower %", "first to fail (delay / faster / slower)"):
+        table.add_column(col, justify="right" if col.endswith(("s", "%")) else "left")
+
+    from .robustness import SPEED_FACTOR_CAP
+
+    def pct(v, beyond):
+        return beyond if v is None else f"{100 * v:+.4g}"
+
+    for t in tol:
+        why = t.get("limited_by") or {}
+        table.add_row(t["id"], "any" if t["delay_s"] is None else f"{t['delay_s']:.4g}",
+                      pct(t["speed_error_plus"], f">+{100 * (SPEED_FACTOR_CAP - 1):g}"),
+                      pct(t["speed_error_minus"], f"<{100 * (1 / SPEED_FACTOR_CAP - 1):g}"),
+                      " / ".join(why.get(k) or "-" for k in ("delay", "speed_plus", "speed_minus")))
+    out.print(table)
 
 
 @app.command("report")

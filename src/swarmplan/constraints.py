@@ -690,16 +690,98 @@ def flown_paths(tables: Tables, x: np.ndarray) -> tuple[list[np.ndarray], np.nda
     misfit : array (n,), metres by which turn arcs fail to fit on their legs
     """
     n = tables.speed.shape[0]
-    n_pts = tables.pt_off[n]
+    fpts, fcum, foff, fit = _flown_arrays(tables, *_polyline_arrays(tables, x))
+    paths = [fpts[foff[p]:foff[p + 1]].copy() for p in range(n)]
+    lengths = np.array([fcum[foff[p + 1] - 1] for p in range(n)])
+    return paths, lengths, fit
+
+
+def checked_paths(tables: Tables, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The paths the kernels check for one candidate, as the kernels hold them.
+
+    Returns
+    -------
+    pts : array (N, 2), metres: every platform's points, platform after platform (the
+        polylines, or the flown paths when ``tables.flyable``)
+    cum : array (N,), metres: arc length from the platform's start at each point
+    off : int array (n + 1,): platform ``p`` owns points ``off[p]:off[p + 1]``
+    """
+    pts, cum = _polyline_arrays(tables, x)
+    if not tables.flyable:
+        return pts, cum, tables.pt_off.copy()
+    fpts, fcum, foff, _ = _flown_arrays(tables, pts, cum)
+    end = foff[-1]
+    return fpts[:end].copy(), fcum[:end].copy(), foff
+
+
+def _polyline_arrays(tables: Tables, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    n_pts = tables.pt_off[tables.speed.shape[0]]
     pts = np.empty((n_pts, 2))
     cum = np.empty(n_pts)
     _build_paths(np.ascontiguousarray(x, dtype=np.float64), tables, pts, cum)
+    return pts, cum
+
+
+def _flown_arrays(tables: Tables, pts: np.ndarray, cum: np.ndarray):
+    n = tables.speed.shape[0]
+    n_pts = pts.shape[0]
     n_fly = n_pts + (n_pts - 2 * n) * tables.arc_pts
     fpts = np.empty((n_fly, 2))
     fcum = np.empty(n_fly)
     foff = np.empty(n + 1, dtype=np.int64)
     fit = np.empty(n)
     _build_flown(pts, tables, fpts, fcum, foff, fit)
-    paths = [fpts[foff[p]:foff[p + 1]].copy() for p in range(n)]
-    lengths = np.array([fcum[foff[p + 1] - 1] for p in range(n)])
-    return paths, lengths, fit
+    return fpts, fcum, foff, fit
+
+
+# -- re-timed paths (robustness rollouts) --------------------------------------------
+
+
+def pair_extremes_timed(tables: Tables, pts: np.ndarray, off: np.ndarray, times: np.ndarray,
+                        dep: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Closest approach and largest distance of every pair, for paths flown on any timing.
+
+    The planning kernel moves each platform at one constant speed.  A platform that
+    instead passes its path points at given times (constant speed *per segment*) is,
+    at every moment, where a unit-speed platform would be whose arc-length coordinate
+    is that time: within a segment both positions are linear in time between the same
+    two points at the same two moments.  So the continuous check of the planning kernel
+    (:func:`_pairs_continuous`, breakpoints and closed-form minima included) runs
+    unchanged on ``cum = times`` and ``speed = 1``.
+
+    Parameters
+    ----------
+    tables : Tables, whose pairs (``pair_i``, ``pair_j``) are measured; its speeds and
+        broad phase are not used (every pair is measured exactly)
+    pts : array (N, 2), metres, the checked paths (:func:`checked_paths`)
+    off : int array (n + 1,), the platforms' first points in ``pts``
+    times : array (R, N), seconds after its departure at which each platform passes
+        each of its points, one row per timing (non-decreasing within a platform, 0 at
+        its start)
+    dep : array (R, n), seconds, the departures of each timing
+
+    Returns
+    -------
+    dmin, tmin, dmax, tmax : arrays (R, P): metres, seconds, metres, seconds; the mission
+    of a timing ends when its last platform arrives.
+    """
+    times = np.ascontiguousarray(np.atleast_2d(times), dtype=np.float64)
+    dep = np.ascontiguousarray(np.atleast_2d(dep), dtype=np.float64)
+    n = off.shape[0] - 1
+    tb = tables._replace(speed=np.ones(n), broad=0)
+    shape = (times.shape[0], tables.pair_i.shape[0])
+    dmin, tmin, dmax, tmax = (np.empty(shape) for _ in range(4))
+    _pairs_timed(np.ascontiguousarray(pts, dtype=np.float64), times, np.ascontiguousarray(off, dtype=np.int64),
+                 dep, tb, dmin, tmin, dmax, tmax)
+    return dmin, tmin, dmax, tmax
+
+
+@njit(cache=True)
+def _pairs_timed(pts, times, off, dep, tb, dmin, tmin, dmax, tmax):
+    box = np.empty((0, SLABS, 4))  # no broad phase: every pair measured
+    n = off.shape[0] - 1
+    for r in range(times.shape[0]):
+        t_end = 0.0
+        for p in range(n):
+            t_end = max(t_end, dep[r, p] + times[r, off[p + 1] - 1])
+        _pairs_continuous(pts, times[r], off, dep[r], t_end, tb, box, dmin[r], tmin[r], dmax[r], tmax[r])

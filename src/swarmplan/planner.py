@@ -293,6 +293,30 @@ def check(scenario: Scenario | dict | str | None, plan: Plan | dict | str, *,
     -------
     Plan, freshly evaluated (solver and history are carried over).
     """
+    sc, plan, problem, x = plan_problem(scenario, plan, time_check=time_check, penalty=penalty,
+                                        constraint_mode=constraint_mode)
+    out = build_plan(problem, x, solver=plan.solver, history=plan.history)
+    impossible = structural_failures(sc, _fixed_end_margin(problem.constraint_mode))
+    if impossible:  # said first, as plan() does: no routes could fix these
+        out.failures = _with_structural(impossible, out.failures)
+    _add_geographic(out, sc)
+    return out
+
+
+def plan_problem(scenario: Scenario | dict | str | None, plan: Plan | dict | str, *,
+                 time_check: str | None = None, penalty: str | None = None,
+                 constraint_mode: str | None = None) -> tuple[Scenario, Plan, Problem, np.ndarray]:
+    """A plan's paths as a candidate of the problem that judges them (for :func:`check`
+    and :mod:`swarmplan.robustness`).
+
+    The plan's paths must match the scenario's platforms (same ids, starts and
+    finishes); their waypoint counts may differ.  The checks default to the plan's.
+
+    Returns
+    -------
+    scenario (with the plan's waypoint counts), the plan, the Problem (limits applied
+    exactly, no clearance), the candidate vector (D,).
+    """
     sc = load_scenario(scenario)
     if isinstance(plan, dict):
         plan = Plan.from_dict(plan)
@@ -319,9 +343,4 @@ def check(scenario: Scenario | dict | str | None, plan: Plan | dict | str, *,
                                                  for p, c in zip(sc.platforms, counts)]})
     problem = Problem(sc, time_check=time_check or plan.time_check, penalty=penalty or plan.penalty,
                       constraint_mode=constraint_mode or plan.constraint_mode)
-    out = build_plan(problem, problem.encode(paths), solver=plan.solver, history=plan.history)
-    impossible = structural_failures(sc, _fixed_end_margin(problem.constraint_mode))
-    if impossible:  # said first, as plan() does: no routes could fix these
-        out.failures = _with_structural(impossible, out.failures)
-    _add_geographic(out, sc)
-    return out
+    return sc, plan, problem, problem.encode(paths)
