@@ -822,8 +822,10 @@ def figure(result: RobustnessResult):
 
     s = result.summary
     frame = result.rollouts
-    fig = Figure(figsize=(12, 8), layout="constrained")
-    axes = fig.subplots(2, 2)
+    fig = Figure(figsize=(12, 8))
+    # fixed spacing: a layout engine costs seconds per figure here
+    axes = fig.subplots(2, 2, gridspec_kw=dict(left=0.06, right=0.98, bottom=0.07, top=0.86, hspace=0.42,
+                                               wspace=0.18))
     model = s["model"]
     fig.suptitle(f"{model['rollouts']} rollouts: P(all constraints hold) = {s['probability']['all']:.3f}\n"
                  f"speed error sd {model['speed_sd']:g}, delay U(0, {model['delay_max_s']:g}) s, current "
