@@ -298,6 +298,24 @@ def test_closest_approach_agrees_with_an_independent_simulation():
         assert out.tmin[0, 0] == pytest.approx(t[np.argmin(d)], abs=0.01)
 
 
+def test_flown_paths_as_planned_agree_with_check():
+    """Flyable mode: the re-timed flown paths (turn arcs in pieces) at no error give
+    exactly the pair distances ``swarmplan check`` reports."""
+    paths = {"A": [[0, 0], [900, 300], [1500, -200], [2400, 100]],
+             "B": [[1200, -900], [1000, 200], [1300, 700], [700, 1300]]}
+    sc = open_water([platform("A", "sea", paths["A"][0], paths["A"][-1], speed=9.0, waypoints=2),
+                     platform("B", "sea", paths["B"][0], paths["B"][-1], speed=7.0, waypoints=2)],
+                    ranges={"sea-sea": 2500})
+    plan = {"constraint_mode": "flyable", "platforms": [{"id": k, "path": v} for k, v in paths.items()]}
+    m = rb.mission(plan, sc)
+    assert m.constraint_mode == "flyable" and len(m.pts) > 20  # the arcs are there
+    out = rb.simulate(m, np.ones((1, 2)), np.zeros((1, 2)))
+    pair = swarmplan.check(sc, plan).pairs[0]
+    assert out.collision[0, 0] + m.safe[0] == pytest.approx(pair["min_distance_m"], abs=1e-9)
+    assert m.reach[0] - out.link[0, 0] == pytest.approx(pair["max_distance_m"], abs=1e-9)
+    assert m.safe[0] == SAFE + 2 * 0.5  # the arc tolerance, as check applies it
+
+
 # -- the command line and the files ----------------------------------------------------------
 
 

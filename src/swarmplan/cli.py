@@ -137,9 +137,9 @@ def check_cmd(
     try:
         result = check(scenario, plan_file, time_check=time_check, constraint_mode=mode)
         if tolerances:
-            from .robustness import mission, tolerances_of
+            from .robustness import tolerances as exact_tolerances
 
-            tol = tolerances_of(mission(plan_file, scenario))
+            tol = exact_tolerances(plan_file, scenario, constraint_mode=mode)
     except ScenarioError as exc:
         _fail(str(exc))
     _summary(result)

@@ -221,10 +221,10 @@ def _replace(m: Mission, **changes) -> Mission:
     return replace(m, **changes)
 
 
-def mission(plan, scenario=None) -> Mission:
+def mission(plan, scenario=None, constraint_mode: str | None = None) -> Mission:
     """The mission of a plan (file, dict or :class:`~swarmplan.plan.Plan`) in a scenario
     (None: the built-in lake), judged by the exact continuous check in the plan's
-    constraint mode.
+    constraint mode (or ``constraint_mode``: "polyline" or "flyable").
 
     Raises
     ------
@@ -233,7 +233,7 @@ def mission(plan, scenario=None) -> Mission:
     """
     from .planner import plan_problem
 
-    sc, _, problem, x = plan_problem(scenario, plan, time_check="continuous")
+    sc, _, problem, x = plan_problem(scenario, plan, time_check="continuous", constraint_mode=constraint_mode)
     ev = problem.evaluate(x[None, :], exact=True)
     pts, cum, off = checked_paths(problem.tables, x)
     n = len(sc.platforms)
@@ -546,10 +546,9 @@ def tolerances_of(m: Mission, tol_m: float = TOL_M) -> list[dict]:
 def _value(b: Optional[Bracket], to_value, unlimited: bool = False):
     """(value, [lo, hi]) of a search; None for "no failure" (beyond the cap or any)."""
     if b is None or math.isinf(b.hi):
-        return None, [to_value(b.lo) if b else None, None]
-    if not b.resolved:
-        return to_value(b.lo), [to_value(b.lo), None]
-    return to_value(b.lo), [to_value(b.lo), to_value(b.hi)]
+        return None, [float(to_value(b.lo)) if b else None, None]
+    lo = float(to_value(b.lo))
+    return lo, [lo, float(to_value(b.hi)) if b.resolved else None]
 
 
 def _reason(m: Mission, pairs: np.ndarray, b: Optional[Bracket]) -> Optional[str]:
@@ -562,10 +561,10 @@ def _reason(m: Mission, pairs: np.ndarray, b: Optional[Bracket]) -> Optional[str
     return f"{kind} {m.ids[m.pair_i[q]]}-{m.ids[m.pair_j[q]]}"
 
 
-def tolerances(plan, scenario=None) -> list[dict]:
+def tolerances(plan, scenario=None, constraint_mode: str | None = None) -> list[dict]:
     """Exact per-vehicle delay and speed-error tolerances of a plan (see
     :func:`tolerances_of`); ``scenario`` None is the built-in lake."""
-    return tolerances_of(mission(plan, scenario))
+    return tolerances_of(mission(plan, scenario, constraint_mode))
 
 
 # -- the whole analysis -------------------------------------------------------------
