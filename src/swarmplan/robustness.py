@@ -67,7 +67,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Callable, NamedTuple, Optional
 
@@ -190,6 +190,7 @@ class Mission:
     fence_ok: np.ndarray  # (n,) bool, geo-fence holds (timing does not change it)
     turning_ok: np.ndarray  # (n,) bool, turning (flyable: arcs fit) holds
     constraint_mode: str = "polyline"
+    scenario: str = ""  # the scenario's name
 
     @property
     def n(self) -> int:
@@ -207,18 +208,12 @@ class Mission:
         """The same mission measuring only the pairs ``pairs`` (indices)."""
         tb = self.tables._replace(pair_i=self.tables.pair_i[pairs], pair_j=self.tables.pair_j[pairs],
                                   pair_safe=self.tables.pair_safe[pairs], pair_range=self.tables.pair_range[pairs])
-        return _replace(self, tables=tb, safe=self.safe[pairs], reach=self.reach[pairs])
+        return replace(self, tables=tb, safe=self.safe[pairs], reach=self.reach[pairs])
 
     def pairs_of(self, p: int) -> np.ndarray:
         """Indices of the pairs with a limit that vehicle ``p`` is part of."""
         limited = ~np.isnan(self.safe) | np.isfinite(self.reach)
         return np.flatnonzero(((self.pair_i == p) | (self.pair_j == p)) & limited)
-
-
-def _replace(m: Mission, **changes) -> Mission:
-    from dataclasses import replace
-
-    return replace(m, **changes)
 
 
 def mission(plan, scenario=None, constraint_mode: str | None = None) -> Mission:
@@ -253,7 +248,7 @@ def mission(plan, scenario=None, constraint_mode: str | None = None) -> Mission:
         speed=speed, departure=departures(length / speed), length=length, pts=pts, off=off,
         seg_len=seg_len, seg_dir=seg_dir, seg_owner=owner, tables=problem.tables, safe=safe,
         reach=problem.range_checked.copy(), fence_ok=ev.raw.geofence[0] <= 0.0, turning_ok=ev.raw.turning[0] <= 0.0,
-        constraint_mode=problem.constraint_mode)
+        constraint_mode=problem.constraint_mode, scenario=sc.name)
 
 
 # -- re-timing and checking ---------------------------------------------------------
@@ -771,6 +766,7 @@ def _summarise(m: Mission, errors: ErrorModel, chunks: list[dict], tol: list[dic
     for v in cat["unflyable_vehicle"][cat["unflyable_vehicle"] >= 0]:
         reasons[m.ids[v]] = reasons.get(m.ids[v], 0) + 1
     summary = {
+        "scenario": m.scenario,
         "model": errors.to_dict() | {"rollouts": R, "seed": run["seed"], "chunk_size": run["chunk_size"]},
         "check": {"time_check": "continuous", "constraint_mode": m.constraint_mode,
                   "timing_independent": ["geofence", "turning"],
