@@ -59,8 +59,9 @@ def main() -> None:
         f"`python benchmarks/robustness.py --rollouts {args.rollouts}`; {m.n} vehicles, {len(m.pair_i)} pairs, "
         f"{len(m.pts)} checked path points; chunks of {CHUNK_SIZE} rollouts; speed sd 0.03, delays U(0, 10) s, "
         "current 0.5 m/s toward 90 deg, wind 5 m/s toward 270 deg.",
-        f"Machine: {platform.machine()}, {os.cpu_count()} cores, shared with other jobs while measured: "
-        "**the numbers are noisy** (run again on an idle machine before quoting them).",
+        f"Machine: {platform.machine()}, {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f} at the end "
+        "(shared with other jobs while measured: **the numbers are noisy**; run again on an idle machine before "
+        "quoting them).",
         "",
         "| where | rollouts/s | wall s | vs 1 worker |",
         "|---|---:|---:|---:|",
