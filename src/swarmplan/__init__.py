@@ -7,7 +7,8 @@
 
 ``swarmplan.plan`` is both the module :mod:`swarmplan.plan` (the :class:`Plan` result
 object; ``import swarmplan.plan`` gives it) and, being callable, the planning function
-:func:`swarmplan.planner.plan`.
+:func:`swarmplan.planner.plan`; likewise ``swarmplan.robustness`` is the module
+:mod:`swarmplan.robustness` and the function :func:`swarmplan.robustness.robustness`.
 
 Names are imported on first use: ``import swarmplan`` itself loads neither NumPy nor
 the compiled kernels, so the command line starts (and answers ``--version``) at once.
@@ -27,6 +28,7 @@ _LAZY = {
     "load_scenario": (".io.loader", "load_scenario"),
     "check": (".planner", "check"),
     "plan": (".plan", None),
+    "robustness": (".robustness", None),
 }
 
 
@@ -68,4 +70,4 @@ def _version() -> str:
 
 __version__ = _version()
 
-__all__ = ["Plan", "Scenario", "ScenarioError", "__version__", "check", "load_scenario", "plan"]
+__all__ = ["Plan", "Scenario", "ScenarioError", "__version__", "check", "load_scenario", "plan", "robustness"]

@@ -6,17 +6,15 @@ listed in ``docs/plan-schema.md``.
 
 from __future__ import annotations
 
-import inspect
 import json
 import math
-import sys
-import types
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from ._callable import make_callable
 from .constraints import KEEP_IN, flown_paths
 from .errors import ScenarioError
 from .files import read_mapping, write_text_atomic
@@ -299,31 +297,4 @@ def _failures(problem: Problem, ev: Evaluation, paths: list[np.ndarray]) -> list
     return out
 
 
-_MODULE_DOC = __doc__
-
-
-class _CallableModule(types.ModuleType):
-    # This module, callable: ``swarmplan.plan(scenario, ...)`` plans. ``help()`` and
-    # ``inspect.signature()`` show the planning function's documentation, then the module's.
-
-    def __call__(self, *args, **kwargs):
-        from .planner import plan
-
-        return plan(*args, **kwargs)
-
-    @property
-    def __wrapped__(self):
-        from .planner import plan
-
-        return plan
-
-    @property
-    def __doc__(self):
-        return f"{self.__wrapped__.__doc__ or ''}\n\nThe module: {_MODULE_DOC}"
-
-    @property
-    def __signature__(self):
-        return inspect.signature(self.__wrapped__)
-
-
-sys.modules[__name__].__class__ = _CallableModule
+make_callable(__name__, "swarmplan.planner:plan")  # swarmplan.plan(...) plans

@@ -1,0 +1,44 @@
+"""Modules that are also their main function: ``swarmplan.plan(...)``,
+``swarmplan.robustness(...)``.
+
+``import swarmplan.plan`` gives the module (the :class:`~swarmplan.plan.Plan` result
+object lives there), and calling it plans. ``help()`` and ``inspect.signature()``
+show the function's documentation, then the module's.
+"""
+
+from __future__ import annotations
+
+import importlib
+import inspect
+import sys
+import types
+
+
+class CallableModule(types.ModuleType):
+    # Properties, so the function's module is imported only when first called or inspected.
+
+    def __call__(self, *args, **kwargs):
+        return self.__wrapped__(*args, **kwargs)
+
+    @property
+    def __wrapped__(self):
+        module, name = self.__dict__["_callable_target"]
+        return getattr(importlib.import_module(module), name)
+
+    @property
+    def __doc__(self):
+        return f"{self.__wrapped__.__doc__ or ''}\n\nThe module: {self.__dict__.get('_module_doc') or ''}"
+
+    @property
+    def __signature__(self):
+        return inspect.signature(self.__wrapped__)
+
+
+def make_callable(module_name: str, target: str) -> None:
+    """Make the (already imported) module ``module_name`` call ``target``
+    (``"package.module:function"``) when called."""
+    module = sys.modules[module_name]
+    mod, _, name = target.partition(":")
+    module.__dict__["_module_doc"] = module.__dict__.get("__doc__")
+    module.__dict__["_callable_target"] = (mod, name)
+    module.__class__ = CallableModule
