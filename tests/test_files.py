@@ -65,7 +65,7 @@ def test_unreadable_file(tmp_path, monkeypatch):
     def denied(self, *a, **k):
         raise PermissionError(13, "Permission denied")
 
-    monkeypatch.setattr(Path, "read_text", denied)  # chmod does not stop root
+    monkeypatch.setattr(Path, "open", denied)  # chmod does not stop root
     with pytest.raises(ScenarioError, match=r"locked\.json: cannot read \(Permission denied\)$"):
         read_mapping(f)
 

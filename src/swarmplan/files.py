@@ -11,14 +11,27 @@ from __future__ import annotations
 import contextlib
 import json
 import os
+import re
+import stat
+import sys
 import tempfile
 from pathlib import Path
 from typing import Iterator
 
-from .errors import ScenarioError
+from .errors import ScenarioError, brief
 
 #: File suffixes read as YAML; anything else is read as JSON.
 YAML_SUFFIXES = (".yaml", ".yml")
+
+
+#: The largest input file read, in bytes (256 MiB; the biggest plans of 256-vehicle
+#: swarms are tens of MB).  Larger files are refused before they are read.
+MAX_INPUT_BYTES = 256 * 2**20
+#: The deepest nesting of lists and mappings in an input (a scenario needs 7 levels).
+MAX_DEPTH = 64
+#: YAML aliases may add at most this many values beyond twice the file's own (an alias
+#: bomb of a few lines would otherwise expand to billions).
+MAX_ALIAS_GROWTH = 100_000
 
 
 def read_mapping(path: str | Path, what: str = "scenario") -> dict:
@@ -40,12 +53,52 @@ def read_mapping(path: str | Path, what: str = "scenario") -> dict:
     Raises
     ------
     ScenarioError
-        One line starting with the path: not found, a directory, unreadable, not
-        UTF-8, empty, not valid JSON/YAML (with the line), or not a mapping.
+        One line starting with the path: not found, a directory, not a regular file
+        (a device or FIFO is never read), larger than :data:`MAX_INPUT_BYTES`,
+        unreadable, not UTF-8, empty, not valid JSON/YAML (with the line), nested
+        deeper than :data:`MAX_DEPTH`, a number of thousands of digits, YAML aliases
+        that expand beyond :data:`MAX_ALIAS_GROWTH`, or not a mapping.
     """
     path = Path(path)
+    text = _read_text(path, what)
+    if not text.strip():
+        raise ScenarioError(f"{path}: file is empty")
     try:
-        text = path.read_text(encoding="utf-8")
+        if path.suffix.lower() in YAML_SUFFIXES:
+            data = _parse_yaml(path, text)
+        else:
+            try:
+                data = json.loads(text)
+            except json.JSONDecodeError as exc:
+                raise ScenarioError(f"{path}: not valid JSON (line {exc.lineno}: {exc.msg})") from None
+            _check_depth(path, data)
+    except RecursionError:
+        raise ScenarioError(f"{path}: nested more than {MAX_DEPTH} levels deep") from None
+    except ValueError as exc:
+        if isinstance(exc, ScenarioError):
+            raise
+        raise ScenarioError(_value_problem(path, text, exc)) from None
+    if not isinstance(data, dict):
+        raise ScenarioError(f"{path}: the top level must be a mapping (is this a {what} file?)")
+    return data
+
+
+def _read_text(path: Path, what: str) -> str:
+    """The file's text, refusing what is not a regular file of sane size (before opening
+    it: opening a FIFO waits for a writer, reading /dev/zero never ends)."""
+    try:
+        info = path.stat()
+        if stat.S_ISDIR(info.st_mode):
+            raise ScenarioError(f"{path}: is a directory, not a {what} file")
+        if not stat.S_ISREG(info.st_mode):
+            raise ScenarioError(f"{path}: is not a regular file (a device or FIFO?); give a {what} file")
+        if info.st_size > MAX_INPUT_BYTES:
+            raise ScenarioError(f"{path}: larger than {MAX_INPUT_BYTES:,} bytes; not read")
+        with path.open("rb") as fh:
+            data = fh.read(MAX_INPUT_BYTES + 1)  # the file may have grown since stat()
+        if len(data) > MAX_INPUT_BYTES:
+            raise ScenarioError(f"{path}: larger than {MAX_INPUT_BYTES:,} bytes; not read")
+        return data.decode("utf-8")
     except FileNotFoundError:
         raise ScenarioError(f"{path}: file not found") from None
     except IsADirectoryError:
@@ -54,26 +107,92 @@ def read_mapping(path: str | Path, what: str = "scenario") -> dict:
         raise ScenarioError(f"{path}: not a text file (not UTF-8)") from None
     except OSError as exc:  # PermissionError included
         raise ScenarioError(f"{path}: cannot read ({exc.strerror or exc.__class__.__name__})") from None
-    if not text.strip():
-        raise ScenarioError(f"{path}: file is empty")
-    if path.suffix.lower() in YAML_SUFFIXES:
-        import yaml  # only YAML files need it
 
-        try:
-            data = yaml.safe_load(text)
-        except yaml.YAMLError as exc:
-            mark = getattr(exc, "problem_mark", None)
-            where = f" at line {mark.line + 1}" if mark else ""
-            problem = getattr(exc, "problem", None)
-            raise ScenarioError(f"{path}: not valid YAML{where}{': ' + problem if problem else ''}") from None
-    else:
-        try:
-            data = json.loads(text)
-        except json.JSONDecodeError as exc:
-            raise ScenarioError(f"{path}: not valid JSON (line {exc.lineno}: {exc.msg})") from None
-    if not isinstance(data, dict):
-        raise ScenarioError(f"{path}: the top level must be a mapping (is this a {what} file?)")
-    return data
+
+def _parse_yaml(path: Path, text: str):
+    import yaml  # only YAML files need it
+
+    loader = getattr(yaml, "CSafeLoader", yaml.SafeLoader)(text)  # libyaml if present: faster, and
+    try:                                                          # it limits nesting itself
+        node = loader.get_single_node()
+        if node is None:
+            return None
+        _check_nodes(path, node)
+        return loader.construct_document(node)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" at line {mark.line + 1}" if mark else ""
+        problem = getattr(exc, "problem", None)
+        if problem and "nesting depth" in problem:
+            raise ScenarioError(f"{path}: nested more than {MAX_DEPTH} levels deep") from None
+        raise ScenarioError(f"{path}: not valid YAML{where}{': ' + problem if problem else ''}") from None
+    finally:
+        loader.dispose()
+
+
+def _check_nodes(path: Path, root) -> None:
+    """Refuse a YAML node graph nested too deep, with an alias to itself, or whose
+    aliases expand to more than :data:`MAX_ALIAS_GROWTH` values beyond twice its own.
+
+    Sizes and heights are counted once per node (an alias reuses the count), so the
+    check takes time in proportion to the file, not to what the aliases expand to.
+    """
+    import yaml
+
+    def children(node) -> list:
+        if isinstance(node, yaml.SequenceNode):
+            return list(node.value)
+        if isinstance(node, yaml.MappingNode):
+            return [n for pair in node.value for n in pair]
+        return []
+
+    deep = ScenarioError(f"{path}: nested more than {MAX_DEPTH} levels deep")
+    counted: dict[int, tuple[int, int]] = {}  # id(node) -> (values once expanded, height)
+    on_path: set[int] = set()
+    stack = [(root, 1, False)]
+    while stack:
+        node, depth, done = stack.pop()
+        key = id(node)
+        if done:
+            kids = [counted[id(k)] for k in children(node)]
+            counted[key] = (1 + sum(n for n, _ in kids), 1 + max((h for _, h in kids), default=0))
+            if counted[key][1] > MAX_DEPTH:  # nesting built from aliases of shallow parts
+                raise deep
+            on_path.discard(key)
+        elif key in on_path:
+            raise ScenarioError(f"{path}: a YAML alias refers to a value that contains it")
+        elif key not in counted:  # else an alias of a node already counted
+            if depth > MAX_DEPTH:
+                raise deep
+            on_path.add(key)
+            stack.append((node, depth, True))
+            stack.extend((k, depth + 1, False) for k in children(node))
+    expanded = counted[id(root)][0]
+    if expanded > 2 * len(counted) + MAX_ALIAS_GROWTH:
+        raise ScenarioError(f"{path}: YAML aliases expand {len(counted):,} values to {expanded:,}; "
+                            f"at most {MAX_ALIAS_GROWTH:,} more than twice the file's own are allowed")
+
+
+def _check_depth(path: Path, data) -> None:
+    """Refuse parsed JSON nested deeper than :data:`MAX_DEPTH` (lists and mappings)."""
+    stack = [(data, 1)] if isinstance(data, (dict, list)) else []
+    while stack:
+        value, depth = stack.pop()
+        if depth > MAX_DEPTH:
+            raise ScenarioError(f"{path}: nested more than {MAX_DEPTH} levels deep")
+        kids = value.values() if isinstance(value, dict) else value
+        stack.extend((k, depth + 1) for k in kids if isinstance(k, (dict, list)))
+
+
+def _value_problem(path: Path, text: str, exc: ValueError) -> str:
+    """A parser's ValueError as one line: mostly integers of thousands of digits, which
+    Python refuses to convert (``sys.get_int_max_str_digits``)."""
+    limit = sys.get_int_max_str_digits() if hasattr(sys, "get_int_max_str_digits") else 4300
+    long_number = re.search(rf"\d{{{limit + 1},}}", text) if limit else None
+    if long_number is not None:
+        line = text.count("\n", 0, long_number.start()) + 1
+        return f"{path}: a number has too many digits (line {line}: {len(long_number.group()):,} digits)"
+    return f"{path}: not a valid value ({brief(str(exc))})"
 
 
 def check_output(path: str | Path, inputs=(), option: str = "-o") -> Path:
@@ -133,21 +252,28 @@ def atomic_path(path: str | Path, suffix: str | None = None) -> Iterator[Path]:
     """Yield a temporary path beside ``path``; on success it replaces ``path``.
 
     On any error (or Ctrl-C) the temporary file is removed and ``path`` is untouched.
+    An ``OSError`` (read-only folder, disk full, ...) becomes one line of
+    :class:`~swarmplan.errors.ScenarioError` naming ``path``; other errors pass through.
     ``suffix`` defaults to the target's, so writers that pick a format from the file
     name (matplotlib, Pillow) still do.
     """
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=suffix if suffix is not None else path.suffix,
-                               dir=path.parent)
-    os.close(fd)
-    tmp_path = Path(tmp)
-    os.chmod(tmp_path, 0o666 & ~_umask())  # mkstemp makes 0600; give the usual mode
+    tmp_path = None
     try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=suffix if suffix is not None else path.suffix,
+                                   dir=path.parent)
+        os.close(fd)
+        tmp_path = Path(tmp)
+        os.chmod(tmp_path, 0o666 & ~_umask())  # mkstemp makes 0600; give the usual mode
         yield tmp_path
         os.replace(tmp_path, path)
-    except BaseException:
-        tmp_path.unlink(missing_ok=True)
+    except BaseException as exc:
+        if tmp_path is not None:
+            with contextlib.suppress(OSError):
+                tmp_path.unlink(missing_ok=True)
+        if isinstance(exc, OSError):
+            raise ScenarioError(f"{path}: cannot write ({exc.strerror or exc.__class__.__name__})") from None
         raise
 
 

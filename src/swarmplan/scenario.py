@@ -10,14 +10,15 @@ the built-in example and geographic extensions are read by :mod:`swarmplan.io.lo
 from __future__ import annotations
 
 import math
+import unicodedata
 from functools import cached_property
 from typing import Annotated, Any, Literal, Union
 
 import numpy as np
 import shapely
-from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import AfterValidator, BaseModel, BeforeValidator, ConfigDict, Field, ValidationError, field_validator, model_validator
 
-from .errors import ScenarioError
+from .errors import ScenarioError, brief
 
 
 def _not_bool(v):
@@ -27,11 +28,62 @@ def _not_bool(v):
     return v
 
 
+# -- magnitude limits (docs/scenario-format.md, "Ranges") ------------------------------
+# Beyond them the geometry loses its precision or overflows (a 1e13 m fence, a 1e308 m
+# radius), a kernel's loops lose their bound (a speed of 1e-320 m/s), or seeding and
+# memory blow up (10**7 waypoints).  Inside them float64 still resolves micrometres.
+
+#: Largest |x| or |y| of a point in the local plane, metres (10,000 km).
+COORD_MAX = 1e7
+#: Largest circle radius, turning radius, safety radius or link range, metres.
+LENGTH_MAX = 1e7
+#: Speeds, m/s.
+SPEED_MIN, SPEED_MAX = 1e-3, 1e4
+#: Time step of the discrete check, seconds.
+TIME_STEP_MIN, TIME_STEP_MAX = 1e-3, 1e5
+#: The discrete check samples every time step: the slowest platform's straight route
+#: may take at most this many steps (more would not finish in a day).
+TIME_STEPS_MAX = 1_000_000
+#: Altitude of a domain, metres.
+ALTITUDE_MAX = 1e5
+#: Free waypoints of one platform.
+WAYPOINTS_MAX = 500
+#: Characters of an id or name.
+LABEL_MAX = 200
+#: Solver block limits: population, generations, F0, penalty M.
+POPULATION_MAX, GENERATIONS_MAX, F0_MAX, PENALTY_MAX = 100_000, 1_000_000, 2.0, 1e12
+
+
+def _at_least(low: float):
+    """After-validator ``value >= low`` (the ``> 0`` check runs first, so 0 says "> 0")."""
+    def check(v: float) -> float:
+        if v < low:
+            raise ValueError(f"must be >= {low:g}")
+        return v
+    return AfterValidator(check)
+
+
+def _label(v: str) -> str:
+    """Ids and names are printed in tables and messages: no control characters (terminal
+    escapes, newlines, bidirectional overrides)."""
+    for c in v:
+        if unicodedata.category(c) in ("Cc", "Cf", "Zl", "Zp"):
+            raise ValueError(f"must not contain control characters (found {c!r})")
+    return v
+
+
 # (the before-validator goes last: placed first, it would make NaN fail "> 0" instead)
 Finite = Annotated[float, Field(allow_inf_nan=False), BeforeValidator(_not_bool)]
 Positive = Annotated[float, Field(gt=0, allow_inf_nan=False), BeforeValidator(_not_bool)]
 NonNegative = Annotated[float, Field(ge=0, allow_inf_nan=False), BeforeValidator(_not_bool)]
-Point = tuple[Finite, Finite]
+Coordinate = Annotated[float, Field(ge=-COORD_MAX, le=COORD_MAX, allow_inf_nan=False), BeforeValidator(_not_bool)]
+Length = Annotated[float, Field(gt=0, le=LENGTH_MAX, allow_inf_nan=False), BeforeValidator(_not_bool)]
+Speed = Annotated[float, Field(gt=0, le=SPEED_MAX, allow_inf_nan=False), _at_least(SPEED_MIN),
+                  BeforeValidator(_not_bool)]
+TimeStep = Annotated[float, Field(gt=0, le=TIME_STEP_MAX, allow_inf_nan=False), _at_least(TIME_STEP_MIN),
+                     BeforeValidator(_not_bool)]
+Label = Annotated[str, Field(min_length=1, max_length=LABEL_MAX), AfterValidator(_label)]
+Point = tuple[Coordinate, Coordinate]
 
 
 class _Model(BaseModel):
@@ -43,8 +95,8 @@ class Circle(_Model):
 
     type: Literal["circle"]
     center: Point
-    radius: Positive
-    name: str | None = None
+    radius: Length
+    name: Label | None = None
 
     def contains(self, p) -> bool:
         """True when the point lies strictly inside the disc."""
@@ -90,7 +142,7 @@ class Polygon(_Model):
 
     type: Literal["polygon"]
     points: list[Point] = Field(min_length=3)
-    name: str | None = None
+    name: Label | None = None
 
     @field_validator("points")
     @classmethod
@@ -148,7 +200,7 @@ class Domain(_Model):
     """
 
     kind: Literal["surface", "air"] = "air"
-    altitude_m: NonNegative = 0.0
+    altitude_m: Annotated[NonNegative, Field(le=ALTITUDE_MAX)] = 0.0
     keep_in: Fence
     keep_out: list[Fence] = Field(default_factory=list)
 
@@ -164,42 +216,42 @@ class Domain(_Model):
 class Platform(_Model):
     """One vehicle: a start, a finish, n_i free waypoints between them."""
 
-    id: str = Field(min_length=1)
+    id: Label
     domain: str
     start: Point
     finish: Point
-    speed_mps: Positive
-    min_turn_radius_m: Positive
-    safety_radius_m: Positive
-    waypoints: Annotated[int, BeforeValidator(_not_bool)] = Field(ge=0)
+    speed_mps: Speed
+    min_turn_radius_m: Length
+    safety_radius_m: Length
+    waypoints: Annotated[int, BeforeValidator(_not_bool)] = Field(ge=0, le=WAYPOINTS_MAX)
 
 
 class Override(_Model):
     """A link range for one pair of platforms; ``None`` means no link is needed."""
 
     between: tuple[str, str]
-    range_m: Positive | None
+    range_m: Length | None
 
 
 class SolverConfig(_Model):
     """Solver settings from the scenario file; command-line options override them."""
 
-    algorithm: str = "auto"
-    population: int = Field(200, ge=4)
-    generations: int = Field(500, ge=0)
-    F0: Positive = 0.3
+    algorithm: str = Field("auto", max_length=40)
+    population: int = Field(200, ge=4, le=POPULATION_MAX)
+    generations: int = Field(500, ge=0, le=GENERATIONS_MAX)
+    F0: Annotated[Positive, Field(le=F0_MAX)] = 0.3
     CR: Annotated[float, Field(ge=0, le=1)] = 0.1
-    penalty_M: Positive = 1000.0
+    penalty_M: Annotated[Positive, Field(le=PENALTY_MAX)] = 1000.0
 
 
 class Scenario(_Model):
     """A validated scenario.  Coordinates are metres in a local plane (x east, y north)."""
 
-    name: str = "scenario"
+    name: Label = "scenario"
     description: str = ""
-    time_step_s: Positive
-    domains: dict[str, Domain] = Field(min_length=1)
-    communication_range_m: dict[str, Positive | None] = Field(default_factory=dict)
+    time_step_s: TimeStep
+    domains: dict[Label, Domain] = Field(min_length=1)
+    communication_range_m: dict[str, Length | None] = Field(default_factory=dict)
     communication_overrides: list[Override] = Field(default_factory=list)
     platforms: list[Platform] = Field(min_length=1)
     solver: SolverConfig = Field(default_factory=SolverConfig)
@@ -218,6 +270,12 @@ class Scenario(_Model):
 
     @model_validator(mode="after")
     def _consistent(self) -> "Scenario":
+        slowest = max(self.platforms, key=lambda p: math.dist(p.start, p.finish) / p.speed_mps)
+        steps = math.ceil(math.dist(slowest.start, slowest.finish) / slowest.speed_mps / self.time_step_s)
+        if steps > TIME_STEPS_MAX:
+            raise _FieldError("time_step_s", f"{self.time_step_s:g} s is too fine for the discrete check: "
+                                             f"{slowest.id}'s straight route alone takes {steps:,} steps "
+                                             f"(at most {TIME_STEPS_MAX:,})")
         seen: dict[str, int] = {}
         for i, p in enumerate(self.platforms):
             where = f"platforms[{i}]"
@@ -225,7 +283,7 @@ class Scenario(_Model):
                 raise _FieldError(f"{where}.id", f"duplicate platform id {p.id!r} (also platforms[{seen[p.id]}])")
             seen[p.id] = i
             if p.domain not in self.domains:
-                raise _FieldError(f"{where}.domain", f"domain {p.domain!r} is not defined in 'domains'")
+                raise _FieldError(f"{where}.domain", f"domain {brief(p.domain)} is not defined in 'domains'")
             dom = self.domains[p.domain]
             for end in ("start", "finish"):
                 pt = getattr(p, end)
@@ -245,7 +303,7 @@ class Scenario(_Model):
         for i, o in enumerate(self.communication_overrides):
             for pid in o.between:
                 if pid not in seen:
-                    raise _FieldError(f"communication_overrides[{i}].between", f"unknown platform id {pid!r}")
+                    raise _FieldError(f"communication_overrides[{i}].between", f"unknown platform id {brief(pid)}")
             if o.between[0] == o.between[1]:
                 raise _FieldError(f"communication_overrides[{i}].between", "a pair needs two different platforms")
             for k, earlier in enumerate(self.communication_overrides[:i]):
@@ -365,17 +423,22 @@ def _loc(loc: tuple) -> str:
     for part in loc:
         if isinstance(part, int):
             out += f"[{part}]"
-        elif part in ("circle", "polygon"):
-            continue  # discriminator tag, not a field the user wrote
+        elif part in ("circle", "polygon", "[key]"):
+            continue  # discriminator tag or pydantic's mark of a key: not what the user wrote
         else:
-            out += f".{part}" if out else str(part)
+            try:
+                part = _label(str(part)) if len(str(part)) <= LABEL_MAX else brief(part)
+            except ValueError:
+                part = brief(part)  # a key with control characters: quoted, escaped
+            out += f".{part}" if out else part
     return out
 
 
 _MESSAGES = {
-    "greater_than": lambda e: f"must be > {e['ctx']['gt']:g}",
-    "greater_than_equal": lambda e: f"must be >= {e['ctx']['ge']:g}",
-    "less_than_equal": lambda e: f"must be <= {e['ctx']['le']:g}",
+    "greater_than": lambda e: f"must be > {_num(e['ctx']['gt'])}",
+    "greater_than_equal": lambda e: f"must be >= {_num(e['ctx']['ge'])}",
+    "less_than_equal": lambda e: f"must be <= {_num(e['ctx']['le'])}",
+    "string_too_long": lambda e: f"must have at most {e['ctx']['max_length']} characters",
     "missing": lambda e: "is required",
     "extra_forbidden": lambda e: "is not a known field",
     "finite_number": lambda e: "must be a finite number (not NaN or Infinity)",
@@ -400,11 +463,18 @@ _MESSAGES = {
 }
 
 
+def _num(x: float) -> str:
+    """A limit as people write it: 10,000,000 and 0.001, not 1e+07 and 1.000000e-03."""
+    return f"{x:,.0f}" if float(x).is_integer() and abs(x) < 1e12 else f"{x:g}"
+
+
 def _got(wanted: str, e: dict) -> str:
     """``must be <wanted> (got <what the file has, in JSON/YAML words>)``."""
     v = e["input"]
     if isinstance(v, str):
         got = repr(v) if len(v) <= 40 else "a string"
+    elif isinstance(v, int) and not isinstance(v, bool) and abs(v) > 1e308:
+        got = "a number too large"
     elif v is None or isinstance(v, bool):
         got = "null" if v is None else str(v).lower()  # JSON/YAML spelling
     else:

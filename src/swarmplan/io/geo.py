@@ -20,7 +20,7 @@ import numpy as np
 import pyproj
 from pyproj.exceptions import CRSError
 
-from swarmplan.errors import ScenarioError
+from swarmplan.errors import ScenarioError, brief
 
 #: The CRS of every geographic output (GeoJSON, QGC, ``path_lonlat``): WGS84 lon/lat.
 WGS84 = "EPSG:4326"
@@ -29,6 +29,12 @@ WGS84 = "EPSG:4326"
 @lru_cache(maxsize=64)
 def parse_crs(crs: str, field: str = "crs") -> pyproj.CRS:
     """Parse a CRS string, or raise ScenarioError naming ``field``.
+
+    Only CRSs whose first two axes are a horizontal position are accepted: geographic
+    (lon/lat) and projected (easting/northing), alone or as the horizontal part of a
+    compound CRS.  Geocentric (x, y, z from the Earth's centre), vertical (heights
+    only) and engineering CRSs are refused: their first two coordinates are not a
+    point on a map.
 
     Parameters
     ----------
@@ -39,11 +45,41 @@ def parse_crs(crs: str, field: str = "crs") -> pyproj.CRS:
         Field name used in the error message.
     """
     if not isinstance(crs, str) or not crs.strip():
-        raise ScenarioError(f"{field}: must be a CRS string such as 'EPSG:4326', got {crs!r}")
+        raise ScenarioError(f"{field}: must be a CRS string such as 'EPSG:4326', got {brief(crs)}")
     try:
-        return pyproj.CRS.from_user_input(crs)
+        parsed = pyproj.CRS.from_user_input(crs)
     except CRSError:
-        raise ScenarioError(f"{field}: unknown CRS {crs!r}") from None
+        raise ScenarioError(f"{field}: unknown CRS {brief(crs)}") from None
+    if not (parsed.is_geographic or parsed.is_projected):
+        kind = parsed.type_name.lower().replace(" crs", "")
+        article = "an" if kind[:1] in "aeiou" else "a"
+        raise ScenarioError(f"{field}: {brief(crs)} is {article} {kind} CRS; give a geographic (lon/lat) or "
+                            f"projected (metres) CRS such as 'EPSG:4326'")
+    return parsed
+
+
+def check_degrees(lonlat, crs: str, field: str) -> None:
+    """Refuse longitudes outside [-180, 180] or latitudes outside [-90, 90].
+
+    Parameters
+    ----------
+    lonlat : array_like, shape (n, 2)
+        Points in ``crs`` (x, y order: lon, lat).
+    crs : str
+        Their CRS; nothing is checked unless it is geographic in degrees.
+    field : str
+        Field name used in the error message.
+    """
+    parsed = parse_crs(crs)
+    if not parsed.is_geographic or parsed.axis_info[0].unit_name != "degree":
+        return
+    pts = np.asarray(lonlat, dtype=float).reshape(-1, 2)
+    for k, (limit, what) in enumerate(((180.0, "longitude"), (90.0, "latitude"))):
+        bad = np.flatnonzero(~(np.abs(pts[:, k]) <= limit))
+        if bad.size:
+            where = f"{field}[{bad[0]}]" if pts.shape[0] > 1 else field
+            raise ScenarioError(f"{where}: {what} {pts[bad[0], k]:g} is outside [-{limit:g}, {limit:g}] "
+                                f"(the points are in {brief(crs)}, lon first)")
 
 
 @lru_cache(maxsize=64)
@@ -76,7 +112,7 @@ def transform_xy(xy, src: str, dst: str) -> np.ndarray:
     x, y = transformer(src, dst).transform(pts[:, 0], pts[:, 1])
     out = np.column_stack([x, y])
     if not np.all(np.isfinite(out)):
-        raise ScenarioError(f"crs: points fall outside the area of use of {src!r} -> {dst!r}")
+        raise ScenarioError(f"crs: points fall outside the area of use of {brief(src)} -> {brief(dst)}")
     return out
 
 

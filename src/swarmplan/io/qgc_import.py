@@ -12,11 +12,11 @@ from pathlib import Path
 import shapely
 from shapely.geometry import Polygon
 
-from swarmplan.errors import ScenarioError
+from swarmplan.errors import ScenarioError, brief
 from swarmplan.files import read_mapping
 from swarmplan.io.charts import polygons_of, ring_points
 from swarmplan.io.geo import WGS84, choose_local_plane, transform_xy
-from swarmplan.scenario import Circle
+from swarmplan.scenario import LENGTH_MAX, Circle
 
 MAV_CMD_NAV_WAYPOINT = 16
 #: Vertices of the polygon standing for an inclusion circle in a union of several.
@@ -42,7 +42,7 @@ def _lonlat(latlon, field: str) -> list[float]:
         or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in latlon[:2])
         or not (-90.0 <= latlon[0] <= 90.0 and -180.0 <= latlon[1] <= 180.0)
     ):
-        raise ScenarioError(f"{field}: must be [latitude, longitude] in degrees, got {latlon!r}")
+        raise ScenarioError(f"{field}: must be [latitude, longitude] in degrees, got {brief(latlon)}")
     return [float(latlon[1]), float(latlon[0])]
 
 
@@ -52,7 +52,7 @@ def _inclusion(item, field: str) -> bool:
     if not isinstance(item.get("inclusion"), bool):
         raise ScenarioError(f"{field}.inclusion: must be true or false")
     if item.get("version", 1) != 1:
-        raise ScenarioError(f"{field}.version: {item.get('version')!r} not supported (QGC writes 1)")
+        raise ScenarioError(f"{field}.version: {brief(item.get('version'))} not supported (QGC writes 1)")
     return item["inclusion"]
 
 
@@ -73,8 +73,8 @@ def _qgc_circle(item, field: str) -> dict:
     if not isinstance(circle, dict):
         raise ScenarioError(f"{field}.circle: must be an object with center and radius")
     radius = circle.get("radius")
-    if isinstance(radius, bool) or not isinstance(radius, (int, float)) or not radius > 0:
-        raise ScenarioError(f"{field}.circle.radius: must be a number > 0 (metres)")
+    if isinstance(radius, bool) or not isinstance(radius, (int, float)) or not 0 < radius <= LENGTH_MAX:
+        raise ScenarioError(f"{field}.circle.radius: must be a number > 0 and <= {LENGTH_MAX:.0e} (metres)")
     return {"type": "circle", "center": _lonlat(circle.get("center"), f"{field}.circle.center"), "radius": float(radius)}
 
 
@@ -138,7 +138,7 @@ def import_qgc_fences(plan_path) -> dict:
     if not isinstance(fence, dict):
         raise ScenarioError(f"{name}: geoFence: must be an object")
     if fence.get("version") != 2:
-        raise ScenarioError(f"{name}: geoFence.version: {fence.get('version')!r} not supported (QGC writes 2)")
+        raise ScenarioError(f"{name}: geoFence.version: {brief(fence.get('version'))} not supported (QGC writes 2)")
     inclusions: list[dict] = []
     exclusions: list[dict] = []
     for key, parse in (("polygons", _qgc_polygon), ("circles", _qgc_circle)):

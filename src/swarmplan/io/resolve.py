@@ -23,17 +23,18 @@ from pathlib import Path
 
 import numpy as np
 
-from swarmplan.errors import ScenarioError
+from swarmplan.errors import ScenarioError, brief
 from swarmplan.io.charts import chart_fences, clip_polygon
 from swarmplan.io.extensions import domains_of as _domains
 from swarmplan.io.extensions import fences_of as _fences
 from swarmplan.io.extensions import uses_extensions
-from swarmplan.io.geo import WGS84, choose_local_plane, parse_crs, transform_xy
+from swarmplan.io.geo import WGS84, check_degrees, choose_local_plane, parse_crs, transform_xy
 from swarmplan.io.qgc_import import import_qgc_fences
 
 
-def _points(value, field: str, single: bool) -> np.ndarray:
-    """Validate a point ([x, y]) or point list; (n, 2) float array."""
+def _points(value, field: str, single: bool, crs: str | None = None) -> np.ndarray:
+    """Validate a point ([x, y]) or point list, in degrees' range if ``crs`` is lon/lat;
+    (n, 2) float array."""
     try:
         arr = np.asarray(value, dtype=float)
     except (TypeError, ValueError):
@@ -41,25 +42,27 @@ def _points(value, field: str, single: bool) -> np.ndarray:
     shape_ok = arr is not None and (arr.shape == (2,) if single else (arr.ndim == 2 and arr.shape[1:] == (2,)))
     if not shape_ok or not np.all(np.isfinite(arr)):
         what = "[x, y]" if single else "a list of [x, y] points"
-        raise ScenarioError(f"{field}: must be {what}, got {value!r}")
+        raise ScenarioError(f"{field}: must be {what}, got {brief(value)}")
+    if crs is not None:
+        check_degrees(arr, crs, field)
     return arr.reshape(-1, 2)
 
 
-def _sample_points(raw: dict) -> list:
-    """Points of the scenario in its own CRS, to centre the local plane on."""
+def _sample_points(raw: dict, crs: str) -> list:
+    """Points of the scenario in its own CRS ``crs``, to centre the local plane on."""
     pts: list = []
     for i, p in enumerate(raw.get("platforms") or []):
         for key in ("start", "finish"):
             if isinstance(p, dict) and key in p:
-                pts.extend(_points(p[key], f"platforms[{i}].{key}", single=True))
+                pts.extend(_points(p[key], f"platforms[{i}].{key}", single=True, crs=crs))
     for name, domain in _domains(raw).items():
         for suffix, fence in _fences(domain):
             field = f"domains.{name}.{suffix}"
             kind = fence.get("type")
             if kind == "polygon" and "points" in fence:
-                pts.extend(_points(fence["points"], f"{field}.points", single=False))
+                pts.extend(_points(fence["points"], f"{field}.points", single=False, crs=crs))
             elif kind == "circle" and "center" in fence:
-                pts.extend(_points(fence["center"], f"{field}.center", single=True))
+                pts.extend(_points(fence["center"], f"{field}.center", single=True, crs=crs))
             elif kind == "file" and isinstance(fence.get("clip"), list):
                 clip = clip_polygon(fence["clip"], field, lambda c: c)
                 pts.extend(np.asarray(clip.exterior.coords))
@@ -88,7 +91,7 @@ def _frame(raw: dict) -> _Frame:
     geo = raw.get("geo")
     if crs is not None:
         parse_crs(crs)
-        pts = _sample_points(raw)
+        pts = _sample_points(raw, crs)
         if not pts:
             raise ScenarioError("crs: the scenario has no points to centre the local plane on")
         return _Frame(crs, choose_local_plane(pts, crs))

@@ -1,0 +1,246 @@
+"""Hostile input, cause by cause: read limits, write failures, magnitude limits, strict
+plan files, CRS sanity.  Each refusal is one line naming the file or field."""
+
+from __future__ import annotations
+
+import copy
+import errno
+import json
+import os
+import time
+from pathlib import Path
+
+import pytest
+import yaml
+
+import swarmplan
+from builders import minimal
+from swarmplan import Plan, ScenarioError, load_scenario
+from swarmplan import files
+from swarmplan.files import atomic_path, read_mapping, write_text_atomic
+
+
+def _refused(call, *needles) -> str:
+    with pytest.raises(ScenarioError) as info:
+        call()
+    msg = str(info.value)
+    assert "\n" not in msg and len(msg) < 400, msg
+    for n in needles:
+        assert n in msg, (n, msg)
+    return msg
+
+
+# -- reading: what a file may hold -----------------------------------------------------
+
+
+@pytest.mark.skipif(not os.path.exists("/dev/zero"), reason="needs /dev/zero")
+def test_a_device_is_not_read_at_all():
+    _refused(lambda: read_mapping("/dev/zero"), "/dev/zero: is not a regular file")
+
+
+@pytest.mark.skipif(not hasattr(os, "mkfifo"), reason="needs FIFOs")
+def test_a_fifo_input_is_refused_without_blocking(tmp_path):
+    fifo = tmp_path / "scenario.json"
+    os.mkfifo(fifo)  # opening it for reading would wait for a writer forever
+    _refused(lambda: read_mapping(fifo), "is not a regular file")
+
+
+def test_a_file_over_the_size_limit_is_refused(tmp_path, monkeypatch):
+    monkeypatch.setattr(files, "MAX_INPUT_BYTES", 1000)
+    f = tmp_path / "big.json"
+    f.write_text(json.dumps({"name": "x" * 2000}))
+    _refused(lambda: read_mapping(f), "big.json: larger than", "1,000 bytes")
+    f.write_text(json.dumps({"name": "x" * 900}))
+    assert read_mapping(f)["name"] == "x" * 900
+
+
+@pytest.mark.parametrize("suffix", [".json", ".yaml"])
+@pytest.mark.parametrize("depth", [100, 100_000])
+def test_deep_nesting_is_refused(tmp_path, suffix, depth):
+    f = tmp_path / f"deep{suffix}"
+    f.write_text('{"a": ' + "[" * depth + "]" * depth + "}")  # JSON is YAML too
+    _refused(lambda: read_mapping(f), f"deep{suffix}: nested more than {files.MAX_DEPTH} levels deep")
+
+
+def test_usual_nesting_still_loads(tmp_path):
+    f = tmp_path / "ok.json"
+    f.write_text('{"a": ' + "[" * (files.MAX_DEPTH - 1) + "]" * (files.MAX_DEPTH - 1) + "}")
+    assert isinstance(read_mapping(f)["a"], list)
+
+
+@pytest.mark.parametrize("suffix", [".json", ".yaml"])
+def test_a_number_with_thousands_of_digits_is_refused(tmp_path, suffix):
+    f = tmp_path / f"digits{suffix}"
+    f.write_text('{\n"name": "x",\n"time_step_s": ' + "9" * 5000 + "\n}")
+    _refused(lambda: read_mapping(f), f"digits{suffix}", "too many digits", "line 3")
+
+
+def _alias_bomb(levels: int = 9) -> str:
+    text = 'a0: &a0 ["lol", "lol", "lol", "lol", "lol", "lol", "lol", "lol", "lol", "lol"]\n'
+    for k in range(1, levels + 1):
+        text += f"a{k}: &a{k} [" + ", ".join([f"*a{k - 1}"] * 10) + "]\n"
+    return text + f"time_step_s: *a{levels}\n"
+
+
+def test_a_yaml_alias_bomb_is_refused_quickly(tmp_path):
+    f = tmp_path / "bomb.yaml"
+    f.write_text(_alias_bomb())
+    t0 = time.monotonic()
+    _refused(lambda: load_scenario(f), "bomb.yaml", "aliases")
+    assert time.monotonic() - t0 < 5.0
+
+
+def test_yaml_anchors_and_merge_keys_still_load(tmp_path):
+    d = minimal()
+    common = {k: v for k, v in d["platforms"][0].items() if k not in ("id", "domain", "start", "finish")}
+    text = yaml.safe_dump({"x-common": common}).replace("x-common:", "x-common: &common", 1)
+    body = {k: v for k, v in d.items() if k != "platforms"}
+    text += yaml.safe_dump(body)
+    text += "platforms:\n"
+    for p in d["platforms"]:
+        text += f"- <<: *common\n  id: {p['id']}\n  domain: {p['domain']}\n  start: {p['start']}\n" \
+                f"  finish: {p['finish']}\n"
+    f = tmp_path / "anchors.yaml"
+    f.write_text(text)
+    raw = read_mapping(f)
+    assert raw["platforms"][1]["speed_mps"] == d["platforms"][0]["speed_mps"]
+
+
+def test_messages_quote_huge_values_briefly(tmp_path):
+    d = minimal()
+    d["crs"] = "EPSG:" + "9" * 100_000
+    _refused(lambda: load_scenario(d), "crs: unknown CRS")
+    d = minimal()
+    d["crs"] = "EPSG:4326"
+    d["platforms"][0]["start"] = list(range(200_000))
+    _refused(lambda: load_scenario(d), "platforms[0].start: must be [x, y]")
+
+
+def test_an_alias_bomb_quoted_in_a_message_does_not_hang(tmp_path):
+    # under the expansion limit for the reader, but a naive repr() would still print 10**6 items
+    inner = ["x"] * 100
+    value = [[inner] * 100] * 100
+    d = minimal()
+    d["crs"] = "EPSG:4326"
+    d["platforms"][0]["start"] = value
+    t0 = time.monotonic()
+    _refused(lambda: load_scenario(d), "platforms[0].start")
+    assert time.monotonic() - t0 < 2.0
+
+
+# -- writing: OSError is one line, and nothing is left half-written ---------------------
+
+
+def test_disk_full_while_writing_is_one_line_and_leaves_nothing(tmp_path, monkeypatch):
+    target = tmp_path / "plan.json"
+    target.write_text("old\n")
+
+    def full(self, *a, **k):
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+    monkeypatch.setattr(Path, "write_text", full)
+    _refused(lambda: write_text_atomic(target, "new"), "plan.json: cannot write", "No space left on device")
+    monkeypatch.undo()
+    assert target.read_text() == "old\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["plan.json"]
+
+
+def test_a_folder_that_refuses_new_files_is_one_line(tmp_path, monkeypatch):
+    def readonly(*a, **k):
+        raise OSError(errno.EROFS, os.strerror(errno.EROFS))
+
+    monkeypatch.setattr(files.tempfile, "mkstemp", readonly)
+    _refused(lambda: write_text_atomic(tmp_path / "x.json", "new"), "x.json: cannot write", "Read-only file system")
+    assert not (tmp_path / "x.json").exists()
+
+
+def test_a_failed_replace_removes_the_temporary(tmp_path, monkeypatch):
+    def fails(src, dst):
+        raise OSError(errno.EIO, os.strerror(errno.EIO))
+
+    monkeypatch.setattr(files.os, "replace", fails)
+    _refused(lambda: write_text_atomic(tmp_path / "x.json", "new"), "x.json: cannot write")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_other_errors_inside_an_atomic_write_pass_through(tmp_path):
+    with pytest.raises(ZeroDivisionError):
+        with atomic_path(tmp_path / "x.json"):
+            1 / 0
+    assert list(tmp_path.iterdir()) == []
+
+
+# -- magnitudes: values outside the documented ranges are refused, the field named -----
+
+
+def _with(change) -> dict:
+    d = minimal()
+    change(d)
+    return d
+
+
+def _p0(**kw):
+    return lambda d: d["platforms"][0].update(**kw)
+
+
+MAGNITUDES = [
+    ("waypoints-1e7", _p0(waypoints=10**7), "platforms[0].waypoints: must be <= 500"),
+    ("waypoints-1e32", _p0(waypoints=10**32), "platforms[0].waypoints: must be <= 500"),
+    ("speed-denormal", _p0(speed_mps=1e-320), "platforms[0].speed_mps: must be >= 0.001"),
+    ("speed-huge", _p0(speed_mps=1e5), "platforms[0].speed_mps: must be <= 10,000"),
+    ("speed-huge-int", _p0(speed_mps=10**400), "platforms[0].speed_mps: must be a number (got a number too large)"),
+    ("turn-radius-huge", _p0(min_turn_radius_m=1e308), "platforms[0].min_turn_radius_m: must be <= 10,000,000"),
+    ("safety-radius-huge", _p0(safety_radius_m=1e13), "platforms[0].safety_radius_m: must be <= 10,000,000"),
+    ("start-far", _p0(start=[-1e13, 100]), "platforms[0].start[0]: must be >= -10,000,000"),
+    ("keep-in-far", lambda d: d["domains"]["sea"]["keep_in"].update(points=[[0, 0], [1e13, 0], [1e13, 1e13], [0, 1e13]]),
+     "domains.sea.keep_in.points[1][0]: must be <= 10,000,000"),
+    ("circle-radius-huge", lambda d: d["domains"]["air"]["keep_in"].update(radius=1e308),
+     "domains.air.keep_in.radius: must be <= 10,000,000"),
+    ("circle-centre-far", lambda d: d["domains"]["sea"]["keep_out"][0].update(center=[500, 1e308]),
+     "domains.sea.keep_out[0].center[1]: must be <= 10,000,000"),
+    ("range-huge", lambda d: d["communication_range_m"].update({"sea-sea": 1e308}),
+     "communication_range_m.sea-sea: must be <= 10,000,000"),
+    ("override-huge", lambda d: d.update(communication_overrides=[{"between": ["S1", "A1"], "range_m": 1e300}]),
+     "communication_overrides[0].range_m: must be <= 10,000,000"),
+    ("altitude-huge", lambda d: d["domains"]["air"].update(altitude_m=1e300), "domains.air.altitude_m: must be <= 100,000"),
+    ("time-step-tiny", lambda d: d.update(time_step_s=1e-300), "time_step_s: must be >= 0.001"),
+    ("time-step-huge", lambda d: d.update(time_step_s=1e300), "time_step_s: must be <= 100,000"),
+    ("population-huge", lambda d: d.update(solver={"population": 10**9}), "solver.population: must be <= 100,000"),
+    ("generations-huge", lambda d: d.update(solver={"generations": 10**12}), "solver.generations: must be <= 1,000,000"),
+    ("penalty-huge", lambda d: d.update(solver={"penalty_M": 1e300}), "solver.penalty_M: must be <= 1e+12"),
+    ("F0-huge", lambda d: d.update(solver={"F0": 1e300}), "solver.F0: must be <= 2"),
+    ("algorithm-long", lambda d: d.update(solver={"algorithm": "x" * 100_000}),
+     "solver.algorithm: must have at most 40 characters"),
+    ("id-long", _p0(id="U" * 100_000), "platforms[0].id: must have at most 200 characters"),
+    ("id-escape", _p0(id="\x1b[2J\x1b[31mU1"), r"platforms[0].id: must not contain control characters (found '\x1b')"),
+    ("id-newline", _p0(id="U1\nerror: fake"), r"platforms[0].id: must not contain control characters (found '\n')"),
+    ("id-bidi", _p0(id="U1\u202e"), r"platforms[0].id: must not contain control characters (found '\u202e')"),
+    ("name-escape", lambda d: d.update(name="lake\x07"), r"name: must not contain control characters (found '\x07')"),
+    ("domain-name-escape", lambda d: d.update(domains={**d["domains"], "\x1bsea": d["domains"]["sea"]}),
+     r"domains.'\x1bsea': must not contain control characters (found '\x1b')"),
+    ("samples", lambda d: d.update(time_step_s=0.001) or _p0(speed_mps=0.1)(d),
+     "time_step_s: 0.001 s is too fine for the discrete check: S1's straight route alone takes 11,313,709 steps "
+     "(at most 1,000,000)"),
+]
+
+
+@pytest.mark.parametrize("change, message", [m[1:] for m in MAGNITUDES], ids=[m[0] for m in MAGNITUDES])
+def test_magnitudes_outside_the_documented_ranges_are_refused(change, message):
+    t0 = time.monotonic()
+    assert _refused(lambda: load_scenario(_with(change))) == message
+    assert time.monotonic() - t0 < 2.0
+
+
+def test_the_range_limits_themselves_are_accepted():
+    d = minimal()
+    d["platforms"][0].update(speed_mps=1e-3 * 1000, min_turn_radius_m=1e7, safety_radius_m=1e7, waypoints=500)
+    d["platforms"][1].update(speed_mps=1e4)
+    d["communication_range_m"]["sea-sea"] = 1e7
+    d["time_step_s"] = 1e5
+    d["domains"]["air"]["keep_in"].update(center=[0, 0], radius=1e7)
+    sc = load_scenario(d)
+    assert sc.platforms[0].waypoints == 500 and sc.domains["air"].keep_in.radius == 1e7
+    d = minimal()
+    d["domains"]["air"]["keep_in"] = {"type": "polygon", "points": [[-1e7, -1e7], [1e7, -1e7], [1e7, 1e7], [-1e7, 1e7]]}
+    d["platforms"][1].update(start=[-1e7, -1e7], finish=[1e7, 1e7])
+    assert load_scenario(d).platforms[1].finish == (1e7, 1e7)
