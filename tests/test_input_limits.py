@@ -244,3 +244,100 @@ def test_the_range_limits_themselves_are_accepted():
     d["domains"]["air"]["keep_in"] = {"type": "polygon", "points": [[-1e7, -1e7], [1e7, -1e7], [1e7, 1e7], [-1e7, 1e7]]}
     d["platforms"][1].update(start=[-1e7, -1e7], finish=[1e7, 1e7])
     assert load_scenario(d).platforms[1].finish == (1e7, 1e7)
+
+
+# -- plan files are input too ------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def good_plan() -> dict:
+    return swarmplan.plan(load_scenario(minimal()), max_evaluations=60).to_dict()
+
+
+def _plan_with(plan: dict, change) -> dict:
+    d = copy.deepcopy(plan)
+    change(d)
+    return d
+
+
+def _pl(k, **kw):
+    return lambda d: d["platforms"][k].update(**kw)
+
+
+def _dup(d):
+    d["platforms"].append(copy.deepcopy(d["platforms"][0]))
+
+
+PLAN_REFUSALS = [
+    ("time-check", lambda d: d.update(time_check="sometimes"),
+     "plan.time_check: must be 'continuous' or 'discrete' (got 'sometimes')"),
+    ("constraint-mode", lambda d: d.update(constraint_mode=3),
+     "plan.constraint_mode: must be 'polyline' or 'flyable' (got a number)"),
+    ("penalty", lambda d: d.update(penalty=None), "plan.penalty: must be 'feasibility' or 'paper' (got null)"),
+    ("feasible-string", lambda d: d.update(feasible="yes"), "plan.feasible: must be true or false (got 'yes')"),
+    ("feasible-number", lambda d: d.update(feasible=1), "plan.feasible: must be true or false (got a number)"),
+    ("att-string", lambda d: d.update(att_s="fast"), "plan.att_s: must be a number (got 'fast')"),
+    ("att-huge-int", lambda d: d.update(att_s=10**400), "plan.att_s: must be a number (got a number too large)"),
+    ("duplicate-id", _dup, "plan.platforms[2].id: duplicate platform id 'S1' (also plan.platforms[0])"),
+    ("no-platforms", lambda d: d.update(platforms=[]), "plan.platforms: must not be empty"),
+    ("platforms-mapping", lambda d: d.update(platforms={"S1": {}}), "plan.platforms: must be a list (got a mapping)"),
+    ("platform-number", lambda d: d["platforms"].__setitem__(0, 7), "plan.platforms[0]: must be a mapping (got a number)"),
+    ("no-id", lambda d: d["platforms"][0].pop("id"), "plan.platforms[0].id: is required"),
+    ("id-escape", _pl(0, id="S1\x1b[2J"), r"plan.platforms[0].id: must not contain control characters (found '\x1b')"),
+    ("no-path", lambda d: d["platforms"][1].pop("path"), "plan.platforms[1].path: is required"),
+    ("path-one-point", _pl(0, path=[[100, 100]]), "plan.platforms[0].path: needs at least 2 items"),
+    ("path-nan", lambda d: d["platforms"][0]["path"][1].__setitem__(0, float("nan")),
+     "plan.platforms[0].path[1][0]: must be a finite number (not NaN or Infinity)"),
+    ("path-far", lambda d: d["platforms"][0]["path"][1].__setitem__(1, 1e13),
+     "plan.platforms[0].path[1][1]: must be <= 10,000,000"),
+    ("path-three-values", lambda d: d["platforms"][0]["path"].__setitem__(1, [1, 2, 3]),
+     "plan.platforms[0].path[1]: must have 2 items, has 3"),
+    ("lonlat-infinite", _pl(0, path_lonlat=[[174.1, -35.2], [float("inf"), -35.2]]),
+     "plan.platforms[0].path_lonlat[1][0]: must be a finite number (not NaN or Infinity)"),
+    ("lon-out-of-range", _pl(0, path_lonlat=[[174.1, -35.2], [200.0, -35.2]]),
+     "plan.platforms[0].path_lonlat[1][0]: must be <= 180"),
+    ("lat-out-of-range", _pl(1, path_lonlat=[[174.1, -95.0], [174.2, -35.2]]),
+     "plan.platforms[1].path_lonlat[0][1]: must be >= -90"),
+    ("departure-string", _pl(0, departure_s="soon"), "plan.platforms[0].departure_s: must be a number (got 'soon')"),
+    ("constraint-string", lambda d: d["platforms"][0]["constraints"].update(geofence="yes"),
+     "plan.platforms[0].constraints.geofence: must be true or false (got 'yes')"),
+    ("constraint-unknown", lambda d: d["platforms"][0]["constraints"].update(speeding=True),
+     "plan.platforms[0].constraints.speeding: must be 'geofence', 'turning', 'collision' or 'communication' "
+     "(got 'speeding')"),
+    ("flown-nan", lambda d: d["platforms"][0]["flown_path"][0].__setitem__(0, float("nan")),
+     "plan.platforms[0].flown_path[0][0]: must be a finite number (not NaN or Infinity)"),
+    ("pair-between", lambda d: d["pairs"][0].update(between=["S1"]), "plan.pairs[0].between: needs at least 2 items"),
+    ("failure-message", lambda d: d.update(failures=[{"constraint": "collision", "message": 5}]),
+     "plan.failures[0].message: must be a string (got a number)"),
+    ("history-nfev", lambda d: d["history"].update(nfev=["x"]), "plan.history.nfev[0]: must be a number (got 'x')"),
+    ("history-first", lambda d: d["history"].update(first_feasible_generation=-1),
+     "plan.history.first_feasible_generation: must be >= 0"),
+    ("solver-evaluations", lambda d: d["solver"].update(evaluations="many"),
+     "plan.solver.evaluations: must be a whole number (got 'many')"),
+    ("geo-crs", lambda d: d.update(geo={"crs": "EPSG:4326", "local_crs": 5}),
+     "plan.geo.local_crs: must be a string (got a number)"),
+    ("pairs-listed", lambda d: d.update(pairs_listed="some"),
+     "plan.pairs_listed: must be 'all' or 'near limits' (got 'some')"),
+]
+
+
+@pytest.mark.parametrize("change, message", [r[1:] for r in PLAN_REFUSALS], ids=[r[0] for r in PLAN_REFUSALS])
+def test_plan_files_are_validated_like_scenarios(good_plan, change, message):
+    assert _refused(lambda: Plan.from_dict(_plan_with(good_plan, change))) == message
+
+
+def test_every_plan_we_write_reads_back_the_same(good_plan, tmp_path):
+    plan = Plan.from_dict(good_plan)
+    assert plan.to_dict() == good_plan
+    path = Plan.from_dict(good_plan).write(tmp_path / "p.json")
+    assert Plan.read(path).to_dict() == good_plan
+    # the basic fields of the contract alone are a plan too; later fields may be added
+    basic = {k: good_plan[k] for k in ("scenario", "feasible", "att_s", "fitness", "platforms")}
+    basic["platforms"] = [{k: p[k] for k in ("id", "domain", "path", "departure_s")} for p in basic["platforms"]]
+    assert Plan.from_dict({**basic, "made_by": {"tool": "x"}}).platforms[0]["id"] == "S1"
+
+
+def test_a_duplicate_unsafe_entry_no_longer_passes_check(good_plan):
+    d = _plan_with(good_plan, _dup)
+    d["platforms"][2]["path"][1] = [500.0, 500.0]  # through the keep-out, listed after the good one
+    _refused(lambda: swarmplan.check(minimal(), d), "duplicate platform id 'S1'")

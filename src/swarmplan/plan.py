@@ -10,14 +10,16 @@ import json
 import math
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any, Literal
 
 import numpy as np
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, Strict, ValidationError, model_validator
 
 from .constraints import KEEP_IN, flown_paths
 from .errors import ScenarioError
 from .files import read_mapping, write_text_atomic
-from .problem import CONSTRAINTS, Evaluation, Problem
+from .problem import CONSTRAINT_MODES, CONSTRAINTS, PENALTIES, TIME_CHECKS, Evaluation, Problem
+from .scenario import COORD_MAX, LABEL_MAX, _FieldError, _label, _one_line
 from .timeline import departures
 
 
@@ -76,31 +78,158 @@ class Plan:
 
     @classmethod
     def from_dict(cls, d: dict) -> "Plan":
+        """A plan from its JSON form, validated as strictly as a scenario (:class:`PlanFile`).
+
+        Raises
+        ------
+        ScenarioError
+            One line naming the field, e.g. ``plan.platforms[3].path[2][0]: must be a
+            finite number (not NaN or Infinity)``.
+        """
         try:
-            plats = d["platforms"]
-            if not isinstance(plats, list) or not plats:
-                raise ScenarioError("plan.platforms: must be a non-empty list")
-            for k, p in enumerate(plats):
-                for key in ("id", "path"):
-                    if key not in p:
-                        raise ScenarioError(f"plan.platforms[{k}].{key}: is required")
-                path = np.asarray(p["path"], dtype=float)
-                if path.ndim != 2 or path.shape[1] != 2 or len(path) < 2 or not np.isfinite(path).all():
-                    raise ScenarioError(f"plan.platforms[{k}].path: must be a list of >= 2 finite [x, y] points")
-        except (KeyError, TypeError, ValueError) as exc:
-            if isinstance(exc, ScenarioError):
-                raise
-            raise ScenarioError(f"plan: not a swarmplan plan ({exc.__class__.__name__}: {exc})") from None
+            PlanFile.model_validate(d)
+        except ValidationError as err:
+            e = err.errors(include_url=False)[0]
+            named = e["loc"] or isinstance((e.get("ctx") or {}).get("error"), _FieldError)
+            where = "plan." if named else "plan: "
+            raise ScenarioError(where + _one_line(err)) from None
         known = {f for f in cls.__dataclass_fields__}
         defaults = dict(feasible=False, att_s=math.nan, fitness=math.nan, violation_total=math.nan,
                         time_check="continuous", penalty="feasibility", constraint_mode="polyline",
                         mission_time_s=math.nan, pairs=[], failures=[], scenario="")
-        return cls(**{**defaults, **{k: v for k, v in d.items() if k in known}})
+        given = {k: v for k, v in d.items() if k in known}
+        for key in ("att_s", "fitness", "violation_total", "mission_time_s"):
+            if given.get(key, 0.0) is None:  # what to_dict writes for a non-finite value
+                given[key] = math.nan
+        return cls(**{**defaults, **given})
 
     @classmethod
     def read(cls, path: str | Path) -> "Plan":
         """Read a plan file (JSON); every problem is a one-line ScenarioError."""
         return cls.from_dict(read_mapping(path, what="plan"))
+
+
+# -- the plan file, validated (docs/plan-schema.md) ---------------------------------------
+# Types are strict (no "10" for 10, no 1 for true); every field but the platforms'
+# ids and paths may be missing (older or hand-made plans), and unknown fields are
+# kept, so a later version's plans still read.
+
+Num = Annotated[float, Strict(), Field(allow_inf_nan=False)]
+Count = Annotated[int, Strict(), Field(ge=0)]
+Text = Annotated[str, Strict()]
+Flag = Annotated[bool, Strict()]
+Id = Annotated[str, Strict(), Field(min_length=1, max_length=LABEL_MAX), AfterValidator(_label)]
+_XY = Annotated[float, Strict(), Field(ge=-COORD_MAX, le=COORD_MAX, allow_inf_nan=False)]
+_Lon = Annotated[float, Strict(), Field(ge=-180, le=180, allow_inf_nan=False)]
+_Lat = Annotated[float, Strict(), Field(ge=-90, le=90, allow_inf_nan=False)]
+XYPath = Annotated[list[tuple[_XY, _XY]], Field(min_length=2)]
+LonLatPath = Annotated[list[tuple[_Lon, _Lat]], Field(min_length=2)]
+ConstraintName = Literal[CONSTRAINTS]
+
+
+class _Part(BaseModel):
+    model_config = ConfigDict(extra="allow")
+
+
+class PlanPlatform(_Part):
+    """One platform of a plan file."""
+
+    id: Id
+    domain: Id | None = None
+    path: XYPath
+    flown_path: XYPath | None = None
+    path_lonlat: LonLatPath | None = None
+    flown_path_lonlat: LonLatPath | None = None
+    speed_mps: Num | None = None
+    length_m: Num | None = None
+    travel_time_s: Num | None = None
+    departure_s: Num | None = None
+    arrival_s: Num | None = None
+    polyline_length_m: Num | None = None
+    flown_length_m: Num | None = None
+    flown_time_s: Num | None = None
+    turns_fit: Flag | None = None
+    constraints: dict[ConstraintName, Flag] | None = None
+    violations: dict[ConstraintName, Num | None] | None = None
+
+
+class PlanPair(_Part):
+    between: Annotated[list[Id], Field(min_length=2, max_length=2)]
+    same_domain: Flag | None = None
+    safe_distance_m: Num | None = None
+    range_m: Num | None = None
+    min_distance_m: Num | None = None
+    min_time_s: Num | None = None
+    max_distance_m: Num | None = None
+    max_time_s: Num | None = None
+
+
+class PlanFailure(_Part):
+    constraint: Text
+    message: Text
+    platforms: list[Id] | None = None
+
+
+class PlanSolver(_Part):
+    algorithm: Text | None = None
+    asked: Text | None = None
+    evaluations: Count | None = None
+    max_evaluations: Count | None = None
+    seed: Count | None = None
+    wall_s: Num | None = None
+    interrupted: Flag | None = None
+
+
+class PlanHistory(_Part):
+    best_fitness: list[Num | None] | None = None
+    best_att: list[Num | None] | None = None
+    feasible_fraction: list[Num | None] | None = None
+    nfev: list[Num | None] | None = None
+    conflicts: list[Num | None] | None = None
+    first_feasible_generation: Count | None = None
+
+
+class PlanBound(_Part):
+    att_lower_bound_s: Num | None = None
+    gap_s: Num | None = None
+    gap_pct: Num | None = None
+
+
+class PlanGeo(_Part):
+    crs: Text | None = None
+    local_crs: Text
+
+
+class PlanFile(_Part):
+    """A plan file as :meth:`Plan.from_dict` accepts it (every field of docs/plan-schema.md)."""
+
+    scenario: Annotated[str, Strict(), Field(max_length=LABEL_MAX), AfterValidator(_label)] = ""
+    feasible: Flag = False
+    att_s: Num | None = None
+    fitness: Num | None = None
+    violation_total: Num | None = None
+    mission_time_s: Num | None = None
+    time_check: Literal[tuple(TIME_CHECKS)] = "continuous"
+    penalty: Literal[PENALTIES] = "feasibility"
+    constraint_mode: Literal[CONSTRAINT_MODES] = "polyline"
+    pairs_listed: Literal["all", "near limits"] = "all"
+    platforms: Annotated[list[PlanPlatform], Field(min_length=1)]
+    pairs: list[PlanPair] = []
+    failures: list[PlanFailure] = []
+    solver: PlanSolver | None = None
+    history: PlanHistory | None = None
+    bound: PlanBound | None = None
+    geo: PlanGeo | None = None
+
+    @model_validator(mode="after")
+    def _unique_ids(self) -> "PlanFile":
+        seen: dict[str, int] = {}
+        for k, p in enumerate(self.platforms):
+            if p.id in seen:
+                raise _FieldError(f"platforms[{k}].id",
+                                  f"duplicate platform id {p.id!r} (also plan.platforms[{seen[p.id]}])")
+            seen[p.id] = k
+        return self
 
 
 def _json_ready(obj):

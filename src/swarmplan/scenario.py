@@ -452,6 +452,8 @@ _MESSAGES = {
     "float_parsing": lambda e: _got("a number", e),
     "float_type": lambda e: _got("a number", e),
     "string_type": lambda e: _got("a string", e),
+    "bool_type": lambda e: _got("true or false", e),
+    "bool_parsing": lambda e: _got("true or false", e),
     "string_too_short": lambda e: "must not be empty",
     "list_type": lambda e: _got("a list", e),
     "tuple_type": lambda e: _got("a list", e),
