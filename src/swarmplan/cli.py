@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import sys
 import time
+import unicodedata
 from pathlib import Path
 from typing import Optional
 
@@ -45,8 +46,15 @@ def _main(version: bool = typer.Option(False, "--version", callback=_print_versi
 
 
 def _fail(message: str) -> None:
-    err.print(f"[bold red]error:[/] {escape(message)}", highlight=False, soft_wrap=True)  # ids may hold [..]
+    err.print(f"[bold red]error:[/] {_shown(message, 2000)}", highlight=False, soft_wrap=True)
     raise typer.Exit(2)
+
+
+def _shown(text, limit: int = 200) -> str:
+    """User text as rich prints it literally: markup escaped (ids may hold ``[/x]``),
+    control characters spelled out (no terminal escapes, one line), at most ``limit``."""
+    text = "".join(repr(c)[1:-1] if unicodedata.category(c) in ("Cc", "Cf", "Zl", "Zp") else c for c in str(text))
+    return escape(text if len(text) <= limit else text[: limit - 3] + "...")
 
 
 def _choice(name: str, value: str, allowed) -> str:
@@ -107,11 +115,14 @@ def plan_cmd(
     except KeyboardInterrupt:
         err.print("interrupted before the search started: nothing written")
         raise typer.Exit(130)
-    result.write(output)
+    try:
+        result.write(output)
+    except ScenarioError as exc:  # disk full, read-only: nothing is left half-written
+        _fail(str(exc))
     if result.solver.get("interrupted"):
-        err.print(f"[yellow]interrupted:[/] wrote the best plan found so far to {output}")
+        err.print(f"[yellow]interrupted:[/] wrote the best plan found so far to {_shown(output, 2000)}")
     _summary(result)
-    out.print(f"plan written to {output}")
+    out.print(f"plan written to {_shown(output, 2000)}")
     if report is not None:
         _write_report(sc, result, report)
     raise typer.Exit(0 if result.feasible else 1)
@@ -196,7 +207,7 @@ def export_cmd(
     except ScenarioError as exc:
         _fail(str(exc))
     for path in written:
-        out.print(f"wrote {path}")
+        out.print(f"wrote {_shown(path, 2000)}")
 
 
 @app.command("import-qgc")
@@ -213,10 +224,10 @@ def import_qgc_cmd(
     try:
         check_output(output, inputs=[qgc_plan])
         fences = io.import_qgc_fences(qgc_plan)
+        write_text_atomic(output, json.dumps({"crs": "EPSG:4326", **fences}, indent=1) + "\n")
     except ScenarioError as exc:
         _fail(str(exc))
-    write_text_atomic(output, json.dumps({"crs": "EPSG:4326", **fences}, indent=1) + "\n")
-    out.print(f"wrote {output}: keep-in and {len(fences.get('keep_out', []))} keep-out fences "
+    out.print(f"wrote {_shown(output, 2000)}: keep-in and {len(fences.get('keep_out', []))} keep-out fences "
               f"(use them in a domain with \"crs\": \"EPSG:4326\", or point a domain's \"qgc_fence\" at the file)")
 
 
@@ -227,8 +238,11 @@ def _with_crs(raw: dict, crs: Optional[str]) -> dict:
 def _write_report(sc, result: Plan, folder: Path) -> None:
     from .report import write_report
 
-    paths = write_report(sc.to_dict(), result.to_dict(), folder)
-    out.print(f"report: {len(paths)} files in {folder}")
+    try:
+        paths = write_report(sc.to_dict(), result.to_dict(), folder)
+    except ScenarioError as exc:
+        _fail(str(exc))
+    out.print(f"report: {len(paths)} files in {_shown(folder, 2000)}")
 
 
 class _progress:
@@ -269,7 +283,7 @@ class _progress:
 
 
 def _summary(p: Plan) -> None:
-    table = Table(title=f"{p.scenario}: {'FEASIBLE' if p.feasible else 'NOT FEASIBLE'}  "
+    table = Table(title=f"{_shown(p.scenario)}: {'FEASIBLE' if p.feasible else 'NOT FEASIBLE'}  "
                         f"ATT {p.att_s:.1f} s  ({p.time_check} time check)")
     for col in ("id", "domain", "length m", "travel s", "depart s", "geo-fence", "turning", "collision", "link"):
         table.add_column(col, justify="right" if col.endswith((" m", " s")) else "left")
@@ -279,11 +293,11 @@ def _summary(p: Plan) -> None:
             ok = pl["constraints"][c]
             v = pl.get("violations", {}).get(c, 0.0) or 0.0
             marks.append("[green]ok[/]" if ok else f"[red]FAIL {v:.1f} m[/]")
-        table.add_row(pl["id"], pl["domain"], f"{pl['length_m']:.0f}", f"{pl['travel_time_s']:.1f}",
+        table.add_row(_shown(pl["id"]), _shown(pl["domain"]), f"{pl['length_m']:.0f}", f"{pl['travel_time_s']:.1f}",
                       f"{pl['departure_s']:.1f}", *marks)
     out.print(table)
     for f in p.failures:
-        out.print(f"  [red]✗[/] {f['constraint']}: {f['message']}", highlight=False)
+        out.print(f"  [red]✗[/] {_shown(f['constraint'])}: {_shown(f['message'], 2000)}", highlight=False)
     bound = getattr(p, "bound", None)
     if bound:
         out.print(f"ATT lower bound {bound['att_lower_bound_s']:.1f} s (shortest fence-respecting paths): "
@@ -295,7 +309,7 @@ def _summary(p: Plan) -> None:
         nfev = hist.get("nfev") or []
         when = ("-" if first is None else f"{nfev[first]:,} evaluations" if first < len(nfev)
                 else f"generation {first}")
-        out.print(f"{solver.get('algorithm')} seed {solver.get('seed')}: {solver['evaluations']:,} evaluations in "
+        out.print(f"{_shown(solver.get('algorithm'))} seed {solver.get('seed')}: {solver['evaluations']:,} evaluations in "
                   f"{solver.get('wall_s', 0):.2f} s; first feasible after {when}", highlight=False)
 
 
