@@ -341,3 +341,34 @@ def test_a_duplicate_unsafe_entry_no_longer_passes_check(good_plan):
     d = _plan_with(good_plan, _dup)
     d["platforms"][2]["path"][1] = [500.0, 500.0]  # through the keep-out, listed after the good one
     _refused(lambda: swarmplan.check(minimal(), d), "duplicate platform id 'S1'")
+
+
+def _crowd(n: int) -> dict:
+    """``minimal()`` with ``n`` sea platforms on a grid (start and finish in the open)."""
+    d = minimal()
+    spots = [(50.0 + 20 * (k % 21), 50.0 + 20 * (k // 21)) for k in range(n)]
+    d["platforms"] = [{**d["platforms"][0], "id": f"S{k}", "start": list(xy), "finish": [xy[0] + 500, xy[1]]}
+                      for k, xy in enumerate(spots)]
+    return d
+
+
+def test_many_link_overrides_validate_in_linear_time():
+    d = _crowd(200)
+    ids = [p["id"] for p in d["platforms"]]
+    d["communication_overrides"] = [{"between": [a, b], "range_m": None}
+                                    for i, a in enumerate(ids) for b in ids[i + 1:]]  # 19,900 pairs
+    t0 = time.monotonic()
+    assert len(load_scenario(d).communication_overrides) == 19_900
+    assert time.monotonic() - t0 < 5.0
+    d["communication_overrides"].append({"between": [ids[7], ids[3]], "range_m": 10.0})
+    assert _refused(lambda: load_scenario(d)) == (
+        "communication_overrides[19900].between: pair S7-S3 already has an override (communication_overrides[597]); "
+        "give one range per pair")
+
+
+def test_a_swarm_beyond_the_platform_limit_is_refused_quickly():
+    d = minimal()
+    d["platforms"] = d["platforms"][:1] * 100_000
+    t0 = time.monotonic()
+    assert _refused(lambda: load_scenario(d)) == "platforms: must have at most 5,000 items, has 100,000"
+    assert time.monotonic() - t0 < 5.0

@@ -212,7 +212,13 @@ def check_output(path: str | Path, inputs=(), option: str = "-o") -> Path:
     ScenarioError
         One line naming the option and the problem.
     """
-    path = Path(path)
+    try:
+        return _check_output(Path(path), inputs, option)
+    except OSError as exc:  # a name too long, a loop of symlinks...
+        raise ScenarioError(f"{option} {path}: {exc.strerror or exc.__class__.__name__}") from None
+
+
+def _check_output(path: Path, inputs, option: str) -> Path:
     if path.exists() or path.is_symlink():
         if path.is_dir():
             raise ScenarioError(f"{option} {path}: is a directory; give a file name")
@@ -234,7 +240,13 @@ def check_output(path: str | Path, inputs=(), option: str = "-o") -> Path:
 
 def check_output_dir(path: str | Path, option: str = "-o") -> Path:
     """Refuse an output folder that cannot be made or written (missing folders are made)."""
-    path = Path(path)
+    try:
+        return _check_output_dir(Path(path), option)
+    except OSError as exc:
+        raise ScenarioError(f"{option} {path}: {exc.strerror or exc.__class__.__name__}") from None
+
+
+def _check_output_dir(path: Path, option: str) -> Path:
     if path.exists() and not path.is_dir():
         raise ScenarioError(f"{option} {path}: is a file, not a folder")
     ancestor = path

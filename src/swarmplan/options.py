@@ -19,7 +19,7 @@ from typing import Any, Literal
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from .errors import ScenarioError
-from .scenario import Scenario
+from .scenario import GENERATIONS_MAX, POPULATION_MAX, Scenario
 from .solvers import SOLVERS, Solver
 
 TimeCheck = Literal["continuous", "discrete"]
@@ -81,8 +81,8 @@ class PlanOptions(BaseModel):
 
     seed: int | None = Field(1, ge=0)
     algorithm: str | None = None
-    population: int | None = Field(None, ge=1)
-    generations: int | None = Field(None, ge=0)
+    population: int | None = Field(None, ge=1, le=POPULATION_MAX)
+    generations: int | None = Field(None, ge=0, le=GENERATIONS_MAX)
     max_evaluations: int | None = Field(None, ge=1)
     F0: float | None = Field(None, gt=0, allow_inf_nan=False)
     CR: float | None = Field(None, ge=0, le=1)

@@ -46,6 +46,8 @@ TIME_STEP_MIN, TIME_STEP_MAX = 1e-3, 1e5
 TIME_STEPS_MAX = 1_000_000
 #: Altitude of a domain, metres.
 ALTITUDE_MAX = 1e5
+#: Platforms of one scenario (pairs grow as N^2: 12.5 million at this many).
+PLATFORMS_MAX = 5_000
 #: Free waypoints of one platform.
 WAYPOINTS_MAX = 500
 #: Characters of an id or name.
@@ -253,7 +255,7 @@ class Scenario(_Model):
     domains: dict[Label, Domain] = Field(min_length=1)
     communication_range_m: dict[str, Length | None] = Field(default_factory=dict)
     communication_overrides: list[Override] = Field(default_factory=list)
-    platforms: list[Platform] = Field(min_length=1)
+    platforms: list[Platform] = Field(min_length=1, max_length=PLATFORMS_MAX)
     solver: SolverConfig = Field(default_factory=SolverConfig)
     geo: dict[str, str] | None = None
 
@@ -300,22 +302,22 @@ class Scenario(_Model):
             if a != b and f"{b}-{a}" in self.communication_range_m:
                 raise _FieldError(f"communication_range_m.{key}",
                                   f"'{b}-{a}' gives the same pair of domains; give one range per pair")
+        overridden: dict[frozenset, int] = {}  # pair -> its override's index (a dict: 10^5 overrides stay fast)
         for i, o in enumerate(self.communication_overrides):
             for pid in o.between:
                 if pid not in seen:
                     raise _FieldError(f"communication_overrides[{i}].between", f"unknown platform id {brief(pid)}")
             if o.between[0] == o.between[1]:
                 raise _FieldError(f"communication_overrides[{i}].between", "a pair needs two different platforms")
-            for k, earlier in enumerate(self.communication_overrides[:i]):
-                if set(earlier.between) == set(o.between):
-                    raise _FieldError(f"communication_overrides[{i}].between",
-                                      f"pair {o.between[0]}-{o.between[1]} already has an override "
-                                      f"(communication_overrides[{k}]); give one range per pair")
+            k = overridden.setdefault(frozenset(o.between), i)
+            if k != i:
+                raise _FieldError(f"communication_overrides[{i}].between",
+                                  f"pair {o.between[0]}-{o.between[1]} already has an override "
+                                  f"(communication_overrides[{k}]); give one range per pair")
         used = list(dict.fromkeys(p.domain for p in self.platforms))
         missing = {frozenset((a, b)) for a in used for b in used
                    if _range_key(self.communication_range_m, a, b) is None}
         if missing:  # then every pair of those domains needs an override
-            overridden = {frozenset(o.between) for o in self.communication_overrides}
             for i, j in self.pairs():
                 a, b = self.platforms[i], self.platforms[j]
                 if frozenset((a.domain, b.domain)) in missing and frozenset((a.id, b.id)) not in overridden:
@@ -457,7 +459,9 @@ _MESSAGES = {
     "string_too_short": lambda e: "must not be empty",
     "list_type": lambda e: _got("a list", e),
     "tuple_type": lambda e: _got("a list", e),
-    "too_long": lambda e: f"must have {e['ctx']['max_length']} items, has {e['ctx']['actual_length']}",
+    "too_long": lambda e: (f"must have {e['ctx']['max_length']} items, has {e['ctx']['actual_length']}"
+                           if e["ctx"].get("field_type") == "Tuple" else
+                           f"must have at most {e['ctx']['max_length']:,} items, has {e['ctx']['actual_length']:,}"),
     "dict_type": lambda e: _got("a mapping", e),
     "model_type": lambda e: _got("a mapping", e),
     "model_attributes_type": lambda e: _got("a mapping", e),
