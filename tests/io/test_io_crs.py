@@ -57,3 +57,19 @@ def test_export_refuses_a_geocentric_crs(tmp_path):
     with pytest.raises(ScenarioError, match=r"^crs: 'EPSG:4978' is a geocentric CRS"):
         export_geojson(local, plan, tmp_path / "p.geojson", crs="EPSG:4978")
     assert not (tmp_path / "p.geojson").exists()
+
+
+@pytest.mark.parametrize("geo, message", [
+    ({"crs": "EPSG:4326", "local_crs": "EPSG:4978"}, "geo.local_crs: 'EPSG:4978' is a geocentric CRS"),
+    ({"crs": "EPSG:4326"}, "geo.local_crs: is required (the local plane's CRS)"),
+    ({"crs": "EPSG:5703", "local_crs": "EPSG:32760"}, "geo.crs: 'EPSG:5703' is a vertical CRS"),
+])
+def test_a_resolved_geo_block_is_checked_before_any_work(geo, message):
+    d = minimal()
+    d["geo"] = geo
+    assert _refused(lambda: load_scenario(d)).startswith(message)
+
+
+def test_a_resolved_scenario_loads_again():
+    sc = load_scenario(geo_scenario_dict())
+    assert load_scenario(sc.to_dict()) == sc

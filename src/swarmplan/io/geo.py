@@ -58,6 +58,21 @@ def parse_crs(crs: str, field: str = "crs") -> pyproj.CRS:
     return parsed
 
 
+def check_geo(geo: dict) -> None:
+    """Refuse a ``geo`` block (of a resolved scenario or a plan) whose CRSs are unusable.
+
+    Raises
+    ------
+    ScenarioError
+        ``geo.local_crs`` missing, or ``geo.crs``/``geo.local_crs`` not a horizontal CRS.
+    """
+    if "local_crs" not in geo:
+        raise ScenarioError("geo.local_crs: is required (the local plane's CRS)")
+    for key in ("crs", "local_crs"):
+        if key in geo:
+            parse_crs(geo[key], f"geo.{key}")
+
+
 def check_degrees(lonlat, crs: str, field: str) -> None:
     """Refuse longitudes outside [-180, 180] or latitudes outside [-90, 90].
 

@@ -81,4 +81,9 @@ def load_scenario(source: str | Path | dict | Scenario | None = None) -> Scenari
         from swarmplan.io.resolve import resolve_scenario  # pyproj/pyogrio: only when needed
 
         raw = resolve_scenario(raw, base_dir)
-    return validate_scenario(raw)
+    sc = validate_scenario(raw)
+    if sc.geo is not None:  # a resolved scenario given again: its CRSs, before any work
+        from swarmplan.io.geo import check_geo
+
+        check_geo(sc.geo)
+    return sc
