@@ -192,3 +192,26 @@ def test_the_real_entry_point_refuses_a_fifo_without_waiting(tmp_path, cli):
     assert proc.stderr.strip().splitlines() == [f"error: {fifo}: is not a regular file (a device or FIFO?); "
                                                 f"give a scenario file"]
     assert not (tmp_path / "out.json").exists()
+
+
+@pytest.mark.parametrize("radius, needle", [(float("inf"), "circle.radius: must be a number > 0 and <= 10,000,000"),
+                                            (1e308, "circle.radius: must be a number > 0 and <= 10,000,000")])
+def test_import_qgc_refuses_an_endless_circle(tmp_path, radius, needle):
+    fence = json.loads((ROOT / "examples" / "qgc_fence" / "fence.plan").read_text())
+    fence["geoFence"]["circles"][0]["circle"]["radius"] = radius
+    src = tmp_path / "fence.plan"
+    src.write_text(json.dumps(fence))  # inf is written as the JSON literal Infinity
+    result = runner.invoke(app, ["import-qgc", str(src), "-o", str(tmp_path / "fences.json")])
+    assert result.exit_code == 2 and needle in result.stderr, (result.output, result.exception)
+    assert not (tmp_path / "fences.json").exists()
+
+
+def test_a_huge_seed_is_accepted_and_recorded(tmp_path):
+    (tmp_path / "s.json").write_text(json.dumps(minimal()))
+    out = tmp_path / "p.json"
+    seed = 10**30
+    result = runner.invoke(app, ["plan", str(tmp_path / "s.json"), "-q", "-o", str(out), "--seed", str(seed),
+                                 "--max-evaluations", "60"])
+    assert result.exit_code in (0, 1), (result.output, result.exception)
+    assert json.loads(out.read_text())["solver"]["seed"] == seed
+    assert runner.invoke(app, ["check", str(tmp_path / "s.json"), str(out)]).exit_code in (0, 1)

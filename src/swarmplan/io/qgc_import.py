@@ -74,7 +74,7 @@ def _qgc_circle(item, field: str) -> dict:
         raise ScenarioError(f"{field}.circle: must be an object with center and radius")
     radius = circle.get("radius")
     if isinstance(radius, bool) or not isinstance(radius, (int, float)) or not 0 < radius <= LENGTH_MAX:
-        raise ScenarioError(f"{field}.circle.radius: must be a number > 0 and <= {LENGTH_MAX:.0e} (metres)")
+        raise ScenarioError(f"{field}.circle.radius: must be a number > 0 and <= {LENGTH_MAX:,.0f} (metres)")
     return {"type": "circle", "center": _lonlat(circle.get("center"), f"{field}.circle.center"), "radius": float(radius)}
 
 
