@@ -58,7 +58,7 @@ def test_swapped_lon_lat_is_named():
     assert "look swapped" in _error(d)
     far = _lonlat()
     far["platforms"][0]["start"] = [200.0, -35.2]
-    assert "longitude 200 is beyond +-180" in _error(far)
+    assert "longitude 200 is outside [-180, 180]" in _error(far) and "swapped" not in _error(far)
 
 
 def test_degree_like_coordinates_without_a_crs_warn():

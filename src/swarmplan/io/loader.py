@@ -89,6 +89,10 @@ def load_scenario(source: str | Path | dict | Scenario | None = None) -> Scenari
     else:
         warn_degree_like(raw)
     sc = validate_scenario(raw, point_format)
+    if sc.geo is not None:  # a resolved scenario given again: its CRSs, before any work
+        from swarmplan.io.geo import check_geo
+
+        check_geo(sc.geo)
     if source is None:
         sc._builtin = True
     elif not isinstance(source, dict):
