@@ -7,7 +7,8 @@
 
 ``swarmplan.plan`` is both the module :mod:`swarmplan.plan` (the :class:`Plan` result
 object; ``import swarmplan.plan`` gives it) and, being callable, the planning function
-:func:`swarmplan.planner.plan`.
+:func:`swarmplan.planner.plan`.  Likewise ``swarmplan.study(...)`` is
+:func:`swarmplan.study.study` (imported on first use).
 """
 
 from __future__ import annotations
@@ -25,29 +26,40 @@ from .scenario import Scenario
 
 
 class _CallableModule(types.ModuleType):
-    """A module that plans when called: ``swarmplan.plan(scenario, ...)``."""
+    """A module that runs its main function when called: ``swarmplan.plan(scenario, ...)``."""
 
     def __call__(self, *args, **kwargs):
-        from .planner import plan
-
-        return plan(*args, **kwargs)
+        return self.__wrapped__(*args, **kwargs)
 
 
-def _make_plan_callable() -> types.ModuleType:
-    from . import planner
-
-    module = sys.modules[f"{__name__}.plan"]
+def _make_callable(name: str, function) -> types.ModuleType:
+    """Make the submodule ``name`` callable as ``function`` (help() shows the function)."""
+    module = sys.modules[name]
+    doc = module.__doc__ or ""
     module.__class__ = _CallableModule
-    # What help() and inspect.signature() show: the planning function's documentation.
-    module.__wrapped__ = planner.plan
-    module.__doc__ = (f"{planner.plan.__doc__}\n\nThe module: {_PLAN_MODULE_DOC}"
-                      if planner.plan.__doc__ else _PLAN_MODULE_DOC)
-    module.__signature__ = inspect.signature(planner.plan)
+    module.__wrapped__ = function
+    module.__doc__ = f"{function.__doc__}\n\nThe module: {doc}" if function.__doc__ else doc
+    module.__signature__ = inspect.signature(function)
     return module
 
 
-_PLAN_MODULE_DOC = sys.modules[f"{__name__}.plan"].__doc__ or ""
-plan = _make_plan_callable()
+def _planner_plan():
+    from .planner import plan
+
+    return plan
+
+
+plan = _make_callable(f"{__name__}.plan", _planner_plan())
+
+
+def __getattr__(name: str):
+    # Studies load pandas, pyarrow and dask: only when asked for (``swarmplan.study``,
+    # a callable module like ``swarmplan.plan``; see swarmplan/study.py's last line).
+    if name == "study":
+        import importlib
+
+        return importlib.import_module(f"{__name__}.study")
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def _version() -> str:
@@ -72,4 +84,4 @@ def _version() -> str:
 
 __version__ = _version()
 
-__all__ = ["Plan", "Scenario", "ScenarioError", "__version__", "check", "load_scenario", "plan"]
+__all__ = ["Plan", "Scenario", "ScenarioError", "__version__", "check", "load_scenario", "plan", "study"]

@@ -220,6 +220,35 @@ def import_qgc_cmd(
               f"(use them in a domain with \"crs\": \"EPSG:4326\", or point a domain's \"qgc_fence\" at the file)")
 
 
+@app.command("study")
+def study_cmd(
+    study_file: Path = typer.Argument(..., metavar="STUDY", help="Study file (YAML or JSON): scenarios, seeds, "
+                                                                 "options, grid; see docs/study.md."),
+    output: Path = typer.Option(..., "-o", "--output", help="Folder of the results (runs/, plans/, summary.md, "
+                                                           "study.png); a study run again resumes there."),
+    scheduler: Optional[str] = typer.Option(None, "--scheduler", help="Address of a running Dask scheduler "
+                                                                      "(tcp://host:8786)."),
+    local_workers: Optional[int] = typer.Option(None, "--local-workers",
+                                                help="Worker processes of the local cluster (default: one per core)."),
+    quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar."),
+) -> None:
+    """Plan every run of a study on a Dask cluster; exit 1 if a run failed."""
+    from .study import study, summarize, summary_table
+
+    try:
+        frame = study(study_file, output, scheduler=scheduler, local_workers=local_workers, progress=not quiet)
+    except ScenarioError as exc:
+        _fail(str(exc))
+    except KeyboardInterrupt:
+        err.print(f"interrupted: the finished runs are kept in {output}; run the same command again to resume")
+        raise typer.Exit(130)
+    out.print(summary_table(frame, summarize(frame)))
+    failed = int((frame["status"] != "ok").sum())
+    out.print(f"{frame.attrs['ran']} runs ran, {frame.attrs['resumed']} resumed, {failed} failed; "
+              f"results in {output} (runs/, plans/, summary.md, study.png)", highlight=False)
+    raise typer.Exit(1 if failed else 0)
+
+
 def _with_crs(raw: dict, crs: Optional[str]) -> dict:
     return raw if crs is None or "crs" in raw else {**raw, "crs": crs}
 

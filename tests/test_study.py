@@ -1,0 +1,186 @@
+"""``swarmplan study``: many runs on a real Dask cluster (two worker processes), resumed,
+with a worker killed mid-study and a run that raises; bad study files refused."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import threading
+import time
+
+import pandas as pd
+import pytest
+import yaml
+
+import swarmplan
+from builders import minimal
+from conftest import run_cli
+from swarmplan.errors import ScenarioError
+from swarmplan.study import expand
+
+distributed = pytest.importorskip("distributed")
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    """Two worker processes, one thread each: what ``--local-workers 2`` starts."""
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
+                                  silence_logs=40) as lc, distributed.Client(lc) as client:
+        yield lc.scheduler_address, client
+
+
+def small_study(tmp_path, file="study.yaml", **change) -> dict:
+    """Built-in lake + a two-platform scenario, 2 seeds x 2 algorithms, tiny budgets."""
+    (tmp_path / "minimal.json").write_text(json.dumps(minimal()))
+    spec = {"name": "test study", "scenarios": ["builtin", "minimal.json"], "seeds": [1, 2],
+            "options": {"max_evaluations": 400}, "grid": {"algorithm": ["lshade", "sade"]}}
+    spec.update(change)
+    path = tmp_path / file
+    path.write_text(yaml.safe_dump(spec))
+    return path
+
+
+def row_files(out):
+    return {p.name: p.stat().st_mtime_ns for p in (out / "runs").glob("*.parquet")}
+
+
+def test_a_small_study_gives_one_row_per_run_and_resuming_runs_nothing_new(tmp_path, cluster):
+    study_file, out = small_study(tmp_path), tmp_path / "out"
+    frame = swarmplan.study(study_file, out, scheduler=cluster[0])
+    assert len(frame) == 8 and frame["key"].is_unique and frame.attrs["ran"] == 8
+    assert (frame["status"] == "ok").all(), frame["error"].tolist()
+    assert sorted(zip(frame["scenario"], frame["algorithm"], frame["seed"])) == sorted(
+        (s, a, seed) for s in ("paper-lake", "minimal") for a in ("lshade", "sade") for seed in (1, 2))
+    assert set(frame["worker"]) <= set(cluster[1].scheduler_info()["workers"])
+    for row in frame.itertuples():
+        plan = json.loads((out / row.plan_file).read_text())
+        assert plan["scenario"] == row.scenario and plan["solver"]["seed"] == row.seed
+        assert plan["solver"]["algorithm"] == row.algorithm and plan["att_s"] == row.att_s
+        assert plan["feasible"] == row.feasible and plan["solver"]["evaluations"] == row.evaluations
+        assert row.bound_s == plan["bound"]["att_lower_bound_s"]
+    # The worker's run is the run this process would make (scenario and options rebuilt there).
+    here = swarmplan.plan(None, seed=2, algorithm="lshade", max_evaluations=400)
+    there = frame[(frame.scenario == "paper-lake") & (frame.algorithm == "lshade") & (frame.seed == 2)]
+    assert there["att_s"].item() == here.att_s
+    dataset = pd.read_parquet(out / "runs")
+    assert sorted(dataset["key"]) == sorted(frame["key"])
+    assert pd.read_parquet(out / "results.parquet")["key"].tolist() == frame["key"].tolist()
+    summary = (out / "summary.md").read_text()
+    assert summary.count("| paper-lake |") == 2 and summary.count("| minimal |") == 2
+    assert (out / "study.png").stat().st_size > 10_000
+
+    before = row_files(out)
+    again = swarmplan.study(study_file, out, scheduler=cluster[0])
+    assert again.attrs["ran"] == 0 and again.attrs["resumed"] == 8
+    assert row_files(out) == before  # nothing rewritten
+    pd.testing.assert_frame_equal(again, frame)
+
+    lost = frame["key"].iloc[5]
+    (out / "runs" / f"{lost}.parquet").unlink()
+    third = swarmplan.study(study_file, out, scheduler=cluster[0])
+    assert third.attrs["ran"] == 1 and third.attrs["resumed"] == 7
+    after = row_files(out)
+    assert {k: v for k, v in after.items() if k != f"{lost}.parquet"} == \
+        {k: v for k, v in before.items() if k != f"{lost}.parquet"}
+    assert third.loc[third.key == lost, "att_s"].item() == frame.loc[frame.key == lost, "att_s"].item()
+
+
+def test_a_run_that_raises_is_recorded_failed_and_the_others_complete(tmp_path, cluster):
+    class FailSeedTwo(distributed.WorkerPlugin):
+        """On every worker: planning with seed 2 raises (the real planner otherwise)."""
+
+        def setup(self, worker):
+            import swarmplan.planner as planner
+
+            self.real = planner.plan
+
+            def plan(scenario, options=None, **kw):
+                if options.seed == 2:
+                    raise RuntimeError("injected failure\nsecond line")
+                return self.real(scenario, options, **kw)
+
+            planner.plan = plan
+
+        def teardown(self, worker):
+            import swarmplan.planner as planner
+
+            planner.plan = self.real
+
+    client = cluster[1]
+    client.register_plugin(FailSeedTwo(), name="fail-seed-two")
+    try:
+        frame = swarmplan.study(small_study(tmp_path), tmp_path / "out", scheduler=cluster[0])
+    finally:
+        client.unregister_worker_plugin("fail-seed-two")
+    failed = frame[frame.status == "failed"]
+    assert sorted(failed["seed"]) == [2, 2, 2, 2] and (frame.loc[frame.seed == 1, "status"] == "ok").all()
+    assert (failed["error"] == "RuntimeError: injected failure second line").all()
+    assert failed["plan_file"].isna().all() and failed["att_s"].isna().all()
+    assert len(list((tmp_path / "out" / "plans").glob("*.json"))) == 4
+    assert "## Failed runs" in (tmp_path / "out" / "summary.md").read_text()
+
+
+def test_a_worker_killed_mid_study_loses_no_row_and_duplicates_none(tmp_path, cluster):
+    address, client = cluster
+    client.wait_for_workers(2, timeout=60)
+    pids = client.run(os.getpid)
+    study_file = small_study(tmp_path, scenarios=["builtin"], seeds=list(range(1, 9)),
+                             options={"max_evaluations": 3000}, grid={"algorithm": ["lshade"]})
+    out, result = tmp_path / "out", {}
+    thread = threading.Thread(target=lambda: result.update(frame=swarmplan.study(study_file, out, scheduler=address)))
+    thread.start()
+    victim = running = None
+    deadline = time.monotonic() + 30
+    while victim is None and time.monotonic() < deadline:
+        busy = {w: keys for w, keys in client.processing().items() if keys and w in pids}
+        if busy and len(row_files(out) if (out / "runs").exists() else {}) >= 1:
+            victim, keys = next(iter(busy.items()))
+            running = keys[0].removeprefix("swarmplan-run-")
+            os.kill(pids[victim], signal.SIGKILL)
+        time.sleep(0.02)
+    thread.join(timeout=120)
+    assert victim is not None, "no run was in progress to interrupt"
+    frame = result["frame"]
+    assert len(frame) == 8 and frame["key"].is_unique and (frame["status"] == "ok").all()
+    assert len(row_files(out)) == 8
+    assert len(pd.read_parquet(out / "runs")) == 8  # every row file holds one row
+    # The run the killed worker had in hand was done again, elsewhere, once.
+    assert frame.loc[frame.key == running, "worker"].item() != victim
+
+
+@pytest.mark.parametrize("change, message", [
+    ({"grid": {"algorithm": ["lshade", "nope"]}}, "grid.algorithm[1]: unknown algorithm 'nope'"),
+    ({"grid": {"speed": [1]}}, "grid.speed: is not a planning option"),
+    ({"seeds": [1, 2, 1]}, "seeds[2]: seed 1 is listed twice"),
+    ({"seeds": "three"}, "seeds: must be a non-empty list of seeds or a count"),
+    ({"scenarios": ["builtin", "missing.json"]}, "scenarios[1]: "),
+    ({"options": {"max_evaluations": 0}}, "options.max_evaluations: "),
+    ({"options": {"algorithm": "sade"}, "grid": {"algorithm": ["sade"]}}, "grid.algorithm: also given in 'options'"),
+    ({"options": {"algorithm": "sade"}, "grid": {"max_evaluations": [6000, 100]}},
+     "grid.max_evaluations[1]: must be >= the population (200) for SaDE"),
+    ({"options": {}, "grid": {"algorithm": ["lshade", "sade"], "max_evaluations": [100]}},
+     "grid cell algorithm=sade, max_evaluations=100 on scenarios[0]: max_evaluations: must be >= the population"),
+    ({"extra": 1}, "extra: is not a known field"),
+])
+def test_a_bad_study_is_refused_in_one_line_naming_the_field(tmp_path, change, message):
+    with pytest.raises(ScenarioError) as err:
+        expand(small_study(tmp_path, **change))
+    assert str(err.value).startswith(message) and "\n" not in str(err.value)
+
+
+def test_the_command_line_runs_a_study_on_the_local_default_and_refuses_bad_input(tmp_path):
+    study_file = small_study(tmp_path, scenarios=["minimal.json"], seeds=2)
+    res = run_cli("study", study_file, "-o", tmp_path / "out", "--local-workers", "2")
+    assert res.returncode == 0, res.stderr
+    assert "4 runs ran, 0 resumed, 0 failed" in res.stdout and "minimal" in res.stdout
+    assert len(row_files(tmp_path / "out")) == 4
+
+    bad = small_study(tmp_path, "bad.yaml", grid={"algorithm": ["lshade", "nope"]})
+    res = run_cli("study", bad, "-o", tmp_path / "bad-out")
+    assert res.returncode == 2 and "Traceback" not in res.stderr
+    assert res.stderr.strip().splitlines() == [res.stderr.strip()] and "grid.algorithm[1]" in res.stderr
+    assert not (tmp_path / "bad-out").exists()
+    (tmp_path / "a-file").write_text("x")
+    res = run_cli("study", study_file, "-o", tmp_path / "a-file")
+    assert res.returncode == 2 and "is a file, not a folder" in res.stderr
