@@ -16,6 +16,7 @@ import yaml
 import swarmplan
 from builders import minimal
 from conftest import run_cli
+from swarmplan.cluster import connect
 from swarmplan.errors import ScenarioError
 from swarmplan.study import expand
 
@@ -24,10 +25,9 @@ distributed = pytest.importorskip("distributed")
 
 @pytest.fixture(scope="module")
 def cluster():
-    """Two worker processes, one thread each: what ``--local-workers 2`` starts."""
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
-                                  silence_logs=40) as lc, distributed.Client(lc) as client:
-        yield lc.scheduler_address, client
+    """The local default with two worker processes (``--local-workers 2``)."""
+    with connect(local_workers=2) as client:
+        yield client.scheduler.address, client
 
 
 def small_study(tmp_path, file="study.yaml", **change) -> dict:
@@ -125,7 +125,7 @@ def test_a_worker_killed_mid_study_loses_no_row_and_duplicates_none(tmp_path, cl
     address, client = cluster
     client.wait_for_workers(2, timeout=60)
     pids = client.run(os.getpid)
-    study_file = small_study(tmp_path, scenarios=["builtin"], seeds=list(range(1, 9)),
+    study_file = small_study(tmp_path, scenarios=["builtin"], seeds=list(range(1, 11)),
                              options={"max_evaluations": 3000}, grid={"algorithm": ["lshade"]})
     out, result = tmp_path / "out", {}
     thread = threading.Thread(target=lambda: result.update(frame=swarmplan.study(study_file, out, scheduler=address)))
@@ -142,9 +142,9 @@ def test_a_worker_killed_mid_study_loses_no_row_and_duplicates_none(tmp_path, cl
     thread.join(timeout=120)
     assert victim is not None, "no run was in progress to interrupt"
     frame = result["frame"]
-    assert len(frame) == 8 and frame["key"].is_unique and (frame["status"] == "ok").all()
-    assert len(row_files(out)) == 8
-    assert len(pd.read_parquet(out / "runs")) == 8  # every row file holds one row
+    assert len(frame) == 10 and frame["key"].is_unique and (frame["status"] == "ok").all()
+    assert len(row_files(out)) == 10
+    assert len(pd.read_parquet(out / "runs")) == 10  # every row file holds one row
     # The run the killed worker had in hand was done again, elsewhere, once.
     assert frame.loc[frame.key == running, "worker"].item() != victim
 

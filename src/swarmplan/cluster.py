@@ -59,8 +59,10 @@ def connect(scheduler: Optional[str] = None, local_workers: Optional[int] = None
             client.close()
         return
     n = local_workers or default_workers()
+    # No dashboard; the scheduler's HTTP server (health checks) takes a free port, so a
+    # port 8787 in use (another cluster) is no warning.
     cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
-                           silence_logs=logging.ERROR)
+                           scheduler_kwargs={"dashboard_address": ":0"}, silence_logs=logging.ERROR)
     client = Client(cluster)
     try:
         yield client

@@ -472,18 +472,18 @@ def study(source: str | Path | dict | StudySpec, out_dir: str | Path, scheduler:
     schema, kinds = _schema(ex)
     done = _read_rows(out_dir, ex.runs)
     todo = [r for r in ex.runs if r.key not in done]
-    report = _progress_bar(len(todo), len(done)) if progress is True else None
-    notify = report.update if report is not None else (progress or None)
     state = {"done": 0, "total": len(todo), "failed": 0, "resumed": len(done)}
     if todo:
-        try:
-            with connect(scheduler, local_workers) as client:
-                _run_all(client, ex, todo, out_dir, schema, kinds, done, state, notify)
-        finally:
-            if report is not None:
-                report.stop()
-    elif notify is not None:
-        notify({**state, "row": None})
+        with connect(scheduler, local_workers) as client:
+            report = _progress_bar(len(todo), len(done)) if progress is True else None  # once connected
+            try:
+                _run_all(client, ex, todo, out_dir, schema, kinds, done, state,
+                         report.update if report is not None else progress or None)
+            finally:
+                if report is not None:
+                    report.stop()
+    elif callable(progress):
+        progress({**state, "row": None})
     frame = _frame(ex, done, kinds)
     frame.attrs.update(ran=state["done"], resumed=state["resumed"], grid=list(ex.spec.grid), name=ex.spec.name)
     _write_results(out_dir, ex, frame, summarize(frame))
