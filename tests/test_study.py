@@ -18,6 +18,7 @@ from builders import minimal
 from conftest import run_cli
 from swarmplan.cluster import connect
 from swarmplan.errors import ScenarioError
+from swarmplan.report.study import study_figure
 from swarmplan.study import expand
 
 distributed = pytest.importorskip("distributed")
@@ -69,6 +70,9 @@ def test_a_small_study_gives_one_row_per_run_and_resuming_runs_nothing_new(tmp_p
     summary = (out / "summary.md").read_text()
     assert summary.count("| paper-lake |") == 2 and summary.count("| minimal |") == 2
     assert (out / "study.png").stat().st_size > 10_000
+    fig = study_figure(frame, list(frame["algorithm"]))  # what study.png shows: every ATT, a panel per scenario
+    shown = [line for ax in fig.axes for line in ax.lines if (line.get_gid() or "").startswith(("att:", "infeasible:"))]
+    assert len(fig.axes) == 2 and sum(len(line.get_xdata()) for line in shown) == frame["att_s"].notna().sum() == 8
 
     before = row_files(out)
     again = swarmplan.study(study_file, out, scheduler=cluster[0])
@@ -169,9 +173,9 @@ def test_a_bad_study_is_refused_in_one_line_naming_the_field(tmp_path, change, m
     assert str(err.value).startswith(message) and "\n" not in str(err.value)
 
 
-def test_the_command_line_runs_a_study_on_the_local_default_and_refuses_bad_input(tmp_path):
+def test_the_command_line_runs_a_study_and_refuses_bad_input(tmp_path, cluster):
     study_file = small_study(tmp_path, scenarios=["minimal.json"], seeds=2)
-    res = run_cli("study", study_file, "-o", tmp_path / "out", "--local-workers", "2")
+    res = run_cli("study", study_file, "-o", tmp_path / "out", "--scheduler", cluster[0])
     assert res.returncode == 0, res.stderr
     assert "4 runs ran, 0 resumed, 0 failed" in res.stdout and "minimal" in res.stdout
     assert len(row_files(tmp_path / "out")) == 4
@@ -181,6 +185,13 @@ def test_the_command_line_runs_a_study_on_the_local_default_and_refuses_bad_inpu
     assert res.returncode == 2 and "Traceback" not in res.stderr
     assert res.stderr.strip().splitlines() == [res.stderr.strip()] and "grid.algorithm[1]" in res.stderr
     assert not (tmp_path / "bad-out").exists()
+
+
+def test_an_output_that_is_not_a_folder_is_refused_before_any_run(tmp_path):
     (tmp_path / "a-file").write_text("x")
-    res = run_cli("study", study_file, "-o", tmp_path / "a-file")
-    assert res.returncode == 2 and "is a file, not a folder" in res.stderr
+    with pytest.raises(ScenarioError, match="is a file, not a folder"):
+        swarmplan.study(small_study(tmp_path), tmp_path / "a-file")
+    (tmp_path / "out" / "summary.md").mkdir(parents=True)
+    with pytest.raises(ScenarioError, match="summary.md: is a directory"):
+        swarmplan.study(small_study(tmp_path), tmp_path / "out")
+    assert not (tmp_path / "out" / "runs").exists()

@@ -61,11 +61,24 @@ def connect(scheduler: Optional[str] = None, local_workers: Optional[int] = None
     n = local_workers or default_workers()
     # No dashboard; the scheduler's HTTP server (health checks) takes a free port, so a
     # port 8787 in use (another cluster) is no warning.
+    # Each worker process runs dask_setup below first (a Dask "preload").
     cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
-                           scheduler_kwargs={"dashboard_address": ":0"}, silence_logs=logging.ERROR)
+                           scheduler_kwargs={"dashboard_address": ":0"}, silence_logs=logging.ERROR,
+                           preload=[__name__])
     client = Client(cluster)
     try:
         yield client
     finally:
         client.close()
         cluster.close()
+
+
+def dask_setup(worker) -> None:
+    """In each local worker process: leave Ctrl-C to the client.
+
+    A terminal's Ctrl-C reaches every process of the group; the client then closes the
+    cluster, and worker processes that stopped on it themselves would print tracebacks.
+    """
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)

@@ -216,18 +216,8 @@ def _reword(exc: ScenarioError, where: str, name: str) -> ScenarioError:
     return ScenarioError(f"{where}: {str(exc).removeprefix(name + ': ')}")
 
 
-def expand(source: str | Path | dict | StudySpec) -> Expanded:
-    """Load the study's scenarios and list its runs; every refusal happens here.
-
-    Each grid value is checked alone (on top of ``options``) against every scenario,
-    then every cell, so a bad value is named where it is written.
-
-    Raises
-    ------
-    ScenarioError
-        A bad study file, scenario or option combination (one line).
-    """
-    spec, base = load_study(source)
+def _study_scenarios(spec: StudySpec, base: Path) -> list[StudyScenario]:
+    """Load and hash every scenario; refuse one listed twice under two names."""
     scenarios = []
     for i, entry in enumerate(spec.scenarios):
         try:
@@ -242,8 +232,23 @@ def expand(source: str | Path | dict | StudySpec) -> Expanded:
                                     f"({other.entry!r}); list it once")
         scenarios.append(StudyScenario(entry, sc.name, content, digest))
     names = [s.label for s in scenarios]
-    scenarios = [s if names.count(s.label) == 1 else StudyScenario(s.entry, f"{s.label} ({s.entry})", s.content,
-                                                                    s.digest) for s in scenarios]
+    return [s if names.count(s.label) == 1 else StudyScenario(s.entry, f"{s.label} ({s.entry})", s.content, s.digest)
+            for s in scenarios]
+
+
+def expand(source: str | Path | dict | StudySpec) -> Expanded:
+    """Load the study's scenarios and list its runs; every refusal happens here.
+
+    Each grid value is checked alone (on top of ``options``) against every scenario,
+    then every cell, so a bad value is named where it is written.
+
+    Raises
+    ------
+    ScenarioError
+        A bad study file, scenario or option combination (one line).
+    """
+    spec, base = load_study(source)
+    scenarios = _study_scenarios(spec, base)
     loaded = [load_scenario(s.content) for s in scenarios]
     seed = spec.seeds[0]
     for sc in loaded:
@@ -542,7 +547,8 @@ def _write_results(out_dir: Path, ex: Expanded, frame, summary) -> None:
     with atomic_path(out_dir / RESULTS_PARQUET) as tmp:
         pq.write_table(pa.Table.from_pandas(frame, schema=_schema(ex)[0], preserve_index=False), tmp)
     write_text_atomic(out_dir / SUMMARY_MD, summary_markdown(frame, summary))
-    fig = study_figure(frame)
+    cells = {run.key: " · ".join(_show(v) for v in run.cell.values()) or "all runs" for run in ex.runs}
+    fig = study_figure(frame, [cells[k] for k in frame["key"]])
     with atomic_path(out_dir / FIGURE_PNG) as tmp:
         fig.savefig(tmp, dpi=PNG_DPI // 2, format="png")
 
@@ -586,8 +592,9 @@ def summarize(frame):
     return pd.DataFrame(lines, columns=[*by, *SUMMARY_COLUMNS])
 
 
-_HEADINGS = {"runs": "runs", "failed": "failed", "feasible_pct": "feasible %", "att_median_s": "ATT median s",
-             "att_iqr_s": "ATT IQR s", "gap_median_pct": "gap median %", "wall_median_s": "wall median s"}
+#: Headings of the summary's columns (two lines in the terminal, one in Markdown).
+_HEADINGS = {"runs": "runs", "failed": "failed", "feasible_pct": "feasible\n%", "att_median_s": "ATT s\nmedian",
+             "att_iqr_s": "ATT s\nIQR", "gap_median_pct": "gap %\nmedian", "wall_median_s": "wall s\nmedian"}
 
 
 def summary_rows(summary) -> tuple[list[str], list[list[str]]]:
@@ -611,6 +618,7 @@ def summary_rows(summary) -> tuple[list[str], list[list[str]]]:
 def summary_markdown(frame, summary) -> str:
     """``summary.md``: what ran, then the summary table."""
     head, body = summary_rows(summary)
+    head = [h.replace("\n", " ") for h in head]
     failed = int((frame["status"] != "ok").sum())
     lines = [f"# {frame.attrs.get('name', 'study')}", "",
              f"{len(frame)} runs, {failed} failed. ATT and gap: medians over the feasible plans; "
@@ -630,8 +638,8 @@ def summary_table(frame, summary):
     head, body = summary_rows(summary)
     table = Table(title=f"{frame.attrs.get('name', 'study')}: {len(frame)} runs")
     for h in head:
-        label = h not in _HEADINGS.values()
-        table.add_column(h, justify="left" if label else "right", no_wrap=label)
+        label = h not in _HEADINGS.values()  # scenario and grid values may fold; numbers never
+        table.add_column(h, justify="left" if label else "right", no_wrap=not label, overflow="fold")
     for cells in body:
         table.add_row(*cells)
     return table
