@@ -64,11 +64,12 @@ def efficiency(budget: int) -> dict:
     for n in (1, 2):
         wall, frame = timed_study(spec, n)
         assert len(frame) == 40 and (frame["status"] == "ok").all()
-        runs = float(frame["wall_s"].sum())
-        out[n] = {"wall": wall, "runs_sum": runs, "overhead_per_run": (n * wall - runs) / len(frame),
-                  "workers_used": frame["worker"].nunique()}
-        print(f"{n} worker(s): study {wall:.2f} s, sum of run times {runs:.2f} s, "
-              f"overhead {1000 * out[n]['overhead_per_run']:.0f} ms/run", flush=True)
+        runs, cpu = float(frame["wall_s"].sum()), float(frame["cpu_s"].sum())
+        out[n] = {"wall": wall, "runs_sum": runs, "cpu_sum": cpu, "busy": runs / (n * wall),
+                  "overhead_per_run": (n * wall - runs) / len(frame), "workers_used": frame["worker"].nunique()}
+        print(f"{n} worker(s): study {wall:.2f} s, sum of run times {runs:.2f} s (CPU {cpu:.2f} s), workers busy "
+              f"{100 * out[n]['busy']:.1f} % of the time, overhead {1000 * out[n]['overhead_per_run']:.0f} ms/run",
+              flush=True)
     out["efficiency"] = out[1]["wall"] / (2 * out[2]["wall"])
     out["slowdown_per_run"] = out[2]["runs_sum"] / out[1]["runs_sum"]
     print(f"parallel efficiency T1 / (2 T2) = {100 * out['efficiency']:.1f} %; runs on 2 workers took "
@@ -117,14 +118,16 @@ def report(args, eff: dict, triv: dict, cold: dict, load: tuple) -> str:
         f"## Parallel efficiency (40 runs: paper lake and crossing_fast x 10 seeds x lshade/sade, "
         f"{args.budget:,} evaluations)",
         "",
-        "| workers | study wall (s) | sum of run times (s) | overhead per run (ms) |",
-        "|---|---|---|---|",
-        f"| 1 | {e1['wall']:.2f} | {e1['runs_sum']:.2f} | {1000 * e1['overhead_per_run']:.0f} |",
-        f"| 2 | {e2['wall']:.2f} | {e2['runs_sum']:.2f} | {1000 * e2['overhead_per_run']:.0f} |",
+        "| workers | study wall (s) | sum of run times (s) | their CPU time (s) | workers busy | overhead per run (ms) |",
+        "|---|---|---|---|---|---|",
+        *(f"| {n} | {e['wall']:.2f} | {e['runs_sum']:.2f} | {e['cpu_sum']:.2f} | {100 * e['busy']:.1f} % | "
+          f"{1000 * e['overhead_per_run']:.0f} |" for n, e in ((1, e1), (2, e2))),
         "",
         f"**Efficiency T1 / (2 T2) = {100 * eff['efficiency']:.1f} %** (goal >= 85 %). On 2 workers the runs "
         f"themselves took {eff['slowdown_per_run']:.2f}x their time on 1 worker (1.00 on an idle machine); "
-        f"the clusters were warm (imports and numba cache loaded before timing).",
+        f"the clusters were warm (imports and numba cache loaded before timing). \"Workers busy\" = sum of "
+        f"run times / (workers x study wall): the share of the workers' time spent planning, whatever "
+        f"else ran on the machine; CPU time below run time means other processes held the cores.",
         "",
         "Overhead per run = (workers x study wall - sum of run times) / runs: scheduling, shipping the "
         "scenario and the plan, writing the row and plan files.",

@@ -62,9 +62,13 @@ def connect(scheduler: Optional[str] = None, local_workers: Optional[int] = None
     # No dashboard; the scheduler's HTTP server (health checks) takes a free port, so a
     # port 8787 in use (another cluster) is no warning.
     # Each worker process runs dask_setup below first (a Dask "preload").
-    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
-                           scheduler_kwargs={"dashboard_address": ":0"}, silence_logs=logging.ERROR,
-                           preload=[__name__])
+    try:
+        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
+                               scheduler_kwargs={"dashboard_address": ":0"}, silence_logs=logging.ERROR,
+                               preload=[__name__])
+    except RuntimeError as exc:  # most often: a script without a __main__ guard (spawned workers re-run it)
+        raise RuntimeError(f"{exc} The worker processes re-import the main module: in a script, start the "
+                           f"study or cluster under `if __name__ == \"__main__\":`.") from exc
     client = Client(cluster)
     try:
         yield client

@@ -315,10 +315,11 @@ def plan_run(scenario: dict, options: dict) -> dict:
     -------
     dict with ``status`` ("ok" or "failed"), ``error`` (one line or None),
     ``feasible``, ``att_s``, ``bound_s``, ``gap_pct``, ``evaluations``, ``wall_s``
-    (seconds of the whole call), ``worker`` (address) and ``plan`` (the plan file's
-    JSON text, or None).
+    (seconds of the whole call), ``cpu_s`` (CPU seconds of the worker process meanwhile:
+    below ``wall_s`` when other processes share the core), ``worker`` (address) and
+    ``plan`` (the plan file's JSON text, or None).
     """
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     out = {"status": "ok", "error": None, "feasible": None, "att_s": None, "bound_s": None, "gap_pct": None,
            "evaluations": None, "plan": None, "worker": _worker_address()}
     try:
@@ -329,7 +330,7 @@ def plan_run(scenario: dict, options: dict) -> dict:
                    plan=p.to_json() + "\n")
     except Exception as exc:  # a run that raises is a result of the study, not its end
         out.update(status="failed", error=_one_line_error(exc))
-    out["wall_s"] = time.perf_counter() - t0
+    out["wall_s"], out["cpu_s"] = time.perf_counter() - t0, time.process_time() - c0
     return out
 
 
@@ -358,7 +359,7 @@ def _one_line_error(exc: BaseException) -> str:
 #: Measured columns of a row, in order, with their Arrow types (see :func:`plan_run`).
 MEASURED = (("status", "string"), ("error", "string"), ("feasible", "bool"), ("att_s", "float64"),
             ("bound_s", "float64"), ("gap_pct", "float64"), ("evaluations", "int64"), ("wall_s", "float64"),
-            ("worker", "string"), ("plan_file", "string"))
+            ("cpu_s", "float64"), ("worker", "string"), ("plan_file", "string"))
 
 
 def _grid_type(values: list) -> str:
