@@ -15,7 +15,6 @@ import yaml
 
 import swarmplan
 from builders import minimal
-from conftest import run_cli
 from swarmplan.cluster import connect
 from swarmplan.errors import ScenarioError
 from swarmplan.report.study import study_figure
@@ -173,15 +172,15 @@ def test_a_bad_study_is_refused_in_one_line_naming_the_field(tmp_path, change, m
     assert str(err.value).startswith(message) and "\n" not in str(err.value)
 
 
-def test_the_command_line_runs_a_study_and_refuses_bad_input(tmp_path, cluster):
+def test_the_command_line_runs_a_study_and_refuses_bad_input(tmp_path, cluster, cli):
     study_file = small_study(tmp_path, scenarios=["minimal.json"], seeds=2)
-    res = run_cli("study", study_file, "-o", tmp_path / "out", "--scheduler", cluster[0])
+    res = cli("study", study_file, "-o", tmp_path / "out", "--scheduler", cluster[0])
     assert res.returncode == 0, res.stderr
     assert "4 runs ran, 0 resumed, 0 failed" in res.stdout and "minimal" in res.stdout
     assert len(row_files(tmp_path / "out")) == 4
 
     bad = small_study(tmp_path, "bad.yaml", grid={"algorithm": ["lshade", "nope"]})
-    res = run_cli("study", bad, "-o", tmp_path / "bad-out")
+    res = cli("study", bad, "-o", tmp_path / "bad-out")
     assert res.returncode == 2 and "Traceback" not in res.stderr
     assert res.stderr.strip().splitlines() == [res.stderr.strip()] and "grid.algorithm[1]" in res.stderr
     assert not (tmp_path / "bad-out").exists()
