@@ -71,9 +71,13 @@ def efficiency(budget: int) -> dict:
               f"{100 * out[n]['busy']:.1f} % of the time, overhead {1000 * out[n]['overhead_per_run']:.0f} ms/run",
               flush=True)
     out["efficiency"] = out[1]["wall"] / (2 * out[2]["wall"])
+    # What an idle machine would give: runs at their CPU time, plus the measured overhead.
+    out["idle_estimate"] = (out[1]["cpu_sum"] + 40 * out[1]["overhead_per_run"]) / (
+        out[2]["cpu_sum"] + 40 * out[2]["overhead_per_run"])
     out["slowdown_per_run"] = out[2]["runs_sum"] / out[1]["runs_sum"]
     print(f"parallel efficiency T1 / (2 T2) = {100 * out['efficiency']:.1f} %; runs on 2 workers took "
-          f"{out['slowdown_per_run']:.2f}x their time on 1", flush=True)
+          f"{out['slowdown_per_run']:.2f}x their time on 1; idle-machine estimate "
+          f"{100 * out['idle_estimate']:.1f} %", flush=True)
     return out
 
 
@@ -131,6 +135,10 @@ def report(args, eff: dict, triv: dict, cold: dict, load: tuple) -> str:
         "",
         "Overhead per run = (workers x study wall - sum of run times) / runs: scheduling, shipping the "
         "scenario and the plan, writing the row and plan files.",
+        "",
+        f"Idle-machine estimate (runs at their CPU time, plus the measured overheads): "
+        f"(CPU_1 + 40 o_1) / (CPU_2 + 40 o_2) = {100 * eff['idle_estimate']:.1f} % -- an estimate, not a "
+        f"measurement; the measured efficiency is the one above.",
         "",
         "## Per-run overhead, trivial runs",
         "",
