@@ -7,8 +7,9 @@
 
 ``swarmplan.plan`` is both the module :mod:`swarmplan.plan` (the :class:`Plan` result
 object; ``import swarmplan.plan`` gives it) and, being callable, the planning function
-:func:`swarmplan.planner.plan`; likewise ``swarmplan.robustness`` is the module
-:mod:`swarmplan.robustness` and the function :func:`swarmplan.robustness.robustness`.
+:func:`swarmplan.planner.plan`; likewise ``swarmplan.robustness`` and ``swarmplan.study``
+are their modules and the functions :func:`swarmplan.robustness.robustness` and
+:func:`swarmplan.study.study`.
 
 Names are imported on first use: ``import swarmplan`` itself loads neither NumPy nor
 the compiled kernels, so the command line starts (and answers ``--version``) at once.
@@ -29,6 +30,7 @@ _LAZY = {
     "check": (".planner", "check"),
     "plan": (".plan", None),
     "robustness": (".robustness", None),
+    "study": (".study", None),  # loads pandas, pyarrow and dask: only when asked for
 }
 
 
@@ -70,4 +72,4 @@ def _version() -> str:
 
 __version__ = _version()
 
-__all__ = ["Plan", "Scenario", "ScenarioError", "__version__", "check", "load_scenario", "plan", "robustness"]
+__all__ = ["Plan", "Scenario", "ScenarioError", "__version__", "check", "load_scenario", "plan", "robustness", "study"]

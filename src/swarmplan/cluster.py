@@ -59,11 +59,30 @@ def connect(scheduler: Optional[str] = None, local_workers: Optional[int] = None
             client.close()
         return
     n = local_workers or default_workers()
-    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
-                           silence_logs=logging.ERROR)
+    # No dashboard; the scheduler's HTTP server (health checks) takes a free port, so a
+    # port 8787 in use (another cluster) is no warning.
+    # Each worker process runs dask_setup below first (a Dask "preload").
+    try:
+        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
+                               scheduler_kwargs={"dashboard_address": ":0"}, silence_logs=logging.ERROR,
+                               preload=[__name__])
+    except RuntimeError as exc:  # most often: a script without a __main__ guard (spawned workers re-run it)
+        raise RuntimeError(f"{exc} The worker processes re-import the main module: in a script, start the "
+                           f"study or cluster under `if __name__ == \"__main__\":`.") from exc
     client = Client(cluster)
     try:
         yield client
     finally:
         client.close()
         cluster.close()
+
+
+def dask_setup(worker) -> None:
+    """In each local worker process: leave Ctrl-C to the client.
+
+    A terminal's Ctrl-C reaches every process of the group; the client then closes the
+    cluster, and worker processes that stopped on it themselves would print tracebacks.
+    """
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)

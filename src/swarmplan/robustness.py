@@ -219,15 +219,22 @@ class Mission:
 
 def mission(plan, scenario=None, constraint_mode: str | None = None) -> Mission:
     """The mission of a plan (file, dict or :class:`~swarmplan.plan.Plan`) in a scenario
-    (None: the built-in lake), judged by the exact continuous check in the plan's
-    constraint mode (or ``constraint_mode``: "polyline" or "flyable").
+    (None: the one the plan records it was made for), judged by the exact continuous
+    check in the plan's constraint mode (or ``constraint_mode``: "polyline" or "flyable").
 
     Raises
     ------
     ScenarioError
-        The plan does not fit the scenario (as ``swarmplan check``).
+        The plan does not fit the scenario (as ``swarmplan check``), or ``scenario`` is
+        None and the plan's own cannot be found (see :func:`swarmplan.io.scenario_for_plan`).
     """
+    from .io.loader import scenario_for_plan
+    from .plan import Plan
     from .planner import plan_problem
+
+    if scenario is None:
+        plan = plan if isinstance(plan, Plan) else Plan.from_dict(plan) if isinstance(plan, dict) else Plan.read(plan)
+        scenario = scenario_for_plan(plan.source, None)[0]
 
     sc, _, problem, x = plan_problem(scenario, plan, time_check="continuous", constraint_mode=constraint_mode)
     ev = problem.evaluate(x[None, :], exact=True)
@@ -559,7 +566,7 @@ def _reason(m: Mission, pairs: np.ndarray, b: Optional[Bracket]) -> Optional[str
 
 def tolerances(plan, scenario=None, constraint_mode: str | None = None) -> list[dict]:
     """Exact per-vehicle delay and speed-error tolerances of a plan (see
-    :func:`tolerances_of`); ``scenario`` None is the built-in lake."""
+    :func:`tolerances_of`); ``scenario`` None is the plan's own."""
     return tolerances_of(mission(plan, scenario, constraint_mode))
 
 
@@ -631,7 +638,7 @@ def robustness(plan, scenario=None, *, rollouts: int = 1000, speed_sd: float = 0
     Parameters
     ----------
     plan : plan file, dict or :class:`~swarmplan.plan.Plan`
-    scenario : scenario (file, dict, Scenario) or None for the built-in lake
+    scenario : scenario (file, dict, Scenario) or None for the plan's own
     rollouts : number of rollouts (>= 1)
     speed_sd : standard deviation of each vehicle's relative speed error
     delay_max : s, departure delays are uniform in ``[0, delay_max]``
