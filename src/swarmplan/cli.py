@@ -126,15 +126,19 @@ def check_cmd(
                                            help="Override the plan's constraint mode."),
 ) -> None:
     """Re-evaluate a plan file against a scenario: every constraint for every platform."""
-    from .planner import check
+    from .planner import check, margin_changes
 
     if time_check is not None:
         _choice("--time-check", time_check, TIME_CHECKS)
     mode = None if flyable is None else ("flyable" if flyable else "polyline")
     try:
-        result = check(scenario, plan_file, time_check=time_check, constraint_mode=mode)
+        planned = Plan.read(plan_file)
+        result = check(scenario, planned, time_check=time_check, constraint_mode=mode)
     except ScenarioError as exc:
         _fail(str(exc))
+    for line in margin_changes(planned.fence_margins_m, result.fence_margins_m):
+        err.print(f"note: fence margins differ from the plan's, checked with the scenario's: {escape(line)}",
+                  highlight=False)
     _summary(result)
     raise typer.Exit(0 if result.feasible else 1)
 
@@ -284,6 +288,9 @@ def _summary(p: Plan) -> None:
     out.print(table)
     for f in p.failures:
         out.print(f"  [red]✗[/] {f['constraint']}: {f['message']}", highlight=False)
+    margins = _margin_words(p.fence_margins_m)
+    if margins:
+        out.print(f"fence margins: {margins}", highlight=False)
     bound = getattr(p, "bound", None)
     if bound:
         out.print(f"ATT lower bound {bound['att_lower_bound_s']:.1f} s (shortest fence-respecting paths): "
@@ -297,6 +304,14 @@ def _summary(p: Plan) -> None:
                 else f"generation {first}")
         out.print(f"{solver.get('algorithm')} seed {solver.get('seed')}: {solver['evaluations']:,} evaluations in "
                   f"{solver.get('wall_s', 0):.2f} s; first feasible after {when}", highlight=False)
+
+
+def _margin_words(margins: dict | None) -> str:
+    """``sea: keep-in 5 m, keep-outs 5 m; air: ...`` for the domains that have a margin."""
+    from .planner import margin_text
+
+    return "; ".join(f"{escape(name)}: {margin_text(m)}" for name, m in (margins or {}).items()
+                     if m.get("keep_in") or any(m.get("keep_out", [])))
 
 
 def main() -> None:

@@ -42,6 +42,7 @@ class Plan:
     geo: dict | None = None
     bound: dict | None = None  # ATT lower bound and gap (swarmplan.bound), set by planner.plan
     pairs_listed: str = "all"  # or "near limits": large swarms list only the pairs that matter
+    fence_margins_m: dict | None = None  # {domain: {"keep_in": m, "keep_out": [m, ...]}}, in the fences
 
     # -- views ---------------------------------------------------------------------
 
@@ -231,6 +232,7 @@ def build_plan(problem: Problem, x: np.ndarray, solver: dict | None = None, hist
         solver=dict(solver or {}),
         history=dict(history or {}),
         geo=dict(sc.geo) if sc.geo else None,
+        fence_margins_m=sc.fence_margins(),
     )
 
 

@@ -281,13 +281,47 @@ def _stop_on_sigint():
         signal.signal(signal.SIGINT, previous)
 
 
+def margin_changes(planned: dict | None, checked: dict | None) -> list[str]:
+    """Where a check's fence margins differ from those the plan was made with.
+
+    Parameters
+    ----------
+    planned, checked : dict or None
+        ``fence_margins_m`` of the plan file and of the check (``{domain: {"keep_in":
+        m, "keep_out": [m, ...]}}``); a plan from before margins has None.
+
+    Returns
+    -------
+    list of str
+        One line per domain that differs, e.g. ``"sea: keep-in 5 m planned, 0 m checked"``.
+    """
+    if not planned or not checked:
+        return []
+    lines = []
+    for name in sorted(set(planned) | set(checked)):
+        a, b = planned.get(name), checked.get(name)
+        if a != b:
+            lines.append(f"{name}: {margin_text(a) if a else 'absent'} planned, "
+                         f"{margin_text(b) if b else 'absent'} checked")
+    return lines
+
+
+def margin_text(m: dict) -> str:
+    """One domain's margins in words: ``keep-in 5 m, keep-outs 5 m`` (distinct values)."""
+    outs = sorted(set(m.get("keep_out", [])))
+    text = "no keep-outs" if not outs else "keep-outs " + "/".join(f"{v:g}" for v in outs) + " m"
+    return f"keep-in {m.get('keep_in', 0):g} m, {text}"
+
+
 def check(scenario: Scenario | dict | str | None, plan: Plan | dict | str, *,
           time_check: str | None = None, penalty: str | None = None, constraint_mode: str | None = None) -> Plan:
     """Re-evaluate any plan against a scenario.
 
     The plan's paths must match the scenario's platforms (same ids, starts and
     finishes); their waypoint counts may differ (plans made with ``waypoints="auto"``).
-    The checks default to those the plan was made with.
+    The checks default to those the plan was made with. The fences are the
+    scenario's, with its fence margins (recorded in the result's ``fence_margins_m``;
+    :func:`margin_changes` says where they differ from the plan's).
 
     Returns
     -------

@@ -45,6 +45,9 @@ class Circle(_Model):
     center: Point
     radius: Positive
     name: str | None = None
+    #: Record of a fence margin already in ``radius`` (see :mod:`swarmplan.io.margins`).
+    applied_margin_m: NonNegative | None = None
+    outline_radius: Positive | None = None
 
     def contains(self, p) -> bool:
         """True when the point lies strictly inside the disc."""
@@ -91,6 +94,10 @@ class Polygon(_Model):
     type: Literal["polygon"]
     points: list[Point] = Field(min_length=3)
     name: str | None = None
+    #: Record of a fence margin already in ``points``; ``outline`` is the fence as
+    #: written (see :mod:`swarmplan.io.margins`).
+    applied_margin_m: NonNegative | None = None
+    outline: list[Point] | None = None
 
     @field_validator("points")
     @classmethod
@@ -151,6 +158,15 @@ class Domain(_Model):
     altitude_m: NonNegative = 0.0
     keep_in: Fence
     keep_out: list[Fence] = Field(default_factory=list)
+    #: What a ``qgc_fence`` source said besides its fences (lon/lat): ``source``,
+    #: ``firmware_type``, ``inclusion_rule``, ``breach_return``, ``rally_points``; kept
+    #: for exports (see :func:`swarmplan.io.qgc_import.read_fence_record`).
+    qgc: dict[str, Any] | None = None
+
+    def fence_margins(self) -> dict[str, Any]:
+        """Margins in the fences (metres): ``{"keep_in": m, "keep_out": [m, ...]}``."""
+        return {"keep_in": self.keep_in.applied_margin_m or 0.0,
+                "keep_out": [f.applied_margin_m or 0.0 for f in self.keep_out]}
 
     def bounds(self) -> tuple[float, float, float, float]:
         """Bounding box of the keep-in, ``(xmin, ymin, xmax, ymax)`` in metres."""
@@ -230,10 +246,12 @@ class Scenario(_Model):
             for end in ("start", "finish"):
                 pt = getattr(p, end)
                 if not dom.keep_in.covers(pt):
-                    raise _FieldError(f"{where}.{end}", f"{tuple(pt)} is outside the {p.domain} keep-in")
+                    raise _FieldError(f"{where}.{end}", f"{tuple(pt)} is outside the {p.domain} keep-in"
+                                                        f"{_margin_note(dom.keep_in, 'shrunk')}")
                 for k, f in enumerate(dom.keep_out):
                     if f.covers(pt):
-                        raise _FieldError(f"{where}.{end}", f"{tuple(pt)} is inside {p.domain} keep_out[{k}]")
+                        raise _FieldError(f"{where}.{end}", f"{tuple(pt)} is inside {p.domain} keep_out[{k}]"
+                                                            f"{_margin_note(f, 'grown')}")
         for key in self.communication_range_m:
             parts = key.split("-")
             if len(parts) != 2 or not all(parts):
@@ -332,9 +350,18 @@ class Scenario(_Model):
             return None
         return a.safety_radius_m + b.safety_radius_m
 
+    def fence_margins(self) -> dict[str, dict[str, Any]]:
+        """Fence margins per domain (metres), as plans record them (``fence_margins_m``)."""
+        return {name: d.fence_margins() for name, d in self.domains.items()}
+
     def to_dict(self) -> dict[str, Any]:
         """The scenario in the JSON contract form."""
         return self.model_dump(mode="json", exclude_none=True)
+
+
+def _margin_note(fence, how: str) -> str:
+    m = fence.applied_margin_m or 0.0
+    return f" (the fence is {how} by its {m:g} m fence margin)" if m > 0 else ""
 
 
 def pair_index(i, j, n: int):

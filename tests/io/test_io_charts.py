@@ -181,7 +181,7 @@ def test_local_scenario_with_a_crs_less_file(tmp_path):
         ({"path": "nope.gpkg"}, r"^domains\.sea\.keep_in\.path: file not found: nope\.gpkg"),
         ({"layer": "roads"}, r"^domains\.sea\.keep_in\.layer: no layer 'roads' in chart\.gpkg \(layers: water, land\)"),
         ({"where": "colour = 'blue'"}, r"^domains\.sea\.keep_in\.where: "),
-        ({"margin_m": -5}, r"^domains\.sea\.keep_in\.margin_m: must be a number >= 0"),
+        ({"margin_m": -5}, r"^domains\.sea\.keep_in\.margin_m: must be a number of metres in \[0, 10000\]"),
         ({"simplfy_m": 5}, r"^domains\.sea\.keep_in\.simplfy_m: unknown key"),
         ({"invert": True}, r"^domains\.sea\.keep_in\.clip: needed with invert"),
         ({"clip": [1, 2, 3]}, r"^domains\.sea\.keep_in\.clip: must be"),

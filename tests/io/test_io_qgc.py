@@ -84,7 +84,7 @@ def test_several_inclusion_fences(tmp_path):
     assert len(fences["keep_out"]) == 2
     # disjoint inclusion fences cannot be one keep-in
     polygons[-1]["polygon"] = [[-35.10, 174.30], [-35.10, 174.40], [-35.15, 174.40]]
-    with pytest.raises(ScenarioError, match="inclusion fences make 2 separate areas"):
+    with pytest.raises(ScenarioError, match="union of 3 inclusion fences makes 2 separate areas"):
         import_qgc_fences(write(tmp_path, data))
 
 
@@ -92,7 +92,10 @@ def test_several_inclusion_fences(tmp_path):
     "edit, match",
     [
         (lambda d: d.update(fileType="Mission"), r"^x\.plan: fileType: must be \"Plan\""),
-        (lambda d: d["geoFence"].update(version=1), r"geoFence\.version: 1 not supported"),
+        (lambda d: d["geoFence"].update(version=3), r"geoFence\.version: 3 not supported"),
+        (lambda d: d["geoFence"].pop("circles"), r"geoFence\.circles: must be a list \(QGroundControl requires it"),
+        (lambda d: d["geoFence"].update(breachReturn=[-35.2, 174.1]), r"geoFence\.breachReturn: must be \[latitude, longitude, altitude\]"),
+        (lambda d: d["rallyPoints"].update(version=3), r"rallyPoints\.version: 3 not supported"),
         (lambda d: d["geoFence"]["polygons"][0].pop("inclusion"), r"geoFence\.polygons\[0\]\.inclusion: must be"),
         (lambda d: d["geoFence"]["polygons"][1].update(polygon=[[-35.2, 174.1], [-35.3, 174.1]]), r"polygons\[1\]\.polygon: needs at least 3"),
         (lambda d: d["geoFence"]["circles"][0]["circle"].update(radius=-1), r"circles\[0\]\.circle\.radius: must be"),

@@ -1,4 +1,5 @@
-"""Fences from chart files (GeoJSON, GeoPackage, Shapefile, anything pyogrio reads).
+"""Fences from chart files (S-57 ENC cells, GeoJSON, GeoPackage, Shapefile, anything
+pyogrio reads).
 
 A fence ``{"type": "file", ...}`` is read, reprojected onto the local plane,
 clipped, grown or shrunk by a safety margin, rid of small islands, simplified
@@ -7,7 +8,10 @@ coastline as keep-in, islands as keep-outs, coarse-grained outlines).
 
 Order of operations and what it guarantees
 ------------------------------------------
-1. read (layer, ``where``, bbox of ``clip``), make valid, reproject, clip;
+1. read (the layer or layers, ``where``, bbox of ``clip``), keep the features of a
+   ``safe_depth_m`` filter, make valid, reproject; points and lines (rocks, wrecks,
+   coastlines) become discs and strips of ``buffer_m`` (circumscribed, so they
+   contain the exact buffer); clip;
 2. margin: keep-outs ``buffer(+margin_m)``, keep-in ``buffer(-margin_m)`` (which
    grows its holes, the islands, by the same margin); islands that touch after
    buffering merge into one;
@@ -20,10 +24,19 @@ Douglas-Peucker moves a boundary by at most ``simplify_m``, so the clearance fro
 the original chart outline is at least ``margin_m - simplify_m`` (pick
 ``margin_m > simplify_m``). Buffering first lets simplification remove the arc
 vertices the buffer creates, which keeps vertex counts low.
+
+Nothing is dropped silently: a keep-out source that gives no polygon (no feature
+matched, nothing inside ``clip``, everything below ``min_area_m2``) is refused
+unless it says ``"optional": true``. A ``where`` filter is limited to comparisons
+of the layer's fields with literals (:func:`check_where`), so the query costs one
+pass over at most :data:`MAX_FEATURES` features: no functions, sub-queries or
+other SQL that could run for long.
 """
 
 from __future__ import annotations
 
+import math
+import re
 from pathlib import Path
 
 import numpy as np
@@ -33,11 +46,19 @@ from shapely.geometry import Polygon
 
 from swarmplan.errors import ScenarioError
 from swarmplan.io.geo import transform_xy
+from swarmplan.io.margins import margin_value
 
 #: Keys a ``{"type": "file"}`` fence may have.
 FILE_FENCE_KEYS = frozenset(
-    {"type", "path", "layer", "where", "clip", "simplify_m", "margin_m", "min_area_m2", "invert"}
+    {"type", "path", "layer", "where", "clip", "simplify_m", "margin_m", "fence_margin_m", "min_area_m2",
+     "invert", "buffer_m", "safe_depth_m", "depth_field", "optional"}
 )
+#: Most features read from one layer (a bound on the time a ``where`` query takes).
+MAX_FEATURES = 1_000_000
+#: Longest ``where`` expression (characters) and deepest parenthesis nesting accepted.
+MAX_WHERE_CHARS, MAX_WHERE_DEPTH = 500, 16
+#: S-57's minimum depth of a depth area (``DEPARE``), the default ``depth_field``.
+DEPTH_FIELD = "DRVAL1"
 
 # Buffers use few segments per quarter circle: simplification removes most anyway.
 _QUAD_SEGS = 4
@@ -91,9 +112,13 @@ def ring_points(ring, decimals: int = 3) -> list[list[float]]:
     return xy.tolist()
 
 
-def polygon_dict(poly: Polygon) -> dict:
-    """Contract polygon fence (exterior ring, counter-clockwise, not closed)."""
-    return {"type": "polygon", "points": ring_points(shapely.orient_polygons(poly).exterior)}
+def polygon_dict(poly: Polygon, margin: float = 0.0) -> dict:
+    """Contract polygon fence (exterior ring, counter-clockwise, not closed); with
+    ``applied_margin_m`` when a margin is in it."""
+    out = {"type": "polygon", "points": ring_points(shapely.orient_polygons(poly).exterior)}
+    if margin > 0:
+        out["applied_margin_m"] = float(margin)
+    return out
 
 
 def _number(spec: dict, key: str, field: str, default: float = 0.0) -> float:
@@ -138,8 +163,146 @@ def clip_polygon(clip, field: str, to_local) -> Polygon:
     return shapely.union_all(parts)
 
 
-def read_chart_polygons(spec: dict, field: str, base_dir: Path, scenario_crs, local_crs, clip_local):
-    """Read the polygons of a chart file onto the local plane, clipped.
+_WHERE_TOKEN = re.compile(
+    r"""\s*(?:(?P<num>(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?)|(?P<str>'(?:[^']|'')*')|(?P<qid>"(?:[^"]|"")+")"""
+    r"""|(?P<id>[A-Za-z_][A-Za-z0-9_]*)|(?P<op><>|!=|<=|>=|==|=|<|>|\+|-|\*|/|%|\(|\)|,))"""
+)
+_WHERE_WORDS = frozenset({"AND", "OR", "NOT", "IN", "IS", "NULL", "LIKE", "BETWEEN"})
+
+
+def check_where(where, fields, field: str, layer: str) -> str:
+    """Refuse a ``where`` that is more than comparisons of fields with literals.
+
+    Allowed: field names of the layer (bare or ``"quoted"``), numbers, ``'strings'``,
+    ``= == != <> < <= > >= + - * / %``, parentheses, commas and ``AND OR NOT IN IS
+    NULL LIKE BETWEEN``. Refused: anything else (function calls, ``SELECT``,
+    ``;``, comments), more than :data:`MAX_WHERE_CHARS` characters or
+    :data:`MAX_WHERE_DEPTH` nested parentheses. Such an expression is evaluated in
+    one pass over the features, by GDAL's OGR SQL or SQLite alike.
+
+    Parameters
+    ----------
+    where : str
+    fields : sequence of str
+        Field names of the layer.
+    field, layer : str
+        Names for errors.
+
+    Returns
+    -------
+    str
+        ``where`` unchanged.
+    """
+    if not isinstance(where, str) or not where.strip():
+        raise ScenarioError(f"{field}.where: must be an SQL WHERE expression string")
+    if len(where) > MAX_WHERE_CHARS:
+        raise ScenarioError(f"{field}.where: longer than {MAX_WHERE_CHARS} characters")
+    known = {str(f).upper() for f in fields}
+    pos, depth, prev = 0, 0, None
+    while pos < len(where):
+        if not where[pos:].strip():
+            break
+        m = _WHERE_TOKEN.match(where, pos)
+        if m is None:
+            raise ScenarioError(f"{field}.where: unexpected {where[pos:].strip()[:12]!r} (only comparisons of "
+                                "fields with numbers and 'strings', AND, OR, NOT, IN, IS NULL, LIKE, BETWEEN)")
+        pos = m.end()
+        kind, text = m.lastgroup, m.group(m.lastgroup)
+        if kind in ("id", "qid"):
+            name = text[1:-1].replace('""', '"') if kind == "qid" else text
+            if kind == "id" and name.upper() in _WHERE_WORDS:
+                prev = "word"
+                continue
+            if where[pos:].lstrip().startswith("("):
+                raise ScenarioError(f"{field}.where: function calls such as {name}(...) are not allowed")
+            if name.upper() not in known:
+                listed = ", ".join(list(fields)[:12]) + (", ..." if len(fields) > 12 else "")
+                raise ScenarioError(f"{field}.where: {name!r} is not a field of layer {layer} (fields: {listed})")
+        elif text == "(":
+            depth += 1
+            if depth > MAX_WHERE_DEPTH:
+                raise ScenarioError(f"{field}.where: more than {MAX_WHERE_DEPTH} nested parentheses")
+        elif text == ")":
+            depth -= 1
+            if depth < 0:
+                raise ScenarioError(f"{field}.where: unbalanced parentheses")
+        prev = "field" if kind in ("id", "qid") else kind
+    if depth != 0:
+        raise ScenarioError(f"{field}.where: unbalanced parentheses")
+    return where
+
+
+def _open_layers(path: Path, rel: str, field: str) -> list[tuple[str, str | None]]:
+    try:
+        return [(str(name), None if gtype is None else str(gtype)) for name, gtype in pyogrio.list_layers(path)]
+    except Exception as exc:  # GDAL raises several types for unreadable files
+        raise ScenarioError(f"{field}.path: cannot read {rel}: {str(exc).splitlines()[0]}") from None
+
+
+def _kinds_of(path: Path, layer: str, gtype: str | None) -> str:
+    """What a layer holds, in words: 'areas', 'points, lines', 'no geometry'."""
+    if gtype is None:
+        return "no geometry"
+    known = {"point": "points", "line": "lines", "polygon": "areas"}
+    for key, word in known.items():
+        if key in gtype.lower():
+            return word
+    # Mixed layers (S-57 objects may be points, lines or areas): look at the first features.
+    try:
+        _, _, wkb, _ = pyogrio.raw.read(path, layer=layer, columns=[], max_features=1000)
+    except Exception:
+        return gtype
+    ids = set(shapely.get_type_id(shapely.from_wkb(wkb)).tolist()) if wkb is not None and len(wkb) else set()
+    words = [w for w, group in (("points", {0, 4}), ("lines", {1, 2, 5}), ("areas", {3, 6}), ("mixed", {7}))
+             if ids & group]
+    return ", ".join(words) or "empty"
+
+
+def choose_layers(spec: dict, path: Path, rel: str, field: str) -> list[str]:
+    """The layers a file fence reads: ``layer`` (a name or a list), else the only one with geometry.
+
+    A file with several layers that have geometry (an S-57 cell has dozens) and no
+    ``layer`` is refused with one line listing them and what they hold.
+    """
+    layers = _open_layers(path, rel, field)
+    names = [name for name, _ in layers]
+    layer = spec.get("layer")
+    if layer is not None:
+        wanted = [layer] if isinstance(layer, str) else layer
+        if not isinstance(wanted, list) or not wanted or not all(isinstance(x, str) and x for x in wanted):
+            raise ScenarioError(f"{field}.layer: must be a layer name or a list of layer names")
+        for name in wanted:
+            if name not in names:
+                raise ScenarioError(f"{field}.layer: no layer {name!r} in {rel} (layers: {', '.join(names)})")
+        return list(dict.fromkeys(wanted))
+    geometric = [(name, gtype) for name, gtype in layers if gtype is not None]
+    if len(geometric) == 1:
+        return [geometric[0][0]]
+    if not geometric:
+        raise ScenarioError(f"{field}.path: {rel} has no layer with geometry")
+    listed = "; ".join(f"{name} ({_kinds_of(path, name, gtype)})" for name, gtype in geometric)
+    raise ScenarioError(f"{field}.layer: {rel} has {len(geometric)} layers with geometry, name one or a list: {listed}")
+
+
+def _flatten(geoms: np.ndarray, index: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Multi-part geometries and collections split into simple parts, keeping each part's feature."""
+    while len(geoms) and np.isin(shapely.get_type_id(geoms), (4, 5, 6, 7)).any():
+        geoms, where = shapely.get_parts(geoms, return_index=True)
+        index = index[where]
+    return geoms, index
+
+
+def _depth_keep(values, safe_depth: float, role: str) -> np.ndarray:
+    """Features kept by a safe-depth filter: deep enough for a keep-in, too shallow (or of
+    unknown depth, to be safe) for a keep-out."""
+    depth = np.asarray(values, dtype=float)
+    with np.errstate(invalid="ignore"):
+        deep = depth >= safe_depth  # NaN (no depth given) is never deep enough
+    return deep if role == "keep_in" else ~deep
+
+
+def read_chart(spec: dict, field: str, base_dir: Path, scenario_crs, local_crs, clip_local, role: str):
+    """Read the features of a chart file fence onto the local plane, as polygons.
 
     Parameters
     ----------
@@ -155,13 +318,17 @@ def read_chart_polygons(spec: dict, field: str, base_dir: Path, scenario_crs, lo
         The local plane (None: the scenario has no CRS, coordinates are local).
     clip_local : Polygon or None
         Area of interest on the local plane.
+    role : {"keep_in", "keep_out"}
+        A keep-out turns points and lines into areas (``buffer_m``); a keep-in uses
+        areas only.
 
     Returns
     -------
     polys : list of Polygon
         Valid polygons on the local plane (metres), clipped.
     info : dict
-        ``features`` read and ``file_crs``.
+        ``layers``, ``features`` (read, after ``where`` and the depth filter),
+        ``areas``, ``points``, ``lines`` (simple parts), ``file_crs``.
     """
     rel = spec.get("path")
     if not isinstance(rel, str) or not rel:
@@ -169,45 +336,92 @@ def read_chart_polygons(spec: dict, field: str, base_dir: Path, scenario_crs, lo
     path = (Path(base_dir) / rel).resolve()
     if not path.is_file():
         raise ScenarioError(f"{field}.path: file not found: {rel}")
-    try:
-        layers = [str(name) for name, _ in pyogrio.list_layers(path)]
-    except Exception as exc:  # GDAL raises several types for unreadable files
-        raise ScenarioError(f"{field}.path: cannot read {rel}: {exc}") from None
-    layer = spec.get("layer")
-    if layer is not None and layer not in layers:
-        raise ScenarioError(f"{field}.layer: no layer {layer!r} in {rel} (layers: {', '.join(layers)})")
-    layer = layer if layer is not None else (layers[0] if layers else None)
-    if layer is None:
-        raise ScenarioError(f"{field}.path: {rel} has no layers")
-    file_crs = pyogrio.read_info(path, layer=layer).get("crs")
-    if file_crs is not None and local_crs is None:
-        raise ScenarioError(
-            f"{field}.path: {rel} is in {file_crs}; give the scenario a top-level \"crs\" to use it"
-        )
-    # A file without a CRS is taken to be in the scenario's CRS.
-    src_crs = file_crs if file_crs is not None else scenario_crs
-    bbox = None
-    if clip_local is not None and src_crs is not None:
-        corners = transform_xy(shapely.get_coordinates(clip_local), local_crs, src_crs)
-        bbox = (*corners.min(axis=0), *corners.max(axis=0))
-    elif clip_local is not None:
-        bbox = clip_local.bounds
+    layers = choose_layers(spec, path, rel, field)
     where = spec.get("where")
-    if where is not None and not isinstance(where, str):
-        raise ScenarioError(f"{field}.where: must be an SQL WHERE expression string")
-    try:
-        _, _, wkb, _ = pyogrio.raw.read(path, layer=layer, where=where, bbox=bbox, columns=[])
-    except Exception as exc:
-        key = "where" if where else "path"
-        raise ScenarioError(f"{field}.{key}: cannot read {rel}: {str(exc).splitlines()[0]}") from None
-    geoms = [g for g in shapely.from_wkb(wkb) if g is not None] if wkb is not None else []
-    polys = polygons_of(shapely.make_valid(shapely.GeometryCollection(geoms))) if geoms else []
-    if src_crs is not None and src_crs != local_crs:
-        polys = [shapely.transform(p, lambda c: transform_xy(c, src_crs, local_crs)) for p in polys]
-        polys = polygons_of(shapely.make_valid(shapely.MultiPolygon(polys))) if polys else []
+    safe_depth = None if "safe_depth_m" not in spec else _number(spec, "safe_depth_m", field)
+    depth_field = spec.get("depth_field", DEPTH_FIELD)
+    if not isinstance(depth_field, str) or not depth_field:
+        raise ScenarioError(f"{field}.depth_field: must be a field name")
+    if "depth_field" in spec and safe_depth is None:
+        raise ScenarioError(f"{field}.depth_field: needs safe_depth_m")
+    info = {"layers": layers, "features": 0, "areas": 0, "points": 0, "lines": 0, "file_crs": None}
+    areas, others = [], []
+    for layer in layers:
+        meta = pyogrio.read_info(path, layer=layer)
+        fields = [str(f) for f in meta.get("fields", [])]
+        if meta.get("features", -1) > MAX_FEATURES:
+            raise ScenarioError(f"{field}.layer: {layer} has {meta['features']:,} features, more than "
+                                f"{MAX_FEATURES:,}; cut the file to the area first (ogr2ogr -spat)")
+        if where is not None:
+            check_where(where, fields, field, layer)
+        columns = []
+        if safe_depth is not None:
+            match = [f for f in fields if f.upper() == depth_field.upper()]
+            if not match:
+                raise ScenarioError(f"{field}.depth_field: no field {depth_field!r} in layer {layer} "
+                                    f"(a depth area layer such as S-57 DEPARE has {DEPTH_FIELD})")
+            columns = match
+        file_crs = meta.get("crs")
+        if file_crs is not None and local_crs is None:
+            raise ScenarioError(
+                f"{field}.path: {rel} is in {file_crs}; give the scenario a top-level \"crs\" to use it"
+            )
+        info["file_crs"] = info["file_crs"] or (None if file_crs is None else str(file_crs))
+        # A layer without a CRS is taken to be in the scenario's CRS.
+        src_crs = file_crs if file_crs is not None else scenario_crs
+        bbox = None
+        if clip_local is not None and src_crs is not None:
+            corners = transform_xy(shapely.get_coordinates(clip_local), local_crs, src_crs)
+            bbox = (*corners.min(axis=0), *corners.max(axis=0))
+        elif clip_local is not None:
+            bbox = clip_local.bounds
+        try:
+            _, _, wkb, values = pyogrio.raw.read(path, layer=layer, where=where, bbox=bbox, columns=columns,
+                                                 max_features=MAX_FEATURES)
+        except Exception as exc:
+            key = "where" if where else "path"
+            raise ScenarioError(f"{field}.{key}: cannot read {rel}: {str(exc).splitlines()[0]}") from None
+        geoms = shapely.from_wkb(wkb) if wkb is not None else np.array([], dtype=object)
+        keep = np.array([g is not None and not g.is_empty for g in geoms], dtype=bool)
+        if safe_depth is not None and len(geoms):
+            keep &= _depth_keep(values[0], safe_depth, role)
+        geoms = geoms[keep]
+        info["features"] += len(geoms)
+        parts, _ = _flatten(geoms, np.arange(len(geoms)))
+        if src_crs is not None and src_crs != local_crs and len(parts):
+            parts = shapely.transform(parts, lambda c, s=src_crs: transform_xy(c, s, local_crs))
+        kinds = shapely.get_type_id(parts) if len(parts) else np.array([], dtype=int)
+        info["areas"] += int(np.sum(kinds == 3))
+        info["points"] += int(np.sum(kinds == 0))
+        info["lines"] += int(np.sum(np.isin(kinds, (1, 2))))
+        areas.extend(parts[kinds == 3])
+        others.extend(parts[np.isin(kinds, (0, 1, 2))])
+    polys = polygons_of(shapely.make_valid(shapely.GeometryCollection(areas))) if areas else []
+    if role == "keep_out":
+        polys += _hazard_areas(others, spec, field, info)
+    elif "buffer_m" in spec:
+        raise ScenarioError(f"{field}.buffer_m: only for keep-outs (a keep-in uses the areas of the file)")
     if clip_local is not None and polys:
         polys = polygons_of(shapely.intersection(shapely.MultiPolygon(polys), clip_local))
-    return polys, {"features": len(geoms), "file_crs": None if file_crs is None else str(file_crs)}
+    return polys, info
+
+
+def _hazard_areas(others: list, spec: dict, field: str, info: dict) -> list[Polygon]:
+    """Points and lines as keep-out areas: discs and strips of ``buffer_m``, circumscribed."""
+    if not others:
+        return []
+    if "buffer_m" not in spec:
+        raise ScenarioError(
+            f"{field}.buffer_m: needed for the {info['points']} point and {info['lines']} line features of "
+            f"{', '.join(info['layers'])} (a rock or a coastline has no area: give its clearance in metres)"
+        )
+    radius = _number(spec, "buffer_m", field)
+    if radius <= 0:
+        raise ScenarioError(f"{field}.buffer_m: must be > 0 for point and line features")
+    # Vertices on a circle of radius r / cos(pi / sides): the polygon contains the disc of r.
+    grown = shapely.buffer(np.asarray(others, dtype=object), radius / math.cos(math.pi / (4 * _QUAD_SEGS)),
+                           quad_segs=_QUAD_SEGS)
+    return polygons_of(shapely.union_all(grown))
 
 
 def _finish(geom, tolerance: float):
@@ -270,14 +484,40 @@ def keep_in_polygon(water: Polygon, margin: float, min_area: float, tolerance: f
     return max(parts, key=lambda p: p.area) if parts else None
 
 
-def chart_fences(spec: dict, *, role: str, field: str, base_dir: Path, scenario_crs, local_crs, to_local):
+def _chart_margin(spec: dict, field: str, default: float) -> tuple[float, str]:
+    """(margin, key it came from): ``margin_m`` or ``fence_margin_m`` (the same), else ``default``."""
+    given = [key for key in ("margin_m", "fence_margin_m") if key in spec]
+    if not given:
+        return default, "fence_margin_m"
+    values = {key: margin_value(spec[key], f"{field}.{key}") for key in given}
+    if len(set(values.values())) > 1:
+        raise ScenarioError(f"{field}.fence_margin_m: differs from margin_m (the same margin; give one)")
+    return values[given[0]], given[0]
+
+
+def _nothing_kept(info: dict, spec: dict, polys: list, min_area: float) -> str:
+    """Why a keep-out source gave no polygon, in words."""
+    if info["features"] == 0:
+        filters = [w for w, on in (("where", "where" in spec), ("safe_depth_m", "safe_depth_m" in spec),
+                                   ("clip", "clip" in spec)) if on]
+        return "no feature" + (f" passed {' and '.join(filters)}" if filters else " in the layer")
+    if info["areas"] + info["points"] + info["lines"] == 0:
+        return f"its {info['features']} features have no geometry"
+    if not polys:
+        return f"none of its {info['features']} features is inside clip"
+    return f"all {len(polys)} polygons are below min_area_m2 = {min_area:g}"
+
+
+def chart_fences(spec: dict, *, role: str, field: str, base_dir: Path, scenario_crs, local_crs, to_local,
+                 default_margin: float = 0.0):
     """Resolve one file fence into contract polygon dicts.
 
     Parameters
     ----------
     spec : dict
         ``{"type": "file", "path", "layer", "where", "clip", "simplify_m",
-        "margin_m", "min_area_m2", "invert"}``.
+        "margin_m" (or "fence_margin_m"), "min_area_m2", "invert", "buffer_m",
+        "safe_depth_m", "depth_field", "optional"}``.
     role : {"keep_in", "keep_out"}
         How the fence is used.
     field : str
@@ -288,20 +528,30 @@ def chart_fences(spec: dict, *, role: str, field: str, base_dir: Path, scenario_
         Scenario CRS and local plane (None: local metres, no CRS).
     to_local : callable
         Scenario CRS to local plane, ``(n, 2) -> (n, 2)``.
+    default_margin : float
+        Margin (metres) when the fence gives none: the domain's ``fence_margin_m``.
 
     Returns
     -------
     keep_in : dict or None
         The keep-in polygon dict (role ``keep_in`` only).
     keep_out : list of dict
-        Keep-out polygon dicts (the file's polygons, or the keep-in's holes).
+        Keep-out polygon dicts (the file's polygons, or the keep-in's holes); each
+        with ``applied_margin_m`` when the margin is not zero.
     stats : dict
         Counts for reports: features, polygons and vertices before and after.
+
+    Raises
+    ------
+    ScenarioError
+        Bad keys or values, unreadable file, unknown layer or field, a ``where``
+        that is not a plain comparison, points or lines without ``buffer_m``, and a
+        keep-out that gives no polygon unless it is ``optional``.
     """
     unknown = sorted(set(spec) - FILE_FENCE_KEYS)
     if unknown:
         raise ScenarioError(f"{field}.{unknown[0]}: unknown key (allowed: {', '.join(sorted(FILE_FENCE_KEYS))})")
-    margin = _number(spec, "margin_m", field)
+    margin, margin_key = _chart_margin(spec, field, default_margin)
     tolerance = _number(spec, "simplify_m", field)
     min_area = _number(spec, "min_area_m2", field)
     invert = spec.get("invert", False)
@@ -309,36 +559,52 @@ def chart_fences(spec: dict, *, role: str, field: str, base_dir: Path, scenario_
         raise ScenarioError(f"{field}.invert: must be true or false")
     if invert and role != "keep_in":
         raise ScenarioError(f"{field}.invert: only a keep_in can be the area of interest minus the file's land")
+    optional = spec.get("optional", False)
+    if not isinstance(optional, bool):
+        raise ScenarioError(f"{field}.optional: must be true or false")
+    if optional and role != "keep_out":
+        raise ScenarioError(f"{field}.optional: only a keep-out can be optional (a domain needs its keep-in)")
     clip = spec.get("clip")
     clip_local = None if clip is None else clip_polygon(clip, field, to_local)
     if invert and clip_local is None:
         raise ScenarioError(f"{field}.clip: needed with invert (water = clip area minus land)")
-    polys, info = read_chart_polygons(spec, field, base_dir, scenario_crs, local_crs, clip_local)
+    polys, info = read_chart(spec, field, base_dir, scenario_crs, local_crs, clip_local, role)
     stats = {
         "field": field,
         "path": spec.get("path"),
         **info,
         "polygons_in": len(polys),
         "vertices_in": vertex_count(polys),
+        "margin_m": margin,
     }
     keep_in = None
     if role == "keep_out":
         outs = keep_out_polygons(polys, margin, min_area, tolerance)
+        if not outs:
+            why = _nothing_kept(info, spec, polys, min_area)
+            if not optional:
+                raise ScenarioError(f"{field}: no keep-out from {spec.get('path')} "
+                                    f"({', '.join(info['layers'])}): {why}; mark it \"optional\": true if that "
+                                    "is expected")
+            stats["note"] = f"optional source gave no keep-out: {why}"
     else:
         if invert:
             water_parts = polygons_of(shapely.difference(clip_local, shapely.union_all(polys))) if polys else [clip_local]
         else:
-            water_parts = polys
+            # Adjacent areas (depth areas of a chart) are one body of water.
+            water_parts = polygons_of(shapely.union_all(polys)) if polys else []
         if not water_parts:
-            raise ScenarioError(f"{field}: no water polygon in {spec.get('path')} (inside clip)")
+            raise ScenarioError(f"{field}: no water polygon in {spec.get('path')} "
+                                f"({_nothing_kept(info, spec, polys, 0.0)})")
         water = max(water_parts, key=lambda p: p.area)
+        stats["water_parts_dropped"] = len(water_parts) - 1
         # Islands inside the water as one polygon: holes of the largest part.
         poly = keep_in_polygon(water, margin, min_area, tolerance)
         if poly is None:
-            raise ScenarioError(f"{field}.margin_m: nothing of the water area is left after a {margin:g} m margin")
-        keep_in = polygon_dict(Polygon(poly.exterior))
+            raise ScenarioError(f"{field}.{margin_key}: nothing of the water area is left after a {margin:g} m margin")
+        keep_in = polygon_dict(Polygon(poly.exterior), margin)
         outs = [Polygon(h) for h in poly.interiors]
-    keep_out = [polygon_dict(p) for p in outs]
+    keep_out = [polygon_dict(p, margin) for p in outs]
     kept = ([Polygon(keep_in["points"])] if keep_in else []) + [Polygon(d["points"]) for d in keep_out]
     stats.update(keep_in=keep_in is not None, keep_out=len(keep_out), vertices_out=vertex_count(kept))
     return keep_in, keep_out, stats

@@ -29,15 +29,16 @@ def fences_of(domain: dict):
 def uses_extensions(raw: dict) -> bool:
     """True when the scenario needs :func:`~swarmplan.io.resolve.resolve_scenario`.
 
-    That is: a top-level ``crs``, a domain ``qgc_fence``, or a ``{"type": "file"}`` fence.
+    That is: a top-level ``crs``, a domain ``qgc_fence``, a ``{"type": "file"}`` fence,
+    or a ``fence_margin_m`` (of a domain or of a fence).
     """
     if not isinstance(raw, dict):
         return False
     if "crs" in raw:
         return True
     for domain in domains_of(raw).values():
-        if isinstance(domain, dict) and "qgc_fence" in domain:
+        if isinstance(domain, dict) and ("qgc_fence" in domain or "fence_margin_m" in domain):
             return True
-        if any(f.get("type") == "file" for _, f in fences_of(domain)):
+        if any(f.get("type") == "file" or "fence_margin_m" in f for _, f in fences_of(domain)):
             return True
     return False

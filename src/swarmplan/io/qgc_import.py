@@ -7,6 +7,7 @@ import cycle through the exporters.
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import shapely
@@ -26,6 +27,15 @@ CIRCLE_VERTICES = 64
 # --------------------------------------------------------------------------- import
 
 
+#: MAV_AUTOPILOT values QGroundControl writes as ``mission.firmwareType``.
+FIRMWARE_NAMES = {0: "generic", 3: "ArduPilot", 12: "PX4"}
+#: How several inclusion fences combine into one keep-in.
+INCLUSION_RULES = ("union", "intersection")
+#: ``format`` of the fences file :func:`read_fence_record` reads and ``import-qgc`` writes.
+FENCES_FORMAT = "swarmplan-fences"
+FENCES_VERSION = 1
+
+
 def _load_plan(plan_path) -> tuple[dict, str]:
     data = read_mapping(plan_path, what="QGroundControl plan")
     name = Path(plan_path).name
@@ -34,16 +44,32 @@ def _load_plan(plan_path) -> tuple[dict, str]:
     return data, name
 
 
+def _number(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
 def _lonlat(latlon, field: str) -> list[float]:
     """QGC [lat, lon(, alt)] -> [lon, lat], checked."""
     if (
         not isinstance(latlon, list)
         or len(latlon) < 2
-        or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in latlon[:2])
+        or not all(_number(v) for v in latlon[:2])
         or not (-90.0 <= latlon[0] <= 90.0 and -180.0 <= latlon[1] <= 180.0)
     ):
-        raise ScenarioError(f"{field}: must be [latitude, longitude] in degrees, got {latlon!r}")
+        raise ScenarioError(f"{field}: must be [latitude, longitude] in degrees, got {_short(latlon)}")
     return [float(latlon[1]), float(latlon[0])]
+
+
+def _short(value) -> str:
+    text = repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+def _lonlat_alt(latlonalt, field: str) -> list[float]:
+    """QGC [lat, lon, alt] (altitude required, as QGC's loader requires it) -> [lon, lat, alt]."""
+    if not isinstance(latlonalt, list) or len(latlonalt) != 3 or not _number(latlonalt[2]):
+        raise ScenarioError(f"{field}: must be [latitude, longitude, altitude], got {_short(latlonalt)}")
+    return _lonlat(latlonalt, field) + [float(latlonalt[2])]
 
 
 def _inclusion(item, field: str) -> bool:
@@ -52,7 +78,7 @@ def _inclusion(item, field: str) -> bool:
     if not isinstance(item.get("inclusion"), bool):
         raise ScenarioError(f"{field}.inclusion: must be true or false")
     if item.get("version", 1) != 1:
-        raise ScenarioError(f"{field}.version: {item.get('version')!r} not supported (QGC writes 1)")
+        raise ScenarioError(f"{field}.version: {_short(item.get('version'))} not supported (QGC writes 1)")
     return item["inclusion"]
 
 
@@ -73,13 +99,13 @@ def _qgc_circle(item, field: str) -> dict:
     if not isinstance(circle, dict):
         raise ScenarioError(f"{field}.circle: must be an object with center and radius")
     radius = circle.get("radius")
-    if isinstance(radius, bool) or not isinstance(radius, (int, float)) or not radius > 0:
+    if not _number(radius) or not radius > 0:
         raise ScenarioError(f"{field}.circle.radius: must be a number > 0 (metres)")
     return {"type": "circle", "center": _lonlat(circle.get("center"), f"{field}.circle.center"), "radius": float(radius)}
 
 
-def _union_inclusions(fences: list[dict], name: str) -> tuple[dict, list[dict]]:
-    """One keep-in from several inclusion fences, if their union is one polygon."""
+def _shapes_on_plane(fences: list[dict]):
+    """Inclusion fences as shapely polygons on a local plane, and the way back to lon/lat."""
     pts = [p for f in fences for p in (f["points"] if f["type"] == "polygon" else [f["center"]])]
     local = choose_local_plane(pts, WGS84)
     shapes = []
@@ -89,31 +115,226 @@ def _union_inclusions(fences: list[dict], name: str) -> tuple[dict, list[dict]]:
         else:
             center = transform_xy([f["center"]], WGS84, local)[0]
             circle = Circle(type="circle", center=tuple(center), radius=f["radius"])
-            # Inscribed: the union is a keep-in, which must not grow past the drawn circle.
+            # Inscribed: the keep-in must not grow past the drawn circle.
             shapes.append(circle.polygon(CIRCLE_VERTICES, contains_disc=False))
-    parts = polygons_of(shapely.union_all(shapes))
-    if len(parts) != 1:
-        raise ScenarioError(
-            f"{name}: geoFence: {len(fences)} inclusion fences make {len(parts)} separate areas; "
-            "swarmplan needs one keep-in per domain"
-        )
-    poly = parts[0]
 
     def back(ring):
         return transform_xy(ring_points(ring, decimals=6), local, WGS84).tolist()
 
-    # Gaps enclosed by the union are not allowed either: they become keep-outs.
+    return shapes, back
+
+
+def _combine_inclusions(fences: list[dict], rule: str, name: str) -> tuple[dict, list[dict]]:
+    """One keep-in from several inclusion fences by ``rule``; enclosed gaps become keep-outs."""
+    shapes, back = _shapes_on_plane(fences)
+    area = shapely.union_all(shapes) if rule == "union" else shapely.intersection_all(shapes)
+    parts = polygons_of(area)
+    if not parts:
+        raise ScenarioError(
+            f"{name}: geoFence: the {len(fences)} inclusion fences do not overlap, so their intersection "
+            "(ArduPilot's rule) is empty; use --inclusion union (\"inclusion\": \"union\") if the vehicle "
+            "has FENCE_OPTIONS bit 1 set"
+        )
+    if len(parts) != 1:
+        raise ScenarioError(
+            f"{name}: geoFence: the {rule} of {len(fences)} inclusion fences makes {len(parts)} separate "
+            "areas; swarmplan needs one keep-in per domain"
+        )
+    poly = parts[0]
     holes = [{"type": "polygon", "points": back(h)} for h in poly.interiors]
     return {"type": "polygon", "points": back(poly.exterior)}, holes
 
 
-def import_qgc_fences(plan_path) -> dict:
+def firmware_rule(firmware_type) -> tuple[str, str]:
+    """How a firmware combines several inclusion fences, and why.
+
+    ArduPilot (``firmwareType`` 3) flies the intersection: outside any inclusion
+    fence is a breach (``AC_PolyFence_loader::breached``), unless ``FENCE_OPTIONS``
+    bit 1 asks for the union. PX4 (12) flies the union: inside any one is enough
+    (``Geofence::checkPolygons``). Other or unknown firmware: the union, PX4's rule
+    and QGroundControl's drawing.
+
+    Returns
+    -------
+    (rule, reason) : ("union" | "intersection", str)
+    """
+    if firmware_type == 3:
+        return "intersection", "ArduPilot (firmwareType 3) intersects inclusion fences"
+    if firmware_type == 12:
+        return "union", "PX4 (firmwareType 12) unions inclusion fences"
+    what = "no firmwareType" if firmware_type is None else f"firmwareType {_short(firmware_type)}"
+    return "union", f"{what}: PX4's rule, the union of inclusion fences"
+
+
+def _rally_points(data: dict, name: str, notes: list[str]) -> list[list[float]]:
+    """QGC's RallyPointController::load rules: version 1 ignored, version 2 read."""
+    rally = data.get("rallyPoints")
+    if rally is None:
+        return []
+    if not isinstance(rally, dict):
+        raise ScenarioError(f"{name}: rallyPoints: must be an object")
+    if rally.get("version") == 1:
+        if rally.get("points"):
+            notes.append("rallyPoints version 1: ignored, as QGroundControl ignores it")
+        return []
+    if rally.get("version") != 2:
+        raise ScenarioError(f"{name}: rallyPoints.version: {_short(rally.get('version'))} not supported (QGC reads 2)")
+    points = rally.get("points")
+    if not isinstance(points, list):
+        raise ScenarioError(f"{name}: rallyPoints.points: must be a list of [latitude, longitude, altitude]")
+    return [_lonlat_alt(p, f"{name}: rallyPoints.points[{k}]") for k, p in enumerate(points)]
+
+
+def _plan_record(data: dict, name: str, inclusion: str | None) -> dict:
+    """The fence record of a parsed ``.plan`` (see :func:`read_fence_record`)."""
+    mission = data.get("mission") if isinstance(data.get("mission"), dict) else {}
+    firmware_type = mission.get("firmwareType")
+    rule, reason = firmware_rule(firmware_type)
+    if inclusion is not None:
+        if inclusion not in INCLUSION_RULES:
+            raise ScenarioError(f"inclusion: {_short(inclusion)} is not one of {', '.join(INCLUSION_RULES)}")
+        if inclusion != rule:
+            reason = f"{inclusion} asked for ({reason} by default)"
+        rule = inclusion
+    notes: list[str] = []
+    record = {
+        "format": FENCES_FORMAT, "version": FENCES_VERSION, "source": name, "crs": WGS84,
+        "firmware_type": firmware_type if isinstance(firmware_type, int) else None,
+        "firmware": FIRMWARE_NAMES.get(firmware_type, "unknown"),
+        "inclusion_rule": rule, "inclusion_reason": reason, "inclusion_fences": 0,
+        "keep_in": None, "keep_out": [], "breach_return": None,
+        "rally_points": _rally_points(data, name, notes), "notes": notes,
+    }
+    fence = data.get("geoFence")
+    if fence is None:
+        notes.append("no geoFence in the plan")
+        return record
+    if not isinstance(fence, dict):
+        raise ScenarioError(f"{name}: geoFence: must be an object")
+    # GeoFenceController::load: no version, or version 1 (before QGC 3.3), is ignored.
+    if fence.get("version", 1) == 1:
+        what = "has no version" if "version" not in fence else "is version 1"
+        notes.append(f"geoFence {what}: ignored, as QGroundControl ignores it (no fences read)")
+        return record
+    if fence.get("version") != 2:
+        raise ScenarioError(f"{name}: geoFence.version: {_short(fence.get('version'))} not supported (QGC reads 2)")
+    inclusions: list[dict] = []
+    exclusions: list[dict] = []
+    for key, parse in (("polygons", _qgc_polygon), ("circles", _qgc_circle)):
+        items = fence.get(key)
+        if not isinstance(items, list):
+            raise ScenarioError(f"{name}: geoFence.{key}: must be a list (QGroundControl requires it in version 2)")
+        for k, item in enumerate(items):
+            field = f"{name}: geoFence.{key}[{k}]"
+            (inclusions if _inclusion(item, field) else exclusions).append(parse(item, field))
+    if "breachReturn" in fence:
+        record["breach_return"] = _lonlat_alt(fence["breachReturn"], f"{name}: geoFence.breachReturn")
+    record["inclusion_fences"] = len(inclusions)
+    record["keep_out"] = exclusions
+    if len(inclusions) == 1:
+        record["keep_in"] = inclusions[0]
+    elif inclusions:
+        record["keep_in"], holes = _combine_inclusions(inclusions, rule, name)
+        record["keep_out"] = exclusions + holes
+    return record
+
+
+def _check_record(data: dict, name: str) -> dict:
+    """A fences file as written by ``import-qgc``, checked enough to plan with."""
+    if data.get("version") != FENCES_VERSION:
+        raise ScenarioError(f"{name}: version: {_short(data.get('version'))} not supported (swarmplan writes 1)")
+    if data.get("crs", WGS84) != WGS84:
+        raise ScenarioError(f"{name}: crs: fences files are in {WGS84} (lon/lat)")
+
+    def lonlat(pt, field):
+        ok = isinstance(pt, list) and len(pt) in (2, 3) and all(_number(v) for v in pt)
+        if not ok or not (-180.0 <= pt[0] <= 180.0 and -90.0 <= pt[1] <= 90.0):
+            raise ScenarioError(f"{name}: {field}: must be [longitude, latitude] in degrees, got {_short(pt)}")
+
+    def fence(f, field):
+        if not isinstance(f, dict) or f.get("type") not in ("polygon", "circle"):
+            raise ScenarioError(f"{name}: {field}: must be a polygon or circle fence")
+        if f["type"] == "polygon":
+            pts = f.get("points")
+            if not isinstance(pts, list) or len(pts) < 3:
+                raise ScenarioError(f"{name}: {field}.points: needs at least 3 [longitude, latitude] points")
+            for k, pt in enumerate(pts):
+                lonlat(pt, f"{field}.points[{k}]")
+        else:
+            lonlat(f.get("center"), f"{field}.center")
+            if not _number(f.get("radius")) or not f["radius"] > 0:
+                raise ScenarioError(f"{name}: {field}.radius: must be a number > 0 (metres)")
+
+    if data.get("keep_in") is not None:
+        fence(data["keep_in"], "keep_in")
+    if not isinstance(data.get("keep_out", []), list):
+        raise ScenarioError(f"{name}: keep_out: must be a list of fences")
+    for k, f in enumerate(data.get("keep_out", [])):
+        fence(f, f"keep_out[{k}]")
+    if data.get("breach_return") is not None:
+        lonlat(data["breach_return"], "breach_return")
+    for k, pt in enumerate(data.get("rally_points") or []):
+        lonlat(pt, f"rally_points[{k}]")
+    return {"keep_out": [], "rally_points": [], "notes": [], **data, "source": data.get("source") or name}
+
+
+def read_fence_record(path, inclusion: str | None = None) -> dict:
+    """Everything swarmplan takes from a QGroundControl plan's fence, or from a fences file.
+
+    Parameters
+    ----------
+    path : str or Path
+        A QGroundControl ``.plan`` (``"fileType": "Plan"``), or a fences file written
+        by ``swarmplan import-qgc`` (``"format": "swarmplan-fences"``).
+    inclusion : {"union", "intersection"}, optional
+        How several inclusion fences combine; default: the firmware's rule
+        (:func:`firmware_rule`, from ``mission.firmwareType``). A fences file was
+        combined when written: asking for the other rule is refused.
+
+    Returns
+    -------
+    dict
+        The fences file contents, all points WGS84 ``[lon, lat]`` (``[lon, lat, alt]``
+        for points with an altitude): ``format``, ``version``, ``source``, ``crs``,
+        ``firmware_type``, ``firmware``, ``inclusion_rule``, ``inclusion_reason``,
+        ``inclusion_fences`` (how many were combined), ``keep_in`` (fence or None),
+        ``keep_out`` (list; the exclusion fences, then gaps enclosed by the union),
+        ``breach_return`` (``geoFence.breachReturn`` or None), ``rally_points``
+        (``rallyPoints.points``) and ``notes`` (what was ignored, as QGC ignores it:
+        a geoFence without version or of version 1, rally points of version 1).
+        Fences are as drawn: margins are applied when a scenario uses them.
+
+    Raises
+    ------
+    ScenarioError
+        Neither kind of file, unsupported versions, malformed fences, inclusion fences
+        that make no area or separate areas.
+    """
+    data = read_mapping(path, what="QGroundControl plan or fences")
+    name = Path(path).name
+    if data.get("format") == FENCES_FORMAT:
+        record = _check_record(data, name)
+        if inclusion is not None and inclusion != record.get("inclusion_rule") and record.get("inclusion_fences", 0) > 1:
+            raise ScenarioError(f"inclusion: {name} was combined by {record.get('inclusion_rule')}; import the "
+                                f".plan again with --inclusion {inclusion}")
+        return record
+    if data.get("fileType") != "Plan":
+        raise ScenarioError(f"{name}: fileType: must be \"Plan\" (a QGroundControl .plan file), or "
+                            f"\"format\": \"{FENCES_FORMAT}\" (a fences file from swarmplan import-qgc)")
+    return _plan_record(data, name, inclusion)
+
+
+def import_qgc_fences(plan_path, inclusion: str | None = None) -> dict:
     """Read the geo-fence of a QGroundControl ``.plan`` file.
 
     Parameters
     ----------
     plan_path : str or Path
-        A ``.plan`` file (geoFence version 2).
+        A ``.plan`` file (geoFence version 2; others are ignored as QGC ignores them),
+        or a fences file from ``swarmplan import-qgc``.
+    inclusion : {"union", "intersection"}, optional
+        How several inclusion fences combine (default: the firmware's rule, see
+        :func:`firmware_rule`).
 
     Returns
     -------
@@ -122,38 +343,18 @@ def import_qgc_fences(plan_path) -> dict:
         WGS84 lon/lat (for a scenario with ``"crs": "EPSG:4326"``):
         ``{"type": "polygon", "points": [[lon, lat], ...]}`` or
         ``{"type": "circle", "center": [lon, lat], "radius": metres}``.
-        Inclusion fences (``inclusion: true``) give the keep-in; several are
-        unioned, and must make one area. Exclusion fences are keep-outs.
+        Inclusion fences (``inclusion: true``) give the keep-in, combined by the
+        rule, and must make one area. Exclusion fences are keep-outs.
+        :func:`read_fence_record` gives the rest (rule, breach return, rally points).
 
     Raises
     ------
     ScenarioError
         Not a plan file, unsupported version, malformed fence, inclusion fences
-        that make separate areas.
+        that make no area or separate areas.
     """
-    data, name = _load_plan(plan_path)
-    fence = data.get("geoFence")
-    if fence is None:
-        return {"keep_in": None, "keep_out": []}
-    if not isinstance(fence, dict):
-        raise ScenarioError(f"{name}: geoFence: must be an object")
-    if fence.get("version") != 2:
-        raise ScenarioError(f"{name}: geoFence.version: {fence.get('version')!r} not supported (QGC writes 2)")
-    inclusions: list[dict] = []
-    exclusions: list[dict] = []
-    for key, parse in (("polygons", _qgc_polygon), ("circles", _qgc_circle)):
-        items = fence.get(key, [])
-        if not isinstance(items, list):
-            raise ScenarioError(f"{name}: geoFence.{key}: must be a list")
-        for k, item in enumerate(items):
-            field = f"{name}: geoFence.{key}[{k}]"
-            (inclusions if _inclusion(item, field) else exclusions).append(parse(item, field))
-    if not inclusions:
-        return {"keep_in": None, "keep_out": exclusions}
-    if len(inclusions) == 1:
-        return {"keep_in": inclusions[0], "keep_out": exclusions}
-    keep_in, holes = _union_inclusions(inclusions, name)
-    return {"keep_in": keep_in, "keep_out": exclusions + holes}
+    record = read_fence_record(plan_path, inclusion)
+    return {"keep_in": record["keep_in"], "keep_out": record["keep_out"]}
 
 
 def read_qgc_mission(plan_path) -> dict:

@@ -11,9 +11,17 @@ Extensions handled here (all optional; a basic-form scenario passes unchanged):
     Keep-in or keep-out read from a chart file (:mod:`swarmplan.io.charts`). A
     keep-in's holes are appended to the domain's ``keep_out``.
 ``"qgc_fence": "<file.plan>"`` (in a domain)
-    The geo-fence of a QGroundControl plan (:func:`swarmplan.io.qgc_import.import_qgc_fences`):
-    its inclusion fence is the keep-in (the domain must then not give one), its
-    exclusion fences are appended to ``keep_out``.
+    The geo-fence of a QGroundControl plan, or of a fences file from ``import-qgc``
+    (:func:`swarmplan.io.qgc_import.read_fence_record`): its inclusion fence is the
+    keep-in (the domain must then not give one), its exclusion fences are appended to
+    ``keep_out``. The object form ``{"path", "inclusion", "fence_margin_m",
+    "optional"}`` chooses the inclusion rule and the margin; the domain keeps what
+    else the source said (rule, breach return, rally points) in ``"qgc"``.
+``"fence_margin_m"`` (in a domain or a fence)
+    Every fence moves to its safe side by the margin (:mod:`swarmplan.io.margins`).
+
+The geographic libraries (pyproj, pyogrio) load only when a scenario needs them: a
+local-metre scenario with margins only needs shapely.
 """
 
 from __future__ import annotations
@@ -24,12 +32,13 @@ from pathlib import Path
 import numpy as np
 
 from swarmplan.errors import ScenarioError
-from swarmplan.io.charts import chart_fences, clip_polygon
 from swarmplan.io.extensions import domains_of as _domains
 from swarmplan.io.extensions import fences_of as _fences
 from swarmplan.io.extensions import uses_extensions
-from swarmplan.io.geo import WGS84, choose_local_plane, parse_crs, transform_xy
-from swarmplan.io.qgc_import import import_qgc_fences
+from swarmplan.io.margins import DEFAULT_MARGIN_M, apply_margin, domain_margin, fence_margin, margin_value
+
+#: Keys of the object form of a domain's ``qgc_fence``.
+QGC_FENCE_KEYS = frozenset({"path", "inclusion", "fence_margin_m", "optional"})
 
 
 def _points(value, field: str, single: bool) -> np.ndarray:
@@ -61,6 +70,8 @@ def _sample_points(raw: dict) -> list:
             elif kind == "circle" and "center" in fence:
                 pts.extend(_points(fence["center"], f"{field}.center", single=True))
             elif kind == "file" and isinstance(fence.get("clip"), list):
+                from swarmplan.io.charts import clip_polygon
+
                 clip = clip_polygon(fence["clip"], field, lambda c: c)
                 pts.extend(np.asarray(clip.exterior.coords))
     return pts
@@ -75,17 +86,27 @@ class _Frame:
 
     def to_local(self, xy) -> np.ndarray:
         arr = np.asarray(xy, dtype=float).reshape(-1, 2)
-        return arr.copy() if self.src is None else transform_xy(arr, self.src, self.local)
+        if self.src is None:
+            return arr.copy()
+        from swarmplan.io.geo import transform_xy
+
+        return transform_xy(arr, self.src, self.local)
 
     def from_wgs84(self, lonlat, field: str) -> np.ndarray:
         if self.local is None:
             raise ScenarioError(f"{field}: QGroundControl fences are lon/lat; give the scenario a top-level \"crs\"")
+        from swarmplan.io.geo import WGS84, transform_xy
+
         return transform_xy(lonlat, WGS84, self.local)
 
 
 def _frame(raw: dict) -> _Frame:
     crs = raw.get("crs")
     geo = raw.get("geo")
+    if crs is None and not (isinstance(geo, dict) and "local_crs" in geo):
+        return _Frame(None, None)  # local metres: no projection library needed
+    from swarmplan.io.geo import choose_local_plane, parse_crs
+
     if crs is not None:
         parse_crs(crs)
         pts = _sample_points(raw)
@@ -99,64 +120,101 @@ def _frame(raw: dict) -> _Frame:
     return _Frame(None, None)
 
 
-def _explicit_fence(fence: dict, field: str, frame: _Frame) -> dict:
+def _explicit_fence(fence: dict, field: str, frame: _Frame, role: str, domain_m: float | None) -> dict:
     out = dict(fence)
     if fence.get("type") == "polygon" and "points" in fence:
         out["points"] = frame.to_local(_points(fence["points"], f"{field}.points", single=False)).tolist()
     elif fence.get("type") == "circle" and "center" in fence:
         out["center"] = frame.to_local(_points(fence["center"], f"{field}.center", single=True))[0].tolist()
-    return out
+    return apply_margin(out, role, fence_margin(fence, field, domain_m, "inline"), field)
 
 
-def _qgc_fences(domain: dict, field: str, base_dir: Path, frame: _Frame):
-    rel = domain["qgc_fence"]
-    if not isinstance(rel, str):
-        raise ScenarioError(f"{field}.qgc_fence: must be a .plan file name")
-    path = Path(base_dir) / rel
+def _qgc_spec(value, field: str) -> dict:
+    """The ``qgc_fence`` of a domain as ``{"path", "inclusion", "fence_margin_m", "optional"}``."""
+    spec = {"path": value} if isinstance(value, str) else value
+    if not isinstance(spec, dict):
+        raise ScenarioError(f"{field}: must be a file name or an object with \"path\"")
+    unknown = sorted(set(spec) - QGC_FENCE_KEYS)
+    if unknown:
+        raise ScenarioError(f"{field}.{unknown[0]}: unknown key (allowed: {', '.join(sorted(QGC_FENCE_KEYS))})")
+    if not isinstance(spec.get("path"), str) or not spec["path"]:
+        raise ScenarioError(f"{field}.path: must be a .plan or fences file name")
+    if spec.get("inclusion") not in (None, "union", "intersection"):
+        raise ScenarioError(f"{field}.inclusion: must be \"union\" or \"intersection\" (default: the firmware's rule)")
+    if not isinstance(spec.get("optional", False), bool):
+        raise ScenarioError(f"{field}.optional: must be true or false")
+    return spec
+
+
+def _qgc_fences(domain: dict, field: str, base_dir: Path, frame: _Frame, domain_m: float | None):
+    """(keep_in or None, keep-outs, record) of a domain's ``qgc_fence``, on the local plane,
+    with margins."""
+    from swarmplan.io.qgc_import import read_fence_record
+
+    field = f"{field}.qgc_fence"
+    spec = _qgc_spec(domain["qgc_fence"], field)
+    path = Path(base_dir) / spec["path"]
     if not path.is_file():
-        raise ScenarioError(f"{field}.qgc_fence: file not found: {rel}")
-    fences = import_qgc_fences(path)
+        raise ScenarioError(f"{field}: file not found: {spec['path']}")
+    record = read_fence_record(path, spec.get("inclusion"))
+    if record["keep_in"] is None and not record["keep_out"] and not spec.get("optional", False):
+        why = "; ".join(record["notes"]) or "it has no fences"
+        raise ScenarioError(f"{field}: {spec['path']} gives no fence ({why}); "
+                            "use {\"path\": ..., \"optional\": true} if that is expected")
+    if "fence_margin_m" in spec:
+        margin = margin_value(spec["fence_margin_m"], f"{field}.fence_margin_m")
+    elif domain_m is not None:
+        margin = domain_m
+    elif "fence_margin_m" in record:  # a fences file may state its own default
+        margin = margin_value(record["fence_margin_m"], f"{field}: {spec['path']}: fence_margin_m")
+    else:
+        margin = DEFAULT_MARGIN_M["qgc"]
 
-    def local(fence):
+    def local(fence, role, where):
         out = dict(fence)
         if fence["type"] == "polygon":
-            out["points"] = frame.from_wgs84(fence["points"], f"{field}.qgc_fence").tolist()
+            out["points"] = frame.from_wgs84(fence["points"], field).tolist()
         else:
-            out["center"] = frame.from_wgs84([fence["center"]], f"{field}.qgc_fence")[0].tolist()
-        return out
+            out["center"] = frame.from_wgs84([fence["center"]], field)[0].tolist()
+        return apply_margin(out, role, margin, f"{field} ({where})")
 
-    keep_in = None if fences["keep_in"] is None else local(fences["keep_in"])
-    return keep_in, [local(f) for f in fences["keep_out"]]
+    keep_in = None if record["keep_in"] is None else local(record["keep_in"], "keep_in", "keep-in")
+    keep_out = [local(f, "keep_out", f"keep-out {k}") for k, f in enumerate(record["keep_out"])]
+    kept = {key: record.get(key) for key in
+            ("source", "firmware_type", "firmware", "inclusion_rule", "breach_return", "rally_points")}
+    return keep_in, keep_out, {**kept, "fence_margin_m": margin}
 
 
 def _resolve_domain(domain: dict, field: str, base_dir: Path, frame: _Frame, report) -> dict:
     out = dict(domain)
-    chart_args = dict(base_dir=base_dir, scenario_crs=frame.src, local_crs=frame.local, to_local=frame.to_local)
+    domain_m = domain_margin(domain, field)
+    out.pop("fence_margin_m", None)  # applied below, recorded in each fence
     extra_out: list = []
     keep_in = domain.get("keep_in")
     if isinstance(keep_in, dict) and keep_in.get("type") == "file":
-        out["keep_in"], holes, stats = chart_fences(keep_in, role="keep_in", field=f"{field}.keep_in", **chart_args)
+        out["keep_in"], holes, stats = _chart(keep_in, "keep_in", f"{field}.keep_in", base_dir, frame, domain_m)
         extra_out.extend(holes)
         report.append(stats)
     elif isinstance(keep_in, dict):
-        out["keep_in"] = _explicit_fence(keep_in, f"{field}.keep_in", frame)
+        out["keep_in"] = _explicit_fence(keep_in, f"{field}.keep_in", frame, "keep_in", domain_m)
     keep_out = domain.get("keep_out", [])
     if isinstance(keep_out, list):
         resolved = []
         for j, fence in enumerate(keep_out):
             sub = f"{field}.keep_out[{j}]"
             if isinstance(fence, dict) and fence.get("type") == "file":
-                _, polys, stats = chart_fences(fence, role="keep_out", field=sub, **chart_args)
+                _, polys, stats = _chart(fence, "keep_out", sub, base_dir, frame, domain_m)
                 resolved.extend(polys)
                 report.append(stats)
             elif isinstance(fence, dict):
-                resolved.append(_explicit_fence(fence, sub, frame))
+                resolved.append(_explicit_fence(fence, sub, frame, "keep_out", domain_m))
             else:
                 resolved.append(fence)  # let the model report it
         keep_out = resolved
     if "qgc_fence" in domain:
-        qgc_in, qgc_out = _qgc_fences(domain, field, base_dir, frame)
+        qgc_in, qgc_out, record = _qgc_fences(domain, field, base_dir, frame, domain_m)
         del out["qgc_fence"]
+        out["qgc"] = record
         if qgc_in is not None:
             if "keep_in" in domain:
                 raise ScenarioError(f"{field}.qgc_fence: has an inclusion fence but the domain already has a keep_in")
@@ -165,6 +223,14 @@ def _resolve_domain(domain: dict, field: str, base_dir: Path, frame: _Frame, rep
     if isinstance(keep_out, list):
         out["keep_out"] = keep_out + extra_out
     return out
+
+
+def _chart(spec: dict, role: str, field: str, base_dir: Path, frame: _Frame, domain_m: float | None):
+    from swarmplan.io.charts import chart_fences
+
+    return chart_fences(spec, role=role, field=field, base_dir=base_dir, scenario_crs=frame.src,
+                        local_crs=frame.local, to_local=frame.to_local,
+                        default_margin=DEFAULT_MARGIN_M["chart"] if domain_m is None else domain_m)
 
 
 def resolve_scenario(raw: dict, base_dir: Path, *, report: list | None = None) -> dict:
@@ -178,8 +244,10 @@ def resolve_scenario(raw: dict, base_dir: Path, *, report: list | None = None) -
         Directory relative chart and ``.plan`` paths start from (the scenario's).
     report : list, optional
         If given, one dict per chart-file fence is appended: ``field``, ``path``,
-        ``features``, ``polygons_in``, ``vertices_in`` (after clipping, before
-        simplification), ``keep_in``, ``keep_out`` (count), ``vertices_out``.
+        ``layers``, ``features``, ``areas``, ``points``, ``lines``, ``polygons_in``,
+        ``vertices_in`` (after clipping, before simplification), ``margin_m``,
+        ``keep_in``, ``keep_out`` (count), ``vertices_out``, and ``note`` for an
+        optional source that gave nothing.
 
     Returns
     -------

@@ -1,0 +1,154 @@
+"""Fence margins: every fence moved to the safe side by ``fence_margin_m`` metres.
+
+A margin is applied once, when a scenario is resolved into its basic form
+(:mod:`swarmplan.io.resolve`): a keep-in shrinks by it, a keep-out grows by it, a
+circle's radius changes by it. Every check, the ATT bound and the figures then see
+the fence with its margin, and nothing downstream needs to know about margins.
+The resolved fence records what was done (never applied again):
+
+``applied_margin_m``
+    the margin, metres;
+``outline`` (polygon) / ``outline_radius`` (circle)
+    the fence as written, before the margin (inline and QGroundControl fences; a
+    chart's fences have none, see :mod:`swarmplan.io.charts`).
+
+Which margin a fence gets, first found wins:
+
+1. the fence's own ``fence_margin_m`` (for a chart file also ``margin_m``, its older
+   name; for ``qgc_fence`` the ``fence_margin_m`` of its object form);
+2. the domain's ``fence_margin_m``;
+3. the source's default, :data:`DEFAULT_MARGIN_M`.
+
+Polygons are offset with mitred joins (``mitre_limit`` :data:`MITRE_LIMIT`): the
+grown keep-out contains every point within the margin of the original, and the
+shrunk keep-in holds only points at least the margin inside it (a bevelled corner
+is cut at ``MITRE_LIMIT`` times the margin from the vertex, outside the margin's
+circle). Unlike round joins, this adds at most one vertex per corner, which matters
+for the fence item limits of autopilots.
+"""
+
+from __future__ import annotations
+
+import math
+
+import shapely
+from shapely.geometry import Polygon
+
+from swarmplan.errors import ScenarioError
+
+#: Default margin (metres) per fence source. Inline fences and chart files: 0, as
+#: before margins existed (the paper's fences have none). QGroundControl fences: 5 m,
+#: ArduPilot's default ``FENCE_MARGIN`` (2 m, libraries/AC_Fence/AC_Fence.cpp,
+#: ``AC_FENCE_MARGIN_DEFAULT``) plus about 3 m for the horizontal error of a GNSS fix,
+#: so that a vehicle flying the plan neither trips the autopilot's own margin nor the
+#: fence the ground station drew.
+DEFAULT_MARGIN_M = {"inline": 0.0, "chart": 0.0, "qgc": 5.0}
+#: Largest margin accepted (metres): more is a unit mistake, not a margin.
+MAX_MARGIN_M = 10_000.0
+#: Mitre limit of the polygon offsets (>= 1 keeps the offset conservative).
+MITRE_LIMIT = 2.0
+
+
+def margin_value(value, field: str) -> float:
+    """A validated margin in metres.
+
+    Raises
+    ------
+    ScenarioError
+        ``<field>: must be a number of metres in [0, 10000]`` for anything else.
+    """
+    ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+    if not ok or not 0.0 <= value <= MAX_MARGIN_M:
+        shown = repr(value) if len(repr(value)) <= 40 else "a " + type(value).__name__
+        raise ScenarioError(f"{field}: must be a number of metres in [0, {MAX_MARGIN_M:g}], got {shown}")
+    return float(value)
+
+
+def domain_margin(domain: dict, field: str) -> float | None:
+    """The domain's ``fence_margin_m`` (validated), or None when it gives none."""
+    if "fence_margin_m" not in domain:
+        return None
+    return margin_value(domain["fence_margin_m"], f"{field}.fence_margin_m")
+
+
+def fence_margin(fence: dict, field: str, domain_m: float | None, source: str) -> float:
+    """The margin of one fence: its own, else the domain's, else the source default."""
+    if isinstance(fence, dict) and "fence_margin_m" in fence:
+        return margin_value(fence["fence_margin_m"], f"{field}.fence_margin_m")
+    return DEFAULT_MARGIN_M[source] if domain_m is None else domain_m
+
+
+def offset_polygon(poly: Polygon, margin: float, role: str) -> list[Polygon]:
+    """A polygon grown (keep-out) or shrunk (keep-in) by ``margin`` metres.
+
+    Returns
+    -------
+    list of Polygon
+        Keep-out: one polygon, holes filled (a gap closed by growing is no way
+        through). Keep-in: the parts left, largest first (empty if none).
+    """
+    sign = 1.0 if role == "keep_out" else -1.0
+    out = shapely.buffer(poly, sign * margin, join_style="mitre", mitre_limit=MITRE_LIMIT)
+    parts = [p for p in shapely.get_parts(out) if isinstance(p, Polygon) and not p.is_empty and p.area > 0]
+    if role == "keep_out":
+        return [Polygon(max(parts, key=lambda p: p.area).exterior)]
+    return sorted((Polygon(p.exterior) for p in parts), key=lambda p: -p.area)
+
+
+def _ring(poly: Polygon) -> list[list[float]]:
+    poly = shapely.orient_polygons(poly)
+    return [[float(x), float(y)] for x, y in list(poly.exterior.coords)[:-1]]
+
+
+def apply_margin(fence: dict, role: str, margin: float, field: str) -> dict:
+    """A contract fence (local metres) moved to its safe side by ``margin``.
+
+    Parameters
+    ----------
+    fence : dict
+        ``{"type": "polygon", "points"}`` or ``{"type": "circle", "center", "radius"}``,
+        local metres (other keys are kept; ``fence_margin_m`` is dropped).
+    role : {"keep_in", "keep_out"}
+    margin : float
+        Metres, >= 0. Zero returns the fence unchanged (without ``fence_margin_m``).
+    field : str
+        Field name for errors, e.g. ``domains.sea.keep_in``.
+
+    Returns
+    -------
+    dict
+        The fence with its margin, ``applied_margin_m`` and ``outline`` /
+        ``outline_radius`` (the fence as given).
+
+    Raises
+    ------
+    ScenarioError
+        A keep-in that the margin makes vanish; a malformed fence (left to the
+        scenario model when its shape cannot even be read).
+    """
+    out = {k: v for k, v in fence.items() if k != "fence_margin_m"}
+    if margin <= 0.0 or not isinstance(fence, dict):
+        return out
+    kind = fence.get("type")
+    if kind == "circle":
+        radius = fence.get("radius")
+        if isinstance(radius, bool) or not isinstance(radius, (int, float)) or not radius > 0:
+            return out  # the model names the bad radius
+        new = radius + margin if role == "keep_out" else radius - margin
+        if new <= 0.0:
+            raise ScenarioError(f"{field}.fence_margin_m: a {margin:g} m margin leaves nothing of this "
+                                f"{radius:g} m circle keep-in")
+        return {**out, "radius": float(new), "applied_margin_m": margin, "outline_radius": float(radius)}
+    if kind != "polygon":
+        return out
+    try:
+        poly = Polygon(fence["points"])
+    except (KeyError, TypeError, ValueError, shapely.errors.GEOSException):
+        return out  # malformed: the scenario model reports it
+    if not poly.is_valid or poly.area <= 0.0:
+        return out  # self-intersecting or flat: the scenario model reports it
+    parts = offset_polygon(poly, margin, role)
+    if not parts:
+        raise ScenarioError(f"{field}.fence_margin_m: a {margin:g} m margin leaves nothing of this keep-in "
+                            f"(it is nowhere {2 * margin:g} m wide)")
+    return {**out, "points": _ring(parts[0]), "applied_margin_m": margin, "outline": fence["points"]}
