@@ -138,7 +138,7 @@ def check_cmd(
         _fail(str(exc))
     for line in margin_changes(planned.fence_margins_m, result.fence_margins_m):
         err.print(f"note: fence margins differ from the plan's, checked with the scenario's: {escape(line)}",
-                  highlight=False)
+                  highlight=False, soft_wrap=True)
     _summary(result)
     raise typer.Exit(0 if result.feasible else 1)
 
@@ -207,21 +207,53 @@ def export_cmd(
 def import_qgc_cmd(
     qgc_plan: Path = typer.Argument(..., metavar="FILE.plan", help="QGroundControl plan file."),
     output: Path = typer.Option(Path("fences.json"), "-o", "--output", help="Fences file (JSON)."),
+    inclusion: Optional[str] = typer.Option(None, "--inclusion",
+                                            help="union or intersection: how several inclusion fences combine "
+                                                 "(default: the firmware's rule, from the plan's firmwareType: "
+                                                 "ArduPilot intersection, PX4 and others union)."),
 ) -> None:
-    """Read the geo-fence of a QGroundControl .plan into a domain block (lon/lat, EPSG:4326)."""
+    """Read the geo-fence of a QGroundControl .plan into a fences file for a domain's "qgc_fence"."""
     import json
 
     from . import io
     from .files import check_output, write_text_atomic
+    from .io.margins import DEFAULT_MARGIN_M
 
+    if inclusion is not None:
+        _choice("--inclusion", inclusion, ("union", "intersection"))
     try:
         check_output(output, inputs=[qgc_plan])
-        fences = io.import_qgc_fences(qgc_plan)
+        record = io.read_fence_record(qgc_plan, inclusion)
     except ScenarioError as exc:
         _fail(str(exc))
-    write_text_atomic(output, json.dumps({"crs": "EPSG:4326", **fences}, indent=1) + "\n")
-    out.print(f"wrote {output}: keep-in and {len(fences.get('keep_out', []))} keep-out fences "
-              f"(use them in a domain with \"crs\": \"EPSG:4326\", or point a domain's \"qgc_fence\" at the file)")
+    record = {**record, "fence_margin_m": record.get("fence_margin_m", DEFAULT_MARGIN_M["qgc"])}
+    write_text_atomic(output, json.dumps(record, indent=1) + "\n")
+    for note in record["notes"]:
+        err.print(f"note: {escape(note)}", highlight=False, soft_wrap=True)
+    out.print(f"wrote {escape(str(output))}: {escape(_fences_summary(record, output.name))}",
+              highlight=False, soft_wrap=True)
+
+
+def _fences_summary(record: dict, name: str) -> str:
+    """What ``import-qgc`` read and how to use the file, in one sentence."""
+    def count(n: int, what: str) -> str:
+        return f"{n} {what}{'' if n == 1 else 's'}"
+
+    n_in = record["inclusion_fences"]
+    parts = ["no keep-in" if not n_in else f"a keep-in from {count(n_in, 'inclusion fence')} "
+             f"(rule: {record['inclusion_rule']}; {record['inclusion_reason']})", count(len(record["keep_out"]), "keep-out")]
+    if record["breach_return"] is not None:
+        parts.append("the breach return point")
+    if record["rally_points"]:
+        parts.append(count(len(record["rally_points"]), "rally point"))
+    if record["keep_in"] is None and not record["keep_out"]:
+        use = (f"no fences to plan with; a domain may still name it as \"qgc_fence\": {{\"path\": \"{name}\", "
+               "\"optional\": true}")
+    else:
+        use = (f"use it in a domain as \"qgc_fence\": \"{name}\" (a path from the scenario's folder) in a "
+               f"scenario with a \"crs\"; its fences get a {record['fence_margin_m']:g} m margin unless the domain "
+               "gives \"fence_margin_m\"")
+    return ", ".join(parts) + ". " + use[0].upper() + use[1:]
 
 
 def _with_crs(raw: dict, crs: Optional[str]) -> dict:

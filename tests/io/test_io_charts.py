@@ -185,7 +185,7 @@ def test_local_scenario_with_a_crs_less_file(tmp_path):
         ({"simplfy_m": 5}, r"^domains\.sea\.keep_in\.simplfy_m: unknown key"),
         ({"invert": True}, r"^domains\.sea\.keep_in\.clip: needed with invert"),
         ({"clip": [1, 2, 3]}, r"^domains\.sea\.keep_in\.clip: must be"),
-        ({"margin_m": 5000}, r"^domains\.sea\.keep_in\.margin_m: nothing of the water area is left"),
+        ({"margin_m": 5000}, r"^domains\.sea\.keep_in\.margin_m: nothing of the water area of domains\.sea\.keep_in is left"),
     ],
 )
 def test_bad_file_fences(chart, change, match):

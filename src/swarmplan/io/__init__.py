@@ -11,7 +11,8 @@ Post-processing (from a plan):
     :func:`export_qgc_plans`, :func:`export_geojson`, :func:`export_schedule_csv`,
     :func:`add_lonlat`.
 QGroundControl:
-    :func:`import_qgc_fences`, :func:`read_qgc_mission`.
+    :func:`import_qgc_fences`, :func:`read_fence_record` (fences, inclusion rule,
+    breach return, rally points), :func:`read_qgc_mission`.
 Coordinates:
     :func:`to_geographic`, :func:`from_geographic` (local metres <-> WGS84 lon/lat).
 
@@ -33,6 +34,7 @@ _WHERE = {
     "import_qgc_fences": "qgc_import",
     "load_scenario": "loader",
     "raw_scenario": "loader",
+    "read_fence_record": "qgc_import",
     "read_qgc_mission": "qgc_import",
     "read_scenario_file": "loader",
     "resolve_scenario": "resolve",

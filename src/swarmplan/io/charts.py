@@ -485,14 +485,15 @@ def keep_in_polygon(water: Polygon, margin: float, min_area: float, tolerance: f
 
 
 def _chart_margin(spec: dict, field: str, default: float) -> tuple[float, str]:
-    """(margin, key it came from): ``margin_m`` or ``fence_margin_m`` (the same), else ``default``."""
+    """(margin, field it came from): ``margin_m`` or ``fence_margin_m`` (the same), else
+    ``default`` (the domain's)."""
     given = [key for key in ("margin_m", "fence_margin_m") if key in spec]
     if not given:
-        return default, "fence_margin_m"
+        return default, f"{field.rsplit('.', 1)[0]}.fence_margin_m"
     values = {key: margin_value(spec[key], f"{field}.{key}") for key in given}
     if len(set(values.values())) > 1:
         raise ScenarioError(f"{field}.fence_margin_m: differs from margin_m (the same margin; give one)")
-    return values[given[0]], given[0]
+    return values[given[0]], f"{field}.{given[0]}"
 
 
 def _nothing_kept(info: dict, spec: dict, polys: list, min_area: float) -> str:
@@ -551,7 +552,7 @@ def chart_fences(spec: dict, *, role: str, field: str, base_dir: Path, scenario_
     unknown = sorted(set(spec) - FILE_FENCE_KEYS)
     if unknown:
         raise ScenarioError(f"{field}.{unknown[0]}: unknown key (allowed: {', '.join(sorted(FILE_FENCE_KEYS))})")
-    margin, margin_key = _chart_margin(spec, field, default_margin)
+    margin, margin_origin = _chart_margin(spec, field, default_margin)
     tolerance = _number(spec, "simplify_m", field)
     min_area = _number(spec, "min_area_m2", field)
     invert = spec.get("invert", False)
@@ -601,7 +602,8 @@ def chart_fences(spec: dict, *, role: str, field: str, base_dir: Path, scenario_
         # Islands inside the water as one polygon: holes of the largest part.
         poly = keep_in_polygon(water, margin, min_area, tolerance)
         if poly is None:
-            raise ScenarioError(f"{field}.{margin_key}: nothing of the water area is left after a {margin:g} m margin")
+            raise ScenarioError(f"{margin_origin}: nothing of the water area of {field} is left after a "
+                                f"{margin:g} m margin")
         keep_in = polygon_dict(Polygon(poly.exterior), margin)
         outs = [Polygon(h) for h in poly.interiors]
     keep_out = [polygon_dict(p, margin) for p in outs]

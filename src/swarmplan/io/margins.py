@@ -71,11 +71,20 @@ def domain_margin(domain: dict, field: str) -> float | None:
     return margin_value(domain["fence_margin_m"], f"{field}.fence_margin_m")
 
 
-def fence_margin(fence: dict, field: str, domain_m: float | None, source: str) -> float:
-    """The margin of one fence: its own, else the domain's, else the source default."""
+def fence_margin(fence: dict, field: str, domain_m: float | None, source: str) -> tuple[float, str]:
+    """The margin of one fence: its own, else the domain's, else the source default.
+
+    Returns
+    -------
+    (float, str)
+        The margin in metres and where it comes from, for messages (a field name, or
+        ``"the default margin of <source> fences"``).
+    """
     if isinstance(fence, dict) and "fence_margin_m" in fence:
-        return margin_value(fence["fence_margin_m"], f"{field}.fence_margin_m")
-    return DEFAULT_MARGIN_M[source] if domain_m is None else domain_m
+        return margin_value(fence["fence_margin_m"], f"{field}.fence_margin_m"), f"{field}.fence_margin_m"
+    if domain_m is not None:
+        return domain_m, f"{field.rsplit('.', 1)[0]}.fence_margin_m"
+    return DEFAULT_MARGIN_M[source], f"the default margin of {source} fences"
 
 
 def offset_polygon(poly: Polygon, margin: float, role: str) -> list[Polygon]:
@@ -100,7 +109,7 @@ def _ring(poly: Polygon) -> list[list[float]]:
     return [[float(x), float(y)] for x, y in list(poly.exterior.coords)[:-1]]
 
 
-def apply_margin(fence: dict, role: str, margin: float, field: str) -> dict:
+def apply_margin(fence: dict, role: str, margin: float, field: str, origin: str | None = None) -> dict:
     """A contract fence (local metres) moved to its safe side by ``margin``.
 
     Parameters
@@ -112,7 +121,9 @@ def apply_margin(fence: dict, role: str, margin: float, field: str) -> dict:
     margin : float
         Metres, >= 0. Zero returns the fence unchanged (without ``fence_margin_m``).
     field : str
-        Field name for errors, e.g. ``domains.sea.keep_in``.
+        The fence, for errors: ``domains.sea.keep_in``, ``the keep-in of fence.plan``.
+    origin : str, optional
+        Where the margin comes from, for errors (default ``<field>.fence_margin_m``).
 
     Returns
     -------
@@ -136,8 +147,8 @@ def apply_margin(fence: dict, role: str, margin: float, field: str) -> dict:
             return out  # the model names the bad radius
         new = radius + margin if role == "keep_out" else radius - margin
         if new <= 0.0:
-            raise ScenarioError(f"{field}.fence_margin_m: a {margin:g} m margin leaves nothing of this "
-                                f"{radius:g} m circle keep-in")
+            raise ScenarioError(f"{origin or field + '.fence_margin_m'}: a {margin:g} m margin leaves nothing of "
+                                f"{field} (a circle of radius {radius:g} m)")
         return {**out, "radius": float(new), "applied_margin_m": margin, "outline_radius": float(radius)}
     if kind != "polygon":
         return out
@@ -149,6 +160,6 @@ def apply_margin(fence: dict, role: str, margin: float, field: str) -> dict:
         return out  # self-intersecting or flat: the scenario model reports it
     parts = offset_polygon(poly, margin, role)
     if not parts:
-        raise ScenarioError(f"{field}.fence_margin_m: a {margin:g} m margin leaves nothing of this keep-in "
-                            f"(it is nowhere {2 * margin:g} m wide)")
+        raise ScenarioError(f"{origin or field + '.fence_margin_m'}: a {margin:g} m margin leaves nothing of "
+                            f"{field} (it is nowhere {2 * margin:g} m wide)")
     return {**out, "points": _ring(parts[0]), "applied_margin_m": margin, "outline": fence["points"]}

@@ -126,7 +126,8 @@ def _explicit_fence(fence: dict, field: str, frame: _Frame, role: str, domain_m:
         out["points"] = frame.to_local(_points(fence["points"], f"{field}.points", single=False)).tolist()
     elif fence.get("type") == "circle" and "center" in fence:
         out["center"] = frame.to_local(_points(fence["center"], f"{field}.center", single=True))[0].tolist()
-    return apply_margin(out, role, fence_margin(fence, field, domain_m, "inline"), field)
+    margin, origin = fence_margin(fence, field, domain_m, "inline")
+    return apply_margin(out, role, margin, field, origin)
 
 
 def _qgc_spec(value, field: str) -> dict:
@@ -162,23 +163,25 @@ def _qgc_fences(domain: dict, field: str, base_dir: Path, frame: _Frame, domain_
         raise ScenarioError(f"{field}: {spec['path']} gives no fence ({why}); "
                             "use {\"path\": ..., \"optional\": true} if that is expected")
     if "fence_margin_m" in spec:
-        margin = margin_value(spec["fence_margin_m"], f"{field}.fence_margin_m")
+        origin = f"{field}.fence_margin_m"
+        margin = margin_value(spec["fence_margin_m"], origin)
     elif domain_m is not None:
-        margin = domain_m
-    elif "fence_margin_m" in record:  # a fences file may state its own default
-        margin = margin_value(record["fence_margin_m"], f"{field}: {spec['path']}: fence_margin_m")
+        margin, origin = domain_m, f"{field.rsplit('.', 1)[0]}.fence_margin_m"
+    elif "fence_margin_m" in record:  # a fences file states its own default
+        origin = f"{field}: {spec['path']}: fence_margin_m"
+        margin = margin_value(record["fence_margin_m"], origin)
     else:
-        margin = DEFAULT_MARGIN_M["qgc"]
+        margin, origin = DEFAULT_MARGIN_M["qgc"], "the default margin of QGroundControl fences"
 
-    def local(fence, role, where):
+    def local(fence, role, what):
         out = dict(fence)
         if fence["type"] == "polygon":
             out["points"] = frame.from_wgs84(fence["points"], field).tolist()
         else:
             out["center"] = frame.from_wgs84([fence["center"]], field)[0].tolist()
-        return apply_margin(out, role, margin, f"{field} ({where})")
+        return apply_margin(out, role, margin, f"{what} of {spec['path']} ({field})", origin)
 
-    keep_in = None if record["keep_in"] is None else local(record["keep_in"], "keep_in", "keep-in")
+    keep_in = None if record["keep_in"] is None else local(record["keep_in"], "keep_in", "the keep-in")
     keep_out = [local(f, "keep_out", f"keep-out {k}") for k, f in enumerate(record["keep_out"])]
     kept = {key: record.get(key) for key in
             ("source", "firmware_type", "firmware", "inclusion_rule", "breach_return", "rally_points")}
