@@ -16,13 +16,21 @@ import shapely
 from shapely.geometry import Polygon
 
 from swarmplan.errors import ScenarioError
-from swarmplan.io import resolve_scenario
+from swarmplan.io import charts, resolve_scenario
 
 X0, Y0 = 1_700_000.0, 6_095_000.0  # Bay of Islands in NZTM
 AREA_TOL = 0.003  # relative: NZTM scale vs the local plane, both ways
 # Area / r^2 of the rounded corners of a buffered square: four quarter circles of
 # 4 segments each (charts._QUAD_SEGS), i.e. a regular 16-gon inscribed in the circle.
 CORNERS = 8 * np.sin(np.pi / 8)
+# Chart margins offset by margin / cos(3 pi / 32), so that every chord keeps the margin.
+K = charts.CIRCUMSCRIBE
+
+
+def grown_square(side: float, margin: float) -> float:
+    """Area of a square of ``side`` grown by a chart margin (rounded corners, circumscribed)."""
+    r = margin * K
+    return (side + 2 * r) ** 2 - (4 - CORNERS) * r**2
 
 
 def square(cx, cy, half):
@@ -97,9 +105,8 @@ def test_keep_in_holes_become_keep_outs_with_margin(chart):
     assert len(sea["keep_out"]) == 1
     keep_in, island = Polygon(sea["keep_in"]["points"]), polys(sea["keep_out"])[0]
     # keep-in shrunk by 40 m on every side, island grown by 40 m (round corners)
-    assert keep_in.area == pytest.approx((10_000 - 80) * (6_000 - 80), rel=AREA_TOL)
-    grown = 1080**2 - (4 - CORNERS) * 40**2
-    assert island.area == pytest.approx(grown, rel=AREA_TOL)
+    assert keep_in.area == pytest.approx((10_000 - 80 * K) * (6_000 - 80 * K), rel=AREA_TOL)
+    assert island.area == pytest.approx(grown_square(1000, 40), rel=AREA_TOL)
     assert island.area > BIG.area * 1.05
     r = report[0]
     assert (r["keep_in"], r["keep_out"], r["polygons_in"]) == (True, 1, 1)
@@ -125,11 +132,11 @@ def test_keep_out_file_where_and_clip(chart):
     assert len(out) == 4  # 2 x 10 m < 30 m: each polygon stays one keep-out
     only_big = resolve(scenario({**base, "where": "name = 'big'"}, role="keep_out"), chart.parent)
     (big,) = polys(only_big["domains"]["sea"]["keep_out"])
-    assert big.area == pytest.approx(1060**2 - (4 - CORNERS) * 30**2, rel=AREA_TOL)
+    assert big.area == pytest.approx(grown_square(1000, 30), rel=AREA_TOL)
     # clip (scenario CRS) to the eastern half: only the tiny rock is left
     clip = [X0 + 1000, Y0 - 3000, X0 + 5000, Y0 + 3000]
     east = resolve(scenario({**base, "clip": clip}, role="keep_out"), chart.parent)["domains"]["sea"]["keep_out"]
-    assert len(east) == 1 and polys(east)[0].area == pytest.approx(110**2 - (4 - CORNERS) * 30**2, rel=AREA_TOL)
+    assert len(east) == 1 and polys(east)[0].area == pytest.approx(grown_square(50, 30), rel=AREA_TOL)
     # a clip polygon cutting the big island in half
     half = [[X0 - 600, Y0 - 600], [X0, Y0 - 600], [X0, Y0 + 600], [X0 - 600, Y0 + 600]]
     cut = resolve(scenario({**base, "where": "name = 'big'", "clip": half, "margin_m": 0}, role="keep_out"), chart.parent)
@@ -142,7 +149,7 @@ def test_invert_land_into_water(chart):
              "margin_m": 40, "min_area_m2": 10_000}
     sea = resolve(scenario(fence), chart.parent)["domains"]["sea"]
     assert len(sea["keep_out"]) == 1
-    assert Polygon(sea["keep_in"]["points"]).area == pytest.approx(9920 * 5920, rel=AREA_TOL)
+    assert Polygon(sea["keep_in"]["points"]).area == pytest.approx((10_000 - 80 * K) * (6_000 - 80 * K), rel=AREA_TOL)
 
 
 def test_simplification_preserves_topology_and_cuts_vertices(tmp_path):
@@ -172,7 +179,7 @@ def test_local_scenario_with_a_crs_less_file(tmp_path):
     out = resolve(raw, tmp_path)
     assert "geo" not in out
     (block,) = polys(out["domains"]["sea"]["keep_out"])
-    assert block.bounds == pytest.approx((-10, -10, 110, 110), abs=0.01)
+    assert block.bounds == pytest.approx((-10 * K, -10 * K, 100 + 10 * K, 100 + 10 * K), abs=0.01)
 
 
 @pytest.mark.parametrize(
@@ -216,3 +223,22 @@ def test_demo_chart_resolves():
     for p in out["platforms"]:
         if p["domain"] == "sea":
             assert water.contains(shapely.Point(p["start"])) and water.contains(shapely.Point(p["finish"]))
+
+
+def test_chart_margins_keep_the_whole_margin():
+    """Grown keep-outs hold every point within the margin, shrunk water only points at least
+    the margin inside: GEOS's round joins cut chords inside the circle, the offset allows for it."""
+    rng = np.random.default_rng(3)
+    for _ in range(60):
+        t = np.sort(rng.uniform(0, 2 * np.pi, rng.integers(3, 14)))
+        r = rng.uniform(100, 800, len(t))
+        poly = Polygon(np.column_stack([r * np.cos(t), r * np.sin(t)]))
+        if not poly.is_valid:
+            continue
+        m = float(rng.uniform(5, 60))
+        (grown,) = charts.keep_out_polygons([poly], m, 0.0, 0.0)
+        assert shapely.difference(shapely.buffer(poly, m, quad_segs=64), grown).area < 1e-6
+        water = Polygon(shapely.box(-3000, -3000, 3000, 3000).exterior, [poly.exterior])
+        shrunk = charts.keep_in_polygon(water, m, 0.0, 0.0)
+        ring = shapely.segmentize(shrunk.interiors[0], 0.5)
+        assert min(poly.distance(shapely.points(shapely.get_coordinates(ring)))) >= m - 1e-9

@@ -13,7 +13,8 @@ Order of operations and what it guarantees
    coastlines) become discs and strips of ``buffer_m`` (circumscribed, so they
    contain the exact buffer); clip;
 2. margin: keep-outs ``buffer(+margin_m)``, keep-in ``buffer(-margin_m)`` (which
-   grows its holes, the islands, by the same margin); islands that touch after
+   grows its holes, the islands, by the same margin), with round joins whose chords
+   stay outside the margin (:data:`CIRCUMSCRIBE`); islands that touch after
    buffering merge into one;
 3. islands whose *original* land area is below ``min_area_m2`` are dropped; a
    cluster of rocks that merged in step 2 counts with its summed land area;
@@ -62,6 +63,14 @@ DEPTH_FIELD = "DRVAL1"
 
 # Buffers use few segments per quarter circle: simplification removes most anyway.
 _QUAD_SEGS = 4
+#: Buffer distance / wanted distance. GEOS puts the vertices of a round join on the
+#: circle and splits a join into int(angle / q + 0.5) chords, q = 90 deg / quad_segs,
+#: so one chord may span 1.5 q and cut inside the circle by 1 - cos(0.75 q). Offsetting
+#: by r / cos(0.75 q) keeps every chord at least r away (1.045 for 4 segments per
+#: quarter circle; tested on random polygons in tests/io/test_io_charts.py).
+CIRCUMSCRIBE = 1.0 / math.cos(0.75 * math.pi / (2 * _QUAD_SEGS))
+#: Metres added to every chart offset: fences are written rounded to the millimetre.
+ROUNDING_M = 1e-3
 # Parts smaller than this (m^2) after all steps are numerical slivers, not islands.
 _SLIVER_M2 = 1.0
 
@@ -418,8 +427,7 @@ def _hazard_areas(others: list, spec: dict, field: str, info: dict) -> list[Poly
     radius = _number(spec, "buffer_m", field)
     if radius <= 0:
         raise ScenarioError(f"{field}.buffer_m: must be > 0 for point and line features")
-    # Vertices on a circle of radius r / cos(pi / sides): the polygon contains the disc of r.
-    grown = shapely.buffer(np.asarray(others, dtype=object), radius / math.cos(math.pi / (4 * _QUAD_SEGS)),
+    grown = shapely.buffer(np.asarray(others, dtype=object), radius * CIRCUMSCRIBE + ROUNDING_M,
                            quad_segs=_QUAD_SEGS)
     return polygons_of(shapely.union_all(grown))
 
@@ -449,7 +457,7 @@ def keep_out_polygons(polys, margin: float, min_area: float, tolerance: float) -
         ``margin_m`` (m), ``min_area_m2`` (m^2), ``simplify_m`` (m).
     """
     land = shapely.union_all(polys)
-    grown = shapely.buffer(land, margin, quad_segs=_QUAD_SEGS) if margin > 0 else land
+    grown = shapely.buffer(land, margin * CIRCUMSCRIBE + ROUNDING_M, quad_segs=_QUAD_SEGS) if margin > 0 else land
     parts = _land_area_at_least(polygons_of(grown), land, min_area)
     # A lake on an island is no water for the planner: fill holes (conservative).
     filled = [Polygon(p.exterior) for p in parts]
@@ -474,7 +482,7 @@ def keep_in_polygon(water: Polygon, margin: float, min_area: float, tolerance: f
         The keep-in with its island holes; None when nothing is left.
     """
     land = shapely.difference(Polygon(water.exterior), water)
-    shrunk = shapely.buffer(water, -margin, quad_segs=_QUAD_SEGS) if margin > 0 else water
+    shrunk = shapely.buffer(water, -margin * CIRCUMSCRIBE - ROUNDING_M, quad_segs=_QUAD_SEGS) if margin > 0 else water
     parts = polygons_of(shrunk)
     if not parts:
         return None

@@ -50,13 +50,35 @@ def fence_patch(fence: dict, **kw) -> Polygon | Circle | None:
     return None
 
 
+def outline_fence(fence: dict) -> dict | None:
+    """The fence as written, before its margin (:mod:`swarmplan.io.margins`); None if it has none."""
+    if fence.get("outline_radius") is not None:
+        return {**fence, "radius": fence["outline_radius"]}
+    if fence.get("outline") is not None:
+        return {**fence, "points": fence["outline"]}
+    return None
+
+
 def draw_fences(ax: Axes, data: ReportData, *, labels: bool = True) -> None:
     """Draw every domain's keep-in and keep-out fences on ``ax``.
 
     Keep-in fences are unfilled black lines (dotted for air, dash-dot for sea),
     keep-out fences are solid lines with a light fill in the domain colour
-    (red air, blue sea), following the paper's Fig. 5.
+    (red air, blue sea), following the paper's Fig. 5. A fence with a margin is
+    drawn as checked (with the margin); the fence as written is a faint grey line.
     """
+    said = False
+    for dom in data.domains:
+        spec = data.scenario.get("domains", {}).get(dom) or {}
+        for fence in [spec.get("keep_in") or {}] + list(spec.get("keep_out", []) or []):
+            outline = outline_fence(fence)
+            patch = None if outline is None else fence_patch(
+                outline, fill=False, edgecolor="0.55", linewidth=0.7, linestyle="-", zorder=0.9,
+                label="fence as written (checked with its margin)" if labels and not said else None)
+            if patch is not None:
+                patch.set_gid(f"outline:{dom}")
+                ax.add_patch(patch)
+                said = True
     for dom in data.domains:
         spec = data.scenario.get("domains", {}).get(dom)
         if not spec:
