@@ -91,9 +91,11 @@ def test_import_qgc_writes_fences_that_load_back(cli, tmp_path):
     assert fences["crs"] == "EPSG:4326"
     assert fences["keep_in"]["type"] == "polygon" and len(fences["keep_out"]) == 2
     assert {f["type"] for f in fences["keep_out"]} == {"circle", "polygon"}
-    # the fences go into a lon/lat scenario as they are, and load (projected) back
+    # the fences go into a lon/lat scenario as they are, with the margin QGC fences get
+    # (written inline, fences have none by default), and load (projected) back
     sc = json.loads((ROOT / "examples" / "qgc_fence" / "scenario.json").read_text())
-    sc["domains"]["air"] = {"altitude_m": 120, "keep_in": fences["keep_in"], "keep_out": fences["keep_out"]}
+    sc["domains"]["air"] = {"altitude_m": 120, "keep_in": fences["keep_in"], "keep_out": fences["keep_out"],
+                            "fence_margin_m": fences["fence_margin_m"]}
     loaded = swarmplan.load_scenario(sc)
     air = loaded.domains["air"]
     assert len(air.keep_out) == 2

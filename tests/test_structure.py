@@ -92,7 +92,7 @@ swarmplan.plan(swarmplan.load_scenario(None), generations=2, population=8)
 swarmplan.plan(json.loads(sys.argv[1]), generations=1, population=8)
 loaded["plan"] = [m for m in ("pyproj", "pyogrio") if m in sys.modules]
 import swarmplan.io
-swarmplan.io.resolve_scenario  # a geographic feature, to show the probe can see the import
+swarmplan.io.import_qgc_fences  # a geographic feature, to show the probe can see the import
 loaded["geo"] = [m for m in ("pyproj", "pyogrio") if m in sys.modules]
 print(json.dumps(loaded))
 """
