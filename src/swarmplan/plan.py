@@ -92,6 +92,7 @@ class Plan:
             if isinstance(exc, ScenarioError):
                 raise
             raise ScenarioError(f"plan: not a swarmplan plan ({exc.__class__.__name__}: {exc})") from None
+        _check_margins(d.get("fence_margins_m"))
         known = {f for f in cls.__dataclass_fields__}
         defaults = dict(feasible=False, att_s=math.nan, fitness=math.nan, violation_total=math.nan,
                         time_check="continuous", penalty="feasibility", constraint_mode="polyline",
@@ -102,6 +103,22 @@ class Plan:
     def read(cls, path: str | Path) -> "Plan":
         """Read a plan file (JSON); every problem is a one-line ScenarioError."""
         return cls.from_dict(read_mapping(path, what="plan"))
+
+
+def _check_margins(margins) -> None:
+    """A plan's ``fence_margins_m``: None, or ``{domain: {"keep_in": m, "keep_out": [m, ...]}}``."""
+    if margins is None:
+        return
+
+    def metres(v) -> bool:
+        return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and v >= 0
+
+    ok = isinstance(margins, dict) and all(
+        isinstance(m, dict) and metres(m.get("keep_in")) and isinstance(m.get("keep_out"), list)
+        and all(metres(v) for v in m["keep_out"]) for m in margins.values())
+    if not ok:
+        raise ScenarioError('plan.fence_margins_m: must map each domain to {"keep_in": metres, '
+                            '"keep_out": [metres, ...]}')
 
 
 def _json_ready(obj):

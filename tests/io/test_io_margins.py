@@ -202,3 +202,12 @@ def test_cli_check_notes_margins_that_differ_from_the_plan(cli, tmp_path):
             "keep-outs 0 m planned, keep-in 5 m, keep-outs 5 m checked") in " ".join(res.stderr.split())
     assert "fence margins: sea: keep-in 5 m, keep-outs 5 m" in res.stdout
     assert margin_changes(plan.fence_margins_m, plan.fence_margins_m) == []
+
+
+@pytest.mark.parametrize("bad", [5, {"sea": 5}, {"sea": {"keep_in": -1, "keep_out": []}},
+                                 {"sea": {"keep_in": 0, "keep_out": [float("nan")]}}, {"sea": {"keep_in": True, "keep_out": []}}])
+def test_a_plan_file_with_bad_margins_is_refused(bad):
+    from swarmplan.plan import Plan
+
+    with pytest.raises(ScenarioError, match=r"^plan\.fence_margins_m: must map each domain"):
+        Plan.from_dict({**_hand_plan([[0, 0], [1, 1]]), "fence_margins_m": bad})

@@ -207,7 +207,7 @@ def check_where(where, fields, field: str, layer: str) -> str:
     if len(where) > MAX_WHERE_CHARS:
         raise ScenarioError(f"{field}.where: longer than {MAX_WHERE_CHARS} characters")
     known = {str(f).upper() for f in fields}
-    pos, depth, prev = 0, 0, None
+    pos, depth = 0, 0
     while pos < len(where):
         if not where[pos:].strip():
             break
@@ -220,7 +220,6 @@ def check_where(where, fields, field: str, layer: str) -> str:
         if kind in ("id", "qid"):
             name = text[1:-1].replace('""', '"') if kind == "qid" else text
             if kind == "id" and name.upper() in _WHERE_WORDS:
-                prev = "word"
                 continue
             if where[pos:].lstrip().startswith("("):
                 raise ScenarioError(f"{field}.where: function calls such as {name}(...) are not allowed")
@@ -235,7 +234,6 @@ def check_where(where, fields, field: str, layer: str) -> str:
             depth -= 1
             if depth < 0:
                 raise ScenarioError(f"{field}.where: unbalanced parentheses")
-        prev = "field" if kind in ("id", "qid") else kind
     if depth != 0:
         raise ScenarioError(f"{field}.where: unbalanced parentheses")
     return where
