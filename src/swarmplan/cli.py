@@ -155,20 +155,24 @@ def check_cmd(
                                          "(continuous check)."),
 ) -> None:
     """Re-evaluate a plan file against a scenario: every constraint for every platform."""
-    from .planner import check
+    from .planner import check, margin_changes
 
     if time_check is not None:
         _choice("--time-check", time_check, TIME_CHECKS)
     mode = None if flyable is None else ("flyable" if flyable else "polyline")
     try:
-        made_for = Plan.read(plan_file).source
-        result = check(scenario, plan_file, time_check=time_check, constraint_mode=mode)
+        planned = Plan.read(plan_file)
+        made_for = planned.source
+        result = check(scenario, planned, time_check=time_check, constraint_mode=mode)
         if tolerances:
             from .robustness import tolerances as exact_tolerances
 
             tol = exact_tolerances(plan_file, scenario, constraint_mode=mode)
     except ScenarioError as exc:
         _fail(str(exc))
+    for line in margin_changes(planned.fence_margins_m, result.fence_margins_m):
+        err.print(f"note: fence margins differ from the plan's, checked with the scenario's: {escape(line)}",
+                  highlight=False, soft_wrap=True)
     if made_for and made_for.get("sha256") not in (None, (result.source or {}).get("sha256")):
         err.print(f"note: the plan was made for a different scenario ({escape(str(made_for.get('name')))!r}, "
                   f"{escape(str(made_for.get('sha256')))[:19]}); checking it against {escape(str(scenario))}",
@@ -376,21 +380,53 @@ def export_cmd(
 def import_qgc_cmd(
     qgc_plan: Path = typer.Argument(..., metavar="FILE.plan", help="QGroundControl plan file."),
     output: Path = typer.Option(Path("fences.json"), "-o", "--output", help="Fences file (JSON)."),
+    inclusion: Optional[str] = typer.Option(None, "--inclusion",
+                                            help="union or intersection: how several inclusion fences combine "
+                                                 "(default: the firmware's rule, from the plan's firmwareType: "
+                                                 "ArduPilot intersection, PX4 and others union)."),
 ) -> None:
-    """Read the geo-fence of a QGroundControl .plan into a domain block (lon/lat, EPSG:4326)."""
+    """Read the geo-fence of a QGroundControl .plan into a fences file for a domain's "qgc_fence"."""
     import json
 
     from . import io
     from .files import check_output, write_text_atomic
+    from .io.margins import DEFAULT_MARGIN_M
 
+    if inclusion is not None:
+        _choice("--inclusion", inclusion, ("union", "intersection"))
     try:
         check_output(output, inputs=[qgc_plan])
-        fences = io.import_qgc_fences(qgc_plan)
-        write_text_atomic(output, json.dumps({"crs": "EPSG:4326", **fences}, indent=1) + "\n")
+        record = io.read_fence_record(qgc_plan, inclusion)
     except ScenarioError as exc:
         _fail(str(exc))
-    out.print(f"wrote {_shown(output, 2000)}: keep-in and {len(fences.get('keep_out', []))} keep-out fences "
-              f"(use them in a domain with \"crs\": \"EPSG:4326\", or point a domain's \"qgc_fence\" at the file)")
+    record = {**record, "fence_margin_m": record.get("fence_margin_m", DEFAULT_MARGIN_M["qgc"])}
+    write_text_atomic(output, json.dumps(record, indent=1) + "\n")
+    for note in record["notes"]:
+        err.print(f"note: {escape(note)}", highlight=False, soft_wrap=True)
+    out.print(f"wrote {_shown(output, 2000)}: {escape(_fences_summary(record, output.name))}",
+              highlight=False, soft_wrap=True)
+
+
+def _fences_summary(record: dict, name: str) -> str:
+    """What ``import-qgc`` read and how to use the file, in one sentence."""
+    def count(n: int, what: str) -> str:
+        return f"{n} {what}{'' if n == 1 else 's'}"
+
+    n_in = record["inclusion_fences"]
+    parts = ["no keep-in" if not n_in else f"a keep-in from {count(n_in, 'inclusion fence')} "
+             f"(rule: {record['inclusion_rule']}; {record['inclusion_reason']})", count(len(record["keep_out"]), "keep-out")]
+    if record["breach_return"] is not None:
+        parts.append("the breach return point")
+    if record["rally_points"]:
+        parts.append(count(len(record["rally_points"]), "rally point"))
+    if record["keep_in"] is None and not record["keep_out"]:
+        use = (f"no fences to plan with; a domain may still name it as \"qgc_fence\": {{\"path\": \"{name}\", "
+               "\"optional\": true}")
+    else:
+        use = (f"use it in a domain as \"qgc_fence\": \"{name}\" (a path from the scenario's folder) in a "
+               f"scenario with a \"crs\"; its fences get a {record['fence_margin_m']:g} m margin unless the domain "
+               "gives \"fence_margin_m\"")
+    return ", ".join(parts) + ". " + use[0].upper() + use[1:]
 
 
 @app.command("study")
@@ -485,6 +521,9 @@ def _summary(p: Plan) -> None:
     out.print(table)
     for f in p.failures:
         out.print(f"  [red]✗[/] {_shown(f['constraint'])}: {_shown(f['message'], 2000)}", highlight=False)
+    margins = _margin_words(p.fence_margins_m)
+    if margins:
+        out.print(f"fence margins: {margins}", highlight=False)
     bound = getattr(p, "bound", None)
     if bound:
         out.print(f"ATT lower bound {bound['att_lower_bound_s']:.1f} s (shortest fence-respecting paths): "
@@ -512,6 +551,12 @@ def _show_warning(message, category, filename, lineno, file=None, line=None) -> 
         err.print(f"[yellow]warning:[/] {escape(str(message))}", highlight=False, soft_wrap=True)
     else:
         _python_showwarning(message, category, filename, lineno, file, line)
+def _margin_words(margins: dict | None) -> str:
+    """``sea: keep-in 5 m, keep-outs 5 m; air: ...`` for the domains that have a margin."""
+    from .planner import margin_text
+
+    return "; ".join(f"{escape(name)}: {margin_text(m)}" for name, m in (margins or {}).items()
+                     if m.get("keep_in") or any(m.get("keep_out", [])))
 
 
 def main() -> None:

@@ -46,6 +46,7 @@ class Plan:
     bound: dict | None = None  # ATT lower bound and gap (swarmplan.bound), set by planner.plan
     pairs_listed: str = "all"  # or "near limits": large swarms list only the pairs that matter
     source: dict | None = None  # the scenario it was made for: Scenario.source()
+    fence_margins_m: dict | None = None  # {domain: {"keep_in": m, "keep_out": [m, ...]}}, in the fences
 
     # -- views ---------------------------------------------------------------------
 
@@ -96,6 +97,7 @@ class Plan:
             named = e["loc"] or isinstance((e.get("ctx") or {}).get("error"), _FieldError)
             where = "plan." if named else "plan: "
             raise ScenarioError(where + _one_line(err)) from None
+        _check_margins(d.get("fence_margins_m"))
         known = {f for f in cls.__dataclass_fields__}
         defaults = dict(feasible=False, att_s=math.nan, fitness=math.nan, violation_total=math.nan,
                         time_check="continuous", penalty="feasibility", constraint_mode="polyline",
@@ -203,6 +205,13 @@ class PlanGeo(_Part):
     local_crs: Text
 
 
+class PlanSource(_Part):
+    name: Text | None = None
+    path: Text | None = None
+    builtin: Flag | None = None
+    sha256: Text | None = None
+
+
 class PlanFile(_Part):
     """A plan file as :meth:`Plan.from_dict` accepts it (every field of docs/plan-schema.md)."""
 
@@ -223,6 +232,7 @@ class PlanFile(_Part):
     history: PlanHistory | None = None
     bound: PlanBound | None = None
     geo: PlanGeo | None = None
+    source: PlanSource | None = None
 
     @model_validator(mode="after")
     def _unique_ids(self) -> "PlanFile":
@@ -233,6 +243,22 @@ class PlanFile(_Part):
                                   f"duplicate platform id {p.id!r} (also plan.platforms[{seen[p.id]}])")
             seen[p.id] = k
         return self
+
+
+def _check_margins(margins) -> None:
+    """A plan's ``fence_margins_m``: None, or ``{domain: {"keep_in": m, "keep_out": [m, ...]}}``."""
+    if margins is None:
+        return
+
+    def metres(v) -> bool:
+        return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and v >= 0
+
+    ok = isinstance(margins, dict) and all(
+        isinstance(m, dict) and metres(m.get("keep_in")) and isinstance(m.get("keep_out"), list)
+        and all(metres(v) for v in m["keep_out"]) for m in margins.values())
+    if not ok:
+        raise ScenarioError('plan.fence_margins_m: must map each domain to {"keep_in": metres, '
+                            '"keep_out": [metres, ...]}')
 
 
 def _json_ready(obj):
@@ -364,6 +390,7 @@ def build_plan(problem: Problem, x: np.ndarray, solver: dict | None = None, hist
         history=dict(history or {}),
         geo=dict(sc.geo) if sc.geo else None,
         source=sc.source(),
+        fence_margins_m=sc.fence_margins(),
     )
 
 

@@ -12,7 +12,8 @@ Post-processing (from a plan):
     :func:`export_geojson`, :func:`export_kml`, :func:`export_schedule_files`
     (:func:`export_schedule_csv` and per-waypoint times), :func:`add_lonlat`.
 QGroundControl:
-    :func:`import_qgc_fences`, :func:`read_qgc_mission`.
+    :func:`import_qgc_fences`, :func:`read_fence_record` (fences, inclusion rule,
+    breach return, rally points), :func:`read_qgc_mission`.
 Coordinates:
     :func:`to_geographic`, :func:`from_geographic` (local metres <-> WGS84 lon/lat).
 
@@ -42,6 +43,7 @@ _WHERE = {
     "load_scenario": "loader",
     "raw_scenario": "loader",
     "scenario_for_plan": "loader",
+    "read_fence_record": "qgc_import",
     "read_qgc_mission": "qgc_import",
     "read_scenario_file": "loader",
     "resolve_scenario": "resolve",
