@@ -131,7 +131,8 @@ def test_impossible_scenario_is_infeasible_and_says_why(tmp_path, lake):
 
 def test_ctrl_c_writes_the_best_plan_so_far(tmp_path):
     out = tmp_path / "plan.json"
-    cmd = [sys.executable, "-m", "swarmplan.cli", "plan", "-o", str(out), "--generations", "1000000", "--quiet"]
+    cmd = [sys.executable, "-m", "swarmplan.cli", "plan", "-o", str(out), "--generations", "1000000", "--quiet",
+           "--no-early-stop"]  # a search that would run for hours
     for wait in (3.0, 10.0):  # a cold start (imports, numba cache) may need the longer wait
         proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         try:

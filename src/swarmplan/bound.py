@@ -8,7 +8,7 @@ waypoint counts, turning radii, schedule, collision and link constraints are.
 
 The shortest path in a polygonal domain bends only at reflex vertices of the free
 region (convex corners of keep-outs, concave corners of the keep-in), along edges
-that are tangent at both ends, so it is found by Dijkstra (networkx) on that reduced
+that are tangent at both ends, so it is found by Dijkstra (scipy.sparse.csgraph) on that reduced
 visibility graph, tested for visibility with shapely.  One graph is built per domain;
 each platform's start and finish are joined to it on demand.
 
@@ -31,7 +31,6 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-import networkx as nx
 import numpy as np
 import shapely
 
@@ -149,7 +148,8 @@ class DomainGraph:
     free : the free region (approximated on the permissive side)
     test : ``free`` grown by a few millimetres, prepared, for visibility tests
     nodes : (V, 2) reflex vertices, metres
-    graph : networkx Graph on node indices ``0..V-1``, edge weight = length in metres
+    edges : (E, 2) int, the visible node pairs ``i < j``
+    weights : (E,) their lengths, metres
     """
 
     free: shapely.Geometry
@@ -157,7 +157,8 @@ class DomainGraph:
     nodes: np.ndarray
     prev: np.ndarray
     next: np.ndarray
-    graph: nx.Graph = field(repr=False)
+    edges: np.ndarray = field(repr=False)
+    weights: np.ndarray = field(repr=False)
 
     @classmethod
     def build(cls, domain: Domain, simplify_m: float | None = None, margin_m: float = 0.0) -> "DomainGraph":
@@ -168,17 +169,15 @@ class DomainGraph:
         test = free.buffer(eps)
         shapely.prepare(test)
         nodes, prev, nxt = _reflex_vertices(free)
-        g = nx.Graph()
-        g.add_nodes_from(range(len(nodes)))
+        i = j = np.zeros(0, dtype=np.int64)
         if len(nodes) > 1:
             i, j = np.triu_indices(len(nodes), k=1)
             ok = _tangent(nodes[i], prev[i], nxt[i], nodes[j]) & _tangent(nodes[j], prev[j], nxt[j], nodes[i])
             i, j = i[ok], j[ok]
             ok = _visible(test, nodes[i], nodes[j])
             i, j = i[ok], j[ok]
-            w = np.hypot(*(nodes[j] - nodes[i]).T)
-            g.add_weighted_edges_from(zip(i.tolist(), j.tolist(), w.tolist()))
-        return cls(free, test, nodes, prev, nxt, g)
+        w = np.hypot(*(nodes[j] - nodes[i]).T) if len(i) else np.zeros(0)
+        return cls(free, test, nodes, prev, nxt, np.column_stack([i, j]).astype(np.int64), w)
 
     def shortest_path(self, start, finish) -> tuple[float, np.ndarray]:
         """Shortest fence-respecting path between two points.
@@ -191,27 +190,33 @@ class DomainGraph:
         a, b = np.asarray(start, dtype=float), np.asarray(finish, dtype=float)
         if _visible(self.test, a[None], b[None])[0]:
             return float(np.hypot(*(b - a))), np.vstack([a, b])
-        g = self.graph  # start and finish are added, then removed again
-        s, t = "start", "finish"
-        g.add_node(s), g.add_node(t)
-        try:
-            for name, p in ((s, a), (t, b)):
-                if len(self.nodes) == 0:
-                    break
-                P = np.broadcast_to(p, self.nodes.shape)
-                ok = _tangent(self.nodes, self.prev, self.next, P)
-                idx = np.flatnonzero(ok)
-                idx = idx[_visible(self.test, P[idx], self.nodes[idx])]
-                w = np.hypot(*(self.nodes[idx] - p).T)
-                g.add_weighted_edges_from((name, int(k), float(d)) for k, d in zip(idx, w))
-            try:
-                length, route = nx.single_source_dijkstra(g, s, t, weight="weight")
-            except nx.NetworkXNoPath:
-                return math.inf, np.vstack([a, b])
-        finally:
-            g.remove_nodes_from([s, t])
-        inner = [self.nodes[k] for k in route[1:-1]]
-        return float(length), np.vstack([a, *inner, b])
+        from scipy.sparse import csr_matrix  # only for a path around fences, not at import
+        from scipy.sparse.csgraph import dijkstra
+
+        # Nodes 0..V-1 are the graph's, V the start and V + 1 the finish.
+        V = len(self.nodes)
+        ends = [np.zeros((0, 2), dtype=np.int64)]
+        lengths = [np.zeros(0)]
+        for name, p in ((V, a), (V + 1, b)):
+            if V == 0:
+                break
+            P = np.broadcast_to(p, self.nodes.shape)
+            idx = np.flatnonzero(_tangent(self.nodes, self.prev, self.next, P))
+            idx = idx[_visible(self.test, P[idx], self.nodes[idx])]
+            ends.append(np.column_stack([np.full(len(idx), name), idx]))
+            lengths.append(np.hypot(*(self.nodes[idx] - p).T))
+        e = np.vstack([self.edges, *ends])
+        # csgraph may read a zero weight as "no edge": a floor keeps coincident corners joined.
+        w = np.maximum(np.concatenate([self.weights, *lengths]), np.finfo(float).tiny)
+        graph = csr_matrix((w, (e[:, 0], e[:, 1])), shape=(V + 2, V + 2))
+        dist, pred = dijkstra(graph, directed=False, indices=V, return_predecessors=True)
+        if not np.isfinite(dist[V + 1]):
+            return math.inf, np.vstack([a, b])
+        route = [V + 1]
+        while route[-1] != V:
+            route.append(int(pred[route[-1]]))
+        inner = [self.nodes[k] for k in route[-2:0:-1]]
+        return float(dist[V + 1]), np.vstack([a, *inner, b])
 
 
 def _visible(test: shapely.Geometry, p: np.ndarray, q: np.ndarray) -> np.ndarray:

@@ -18,6 +18,7 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 from rich.table import Table
 
 from .errors import ScenarioError
+from .options import CONVERGENCE_TOL, PATIENCE_GENERATIONS
 from .plan import Plan
 from .problem import CONSTRAINTS, TIME_CHECKS
 
@@ -80,6 +81,13 @@ def plan_cmd(
     flyable: bool = typer.Option(False, "--flyable",
                                  help="Check the flown paths (legs joined by turn arcs), not the corners."),
     report: Optional[Path] = typer.Option(None, "--report", help="Also write the figures to this folder."),
+    patience: Optional[int] = typer.Option(None, "--patience", metavar="EVALS",
+                                           help=f"Stop once the best feasible ATT improved by less than "
+                                                f"{100 * CONVERGENCE_TOL:g} % over the last EVALS evaluations "
+                                                f"(default: {PATIENCE_GENERATIONS} generations of the initial "
+                                                f"population; the budget stays the cap)."),
+    no_early_stop: bool = typer.Option(False, "--no-early-stop",
+                                       help="Use the whole budget (as --paper does): no convergence stop."),
     workers: int = typer.Option(1, "--workers", help="Threads evaluating candidates "
                                                                    "(default 1; the plan is the same)."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar."),
@@ -93,13 +101,15 @@ def plan_cmd(
     try:
         options = PlanOptions.of(paper=paper, seed=seed, algorithm=algorithm, population=population, generations=generations,
                                  max_evaluations=max_evaluations, time_check=time_check, penalty=penalty,
-                                 waypoints=waypoints, workers=workers,
+                                 waypoints=waypoints, workers=workers, patience=patience,
+                                 early_stop=False if no_early_stop else None,
                                  constraint_mode="flyable" if flyable else "polyline")
         check_output(output, inputs=[scenario])  # before the search, not after it
         if report is not None:
             check_output_dir(report, "--report")
         sc = load_scenario(scenario)
         options.resolve(sc)  # refuse bad options before the progress bar starts
+        _say_if_compiling(workers)
         with _progress(quiet) as update:
             result = plan(sc, options, progress=update)
     except ScenarioError as exc:
@@ -131,6 +141,7 @@ def check_cmd(
     if time_check is not None:
         _choice("--time-check", time_check, TIME_CHECKS)
     mode = None if flyable is None else ("flyable" if flyable else "polyline")
+    _say_if_compiling()
     try:
         result = check(scenario, plan_file, time_check=time_check, constraint_mode=mode)
     except ScenarioError as exc:
@@ -220,6 +231,15 @@ def import_qgc_cmd(
               f"(use them in a domain with \"crs\": \"EPSG:4326\", or point a domain's \"qgc_fence\" at the file)")
 
 
+def _say_if_compiling(workers: int = 1) -> None:
+    """One status line on stderr before numba compiles the kernels (no cache yet), even
+    with -q: it explains a pause of a minute or so, and says that it will not recur."""
+    from .constraints import kernels_cached
+
+    if not kernels_cached(parallel=workers > 1):
+        err.print("compiling kernels (first run only)...", highlight=False)
+
+
 def _with_crs(raw: dict, crs: Optional[str]) -> dict:
     return raw if crs is None or "crs" in raw else {**raw, "crs": crs}
 
@@ -295,8 +315,9 @@ def _summary(p: Plan) -> None:
         nfev = hist.get("nfev") or []
         when = ("-" if first is None else f"{nfev[first]:,} evaluations" if first < len(nfev)
                 else f"generation {first}")
-        out.print(f"{solver.get('algorithm')} seed {solver.get('seed')}: {solver['evaluations']:,} evaluations in "
-                  f"{solver.get('wall_s', 0):.2f} s; first feasible after {when}", highlight=False)
+        why = {"converged": " (converged)", "budget": " (budget)"}.get(solver.get("stopped"), "")
+        out.print(f"{solver.get('algorithm')} seed {solver.get('seed')}: {solver['evaluations']:,} evaluations{why} "
+                  f"in {solver.get('wall_s', 0):.2f} s; first feasible after {when}", highlight=False)
 
 
 def main() -> None:

@@ -703,3 +703,33 @@ def flown_paths(tables: Tables, x: np.ndarray) -> tuple[list[np.ndarray], np.nda
     paths = [fpts[foff[p]:foff[p + 1]].copy() for p in range(n)]
     lengths = np.array([fcum[foff[p + 1] - 1] for p in range(n)])
     return paths, lengths, fit
+
+
+def kernels_cached(parallel: bool = False) -> bool:
+    """Whether numba's on-disk cache holds the kernels a run calls from Python.
+
+    Cheap (it reads their cache index files, no compiling): False means the first
+    call will compile them, which takes a minute or so.  An entry counts only when it
+    was made by this numba for this source file and this function's bytecode; a cache
+    made on another CPU is not told apart (numba then compiles anyway).  When numba's
+    cache cannot be read this way (another numba), the answer is True: say nothing
+    rather than something wrong.
+
+    Parameters
+    ----------
+    parallel : include the multi-threaded pass (``workers > 1``)
+    """
+    from .timeline import departures_into as timeline_departures
+
+    entry = [_measure, _build_paths, _build_flown, arc_step, timeline_departures]
+    if parallel:
+        entry.append(_measure_parallel)
+    try:
+        for kernel in entry:
+            code = hashlib.sha256(kernel.py_func.__code__.co_code).hexdigest()
+            index = kernel._cache._cache_file._load_index()  # {(sig, machine, (code hash, ...)): file}
+            if not any(key[2][0] == code for key in index):
+                return False
+    except Exception:  # numba's cache internals moved: do not guess
+        return True
+    return True

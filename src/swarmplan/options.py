@@ -8,7 +8,9 @@ API and the CLI alike (exit 2).
 
 The budget is counted in evaluations (``max_evaluations``), the quantity all solvers
 share.  ``population`` and ``generations`` are SaDE's (and the paper's) way to state it:
-``population * (generations + 1)`` evaluations.
+``population * (generations + 1)`` evaluations.  It is a cap: a joint search stops
+earlier once it has converged (``early_stop``, ``patience``; see
+:class:`~swarmplan.solvers.base.Convergence`), except with ``--paper``.
 """
 
 from __future__ import annotations
@@ -20,7 +22,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from .errors import ScenarioError
 from .scenario import Scenario
-from .solvers import SOLVERS, Solver
+from .solvers import SOLVERS, Convergence, Solver
 
 TimeCheck = Literal["continuous", "discrete"]
 Penalty = Literal["feasibility", "paper"]
@@ -39,8 +41,25 @@ SOLVER_OPTIONS = {
 
 #: The paper's method exactly: SaDE from random candidates, samples every time step,
 #: eq. 18 penalty, NP = 200, Gm = 500, F0 = 0.3, CR = 0.1, M = 1000.
+#: Its Step 5 ends the search at Gm: no early stop.
 PAPER = {"algorithm": "sade", "time_check": "discrete", "penalty": "paper", "population": 200,
-         "generations": 500, "F0": 0.3, "CR": 0.1, "penalty_M": 1000.0, "seeding": False}
+         "generations": 500, "F0": 0.3, "CR": 0.1, "penalty_M": 1000.0, "seeding": False, "early_stop": False}
+
+#: Early stop of a joint search: converged once the best feasible ATT improved by less
+#: than :data:`CONVERGENCE_TOL` (relative) over the last ``patience`` evaluations,
+#: counted from the first feasible plan on.  The default window is
+#: :data:`PATIENCE_GENERATIONS` times the solver's initial population (a window in
+#: generations suits SaDE's fixed population and L-SHADE's shrinking one alike; see
+#: ``benchmarks/results/latency.md`` for how it was chosen).
+CONVERGENCE_TOL = 1e-3
+PATIENCE_GENERATIONS = 60
+
+#: L-SHADE's population for a joint search, unless ``solver_options`` say otherwise:
+#: ``NP_init = clip(pop_per_dim * D, min_init, max_init)``.  Smaller than the class
+#: defaults (which decomposition's repairs keep): with the early stop, a small
+#: population that converges soon is both faster and as good (measured in
+#: ``benchmarks/results/latency.md``).
+JOINT_LSHADE = {"pop_per_dim": 0.5, "min_init": 20}
 
 #: Search strategies: the solvers run jointly over every waypoint, ``decompose`` repairs
 #: conflicts group by group (:mod:`swarmplan.decompose`, L-SHADE on each group), and
@@ -73,6 +92,9 @@ class PlanOptions(BaseModel):
         paper's for SaDE (the paper's method), graded violations otherwise
     waypoints : ``"auto"`` chooses each n_i from the shortest path's bends
     seeding : start from the shortest paths (default: yes, except SaDE as in the paper)
+    early_stop : stop a joint search once converged (default yes; ``--paper``: no)
+    patience : the convergence window in evaluations (default
+        :data:`PATIENCE_GENERATIONS` x the initial population)
     workers : threads evaluating a population (>= 1; plans do not depend on it)
     solver_options : further options of the chosen solver (see :data:`SOLVER_OPTIONS`)
     """
@@ -92,6 +114,8 @@ class PlanOptions(BaseModel):
     constraint_mode: ConstraintMode = "polyline"
     waypoints: Literal["auto"] | None = None
     seeding: bool | None = None
+    early_stop: bool | None = None
+    patience: int | None = Field(None, ge=1)
     workers: int = Field(1, ge=1)
     solver_options: dict[str, Any] = Field(default_factory=dict)
 
@@ -164,7 +188,8 @@ class PlanOptions(BaseModel):
                                        F0=cfg.F0 if self.F0 is None else self.F0,
                                        CR=cfg.CR if self.CR is None else self.CR)
             else:
-                solver = SOLVERS["lshade"](max_evaluations=budget, **self.solver_options)
+                joint = JOINT_LSHADE if name == "lshade" else {}
+                solver = SOLVERS["lshade"](max_evaluations=budget, **{**joint, **self.solver_options})
         except (TypeError, ValueError) as exc:
             raise ScenarioError(str(exc) if ":" in str(exc) else f"solver: {exc}") from None
         if name == "decompose" and self.penalty == "paper":
@@ -172,11 +197,19 @@ class PlanOptions(BaseModel):
                                 "goes with a joint solver (algorithm sade or lshade)")
         if name == "decompose" and self.seeding is False:
             raise ScenarioError("seeding: decompose starts from the shortest paths; it cannot be turned off")
+        if self.patience is not None and self.early_stop is False:
+            raise ScenarioError("patience: early stopping is off (early_stop=False, --no-early-stop or --paper); "
+                                "drop one of them")
+        if name == "decompose" and (self.patience is not None or self.early_stop is not None):
+            key = "patience" if self.patience is not None else "early_stop"
+            raise ScenarioError(f"{key}: decompose stops each repair by its own rule; it applies to the joint "
+                                f"solvers (sade, lshade)")
         return Resolved(
             options=self, algorithm=name, asked=asked, solver=solver,
             seeding=(name != "sade") if self.seeding is None else self.seeding,
             penalty=self.penalty or ("paper" if name == "sade" else "feasibility"),
             penalty_M=cfg.penalty_M if self.penalty_M is None else self.penalty_M,
+            early_stop=name != "decompose" and self.early_stop is not False,
         )
 
 
@@ -191,6 +224,14 @@ class Resolved:
     seeding: bool
     penalty: str
     penalty_M: float
+    early_stop: bool  # the joint search stops once converged (see :meth:`convergence`)
+
+    def convergence(self, dim: int) -> "Convergence | None":
+        """The stop rule for a joint search over ``dim`` genes (None: run the whole budget)."""
+        if not self.early_stop:
+            return None
+        window = self.options.patience or PATIENCE_GENERATIONS * self.solver.initial_size(dim)
+        return Convergence(window=window, tol=CONVERGENCE_TOL)
 
     def __getattr__(self, name):  # the caller's options read through: time_check, workers...
         return getattr(self.options, name)

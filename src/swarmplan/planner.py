@@ -7,6 +7,7 @@ command line and the Python API both call :func:`plan` and :func:`check`.
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import signal
 import threading
 import time
@@ -49,7 +50,8 @@ def plan(scenario: Scenario | dict | str | None = None, options: PlanOptions | N
     options : PlanOptions, optional; keyword options (``seed=``, ``algorithm=``,
         ``population=``, ``generations=``, ``max_evaluations=``, ``F0=``, ``CR=``,
         ``penalty_M=``, ``time_check=``, ``penalty=``, ``constraint_mode=``,
-        ``waypoints=``, ``seeding=``, ``workers=``, ``solver_options=``) override it;
+        ``waypoints=``, ``seeding=``, ``early_stop=``, ``patience=``, ``workers=``,
+        ``solver_options=``) override it;
         see :class:`swarmplan.options.PlanOptions`
     rng : numpy Generator, the only source of randomness; when given, ``seed`` is not
         used and the plan records no seed
@@ -200,10 +202,19 @@ def _search(problem: Problem, opts, rng, x0, progress):
                       "done": min(1.0, state.nfev / budget)})
         return stop.is_set()
 
+    rule = opts.convergence(problem.dim)
+    # The rule watches the best feasible ATT (with the paper's penalty, cv says nothing).
+    solver.convergence = rule and dataclasses.replace(rule, value=_best_feasible_att)
     t0 = time.perf_counter()
     with _stop_on_sigint() as stop:
         result = solver.solve(func, problem.lower, problem.upper, rng, callback=callback, x0=x0)
     return result, history, time.perf_counter() - t0, stop.is_set()
+
+
+def _best_feasible_att(state: Progress) -> float | None:
+    """Seconds, the best ATT among the feasible candidates of a generation (None if none)."""
+    feas = state.aux[:, 2] > 0
+    return float(state.aux[feas, 1].min()) if feas.any() else None
 
 
 def _search_decomposed(problem: Problem, opts, rng, paths, progress):
@@ -220,8 +231,10 @@ def _search_decomposed(problem: Problem, opts, rng, paths, progress):
                                make_solver=lambda budget: LSHADE(max_evaluations=budget, **opts.solver_options),
                                progress=progress, should_stop=stop.is_set)
     wall = time.perf_counter() - t0
+    cap = opts.solver.max_evaluations
+    why = "interrupted" if out.interrupted else "converged" if out.conflicts_left == 0 and out.nfev < cap else "budget"
     result = SolverResult(x=out.x, fun=float("nan"), cv=float(out.conflicts_left), nfev=out.nfev, nit=out.repairs,
-                          success=out.conflicts_left == 0, message=out.message, interrupted=out.interrupted,
+                          success=out.conflicts_left == 0, message=out.message, interrupted=out.interrupted, stop=why,
                           extra={"rounds": out.rounds, "repairs": out.repairs, "polished": out.polished,
                                  "conflicts_left": out.conflicts_left})
     return result, out.history, wall, stop.is_set()
@@ -238,6 +251,11 @@ def _solver_info(opts, problem: Problem, result, wall: float, stopped: bool, see
     info["penalty_M"] = problem.M
     info["clearance_m"] = problem.clearance
     info["workers"] = opts.workers
+    # Why the search ended (budget, converged, interrupted) after result.nfev evaluations.
+    info["stopped"] = "interrupted" if stopped or result.interrupted else result.stop
+    rule = getattr(solver, "convergence", None)
+    if opts.algorithm != "decompose":
+        info["early_stop"] = None if rule is None else {"window": rule.window, "tol": rule.tol}
     info.update(result.extra)  # e.g. L-SHADE's initial and final population sizes
     if stopped:
         steps = "repairs" if opts.algorithm == "decompose" else "generations"

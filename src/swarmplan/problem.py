@@ -20,8 +20,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-
-import scipy.sparse
 import shapely
 
 from .constraints import CONTINUOUS, DISCRETE, Raw, Tables, arc_step, measure
@@ -353,6 +351,8 @@ def _genes(tb: Tables, platforms: np.ndarray) -> np.ndarray:
 
 def _incidence(pair_i: np.ndarray, pair_j: np.ndarray, n: int):
     """Sparse (n, P) matrix: which platforms each pair touches (to spread pair violations)."""
+    import scipy.sparse  # not at import time (`import swarmplan` stays light)
+
     P = len(pair_i)
     rows = np.concatenate([pair_i, pair_j])
     cols = np.concatenate([np.arange(P), np.arange(P)])

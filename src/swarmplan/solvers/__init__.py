@@ -3,11 +3,11 @@ of bounds, nothing of boats or drones (see :mod:`swarmplan.solvers.base`)."""
 
 from __future__ import annotations
 
-from .base import EvolutionarySolver, Progress, Solver, SolverResult
+from .base import Convergence, EvolutionarySolver, Progress, Solver, SolverResult
 from .lshade import LSHADE
 from .sade import SaDE
 
 #: Algorithm name -> solver class.  Each is built explicitly by the planner's options.
 SOLVERS: dict[str, type[EvolutionarySolver]] = {"sade": SaDE, "lshade": LSHADE}
 
-__all__ = ["SOLVERS", "EvolutionarySolver", "Progress", "Solver", "SolverResult", "SaDE", "LSHADE"]
+__all__ = ["SOLVERS", "Convergence", "EvolutionarySolver", "Progress", "Solver", "SolverResult", "SaDE", "LSHADE"]

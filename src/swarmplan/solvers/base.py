@@ -12,17 +12,25 @@ A solver minimises a black box ``func(X) -> (f, cv, aux)`` over a box ``[lower, 
 Candidates are compared by feasibility rules (Deb; Lampinen for DE): a feasible
 candidate beats an infeasible one, two feasible ones compare by ``f``, two infeasible
 ones by ``cv``.  With ``cv`` identically zero this is plain comparison of ``f``.
+
+A run ends when its budget of evaluations is used, when the callback asks (or Ctrl-C
+comes), or, with a :class:`Convergence` rule, once the best feasible value has stopped
+improving; :attr:`SolverResult.stop` says which.
 """
 
 from __future__ import annotations
 
+import bisect
+import math
 from dataclasses import dataclass, field
-from typing import Callable, Protocol
+from typing import Callable, Literal, Protocol
 
 import numpy as np
 
 Func = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray]]
 Callback = Callable[["Progress"], bool | None]
+#: Why a run ended: its budget was used, it had converged, the callback asked, Ctrl-C.
+Stop = Literal["budget", "converged", "callback", "interrupted"]
 
 
 @dataclass
@@ -51,6 +59,65 @@ class SolverResult:
     message: str
     interrupted: bool = False
     extra: dict = field(default_factory=dict)
+    stop: Stop = "budget"
+
+
+@dataclass(frozen=True)
+class Convergence:
+    """Stop rule: the run has converged when its best feasible value improved by less
+    than ``tol`` (relative) over the last ``window`` evaluations.
+
+    The window only counts from the first feasible candidate on, so a run never stops
+    before it has one (unless its budget ends first); the budget stays the cap.
+
+    Parameters
+    ----------
+    window : int, evaluations (>= 1)
+    tol : float, relative improvement (>= 0) that still counts as progress
+    value : optional ``Progress -> float | None``, the value watched (``None``: no
+        feasible candidate yet); default the smallest ``f`` among candidates with
+        ``cv <= 0``.  A caller whose ``cv`` does not say feasibility (a penalty folded
+        into ``f``) says here what is feasible.
+    """
+
+    window: int
+    tol: float = 1e-4
+    value: Callable[["Progress"], float | None] | None = field(default=None, compare=False)
+
+    def __post_init__(self):
+        if int(self.window) < 1:
+            raise ValueError(f"window: must be >= 1 evaluations, not {self.window}")
+        if not (self.tol >= 0 and math.isfinite(self.tol)):
+            raise ValueError(f"tol: must be a finite number >= 0, not {self.tol}")
+
+    def watcher(self) -> "_Watcher":
+        return _Watcher(self)
+
+
+class _Watcher:
+    """State of a :class:`Convergence` rule during one run."""
+
+    def __init__(self, rule: Convergence):
+        self.rule = rule
+        self.nfev: list[int] = []  # after each generation since the first feasible one
+        self.best: list[float] = []  # best value so far at those points
+
+    def converged(self, state: "Progress") -> bool:
+        """Record the state after a generation; True once the rule says stop."""
+        rule = self.rule
+        v = rule.value(state) if rule.value is not None else best_feasible(state.f, state.cv)
+        if v is None or not math.isfinite(v):
+            if not self.best:
+                return False
+            v = self.best[-1]
+        now = min(v, self.best[-1]) if self.best else float(v)
+        self.nfev.append(state.nfev)
+        self.best.append(now)
+        then = state.nfev - rule.window
+        if then < self.nfev[0]:
+            return False  # not a whole window since the first feasible candidate
+        old = self.best[bisect.bisect_right(self.nfev, then) - 1]
+        return old - now <= rule.tol * abs(now)
 
 
 class Solver(Protocol):
@@ -58,6 +125,7 @@ class Solver(Protocol):
 
     name: str
     max_evaluations: int
+    convergence: Convergence | None
 
     def initial_size(self, dim: int) -> int:
         """Size of the first population for a problem of ``dim`` genes."""
@@ -94,12 +162,15 @@ class EvolutionarySolver:
 
     :meth:`solve` draws the first population uniformly in the box (rows of ``x0``
     replace its first rows), evaluates it, then calls :meth:`generation` until the
-    budget of ``max_evaluations`` is used, the callback asks to stop or Ctrl-C comes.
-    A generation never overruns the budget.
+    budget of ``max_evaluations`` is used, the callback asks to stop, Ctrl-C comes or,
+    when :attr:`convergence` is set, the run has converged.  A generation never
+    overruns the budget.
     """
 
     name = "abstract"
     max_evaluations: int
+    #: Stop rule checked after every generation (``None``: run the whole budget).
+    convergence: Convergence | None = None
 
     def initial_size(self, dim: int) -> int:
         raise NotImplementedError
@@ -128,28 +199,54 @@ class EvolutionarySolver:
             x0 = np.atleast_2d(x0)[:n0]
             X[: len(x0)] = np.clip(x0, lower, upper)
         self.start(D, rng)
+        watch = self.convergence.watcher() if self.convergence is not None else None
         pop = evaluate(func, X)
-        nfev, G, interrupted = n0, 0, False
+        nfev, G, reason = n0, 0, "budget"
         try:
-            stop = notify(callback, 0, nfev, pop.X, pop.f, pop.cv, pop.aux)
-            while not stop and D > 0 and nfev < self.max_evaluations:
+            state = progress(0, nfev, pop)
+            while True:
+                if notify(callback, state):
+                    reason = "callback"
+                    break
+                if D == 0 or nfev >= self.max_evaluations:
+                    break
+                if watch is not None and watch.converged(state):
+                    reason = "converged"
+                    break
                 G += 1
                 pop, used = self.generation(G, pop, func, lower, upper, rng, nfev, self.max_evaluations - nfev)
                 nfev += used
-                stop = notify(callback, G, nfev, pop.X, pop.f, pop.cv, pop.aux)
+                state = progress(G, nfev, pop)
         except KeyboardInterrupt:
-            interrupted = True
-        return final_result(pop.X, pop.f, pop.cv, nfev, G, interrupted,
-                            f"finished {G} generations, {nfev} evaluations", self.extra(pop))
+            reason = "interrupted"
+        return final_result(pop.X, pop.f, pop.cv, nfev, G, reason == "interrupted",
+                            f"{self._why(reason)}: {G} generations, {nfev} evaluations", self.extra(pop), stop=reason)
+
+    def _why(self, reason: Stop) -> str:
+        if reason == "converged":
+            c = self.convergence
+            return f"converged (best improved less than {c.tol:g} over the last {c.window} evaluations)"
+        return {"budget": "budget used", "callback": "stopped by the caller"}.get(reason, reason)
 
 
-def notify(callback: Callback | None, generation: int, nfev: int, X, f, cv, aux) -> bool:
+def progress(generation: int, nfev: int, pop: Population) -> Progress:
+    """The state after a generation, as the callback and the stop rule see it."""
+    return Progress(generation, nfev, pop.X, pop.f, pop.cv, pop.aux, best_index(pop.f, pop.cv))
+
+
+def notify(callback: Callback | None, state: Progress) -> bool:
     """Hand the state to the callback (if any); True when it asks to stop."""
-    return callback is not None and bool(callback(Progress(generation, nfev, X, f, cv, aux, best_index(f, cv))))
+    return callback is not None and bool(callback(state))
+
+
+def best_feasible(f: np.ndarray, cv: np.ndarray) -> float | None:
+    """The smallest ``f`` among candidates with ``cv <= 0``; None when there is none."""
+    feas = cv <= 0.0
+    return float(f[feas].min()) if feas.any() else None
 
 
 def final_result(X: np.ndarray, f: np.ndarray, cv: np.ndarray, nfev: int, nit: int, interrupted: bool,
-                 message: str, extra: dict | None = None) -> SolverResult:
+                 message: str, extra: dict | None = None, stop: Stop | None = None) -> SolverResult:
     """The result of a run that ended with population ``X`` (n, D) and its ``f``, ``cv``."""
     b = best_index(f, cv)
     return SolverResult(
@@ -157,6 +254,7 @@ def final_result(X: np.ndarray, f: np.ndarray, cv: np.ndarray, nfev: int, nit: i
         success=bool(cv[b] <= 0.0) and not interrupted,
         message="interrupted" if interrupted else message,
         interrupted=interrupted, extra=dict(extra or {}),
+        stop="interrupted" if interrupted else (stop or "budget"),
     )
 
 

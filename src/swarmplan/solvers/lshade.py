@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .base import EvolutionarySolver, better_or_equal, evaluate, rank_order
+from .base import Convergence, EvolutionarySolver, better_or_equal, evaluate, rank_order
 
 
 class LSHADE(EvolutionarySolver):
@@ -36,18 +36,22 @@ class LSHADE(EvolutionarySolver):
     pop_per_dim : float, ``r_Ninit``; the paper's 18 suits budgets of 10,000 D evaluations,
         ours are about 5,000 D and start from seeded candidates, where a small population
         that exploits early measured better (paper lake: 3 D reaches SaDE's final ATT
-        about 4x sooner than 18 D, with the same final ATT)
+        about 4x sooner than 18 D, with the same final ATT).  The planner's joint search
+        uses smaller still (``swarmplan.options.JOINT_LSHADE``), as it stops once converged
     min_population : int, ``NP_min`` (>= 4: pbest, r1 and r2 besides the target)
     memory : int, ``H``, slots of the success history
     p_best : float, fraction of the population that pbest is drawn from
     archive_rate : float, archive size as a multiple of the population
+    convergence : optional stop rule (:class:`~.base.Convergence`); ``None`` runs the
+        whole budget
     """
 
     name = "lshade"
 
     def __init__(self, max_evaluations: int = 100_200, init_population: int | None = None,
                  pop_per_dim: float = 3.0, min_init: int = 30, max_init: int = 300, min_population: int = 4,
-                 memory: int = 6, p_best: float = 0.11, archive_rate: float = 2.6):
+                 memory: int = 6, p_best: float = 0.11, archive_rate: float = 2.6,
+                 convergence: Convergence | None = None):
         if int(max_evaluations) < 1:
             raise ValueError(f"max_evaluations: must be >= 1, not {max_evaluations}")
         if int(min_population) < 4:
@@ -64,6 +68,7 @@ class LSHADE(EvolutionarySolver):
         self.memory = int(memory)
         self.p_best = float(p_best)
         self.archive_rate = float(archive_rate)
+        self.convergence = convergence
 
     def initial_size(self, dim: int) -> int:
         """``NP_init`` for a problem of dimension ``dim`` (never above the budget)."""

@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-from .base import EvolutionarySolver, better_or_equal, distinct_others, evaluate, redraw_out_of_bounds
+from .base import Convergence, EvolutionarySolver, better_or_equal, distinct_others, evaluate, redraw_out_of_bounds
 
 
 def mutation_factor(G: int, Gm: int, F0: float) -> float:
@@ -30,11 +30,14 @@ class SaDE(EvolutionarySolver):
     generations : int, Gm (>= 0); the budget is ``NP * (Gm + 1)`` evaluations
     F0 : float, constant mutation factor (> 0)
     CR : float, crossover rate in [0, 1]
+    convergence : optional stop rule (:class:`~.base.Convergence`); ``None`` runs all
+        ``Gm`` generations (Step 5, the paper's rule)
     """
 
     name = "sade"
 
-    def __init__(self, population: int = 200, generations: int = 500, F0: float = 0.3, CR: float = 0.1):
+    def __init__(self, population: int = 200, generations: int = 500, F0: float = 0.3, CR: float = 0.1,
+                 convergence: Convergence | None = None):
         if int(population) < 4:
             raise ValueError(f"population: must be >= 4 for SaDE (DE/rand/1 needs 3 donors), not {population}")
         if int(generations) < 0:
@@ -48,6 +51,7 @@ class SaDE(EvolutionarySolver):
         self.F0 = float(F0)
         self.CR = float(CR)
         self.max_evaluations = self.population * (self.generations + 1)
+        self.convergence = convergence
 
     def initial_size(self, dim: int) -> int:
         return self.population  # Step 2: NP random individuals inside the bounds

@@ -1,0 +1,193 @@
+"""The convergence stop (the shared loop's termination rule), its options, and the
+"compiling kernels" status line."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import swarmplan
+from swarmplan.errors import ScenarioError
+from swarmplan.options import PlanOptions
+from swarmplan.solvers import LSHADE, Convergence, Progress, SaDE
+
+from builders import open_water, platform
+
+
+def sphere(X):
+    """Feasible everywhere: f = 1 + |x|^2 (a relative tolerance needs an optimum away from 0), cv = 0."""
+    return 1.0 + (X**2).sum(axis=1), np.zeros(len(X)), np.zeros((len(X), 1))
+
+
+def never_feasible(X):
+    """Converges on cv, never reaches cv = 0."""
+    return (X**2).sum(axis=1), 1.0 + (X**2).sum(axis=1), np.zeros((len(X), 1))
+
+
+BOX = (-np.ones(4), np.ones(4))
+
+
+@pytest.mark.parametrize("make", [lambda c: LSHADE(max_evaluations=60_000, convergence=c),
+                                  lambda c: SaDE(population=20, generations=3_000, convergence=c)])
+def test_a_converged_run_stops_early_and_says_so(make):
+    rule = Convergence(window=400, tol=1e-3)
+    res = make(rule).solve(sphere, *BOX, np.random.default_rng(1))
+    assert res.stop == "converged" and "converged" in res.message
+    assert res.nfev < 20_000  # far below the budget
+    assert res.fun < 1.01  # and it had converged: near the optimum 1
+    full = make(None).solve(sphere, *BOX, np.random.default_rng(1))
+    assert full.stop == "budget" and full.nfev == make(None).max_evaluations
+
+
+def test_no_early_stop_before_a_feasible_candidate():
+    res = LSHADE(max_evaluations=3_000, convergence=Convergence(window=100, tol=1.0)).solve(
+        never_feasible, *BOX, np.random.default_rng(2))
+    assert res.stop == "budget" and res.nfev == 3_000 and not res.success
+
+
+def _state(nfev, f, feasible):
+    f = np.array([f]) if f is not None else np.array([0.0])
+    cv = np.zeros(1) if feasible else np.ones(1)
+    return Progress(0, nfev, np.zeros((1, 1)), f, cv, np.zeros((1, 1)), 0)
+
+
+def test_the_window_counts_from_the_first_feasible_candidate():
+    watch = Convergence(window=100, tol=0.01).watcher()
+    # 1,000 evaluations without a feasible candidate: never converged
+    assert not any(watch.converged(_state(n, 5.0, False)) for n in range(10, 1_001, 10))
+    # feasible from 1,010 on and flat: converged once a whole window has passed
+    flags = [(n, watch.converged(_state(n, 5.0, True))) for n in range(1_010, 1_200, 10)]
+    first = next(n for n, stop in flags if stop)
+    assert first == 1_110
+
+
+def test_improvement_above_the_tolerance_keeps_the_run_going():
+    watch = Convergence(window=100, tol=0.01).watcher()
+    # improves 2 % every 100 evaluations: never converged
+    assert not any(watch.converged(_state(n, 100.0 * 0.98 ** (n / 100), True)) for n in range(10, 3_000, 10))
+    # then improves only 0.5 % per window: converged within a window
+    stops = [watch.converged(_state(n, 50.0 * 0.995 ** ((n - 3_000) / 100), True)) for n in range(3_000, 3_200, 10)]
+    assert any(stops[:11])
+
+
+def test_the_watched_value_can_say_what_is_feasible():
+    # cv = 0 throughout (a penalty folded into f), but the caller says nothing is feasible
+    rule = Convergence(window=50, tol=1.0, value=lambda s: None)
+    res = LSHADE(max_evaluations=2_000, convergence=rule).solve(sphere, *BOX, np.random.default_rng(3))
+    assert res.stop == "budget" and res.nfev == 2_000
+
+
+@pytest.mark.parametrize("window, tol, message", [(0, 1e-3, "window: must be >= 1"), (10, -1.0, "tol: must be"),
+                                                  (10, float("nan"), "tol: must be")])
+def test_the_rule_refuses_nonsense(window, tol, message):
+    with pytest.raises(ValueError, match=message):
+        Convergence(window=window, tol=tol)
+
+
+# -- the planner's options -------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def crossing():
+    """Two boats crossing: feasible, converges fast."""
+    return swarmplan.load_scenario(open_water([platform("S1", "sea", [0, 0], [3000, 0], waypoints=2),
+                                               platform("S2", "sea", [1500, -1500], [1500, 1500], waypoints=2)]))
+
+
+def test_a_plan_stops_once_converged_and_records_why(crossing):
+    p = swarmplan.plan(crossing, max_evaluations=100_000)
+    s = p.solver
+    assert p.feasible and s["stopped"] == "converged" and s["evaluations"] < 100_000
+    np_init = PlanOptions.of().resolve(crossing).solver.initial_size(8)  # D = 8 genes
+    assert s["early_stop"] == {"window": 60 * np_init, "tol": 1e-3}
+    assert "converged" in s["message"]
+    q = swarmplan.plan(crossing, max_evaluations=6_000, patience=100)
+    assert q.solver["early_stop"]["window"] == 100 and q.solver["evaluations"] < 6_000
+    full = swarmplan.plan(crossing, max_evaluations=3_000, early_stop=False)
+    assert full.solver["stopped"] == "budget" and full.solver["evaluations"] == 3_000
+    assert full.solver["early_stop"] is None
+
+
+def test_paper_keeps_the_fixed_generations():
+    lake = swarmplan.load_scenario(None)
+    paper = PlanOptions.of(paper=True).resolve(lake)
+    assert not paper.early_stop and paper.convergence(20) is None
+    default = PlanOptions.of().resolve(lake)
+    assert default.convergence(20).window == 60 * default.solver.initial_size(20)
+
+
+def test_sade_without_paper_stops_early_too(crossing):
+    p = swarmplan.plan(crossing, algorithm="sade", population=20, generations=2_000, patience=200)
+    assert p.solver["stopped"] == "converged" and p.solver["evaluations"] < 20 * 2_001
+
+
+@pytest.mark.parametrize("given, message", [
+    (dict(patience=0), "patience: Input should be greater than or equal to 1"),
+    (dict(patience=100, early_stop=False), "patience: early stopping is off"),
+    (dict(patience="soon"), "patience: Input should be a valid integer"),
+    (dict(algorithm="decompose", patience=100), "patience: decompose stops each repair by its own rule"),
+    (dict(algorithm="decompose", early_stop=False), "early_stop: decompose stops each repair by its own rule"),
+])
+def test_bad_early_stop_options_are_refused(crossing, given, message):
+    with pytest.raises(ScenarioError) as exc:
+        swarmplan.plan(crossing, **given)
+    assert str(exc.value).startswith(message), str(exc.value)
+
+
+def test_paper_refuses_a_patience():
+    with pytest.raises(ScenarioError, match="patience: early stopping is off"):
+        PlanOptions.of(paper=True, patience=500).resolve(swarmplan.load_scenario(None))
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--patience", "0"], "patience: Input should be greater than or equal to 1"),
+    (["--paper", "--patience", "500"], "patience: early stopping is off"),
+    (["--no-early-stop", "--patience", "500"], "patience: early stopping is off"),
+])
+def test_the_cli_refuses_them_in_one_line(cli, tmp_path, args, message):
+    out = tmp_path / "plan.json"
+    res = cli("plan", "-q", "-o", out, *args)
+    assert res.returncode == 2
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1 and message in lines[0], res.stderr
+    assert not out.exists()
+
+
+# -- "compiling kernels (first run only)" ------------------------------------------------
+
+MESSAGE = "compiling kernels (first run only)"
+
+
+def test_no_compile_message_when_the_kernels_are_cached(cli, crossing, tmp_path):
+    swarmplan.plan(crossing, max_evaluations=200)  # compiles (and caches) if nothing was cached yet
+    from swarmplan.constraints import kernels_cached
+
+    assert kernels_cached()
+    scenario = tmp_path / "sc.json"
+    scenario.write_text(json.dumps(crossing.to_dict()))
+    res = cli("plan", scenario, "-q", "-o", tmp_path / "plan.json", "--max-evaluations", "200")
+    assert res.returncode == 0, res.stderr
+    assert MESSAGE not in res.stderr and res.stderr == ""
+
+
+def test_the_compile_message_comes_before_the_wait_when_nothing_is_cached(tmp_path):
+    # An empty cache folder: numba has to compile.  The line must come before that
+    # (long) compilation, so the process is stopped as soon as it has said it.
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "empty-cache"), NO_COLOR="1")
+    probe = subprocess.run([sys.executable, "-c", "from swarmplan.constraints import kernels_cached as k; "
+                            "print(k())"], env=env, capture_output=True, text=True, timeout=120)
+    assert probe.stdout.strip() == "False", probe.stderr
+    proc = subprocess.Popen([sys.executable, "-m", "swarmplan.cli", "plan", "-q", "-o", str(tmp_path / "p.json")],
+                            env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        first = proc.stderr.readline()
+    finally:
+        proc.kill()
+        proc.communicate()
+    assert first.strip() == MESSAGE + "..."
+    assert not (tmp_path / "p.json").exists()
