@@ -104,7 +104,7 @@ def test_a_plan_stops_once_converged_and_records_why(crossing):
     s = p.solver
     assert p.feasible and s["stopped"] == "converged" and s["evaluations"] < 100_000
     np_init = PlanOptions.of().resolve(crossing).solver.initial_size(8)  # D = 8 genes
-    assert s["early_stop"] == {"window": 60 * np_init, "tol": 1e-3}
+    assert s["early_stop"] == {"window": 100 * np_init, "tol": 1e-3}
     assert "converged" in s["message"]
     q = swarmplan.plan(crossing, max_evaluations=6_000, patience=100)
     assert q.solver["early_stop"]["window"] == 100 and q.solver["evaluations"] < 6_000
@@ -118,7 +118,7 @@ def test_paper_keeps_the_fixed_generations():
     paper = PlanOptions.of(paper=True).resolve(lake)
     assert not paper.early_stop and paper.convergence(20) is None
     default = PlanOptions.of().resolve(lake)
-    assert default.convergence(20).window == 60 * default.solver.initial_size(20)
+    assert default.convergence(20).window == 100 * default.solver.initial_size(20)
 
 
 def test_sade_without_paper_stops_early_too(crossing):

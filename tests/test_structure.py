@@ -105,3 +105,44 @@ def test_planning_a_local_scenario_loads_neither_pyproj_nor_pyogrio(minimal_dict
     loaded = json.loads(res.stdout.strip().splitlines()[-1])
     assert loaded["import"] == [] and loaded["plan"] == []
     assert loaded["geo"] == ["pyproj", "pyogrio"]
+
+
+#: What a plan of a local-metre scenario never needs: figures, charts and projections,
+#: the old graph library, the study stack, and (outside the CLI) its terminal toolkit.
+UNUSED_BY_A_PLAN = ("matplotlib", "plotly", "PIL", "pyproj", "pyogrio", "networkx", "pandas", "dask",
+                    "distributed", "pyarrow", "simplekml")
+
+_START_PATH_PROBE = """
+import json, runpy, sys
+watched = json.loads(sys.argv[1])
+def loaded(names):
+    return sorted(n for n in names if n in sys.modules)
+if sys.argv[2] == "api":
+    import swarmplan
+    seen = {"import": loaded(watched + ["rich", "typer", "scipy.sparse"])}
+    swarmplan.plan(None, max_evaluations=300)
+    seen["plan"] = loaded(watched + ["rich", "typer"])
+else:
+    sys.argv = ["swarmplan", "plan", "-q", "-o", sys.argv[3], "--max-evaluations", "300"]
+    try:
+        runpy.run_module("swarmplan.cli", run_name="__main__")
+    except SystemExit:
+        pass
+    seen = {"cli": loaded(watched)}
+print(json.dumps(seen))
+"""
+
+
+def _start_path(*args) -> dict:
+    res = subprocess.run([sys.executable, "-c", _START_PATH_PROBE, json.dumps(list(UNUSED_BY_A_PLAN)), *args],
+                         capture_output=True, text=True, timeout=300)
+    assert res.returncode == 0, res.stderr
+    return json.loads(res.stdout.strip().splitlines()[-1])
+
+
+def test_a_plan_keeps_unused_libraries_off_its_start_path(tmp_path):
+    api = _start_path("api")
+    assert api["import"] == []  # not even scipy.sparse: `import swarmplan` stays light
+    assert api["plan"] == []  # rich and typer belong to the CLI
+    assert _start_path("cli", str(tmp_path / "plan.json"))["cli"] == []
+    assert (tmp_path / "plan.json").exists()  # the probe did plan

@@ -52,14 +52,14 @@ PAPER = {"algorithm": "sade", "time_check": "discrete", "penalty": "paper", "pop
 #: generations suits SaDE's fixed population and L-SHADE's shrinking one alike; see
 #: ``benchmarks/results/latency.md`` for how it was chosen).
 CONVERGENCE_TOL = 1e-3
-PATIENCE_GENERATIONS = 60
+PATIENCE_GENERATIONS = 100
 
 #: L-SHADE's population for a joint search, unless ``solver_options`` say otherwise:
 #: ``NP_init = clip(pop_per_dim * D, min_init, max_init)``.  Smaller than the class
 #: defaults (which decomposition's repairs keep): with the early stop, a small
 #: population that converges soon is both faster and as good (measured in
 #: ``benchmarks/results/latency.md``).
-JOINT_LSHADE = {"pop_per_dim": 0.5, "min_init": 20}
+JOINT_LSHADE = {"pop_per_dim": 1.0, "min_init": 20}
 
 #: Search strategies: the solvers run jointly over every waypoint, ``decompose`` repairs
 #: conflicts group by group (:mod:`swarmplan.decompose`, L-SHADE on each group), and
