@@ -322,11 +322,19 @@ def _summary(p: Plan) -> None:
 
 
 def main() -> None:
+    import gc
+
+    # The imports (numba's typing registries above all) leave ~10^6 long-lived objects;
+    # freezing them keeps every later collection, and the one at exit, from walking
+    # them again (about 0.1 s of a plan's second).  Nothing they hold is garbage.
+    gc.freeze()
     try:
         app()
     except KeyboardInterrupt:  # outside the search: nothing was written
         err.print("interrupted")
         sys.exit(130)
+    finally:
+        gc.freeze()  # what the run built (numba's loaded kernels too) lives until exit
 
 
 if __name__ == "__main__":
