@@ -112,7 +112,8 @@ def run_plan(sc, seed: int, method: str, budget: int) -> Run:
         best = d["best_att"] if d["best_att"] is not None else math.inf
         curve.append((d["evaluations"], best, time.perf_counter() - t0))
 
-    p = swarmplan.plan(sc, seed=seed, population=pop, generations=gens, progress=progress, **opts)
+    # A fixed-budget comparison: every method runs its whole budget (no convergence stop).
+    p = swarmplan.plan(sc, seed=seed, population=pop, generations=gens, progress=progress, early_stop=False, **opts)
     wall = time.perf_counter() - t0
     feasible = p.feasible
     if opts.get("time_check") == "discrete":  # the curve stays that of the discrete check
