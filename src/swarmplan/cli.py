@@ -324,9 +324,10 @@ def _summary(p: Plan) -> None:
 def main() -> None:
     import gc
 
-    # The imports (numba's typing registries above all) leave ~10^6 long-lived objects;
-    # freezing them keeps every later collection, and the one at exit, from walking
-    # them again (about 0.1 s of a plan's second).  Nothing they hold is garbage.
+    # The imports (numba's above all) leave ~70,000 long-lived objects, a plan ~130,000:
+    # freezing them keeps the search's full collections and the one at exit from
+    # walking them again (measured: exit 0.13 -> 0.02 s, the search's collections
+    # 0.07 -> 0.04 s on the paper lake).  Nothing they hold is garbage.
     gc.freeze()
     try:
         app()
