@@ -15,10 +15,10 @@ from typing import Optional
 import typer
 from rich.console import Console
 from rich.markup import escape
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
 from .errors import ScenarioError
+from .options import CONVERGENCE_TOL, PATIENCE_GENERATIONS
 from .plan import Plan
 from .problem import CONSTRAINTS, TIME_CHECKS
 
@@ -102,6 +102,13 @@ def plan_cmd(
     flyable: bool = typer.Option(False, "--flyable",
                                  help="Check the flown paths (legs joined by turn arcs), not the corners."),
     report: Optional[Path] = typer.Option(None, "--report", help="Also write the figures to this folder."),
+    patience: Optional[int] = typer.Option(None, "--patience", metavar="EVALS",
+                                           help=f"Stop once the best feasible ATT improved by less than "
+                                                f"{100 * CONVERGENCE_TOL:g} % over the last EVALS evaluations "
+                                                f"(default: {PATIENCE_GENERATIONS} generations of the initial "
+                                                f"population; the budget stays the cap)."),
+    no_early_stop: bool = typer.Option(False, "--no-early-stop",
+                                       help="Use the whole budget (as --paper does): no convergence stop."),
     workers: int = typer.Option(1, "--workers", help="Threads evaluating candidates "
                                                                    "(default 1; the plan is the same)."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar."),
@@ -115,13 +122,15 @@ def plan_cmd(
     try:
         options = PlanOptions.of(paper=paper, seed=seed, algorithm=algorithm, population=population, generations=generations,
                                  max_evaluations=max_evaluations, time_check=time_check, penalty=penalty,
-                                 waypoints=waypoints, workers=workers,
+                                 waypoints=waypoints, workers=workers, patience=patience,
+                                 early_stop=False if no_early_stop else None,
                                  constraint_mode="flyable" if flyable else "polyline")
         check_output(output, inputs=[scenario])  # before the search, not after it
         if report is not None:
             check_output_dir(report, "--report")
         sc = load_scenario(scenario)
         options.resolve(sc)  # refuse bad options before the progress bar starts
+        _say_if_compiling(workers)
         with _progress(quiet) as update:
             result = plan(sc, options, progress=update)
     except ScenarioError as exc:
@@ -160,6 +169,7 @@ def check_cmd(
     if time_check is not None:
         _choice("--time-check", time_check, TIME_CHECKS)
     mode = None if flyable is None else ("flyable" if flyable else "polyline")
+    _say_if_compiling()
     try:
         planned = Plan.read(plan_file)
         made_for = planned.source
@@ -458,6 +468,15 @@ def study_cmd(
     raise typer.Exit(1 if failed else 0)
 
 
+def _say_if_compiling(workers: int = 1) -> None:
+    """One status line on stderr before numba compiles the kernels (no cache yet), even
+    with -q: it explains a pause of a minute or so, and says that it will not recur."""
+    from .constraints import kernels_cached
+
+    if not kernels_cached(parallel=workers > 1):
+        err.print("compiling kernels (first run only)...", highlight=False)
+
+
 def _write_report(sc, result: Plan, folder: Path) -> None:
     from .report import write_report
 
@@ -478,6 +497,8 @@ class _progress:
     def __enter__(self):
         if self.quiet:
             return None
+        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
         self.bar = Progress(TextColumn("evaluations"), MofNCompleteColumn(), BarColumn(),
                             TextColumn("{task.fields[info]}"), TimeElapsedColumn(), console=err, transient=False)
         self.bar.start()
@@ -535,8 +556,9 @@ def _summary(p: Plan) -> None:
         nfev = hist.get("nfev") or []
         when = ("-" if first is None else f"{nfev[first]:,} evaluations" if first < len(nfev)
                 else f"generation {first}")
-        out.print(f"{_shown(solver.get('algorithm'))} seed {solver.get('seed')}: {solver['evaluations']:,} evaluations in "
-                  f"{solver.get('wall_s', 0):.2f} s; first feasible after {when}", highlight=False)
+        why = {"converged": " (converged)", "budget": " (budget)"}.get(solver.get("stopped"), "")
+        out.print(f"{_shown(solver.get('algorithm'))} seed {solver.get('seed')}: {solver['evaluations']:,} "
+                  f"evaluations{why} in {solver.get('wall_s', 0):.2f} s; first feasible after {when}", highlight=False)
 
 
 # The command-line parser's usage error (typer's own, or click's in older typers).
@@ -561,10 +583,16 @@ def _margin_words(margins: dict | None) -> str:
 
 def main() -> None:
     """Run the command line: exit 0 feasible, 1 infeasible, 2 bad input, 130 interrupted."""
+    import gc
     import warnings
 
     global _python_showwarning
     _python_showwarning, warnings.showwarning = warnings.showwarning, _show_warning
+    # The imports (numba's above all) leave ~70,000 long-lived objects, a plan ~130,000:
+    # freezing them keeps the search's full collections and the one at exit from
+    # walking them again (measured: exit 0.13 -> 0.02 s, the search's collections
+    # 0.07 -> 0.04 s on the paper lake).  Nothing they hold is garbage.
+    gc.freeze()
     try:
         code = app(standalone_mode=False)
     except _UsageError as exc:  # one line, like every other bad input
@@ -584,6 +612,7 @@ def main() -> None:
     except typer.Abort:
         err.print("interrupted")
         sys.exit(130)
+    gc.freeze()  # what the run built (numba's loaded kernels too) lives until exit
     try:
         sys.stdout.flush()
     except BrokenPipeError:
