@@ -13,12 +13,13 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import shapely
 
 from .constraints import KEEP_IN, flown_paths
 from .errors import ScenarioError
 from .files import read_mapping, write_text_atomic
 from .problem import CONSTRAINTS, Evaluation, Problem
-from .timeline import departures
+from .timeline import departures, positions_at
 
 
 @dataclass
@@ -227,17 +228,45 @@ def build_plan(problem: Problem, x: np.ndarray, solver: dict | None = None, hist
         platforms=platforms,
         pairs=pairs,
         pairs_listed="all" if len(listed) == len(problem.pairs) else "near limits",
-        failures=_failures(problem, ev, paths),
+        failures=_failures(problem, ev, paths, [np.asarray(f) for f in flown], depart),
         solver=dict(solver or {}),
         history=dict(history or {}),
         geo=dict(sc.geo) if sc.geo else None,
     )
 
 
-def _failures(problem: Problem, ev: Evaluation, paths: list[np.ndarray]) -> list[dict]:
-    """One entry per failed check, saying what failed, where and by how much."""
+def _fence_point(problem: Problem, k: int, checked: np.ndarray, seg: int, fence: int) -> list[float]:
+    """Middle of the part of segment ``seg`` of the checked path that breaks ``fence``
+    (the segment's middle when that part is a single point), metres."""
+    p = problem.scenario.platforms[k]
+    dom = problem.scenario.domains[p.domain]
+    seg = min(max(seg, 0), len(checked) - 2)
+    line = shapely.LineString(checked[seg:seg + 2])
+    area = dom.keep_in.shape() if fence == KEEP_IN else dom.keep_out[fence].shape()
+    bad = line.difference(area) if fence == KEEP_IN else line.intersection(area)
+    parts = [g for g in getattr(bad, "geoms", [bad]) if isinstance(g, shapely.LineString) and g.length > 0]
+    if not parts:
+        return checked[seg:seg + 2].mean(axis=0).tolist()
+    pt = max(parts, key=lambda g: g.length).interpolate(0.5, normalized=True)
+    return [pt.x, pt.y]
+
+
+def _failures(problem: Problem, ev: Evaluation, paths: list[np.ndarray], flown: list[np.ndarray],
+              depart: np.ndarray) -> list[dict]:
+    """One entry per failed check, saying what failed, where and by how much.
+
+    ``where_m`` lists the points (local metres) where the failure happens: the middle of
+    the worst fence-breaking stretch, the waypoint of a tight turn, or both platforms'
+    positions at the moment of a pair failure.
+    """
     sc = problem.scenario
     raw = ev.raw
+    checked = flown if problem.flyable else paths  # what the kernels measured
+    speeds = [p.speed_mps for p in sc.platforms]
+
+    def at(i: int, t: float) -> list[float]:
+        return positions_at(checked[i], speeds[i], float(depart[i]), [t])[0].tolist()
+
     out = []
     for k, p in enumerate(sc.platforms):
         m = len(paths[k])
@@ -250,6 +279,7 @@ def _failures(problem: Problem, ev: Evaluation, paths: list[np.ndarray]) -> list
                 "constraint": "geofence", "platforms": [p.id], "fence": name,
                 "segment": [_point_name(seg, m), _point_name(seg + 1, m)],
                 "violation_m": float(raw.geofence[0, k]),
+                "where_m": [_fence_point(problem, k, checked[k], seg, fence)],
                 "message": (f"{p.id}: geo-fence violation {raw.geofence[0, k]:.1f} m (length plus depth of path "
                             f"where it may not go); worst: segment {_point_name(seg, m)} -> "
                             f"{_point_name(seg + 1, m)} {where} {name}"),
@@ -265,6 +295,7 @@ def _failures(problem: Problem, ev: Evaluation, paths: list[np.ndarray]) -> list
             out.append({
                 "constraint": "turning", "platforms": [p.id], "waypoint": wp,
                 "radius_m": float(raw.rho_min[0, k]), "required_m": p.min_turn_radius_m,
+                "where_m": [paths[k][wp].tolist()],
                 "message": (f"{p.id}: turn at {_point_name(wp, m)} fits a radius of {raw.rho_min[0, k]:.1f} m, "
                             f"needs >= {p.min_turn_radius_m:g} m"),
             })
@@ -279,6 +310,7 @@ def _failures(problem: Problem, ev: Evaluation, paths: list[np.ndarray]) -> list
             out.append({
                 "constraint": "collision", "platforms": [a.id, b.id],
                 "distance_m": float(raw.dmin[0, q]), "time_s": float(raw.tmin[0, q]), "required_m": need,
+                "where_m": [at(i, raw.tmin[0, q]), at(j, raw.tmin[0, q])],
                 "message": f"{a.id}-{b.id}: {d} m apart at t={raw.tmin[0, q]:.1f} s, need >= {lim} m ({why})",
             })
         if ev.pair_link[0, q] > 0.0:
@@ -288,6 +320,7 @@ def _failures(problem: Problem, ev: Evaluation, paths: list[np.ndarray]) -> list
             out.append({
                 "constraint": "communication", "platforms": [a.id, b.id],
                 "distance_m": float(raw.dmax[0, q]), "time_s": float(raw.tmax[0, q]), "range_m": limit,
+                "where_m": [at(i, raw.tmax[0, q]), at(j, raw.tmax[0, q])],
                 "message": f"{a.id}-{b.id}: {d} m apart at t={raw.tmax[0, q]:.1f} s, link range {lim} m{why}",
             })
     return out

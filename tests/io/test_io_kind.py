@@ -72,7 +72,7 @@ def test_freely_named_domains_plan_export_and_draw_by_kind(tmp_path, geo_scenari
     ax = map_figure(data).axes[0]
     styles = {a.get_gid(): a.get_linestyle() for a in ax.get_lines() if (a.get_gid() or "").startswith("path:")}
     assert styles == {"path:S1": "--", "path:A1": "-"}  # USVs dashed, UAVs solid
-    labels = [t.get_text() for t in ax.get_legend().get_texts()]
+    labels = [t.get_text() for t in ax.figure.legends[0].get_texts()]  # the map legend is the figure's
     assert "S1 (USV)" in labels and "A1 (UAV)" in labels and "boats keep-in (USV)" in labels
     assert len(write_report(sc.to_dict(), result.to_dict(), tmp_path / "rep", gif=False, html=True)) >= 5
 

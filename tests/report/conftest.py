@@ -158,3 +158,52 @@ def plan_factory():
 def data(scenario, plan):
     from swarmplan.report.data import build_report_data
     return build_report_data(scenario, plan)
+
+
+@pytest.fixture(scope="session")
+def geo_scenario(scenario) -> dict:
+    """The paper lake placed on the Earth (a resolved geographic scenario: local metres
+    plus a ``geo`` block), its sea keep-in and first sea keep-out read from a chart."""
+    from swarmplan.io.geo import local_plane
+
+    scen = json.loads(json.dumps(scenario))
+    scen["geo"] = {"crs": "EPSG:4326", "local_crs": local_plane(174.1, -35.25)}
+    sea = scen["domains"]["sea"]
+    sea["keep_in"]["name"] = "chart:coast.gpkg"
+    sea["keep_out"][0]["name"] = "chart:coast.gpkg"
+    return scen
+
+
+@pytest.fixture(scope="session")
+def geo_data(geo_scenario, plan):
+    from swarmplan.report.data import build_report_data
+    return build_report_data(geo_scenario, plan)
+
+
+@pytest.fixture(scope="session")
+def infeasible_plan(scenario) -> dict:
+    """A plan with one collision (U4-U5 at their closest approach) and one geo-fence
+    failure (U1's first leg), recorded with ``where_m`` as the planner records them."""
+    plan = make_plan(scenario)
+    pair = next(q for q in plan["pairs"] if q["between"] == ["U4", "U5"])
+    ent = {p["id"]: p for p in plan["platforms"]}
+    t = pair["min_time_s"]
+    where = [positions_at(np.asarray(ent[i]["path"]), ent[i]["speed_mps"], ent[i]["departure_s"], [t])[0].tolist()
+             for i in ("U4", "U5")]
+    u1 = np.asarray(ent["U1"]["path"])
+    plan["failures"] = [
+        {"constraint": "geofence", "platforms": ["U1"], "fence": "air keep_out[0]",
+         "segment": ["start", "waypoint 1"], "violation_m": 120.0,
+         "where_m": [u1[:2].mean(axis=0).tolist()], "message": "U1: geo-fence violation"},
+        {"constraint": "collision", "platforms": ["U4", "U5"], "distance_m": pair["min_distance_m"],
+         "time_s": t, "required_m": pair["min_distance_m"] + 50.0, "where_m": where,
+         "message": "U4-U5: too close"},
+    ]
+    plan["feasible"] = False
+    return plan
+
+
+@pytest.fixture(scope="session")
+def infeasible_data(scenario, infeasible_plan):
+    from swarmplan.report.data import build_report_data
+    return build_report_data(scenario, infeasible_plan)

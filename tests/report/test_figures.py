@@ -10,6 +10,7 @@ from swarmplan.report import (FIGURES, GIF_NAME, HTML_NAME, convergence_figure, 
                               max_distance_figure, min_distance_figure, time_sequence_figure,
                               write_report)
 from swarmplan.report.data import build_report_data
+from swarmplan.report.style import parse_tick
 
 
 def _gids(ax, prefix):
@@ -32,10 +33,10 @@ def test_map(data, scenario):
     # km ticks: the data are metres, the labels kilometres.
     fig.canvas.draw()
     labels = [t.get_text() for t in ax.get_xticklabels() if t.get_text()]
-    values = [float(t) for t in labels]
+    values = [parse_tick(t) for t in labels]
     assert max(values) <= 20 and ax.get_xlim()[1] > 10_000
     assert "km" in ax.get_xlabel() and "km" in ax.get_ylabel()
-    legend = [t.get_text() for t in ax.get_legend().get_texts()]
+    legend = [t.get_text() for t in fig.legends[0].get_texts()]
     for p in scenario["platforms"]:
         assert any(t.startswith(p["id"] + " ") for t in legend)
     for dom in scenario["domains"]:
@@ -118,11 +119,12 @@ def test_min_distance(data, plan):
 
 
 def test_max_distance(data):
-    ax = max_distance_figure(data).axes[0]
+    fig = max_distance_figure(data)
+    ax = fig.axes[0]
     assert _ref_y(ax, "range:air-air") == 12000.0
     assert _ref_y(ax, "range:sea-sea") == 5000.0
     assert _ref_y(ax, "range:air-sea") == 10000.0
-    legend = [t.get_text() for t in ax.get_legend().get_texts()]
+    legend = [t.get_text() for t in fig.legends[0].get_texts()]
     for name in ("UAV-UAV", "USV-USV", "UAV-USV"):
         assert any(name in t for t in legend)
     assert len(_gids(ax, "max_distance:")) == 3
@@ -171,4 +173,4 @@ def test_convergence_counts_evaluations_like_the_progress_bar(scenario, plan):
     assert fig.axes[-1].get_xlabel() == "evaluations" and ax.get_xlim()[1] == nfev[-1]
     mark = next(a for a in ax.get_lines() if a.get_gid() == "first_feasible")
     assert list(mark.get_xdata()) == [nfev[hist["first_feasible_generation"]]]
-    assert "eq. 18 penalty" in best.get_label()
+    assert "penalty 'paper': eq. 18 penalty" in ax.get_title()

@@ -129,14 +129,24 @@ def _qgc_fences(domain: dict, field: str, base_dir: Path, frame: _Frame):
     return keep_in, [local(f) for f in fences["keep_out"]]
 
 
+def _chart_named(fence: dict | None, spec: dict) -> dict | None:
+    """A chart-derived fence named ``chart:<file>[:<its own name>]``, so pictures can
+    draw it as land rather than as a plain keep-out (``swarmplan.report``)."""
+    if fence is None:
+        return None
+    own = fence.get("name")
+    return {**fence, "name": f"chart:{Path(str(spec.get('path'))).name}" + (f":{own}" if own else "")}
+
+
 def _resolve_domain(domain: dict, field: str, base_dir: Path, frame: _Frame, report) -> dict:
     out = dict(domain)
     chart_args = dict(base_dir=base_dir, scenario_crs=frame.src, local_crs=frame.local, to_local=frame.to_local)
     extra_out: list = []
     keep_in = domain.get("keep_in")
     if isinstance(keep_in, dict) and keep_in.get("type") == "file":
-        out["keep_in"], holes, stats = chart_fences(keep_in, role="keep_in", field=f"{field}.keep_in", **chart_args)
-        extra_out.extend(holes)
+        fence, holes, stats = chart_fences(keep_in, role="keep_in", field=f"{field}.keep_in", **chart_args)
+        out["keep_in"] = _chart_named(fence, keep_in)
+        extra_out.extend(_chart_named(h, keep_in) for h in holes)
         report.append(stats)
     elif isinstance(keep_in, dict):
         out["keep_in"] = _explicit_fence(keep_in, f"{field}.keep_in", frame)
@@ -147,7 +157,7 @@ def _resolve_domain(domain: dict, field: str, base_dir: Path, frame: _Frame, rep
             sub = f"{field}.keep_out[{j}]"
             if isinstance(fence, dict) and fence.get("type") == "file":
                 _, polys, stats = chart_fences(fence, role="keep_out", field=sub, **chart_args)
-                resolved.extend(polys)
+                resolved.extend(_chart_named(f, fence) for f in polys)
                 report.append(stats)
             elif isinstance(fence, dict):
                 resolved.append(_explicit_fence(fence, sub, frame))

@@ -19,7 +19,7 @@ from matplotlib.lines import Line2D
 
 from . import style
 from .data import ReportData
-from .figures import HALO, draw_fences, draw_paths, setup_map_axes
+from .figures import HALO, draw_fences, draw_paths, draw_violations, fit_map_height, plan_summary, setup_map_axes
 
 #: Default frame count and frame rate: a loop of about 8 s that renders in seconds.
 GIF_FRAMES = 100
@@ -48,29 +48,34 @@ class SwarmAnimation:
     data : ReportData
     near_limit : float
         Fraction of a link's range above which the link is drawn red.
-    figsize : (float, float), inches
+    figsize : (float, float), inches; default 7 wide, tall enough for the map
     """
 
     def __init__(self, data: ReportData, *, near_limit: float = NEAR_LIMIT,
-                 figsize: tuple[float, float] = (7.0, 6.0)):
+                 figsize: tuple[float, float] | None = None):
         self.data = data
+        fitted = figsize is None
+        figsize = figsize or (7.0, 6.0)
         self.near_limit = near_limit
         self.fig = Figure(figsize=figsize, layout="constrained")
         ax = self.ax = self.fig.add_subplot()
         colours = style.platform_colors(data.ids, [p.kind for p in data.platforms])
         draw_fences(ax, data, labels=False)
         draw_paths(ax, data, colours, labels=False, alpha=0.35)
+        draw_violations(ax, data, labels=False, links=False)
         setup_map_axes(ax, data)
         self.links = LineCollection([], linewidths=0.8, alpha=0.8, zorder=6, gid="links")
         ax.add_collection(self.links)
         self.markers = []
         self.labels = []
-        for p in data.platforms:
+        start = data.map_positions[:, 0]
+        for n, p in enumerate(data.platforms):
             (m,) = ax.plot([], [], marker=style.waypoint_marker(p.kind), markersize=9,
                            color=colours[p.id], markeredgecolor="k", linestyle="none", zorder=7,
                            gid=f"platform:{p.id}")
             self.markers.append(m)
-            self.labels.append(ax.text(0, 0, p.id, fontsize=8, fontweight="bold", color=colours[p.id],
+            # Placed at the start, not at (0, 0): a text off the map would stretch the layout.
+            self.labels.append(ax.text(*start[n], p.id, fontsize=8, fontweight="bold", color=colours[p.id],
                                        path_effects=HALO, zorder=8))
         self.clock = ax.text(0.02, 0.98, "", transform=ax.transAxes, ha="left", va="top",
                              fontsize=10, zorder=9,
@@ -79,8 +84,9 @@ class SwarmAnimation:
                            Line2D([], [], color=style.LINK_NEAR_COLOR,
                                   label=f"link > {near_limit:.0%} of range")],
                   loc="lower right", fontsize=8)
-        ax.set_title(f"Swarm motion ({data.plan.get('scenario', data.scenario.get('name', ''))})",
-                     fontsize=10)
+        ax.set_title(f"Swarm motion ({plan_summary(data)})", fontsize=10)
+        if fitted:
+            fit_map_height(self.fig, ax, data, max_in=8.0)
 
     def freeze_background(self, dpi: float) -> None:
         """Render the static map once and show it as an image behind the moving parts.
@@ -111,10 +117,11 @@ class SwarmAnimation:
 
     def update(self, k: int) -> None:
         """Move everything to time index ``k`` of ``data.times``."""
-        pos = self.data.positions[:, k]
-        for m, txt, xy in zip(self.markers, self.labels, pos):
+        pos = self.data.map_positions[:, k]
+        label_at = self.data.frame.offset_m(pos, 150.0, 150.0)  # labels 150 m north-east of a platform
+        for m, txt, xy, at in zip(self.markers, self.labels, pos, label_at):
             m.set_data([xy[0]], [xy[1]])
-            txt.set_position((xy[0] + 150.0, xy[1] + 150.0))
+            txt.set_position((at[0], at[1]))
         state = self.data.link_state(k, self.near_limit)
         self.links.set_segments([pos[[i, j]] for i, j, _ in state])
         self.links.set_colors([style.LINK_NEAR_COLOR if near else style.LINK_OK_COLOR

@@ -25,6 +25,152 @@ MAX_SAMPLES = 5001
 
 CONSTRAINTS = ("geofence", "turning", "collision", "communication")
 
+#: Fences whose ``name`` starts with this came from a chart file (land, hazards); the
+#: figures draw them as land, not as plain keep-outs (set by ``swarmplan.io.resolve``).
+CHART_PREFIX = "chart:"
+
+
+def is_chart_fence(fence: dict | None) -> bool:
+    """True for a fence read from a chart file (see :data:`CHART_PREFIX`)."""
+    return bool(fence) and str(fence.get("name") or "").startswith(CHART_PREFIX)
+
+
+def fence_outline(fence: dict, n_circle: int = 120) -> np.ndarray | None:
+    """Closed outline of a fence, metres.
+
+    Returns
+    -------
+    array (n, 2), first point repeated at the end; None for an unknown shape.
+    """
+    if fence.get("type") == "circle":
+        a = np.linspace(0.0, 2.0 * np.pi, n_circle + 1)
+        c = np.asarray(fence["center"], dtype=float)
+        return c + float(fence["radius"]) * np.stack([np.cos(a), np.sin(a)], axis=-1)
+    if "points" in fence:
+        pts = np.asarray(fence["points"], dtype=float)
+        return np.vstack([pts, pts[:1]])
+    return None
+
+
+class MapFrame:
+    """How map coordinates are shown: local km, or the scenario's own CRS.
+
+    A geographic scenario (``geo`` block with ``crs`` and ``local_crs``) is drawn in
+    its source CRS: longitude/latitude in degrees for a geographic CRS (with the
+    aspect ratio that keeps metres square), easting/northing in km for a projected
+    one.  A local-plane scenario is drawn in km of its own x/y.
+
+    Parameters
+    ----------
+    geo : dict or None
+        ``{"crs": <source CRS>, "local_crs": <PROJ string>}`` or None.
+    """
+
+    def __init__(self, geo: dict | None):
+        self.geo = geo if geo and geo.get("crs") and geo.get("local_crs") else None
+        self.kind = "local"
+        self.crs_name = ""
+        if self.geo is not None:
+            import pyproj
+
+            crs = pyproj.CRS.from_user_input(self.geo["crs"])
+            self.kind = "lonlat" if crs.is_geographic else "projected"
+            self.crs_name = crs.to_string() if crs.to_epsg() is None else f"EPSG:{crs.to_epsg()}"
+
+    @property
+    def geographic(self) -> bool:
+        """True when the map is drawn in the scenario's own CRS."""
+        return self.geo is not None
+
+    def to_map(self, xy) -> np.ndarray:
+        """Local-plane metres to map coordinates.
+
+        Parameters
+        ----------
+        xy : array (..., 2), metres
+
+        Returns
+        -------
+        array (..., 2): metres (local), degrees lon/lat, or source-CRS units.
+        """
+        xy = np.asarray(xy, dtype=float)
+        if self.geo is None:
+            return xy.copy()
+        from swarmplan.io.geo import transform_xy
+
+        flat = transform_xy(xy.reshape(-1, 2), self.geo["local_crs"], self.geo["crs"])
+        return flat.reshape(xy.shape)
+
+    def aspect(self, centre_map_y: float) -> float:
+        """Data aspect ratio (y unit over x unit on screen) that keeps metres square."""
+        if self.kind == "lonlat":
+            return 1.0 / math.cos(math.radians(centre_map_y))
+        return 1.0
+
+    def offset_m(self, xy_map, dx_m: float, dy_m: float) -> np.ndarray:
+        """A map point moved by metres east and north (for label offsets), map units."""
+        if self.kind != "lonlat":
+            return np.asarray(xy_map, dtype=float) + [dx_m, dy_m]
+        lat = np.radians(np.asarray(xy_map, dtype=float)[..., 1])
+        deg = 1.0 / 111_320.0
+        return np.asarray(xy_map, dtype=float) + np.stack(
+            [dx_m * deg / np.cos(lat), np.full_like(lat, dy_m * deg)], axis=-1)
+
+    def labels(self) -> tuple[str, str]:
+        """Axis titles (x, y)."""
+        if self.kind == "lonlat":
+            return f"longitude ({self.crs_name})", f"latitude ({self.crs_name})"
+        if self.kind == "projected":
+            return f"easting (km, {self.crs_name})", f"northing (km, {self.crs_name})"
+        return "x east (km)", "y north (km)"
+
+    def formatters(self):
+        """Tick formatters (x, y) that print the ticks' true values."""
+        from .style import TrueValueFormatter
+
+        if self.kind == "lonlat":
+            return TrueValueFormatter(hemispheres=("E", "W")), TrueValueFormatter(hemispheres=("N", "S"))
+        return TrueValueFormatter(scale=1e-3), TrueValueFormatter(scale=1e-3)
+
+    def scale(self) -> float:
+        """Factor from map units to the printed unit (km for metre maps, 1 for degrees)."""
+        return 1.0 if self.kind == "lonlat" else 1e-3
+
+    def describe(self, xy_map) -> str:
+        """A map point as text in the printed units (hover texts)."""
+        x, y = (float(v) for v in xy_map)
+        if self.kind == "lonlat":
+            return f"{abs(y):.5f}\N{DEGREE SIGN}{'N' if y >= 0 else 'S'}, {abs(x):.5f}\N{DEGREE SIGN}{'E' if x >= 0 else 'W'}"
+        return f"({x * 1e-3:.2f}, {y * 1e-3:.2f}) km"
+
+
+@dataclass
+class Violation:
+    """Where one failed check of the plan happens.
+
+    Attributes
+    ----------
+    constraint : str
+        ``geofence``, ``turning``, ``collision`` or ``communication``.
+    platforms : list of str
+        The platform (or the pair) concerned.
+    points_m : array (k, 2), metres
+        Where it happens: the worst point of a fence violation, the waypoint of a
+        tight turn, both platforms' positions for a pair failure.
+    time_s : float or None
+        When it happens (pair failures).
+    value_m : float or None
+        The distance of a pair failure, metres.
+    message : str
+    """
+
+    constraint: str
+    platforms: list[str]
+    points_m: np.ndarray
+    time_s: float | None = None
+    value_m: float | None = None
+    message: str = ""
+
 
 @dataclass
 class PlatformView:
@@ -113,6 +259,23 @@ class ReportData:
     distances: np.ndarray
     #: Domain name -> ``"surface"`` or ``"air"`` (the figures style by kind, not by name).
     kinds: dict[str, str] = field(default_factory=dict)
+    #: How map coordinates are shown (local km, or the scenario's own CRS).
+    frame: MapFrame = field(default_factory=lambda: MapFrame(None))
+    #: Where each failed check happens (empty for a feasible plan).
+    violations: list[Violation] = field(default_factory=list)
+    _map_positions: np.ndarray | None = field(default=None, repr=False)
+
+    @property
+    def name(self) -> str:
+        """The scenario's name, as every figure title shows it."""
+        return str(self.plan.get("scenario") or self.scenario.get("name") or "scenario")
+
+    @property
+    def map_positions(self) -> np.ndarray:
+        """``positions`` in map coordinates, array (n_platforms, n_times, 2) (computed once)."""
+        if self._map_positions is None:
+            self._map_positions = self.frame.to_map(self.positions)
+        return self._map_positions
 
     def kind(self, domain: str) -> str:
         """``"surface"`` or ``"air"``: the domain's ``kind``, else the default for its name."""
@@ -251,6 +414,51 @@ def motion_end(p: PlatformView) -> float:
     return p.departure_s + float(seg.sum()) / p.speed_mps
 
 
+def _point_index(name: str, n_points: int) -> int | None:
+    """Path index of a point named as in plan failures: start, waypoint k, finish."""
+    if name == "start":
+        return 0
+    if name == "finish":
+        return n_points - 1
+    if name.startswith("waypoint "):
+        try:
+            return int(name.split()[1])
+        except ValueError:
+            return None
+    return None
+
+
+def _violation(entry: dict, by_id: dict[str, PlatformView]) -> Violation | None:
+    """Where a plan failure entry happens; its own ``where_m`` when the plan records it,
+    else derived from its time, waypoint or segment (plans written before ``where_m``)."""
+    ids = [str(i) for i in entry.get("platforms") or []]
+    plats = [by_id[i] for i in ids if i in by_id]
+    if not plats or len(plats) != len(ids):
+        return None
+    t = entry.get("time_s")
+    value = entry.get("distance_m")
+    where = entry.get("where_m")
+    pts = None
+    if where:
+        pts = np.asarray(where, dtype=float).reshape(-1, 2)
+    elif entry.get("structural") and entry.get("at") in ("start", "finish"):
+        pts = np.array([p.path[0 if entry["at"] == "start" else -1] for p in plats])
+        t = 0.0 if entry["at"] == "start" else None
+    elif t is not None:
+        pts = np.array([positions_at(p.motion_path, p.speed_mps, p.departure_s, [float(t)])[0] for p in plats])
+    elif entry.get("waypoint") is not None and 0 <= int(entry["waypoint"]) < len(plats[0].path):
+        pts = plats[0].path[[int(entry["waypoint"])]]
+    elif entry.get("segment"):
+        k = [_point_index(str(n), len(plats[0].path)) for n in entry["segment"]]
+        if None not in k and all(0 <= i < len(plats[0].path) for i in k):
+            pts = plats[0].path[k].mean(axis=0, keepdims=True)
+    if pts is None or not np.isfinite(pts).all():
+        return None
+    return Violation(str(entry.get("constraint", "")), ids, pts,
+                     None if t is None else float(t), None if value is None else float(value),
+                     str(entry.get("message", "")))
+
+
 def build_report_data(scenario: dict, plan: dict) -> ReportData:
     """Read a scenario and a plan into what the report draws.
 
@@ -300,4 +508,8 @@ def build_report_data(scenario: dict, plan: dict) -> ReportData:
         distances = np.linalg.norm(positions[ii] - positions[jj], axis=-1)
     else:
         distances = np.zeros((0, times.size))
-    return ReportData(scenario, plan, domains, platforms, pairs, times, positions, distances, kinds)
+    by_id = {p.id: p for p in platforms}
+    violations = [v for e in plan.get("failures") or [] if (v := _violation(e, by_id)) is not None]
+    frame = MapFrame(plan.get("geo") or scenario.get("geo"))
+    return ReportData(scenario, plan, domains, platforms, pairs, times, positions, distances, kinds,
+                      frame, violations)

@@ -15,29 +15,19 @@ from plotly.subplots import make_subplots
 
 from . import style
 from .animation import NEAR_LIMIT, frame_indices
-from .data import ReportData
-from .figures import plan_summary
+from .data import ReportData, fence_outline, is_chart_fence
+from .figures import map_bounds, plan_summary, violation_style
 
 #: Slider positions; every one is a plotly frame with the platforms' positions.
 HTML_FRAMES = 120
 KM = 1000.0
+#: plotly marker symbols of the matplotlib markers used for failures.
+_SYMBOL = {"X": "x", "P": "cross", "D": "diamond", "^": "triangle-up", "o": "circle"}
 
 
-def fence_outline(fence: dict, n_circle: int = 72) -> np.ndarray | None:
-    """Closed outline of a fence, metres.
-
-    Returns
-    -------
-    array (n, 2), first point repeated at the end; None for an unknown shape.
-    """
-    if fence.get("type") == "circle":
-        a = np.linspace(0.0, 2.0 * np.pi, n_circle + 1)
-        c = np.asarray(fence["center"], dtype=float)
-        return c + float(fence["radius"]) * np.stack([np.cos(a), np.sin(a)], axis=-1)
-    if "points" in fence:
-        pts = np.asarray(fence["points"], dtype=float)
-        return np.vstack([pts, pts[:1]])
-    return None
+def _xy(data: ReportData, xy_m) -> np.ndarray:
+    """Local metres to what the viewer's map axes show (km, or degrees lon/lat)."""
+    return data.frame.to_map(xy_m) * data.frame.scale()
 
 
 def _status_lines(constraints: dict) -> str:
@@ -47,23 +37,22 @@ def _status_lines(constraints: dict) -> str:
 def platform_hover(data: ReportData, n: int, k: int) -> str:
     """Hover text of platform ``n`` at time index ``k`` (HTML)."""
     p = data.platforms[n]
-    x, y = data.positions[n, k]
     return (f"<b>{p.id}</b> ({style.domain_label(p.kind)}, {p.domain})<br>"
             f"speed {p.speed_mps:.2f} m/s<br>departure {p.departure_s:.1f} s<br>"
             f"arrival {p.arrival_s:.1f} s<br>path {p.length_m / KM:.2f} km<br>"
             f"status: {p.status}<br>{_status_lines(p.constraints)}<br>"
-            f"t = {data.times[k]:.1f} s at ({x / KM:.2f}, {y / KM:.2f}) km")
+            f"t = {data.times[k]:.1f} s at {data.frame.describe(data.map_positions[n, k])}")
 
 
 def _link_xy(data: ReportData, k: int, near_limit: float) -> tuple[list, list, list, list]:
-    """Link segments at time index ``k`` as plotly line data (None-separated), km.
+    """Link segments at time index ``k`` as plotly line data (None-separated), map units.
 
     Returns
     -------
     (x_ok, y_ok, x_near, y_near)
     """
     out = ([], [], [], [])
-    pos = data.positions[:, k] / KM
+    pos = data.map_positions[:, k] * data.frame.scale()
     for i, j, near in data.link_state(k, near_limit):
         xs, ys = out[2:] if near else out[:2]
         xs.extend([pos[i, 0], pos[j, 0], None])
@@ -71,40 +60,87 @@ def _link_xy(data: ReportData, k: int, near_limit: float) -> tuple[list, list, l
     return out
 
 
+def _add_land(fig: go.Figure, data: ReportData) -> None:
+    """Chart maps: land (everything outside a chart's water) as a filled background,
+    the water on it, so islands and coast read as on a chart."""
+    if not any(is_chart_fence((data.scenario.get("domains", {}).get(d) or {}).get("keep_in")) for d in data.domains):
+        return
+    lo, hi = (v * data.frame.scale() for v in map_bounds(data, margin_m=5000.0))
+    fig.add_trace(go.Scatter(x=[lo[0], hi[0], hi[0], lo[0], lo[0]], y=[lo[1], lo[1], hi[1], hi[1], lo[1]],
+                             mode="lines", fill="toself", fillcolor=style.LAND_COLOR, line=dict(width=0),
+                             name="land (chart)", legendgroup="land", hoverinfo="skip"), row=1, col=1)
+    for dom in data.domains:
+        fence = (data.scenario.get("domains", {}).get(dom) or {}).get("keep_in")
+        if is_chart_fence(fence):
+            xy = _xy(data, fence_outline(fence))
+            fig.add_trace(go.Scatter(x=xy[:, 0], y=xy[:, 1], mode="lines", fill="toself",
+                                     fillcolor=style.WATER_COLOR, line=dict(color=style.COAST_COLOR, width=0.6),
+                                     name=f"{dom} water (chart)", hoverinfo="name"), row=1, col=1)
+
+
 def _add_map(fig: go.Figure, data: ReportData, colours: dict[str, str]) -> None:
-    """Fences and planned paths on the map subplot (row 1, col 1)."""
+    """Fences and planned paths on the map subplot (row 1, col 1), in map units."""
+    _add_land(fig, data)
+    land_shown = False
     for dom in data.domains:
         spec = data.scenario.get("domains", {}).get(dom) or {}
         name = style.domain_label(data.kind(dom))
         fcol = style.fence_color(data.kind(dom))
         dash = "dot" if style.keep_in_style(data.kind(dom)) == ":" else "dashdot"
         fences = [("keep-in", spec.get("keep_in"))] + [("keep-out", f) for f in spec.get("keep_out", []) or []]
-        for k, (kind, fence) in enumerate(fences):
+        shown = set()
+        for kind, fence in fences:
             xy = None if fence is None else fence_outline(fence)
             if xy is None:
                 continue
+            xy = _xy(data, xy)
             keep_in = kind == "keep-in"
+            if not keep_in and is_chart_fence(fence):
+                fig.add_trace(go.Scatter(
+                    x=xy[:, 0], y=xy[:, 1], mode="lines", name="land (chart)", legendgroup="land",
+                    showlegend=not land_shown, line=dict(color=style.COAST_COLOR, width=0.8), fill="toself",
+                    fillcolor=style.LAND_COLOR, hoverinfo="name"), row=1, col=1)
+                land_shown = True
+                continue
             fig.add_trace(go.Scatter(
-                x=xy[:, 0] / KM, y=xy[:, 1] / KM, mode="lines", name=f"{dom} {kind} ({name})",
-                legendgroup=f"{dom}-{kind}", showlegend=k <= 1,
+                x=xy[:, 0], y=xy[:, 1], mode="lines", name=f"{dom} {kind} ({name})",
+                legendgroup=f"{dom}-{kind}", showlegend=kind not in shown,
                 line=dict(color="black" if keep_in else fcol, width=1.5, dash=dash if keep_in else "solid"),
                 fill=None if keep_in else "toself", fillcolor=None if keep_in else style.css_rgba(fcol, 0.12),
                 hoverinfo="name"), row=1, col=1)
+            shown.add(kind)
+    unit = "°" if data.frame.kind == "lonlat" else " km"
     for p in data.platforms:
         symbol = {"^": "triangle-up", "o": "circle"}.get(style.waypoint_marker(p.kind), "square")
         sizes = [9] + [7] * (len(p.path) - 2) + [9]
         symbols = ["circle"] + [symbol + "-open"] * (len(p.path) - 2) + ["square"]
+        path = _xy(data, p.path)
         fig.add_trace(go.Scatter(
-            x=p.path[:, 0] / KM, y=p.path[:, 1] / KM, mode="lines+markers",
+            x=path[:, 0], y=path[:, 1], mode="lines+markers",
             name=f"{p.id} ({style.domain_label(p.kind)})", legendgroup=p.id,
             line=dict(color=colours[p.id], width=2, dash="solid" if style.path_style(p.kind) == "-" else "dash"),
             marker=dict(size=sizes, symbol=symbols, color=colours[p.id], line=dict(color="black", width=1)),
-            hovertemplate=f"{p.id} path point (%{{x:.2f}}, %{{y:.2f}}) km<extra></extra>"), row=1, col=1)
+            hovertemplate=f"{p.id} path point (%{{x:.5g}}{unit}, %{{y:.5g}}{unit})<extra></extra>"), row=1, col=1)
         if p.flown_path is not None:
+            flown = _xy(data, p.flown_path)
             fig.add_trace(go.Scatter(
-                x=p.flown_path[:, 0] / KM, y=p.flown_path[:, 1] / KM, mode="lines",
+                x=flown[:, 0], y=flown[:, 1], mode="lines",
                 name=f"{p.id} flown", legendgroup=p.id, showlegend=False,
                 line=dict(color=colours[p.id], width=1), hoverinfo="skip"), row=1, col=1)
+    for constraint in dict.fromkeys(v.constraint for v in data.violations):
+        marker, colour = violation_style(constraint)
+        xs, ys, texts = [], [], []
+        for v in data.violations:
+            if v.constraint == constraint:
+                xy = _xy(data, v.points_m)
+                xs += list(xy[:, 0]) + [None]
+                ys += list(xy[:, 1]) + [None]
+                texts += [v.message] * len(xy) + [None]
+        fig.add_trace(go.Scatter(
+            x=xs, y=ys, mode="lines+markers", name=f"{constraint} failure", text=texts, hoverinfo="text",
+            line=dict(color=colour, width=1, dash="dot"),
+            marker=dict(symbol=_SYMBOL.get(marker, "x"), size=12, color=colour, line=dict(color="white", width=1))),
+            row=1, col=1)
 
 
 def _add_distances(fig: go.Figure, data: ReportData) -> None:
@@ -145,7 +181,7 @@ def _dynamic(data: ReportData, colours: dict[str, str], k: int, near_limit: floa
     t = float(data.times[k])
     traces = []
     for n, p in enumerate(data.platforms):
-        x, y = data.positions[n, k] / KM
+        x, y = data.map_positions[n, k] * data.frame.scale()
         symbol = {"^": "triangle-up", "o": "circle"}.get(style.waypoint_marker(p.kind), "square")
         traces.append(go.Scatter(
             x=[x], y=[y], mode="markers+text", text=[p.id], textposition="top right",
@@ -207,8 +243,12 @@ def plan_html_figure(data: ReportData, *, frames: int = HTML_FRAMES,
                                                          fromcurrent=True, transition=dict(duration=0))]),
                                    dict(label="Pause", method="animate",
                                         args=[[None], dict(mode="immediate", frame=dict(duration=0))])])])
-    fig.update_xaxes(title_text="x east (km)", row=1, col=1)
-    fig.update_yaxes(title_text="y north (km)", scaleanchor="x", scaleratio=1, row=1, col=1)
+    xlabel, ylabel = data.frame.labels()
+    lo, hi = (v * data.frame.scale() for v in map_bounds(data))
+    suffix = "°" if data.frame.kind == "lonlat" else ""
+    fig.update_xaxes(title_text=xlabel, range=[lo[0], hi[0]], ticksuffix=suffix, row=1, col=1)
+    fig.update_yaxes(title_text=ylabel, scaleanchor="x", scaleratio=data.frame.aspect(0.5 * (lo[1] + hi[1])),
+                     range=[lo[1], hi[1]], ticksuffix=suffix, row=1, col=1)
     fig.update_xaxes(title_text="time (s)", row=1, col=2)
     fig.update_xaxes(title_text="time (s)", row=2, col=2)
     fig.update_yaxes(title_text="distance (m)", rangemode="tozero", row=1, col=2)
