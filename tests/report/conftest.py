@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 import shapely
 
+from swarmplan.report.data import build_report_data
 from swarmplan.timeline import departures, positions_at
 
 DATA = Path(__file__).resolve().parents[2] / "src" / "swarmplan" / "data" / "paper_lake.json"
@@ -156,7 +157,6 @@ def plan_factory():
 
 @pytest.fixture(scope="session")
 def data(scenario, plan):
-    from swarmplan.report.data import build_report_data
     return build_report_data(scenario, plan)
 
 
@@ -176,7 +176,6 @@ def geo_scenario(scenario) -> dict:
 
 @pytest.fixture(scope="session")
 def geo_data(geo_scenario, plan):
-    from swarmplan.report.data import build_report_data
     return build_report_data(geo_scenario, plan)
 
 
@@ -205,5 +204,4 @@ def infeasible_plan(scenario) -> dict:
 
 @pytest.fixture(scope="session")
 def infeasible_data(scenario, infeasible_plan):
-    from swarmplan.report.data import build_report_data
     return build_report_data(scenario, infeasible_plan)
