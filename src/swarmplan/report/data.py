@@ -196,11 +196,14 @@ class PlatformView:
     constraints: dict = field(default_factory=dict)
     #: ``"surface"`` or ``"air"``: how the platform is drawn (its domain's ``kind``).
     kind: str = "air"
+    #: True when the plan was checked and scheduled on the flown paths (flyable mode).
+    flies_arcs: bool = True
 
     @property
     def motion_path(self) -> np.ndarray:
-        """The polyline the platform moves along: the flown path when known."""
-        return self.flown_path if self.flown_path is not None else self.path
+        """The polyline the platform moves along, the one the plan was checked on: the
+        flown path in flyable mode (when known), else the planned polyline."""
+        return self.flown_path if self.flown_path is not None and self.flies_arcs else self.path
 
     @property
     def status(self) -> str:
@@ -476,6 +479,10 @@ def build_report_data(scenario: dict, plan: dict) -> ReportData:
     """
     scen_by_id = {p["id"]: p for p in scenario.get("platforms", [])}
     platforms = [_platform_view(e, scen_by_id.get(e["id"], {})) for e in plan["platforms"]]
+    # A polyline plan carries its flown paths too, but was checked and timed on the corners.
+    flyable = plan.get("constraint_mode", "flyable") == "flyable"
+    for p in platforms:
+        p.flies_arcs = flyable
     domains = list(scenario.get("domains", {}))
     for p in platforms:  # a plan may use a domain the scenario has no fences for
         if p.domain not in domains:

@@ -465,14 +465,14 @@ def readable_log_axis(axis, lo: float, hi: float) -> None:
 
     ratio = hi / lo if lo > 0 else math.inf
     if ratio < 10:
-        axis.set_major_locator(MaxNLocator(nbins=6, steps=[1, 2, 2.5, 5, 10]))
+        axis.set_major_locator(MaxNLocator(nbins=8, steps=[1, 2, 2.5, 5, 10]))
         axis.set_minor_locator(NullLocator())
     elif ratio <= 1e4:
         axis.set_major_locator(LogLocator(base=10, subs=(1.0, 2.0, 5.0)))
         axis.set_minor_locator(LogLocator(base=10, subs=np.arange(2, 10) * 1.0))
     else:
         return  # powers of ten, matplotlib's own labels
-    axis.set_major_formatter(style.TrueValueFormatter())
+    axis.set_major_formatter(style.TrueValueFormatter(thousands=True))
     axis.set_minor_formatter(NullFormatter())
 
 
@@ -499,7 +499,7 @@ def convergence_figure(data: ReportData) -> Figure:
     nfev = _finite(hist.get("nfev") or [])
     by_evals = nfev.size == best.size and best.size > 0
     gens = nfev if by_evals else np.arange(best.size)
-    ax.plot(gens, best, color="#263238", linewidth=1.8, label="best fitness, eq. 18 (ATT + M per failure)",
+    ax.plot(gens, best, color="#263238", linewidth=1.8, label="eq. 18 fitness of the best candidate (ATT + M per failure)",
             gid="best_fitness")
     if att.size and np.isfinite(att).any():
         # Once feasible, fitness equals ATT: a wide dashed line keeps both visible.
