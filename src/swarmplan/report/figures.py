@@ -527,7 +527,7 @@ def convergence_figure(data: ReportData) -> Figure:
         text = f"final fitness {best[-1]:,.1f}"
         if att.size and np.isfinite(att[-1]):
             text += f", ATT {att[-1]:,.1f} s"
-        ax.plot([gens[-1]], [best[-1]], marker="o", markersize=5, color="#263238", linestyle="none",
+        ax.plot([gens[-1]], [best[-1]], marker="o", markersize=5, color="#263238", linestyle="none", clip_on=False,
                 label=text, gid="final")
     ax.legend(loc="upper right", fontsize=8.5, framealpha=0.9)
     ax.set_title(f"Optimization process: {plan_summary(data)}\nsearch {penalty_text(data.plan)}", fontsize=10.5)

@@ -60,11 +60,11 @@ def _link_xy(data: ReportData, k: int, near_limit: float) -> tuple[list, list, l
     return out
 
 
-def _add_land(fig: go.Figure, data: ReportData) -> None:
+def _add_land(fig: go.Figure, data: ReportData) -> bool:
     """Chart maps: land (everything outside a chart's water) as a filled background,
-    the water on it, so islands and coast read as on a chart."""
+    the water on it, so islands and coast read as on a chart.  True when drawn."""
     if not any(is_chart_fence((data.scenario.get("domains", {}).get(d) or {}).get("keep_in")) for d in data.domains):
-        return
+        return False
     lo, hi = (v * data.frame.scale() for v in map_bounds(data, margin_m=5000.0))
     fig.add_trace(go.Scatter(x=[lo[0], hi[0], hi[0], lo[0], lo[0]], y=[lo[1], lo[1], hi[1], hi[1], lo[1]],
                              mode="lines", fill="toself", fillcolor=style.LAND_COLOR, line=dict(width=0),
@@ -76,12 +76,12 @@ def _add_land(fig: go.Figure, data: ReportData) -> None:
             fig.add_trace(go.Scatter(x=xy[:, 0], y=xy[:, 1], mode="lines", fill="toself",
                                      fillcolor=style.WATER_COLOR, line=dict(color=style.COAST_COLOR, width=0.6),
                                      name=f"{dom} water (chart)", hoverinfo="name"), row=1, col=1)
+    return True
 
 
 def _add_map(fig: go.Figure, data: ReportData, colours: dict[str, str]) -> None:
     """Fences and planned paths on the map subplot (row 1, col 1), in map units."""
-    _add_land(fig, data)
-    land_shown = False
+    land_shown = _add_land(fig, data)  # one legend entry for all land
     for dom in data.domains:
         spec = data.scenario.get("domains", {}).get(dom) or {}
         name = style.domain_label(data.kind(dom))
