@@ -5,11 +5,16 @@ building them touches no global state and tests can inspect the artists.
 Artists that tests and callers may look for carry a ``gid``:
 
 - map: ``path:<id>``, ``flown:<id>``, ``start:<id>``, ``finish:<id>``,
-  ``keep_in:<domain>``, ``keep_out:<domain>:<k>``;
-- convergence: ``best_fitness``, ``best_att``, ``first_feasible``;
-- time sequence: ``row:<id>``;
-- distances: ``min_distance:<domain>``, ``safety:<domain>``,
-  ``max_distance:<a>-<b>``, ``range:<a>-<b>``.
+  ``start_label:<id>``, ``finish_label:<id>``, ``keep_in:<domain>``,
+  ``keep_out:<domain>:<k>``, ``water:<domain>`` (a chart's water);
+- convergence: ``best_fitness``, ``best_att``, ``first_feasible``, ``final``;
+- time sequence: ``row:<id>``, ``departure_label:<id>``;
+- distances: ``min_distance:<domain>``, ``safety:<domain>``, ``min_label:<domain>``,
+  ``max_distance:<a>-<b>``, ``range:<a>-<b>``;
+- every figure: ``violation:<k>``, where the plan's failure ``k`` happens.
+
+Maps are drawn in map coordinates (:class:`~swarmplan.report.data.MapFrame`): km of
+the local plane, or the scenario's own CRS (longitude/latitude) when it is geographic.
 """
 
 from __future__ import annotations
