@@ -100,3 +100,24 @@ def test_chart_fences_named_when_resolved():
     assert ax.get_xlabel().startswith("longitude")
     lands = [a for a in ax.patches if to_rgba(a.get_facecolor()) == to_rgba(style.LAND_COLOR)]
     assert len(lands) == len(sea["keep_out"])
+
+
+def test_projected_crs_axes_in_its_units(geo_scenario, plan):
+    """A scenario given in UTM (EPSG:32760) is drawn in UTM easting/northing, km."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    from swarmplan.report.style import parse_tick
+
+    scen = {**geo_scenario, "geo": {**geo_scenario["geo"], "crs": "EPSG:32760"}}
+    fig = map_figure(build_report_data(scen, plan))
+    FigureCanvasAgg(fig).draw()
+    ax = fig.axes[0]
+    assert ax.get_xlabel() == "easting (km, EPSG:32760)" and ax.get_ylabel() == "northing (km, EPSG:32760)"
+    assert ax.get_aspect() == 1.0
+    x0, x1 = ax.get_xlim()
+    # The lake (0-15 km east of its plane's origin at 174.1 E) where UTM 60S puts it.
+    e0 = transform_xy([[0.0, 0.0]], scen["geo"]["local_crs"], "EPSG:32760")[0, 0]
+    assert e0 - 2_000 < x0 < x1 < e0 + 17_000
+    ticks = [(t.get_loc(), parse_tick(t.label1.get_text())) for t in ax.xaxis.get_major_ticks()
+             if x0 <= t.get_loc() <= x1 and t.label1.get_text()]
+    assert ticks and all(v * 1000 == pytest.approx(loc) for loc, v in ticks)
