@@ -210,6 +210,15 @@ def _qgc_fences(domain: dict, field: str, base_dir: Path, frame: _Frame, domain_
     return keep_in, keep_out, {**kept, "fence_margin_m": margin}
 
 
+def _chart_named(fence: dict | None, spec: dict) -> dict | None:
+    """A chart-derived fence named ``chart:<file>[:<its own name>]``, so pictures can
+    draw it as land rather than as a plain keep-out (``swarmplan.report``)."""
+    if fence is None:
+        return None
+    own = fence.get("name")
+    return {**fence, "name": f"chart:{Path(str(spec.get('path'))).name}" + (f":{own}" if own else "")}
+
+
 def _resolve_domain(domain: dict, field: str, base_dir: Path, frame: _Frame, report) -> dict:
     out = dict(domain)
     domain_m = domain_margin(domain, field)
@@ -217,8 +226,9 @@ def _resolve_domain(domain: dict, field: str, base_dir: Path, frame: _Frame, rep
     extra_out: list = []
     keep_in = domain.get("keep_in")
     if isinstance(keep_in, dict) and keep_in.get("type") == "file":
-        out["keep_in"], holes, stats = _chart(keep_in, "keep_in", f"{field}.keep_in", base_dir, frame, domain_m)
-        extra_out.extend(holes)
+        fence, holes, stats = _chart(keep_in, "keep_in", f"{field}.keep_in", base_dir, frame, domain_m)
+        out["keep_in"] = _chart_named(fence, keep_in)
+        extra_out.extend(_chart_named(h, keep_in) for h in holes)
         report.append(stats)
     elif isinstance(keep_in, dict):
         out["keep_in"] = _explicit_fence(keep_in, f"{field}.keep_in", frame, "keep_in", domain_m)
@@ -229,7 +239,7 @@ def _resolve_domain(domain: dict, field: str, base_dir: Path, frame: _Frame, rep
             sub = f"{field}.keep_out[{j}]"
             if isinstance(fence, dict) and fence.get("type") == "file":
                 _, polys, stats = _chart(fence, "keep_out", sub, base_dir, frame, domain_m)
-                resolved.extend(polys)
+                resolved.extend(_chart_named(f, fence) for f in polys)
                 report.append(stats)
             elif isinstance(fence, dict):
                 resolved.append(_explicit_fence(fence, sub, frame, "keep_out", domain_m))
