@@ -313,8 +313,10 @@ def export_cmd(
                                                                         "columns, KML times."),
     finish: str = typer.Option("none", "--finish", metavar="[none|loiter|land]", help="What a mission does at its finish: none, loiter or "
                                                         "land (aircraft; boats hold)."),
-    margin: float = typer.Option(0.0, "--margin", help="Clearance in metres each route must keep from its "
-                                                       "exported fences."),
+    margin: Optional[float] = typer.Option(None, "--margin", help="Clearance in metres each route must keep "
+                                                                  "from every exported fence (the fences as "
+                                                                  "written); default: the plan's own margin of "
+                                                                  "each fence, less 0.01 m."),
     fence_items: Optional[int] = typer.Option(None, "--fence-items", help="Override the firmware's fence item "
                                                                           "limit (e.g. 127 for PX4 before 2023)."),
     crs: Optional[str] = typer.Option(None, "--crs", help="CRS of a local-plane scenario's metres, for "

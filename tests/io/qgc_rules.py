@@ -27,6 +27,7 @@ def _number(v) -> bool:
 
 
 def _latlon(p, what: str, n: int = 2):
+    """[lat, lon] (n = 2) or [lat, lon, alt] (n = 3): exactly n numbers (QGC's Coordinate array)."""
     assert isinstance(p, list) and len(p) == n and all(_number(v) for v in p), f"{what}: {p!r}"
     assert -90 <= p[0] <= 90 and -180 <= p[1] <= 180, f"{what}: lat/lon out of range {p!r}"
 
@@ -67,6 +68,8 @@ def check_qgc_plan(text: str) -> dict:
     f = doc["geoFence"]
     assert f["version"] == 2 and isinstance(f["polygons"], list) and isinstance(f["circles"], list)
     assert set(f) <= {"version", "polygons", "circles", "breachReturn"}
+    if "breachReturn" in f:  # JsonHelper::loadGeoCoordinate(altitudeRequired): [lat, lon, alt]
+        _latlon(f["breachReturn"], "breachReturn", 3)
     for p in f["polygons"]:
         assert p["version"] == 1 and isinstance(p["inclusion"], bool) and len(p["polygon"]) >= 3
         for v in p["polygon"]:
@@ -75,8 +78,12 @@ def check_qgc_plan(text: str) -> dict:
         assert c["version"] == 1 and isinstance(c["inclusion"], bool) and set(c["circle"]) == {"center", "radius"}
         _latlon(c["circle"]["center"], "circle centre")
         assert _number(c["circle"]["radius"]) and c["circle"]["radius"] > 0
+    # RallyPointController::load: version 1 is ignored (so never written), else version 2 with
+    # "points", each [lat, lon, alt] (loadGeoCoordinateArray, altitude required)
     r = doc["rallyPoints"]
-    assert r["version"] == 2 and all(len(p) == 3 for p in r["points"])
+    assert _number(r["version"]) and r["version"] == 2 and isinstance(r["points"], list)
+    for p in r["points"]:
+        _latlon(p, "rally point", 3)
     return doc
 
 

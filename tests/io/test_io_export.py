@@ -35,7 +35,10 @@ EXAMPLES = {
     "crossing_fast": ("examples/crossing_fast.json", 600),
     "bay_of_islands": ("examples/bay_of_islands/scenario.json", 800),
     "qgc_fence": ("examples/qgc_fence/scenario.json", 600),
+    "s57_cell": ("examples/s57_cell/scenario.json", 400),
 }
+#: The planner's clearance the export allows (io/qgc.py MARGIN_TOLERANCE_M), and the file's rounding.
+TOL_M, FILE_M = 0.01, 1e-3
 START = parse_start_time("2025-03-01T09:30:00Z")
 
 
@@ -82,15 +85,30 @@ def _route(doc: dict, geo: dict) -> LineString:
     return LineString(_local([i["params"][4:6] for i in items], geo))
 
 
-def _scenario_free_space(scenario: dict, domain: str):
+def _as_written(f: dict) -> dict:
+    """A resolved fence as written (its outline), and the margin the plan keeps from it."""
+    if f.get("outline_radius") is not None:
+        return {**f, "radius": f["outline_radius"], "need": f["applied_margin_m"] - TOL_M}
+    if f.get("outline") is not None:
+        return {**f, "points": f["outline"], "need": f["applied_margin_m"] - TOL_M}
+    return {**f, "need": 0.0}  # no margin, or a chart's, which is in the fence
+
+
+def _shape(f):
+    if f["type"] == "circle":
+        return Point(f["center"]).buffer(f["radius"], quad_segs=256)
+    return Polygon(f["points"])
+
+
+def _written_free_space(scenario: dict, domain: str):
     d = scenario["domains"][domain]
+    return _shape(_as_written(d["keep_in"])).difference(
+        shapely.union_all([_shape(_as_written(f)) for f in d.get("keep_out", [])]))
 
-    def shape(f):
-        if f["type"] == "circle":
-            return Point(f["center"]).buffer(f["radius"], quad_segs=256)
-        return Polygon(f["points"])
 
-    return shape(d["keep_in"]).difference(shapely.union_all([shape(f) for f in d.get("keep_out", [])]))
+def _least_need(scenario: dict, domain: str) -> float:
+    d = scenario["domains"][domain]
+    return min(_as_written(f)["need"] for f in [d["keep_in"], *d.get("keep_out", [])])
 
 
 @pytest.mark.parametrize("firmware", ["ardupilot", "px4"])
@@ -114,11 +132,19 @@ def test_every_example_fits_the_firmware_and_stays_in_its_fence(example_plans, t
         assert sum(p["inclusion"] for p in polys) + sum(c["inclusion"] for c in circles) == 1
         inc, exc = _exported_fences(doc, geo)
         route = _route(doc, geo)
-        assert inc[0].buffer(1e-3).covers(route), (name, platform["id"])
-        assert all(route.distance(e) > -1e-3 and not route.crosses(e.buffer(-1e-3)) for e in exc)
-        # conservative: the exported free space lies inside the scenario's
+        # the route keeps the plan's margin from its exported fence (the fence as written)
+        need = max(0.0, _least_need(scenario, platform["domain"])) - FILE_M
+        assert inc[0].covers(route) and inc[0].exterior.distance(route) >= need, (name, platform["id"])
+        assert all(route.distance(e) >= need for e in exc), (name, platform["id"])
+        # conservative: the exported free space lies inside the scenario's as written
         free = inc[0].difference(shapely.union_all(exc)) if exc else inc[0]
-        assert _scenario_free_space(scenario, platform["domain"]).buffer(0.01).covers(free)
+        assert _written_free_space(scenario, platform["domain"]).buffer(0.01).covers(free)
+        # and the route keeps each fence's own margin from it as written
+        d = scenario["domains"][platform["domain"]]
+        keep_in = _as_written(d["keep_in"])
+        assert _shape(keep_in).exterior.distance(route) >= keep_in["need"] - FILE_M
+        for f in map(_as_written, d.get("keep_out", [])):
+            assert route.distance(_shape(f)) >= f["need"] - FILE_M, (name, platform["id"])
 
 
 def test_bay_of_islands_fences_are_fitted_for_ardupilot_rover_and_px4(example_plans, tmp_path):
@@ -200,7 +226,7 @@ def test_fences_that_cannot_fit_are_refused_in_one_line(example_plans, tmp_path)
     with pytest.raises(ScenarioError, match=r"^S1: its fences \(31 polygons, 9\d\d vertices, 0 circles\) do not fit "
                                             r"ArduPilot Rover \(boat\), 6 fence items, even within 60 m"):
         _export(example_plans["bay_of_islands"], tmp_path, fence_items=6)
-    with pytest.raises(ScenarioError, match=r"^U1: its route comes [\d.]+ m from its exported "
+    with pytest.raises(ScenarioError, match=r"^U1: its route comes [\d.]+ m from its "
                                             r"(keep-in|keep_out\[\d\]), needs >= 3000 m \(--margin\)$"):
         _export(example_plans["paper_lake"], tmp_path, margin_m=3000.0)
     assert not list(tmp_path.iterdir())  # nothing half-written

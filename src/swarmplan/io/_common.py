@@ -46,6 +46,33 @@ def domain_fences(scenario: dict, domain: str) -> tuple[dict | None, list[dict]]
     return d.get("keep_in"), list(d.get("keep_out") or [])
 
 
+def written_fence(fence: dict) -> dict:
+    """A resolved fence as it was written, before its margin (:mod:`swarmplan.io.margins`).
+
+    A fence whose margin was applied at resolution records the original in ``outline``
+    (polygon) or ``outline_radius`` (circle): that is the boundary exports draw and
+    autopilots enforce. A fence without a margin, or a chart's fence (whose margin is
+    merged into the chart's outline, which is not kept), is returned as it is. The
+    result has ``margin_m``, the planned margin a route keeps from it (``applied_margin_m``
+    when the margin was taken out; 0 when none was applied or it is still in the fence),
+    and ``as_written`` (True when the margin was taken out).
+    """
+    out = {k: v for k, v in fence.items() if k not in ("outline", "outline_radius", "applied_margin_m")}
+    if fence.get("type") == "circle" and fence.get("outline_radius") is not None:
+        return {**out, "radius": float(fence["outline_radius"]), "margin_m": float(fence.get("applied_margin_m") or 0.0),
+                "as_written": True}
+    if fence.get("type") == "polygon" and fence.get("outline") is not None:
+        return {**out, "points": fence["outline"], "margin_m": float(fence.get("applied_margin_m") or 0.0),
+                "as_written": True}
+    return {**out, "margin_m": 0.0, "as_written": False}
+
+
+def written_fences(scenario: dict, domain: str) -> tuple[dict | None, list[dict]]:
+    """:func:`domain_fences` as written (:func:`written_fence`)."""
+    keep_in, keep_out = domain_fences(scenario, domain)
+    return (None if keep_in is None else written_fence(keep_in)), [written_fence(f) for f in keep_out]
+
+
 def export_inputs(scenario: dict, plan: dict, base_dir, crs: str | None, what: str) -> tuple[dict, dict, dict]:
     """(basic-form scenario, plan, geo block) for a geographic export.
 

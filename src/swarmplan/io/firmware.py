@@ -15,7 +15,10 @@ ArduPilot (``libraries/AC_Fence/AC_PolyFence_loader.{h,cpp}``,
   48 + 256 + 256 = 560 bytes for Copter (70 items);
 * ``fence_storage_space_required``: 4 header bytes, then per polygon 1 type + 1 count +
   8 per vertex, per circle 1 + 12, per return point 1 + 8 (and a 1-byte end marker);
-  "Fence exceeds storage size" otherwise;
+  "Fence exceeds storage size" otherwise; the breach return point is one fence item;
+* rally points (``libraries/AP_Rally/AP_Rally.cpp``, ``get_rally_max()``): the rally
+  storage over 15 bytes per point, 150 + 300 + 300 bytes on Rover and Plane (50 points,
+  "On Pixhawk this gives ... 50 rally points") and 90 + 300 + 300 on Copter (46);
 * inclusion fences are intersected unless ``FENCE_OPTIONS`` has ``INCLUSION_UNION``;
 * mission commands: ``(storage size - 4) / 15`` (``num_commands_max``): 655 on
   Rover/Plane, 650 on Copter with the same layout (the home position takes one).
@@ -25,6 +28,10 @@ PX4 (``src/modules/dataman/dataman.h``, ``src/modules/dataman/Kconfig``): fence 
 dataman of 2023 on, 128 in older releases and 16 on ``MEMORY_CONSTRAINED_SYSTEM``
 boards, where item 0 held the statistics; an upload beyond it is answered
 ``MAV_MISSION_NO_SPACE``. We take 63 (the least of the current ones, less that slot).
+A breach return point (``MAV_CMD_NAV_FENCE_RETURN_POINT``) takes a fence slot, but the
+navigator skips it (``Geofence``: "TODO: do we need to store this?"). Rally ("safe")
+points: ``DM_KEY_SAFE_POINTS_MAX``, 32 in the dataman of 2023 on, 8 before with item 0
+the statistics: we take 7.
 Mission items: ``CONFIG_NUM_MISSION_ITEMS_SUPPORTED``, default 500 (board-configurable).
 Several inclusion fences are unioned.
 
@@ -75,6 +82,10 @@ class FirmwareLimits:
         ``MAV_CMD_NAV_DELAY`` waits when armed (ArduPlane skips it then).
     fence_margin_default_m : float
         Distance the autopilot keeps from a fence by default (ArduPilot ``FENCE_MARGIN``).
+    rally_points_max : int
+        Rally points stored (their own storage, not fence items).
+    uses_breach_return : bool
+        The firmware flies to the fence's breach return point (PX4 stores and ignores it).
     sources : tuple of str
         Where the numbers come from.
     """
@@ -88,24 +99,26 @@ class FirmwareLimits:
     absolute_delay: bool
     delay_while_flying: bool
     fence_margin_default_m: float
+    rally_points_max: int
+    uses_breach_return: bool
     sources: tuple[str, ...]
 
-    def storage_bytes(self, polygon_vertices: list[int], circles: int) -> int | None:
-        """ArduPilot's fence storage for these items (header, items, end marker), bytes."""
+    def storage_bytes(self, polygon_vertices: list[int], circles: int, return_point: bool = False) -> int | None:
+        """ArduPilot's fence storage for these items (header, items, return point, end marker), bytes."""
         if self.fence_storage_bytes is None:
             return None
-        return 4 + sum(2 + 8 * n for n in polygon_vertices) + 13 * circles + 1
+        return 4 + sum(2 + 8 * n for n in polygon_vertices) + 13 * circles + 9 * bool(return_point) + 1
 
-    def fence_problems(self, polygon_vertices: list[int], circles: int) -> list[str]:
-        """Why these fence items do not fit (empty when they do)."""
+    def fence_problems(self, polygon_vertices: list[int], circles: int, return_point: bool = False) -> list[str]:
+        """Why these fence items (and a breach return point) do not fit (empty when they do)."""
         out = []
         big = [n for n in polygon_vertices if self.polygon_vertices_max and n > self.polygon_vertices_max]
         if big:
             out.append(f"a polygon of {max(big)} vertices (at most {self.polygon_vertices_max})")
-        items = sum(polygon_vertices) + circles
+        items = sum(polygon_vertices) + circles + bool(return_point)
         if items > self.fence_items_max:
             out.append(f"{items} fence items (at most {self.fence_items_max})")
-        used = self.storage_bytes(polygon_vertices, circles)
+        used = self.storage_bytes(polygon_vertices, circles, return_point)
         if used is not None and used > self.fence_storage_bytes:
             out.append(f"{used} bytes of fence storage (at most {self.fence_storage_bytes})")
         return out
@@ -118,16 +131,19 @@ _AP_SOURCES = (
     "ArduPilot libraries/AP_Mission/AP_Mission.cpp: num_commands_max() = (storage - 4) / 15",
     "ArduPilot ArduPlane/commands_logic.cpp: verify_nav_delay() returns at once when armed",
     "ArduPilot libraries/AC_Fence/AC_Fence.cpp: AC_FENCE_MARGIN_DEFAULT 2.0 m",
+    "ArduPilot libraries/AP_Rally/AP_Rally.cpp: get_rally_max() = rally storage / 15",
 )
 _PX4_SOURCES = (
     "PX4 src/modules/dataman/dataman.h: DM_KEY_FENCE_POINTS_MAX (64; 128 before 2023, 16 on small boards)",
     "PX4 src/modules/dataman/Kconfig: NUM_MISSION_ITEMS_SUPPORTED default 500",
     "PX4 src/modules/navigator/mission_block.cpp: NAV_CMD_DELAY waits param1 seconds only",
+    "PX4 src/modules/dataman/dataman.h: DM_KEY_SAFE_POINTS_MAX (32; 8 before 2023, item 0 the statistics)",
+    "PX4 src/modules/navigator/geofence.cpp: NAV_CMD_FENCE_RETURN_POINT is skipped",
 )
 
 _ARDUPILOT_LARGE = dict(firmware="ardupilot", polygon_vertices_max=255, fence_items_max=84, fence_storage_bytes=672,
                         mission_items_max=655, absolute_delay=True, delay_while_flying=True, fence_margin_default_m=2.0,
-                        sources=_AP_SOURCES)
+                        rally_points_max=50, uses_breach_return=True, sources=_AP_SOURCES)
 #: (firmware, vehicle type) -> limits.
 LIMITS: dict[tuple[str, str], FirmwareLimits] = {
     ("ardupilot", "boat"): FirmwareLimits(label="ArduPilot Rover (boat)", **_ARDUPILOT_LARGE),
@@ -137,10 +153,12 @@ LIMITS: dict[tuple[str, str], FirmwareLimits] = {
     ("ardupilot", "vtol"): FirmwareLimits(label="ArduPilot Plane (QuadPlane)", **_ARDUPILOT_LARGE),
     ("ardupilot", "copter"): FirmwareLimits(label="ArduPilot Copter", **{**_ARDUPILOT_LARGE, "fence_items_max": 70,
                                                                          "fence_storage_bytes": 560,
-                                                                         "mission_items_max": 650}),
+                                                                         "mission_items_max": 650,
+                                                                         "rally_points_max": 46}),
     **{("px4", v): FirmwareLimits(firmware="px4", label=f"PX4 ({v})", polygon_vertices_max=None, fence_items_max=63,
                                   fence_storage_bytes=None, mission_items_max=500, absolute_delay=False,
-                                  delay_while_flying=True, fence_margin_default_m=0.0, sources=_PX4_SOURCES)
+                                  delay_while_flying=True, fence_margin_default_m=0.0, rally_points_max=7,
+                                  uses_breach_return=False, sources=_PX4_SOURCES)
        for v in MAV_TYPE},
 }
 
@@ -176,6 +194,42 @@ CORRIDOR_WIDTHS_M = (5000.0, 2000.0, 1000.0, 500.0, 250.0, 120.0, 60.0)
 CIRCLE_SAGITTA_M = 0.001
 
 
+@dataclass(frozen=True)
+class Margins:
+    """The clearance a route must keep from each fence of its domain, and why.
+
+    Attributes
+    ----------
+    keep_in : float
+        Metres from the keep-in.
+    keep_out : tuple of float
+        Metres from each keep-out, in the domain's order.
+    origin : str
+        Where the numbers come from, for messages (``"--margin"``).
+    """
+
+    keep_in: float
+    keep_out: tuple[float, ...]
+    origin: str = "--margin"
+
+    @classmethod
+    def uniform(cls, margin_m: float, keep_outs: int, origin: str = "--margin") -> "Margins":
+        """The same clearance from every fence."""
+        return cls(float(margin_m), (float(margin_m),) * keep_outs, origin)
+
+    def values(self, has_keep_in: bool = True) -> list[float]:
+        """Keep-in (if any), then keep-outs: the order of :func:`fence_clearances`."""
+        return ([self.keep_in] if has_keep_in else []) + list(self.keep_out)
+
+    @property
+    def least(self) -> float:
+        return min([self.keep_in, *self.keep_out])
+
+    @property
+    def most(self) -> float:
+        return max([self.keep_in, *self.keep_out])
+
+
 @dataclass
 class FittedFences:
     """One vehicle's exported fences (local metres) and how they were made.
@@ -199,9 +253,13 @@ class FittedFences:
     before, after : tuple of int
         (polygons, polygon vertices, circles) of the domain and of the export.
     items : int
-        Fence items exported (vertices + circles).
+        Fence items exported (vertices + circles + the breach return point).
     storage_bytes : int or None
         ArduPilot fence storage used.
+    margins : Margins
+        The clearance the route was checked to keep from each of the domain's fences.
+    return_point : bool
+        A breach return point is exported with the fences.
     """
 
     keep_in: dict
@@ -214,6 +272,8 @@ class FittedFences:
     after: tuple[int, int, int]
     items: int
     storage_bytes: int | None
+    margins: Margins
+    return_point: bool = False
 
 
 def _census(keep_in: dict | None, keep_out: list[dict]) -> tuple[list[int], int]:
@@ -239,8 +299,8 @@ def _shape(fence: dict) -> shapely.Geometry:
     return Polygon(fence["points"])
 
 
-def route_clearance(route_xy, keep_in: dict | None, keep_out: list[dict]) -> tuple[float, str]:
-    """Smallest distance from a route to the fences it must respect, and which fence.
+def fence_clearances(route_xy, keep_in: dict | None, keep_out: list[dict]) -> list[tuple[float, str]]:
+    """Distance from a route to each fence it must respect: keep-in (if any), then keep-outs.
 
     Parameters
     ----------
@@ -251,13 +311,13 @@ def route_clearance(route_xy, keep_in: dict | None, keep_out: list[dict]) -> tup
 
     Returns
     -------
-    (float, str)
+    list of (float, str)
         Metres, negative when the route crosses the fence (minus the length of route
         on the wrong side), and ``"keep-in"`` or ``"keep_out[j]"``.
     """
     pts = np.asarray(route_xy, dtype=float)
     line = LineString(pts) if len(pts) > 1 else Point(pts[0])
-    worst = (math.inf, "")
+    out = []
     if keep_in:
         if keep_in["type"] == "circle":
             # a polyline's farthest point from the centre is one of its vertices
@@ -265,18 +325,29 @@ def route_clearance(route_xy, keep_in: dict | None, keep_out: list[dict]) -> tup
         else:
             poly = Polygon(keep_in["points"])
             c = poly.exterior.distance(line) if poly.covers(line) else -max(line.difference(poly).length, 1e-9)
-        worst = min(worst, (c, "keep-in"))
+        out.append((float(c), "keep-in"))
     for j, fence in enumerate(keep_out):
         if fence["type"] == "circle":
             c = line.distance(Point(fence["center"])) - float(fence["radius"])
         else:
             poly = Polygon(fence["points"])
             c = line.distance(poly) if not line.intersects(poly) else -max(line.intersection(poly).length, 1e-9)
-        worst = min(worst, (c, f"keep_out[{j}]"))
-    return worst
+        out.append((float(c), f"keep_out[{j}]"))
+    return out
 
 
-def _free_space(keep_in: dict, keep_out: list[dict]) -> shapely.Geometry:
+def route_clearance(route_xy, keep_in: dict | None, keep_out: list[dict]) -> tuple[float, str]:
+    """Smallest distance from a route to the fences it must respect, and which fence
+    (see :func:`fence_clearances`; ``(inf, "")`` without fences)."""
+    return min(fence_clearances(route_xy, keep_in, keep_out), default=(math.inf, ""))
+
+
+def _where(clearance: float) -> str:
+    return "crosses" if clearance < 0 else f"comes {clearance:.2f} m from"
+
+
+def free_space(keep_in: dict, keep_out: list[dict]) -> shapely.Geometry:
+    """Inside the keep-in, outside every keep-out (circles as polygons within 1 mm inside them), metres."""
     blocked = shapely.union_all([_shape(f) for f in keep_out]) if keep_out else Polygon()
     return _shape(keep_in).difference(blocked)
 
@@ -331,66 +402,87 @@ def _corridor_candidate(keep_in, keep_out, route: LineString, width: float, hull
 
 
 def fit_fences(keep_in: dict, keep_out: list[dict], route_xy, limits: FirmwareLimits, *,
-               margin_m: float = 0.0, who: str = "route") -> FittedFences:
+               margin_m: float = 0.0, margins: Margins | None = None, return_point: bool = False,
+               who: str = "route") -> FittedFences:
     """One vehicle's fences, made to fit ``limits``; the route re-checked against them.
 
-    When the domain's fences fit they are exported as they are. Otherwise only the free
-    space near the route is kept: the keep-in is intersected with a corridor around the
-    route (so everything farther away lies outside the exported inclusion fence) and the
-    keep-outs it touches are cut out of it, their vertices unchanged; islands inside the
-    corridor stay exclusion polygons, or become their convex hull if that is what it
-    takes (never closer to the route than its nearest fence already was). Corridors of
-    :data:`CORRIDOR_WIDTHS_M` are tried, widest first. Each export is one inclusion
-    fence, so ArduPilot (intersection) and PX4 (union) read the same area.
+    The route must first keep its clearance from each of the domain's fences as given
+    (``margins``, else ``margin_m`` from every fence). When the fences fit (with a breach
+    return point, if ``return_point``) they are exported as they are. Otherwise only the
+    free space near the route is kept: the keep-in is intersected with a corridor around
+    the route (so everything farther away lies outside the exported inclusion fence) and
+    the keep-outs it touches are cut out of it, their vertices unchanged; islands inside
+    the corridor stay exclusion polygons, or become a simpler polygon that contains them
+    if that is what it takes (never closer to the route than the largest clearance asked
+    for, nor than its nearest fence already was). Corridors of :data:`CORRIDOR_WIDTHS_M`
+    wider than twice the largest clearance are tried, widest first; the corridor's edge
+    lies at least 3/4 of its width from the route. Each export is one inclusion fence,
+    so ArduPilot (intersection) and PX4 (union) read the same area. Finally the route is
+    checked against the exported fences (at least the least clearance asked for).
 
     Parameters
     ----------
     keep_in, keep_out : dict, list of dict
-        The domain's fences, local metres.
+        The domain's fences, local metres: the fences the firmware is to enforce.
     route_xy : array (k, 2)
         The route the mission flies (its waypoints), metres.
     limits : FirmwareLimits
     margin_m : float
-        Clearance the route must keep from every exported fence, metres.
+        Clearance the route must keep from every fence, metres (without ``margins``).
+    margins : Margins, optional
+        Clearance per fence (one per keep-out).
+    return_point : bool
+        A breach return point is exported too (one fence item, 9 bytes on ArduPilot).
     who : str
         The vehicle, for messages.
 
     Raises
     ------
+    RouteTooClose
+        The route does not keep its clearance from a fence, or from the exported fences.
     ScenarioError
-        The route does not keep ``margin_m`` from the exported fences, or no corridor fits.
+        No corridor fits.
     """
+    need = margins if margins is not None else Margins.uniform(margin_m, len(keep_out))
+    if len(need.keep_out) != len(keep_out):
+        raise ValueError(f"{len(need.keep_out)} keep-out margins for {len(keep_out)} keep-outs")
     route = LineString(np.asarray(route_xy, dtype=float))
     before = _counts(keep_in, keep_out)
+    each = fence_clearances(route_xy, keep_in, keep_out)
+    for (c, name), req in zip(each, need.values(keep_in is not None)):
+        if c < req:
+            raise RouteTooClose(f"{who}: its route {_where(c)} its {name}, needs >= {req:g} m ({need.origin})")
     vertices, circles = _census(keep_in, keep_out)
-    if not limits.fence_problems(vertices, circles):
-        return _checked(keep_in, keep_out, None, 0, route, limits, margin_m, who, before)
-    clearance, _ = route_clearance(route_xy, keep_in, keep_out)
-    original = _free_space(keep_in, keep_out)
+    if not limits.fence_problems(vertices, circles, return_point):
+        return _checked(keep_in, keep_out, None, 0, route, limits, need, return_point, who, before)
+    clearance = min(c for c, _ in each)
+    original = free_space(keep_in, keep_out)
     problems = []
-    for width in (w for w in CORRIDOR_WIDTHS_M if w > 2 * margin_m):
-        for floor in (None, max(margin_m, clearance)):
+    for width in (w for w in CORRIDOR_WIDTHS_M if w > 2 * need.most):
+        for floor in (None, max(need.most, clearance)):
             cand = _corridor_candidate(keep_in, keep_out, route, width, floor)
             if cand is None:
                 continue
             inc, outs, hulls = cand
-            problems = limits.fence_problems(*_census(inc, outs))
+            problems = limits.fence_problems(*_census(inc, outs), return_point)
             if not problems:
-                if not original.buffer(1e-6).covers(_free_space(inc, outs)):  # never less safe than the scenario
+                if not original.buffer(1e-6).covers(free_space(inc, outs)):  # never less safe than the scenario
                     raise ScenarioError(f"{who}: internal error: the fitted fence is not inside the scenario's")
-                return _checked(inc, outs, width, hulls, route, limits, margin_m, who, before)
+                return _checked(inc, outs, width, hulls, route, limits, need, return_point, who, before)
     raise ScenarioError(
         f"{who}: its fences ({before[0]} polygons, {before[1]} vertices, {before[2]} circles) do not fit "
         f"{limits.label}, even within {CORRIDOR_WIDTHS_M[-1]:g} m of its route: {'; '.join(problems) or 'no area'}"
     )
 
 
-def _checked(keep_in, keep_out, corridor, hulls, route, limits, margin_m, who, before) -> FittedFences:
+def _checked(keep_in, keep_out, corridor, hulls, route, limits, need, return_point, who, before) -> FittedFences:
     clearance, nearest = route_clearance(np.asarray(route.coords), keep_in, keep_out)
-    if clearance < margin_m:
-        where = "crosses" if clearance < 0 else f"comes {clearance:.2f} m from"
-        raise RouteTooClose(f"{who}: its route {where} its exported {nearest}, needs >= {margin_m:g} m (--margin)")
+    if clearance < need.least:
+        raise RouteTooClose(f"{who}: its route {_where(clearance)} its exported {nearest}, "
+                            f"needs >= {need.least:g} m ({need.origin})")
     vertices, circles = _census(keep_in, keep_out)
     return FittedFences(keep_in=keep_in, keep_out=keep_out, corridor_m=corridor, hulls=hulls, clearance_m=clearance,
                         nearest=nearest, before=before, after=_counts(keep_in, keep_out),
-                        items=sum(vertices) + circles, storage_bytes=limits.storage_bytes(vertices, circles))
+                        items=sum(vertices) + circles + bool(return_point),
+                        storage_bytes=limits.storage_bytes(vertices, circles, return_point), margins=need,
+                        return_point=return_point)

@@ -1,4 +1,4 @@
-"""GeoJSON (RFC 7946) export of a plan's paths and its scenario's fences.
+"""GeoJSON (RFC 7946) export of a plan's paths and its scenario's fences (as written).
 
 RFC 7946 fixes the CRS to WGS84 lon/lat and removed the ``crs`` member, so a
 local-plane-only scenario cannot be written as is: :func:`export_geojson` refuses
@@ -16,7 +16,7 @@ import shapely
 from shapely.geometry import Polygon
 
 from swarmplan.files import write_text_atomic
-from swarmplan.io._common import domain_fences, export_inputs, path_lonlat
+from swarmplan.io._common import export_inputs, path_lonlat, written_fences
 from swarmplan.io.geo import to_geographic
 from swarmplan.scenario import Circle
 
@@ -53,10 +53,11 @@ def _polygon_geometry(ring_lonlat: np.ndarray) -> dict:
 def _fence_features(scenario: dict, geo: dict) -> list[dict]:
     features = []
     for domain in sorted(scenario.get("domains") or {}):
-        keep_in, keep_out = domain_fences(scenario, domain)
+        keep_in, keep_out = written_fences(scenario, domain)
         fences = ([("keep_in", 0, keep_in)] if keep_in else []) + [("keep_out", j, f) for j, f in enumerate(keep_out)]
         for kind, index, fence in fences:
-            props = {"kind": kind, "domain": domain, "index": index, "shape": fence["type"]}
+            props = {"kind": kind, "domain": domain, "index": index, "shape": fence["type"],
+                     "margin_m": fence["margin_m"]}
             if fence["type"] == "circle":
                 props["radius_m"] = float(fence["radius"])
                 props["center"] = _positions(to_geographic([fence["center"]], geo))[0]
@@ -107,7 +108,9 @@ def export_geojson(scenario: dict, plan: dict, path, *, base_dir=None, crs: str 
         ``path``. Features: one LineString per platform path (properties
         ``kind="path"``, ``id``, ``domain``, ``departure_s``, ``arrival_s``,
         ``travel_time_s``, ``length_m``, ``speed_mps``), then one Polygon per
-        fence (``kind`` keep_in/keep_out, ``domain``, ``index``, ``shape``; circles
+        fence as written, before its margin (``kind`` keep_in/keep_out, ``domain``,
+        ``index``, ``shape``, ``margin_m``: the margin routes were planned to keep from
+        it, 0 for a chart's fence, whose margin is in it; circles
         as 64-gons with ``radius_m`` and ``center``, circumscribed for keep-outs
         and inscribed for keep-ins, so obeying the polygon obeys the circle).
         Rings are closed, exterior counter-clockwise; positions [lon, lat]

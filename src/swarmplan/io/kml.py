@@ -5,8 +5,9 @@ Written with ``simplekml``. One folder per vehicle holds its route as a LineStri
 their domain's altitude above ground, boats clamped to the sea), a start and a finish
 placemark, and, with a start time, a ``gx:Track`` (one ``when`` per waypoint) and a
 TimeSpan from departure to arrival, so Google Earth's time slider replays the
-schedule. One folder per domain holds its fences as polygons: the keep-in as an
-outline, keep-outs filled; circles as 64-gons (containing the disc for a keep-out,
+schedule. One folder per domain holds its fences as written, before their margins
+(as the QGroundControl export writes them), as polygons: the keep-in as an outline,
+keep-outs filled; circles as 64-gons (containing the disc for a keep-out,
 inside it for a keep-in, as in the GeoJSON export).
 """
 
@@ -19,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from swarmplan.files import write_text_atomic
-from swarmplan.io._common import domain_fences, export_inputs
+from swarmplan.io._common import export_inputs, written_fences
 from swarmplan.io.geo import to_geographic
 from swarmplan.io.geojson import fence_ring_local
 from swarmplan.io.schedule import checked_lonlat, mission_route, utc
@@ -44,13 +45,15 @@ def kml_document(scenario: dict, plan: dict, *, base_dir=None, crs: str | None =
     fences = kml.newfolder(name="fences")
     for domain in sorted(scenario.get("domains") or {}):
         folder = fences.newfolder(name=_text(domain))
-        keep_in, keep_out = domain_fences(scenario, domain)
+        keep_in, keep_out = written_fences(scenario, domain)
         for kind, k, fence in ([("keep-in", 0, keep_in)] if keep_in else []) + \
                 [("keep-out", j, f) for j, f in enumerate(keep_out)]:
             ring = checked_lonlat(to_geographic(fence_ring_local(fence, keep_out=kind == "keep-out"), geo),
                                   f"domains.{domain}.{kind}[{k}]")
             poly = folder.newpolygon(name=f"{_text(domain)} {kind}" + (f" {k}" if kind == "keep-out" else ""),
                                      outerboundaryis=[tuple(p) for p in np.vstack([ring, ring[:1]])])
+            if fence["margin_m"] > 0:
+                poly.description = f"as written; routes were planned {fence['margin_m']:g} m from it"
             poly.style.linestyle.color = "ff0000ff" if kind == "keep-out" else "ff00ff00"
             poly.style.linestyle.width = 2
             poly.style.polystyle.color = "660000ff" if kind == "keep-out" else "00000000"

@@ -57,28 +57,23 @@ import shapely
 
 from swarmplan.errors import ScenarioError
 from swarmplan.files import write_text_atomic
-from swarmplan.io._common import domain_fences, export_inputs
-from swarmplan.io.firmware import (DEFAULT_FIRMWARE, MAV_AUTOPILOT, MAV_TYPE, FirmwareLimits, FittedFences,
-                                   RouteTooClose, firmware_limits, fit_fences)
-from swarmplan.io.geo import to_geographic
-from swarmplan.io.qgc_import import MAV_CMD_NAV_WAYPOINT, import_qgc_fences, read_qgc_mission
+from swarmplan.io._common import export_inputs, written_fences
+from swarmplan.io.firmware import (DEFAULT_FIRMWARE, MAV_AUTOPILOT, MAV_TYPE, FirmwareLimits, FittedFences, Margins,
+                                   RouteTooClose, firmware_limits, fit_fences, free_space)
+from swarmplan.io.geo import from_geographic, to_geographic
+from swarmplan.io.qgc_import import (MAV_CMD_DO_CHANGE_SPEED, MAV_CMD_NAV_DELAY, MAV_CMD_NAV_LAND,
+                                     MAV_CMD_NAV_LOITER_TIME, MAV_CMD_NAV_LOITER_UNLIM, MAV_CMD_NAV_TAKEOFF,
+                                     MAV_CMD_NAV_VTOL_LAND, MAV_CMD_NAV_VTOL_TAKEOFF, MAV_CMD_NAV_WAYPOINT,
+                                     import_qgc_fences, read_qgc_mission)
 from swarmplan.io.schedule import (ARC_TOLERANCES_M, MissionRoute, checked_lonlat, export_schedule_files,
                                    mission_route, utc)
 from swarmplan.scenario import VEHICLE_TYPES, default_kind, vehicle_type_of
 
-__all__ = ["export_qgc_plans", "import_qgc_fences", "plan_file_names", "qgc_geofence", "read_qgc_mission",
-           "vehicle_missions", "write_qgc_plans"]
+__all__ = ["export_qgc_plans", "import_qgc_fences", "plan_file_names", "planned_margins", "qgc_geofence",
+           "read_qgc_mission", "vehicle_missions", "write_qgc_plans"]
 
 MAV_FRAME_MISSION = 2
 MAV_FRAME_GLOBAL_RELATIVE_ALT = 3
-MAV_CMD_NAV_LOITER_UNLIM = 17
-MAV_CMD_NAV_LOITER_TIME = 19
-MAV_CMD_NAV_LAND = 21
-MAV_CMD_NAV_TAKEOFF = 22
-MAV_CMD_NAV_VTOL_TAKEOFF = 84
-MAV_CMD_NAV_VTOL_LAND = 85
-MAV_CMD_NAV_DELAY = 93
-MAV_CMD_DO_CHANGE_SPEED = 178
 #: DO_CHANGE_SPEED param1: airspeed for planes (ArduPlane reads a ground speed as its
 #: minimum ground speed), ground speed for the rest.
 SPEED_TYPE = {"plane": 0, "vtol": 0, "copter": 1, "boat": 1, "rover": 1}
@@ -87,6 +82,10 @@ ACCEPTANCE_RADIUS_M = 2.0
 #: Takeoff param1: ArduPlane's minimum climb pitch, degrees (multicopters ignore it).
 TAKEOFF_PITCH_DEG = 15.0
 FINISHES = ("none", "loiter", "land")
+#: What the default clearance leaves of a fence's planned margin (metres): the planner's
+#: routes may touch the fence with its margin, and the round trip through lon/lat and the
+#: 1e-9 degree rounding of the file move points by well under a millimetre.
+MARGIN_TOLERANCE_M = 0.01
 #: Why one inclusion fence (printed with the export).
 INCLUSION_NOTE = ("one inclusion fence per mission: ArduPilot intersects several inclusion fences "
                   "(unless FENCE_OPTIONS has INCLUSION_UNION) and PX4 unions them, so only one means the same area")
@@ -123,13 +122,24 @@ def _qgc_fence_item(fence: dict, inclusion: bool, geo: dict) -> tuple[str, dict]
     return "polygons", item
 
 
-def qgc_geofence(keep_in: dict | None, keep_out: list[dict], geo: dict) -> dict:
-    """The ``geoFence`` object (version 2) of a keep-in and keep-outs (local metres)."""
+def qgc_geofence(keep_in: dict | None, keep_out: list[dict], geo: dict, breach_return=None) -> dict:
+    """The ``geoFence`` object (version 2) of a keep-in and keep-outs (local metres).
+
+    ``breach_return`` ([lon, lat, alt], optional) becomes ``breachReturn`` [lat, lon, alt]
+    (GeoFenceController::load requires the altitude).
+    """
     fence = {"circles": [], "polygons": [], "version": 2}
     for f, inclusion in ([(keep_in, True)] if keep_in else []) + [(f, False) for f in keep_out]:
         key, item = _qgc_fence_item(f, inclusion, geo)
         fence[key].append(item)
-    return fence
+    if breach_return is not None:
+        fence["breachReturn"] = _latlon_alt(breach_return)
+    return dict(sorted(fence.items()))
+
+
+def _latlon_alt(point) -> list[float]:
+    """[lon, lat, alt] -> QGC's [lat, lon, alt] (checked, rounded as :func:`_latlon`)."""
+    return [*_latlon([point[:2]], "breach return / rally point")[0], float(point[2])]
 
 
 # --------------------------------------------------------------------------- missions
@@ -148,7 +158,11 @@ def _at(command: int, p1, p2, p3, lat: float, lon: float, alt: float) -> dict:
 
 @dataclass
 class VehicleMission:
-    """One vehicle's exported mission, before it is written."""
+    """One vehicle's exported mission, before it is written.
+
+    ``breach_return`` ([lon, lat, alt] or None) and ``rally_points`` (list of [lon, lat,
+    alt]) come from the domain's QGroundControl source (its ``"qgc"`` record).
+    """
 
     id: str
     domain: str
@@ -160,6 +174,8 @@ class VehicleMission:
     items: list[dict]
     wait: dict
     notes: list[str] = field(default_factory=list)
+    breach_return: list[float] | None = None
+    rally_points: list[list[float]] = field(default_factory=list)
 
 
 def _wait_item(vtype: str, limits: FirmwareLimits, departure_s: float, start: datetime | None,
@@ -211,21 +227,83 @@ def _mission_items(vtype: str, limits: FirmwareLimits, route: MissionRoute, alt:
     return [dict(sorted(i.items())) for i in items], what, notes
 
 
-def _fitted_route(platform, mode, geo, keep_in, keep_out, limits, margin_m, pid):
+def _fitted_route(platform, mode, geo, keep_in, keep_out, limits, margins, return_point, pid):
     """The mission route and its fences; flyable chords tighten until they keep the margin."""
     for k, tol in enumerate(ARC_TOLERANCES_M if mode == "flyable" else ARC_TOLERANCES_M[:1]):
         route = mission_route(platform, mode, lonlat_of=lambda xy: to_geographic(xy, geo), tolerance_m=tol)
         try:
-            return route, fit_fences(keep_in, keep_out, route.xy, limits, margin_m=margin_m, who=pid)
+            return route, fit_fences(keep_in, keep_out, route.xy, limits, margins=margins, return_point=return_point,
+                                     who=pid)
         except RouteTooClose:
             if k == len(ARC_TOLERANCES_M) - 1 or mode != "flyable":
                 raise
 
 
+def planned_margins(keep_in: dict | None, keep_out: list[dict], margin_m: float | None = None) -> Margins:
+    """The clearance a route must keep from each fence as exported.
+
+    Parameters
+    ----------
+    keep_in, keep_out : dict, list of dict
+        The fences as written (:func:`swarmplan.io._common.written_fence`, with ``margin_m``).
+    margin_m : float, optional
+        ``--margin``: this clearance from every fence. Default: each fence's planned
+        margin less :data:`MARGIN_TOLERANCE_M` (0 for a fence exported with its margin
+        in it, a chart's).
+    """
+    if margin_m is not None:
+        return Margins.uniform(margin_m, len(keep_out), "--margin")
+
+    def need(f):
+        return max(0.0, float(f.get("margin_m") or 0.0) - MARGIN_TOLERANCE_M) if f and f.get("as_written") else 0.0
+
+    return Margins(need(keep_in), tuple(need(f) for f in keep_out),
+                   f"its planned fence margin less {MARGIN_TOLERANCE_M:g} m; --margin overrides")
+
+
+def _qgc_extras(spec: dict, domain: str, limits: FirmwareLimits, pid: str):
+    """(breach return or None, rally points) of a domain's QGroundControl source, checked against the limits."""
+    record = spec.get("qgc") if isinstance(spec.get("qgc"), dict) else {}
+    breach = record.get("breach_return")
+    rally = list(record.get("rally_points") or [])
+    for what, pts in (("breach_return", [breach] if breach is not None else []), ("rally_points", rally)):
+        for k, p in enumerate(pts):
+            if not (isinstance(p, (list, tuple)) and len(p) == 3):
+                raise ScenarioError(f"domains.{domain}.qgc.{what}[{k}]: must be [lon, lat, alt]")
+            checked_lonlat([p[:2]], f"domains.{domain}.qgc.{what}[{k}]")
+            if not (isinstance(p[2], (int, float)) and math.isfinite(p[2])):
+                raise ScenarioError(f"domains.{domain}.qgc.{what}[{k}]: altitude must be a finite number of metres")
+    if len(rally) > limits.rally_points_max:
+        raise ScenarioError(f"{pid}: its domain {domain!r} has {len(rally)} rally points, "
+                            f"{limits.label} stores at most {limits.rally_points_max}")
+    return breach, rally
+
+
+def _outside_notes(fences: FittedFences, breach, rally, geo: dict) -> list[str]:
+    """Notes on a breach return or rally points outside the exported free space."""
+    free = None
+    notes = []
+    for what, pts in (("its breach return point", [breach] if breach is not None else []),
+                      ("some rally points", rally)):
+        if not pts:
+            continue
+        if free is None:
+            free = free_space(fences.keep_in, fences.keep_out)
+        xy = from_geographic(np.asarray([p[:2] for p in pts], dtype=float), geo)
+        if not all(free.covers(shapely.Point(q)) for q in xy):
+            where = "its fences" if fences.corridor_m is None else "its fences (cut to the corridor around its route)"
+            notes.append(f"{what} lie outside the free space of {where}: a vehicle sent there leaves the fence")
+    return notes
+
+
 def vehicle_missions(scenario: dict, plan: dict, geo: dict, *, firmware: str = DEFAULT_FIRMWARE,
-                     start_time: datetime | None = None, finish: str = "none", margin_m: float = 0.0,
+                     start_time: datetime | None = None, finish: str = "none", margin_m: float | None = None,
                      fence_items: int | None = None) -> list[VehicleMission]:
     """Every vehicle's mission and fences, checked against the firmware (nothing written).
+
+    The fences exported are the domain's fences as written, before their margins
+    (:func:`swarmplan.io._common.written_fence`): the firmware enforces the real
+    boundary, and the route is checked to keep its planned margin from it.
 
     Parameters
     ----------
@@ -237,20 +315,23 @@ def vehicle_missions(scenario: dict, plan: dict, geo: dict, *, firmware: str = D
         UTC of the plan's t = 0.
     finish : str
         ``"none"``, ``"loiter"`` or ``"land"``.
-    margin_m : float
-        Clearance each route must keep from its exported fences, metres.
+    margin_m : float, optional
+        Clearance each route must keep from every exported fence, metres. Default: the
+        plan's own margin of each fence, less :data:`MARGIN_TOLERANCE_M`
+        (:func:`planned_margins`).
     fence_items : int, optional
         Overrides the firmware's fence item limit.
 
     Raises
     ------
     ScenarioError
-        A vehicle's fences or mission do not fit, its route is too close to its fences,
-        bad lon/lat in the plan, an unknown option.
+        A vehicle's fences, rally points or mission do not fit, its route is too close
+        to its fences, bad lon/lat in the plan, an unknown option.
     """
     if finish not in FINISHES:
         raise ScenarioError(f"--finish: {finish!r} is not one of {', '.join(FINISHES)}")
-    if not (isinstance(margin_m, (int, float)) and math.isfinite(margin_m) and 0 <= margin_m <= 10_000):
+    if margin_m is not None and not (isinstance(margin_m, (int, float)) and math.isfinite(margin_m)
+                                     and 0 <= margin_m <= 10_000):
         raise ScenarioError(f"--margin: must be a number of metres from 0 to 10000, not {margin_m!r}")
     by_id = {p.get("id"): p for p in scenario.get("platforms", [])}
     mode = plan.get("constraint_mode") or "polyline"
@@ -265,18 +346,27 @@ def vehicle_missions(scenario: dict, plan: dict, geo: dict, *, firmware: str = D
         if vtype not in VEHICLE_TYPES[kind]:
             raise ScenarioError(f"platforms[{pid}].vehicle_type: {vtype!r} does not fit {kind} domain {domain!r}")
         limits = firmware_limits(firmware, vtype, fence_items=fence_items)
-        keep_in, keep_out = domain_fences(scenario, domain)
-        route, fences = _fitted_route(platform, mode, geo, keep_in, keep_out, limits, margin_m, pid)
+        keep_in, keep_out = written_fences(scenario, domain)
+        breach, rally = _qgc_extras(spec, domain, limits, pid)
+        margins = planned_margins(keep_in, keep_out, margin_m)
+        route, fences = _fitted_route(platform, mode, geo, keep_in, keep_out, limits, margins, breach is not None,
+                                      pid)
         alt = 0.0 if kind == "surface" else float(spec.get("altitude_m", 0.0))
         items, wait, notes = _mission_items(vtype, limits, route, alt, start_time, finish)
         if fences.clearance_m < limits.fence_margin_default_m:
-            notes.append("some routes pass closer to their fences than the firmware's default fence margin "
-                         f"({limits.fence_margin_default_m:g} m, FENCE_MARGIN): the autopilot may stop or steer away "
-                         "there; plan with a fence margin, or lower FENCE_MARGIN")
+            notes.append(f"some routes keep less than {limits.firmware}'s default fence margin "
+                         f"({limits.fence_margin_default_m:g} m, FENCE_MARGIN) from their exported fences (their "
+                         "planned margin is smaller; a chart's margin is inside its exported fence): the vehicle "
+                         "may breach at the firmware's margin there; plan with fence_margin_m of at least "
+                         f"{limits.fence_margin_default_m:g} m, or lower FENCE_MARGIN")
+        notes += _outside_notes(fences, breach, rally, geo)
+        if breach is not None and not limits.uses_breach_return:
+            notes.append(f"{limits.firmware} stores the breach return point as a fence item but does not fly to it")
         if len(items) + 1 > limits.mission_items_max:  # the home position is item 0 on the vehicle
             raise ScenarioError(f"{pid}: its mission has {len(items)} items and the home position, "
                                 f"{limits.label} holds {limits.mission_items_max}")
-        missions.append(VehicleMission(pid, domain, vtype, limits, route, fences, alt, items, wait, notes))
+        missions.append(VehicleMission(pid, domain, vtype, limits, route, fences, alt, items, wait, notes,
+                                       breach, rally))
     return missions
 
 
@@ -287,7 +377,7 @@ def qgc_plan_dict(mission: VehicleMission, geo: dict, *, scenario_name: str | No
     route = mission.route
     return {
         "fileType": "Plan",
-        "geoFence": qgc_geofence(mission.fences.keep_in, mission.fences.keep_out, geo),
+        "geoFence": qgc_geofence(mission.fences.keep_in, mission.fences.keep_out, geo, mission.breach_return),
         "groundStation": "QGroundControl",
         "mission": {
             "cruiseSpeed": route.speed_mps,
@@ -298,7 +388,7 @@ def qgc_plan_dict(mission: VehicleMission, geo: dict, *, scenario_name: str | No
             "vehicleType": MAV_TYPE[mission.vehicle_type],
             "version": 2,
         },
-        "rallyPoints": {"points": [], "version": 2},
+        "rallyPoints": {"points": [_latlon_alt(p) for p in mission.rally_points], "version": 2},
         "swarmplan": {
             "scenario": scenario_name,
             "platform": mission.id,
@@ -343,9 +433,12 @@ def fence_report(m: VehicleMission) -> str:
     if f.hulls:
         how += f", {f.hulls} islands simplified outward"
     storage = "" if f.storage_bytes is None else f", {f.storage_bytes}/{lim.fence_storage_bytes} bytes"
+    extras = (" with its breach return point" if f.return_point else "") + \
+        (f"; {len(m.rally_points)} rally points" if m.rally_points else "")
     return (f"{m.id} ({m.vehicle_type}, {lim.label}): fence {bp} polygons/{bv} vertices/{bc} circles -> "
-            f"{ap}/{av}/{ac} ({how}); {f.items}/{lim.fence_items_max} items{storage}; "
-            f"route clearance {f.clearance_m:.2f} m ({f.nearest}); {len(m.items)} mission items")
+            f"{ap}/{av}/{ac} ({how}); {f.items}/{lim.fence_items_max} items{storage}{extras}; "
+            f"route clearance {f.clearance_m:.2f} m ({f.nearest}), >= {f.margins.least:g} m needed; "
+            f"{len(m.items)} mission items")
 
 
 def export_qgc_plans(
@@ -357,7 +450,7 @@ def export_qgc_plans(
     firmware: str = DEFAULT_FIRMWARE,
     start_time: datetime | None = None,
     finish: str = "none",
-    margin_m: float = 0.0,
+    margin_m: float | None = None,
     fence_items: int | None = None,
     schedule: bool = True,
     crs: str | None = None,

@@ -19,7 +19,16 @@ from swarmplan.io.charts import polygons_of, ring_points
 from swarmplan.io.geo import WGS84, choose_local_plane, transform_xy
 from swarmplan.scenario import LENGTH_MAX, Circle
 
+# MAV_CMD numbers (MAVLink common.xml) of the items swarmplan writes and reads.
 MAV_CMD_NAV_WAYPOINT = 16
+MAV_CMD_NAV_LOITER_UNLIM = 17
+MAV_CMD_NAV_LOITER_TIME = 19
+MAV_CMD_NAV_LAND = 21
+MAV_CMD_NAV_TAKEOFF = 22
+MAV_CMD_NAV_VTOL_TAKEOFF = 84
+MAV_CMD_NAV_VTOL_LAND = 85
+MAV_CMD_NAV_DELAY = 93
+MAV_CMD_DO_CHANGE_SPEED = 178
 #: Vertices of the polygon standing for an inclusion circle in a union of several.
 CIRCLE_VERTICES = 64
 
@@ -352,20 +361,84 @@ def import_qgc_fences(plan_path, inclusion: str | None = None) -> dict:
     return {"keep_in": record["keep_in"], "keep_out": record["keep_out"]}
 
 
-def read_qgc_mission(plan_path) -> dict:
-    """Read the waypoints of a ``.plan`` mission (MAV_CMD_NAV_WAYPOINT simple items).
+#: Items :func:`read_qgc_mission` reads: the route (waypoints, a loiter-time start).
+ROUTE_COMMANDS = (MAV_CMD_NAV_WAYPOINT, MAV_CMD_NAV_LOITER_TIME)
+#: Takeoff and finish items, by command: what they are.
+TAKEOFFS = {MAV_CMD_NAV_TAKEOFF: "takeoff", MAV_CMD_NAV_VTOL_TAKEOFF: "vtol_takeoff"}
+FINISH_ITEMS = {MAV_CMD_NAV_LOITER_UNLIM: "loiter", MAV_CMD_NAV_LAND: "land", MAV_CMD_NAV_VTOL_LAND: "vtol_land"}
+
+
+def _params(item: dict, field: str) -> list:
+    params = item.get("params")
+    if not isinstance(params, list) or len(params) != 7 or not all(v is None or _number(v) for v in params):
+        raise ScenarioError(f"{field}.params: must be 7 numbers (or null)")
+    return params
+
+
+def _position(item: dict, params: list, field: str) -> list[float]:
+    # V3 items carry lat/lon/alt in params 5-7; V2 items in a separate coordinate.
+    lat_lon_alt = params[4:7] if params[4] is not None else item.get("coordinate")
+    if not isinstance(lat_lon_alt, list) or len(lat_lon_alt) != 3:
+        raise ScenarioError(f"{field}.params: params 5-7 must be latitude, longitude, altitude")
+    return _lonlat(lat_lon_alt, field) + [float(lat_lon_alt[2] or 0.0)]
+
+
+def _utc_wait(wait: dict, reached_s: float, start_time) -> float | None:
+    """Seconds from the mission start until a UTC time-of-day delay ends (None: not known)."""
+    from datetime import timedelta
+
+    if start_time is None or min(wait["hour"], wait["minute"], wait["second"]) < 0:
+        return None
+    now = start_time + timedelta(seconds=reached_s)
+    target = now.replace(hour=int(wait["hour"]), minute=int(wait["minute"]), second=int(wait["second"]), microsecond=0)
+    # ArduPilot waits for the next such time; a second is allowed for the rounding to whole seconds
+    if target < now - timedelta(seconds=1):
+        target += timedelta(days=1)
+    return max(reached_s, (target - start_time).total_seconds())
+
+
+def read_qgc_mission(plan_path, *, start_time=None) -> dict:
+    """Read a ``.plan`` mission: its route, speed, wait, takeoff and finish, and its timing.
+
+    Every item swarmplan writes is understood (:mod:`swarmplan.io.qgc`): takeoff
+    (MAV_CMD_NAV_TAKEOFF 22, MAV_CMD_NAV_VTOL_TAKEOFF 84), speed (MAV_CMD_DO_CHANGE_SPEED
+    178), the wait (MAV_CMD_NAV_DELAY 93: seconds, or a UTC time of day), the route
+    (MAV_CMD_NAV_WAYPOINT 16, and MAV_CMD_NAV_LOITER_TIME 19, a waypoint where the
+    vehicle waits) and the finish (MAV_CMD_NAV_LOITER_UNLIM 17, MAV_CMD_NAV_LAND 21,
+    MAV_CMD_NAV_VTOL_LAND 85). Other items are listed in ``ignored``.
+
+    Timing follows the plan's model: t = 0 when the vehicle is ready at its first
+    waypoint (a takeoff takes no plan time), waits add their seconds where they are, and
+    legs take their geodesic length (WGS84) over the speed last set.
 
     Parameters
     ----------
     plan_path : str or Path
+    start_time : datetime, optional
+        UTC of t = 0, for a wait until a UTC time of day (ArduPilot: the next such time).
 
     Returns
     -------
     dict
-        ``home`` [lon, lat, alt], ``waypoints`` list of [lon, lat, alt],
-        ``vehicle_type``, ``firmware_type``, ``cruise_speed``, and the extra
-        ``swarmplan`` object if present.
+        ``home`` [lon, lat, alt]; ``waypoints`` list of [lon, lat, alt] (the route, in
+        order); ``takeoff`` (None or ``{"kind", "command", "lon", "lat", "alt"}``);
+        ``speed_mps`` and ``speed_type`` (DO_CHANGE_SPEED's speed and param1, the first
+        one; None without); ``wait`` (None, ``{"kind": "delay", "seconds"}``,
+        ``{"kind": "loiter", "seconds"}`` or ``{"kind": "utc", "hour", "minute",
+        "second"}``); ``finish`` (None or ``{"kind", "command", "lon", "lat", "alt"}``);
+        ``departure_s`` and ``arrival_s`` (seconds from t = 0 when the vehicle leaves its
+        first waypoint, and per waypoint when it leaves it; None when not known: no speed,
+        or a UTC wait without ``start_time``); ``ignored`` (commands not read);
+        ``vehicle_type``, ``firmware_type``, ``cruise_speed`` and the extra ``swarmplan``
+        object if present.
+
+    Raises
+    ------
+    ScenarioError
+        Not a plan, no mission object, an item with bad parameters or position.
     """
+    from pyproj import Geod
+
     data, name = _load_plan(plan_path)
     mission = data.get("mission")
     if not isinstance(mission, dict):
@@ -373,22 +446,70 @@ def read_qgc_mission(plan_path) -> dict:
     home = mission.get("plannedHomePosition")
     out = {
         "home": _lonlat(home, f"{name}: mission.plannedHomePosition") + [float(home[2]) if len(home) > 2 else 0.0],
-        "waypoints": [],
+        "waypoints": [], "takeoff": None, "speed_mps": None, "speed_type": None, "wait": None, "finish": None,
+        "departure_s": None, "arrival_s": None, "ignored": [],
         "vehicle_type": mission.get("vehicleType"),
         "firmware_type": mission.get("firmwareType"),
         "cruise_speed": mission.get("cruiseSpeed"),
         "swarmplan": data.get("swarmplan"),
     }
-    for k, item in enumerate(mission.get("items") or []):
-        if not isinstance(item, dict) or item.get("type") != "SimpleItem" or item.get("command") != MAV_CMD_NAV_WAYPOINT:
-            continue
-        params = item.get("params") or []
-        # V3 items carry lat/lon/alt in params 5-7; V2 items in a separate coordinate.
-        lat_lon_alt = params[4:7] if len(params) == 7 else item.get("coordinate")
+    items = mission.get("items") or []
+    if not isinstance(items, list):
+        raise ScenarioError(f"{name}: mission.items: must be a list")
+    geod = Geod(ellps="WGS84")
+    speed, t, times = None, 0.0, []  # times: when the vehicle leaves each waypoint (None: unknown)
+
+    def go(lonlat):
+        nonlocal t
+        if out["waypoints"] and t is not None:
+            prev = out["waypoints"][-1]
+            t = None if not speed else t + geod.inv(prev[0], prev[1], lonlat[0], lonlat[1])[2] / speed
+
+    def wait(seconds, until: bool = False):
+        """Wait ``seconds`` (or, ``until``, until ``seconds`` from t = 0) where the vehicle is."""
+        nonlocal t
+        t = None if t is None or seconds is None else (max(t, seconds) if until else t + seconds)
+        if times:
+            times[-1] = t
+
+    for k, item in enumerate(items):
         field = f"{name}: mission.items[{k}]"
-        if not isinstance(lat_lon_alt, list) or len(lat_lon_alt) != 3:
-            raise ScenarioError(f"{field}.params: must have 7 values")
-        out["waypoints"].append(_lonlat(lat_lon_alt, field) + [float(lat_lon_alt[2] or 0.0)])
+        cmd = item.get("command") if isinstance(item, dict) and item.get("type") == "SimpleItem" else None
+        if cmd not in ROUTE_COMMANDS + (MAV_CMD_DO_CHANGE_SPEED, MAV_CMD_NAV_DELAY) + tuple(TAKEOFFS) + \
+                tuple(FINISH_ITEMS):
+            out["ignored"].append(cmd if cmd is not None else (item.get("type") if isinstance(item, dict) else None))
+            continue
+        p = _params(item, field)
+        if cmd == MAV_CMD_DO_CHANGE_SPEED:
+            if _number(p[1]) and p[1] > 0:  # -1: unchanged
+                speed = float(p[1])
+                if out["speed_mps"] is None:
+                    out["speed_mps"], out["speed_type"] = speed, p[0]
+        elif cmd == MAV_CMD_NAV_DELAY:
+            if p[0] is not None and p[0] >= 0:
+                out["wait"] = out["wait"] or {"kind": "delay", "seconds": float(p[0])}
+                wait(float(p[0]))
+            else:
+                when = {"kind": "utc", "hour": int(p[1] or 0), "minute": int(p[2] or 0), "second": int(p[3] or 0)}
+                out["wait"] = out["wait"] or when
+                wait(_utc_wait(when, t, start_time) if t is not None else None, until=True)
+        elif cmd in TAKEOFFS:
+            out["takeoff"] = {"kind": TAKEOFFS[cmd], "command": cmd, **_named(_position(item, p, field))}
+        elif cmd in FINISH_ITEMS:
+            out["finish"] = {"kind": FINISH_ITEMS[cmd], "command": cmd, **_named(_position(item, p, field))}
+        else:  # the route
+            pos = _position(item, p, field)
+            go(pos)
+            out["waypoints"].append(pos)
+            times.append(t)
+            if cmd == MAV_CMD_NAV_LOITER_TIME:
+                seconds = float(p[0] or 0.0)
+                out["wait"] = out["wait"] or {"kind": "loiter", "seconds": seconds}
+                wait(seconds)
+    if times and all(x is not None for x in times):
+        out["arrival_s"], out["departure_s"] = times, times[0]
     return out
 
 
+def _named(lon_lat_alt: list[float]) -> dict:
+    return dict(zip(("lon", "lat", "alt"), lon_lat_alt))
