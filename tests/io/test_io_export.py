@@ -23,8 +23,9 @@ from swarmplan.errors import ScenarioError
 from swarmplan.io import from_geographic, parse_start_time, resolve_scenario
 from swarmplan.io.firmware import LIMITS, fit_fences, firmware_limits
 from swarmplan.io.kml import export_kml
-from swarmplan.io.qgc import export_qgc_plans, plan_file_names
+from swarmplan.io.qgc import export_qgc_plans, plan_file_names, read_qgc_mission
 from swarmplan.io.schedule import export_schedule_csv
+from swarmplan.scenario import default_kind
 
 ROOT = Path(__file__).resolve().parents[2]
 #: The metres of the local examples placed near the Bay of Islands (any conformal plane would do).
@@ -333,3 +334,171 @@ def test_cli_export_reports_counts_and_refuses_bad_options(cli, tmp_path, exampl
         res = cli("export", plan_file, "--scenario", scen, *args, "-o", tmp_path / "bad")
         assert res.returncode == 2 and match in res.stderr and len(res.stderr.strip().splitlines()) == 1, res.stderr
         assert not (tmp_path / "bad").exists()
+
+
+def test_exported_fences_are_the_fences_as_written(example_plans, tmp_path):
+    """The QGC example plans with a 5 m margin; its .plan files carry fence.plan's own fences."""
+    paths, report = _export(example_plans["qgc_fence"], tmp_path, firmware="ardupilot")
+    source = json.loads((ROOT / "examples/qgc_fence/fence.plan").read_text())["geoFence"]
+    for path in (p for p in paths if p.suffix == ".plan"):
+        fence = check_qgc_plan(path.read_text())["geoFence"]
+        assert len(fence["polygons"]) == len(source["polygons"]) and len(fence["circles"]) == len(source["circles"])
+        for mine, theirs in zip(fence["polygons"], source["polygons"]):
+            assert mine["inclusion"] == theirs["inclusion"]
+            a, b = np.asarray(mine["polygon"]), np.asarray(theirs["polygon"])
+            # the same vertices (the export writes them clockwise, from any start)
+            assert len(a) == len(b) and max(np.abs(b - v).sum(axis=1).min() for v in a) < 1e-8
+        assert fence["circles"][0]["circle"]["radius"] == pytest.approx(source["circles"][0]["circle"]["radius"])
+    # no FENCE_MARGIN note: the 5 m margin is kept from the fence the autopilot enforces
+    assert all(">= 4.99 m needed" in r for r in report if " -> " in r)
+    assert not any("FENCE_MARGIN" in r for r in report)
+
+
+def _sea_route_beside_its_rock(geo_scenario, make_plan, margin, gap):
+    """A scenario whose sea keep-out (a square) has ``margin``, and a plan whose boat passes
+    ``gap`` metres west of it as written."""
+    raw = copy.deepcopy(geo_scenario)
+    raw["domains"]["sea"]["fence_margin_m"] = margin
+    sc = resolve_scenario(raw, Path("."))
+    plan = make_plan(sc)
+    rock = np.asarray(sc["domains"]["sea"]["keep_out"][0]["outline"])
+    west = rock[np.argmin(rock[:, 0])]
+    path = [[west[0] - gap, west[1] - 600.0], [west[0] - gap, west[1] + 600.0]]
+    boat = plan["platforms"][0]
+    boat.update(path=path, length_m=1200.0, travel_time_s=120.0, arrival_s=boat["departure_s"] + 120.0)
+    return sc, plan
+
+
+def test_default_margin_is_the_plans_margin_from_the_fence_as_written(tmp_path, geo_scenario, make_plan):
+    sc, plan = _sea_route_beside_its_rock(geo_scenario, make_plan, margin=5.0, gap=5.0)
+    report = []
+    export_qgc_plans(sc, plan, tmp_path / "ok", report=report, schedule=False)
+    line = next(r for r in report if r.startswith("S1 "))
+    assert "route clearance 5.00 m (keep_out[0]), >= 4.99 m needed" in line
+    sc, plan = _sea_route_beside_its_rock(geo_scenario, make_plan, margin=5.0, gap=4.0)
+    with pytest.raises(ScenarioError, match=r"^S1: its route comes 4\.00 m from its keep_out\[0\], needs >= 4\.99 m "
+                                            r"\(its planned fence margin less 0\.01 m; --margin overrides\)$"):
+        export_qgc_plans(sc, plan, tmp_path / "close")
+    assert not (tmp_path / "close").exists()
+    # --margin overrides, for every fence
+    export_qgc_plans(sc, plan, tmp_path / "override", margin_m=3.0, schedule=False)
+    with pytest.raises(ScenarioError, match=r"needs >= 4\.5 m \(--margin\)$"):
+        export_qgc_plans(sc, plan, tmp_path / "strict", margin_m=4.5)
+    # a plan margin below ArduPilot's FENCE_MARGIN (2 m) is said; PX4 has none of its own
+    sc, plan = _sea_route_beside_its_rock(geo_scenario, make_plan, margin=1.0, gap=1.0)
+    for firmware, said in (("ardupilot", True), ("px4", False)):
+        report = []
+        export_qgc_plans(sc, plan, tmp_path / firmware, firmware=firmware, report=report, schedule=False)
+        notes = [r for r in report if "FENCE_MARGIN" in r]
+        assert bool(notes) == said and all("may breach at the firmware's margin" in n for n in notes)
+
+
+def _with_breach_and_rally(tmp_path, rally: int, breach=(47.4200, 8.5000, 80.0)) -> Path:
+    """examples/qgc_fence with a breach return point and ``rally`` rally points in its fence.plan."""
+    folder = tmp_path / "qgc_fence"
+    folder.mkdir(parents=True)
+    (folder / "scenario.json").write_text((ROOT / "examples/qgc_fence/scenario.json").read_text())
+    fence = json.loads((ROOT / "examples/qgc_fence/fence.plan").read_text())
+    fence["geoFence"]["breachReturn"] = list(breach)
+    fence["rallyPoints"]["points"] = [[47.3850 + 0.001 * k, 8.5100, 60.0] for k in range(rally)]
+    (folder / "fence.plan").write_text(json.dumps(fence))
+    return folder
+
+
+@pytest.mark.parametrize("firmware", ["ardupilot", "px4"])
+def test_breach_return_and_rally_points_are_carried_into_the_plan_files(example_plans, tmp_path, firmware):
+    _, plan, _ = example_plans["qgc_fence"]
+    folder = _with_breach_and_rally(tmp_path, rally=3)
+    raw = json.loads((folder / "scenario.json").read_text())
+    report = []
+    paths = export_qgc_plans(raw, plan, tmp_path / "out", base_dir=folder, firmware=firmware, report=report,
+                             schedule=False)
+    for path in paths:
+        doc = check_qgc_plan(path.read_text())
+        assert doc["geoFence"]["breachReturn"] == [47.42, 8.5, 80.0]
+        assert doc["rallyPoints"] == {"points": [[47.385, 8.51, 60.0], [47.386, 8.51, 60.0], [47.387, 8.51, 60.0]],
+                                      "version": 2}
+    # the return point is one more fence item than 8 vertices and a circle (and 9 bytes more on ArduPilot)
+    line = next(r for r in report if r.startswith("A1 "))
+    assert re.search(r"; 10/(84|63) items" + (r", 95/672 bytes" if firmware == "ardupilot" else "") +
+                     " with its breach return point; 3 rally points;", line), line
+    assert any("does not fly to it" in r for r in report) == (firmware == "px4")
+    assert not any("outside" in r for r in report)
+    # a return point outside the fence is exported as it is, and said
+    folder = _with_breach_and_rally(tmp_path / "outside", rally=0, breach=(47.5, 8.5, 80.0))
+    report = []
+    export_qgc_plans(raw, plan, tmp_path / "outside_out", base_dir=folder, firmware=firmware, report=report)
+    assert any("its breach return point lie outside the free space of its fences" in r for r in report)
+    # PX4 keeps 7 rally points (DM_KEY_SAFE_POINTS_MAX of older releases, less its statistics slot)
+    folder = _with_breach_and_rally(tmp_path / "many", rally=8)
+    if firmware == "px4":
+        with pytest.raises(ScenarioError, match=r"^A1: its domain 'air' has 8 rally points, PX4 \(plane\) stores at "
+                                                r"most 7$"):
+            export_qgc_plans(raw, plan, tmp_path / "many_out", base_dir=folder, firmware=firmware)
+    else:
+        export_qgc_plans(raw, plan, tmp_path / "many_out", base_dir=folder, firmware=firmware, schedule=False)
+
+
+def test_loader_rule_checker_refuses_what_qgc_refuses(example_plans, tmp_path):
+    paths, _ = _export(example_plans["qgc_fence"], tmp_path)
+    good = json.loads(paths[0].read_text())
+    for edit in (lambda d: d["rallyPoints"].update(points=[[47.4, 8.5]]),  # altitude required
+                 lambda d: d["rallyPoints"].update(version=1),  # ignored by QGC: never written
+                 lambda d: d["rallyPoints"].pop("points"),
+                 lambda d: d["geoFence"].update(breachReturn=[47.4, 8.5]),
+                 lambda d: d["geoFence"].update(breachReturn=[98.0, 8.5, 10.0])):
+        bad = copy.deepcopy(good)
+        edit(bad)
+        with pytest.raises((AssertionError, KeyError)):
+            check_qgc_plan(json.dumps(bad))
+    check_qgc_plan(json.dumps(good))
+
+
+@pytest.mark.parametrize("firmware", ["ardupilot", "px4"])
+@pytest.mark.parametrize("start", [None, START])
+@pytest.mark.parametrize("name", ["paper_lake", "paper_lake_flyable", "bay_of_islands", "qgc_fence"])
+def test_a_mission_read_back_gives_the_same_route_and_timing(example_plans, tmp_path, name, start, firmware):
+    """export -> read_qgc_mission -> the plan's route, speed, wait, takeoff, finish and arrival times."""
+    scenario, plan, geo = example_plans[name]
+    paths, _ = _export(example_plans[name], tmp_path, firmware=firmware, start_time=start, finish="land")
+    rows = list(csv.DictReader((tmp_path / "waypoints.csv").open()))
+    for path, platform in zip([p for p in paths if p.suffix == ".plan"], plan["platforms"]):
+        back = read_qgc_mission(path, start_time=start)
+        mine = [r for r in rows if r["id"] == platform["id"]]
+        lonlat = np.array([[float(r["lon"]), float(r["lat"])] for r in mine])
+        assert np.abs(np.asarray(back["waypoints"])[:, :2] - lonlat).max() < 1e-8  # the same route
+        assert back["speed_mps"] == pytest.approx(platform["speed_mps"], rel=1e-9)
+        air = (scenario["domains"][platform["domain"]].get("kind") or default_kind(platform["domain"])) == "air"
+        assert (back["takeoff"] is not None) == air
+        assert back["finish"]["kind"] == ("land" if air else "loiter") and back["ignored"] == []
+        wait = back["wait"]["kind"]
+        assert wait == ("loiter" if air and firmware == "ardupilot" else
+                        "utc" if start is not None and firmware == "ardupilot" else "delay")
+        # timing: within the 0.5 s of UTC's whole seconds, else to the centisecond
+        tol = 0.51 if wait == "utc" else 0.01
+        assert back["departure_s"] == pytest.approx(platform["departure_s"], abs=tol)
+        assert back["arrival_s"][-1] == pytest.approx(platform["arrival_s"], abs=tol + 0.01)
+        planned = np.array([float(r["arrival_s"]) for r in mine])
+        assert np.abs(np.asarray(back["arrival_s"]) - planned).max() < tol + 0.01
+    for path in (p for p in paths if p.suffix == ".plan"):  # a UTC wait needs the start to be timed
+        back = read_qgc_mission(path)
+        assert (back["arrival_s"] is None) == (back["wait"]["kind"] == "utc")
+
+
+def test_mission_reader_lists_what_it_does_not_read(tmp_path):
+    doc = {"fileType": "Plan", "version": 1, "geoFence": {}, "rallyPoints": {"points": [], "version": 2},
+           "mission": {"version": 2, "firmwareType": 3, "plannedHomePosition": [-35.2, 174.1, 0], "items": [
+               {"type": "SimpleItem", "command": 178, "params": [1, 5.0, -1, 0, 0, 0, 0]},
+               {"type": "SimpleItem", "command": 16, "params": [0, 2, 0, None, -35.2, 174.1, 0]},
+               {"type": "SimpleItem", "command": 20, "params": [0, 0, 0, 0, 0, 0, 0]},
+               {"type": "ComplexItem", "complexItemType": "survey"},
+               {"type": "SimpleItem", "command": 16, "params": [0, 2, 0, None, -35.2, 174.2, 0]}]}}
+    path = tmp_path / "m.plan"
+    path.write_text(json.dumps(doc))
+    back = read_qgc_mission(path)
+    assert back["ignored"] == [20, "ComplexItem"] and len(back["waypoints"]) == 2 and back["wait"] is None
+    assert back["arrival_s"][0] == 0.0 and back["arrival_s"][1] == pytest.approx(9_109.6 / 5.0, rel=1e-3)
+    doc["mission"]["items"][1]["params"] = [0, 2, 0, None, -35.2]
+    path.write_text(json.dumps(doc))
+    with pytest.raises(ScenarioError, match=r"^m\.plan: mission\.items\[1\]\.params: must be 7 numbers"):
+        read_qgc_mission(path)
