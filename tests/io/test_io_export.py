@@ -502,3 +502,16 @@ def test_mission_reader_lists_what_it_does_not_read(tmp_path):
     path.write_text(json.dumps(doc))
     with pytest.raises(ScenarioError, match=r"^m\.plan: mission\.items\[1\]\.params: must be 7 numbers"):
         read_qgc_mission(path)
+
+
+def test_margin_notes_chart_margins_and_a_plan_with_other_margins(tmp_path, example_plans, geo_scenario, make_plan):
+    _, report = _export(example_plans["bay_of_islands"], tmp_path / "boi")
+    assert any("chart fences are exported with their margin in them" in r for r in report)
+    sc = resolve_scenario(geo_scenario, Path("."))
+    plan = make_plan(sc)
+    report = []
+    export_qgc_plans(sc, plan, tmp_path / "same", report=report, schedule=False)
+    assert not any("margin" in r for r in report if r.startswith("note"))
+    plan["fence_margins_m"] = {"air": {"keep_in": 3.0, "keep_out": [3.0]}}
+    export_qgc_plans(sc, plan, tmp_path / "other", report=report, schedule=False)
+    assert any("domain 'air': the plan was made with other fence margins" in r for r in report)

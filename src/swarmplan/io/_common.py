@@ -55,7 +55,8 @@ def written_fence(fence: dict) -> dict:
     merged into the chart's outline, which is not kept), is returned as it is. The
     result has ``margin_m``, the planned margin a route keeps from it (``applied_margin_m``
     when the margin was taken out; 0 when none was applied or it is still in the fence),
-    and ``as_written`` (True when the margin was taken out).
+    ``as_written`` (True when the margin was taken out) and, when not, ``margin_inside_m``
+    (the margin still in the fence, a chart's).
     """
     out = {k: v for k, v in fence.items() if k not in ("outline", "outline_radius", "applied_margin_m")}
     if fence.get("type") == "circle" and fence.get("outline_radius") is not None:
@@ -64,7 +65,7 @@ def written_fence(fence: dict) -> dict:
     if fence.get("type") == "polygon" and fence.get("outline") is not None:
         return {**out, "points": fence["outline"], "margin_m": float(fence.get("applied_margin_m") or 0.0),
                 "as_written": True}
-    return {**out, "margin_m": 0.0, "as_written": False}
+    return {**out, "margin_m": 0.0, "as_written": False, "margin_inside_m": float(fence.get("applied_margin_m") or 0.0)}
 
 
 def written_fences(scenario: dict, domain: str) -> tuple[dict | None, list[dict]]:

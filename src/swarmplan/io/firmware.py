@@ -53,6 +53,8 @@ from swarmplan.errors import ScenarioError
 
 FIRMWARES = ("ardupilot", "px4")
 DEFAULT_FIRMWARE = "ardupilot"
+#: Firmware names for messages.
+FIRMWARE_NAMES = {"ardupilot": "ArduPilot", "px4": "PX4"}
 #: MAV_AUTOPILOT of QGC's ``firmwareType``.
 MAV_AUTOPILOT = {"ardupilot": 3, "px4": 12}
 #: MAV_TYPE of QGC's ``vehicleType`` (QGCMAVLink::vehicleClass: 10, 11 rover/boat,

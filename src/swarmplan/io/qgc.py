@@ -58,7 +58,8 @@ import shapely
 from swarmplan.errors import ScenarioError
 from swarmplan.files import write_text_atomic
 from swarmplan.io._common import export_inputs, written_fences
-from swarmplan.io.firmware import (DEFAULT_FIRMWARE, MAV_AUTOPILOT, MAV_TYPE, FirmwareLimits, FittedFences, Margins,
+from swarmplan.io.firmware import (DEFAULT_FIRMWARE, FIRMWARE_NAMES, MAV_AUTOPILOT, MAV_TYPE, FirmwareLimits,
+                                   FittedFences, Margins,
                                    RouteTooClose, firmware_limits, fit_fences, free_space)
 from swarmplan.io.geo import from_geographic, to_geographic
 from swarmplan.io.qgc_import import (MAV_CMD_DO_CHANGE_SPEED, MAV_CMD_NAV_DELAY, MAV_CMD_NAV_LAND,
@@ -296,6 +297,25 @@ def _outside_notes(fences: FittedFences, breach, rally, geo: dict) -> list[str]:
     return notes
 
 
+def _margin_notes(plan: dict, scenario: dict, domain: str, keep_in: dict | None, keep_out: list[dict]) -> list[str]:
+    """Notes on margins still inside exported fences, and on a plan made with other margins."""
+    notes = []
+    if any((f or {}).get("margin_inside_m") for f in [keep_in, *keep_out]):
+        notes.append("chart fences are exported with their margin in them (a chart's outline is not kept): "
+                     "routes keep that margin from the chart, and only the planner's slack from the exported fence")
+    def applied(f):  # the margin resolution applied (taken out again, or still inside)
+        return 0.0 if f is None else f["margin_m"] + f.get("margin_inside_m", 0.0)
+
+    planned = (plan.get("fence_margins_m") or {}).get(domain)
+    now = [applied(keep_in)] + [applied(f) for f in keep_out]
+    was = [planned.get("keep_in", 0.0), *planned.get("keep_out", [])] if isinstance(planned, dict) else now
+    if len(was) != len(now) or not np.allclose(was, now, rtol=0, atol=1e-9):
+        notes.append(f"domain {domain!r}: the plan was made with other fence margins than the scenario's "
+                     "(plan.fence_margins_m): the export checks the scenario's; swarmplan check tells whether "
+                     "the plan keeps them")
+    return notes
+
+
 def vehicle_missions(scenario: dict, plan: dict, geo: dict, *, firmware: str = DEFAULT_FIRMWARE,
                      start_time: datetime | None = None, finish: str = "none", margin_m: float | None = None,
                      fence_items: int | None = None) -> list[VehicleMission]:
@@ -354,14 +374,15 @@ def vehicle_missions(scenario: dict, plan: dict, geo: dict, *, firmware: str = D
         alt = 0.0 if kind == "surface" else float(spec.get("altitude_m", 0.0))
         items, wait, notes = _mission_items(vtype, limits, route, alt, start_time, finish)
         if fences.clearance_m < limits.fence_margin_default_m:
-            notes.append(f"some routes keep less than {limits.firmware}'s default fence margin "
+            notes.append(f"some routes keep less than {FIRMWARE_NAMES[limits.firmware]}'s default fence margin "
                          f"({limits.fence_margin_default_m:g} m, FENCE_MARGIN) from their exported fences (their "
                          "planned margin is smaller; a chart's margin is inside its exported fence): the vehicle "
                          "may breach at the firmware's margin there; plan with fence_margin_m of at least "
                          f"{limits.fence_margin_default_m:g} m, or lower FENCE_MARGIN")
-        notes += _outside_notes(fences, breach, rally, geo)
+        notes += _outside_notes(fences, breach, rally, geo) + _margin_notes(plan, scenario, domain, keep_in, keep_out)
         if breach is not None and not limits.uses_breach_return:
-            notes.append(f"{limits.firmware} stores the breach return point as a fence item but does not fly to it")
+            notes.append(f"{FIRMWARE_NAMES[limits.firmware]} stores the breach return point as a fence item but does "
+                         "not fly to it")
         if len(items) + 1 > limits.mission_items_max:  # the home position is item 0 on the vehicle
             raise ScenarioError(f"{pid}: its mission has {len(items)} items and the home position, "
                                 f"{limits.label} holds {limits.mission_items_max}")

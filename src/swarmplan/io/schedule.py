@@ -33,7 +33,7 @@ SCHEDULE_COLUMNS = ("id", "domain", "departure_s", "arrival_s", "travel_time_s",
 WAYPOINT_COLUMNS = ("id", "seq", "x_m", "y_m", "lon", "lat", "alt_m", "arrival_s", "arrival_utc")
 #: Largest distance between a turn arc and the chords a flyable mission flies instead, metres
 #: (the exporter tries them in turn until the chords keep the route's margin from the fences).
-ARC_TOLERANCES_M = (0.5, 0.1, 0.02)
+ARC_TOLERANCES_M = (0.5, 0.1, 0.02, 0.005)
 _FORMULA_START = ("=", "+", "-", "@", "\t", "\r")
 
 
