@@ -21,7 +21,7 @@ from shapely.geometry import LineString, Point, Polygon
 import swarmplan
 from swarmplan.errors import ScenarioError
 from swarmplan.io import from_geographic, parse_start_time, resolve_scenario
-from swarmplan.io.firmware import LIMITS, fit_fences, firmware_limits
+from swarmplan.io.firmware import LIMITS, Margins, fit_fences, firmware_limits
 from swarmplan.io.kml import export_kml
 from swarmplan.io.qgc import export_qgc_plans, plan_file_names, read_qgc_mission
 from swarmplan.io.schedule import export_schedule_csv
@@ -515,3 +515,24 @@ def test_margin_notes_chart_margins_and_a_plan_with_other_margins(tmp_path, exam
     plan["fence_margins_m"] = {"air": {"keep_in": 3.0, "keep_out": [3.0]}}
     export_qgc_plans(sc, plan, tmp_path / "other", report=report, schedule=False)
     assert any("domain 'air': the plan was made with other fence margins" in r for r in report)
+
+
+def test_fitting_checks_each_fence_with_its_own_margin():
+    t = np.linspace(0, 2 * np.pi, 400, endpoint=False)
+    keep_in = {"type": "polygon", "points": np.c_[5000 * np.cos(t), 3000 * np.sin(t)].tolist()}
+    s = np.linspace(0, 2 * np.pi, 300, endpoint=False)
+    island = {"type": "polygon", "points": np.c_[200 * np.cos(s), 120 + 40 * np.sin(s)].tolist()}  # 80 m off
+    rock = {"type": "polygon", "points": [[500.0, -10.0], [510.0, -10.0], [510.0, -20.0], [500.0, -20.0]]}  # 10 m
+    route = np.array([[-3000.0, 0.0], [3000.0, 0.0]])
+    limits = firmware_limits("ardupilot", "boat")
+    fitted = fit_fences(keep_in, [island, rock], route, limits, margins=Margins(50.0, (70.0, 9.99), "plan"))
+    assert fitted.corridor_m is not None and fitted.corridor_m > 2 * 70.0  # the corridor keeps the largest margin
+    route_line = LineString(route)
+    assert all(route_line.distance(Polygon(f["points"])) >= 9.99 for f in fitted.keep_out)
+    assert Polygon(fitted.keep_in["points"]).exterior.distance(route_line) >= 9.99
+    # each fence is held to its own margin, and named
+    with pytest.raises(ScenarioError, match=r"^route: its route comes 10\.00 m from its keep_out\[1\], "
+                                            r"needs >= 12 m \(plan\)$"):
+        fit_fences(keep_in, [island, rock], route, limits, margins=Margins(0.0, (0.0, 12.0), "plan"))
+    with pytest.raises(ScenarioError, match=r"comes 80\.00 m from its keep_out\[0\], needs >= 81 m"):
+        fit_fences(keep_in, [island, rock], route, limits, margins=Margins(0.0, (81.0, 0.0), "plan"))
