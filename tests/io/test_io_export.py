@@ -21,10 +21,11 @@ from shapely.geometry import LineString, Point, Polygon
 import swarmplan
 from swarmplan.errors import ScenarioError
 from swarmplan.io import from_geographic, parse_start_time, resolve_scenario
-from swarmplan.io.firmware import LIMITS, fit_fences, firmware_limits
+from swarmplan.io.firmware import LIMITS, Margins, fit_fences, firmware_limits
 from swarmplan.io.kml import export_kml
-from swarmplan.io.qgc import export_qgc_plans, plan_file_names
+from swarmplan.io.qgc import export_qgc_plans, plan_file_names, read_qgc_mission
 from swarmplan.io.schedule import export_schedule_csv
+from swarmplan.scenario import default_kind
 
 ROOT = Path(__file__).resolve().parents[2]
 #: The metres of the local examples placed near the Bay of Islands (any conformal plane would do).
@@ -35,7 +36,10 @@ EXAMPLES = {
     "crossing_fast": ("examples/crossing_fast.json", 600),
     "bay_of_islands": ("examples/bay_of_islands/scenario.json", 800),
     "qgc_fence": ("examples/qgc_fence/scenario.json", 600),
+    "s57_cell": ("examples/s57_cell/scenario.json", 400),
 }
+#: The planner's clearance the export allows (io/qgc.py MARGIN_TOLERANCE_M), and the file's rounding.
+TOL_M, FILE_M = 0.01, 1e-3
 START = parse_start_time("2025-03-01T09:30:00Z")
 
 
@@ -82,15 +86,30 @@ def _route(doc: dict, geo: dict) -> LineString:
     return LineString(_local([i["params"][4:6] for i in items], geo))
 
 
-def _scenario_free_space(scenario: dict, domain: str):
+def _as_written(f: dict) -> dict:
+    """A resolved fence as written (its outline), and the margin the plan keeps from it."""
+    if f.get("outline_radius") is not None:
+        return {**f, "radius": f["outline_radius"], "need": f["applied_margin_m"] - TOL_M}
+    if f.get("outline") is not None:
+        return {**f, "points": f["outline"], "need": f["applied_margin_m"] - TOL_M}
+    return {**f, "need": 0.0}  # no margin, or a chart's, which is in the fence
+
+
+def _shape(f):
+    if f["type"] == "circle":
+        return Point(f["center"]).buffer(f["radius"], quad_segs=256)
+    return Polygon(f["points"])
+
+
+def _written_free_space(scenario: dict, domain: str):
     d = scenario["domains"][domain]
+    return _shape(_as_written(d["keep_in"])).difference(
+        shapely.union_all([_shape(_as_written(f)) for f in d.get("keep_out", [])]))
 
-    def shape(f):
-        if f["type"] == "circle":
-            return Point(f["center"]).buffer(f["radius"], quad_segs=256)
-        return Polygon(f["points"])
 
-    return shape(d["keep_in"]).difference(shapely.union_all([shape(f) for f in d.get("keep_out", [])]))
+def _least_need(scenario: dict, domain: str) -> float:
+    d = scenario["domains"][domain]
+    return min(_as_written(f)["need"] for f in [d["keep_in"], *d.get("keep_out", [])])
 
 
 @pytest.mark.parametrize("firmware", ["ardupilot", "px4"])
@@ -114,11 +133,19 @@ def test_every_example_fits_the_firmware_and_stays_in_its_fence(example_plans, t
         assert sum(p["inclusion"] for p in polys) + sum(c["inclusion"] for c in circles) == 1
         inc, exc = _exported_fences(doc, geo)
         route = _route(doc, geo)
-        assert inc[0].buffer(1e-3).covers(route), (name, platform["id"])
-        assert all(route.distance(e) > -1e-3 and not route.crosses(e.buffer(-1e-3)) for e in exc)
-        # conservative: the exported free space lies inside the scenario's
+        # the route keeps the plan's margin from its exported fence (the fence as written)
+        need = max(0.0, _least_need(scenario, platform["domain"])) - FILE_M
+        assert inc[0].covers(route) and inc[0].exterior.distance(route) >= need, (name, platform["id"])
+        assert all(route.distance(e) >= need for e in exc), (name, platform["id"])
+        # conservative: the exported free space lies inside the scenario's as written
         free = inc[0].difference(shapely.union_all(exc)) if exc else inc[0]
-        assert _scenario_free_space(scenario, platform["domain"]).buffer(0.01).covers(free)
+        assert _written_free_space(scenario, platform["domain"]).buffer(0.01).covers(free)
+        # and the route keeps each fence's own margin from it as written
+        d = scenario["domains"][platform["domain"]]
+        keep_in = _as_written(d["keep_in"])
+        assert _shape(keep_in).exterior.distance(route) >= keep_in["need"] - FILE_M
+        for f in map(_as_written, d.get("keep_out", [])):
+            assert route.distance(_shape(f)) >= f["need"] - FILE_M, (name, platform["id"])
 
 
 def test_bay_of_islands_fences_are_fitted_for_ardupilot_rover_and_px4(example_plans, tmp_path):
@@ -200,7 +227,7 @@ def test_fences_that_cannot_fit_are_refused_in_one_line(example_plans, tmp_path)
     with pytest.raises(ScenarioError, match=r"^S1: its fences \(31 polygons, 9\d\d vertices, 0 circles\) do not fit "
                                             r"ArduPilot Rover \(boat\), 6 fence items, even within 60 m"):
         _export(example_plans["bay_of_islands"], tmp_path, fence_items=6)
-    with pytest.raises(ScenarioError, match=r"^U1: its route comes [\d.]+ m from its exported "
+    with pytest.raises(ScenarioError, match=r"^U1: its route comes [\d.]+ m from its "
                                             r"(keep-in|keep_out\[\d\]), needs >= 3000 m \(--margin\)$"):
         _export(example_plans["paper_lake"], tmp_path, margin_m=3000.0)
     assert not list(tmp_path.iterdir())  # nothing half-written
@@ -307,3 +334,205 @@ def test_cli_export_reports_counts_and_refuses_bad_options(cli, tmp_path, exampl
         res = cli("export", plan_file, "--scenario", scen, *args, "-o", tmp_path / "bad")
         assert res.returncode == 2 and match in res.stderr and len(res.stderr.strip().splitlines()) == 1, res.stderr
         assert not (tmp_path / "bad").exists()
+
+
+def test_exported_fences_are_the_fences_as_written(example_plans, tmp_path):
+    """The QGC example plans with a 5 m margin; its .plan files carry fence.plan's own fences."""
+    paths, report = _export(example_plans["qgc_fence"], tmp_path, firmware="ardupilot")
+    source = json.loads((ROOT / "examples/qgc_fence/fence.plan").read_text())["geoFence"]
+    for path in (p for p in paths if p.suffix == ".plan"):
+        fence = check_qgc_plan(path.read_text())["geoFence"]
+        assert len(fence["polygons"]) == len(source["polygons"]) and len(fence["circles"]) == len(source["circles"])
+        for mine, theirs in zip(fence["polygons"], source["polygons"]):
+            assert mine["inclusion"] == theirs["inclusion"]
+            a, b = np.asarray(mine["polygon"]), np.asarray(theirs["polygon"])
+            # the same vertices (the export writes them clockwise, from any start)
+            assert len(a) == len(b) and max(np.abs(b - v).sum(axis=1).min() for v in a) < 1e-8
+        assert fence["circles"][0]["circle"]["radius"] == pytest.approx(source["circles"][0]["circle"]["radius"])
+    # no FENCE_MARGIN note: the 5 m margin is kept from the fence the autopilot enforces
+    assert all(">= 4.99 m needed" in r for r in report if " -> " in r)
+    assert not any("FENCE_MARGIN" in r for r in report)
+
+
+def _sea_route_beside_its_rock(geo_scenario, make_plan, margin, gap):
+    """A scenario whose sea keep-out (a square) has ``margin``, and a plan whose boat passes
+    ``gap`` metres west of it as written."""
+    raw = copy.deepcopy(geo_scenario)
+    raw["domains"]["sea"]["fence_margin_m"] = margin
+    sc = resolve_scenario(raw, Path("."))
+    plan = make_plan(sc)
+    rock = np.asarray(sc["domains"]["sea"]["keep_out"][0]["outline"])
+    west = rock[np.argmin(rock[:, 0])]
+    path = [[west[0] - gap, west[1] - 600.0], [west[0] - gap, west[1] + 600.0]]
+    boat = plan["platforms"][0]
+    boat.update(path=path, length_m=1200.0, travel_time_s=120.0, arrival_s=boat["departure_s"] + 120.0)
+    return sc, plan
+
+
+def test_default_margin_is_the_plans_margin_from_the_fence_as_written(tmp_path, geo_scenario, make_plan):
+    sc, plan = _sea_route_beside_its_rock(geo_scenario, make_plan, margin=5.0, gap=5.0)
+    report = []
+    export_qgc_plans(sc, plan, tmp_path / "ok", report=report, schedule=False)
+    line = next(r for r in report if r.startswith("S1 "))
+    assert "route clearance 5.00 m (keep_out[0]), >= 4.99 m needed" in line
+    sc, plan = _sea_route_beside_its_rock(geo_scenario, make_plan, margin=5.0, gap=4.0)
+    with pytest.raises(ScenarioError, match=r"^S1: its route comes 4\.00 m from its keep_out\[0\], needs >= 4\.99 m "
+                                            r"\(its planned fence margin less 0\.01 m; --margin overrides\)$"):
+        export_qgc_plans(sc, plan, tmp_path / "close")
+    assert not (tmp_path / "close").exists()
+    # --margin overrides, for every fence
+    export_qgc_plans(sc, plan, tmp_path / "override", margin_m=3.0, schedule=False)
+    with pytest.raises(ScenarioError, match=r"needs >= 4\.5 m \(--margin\)$"):
+        export_qgc_plans(sc, plan, tmp_path / "strict", margin_m=4.5)
+    # a plan margin below ArduPilot's FENCE_MARGIN (2 m) is said; PX4 has none of its own
+    sc, plan = _sea_route_beside_its_rock(geo_scenario, make_plan, margin=1.0, gap=1.0)
+    for firmware, said in (("ardupilot", True), ("px4", False)):
+        report = []
+        export_qgc_plans(sc, plan, tmp_path / firmware, firmware=firmware, report=report, schedule=False)
+        notes = [r for r in report if "FENCE_MARGIN" in r]
+        assert bool(notes) == said and all("may breach at the firmware's margin" in n for n in notes)
+
+
+def _with_breach_and_rally(tmp_path, rally: int, breach=(47.4200, 8.5000, 80.0)) -> Path:
+    """examples/qgc_fence with a breach return point and ``rally`` rally points in its fence.plan."""
+    folder = tmp_path / "qgc_fence"
+    folder.mkdir(parents=True)
+    (folder / "scenario.json").write_text((ROOT / "examples/qgc_fence/scenario.json").read_text())
+    fence = json.loads((ROOT / "examples/qgc_fence/fence.plan").read_text())
+    fence["geoFence"]["breachReturn"] = list(breach)
+    fence["rallyPoints"]["points"] = [[47.3850 + 0.001 * k, 8.5100, 60.0] for k in range(rally)]
+    (folder / "fence.plan").write_text(json.dumps(fence))
+    return folder
+
+
+@pytest.mark.parametrize("firmware", ["ardupilot", "px4"])
+def test_breach_return_and_rally_points_are_carried_into_the_plan_files(example_plans, tmp_path, firmware):
+    _, plan, _ = example_plans["qgc_fence"]
+    folder = _with_breach_and_rally(tmp_path, rally=3)
+    raw = json.loads((folder / "scenario.json").read_text())
+    report = []
+    paths = export_qgc_plans(raw, plan, tmp_path / "out", base_dir=folder, firmware=firmware, report=report,
+                             schedule=False)
+    for path in paths:
+        doc = check_qgc_plan(path.read_text())
+        assert doc["geoFence"]["breachReturn"] == [47.42, 8.5, 80.0]
+        assert doc["rallyPoints"] == {"points": [[47.385, 8.51, 60.0], [47.386, 8.51, 60.0], [47.387, 8.51, 60.0]],
+                                      "version": 2}
+    # the return point is one more fence item than 8 vertices and a circle (and 9 bytes more on ArduPilot)
+    line = next(r for r in report if r.startswith("A1 "))
+    assert re.search(r"; 10/(84|63) items" + (r", 95/672 bytes" if firmware == "ardupilot" else "") +
+                     " with its breach return point; 3 rally points;", line), line
+    assert any("does not fly to it" in r for r in report) == (firmware == "px4")
+    assert not any("outside" in r for r in report)
+    # a return point outside the fence is exported as it is, and said
+    folder = _with_breach_and_rally(tmp_path / "outside", rally=0, breach=(47.5, 8.5, 80.0))
+    report = []
+    export_qgc_plans(raw, plan, tmp_path / "outside_out", base_dir=folder, firmware=firmware, report=report)
+    assert any("its breach return point lie outside the free space of its fences" in r for r in report)
+    # PX4 keeps 7 rally points (DM_KEY_SAFE_POINTS_MAX of older releases, less its statistics slot)
+    folder = _with_breach_and_rally(tmp_path / "many", rally=8)
+    if firmware == "px4":
+        with pytest.raises(ScenarioError, match=r"^A1: its domain 'air' has 8 rally points, PX4 \(plane\) stores at "
+                                                r"most 7$"):
+            export_qgc_plans(raw, plan, tmp_path / "many_out", base_dir=folder, firmware=firmware)
+    else:
+        export_qgc_plans(raw, plan, tmp_path / "many_out", base_dir=folder, firmware=firmware, schedule=False)
+
+
+def test_loader_rule_checker_refuses_what_qgc_refuses(example_plans, tmp_path):
+    paths, _ = _export(example_plans["qgc_fence"], tmp_path)
+    good = json.loads(paths[0].read_text())
+    for edit in (lambda d: d["rallyPoints"].update(points=[[47.4, 8.5]]),  # altitude required
+                 lambda d: d["rallyPoints"].update(version=1),  # ignored by QGC: never written
+                 lambda d: d["rallyPoints"].pop("points"),
+                 lambda d: d["geoFence"].update(breachReturn=[47.4, 8.5]),
+                 lambda d: d["geoFence"].update(breachReturn=[98.0, 8.5, 10.0])):
+        bad = copy.deepcopy(good)
+        edit(bad)
+        with pytest.raises((AssertionError, KeyError)):
+            check_qgc_plan(json.dumps(bad))
+    check_qgc_plan(json.dumps(good))
+
+
+@pytest.mark.parametrize("firmware", ["ardupilot", "px4"])
+@pytest.mark.parametrize("start", [None, START])
+@pytest.mark.parametrize("name", ["paper_lake", "paper_lake_flyable", "bay_of_islands", "qgc_fence"])
+def test_a_mission_read_back_gives_the_same_route_and_timing(example_plans, tmp_path, name, start, firmware):
+    """export -> read_qgc_mission -> the plan's route, speed, wait, takeoff, finish and arrival times."""
+    scenario, plan, geo = example_plans[name]
+    paths, _ = _export(example_plans[name], tmp_path, firmware=firmware, start_time=start, finish="land")
+    rows = list(csv.DictReader((tmp_path / "waypoints.csv").open()))
+    for path, platform in zip([p for p in paths if p.suffix == ".plan"], plan["platforms"]):
+        back = read_qgc_mission(path, start_time=start)
+        mine = [r for r in rows if r["id"] == platform["id"]]
+        lonlat = np.array([[float(r["lon"]), float(r["lat"])] for r in mine])
+        assert np.abs(np.asarray(back["waypoints"])[:, :2] - lonlat).max() < 1e-8  # the same route
+        assert back["speed_mps"] == pytest.approx(platform["speed_mps"], rel=1e-9)
+        air = (scenario["domains"][platform["domain"]].get("kind") or default_kind(platform["domain"])) == "air"
+        assert (back["takeoff"] is not None) == air
+        assert back["finish"]["kind"] == ("land" if air else "loiter") and back["ignored"] == []
+        wait = back["wait"]["kind"]
+        assert wait == ("loiter" if air and firmware == "ardupilot" else
+                        "utc" if start is not None and firmware == "ardupilot" else "delay")
+        # timing: within the 0.5 s of UTC's whole seconds, else to the centisecond
+        tol = 0.51 if wait == "utc" else 0.01
+        assert back["departure_s"] == pytest.approx(platform["departure_s"], abs=tol)
+        assert back["arrival_s"][-1] == pytest.approx(platform["arrival_s"], abs=tol + 0.01)
+        planned = np.array([float(r["arrival_s"]) for r in mine])
+        assert np.abs(np.asarray(back["arrival_s"]) - planned).max() < tol + 0.01
+    for path in (p for p in paths if p.suffix == ".plan"):  # a UTC wait needs the start to be timed
+        back = read_qgc_mission(path)
+        assert (back["arrival_s"] is None) == (back["wait"]["kind"] == "utc")
+
+
+def test_mission_reader_lists_what_it_does_not_read(tmp_path):
+    doc = {"fileType": "Plan", "version": 1, "geoFence": {}, "rallyPoints": {"points": [], "version": 2},
+           "mission": {"version": 2, "firmwareType": 3, "plannedHomePosition": [-35.2, 174.1, 0], "items": [
+               {"type": "SimpleItem", "command": 178, "params": [1, 5.0, -1, 0, 0, 0, 0]},
+               {"type": "SimpleItem", "command": 16, "params": [0, 2, 0, None, -35.2, 174.1, 0]},
+               {"type": "SimpleItem", "command": 20, "params": [0, 0, 0, 0, 0, 0, 0]},
+               {"type": "ComplexItem", "complexItemType": "survey"},
+               {"type": "SimpleItem", "command": 16, "params": [0, 2, 0, None, -35.2, 174.2, 0]}]}}
+    path = tmp_path / "m.plan"
+    path.write_text(json.dumps(doc))
+    back = read_qgc_mission(path)
+    assert back["ignored"] == [20, "ComplexItem"] and len(back["waypoints"]) == 2 and back["wait"] is None
+    assert back["arrival_s"][0] == 0.0 and back["arrival_s"][1] == pytest.approx(9_109.6 / 5.0, rel=1e-3)
+    doc["mission"]["items"][1]["params"] = [0, 2, 0, None, -35.2]
+    path.write_text(json.dumps(doc))
+    with pytest.raises(ScenarioError, match=r"^m\.plan: mission\.items\[1\]\.params: must be 7 numbers"):
+        read_qgc_mission(path)
+
+
+def test_margin_notes_chart_margins_and_a_plan_with_other_margins(tmp_path, example_plans, geo_scenario, make_plan):
+    _, report = _export(example_plans["bay_of_islands"], tmp_path / "boi")
+    assert any("chart fences are exported with their margin in them" in r for r in report)
+    sc = resolve_scenario(geo_scenario, Path("."))
+    plan = make_plan(sc)
+    report = []
+    export_qgc_plans(sc, plan, tmp_path / "same", report=report, schedule=False)
+    assert not any("margin" in r for r in report if r.startswith("note"))
+    plan["fence_margins_m"] = {"air": {"keep_in": 3.0, "keep_out": [3.0]}}
+    export_qgc_plans(sc, plan, tmp_path / "other", report=report, schedule=False)
+    assert any("domain 'air': the plan was made with other fence margins" in r for r in report)
+
+
+def test_fitting_checks_each_fence_with_its_own_margin():
+    t = np.linspace(0, 2 * np.pi, 400, endpoint=False)
+    keep_in = {"type": "polygon", "points": np.c_[5000 * np.cos(t), 3000 * np.sin(t)].tolist()}
+    s = np.linspace(0, 2 * np.pi, 300, endpoint=False)
+    island = {"type": "polygon", "points": np.c_[200 * np.cos(s), 120 + 40 * np.sin(s)].tolist()}  # 80 m off
+    rock = {"type": "polygon", "points": [[500.0, -10.0], [510.0, -10.0], [510.0, -20.0], [500.0, -20.0]]}  # 10 m
+    route = np.array([[-3000.0, 0.0], [3000.0, 0.0]])
+    limits = firmware_limits("ardupilot", "boat")
+    fitted = fit_fences(keep_in, [island, rock], route, limits, margins=Margins(50.0, (70.0, 9.99), "plan"))
+    assert fitted.corridor_m is not None and fitted.corridor_m > 2 * 70.0  # the corridor keeps the largest margin
+    route_line = LineString(route)
+    assert all(route_line.distance(Polygon(f["points"])) >= 9.99 for f in fitted.keep_out)
+    assert Polygon(fitted.keep_in["points"]).exterior.distance(route_line) >= 9.99
+    # each fence is held to its own margin, and named
+    with pytest.raises(ScenarioError, match=r"^route: its route comes 10\.00 m from its keep_out\[1\], "
+                                            r"needs >= 12 m \(plan\)$"):
+        fit_fences(keep_in, [island, rock], route, limits, margins=Margins(0.0, (0.0, 12.0), "plan"))
+    with pytest.raises(ScenarioError, match=r"comes 80\.00 m from its keep_out\[0\], needs >= 81 m"):
+        fit_fences(keep_in, [island, rock], route, limits, margins=Margins(0.0, (81.0, 0.0), "plan"))
