@@ -8,6 +8,7 @@ import numpy as np
 
 from swarmplan.errors import ScenarioError
 from swarmplan.io.geo import parse_crs, to_geographic
+from swarmplan.io.margins import written_fence
 from swarmplan.io.resolve import resolve_scenario
 from swarmplan.io.schedule import checked_lonlat
 
@@ -44,28 +45,6 @@ def domain_fences(scenario: dict, domain: str) -> tuple[dict | None, list[dict]]
     """(keep_in, keep_out list) of a basic-form scenario's domain; (None, []) if absent."""
     d = (scenario.get("domains") or {}).get(domain) or {}
     return d.get("keep_in"), list(d.get("keep_out") or [])
-
-
-def written_fence(fence: dict) -> dict:
-    """A resolved fence as it was written, before its margin (:mod:`swarmplan.io.margins`).
-
-    A fence whose margin was applied at resolution records the original in ``outline``
-    (polygon) or ``outline_radius`` (circle): that is the boundary exports draw and
-    autopilots enforce. A fence without a margin, or a chart's fence (whose margin is
-    merged into the chart's outline, which is not kept), is returned as it is. The
-    result has ``margin_m``, the planned margin a route keeps from it (``applied_margin_m``
-    when the margin was taken out; 0 when none was applied or it is still in the fence),
-    ``as_written`` (True when the margin was taken out) and, when not, ``margin_inside_m``
-    (the margin still in the fence, a chart's).
-    """
-    out = {k: v for k, v in fence.items() if k not in ("outline", "outline_radius", "applied_margin_m")}
-    if fence.get("type") == "circle" and fence.get("outline_radius") is not None:
-        return {**out, "radius": float(fence["outline_radius"]), "margin_m": float(fence.get("applied_margin_m") or 0.0),
-                "as_written": True}
-    if fence.get("type") == "polygon" and fence.get("outline") is not None:
-        return {**out, "points": fence["outline"], "margin_m": float(fence.get("applied_margin_m") or 0.0),
-                "as_written": True}
-    return {**out, "margin_m": 0.0, "as_written": False, "margin_inside_m": float(fence.get("applied_margin_m") or 0.0)}
 
 
 def written_fences(scenario: dict, domain: str) -> tuple[dict | None, list[dict]]:

@@ -246,7 +246,7 @@ def planned_margins(keep_in: dict | None, keep_out: list[dict], margin_m: float 
     Parameters
     ----------
     keep_in, keep_out : dict, list of dict
-        The fences as written (:func:`swarmplan.io._common.written_fence`, with ``margin_m``).
+        The fences as written (:func:`swarmplan.io.margins.written_fence`, with ``margin_m``).
     margin_m : float, optional
         ``--margin``: this clearance from every fence. Default: each fence's planned
         margin less :data:`MARGIN_TOLERANCE_M` (0 for a fence exported with its margin
@@ -322,7 +322,7 @@ def vehicle_missions(scenario: dict, plan: dict, geo: dict, *, firmware: str = D
     """Every vehicle's mission and fences, checked against the firmware (nothing written).
 
     The fences exported are the domain's fences as written, before their margins
-    (:func:`swarmplan.io._common.written_fence`): the firmware enforces the real
+    (:func:`swarmplan.io.margins.written_fence`): the firmware enforces the real
     boundary, and the route is checked to keep its planned margin from it.
 
     Parameters

@@ -30,6 +30,7 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Polygon, Rectangle
 from matplotlib.ticker import MaxNLocator
 
+from swarmplan.io.margins import written_fence
 from swarmplan.plan import format_against
 
 from . import style
@@ -56,15 +57,6 @@ def fence_patch(fence: dict, frame: MapFrame, **kw) -> Polygon | None:
     """
     xy = fence_outline(fence)
     return None if xy is None else Polygon(frame.to_map(xy), closed=True, **kw)
-
-
-def outline_fence(fence: dict) -> dict | None:
-    """The fence as written, before its margin (:mod:`swarmplan.io.margins`); None if it has none."""
-    if fence.get("outline_radius") is not None:
-        return {**fence, "radius": fence["outline_radius"]}
-    if fence.get("outline") is not None:
-        return {**fence, "points": fence["outline"]}
-    return None
 
 
 def _chart_keep_in(data: ReportData) -> bool:
@@ -99,7 +91,8 @@ def draw_fences(ax: Axes, data: ReportData, *, labels: bool = True) -> list:
         name = style.domain_label(data.kind(dom))
         colour = style.fence_color(data.kind(dom))
         for fence in [spec.get("keep_in") or {}] + list(spec.get("keep_out", []) or []):
-            outline = outline_fence(fence)
+            written = written_fence(fence) if fence else {}
+            outline = written if written.get("as_written") else None
             patch = None if outline is None else fence_patch(
                 outline, frame, fill=False, edgecolor="0.55", linewidth=0.7, linestyle="-", zorder=0.9,
                 label="fence as written (checked with its margin)" if labels and not said else None)
