@@ -11,7 +11,7 @@ import pytest
 from builders import NOTCHED_SEA, open_water, platform
 from swarmplan import load_scenario
 from swarmplan.constraints import flown_paths
-from swarmplan.geometry import _ON_EDGE_REL, polygon_chunks, segment_polygon_length
+from swarmplan.geometry import _ON_EDGE_REL, polygon_chunks, segment_circle_length, segment_polygon_length
 from swarmplan.problem import Problem
 
 #: Counter-clockwise: bottom y = 0, right x = 1000, top y = 1000 (x 400..1000), a sloped
@@ -140,6 +140,27 @@ def test_short_segment_is_counted():
     a, b = (5000.0, 5000.0), (5000.0 + 0.6e-6, 5000.0 + 0.8e-6)
     assert violation(a, b, SQUARE, KEEP_IN) == pytest.approx(1e-6 + 4000.0 * math.sqrt(2), abs=1e-6)
 
+
+
+@pytest.mark.parametrize("length", [1e-140, 1e-160, 1e-200, 1e-307, 1e-315])
+def test_tiny_segment_at_the_origin_is_counted(length):
+    # Near the origin the on-edge tolerance is tiny too (1e-12 of the coordinates): such a
+    # segment is not a repeated point, it is a piece costing its length plus its depth.  The
+    # kernels once took its length as sqrt(dx^2 + dy^2), which underflows to 0 below 1e-154 m,
+    # and counted nothing (waypoints a denormal from a box corner at 0, found by the
+    # reference property test).
+    a, b = (0.0, 0.0), (0.6 * length, 0.8 * length)
+    assert length > 1e3 * tol(a, b)
+    keep_in = SQUARE + 1.0  # the origin is sqrt(2) outside its corner (1, 1)
+    assert violation(a, b, keep_in, KEEP_IN) == pytest.approx(math.sqrt(2.0), abs=1e-12)
+    assert violation(a, b, SQUARE - 1.0, KEEP_OUT) == pytest.approx(1.0, abs=1e-12)  # 1 inside its corner
+    assert violation(a, b, SQUARE + 1.0, KEEP_OUT) == 0.0
+    assert violation(a, b, SQUARE - 1.0, KEEP_IN) == 0.0
+    # circles: 2 m outside a keep-in, 2 m inside a keep-out, and clear of both
+    assert segment_circle_length(*a, *b, 5.0, 0.0, 3.0, False) == pytest.approx(2.0, abs=1e-12)
+    assert segment_circle_length(*a, *b, 1.0, 0.0, 3.0, True) == pytest.approx(2.0, abs=1e-12)
+    assert segment_circle_length(*a, *b, 1.0, 0.0, 3.0, False) == 0.0
+    assert segment_circle_length(*a, *b, 5.0, 0.0, 3.0, True) == 0.0
 
 def _zigzag(angle, ox, oy):
     """A flyable zigzag whose two 90-degree turns (R_t = 200) share a 100 m leg, so both

@@ -179,6 +179,24 @@ def test_kernel_matches_reference(config):
     check()
 
 
+
+@pytest.mark.parametrize("config", [("notched", "discrete", "polyline", 0.01), ("notched", "discrete", "flyable", 0.0),
+                                    ("notched", "continuous", "flyable", 0.01)], ids=lambda c: "-".join(map(str, c)))
+def test_waypoints_a_denormal_from_the_box_corner(config):
+    # Saved examples that failed: S1's two waypoints at the box corner (0, 0), 0.0143 m
+    # (0.714 m flyable) outside the shrunk keep-in, the second moved up by 2e-307 m.  That
+    # leg (and the flown chords around it) is a piece outside, costing its depth; the kernel
+    # took its length as sqrt(dx^2 + dy^2) = 0 (underflow) and counted nothing.
+    sc, problem, _ = _case(*config)
+    lo, hi = problem.lower, problem.upper
+    u = np.zeros(problem.dim)
+    u[3] = 2.225073858507e-311
+    X = np.array([lo, lo + u * (hi - lo)])
+    assert_agrees(sc, problem, X)
+    ev = problem.evaluate(X, exact=True)
+    depth = math.dist((0.0, 0.0), (problem.clearance + (problem.arc_tol if problem.flyable else 0.0)) * 1.01 * np.ones(2))
+    assert ev.violation[1, 0, 0] > ev.violation[0, 0, 0] + 0.99 * depth  # at least the moved leg counts
+
 @pytest.mark.parametrize("time_check", ["continuous", "discrete"])
 @pytest.mark.parametrize("name", ["lake", "notched"])
 def test_reference_sees_feasible_and_infeasible(name, time_check):

@@ -24,6 +24,11 @@ import numpy as np
 from numba import njit
 
 _ON_EDGE_REL = 1e-12  # on an edge: closer than this times the coordinates' size
+#: Metres: a segment shorter than this has squares that underflow (dx * dx < 1e-300), so
+#: its length is taken with hypot and it is not cut at edge crossings (see
+#: ``segment_polygon_length``).  It can be longer than the on-edge tolerance only within
+#: about 1e-138 m of the origin, e.g. waypoints a denormal away from a box corner at 0.
+_TINY = 1e-150
 
 
 #: Edges per chunk of the polygon index: each chunk of consecutive edges has a bounding
@@ -94,7 +99,10 @@ def segment_polygon_length(ax, ay, bx, by, xy, start, stop, cbox, c0, want_insid
     allowed.  This covers pieces along an edge, and pieces a hair inside (or outside)
     an edge whose midpoint the crossing-number test, being half-open, puts on the
     wrong side.  A segment shorter than ``tol`` is a point: it covers no ground and
-    costs 0 (its neighbours on the path carry that point's depth).
+    costs 0 (its neighbours on the path carry that point's depth).  A longer segment
+    shorter than ``_TINY`` (only near the origin) is one piece judged by its midpoint,
+    without cuts: its squared length underflows, and it is off by at most about twice
+    its length.
 
     Parameters
     ----------
@@ -118,24 +126,26 @@ def segment_polygon_length(ax, ay, bx, by, xy, start, stop, cbox, c0, want_insid
     dx = bx - ax
     dy = by - ay
     seg_len = math.sqrt(dx * dx + dy * dy)
+    if seg_len < _TINY:
+        seg_len = math.hypot(dx, dy)  # the squares may have underflowed (to 0)
     tol = _ON_EDGE_REL * (abs(ax) + abs(ay) + abs(bx) + abs(by) + seg_len)
     if seg_len <= tol:
         return 0.0  # a (nearly) repeated point covers no ground
     n = 0
     buf[n] = 0.0
     n += 1
-    inv2 = 1.0 / (seg_len * seg_len)
     # An edge can cut the segment only if it comes within tol of it: chunks whose box is
     # farther than that (2 tol, for rounding) from the segment's box are skipped.
     pad = 2.0 * tol
     sx0, sx1 = min(ax, bx) - pad, max(ax, bx) + pad
     sy0, sy1 = min(ay, by) - pad, max(ay, by) + pad
-    for c in range((stop - start + CHUNK - 1) // CHUNK):
+    for c in range((stop - start + CHUNK - 1) // CHUNK if seg_len >= _TINY else 0):  # tiny: uncut
         box = cbox[c0 + c]
         if box[2] < sx0 or box[0] > sx1 or box[3] < sy0 or box[1] > sy1:
             continue
         i0, i1 = _chunk_edges(start, stop, c)
-        n = _cuts(ax, ay, dx, dy, seg_len, inv2, tol, xy, i0, i1, i0 - 1 if i0 > start else stop - 1, buf, n)
+        n = _cuts(ax, ay, dx, dy, seg_len, 1.0 / (seg_len * seg_len), tol, xy, i0, i1,
+                  i0 - 1 if i0 > start else stop - 1, buf, n)
     buf[n] = 1.0
     n += 1
     _sort_small(buf, n)
@@ -230,23 +240,27 @@ def segment_circle_length(ax, ay, bx, by, cx, cy, r, want_inside):
     Returns
     -------
     float, metres.  A segment tangent to the circle has zero inside; one shorter than
-    the on-edge tolerance is a point and costs 0, as in segment_polygon_length.
+    the on-edge tolerance is a point and costs 0, and one shorter than ``_TINY`` is
+    judged by its midpoint, as in segment_polygon_length.
     """
     dx = bx - ax
     dy = by - ay
     seg_len = math.sqrt(dx * dx + dy * dy)
+    if seg_len < _TINY:
+        seg_len = math.hypot(dx, dy)  # the squares may have underflowed (to 0)
     if seg_len <= _ON_EDGE_REL * (abs(ax) + abs(ay) + abs(bx) + abs(by) + seg_len):
         return 0.0
-    # |A + t d - C|^2 = r^2  ->  t = t_mid -/+ half, in units of the segment.
+    # |A + t d - C|^2 = r^2  ->  t = t_mid -/+ half, in units of the segment.  A segment
+    # shorter than _TINY is judged by its midpoint (all inside or all outside).
     fx = ax - cx
     fy = ay - cy
-    t_mid = -(fx * dx + fy * dy) / (seg_len * seg_len)
+    t_mid = -(fx * dx + fy * dy) / (seg_len * seg_len) if seg_len >= _TINY else 0.5
     px = fx + t_mid * dx
     py = fy + t_mid * dy
     h2 = r * r - (px * px + py * py)  # squared half chord, metres^2
     t0 = t1 = 0.0
     if h2 > 0.0:
-        half = math.sqrt(h2) / seg_len
+        half = math.sqrt(h2) / seg_len if seg_len >= _TINY else 0.5
         t0 = max(0.0, t_mid - half)
         t1 = min(1.0, t_mid + half)
     if want_inside:
