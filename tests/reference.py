@@ -317,7 +317,7 @@ def inscribed_radius(p0, p1, p2) -> float:
     """
     a = math.dist(p0, p1)
     b = math.dist(p1, p2)
-    if a == 0.0 or b == 0.0:
+    if a * b == 0.0:  # a repeated point, or legs under 1e-154 m (a b underflows): rho ~ 0
         return 0.0
     u = (p0[0] - p1[0], p0[1] - p1[1])
     w = (p2[0] - p1[0], p2[1] - p1[1])
@@ -371,7 +371,7 @@ def flown(path, r, tol, arc_pts):
         u = (path[k - 1][0] - path[k][0], path[k - 1][1] - path[k][1])
         w = (path[k + 1][0] - path[k][0], path[k + 1][1] - path[k][1])
         lu, lw = math.hypot(*u), math.hypot(*w)
-        if lu == 0.0 or lw == 0.0:
+        if lu * lw == 0.0:  # as a repeated point: legs under 1e-154 m make the product underflow
             continue
         sin_a = abs(u[0] * w[1] - u[1] * w[0]) / (lu * lw)
         cos_a = (u[0] * w[0] + u[1] * w[1]) / (lu * lw)

@@ -97,6 +97,20 @@ def test_reversal_and_repeated_waypoint_are_impossible_turns():
     assert ev.raw.rho_min[0, 0] == pytest.approx(0.0, abs=1e-9)
 
 
+
+@pytest.mark.parametrize("mode", ["polyline", "flyable"])
+def test_legs_too_short_to_multiply_are_a_repeated_point(mode):
+    # Two legs of 1e-300 m: |u| |w| underflows to 0, which used to divide by zero in the
+    # turning and flown-path kernels (ZeroDivisionError).  Such a corner is a repeated point.
+    d = open_water([platform("U1", "sea", [0, 0], [0, 500], turn=50, waypoints=2)])
+    problem = Problem(load_scenario(d), constraint_mode=mode)
+    x = problem.encode([np.array([[0, 0], [0, 1e-300], [1e-300, 1e-300], [0, 500]])])
+    ev = problem.evaluate(x[None], exact=True)
+    if mode == "polyline":
+        assert ev.raw.rho_min[0, 0] == 0.0 and ev.violation[0, 0, TURN] >= 50.0
+    ref = reference.evaluate(load_scenario(d), x, constraint_mode=mode, arc_tol=problem.arc_tol)
+    assert ev.violation[0, 0, TURN] == pytest.approx(ref.violation[0]["turning"], abs=1e-9)
+
 # -- geo-fence (eq. 8) -------------------------------------------------------------
 
 

@@ -347,7 +347,7 @@ def _turning(pts, o, m, r_t):
         lw = math.hypot(wx, wy)
         dot = ux * wx + uy * wy
         cross = abs(ux * wy - uy * wx)
-        if lu == 0.0 or lw == 0.0:
+        if lu * lw == 0.0:  # a repeated point, or legs so short (< 1e-154 m) the product underflows
             rho = 0.0
         elif dot < 0.0:
             rho = min(lu, lw) * (lu * lw - dot) / cross if cross > 0.0 else np.inf  # inf: straight on
@@ -597,7 +597,7 @@ def _build_flown(pts, tb, fpts, fcum, foff, fit):
             vy = pts[o + k + 1, 1] - pts[o + k, 1]
             lu = math.hypot(ux, uy)
             lv = math.hypot(vx, vy)
-            if lu == 0.0 or lv == 0.0:
+            if lu * lv == 0.0:  # a repeated point, or legs whose product underflows (< 1e-154 m)
                 continue
             cross = abs(ux * vy - uy * vx) / (lu * lv)
             dot = (ux * vx + uy * vy) / (lu * lv)
