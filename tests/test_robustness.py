@@ -374,3 +374,13 @@ def test_cli_robustness_and_check_tolerances(cli, tmp_path, client):
     assert with_tol.stdout.startswith(plain.stdout)
     assert "Exact tolerances" in with_tol.stdout and "5.858" in with_tol.stdout
     assert "Exact tolerances" not in plain.stdout
+
+
+def test_cli_robustness_with_its_progress_bar(cli, tmp_path, client):
+    """Without -q the rollouts bar is drawn on stderr and the command still ends with its summary."""
+    s, p = _write(tmp_path, *crossing())
+    res = cli("robustness", p, "--scenario", s, "-o", tmp_path / "out", "--rollouts", "100",
+              "--scheduler", client.scheduler.address)
+    assert res.returncode == 0, res.stderr
+    assert "Traceback" not in res.stderr and "rollouts" in res.stderr
+    assert "P(all hold)" in res.stdout and (tmp_path / "out" / "robustness.json").is_file()

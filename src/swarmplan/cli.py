@@ -216,6 +216,8 @@ def robustness_cmd(
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bar."),
 ) -> None:
     """Monte-Carlo rollouts of a plan under speed errors, delays, current and wind; exact tolerances."""
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
     from .files import check_output, check_output_dir
     from .robustness import OUTPUT_FILES, robustness
 
