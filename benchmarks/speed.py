@@ -43,7 +43,8 @@ def main() -> None:
         for tc, pen in (("discrete", "paper"), ("continuous", "feasibility")):
             swarmplan.plan(sc, seed=1, algorithm="sade", time_check=tc, penalty=pen, workers=workers, generations=2)
             t0 = time.perf_counter()
-            p = swarmplan.plan(sc, seed=1, algorithm="sade", time_check=tc, penalty=pen, workers=workers)
+            p = swarmplan.plan(sc, seed=1, algorithm="sade", time_check=tc, penalty=pen, workers=workers,
+                               early_stop=False)  # the paper runs all Gm generations
             wall = time.perf_counter() - t0
             print(f"full paper configuration (sade, NP=200, Gm=500, {tc}, {pen}, {workers} worker(s)): "
                   f"{p.solver['evaluations']} evaluations in {wall:.2f} s "
