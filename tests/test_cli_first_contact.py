@@ -90,3 +90,14 @@ def test_importing_the_package_loads_no_numerics():
                           "if m.split('.')[0] in ('numpy', 'numba', 'shapely', 'pydantic')))"],
                          capture_output=True, text=True, timeout=60)
     assert res.returncode == 0 and res.stdout.strip() == "[]", res.stdout + res.stderr
+
+
+def test_the_progress_bar_ends_at_the_evaluations_the_plan_used(cli, tmp_path):
+    """The bar redraws at most 20 times a second; its last frame still counts every evaluation."""
+    import json
+
+    res = cli("plan", "-o", tmp_path / "p.json")
+    assert res.returncode == 0, res.stderr
+    used = json.loads((tmp_path / "p.json").read_text())["solver"]["evaluations"]
+    done, total = map(int, re.findall(r"evaluations (\d+)/(\d+)", res.stderr)[-1])
+    assert done == total == used, (res.stderr, used)

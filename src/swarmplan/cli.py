@@ -511,21 +511,25 @@ class _progress:
     def update(self, s: dict) -> None:
         if self.task is None:
             self.task = self.bar.add_task("plan", total=s["max_evaluations"], info="")
+        self.last = s  # what the bar ends at, even if this update is not drawn
         # Redraw at most 20 times a second: L-SHADE runs thousands of small generations.
         now = time.monotonic()
         if now - getattr(self, "_last", -1.0) < 0.05 and s["done"] < 1.0:
             return
         self._last = now
+        self.bar.update(self.task, completed=s["evaluations"], total=s["max_evaluations"], info=self._info(s))
+
+    @staticmethod
+    def _info(s: dict) -> str:
         att = "-" if s["best_att"] is None else f"{s['best_att']:.1f} s"
-        info = s.get("status") or (f"fitness {s['best_fitness']:.1f}  ATT {att}  "
-                                   f"feasible {100 * s['feasible_fraction']:.0f}%")
-        self.bar.update(self.task, completed=s["evaluations"], total=s["max_evaluations"], info=info)
+        return s.get("status") or (f"fitness {s['best_fitness']:.1f}  ATT {att}  "
+                                     f"feasible {100 * s['feasible_fraction']:.0f}%")
 
     def __exit__(self, *exc):
         if not self.quiet:
             if self.task is not None:  # converged before the cap: the bar ends full, at what was used
-                used = self.bar.tasks[0].completed
-                self.bar.update(self.task, total=max(used, 1), completed=used)
+                used = self.last["evaluations"]
+                self.bar.update(self.task, total=max(used, 1), completed=used, info=self._info(self.last))
             self.bar.stop()
         return False
 
