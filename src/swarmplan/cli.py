@@ -41,7 +41,7 @@ out = _Console(width=None if sys.stdout.isatty() else 110)
 SCENARIO_OF_PLAN_HELP = ("Scenario file (default: the one the plan was made for, which the plan records; "
                          "another is refused).")
 TIME_CHECK_CHOICES = "[" + "|".join(TIME_CHECKS) + "]"
-ScenarioArg = typer.Argument(None, help="Scenario file (JSON or YAML); omit for the built-in paper lake.",
+ScenarioArg = typer.Argument(None, metavar="SCENARIO", help="Scenario file (JSON or YAML); omit for the built-in paper lake.",
                              show_default=False)
 
 
@@ -153,7 +153,7 @@ def plan_cmd(
 
 @app.command("check")
 def check_cmd(
-    scenario: Path = typer.Argument(..., help="Scenario file."),
+    scenario: Path = typer.Argument(..., metavar="SCENARIO", help="Scenario file."),
     plan_file: Path = typer.Argument(..., metavar="PLAN", help="Plan file to check."),
     time_check: Optional[str] = typer.Option(None, "--time-check", metavar=TIME_CHECK_CHOICES,
                                              help="Override the plan's time check."),
