@@ -150,7 +150,8 @@ def test_ctrl_c_writes_the_best_plan_so_far(tmp_path):
     assert "Traceback" not in stderr
     assert "interrupted" in stderr
     plan = Plan.read(out)
-    assert plan.solver["interrupted"] is True
+    assert plan.solver["interrupted"] is True and plan.solver["stopped"] == "interrupted"
+    assert "evaluations (interrupted)" in stdout  # the summary says so too, not only stderr
     assert 0 < plan.solver["generations_run"] < 1000000
     # history: the initial population and every completed generation (generations_run also
     # counts the generation that Ctrl-C cut short)

@@ -564,7 +564,8 @@ def _summary(p: Plan) -> None:
         nfev = hist.get("nfev") or []
         when = ("-" if first is None else f"{nfev[first]:,} evaluations" if first < len(nfev)
                 else f"generation {first}")
-        why = {"converged": " (converged)", "budget": " (budget)"}.get(solver.get("stopped"), "")
+        why = {"converged": " (converged)", "budget": " (budget)", "interrupted": " (interrupted)"}.get(
+            solver.get("stopped"), "")
         out.print(f"{_shown(solver.get('algorithm'))} seed {solver.get('seed')}: {solver['evaluations']:,} "
                   f"evaluations{why} in {solver.get('wall_s', 0):.2f} s; first feasible after {when}", highlight=False)
 
