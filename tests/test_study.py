@@ -74,6 +74,8 @@ def test_a_small_study_gives_one_row_per_run_and_resuming_runs_nothing_new(tmp_p
     assert len(fig.axes) == 2 and sum(len(line.get_xdata()) for line in shown) == frame["att_s"].notna().sum() == 8
 
     before = row_files(out)
+    with pytest.raises(ScenarioError, match="--local-workers: not used with --scheduler"):
+        swarmplan.study(study_file, out, scheduler=cluster[0], local_workers=2)  # refused, nothing to run or not
     again = swarmplan.study(study_file, out, scheduler=cluster[0])
     assert again.attrs["ran"] == 0 and again.attrs["resumed"] == 8
     assert row_files(out) == before  # nothing rewritten

@@ -23,6 +23,14 @@ def default_workers() -> int:
         return max(1, os.cpu_count() or 1)
 
 
+def check_options(scheduler: Optional[str], local_workers: Optional[int]) -> None:
+    """Refuse a bad combination before any work (one line naming the option)."""
+    if scheduler is not None and local_workers is not None:
+        raise ScenarioError("--local-workers: not used with --scheduler (the cluster has its own workers)")
+    if local_workers is not None and local_workers < 1:
+        raise ScenarioError(f"--local-workers: must be at least 1, got {local_workers}")
+
+
 @contextmanager
 def connect(scheduler: Optional[str] = None, local_workers: Optional[int] = None) -> Iterator["object"]:
     """Yield a ``distributed.Client``; close what was opened here on exit.
@@ -44,10 +52,7 @@ def connect(scheduler: Optional[str] = None, local_workers: Optional[int] = None
     """
     from distributed import Client, LocalCluster
 
-    if scheduler is not None and local_workers is not None:
-        raise ScenarioError("--local-workers: not used with --scheduler (the cluster has its own workers)")
-    if local_workers is not None and local_workers < 1:
-        raise ScenarioError(f"--local-workers: must be at least 1, got {local_workers}")
+    check_options(scheduler, local_workers)
     if scheduler is not None:
         try:
             client = Client(scheduler, timeout="10s")

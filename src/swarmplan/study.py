@@ -470,8 +470,9 @@ def study(source: str | Path | dict | StudySpec, out_dir: str | Path, scheduler:
         Bad study, scenario, options or output folder (before any run), or a cluster
         that cannot be reached.
     """
-    from .cluster import connect
+    from .cluster import check_options, connect
 
+    check_options(scheduler, local_workers)  # even when every run is already done
     out_dir = Path(out_dir)
     ex = expand(source)
     _check_outputs(out_dir)
