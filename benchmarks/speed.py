@@ -38,6 +38,9 @@ def main() -> None:
         near = base + rng.normal(0.0, 30.0, size=(200, base.size))
         print(f"{tc:<12}{'random':<12}{rate(pr, random_pop):>15,.0f}")
         print(f"{tc:<12}{'converged':<12}{rate(pr, near):>15,.0f}")
+    fly = Problem(sc, time_check="continuous", penalty="paper", constraint_mode="flyable")
+    near = base + rng.normal(0.0, 30.0, size=(200, base.size))
+    print(f"{'continuous':<12}{'flyable':<12}{rate(fly, near):>15,.0f}  (converged, flown paths)")
     print()
     for workers in (1, os.cpu_count() or 1):
         for tc, pen in (("discrete", "paper"), ("continuous", "feasibility")):

@@ -23,7 +23,8 @@ Options, as swarmplan documents them (``problem.py``, ``constraints.py``):
   minimum turning radius tangent to both legs, the arcs sampled by chords at most
   ``arc_tol`` from them) is what the fences and the pairs see, timed by arc length;
   limits are tightened by ``arc_tol`` more; the turning violation is how far the
-  arcs' tangent lengths fail to fit on their legs.
+  arcs' tangent lengths fail to fit on their legs (corners formed by the distinct
+  points: a repeated waypoint is dropped).
 
 Besides the violations it reports what failure messages use: the time of each pair's
 closest approach and largest separation, each platform's waypoint with the smallest
@@ -356,25 +357,45 @@ def max_arc_points(sc, tol) -> int:
     return int(math.ceil(math.pi / arc_chord_angle(min(p.min_turn_radius_m for p in sc.platforms), tol))) + 3
 
 
+def is_repeat(a, b) -> bool:
+    """Whether point b repeats point a: within rounding, ON_EDGE_REL of b's coordinates."""
+    return math.dist(a, b) <= ON_EDGE_REL * (abs(b[0]) + abs(b[1]))
+
+
+def distinct_points(path) -> list:
+    """The path without repeated points (each compared with the last point kept); a
+    waypoint repeating the finish gives way to it, so start and finish stay as they are."""
+    out = [tuple(path[0])]
+    for k in range(1, len(path)):
+        if is_repeat(out[-1], path[k]):
+            if k < len(path) - 1 or len(out) == 1:
+                continue
+            out.pop()
+        out.append(tuple(path[k]))
+    return out
+
+
 def flown(path, r, tol, arc_pts):
     """(points, arc lengths, misfit) of the flown path: at each corner of interior angle
     alpha, an arc of radius r tangent to both legs at d = r / tan(alpha/2) from the corner.
 
-    Where the tangent lengths of a leg's two turns exceed the leg (the misfit, summed
-    over legs, each at most 1e7 m), each turn's d is scaled down to its share of the leg
-    and its radius with it.  A corner where the legs are collinear (|sin alpha| < 1e-12)
-    has no arc: straight on, or (a reversal) d infinite.
+    Corners are those of the distinct points (:func:`distinct_points`): a repeated
+    waypoint is the same waypoint, its corner is formed by the previous and the next
+    distinct points.  Where the tangent lengths of a leg's two turns exceed the leg (the
+    misfit, summed over legs, each at most 1e7 m), each turn's d is scaled down to its
+    share of the leg and its radius with it.  A corner where the legs are collinear
+    (|sin alpha| < 1e-12) has no arc: straight on, or (a reversal) d infinite.
     """
+    path = distinct_points(path)
     m = len(path)
     d = [0.0] * m
     for k in range(1, m - 1):
         u = (path[k - 1][0] - path[k][0], path[k - 1][1] - path[k][1])
         w = (path[k + 1][0] - path[k][0], path[k + 1][1] - path[k][1])
-        lu, lw = math.hypot(*u), math.hypot(*w)
-        if lu * lw == 0.0:  # as a repeated point: legs under 1e-154 m make the product underflow
-            continue
-        sin_a = abs(u[0] * w[1] - u[1] * w[0]) / (lu * lw)
-        cos_a = (u[0] * w[0] + u[1] * w[1]) / (lu * lw)
+        lu, lw = math.hypot(*u), math.hypot(*w)  # > 0: distinct points
+        u, w = (u[0] / lu, u[1] / lu), (w[0] / lw, w[1] / lw)  # leg by leg: lu lw may underflow
+        sin_a = abs(u[0] * w[1] - u[1] * w[0])
+        cos_a = u[0] * w[0] + u[1] * w[1]
         if sin_a < 1e-12:
             d[k] = 0.0 if cos_a < 0.0 else math.inf
         else:

@@ -390,3 +390,79 @@ def test_nearly_straight_corners_give_tiny_arcs_not_wild_points(deflection, rota
     along = pts @ (turn @ [1.0, 0.0])  # position along the first leg's direction
     assert (along >= -1e-6).all() and (along <= 2 * leg + 1e-6).all()  # nothing far off
     assert 2 * leg - 2 * tangent - 1e-6 <= lengths[0] <= 2 * leg + 1e-9
+
+
+# -- repeated waypoints in flyable mode ----------------------------------------------------
+
+# (path, its points without repeats): a hairpin whose turn arc (r = 200 m, tangent length
+# 1361 m) cannot fit on its legs (1000 m, 1044 m), doubled and tripled; a repeat on a
+# straight line; a waypoint repeating the start, one repeating the finish.
+HAIRPIN = [[0.0, 0.0], [1000.0, 0.0], [0.0, 300.0]]
+REPEATS = {
+    "double corner": ([HAIRPIN[0], HAIRPIN[1], HAIRPIN[1], HAIRPIN[2]], HAIRPIN),
+    "triple corner": ([HAIRPIN[0], HAIRPIN[1], HAIRPIN[1], HAIRPIN[1], HAIRPIN[2]], HAIRPIN),
+    "straight": ([[0, 0], [500, 0], [500, 0], [1000, 0]], [[0, 0], [500, 0], [1000, 0]]),
+    "on the start": ([[0, 0], [0, 0], [1000, 0], [1000, 900]], [[0, 0], [1000, 0], [1000, 900]]),
+    "on the finish": ([[0, 0], [1000, 0], [1000, 900], [1000, 900]], [[0, 0], [1000, 0], [1000, 900]]),
+}
+
+
+def _flyable_run(path, turn=200.0):
+    path = np.asarray(path, dtype=float)
+    d = open_water([platform("U1", "sea", path[0], path[-1], turn=turn, waypoints=len(path) - 2)])
+    sc = load_scenario(d)
+    problem = Problem(sc, constraint_mode="flyable")
+    x = problem.encode([path])
+    return sc, problem, x, problem.evaluate(x[None], exact=True), build_plan(problem, x)
+
+
+@pytest.mark.parametrize("case", REPEATS, ids=str)
+def test_flyable_repeated_waypoint_is_the_same_waypoint(case):
+    # A repeated waypoint used to show each of its two corners a zero-length leg, so
+    # neither got an arc or a misfit: the flown path kept a sharp corner and a turn that
+    # cannot be flown passed.  It is the same waypoint: everything equals the path without it.
+    repeated, distinct = REPEATS[case]
+    sc, problem, x, ev, plan = _flyable_run(repeated)
+    _, _, _, ev1, plan1 = _flyable_run(distinct)
+    for name in ("length", "geofence", "turning"):
+        assert getattr(ev.raw, name)[0, 0] == pytest.approx(getattr(ev1.raw, name)[0, 0], rel=1e-12, abs=1e-9), name
+    assert ev.violation[0, 0, TURN] == pytest.approx(ev1.violation[0, 0, TURN], rel=1e-12, abs=1e-9)
+    assert bool(ev.feasible[0]) == bool(ev1.feasible[0]) == plan.feasible == plan1.feasible
+    got, want = plan.platforms[0], plan1.platforms[0]
+    np.testing.assert_allclose(got["flown_path"], want["flown_path"], rtol=0, atol=1e-9)
+    for key in ("flown_length_m", "length_m", "travel_time_s", "departure_s", "turns_fit"):
+        assert got[key] == pytest.approx(want[key], rel=1e-12), key
+    ref = reference.evaluate(sc, x, constraint_mode="flyable", arc_tol=problem.arc_tol)
+    assert ev.violation[0, 0, TURN] == pytest.approx(ref.violation[0]["turning"], rel=1e-9, abs=1e-9)
+    assert ev.raw.length[0, 0] == pytest.approx(ref.length[0], rel=1e-12)
+    np.testing.assert_allclose(got["flown_path"], ref.checked[0][0], rtol=0, atol=1e-6)
+
+
+def test_flyable_repeated_hairpin_cannot_be_flown():
+    _, problem, _, ev, plan = _flyable_run(REPEATS["double corner"][0])
+    r = float(problem.tables.turn_r[0])
+    u = np.array([-1.0, 0.0])
+    v = np.array([-1000.0, 300.0]) / math.hypot(1000.0, 300.0)
+    tangent = r / math.tan(0.5 * math.acos(u @ v))  # 1361 m along each leg
+    misfit = (tangent - 1000.0) + (tangent - math.hypot(1000.0, 300.0))
+    assert ev.violation[0, 0, TURN] == pytest.approx(misfit, rel=1e-9)
+    assert not ev.feasible[0] and not plan.feasible
+    assert not plan.platforms[0]["turns_fit"] and failures(plan, "turning")
+    # the flown path turns (shrunk to fit): it never reaches the sharp corner
+    corner = np.array(HAIRPIN[1])
+    assert np.hypot(*(np.asarray(plan.platforms[0]["flown_path"]) - corner).T).min() > 1.0
+    assert plan.platforms[0]["flown_length_m"] < plan.platforms[0]["polyline_length_m"] - 1.0
+
+
+def test_flyable_repeat_within_rounding_is_a_repeat():
+    # 1e-13 of the coordinates' size apart: a repeat, as for the fence kernels; 1e-9: a
+    # (tiny) leg whose two corners each need their arc.
+    base = REPEATS["double corner"][0]
+    _, _, _, ev0, _ = _flyable_run(base)
+    near = [list(p) for p in base]
+    near[2] = [1000.0 + 1e-10, 1e-10]
+    _, _, _, ev1, _ = _flyable_run(near)
+    assert ev1.violation[0, 0, TURN] == pytest.approx(ev0.violation[0, 0, TURN], rel=1e-9)
+    near[2] = [1000.0, 1e-3]
+    _, _, _, ev2, _ = _flyable_run(near)
+    assert ev2.violation[0, 0, TURN] != pytest.approx(ev0.violation[0, 0, TURN], rel=1e-3)

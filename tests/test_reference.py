@@ -234,3 +234,31 @@ def test_segment_hugging_the_keep_in_edge_is_inside():
     # S3 runs along the top edge y = 10000 from the corner, just inside it (by 2e-12 m)
     assert reference.segment_geofence(ref.paths[2][1], ref.paths[2][2], sc.domains["sea"]) == 0.0
     assert_agrees(sc, problem, x[None])
+
+
+@pytest.mark.parametrize("corner", [(5000.0, 4000.0), (9500.0, 8100.0)], ids=["arc fits", "hairpin"])
+def test_flyable_repeated_waypoint_on_notched(corner):
+    # S1's two waypoints exactly equal (as bound clipping can make them): once judged as two
+    # corners each with a zero-length leg, so no arc and no misfit.  It is one corner: every
+    # measurement equals that of the scenario where S1 has that single waypoint.
+    sc, problem, _ = _case("notched", "continuous", "flyable")
+    x = straight_x(problem)
+    x[0:4] = [*corner, *corner]
+    d1 = notched()
+    d1["platforms"][0]["waypoints"] = 1
+    sc1 = swarmplan.load_scenario(d1)
+    problem1 = Problem(sc1, time_check="continuous", constraint_mode="flyable")
+    x1 = np.r_[corner, x[4:]]
+    ev, ev1 = problem.evaluate(x[None], exact=True), problem1.evaluate(x1[None], exact=True)
+    for name in ("length", "geofence", "turning", "dmin", "tmin", "dmax", "tmax"):
+        np.testing.assert_allclose(getattr(ev.raw, name), getattr(ev1.raw, name), rtol=1e-12, atol=1e-9, err_msg=name)
+    np.testing.assert_allclose(flown_paths(problem.tables, x)[0][0], flown_paths(problem1.tables, x1)[0][0],
+                               rtol=0, atol=1e-9)
+    r = float(problem.tables.turn_r[0])
+    to_corner = np.hypot(*(flown_paths(problem.tables, x)[0][0] - np.asarray(corner)).T).min()
+    if corner == (5000.0, 4000.0):  # a right angle: the arc passes r (sqrt 2 - 1) from it
+        assert ev.violation[0, 0, 1] == 0.0
+        assert to_corner == pytest.approx(r * (math.sqrt(2.0) - 1.0), abs=problem.arc_tol)
+    else:
+        assert ev.violation[0, 0, 1] > 1000.0 and not ev.feasible[0] and to_corner > 1.0
+    assert_agrees(sc, problem, x[None])

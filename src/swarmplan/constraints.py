@@ -12,7 +12,8 @@ holds:
 - geo-fence: for each piece of path outside the keep-in or inside a keep-out, its
   length plus its penetration depth (see :mod:`swarmplan.geometry`);
 - turning: sum over waypoints of ``max(0, R_t - rho)``, ``rho = l tan(alpha/2)``
-  (eq. 9-11);
+  (eq. 9-11); flyable mode: how far the turn arcs fail to fit on their legs, corners
+  taken at the distinct points (a repeated waypoint is skipped, :func:`_distinct_points`);
 - collision, link: the worst shortfall of separation / excess over the range,
   taken from the pair distances below.
 
@@ -579,60 +580,64 @@ def _build_flown(pts, tb, fpts, fcum, foff, fit):
     ``fit[p]`` receives how far the arcs fail to fit on their legs, metres: a leg must
     hold the tangent lengths of both its turns, ``d_k + d_{k+1} <= |p_k p_{k+1}|``.
     When they do not fit, the tangent lengths are scaled down so a path still exists.
+
+    Corners, legs and arcs are those of the path's *distinct* points
+    (:func:`_distinct_points`): a repeated waypoint is the same waypoint, so the
+    corner it sits on turns from the previous distinct point to the next one.
     """
     n = tb.speed.shape[0]
     w = 0
     dbuf = np.zeros(np.max(tb.n_wp) + 2)
+    q = np.empty((np.max(tb.n_wp) + 2, 2))
     for p in range(n):
-        o = tb.pt_off[p]
-        m = tb.pt_off[p + 1] - o
+        m = _distinct_points(pts, tb.pt_off[p], tb.pt_off[p + 1] - tb.pt_off[p], q)
         r = tb.turn_r[p]
         # tangent lengths d[k] for interior points
         for k in range(m):
             dbuf[k] = 0.0
         for k in range(1, m - 1):
-            ux = pts[o + k - 1, 0] - pts[o + k, 0]
-            uy = pts[o + k - 1, 1] - pts[o + k, 1]
-            vx = pts[o + k + 1, 0] - pts[o + k, 0]
-            vy = pts[o + k + 1, 1] - pts[o + k, 1]
+            ux = q[k - 1, 0] - q[k, 0]
+            uy = q[k - 1, 1] - q[k, 1]
+            vx = q[k + 1, 0] - q[k, 0]
+            vy = q[k + 1, 1] - q[k, 1]
+            # distinct points: both legs > 0; unit vectors leg by leg, as |u| |v| may underflow
             lu = math.hypot(ux, uy)
             lv = math.hypot(vx, vy)
-            if lu * lv == 0.0:  # a repeated point, or legs whose product underflows (< 1e-154 m)
-                continue
-            cross = abs(ux * vy - uy * vx) / (lu * lv)
-            dot = (ux * vx + uy * vy) / (lu * lv)
+            ux, uy, vx, vy = ux / lu, uy / lu, vx / lv, vy / lv
+            cross = abs(ux * vy - uy * vx)
+            dot = ux * vx + uy * vy
             if cross < 1e-12:
                 dbuf[k] = 0.0 if dot < 0.0 else np.inf  # straight on, or a full reversal
             else:
-                dbuf[k] = r * _half_turn_tan(ux / lu, uy / lu, vx / lv, vy / lv)
+                dbuf[k] = r * _half_turn_tan(ux, uy, vx, vy)
         misfit = 0.0
         for k in range(m - 1):
-            leg = math.hypot(pts[o + k + 1, 0] - pts[o + k, 0], pts[o + k + 1, 1] - pts[o + k, 1])
+            leg = math.hypot(q[k + 1, 0] - q[k, 0], q[k + 1, 1] - q[k, 1])
             need = dbuf[k] + dbuf[k + 1]
             if need > leg:
                 misfit += min(need - leg, 1e7)  # a reversal counts as a large, finite misfit
         fit[p] = misfit
         foff[p] = w
-        fpts[w, 0] = pts[o, 0]
-        fpts[w, 1] = pts[o, 1]
+        fpts[w, 0] = q[0, 0]
+        fpts[w, 1] = q[0, 1]
         fcum[w] = 0.0
         w += 1
         for k in range(1, m - 1):
             d = dbuf[k]
             if d == 0.0 or not np.isfinite(d):
-                w = _append(fpts, fcum, w, pts[o + k, 0], pts[o + k, 1])
+                w = _append(fpts, fcum, w, q[k, 0], q[k, 1])
                 continue
-            lin = math.hypot(pts[o + k - 1, 0] - pts[o + k, 0], pts[o + k - 1, 1] - pts[o + k, 1])
-            lout = math.hypot(pts[o + k + 1, 0] - pts[o + k, 0], pts[o + k + 1, 1] - pts[o + k, 1])
+            lin = math.hypot(q[k - 1, 0] - q[k, 0], q[k - 1, 1] - q[k, 1])
+            lout = math.hypot(q[k + 1, 0] - q[k, 0], q[k + 1, 1] - q[k, 1])
             # Shrink tangent lengths that do not fit (the misfit is already counted).
             d = min(d, lin * d / (dbuf[k - 1] + d), lout * d / (dbuf[k + 1] + d))
             rk = r * d / dbuf[k]
-            ux = (pts[o + k - 1, 0] - pts[o + k, 0]) / lin
-            uy = (pts[o + k - 1, 1] - pts[o + k, 1]) / lin
-            vx = (pts[o + k + 1, 0] - pts[o + k, 0]) / lout
-            vy = (pts[o + k + 1, 1] - pts[o + k, 1]) / lout
-            tix = pts[o + k, 0] + d * ux
-            tiy = pts[o + k, 1] + d * uy
+            ux = (q[k - 1, 0] - q[k, 0]) / lin
+            uy = (q[k - 1, 1] - q[k, 1]) / lin
+            vx = (q[k + 1, 0] - q[k, 0]) / lout
+            vy = (q[k + 1, 1] - q[k, 1]) / lout
+            tix = q[k, 0] + d * ux
+            tiy = q[k, 1] + d * uy
             w = _append(fpts, fcum, w, tix, tiy)
             # heading in h = -u; turn left if h x v > 0; centre on that side of the leg
             side = 1.0 if (-ux) * vy - (-uy) * vx > 0.0 else -1.0
@@ -649,8 +654,41 @@ def _build_flown(pts, tb, fpts, fcum, foff, fit):
                 fpts[w, 1] = cy + rk * math.sin(phi)
                 fcum[w] = fcum[w - 1] + rk * abs(step)
                 w += 1
-        w = _append(fpts, fcum, w, pts[o + m - 1, 0], pts[o + m - 1, 1])
+        w = _append(fpts, fcum, w, q[m - 1, 0], q[m - 1, 1])
     foff[n] = w
+
+
+@njit(cache=True, inline="always")
+def _is_repeat(ax, ay, x, y):
+    """Whether point (x, y) repeats point (a): within rounding of it, 1e-12 of the
+    coordinates' size (``geometry._ON_EDGE_REL``; the same test as :func:`_append`)."""
+    return math.hypot(x - ax, y - ay) <= 1e-12 * (abs(x) + abs(y))
+
+
+@njit(cache=True, inline="always")
+def _distinct_points(pts, o, m, q):
+    """Copy path ``o`` (``m`` points) into ``q`` without repeated points; return their count.
+
+    A point repeating its predecessor (:func:`_is_repeat`: exactly, or up to rounding) is
+    dropped: it is the same waypoint, and keeping it would show its corner a zero-length
+    leg, which has no direction, so that corner's arc and misfit would be lost.  The
+    start and the finish stay exactly where they are: a waypoint repeating the finish
+    gives way to it.
+    """
+    q[0, 0] = pts[o, 0]
+    q[0, 1] = pts[o, 1]
+    c = 1
+    for k in range(1, m):
+        x = pts[o + k, 0]
+        y = pts[o + k, 1]
+        if _is_repeat(q[c - 1, 0], q[c - 1, 1], x, y):
+            if k < m - 1 or c == 1:
+                continue
+            c -= 1  # the finish replaces the waypoint it repeats
+        q[c, 0] = x
+        q[c, 1] = y
+        c += 1
+    return c
 
 
 @njit(cache=True, inline="always")
@@ -671,9 +709,9 @@ def _append(fpts, fcum, w, x, y):
     rounding (1e-12 of the coordinates' size, as ``geometry._ON_EDGE_REL``) of their
     predecessor, e.g. where two shrunk turns meet.  Such a sub-nanometre chord covers
     no ground; the fence kernels count it as 0 (its ends' depths are its neighbours')."""
-    dist = math.hypot(x - fpts[w - 1, 0], y - fpts[w - 1, 1])
-    if dist <= 1e-12 * (abs(x) + abs(y)):
+    if _is_repeat(fpts[w - 1, 0], fpts[w - 1, 1], x, y):
         return w
+    dist = math.hypot(x - fpts[w - 1, 0], y - fpts[w - 1, 1])
     fpts[w, 0] = x
     fpts[w, 1] = y
     fcum[w] = fcum[w - 1] + dist
