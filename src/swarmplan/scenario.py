@@ -153,6 +153,8 @@ class Polygon(_Model):
     #: written (see :mod:`swarmplan.io.margins`).
     applied_margin_m: NonNegative | None = None
     outline: list[Point] | None = None
+    #: A chart fence's ``simplify_m``: its boundary may lie this much nearer the chart's.
+    chart_simplify_m: NonNegative | None = None
 
     @field_validator("points")
     @classmethod

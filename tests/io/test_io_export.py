@@ -101,10 +101,19 @@ def _shape(f):
     return Polygon(f["points"])
 
 
+def _known_margin(f: dict) -> float:
+    """What a chart fence keeps from the chart (its margin less its simplification), else 0."""
+    return f["applied_margin_m"] - f["chart_simplify_m"] if f.get("chart_simplify_m") is not None else 0.0
+
+
 def _written_free_space(scenario: dict, domain: str):
+    """Free space as written; a chart's fences moved back by the margin they keep from the chart."""
     d = scenario["domains"][domain]
-    return _shape(_as_written(d["keep_in"])).difference(
-        shapely.union_all([_shape(_as_written(f)) for f in d.get("keep_out", [])]))
+
+    def shape(f, sign):
+        return _shape(_as_written(f)).buffer(sign * _known_margin(f), quad_segs=64)
+
+    return shape(d["keep_in"], 1).difference(shapely.union_all([shape(f, -1) for f in d.get("keep_out", [])]))
 
 
 def _least_need(scenario: dict, domain: str) -> float:
@@ -154,9 +163,52 @@ def test_bay_of_islands_fences_are_fitted_for_ardupilot_rover_and_px4(example_pl
         boats = [r for r in report if r.startswith("S")]
         assert len(boats) == 4
         for line in boats:
-            assert re.search(r"31 polygons/9\d\d vertices/0 circles -> ", line) and "of its route" in line
+            assert re.search(r"31 polygons/\d+ vertices/0 circles -> ", line) and "of its route" in line
             used = int(line.split(" items")[0].rsplit("; ", 1)[1].split("/")[0])
             assert used <= limit and line.split(" items")[0].endswith(f"/{limit}")
+
+
+#: Bay of Islands' chart keep-in: margin_m 40, simplify_m 25; reopened by all but 2.5 % of the difference.
+BOI_KNOWN_M = 40.0 - 25.0
+BOI_REOPENED_M = BOI_KNOWN_M - max(0.01, 0.025 * BOI_KNOWN_M)
+
+
+@pytest.fixture(scope="session")
+def bay_of_islands_water():
+    """The chart's water as read (no margin, no simplification), local metres: the free space of the sea."""
+    raw = json.loads((ROOT / EXAMPLES["bay_of_islands"][0]).read_text())
+    raw["domains"]["sea"]["keep_in"].update(margin_m=0, simplify_m=0)
+    sc = resolve_scenario(raw, ROOT / "examples/bay_of_islands")
+    sea = sc["domains"]["sea"]
+    return _shape(sea["keep_in"]).difference(shapely.union_all([_shape(f) for f in sea["keep_out"]]))
+
+
+@pytest.mark.parametrize("firmware", ["ardupilot", "px4"])
+def test_bay_of_islands_chart_fences_are_exported_moved_back_inside_the_water(
+        example_plans, bay_of_islands_water, tmp_path, firmware):
+    scenario, plan, geo = example_plans["bay_of_islands"]
+    paths, report = _export(example_plans["bay_of_islands"], tmp_path, firmware=firmware)
+    sea = scenario["domains"]["sea"]
+    assert sea["keep_in"]["applied_margin_m"] - sea["keep_in"]["chart_simplify_m"] == BOI_KNOWN_M
+    checked_in = _shape(sea["keep_in"]).buffer(BOI_KNOWN_M, quad_segs=64)
+    boats = 0
+    for path in (p for p in paths if p.suffix == ".plan"):
+        doc = check_qgc_plan(path.read_text())
+        if doc["swarmplan"]["domain"] != "sea":
+            continue
+        boats += 1
+        inc, exc = _exported_fences(doc, geo)
+        route = _route(doc, geo)
+        # the route keeps m' from every exported fence, not just the planner's slack
+        assert inc[0].exterior.distance(route) >= BOI_REOPENED_M - FILE_M, path.name
+        assert all(route.distance(e) >= BOI_REOPENED_M - FILE_M for e in exc), path.name
+        # the exported keep-in lies inside the fence the planner checked grown by its known margin ...
+        assert checked_in.buffer(0.01).covers(inc[0]), path.name
+        # ... and the exported free space inside the chart's water: no land in it
+        free = inc[0].difference(shapely.union_all(exc)) if exc else inc[0]
+        assert bay_of_islands_water.buffer(FILE_M).covers(free), path.name
+    assert boats == 4
+    assert not any("FENCE_MARGIN" in r for r in report)
 
 
 @pytest.mark.parametrize("firmware", ["ardupilot", "px4"])
@@ -224,7 +276,7 @@ def test_mission_layout_per_vehicle_type_and_firmware(tmp_path, geo_scenario, ma
 
 
 def test_fences_that_cannot_fit_are_refused_in_one_line(example_plans, tmp_path):
-    with pytest.raises(ScenarioError, match=r"^S1: its fences \(31 polygons, 9\d\d vertices, 0 circles\) do not fit "
+    with pytest.raises(ScenarioError, match=r"^S1: its fences \(31 polygons, \d+ vertices, 0 circles\) do not fit "
                                             r"ArduPilot Rover \(boat\), 6 fence items, even within 60 m"):
         _export(example_plans["bay_of_islands"], tmp_path, fence_items=6)
     with pytest.raises(ScenarioError, match=r"^U1: its route comes [\d.]+ m from its "
@@ -506,7 +558,7 @@ def test_mission_reader_lists_what_it_does_not_read(tmp_path):
 
 def test_margin_notes_chart_margins_and_a_plan_with_other_margins(tmp_path, example_plans, geo_scenario, make_plan):
     _, report = _export(example_plans["bay_of_islands"], tmp_path / "boi")
-    assert any("chart fences are exported with their margin in them" in r for r in report)
+    assert any("chart fences are exported moved back toward the chart by 14.62 m" in r for r in report)
     sc = resolve_scenario(geo_scenario, Path("."))
     plan = make_plan(sc)
     report = []

@@ -17,8 +17,10 @@ from io_samples import QGC_PLAN
 from swarmplan import load_scenario
 from swarmplan.errors import ScenarioError
 from swarmplan.io import resolve_scenario
-from swarmplan.io.charts import CIRCUMSCRIBE
-from swarmplan.io.margins import DEFAULT_MARGIN_M, MITRE_LIMIT, apply_margin
+from shapely.geometry import Polygon
+
+from swarmplan.io.charts import CIRCUMSCRIBE, keep_in_polygon, keep_out_polygons, polygon_dict
+from swarmplan.io.margins import DEFAULT_MARGIN_M, MITRE_LIMIT, apply_margin, written_fence
 from swarmplan.planner import check, margin_changes
 
 SQUARE = [[0, 0], [1000, 0], [1000, 1000], [0, 1000]]
@@ -211,3 +213,40 @@ def test_a_plan_file_with_bad_margins_is_refused(bad):
 
     with pytest.raises(ScenarioError, match=r"^plan\.fence_margins_m: must map each domain"):
         Plan.from_dict({**_hand_plan([[0, 0], [1, 1]]), "fence_margins_m": bad})
+
+
+def _star(rng, n: int, radius: float) -> shapely.Polygon:
+    """A star-shaped polygon with spikes and shallow notches (sharp convex and reflex corners)."""
+    angles = np.sort(rng.uniform(0, 2 * np.pi, n))
+    radii = radius * rng.uniform(0.35, 1.0, n)
+    radii[::5] *= 0.995  # notches shallower than GEOS's 1 % input simplification
+    return shapely.Polygon(np.c_[radii * np.cos(angles), radii * np.sin(angles)]).buffer(0)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_a_reopened_chart_fence_is_an_opening_of_the_water_and_a_closing_of_the_land(seed):
+    """Chart fences made from known water and land, moved back by m': the keep-in stays in the
+    water and the keep-out around the land, and each is at least m' from the fence it came from."""
+    rng = np.random.default_rng(seed)
+    margin, simplify = float(rng.uniform(5, 60)), float(rng.uniform(0, 4))
+    known = margin - simplify
+    m_new = known - max(0.01, 0.025 * known)
+    water, land = _star(rng, 40, 2000.0), _star(rng, 25, 400.0)
+    k = keep_in_polygon(water, margin, 0.0, simplify)
+    (o,) = keep_out_polygons([land], margin, 0.0, simplify)
+    for role, fence, orig in (("keep_in", k, water), ("keep_out", o, land)):
+        chart = polygon_dict(shapely.Polygon(fence.exterior), margin, simplify)
+        out = written_fence(chart, role)
+        assert out["margin_m"] == pytest.approx(m_new) and out["margin_inside_m"] == pytest.approx(margin - m_new)
+        exported, given = shapely.Polygon(out["points"]), shapely.Polygon(chart["points"])
+        assert len(out["points"]) > len(chart["points"])  # round joins add vertices
+        if role == "keep_in":
+            assert Polygon(orig.exterior).buffer(1e-6).covers(exported)  # inside the water (an opening)
+            assert exported.covers(given) and exported.exterior.distance(given) >= m_new - 1e-6
+        else:
+            assert exported.covers(orig)  # still around the land (a closing)
+            assert given.covers(exported) and given.exterior.distance(exported) >= m_new - 1e-6
+        # without a role (figures) the fence stays as it is, its margin inside
+        assert written_fence(chart)["points"] == chart["points"] and written_fence(chart)["margin_m"] == 0.0
+    # a chart margin within its simplification leaves nothing to take out
+    assert written_fence(polygon_dict(k, 10.0, 10.0), "keep_in")["margin_inside_m"] == 10.0

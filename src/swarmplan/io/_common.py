@@ -48,9 +48,10 @@ def domain_fences(scenario: dict, domain: str) -> tuple[dict | None, list[dict]]
 
 
 def written_fences(scenario: dict, domain: str) -> tuple[dict | None, list[dict]]:
-    """:func:`domain_fences` as written (:func:`written_fence`)."""
+    """:func:`domain_fences` as written (:func:`written_fence`; a chart's reopened)."""
     keep_in, keep_out = domain_fences(scenario, domain)
-    return (None if keep_in is None else written_fence(keep_in)), [written_fence(f) for f in keep_out]
+    return ((None if keep_in is None else written_fence(keep_in, "keep_in")),
+            [written_fence(f, "keep_out") for f in keep_out])
 
 
 def export_inputs(scenario: dict, plan: dict, base_dir, crs: str | None, what: str) -> tuple[dict, dict, dict]:

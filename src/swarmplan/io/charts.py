@@ -121,12 +121,14 @@ def ring_points(ring, decimals: int = 3) -> list[list[float]]:
     return xy.tolist()
 
 
-def polygon_dict(poly: Polygon, margin: float = 0.0) -> dict:
+def polygon_dict(poly: Polygon, margin: float = 0.0, simplify_m: float = 0.0) -> dict:
     """Contract polygon fence (exterior ring, counter-clockwise, not closed); with
-    ``applied_margin_m`` when a margin is in it."""
+    ``applied_margin_m`` and ``chart_simplify_m`` when a margin is in it (the fence keeps
+    at least their difference from the chart's outline)."""
     out = {"type": "polygon", "points": ring_points(shapely.orient_polygons(poly).exterior)}
     if margin > 0:
         out["applied_margin_m"] = float(margin)
+        out["chart_simplify_m"] = float(simplify_m)
     return out
 
 
@@ -610,9 +612,9 @@ def chart_fences(spec: dict, *, role: str, field: str, base_dir: Path, scenario_
         if poly is None:
             raise ScenarioError(f"{margin_origin}: nothing of the water area of {field} is left after a "
                                 f"{margin:g} m margin")
-        keep_in = polygon_dict(Polygon(poly.exterior), margin)
+        keep_in = polygon_dict(Polygon(poly.exterior), margin, tolerance)
         outs = [Polygon(h) for h in poly.interiors]
-    keep_out = [polygon_dict(p, margin) for p in outs]
+    keep_out = [polygon_dict(p, margin, tolerance) for p in outs]
     kept = ([Polygon(keep_in["points"])] if keep_in else []) + [Polygon(d["points"]) for d in keep_out]
     stats.update(keep_in=keep_in is not None, keep_out=len(keep_out), vertices_out=vertex_count(kept))
     return keep_in, keep_out, stats

@@ -25,6 +25,13 @@ shrunk keep-in holds only points at least the margin inside it (a bevelled corne
 is cut at ``MITRE_LIMIT`` times the margin from the vertex, outside the margin's
 circle). Unlike round joins, this adds at most one vertex per corner, which matters
 for the fence item limits of autopilots.
+
+A chart's fences keep no outline, but their margin can be taken back out for an export
+(:func:`reopened_chart_fence`): a keep-in ``K`` (the chart's water ``A`` shrunk) is
+exported as ``K`` grown by ``m'``, an *opening* of ``A`` (inside the water), and a
+keep-out ``O`` (land ``B`` grown) as ``O`` shrunk by ``m'``, a *closing* of ``B`` (it still
+contains the land), with ``m'`` a little less than the margin the chart fence is known
+to keep from the chart.
 """
 
 from __future__ import annotations
@@ -47,6 +54,22 @@ DEFAULT_MARGIN_M = {"inline": 0.0, "chart": 0.0, "qgc": 5.0}
 MAX_MARGIN_M = 10_000.0
 #: Mitre limit of the polygon offsets (>= 1 keeps the offset conservative).
 MITRE_LIMIT = 2.0
+#: Round-join segments per quarter circle of a reopened chart fence. GEOS puts a join's
+#: vertices on the circle and splits it into int(angle / q + 0.5) chords, q = 90 deg /
+#: REOPEN_QUAD_SEGS, so one chord may span 1.5 q and cut inside the circle by
+#: r (1 - cos(0.75 q)) (1.08 %; see also :data:`swarmplan.io.charts.CIRCUMSCRIBE`).
+REOPEN_QUAD_SEGS = 8
+#: Buffer distance / wanted distance: every chord at least the wanted distance away.
+REOPEN_CIRCUMSCRIBE = 1.0 / math.cos(0.75 * math.pi / (2 * REOPEN_QUAD_SEGS))
+#: GEOS simplifies a buffer's input by this fraction of the distance (BufferParameters
+#: DEFAULT_SIMPLIFY_FACTOR), removing only concavities on the offset side: the offset
+#: can overshoot the exact one by as much, away from the fence.
+GEOS_SIMPLIFY_FACTOR = 0.01
+#: What a reopened chart fence leaves of its known margin: max(REOPEN_TOLERANCE_M,
+#: REOPEN_TOLERANCE_FRACTION x the margin), metres. The buffer distance
+#: m' x REOPEN_CIRCUMSCRIBE times 1 + GEOS_SIMPLIFY_FACTOR stays within the margin for
+#: any fraction >= 2.07 % (8 segments per quarter circle).
+REOPEN_TOLERANCE_M, REOPEN_TOLERANCE_FRACTION = 0.01, 0.025
 
 
 def margin_value(value, field: str) -> float:
@@ -165,7 +188,61 @@ def apply_margin(fence: dict, role: str, margin: float, field: str, origin: str 
     return {**out, "points": _ring(parts[0]), "applied_margin_m": margin, "outline": fence["points"]}
 
 
-def written_fence(fence: dict) -> dict:
+def chart_reopening(fence: dict) -> tuple[float, float]:
+    """(m', buffer distance) of a chart fence's reopening, metres; (0, 0) when there is none.
+
+    The margin a chart fence is known to keep from the chart's outline is its
+    ``applied_margin_m`` less its ``chart_simplify_m`` (Douglas-Peucker moves a boundary
+    by at most that, :mod:`swarmplan.io.charts`); ``m'`` is that less the tolerance
+    (:data:`REOPEN_TOLERANCE_FRACTION`), and the buffer distance ``m'`` times
+    :data:`REOPEN_CIRCUMSCRIBE` keeps GEOS's chords at least ``m'`` from the fence while
+    ``(1 + GEOS_SIMPLIFY_FACTOR)`` times it stays within the known margin.
+    """
+    known = float(fence.get("applied_margin_m") or 0.0) - float(fence.get("chart_simplify_m") or 0.0)
+    m_new = known - max(REOPEN_TOLERANCE_M, REOPEN_TOLERANCE_FRACTION * known)
+    if m_new <= 0.0:
+        return 0.0, 0.0
+    distance = m_new * REOPEN_CIRCUMSCRIBE
+    assert distance * (1 + GEOS_SIMPLIFY_FACTOR) <= known, "REOPEN_TOLERANCE_FRACTION too small"
+    return m_new, distance
+
+
+def reopened_chart_fence(fence: dict, role: str) -> dict | None:
+    """A chart's polygon fence moved back toward the chart's outline, or None.
+
+    A keep-in ``K`` is grown by the distance of :func:`chart_reopening`, a keep-out ``O``
+    shrunk by it (round joins, :data:`REOPEN_QUAD_SEGS`). The result keeps at least ``m'``
+    of the fence's margin inside it: it lies within the chart's water (keep-in) or
+    contains the chart's land (keep-out), and a route ``d`` from ``K`` or ``O`` is at least
+    ``d + m'`` from it. Checked after buffering: the keep-in grown still covers ``K`` and
+    the keep-out shrunk lies in ``O``, each one polygon without holes.
+
+    Returns
+    -------
+    dict or None
+        The fence with the new ``points``, ``margin_m`` = m' (the clearance a route keeps
+        from it), ``margin_inside_m`` (what is left of the margin), ``as_written`` False;
+        None for a fence without a chart margin, a circle, or a result that is not one
+        simple polygon (a keep-out too thin for ``m'``).
+    """
+    if fence.get("type") != "polygon" or fence.get("outline") is not None or role not in ("keep_in", "keep_out"):
+        return None
+    m_new, distance = chart_reopening(fence)
+    if m_new <= 0.0:
+        return None
+    poly = Polygon(fence["points"])
+    sign = 1.0 if role == "keep_in" else -1.0
+    out = shapely.buffer(poly, sign * distance, quad_segs=REOPEN_QUAD_SEGS, join_style="round")
+    if not isinstance(out, Polygon) or out.is_empty or out.interiors or not out.is_valid:
+        return None
+    if not (out.covers(poly) if role == "keep_in" else poly.covers(out)):
+        return None
+    margin = float(fence["applied_margin_m"])
+    rest = {k: v for k, v in fence.items() if k not in ("applied_margin_m", "chart_simplify_m")}
+    return {**rest, "points": _ring(out), "margin_m": m_new, "as_written": False, "margin_inside_m": margin - m_new}
+
+
+def written_fence(fence: dict, role: str | None = None) -> dict:
     """A resolved fence as it was written, before its margin (:mod:`swarmplan.io.margins`).
 
     A fence whose margin was applied at resolution records the original in ``outline``
@@ -175,9 +252,15 @@ def written_fence(fence: dict) -> dict:
     result has ``margin_m``, the planned margin a route keeps from it (``applied_margin_m``
     when the margin was taken out; 0 when none was applied or it is still in the fence),
     ``as_written`` (True when the margin was taken out) and, when not, ``margin_inside_m``
-    (the margin still in the fence, a chart's).
+    (the margin still in the fence, a chart's). With ``role`` (``"keep_in"`` or
+    ``"keep_out"``), a chart's polygon is reopened by most of its margin
+    (:func:`reopened_chart_fence`), ``margin_m`` then being what was taken out.
     """
-    out = {k: v for k, v in fence.items() if k not in ("outline", "outline_radius", "applied_margin_m")}
+    reopened = reopened_chart_fence(fence, role) if role else None
+    if reopened is not None:
+        return reopened
+    out = {k: v for k, v in fence.items()
+           if k not in ("outline", "outline_radius", "applied_margin_m", "chart_simplify_m")}
     if fence.get("type") == "circle" and fence.get("outline_radius") is not None:
         return {**out, "radius": float(fence["outline_radius"]), "margin_m": float(fence.get("applied_margin_m") or 0.0),
                 "as_written": True}

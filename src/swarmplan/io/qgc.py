@@ -249,14 +249,14 @@ def planned_margins(keep_in: dict | None, keep_out: list[dict], margin_m: float 
         The fences as written (:func:`swarmplan.io.margins.written_fence`, with ``margin_m``).
     margin_m : float, optional
         ``--margin``: this clearance from every fence. Default: each fence's planned
-        margin less :data:`MARGIN_TOLERANCE_M` (0 for a fence exported with its margin
-        in it, a chart's).
+        margin (for a reopened chart fence the part taken out, ``m'``) less
+        :data:`MARGIN_TOLERANCE_M`; 0 for a fence exported with all its margin in it.
     """
     if margin_m is not None:
         return Margins.uniform(margin_m, len(keep_out), "--margin")
 
     def need(f):
-        return max(0.0, float(f.get("margin_m") or 0.0) - MARGIN_TOLERANCE_M) if f and f.get("as_written") else 0.0
+        return max(0.0, float(f.get("margin_m") or 0.0) - MARGIN_TOLERANCE_M) if f else 0.0
 
     return Margins(need(keep_in), tuple(need(f) for f in keep_out),
                    f"its planned fence margin less {MARGIN_TOLERANCE_M:g} m; --margin overrides")
@@ -300,9 +300,16 @@ def _outside_notes(fences: FittedFences, breach, rally, geo: dict) -> list[str]:
 def _margin_notes(plan: dict, scenario: dict, domain: str, keep_in: dict | None, keep_out: list[dict]) -> list[str]:
     """Notes on margins still inside exported fences, and on a plan made with other margins."""
     notes = []
-    if any((f or {}).get("margin_inside_m") for f in [keep_in, *keep_out]):
-        notes.append("chart fences are exported with their margin in them (a chart's outline is not kept): "
-                     "routes keep that margin from the chart, and only the planner's slack from the exported fence")
+    inside = [f for f in [keep_in, *keep_out] if (f or {}).get("margin_inside_m")]
+    if any(not f["margin_m"] for f in inside):
+        notes.append("some chart fences are exported with their margin in them (a chart's outline is not kept; "
+                     "margin within its simplify_m, or a keep-out too thin to shrink): routes keep that margin "
+                     "from the chart, and only the planner's slack from the exported fence")
+    elif inside:
+        least = min(f["margin_m"] for f in inside)
+        notes.append(f"chart fences are exported moved back toward the chart by {least:.2f} m or more of their "
+                     "margin (its margin less simplify_m and a 2.5 % tolerance; inside the chart's water, "
+                     "around its land): routes keep that from them")
     def applied(f):  # the margin resolution applied (taken out again, or still inside)
         return 0.0 if f is None else f["margin_m"] + f.get("margin_inside_m", 0.0)
 
@@ -376,7 +383,7 @@ def vehicle_missions(scenario: dict, plan: dict, geo: dict, *, firmware: str = D
         if fences.clearance_m < limits.fence_margin_default_m:
             notes.append(f"some routes keep less than {FIRMWARE_NAMES[limits.firmware]}'s default fence margin "
                          f"({limits.fence_margin_default_m:g} m, FENCE_MARGIN) from their exported fences (their "
-                         "planned margin is smaller; a chart's margin is inside its exported fence): the vehicle "
+                         "planned margin is smaller, or a chart's margin is inside its exported fence): the vehicle "
                          "may breach at the firmware's margin there; plan with fence_margin_m of at least "
                          f"{limits.fence_margin_default_m:g} m, or lower FENCE_MARGIN")
         notes += _outside_notes(fences, breach, rally, geo) + _margin_notes(plan, scenario, domain, keep_in, keep_out)
