@@ -23,7 +23,7 @@ from swarmplan.errors import ScenarioError
 from swarmplan.io import from_geographic, parse_start_time, resolve_scenario
 from swarmplan.io.firmware import LIMITS, Margins, fit_fences, firmware_limits
 from swarmplan.io.kml import export_kml
-from swarmplan.io.qgc import export_qgc_plans, plan_file_names, read_qgc_mission
+from swarmplan.io.qgc import export_qgc_plans, plan_file_names, read_qgc_mission, vehicle_missions
 from swarmplan.io.schedule import export_schedule_csv
 from swarmplan.scenario import default_kind
 
@@ -208,7 +208,9 @@ def test_bay_of_islands_chart_fences_are_exported_moved_back_inside_the_water(
         free = inc[0].difference(shapely.union_all(exc)) if exc else inc[0]
         assert bay_of_islands_water.buffer(FILE_M).covers(free), path.name
     assert boats == 4
-    assert not any("FENCE_MARGIN" in r for r in report)
+    # no FENCE_MARGIN note for a boat: they keep m' (> 2 m) from the fences the autopilot enforces
+    missions = vehicle_missions(scenario, plan, geo, firmware=firmware)
+    assert all(not any("FENCE_MARGIN" in n for n in m.notes) for m in missions if m.domain == "sea")
 
 
 @pytest.mark.parametrize("firmware", ["ardupilot", "px4"])
