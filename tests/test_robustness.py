@@ -194,8 +194,8 @@ def test_zero_perturbation_holds_for_a_feasible_plan(client, lake_plan):
     assert res.summary["run"]["ran_on"].startswith("dask: 2 workers")
     frame = res.to_frame()
     assert len(frame) == 300 and frame["holds"].all()
-    # the margins are the plan's own (0.1 m and less from the limits: the kernels agree)
-    checked = swarmplan.check(None, lake_plan.to_dict())
+    # the margins are the plan's own as scheduled (no envelope: the kernels agree)
+    checked = swarmplan.check(None, lake_plan.to_dict(), tolerance=(0, 0))
     closest = min(q["min_distance_m"] - q["safe_distance_m"] for q in checked.pairs if q["safe_distance_m"])
     assert frame["worst_collision_margin_m"].iloc[0] == pytest.approx(closest, abs=1e-9)
 
@@ -384,3 +384,40 @@ def test_cli_robustness_with_its_progress_bar(cli, tmp_path, client):
     assert res.returncode == 0, res.stderr
     assert "Traceback" not in res.stderr and "rollouts" in res.stderr
     assert "P(all hold)" in res.stdout and (tmp_path / "out" / "robustness.json").is_file()
+
+
+# -- the plan's execution envelope ------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def envelope_plan():
+    """The built-in lake planned for the default envelope (10 s, +-3 %)."""
+    return swarmplan.plan(None, seed=1)
+
+
+def test_rollouts_inside_the_plans_envelope_never_fail(envelope_plan):
+    assert envelope_plan.feasible and envelope_plan.envelope == (10.0, 3.0)
+    res = swarmplan.robustness(envelope_plan, None, rollouts=2000, speed_sd=0.015, delay_max=15.0, in_process=True)
+    env = res.summary["envelope"]
+    frame = res.to_frame()
+    inside = frame["inside_envelope"].to_numpy()
+    assert env["rollouts_inside"] == inside.sum() > 20
+    assert env["inside_failed"] == 0 and frame["holds"][inside].all()
+    # the count is not vacuous: outside the envelope (delays up to 15 s) some rollouts fail
+    assert not frame["holds"][~inside].all()
+    # inside means every delay <= 10 s and every speed error within 3 % (no flow)
+    ids = [p["id"] for p in envelope_plan.platforms]
+    delays = frame[[f"delay_s:{i}" for i in ids]].to_numpy()
+    speeds = frame[[f"speed_error:{i}" for i in ids]].to_numpy()
+    assert np.array_equal(inside, (delays <= 10.0).all(axis=1) & (np.abs(speeds) <= 0.03).all(axis=1))
+
+
+def test_a_plan_checked_without_its_envelope_fails_inside_it(envelope_plan):
+    # The knife-edge plan (no envelope) holds as scheduled, but rollouts inside a 10 s,
+    # 3 % envelope that it was never checked for do fail.
+    knife = swarmplan.plan(None, seed=1, tolerance=(0, 0))
+    assert knife.feasible and knife.envelope == (0.0, 0.0)
+    assert not swarmplan.check(None, knife, tolerance=(10, 3)).feasible
+    as_if = knife.to_dict() | {"tolerance": {"delay_s": 10.0, "speed_pct": 3.0}}
+    res = swarmplan.robustness(as_if, None, rollouts=1000, speed_sd=0.03, delay_max=10.0, in_process=True)
+    assert res.summary["envelope"]["inside_failed"] > 0

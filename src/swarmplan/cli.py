@@ -41,6 +41,26 @@ out = _Console(width=None if sys.stdout.isatty() else 110)
 SCENARIO_OF_PLAN_HELP = ("Scenario file (default: the one the plan was made for, which the plan records; "
                          "another is refused).")
 TIME_CHECK_CHOICES = "[" + "|".join(TIME_CHECKS) + "]"
+TOLERANCE_HELP = ("Execution envelope DELAY_S,SPEED_PCT: every vehicle may leave up to DELAY_S seconds late "
+                  "and move within SPEED_PCT % of its speed; 0,0 for none")
+
+
+def _tolerance(text: str | None) -> tuple[float, float] | None:
+    """``--tolerance DELAY_S,SPEED_PCT`` as two numbers (None: not given)."""
+    from .scenario import check_tolerance
+
+    if text is None:
+        return None
+    try:
+        parts = [float(v) for v in text.split(",")]
+        if len(parts) != 2:
+            raise ValueError("must be two numbers, delay_s and speed_pct (e.g. 10,3)")
+        return check_tolerance(parts)
+    except ValueError as exc:
+        msg = str(exc) if "must" in str(exc) else "must be two numbers, delay_s and speed_pct (e.g. 10,3)"
+        _fail(f"--tolerance {_shown(text, 40)!r}: {msg}")
+
+
 ScenarioArg = typer.Argument(None, metavar="SCENARIO", help="Scenario file (JSON or YAML); omit for the built-in paper lake.",
                              show_default=False)
 
@@ -101,6 +121,9 @@ def plan_cmd(
                                                  "bends of its shortest path."),
     flyable: bool = typer.Option(False, "--flyable",
                                  help="Check the flown paths (legs joined by turn arcs), not the corners."),
+    tolerance: Optional[str] = typer.Option(None, "--tolerance", metavar="DELAY_S,SPEED_PCT",
+                                            help=TOLERANCE_HELP + " (default: the scenario's "
+                                                 "tolerance, else 10,3; none with --paper or the discrete check)."),
     report: Optional[Path] = typer.Option(None, "--report", help="Also write the figures to this folder."),
     patience: Optional[int] = typer.Option(None, "--patience", metavar="EVALS",
                                            help=f"Stop once the best feasible ATT improved by less than "
@@ -123,7 +146,7 @@ def plan_cmd(
         options = PlanOptions.of(paper=paper, seed=seed, algorithm=algorithm, population=population, generations=generations,
                                  max_evaluations=max_evaluations, time_check=time_check, penalty=penalty,
                                  waypoints=waypoints, workers=workers, patience=patience,
-                                 early_stop=False if no_early_stop else None,
+                                 early_stop=False if no_early_stop else None, tolerance=_tolerance(tolerance),
                                  constraint_mode="flyable" if flyable else "polyline")
         check_output(output, inputs=[scenario])  # before the search, not after it
         if report is not None:
@@ -159,6 +182,9 @@ def check_cmd(
                                              help="Override the plan's time check."),
     flyable: Optional[bool] = typer.Option(None, "--flyable/--polyline",
                                            help="Override the plan's constraint mode."),
+    tolerance: Optional[str] = typer.Option(None, "--tolerance", metavar="DELAY_S,SPEED_PCT",
+                                            help="Does the plan hold this execution envelope? (default: the one "
+                                                 "the plan records it was made for)."),
     tolerances: bool = typer.Option(False, "--tolerances",
                                     help="Also the exact delay and speed-error tolerances of each vehicle alone "
                                          "(continuous check)."),
@@ -169,11 +195,12 @@ def check_cmd(
     if time_check is not None:
         _choice("--time-check", time_check, TIME_CHECKS)
     mode = None if flyable is None else ("flyable" if flyable else "polyline")
+    envelope = _tolerance(tolerance)
     _say_if_compiling()
     try:
         planned = Plan.read(plan_file)
         made_for = planned.source
-        result = check(scenario, planned, time_check=time_check, constraint_mode=mode)
+        result = check(scenario, planned, time_check=time_check, constraint_mode=mode, tolerance=envelope)
         if tolerances:
             from .robustness import tolerances as exact_tolerances
 
@@ -257,6 +284,12 @@ def _robustness_summary(s: dict) -> None:
               f"P(all hold) = {pr['all']:.3f}   collision {pr['collision']:.3f}   link {pr['communication']:.3f}   "
               f"geo-fence {pr['geofence']:.3f}   turning {pr['turning']:.3f}   flyable {pr['flyable']:.3f}",
               highlight=False)
+    env = s.get("envelope") or {}
+    if env.get("delay_s") or env.get("speed_pct"):
+        failed = env["inside_failed"]
+        verdict = "none of them failed" if not failed else f"[red]{failed} of them failed[/]: the plan does not hold it"
+        out.print(f"{env['rollouts_inside']} of {s['model']['rollouts']} rollouts stayed inside the plan's envelope "
+                  f"(delay <= {env['delay_s']:g} s, speed +-{env['speed_pct']:g} %): {verdict}", highlight=False)
     worst = [p for p in s["pairs"] if p["probability"] < 1.0][:5]
     for p in worst:
         out.print(f"  {p['constraint']} {'-'.join(p['between'])}: holds in {100 * p['probability']:.1f} % "
@@ -534,9 +567,17 @@ class _progress:
         return False
 
 
+def _envelope_words(p: Plan) -> str:
+    delay, pct = p.envelope
+    if (delay, pct) == (0.0, 0.0):
+        return "no execution envelope" if p.time_check == "continuous" else ""
+    return f"envelope: delay <= {delay:g} s, speed +-{pct:g} %"
+
+
 def _summary(p: Plan) -> None:
+    checks = ", ".join(w for w in (f"{p.time_check} time check", _envelope_words(p)) if w)
     table = Table(title=f"{_shown(p.scenario)}: {'FEASIBLE' if p.feasible else 'NOT FEASIBLE'}  "
-                        f"ATT {p.att_s:.1f} s  ({p.time_check} time check)")
+                        f"ATT {p.att_s:.1f} s  ({checks})")
     for col in ("id", "domain", "length m", "travel s", "depart s", "geo-fence", "turning", "collision", "link"):
         table.add_column(col, justify="right" if col.endswith((" m", " s")) else "left")
     for pl in p.platforms:

@@ -120,6 +120,8 @@ class Tables(NamedTuple):
     flyable: int  # 1: check the flown paths (legs joined by turn arcs), 0: the polylines
     arc_tol: float  # metres, largest gap between a turn arc and its chords
     arc_pts: int  # most points one turn adds to a flown path
+    env_delay: float  # seconds: execution envelope, latest departure after the schedule (0: none)
+    env_speed: float  # fraction: execution envelope, speed within 1 +- this (0: as planned)
 
 
 class Raw(NamedTuple):
@@ -251,9 +253,15 @@ def _measure_range(X, tb, time_check, lo, hi, out):
         for p in range(n):
             travel[p] = out.length[b, p] / tb.speed[p]
         t_end = departures_into(travel, dep, tb.t_floor)
+        enveloped = tb.env_delay > 0.0 or tb.env_speed > 0.0
+        if enveloped:  # the last moment any vehicle may still be under way
+            for p in range(n):
+                t_end = max(t_end, dep[p] + tb.env_delay + travel[p] / (1.0 - tb.env_speed))
         if tb.broad:
-            _slab_boxes(gp, gc, goff, dep, tb.speed, t_end, box)
-        if time_check == CONTINUOUS:
+            _slab_boxes(gp, gc, goff, dep, tb.speed, t_end, box, tb.env_delay, tb.env_speed)
+        if time_check == CONTINUOUS and enveloped:
+            _pairs_envelope(gp, gc, goff, dep, tb, box, out.dmin[b], out.tmin[b], out.dmax[b], out.tmax[b])
+        elif time_check == CONTINUOUS:
             _pairs_continuous(gp, gc, goff, dep, t_end, tb, box, out.dmin[b], out.tmin[b], out.dmax[b], out.tmax[b])
         else:
             _pairs_discrete(gp, gc, goff, dep, t_end, tb, box, out.dmin[b], out.tmin[b], out.dmax[b], out.tmax[b])
@@ -388,13 +396,15 @@ SLABS = 16
 
 
 @njit(cache=True)
-def _slab_boxes(pts, cum, off, dep, speed, t_end, box):
+def _slab_boxes(pts, cum, off, dep, speed, t_end, box, delay=0.0, spread=0.0):
     """Box ``xmin, ymin, xmax, ymax`` of each platform's positions in each time slab.
 
     Slab ``s`` is ``[s, s + 1] * t_end / S``; in it a platform covers the arc lengths
     from ``(t - dep) v`` at its start to that at its end (clipped to the path), so its
-    positions lie in the box of the two points there and the corners between.
-    ``box`` is (n, S, 4), metres.
+    positions lie in the box of the two points there and the corners between.  Under an
+    execution envelope (up to ``delay`` seconds late, speed within ``1 +- spread``) the
+    arc lengths run from the slowest, latest one at the slab's start to the fastest,
+    earliest one at its end.  ``box`` is (n, S, 4), metres.
     """
     n_slabs = box.shape[1]
     for p in range(off.shape[0] - 1):
@@ -403,8 +413,8 @@ def _slab_boxes(pts, cum, off, dep, speed, t_end, box):
         total = cum[o + m - 1]
         k = 0
         for s in range(n_slabs):
-            a0 = _arc(t_end * s / n_slabs, dep[p], speed[p], total)
-            a1 = _arc(t_end * (s + 1) / n_slabs, dep[p], speed[p], total)
+            a0 = _arc(t_end * s / n_slabs, dep[p] + delay, speed[p] * (1.0 - spread), total)
+            a1 = _arc(t_end * (s + 1) / n_slabs, dep[p], speed[p] * (1.0 + spread), total)
             x0, y0, k = _locate(pts, cum, o, m, a0, k)
             x1, y1, k1 = _locate(pts, cum, o, m, a1, k)
             bx0, bx1 = min(x0, x1), max(x0, x1)
@@ -517,6 +527,245 @@ def _pairs_continuous(pts, cum, off, dep, t_end, tb, box, dmin, tmin, dmax, tmax
         tmin[q] = best_tmin
         dmax[q] = best_max
         tmax[q] = best_tmax
+
+
+# -- execution envelope ------------------------------------------------------------
+#
+# Each vehicle may leave up to ``D = env_delay`` seconds after its scheduled departure
+# and move at any speed within ``v (1 +- s)``, ``s = env_speed``.  It is then at arc
+# length ``a`` exactly during a window of time: from the earliest moment
+# ``E(a) = dep + a / (v (1 + s))`` to the latest ``L(a) = dep + D + a / (v (1 - s))``
+# (at its start from time 0 on, at its finish for ever after).  Two vehicles can be at
+# arc lengths ``a`` and ``b`` at the same moment exactly when their windows overlap:
+# ``E_i(a) <= L_j(b)`` and ``E_j(b) <= L_i(a)``.  On a pair of straight pieces both
+# conditions are linear in the pieces' parameters, so the places the pair can occupy
+# together are the unit square cut by two half-planes, a convex polygon; their relative
+# position is affine on it, so the closest approach is the distance from the origin to
+# a convex polygon and the largest distance is at one of its vertices.  Both are exact:
+# the worst combination of delays and speeds may lie anywhere inside the envelope.
+
+_ENV_VERTS = 8  # a square cut by two half-planes has at most 6 vertices
+
+
+@njit(cache=True, inline="always")
+def _env_earliest(a, dep, v, spread):
+    return dep + a / (v * (1.0 + spread))
+
+
+@njit(cache=True, inline="always")
+def _env_latest(a, dep, v, delay, spread):
+    return dep + delay + a / (v * (1.0 - spread))
+
+
+@njit(cache=True)
+def _clip_half_plane(va, vb, n, h0, ha, hb, oa, ob):
+    """Sutherland-Hodgman: the convex polygon ``(va, vb)[:n]`` cut to
+    ``h0 + ha * alpha + hb * beta <= 0``, written to ``(oa, ob)``; returns its size."""
+    m = 0
+    for k in range(n):
+        k2 = k + 1 if k + 1 < n else 0
+        f1 = h0 + ha * va[k] + hb * vb[k]
+        f2 = h0 + ha * va[k2] + hb * vb[k2]
+        if f1 <= 0.0:
+            oa[m] = va[k]
+            ob[m] = vb[k]
+            m += 1
+        if (f1 < 0.0 < f2) or (f2 < 0.0 < f1):
+            u = f1 / (f1 - f2)
+            oa[m] = va[k] + u * (va[k2] - va[k])
+            ob[m] = vb[k] + u * (vb[k2] - vb[k])
+            m += 1
+    return m
+
+
+@njit(cache=True, inline="always")
+def _clip_interval(lo, hi, g0, g1):
+    """``[lo, hi]`` cut to ``g0 + g1 * x <= 0`` (empty when ``lo > hi``)."""
+    if g1 > 0.0:
+        hi = min(hi, -g0 / g1)
+    elif g1 < 0.0:
+        lo = max(lo, -g0 / g1)
+    elif g0 > 0.0:
+        hi = lo - 1.0
+    return lo, hi
+
+
+@njit(cache=True, inline="always")
+def _origin_to_segment(rx0, ry0, rx1, ry1):
+    """Distance from the origin to the segment ``r0 r1`` and the parameter of its
+    closest point."""
+    ex = rx1 - rx0
+    ey = ry1 - ry0
+    e2 = ex * ex + ey * ey
+    u = 0.0
+    if e2 > 0.0:
+        u = min(1.0, max(0.0, -(rx0 * ex + ry0 * ey) / e2))
+    return math.hypot(rx0 + u * ex, ry0 + u * ey), u
+
+
+@njit(cache=True)
+def _env_point_piece(px, py, w0, w1, pts, cum, oj, l, dep_j, vj, delay, spread, best):
+    """A point occupied during ``[w0, w1]`` against piece ``l`` of path ``oj``; updates
+    ``best = [dmin, tmin, dmax, tmax]``."""
+    c0 = cum[oj + l]
+    span = cum[oj + l + 1] - c0
+    # E_j(b) <= w1 and w0 <= L_j(b), b = c0 + x span, x in [0, 1]
+    e0 = _env_earliest(c0, dep_j, vj, spread)
+    lo, hi = _clip_interval(0.0, 1.0, e0 - w1, span / (vj * (1.0 + spread)))
+    lt0 = _env_latest(c0, dep_j, vj, delay, spread)
+    lo, hi = _clip_interval(lo, hi, w0 - lt0, -span / (vj * (1.0 - spread)))
+    if lo > hi:
+        return
+    ax, ay = pts[oj + l, 0], pts[oj + l, 1]
+    dx, dy = pts[oj + l + 1, 0] - ax, pts[oj + l + 1, 1] - ay
+    r0x, r0y = ax + lo * dx - px, ay + lo * dy - py
+    r1x, r1y = ax + hi * dx - px, ay + hi * dy - py
+    d, u = _origin_to_segment(r0x, r0y, r1x, r1y)
+    if d < best[0]:
+        x = lo + u * (hi - lo)
+        best[0] = d
+        best[1] = max(w0, _env_earliest(c0 + x * span, dep_j, vj, spread))
+    for x in (lo, hi):
+        d = math.hypot(ax + x * dx - px, ay + x * dy - py)
+        if d > best[2]:
+            best[2] = d
+            best[3] = max(w0, _env_earliest(c0 + x * span, dep_j, vj, spread))
+
+
+@njit(cache=True)
+def _env_pieces(pts, cum, oi, k, oj, l, dep_i, dep_j, vi, vj, delay, spread, va, vb, wa, wb, best):
+    """Piece ``k`` of path ``oi`` against piece ``l`` of path ``oj`` (see above)."""
+    ca, sa = cum[oi + k], cum[oi + k + 1] - cum[oi + k]
+    cb, sb = cum[oj + l], cum[oj + l + 1] - cum[oj + l]
+    fi, si = vi * (1.0 + spread), vi * (1.0 - spread)
+    fj, sj = vj * (1.0 + spread), vj * (1.0 - spread)
+    va[0], vb[0] = 0.0, 0.0
+    va[1], vb[1] = 1.0, 0.0
+    va[2], vb[2] = 1.0, 1.0
+    va[3], vb[3] = 0.0, 1.0
+    # E_i(a) - L_j(b) <= 0 and E_j(b) - L_i(a) <= 0 in (alpha, beta)
+    n = _clip_half_plane(va, vb, 4, dep_i + ca / fi - dep_j - delay - cb / sj, sa / fi, -sb / sj, wa, wb)
+    if n == 0:
+        return
+    n = _clip_half_plane(wa, wb, n, dep_j + cb / fj - dep_i - delay - ca / si, -sa / si, sb / fj, va, vb)
+    if n == 0:
+        return
+    ax, ay = pts[oi + k, 0], pts[oi + k, 1]
+    ux, uy = pts[oi + k + 1, 0] - ax, pts[oi + k + 1, 1] - ay
+    bx, by = pts[oj + l, 0], pts[oj + l, 1]
+    wx, wy = pts[oj + l + 1, 0] - bx, pts[oj + l + 1, 1] - by
+    cx, cy = bx - ax, by - ay  # relative position (j minus i) is c - alpha u + beta w
+    # Largest distance: at a vertex.  Closest approach: zero if the origin is inside the
+    # image polygon, else on an edge.
+    area = 0.0
+    scale = 0.0
+    sign_pos = True
+    sign_neg = True
+    for q in range(n):
+        q2 = q + 1 if q + 1 < n else 0
+        r0x, r0y = cx - va[q] * ux + vb[q] * wx, cy - va[q] * uy + vb[q] * wy
+        r1x, r1y = cx - va[q2] * ux + vb[q2] * wx, cy - va[q2] * uy + vb[q2] * wy
+        d = math.hypot(r0x, r0y)
+        scale = max(scale, d)
+        if d > best[2]:
+            best[2] = d
+            best[3] = max(_env_earliest(ca + va[q] * sa, dep_i, vi, spread),
+                          _env_earliest(cb + vb[q] * sb, dep_j, vj, spread))
+        cr = r0x * r1y - r0y * r1x
+        area += cr
+        sign_pos = sign_pos and cr >= 0.0
+        sign_neg = sign_neg and cr <= 0.0
+        dm, u = _origin_to_segment(r0x, r0y, r1x, r1y)
+        if dm < best[0]:
+            al = va[q] + u * (va[q2] - va[q])
+            be = vb[q] + u * (vb[q2] - vb[q])
+            best[0] = dm
+            best[1] = max(_env_earliest(ca + al * sa, dep_i, vi, spread), _env_earliest(cb + be * sb, dep_j, vj, spread))
+    if n >= 3 and (sign_pos or sign_neg) and abs(area) > 1e-12 * scale * scale and best[0] > 0.0:
+        # The origin is inside: the two can be at the same place.  Where: solve
+        # alpha u - beta w = c.
+        det = -ux * wy + uy * wx
+        if det != 0.0:
+            al = (-cx * wy + cy * wx) / det
+            be = (ux * cy - uy * cx) / det
+            best[0] = 0.0
+            best[1] = max(_env_earliest(ca + al * sa, dep_i, vi, spread), _env_earliest(cb + be * sb, dep_j, vj, spread))
+
+
+@njit(cache=True)
+def _env_ends(pts, cum, o, m, dep, v, delay, spread):
+    """The two resting places of a path and when they are occupied: start ``[0, dep + D]``,
+    finish ``[E(L), inf)``.  Returns ``sx, sy, s1, fx, fy, f0``."""
+    total = cum[o + m - 1]
+    return (pts[o, 0], pts[o, 1], dep + delay, pts[o + m - 1, 0], pts[o + m - 1, 1],
+            _env_earliest(total, dep, v, spread))
+
+
+@njit(cache=True)
+def _env_point_path(px, py, w0, w1, pts, cum, oj, mj, dep_j, vj, delay, spread, best):
+    """A resting point against every piece of the other path and its two ends."""
+    for l in range(mj - 1):
+        _env_point_piece(px, py, w0, w1, pts, cum, oj, l, dep_j, vj, delay, spread, best)
+    sx, sy, s1, fx, fy, f0 = _env_ends(pts, cum, oj, mj, dep_j, vj, delay, spread)
+    for qx, qy, q0, q1 in ((sx, sy, 0.0, s1), (fx, fy, f0, np.inf)):
+        if w0 <= q1 and q0 <= w1:
+            d = math.hypot(qx - px, qy - py)
+            t = max(w0, q0)
+            if d < best[0]:
+                best[0] = d
+                best[1] = t
+            if d > best[2]:
+                best[2] = d
+                best[3] = t
+
+
+@njit(cache=True)
+def _pairs_envelope(pts, cum, off, dep, tb, box, dmin, tmin, dmax, tmax):
+    """Closest approach and largest distance of every pair over every timing of the
+    execution envelope (``tb.env_delay``, ``tb.env_speed``); see above.  ``tmin`` and
+    ``tmax`` are a moment at which the extreme can happen."""
+    delay, spread = tb.env_delay, tb.env_speed
+    va = np.empty(_ENV_VERTS)
+    vb = np.empty(_ENV_VERTS)
+    wa = np.empty(_ENV_VERTS)
+    wb = np.empty(_ENV_VERTS)
+    best = np.empty(4)
+    for q in range(tb.pair_i.shape[0]):
+        i = tb.pair_i[q]
+        j = tb.pair_j[q]
+        if tb.broad and _clear_by_boxes(tb, box, q, i, j, dmin, tmin, dmax, tmax):
+            continue
+        oi, mi = off[i], off[i + 1] - off[i]
+        oj, mj = off[j], off[j + 1] - off[j]
+        vi, vj = tb.speed[i], tb.speed[j]
+        best[0] = np.inf
+        best[1] = 0.0
+        best[2] = -1.0
+        best[3] = 0.0
+        # Resting ends of each path against the whole of the other.
+        sx, sy, s1, fx, fy, f0 = _env_ends(pts, cum, oi, mi, dep[i], vi, delay, spread)
+        _env_point_path(sx, sy, 0.0, s1, pts, cum, oj, mj, dep[j], vj, delay, spread, best)
+        _env_point_path(fx, fy, f0, np.inf, pts, cum, oj, mj, dep[j], vj, delay, spread, best)
+        sx, sy, s1, fx, fy, f0 = _env_ends(pts, cum, oj, mj, dep[j], vj, delay, spread)
+        for l in range(mi - 1):
+            _env_point_piece(sx, sy, 0.0, s1, pts, cum, oi, l, dep[i], vi, delay, spread, best)
+            _env_point_piece(fx, fy, f0, np.inf, pts, cum, oi, l, dep[i], vi, delay, spread, best)
+        # Moving pieces against moving pieces: windows grow along each path, so the
+        # pieces of j that piece k can meet form a band that only moves forward.
+        l0 = 0
+        for k in range(mi - 1):
+            k_first = _env_earliest(cum[oi + k], dep[i], vi, spread)
+            k_last = _env_latest(cum[oi + k + 1], dep[i], vi, delay, spread)
+            while l0 < mj - 1 and _env_latest(cum[oj + l0 + 1], dep[j], vj, delay, spread) < k_first:
+                l0 += 1
+            for l in range(l0, mj - 1):
+                if _env_earliest(cum[oj + l], dep[j], vj, spread) > k_last:
+                    break
+                _env_pieces(pts, cum, oi, k, oj, l, dep[i], dep[j], vi, vj, delay, spread, va, vb, wa, wb, best)
+        dmin[q] = best[0]
+        tmin[q] = best[1]
+        dmax[q] = best[2]
+        tmax[q] = best[3]
 
 
 @njit(cache=True)

@@ -18,10 +18,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
 from .errors import ScenarioError
-from .scenario import GENERATIONS_MAX, POPULATION_MAX, Scenario
+from .scenario import DEFAULT_TOLERANCE, GENERATIONS_MAX, POPULATION_MAX, Scenario, check_tolerance
 from .solvers import SOLVERS, Convergence, Solver
 
 TimeCheck = Literal["continuous", "discrete"]
@@ -42,8 +42,10 @@ SOLVER_OPTIONS = {
 #: The paper's method exactly: SaDE from random candidates, samples every time step,
 #: eq. 18 penalty, NP = 200, Gm = 500, F0 = 0.3, CR = 0.1, M = 1000.
 #: Its Step 5 ends the search at Gm: no early stop.
+#: It plans the schedule as it stands: no execution envelope.
 PAPER = {"algorithm": "sade", "time_check": "discrete", "penalty": "paper", "population": 200,
-         "generations": 500, "F0": 0.3, "CR": 0.1, "penalty_M": 1000.0, "seeding": False, "early_stop": False}
+         "generations": 500, "F0": 0.3, "CR": 0.1, "penalty_M": 1000.0, "seeding": False, "early_stop": False,
+         "tolerance": (0.0, 0.0)}
 
 #: Early stop of a joint search: converged once the best feasible ATT improved by less
 #: than :data:`CONVERGENCE_TOL` (relative) over the last ``patience`` evaluations,
@@ -97,6 +99,11 @@ class PlanOptions(BaseModel):
         :data:`PATIENCE_GENERATIONS` x the initial population)
     workers : threads evaluating a population (>= 1; plans do not depend on it)
     solver_options : further options of the chosen solver (see :data:`SOLVER_OPTIONS`)
+    tolerance : (delay_s, speed_pct), the execution envelope every pair check must hold
+        for (see :class:`swarmplan.scenario.Tolerance`); default the scenario's
+        ``tolerance`` block, else :data:`~swarmplan.scenario.DEFAULT_TOLERANCE` with the
+        continuous check and none with the discrete one; (0, 0) plans the schedule as
+        it stands (the knife-edge optimum)
     """
 
     model_config = ConfigDict(extra="forbid", frozen=True)
@@ -118,6 +125,12 @@ class PlanOptions(BaseModel):
     patience: int | None = Field(None, ge=1)
     workers: int = Field(1, ge=1)
     solver_options: dict[str, Any] = Field(default_factory=dict)
+    tolerance: tuple[float, float] | None = None
+
+    @field_validator("tolerance", mode="before")
+    @classmethod
+    def _tolerance(cls, v):
+        return None if v is None else check_tolerance(v)
 
     @classmethod
     def of(cls, options: "PlanOptions | None" = None, *, paper: bool = False, **given) -> "PlanOptions":
@@ -205,12 +218,26 @@ class PlanOptions(BaseModel):
             raise ScenarioError(f"{key}: decompose stops each repair by its own rule; it applies to the joint "
                                 f"solvers (sade, lshade)")
         return Resolved(
-            options=self, algorithm=name, asked=asked, solver=solver,
+            options=self, algorithm=name, asked=asked, solver=solver, tolerance=self._envelope(scenario),
             seeding=(name != "sade") if self.seeding is None else self.seeding,
             penalty=self.penalty or ("paper" if name == "sade" else "feasibility"),
             penalty_M=cfg.penalty_M if self.penalty_M is None else self.penalty_M,
             early_stop=name != "decompose" and self.early_stop is not False,
         )
+
+    def _envelope(self, scenario: Scenario) -> tuple[float, float]:
+        """The execution envelope to plan for: the option, the scenario's, or the default
+        (none with the discrete check, which cannot check one)."""
+        if self.tolerance is not None:
+            chosen, source = self.tolerance, "tolerance"
+        elif scenario.tolerance is not None:
+            chosen, source = scenario.tolerance.pair(), "scenario tolerance"
+        else:
+            return DEFAULT_TOLERANCE if self.time_check == "continuous" else (0.0, 0.0)
+        if self.time_check != "continuous" and chosen != (0.0, 0.0):
+            raise ScenarioError(f"{source}: an execution envelope is checked in continuous time; "
+                                f"use time_check continuous, or tolerance 0,0 with the discrete check")
+        return chosen
 
 
 @dataclass(frozen=True)
@@ -225,6 +252,7 @@ class Resolved:
     penalty: str
     penalty_M: float
     early_stop: bool  # the joint search stops once converged (see :meth:`convergence`)
+    tolerance: tuple[float, float]  # the execution envelope (delay_s, speed_pct) planned for
 
     def convergence(self, dim: int) -> "Convergence | None":
         """The stop rule for a joint search over ``dim`` genes (None: run the whole budget)."""

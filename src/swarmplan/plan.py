@@ -21,7 +21,7 @@ from .constraints import KEEP_IN, flown_paths
 from .errors import ScenarioError
 from .files import read_mapping, write_text_atomic
 from .problem import CONSTRAINT_MODES, CONSTRAINTS, PENALTIES, TIME_CHECKS, Evaluation, Problem
-from .scenario import COORD_MAX, LABEL_MAX, _FieldError, _label, _one_line
+from .scenario import COORD_MAX, LABEL_MAX, TOLERANCE_DELAY_MAX, _FieldError, _label, _one_line
 from .timeline import departures, positions_at
 
 
@@ -48,6 +48,9 @@ class Plan:
     pairs_listed: str = "all"  # or "near limits": large swarms list only the pairs that matter
     source: dict | None = None  # the scenario it was made for: Scenario.source()
     fence_margins_m: dict | None = None  # {domain: {"keep_in": m, "keep_out": [m, ...]}}, in the fences
+    # The execution envelope the pair checks held for: {"delay_s": s, "speed_pct": %};
+    # None (plans from before envelopes) reads as no envelope.
+    tolerance: dict | None = None
 
     # -- views ---------------------------------------------------------------------
 
@@ -55,6 +58,12 @@ class Plan:
     def paths(self) -> list[np.ndarray]:
         """Path of each platform, arrays (n_i + 2, 2) in metres."""
         return [np.asarray(p["path"], dtype=float) for p in self.platforms]
+
+    @property
+    def envelope(self) -> tuple[float, float]:
+        """The execution envelope ``(delay_s, speed_pct)`` the plan was checked for."""
+        t = self.tolerance or {}
+        return float(t.get("delay_s", 0.0)), float(t.get("speed_pct", 0.0))
 
     @property
     def departures(self) -> np.ndarray:
@@ -69,7 +78,7 @@ class Plan:
 
     def to_dict(self) -> dict[str, Any]:
         d = asdict(self)
-        for key in ("geo", "source"):
+        for key in ("geo", "source", "tolerance"):
             if d[key] is None:
                 del d[key]
         return _json_ready(d)
@@ -213,6 +222,11 @@ class PlanSource(_Part):
     sha256: Text | None = None
 
 
+class PlanTolerance(_Part):
+    delay_s: Annotated[float, Strict(), Field(ge=0, le=TOLERANCE_DELAY_MAX, allow_inf_nan=False)]
+    speed_pct: Annotated[float, Strict(), Field(ge=0, lt=100, allow_inf_nan=False)]
+
+
 class PlanFile(_Part):
     """A plan file as :meth:`Plan.from_dict` accepts it (every field of docs/plan-schema.md)."""
 
@@ -234,6 +248,7 @@ class PlanFile(_Part):
     bound: PlanBound | None = None
     geo: PlanGeo | None = None
     source: PlanSource | None = None
+    tolerance: PlanTolerance | None = None
 
     @model_validator(mode="after")
     def _unique_ids(self) -> "PlanFile":
@@ -392,7 +407,16 @@ def build_plan(problem: Problem, x: np.ndarray, solver: dict | None = None, hist
         geo=dict(sc.geo) if sc.geo else None,
         source=sc.source(),
         fence_margins_m=sc.fence_margins(),
+        tolerance={"delay_s": problem.tolerance[0], "speed_pct": problem.tolerance[1]},
     )
+
+
+def envelope_text(tolerance: tuple[float, float]) -> str:
+    """`` within the envelope (departing up to 10 s late, speed +-3 %)``, or "" for none."""
+    delay, pct = tolerance
+    if (delay, pct) == (0.0, 0.0):
+        return ""
+    return f" within the envelope (departing up to {delay:g} s late, speed +-{pct:g} %)"
 
 
 def _fence_point(problem: Problem, k: int, checked: np.ndarray, seg: int, fence: int) -> list[float]:
@@ -422,6 +446,8 @@ def _failures(problem: Problem, ev: Evaluation, paths: list[np.ndarray], flown: 
     sc = problem.scenario
     raw = ev.raw
     checked = flown if problem.flyable else paths  # what the kernels measured
+    envelope = envelope_text(problem.tolerance)
+    can = "can come" if envelope else "are"
     speeds = [p.speed_mps for p in sc.platforms]
 
     def at(i: int, t: float) -> list[float]:
@@ -471,7 +497,8 @@ def _failures(problem: Problem, ev: Evaluation, paths: list[np.ndarray], flown: 
                 "constraint": "collision", "platforms": [a.id, b.id],
                 "distance_m": float(raw.dmin[0, q]), "time_s": float(raw.tmin[0, q]), "required_m": need,
                 "where_m": [at(i, raw.tmin[0, q]), at(j, raw.tmin[0, q])],
-                "message": f"{a.id}-{b.id}: {d} m apart at t={raw.tmin[0, q]:.1f} s, need >= {lim} m ({why})",
+                "message": (f"{a.id}-{b.id}: {can} {d} m apart at t={raw.tmin[0, q]:.1f} s{envelope}, "
+                            f"need >= {lim} m ({why})"),
             })
         if ev.pair_link[0, q] > 0.0:
             limit = float(problem.range_checked[q])
@@ -481,7 +508,8 @@ def _failures(problem: Problem, ev: Evaluation, paths: list[np.ndarray], flown: 
                 "constraint": "communication", "platforms": [a.id, b.id],
                 "distance_m": float(raw.dmax[0, q]), "time_s": float(raw.tmax[0, q]), "range_m": limit,
                 "where_m": [at(i, raw.tmax[0, q]), at(j, raw.tmax[0, q])],
-                "message": f"{a.id}-{b.id}: {d} m apart at t={raw.tmax[0, q]:.1f} s, link range {lim} m{why}",
+                "message": (f"{a.id}-{b.id}: {can.replace('come', 'be')} {d} m apart at t={raw.tmax[0, q]:.1f} s"
+                            f"{envelope}, link range {lim} m{why}"),
             })
     return out
 

@@ -20,7 +20,7 @@ from .errors import ScenarioError
 from .plan import Plan, build_plan, format_against
 from .problem import ARC_TOL_M, Problem, effective_clearance
 from .io.loader import load_scenario
-from .scenario import Scenario
+from .scenario import Scenario, check_tolerance
 from .seeding import auto_waypoints, seed_paths, seed_population
 from .options import PlanOptions
 from .solvers import Progress
@@ -75,7 +75,7 @@ def plan(scenario: Scenario | dict | str | None = None, options: PlanOptions | N
     sc, paths = _choose_waypoints(sc, opts)
     problem = Problem(sc, time_check=opts.time_check, penalty=opts.penalty, penalty_M=opts.penalty_M,
                       clearance_m=effective_clearance(sc, CLEARANCE_M), constraint_mode=opts.constraint_mode,
-                      workers=opts.workers)
+                      workers=opts.workers, tolerance=opts.tolerance)
     seed = None if rng is not None else opts.seed  # a plan claims no seed it did not use
     rng = rng if rng is not None else np.random.default_rng(opts.seed)
     if opts.algorithm == "decompose":
@@ -85,7 +85,8 @@ def plan(scenario: Scenario | dict | str | None = None, options: PlanOptions | N
         result, history, wall, stopped = _search(problem, opts, rng, x0, progress)
     info = _solver_info(opts, problem, result, wall, stopped, seed=seed)
     out = build_plan(Problem(sc, time_check=opts.time_check, penalty=opts.penalty, penalty_M=opts.penalty_M,
-                             constraint_mode=opts.constraint_mode), result.x, solver=info, history=history)
+                             constraint_mode=opts.constraint_mode, tolerance=opts.tolerance),
+                     result.x, solver=info, history=history)
     out.bound = lower_bound(sc).report(out.att_s)
     _add_geographic(out, sc)
     return out
@@ -147,7 +148,7 @@ def _impossible_plan(sc: Scenario, opts, impossible: list[dict], seed) -> Plan:
     """The plan of straight routes, marked infeasible with the structural failures first
     (no search: nothing a search finds could hold)."""
     problem = Problem(sc, time_check=opts.time_check, penalty=opts.penalty, penalty_M=opts.penalty_M,
-                      constraint_mode=opts.constraint_mode)
+                      constraint_mode=opts.constraint_mode, tolerance=opts.tolerance)
     straight = [np.linspace(p.start, p.finish, p.waypoints + 2) for p in sc.platforms]
     info = {"algorithm": opts.algorithm, "asked": opts.asked, "seed": seed, "evaluations": 0, "wall_s": 0.0,
             "interrupted": False, "message": f"structurally infeasible ({len(impossible)} pair conflicts at the "
@@ -332,12 +333,15 @@ def margin_text(m: dict) -> str:
 
 
 def check(scenario: Scenario | dict | str | None, plan: Plan | dict | str, *,
-          time_check: str | None = None, penalty: str | None = None, constraint_mode: str | None = None) -> Plan:
+          time_check: str | None = None, penalty: str | None = None, constraint_mode: str | None = None,
+          tolerance: tuple[float, float] | None = None) -> Plan:
     """Re-evaluate any plan against a scenario.
 
     The plan's paths must match the scenario's platforms (same ids, starts and
     finishes); their waypoint counts may differ (plans made with ``waypoints="auto"``).
-    The checks default to those the plan was made with. The fences are the
+    The checks default to those the plan was made with, the execution envelope too
+    (``tolerance=(delay_s, speed_pct)`` asks whether the plan holds another one; a plan
+    that records none is checked as scheduled). The fences are the
     scenario's, with its fence margins (recorded in the result's ``fence_margins_m``;
     :func:`margin_changes` says where they differ from the plan's).
 
@@ -346,7 +350,7 @@ def check(scenario: Scenario | dict | str | None, plan: Plan | dict | str, *,
     Plan, freshly evaluated (solver and history are carried over).
     """
     sc, plan, problem, x = plan_problem(scenario, plan, time_check=time_check, penalty=penalty,
-                                        constraint_mode=constraint_mode)
+                                        constraint_mode=constraint_mode, tolerance=tolerance)
     out = build_plan(problem, x, solver=plan.solver, history=plan.history)
     impossible = structural_failures(sc, _fixed_end_margin(problem.constraint_mode))
     if impossible:  # said first, as plan() does: no routes could fix these
@@ -357,7 +361,8 @@ def check(scenario: Scenario | dict | str | None, plan: Plan | dict | str, *,
 
 def plan_problem(scenario: Scenario | dict | str | None, plan: Plan | dict | str, *,
                  time_check: str | None = None, penalty: str | None = None,
-                 constraint_mode: str | None = None) -> tuple[Scenario, Plan, Problem, np.ndarray]:
+                 constraint_mode: str | None = None,
+                 tolerance: tuple[float, float] | None = None) -> tuple[Scenario, Plan, Problem, np.ndarray]:
     """A plan's paths as a candidate of the problem that judges them (for :func:`check`
     and :mod:`swarmplan.robustness`).
 
@@ -393,6 +398,16 @@ def plan_problem(scenario: Scenario | dict | str | None, plan: Plan | dict | str
     if counts != [p.waypoints for p in sc.platforms]:
         sc = sc.model_copy(update={"platforms": [p.model_copy(update={"waypoints": c})
                                                  for p, c in zip(sc.platforms, counts)]})
-    problem = Problem(sc, time_check=time_check or plan.time_check, penalty=penalty or plan.penalty,
-                      constraint_mode=constraint_mode or plan.constraint_mode)
+    time_check = time_check or plan.time_check
+    if tolerance is None:  # the plan's own envelope, unless the check cannot see one
+        tolerance = plan.envelope if time_check == "continuous" else (0.0, 0.0)
+    try:
+        tolerance = check_tolerance(tolerance)
+    except ValueError as exc:
+        raise ScenarioError(f"tolerance: {exc}") from None
+    if time_check != "continuous" and tolerance != (0.0, 0.0):
+        raise ScenarioError("tolerance: an execution envelope is checked in continuous time; "
+                            "use the continuous time check, or tolerance 0,0")
+    problem = Problem(sc, time_check=time_check, penalty=penalty or plan.penalty,
+                      constraint_mode=constraint_mode or plan.constraint_mode, tolerance=tolerance)
     return sc, plan, problem, problem.encode(paths)

@@ -24,7 +24,7 @@ import shapely
 
 from .constraints import CONTINUOUS, DISCRETE, Raw, Tables, arc_step, measure
 from .geometry import polygon_arrays, polygon_chunks
-from .scenario import Circle, Polygon, Scenario, pair_index
+from .scenario import Circle, Polygon, Scenario, check_tolerance, pair_index
 
 #: The paper's four constraints, in the order of :attr:`Evaluation.violation`'s last axis.
 CONSTRAINTS = ("geofence", "turning", "collision", "communication")
@@ -86,17 +86,25 @@ class Problem:
     workers : threads for evaluating a population (results do not depend on it)
     broad_phase : skip pairs that their slab boxes prove clear (the verdict is the same);
         default: from :data:`BROAD_PHASE_MIN` platforms on
+    tolerance : (delay_s, speed_pct), the execution envelope the pair checks must hold
+        for: every vehicle may depart up to ``delay_s`` seconds late and move at any
+        speed within ``1 +- speed_pct / 100`` of its own; (0, 0) checks the schedule as
+        planned.  Needs the continuous time check.
     """
 
     def __init__(self, scenario: Scenario, time_check: str = "continuous", penalty: str = "feasibility",
                  penalty_M: float | None = None, constraint_mode: str = "polyline", arc_tol: float = ARC_TOL_M,
-                 clearance_m: float = 0.0, workers: int = 1, broad_phase: bool | None = None):
+                 clearance_m: float = 0.0, workers: int = 1, broad_phase: bool | None = None,
+                 tolerance: tuple[float, float] = (0.0, 0.0)):
         if time_check not in TIME_CHECKS:
             raise ValueError(f"time_check must be one of {sorted(TIME_CHECKS)}")
         if penalty not in PENALTIES:
             raise ValueError(f"penalty must be one of {PENALTIES}")
         if constraint_mode not in CONSTRAINT_MODES:
             raise ValueError(f"constraint_mode must be one of {CONSTRAINT_MODES}")
+        self.tolerance = check_tolerance(tolerance)
+        if time_check != "continuous" and self.tolerance != (0.0, 0.0):
+            raise ValueError("an execution envelope (tolerance) needs the continuous time check")
         self.scenario = scenario
         self.time_check = time_check
         self.penalty = penalty
@@ -121,7 +129,8 @@ class Problem:
         # for a handful of platforms, boxing each in every slab costs more than it saves.
         broad = len(scenario.platforms) >= BROAD_PHASE_MIN if broad_phase is None else broad_phase
         self.tables = self.tables._replace(pair_safe=np.where(np.isnan(self.safe), -np.inf, self.safe_checked),
-                                           pair_range=self.range_checked.copy(), broad=int(broad))
+                                           pair_range=self.range_checked.copy(), broad=int(broad),
+                                           env_delay=self.tolerance[0], env_speed=self.tolerance[1] / 100.0)
         self._incidence = _incidence(self.tables.pair_i, self.tables.pair_j, len(scenario.platforms))
         self.lower, self.upper = self._bounds()
         self.n_evaluations = 0
@@ -477,6 +486,8 @@ def build_tables(scenario: Scenario, flyable: bool = False, arc_tol: float = ARC
         flyable=int(flyable),
         arc_tol=float(arc_tol),
         arc_pts=int(np.ceil(np.pi / arc_step(min(p.min_turn_radius_m for p in plats), arc_tol))) + 3,
+        env_delay=0.0,  # set by Problem
+        env_speed=0.0,
     )
 
 

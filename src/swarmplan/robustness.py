@@ -192,6 +192,7 @@ class Mission:
     turning_ok: np.ndarray  # (n,) bool, turning (flyable: arcs fit) holds
     constraint_mode: str = "polyline"
     scenario: str = ""  # the scenario's name
+    tolerance: tuple = (0.0, 0.0)  # the execution envelope (delay_s, speed_pct) the plan was checked for
 
     @property
     def n(self) -> int:
@@ -256,7 +257,7 @@ def mission(plan, scenario=None, constraint_mode: str | None = None) -> Mission:
         speed=speed, departure=departures(length / speed), length=length, pts=pts, off=off,
         seg_len=seg_len, seg_dir=seg_dir, seg_owner=owner, tables=problem.tables, safe=safe,
         reach=problem.range_checked.copy(), fence_ok=ev.raw.geofence[0] <= 0.0, turning_ok=ev.raw.turning[0] <= 0.0,
-        constraint_mode=problem.constraint_mode, scenario=sc.name)
+        constraint_mode=problem.constraint_mode, scenario=sc.name, tolerance=problem.tolerance)
 
 
 # -- re-timing and checking ---------------------------------------------------------
@@ -335,6 +336,33 @@ def simulate(m: Mission, factor: np.ndarray, delay: np.ndarray, flow: np.ndarray
     return Outcome(flyable, bad, collision, link, tmin, tmax)
 
 
+def inside_envelope(m: Mission, times: np.ndarray, delay: np.ndarray) -> np.ndarray:
+    """Rollouts that stayed inside the plan's execution envelope: every vehicle left at
+    most ``delay_s`` late and covered every leg at a ground speed within ``speed_pct`` of
+    its planned speed (a plan that holds its envelope holds for all of them).
+
+    Parameters
+    ----------
+    times : (R, N) s, passing times after departure (:func:`passing_times`)
+    delay : (R, n) s, departure delays
+
+    Returns
+    -------
+    (R,) bool
+    """
+    d_max, pct = m.tolerance
+    s = pct / 100.0
+    own = np.maximum(m.seg_owner, 0)
+    moving = (m.seg_owner >= 0) & (m.seg_len > 0.0)
+    took = np.diff(times, axis=1)  # (R, N - 1) s per piece (across two paths: unused)
+    planned = np.where(moving, m.seg_len / m.speed[own], 1.0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = np.where(moving, planned / took, 1.0)  # ground speed over planned speed
+    # a hair of slack: a rollout exactly on the envelope's edge is inside it
+    ok = (ratio >= 1.0 - s - 1e-12) & (ratio <= 1.0 + s + 1e-12)
+    return ok.all(axis=1) & (delay <= d_max + 1e-12).all(axis=1)
+
+
 def _fails(out: Outcome) -> tuple[np.ndarray, np.ndarray]:
     """(R, P) bool each: the pair's collision / link check fails (unflyable: neither)."""
     return out.collision < 0.0, out.link < 0.0
@@ -361,6 +389,8 @@ def run_chunk(m: Mission, errors: ErrorModel, seed: np.random.SeedSequence, size
     static_ok = bool(m.fence_ok.all() and m.turning_ok.all())
     pair_fail = col_fail | link_fail
     holds = out.flyable & ~pair_fail.any(axis=1) & static_ok
+    times, flyable, _ = passing_times(m, 1.0 + e, flow)
+    inside = flyable & inside_envelope(m, times, d)
     involved = np.zeros((size, n), dtype=bool)  # the vehicle is in a failing pair
     rows, cols = np.nonzero(pair_fail)
     involved[rows, m.pair_i[cols]] = True
@@ -381,7 +411,7 @@ def run_chunk(m: Mission, errors: ErrorModel, seed: np.random.SeedSequence, size
     worst_col, worst_col_pair = _worst(out.collision)
     worst_link, worst_link_pair = _worst(out.link)
     return {
-        "speed_error": e, "delay_s": d, "holds": holds, "flyable": out.flyable,
+        "speed_error": e, "delay_s": d, "holds": holds, "flyable": out.flyable, "inside_envelope": inside,
         "unflyable_vehicle": out.unflyable_vehicle,
         "collision_ok": out.flyable & ~col_fail.any(axis=1), "link_ok": out.flyable & ~link_fail.any(axis=1),
         "worst_collision_margin_m": worst_col, "worst_collision_pair": worst_col_pair,
@@ -736,7 +766,7 @@ def _summarise(m: Mission, errors: ErrorModel, chunks: list[dict], tol: list[dic
     cat = {k: np.concatenate([c[k] for c in chunks]) for k in (
         "speed_error", "delay_s", "holds", "flyable", "unflyable_vehicle", "collision_ok", "link_ok",
         "worst_collision_margin_m", "worst_collision_pair", "worst_link_margin_m", "worst_link_pair",
-        "fails_alone", "involved")}
+        "fails_alone", "involved", "inside_envelope")}
     R = len(cat["holds"])
     pair_col_fail = sum(c["pair_collision_fail"] for c in chunks)
     pair_link_fail = sum(c["pair_link_fail"] for c in chunks)
@@ -780,6 +810,12 @@ def _summarise(m: Mission, errors: ErrorModel, chunks: list[dict], tol: list[dic
                   "timing_independent": ["geofence", "turning"],
                   "note": "geo-fence and turning depend on the paths only, which execution errors do not change"},
         "probability": probability,
+        "envelope": {"delay_s": m.tolerance[0], "speed_pct": m.tolerance[1],
+                     "rollouts_inside": int(cat["inside_envelope"].sum()),
+                     "inside_failed": int((cat["inside_envelope"] & ~cat["holds"]).sum()),
+                     "note": "the plan's execution envelope: rollouts whose every vehicle left at most delay_s "
+                             "late and flew every leg within speed_pct of its planned ground speed; a plan that "
+                             "holds its envelope holds for each of them"},
         "worst_margin_m": {"collision": _quantiles(cat["worst_collision_margin_m"]),
                            "communication": _quantiles(cat["worst_link_margin_m"])},
         "pairs": pairs,
@@ -798,7 +834,8 @@ def _summarise(m: Mission, errors: ErrorModel, chunks: list[dict], tol: list[dic
     }
     rollouts = {"rollout": np.arange(R), "chunk": np.concatenate([np.full(len(c["holds"]), k)
                                                                    for k, c in enumerate(chunks)]),
-                "holds": cat["holds"], "flyable": cat["flyable"], "collision_ok": cat["collision_ok"],
+                "holds": cat["holds"], "flyable": cat["flyable"], "inside_envelope": cat["inside_envelope"],
+                "collision_ok": cat["collision_ok"],
                 "link_ok": cat["link_ok"], "worst_collision_margin_m": cat["worst_collision_margin_m"],
                 "worst_collision_pair": _pair_names(m, cat["worst_collision_pair"]),
                 "worst_link_margin_m": cat["worst_link_margin_m"],

@@ -55,6 +55,13 @@ WAYPOINTS_MAX = 500
 LABEL_MAX = 200
 #: Solver block limits: population, generations, F0, penalty M.
 POPULATION_MAX, GENERATIONS_MAX, F0_MAX, PENALTY_MAX = 100_000, 1_000_000, 2.0, 1e12
+#: Longest departure delay an execution envelope may allow, seconds (one day).
+TOLERANCE_DELAY_MAX = 86_400.0
+
+#: The execution envelope planned for when neither the scenario (``tolerance``) nor the
+#: caller names one: every vehicle may leave up to 10 s late and move within 3 % of its
+#: planned speed (chosen in ``benchmarks/results/robustness_price.md``).
+DEFAULT_TOLERANCE = (10.0, 3.0)
 
 
 def _at_least(low: float):
@@ -285,6 +292,44 @@ class SolverConfig(_Model):
     penalty_M: Annotated[Positive, Field(le=PENALTY_MAX)] = 1000.0
 
 
+def check_tolerance(tolerance) -> tuple[float, float]:
+    """An execution envelope ``(delay_s, speed_pct)`` as two floats.
+
+    Raises
+    ------
+    ValueError
+        Naming what is wrong: not two numbers, a delay that is negative, not finite or
+        over :data:`TOLERANCE_DELAY_MAX`, a speed band that is negative, not finite or
+        100 % or more.
+    """
+    if isinstance(tolerance, dict):
+        tolerance = (tolerance.get("delay_s"), tolerance.get("speed_pct"))
+    try:
+        delay, pct = tolerance
+        if isinstance(delay, bool) or isinstance(pct, bool):
+            raise TypeError
+        delay, pct = float(delay), float(pct)
+    except (TypeError, ValueError):
+        raise ValueError("must be two numbers, delay_s and speed_pct (e.g. 10,3)") from None
+    if not (math.isfinite(delay) and 0.0 <= delay <= TOLERANCE_DELAY_MAX):
+        raise ValueError(f"delay_s must be a number of seconds from 0 to {TOLERANCE_DELAY_MAX:g}, not {delay:g}")
+    if not (math.isfinite(pct) and 0.0 <= pct < 100.0):
+        raise ValueError(f"speed_pct must be >= 0 and < 100 (per cent of the planned speed), not {pct:g}")
+    return delay + 0.0, pct + 0.0  # -0.0 reads as 0
+
+
+class Tolerance(_Model):
+    """The execution envelope a plan must hold for: every vehicle may depart up to
+    ``delay_s`` seconds after its scheduled departure and move at any speed within
+    ``speed_pct`` per cent of its planned speed, each independently of the others."""
+
+    delay_s: Annotated[float, Field(ge=0, le=TOLERANCE_DELAY_MAX, allow_inf_nan=False), BeforeValidator(_not_bool)]
+    speed_pct: Annotated[float, Field(ge=0, lt=100, allow_inf_nan=False), BeforeValidator(_not_bool)]
+
+    def pair(self) -> tuple[float, float]:
+        return float(self.delay_s), float(self.speed_pct)
+
+
 class Scenario(_Model):
     """A validated scenario.  Coordinates are metres in a local plane (x east, y north)."""
 
@@ -296,6 +341,7 @@ class Scenario(_Model):
     communication_overrides: list[Override] = Field(default_factory=list)
     platforms: list[Platform] = Field(min_length=1, max_length=PLATFORMS_MAX)
     solver: SolverConfig = Field(default_factory=SolverConfig)
+    tolerance: Tolerance | None = None  # None: DEFAULT_TOLERANCE, unless the caller says
     geo: dict[str, str] | None = None
     # Set by the loader: the file it was read from (absolute), or the built-in example.
     _path: str | None = PrivateAttr(default=None)
@@ -457,9 +503,9 @@ class Scenario(_Model):
     def content_hash(self) -> str:
         """``sha256:<hex>`` of the problem this scenario poses: domains and their fences
         (as validated, so chart files count by their content), platforms, link ranges,
-        time step and CRS. Its name, description, solver block and waypoint counts are left
-        out: renaming a scenario or changing its search settings does not change which
-        plans are valid."""
+        time step and CRS. Its name, description, solver block, execution envelope and
+        waypoint counts are left out: renaming a scenario or changing its search settings
+        does not change which plans are valid (a plan records the envelope it holds)."""
         import hashlib
         import json
 
@@ -476,7 +522,7 @@ class Scenario(_Model):
 
 
 #: What a plan's validity does not depend on, so not part of ``Scenario.content_hash``.
-_NOT_HASHED = ("name", "description", "solver")
+_NOT_HASHED = ("name", "description", "solver", "tolerance")
 
 
 def _margin_note(fence, how: str) -> str:

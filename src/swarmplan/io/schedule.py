@@ -30,7 +30,8 @@ from swarmplan.files import write_text_atomic
 #: Column order of :func:`export_schedule_csv` (``departure_utc``, ``arrival_utc`` follow with a start time).
 SCHEDULE_COLUMNS = ("id", "domain", "departure_s", "arrival_s", "travel_time_s", "length_m", "speed_mps")
 #: Column order of :func:`export_waypoints_csv`.
-WAYPOINT_COLUMNS = ("id", "seq", "x_m", "y_m", "lon", "lat", "alt_m", "arrival_s", "arrival_utc")
+WAYPOINT_COLUMNS = ("id", "seq", "x_m", "y_m", "lon", "lat", "alt_m", "arrival_s", "arrival_utc",
+                    "earliest_s", "latest_s", "earliest_utc", "latest_utc")
 #: Largest distance between a turn arc and the chords a flyable mission flies instead, metres
 #: (the exporter tries them in turn until the chords keep the route's margin from the fences).
 ARC_TOLERANCES_M = (0.5, 0.1, 0.02, 0.005)
@@ -213,8 +214,26 @@ def export_schedule_csv(plan: dict, path, *, start_time: datetime | None = None)
     return write_text_atomic(path, _csv(rows))
 
 
+def envelope_times(route: MissionRoute, tolerance: tuple[float, float]) -> tuple[np.ndarray, np.ndarray]:
+    """Earliest and latest passing time of each waypoint under an execution envelope.
+
+    A vehicle that leaves up to ``delay_s`` late and holds a speed within ``speed_pct``
+    of its planned one passes a waypoint it is planned to pass ``t`` seconds after its
+    departure ``t0`` no sooner than ``t0 + t / (1 + s)`` and no later than
+    ``t0 + delay_s + t / (1 - s)`` (``s = speed_pct / 100``).
+
+    Returns
+    -------
+    earliest, latest : arrays like ``route.arrival_s``, seconds from mission start
+    """
+    delay, pct = tolerance
+    s = pct / 100.0
+    after = np.asarray(route.arrival_s, dtype=float) - route.departure_s
+    return route.departure_s + after / (1.0 + s), route.departure_s + delay + after / (1.0 - s)
+
+
 def export_waypoints_csv(routes: list[tuple[str, MissionRoute, float]], path, *,
-                         start_time: datetime | None = None) -> Path:
+                         start_time: datetime | None = None, tolerance: tuple[float, float] = (0.0, 0.0)) -> Path:
     """Write every mission waypoint with its planned arrival time.
 
     Parameters
@@ -223,23 +242,28 @@ def export_waypoints_csv(routes: list[tuple[str, MissionRoute, float]], path, *,
     path : str or Path
         Output CSV; written atomically.
     start_time : datetime, optional
-        UTC of the mission start (fills ``arrival_utc``).
+        UTC of the mission start (fills the ``*_utc`` columns).
+    tolerance : (delay_s, speed_pct), the plan's execution envelope
 
     Returns
     -------
     Path
         ``path``. Columns :data:`WAYPOINT_COLUMNS`: ``seq`` counts a vehicle's waypoints
         from 0 (its start), ``x_m``/``y_m`` local metres, ``lon``/``lat`` degrees (empty
-        without geographic coordinates), ``arrival_s`` seconds from mission start.
+        without geographic coordinates), ``arrival_s`` seconds from mission start as
+        planned, ``earliest_s``/``latest_s`` the window in which the vehicle passes there
+        anywhere inside the envelope (:func:`envelope_times`).
     """
     rows = [WAYPOINT_COLUMNS]
     for pid, route, alt in routes:
+        earliest, latest = envelope_times(route, tolerance)
         for k, (x, y) in enumerate(route.xy):
             lon, lat = (route.lonlat[k] if route.lonlat is not None else (None, None))
-            t = float(route.arrival_s[k])
+            t, t0, t1 = float(route.arrival_s[k]), float(earliest[k]), float(latest[k])
             rows.append([pid, k, round(float(x), 3), round(float(y), 3),
                          None if lon is None else round(float(lon), 9), None if lat is None else round(float(lat), 9),
-                         alt, round(t, 3), utc(start_time, t) or None])
+                         alt, round(t, 3), utc(start_time, t) or None, round(t0, 3), round(t1, 3),
+                         utc(start_time, t0) or None, utc(start_time, t1) or None])
     return write_text_atomic(path, _csv(rows))
 
 
@@ -278,4 +302,10 @@ def export_schedule_files(scenario: dict, plan: dict, out_dir, *, geo: dict | No
         rows.append((p.get("id"), route, float(spec.get("altitude_m", 0.0)) if air else 0.0))
     out_dir = Path(out_dir)
     return [export_schedule_csv(plan, out_dir / "schedule.csv", start_time=start_time),
-            export_waypoints_csv(rows, out_dir / "waypoints.csv", start_time=start_time)]
+            export_waypoints_csv(rows, out_dir / "waypoints.csv", start_time=start_time,
+                                 tolerance=_envelope_of(plan))]
+
+
+def _envelope_of(plan: dict) -> tuple[float, float]:
+    t = plan.get("tolerance") or {}
+    return float(t.get("delay_s", 0.0)), float(t.get("speed_pct", 0.0))

@@ -1,0 +1,177 @@
+"""The execution envelope: pair checks that hold for every departure delay up to
+``delay_s`` and every speed within ``1 +- speed_pct / 100``, each vehicle on its own.
+
+The kernel's verdict is compared with an independent brute force: each pair re-timed
+over a dense grid of delays and speed factors (corners and interior), every timing
+judged exactly in continuous time by the loop-based reference (``tests/reference.py``).
+The kernel is exact, so the grid can only find more clearance (never less), and no more
+than the grid's spacing lets a vehicle's position move.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+import reference as ref
+import swarmplan
+from builders import open_water, platform
+from swarmplan.problem import Problem
+
+
+def pair_problem(paths, speeds, tolerance, safety=10.0, link=50_000.0):
+    """Two boats on the given paths (start, waypoints, finish) and their problem."""
+    plats = [platform(f"S{k + 1}", "sea", p[0], p[-1], speed=v, turn=1.0, safety=safety, waypoints=len(p) - 2)
+             for k, (p, v) in enumerate(zip(paths, speeds))]
+    sc = swarmplan.load_scenario(open_water(plats, ranges={"sea-sea": link}))
+    pr = Problem(sc, tolerance=tolerance)
+    x = pr.encode([np.asarray(p, dtype=float) for p in paths])
+    return pr, x
+
+
+def timed_extremes(paths, speeds, deps, delays, factors):
+    """(dmin, dmax) of the pair flown with these delays and constant speed factors,
+    exact in continuous time (reference evaluator, breakpoints plus closed-form minima)."""
+    polys = [ref.polyline(p) for p in paths]
+    v = [s * f for s, f in zip(speeds, factors)]
+    d = [a + b for a, b in zip(deps, delays)]
+    t_end = max(dd + cum[-1] / vv for (_, cum), vv, dd in zip(polys, v, d))
+    times = ref.continuous_times([cum for _, cum in polys], v, d, t_end, samples=1)
+    pos = [[ref.position_on(pts, cum, vv, dd, t) for t in times] for (pts, cum), vv, dd in zip(polys, v, d)]
+    dmin, _, dmax, _ = ref.extremes(times, pos[0], pos[1], exact=True)
+    return dmin, dmax
+
+
+def brute(paths, speeds, deps, tolerance, n=5):
+    """Extremes over an n x n grid of (delay, factor) per vehicle (n^4 timings)."""
+    delay, pct = tolerance
+    ds = np.linspace(0.0, delay, n) if delay > 0 else [0.0]
+    fs = np.linspace(1 - pct / 100, 1 + pct / 100, n) if pct > 0 else [1.0]
+    lo, hi = math.inf, -math.inf
+    for d1, f1, d2, f2 in itertools.product(ds, fs, ds, fs):
+        a, b = timed_extremes(paths, speeds, deps, (d1, d2), (f1, f2))
+        lo, hi = min(lo, a), max(hi, b)
+    return lo, hi, ds, fs
+
+
+def grid_slack(paths, speeds, tolerance, n) -> float:
+    """How far, at any moment, a vehicle flown on some timing inside the envelope can be
+    from the nearest grid timing: the arc length moves by at most v (1 + s) per second
+    of delay and by at most L / (1 - s) per unit of speed factor."""
+    delay, pct = tolerance
+    s = pct / 100
+    out = 0.0
+    for p, v in zip(paths, speeds):
+        length = ref.polyline(p)[1][-1]
+        out += v * (1 + s) * delay / (n - 1) / 2 + length / (1 - s) * (2 * s / (n - 1)) / 2
+    return out
+
+
+def kernel(paths, speeds, tolerance):
+    pr, x = pair_problem(paths, speeds, tolerance)
+    raw = pr.evaluate(x[None, :], exact=True).raw
+    travel = raw.length[0] / np.asarray(speeds)
+    return raw.dmin[0, 0], raw.dmax[0, 0], (travel.max() - travel).tolist()
+
+
+xy = st.floats(-2000, 2000, allow_nan=False)
+point = st.tuples(xy, xy)
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(paths=st.lists(st.lists(point, min_size=2, max_size=4), min_size=2, max_size=2),
+       speeds=st.lists(st.floats(2.0, 30.0), min_size=2, max_size=2),
+       delay=st.sampled_from([0.0, 3.0, 20.0, 60.0]), pct=st.sampled_from([0.0, 1.0, 5.0, 15.0]))
+def test_envelope_matches_brute_force_retimed_checks(paths, speeds, delay, pct):
+    if (delay, pct) == (0.0, 0.0):
+        delay = 5.0
+    tolerance = (delay, pct)
+    n = 5
+    dmin, dmax, deps = kernel(paths, speeds, tolerance)
+    lo, hi, _, _ = brute(paths, speeds, deps, tolerance, n)
+    eps = 1e-7 * (1.0 + hi)
+    # Sound: no timing inside the envelope comes closer, or goes farther, than the kernel says.
+    assert dmin <= lo + eps
+    assert dmax >= hi - eps
+    # Exact: the grid gets as close as its spacing allows.
+    slack = grid_slack(paths, speeds, tolerance, n)
+    assert lo <= dmin + slack + eps
+    assert hi >= dmax - slack - eps
+
+
+def test_zero_envelope_is_the_schedule_as_planned(lake):
+    pr = Problem(lake)
+    rng = np.random.default_rng(3)
+    X = rng.uniform(pr.lower, pr.upper, size=(20, pr.dim))
+    a = pr.evaluate(X, exact=True).raw
+    tiny = Problem(lake, tolerance=(1e-9, 0.0)).evaluate(X, exact=True).raw
+    # A vanishing envelope converges to the planned schedule's exact extremes.
+    assert np.allclose(tiny.dmin, a.dmin, atol=1e-4)
+    assert np.allclose(tiny.dmax, a.dmax, atol=1e-4)
+    wide = Problem(lake, tolerance=(30.0, 5.0)).evaluate(X, exact=True).raw
+    assert np.all(wide.dmin <= a.dmin + 1e-9) and np.all(wide.dmax >= a.dmax - 1e-9)
+    assert np.any(wide.dmin < a.dmin - 1.0)  # and it does make a difference
+
+
+def crossing_paths(lead_m: float):
+    """A east along y = 0, B north along x = 0, both 2000 m at 10 m/s (same departure);
+    A reaches the crossing ``lead_m / 10`` seconds before B."""
+    a = [(-1000.0 + lead_m, 0.0), (0.0 + lead_m / 2, 0.0), (1000.0 + lead_m, 0.0)]
+    b = [(0.0, -1000.0), (0.0, 0.0), (0.0, 1000.0)]
+    return [a, b], [10.0, 10.0]
+
+
+def test_an_interior_worst_case_that_corners_miss():
+    # A is 5 s ahead at the crossing; a 10 s envelope lets it be exactly there with B
+    # (delay 5 s, halfway), while every corner of the envelope keeps them >= 35 m apart.
+    paths, speeds = crossing_paths(50.0)
+    tolerance = (10.0, 0.0)
+    dmin, _, deps = kernel(paths, speeds, tolerance)
+    assert dmin == pytest.approx(0.0, abs=1e-9)
+    corners = min(timed_extremes(paths, speeds, deps, (d1, d2), (1.0, 1.0))[0]
+                  for d1, d2 in itertools.product((0.0, 10.0), repeat=2))
+    assert corners == pytest.approx(25 * math.sqrt(2), rel=1e-9)
+    assert timed_extremes(paths, speeds, deps, (5.0, 0.0), (1.0, 1.0))[0] == pytest.approx(0.0, abs=1e-9)
+    pr, x = pair_problem(paths, speeds, tolerance, safety=10.0)  # 20 m needed
+    assert not pr.evaluate(x[None, :], exact=True).feasible[0]
+    assert Problem(pr.scenario).evaluate(x[None, :], exact=True).feasible[0]
+
+
+@pytest.mark.parametrize("delay,pct", [(10.0, 0.0), (5.0, 3.0), (0.0, 4.0), (20.0, 10.0)])
+def test_two_boat_crossing_closed_form(delay, pct):
+    # A reaches the crossing 60 s before B.  B can be at y (from the crossing) from
+    # E_B(y) = t_B + y / (v (1 + s)); A can be at x until L_A(x) = t_A + D + x / (v (1 - s)).
+    # They can meet where E_B(y) <= L_A(x): a half-plane y / p - x / q <= c, so the closest
+    # approach is |c| / sqrt(1 / p^2 + 1 / q^2) when c < 0 (0 otherwise).
+    paths, speeds = crossing_paths(600.0)
+    s = pct / 100
+    dmin, _, deps = kernel(paths, speeds, (delay, pct))
+    p, q = 10.0 * (1 + s), 10.0 * (1 - s)
+    t_a = deps[0] + 400.0 / q  # A's latest time at the crossing, less the delay
+    t_b = deps[1] + 1000.0 / p  # B's earliest time there
+    c = t_a + delay - t_b
+    expected = max(0.0, -c) / math.hypot(1 / p, 1 / q)
+    assert dmin == pytest.approx(expected, rel=1e-9, abs=1e-9)
+
+
+def test_a_stationary_vehicle_is_there_all_the_time():
+    # B never moves; A passes 30 m from it. Any envelope: 30 m, and the largest distance
+    # is A's farthest point, whatever the timing.
+    paths = [[(-1000.0, 30.0), (1000.0, 30.0)], [(0.0, 0.0), (0.0, 0.0)]]
+    dmin, dmax, _ = kernel(paths, [10.0, 10.0], (20.0, 5.0))
+    assert dmin == pytest.approx(30.0)
+    assert dmax == pytest.approx(math.hypot(1000.0, 30.0))
+
+
+def test_envelope_needs_the_continuous_check_and_sane_values(lake):
+    with pytest.raises(ValueError, match="continuous"):
+        Problem(lake, time_check="discrete", tolerance=(10, 3))
+    for bad, word in [((-1, 3), "delay_s"), ((10, 100), "speed_pct"), ((math.nan, 3), "delay_s"),
+                      ((10, math.inf), "speed_pct"), (("x", 3), "two numbers"), ((1,), "two numbers")]:
+        with pytest.raises(ValueError, match=word):
+            Problem(lake, tolerance=bad)
