@@ -175,3 +175,60 @@ def test_envelope_needs_the_continuous_check_and_sane_values(lake):
                       ((10, math.inf), "speed_pct"), (("x", 3), "two numbers"), ((1,), "two numbers")]:
         with pytest.raises(ValueError, match=word):
             Problem(lake, tolerance=bad)
+
+
+# -- options, files and the command line ---------------------------------------------------
+
+
+def test_the_default_envelope_and_who_overrides_it(lake):
+    from swarmplan.options import PlanOptions
+
+    assert PlanOptions.of().resolve(lake).tolerance == (10.0, 3.0)
+    assert PlanOptions.of(tolerance=(2, 1)).resolve(lake).tolerance == (2.0, 1.0)
+    assert PlanOptions.of(paper=True).resolve(lake).tolerance == (0.0, 0.0)
+    assert PlanOptions.of(time_check="discrete").resolve(lake).tolerance == (0.0, 0.0)
+    own = lake.model_copy(update={"tolerance": swarmplan.scenario.Tolerance(delay_s=4, speed_pct=2)})
+    assert PlanOptions.of().resolve(own).tolerance == (4.0, 2.0)
+    assert PlanOptions.of(tolerance=(0, 0)).resolve(own).tolerance == (0.0, 0.0)
+    with pytest.raises(swarmplan.ScenarioError, match="^tolerance: .*continuous"):
+        PlanOptions.of(time_check="discrete", tolerance=(10, 3)).resolve(lake)
+    with pytest.raises(swarmplan.ScenarioError, match="^tolerance: --paper"):
+        PlanOptions.of(paper=True, tolerance=(10, 3))
+    with pytest.raises(swarmplan.ScenarioError, match="^tolerance: .*speed_pct"):
+        PlanOptions.of(tolerance=(10, 100))
+
+
+@pytest.mark.parametrize("value,word", [("-1,3", "delay_s"), ("10,100", "speed_pct"), ("nan,3", "delay_s"),
+                                        ("10,inf", "speed_pct"), ("10", "two numbers"), ("a,b", "two numbers")])
+def test_bad_tolerance_on_the_command_line_is_one_line(cli, tmp_path, value, word):
+    out = tmp_path / "plan.json"
+    r = cli("plan", "-q", "-o", out, "--tolerance", value)
+    assert r.returncode == 2 and not out.exists()
+    assert r.stderr.count("\n") == 1 and "--tolerance" in r.stderr and word in r.stderr
+    assert "Traceback" not in r.stderr
+
+
+def test_a_bad_tolerance_block_in_a_scenario_names_the_field(cli, tmp_path):
+    import json
+
+    sc = swarmplan.load_scenario(None).to_dict() | {"tolerance": {"delay_s": 10, "speed_pct": 120}}
+    path = tmp_path / "sc.json"
+    path.write_text(json.dumps(sc))
+    r = cli("plan", path, "-q", "-o", tmp_path / "p.json")
+    assert r.returncode == 2 and "tolerance.speed_pct" in r.stderr and r.stderr.count("\n") == 1
+
+
+def test_plan_records_its_envelope_and_check_judges_it(cli, tmp_path):
+    knife = tmp_path / "knife.json"
+    r = cli("plan", "-q", "-o", knife, "--tolerance", "0,0", "--max-evaluations", "3000")
+    assert r.returncode == 0, r.stderr
+    assert swarmplan.Plan.read(knife).envelope == (0.0, 0.0)
+    assert "(continuous, no envelope)" in r.stdout
+    ok = cli("check", "examples/paper_lake.json", knife, cwd=ROOT)
+    assert ok.returncode == 0 and "(continuous, no envelope)" in ok.stdout
+    asked = cli("check", "examples/paper_lake.json", knife, "--tolerance", "10,3", cwd=ROOT)
+    assert asked.returncode == 1 and "NOT FEASIBLE" in asked.stdout and "(continuous, envelope 10 s, +-3 %)" in asked.stdout
+    assert "within the envelope" in asked.stdout
+
+
+ROOT = __import__("pathlib").Path(__file__).resolve().parent.parent

@@ -568,14 +568,15 @@ class _progress:
 
 
 def _envelope_words(p: Plan) -> str:
+    """The execution envelope as the summary names it (see docs/checks.md)."""
     delay, pct = p.envelope
     if (delay, pct) == (0.0, 0.0):
-        return "no execution envelope" if p.time_check == "continuous" else ""
-    return f"envelope: delay <= {delay:g} s, speed +-{pct:g} %"
+        return "no envelope" if p.time_check == "continuous" else ""
+    return f"envelope {delay:g} s, +-{pct:g} %"
 
 
 def _summary(p: Plan) -> None:
-    checks = ", ".join(w for w in (f"{p.time_check} time check", _envelope_words(p)) if w)
+    checks = ", ".join(w for w in (p.time_check, _envelope_words(p)) if w)
     table = Table(title=f"{_shown(p.scenario)}: {'FEASIBLE' if p.feasible else 'NOT FEASIBLE'}  "
                         f"ATT {p.att_s:.1f} s  ({checks})")
     for col in ("id", "domain", "length m", "travel s", "depart s", "geo-fence", "turning", "collision", "link"):
