@@ -94,6 +94,9 @@ def test_envelope_matches_brute_force_retimed_checks(paths, speeds, delay, pct):
     n = 5
     dmin, dmax, deps = kernel(paths, speeds, tolerance)
     lo, hi, _, _ = brute(paths, speeds, deps, tolerance, n)
+    if dmin < 0:  # the two can meet; below 0 grades how deep (never for a real distance)
+        assert lo <= grid_slack(paths, speeds, tolerance, n) - dmin + 1e-7 * (1.0 + hi)
+    dmin = max(0.0, dmin)
     eps = 1e-7 * (1.0 + hi)
     # Sound: no timing inside the envelope comes closer, or goes farther, than the kernel says.
     assert dmin <= lo + eps
@@ -121,8 +124,8 @@ def test_zero_envelope_is_the_schedule_as_planned(lake):
 def crossing_paths(lead_m: float):
     """A east along y = 0, B north along x = 0, both 2000 m at 10 m/s (same departure);
     A reaches the crossing ``lead_m / 10`` seconds before B."""
-    a = [(-1000.0 + lead_m, 0.0), (0.0 + lead_m / 2, 0.0), (1000.0 + lead_m, 0.0)]
-    b = [(0.0, -1000.0), (0.0, 0.0), (0.0, 1000.0)]
+    a = [(-1000.0 + lead_m, 0.0), (300.0 + lead_m, 0.0), (1000.0 + lead_m, 0.0)]
+    b = [(0.0, -1000.0), (0.0, 300.0), (0.0, 1000.0)]  # the crossing is inside B's first piece
     return [a, b], [10.0, 10.0]
 
 
@@ -132,7 +135,7 @@ def test_an_interior_worst_case_that_corners_miss():
     paths, speeds = crossing_paths(50.0)
     tolerance = (10.0, 0.0)
     dmin, _, deps = kernel(paths, speeds, tolerance)
-    assert dmin == pytest.approx(0.0, abs=1e-9)
+    assert dmin < 0.0  # they can meet: below 0 says how deep inside their common reach
     corners = min(timed_extremes(paths, speeds, deps, (d1, d2), (1.0, 1.0))[0]
                   for d1, d2 in itertools.product((0.0, 10.0), repeat=2))
     assert corners == pytest.approx(25 * math.sqrt(2), rel=1e-9)
@@ -156,7 +159,7 @@ def test_two_boat_crossing_closed_form(delay, pct):
     t_b = deps[1] + 1000.0 / p  # B's earliest time there
     c = t_a + delay - t_b
     expected = max(0.0, -c) / math.hypot(1 / p, 1 / q)
-    assert dmin == pytest.approx(expected, rel=1e-9, abs=1e-9)
+    assert max(0.0, dmin) == pytest.approx(expected, rel=1e-9, abs=1e-9)
 
 
 def test_a_stationary_vehicle_is_there_all_the_time():
@@ -232,3 +235,11 @@ def test_plan_records_its_envelope_and_check_judges_it(cli, tmp_path):
 
 
 ROOT = __import__("pathlib").Path(__file__).resolve().parent.parent
+
+
+def test_a_meeting_is_graded_by_how_deep_it_is():
+    # No plateau at 0 for a search to get lost on: the closer to simultaneous at the
+    # crossing, the more negative; it rises steadily as the lead grows, through 0.
+    values = [kernel(*crossing_paths(lead), (10.0, 3.0))[0] for lead in (0.0, 100.0, 200.0, 400.0, 800.0)]
+    assert values[0] < values[1] < values[2] < values[3] < values[4]
+    assert values[0] < 0.0 < values[4]

@@ -383,7 +383,7 @@ def build_plan(problem: Problem, x: np.ndarray, solver: dict | None = None, hist
             "same_domain": sc.platforms[i].domain == sc.platforms[j].domain,
             "safe_distance_m": None if np.isnan(safe) else float(safe),
             "range_m": None if np.isinf(rng) else float(rng),
-            "min_distance_m": float(raw.dmin[0, q]),
+            "min_distance_m": max(0.0, float(raw.dmin[0, q])),  # below 0: how deep a meeting (envelope)
             "min_time_s": float(raw.tmin[0, q]),
             "max_distance_m": float(raw.dmax[0, q]),
             "max_time_s": float(raw.tmax[0, q]),
@@ -489,13 +489,14 @@ def _failures(problem: Problem, ev: Evaluation, paths: list[np.ndarray], flown: 
         a, b = sc.platforms[i], sc.platforms[j]
         if ev.pair_collision[0, q] > 0.0:
             need = float(problem.safe_checked[q])
-            d, lim = format_against(float(raw.dmin[0, q]), need)
+            closest = max(0.0, float(raw.dmin[0, q]))  # the envelope grades a meeting below 0
+            d, lim = format_against(closest, need)
             why = f"safety radii {a.safety_radius_m:g} + {b.safety_radius_m:g}"
             if need != problem.safe[q]:
                 why += f", plus {need - problem.safe[q]:g} m for sampled turn arcs"
             out.append({
                 "constraint": "collision", "platforms": [a.id, b.id],
-                "distance_m": float(raw.dmin[0, q]), "time_s": float(raw.tmin[0, q]), "required_m": need,
+                "distance_m": closest, "time_s": float(raw.tmin[0, q]), "required_m": need,
                 "where_m": [at(i, raw.tmin[0, q]), at(j, raw.tmin[0, q])],
                 "message": (f"{a.id}-{b.id}: {can} {d} m apart at t={raw.tmin[0, q]:.1f} s{envelope}, "
                             f"need >= {lim} m ({why})"),
