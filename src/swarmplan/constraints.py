@@ -81,17 +81,11 @@ NO_FENCE = -2  # no violation
 KEEP_IN = -1  # the keep-in fence; keep-outs are numbered 0.. within their domain
 
 
-class Tables(NamedTuple):
-    """Scenario data as flat arrays for the kernels (built by :mod:`swarmplan.problem`)."""
+class Geometry(NamedTuple):
+    """The fences of every domain as flat arrays for the kernels: static for a scenario
+    and its margin, built once by :mod:`swarmplan.problem` and never replaced (what a
+    query changes is in :class:`Tables`)."""
 
-    start: np.ndarray  # (n, 2) metres
-    finish: np.ndarray  # (n, 2) metres
-    speed: np.ndarray  # (n,) m/s
-    turn_r: np.ndarray  # (n,) metres
-    n_wp: np.ndarray  # (n,) free waypoints per platform
-    gene_off: np.ndarray  # (n,) first gene of each platform in a candidate vector
-    pt_off: np.ndarray  # (n + 1,) first path point of each platform
-    dom: np.ndarray  # (n,) domain index
     kin_kind: np.ndarray  # (n_dom,) 0 polygon, 1 circle
     kin_xy: np.ndarray  # (m, 2) keep-in polygon vertices, flattened
     kin_off: np.ndarray  # (n_dom + 1,)
@@ -108,15 +102,34 @@ class Tables(NamedTuple):
     kc: np.ndarray  # (C, 3) keep-out circles cx, cy, r, grouped by domain
     kc_index: np.ndarray  # (C,)
     kc_dom_off: np.ndarray  # (n_dom + 1,)
-    pair_i: np.ndarray  # (P,) the pairs measured (all pairs, or those of a sub-problem)
+    buf_len: int  # scratch size for segment crossings
+
+
+class Tables(NamedTuple):
+    """What one query measures, as flat arrays for the kernels: the platforms, the pairs
+    and the settings (built by :mod:`swarmplan.problem`; a sub-problem, an exact check or
+    a rollout is the same tables with fields replaced).  The fences are in
+    :class:`Geometry`."""
+
+    # -- the platforms measured (a sub-problem keeps some of them)
+    start: np.ndarray  # (n, 2) metres
+    finish: np.ndarray  # (n, 2) metres
+    speed: np.ndarray  # (n,) m/s
+    turn_r: np.ndarray  # (n,) metres
+    n_wp: np.ndarray  # (n,) free waypoints per platform
+    gene_off: np.ndarray  # (n,) first gene of each platform in a candidate vector
+    pt_off: np.ndarray  # (n + 1,) first path point of each platform
+    dom: np.ndarray  # (n,) domain index
+    active: np.ndarray  # (n,) 1: measure this platform's fences and turns, 0: skip (held fixed)
+    # -- the pairs measured (all pairs, or those of a sub-problem) and their limits
+    pair_i: np.ndarray  # (P,)
     pair_j: np.ndarray  # (P,)
     pair_safe: np.ndarray  # (P,) metres a pair must keep apart as checked; -inf: no collision check
     pair_range: np.ndarray  # (P,) metres a pair may be apart as checked; inf: no link needed
-    active: np.ndarray  # (n,) 1: measure this platform's fences and turns, 0: skip (held fixed)
+    # -- settings of the query (scalars)
     broad: int  # 1: skip pairs whose path boxes prove them clear, reporting the boxes' bounds
     t_floor: float  # seconds: the common arrival is at least this (platforms left out of a sub-problem)
     dt: float  # seconds, the discrete check's time step
-    buf_len: int  # scratch size for segment crossings
     flyable: int  # 1: check the flown paths (legs joined by turn arcs), 0: the polylines
     arc_tol: float  # metres, largest gap between a turn arc and its chords
     arc_pts: int  # most points one turn adds to a flown path
@@ -153,12 +166,14 @@ assert tuple(_RAW_LAYOUT) == Raw._fields
 PARALLEL_MIN_PER_WORKER = 32
 
 
-def measure(tables: Tables, X: np.ndarray, time_check: int = CONTINUOUS, workers: int = 1) -> Raw:
+def measure(geometry: Geometry, tables: Tables, X: np.ndarray, time_check: int = CONTINUOUS,
+            workers: int = 1) -> Raw:
     """Measure a population.
 
     Parameters
     ----------
-    tables : Tables
+    geometry : Geometry, the fences
+    tables : Tables, the platforms, pairs and settings
     X : array (n_pop, D)
         Candidate vectors: for each platform its waypoints ``x1, y1, x2, y2, ...``.
     time_check : CONTINUOUS or DISCRETE
@@ -181,21 +196,21 @@ def measure(tables: Tables, X: np.ndarray, time_check: int = CONTINUOUS, workers
         previous = numba.get_num_threads()
         numba.set_num_threads(workers)
         try:
-            _measure_parallel(X, tables, int(time_check), workers, raw)
+            _measure_parallel(X, geometry, tables, int(time_check), workers, raw)
         finally:
             numba.set_num_threads(previous)  # the caller's setting, not ours
     else:
-        _measure(X, tables, int(time_check), raw)
+        _measure(X, geometry, tables, int(time_check), raw)
     return raw
 
 
 @njit(cache=True)
-def _measure(X, tb, time_check, out):
-    _measure_range(X, tb, time_check, 0, X.shape[0], out)
+def _measure(X, geo, tb, time_check, out):
+    _measure_range(X, geo, tb, time_check, 0, X.shape[0], out)
 
 
 @njit(cache=True, parallel=True)
-def _measure_parallel(X, tb, time_check, n_chunks, out):
+def _measure_parallel(X, geo, tb, time_check, n_chunks, out):
     # One chunk of candidates per thread, each with its own scratch space; candidates are
     # independent, so the results are the same as the serial pass.
     size = (X.shape[0] + n_chunks - 1) // n_chunks
@@ -203,18 +218,18 @@ def _measure_parallel(X, tb, time_check, n_chunks, out):
         lo = c * size
         hi = min(X.shape[0], lo + size)
         if lo < hi:
-            _measure_range(X, tb, time_check, lo, hi, out)
+            _measure_range(X, geo, tb, time_check, lo, hi, out)
 
 
 @njit(cache=True)
-def _measure_range(X, tb, time_check, lo, hi, out):
+def _measure_range(X, geo, tb, time_check, lo, hi, out):
     n = tb.speed.shape[0]
     n_pts = tb.pt_off[n]
     pts = np.empty((n_pts, 2))
     cum = np.empty(n_pts)
     dep = np.empty(n)
     travel = np.empty(n)
-    buf = np.empty(tb.buf_len)
+    buf = np.empty(geo.buf_len)
     n_fly = n_pts + (n_pts - 2 * n) * tb.arc_pts
     fpts = np.empty((n_fly, 2))
     fcum = np.empty(n_fly)
@@ -244,7 +259,7 @@ def _measure_range(X, tb, time_check, lo, hi, out):
             out.length[b, p] = gc[o + m - 1]
             g, f, s = 0.0, NO_FENCE, -1
             if tb.active[p]:
-                g, f, s = _geofence(gp, o, m, tb, tb.dom[p], buf)
+                g, f, s = _geofence(gp, o, m, geo, tb.dom[p], buf)
             out.geofence[b, p] = g
             out.geo_fence[b, p] = f
             out.geo_seg[b, p] = s
@@ -279,7 +294,7 @@ def _build_paths(x, tb, pts, cum):
 
 
 @njit(cache=True)
-def _geofence(pts, o, m, tb, d, buf):
+def _geofence(pts, o, m, geo, d, buf):
     """Geo-fence violation (S1) of one path: metres outside the keep-in or inside keep-outs.
 
     Returns the total, the worst fence and the worst segment (index of its first point).
@@ -291,32 +306,32 @@ def _geofence(pts, o, m, tb, d, buf):
     for s in range(m - 1):
         ax, ay = pts[o + s, 0], pts[o + s, 1]
         bx, by = pts[o + s + 1, 0], pts[o + s + 1, 1]
-        if tb.kin_kind[d] == 0:
-            v = segment_polygon_length(ax, ay, bx, by, tb.kin_xy, tb.kin_off[d], tb.kin_off[d + 1],
-                                           tb.kin_cbox, tb.kin_coff[d], False, buf)
+        if geo.kin_kind[d] == 0:
+            v = segment_polygon_length(ax, ay, bx, by, geo.kin_xy, geo.kin_off[d], geo.kin_off[d + 1],
+                                       geo.kin_cbox, geo.kin_coff[d], False, buf)
         else:
-            c = tb.kin_circ[d]
+            c = geo.kin_circ[d]
             v = _circle_outside(ax, ay, bx, by, c[0], c[1], c[2])
         total += v
         if v > worst:
             worst, worst_fence, worst_seg = v, KEEP_IN, s
         x0, x1 = min(ax, bx), max(ax, bx)
         y0, y1 = min(ay, by), max(ay, by)
-        for k in range(tb.ko_dom_off[d], tb.ko_dom_off[d + 1]):
-            bb = tb.ko_bbox[k]
+        for k in range(geo.ko_dom_off[d], geo.ko_dom_off[d + 1]):
+            bb = geo.ko_bbox[k]
             if x1 <= bb[0] or x0 >= bb[2] or y1 <= bb[1] or y0 >= bb[3]:
                 continue  # bounding boxes apart: the segment cannot enter this polygon
-            v = segment_polygon_length(ax, ay, bx, by, tb.ko_xy, tb.ko_off[k], tb.ko_off[k + 1],
-                                       tb.ko_cbox, tb.ko_coff[k], True, buf)
+            v = segment_polygon_length(ax, ay, bx, by, geo.ko_xy, geo.ko_off[k], geo.ko_off[k + 1],
+                                       geo.ko_cbox, geo.ko_coff[k], True, buf)
             total += v
             if v > worst:
-                worst, worst_fence, worst_seg = v, tb.ko_index[k], s
-        for k in range(tb.kc_dom_off[d], tb.kc_dom_off[d + 1]):
-            c = tb.kc[k]
+                worst, worst_fence, worst_seg = v, geo.ko_index[k], s
+        for k in range(geo.kc_dom_off[d], geo.kc_dom_off[d + 1]):
+            c = geo.kc[k]
             v = segment_circle_length(ax, ay, bx, by, c[0], c[1], c[2], True)
             total += v
             if v > worst:
-                worst, worst_fence, worst_seg = v, tb.kc_index[k], s
+                worst, worst_fence, worst_seg = v, geo.kc_index[k], s
     return total, worst_fence, worst_seg
 
 

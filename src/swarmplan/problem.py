@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 import shapely
 
-from .constraints import CONTINUOUS, DISCRETE, Raw, Tables, arc_step, measure
+from .constraints import CONTINUOUS, DISCRETE, Geometry, Raw, Tables, arc_step, measure
 from .geometry import polygon_arrays, polygon_chunks
 from .scenario import Circle, Polygon, Scenario, pair_index
 
@@ -111,8 +111,8 @@ class Problem:
         self.clearance = float(clearance_m)
         self.workers = int(workers)
         margin = self.clearance + (self.arc_tol if self.flyable else 0.0)
-        self.tables = build_tables(scenario, flyable=self.flyable, arc_tol=self.arc_tol, margin=margin,
-                                   turn_margin=self.clearance)
+        self.geometry, self.tables = build_tables(scenario, flyable=self.flyable, arc_tol=self.arc_tol,
+                                                  margin=margin, turn_margin=self.clearance)
         pair_i, pair_j, self.safe, self.range = scenario.pair_limits()
         self.pairs = list(zip(pair_i.tolist(), pair_j.tolist()))
         self.safe_checked = self.safe + 2.0 * margin
@@ -182,7 +182,7 @@ class Problem:
 
     def _evaluate_with(self, tables: Tables, X: np.ndarray, pairs, incidence, held_travel: float = 0.0,
                        n_total: int | None = None) -> Evaluation:
-        raw = measure(tables, X, TIME_CHECKS[self.time_check], workers=self.workers)
+        raw = measure(self.geometry, tables, X, TIME_CHECKS[self.time_check], workers=self.workers)
         self.n_evaluations += X.shape[0]
         travel = raw.length / tables.speed
         att = (travel.sum(axis=1) + held_travel) / (n_total or travel.shape[1])
@@ -397,8 +397,10 @@ def effective_clearance(scenario: Scenario, wanted: float) -> float:
 
 
 def build_tables(scenario: Scenario, flyable: bool = False, arc_tol: float = ARC_TOL_M,
-                 margin: float = 0.0, turn_margin: float = 0.0) -> Tables:
-    """Flatten a scenario into the arrays the compiled kernels read.
+                 margin: float = 0.0, turn_margin: float = 0.0) -> tuple[Geometry, Tables]:
+    """Flatten a scenario into the arrays the compiled kernels read: its fences
+    (:class:`~swarmplan.constraints.Geometry`) and its platforms, pairs and settings
+    (:class:`~swarmplan.constraints.Tables`, the pair limits still open).
 
     Parameters
     ----------
@@ -443,15 +445,7 @@ def build_tables(scenario: Scenario, flyable: bool = False, arc_tol: float = ARC
     ko_cbox, ko_coff = polygon_chunks(ko_xy.reshape(-1, 2), ko_off)
     sizes = [len(p) for p in kin_polys + ko_polys] or [0]
     pairs = scenario.pairs()
-    return Tables(
-        start=np.array([p.start for p in plats], dtype=float),
-        finish=np.array([p.finish for p in plats], dtype=float),
-        speed=np.array([p.speed_mps for p in plats], dtype=float),
-        turn_r=np.array([p.min_turn_radius_m + turn_margin for p in plats], dtype=float),
-        n_wp=n_wp,
-        gene_off=gene_off,
-        pt_off=pt_off,
-        dom=np.array([names.index(p.domain) for p in plats], dtype=np.int64),
+    geometry = Geometry(
         kin_kind=np.array(kin_kind, dtype=np.int64),
         kin_xy=np.ascontiguousarray(kin_xy.reshape(-1, 2)),
         kin_off=kin_off,
@@ -465,19 +459,30 @@ def build_tables(scenario: Scenario, flyable: bool = False, arc_tol: float = ARC
         kc=np.array(kc, dtype=float).reshape(-1, 3),
         kc_index=np.array(kc_index, dtype=np.int64),
         kc_dom_off=np.array(kc_dom_off, dtype=np.int64),
+        buf_len=int(2 * max(sizes) + 2),  # crossings, or both ends of collinear edges
+    )
+    tables = Tables(
+        start=np.array([p.start for p in plats], dtype=float),
+        finish=np.array([p.finish for p in plats], dtype=float),
+        speed=np.array([p.speed_mps for p in plats], dtype=float),
+        turn_r=np.array([p.min_turn_radius_m + turn_margin for p in plats], dtype=float),
+        n_wp=n_wp,
+        gene_off=gene_off,
+        pt_off=pt_off,
+        dom=np.array([names.index(p.domain) for p in plats], dtype=np.int64),
+        active=np.ones(len(plats), dtype=np.int64),
         pair_i=np.array([i for i, _ in pairs], dtype=np.int64),
         pair_j=np.array([j for _, j in pairs], dtype=np.int64),
         pair_safe=np.full(len(pairs), -np.inf),  # set by Problem
         pair_range=np.full(len(pairs), np.inf),
-        active=np.ones(len(plats), dtype=np.int64),
         broad=0,
         t_floor=0.0,
         dt=float(scenario.time_step_s),
-        buf_len=int(2 * max(sizes) + 2),  # crossings, or both ends of collinear edges
         flyable=int(flyable),
         arc_tol=float(arc_tol),
         arc_pts=int(np.ceil(np.pi / arc_step(min(p.min_turn_radius_m for p in plats), arc_tol))) + 3,
     )
+    return geometry, tables
 
 
 def _offset(points, distance: float) -> np.ndarray:
