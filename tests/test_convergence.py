@@ -14,7 +14,7 @@ import pytest
 import swarmplan
 from swarmplan.errors import ScenarioError
 from swarmplan.options import PlanOptions
-from swarmplan.solvers import LSHADE, Convergence, Progress, SaDE
+from swarmplan.solvers import LSHADE, Convergence, Progress, SaDE, Termination
 
 from builders import open_water, platform
 
@@ -32,21 +32,21 @@ def never_feasible(X):
 BOX = (-np.ones(4), np.ones(4))
 
 
-@pytest.mark.parametrize("make", [lambda c: LSHADE(max_evaluations=60_000, convergence=c),
-                                  lambda c: SaDE(population=20, generations=3_000, convergence=c)])
+@pytest.mark.parametrize("make", [lambda: LSHADE(max_evaluations=60_000),
+                                  lambda: SaDE(population=20, generations=3_000)])
 def test_a_converged_run_stops_early_and_says_so(make):
     rule = Convergence(window=400, tol=1e-3)
-    res = make(rule).solve(sphere, *BOX, np.random.default_rng(1))
+    res = make().solve(sphere, *BOX, np.random.default_rng(1), termination=Termination(rule=rule))
     assert res.stop == "converged" and "converged" in res.message
     assert res.nfev < 20_000  # far below the budget
     assert res.fun < 1.01  # and it had converged: near the optimum 1
-    full = make(None).solve(sphere, *BOX, np.random.default_rng(1))
-    assert full.stop == "budget" and full.nfev == make(None).max_evaluations
+    full = make().solve(sphere, *BOX, np.random.default_rng(1))
+    assert full.stop == "budget" and full.nfev == make().max_evaluations
 
 
 def test_no_early_stop_before_a_feasible_candidate():
-    res = LSHADE(max_evaluations=3_000, convergence=Convergence(window=100, tol=1.0)).solve(
-        never_feasible, *BOX, np.random.default_rng(2))
+    res = LSHADE(max_evaluations=3_000).solve(never_feasible, *BOX, np.random.default_rng(2),
+                                              termination=Termination(rule=Convergence(window=100, tol=1.0)))
     assert res.stop == "budget" and res.nfev == 3_000 and not res.success
 
 
@@ -78,7 +78,7 @@ def test_improvement_above_the_tolerance_keeps_the_run_going():
 def test_the_watched_value_can_say_what_is_feasible():
     # cv = 0 throughout (a penalty folded into f), but the caller says nothing is feasible
     rule = Convergence(window=50, tol=1.0, value=lambda s: None)
-    res = LSHADE(max_evaluations=2_000, convergence=rule).solve(sphere, *BOX, np.random.default_rng(3))
+    res = LSHADE(max_evaluations=2_000).solve(sphere, *BOX, np.random.default_rng(3), termination=Termination(rule=rule))
     assert res.stop == "budget" and res.nfev == 2_000
 
 

@@ -7,7 +7,7 @@ import pytest
 
 from swarmplan.options import PlanOptions
 from swarmplan import load_scenario
-from swarmplan.solvers import LSHADE
+from swarmplan.solvers import LSHADE, Termination
 
 D = 5
 LO, HI = np.full(D, -5.0), np.full(D, 5.0)
@@ -73,10 +73,10 @@ def test_budget_from_population_and_generations_matches_sade():
     assert LSHADE().initial_size(20) == 60 and LSHADE().initial_size(1000) == LSHADE().max_init
 
 
-def test_callback_can_stop_and_infeasible_problems_report_failure():
+def test_the_caller_can_stop_and_infeasible_problems_report_failure():
     res = LSHADE(max_evaluations=10_000).solve(sphere_with_cut, LO, HI, np.random.default_rng(0),
-                                              callback=lambda s: s.generation >= 3)
-    assert res.nit == 3 and res.nfev < 10_000
+                                              termination=Termination(requested=lambda s: s.generation >= 3))
+    assert res.nit == 3 and res.nfev < 10_000 and res.stop == "requested"
 
     def impossible(X):
         f, _, aux = sphere_with_cut(X)

@@ -23,7 +23,9 @@ check's samples move, which the whole-plan measurement after every repair catche
 The final plan is measured whole, exactly.
 
 The solver used on each group is any :class:`~swarmplan.solvers.Solver` (L-SHADE by
-default); it sees a black box and bounds, as in a joint run.
+default); it sees a black box and bounds, as in a joint run.  One solver serves every
+repair: each repair is a run of its own (:meth:`~swarmplan.solvers.EvolutionarySolver.start`)
+with its own budget and stop rule.
 """
 
 from __future__ import annotations
@@ -33,7 +35,8 @@ from typing import Callable
 
 import numpy as np
 
-from .problem import Problem
+from .problem import Objective, Problem
+from .solvers import Solver, SolverResult, Stagnation, Termination
 
 #: Most vehicles repaired together (a group of conflicts that would be larger is split).
 GROUP_MAX = 6
@@ -42,9 +45,10 @@ GROUP_GROWN_MAX = 12
 #: Evaluations per gene for one repair (doubled after each failed repair of a group).
 EVALS_PER_GENE = 120
 #: A repair stops early once feasible and its best ATT has not improved by more than
-#: this fraction over :data:`PATIENCE` generations.
+#: this fraction over :data:`PATIENCE` generations (:data:`REPAIR_RULE`).
 IMPROVEMENT_TOL = 1e-7
 PATIENCE = 25
+REPAIR_RULE = Stagnation(generations=PATIENCE, tol=IMPROVEMENT_TOL)
 #: Attempts to place one vehicle in the prioritised pass.
 PLACE_TRIES = 3
 #: A repair moves waypoints within this fraction of their vehicle's path length (doubled
@@ -179,9 +183,32 @@ def repair_start(sub, x_sub: np.ndarray, size: int, rng: np.random.Generator, sc
     return np.clip(X, sub.lower, sub.upper)
 
 
+@dataclass
+class _Search:
+    """What every step of one decomposed search shares: the whole problem, the solver
+    and the randomness, the scale of each gene, the caller's hooks, and the evaluations
+    counted so far against the cap (``nfev``, updated as the steps use them)."""
+
+    problem: Problem
+    solver: Solver
+    rng: np.random.Generator
+    gene_scale: np.ndarray  # (D,) metres, each gene's vehicle's path length
+    seed_fraction: float
+    cap: int
+    progress: Callable[[dict], None] | None
+    should_stop: Callable[[], bool]
+    nfev: int = 0
+
+    @property
+    def left(self) -> int:
+        """Evaluations left under the cap."""
+        return self.cap - self.nfev
+
+
 def solve_decomposed(problem: Problem, x0: np.ndarray, rng: np.random.Generator, *,
-                     make_solver: Callable[[int], object], max_evaluations: int,
-                     shortest_s: np.ndarray | None = None, seed_fraction: float = 0.75, progress: Callable[[dict], None] | None = None,
+                     solver: Solver, max_evaluations: int,
+                     shortest_s: np.ndarray | None = None, seed_fraction: float = 0.75,
+                     progress: Callable[[dict], None] | None = None,
                      should_stop: Callable[[], bool] = lambda: False) -> Outcome:
     """Repair the conflicts of ``x0`` group by group (see the module docstring).
 
@@ -190,7 +217,7 @@ def solve_decomposed(problem: Problem, x0: np.ndarray, rng: np.random.Generator,
     problem : Problem (the search's, with its clearance)
     x0 : (D,) the starting candidate (fitted shortest paths)
     rng : the only source of randomness
-    make_solver : budget in evaluations -> a solver for one repair
+    solver : the solver of every repair (each a run with its own budget in evaluations)
     max_evaluations : cap on candidate evaluations over all repairs
     shortest_s : (n,) each vehicle's shortest possible travel time, seconds; when given,
         a feasible plan is polished: the vehicles furthest above it are re-optimised
@@ -204,8 +231,8 @@ def solve_decomposed(problem: Problem, x0: np.ndarray, rng: np.random.Generator,
     n = len(problem.scenario.platforms)
     tb = problem.tables
     lengths = problem.evaluate(x[None, :]).raw.length[0]
-    gene_scale = np.repeat(lengths, 2 * tb.n_wp)  # each gene's vehicle's path length
-    nfev = 1
+    ctx = _Search(problem, solver, rng, np.repeat(lengths, 2 * tb.n_wp), seed_fraction, max_evaluations,
+                  progress, should_stop, nfev=1)
     rounds = repairs = 0
     failures: dict[tuple, int] = {}
     history = {"nfev": [], "conflicts": [], "best_att": [], "best_fitness": [], "feasible_fraction": [],
@@ -214,7 +241,7 @@ def solve_decomposed(problem: Problem, x0: np.ndarray, rng: np.random.Generator,
     state = conflicts(problem, x)
 
     def record(c: Conflicts) -> None:
-        history["nfev"].append(nfev)
+        history["nfev"].append(ctx.nfev)
         history["conflicts"].append(c.count)
         history["best_fitness"].append(c.fitness)
         history["best_att"].append(c.att if c.count == 0 else None)
@@ -224,61 +251,50 @@ def solve_decomposed(problem: Problem, x0: np.ndarray, rng: np.random.Generator,
 
     record(state)
     if state.count:
-        x, used, interrupted = _prioritised(problem, x, state, rng, make_solver, gene_scale, seed_fraction,
-                                            max_evaluations - nfev, progress, should_stop, nfev, max_evaluations)
-        nfev += used
+        x, interrupted = _prioritised(ctx, x, state)
         state = conflicts(problem, x)
         record(state)
-    while state.count and nfev < max_evaluations and not interrupted:
+    while state.count and ctx.nfev < max_evaluations and not interrupted:
         rounds += 1
         for group in state.groups():
-            if nfev >= max_evaluations or interrupted:
+            if ctx.nfev >= max_evaluations or interrupted:
                 break
             key = tuple(group)
             tries = failures.get(key, 0)
             if tries:
                 group = _grown(problem, x, group, tries, state.lengths)
-            sub = _window(problem, x, group, state.lengths, gene_scale, WINDOW * 2 ** min(tries, 3))
+            sub = _window(problem, x, group, state.lengths, ctx.gene_scale, WINDOW * 2 ** min(tries, 3))
             if sub.dim == 0:
                 continue  # nothing to move: a fixed-path vehicle (its conflict stays)
-            budget = min(max_evaluations - nfev, EVALS_PER_GENE * sub.dim * 2 ** min(tries, 4))
-            solver = make_solver(max(budget, 1))
-            n0 = solver.initial_size(sub.dim)
-            start = repair_start(sub, x[sub.genes], max(1, round(seed_fraction * n0)), rng, gene_scale[sub.genes])
+            budget = min(ctx.left, EVALS_PER_GENE * sub.dim * 2 ** min(tries, 4))
             settled_before = n - len(state.vehicles())
-            result, used, interrupted = _repair(sub, solver, start, rng, progress, should_stop,
-                                                nfev, max_evaluations, state.count, settled_before, n)
-            nfev += used
+            result, interrupted = _repair(ctx, sub, x, max(budget, 1), state.count, settled_before, n)
             repairs += 1
             x[sub.genes] = result.x
             state = conflicts(problem, x)
-            nfev += 1
+            ctx.nfev += 1
             if result.cv > 0:
                 failures[key] = tries + 1
             record(state)
     polished = 0
     if not state.count and not interrupted and shortest_s is not None:
-        x, used, polished, interrupted = _polish(problem, x, x0, shortest_s, rng, make_solver, gene_scale,
-                                                 seed_fraction, max_evaluations - nfev, progress, should_stop,
-                                                 nfev, max_evaluations)
-        nfev += used
+        x, polished, interrupted = _polish(ctx, x, x0, shortest_s)
         state = conflicts(problem, x)
         record(state)
     message = ("no conflict left" if not state.count else
                "interrupted" if interrupted else f"budget spent with {state.count} conflicts left")
-    return Outcome(x=x, nfev=nfev, rounds=rounds, repairs=repairs, conflicts_left=state.count,
+    return Outcome(x=x, nfev=ctx.nfev, rounds=rounds, repairs=repairs, conflicts_left=state.count,
                    interrupted=interrupted, message=message, history=history, polished=polished)
 
 
-def _prioritised(problem, x, state: Conflicts, rng, make_solver, gene_scale, seed_fraction, budget, progress,
-                 should_stop, nfev0, cap):
+def _prioritised(ctx: _Search, x, state: Conflicts):
     """One prioritised pass: vehicles in turn, each repaired against those before it.
 
     Vehicles without conflicts come first and keep their routes; then those in conflict,
     fewest conflicts first.  Each one's route is checked against the vehicles already
     placed (the rest are ignored for now) and, when it fails, repaired alone in a window
     around it.  Every pair is thus checked once, by its later vehicle, at O(N) pair work
-    per candidate.  Returns (x, evaluations, interrupted).
+    per candidate.  Returns (x, interrupted).
     """
     n = len(state.own)
     involved = (state.own > 0).astype(int)
@@ -288,71 +304,57 @@ def _prioritised(problem, x, state: Conflicts, rng, make_solver, gene_scale, see
     order = np.lexsort((np.arange(n), involved))
     placed = np.zeros(n, dtype=bool)
     lengths = state.lengths.copy()
-    used = 0
     for rank, v in enumerate(order):
         if involved[v] == 0:
             placed[v] = True
             continue
-        if used >= budget:
+        if ctx.left <= 0:
             break
         ignore = ~placed
         placed[v] = True
         for attempt in range(PLACE_TRIES):
             # A failed placement tries again in a window and with a budget twice as large.
-            sub = _window(problem, x, [v], lengths, gene_scale, WINDOW * 2 ** attempt, ignore=ignore)
-            if sub.dim == 0 or used >= budget:
+            sub = _window(ctx.problem, x, [v], lengths, ctx.gene_scale, WINDOW * 2 ** attempt, ignore=ignore)
+            if sub.dim == 0 or ctx.left <= 0:
                 break
             if attempt == 0:
-                used += 1
+                ctx.nfev += 1
                 if sub.evaluate(x[sub.genes][None, :]).cv[0] <= 0:
                     break
-            solver = make_solver(int(min(budget - used, EVALS_PER_GENE * sub.dim * 2 ** attempt)))
-            n0 = solver.initial_size(sub.dim)
-            start = repair_start(sub, x[sub.genes], max(1, round(seed_fraction * n0)), rng,
-                                 gene_scale[sub.genes], jitter=0.03 * 2 ** attempt)
-            result, n_used, stop = _repair(sub, solver, start, rng, progress, should_stop, nfev0 + used, cap,
-                                           int(n - placed.sum()), rank, n, label=f"placing {rank + 1}/{n}")
-            used += n_used
+            budget = int(min(ctx.left, EVALS_PER_GENE * sub.dim * 2 ** attempt))
+            result, stop = _repair(ctx, sub, x, budget, int(n - placed.sum()), rank, n,
+                                   label=f"placing {rank + 1}/{n}", jitter=0.03 * 2 ** attempt)
             x[sub.genes] = result.x
             lengths[v] = sub.evaluate(result.x[None, :]).raw.length[0][np.searchsorted(sub.members, v)]
             if stop:
-                return x, used, True
+                return x, True
             if result.cv <= 0:
                 break
-    return x, used, False
+    return x, False
 
 
-def _polish(problem, x, x0, shortest_s, rng, make_solver, gene_scale, seed_fraction, budget, progress,
-            should_stop, nfev0, cap):
+def _polish(ctx: _Search, x, x0, shortest_s):
     """Shorten the routes that conflicts made longest, one vehicle at a time.
 
     Each vehicle whose travel time exceeds its shortest possible one by more than
     :data:`POLISH_MIN_EXCESS` (worst first) is re-optimised alone, from its current
     route (feasible: the result stays feasible) and from its original one (often just
-    a small move away from feasible).  Returns (x, evaluations, vehicles polished,
-    interrupted).
+    a small move away from feasible).  Returns (x, vehicles polished, interrupted).
     """
+    problem = ctx.problem
     ev = problem.evaluate(x[None, :])
     travel, lengths = ev.travel_time[0], ev.raw.length[0].copy()
     excess = (travel - shortest_s) / np.maximum(shortest_s, 1e-9)
-    used = polished = 0
+    polished = 0
     for k in np.argsort(-excess, kind="stable"):
-        if excess[k] <= POLISH_MIN_EXCESS or used >= budget:
+        if excess[k] <= POLISH_MIN_EXCESS or ctx.left <= 0:
             break
         sub = problem.restrict([k], x, lengths)  # the whole box: the original route may be far
         if sub.dim == 0:
             continue
-        solver = make_solver(int(min(budget - used, EVALS_PER_GENE * sub.dim)))
-        n0 = solver.initial_size(sub.dim)
-        start = repair_start(sub, x[sub.genes], max(1, round(seed_fraction * n0)), rng, gene_scale[sub.genes],
-                             jitter=0.01)
         # Half of the copies start between the current route and the original one.
-        half = len(start) // 2
-        w = np.linspace(0.0, 1.0, half)[:, None]
-        start[len(start) - half:] = np.clip((1 - w) * x[sub.genes] + w * x0[sub.genes], sub.lower, sub.upper)
-        result, n_used, stop = _repair(sub, solver, start, rng, progress, should_stop, nfev0 + used, cap,
-                                       0, len(travel), len(travel), label=f"polishing {k + 1}")
-        used += n_used
+        result, stop = _repair(ctx, sub, x, int(min(ctx.left, EVALS_PER_GENE * sub.dim)), 0, len(travel),
+                               len(travel), label=f"polishing {k + 1}", jitter=0.01, toward=x0)
         if result.cv <= 0:
             before = x[sub.genes].copy()
             x[sub.genes] = result.x
@@ -364,8 +366,8 @@ def _polish(problem, x, x0, shortest_s, rng, make_solver, gene_scale, seed_fract
             lengths[k] = sub.evaluate(result.x[None, :]).raw.length[0][np.searchsorted(sub.members, k)]
             polished += 1
         if stop:
-            return x, used, polished, True
-    return x, used, polished, False
+            return x, polished, True
+    return x, polished, False
 
 
 def _window(problem: Problem, x: np.ndarray, group, lengths: np.ndarray, gene_scale: np.ndarray,
@@ -390,32 +392,39 @@ def _grown(problem: Problem, x: np.ndarray, group: list[int], tries: int, length
     return sorted(set(group) | set(extra))
 
 
-def _repair(sub, solver, start, rng, progress, should_stop, nfev0, cap, n_conflicts, settled, n, label=None):
-    """One repair: the solver on the sub-problem, stopped early once it has converged."""
-    best = {"f": np.inf, "gen": 0}
-    stopped = {"now": False}
+def _repair(ctx: _Search, sub, x: np.ndarray, budget: int, n_conflicts: int, settled: int, n: int,
+            label: str | None = None, jitter: float = 0.03,
+            toward: np.ndarray | None = None) -> tuple[SolverResult, bool]:
+    """One repair: a run of the solver on the sub-problem with ``budget`` evaluations,
+    stopped early once it has stagnated (:data:`REPAIR_RULE`).
 
-    def func(X):
-        ev = sub.evaluate(X)
-        return ev.f, ev.cv, np.column_stack([ev.fitness, ev.att, ev.feasible])
+    Its first population starts around the group's waypoints in ``x`` (``seed_fraction``
+    of it, :func:`repair_start`); with ``toward``, the second half of those copies lies
+    between ``x`` and ``toward``.  Counts its evaluations in ``ctx.nfev``; returns the
+    result and whether the caller asked to stop.
+    """
+    n0 = ctx.solver.initial_size(sub.dim, budget)
+    start = repair_start(sub, x[sub.genes], max(1, round(ctx.seed_fraction * n0)), ctx.rng,
+                         ctx.gene_scale[sub.genes], jitter=jitter)
+    if toward is not None:
+        half = len(start) // 2
+        w = np.linspace(0.0, 1.0, half)[:, None]
+        start[len(start) - half:] = np.clip((1 - w) * x[sub.genes] + w * toward[sub.genes], sub.lower, sub.upper)
+    nfev0 = ctx.nfev
 
-    def callback(state) -> bool:
+    def callback(state) -> None:
+        if ctx.progress is None:
+            return
         b = state.best
-        feasible = state.cv[b] <= 0
-        f = float(state.f[b])
-        if feasible and f < best["f"] * (1.0 - IMPROVEMENT_TOL):
-            best["f"], best["gen"] = f, state.generation
-        if progress is not None:
-            progress({"evaluations": nfev0 + state.nfev, "max_evaluations": cap, "conflicts": n_conflicts,
-                      "settled": settled, "vehicles": n, "best_att": None, "best_fitness": f,
+        ctx.progress({"evaluations": nfev0 + state.nfev, "max_evaluations": ctx.cap, "conflicts": n_conflicts,
+                      "settled": settled, "vehicles": n, "best_att": None, "best_fitness": float(state.f[b]),
                       "feasible_fraction": float((state.cv <= 0).mean()),
-                      "done": min(1.0, (nfev0 + state.nfev) / cap),
+                      "done": min(1.0, (nfev0 + state.nfev) / ctx.cap),
                       "status": f"conflicts {n_conflicts}  settled {settled}/{n}  "
                                 f"{label or f'repairing {len(sub.platforms)} vehicles'}"})
-        if should_stop():
-            stopped["now"] = True
-            return True
-        return bool(feasible and state.generation - best["gen"] >= PATIENCE)
 
-    result = solver.solve(func, sub.lower, sub.upper, rng, callback=callback, x0=start)
-    return result, result.nfev, stopped["now"] or result.interrupted
+    until = Termination(max_evaluations=budget, rule=REPAIR_RULE, requested=lambda state: ctx.should_stop())
+    result = ctx.solver.solve(Objective(sub), sub.lower, sub.upper, ctx.rng, termination=until, callback=callback,
+                              x0=start)
+    ctx.nfev += result.nfev
+    return result, result.stop in ("requested", "interrupted")

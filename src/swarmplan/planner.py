@@ -18,12 +18,12 @@ import numpy as np
 from .bound import lower_bound
 from .errors import ScenarioError
 from .plan import Plan, build_plan, format_against
-from .problem import ARC_TOL_M, Problem, effective_clearance
+from .problem import ARC_TOL_M, Objective, Problem, effective_clearance
 from .io.loader import load_scenario
 from .scenario import Scenario
 from .seeding import auto_waypoints, seed_paths, seed_population
 from .options import PlanOptions
-from .solvers import Progress
+from .solvers import Progress, Termination
 
 
 #: Share of the initial population built from the shortest paths.  Measured on the paper
@@ -73,9 +73,7 @@ def plan(scenario: Scenario | dict | str | None = None, options: PlanOptions | N
     if impossible:
         return _impossible_plan(sc, opts, impossible, seed=None if rng is not None else opts.seed)
     sc, paths = _choose_waypoints(sc, opts)
-    problem = Problem(sc, time_check=opts.time_check, penalty=opts.penalty, penalty_M=opts.penalty_M,
-                      clearance_m=effective_clearance(sc, CLEARANCE_M), constraint_mode=opts.constraint_mode,
-                      workers=opts.workers)
+    problem = _problem(sc, opts).with_clearance(effective_clearance(sc, CLEARANCE_M))
     seed = None if rng is not None else opts.seed  # a plan claims no seed it did not use
     rng = rng if rng is not None else np.random.default_rng(opts.seed)
     if opts.algorithm == "decompose":
@@ -84,11 +82,17 @@ def plan(scenario: Scenario | dict | str | None = None, options: PlanOptions | N
         x0 = _initial_candidates(problem, opts, rng, paths)
         result, history, wall, stopped = _search(problem, opts, rng, x0, progress)
     info = _solver_info(opts, problem, result, wall, stopped, seed=seed)
-    out = build_plan(Problem(sc, time_check=opts.time_check, penalty=opts.penalty, penalty_M=opts.penalty_M,
-                             constraint_mode=opts.constraint_mode), result.x, solver=info, history=history)
+    out = build_plan(problem.exact(), result.x, solver=info, history=history)
     out.bound = lower_bound(sc).report(out.att_s)
     _add_geographic(out, sc)
     return out
+
+
+def _problem(sc: Scenario, opts) -> Problem:
+    """The problem the options pose for ``sc``, its limits applied exactly (the verdict's;
+    the search's is :meth:`~swarmplan.problem.Problem.with_clearance` of it)."""
+    return Problem(sc, time_check=opts.time_check, penalty=opts.penalty, penalty_M=opts.penalty_M,
+                   constraint_mode=opts.constraint_mode, workers=opts.workers)
 
 
 def _fixed_end_margin(constraint_mode: str) -> float:
@@ -146,8 +150,7 @@ def _with_structural(impossible: list[dict], failures: list[dict]) -> list[dict]
 def _impossible_plan(sc: Scenario, opts, impossible: list[dict], seed) -> Plan:
     """The plan of straight routes, marked infeasible with the structural failures first
     (no search: nothing a search finds could hold)."""
-    problem = Problem(sc, time_check=opts.time_check, penalty=opts.penalty, penalty_M=opts.penalty_M,
-                      constraint_mode=opts.constraint_mode)
+    problem = _problem(sc, opts)
     straight = [np.linspace(p.start, p.finish, p.waypoints + 2) for p in sc.platforms]
     info = {"algorithm": opts.algorithm, "asked": opts.asked, "seed": seed, "evaluations": 0, "wall_s": 0.0,
             "interrupted": False, "message": f"structurally infeasible ({len(impossible)} pair conflicts at the "
@@ -181,13 +184,10 @@ def _search(problem: Problem, opts, rng, x0, progress):
     budget = solver.max_evaluations
     history = {"best_fitness": [], "best_att": [], "feasible_fraction": [], "first_feasible_generation": None,
                "nfev": []}
+    column = Objective.column
 
-    def func(X):
-        ev = problem.evaluate(X)
-        return ev.f, ev.cv, np.column_stack([ev.fitness, ev.att, ev.feasible])
-
-    def callback(state: Progress) -> bool:
-        fitness, att, feas = state.aux[:, 0], state.aux[:, 1], state.aux[:, 2] > 0
+    def callback(state: Progress) -> None:
+        fitness, att, feas = column(state.aux, "fitness"), column(state.aux, "att"), column(state.aux, "feasible") > 0
         best_att = float(att[feas].min()) if feas.any() else None
         history["best_fitness"].append(float(fitness[state.best]))
         history["best_att"].append(best_att)
@@ -200,35 +200,29 @@ def _search(problem: Problem, opts, rng, x0, progress):
                       "best_fitness": history["best_fitness"][-1], "best_att": best_att,
                       "feasible_fraction": history["feasible_fraction"][-1],
                       "done": min(1.0, state.nfev / budget)})
-        return stop.is_set()
 
     rule = opts.convergence(problem.dim)
-    # The rule watches the best feasible ATT (with the paper's penalty, cv says nothing).
-    solver.convergence = rule and dataclasses.replace(rule, value=_best_feasible_att)
     t0 = time.perf_counter()
     with _stop_on_sigint() as stop:
-        result = solver.solve(func, problem.lower, problem.upper, rng, callback=callback, x0=x0)
+        # The rule watches the best feasible ATT (with the paper's penalty, cv says nothing).
+        until = Termination(rule=rule and dataclasses.replace(rule, value=Objective.best_feasible_att),
+                            requested=lambda state: stop.is_set())
+        result = solver.solve(Objective(problem), problem.lower, problem.upper, rng, termination=until,
+                              callback=callback, x0=x0)
     return result, history, time.perf_counter() - t0, stop.is_set()
-
-
-def _best_feasible_att(state: Progress) -> float | None:
-    """Seconds, the best ATT among the feasible candidates of a generation (None if none)."""
-    feas = state.aux[:, 2] > 0
-    return float(state.aux[feas, 1].min()) if feas.any() else None
 
 
 def _search_decomposed(problem: Problem, opts, rng, paths, progress):
     """Conflict-driven decomposition from the fitted shortest paths (:mod:`swarmplan.decompose`)."""
     from .decompose import solve_decomposed
-    from .solvers import LSHADE, SolverResult
+    from .solvers import SolverResult
 
     x0 = seed_population(problem, 1, rng, paths=paths)[0] if problem.dim else np.zeros(0)
     t0 = time.perf_counter()
     with _stop_on_sigint() as stop:
         bound = lower_bound(problem.scenario)
         out = solve_decomposed(problem, x0, rng, max_evaluations=opts.solver.max_evaluations,
-                               shortest_s=bound.time_s,
-                               make_solver=lambda budget: LSHADE(max_evaluations=budget, **opts.solver_options),
+                               shortest_s=bound.time_s, solver=opts.solver,
                                progress=progress, should_stop=stop.is_set)
     wall = time.perf_counter() - t0
     cap = opts.solver.max_evaluations
@@ -253,8 +247,8 @@ def _solver_info(opts, problem: Problem, result, wall: float, stopped: bool, see
     info["workers"] = opts.workers
     # Why the search ended (budget, converged, interrupted) after result.nfev evaluations.
     info["stopped"] = "interrupted" if stopped or result.interrupted else result.stop
-    rule = getattr(solver, "convergence", None)
     if opts.algorithm != "decompose":
+        rule = opts.convergence(problem.dim)
         info["early_stop"] = None if rule is None else {"window": rule.window, "tol": rule.tol}
     info.update(result.extra)  # e.g. L-SHADE's initial and final population sizes
     if stopped:

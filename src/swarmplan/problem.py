@@ -97,6 +97,10 @@ class Problem:
             raise ValueError(f"penalty must be one of {PENALTIES}")
         if constraint_mode not in CONSTRAINT_MODES:
             raise ValueError(f"constraint_mode must be one of {CONSTRAINT_MODES}")
+        # What :meth:`with_clearance` builds the same problem from (the one copy of these).
+        self._settings = dict(time_check=time_check, penalty=penalty, penalty_M=penalty_M,
+                              constraint_mode=constraint_mode, arc_tol=arc_tol, clearance_m=clearance_m,
+                              workers=workers, broad_phase=broad_phase)
         self.scenario = scenario
         self.time_check = time_check
         self.penalty = penalty
@@ -125,6 +129,15 @@ class Problem:
         self._incidence = _incidence(self.tables.pair_i, self.tables.pair_j, len(scenario.platforms))
         self.lower, self.upper = self._bounds()
         self.n_evaluations = 0
+
+    def with_clearance(self, clearance_m: float) -> "Problem":
+        """The same problem (scenario, checks, penalty, mode, workers) keeping
+        ``clearance_m`` metres from every limit (the search's; see :data:`~swarmplan.planner.CLEARANCE_M`)."""
+        return Problem(self.scenario, **{**self._settings, "clearance_m": float(clearance_m)})
+
+    def exact(self) -> "Problem":
+        """The same problem with every limit applied exactly (no clearance): the verdict's."""
+        return self if self.clearance == 0.0 else self.with_clearance(0.0)
 
     @property
     def dim(self) -> int:
@@ -204,6 +217,38 @@ class Problem:
         else:
             f, cv = att, total  # the graded sum says how far from feasible a candidate is
         return Evaluation(att, travel, viol, pair_col, pair_link, total, feasible, fitness, f, cv, raw)
+
+
+class Objective:
+    """A problem (or sub-problem) as the solvers' black box ``func(X) -> (f, cv, aux)``.
+
+    ``f`` and ``cv`` are the evaluation's (see the module docstring); ``aux`` (b, 3)
+    carries the columns :attr:`AUX` along with each candidate: its fitness (eq. 18),
+    its ATT (seconds) and 1.0 when feasible, 0.0 otherwise.  Read them by name with
+    :meth:`column`.
+    """
+
+    AUX = ("fitness", "att", "feasible")
+
+    def __init__(self, problem: "Problem | SubProblem"):
+        self.problem = problem
+
+    def __call__(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        ev = self.problem.evaluate(X)
+        return ev.f, ev.cv, np.column_stack([getattr(ev, name) for name in self.AUX])
+
+    @classmethod
+    def column(cls, aux: np.ndarray, name: str) -> np.ndarray:
+        """Column ``name`` (one of :attr:`AUX`) of ``aux`` (b, 3): (b,)."""
+        return aux[:, cls.AUX.index(name)]
+
+    @classmethod
+    def best_feasible_att(cls, state) -> float | None:
+        """Seconds, the best ATT among the feasible candidates of a solver's state (a
+        :class:`~swarmplan.solvers.Progress`); None if none is feasible.  With the
+        paper's penalty ``cv`` says nothing of feasibility: this does."""
+        feas = cls.column(state.aux, "feasible") > 0
+        return float(cls.column(state.aux, "att")[feas].min()) if feas.any() else None
 
 
 def total_violation(geofence: np.ndarray, turning: np.ndarray, pair_collision: np.ndarray,

@@ -13,9 +13,11 @@ Candidates are compared by feasibility rules (Deb; Lampinen for DE): a feasible
 candidate beats an infeasible one, two feasible ones compare by ``f``, two infeasible
 ones by ``cv``.  With ``cv`` identically zero this is plain comparison of ``f``.
 
-A run ends when its budget of evaluations is used, when the callback asks (or Ctrl-C
-comes), or, with a :class:`Convergence` rule, once the best feasible value has stopped
-improving; :attr:`SolverResult.stop` says which.
+A run is driven a generation at a time (:class:`Run`: ``ask`` the candidates to
+evaluate, ``tell`` what ``func`` said of them), by :meth:`EvolutionarySolver.solve` or by
+a caller that interleaves several runs.  When it ends is one :class:`Termination`: its
+budget of evaluations, a stop the caller requests (Ctrl-C), or its stop rule
+(:class:`Convergence` or :class:`Stagnation`); :attr:`SolverResult.stop` says which.
 """
 
 from __future__ import annotations
@@ -28,14 +30,14 @@ from typing import Callable, Literal, Protocol
 import numpy as np
 
 Func = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray]]
-Callback = Callable[["Progress"], bool | None]
-#: Why a run ended: its budget was used, it had converged, the callback asked, Ctrl-C.
-Stop = Literal["budget", "converged", "callback", "interrupted"]
+Callback = Callable[["Progress"], None]
+#: Why a run ended: its budget was used, it had converged, the caller asked, Ctrl-C.
+Stop = Literal["budget", "converged", "requested", "interrupted"]
 
 
 @dataclass
 class Progress:
-    """State handed to the callback after each generation (return True to stop)."""
+    """State after each generation: what the callback, the stop rule and the caller see."""
 
     generation: int
     nfev: int
@@ -62,6 +64,14 @@ class SolverResult:
     stop: Stop = "budget"
 
 
+def _check_window(name: str, window, unit: str, tol) -> None:
+    """A stop rule's window (>= 1) and relative tolerance (finite, >= 0)."""
+    if int(window) < 1:
+        raise ValueError(f"{name}: must be >= 1{unit}, not {window}")
+    if not (tol >= 0 and math.isfinite(tol)):
+        raise ValueError(f"tol: must be a finite number >= 0, not {tol}")
+
+
 @dataclass(frozen=True)
 class Convergence:
     """Stop rule: the run has converged when its best feasible value improved by less
@@ -85,13 +95,13 @@ class Convergence:
     value: Callable[["Progress"], float | None] | None = field(default=None, compare=False)
 
     def __post_init__(self):
-        if int(self.window) < 1:
-            raise ValueError(f"window: must be >= 1 evaluations, not {self.window}")
-        if not (self.tol >= 0 and math.isfinite(self.tol)):
-            raise ValueError(f"tol: must be a finite number >= 0, not {self.tol}")
+        _check_window("window", self.window, " evaluations", self.tol)
 
     def watcher(self) -> "_Watcher":
         return _Watcher(self)
+
+    def describe(self) -> str:
+        return f"best improved less than {self.tol:g} over the last {self.window} evaluations"
 
 
 class _Watcher:
@@ -120,18 +130,98 @@ class _Watcher:
         return old - now <= rule.tol * abs(now)
 
 
+@dataclass(frozen=True)
+class Stagnation:
+    """Stop rule: the run has stagnated when its best candidate (by the feasibility rules)
+    is feasible and its ``f`` has not improved by more than ``tol`` (relative) for
+    ``generations`` generations.
+
+    Parameters
+    ----------
+    generations : int (>= 1)
+    tol : float, relative improvement (>= 0) that counts as progress
+    """
+
+    generations: int
+    tol: float = 0.0
+
+    def __post_init__(self):
+        _check_window("generations", self.generations, "", self.tol)
+
+    def watcher(self) -> "_StagnationWatcher":
+        return _StagnationWatcher(self)
+
+    def describe(self) -> str:
+        return f"best improved less than {self.tol:g} over the last {self.generations} generations"
+
+
+class _StagnationWatcher:
+    """State of a :class:`Stagnation` rule during one run."""
+
+    def __init__(self, rule: Stagnation):
+        self.rule = rule
+        self.best = np.inf  # best feasible f that counted as progress
+        self.since = 0  # the generation it came
+
+    def converged(self, state: "Progress") -> bool:
+        b = state.best
+        feasible = state.cv[b] <= 0
+        f = float(state.f[b])
+        if feasible and f < self.best * (1.0 - self.rule.tol):
+            self.best, self.since = f, state.generation
+        return bool(feasible and state.generation - self.since >= self.rule.generations)
+
+
+#: A stop rule: anything with ``watcher()`` (a fresh state per run, answering
+#: ``converged(Progress) -> bool`` after each generation) and ``describe()``.
+Rule = Convergence | Stagnation
+
+
+@dataclass(frozen=True)
+class Termination:
+    """When a run ends: the first of its budget, a stop the caller requests and its rule.
+
+    After each generation (the first population included) the run checks, in this
+    order: ``requested(state)`` (the caller: Ctrl-C, an outer budget), the budget (or a
+    problem without genes), then ``rule``.  Ctrl-C that interrupts a generation ends the
+    run too (:attr:`SolverResult.interrupted`).  A generation never overruns the budget
+    (SaDE's generations all have NP trials: give it a multiple of NP).
+
+    Parameters
+    ----------
+    max_evaluations : int or None, the budget of the run; None: the solver's own
+        (:attr:`EvolutionarySolver.max_evaluations`).  L-SHADE's population reduction
+        is scheduled over it.
+    rule : optional stop rule (:class:`Convergence`, :class:`Stagnation`); None: run
+        the whole budget
+    requested : optional ``Progress -> bool``, True to stop now
+    """
+
+    max_evaluations: int | None = None
+    rule: Rule | None = None
+    requested: Callable[["Progress"], bool] | None = field(default=None, compare=False)
+
+    def __post_init__(self):
+        if self.max_evaluations is not None and int(self.max_evaluations) < 1:
+            raise ValueError(f"max_evaluations: must be >= 1, not {self.max_evaluations}")
+
+
 class Solver(Protocol):
     """What the planner relies on; :class:`EvolutionarySolver` implements it."""
 
     name: str
     max_evaluations: int
-    convergence: Convergence | None
 
-    def initial_size(self, dim: int) -> int:
-        """Size of the first population for a problem of ``dim`` genes."""
+    def initial_size(self, dim: int, budget: int | None = None) -> int:
+        """Size of the first population for a problem of ``dim`` genes and a run of
+        ``budget`` evaluations (None: :attr:`max_evaluations`)."""
+
+    def start(self, lower: np.ndarray, upper: np.ndarray, rng: np.random.Generator, *,
+              x0: np.ndarray | None = None, termination: Termination | None = None) -> "Run": ...
 
     def solve(self, func: Func, lower: np.ndarray, upper: np.ndarray, rng: np.random.Generator, *,
-              callback: Callback | None = None, x0: np.ndarray | None = None) -> SolverResult: ...
+              termination: Termination | None = None, callback: Callback | None = None,
+              x0: np.ndarray | None = None) -> SolverResult: ...
 
 
 @dataclass
@@ -152,91 +242,181 @@ class Population:
         return Population(self.X[rows], self.f[rows], self.cv[rows], self.aux[rows])
 
 
-def evaluate(func: Func, X: np.ndarray) -> Population:
-    f, cv, aux = func(X)
-    return Population(X, np.asarray(f, dtype=float), np.asarray(cv, dtype=float), np.asarray(aux))
+def _told(X: np.ndarray, f, cv, aux) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    f, cv, aux = np.asarray(f, dtype=float), np.asarray(cv, dtype=float), np.asarray(aux)
+    if f.shape != (len(X),) or cv.shape != (len(X),) or len(aux) != len(X):
+        raise ValueError(f"func: one f, cv and aux row per candidate ({len(X)}), not {f.shape}, {cv.shape}, "
+                         f"{len(aux)}")
+    return f, cv, aux
 
 
-class EvolutionarySolver:
-    """The loop every population solver shares; subclasses write one generation.
+class Run:
+    """One run of an :class:`EvolutionarySolver`, a generation at a time (ask/tell).
 
-    :meth:`solve` draws the first population uniformly in the box (rows of ``x0``
-    replace its first rows), evaluates it, then calls :meth:`generation` until the
-    budget of ``max_evaluations`` is used, the callback asks to stop, Ctrl-C comes or,
-    when :attr:`convergence` is set, the run has converged.  A generation never
-    overruns the budget.
+    ::
+
+        run = solver.start(lower, upper, rng, x0=x0, termination=Termination(rule=rule))
+        while (X := run.ask()) is not None:   # (n, D) candidates, None once it has ended
+            state = run.tell(*func(X))        # f (n,), cv (n,), aux (n, k) -> Progress
+        result = run.result()
+
+    The first :meth:`ask` is the initial population (drawn uniformly in the box when
+    the run starts; rows of ``x0`` replace its first rows); each later one the trials
+    of the next generation.  Several runs may be driven in turn: each holds its own
+    population and adaptive state and draws from the ``rng`` it was given, in the order
+    its steps are taken.
+
+    Attributes
+    ----------
+    pop : Population or None (before the first :meth:`tell`)
+    nfev, generation : evaluations told, generations completed
+    budget : evaluations this run may use
+    stop : why it ended (None while it runs)
+    state : the solver's adaptive state for this run (see :meth:`EvolutionarySolver.new_state`)
     """
 
-    name = "abstract"
-    max_evaluations: int
-    #: Stop rule checked after every generation (``None``: run the whole budget).
-    convergence: Convergence | None = None
-
-    def initial_size(self, dim: int) -> int:
-        raise NotImplementedError
-
-    def start(self, dim: int, rng: np.random.Generator) -> None:
-        """Reset the solver's adaptive state before a run."""
-
-    def generation(self, G: int, pop: Population, func: Func, lower: np.ndarray, upper: np.ndarray,
-                   rng: np.random.Generator, nfev: int, budget: int) -> tuple[Population, int]:
-        """Generation ``G`` (1-based) from ``pop``; returns the next population and the
-        evaluations it used (at most ``budget``).  ``nfev`` counts those used so far."""
-        raise NotImplementedError
-
-    def extra(self, pop: Population) -> dict:
-        """Solver-specific facts for the result (population sizes...)."""
-        return {}
-
-    def solve(self, func: Func, lower, upper, rng: np.random.Generator, *,
-              callback: Callback | None = None, x0: np.ndarray | None = None) -> SolverResult:
-        lower = np.asarray(lower, dtype=float)
-        upper = np.asarray(upper, dtype=float)
-        D = lower.size
-        n0 = self.initial_size(D)
-        X = rng.uniform(lower, upper, size=(n0, D))
+    def __init__(self, solver: "EvolutionarySolver", lower, upper, rng: np.random.Generator,
+                 x0: np.ndarray | None = None, termination: Termination | None = None):
+        self.solver = solver
+        self.lower = np.asarray(lower, dtype=float)
+        self.upper = np.asarray(upper, dtype=float)
+        self.rng = rng
+        self.termination = termination if termination is not None else Termination()
+        t = self.termination
+        self.budget = solver.max_evaluations if t.max_evaluations is None else int(t.max_evaluations)
+        D = self.lower.size
+        n0 = solver.initial_size(D, self.budget)
+        X = rng.uniform(self.lower, self.upper, size=(n0, D))
         if x0 is not None:
             x0 = np.atleast_2d(x0)[:n0]
-            X[: len(x0)] = np.clip(x0, lower, upper)
-        self.start(D, rng)
-        watch = self.convergence.watcher() if self.convergence is not None else None
-        pop = evaluate(func, X)
-        nfev, G, reason = n0, 0, "budget"
-        try:
-            state = progress(0, nfev, pop)
-            while True:
-                if notify(callback, state):
-                    reason = "callback"
-                    break
-                if D == 0 or nfev >= self.max_evaluations:
-                    break
-                if watch is not None and watch.converged(state):
-                    reason = "converged"
-                    break
-                G += 1
-                pop, used = self.generation(G, pop, func, lower, upper, rng, nfev, self.max_evaluations - nfev)
-                nfev += used
-                state = progress(G, nfev, pop)
-        except KeyboardInterrupt:
-            reason = "interrupted"
-        return final_result(pop.X, pop.f, pop.cv, nfev, G, reason == "interrupted",
-                            f"{self._why(reason)}: {G} generations, {nfev} evaluations", self.extra(pop), stop=reason)
+            X[: len(x0)] = np.clip(x0, self.lower, self.upper)
+        self.state = solver.new_state(D, n0)
+        self._watch = t.rule.watcher() if t.rule is not None else None
+        self._asked: np.ndarray | None = X
+        self.pop: Population | None = None
+        self.nfev = 0
+        self.generation = 0
+        self.stop: Stop | None = None
+
+    @property
+    def done(self) -> bool:
+        return self.stop is not None
+
+    def ask(self) -> np.ndarray | None:
+        """The candidates (n, D) to evaluate next, or None once the run has ended.
+        Asking again before :meth:`tell` gives the same candidates."""
+        if self.stop is not None:
+            return None
+        if self._asked is None:
+            self.generation += 1
+            self._asked = self.solver.trials(self)
+        return self._asked
+
+    def tell(self, f, cv, aux) -> Progress:
+        """What ``func`` said of the last candidates asked: ``f``, ``cv`` (n,), ``aux``
+        (n, k).  Returns the state after the generation; the run then checks its
+        :class:`Termination`."""
+        X, self._asked = self._asked, None
+        if X is None:
+            raise RuntimeError("tell: nothing was asked")
+        told = Population(X, *_told(X, f, cv, aux))
+        self.pop = told if self.pop is None else self.solver.select(self, told)
+        self.nfev += len(X)
+        state = progress(self.generation, self.nfev, self.pop)
+        self.stop = self._ended(state)
+        return state
+
+    def interrupt(self) -> None:
+        """End the run now (Ctrl-C during a generation); its result is the last population."""
+        self._asked = None
+        self.stop = "interrupted"
+
+    def _ended(self, state: Progress) -> Stop | None:
+        t = self.termination
+        if t.requested is not None and t.requested(state):
+            return "requested"
+        if self.lower.size == 0 or self.nfev >= self.budget:
+            return "budget"
+        if self._watch is not None and self._watch.converged(state):
+            return "converged"
+        return None
+
+    def result(self) -> SolverResult:
+        """The run's outcome (its best candidate so far, while it runs)."""
+        if self.pop is None:
+            raise RuntimeError("result: the first population was not told yet")
+        pop, why = self.pop, self.stop or "budget"
+        return final_result(pop.X, pop.f, pop.cv, self.nfev, self.generation, why == "interrupted",
+                            f"{self._why(why)}: {self.generation} generations, {self.nfev} evaluations",
+                            self.solver.extra(self), stop=why)
 
     def _why(self, reason: Stop) -> str:
         if reason == "converged":
-            c = self.convergence
-            return f"converged (best improved less than {c.tol:g} over the last {c.window} evaluations)"
-        return {"budget": "budget used", "callback": "stopped by the caller"}.get(reason, reason)
+            return f"converged ({self.termination.rule.describe()})"
+        return {"budget": "budget used", "requested": "stopped by the caller"}.get(reason, reason)
+
+
+class EvolutionarySolver:
+    """What every population solver shares; subclasses write one generation.
+
+    A solver is its settings only: every run (:meth:`start`, :meth:`solve`) holds its
+    own state, so one solver serves any number of runs, one after another or
+    interleaved.  A subclass writes :meth:`trials` (the next generation's candidates)
+    and :meth:`select` (the next population from them, once evaluated), keeping its
+    adaptive state in :meth:`new_state`'s object.
+    """
+
+    name = "abstract"
+    #: Default budget of a run (its :class:`Termination` may say another).
+    max_evaluations: int
+
+    def initial_size(self, dim: int, budget: int | None = None) -> int:
+        raise NotImplementedError
+
+    def new_state(self, dim: int, size: int):
+        """The adaptive state of a new run (``size``: its first population's); None if none."""
+        return None
+
+    def trials(self, run: Run) -> np.ndarray:
+        """Candidates (m, D) of generation ``run.generation`` (1-based) from ``run.pop``;
+        at most ``run.budget - run.nfev`` of them."""
+        raise NotImplementedError
+
+    def select(self, run: Run, trial: Population) -> Population:
+        """The next population from ``run.pop`` and the evaluated ``trial`` (what
+        :meth:`trials` asked); ``run.nfev`` still counts the evaluations before them."""
+        raise NotImplementedError
+
+    def extra(self, run: Run) -> dict:
+        """Solver-specific facts for the result (population sizes...)."""
+        return {}
+
+    def start(self, lower, upper, rng: np.random.Generator, *, x0: np.ndarray | None = None,
+              termination: Termination | None = None) -> Run:
+        """A new run in the box ``[lower, upper]`` (D,), stepped with :meth:`Run.ask` and
+        :meth:`Run.tell`."""
+        return Run(self, lower, upper, rng, x0, termination)
+
+    def solve(self, func: Func, lower, upper, rng: np.random.Generator, *, termination: Termination | None = None,
+              callback: Callback | None = None, x0: np.ndarray | None = None) -> SolverResult:
+        """Run to the end: ask, evaluate with ``func``, tell, hand each state to
+        ``callback``, until the :class:`Termination` says stop or Ctrl-C comes."""
+        run = self.start(lower, upper, rng, x0=x0, termination=termination)
+        try:
+            while (X := run.ask()) is not None:
+                state = run.tell(*func(X))
+                if callback is not None:
+                    callback(state)
+        except KeyboardInterrupt:
+            if run.pop is None:
+                raise
+            run.interrupt()
+        return run.result()
 
 
 def progress(generation: int, nfev: int, pop: Population) -> Progress:
     """The state after a generation, as the callback and the stop rule see it."""
     return Progress(generation, nfev, pop.X, pop.f, pop.cv, pop.aux, best_index(pop.f, pop.cv))
-
-
-def notify(callback: Callback | None, state: Progress) -> bool:
-    """Hand the state to the callback (if any); True when it asks to stop."""
-    return callback is not None and bool(callback(state))
 
 
 def best_feasible(f: np.ndarray, cv: np.ndarray) -> float | None:

@@ -22,7 +22,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from .base import Convergence, EvolutionarySolver, better_or_equal, evaluate, rank_order
+from dataclasses import dataclass
+
+from .base import EvolutionarySolver, Population, Run, better_or_equal, rank_order
 
 
 class LSHADE(EvolutionarySolver):
@@ -42,16 +44,16 @@ class LSHADE(EvolutionarySolver):
     memory : int, ``H``, slots of the success history
     p_best : float, fraction of the population that pbest is drawn from
     archive_rate : float, archive size as a multiple of the population
-    convergence : optional stop rule (:class:`~.base.Convergence`); ``None`` runs the
-        whole budget
+
+    ``max_evaluations`` is the default budget of a run; a run's
+    :class:`~.base.Termination` may give another, over which the population shrinks.
     """
 
     name = "lshade"
 
     def __init__(self, max_evaluations: int = 100_200, init_population: int | None = None,
                  pop_per_dim: float = 3.0, min_init: int = 30, max_init: int = 300, min_population: int = 4,
-                 memory: int = 6, p_best: float = 0.11, archive_rate: float = 2.6,
-                 convergence: Convergence | None = None):
+                 memory: int = 6, p_best: float = 0.11, archive_rate: float = 2.6):
         if int(max_evaluations) < 1:
             raise ValueError(f"max_evaluations: must be >= 1, not {max_evaluations}")
         if int(min_population) < 4:
@@ -68,60 +70,61 @@ class LSHADE(EvolutionarySolver):
         self.memory = int(memory)
         self.p_best = float(p_best)
         self.archive_rate = float(archive_rate)
-        self.convergence = convergence
 
-    def initial_size(self, dim: int) -> int:
-        """``NP_init`` for a problem of dimension ``dim`` (never above the budget)."""
+    def initial_size(self, dim: int, budget: int | None = None) -> int:
+        """``NP_init`` for a problem of dimension ``dim`` (never above the budget, default
+        :attr:`max_evaluations`)."""
         if self.init_population is not None:
             n = self.init_population
         else:
             n = int(np.clip(round(self.pop_per_dim * dim), self.min_init, self.max_init))
-        return max(self.min_population, min(n, self.max_evaluations))
+        return max(self.min_population, min(n, self.max_evaluations if budget is None else int(budget)))
 
-    def start(self, dim, rng):
-        self._MF = np.full(self.memory, 0.5)
-        self._MCR = np.full(self.memory, 0.5)
-        self._k = 0
-        self._archive = np.zeros((0, dim))
-        self._NP0 = None
+    def new_state(self, dim: int, size: int) -> "_Memory":
+        return _Memory(MF=np.full(self.memory, 0.5), MCR=np.full(self.memory, 0.5), archive=np.zeros((0, dim)),
+                       NP0=size)
 
-    def generation(self, G, pop, func, lower, upper, rng, nfev, budget):
-        if self._NP0 is None:
-            self._NP0 = len(pop.X)
-        NP0, NPmin = self._NP0, self.min_population
+    def trials(self, run: Run) -> np.ndarray:
+        rng, pop, m = run.rng, run.pop, run.state
         NP = len(pop.X)
         # Never overrun the budget: the last generation may use fewer trials.
-        n_trial = min(NP, budget)
-        targets = np.arange(NP) if n_trial == NP else rng.choice(NP, n_trial, replace=False)
-        F, CR = self._parameters(rng, self._MF, self._MCR, n_trial)
-        trial = evaluate(func, self._trials(rng, pop.X, pop.f, pop.cv, self._archive, targets, F, CR, lower, upper))
+        n_trial = min(NP, run.budget - run.nfev)
+        m.targets = np.arange(NP) if n_trial == NP else rng.choice(NP, n_trial, replace=False)
+        m.F, m.CR = self._parameters(rng, m.MF, m.MCR, n_trial)
+        return self._trials(rng, pop.X, pop.f, pop.cv, m.archive, m.targets, m.F, m.CR, run.lower, run.upper)
+
+    def select(self, run: Run, trial: Population) -> Population:
+        rng, pop, m = run.rng, run.pop, run.state
+        targets, F, CR = m.targets, m.F, m.CR
+        NP0, NPmin = m.NP0, self.min_population
+        NP = len(pop.X)
         fp, cvp = pop.f[targets], pop.cv[targets]
         keep = better_or_equal(trial.f, trial.cv, fp, cvp)
         strict = keep & ~better_or_equal(fp, cvp, trial.f, trial.cv)
         if strict.any():
-            self._archive = np.vstack([self._archive, pop.X[targets[strict]]])
+            m.archive = np.vstack([m.archive, pop.X[targets[strict]]])
             delta = _improvement(fp[strict], cvp[strict], trial.f[strict], trial.cv[strict])
             if delta.sum() > 0.0:
                 w = delta / delta.sum()
                 sf, scr = F[strict], CR[strict]
-                self._MF[self._k] = np.sum(w * sf**2) / np.sum(w * sf)
+                m.MF[m.k] = np.sum(w * sf**2) / np.sum(w * sf)
                 # The paper's "terminal" CR: once every success had CR = 0, stay at 0.
-                self._MCR[self._k] = 0.0 if scr.max() <= 0.0 else np.sum(w * scr**2) / np.sum(w * scr)
-                self._k = (self._k + 1) % self.memory
+                m.MCR[m.k] = 0.0 if scr.max() <= 0.0 else np.sum(w * scr**2) / np.sum(w * scr)
+                m.k = (m.k + 1) % self.memory
         pop.replace(targets, trial, keep)
-        # Linear population size reduction (LPSR): drop the worst.
-        used = nfev + n_trial
-        NP_next = int(round(NP0 + (NPmin - NP0) * used / self.max_evaluations))
+        # Linear population size reduction (LPSR) over the run's budget: drop the worst.
+        used = run.nfev + len(targets)
+        NP_next = int(round(NP0 + (NPmin - NP0) * used / run.budget))
         NP_next = max(NPmin, min(NP, NP_next))
         if NP_next < NP:
             pop = pop.subset(rank_order(pop.f, pop.cv)[:NP_next])
         cap = int(round(self.archive_rate * len(pop.X)))
-        if len(self._archive) > cap:
-            self._archive = self._archive[rng.choice(len(self._archive), cap, replace=False)]
-        return pop, n_trial
+        if len(m.archive) > cap:
+            m.archive = m.archive[rng.choice(len(m.archive), cap, replace=False)]
+        return pop
 
-    def extra(self, pop):
-        return {"initial_population": self._NP0 or len(pop.X), "final_population": len(pop.X)}
+    def extra(self, run: Run) -> dict:
+        return {"initial_population": run.state.NP0, "final_population": len(run.pop.X)}
 
     def _parameters(self, rng, MF, MCR, n):
         """F (Cauchy) and CR (normal) for ``n`` trials from random memory slots; (n,) each."""
@@ -154,6 +157,21 @@ class LSHADE(EvolutionarySolver):
         cross = rng.random((n, D)) < CR[:, None]
         cross[np.arange(n), rng.integers(0, D, n)] = True
         return np.where(cross, V, xi)
+
+
+@dataclass
+class _Memory:
+    """L-SHADE's adaptive state during one run."""
+
+    MF: np.ndarray  # (H,) success history of F
+    MCR: np.ndarray  # (H,) success history of CR
+    archive: np.ndarray  # (a, D) replaced parents
+    NP0: int  # the first population's size
+    k: int = 0  # the memory slot updated next
+    # the generation in progress (set by trials, read by select)
+    targets: np.ndarray | None = None
+    F: np.ndarray | None = None
+    CR: np.ndarray | None = None
 
 
 def _other(rng, size, *avoid):

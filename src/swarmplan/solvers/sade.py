@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-from .base import Convergence, EvolutionarySolver, better_or_equal, distinct_others, evaluate, redraw_out_of_bounds
+from .base import EvolutionarySolver, Population, Run, better_or_equal, distinct_others, redraw_out_of_bounds
 
 
 def mutation_factor(G: int, Gm: int, F0: float) -> float:
@@ -30,14 +30,14 @@ class SaDE(EvolutionarySolver):
     generations : int, Gm (>= 0); the budget is ``NP * (Gm + 1)`` evaluations
     F0 : float, constant mutation factor (> 0)
     CR : float, crossover rate in [0, 1]
-    convergence : optional stop rule (:class:`~.base.Convergence`); ``None`` runs all
-        ``Gm`` generations (Step 5, the paper's rule)
+
+    A run without a stop rule (:class:`~.base.Termination`) runs all ``Gm``
+    generations (Step 5, the paper's rule).
     """
 
     name = "sade"
 
-    def __init__(self, population: int = 200, generations: int = 500, F0: float = 0.3, CR: float = 0.1,
-                 convergence: Convergence | None = None):
+    def __init__(self, population: int = 200, generations: int = 500, F0: float = 0.3, CR: float = 0.1):
         if int(population) < 4:
             raise ValueError(f"population: must be >= 4 for SaDE (DE/rand/1 needs 3 donors), not {population}")
         if int(generations) < 0:
@@ -51,22 +51,25 @@ class SaDE(EvolutionarySolver):
         self.F0 = float(F0)
         self.CR = float(CR)
         self.max_evaluations = self.population * (self.generations + 1)
-        self.convergence = convergence
 
-    def initial_size(self, dim: int) -> int:
+    def initial_size(self, dim: int, budget: int | None = None) -> int:
         return self.population  # Step 2: NP random individuals inside the bounds
 
-    def generation(self, G, pop, func, lower, upper, rng, nfev, budget):
-        # Step 4: mutate (DE/rand/1, eq. 20), cross over, redraw, select one-to-one.
+    def trials(self, run: Run) -> np.ndarray:
+        # Step 4: mutate (DE/rand/1, eq. 20), cross over, redraw.
         # Step 5 (terminate at Gm) is the budget of NP (Gm + 1) evaluations.
-        X = pop.X
+        rng, X = run.rng, run.pop.X
         NP, D = X.shape
-        F = mutation_factor(G, self.generations, self.F0)
+        F = mutation_factor(run.generation, self.generations, self.F0)
         r = distinct_others(rng, NP, 3)
         V = X[r[:, 0]] + F * (X[r[:, 1]] - X[r[:, 2]])
         cross = rng.random((NP, D)) < self.CR
         cross[np.arange(NP), rng.integers(0, D, NP)] = True
-        trial = evaluate(func, redraw_out_of_bounds(np.where(cross, V, X), lower, upper, rng))
+        return redraw_out_of_bounds(np.where(cross, V, X), run.lower, run.upper, rng)
+
+    def select(self, run: Run, trial: Population) -> Population:
+        # Step 4: one-to-one selection, in place.
+        pop = run.pop
         keep = better_or_equal(trial.f, trial.cv, pop.f, pop.cv)
-        pop.replace(np.arange(NP), trial, keep)
-        return pop, NP
+        pop.replace(np.arange(len(pop.X)), trial, keep)
+        return pop
