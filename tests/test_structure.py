@@ -1,19 +1,24 @@
-"""Module boundaries: which modules may import which, and what planning loads."""
+"""Module boundaries: which modules may import which (as docs/architecture.md says), and
+what planning loads."""
 
 from __future__ import annotations
 
 import ast
 import json
+import re
 import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 import swarmplan
 
 SRC = Path(swarmplan.__file__).parent
+ARCHITECTURE = SRC.parents[1] / "docs" / "architecture.md"
 
-# The planning core: it must run without the io layer or the report.
-CORE = ["scenario.py", "plan.py", "problem.py", "constraints.py", "geometry.py", "timeline.py"]
+#: ``"package.module:function"``: a module reached through a string (make_callable targets).
+_TARGET = re.compile(r"^(swarmplan(?:\.\w+)*):\w+$")
 
 
 def _module_name(path: Path) -> str:
@@ -24,46 +29,143 @@ def _module_name(path: Path) -> str:
     return ".".join(parts)
 
 
-def _imports(path: Path) -> set[str]:
-    """Every module ``path`` imports, at any depth (function-level imports count too)."""
-    this = _module_name(path)
+def _is_import_module(node: ast.AST) -> bool:
+    f = node.func if isinstance(node, ast.Call) else None
+    return (isinstance(f, ast.Attribute) and f.attr == "import_module") or (
+        isinstance(f, ast.Name) and f.id == "import_module")
+
+
+def _imports(path: Path, this: str | None = None) -> set[str]:
+    """Every module ``path`` (the module ``this``, default its name under ``SRC``) imports,
+    at any depth (function-level imports count too), and through strings:
+    ``importlib.import_module`` with a literal name, and ``"module:function"`` strings
+    naming a swarmplan module."""
+    this = this or _module_name(path)
     package = this if path.name == "__init__.py" else this.rpartition(".")[0]
+
+    def absolute(name: str, level: int) -> str:
+        if not level:
+            return name
+        anchor = package.split(".")
+        anchor = anchor[: len(anchor) - level + 1]
+        return ".".join(anchor + ([name] if name else []))
+
     out = set()
     for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
         if isinstance(node, ast.Import):
             out.update(a.name for a in node.names)
         elif isinstance(node, ast.ImportFrom):
-            base = node.module or ""
-            if node.level:
-                anchor = package.split(".")
-                anchor = anchor[: len(anchor) - node.level + 1]
-                base = ".".join(anchor + ([base] if base else []))
+            base = absolute(node.module or "", node.level)
             out.add(base)
             out.update(f"{base}.{a.name}" for a in node.names)  # `from pkg import module`
+        elif _is_import_module(node) and node.args and isinstance(node.args[0], ast.Constant):
+            name = node.args[0].value
+            level = len(name) - len(name.lstrip("."))
+            out.add(absolute(name.lstrip("."), level))
+        elif isinstance(node, ast.Constant) and isinstance(node.value, str) and _TARGET.match(node.value):
+            out.add(_TARGET.match(node.value).group(1))
     return out
+
+
+def _computed_imports(path: Path) -> int:
+    """How many ``import_module`` calls of ``path`` take a name that is not a literal."""
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    return sum(1 for node in ast.walk(tree)
+               if _is_import_module(node) and not (node.args and isinstance(node.args[0], ast.Constant)))
 
 
 def _under(name: str, package: str) -> bool:
     return name == package or name.startswith(package + ".")
 
 
-def test_the_import_helper_sees_relative_and_function_level_imports(tmp_path):
+#: Every module of the package: name -> file.
+MODULES = {_module_name(f): f for f in sorted(SRC.rglob("*.py"))}
+
+
+def _edges(path: Path) -> set[str]:
+    """The package's modules that ``path`` imports.  ``from pkg import module`` imports
+    ``pkg.module`` (its package runs anyway); a name below a module is that module."""
+    raw = _imports(path)
+    out = set()
+    for name in raw:
+        if not _under(name, "swarmplan"):
+            continue
+        parts = name.split(".")
+        while parts and ".".join(parts) not in MODULES:
+            parts.pop()
+        if parts:
+            out.add(".".join(parts))
+    # `from pkg import module` adds pkg too; it counts only when something else of it is used
+    for name in list(out):
+        if any(other != name and other.rpartition(".")[0] == name for other in out) and not any(
+                n.rpartition(".")[0] == name and n not in MODULES for n in raw):
+            out.discard(name)
+    return out - {_module_name(path)}
+
+
+def _layers() -> dict[str, int]:
+    """Module -> layer, from the table under "## Layers" in docs/architecture.md."""
+    text = ARCHITECTURE.read_text(encoding="utf-8")
+    section = text.split("## Layers", 1)[1].split("\n## ", 1)[0]
+    out: dict[str, int] = {}
+    for line in section.splitlines():
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        if len(cells) < 2 or not cells[0].isdigit():
+            continue
+        for entry in re.findall(r"`([^`]+)`", cells[1]):
+            if entry.endswith("/*"):
+                names = [m for m in MODULES if _under(m, "swarmplan." + entry[:-2].replace("/", "."))]
+            else:
+                names = ["swarmplan" if entry == "__init__" else "swarmplan." + entry.replace("/", ".")]
+            for name in names:
+                assert name in MODULES, f"docs/architecture.md lists {entry!r}, which is no module"
+                assert name not in out, f"docs/architecture.md lists {name} twice"
+                out[name] = int(cells[0])
+    return out
+
+
+def _doc_rules() -> list[str]:
+    """The bullets under "## Further rules" in docs/architecture.md."""
+    section = ARCHITECTURE.read_text(encoding="utf-8").split("## Further rules", 1)[1].split("\n## ", 1)[0]
+    return [line[2:].strip() for line in section.splitlines() if line.startswith("- ")]
+
+
+def test_the_import_helper_sees_relative_function_level_and_string_imports(tmp_path):
     # The checks below are only as good as this parser: prove it on the real files.
     assert "swarmplan.cli" in _imports(SRC / "__main__.py")  # relative, inside a function
     assert "swarmplan.io.geo" in _imports(SRC / "planner.py")  # imported inside a function
     assert "swarmplan.files" in _imports(SRC / "plan.py")
+    assert "swarmplan.planner" in _edges(SRC / "__init__.py")  # a "module:function" string
+    assert "swarmplan.report.style" in _edges(SRC / "report" / "figures.py")  # `from . import style`
+    assert "swarmplan.report" not in _edges(SRC / "report" / "figures.py")
+    probe = tmp_path / "probe.py"
+    probe.write_text("import importlib\nimportlib.import_module('swarmplan.cli')\n"
+                     "importlib.import_module('.planner', __package__)\n"
+                     "make_callable(__name__, 'swarmplan.study:study')\n")
+    assert {"swarmplan.cli", "swarmplan.planner", "swarmplan.study"} <= _imports(probe, "swarmplan.probe")
 
 
-def test_io_modules_import_each_other_without_a_cycle():
-    files = sorted((SRC / "io").glob("*.py"))
-    names = {_module_name(f): f for f in files}
-    graph = {n: {m for m in _imports(f) if m in names and m != n} for n, f in names.items()}
+def test_every_module_has_a_layer_and_imports_only_down_the_table():
+    layer = _layers()
+    assert set(layer) == set(MODULES), (f"docs/architecture.md: no layer for {sorted(set(MODULES) - set(layer))}"
+                                        if set(MODULES) - set(layer) else "")
+    bad = [f"{m} (layer {layer[m]}) imports {d} (layer {layer[d]})"
+           for m, f in MODULES.items() for d in sorted(_edges(f)) if layer[d] > layer[m]]
+    assert not bad, "imports up the layers of docs/architecture.md:\n" + "\n".join(bad)
+
+
+def test_the_further_rules_are_those_the_tests_check():
+    assert sorted(_doc_rules()) == sorted(RULES), "docs/architecture.md's further rules and RULES differ"
+
+
+def _no_cycle():
+    graph = {n: _edges(f) for n, f in MODULES.items()}
     assert "swarmplan.io.resolve" in graph["swarmplan.io._common"]  # the graph is not empty
     state: dict[str, int] = {}  # 1 visiting, 2 done
 
     def visit(node, stack):
         state[node] = 1
-        for nxt in graph[node]:
+        for nxt in sorted(graph[node]):
             assert state.get(nxt) != 1, "import cycle: " + " -> ".join(stack + [node, nxt])
             if nxt not in state:
                 visit(nxt, stack + [node])
@@ -74,14 +176,38 @@ def test_io_modules_import_each_other_without_a_cycle():
             visit(n, [])
 
 
-def test_core_and_solvers_do_not_import_io_or_report():
-    files = [SRC / f for f in CORE] + sorted((SRC / "solvers").glob("*.py"))
-    for f in files:
-        bad = {m for m in _imports(f) if _under(m, "swarmplan.io") or _under(m, "swarmplan.report")}
-        assert not bad, f"{f.name} imports {sorted(bad)}"
+def _solvers_alone():
     for f in sorted((SRC / "solvers").glob("*.py")):
-        outside = {m for m in _imports(f) if _under(m, "swarmplan") and not _under(m, "swarmplan.solvers")}
+        outside = {m for m in _edges(f) if not _under(m, "swarmplan.solvers")}
         assert not outside, f"solvers/{f.name} imports {sorted(outside)}"
+
+
+def _string_imports_count():
+    # _imports reads strings: the layer and cycle checks see them (proved in the helper test).
+    assert "swarmplan.planner" in _imports(SRC / "__init__.py")
+
+
+def _computed_only_in_lazy_loaders():
+    loaders = {"swarmplan", "swarmplan.io", "swarmplan._callable"}
+    computed = {m for m, f in MODULES.items() if _computed_imports(f)}
+    assert computed <= loaders, f"import through a computed name in {sorted(computed - loaders)}"
+    assert computed, "the lazy loaders import through computed names: the check sees none"
+
+
+#: The further rules of docs/architecture.md, word for word, and their checks.
+RULES = {
+    "There is no import cycle between modules, within a layer either.": _no_cycle,
+    "The solvers import nothing of swarmplan outside `solvers/`.": _solvers_alone,
+    "Imports through strings count as imports: `importlib.import_module` with a literal name, and a "
+    '`"module:function"` string naming a swarmplan module.': _string_imports_count,
+    "Only the lazy loaders `__init__`, `io/__init__` and `_callable` import through a computed name.":
+        _computed_only_in_lazy_loaders,
+}
+
+
+@pytest.mark.parametrize("rule", sorted(RULES))
+def test_further_rule(rule):
+    RULES[rule]()
 
 
 _PROBE = """

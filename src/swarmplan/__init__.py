@@ -18,8 +18,11 @@ the compiled kernels, so the command line starts (and answers ``--version``) at 
 from __future__ import annotations
 
 import importlib
+import sys
+import types
 from pathlib import Path
 
+from ._callable import make_callable
 from .errors import ScenarioError
 
 # public name -> (module, attribute); None: the module itself.
@@ -32,6 +35,25 @@ _LAZY = {
     "robustness": (".robustness", None),
     "study": (".study", None),  # loads pandas, pyarrow and dask: only when asked for
 }
+
+
+#: Submodules that the package makes callable, and the function a call runs.  The package
+#: names the function, so that :mod:`swarmplan.plan` (the result object, below the planner)
+#: never refers to the planner above it (see docs/architecture.md).
+_CALLABLE = {"plan": "swarmplan.planner:plan"}
+
+
+class _Package(types.ModuleType):
+    """The package, making each of :data:`_CALLABLE` callable as it is first imported
+    (the import system binds a new submodule on its package with ``setattr``)."""
+
+    def __setattr__(self, name, value):
+        if name in _CALLABLE and isinstance(value, types.ModuleType) and value.__name__ == f"{__name__}.{name}":
+            make_callable(value.__name__, _CALLABLE[name])
+        super().__setattr__(name, value)
+
+
+sys.modules[__name__].__class__ = _Package
 
 
 def __getattr__(name: str):

@@ -16,7 +16,6 @@ import numpy as np
 import shapely
 from pydantic import AfterValidator, BaseModel, ConfigDict, Field, Strict, ValidationError, model_validator
 
-from ._callable import make_callable
 from .constraints import KEEP_IN, flown_paths
 from .errors import ScenarioError
 from .files import read_mapping, write_text_atomic
@@ -485,5 +484,3 @@ def _failures(problem: Problem, ev: Evaluation, paths: list[np.ndarray], flown: 
             })
     return out
 
-
-make_callable(__name__, "swarmplan.planner:plan")  # swarmplan.plan(...) plans

@@ -115,8 +115,6 @@ class Problem:
         self.clearance = float(clearance_m)
         self.workers = int(workers)
         margin = self.clearance + (self.arc_tol if self.flyable else 0.0)
-        self.geometry, self.tables = build_tables(scenario, flyable=self.flyable, arc_tol=self.arc_tol,
-                                                  margin=margin, turn_margin=self.clearance)
         pair_i, pair_j, self.safe, self.range = scenario.pair_limits()
         self.pairs = list(zip(pair_i.tolist(), pair_j.tolist()))
         self.safe_checked = self.safe + 2.0 * margin
@@ -124,8 +122,10 @@ class Problem:
         # The kernels' broad phase skips pairs that their slab boxes prove clear of both;
         # for a handful of platforms, boxing each in every slab costs more than it saves.
         broad = len(scenario.platforms) >= BROAD_PHASE_MIN if broad_phase is None else broad_phase
-        self.tables = self.tables._replace(pair_safe=np.where(np.isnan(self.safe), -np.inf, self.safe_checked),
-                                           pair_range=self.range_checked.copy(), broad=int(broad))
+        self.geometry, self.tables = build_tables(
+            scenario, flyable=self.flyable, arc_tol=self.arc_tol, margin=margin, turn_margin=self.clearance,
+            pair_safe=np.where(np.isnan(self.safe), -np.inf, self.safe_checked), pair_range=self.range_checked.copy(),
+            broad=bool(broad))
         self._incidence = _incidence(self.tables.pair_i, self.tables.pair_j, len(scenario.platforms))
         self.lower, self.upper = self._bounds()
         self.n_evaluations = 0
@@ -442,10 +442,11 @@ def effective_clearance(scenario: Scenario, wanted: float) -> float:
 
 
 def build_tables(scenario: Scenario, flyable: bool = False, arc_tol: float = ARC_TOL_M,
-                 margin: float = 0.0, turn_margin: float = 0.0) -> tuple[Geometry, Tables]:
+                 margin: float = 0.0, turn_margin: float = 0.0, pair_safe: np.ndarray | None = None,
+                 pair_range: np.ndarray | None = None, broad: bool = False) -> tuple[Geometry, Tables]:
     """Flatten a scenario into the arrays the compiled kernels read: its fences
     (:class:`~swarmplan.constraints.Geometry`) and its platforms, pairs and settings
-    (:class:`~swarmplan.constraints.Tables`, the pair limits still open).
+    (:class:`~swarmplan.constraints.Tables`).
 
     Parameters
     ----------
@@ -453,6 +454,9 @@ def build_tables(scenario: Scenario, flyable: bool = False, arc_tol: float = ARC
     arc_tol : metres, chord tolerance of sampled arcs
     margin : metres by which keep-outs grow and keep-ins shrink (conservative checks)
     turn_margin : metres added to every minimum turning radius
+    pair_safe, pair_range : (P,) metres, every pair's limits as checked (see
+        :class:`~swarmplan.constraints.Tables`); default no limits
+    broad : use the kernels' broad phase
     """
     names = list(scenario.domains)
     plats = scenario.platforms
@@ -518,9 +522,9 @@ def build_tables(scenario: Scenario, flyable: bool = False, arc_tol: float = ARC
         active=np.ones(len(plats), dtype=np.int64),
         pair_i=np.array([i for i, _ in pairs], dtype=np.int64),
         pair_j=np.array([j for _, j in pairs], dtype=np.int64),
-        pair_safe=np.full(len(pairs), -np.inf),  # set by Problem
-        pair_range=np.full(len(pairs), np.inf),
-        broad=0,
+        pair_safe=np.full(len(pairs), -np.inf) if pair_safe is None else np.asarray(pair_safe, dtype=float),
+        pair_range=np.full(len(pairs), np.inf) if pair_range is None else np.asarray(pair_range, dtype=float),
+        broad=int(broad),
         t_floor=0.0,
         dt=float(scenario.time_step_s),
         flyable=int(flyable),
