@@ -14,7 +14,7 @@ import pytest
 import swarmplan
 from swarmplan.errors import ScenarioError
 from swarmplan.options import PlanOptions
-from swarmplan.solvers import LSHADE, Convergence, Progress, SaDE, Termination
+from swarmplan.solvers import LSHADE, Convergence, Progress, SaDE, Stagnation, Termination
 
 from builders import open_water, platform
 
@@ -191,3 +191,18 @@ def test_the_compile_message_comes_before_the_wait_when_nothing_is_cached(tmp_pa
         proc.communicate()
     assert first.strip() == MESSAGE + "..."
     assert not (tmp_path / "p.json").exists()
+
+
+def test_stagnation_stops_once_the_best_feasible_value_is_flat_for_its_generations():
+    rule = Stagnation(generations=5, tol=0.0)
+    watch = rule.watcher()
+    states = [_state(n, f, feas) for n, (f, feas) in enumerate([(9, False)] * 8 + [(5, True)] * 3 + [(4, True)] * 6)]
+    stops = []
+    for g, s in enumerate(states):
+        s.generation = g
+        stops.append(watch.converged(s))
+    # feasible from generation 8; improved at 11; flat since: stops 5 generations later
+    assert stops.index(True) == 16
+    res = LSHADE(max_evaluations=50_000).solve(sphere, *BOX, np.random.default_rng(1),
+                                              termination=Termination(rule=Stagnation(generations=10, tol=1e-3)))
+    assert res.stop == "converged" and res.nfev < 50_000 and "10 generations" in res.message

@@ -84,3 +84,28 @@ def test_the_caller_can_stop_and_infeasible_problems_report_failure():
 
     res = LSHADE(max_evaluations=3000).solve(impossible, LO, HI, np.random.default_rng(0))
     assert not res.success and res.cv == pytest.approx(1.0, abs=0.05)
+
+
+def test_runs_of_one_solver_step_and_interleave_as_if_each_ran_alone():
+    # One solver, two runs driven a generation at a time in turn: each run keeps its own
+    # population, memory and archive, so each ends as a run of its own would.
+    solver = LSHADE(max_evaluations=2_000)
+    alone = [solver.solve(sphere_with_cut, LO, HI, np.random.default_rng(s)) for s in (1, 2)]
+    runs = [solver.start(LO, HI, np.random.default_rng(s)) for s in (1, 2)]
+    while not all(r.done for r in runs):
+        for r in runs:
+            if (X := r.ask()) is not None:
+                r.tell(*sphere_with_cut(X))
+    for a, r in zip(alone, runs):
+        b = r.result()
+        np.testing.assert_array_equal(a.x, b.x)
+        assert (a.nfev, a.nit, a.extra) == (b.nfev, b.nit, b.extra) and b.nfev == 2_000
+    assert not np.array_equal(alone[0].x, alone[1].x)  # two different runs, not one twice
+
+
+def test_a_run_takes_its_budget_from_its_termination():
+    solver = LSHADE(max_evaluations=100_000, init_population=50, min_population=4)
+    res = solver.solve(sphere_with_cut, LO, HI, np.random.default_rng(0), termination=Termination(max_evaluations=900))
+    assert res.nfev == 900 and res.stop == "budget"
+    assert res.extra == {"initial_population": 50, "final_population": 4}  # shrunk over the run's budget
+    assert solver.initial_size(5, budget=10) == 10  # never a first population above the budget

@@ -143,7 +143,9 @@ def test_ctrl_c_writes_the_best_plan_so_far(tmp_path):
             if proc.poll() is None:
                 proc.kill()
                 proc.wait()
-        if proc.returncode != 130:  # 130: interrupted before the search started, nothing written
+        # 130: interrupted before the search started, nothing written; -SIGINT: so early
+        # (a loaded machine) that the command line's own imports were still running
+        if proc.returncode not in (130, -signal.SIGINT):
             break
         assert not out.exists()
     assert proc.returncode in (0, 1), stderr
