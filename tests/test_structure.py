@@ -29,6 +29,10 @@ def _module_name(path: Path) -> str:
     return ".".join(parts)
 
 
+#: Every module of the package: name -> file.
+MODULES = {_module_name(f): f for f in sorted(SRC.rglob("*.py"))}
+
+
 def _is_import_module(node: ast.AST) -> bool:
     f = node.func if isinstance(node, ast.Call) else None
     return (isinstance(f, ast.Attribute) and f.attr == "import_module") or (
@@ -56,8 +60,10 @@ def _imports(path: Path, this: str | None = None) -> set[str]:
             out.update(a.name for a in node.names)
         elif isinstance(node, ast.ImportFrom):
             base = absolute(node.module or "", node.level)
-            out.add(base)
-            out.update(f"{base}.{a.name}" for a in node.names)  # `from pkg import module`
+            names = {f"{base}.{a.name}" for a in node.names}  # `from pkg import module`
+            out.update(names)
+            if not names <= set(MODULES):  # `from pkg import module` alone uses only the module
+                out.add(base)
         elif _is_import_module(node) and node.args and isinstance(node.args[0], ast.Constant):
             name = node.args[0].value
             level = len(name) - len(name.lstrip("."))
@@ -78,28 +84,15 @@ def _under(name: str, package: str) -> bool:
     return name == package or name.startswith(package + ".")
 
 
-#: Every module of the package: name -> file.
-MODULES = {_module_name(f): f for f in sorted(SRC.rglob("*.py"))}
-
-
 def _edges(path: Path) -> set[str]:
-    """The package's modules that ``path`` imports.  ``from pkg import module`` imports
-    ``pkg.module`` (its package runs anyway); a name below a module is that module."""
-    raw = _imports(path)
+    """The package's modules that ``path`` imports (a name below a module is that module)."""
     out = set()
-    for name in raw:
-        if not _under(name, "swarmplan"):
-            continue
-        parts = name.split(".")
+    for name in _imports(path):
+        parts = name.split(".") if _under(name, "swarmplan") else []
         while parts and ".".join(parts) not in MODULES:
             parts.pop()
         if parts:
             out.add(".".join(parts))
-    # `from pkg import module` adds pkg too; it counts only when something else of it is used
-    for name in list(out):
-        if any(other != name and other.rpartition(".")[0] == name for other in out) and not any(
-                n.rpartition(".")[0] == name and n not in MODULES for n in raw):
-            out.discard(name)
     return out - {_module_name(path)}
 
 
