@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 import shapely
 
-from .constraints import CONTINUOUS, DISCRETE, Raw, Tables, arc_step, measure
+from .constraints import CONTINUOUS, DISCRETE, Geometry, Raw, Tables, arc_step, measure
 from .geometry import polygon_arrays, polygon_chunks
 from .scenario import Circle, Polygon, Scenario, check_tolerance, pair_index
 
@@ -105,6 +105,10 @@ class Problem:
         self.tolerance = check_tolerance(tolerance)
         if time_check != "continuous" and self.tolerance != (0.0, 0.0):
             raise ValueError("an execution envelope (tolerance) needs the continuous time check")
+        # What :meth:`with_clearance` builds the same problem from (the one copy of these).
+        self._settings = dict(time_check=time_check, penalty=penalty, penalty_M=penalty_M,
+                              constraint_mode=constraint_mode, arc_tol=arc_tol, clearance_m=clearance_m,
+                              workers=workers, broad_phase=broad_phase, tolerance=self.tolerance)
         self.scenario = scenario
         self.time_check = time_check
         self.penalty = penalty
@@ -119,8 +123,6 @@ class Problem:
         self.clearance = float(clearance_m)
         self.workers = int(workers)
         margin = self.clearance + (self.arc_tol if self.flyable else 0.0)
-        self.tables = build_tables(scenario, flyable=self.flyable, arc_tol=self.arc_tol, margin=margin,
-                                   turn_margin=self.clearance)
         pair_i, pair_j, self.safe, self.range = scenario.pair_limits()
         self.pairs = list(zip(pair_i.tolist(), pair_j.tolist()))
         self.safe_checked = self.safe + 2.0 * margin
@@ -128,12 +130,22 @@ class Problem:
         # The kernels' broad phase skips pairs that their slab boxes prove clear of both;
         # for a handful of platforms, boxing each in every slab costs more than it saves.
         broad = len(scenario.platforms) >= BROAD_PHASE_MIN if broad_phase is None else broad_phase
-        self.tables = self.tables._replace(pair_safe=np.where(np.isnan(self.safe), -np.inf, self.safe_checked),
-                                           pair_range=self.range_checked.copy(), broad=int(broad),
-                                           env_delay=self.tolerance[0], env_speed=self.tolerance[1] / 100.0)
+        self.geometry, self.tables = build_tables(
+            scenario, flyable=self.flyable, arc_tol=self.arc_tol, margin=margin, turn_margin=self.clearance,
+            pair_safe=np.where(np.isnan(self.safe), -np.inf, self.safe_checked), pair_range=self.range_checked.copy(),
+            broad=bool(broad), tolerance=self.tolerance)
         self._incidence = _incidence(self.tables.pair_i, self.tables.pair_j, len(scenario.platforms))
         self.lower, self.upper = self._bounds()
         self.n_evaluations = 0
+
+    def with_clearance(self, clearance_m: float) -> "Problem":
+        """The same problem (scenario, checks, penalty, mode, workers) keeping
+        ``clearance_m`` metres from every limit (the search's; see :data:`~swarmplan.planner.CLEARANCE_M`)."""
+        return Problem(self.scenario, **{**self._settings, "clearance_m": float(clearance_m)})
+
+    def exact(self) -> "Problem":
+        """The same problem with every limit applied exactly (no clearance): the verdict's."""
+        return self if self.clearance == 0.0 else self.with_clearance(0.0)
 
     @property
     def dim(self) -> int:
@@ -191,7 +203,7 @@ class Problem:
 
     def _evaluate_with(self, tables: Tables, X: np.ndarray, pairs, incidence, held_travel: float = 0.0,
                        n_total: int | None = None) -> Evaluation:
-        raw = measure(tables, X, TIME_CHECKS[self.time_check], workers=self.workers)
+        raw = measure(self.geometry, tables, X, TIME_CHECKS[self.time_check], workers=self.workers)
         self.n_evaluations += X.shape[0]
         travel = raw.length / tables.speed
         att = (travel.sum(axis=1) + held_travel) / (n_total or travel.shape[1])
@@ -213,6 +225,38 @@ class Problem:
         else:
             f, cv = att, total  # the graded sum says how far from feasible a candidate is
         return Evaluation(att, travel, viol, pair_col, pair_link, total, feasible, fitness, f, cv, raw)
+
+
+class Objective:
+    """A problem (or sub-problem) as the solvers' black box ``func(X) -> (f, cv, aux)``.
+
+    ``f`` and ``cv`` are the evaluation's (see the module docstring); ``aux`` (b, 3)
+    carries the columns :attr:`AUX` along with each candidate: its fitness (eq. 18),
+    its ATT (seconds) and 1.0 when feasible, 0.0 otherwise.  Read them by name with
+    :meth:`column`.
+    """
+
+    AUX = ("fitness", "att", "feasible")
+
+    def __init__(self, problem: "Problem | SubProblem"):
+        self.problem = problem
+
+    def __call__(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        ev = self.problem.evaluate(X)
+        return ev.f, ev.cv, np.column_stack([getattr(ev, name) for name in self.AUX])
+
+    @classmethod
+    def column(cls, aux: np.ndarray, name: str) -> np.ndarray:
+        """Column ``name`` (one of :attr:`AUX`) of ``aux`` (b, 3): (b,)."""
+        return aux[:, cls.AUX.index(name)]
+
+    @classmethod
+    def best_feasible_att(cls, state) -> float | None:
+        """Seconds, the best ATT among the feasible candidates of a solver's state (a
+        :class:`~swarmplan.solvers.Progress`); None if none is feasible.  With the
+        paper's penalty ``cv`` says nothing of feasibility: this does."""
+        feas = cls.column(state.aux, "feasible") > 0
+        return float(cls.column(state.aux, "att")[feas].min()) if feas.any() else None
 
 
 def total_violation(geofence: np.ndarray, turning: np.ndarray, pair_collision: np.ndarray,
@@ -406,8 +450,12 @@ def effective_clearance(scenario: Scenario, wanted: float) -> float:
 
 
 def build_tables(scenario: Scenario, flyable: bool = False, arc_tol: float = ARC_TOL_M,
-                 margin: float = 0.0, turn_margin: float = 0.0) -> Tables:
-    """Flatten a scenario into the arrays the compiled kernels read.
+                 margin: float = 0.0, turn_margin: float = 0.0, pair_safe: np.ndarray | None = None,
+                 pair_range: np.ndarray | None = None, broad: bool = False,
+                 tolerance: tuple[float, float] = (0.0, 0.0)) -> tuple[Geometry, Tables]:
+    """Flatten a scenario into the arrays the compiled kernels read: its fences
+    (:class:`~swarmplan.constraints.Geometry`) and its platforms, pairs and settings
+    (:class:`~swarmplan.constraints.Tables`).
 
     Parameters
     ----------
@@ -415,6 +463,10 @@ def build_tables(scenario: Scenario, flyable: bool = False, arc_tol: float = ARC
     arc_tol : metres, chord tolerance of sampled arcs
     margin : metres by which keep-outs grow and keep-ins shrink (conservative checks)
     turn_margin : metres added to every minimum turning radius
+    pair_safe, pair_range : (P,) metres, every pair's limits as checked (see
+        :class:`~swarmplan.constraints.Tables`); default no limits
+    broad : use the kernels' broad phase
+    tolerance : (delay_s, speed_pct), the execution envelope the pair checks hold for
     """
     names = list(scenario.domains)
     plats = scenario.platforms
@@ -452,15 +504,7 @@ def build_tables(scenario: Scenario, flyable: bool = False, arc_tol: float = ARC
     ko_cbox, ko_coff = polygon_chunks(ko_xy.reshape(-1, 2), ko_off)
     sizes = [len(p) for p in kin_polys + ko_polys] or [0]
     pairs = scenario.pairs()
-    return Tables(
-        start=np.array([p.start for p in plats], dtype=float),
-        finish=np.array([p.finish for p in plats], dtype=float),
-        speed=np.array([p.speed_mps for p in plats], dtype=float),
-        turn_r=np.array([p.min_turn_radius_m + turn_margin for p in plats], dtype=float),
-        n_wp=n_wp,
-        gene_off=gene_off,
-        pt_off=pt_off,
-        dom=np.array([names.index(p.domain) for p in plats], dtype=np.int64),
+    geometry = Geometry(
         kin_kind=np.array(kin_kind, dtype=np.int64),
         kin_xy=np.ascontiguousarray(kin_xy.reshape(-1, 2)),
         kin_off=kin_off,
@@ -474,21 +518,32 @@ def build_tables(scenario: Scenario, flyable: bool = False, arc_tol: float = ARC
         kc=np.array(kc, dtype=float).reshape(-1, 3),
         kc_index=np.array(kc_index, dtype=np.int64),
         kc_dom_off=np.array(kc_dom_off, dtype=np.int64),
+        buf_len=int(2 * max(sizes) + 2),  # crossings, or both ends of collinear edges
+    )
+    tables = Tables(
+        start=np.array([p.start for p in plats], dtype=float),
+        finish=np.array([p.finish for p in plats], dtype=float),
+        speed=np.array([p.speed_mps for p in plats], dtype=float),
+        turn_r=np.array([p.min_turn_radius_m + turn_margin for p in plats], dtype=float),
+        n_wp=n_wp,
+        gene_off=gene_off,
+        pt_off=pt_off,
+        dom=np.array([names.index(p.domain) for p in plats], dtype=np.int64),
+        active=np.ones(len(plats), dtype=np.int64),
         pair_i=np.array([i for i, _ in pairs], dtype=np.int64),
         pair_j=np.array([j for _, j in pairs], dtype=np.int64),
-        pair_safe=np.full(len(pairs), -np.inf),  # set by Problem
-        pair_range=np.full(len(pairs), np.inf),
-        active=np.ones(len(plats), dtype=np.int64),
-        broad=0,
+        pair_safe=np.full(len(pairs), -np.inf) if pair_safe is None else np.asarray(pair_safe, dtype=float),
+        pair_range=np.full(len(pairs), np.inf) if pair_range is None else np.asarray(pair_range, dtype=float),
+        broad=int(broad),
         t_floor=0.0,
         dt=float(scenario.time_step_s),
-        buf_len=int(2 * max(sizes) + 2),  # crossings, or both ends of collinear edges
         flyable=int(flyable),
         arc_tol=float(arc_tol),
         arc_pts=int(np.ceil(np.pi / arc_step(min(p.min_turn_radius_m for p in plats), arc_tol))) + 3,
-        env_delay=0.0,  # set by Problem
-        env_speed=0.0,
+        env_delay=float(tolerance[0]),
+        env_speed=float(tolerance[1]) / 100.0,
     )
+    return geometry, tables
 
 
 def _offset(points, distance: float) -> np.ndarray:
