@@ -239,7 +239,12 @@ ROOT = __import__("pathlib").Path(__file__).resolve().parent.parent
 
 def test_a_meeting_is_graded_by_how_deep_it_is():
     # No plateau at 0 for a search to get lost on: the closer to simultaneous at the
-    # crossing, the more negative; it rises steadily as the lead grows, through 0.
+    # crossing, the more negative (the longer both can be there together); it rises
+    # steadily as the lead grows, through 0, wherever the pieces of the paths end.
     values = [kernel(*crossing_paths(lead), (10.0, 3.0))[0] for lead in (0.0, 100.0, 200.0, 400.0, 800.0)]
     assert values[0] < values[1] < values[2] < values[3] < values[4]
     assert values[0] < 0.0 < values[4]
+    # the same crossing at a corner of both paths is graded the same as inside the pieces
+    paths, speeds = crossing_paths(100.0)
+    cornered = [[paths[0][0], (0.0, 0.0), paths[0][2]], [paths[1][0], (0.0, 0.0), paths[1][2]]]
+    assert kernel(cornered, speeds, (10.0, 3.0))[0] == pytest.approx(values[1], rel=1e-9)

@@ -670,10 +670,11 @@ def _env_pieces(pts, cum, oi, k, oj, l, dep_i, dep_j, vi, vj, delay, spread, va,
     bx, by = pts[oj + l, 0], pts[oj + l, 1]
     wx, wy = pts[oj + l + 1, 0] - bx, pts[oj + l + 1, 1] - by
     cx, cy = bx - ax, by - ay  # relative position (j minus i) is c - alpha u + beta w
-    # Largest distance: at a vertex.  Closest approach: on an edge, or, when the origin
-    # is inside the image polygon (the two can be at the same place), minus how deep it
-    # is inside: the closest approach is then 0, and the depth grades how far from
-    # resolved the conflict is (a search would otherwise see a plateau at 0).
+    # Largest distance: at a vertex.  Closest approach: on an edge, or 0 when the origin
+    # is inside the image polygon (the two can be at the same place).  A meeting is
+    # reported below 0, by how long both can be there together (times the slower one's
+    # speed, metres): that grades how far from resolved it is, continuously across the
+    # pieces of both paths (a search would otherwise see a plateau at 0).
     area = 0.0
     scale = 0.0
     sign_pos = True
@@ -703,11 +704,15 @@ def _env_pieces(pts, cum, oi, k, oj, l, dep_i, dep_j, vi, vj, delay, spread, va,
     det = -ux * wy + uy * wx
     if n >= 3 and (sign_pos or sign_neg) and abs(area) > 1e-12 * scale * scale and det != 0.0:
         # Inside: where they meet solves alpha u - beta w = c.
-        if -edge < best[0]:
-            best[0] = -edge
-            al = (-cx * wy + cy * wx) / det
-            be = (ux * cy - uy * cx) / det
-            best[1] = max(_env_earliest(ca + al * sa, dep_i, vi, spread), _env_earliest(cb + be * sb, dep_j, vj, spread))
+        al = (-cx * wy + cy * wx) / det
+        be = (ux * cy - uy * cx) / det
+        a, b = ca + al * sa, cb + be * sb
+        first = max(_env_earliest(a, dep_i, vi, spread), _env_earliest(b, dep_j, vj, spread))
+        last = min(_env_latest(a, dep_i, vi, delay, spread), _env_latest(b, dep_j, vj, delay, spread))
+        depth = -max(0.0, last - first) * min(vi, vj)
+        if depth < best[0]:
+            best[0] = depth
+            best[1] = first
     elif edge < best[0]:
         best[0] = edge
         best[1] = max(_env_earliest(ca + e_al * sa, dep_i, vi, spread), _env_earliest(cb + e_be * sb, dep_j, vj, spread))
@@ -744,9 +749,9 @@ def _env_point_path(px, py, w0, w1, pts, cum, oj, mj, dep_j, vj, delay, spread, 
 def _pairs_envelope(pts, cum, off, dep, tb, box, dmin, tmin, dmax, tmax):
     """Closest approach and largest distance of every pair over every timing of the
     execution envelope (``tb.env_delay``, ``tb.env_speed``); see above.  ``tmin`` and
-    ``tmax`` are a moment at which the extreme can happen.  A closest approach below 0
-    says the two can be at the same place, and how deep inside their common reach the
-    meeting lies (metres): any negative value is a collision, of graded severity."""
+    ``tmax`` are a moment at which the extreme can happen.  A closest approach of 0 or
+    below says the two can be at the same place; below 0 it grades how long both can be
+    there together (seconds times the slower one's speed, metres)."""
     delay, spread = tb.env_delay, tb.env_speed
     va = np.empty(_ENV_VERTS)
     vb = np.empty(_ENV_VERTS)
