@@ -13,7 +13,7 @@ import swarmplan
 SRC = Path(swarmplan.__file__).parent
 
 # The planning core: it must run without the io layer or the report.
-CORE = ["scenario.py", "plan.py", "problem.py", "constraints.py", "geometry.py", "timeline.py"]
+CORE = ["scenario.py", "plan.py", "problem.py", "constraints.py", "geometry.py", "timeline.py", "fences.py"]
 
 
 def _module_name(path: Path) -> str:

@@ -34,7 +34,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import shapely
 
-from .scenario import Circle, Domain, Scenario
+from . import fences
+from .scenario import Domain, Scenario
 
 #: Sides of the polygon that stands for a circle.
 CIRCLE_SIDES = 64
@@ -48,9 +49,7 @@ def _fence_polygon(fence, grow: bool) -> shapely.Geometry:
     ``grow=False``: inscribed (vertices on the circle, polygon inside the disc);
     ``grow=True``: circumscribed (polygon contains the disc).
     """
-    if isinstance(fence, Circle):
-        return fence.polygon(CIRCLE_SIDES, contains_disc=grow)
-    return shapely.Polygon(fence.points)
+    return fences.as_polygon(fence, fences.OUTER if grow else fences.INNER, sides=CIRCLE_SIDES)
 
 
 def _vertex_count(geom) -> int:
@@ -82,8 +81,11 @@ def free_region(domain: Domain, simplify_m: float | None = None, margin_m: float
     outs = [_fence_polygon(f, grow=strict) for f in domain.keep_out]
     holes = shapely.union_all(outs) if outs else shapely.Polygon()
     if strict:
-        keep_in = keep_in.buffer(-margin_m, join_style="mitre")
-        holes = holes.buffer(margin_m, quad_segs=2)
+        # Round holes of 2 segments per quarter circle without the chord factor keep
+        # 0.83 of the margin (cos(3 pi / 16)): a seeding region needs no more, and
+        # plans must not change.
+        keep_in = fences.shrink(keep_in, margin_m, join=fences.MITRE)
+        holes = fences.grow(holes, margin_m, join=fences.ROUND, quad_segs=2, factor=1.0)
     free = keep_in.difference(holes)
     if simplify_m is None:
         simplify_m = 0.0
@@ -93,10 +95,10 @@ def free_region(domain: Domain, simplify_m: float | None = None, margin_m: float
     if simplify_m > 0.0:
         # Douglas-Peucker keeps the outline within its tolerance (Hausdorff), so move it
         # first by the same amount to stay on the wanted side (see the module docstring).
-        sign = -1.0 if strict else 1.0
-        keep_in = keep_in.buffer(sign * simplify_m, join_style="mitre").simplify(simplify_m)
+        move_keep_in, move_holes = (fences.shrink, fences.grow) if strict else (fences.grow, fences.shrink)
+        keep_in = move_keep_in(keep_in, simplify_m, join=fences.MITRE).simplify(simplify_m)
         if not holes.is_empty:
-            holes = holes.buffer(-sign * simplify_m, join_style="mitre").simplify(simplify_m)
+            holes = move_holes(holes, simplify_m, join=fences.MITRE).simplify(simplify_m)
         free = keep_in.difference(holes)
     return free
 

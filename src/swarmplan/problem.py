@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 import shapely
 
+from . import fences
 from .constraints import CONTINUOUS, DISCRETE, Raw, Tables, arc_step, measure
 from .geometry import polygon_arrays, polygon_chunks
 from .scenario import Circle, Polygon, Scenario, pair_index
@@ -483,18 +484,20 @@ def build_tables(scenario: Scenario, flyable: bool = False, arc_tol: float = ARC
 def _offset(points, distance: float) -> np.ndarray:
     """Polygon vertices grown (``distance > 0``) or shrunk by ``distance`` metres.
 
-    Growing uses mitred corners, which contain the exact (round) offset; shrinking uses
-    round corners with a 1 % extra, because their chords cut slightly inside the exact
-    arcs.  Either way the result is conservative.
+    Growing uses mitred corners (limit 10), which contain the exact (round) offset.
+    Shrinking uses round corners of 4 segments per quarter circle buffered by 1.01 times
+    the distance: this keeps at least ``1.01 cos(3 pi / 32) = 0.967`` of it at a reflex
+    corner (:func:`swarmplan.fences.grow`), not the certified
+    :func:`swarmplan.fences.chord_factor`; kept so that plans do not change.
     """
     pts = np.asarray(points, dtype=float)
     if distance == 0.0:
         return pts
     poly = shapely.Polygon(pts)
     if distance > 0:
-        out = poly.buffer(distance, join_style="mitre", mitre_limit=10.0)
+        out = fences.grow(poly, distance, join=fences.MITRE, mitre_limit=10.0)
     else:
-        out = poly.buffer(distance * 1.01, quad_segs=4)
+        out = fences.shrink(poly, -distance, join=fences.ROUND, quad_segs=4, factor=1.01)
     if out.geom_type == "MultiPolygon":  # a shrunken keep-in can split; keep the largest part
         out = max(out.geoms, key=lambda g: g.area)
     return np.asarray(out.exterior.coords[:-1], dtype=float)

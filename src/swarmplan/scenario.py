@@ -20,6 +20,7 @@ from pydantic import (AfterValidator, BaseModel, BeforeValidator, ConfigDict, Fi
                       field_validator, model_validator)
 
 from .errors import ScenarioError, brief
+from .fences import INNER, circle_polygon
 
 
 def _not_bool(v):
@@ -112,35 +113,10 @@ class Circle(_Model):
         """True when the point lies inside the disc or on its boundary."""
         return math.hypot(p[0] - self.center[0], p[1] - self.center[1]) <= self.radius
 
-    def polygon(self, sides: int = 64, *, contains_disc: bool) -> shapely.Polygon:
-        """The circle as a regular polygon; the caller says which side of it is safe.
-
-        Parameters
-        ----------
-        sides : int
-            Number of vertices, a multiple of 4 (>= 4).
-        contains_disc : bool
-            ``False``: *inscribed*, vertices on the circle, so the polygon lies inside
-            the disc (area ``sides/2 * r^2 * sin(2 pi/sides)``).  ``True``:
-            *circumscribed*, vertex radius ``r / cos(pi/sides)``, so the polygon
-            contains the disc.  Pick the one that errs on the safe side: a polygon
-            standing for a keep-out should contain the disc, one standing for a
-            keep-in should lie inside it.
-
-        Returns
-        -------
-        shapely.Polygon
-            Coordinates in metres, same frame as :attr:`center`.
-        """
-        if sides < 4 or sides % 4:
-            raise ValueError(f"sides must be a positive multiple of 4, not {sides}")
-        r = self.radius / math.cos(math.pi / sides) if contains_disc else self.radius
-        # shapely's buffer puts its vertices on the circle of the given radius.
-        return shapely.Point(self.center).buffer(r, quad_segs=sides // 4)
-
     def shape(self, quad_segs: int = 64) -> shapely.Geometry:
-        """The inscribed polygon of ``4 * quad_segs`` sides (drawing, distance previews)."""
-        return self.polygon(4 * quad_segs, contains_disc=False)
+        """The inscribed polygon of ``4 * quad_segs`` sides (drawing, distance previews;
+        :func:`swarmplan.fences.as_polygon` for a polygon on a chosen side)."""
+        return circle_polygon(self.center, self.radius, INNER, 4 * quad_segs)
 
 
 class Polygon(_Model):

@@ -16,6 +16,7 @@ import shapely
 from shapely.geometry import Polygon
 
 from swarmplan.errors import ScenarioError
+from swarmplan import fences
 from swarmplan.io import charts, resolve_scenario
 
 X0, Y0 = 1_700_000.0, 6_095_000.0  # Bay of Islands in NZTM
@@ -225,20 +226,14 @@ def test_demo_chart_resolves():
             assert water.contains(shapely.Point(p["start"])) and water.contains(shapely.Point(p["finish"]))
 
 
-def test_chart_margins_keep_the_whole_margin():
-    """Grown keep-outs hold every point within the margin, shrunk water only points at least
-    the margin inside: GEOS's round joins cut chords inside the circle, the offset allows for it."""
-    rng = np.random.default_rng(3)
-    for _ in range(60):
-        t = np.sort(rng.uniform(0, 2 * np.pi, rng.integers(3, 14)))
-        r = rng.uniform(100, 800, len(t))
-        poly = Polygon(np.column_stack([r * np.cos(t), r * np.sin(t)]))
-        if not poly.is_valid:
-            continue
-        m = float(rng.uniform(5, 60))
-        (grown,) = charts.keep_out_polygons([poly], m, 0.0, 0.0)
-        assert shapely.difference(shapely.buffer(poly, m, quad_segs=64), grown).area < 1e-6
-        water = Polygon(shapely.box(-3000, -3000, 3000, 3000).exterior, [poly.exterior])
-        shrunk = charts.keep_in_polygon(water, m, 0.0, 0.0)
-        ring = shapely.segmentize(shrunk.interiors[0], 0.5)
-        assert min(poly.distance(shapely.points(shapely.get_coordinates(ring)))) >= m - 1e-9
+def test_chart_margins_are_round_offsets_that_keep_the_whole_margin():
+    """Grown keep-outs and shrunk water are the certified round offsets of swarmplan.fences
+    (their guarantee is tested in tests/test_fences.py), padded by the rounding."""
+    poly = Polygon([(0, 0), (400, 0), (400, 300), (200, 100), (0, 300)])
+    (grown,) = charts.keep_out_polygons([poly], 25.0, 0.0, 0.0)
+    expected = fences.grow(poly, 25.0, join=fences.ROUND, quad_segs=4, pad=charts.ROUNDING_M)
+    assert shapely.symmetric_difference(grown, expected).area < 1e-9
+    assert grown.boundary.distance(poly) >= 25.0
+    water = Polygon(shapely.box(-3000, -3000, 3000, 3000).exterior, [poly.exterior])
+    shrunk = charts.keep_in_polygon(water, 25.0, 0.0, 0.0)
+    assert shrunk.interiors[0].distance(poly) >= 25.0

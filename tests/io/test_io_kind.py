@@ -1,4 +1,5 @@
-"""A domain's kind (surface or air), not its name, decides boat vs aircraft; circle polygons."""
+"""A domain's kind (surface or air), not its name, decides boat vs aircraft; the bound's circle polygons
+(the polygons themselves: tests/test_fences.py)."""
 
 from __future__ import annotations
 
@@ -6,7 +7,6 @@ import json
 import math
 from pathlib import Path
 
-import numpy as np
 import pytest
 import shapely
 
@@ -85,32 +85,6 @@ def test_a_surface_kind_is_a_boat_whatever_the_name(tmp_path, geo_scenario, make
     raw = _renamed(geo_scenario, {"air": "air", "sea": "sea"}, {"air": "surface"})
     plans = export_qgc_plans(raw, make_plan(resolve_scenario(raw, Path("."))), tmp_path, schedule=False)
     assert {json.loads(p.read_text())["mission"]["vehicleType"] for p in plans} == {11}
-
-
-@pytest.mark.parametrize("sides", [4, 16, 64])
-def test_circle_polygon_inscribed_or_circumscribed(sides):
-    c = Circle(type="circle", center=(100.0, -50.0), radius=30.0)
-    disc = shapely.Point(c.center).buffer(c.radius, quad_segs=1024)  # a near-exact disc
-    inner = c.polygon(sides, contains_disc=False)
-    outer = c.polygon(sides, contains_disc=True)
-    assert len(inner.exterior.coords) == len(outer.exterior.coords) == sides + 1
-    r_in = np.hypot(*(np.asarray(inner.exterior.coords) - c.center).T)
-    assert np.allclose(r_in, c.radius)  # vertices on the circle
-    assert inner.area == pytest.approx(sides / 2 * c.radius ** 2 * math.sin(2 * math.pi / sides))
-    assert outer.area == pytest.approx(sides * c.radius ** 2 * math.tan(math.pi / sides))
-    assert inner.area < math.pi * c.radius ** 2 < outer.area
-    assert disc.buffer(1e-9).contains(inner)
-    assert outer.buffer(1e-9).contains(disc)
-    # the edges of the circumscribed polygon touch the circle
-    assert outer.exterior.distance(shapely.Point(c.center)) == pytest.approx(c.radius)
-    assert c.shape(sides // 4).equals_exact(inner, 0.0)  # the drawing shape is the inscribed one
-
-
-def test_circle_polygon_needs_a_multiple_of_four_sides():
-    c = Circle(type="circle", center=(0.0, 0.0), radius=1.0)
-    for sides in (0, 6, 30):
-        with pytest.raises(ValueError, match="multiple of 4"):
-            c.polygon(sides, contains_disc=True)
 
 
 def test_the_bound_keeps_its_64_sided_polygons():

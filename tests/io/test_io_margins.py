@@ -14,7 +14,7 @@ import shapely
 from builders import open_water, platform
 from io_samples import QGC_PLAN
 
-from swarmplan import load_scenario
+from swarmplan import fences, load_scenario
 from swarmplan.errors import ScenarioError
 from swarmplan.io import resolve_scenario
 from shapely.geometry import Polygon
@@ -61,28 +61,20 @@ def test_fence_margin_overrides_the_domain_and_zero_changes_nothing():
     assert resolve_scenario(lake(), ".") == lake()
 
 
-def test_margins_are_conservative_on_concave_and_sharp_polygons():
-    """Grown keep-outs hold every point within the margin; shrunk keep-ins only points at
-    least the margin inside (mitred joins, limit 2)."""
-    rng = np.random.default_rng(7)
-    for _ in range(40):
-        t = np.sort(rng.uniform(0, 2 * np.pi, rng.integers(3, 10)))
-        r = rng.uniform(100, 600, len(t))
-        pts = np.c_[r * np.cos(t), r * np.sin(t)].tolist()
-        poly = shapely.Polygon(pts)
-        if not poly.is_valid:
-            continue
-        m = float(rng.uniform(1, 40))
-        grown = shapely.Polygon(apply_margin({"type": "polygon", "points": pts}, "keep_out", m, "f")["points"])
-        exact = shapely.buffer(poly, m, quad_segs=64)  # vertices on the true arcs: inside the exact set
-        assert shapely.difference(exact, grown).area < 1e-6
-        try:
-            shrunk = apply_margin({"type": "polygon", "points": pts}, "keep_in", m, "f")
-        except ScenarioError:
-            continue
-        ring = shapely.segmentize(shapely.Polygon(shrunk["points"]).exterior, 1.0)
-        assert min(poly.exterior.distance(shapely.points(shapely.get_coordinates(ring)))) >= m - 1e-6
-    assert MITRE_LIMIT >= 1.0  # a bevel closer to the vertex than the margin would not be safe
+def test_margins_are_the_mitred_offsets_of_the_fences_module():
+    """apply_margin moves a polygon by swarmplan.fences's mitred offset (limit MITRE_LIMIT),
+    whose guarantee is tested in tests/test_fences.py; a keep-in that splits keeps its
+    largest part, one too thin for the margin is refused."""
+    pts = [[0, 0], [400, 0], [400, 300], [200, 60], [0, 300]]
+    poly = shapely.Polygon(pts)
+    grown = shapely.Polygon(apply_margin({"type": "polygon", "points": pts}, "keep_out", 12.0, "f")["points"])
+    assert shapely.symmetric_difference(grown, fences.grow(poly, 12.0, join=fences.MITRE,
+                                                           mitre_limit=MITRE_LIMIT)).area < 1e-6
+    shrunk = shapely.Polygon(apply_margin({"type": "polygon", "points": pts}, "keep_in", 12.0, "f")["points"])
+    assert shrunk.exterior.distance(poly.exterior) >= 12.0 * (1 - fences.MITRE_SHORTFALL)
+    with pytest.raises(ScenarioError, match="leaves nothing"):
+        apply_margin({"type": "polygon", "points": pts}, "keep_in", 200.0, "f")
+    assert MITRE_LIMIT > 1.0  # a bevel closer to the vertex than the margin would not be safe
 
 
 @pytest.mark.parametrize(

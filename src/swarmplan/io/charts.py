@@ -36,7 +36,6 @@ other SQL that could run for long.
 
 from __future__ import annotations
 
-import math
 import re
 from pathlib import Path
 
@@ -45,6 +44,7 @@ import pyogrio
 import shapely
 from shapely.geometry import Polygon
 
+from swarmplan import fences
 from swarmplan.errors import ScenarioError
 from swarmplan.io.geo import transform_xy
 from swarmplan.io.margins import margin_value
@@ -63,12 +63,10 @@ DEPTH_FIELD = "DRVAL1"
 
 # Buffers use few segments per quarter circle: simplification removes most anyway.
 _QUAD_SEGS = 4
-#: Buffer distance / wanted distance. GEOS puts the vertices of a round join on the
-#: circle and splits a join into int(angle / q + 0.5) chords, q = 90 deg / quad_segs,
-#: so one chord may span 1.5 q and cut inside the circle by 1 - cos(0.75 q). Offsetting
-#: by r / cos(0.75 q) keeps every chord at least r away (1.045 for 4 segments per
-#: quarter circle; tested on random polygons in tests/io/test_io_charts.py).
-CIRCUMSCRIBE = 1.0 / math.cos(0.75 * math.pi / (2 * _QUAD_SEGS))
+#: Buffer distance / wanted distance of round joins, so that every GEOS chord keeps the
+#: wanted distance (:func:`swarmplan.fences.chord_factor`: 1.045 for 4 segments per
+#: quarter circle; tested in tests/test_fences.py).
+CIRCUMSCRIBE = fences.chord_factor(_QUAD_SEGS)
 #: Metres added to every chart offset: fences are written rounded to the millimetre.
 ROUNDING_M = 1e-3
 # Parts smaller than this (m^2) after all steps are numerical slivers, not islands.
@@ -427,8 +425,8 @@ def _hazard_areas(others: list, spec: dict, field: str, info: dict) -> list[Poly
     radius = _number(spec, "buffer_m", field)
     if radius <= 0:
         raise ScenarioError(f"{field}.buffer_m: must be > 0 for point and line features")
-    grown = shapely.buffer(np.asarray(others, dtype=object), radius * CIRCUMSCRIBE + ROUNDING_M,
-                           quad_segs=_QUAD_SEGS)
+    grown = fences.grow(np.asarray(others, dtype=object), radius, join=fences.ROUND, quad_segs=_QUAD_SEGS,
+                        pad=ROUNDING_M)
     return polygons_of(shapely.union_all(grown))
 
 
@@ -457,7 +455,7 @@ def keep_out_polygons(polys, margin: float, min_area: float, tolerance: float) -
         ``margin_m`` (m), ``min_area_m2`` (m^2), ``simplify_m`` (m).
     """
     land = shapely.union_all(polys)
-    grown = shapely.buffer(land, margin * CIRCUMSCRIBE + ROUNDING_M, quad_segs=_QUAD_SEGS) if margin > 0 else land
+    grown = fences.grow(land, margin, join=fences.ROUND, quad_segs=_QUAD_SEGS, pad=ROUNDING_M) if margin > 0 else land
     parts = _land_area_at_least(polygons_of(grown), land, min_area)
     # A lake on an island is no water for the planner: fill holes (conservative).
     filled = [Polygon(p.exterior) for p in parts]
@@ -482,7 +480,8 @@ def keep_in_polygon(water: Polygon, margin: float, min_area: float, tolerance: f
         The keep-in with its island holes; None when nothing is left.
     """
     land = shapely.difference(Polygon(water.exterior), water)
-    shrunk = shapely.buffer(water, -margin * CIRCUMSCRIBE - ROUNDING_M, quad_segs=_QUAD_SEGS) if margin > 0 else water
+    shrunk = (fences.shrink(water, margin, join=fences.ROUND, quad_segs=_QUAD_SEGS, pad=ROUNDING_M) if margin > 0
+              else water)
     parts = polygons_of(shrunk)
     if not parts:
         return None

@@ -50,6 +50,7 @@ import shapely
 from shapely.geometry import LineString, Point, Polygon
 
 from swarmplan.errors import ScenarioError
+from swarmplan.fences import SAFE_SIDE, as_polygon
 
 FIRMWARES = ("ardupilot", "px4")
 DEFAULT_FIRMWARE = "ardupilot"
@@ -192,8 +193,9 @@ class RouteTooClose(ScenarioError):
 
 #: Widths tried for the corridor around a route (metres), widest first.
 CORRIDOR_WIDTHS_M = (5000.0, 2000.0, 1000.0, 500.0, 250.0, 120.0, 60.0)
-#: A circle keep-in clipped to a corridor is a polygon inside the circle, at most this far from it.
-CIRCLE_SAGITTA_M = 0.001
+#: A circle as a polygon (a keep-in clipped to a corridor, the free space checked) is at
+#: most this far from it, metres: inside a keep-in, containing a keep-out.
+CIRCLE_TOLERANCE_M = 0.001
 
 
 @dataclass(frozen=True)
@@ -288,17 +290,8 @@ def _counts(keep_in, keep_out) -> tuple[int, int, int]:
     return len(vertices), sum(vertices), circles
 
 
-def _circle_polygon(fence: dict, sagitta_m: float) -> Polygon:
-    """A polygon inside the circle, its edges at most ``sagitta_m`` from it."""
-    r = float(fence["radius"])
-    sides = max(8, math.ceil(math.pi / math.acos(max(-1.0, 1.0 - sagitta_m / r))))
-    return Point(fence["center"]).buffer(r, quad_segs=math.ceil(sides / 4))
-
-
-def _shape(fence: dict) -> shapely.Geometry:
-    if fence["type"] == "circle":
-        return _circle_polygon(fence, CIRCLE_SAGITTA_M)
-    return Polygon(fence["points"])
+def _shape(fence: dict, role: str) -> shapely.Geometry:
+    return as_polygon(fence, SAFE_SIDE[role], CIRCLE_TOLERANCE_M)
 
 
 def fence_clearances(route_xy, keep_in: dict | None, keep_out: list[dict]) -> list[tuple[float, str]]:
@@ -349,9 +342,10 @@ def _where(clearance: float) -> str:
 
 
 def free_space(keep_in: dict, keep_out: list[dict]) -> shapely.Geometry:
-    """Inside the keep-in, outside every keep-out (circles as polygons within 1 mm inside them), metres."""
-    blocked = shapely.union_all([_shape(f) for f in keep_out]) if keep_out else Polygon()
-    return _shape(keep_in).difference(blocked)
+    """Inside the keep-in, outside every keep-out (circles as polygons within 1 mm of them, on
+    the safe side: inside a keep-in, containing a keep-out), metres."""
+    blocked = shapely.union_all([_shape(f, "keep_out") for f in keep_out]) if keep_out else Polygon()
+    return _shape(keep_in, "keep_in").difference(blocked)
 
 
 def _ring(poly: Polygon) -> dict:
@@ -384,7 +378,7 @@ def _corridor_candidate(keep_in, keep_out, route: LineString, width: float, hull
     polygons = [f for f in keep_out if f["type"] == "polygon"]
     circles = [f for f in keep_out if f["type"] == "circle"]
     blocks = [p for p in (Polygon(f["points"]) for f in polygons) if p.intersects(corridor)]
-    free = _shape(keep_in).intersection(corridor)
+    free = _shape(keep_in, "keep_in").intersection(corridor)
     if blocks:
         free = free.difference(shapely.union_all(blocks))
     parts = [p for p in shapely.get_parts(free) if isinstance(p, Polygon) and not p.is_empty]

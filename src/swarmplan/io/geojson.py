@@ -15,10 +15,10 @@ import numpy as np
 import shapely
 from shapely.geometry import Polygon
 
+from swarmplan.fences import INNER, OUTER, as_polygon
 from swarmplan.files import write_text_atomic
 from swarmplan.io._common import export_inputs, path_lonlat, written_fences
 from swarmplan.io.geo import to_geographic
-from swarmplan.scenario import Circle
 
 #: Decimal places of a position: 1e-7 degree is about 1 cm.
 COORD_DECIMALS = 7
@@ -38,8 +38,7 @@ def fence_ring_local(fence: dict, *, keep_out: bool) -> np.ndarray:
     (circumscribed), a keep-in's lies inside it (inscribed).
     """
     if fence["type"] == "circle":
-        circle = Circle(type="circle", center=tuple(fence["center"]), radius=float(fence["radius"]))
-        poly = circle.polygon(CIRCLE_VERTICES, contains_disc=keep_out)
+        poly = as_polygon(fence, OUTER if keep_out else INNER, sides=CIRCLE_VERTICES)
         return np.asarray(poly.exterior.coords)[:-1]
     return np.asarray(fence["points"], dtype=float)
 

@@ -41,6 +41,7 @@ import math
 import shapely
 from shapely.geometry import Polygon
 
+from swarmplan import fences
 from swarmplan.errors import ScenarioError
 
 #: Default margin (metres) per fence source. Inline fences and chart files: 0, as
@@ -54,20 +55,12 @@ DEFAULT_MARGIN_M = {"inline": 0.0, "chart": 0.0, "qgc": 5.0}
 MAX_MARGIN_M = 10_000.0
 #: Mitre limit of the polygon offsets (>= 1 keeps the offset conservative).
 MITRE_LIMIT = 2.0
-#: Round-join segments per quarter circle of a reopened chart fence. GEOS puts a join's
-#: vertices on the circle and splits it into int(angle / q + 0.5) chords, q = 90 deg /
-#: REOPEN_QUAD_SEGS, so one chord may span 1.5 q and cut inside the circle by
-#: r (1 - cos(0.75 q)) (1.08 %; see also :data:`swarmplan.io.charts.CIRCUMSCRIBE`).
+#: Round-join segments per quarter circle of a reopened chart fence (GEOS's chords are
+#: kept the wanted distance away by :func:`swarmplan.fences.chord_factor`, 1.011 here).
 REOPEN_QUAD_SEGS = 8
-#: Buffer distance / wanted distance: every chord at least the wanted distance away.
-REOPEN_CIRCUMSCRIBE = 1.0 / math.cos(0.75 * math.pi / (2 * REOPEN_QUAD_SEGS))
-#: GEOS simplifies a buffer's input by this fraction of the distance (BufferParameters
-#: DEFAULT_SIMPLIFY_FACTOR), removing only concavities on the offset side: the offset
-#: can overshoot the exact one by as much, away from the fence.
-GEOS_SIMPLIFY_FACTOR = 0.01
 #: What a reopened chart fence leaves of its known margin: max(REOPEN_TOLERANCE_M,
-#: REOPEN_TOLERANCE_FRACTION x the margin), metres. The buffer distance
-#: m' x REOPEN_CIRCUMSCRIBE times 1 + GEOS_SIMPLIFY_FACTOR stays within the margin for
+#: REOPEN_TOLERANCE_FRACTION x the margin), metres. The buffer distance of m' (times
+#: 1 + :data:`swarmplan.fences.GEOS_SIMPLIFY_FACTOR`) stays within the margin for
 #: any fraction >= 2.07 % (8 segments per quarter circle).
 REOPEN_TOLERANCE_M, REOPEN_TOLERANCE_FRACTION = 0.01, 0.025
 
@@ -119,8 +112,8 @@ def offset_polygon(poly: Polygon, margin: float, role: str) -> list[Polygon]:
         Keep-out: one polygon, holes filled (a gap closed by growing is no way
         through). Keep-in: the parts left, largest first (empty if none).
     """
-    sign = 1.0 if role == "keep_out" else -1.0
-    out = shapely.buffer(poly, sign * margin, join_style="mitre", mitre_limit=MITRE_LIMIT)
+    move = fences.grow if role == "keep_out" else fences.shrink
+    out = move(poly, margin, join=fences.MITRE, mitre_limit=MITRE_LIMIT)
     parts = [p for p in shapely.get_parts(out) if isinstance(p, Polygon) and not p.is_empty and p.area > 0]
     if role == "keep_out":
         return [Polygon(max(parts, key=lambda p: p.area).exterior)]
@@ -194,16 +187,16 @@ def chart_reopening(fence: dict) -> tuple[float, float]:
     The margin a chart fence is known to keep from the chart's outline is its
     ``applied_margin_m`` less its ``chart_simplify_m`` (Douglas-Peucker moves a boundary
     by at most that, :mod:`swarmplan.io.charts`); ``m'`` is that less the tolerance
-    (:data:`REOPEN_TOLERANCE_FRACTION`), and the buffer distance ``m'`` times
-    :data:`REOPEN_CIRCUMSCRIBE` keeps GEOS's chords at least ``m'`` from the fence while
-    ``(1 + GEOS_SIMPLIFY_FACTOR)`` times it stays within the known margin.
+    (:data:`REOPEN_TOLERANCE_FRACTION`), and the buffer distance of ``m'`` (round joins,
+    :func:`swarmplan.fences.buffer_distance`) keeps GEOS's chords at least ``m'`` from the
+    fence while ``(1 + GEOS_SIMPLIFY_FACTOR)`` times it stays within the known margin.
     """
     known = float(fence.get("applied_margin_m") or 0.0) - float(fence.get("chart_simplify_m") or 0.0)
     m_new = known - max(REOPEN_TOLERANCE_M, REOPEN_TOLERANCE_FRACTION * known)
     if m_new <= 0.0:
         return 0.0, 0.0
-    distance = m_new * REOPEN_CIRCUMSCRIBE
-    assert distance * (1 + GEOS_SIMPLIFY_FACTOR) <= known, "REOPEN_TOLERANCE_FRACTION too small"
+    distance = fences.buffer_distance(m_new, fences.ROUND, REOPEN_QUAD_SEGS)
+    assert distance * (1 + fences.GEOS_SIMPLIFY_FACTOR) <= known, "REOPEN_TOLERANCE_FRACTION too small"
     return m_new, distance
 
 
@@ -227,12 +220,12 @@ def reopened_chart_fence(fence: dict, role: str) -> dict | None:
     """
     if fence.get("type") != "polygon" or fence.get("outline") is not None or role not in ("keep_in", "keep_out"):
         return None
-    m_new, distance = chart_reopening(fence)
+    m_new, _ = chart_reopening(fence)
     if m_new <= 0.0:
         return None
     poly = Polygon(fence["points"])
-    sign = 1.0 if role == "keep_in" else -1.0
-    out = shapely.buffer(poly, sign * distance, quad_segs=REOPEN_QUAD_SEGS, join_style="round")
+    move = fences.grow if role == "keep_in" else fences.shrink
+    out = move(poly, m_new, join=fences.ROUND, quad_segs=REOPEN_QUAD_SEGS)
     if not isinstance(out, Polygon) or out.is_empty or out.interiors or not out.is_valid:
         return None
     if not (out.covers(poly) if role == "keep_in" else poly.covers(out)):

@@ -14,10 +14,11 @@ import shapely
 from shapely.geometry import Polygon
 
 from swarmplan.errors import ScenarioError, brief
+from swarmplan.fences import INNER, circle_polygon
 from swarmplan.files import read_mapping
 from swarmplan.io.charts import polygons_of, ring_points
 from swarmplan.io.geo import WGS84, choose_local_plane, transform_xy
-from swarmplan.scenario import LENGTH_MAX, Circle
+from swarmplan.scenario import LENGTH_MAX
 
 # MAV_CMD numbers (MAVLink common.xml) of the items swarmplan writes and reads.
 MAV_CMD_NAV_WAYPOINT = 16
@@ -118,9 +119,8 @@ def _shapes_on_plane(fences: list[dict]):
             shapes.append(shapely.make_valid(Polygon(transform_xy(f["points"], WGS84, local))))
         else:
             center = transform_xy([f["center"]], WGS84, local)[0]
-            circle = Circle(type="circle", center=tuple(center), radius=f["radius"])
             # Inscribed: the keep-in must not grow past the drawn circle.
-            shapes.append(circle.polygon(CIRCLE_VERTICES, contains_disc=False))
+            shapes.append(circle_polygon(center, f["radius"], INNER, CIRCLE_VERTICES))
 
     def back(ring):
         return transform_xy(ring_points(ring, decimals=6), local, WGS84).tolist()

@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from swarmplan.fences import INNER, circle_polygon
 from swarmplan.scenario import default_kind
 from swarmplan.timeline import positions_at
 
@@ -36,16 +37,15 @@ def is_chart_fence(fence: dict | None) -> bool:
 
 
 def fence_outline(fence: dict, n_circle: int = 120) -> np.ndarray | None:
-    """Closed outline of a fence, metres.
+    """Closed outline of a fence, metres; a circle's of ``n_circle`` vertices on it
+    (a multiple of 4, :func:`swarmplan.fences.circle_polygon`).
 
     Returns
     -------
     array (n, 2), first point repeated at the end; None for an unknown shape.
     """
     if fence.get("type") == "circle":
-        a = np.linspace(0.0, 2.0 * np.pi, n_circle + 1)
-        c = np.asarray(fence["center"], dtype=float)
-        return c + float(fence["radius"]) * np.stack([np.cos(a), np.sin(a)], axis=-1)
+        return np.asarray(circle_polygon(fence["center"], float(fence["radius"]), INNER, n_circle).exterior.coords)
     if "points" in fence:
         pts = np.asarray(fence["points"], dtype=float)
         return np.vstack([pts, pts[:1]])
