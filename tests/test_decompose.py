@@ -116,6 +116,29 @@ def test_decomposed_plan_is_feasible_near_the_bound_and_independently_checked(sw
     assert again.paths[0].tolist() == p.paths[0].tolist() and again.att_s == p.att_s  # deterministic
 
 
+def test_decomposition_repairs_a_link_conflict():
+    """Two boats whose shortest paths pass either side of an island lose their link in the
+    middle (3 km apart, range 2.5 km): the decomposed search must see that conflict and
+    repair it (one boat goes round the same side), not polish a plan that never saw it."""
+    from builders import open_water, platform
+
+    island = {"type": "polygon", "points": [[3500, -1500], [6500, -1500], [6500, 1500], [3500, 1500]]}
+    boats = [platform("N", "sea", [0, 150], [10000, 150], waypoints=2),
+             platform("S", "sea", [0, -150], [10000, -150], waypoints=2)]
+    sc = swarmplan.load_scenario(open_water(boats, keep_out=[island], ranges={"sea-sea": 2500}))
+    problem = Problem(sc)
+    start = problem.encode(swarmplan.bound.lower_bound(sc).paths)  # where the decomposition starts
+    ev = problem.evaluate(start[None])
+    assert ev.pair_link[0, 0] >= 400 and ev.pair_collision[0, 0] == 0
+    assert conflicts(problem, start).pair[0] == ev.pair_link[0, 0]  # listed as a conflict
+    p = swarmplan.plan(sc, algorithm="decompose", seed=1)
+    assert p.feasible and p.solver["conflicts_left"] == 0 and p.solver["repairs"] >= 1
+    assert p.bound["gap_pct"] < 3.0  # repaired near the bound (a polish that never saw the link: 14 %)
+    # both boats pass the island on the same side
+    north = [np.asarray(path)[1:-1, 1].mean() > 0 for path in p.paths]
+    assert north[0] == north[1]
+
+
 def test_auto_decomposes_large_swarms_and_keeps_joint_search_for_small_ones(swarm24):
     small = swarmplan.load_scenario(None)
     assert swarmplan.options.PlanOptions.of(algorithm="auto").resolve(small).algorithm == "lshade"
