@@ -308,6 +308,22 @@ def test_fitting_keeps_the_route_clearance_and_is_conservative():
     assert original.buffer(1e-6).covers(exported) and exported.buffer(1e-6).covers(LineString(route))
 
 
+def test_px4_fitting_counts_circles_as_fence_items():
+    # 80 rock circles along the coast of a square bay: 84 items as they are, past PX4's 63
+    keep_in = {"type": "polygon", "points": [[-6000.0, -6000.0], [6000.0, -6000.0], [6000.0, 6000.0], [-6000.0, 6000.0]]}
+    a = np.linspace(0, 2 * np.pi, 80, endpoint=False)
+    rocks = [{"type": "circle", "center": [5000 * np.cos(t), 5000 * np.sin(t)], "radius": 30.0} for t in a]
+    route = np.array([[-2000.0, 100.0], [2000.0, 100.0]])
+    limits = firmware_limits("px4", "boat")
+    assert limits.fence_problems([4], 80) == ["84 fence items (at most 63)"]
+    fitted = fit_fences(keep_in, rocks, route, limits)
+    exported = [fitted.keep_in, *fitted.keep_out]
+    vertices = sum(len(f["points"]) for f in exported if f["type"] == "polygon")
+    circles = sum(f["type"] == "circle" for f in exported)
+    assert fitted.corridor_m is not None and fitted.before == (1, 4, 80)
+    assert fitted.items == vertices + circles <= 63 and fitted.after[2] == circles < 80
+
+
 def test_hostile_plan_values_are_refused_before_writing(tmp_path, geo_scenario, make_plan):
     sc = resolve_scenario(geo_scenario, Path("."))
     for bad, match in ((float("inf"), r"path_lonlat\[1\]: \[inf, "), (200.0, r"path_lonlat\[1\]: \[200, ")):
