@@ -134,6 +134,30 @@ def test_tolerances_agree_with_the_closed_form(hand):
     assert tol["S1"]["limited_by"]["delay"] == "collision S1-S2"
 
 
+@pytest.mark.parametrize("centre, depth, cap", [(3.2, 0.5, 10.0), (0.7, 0.05, 10.0), (6.0, 2.0, 9.9)])
+def test_the_certified_step_finds_a_margin_that_dips_and_recovers(centre, depth, cap):
+    """A margin of slope at most L = 10 m per unit that is 20 m everywhere but for a narrow
+    dip below zero (width 2 depth / L) and a second, deeper one later: the search must
+    bracket the start of the first dip. A step longer than margin / L (or a bisection of
+    [0, cap], which sees only the ends) would jump over it: both ends hold."""
+    L = 10.0
+    seen = []
+
+    def margin(x):
+        m = min(20.0, L * abs(x - centre) - depth, L * abs(x - centre - 1.5) - 3 * depth)
+        seen.append((x, m))
+        return m, (("collision", 0) if m < 0 else None)
+
+    assert margin(0.0)[0] > 0 and margin(cap)[0] > 0  # holds at both ends
+    seen.clear()
+    first = centre - depth / L
+    b = rb.first_failure(margin, L, cap)
+    assert b.resolved and b.limited_by == ("collision", 0)
+    assert b.lo <= first + 1e-12 <= b.hi + 1e-12 and b.hi - b.lo <= rb.TOL_M / L
+    assert margin(b.hi)[0] < 0 <= margin(b.lo)[0]
+    assert all(m >= 0 for x, m in seen if x <= b.lo)  # no failure before the bracket was ever seen
+
+
 def test_the_closed_form_itself():
     """The helper the tests compare with, against the rollout kernel at a few points."""
     sc, plan = crossing()
