@@ -77,6 +77,22 @@ def test_inscribed_radius_uses_the_shorter_leg_and_half_angle():
     assert ev.violation[0, 0, TURN] == pytest.approx(1000 - 1000 * math.tan(math.pi / 6), rel=1e-12)
 
 
+@pytest.mark.parametrize("alpha_deg, legs", [(120.0, (1000.0, 1000.0)), (135.0, (1000.0, 800.0)),
+                                             (150.0, (600.0, 1000.0)), (170.0, (1000.0, 1000.0))])
+def test_obtuse_corners_have_inscribed_radius_l_tan_half_alpha(alpha_deg, legs):
+    # alpha is the interior angle between the legs (180 deg: straight on), so an obtuse
+    # alpha is a gentle turn by 180 - alpha; rho = l tan(alpha / 2) > l
+    alpha = math.radians(alpha_deg)
+    p = [[0.0, 0.0], [legs[0], 0.0], [legs[0] + legs[1] * math.cos(math.pi - alpha), legs[1] * math.sin(math.pi - alpha)]]
+    rho = min(legs) * math.tan(alpha / 2)
+    for r_t, short in ((0.9 * rho, 0.0), (1.1 * rho, 0.1 * rho)):
+        problem, x, ev, plan = run(open_water([platform("U1", "sea", p[0], p[2], turn=r_t)]), [p])
+        assert ev.raw.rho_min[0, 0] == pytest.approx(rho, rel=1e-12) and ev.raw.rho_wp[0, 0] == 1
+        assert ev.violation[0, 0, TURN] == pytest.approx(short, rel=1e-9, abs=1e-9)
+        assert plan.feasible == (short == 0.0)
+        assert reference.evaluate(problem.scenario, x).violation[0]["turning"] == pytest.approx(short, abs=1e-6)
+
+
 def test_straight_through_waypoints_are_no_turn():
     # Waypoints on the start-finish line: alpha = pi, no turn at all, whatever the rounding.
     rows = []
