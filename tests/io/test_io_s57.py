@@ -10,6 +10,7 @@ from __future__ import annotations
 import copy
 import json
 import math
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -129,6 +130,41 @@ def test_keep_outs_that_would_vanish_or_run_wild_are_refused(raw, change, match)
     fence = {k: v for k, v in fence.items() if v is not None}
     with pytest.raises(ScenarioError, match=match):
         resolve_scenario(with_sea(raw, keep_out=[fence]), HERE)
+
+
+def _sbdare(raw, where, **extra):
+    report = []
+    fence = {"type": "file", "path": CELL.name, "layer": "SBDARE", "where": where, **extra}
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        out = resolve_scenario(with_sea(raw, keep_out=[fence]), HERE, report=report)
+    assert not [w for w in caught if "OGR_G_Area" in str(w.message)]  # GDAL's note on a point's area stays inside
+    (stats,) = [r for r in report if r.get("layers") == ["SBDARE"]]
+    return out["domains"]["sea"]["keep_out"], stats
+
+
+def test_where_may_use_ogr_special_fields_on_a_mixed_s57_layer(raw):
+    """SBDARE holds a point and an area: OGR_GEOMETRY, OGR_GEOM_AREA and FID pick one."""
+    local = load_scenario(HERE / "scenario.json").geo["local_crs"]
+    (point,) = [g for g in chart_features("SBDARE", local) if g.geom_type == "Point"]
+    (area,) = [g for g in chart_features("SBDARE", local) if g.geom_type == "Polygon"]
+    (disc,), stats = _sbdare(raw, "OGR_GEOMETRY='POINT'", buffer_m=10)
+    assert (stats["features"], stats["points"], stats["areas"]) == (1, 1, 0)
+    disc = shapely.Polygon(disc["points"])
+    assert disc.contains(point) and not disc.intersects(area) and disc.area < math.pi * 20**2
+    for where in ("OGR_GEOMETRY = 'POLYGON'", "OGR_GEOM_AREA > 0", '"OGR_GEOMETRY" <> \'POINT\' AND FID >= 0'):
+        (grown,), stats = _sbdare(raw, where)  # no buffer_m needed: no point is read
+        assert (stats["features"], stats["points"], stats["areas"]) == (1, 0, 1), where
+        assert shapely.Polygon(grown["points"]).covers(area) and not shapely.Polygon(grown["points"]).contains(point)
+    fid = int(pyogrio.raw.read(CELL, layer="SBDARE", columns=[], return_fids=True)[1][0])
+    _, stats = _sbdare(raw, f"FID = {fid}", buffer_m=10)
+    assert stats["features"] == 1
+    # still bounded: no functions, no other special field, the same length
+    for where, match in (("OGR_GEOM_AREA > abs(0)", r"function calls such as abs"),
+                         ("OGR_GEOM_WKT LIKE '%POINT%'", r"'OGR_GEOM_WKT' is not a field of layer SBDARE \(fields: RCID"),
+                         ("OGR_GEOMETRY = 'POINT' OR " * 25 + "FID = 1", r"longer than 500 characters")):
+        with pytest.raises(ScenarioError, match=r"^domains\.sea\.keep_out\[0\]\.where: .*" + match):
+            _sbdare(raw, where, buffer_m=10)
 
 
 def test_an_optional_source_may_give_nothing_and_the_report_says_so(raw):

@@ -29,7 +29,8 @@ vertices the buffer creates, which keeps vertex counts low.
 Nothing is dropped silently: a keep-out source that gives no polygon (no feature
 matched, nothing inside ``clip``, everything below ``min_area_m2``) is refused
 unless it says ``"optional": true``. A ``where`` filter is limited to comparisons
-of the layer's fields with literals (:func:`check_where`), so the query costs one
+of the layer's fields (and OGR SQL's special fields, :data:`OGR_SPECIAL_FIELDS`) with
+literals (:func:`check_where`), so the query costs one
 pass over at most :data:`MAX_FEATURES` features: no functions, sub-queries or
 other SQL that could run for long.
 """
@@ -37,6 +38,7 @@ other SQL that could run for long.
 from __future__ import annotations
 
 import re
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -177,12 +179,17 @@ _WHERE_TOKEN = re.compile(
     r"""|(?P<id>[A-Za-z_][A-Za-z0-9_]*)|(?P<op><>|!=|<=|>=|==|=|<|>|\+|-|\*|/|%|\(|\)|,))"""
 )
 _WHERE_WORDS = frozenset({"AND", "OR", "NOT", "IN", "IS", "NULL", "LIKE", "BETWEEN"})
+#: OGR SQL's special fields a ``where`` may name besides the layer's own: the geometry
+#: type (``OGR_GEOMETRY='POINT'`` keeps the points of a mixed S-57 layer), the area and
+#: the feature id. Each is one value per feature, so the filter stays one pass.
+OGR_SPECIAL_FIELDS = ("OGR_GEOMETRY", "OGR_GEOM_AREA", "FID")
 
 
 def check_where(where, fields, field: str, layer: str) -> str:
     """Refuse a ``where`` that is more than comparisons of fields with literals.
 
-    Allowed: field names of the layer (bare or ``"quoted"``), numbers, ``'strings'``,
+    Allowed: field names of the layer (bare or ``"quoted"``) and OGR SQL's
+    :data:`OGR_SPECIAL_FIELDS`, numbers, ``'strings'``,
     ``= == != <> < <= > >= + - * / %``, parentheses, commas and ``AND OR NOT IN IS
     NULL LIKE BETWEEN``. Refused: anything else (function calls, ``SELECT``,
     ``;``, comments), more than :data:`MAX_WHERE_CHARS` characters or
@@ -206,7 +213,7 @@ def check_where(where, fields, field: str, layer: str) -> str:
         raise ScenarioError(f"{field}.where: must be an SQL WHERE expression string")
     if len(where) > MAX_WHERE_CHARS:
         raise ScenarioError(f"{field}.where: longer than {MAX_WHERE_CHARS} characters")
-    known = {str(f).upper() for f in fields}
+    known = {str(f).upper() for f in fields} | set(OGR_SPECIAL_FIELDS)
     pos, depth = 0, 0
     while pos < len(where):
         if not where[pos:].strip():
@@ -225,7 +232,8 @@ def check_where(where, fields, field: str, layer: str) -> str:
                 raise ScenarioError(f"{field}.where: function calls such as {name}(...) are not allowed")
             if name.upper() not in known:
                 listed = ", ".join(list(fields)[:12]) + (", ..." if len(fields) > 12 else "")
-                raise ScenarioError(f"{field}.where: {name!r} is not a field of layer {layer} (fields: {listed})")
+                raise ScenarioError(f"{field}.where: {name!r} is not a field of layer {layer} (fields: {listed}; "
+                                    f"and {', '.join(OGR_SPECIAL_FIELDS)})")
         elif text == "(":
             depth += 1
             if depth > MAX_WHERE_DEPTH:
@@ -383,8 +391,10 @@ def read_chart(spec: dict, field: str, base_dir: Path, scenario_crs, local_crs, 
         elif clip_local is not None:
             bbox = clip_local.bounds
         try:
-            _, _, wkb, values = pyogrio.raw.read(path, layer=layer, where=where, bbox=bbox, columns=columns,
-                                                 max_features=MAX_FEATURES)
+            with warnings.catch_warnings():  # OGR_GEOM_AREA of a point or line: 0, as wanted
+                warnings.filterwarnings("ignore", "OGR_G_Area.. called against non-surface", RuntimeWarning)
+                _, _, wkb, values = pyogrio.raw.read(path, layer=layer, where=where, bbox=bbox, columns=columns,
+                                                     max_features=MAX_FEATURES)
         except Exception as exc:
             key = "where" if where else "path"
             raise ScenarioError(f"{field}.{key}: cannot read {rel}: {str(exc).splitlines()[0]}") from None
