@@ -50,7 +50,7 @@ import shapely
 from shapely.geometry import LineString, Point, Polygon
 
 from swarmplan.errors import ScenarioError
-from swarmplan.fences import SAFE_SIDE, as_polygon
+from swarmplan.fences import ROUND, SAFE_SIDE, as_polygon, grow
 
 FIRMWARES = ("ardupilot", "px4")
 DEFAULT_FIRMWARE = "ardupilot"
@@ -356,14 +356,17 @@ def _outer_simplified(poly: Polygon, route: LineString, floor: float) -> Polygon
     """A polygon with fewer vertices that contains ``poly`` and keeps ``floor`` from the route (or ``poly``).
 
     Candidates: the convex hull, and the polygon grown by ``e`` and simplified by
-    ``0.8 e`` (a Douglas-Peucker boundary within ``0.8 e`` of the grown one cannot reach
-    the original), with ``e`` half the room the route leaves; each is checked.
+    ``0.8 e`` (the round grow of 2 segments per quarter circle keeps ``0.83 e``,
+    :func:`swarmplan.fences.kept_margin`, so a Douglas-Peucker boundary within ``0.8 e``
+    of it cannot reach the original), with ``e`` half the room the route leaves; each
+    is checked.
     """
     room = route.distance(poly) - floor
     candidates = [poly.convex_hull]
     if room > 0:
         for e in (room / 2, room / 8):
-            candidates.append(poly.buffer(e, quad_segs=2).simplify(0.8 * e, preserve_topology=False))
+            grown = grow(poly, e, join=ROUND, quad_segs=2, factor=1.0)
+            candidates.append(grown.simplify(0.8 * e, preserve_topology=False))
     best = poly
     for c in candidates:
         if (isinstance(c, Polygon) and c.is_valid and not c.interiors and c.contains(poly)
