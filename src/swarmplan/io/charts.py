@@ -29,15 +29,16 @@ vertices the buffer creates, which keeps vertex counts low.
 Nothing is dropped silently: a keep-out source that gives no polygon (no feature
 matched, nothing inside ``clip``, everything below ``min_area_m2``) is refused
 unless it says ``"optional": true``. A ``where`` filter is limited to comparisons
-of the layer's fields with literals (:func:`check_where`), so the query costs one
+of the layer's fields (and OGR SQL's special fields, :data:`OGR_SPECIAL_FIELDS`) with
+literals (:func:`check_where`), so the query costs one
 pass over at most :data:`MAX_FEATURES` features: no functions, sub-queries or
 other SQL that could run for long.
 """
 
 from __future__ import annotations
 
-import math
 import re
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -45,6 +46,7 @@ import pyogrio
 import shapely
 from shapely.geometry import Polygon
 
+from swarmplan import fences
 from swarmplan.errors import ScenarioError
 from swarmplan.io.geo import transform_xy
 from swarmplan.io.margins import margin_value
@@ -63,12 +65,10 @@ DEPTH_FIELD = "DRVAL1"
 
 # Buffers use few segments per quarter circle: simplification removes most anyway.
 _QUAD_SEGS = 4
-#: Buffer distance / wanted distance. GEOS puts the vertices of a round join on the
-#: circle and splits a join into int(angle / q + 0.5) chords, q = 90 deg / quad_segs,
-#: so one chord may span 1.5 q and cut inside the circle by 1 - cos(0.75 q). Offsetting
-#: by r / cos(0.75 q) keeps every chord at least r away (1.045 for 4 segments per
-#: quarter circle; tested on random polygons in tests/io/test_io_charts.py).
-CIRCUMSCRIBE = 1.0 / math.cos(0.75 * math.pi / (2 * _QUAD_SEGS))
+#: Buffer distance / wanted distance of round joins, so that every GEOS chord keeps the
+#: wanted distance (:func:`swarmplan.fences.chord_factor`: 1.045 for 4 segments per
+#: quarter circle; tested in tests/test_fences.py).
+CIRCUMSCRIBE = fences.chord_factor(_QUAD_SEGS)
 #: Metres added to every chart offset: fences are written rounded to the millimetre.
 ROUNDING_M = 1e-3
 # Parts smaller than this (m^2) after all steps are numerical slivers, not islands.
@@ -179,12 +179,17 @@ _WHERE_TOKEN = re.compile(
     r"""|(?P<id>[A-Za-z_][A-Za-z0-9_]*)|(?P<op><>|!=|<=|>=|==|=|<|>|\+|-|\*|/|%|\(|\)|,))"""
 )
 _WHERE_WORDS = frozenset({"AND", "OR", "NOT", "IN", "IS", "NULL", "LIKE", "BETWEEN"})
+#: OGR SQL's special fields a ``where`` may name besides the layer's own: the geometry
+#: type (``OGR_GEOMETRY='POINT'`` keeps the points of a mixed S-57 layer), the area and
+#: the feature id. Each is one value per feature, so the filter stays one pass.
+OGR_SPECIAL_FIELDS = ("OGR_GEOMETRY", "OGR_GEOM_AREA", "FID")
 
 
 def check_where(where, fields, field: str, layer: str) -> str:
     """Refuse a ``where`` that is more than comparisons of fields with literals.
 
-    Allowed: field names of the layer (bare or ``"quoted"``), numbers, ``'strings'``,
+    Allowed: field names of the layer (bare or ``"quoted"``) and OGR SQL's
+    :data:`OGR_SPECIAL_FIELDS`, numbers, ``'strings'``,
     ``= == != <> < <= > >= + - * / %``, parentheses, commas and ``AND OR NOT IN IS
     NULL LIKE BETWEEN``. Refused: anything else (function calls, ``SELECT``,
     ``;``, comments), more than :data:`MAX_WHERE_CHARS` characters or
@@ -208,7 +213,7 @@ def check_where(where, fields, field: str, layer: str) -> str:
         raise ScenarioError(f"{field}.where: must be an SQL WHERE expression string")
     if len(where) > MAX_WHERE_CHARS:
         raise ScenarioError(f"{field}.where: longer than {MAX_WHERE_CHARS} characters")
-    known = {str(f).upper() for f in fields}
+    known = {str(f).upper() for f in fields} | set(OGR_SPECIAL_FIELDS)
     pos, depth = 0, 0
     while pos < len(where):
         if not where[pos:].strip():
@@ -227,7 +232,8 @@ def check_where(where, fields, field: str, layer: str) -> str:
                 raise ScenarioError(f"{field}.where: function calls such as {name}(...) are not allowed")
             if name.upper() not in known:
                 listed = ", ".join(list(fields)[:12]) + (", ..." if len(fields) > 12 else "")
-                raise ScenarioError(f"{field}.where: {name!r} is not a field of layer {layer} (fields: {listed})")
+                raise ScenarioError(f"{field}.where: {name!r} is not a field of layer {layer} (fields: {listed}; "
+                                    f"and {', '.join(OGR_SPECIAL_FIELDS)})")
         elif text == "(":
             depth += 1
             if depth > MAX_WHERE_DEPTH:
@@ -385,8 +391,10 @@ def read_chart(spec: dict, field: str, base_dir: Path, scenario_crs, local_crs, 
         elif clip_local is not None:
             bbox = clip_local.bounds
         try:
-            _, _, wkb, values = pyogrio.raw.read(path, layer=layer, where=where, bbox=bbox, columns=columns,
-                                                 max_features=MAX_FEATURES)
+            with warnings.catch_warnings():  # OGR_GEOM_AREA of a point or line: 0, as wanted
+                warnings.filterwarnings("ignore", "OGR_G_Area.. called against non-surface", RuntimeWarning)
+                _, _, wkb, values = pyogrio.raw.read(path, layer=layer, where=where, bbox=bbox, columns=columns,
+                                                     max_features=MAX_FEATURES)
         except Exception as exc:
             key = "where" if where else "path"
             raise ScenarioError(f"{field}.{key}: cannot read {rel}: {str(exc).splitlines()[0]}") from None
@@ -427,8 +435,8 @@ def _hazard_areas(others: list, spec: dict, field: str, info: dict) -> list[Poly
     radius = _number(spec, "buffer_m", field)
     if radius <= 0:
         raise ScenarioError(f"{field}.buffer_m: must be > 0 for point and line features")
-    grown = shapely.buffer(np.asarray(others, dtype=object), radius * CIRCUMSCRIBE + ROUNDING_M,
-                           quad_segs=_QUAD_SEGS)
+    grown = fences.grow(np.asarray(others, dtype=object), radius, join=fences.ROUND, quad_segs=_QUAD_SEGS,
+                        pad=ROUNDING_M)
     return polygons_of(shapely.union_all(grown))
 
 
@@ -457,7 +465,7 @@ def keep_out_polygons(polys, margin: float, min_area: float, tolerance: float) -
         ``margin_m`` (m), ``min_area_m2`` (m^2), ``simplify_m`` (m).
     """
     land = shapely.union_all(polys)
-    grown = shapely.buffer(land, margin * CIRCUMSCRIBE + ROUNDING_M, quad_segs=_QUAD_SEGS) if margin > 0 else land
+    grown = fences.grow(land, margin, join=fences.ROUND, quad_segs=_QUAD_SEGS, pad=ROUNDING_M) if margin > 0 else land
     parts = _land_area_at_least(polygons_of(grown), land, min_area)
     # A lake on an island is no water for the planner: fill holes (conservative).
     filled = [Polygon(p.exterior) for p in parts]
@@ -482,7 +490,8 @@ def keep_in_polygon(water: Polygon, margin: float, min_area: float, tolerance: f
         The keep-in with its island holes; None when nothing is left.
     """
     land = shapely.difference(Polygon(water.exterior), water)
-    shrunk = shapely.buffer(water, -margin * CIRCUMSCRIBE - ROUNDING_M, quad_segs=_QUAD_SEGS) if margin > 0 else water
+    shrunk = (fences.shrink(water, margin, join=fences.ROUND, quad_segs=_QUAD_SEGS, pad=ROUNDING_M) if margin > 0
+              else water)
     parts = polygons_of(shrunk)
     if not parts:
         return None

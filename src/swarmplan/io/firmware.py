@@ -50,6 +50,7 @@ import shapely
 from shapely.geometry import LineString, Point, Polygon
 
 from swarmplan.errors import ScenarioError
+from swarmplan.fences import ROUND, SAFE_SIDE, as_polygon, grow
 
 FIRMWARES = ("ardupilot", "px4")
 DEFAULT_FIRMWARE = "ardupilot"
@@ -192,8 +193,9 @@ class RouteTooClose(ScenarioError):
 
 #: Widths tried for the corridor around a route (metres), widest first.
 CORRIDOR_WIDTHS_M = (5000.0, 2000.0, 1000.0, 500.0, 250.0, 120.0, 60.0)
-#: A circle keep-in clipped to a corridor is a polygon inside the circle, at most this far from it.
-CIRCLE_SAGITTA_M = 0.001
+#: A circle as a polygon (a keep-in clipped to a corridor, the free space checked) is at
+#: most this far from it, metres: inside a keep-in, containing a keep-out.
+CIRCLE_TOLERANCE_M = 0.001
 
 
 @dataclass(frozen=True)
@@ -288,17 +290,8 @@ def _counts(keep_in, keep_out) -> tuple[int, int, int]:
     return len(vertices), sum(vertices), circles
 
 
-def _circle_polygon(fence: dict, sagitta_m: float) -> Polygon:
-    """A polygon inside the circle, its edges at most ``sagitta_m`` from it."""
-    r = float(fence["radius"])
-    sides = max(8, math.ceil(math.pi / math.acos(max(-1.0, 1.0 - sagitta_m / r))))
-    return Point(fence["center"]).buffer(r, quad_segs=math.ceil(sides / 4))
-
-
-def _shape(fence: dict) -> shapely.Geometry:
-    if fence["type"] == "circle":
-        return _circle_polygon(fence, CIRCLE_SAGITTA_M)
-    return Polygon(fence["points"])
+def _shape(fence: dict, role: str) -> shapely.Geometry:
+    return as_polygon(fence, SAFE_SIDE[role], CIRCLE_TOLERANCE_M)
 
 
 def fence_clearances(route_xy, keep_in: dict | None, keep_out: list[dict]) -> list[tuple[float, str]]:
@@ -349,9 +342,10 @@ def _where(clearance: float) -> str:
 
 
 def free_space(keep_in: dict, keep_out: list[dict]) -> shapely.Geometry:
-    """Inside the keep-in, outside every keep-out (circles as polygons within 1 mm inside them), metres."""
-    blocked = shapely.union_all([_shape(f) for f in keep_out]) if keep_out else Polygon()
-    return _shape(keep_in).difference(blocked)
+    """Inside the keep-in, outside every keep-out (circles as polygons within 1 mm of them, on
+    the safe side: inside a keep-in, containing a keep-out), metres."""
+    blocked = shapely.union_all([_shape(f, "keep_out") for f in keep_out]) if keep_out else Polygon()
+    return _shape(keep_in, "keep_in").difference(blocked)
 
 
 def _ring(poly: Polygon) -> dict:
@@ -362,14 +356,17 @@ def _outer_simplified(poly: Polygon, route: LineString, floor: float) -> Polygon
     """A polygon with fewer vertices that contains ``poly`` and keeps ``floor`` from the route (or ``poly``).
 
     Candidates: the convex hull, and the polygon grown by ``e`` and simplified by
-    ``0.8 e`` (a Douglas-Peucker boundary within ``0.8 e`` of the grown one cannot reach
-    the original), with ``e`` half the room the route leaves; each is checked.
+    ``0.8 e`` (the round grow of 2 segments per quarter circle keeps ``0.83 e``,
+    :func:`swarmplan.fences.kept_margin`, so a Douglas-Peucker boundary within ``0.8 e``
+    of it cannot reach the original), with ``e`` half the room the route leaves; each
+    is checked.
     """
     room = route.distance(poly) - floor
     candidates = [poly.convex_hull]
     if room > 0:
         for e in (room / 2, room / 8):
-            candidates.append(poly.buffer(e, quad_segs=2).simplify(0.8 * e, preserve_topology=False))
+            grown = grow(poly, e, join=ROUND, quad_segs=2, factor=1.0)
+            candidates.append(grown.simplify(0.8 * e, preserve_topology=False))
     best = poly
     for c in candidates:
         if (isinstance(c, Polygon) and c.is_valid and not c.interiors and c.contains(poly)
@@ -384,7 +381,7 @@ def _corridor_candidate(keep_in, keep_out, route: LineString, width: float, hull
     polygons = [f for f in keep_out if f["type"] == "polygon"]
     circles = [f for f in keep_out if f["type"] == "circle"]
     blocks = [p for p in (Polygon(f["points"]) for f in polygons) if p.intersects(corridor)]
-    free = _shape(keep_in).intersection(corridor)
+    free = _shape(keep_in, "keep_in").intersection(corridor)
     if blocks:
         free = free.difference(shapely.union_all(blocks))
     parts = [p for p in shapely.get_parts(free) if isinstance(p, Polygon) and not p.is_empty]
