@@ -21,7 +21,8 @@ from .constraints import KEEP_IN, flown_paths
 from .errors import ScenarioError
 from .files import read_mapping, write_text_atomic
 from .problem import CONSTRAINT_MODES, CONSTRAINTS, PENALTIES, TIME_CHECKS, Evaluation, Problem
-from .scenario import COORD_MAX, LABEL_MAX, _FieldError, _label, _one_line
+from .scenario import COORD_MAX
+from .validation import LABEL_MAX, FieldError, check_label, json_ready, one_line
 from .timeline import departures, positions_at
 
 
@@ -72,7 +73,7 @@ class Plan:
         for key in ("geo", "source"):
             if d[key] is None:
                 del d[key]
-        return _json_ready(d)
+        return json_ready(d)
 
     def to_json(self, indent: int | None = 1) -> str:
         return json.dumps(self.to_dict(), indent=indent, allow_nan=False)
@@ -95,9 +96,9 @@ class Plan:
             PlanFile.model_validate(d)
         except ValidationError as err:
             e = err.errors(include_url=False)[0]
-            named = e["loc"] or isinstance((e.get("ctx") or {}).get("error"), _FieldError)
+            named = e["loc"] or isinstance((e.get("ctx") or {}).get("error"), FieldError)
             where = "plan." if named else "plan: "
-            raise ScenarioError(where + _one_line(err)) from None
+            raise ScenarioError(where + one_line(err, model=PlanFile)) from None
         _check_margins(d.get("fence_margins_m"))
         known = {f for f in cls.__dataclass_fields__}
         defaults = dict(feasible=False, att_s=math.nan, fitness=math.nan, violation_total=math.nan,
@@ -124,7 +125,7 @@ Num = Annotated[float, Strict(), Field(allow_inf_nan=False)]
 Count = Annotated[int, Strict(), Field(ge=0)]
 Text = Annotated[str, Strict()]
 Flag = Annotated[bool, Strict()]
-Id = Annotated[str, Strict(), Field(min_length=1, max_length=LABEL_MAX), AfterValidator(_label)]
+Id = Annotated[str, Strict(), Field(min_length=1, max_length=LABEL_MAX), AfterValidator(check_label)]
 _XY = Annotated[float, Strict(), Field(ge=-COORD_MAX, le=COORD_MAX, allow_inf_nan=False)]
 _Lon = Annotated[float, Strict(), Field(ge=-180, le=180, allow_inf_nan=False)]
 _Lat = Annotated[float, Strict(), Field(ge=-90, le=90, allow_inf_nan=False)]
@@ -216,7 +217,7 @@ class PlanSource(_Part):
 class PlanFile(_Part):
     """A plan file as :meth:`Plan.from_dict` accepts it (every field of docs/plan-schema.md)."""
 
-    scenario: Annotated[str, Strict(), Field(max_length=LABEL_MAX), AfterValidator(_label)] = ""
+    scenario: Annotated[str, Strict(), Field(max_length=LABEL_MAX), AfterValidator(check_label)] = ""
     feasible: Flag = False
     att_s: Num | None = None
     fitness: Num | None = None
@@ -240,7 +241,7 @@ class PlanFile(_Part):
         seen: dict[str, int] = {}
         for k, p in enumerate(self.platforms):
             if p.id in seen:
-                raise _FieldError(f"platforms[{k}].id",
+                raise FieldError(f"platforms[{k}].id",
                                   f"duplicate platform id {p.id!r} (also plan.platforms[{seen[p.id]}])")
             seen[p.id] = k
         return self
@@ -260,24 +261,6 @@ def _check_margins(margins) -> None:
     if not ok:
         raise ScenarioError('plan.fence_margins_m: must map each domain to {"keep_in": metres, '
                             '"keep_out": [metres, ...]}')
-
-
-def _json_ready(obj):
-    """numpy scalars to Python, non-finite floats to None (JSON has no inf/nan)."""
-    if isinstance(obj, dict):
-        return {k: _json_ready(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_json_ready(v) for v in obj]
-    if isinstance(obj, (np.floating, float)):
-        v = float(obj)
-        return v if math.isfinite(v) else None
-    if isinstance(obj, np.integer):
-        return int(obj)
-    if isinstance(obj, np.bool_):
-        return bool(obj)
-    if isinstance(obj, np.ndarray):
-        return _json_ready(obj.tolist())
-    return obj
 
 
 #: Above this many vehicles a plan lists only the pairs near a limit (the file would grow

@@ -610,7 +610,7 @@ class RobustnessResult:
         import json
 
         from .files import atomic_path, write_text_atomic
-        from .plan import _json_ready
+        from .validation import json_ready
 
         folder = Path(folder)
         folder.mkdir(parents=True, exist_ok=True)
@@ -621,7 +621,7 @@ class RobustnessResult:
         with atomic_path(folder / "robustness.png") as tmp:
             figure(self).savefig(tmp, dpi=110, format="png")
         written.append(folder / "robustness.png")
-        text = json.dumps(_json_ready(self.summary), indent=1, allow_nan=False) + "\n"
+        text = json.dumps(json_ready(self.summary), indent=1, allow_nan=False) + "\n"
         written.append(write_text_atomic(folder / "robustness.json", text))
         return written
 

@@ -10,7 +10,6 @@ the built-in example and geographic extensions are read by :mod:`swarmplan.io.lo
 from __future__ import annotations
 
 import math
-import unicodedata
 from functools import cached_property
 from typing import Annotated, Any, Literal, Union
 
@@ -20,6 +19,7 @@ from pydantic import (AfterValidator, BaseModel, BeforeValidator, ConfigDict, Fi
                       field_validator, model_validator)
 
 from .errors import ScenarioError, brief
+from .validation import LABEL_MAX, FieldError, check_label, one_line
 
 
 def _not_bool(v):
@@ -51,8 +51,7 @@ ALTITUDE_MAX = 1e5
 PLATFORMS_MAX = 5_000
 #: Free waypoints of one platform.
 WAYPOINTS_MAX = 500
-#: Characters of an id or name.
-LABEL_MAX = 200
+# Characters of an id or name: LABEL_MAX (200), from swarmplan.validation.
 #: Solver block limits: population, generations, F0, penalty M.
 POPULATION_MAX, GENERATIONS_MAX, F0_MAX, PENALTY_MAX = 100_000, 1_000_000, 2.0, 1e12
 
@@ -66,15 +65,6 @@ def _at_least(low: float):
     return AfterValidator(check)
 
 
-def _label(v: str) -> str:
-    """Ids and names are printed in tables and messages: no control characters (terminal
-    escapes, newlines, bidirectional overrides)."""
-    for c in v:
-        if unicodedata.category(c) in ("Cc", "Cf", "Zl", "Zp"):
-            raise ValueError(f"must not contain control characters (found {c!r})")
-    return v
-
-
 # (the before-validator goes last: placed first, it would make NaN fail "> 0" instead)
 Finite = Annotated[float, Field(allow_inf_nan=False), BeforeValidator(_not_bool)]
 Positive = Annotated[float, Field(gt=0, allow_inf_nan=False), BeforeValidator(_not_bool)]
@@ -85,7 +75,7 @@ Speed = Annotated[float, Field(gt=0, le=SPEED_MAX, allow_inf_nan=False), _at_lea
                   BeforeValidator(_not_bool)]
 TimeStep = Annotated[float, Field(gt=0, le=TIME_STEP_MAX, allow_inf_nan=False), _at_least(TIME_STEP_MIN),
                      BeforeValidator(_not_bool)]
-Label = Annotated[str, Field(min_length=1, max_length=LABEL_MAX), AfterValidator(_label)]
+Label = Annotated[str, Field(min_length=1, max_length=LABEL_MAX), AfterValidator(check_label)]
 Point = tuple[Coordinate, Coordinate]
 
 
@@ -317,49 +307,49 @@ class Scenario(_Model):
         slowest = max(self.platforms, key=lambda p: math.dist(p.start, p.finish) / p.speed_mps)
         steps = math.ceil(math.dist(slowest.start, slowest.finish) / slowest.speed_mps / self.time_step_s)
         if steps > TIME_STEPS_MAX:
-            raise _FieldError("time_step_s", f"{self.time_step_s:g} s is too fine for the discrete check: "
+            raise FieldError("time_step_s", f"{self.time_step_s:g} s is too fine for the discrete check: "
                                              f"{slowest.id}'s straight route alone takes {steps:,} steps "
                                              f"(at most {TIME_STEPS_MAX:,})")
         seen: dict[str, int] = {}
         for i, p in enumerate(self.platforms):
             where = f"platforms[{i}]"
             if p.id in seen:
-                raise _FieldError(f"{where}.id", f"duplicate platform id {p.id!r} (also platforms[{seen[p.id]}])")
+                raise FieldError(f"{where}.id", f"duplicate platform id {p.id!r} (also platforms[{seen[p.id]}])")
             seen[p.id] = i
             if p.domain not in self.domains:
-                raise _FieldError(f"{where}.domain", f"domain {brief(p.domain)} is not defined in 'domains'")
+                raise FieldError(f"{where}.domain", f"domain {brief(p.domain)} is not defined in 'domains'")
             dom = self.domains[p.domain]
             if p.vehicle_type is not None and p.vehicle_type not in VEHICLE_TYPES[dom.kind]:
-                raise _FieldError(f"{where}.vehicle_type",
+                raise FieldError(f"{where}.vehicle_type",
                                   f"{p.vehicle_type!r} does not fit {dom.kind} domain {p.domain!r} "
                                   f"(use {', '.join(VEHICLE_TYPES[dom.kind][:-1])} or {VEHICLE_TYPES[dom.kind][-1]})")
             for end in ("start", "finish"):
                 pt = getattr(p, end)
                 if not dom.keep_in.covers(pt):
-                    raise _FieldError(f"{where}.{end}", f"{{point}} is outside the {p.domain} keep-in"
+                    raise FieldError(f"{where}.{end}", f"{{point}} is outside the {p.domain} keep-in"
                                                         f"{_margin_note(dom.keep_in, 'shrunk')}", pt)
                 for k, f in enumerate(dom.keep_out):
                     if f.covers(pt):
-                        raise _FieldError(f"{where}.{end}", f"{{point}} is inside {p.domain} keep_out[{k}]"
+                        raise FieldError(f"{where}.{end}", f"{{point}} is inside {p.domain} keep_out[{k}]"
                                                             f"{_margin_note(f, 'grown')}", pt)
         for key in self.communication_range_m:
             parts = key.split("-")
             if len(parts) != 2 or not all(parts):
-                raise _FieldError(f"communication_range_m.{key}", "key must be '<domain>-<domain>'")
+                raise FieldError(f"communication_range_m.{key}", "key must be '<domain>-<domain>'")
             a, b = parts
             if a != b and f"{b}-{a}" in self.communication_range_m:
-                raise _FieldError(f"communication_range_m.{key}",
+                raise FieldError(f"communication_range_m.{key}",
                                   f"'{b}-{a}' gives the same pair of domains; give one range per pair")
         overridden: dict[frozenset, int] = {}  # pair -> its override's index (a dict: 10^5 overrides stay fast)
         for i, o in enumerate(self.communication_overrides):
             for pid in o.between:
                 if pid not in seen:
-                    raise _FieldError(f"communication_overrides[{i}].between", f"unknown platform id {brief(pid)}")
+                    raise FieldError(f"communication_overrides[{i}].between", f"unknown platform id {brief(pid)}")
             if o.between[0] == o.between[1]:
-                raise _FieldError(f"communication_overrides[{i}].between", "a pair needs two different platforms")
+                raise FieldError(f"communication_overrides[{i}].between", "a pair needs two different platforms")
             k = overridden.setdefault(frozenset(o.between), i)
             if k != i:
-                raise _FieldError(f"communication_overrides[{i}].between",
+                raise FieldError(f"communication_overrides[{i}].between",
                                   f"pair {o.between[0]}-{o.between[1]} already has an override "
                                   f"(communication_overrides[{k}]); give one range per pair")
         used = list(dict.fromkeys(p.domain for p in self.platforms))
@@ -369,7 +359,7 @@ class Scenario(_Model):
             for i, j in self.pairs():
                 a, b = self.platforms[i], self.platforms[j]
                 if frozenset((a.domain, b.domain)) in missing and frozenset((a.id, b.id)) not in overridden:
-                    raise _FieldError(
+                    raise FieldError(
                         "communication_range_m",
                         f"no range for '{a.domain}-{b.domain}' (needed by {a.id}-{b.id}; use null for no link)",
                     )
@@ -497,145 +487,6 @@ def _range_key(ranges: dict, d1: str, d2: str) -> str | None:
     return None
 
 
-class _FieldError(ValueError):
-    """Raised inside validators to name a field precisely.
-
-    ``problem`` may hold ``{point}``: the point is then quoted in the user's own
-    coordinates when the loader knows them (lon/lat for a geographic scenario), else in
-    the local plane's metres.
-    """
-
-    def __init__(self, field: str, problem: str, point=None):
-        self.field, self.problem, self.point = field, problem, point
-        super().__init__(self.render())
-
-    def render(self, point_format=None) -> str:
-        if self.point is None:
-            return f"{self.field}: {self.problem}"
-        where = point_format(self.point) if point_format else str(tuple(float(v) for v in self.point))
-        return f"{self.field}: {self.problem.format(point=where)}"
-
-
-# -- validation errors as one line ----------------------------------------------
-
-
-def _loc(loc: tuple) -> str:
-    out = ""
-    for part in loc:
-        if isinstance(part, int):
-            out += f"[{part}]"
-        elif part in ("circle", "polygon", "[key]"):
-            continue  # discriminator tag or pydantic's mark of a key: not what the user wrote
-        else:
-            try:
-                part = _label(str(part)) if len(str(part)) <= LABEL_MAX else brief(part)
-            except ValueError:
-                part = brief(part)  # a key with control characters: quoted, escaped
-            out += f".{part}" if out else part
-    return out
-
-
-_MESSAGES = {
-    "greater_than": lambda e: f"must be > {_num(e['ctx']['gt'])}",
-    "greater_than_equal": lambda e: f"must be >= {_num(e['ctx']['ge'])}",
-    "less_than_equal": lambda e: f"must be <= {_num(e['ctx']['le'])}",
-    "string_too_long": lambda e: f"must have at most {e['ctx']['max_length']} characters",
-    "missing": lambda e: "is required",
-    "extra_forbidden": lambda e: "is not a known field",
-    "finite_number": lambda e: "must be a finite number (not NaN or Infinity)",
-    "too_short": lambda e: ("must not be empty" if e["ctx"]["min_length"] == 1
-                            else f"needs at least {e['ctx']['min_length']} items"),
-    "union_tag_invalid": lambda e: f"unknown fence type {e['ctx'].get('tag')!r} (expected 'polygon' or 'circle')",
-    "union_tag_not_found": lambda e: "needs a 'type' ('polygon' or 'circle')",
-    "int_from_float": lambda e: "must be a whole number",
-    "int_parsing": lambda e: _got("a whole number", e),
-    "int_type": lambda e: _got("a whole number", e),
-    "float_parsing": lambda e: _got("a number", e),
-    "float_type": lambda e: _got("a number", e),
-    "string_type": lambda e: _got("a string", e),
-    "bool_type": lambda e: _got("true or false", e),
-    "bool_parsing": lambda e: _got("true or false", e),
-    "string_too_short": lambda e: "must not be empty",
-    "list_type": lambda e: _got("a list", e),
-    "tuple_type": lambda e: _got("a list", e),
-    "too_long": lambda e: (f"must have {e['ctx']['max_length']} items, has {e['ctx']['actual_length']}"
-                           if e["ctx"].get("field_type") == "Tuple" else
-                           f"must have at most {e['ctx']['max_length']:,} items, has {e['ctx']['actual_length']:,}"),
-    "dict_type": lambda e: _got("a mapping", e),
-    "model_type": lambda e: _got("a mapping", e),
-    "model_attributes_type": lambda e: _got("a mapping", e),
-    "literal_error": lambda e: _got(e["ctx"]["expected"], e),
-}
-
-
-def _num(x: float) -> str:
-    """A limit as people write it: 10,000,000 and 0.001, not 1e+07 and 1.000000e-03."""
-    return f"{x:,.0f}" if float(x).is_integer() and abs(x) < 1e12 else f"{x:g}"
-
-
-def _got(wanted: str, e: dict) -> str:
-    """``must be <wanted> (got <what the file has, in JSON/YAML words>)``."""
-    v = e["input"]
-    if isinstance(v, str):
-        got = repr(v) if len(v) <= 40 else "a string"
-    elif isinstance(v, int) and not isinstance(v, bool) and abs(v) > 1e308:
-        got = "a number too large"
-    elif v is None or isinstance(v, bool):
-        got = "null" if v is None else str(v).lower()  # JSON/YAML spelling
-    else:
-        got = {int: "a number", float: "a number", list: "a list", dict: "a mapping"}.get(type(v), type(v).__name__)
-    return f"must be {wanted} (got {got})"
-
-
-def _one_line(err: ValidationError, point_format=None) -> str:
-    errors = err.errors(include_url=False)
-    e = errors[0]
-    if e["type"] == "missing":  # a misspelt key shows up as missing + unknown: name the unknown one
-        e = next((x for x in errors if x["type"] == "extra_forbidden" and x["loc"][:-1] == e["loc"][:-1]), e)
-    loc = _loc(e["loc"])
-    ctx_err = (e.get("ctx") or {}).get("error")
-    if isinstance(ctx_err, _FieldError):
-        return ctx_err.render(point_format)
-    fmt = _MESSAGES.get(e["type"])
-    msg = fmt(e) if fmt else e["msg"].removeprefix("Value error, ")
-    if e["type"] == "extra_forbidden":
-        msg += _did_you_mean(e["loc"])
-    return f"{loc}: {msg}" if loc else msg
-
-
-def _did_you_mean(loc: tuple) -> str:
-    """`` (did you mean 'speed_mps'?)`` when an unknown key is close to a known one there."""
-    import difflib
-
-    known = _known_keys(Scenario, loc[:-1])
-    close = difflib.get_close_matches(str(loc[-1]), sorted(known), n=1, cutoff=0.6)
-    return f" (did you mean {close[0]!r}?)" if close else ""
-
-
-def _known_keys(annotation, path: tuple) -> set[str]:
-    """Field names of the models found by following ``path`` (a pydantic error location)
-    down the type annotations from ``annotation``; every branch of a union counts."""
-    import typing
-
-    if isinstance(annotation, type) and issubclass(annotation, BaseModel):
-        if not path:
-            return set(annotation.model_fields)
-        head, rest = path[0], path[1:]
-        if head in ("circle", "polygon"):  # a discriminated union's tag
-            return _known_keys(annotation, rest)
-        field = annotation.model_fields.get(head) if isinstance(head, str) else None
-        return _known_keys(field.annotation, rest) if field is not None else set()
-    args = typing.get_args(annotation)
-    origin = typing.get_origin(annotation)
-    if origin in (list, tuple, dict) and path:  # an index or a key of the container
-        return _known_keys(args[-1] if args else None, path[1:])
-    out: set[str] = set()
-    for arg in args:  # Union / Annotated / Optional: any branch may be the one
-        if arg is not None:
-            out |= _known_keys(arg, path)
-    return out
-
-
 def validate_scenario(raw: dict, point_format=None) -> Scenario:
     """Validate a scenario in the contract's basic form.
 
@@ -656,4 +507,4 @@ def validate_scenario(raw: dict, point_format=None) -> Scenario:
     try:
         return Scenario.model_validate(raw)
     except ValidationError as err:
-        raise ScenarioError(_one_line(err, point_format)) from None
+        raise ScenarioError(one_line(err, point_format, Scenario)) from None

@@ -35,7 +35,7 @@ from .errors import ScenarioError
 from .files import atomic_path, check_output, check_output_dir, read_mapping, write_text_atomic
 from .io.loader import load_scenario
 from .options import PlanOptions
-from .scenario import _FieldError, _one_line
+from .validation import FieldError, one_line
 
 #: Scenario entry meaning the built-in example (the paper lake).
 BUILTIN = "builtin"
@@ -77,9 +77,9 @@ class StudySpec(BaseModel):
     def _scenarios(cls, v: list[str]) -> list[str]:
         for i, s in enumerate(v):
             if not s.strip():
-                raise _FieldError(f"scenarios[{i}]", "must not be empty")
+                raise FieldError(f"scenarios[{i}]", "must not be empty")
             if s in v[:i]:
-                raise _FieldError(f"scenarios[{i}]", f"{s!r} is listed twice")
+                raise FieldError(f"scenarios[{i}]", f"{s!r} is listed twice")
         return v
 
     @field_validator("seeds", mode="before")
@@ -87,16 +87,16 @@ class StudySpec(BaseModel):
     def _seeds(cls, v: Any) -> list[int]:
         if isinstance(v, int) and not isinstance(v, bool):
             if v < 1:
-                raise _FieldError("seeds", f"a count of seeds must be >= 1, got {v}")
+                raise FieldError("seeds", f"a count of seeds must be >= 1, got {v}")
             return list(range(1, v + 1))
         if not isinstance(v, list) or not v:
-            raise _FieldError("seeds", "must be a non-empty list of seeds or a count (got "
+            raise FieldError("seeds", "must be a non-empty list of seeds or a count (got "
                               f"{'an empty list' if isinstance(v, list) else type(v).__name__})")
         for i, s in enumerate(v):
             if not isinstance(s, int) or isinstance(s, bool) or s < 0:
-                raise _FieldError(f"seeds[{i}]", f"must be a whole number >= 0 (got {s!r})")
+                raise FieldError(f"seeds[{i}]", f"must be a whole number >= 0 (got {s!r})")
             if s in v[:i]:
-                raise _FieldError(f"seeds[{i}]", f"seed {s} is listed twice")
+                raise FieldError(f"seeds[{i}]", f"seed {s} is listed twice")
         return v
 
     @field_validator("options", "grid")
@@ -104,9 +104,9 @@ class StudySpec(BaseModel):
     def _known(cls, v: dict, info) -> dict:
         for name in v:
             if name == "seed":
-                raise _FieldError(f"{info.field_name}.seed", "give the seeds in 'seeds', not as an option")
+                raise FieldError(f"{info.field_name}.seed", "give the seeds in 'seeds', not as an option")
             if name not in STUDY_OPTIONS:
-                raise _FieldError(f"{info.field_name}.{name}",
+                raise FieldError(f"{info.field_name}.{name}",
                                   f"is not a planning option (options: {', '.join(STUDY_OPTIONS)})")
         return v
 
@@ -115,21 +115,21 @@ class StudySpec(BaseModel):
     def _grid_lists(cls, v: dict[str, list]) -> dict[str, list]:
         for name, values in v.items():
             if not values:
-                raise _FieldError(f"grid.{name}", "needs at least one value")
+                raise FieldError(f"grid.{name}", "needs at least one value")
             seen = [_canonical(x) for x in values]
             for i, x in enumerate(seen):
                 if x in seen[:i]:
-                    raise _FieldError(f"grid.{name}[{i}]", f"{values[i]!r} is listed twice")
+                    raise FieldError(f"grid.{name}[{i}]", f"{values[i]!r} is listed twice")
         return v
 
     @model_validator(mode="after")
     def _disjoint(self) -> "StudySpec":
         both = sorted(set(self.options) & set(self.grid))
         if both:
-            raise _FieldError(f"grid.{both[0]}", "also given in 'options'; give it in one place")
+            raise FieldError(f"grid.{both[0]}", "also given in 'options'; give it in one place")
         given = set(self.options) | set(self.grid)
         if {"flyable", "constraint_mode"} <= given:
-            raise _FieldError("flyable", "the same choice as constraint_mode; give one of them")
+            raise FieldError("flyable", "the same choice as constraint_mode; give one of them")
         return self
 
 
@@ -159,7 +159,7 @@ def load_study(source: str | Path | dict | StudySpec) -> tuple[StudySpec, Path]:
     try:
         return StudySpec.model_validate(raw), base
     except ValidationError as err:
-        raise ScenarioError(_one_line(err)) from None
+        raise ScenarioError(one_line(err, model=StudySpec)) from None
 
 
 @dataclass(frozen=True)
