@@ -1,16 +1,18 @@
 """Where distributed work runs: a Dask cluster given by address, or a local one.
 
 Studies (:mod:`swarmplan.study`) and robustness rollouts (:mod:`swarmplan.robustness`) both
-hand their tasks to a ``distributed.Client`` obtained here, so the choice between a running
-scheduler and an embedded :class:`distributed.LocalCluster` is made in one place.
+hand their tasks to a ``distributed.Client`` obtained here (:func:`connect`), so the choice
+between a running scheduler and an embedded :class:`distributed.LocalCluster` is made in
+one place, and both submit and collect them with :func:`run_tasks`.
 """
 
 from __future__ import annotations
 
 import logging
 import os
+import signal
 from contextlib import contextmanager
-from typing import Iterator, Optional
+from typing import Any, Callable, Iterator, NamedTuple, Optional, Sequence
 
 from .errors import ScenarioError
 
@@ -58,28 +60,83 @@ def connect(scheduler: Optional[str] = None, local_workers: Optional[int] = None
             client = Client(scheduler, timeout="10s")
         except (OSError, TimeoutError, ValueError) as exc:
             raise ScenarioError(f"--scheduler: cannot reach {scheduler}: {exc}") from None
-        try:
+        with _closing(client):
             yield client
-        finally:
-            client.close()
         return
     n = local_workers or default_workers()
     # No dashboard; the scheduler's HTTP server (health checks) takes a free port, so a
     # port 8787 in use (another cluster) is no warning.
     # Each worker process runs dask_setup below first (a Dask "preload").
+    # A terminal's Ctrl-C goes to every process of its group, the worker processes too,
+    # and one still starting (before dask_setup) dies with a traceback.  So SIGINT stays
+    # blocked while the cluster starts: the worker processes and the cluster's threads
+    # inherit the mask and never see it; this thread gets a Ctrl-C of that time once the
+    # cluster is up (and then closes it).
+    held = _block_sigint()
     try:
         cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
                                scheduler_kwargs={"dashboard_address": ":0"}, silence_logs=logging.ERROR,
                                preload=[__name__])
     except RuntimeError as exc:  # most often: a script without a __main__ guard (spawned workers re-run it)
+        _restore_sigmask(held)
         raise RuntimeError(f"{exc} The worker processes re-import the main module: in a script, start the "
                            f"study or cluster under `if __name__ == \"__main__\":`.") from exc
-    client = Client(cluster)
+    except BaseException:
+        _restore_sigmask(held)
+        raise
     try:
-        yield client
-    finally:
-        client.close()
+        _restore_sigmask(held)  # a Ctrl-C held back arrives here
+        client = Client(cluster)
+        with _closing(client):
+            yield client
+    except BaseException:
+        with _quiet():
+            cluster.close()
+        raise
+    else:
         cluster.close()
+
+
+@contextmanager
+def _closing(client) -> Iterator[None]:
+    """Close ``client`` on exit; quietly after an error or Ctrl-C (Dask then logs the
+    connections it loses, which is no news to the user)."""
+    try:
+        yield
+    except BaseException:
+        with _quiet():
+            client.close()
+        raise
+    client.close()
+
+
+@contextmanager
+def _quiet() -> Iterator[None]:
+    """No Dask log records meanwhile."""
+    log = logging.getLogger("distributed")
+    level = log.level
+    log.setLevel(logging.CRITICAL + 1)
+    try:
+        yield
+    finally:
+        log.setLevel(level)
+
+
+def _block_sigint():
+    """Block SIGINT in this thread; return the mask to restore (None: no signal masks here)."""
+    if not hasattr(signal, "pthread_sigmask"):  # not POSIX
+        return None
+    # multiprocessing's resource tracker, started on first need, unblocks SIGINT in the
+    # thread that starts it (the cluster's): start it here first.
+    from multiprocessing import resource_tracker
+
+    resource_tracker.ensure_running()
+    return signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+
+
+def _restore_sigmask(mask) -> None:
+    if mask is not None:
+        signal.pthread_sigmask(signal.SIG_SETMASK, mask)
 
 
 def dask_setup(worker) -> None:
@@ -88,6 +145,61 @@ def dask_setup(worker) -> None:
     A terminal's Ctrl-C reaches every process of the group; the client then closes the
     cluster, and worker processes that stopped on it themselves would print tracebacks.
     """
-    import signal
-
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+class Finished(NamedTuple):
+    """One task of :func:`run_tasks`, done."""
+
+    index: int  # its place in the tasks given
+    result: Any  # what it returned (None when it raised)
+    error: Optional[BaseException]  # what it raised (KilledWorker: its workers died), or None
+
+
+def run_tasks(client, fn: Callable, tasks: Sequence[tuple], on_done: Callable[[Finished], None], *,
+              shared: tuple = (), keys: Optional[Sequence[str]] = None) -> None:
+    """Run ``fn(*shared, *tasks[k])`` for every ``k``; call ``on_done`` as each finishes.
+
+    Parameters
+    ----------
+    client : a ``distributed.Client``, or None to run the tasks here, in order
+    fn : the task (importable by the workers: a module-level function)
+    tasks : the arguments of each task
+    on_done : called here with a :class:`Finished` for each task, in the order they
+        finish (any order on a cluster); a task that raised comes with its error, and
+        the caller decides what it means
+    shared : arguments of every task, sent to every worker once (scattered), not per task
+    keys : Dask keys of the tasks (unique; default: random ones)
+
+    Each result is released on the cluster once handed over.  When this returns or
+    raises (``on_done`` raised, Ctrl-C) no task of it is left on the cluster.
+    """
+    if client is None:
+        for k, args in enumerate(tasks):
+            try:
+                result, error = fn(*shared, *args), None
+            except Exception as exc:
+                result, error = None, exc
+            on_done(Finished(k, result, error))
+        return
+    from distributed import as_completed
+
+    scattered = [client.scatter(obj, broadcast=True, hash=False) for obj in shared]
+    futures, pending = [], {}
+    try:
+        if tasks:  # one message for all tasks (a study may have 100,000)
+            columns = [[s] * len(tasks) for s in scattered] + [list(c) for c in zip(*tasks)]
+            futures = client.map(fn, *columns, key=list(keys) if keys is not None else None, pure=False)
+        pending = {f.key: k for k, f in enumerate(futures)}
+        for fut in as_completed(futures):
+            k = pending.pop(fut.key)
+            try:
+                result, error = fut.result(), None
+            except Exception as exc:  # KilledWorker, or the task raised
+                result, error = None, exc
+            fut.release()
+            on_done(Finished(k, result, error))
+    finally:
+        left = [f for f in futures if f.key in pending]
+        if left or scattered:
+            client.cancel(left + scattered)
