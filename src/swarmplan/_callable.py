@@ -22,7 +22,10 @@ class CallableModule(types.ModuleType):
 
     @property
     def __wrapped__(self):
-        module, name = self.__dict__["_callable_target"]
+        target = self.__dict__["_callable_target"]
+        if callable(target):
+            return target
+        module, name = target  # imported on first use: the module cannot import it
         return getattr(importlib.import_module(module), name)
 
     @property
@@ -34,11 +37,11 @@ class CallableModule(types.ModuleType):
         return inspect.signature(self.__wrapped__)
 
 
-def make_callable(module_name: str, target: str) -> None:
-    """Make the (already imported) module ``module_name`` call ``target``
-    (``"package.module:function"``) when called."""
+def make_callable(module_name: str, target) -> None:
+    """Make the (already imported) module ``module_name`` call ``target`` when called:
+    a function, or ``"package.module:function"`` for one in a module that imports this
+    one (``swarmplan.plan`` calls :func:`swarmplan.planner.plan`)."""
     module = sys.modules[module_name]
-    mod, _, name = target.partition(":")
     module.__dict__["_module_doc"] = module.__dict__.get("__doc__")
-    module.__dict__["_callable_target"] = (mod, name)
+    module.__dict__["_callable_target"] = target if callable(target) else tuple(target.split(":"))
     module.__class__ = CallableModule

@@ -243,9 +243,12 @@ def robustness_cmd(
         finally:
             if bar is not None and task[0] is not None:
                 bar.stop()
+        result.write(output)  # the three files at once, or none
     except ScenarioError as exc:
         _fail(str(exc))
-    result.write(output)
+    except KeyboardInterrupt:  # the cluster is closed by now; its workers ignore Ctrl-C
+        err.print("interrupted: nothing written")
+        raise typer.Exit(130)
     _robustness_summary(result.summary)
     out.print(f"wrote {', '.join(str(output / n) for n in OUTPUT_FILES)}")
 
@@ -601,8 +604,8 @@ def main() -> None:
     # freezing them keeps the search's full collections and the one at exit from
     # walking them again (measured: exit 0.13 -> 0.02 s, the search's collections
     # 0.07 -> 0.04 s on the paper lake).  Nothing they hold is garbage.
-    gc.freeze()
     try:
+        gc.freeze()
         code = app(standalone_mode=False)
     except _UsageError as exc:  # one line, like every other bad input
         if type(exc).__name__ == "NoArgsIsHelpError":  # bare `swarmplan`: the help, not an error

@@ -139,6 +139,15 @@ def _restore_sigmask(mask) -> None:
         signal.pthread_sigmask(signal.SIG_SETMASK, mask)
 
 
+def describe(client) -> str:
+    """``dask: 2 workers at tcp://...``: where tasks ran, for a summary."""
+    try:
+        workers = client.scheduler_info().get("workers", {})
+        return f"dask: {len(workers)} workers at {client.scheduler.address}"
+    except Exception:  # the description is informative only
+        return "dask"
+
+
 def dask_setup(worker) -> None:
     """In each local worker process: leave Ctrl-C to the client.
 

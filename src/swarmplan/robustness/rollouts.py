@@ -1,0 +1,284 @@
+"""Rollouts: a plan's mission re-timed under execution errors and checked exactly.
+
+Checking a rollout
+------------------
+Perturbed timing changes only *when* a vehicle is where; its path is the plan's.  So
+the geo-fence and turning constraints hold or fail exactly as in the plan, for every
+rollout (they are reported, with those constant verdicts).  Separation and links are
+checked by the planning kernel's exact continuous-time pair check on the re-timed paths
+(:func:`swarmplan.constraints.pair_extremes_timed`), with the limits ``swarmplan check``
+applies (no clearance; in flyable mode tightened by the arc tolerance).  The mission of
+a rollout ends when its last vehicle arrives; a vehicle waits at its start before its
+departure and at its finish after its arrival, as in planning.
+
+Margins: collision, the closest approach minus the separation needed; link, the range
+minus the largest distance.  A constraint holds when its margin is >= 0.
+
+Which vehicles matter
+---------------------
+For every rollout and vehicle ``p`` the rollout is also flown with *only* ``p``
+perturbed (its speed error, delay and the flow on it; everybody else as planned).
+``failure_rate_alone`` is the share of those in which a constraint ``p`` takes part in
+fails.  Vehicles are ranked by it: it is causal (the other vehicles' errors are held at
+zero) and uses the very samples of the full rollouts.  ``involvement`` (the share of
+failed full rollouts in which a failing pair includes ``p``) is reported beside it.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, replace
+from typing import NamedTuple
+
+import numpy as np
+
+from ..constraints import Tables, checked_paths, pair_extremes_timed
+from ..timeline import departures
+from .model import ErrorModel
+
+#: Rollouts per task: fixed, so the samples (one Generator per chunk) do not depend on
+#: how many workers run them.
+CHUNK_SIZE = 250
+
+
+# -- the mission as the kernels see it ----------------------------------------------
+
+
+@dataclass
+class Mission:
+    """A plan's checked paths and schedule, flat, for re-timing (picklable: one copy per
+    Dask worker).  ``n`` vehicles, ``N`` path points, ``P`` pairs."""
+
+    ids: list
+    surface: np.ndarray  # (n,) bool: surface domain (current), else air (wind)
+    speed: np.ndarray  # (n,) m/s through the medium, as planned
+    departure: np.ndarray  # (n,) s, the plan's schedule
+    length: np.ndarray  # (n,) m, checked (arc) length
+    pts: np.ndarray  # (N, 2) m, the checked paths
+    off: np.ndarray  # (n + 1,)
+    seg_len: np.ndarray  # (N - 1,) m, arc length of the piece from point k to k + 1
+    seg_dir: np.ndarray  # (N - 1, 2) unit chord direction (0 for a zero-length piece)
+    seg_owner: np.ndarray  # (N - 1,) vehicle of piece k, -1 between two vehicles' paths
+    tables: Tables  # the problem's tables (pairs measured)
+    safe: np.ndarray  # (P,) m, separation as checked; NaN: no collision check
+    reach: np.ndarray  # (P,) m, link range as checked; inf: no link needed
+    fence_ok: np.ndarray  # (n,) bool, geo-fence holds (timing does not change it)
+    turning_ok: np.ndarray  # (n,) bool, turning (flyable: arcs fit) holds
+    constraint_mode: str = "polyline"
+    scenario: str = ""  # the scenario's name
+
+    @property
+    def n(self) -> int:
+        return len(self.ids)
+
+    @property
+    def pair_i(self) -> np.ndarray:
+        return self.tables.pair_i
+
+    @property
+    def pair_j(self) -> np.ndarray:
+        return self.tables.pair_j
+
+    def restricted(self, pairs: np.ndarray) -> "Mission":
+        """The same mission measuring only the pairs ``pairs`` (indices)."""
+        tb = self.tables._replace(pair_i=self.tables.pair_i[pairs], pair_j=self.tables.pair_j[pairs],
+                                  pair_safe=self.tables.pair_safe[pairs], pair_range=self.tables.pair_range[pairs])
+        return replace(self, tables=tb, safe=self.safe[pairs], reach=self.reach[pairs])
+
+    def pairs_of(self, p: int) -> np.ndarray:
+        """Indices of the pairs with a limit that vehicle ``p`` is part of."""
+        limited = ~np.isnan(self.safe) | np.isfinite(self.reach)
+        return np.flatnonzero(((self.pair_i == p) | (self.pair_j == p)) & limited)
+
+
+def mission(plan, scenario=None, constraint_mode: str | None = None) -> Mission:
+    """The mission of a plan (file, dict or :class:`~swarmplan.plan.Plan`) in a scenario
+    (None: the one the plan records it was made for), judged by the exact continuous
+    check in the plan's constraint mode (or ``constraint_mode``: "polyline" or "flyable").
+
+    Raises
+    ------
+    ScenarioError
+        The plan does not fit the scenario (as ``swarmplan check``), or ``scenario`` is
+        None and the plan's own cannot be found (see :func:`swarmplan.io.scenario_for_plan`).
+    """
+    from ..io.loader import scenario_for_plan
+    from ..plan import Plan
+    from ..planner import plan_problem
+
+    if scenario is None:
+        plan = plan if isinstance(plan, Plan) else Plan.from_dict(plan) if isinstance(plan, dict) else Plan.read(plan)
+        scenario = scenario_for_plan(plan.source, None)[0]
+
+    sc, _, problem, x = plan_problem(scenario, plan, time_check="continuous", constraint_mode=constraint_mode)
+    ev = problem.evaluate(x[None, :], exact=True)
+    pts, cum, off = checked_paths(problem.tables, x)
+    n = len(sc.platforms)
+    speed = problem.tables.speed.copy()
+    length = cum[off[1:] - 1]
+    owner = np.full(len(pts) - 1, -1, dtype=np.int64)
+    for p in range(n):
+        owner[off[p]:off[p + 1] - 1] = p
+    chord = np.diff(pts, axis=0)
+    size = np.hypot(chord[:, 0], chord[:, 1])
+    seg_dir = np.divide(chord, size[:, None], out=np.zeros_like(chord), where=size[:, None] > 0)
+    seg_len = np.where(owner >= 0, np.diff(cum), 0.0)
+    safe = np.where(np.isnan(problem.safe), np.nan, problem.safe_checked)
+    return Mission(
+        ids=[p.id for p in sc.platforms],
+        surface=np.array([sc.domains[p.domain].kind == "surface" for p in sc.platforms]),
+        speed=speed, departure=departures(length / speed), length=length, pts=pts, off=off,
+        seg_len=seg_len, seg_dir=seg_dir, seg_owner=owner, tables=problem.tables, safe=safe,
+        reach=problem.range_checked.copy(), fence_ok=ev.raw.geofence[0] <= 0.0, turning_ok=ev.raw.turning[0] <= 0.0,
+        constraint_mode=problem.constraint_mode, scenario=sc.name)
+
+
+# -- re-timing and checking ---------------------------------------------------------
+
+
+class Outcome(NamedTuple):
+    """Rollouts judged; ``R`` rollouts, ``P`` pairs of the mission."""
+
+    flyable: np.ndarray  # (R,) bool: every leg of every vehicle could be flown
+    unflyable_vehicle: np.ndarray  # (R,) int: first vehicle with an unflyable leg, -1 none
+    collision: np.ndarray  # (R, P) m, closest approach minus separation; NaN: no check / unflyable
+    link: np.ndarray  # (R, P) m, range minus largest distance; NaN: no link / unflyable
+    tmin: np.ndarray  # (R, P) s, moment of the closest approach
+    tmax: np.ndarray  # (R, P) s, moment of the largest distance
+
+
+def passing_times(m: Mission, factor: np.ndarray, flow: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """When each vehicle passes each of its path points, after its departure.
+
+    Parameters
+    ----------
+    factor : (R, n) speed through the medium relative to ``speed_mps``
+    flow : (n, 2) or (R, n, 2) m/s, the flow on each vehicle
+
+    Returns
+    -------
+    times : (R, N) s, 0 at each vehicle's start
+    flyable : (R,) bool
+    unflyable_vehicle : (R,) int, the first vehicle with an unflyable leg (-1: none)
+    """
+    factor = np.atleast_2d(np.asarray(factor, dtype=float))
+    R = factor.shape[0]
+    flow = np.broadcast_to(np.asarray(flow, dtype=float), (R, m.n, 2))
+    own = np.maximum(m.seg_owner, 0)
+    v = m.speed[own][None, :] * factor[:, own]  # (R, S)
+    w = flow[:, own, :]  # (R, S, 2)
+    along = w[..., 0] * m.seg_dir[:, 0] + w[..., 1] * m.seg_dir[:, 1]
+    across = m.seg_dir[:, 0] * w[..., 1] - m.seg_dir[:, 1] * w[..., 0]
+    disc = v * v - across * across
+    ground = along + np.sqrt(np.maximum(disc, 0.0))
+    moving = (m.seg_owner >= 0) & (m.seg_len > 0.0)
+    ok = ~moving | ((v > 0.0) & (disc >= 0.0) & (ground > 0.0))
+    seg_t = np.where(moving, m.seg_len / np.where(moving & ok, ground, 1.0), 0.0)
+    times = np.zeros((R, len(m.pts)))
+    for p in range(m.n):
+        o, e = m.off[p], m.off[p + 1]
+        times[:, o + 1:e] = np.cumsum(seg_t[:, o:e - 1], axis=1)
+    flyable = ok.all(axis=1)
+    bad = np.where(flyable, -1, m.seg_owner[np.argmin(ok, axis=1)])
+    return times, flyable, bad
+
+
+def simulate(m: Mission, factor: np.ndarray, delay: np.ndarray, flow: np.ndarray | None = None) -> Outcome:
+    """Fly rollouts and measure every pair with the exact continuous check.
+
+    Parameters
+    ----------
+    factor : (R, n) speed through the medium relative to ``speed_mps`` (1: as planned)
+    delay : (R, n) s after the scheduled departure
+    flow : (n, 2) or (R, n, 2) m/s, or None for still air and water
+
+    Returns
+    -------
+    Outcome
+    """
+    factor = np.atleast_2d(np.asarray(factor, dtype=float))
+    delay = np.atleast_2d(np.asarray(delay, dtype=float))
+    times, flyable, bad = passing_times(m, factor, np.zeros((m.n, 2)) if flow is None else flow)
+    dep = m.departure[None, :] + delay
+    dmin, tmin, dmax, tmax = pair_extremes_timed(m.tables, m.pts, m.off, times, dep)
+    with np.errstate(invalid="ignore"):
+        collision = dmin - m.safe[None, :]
+        link = np.where(np.isfinite(m.reach), m.reach - dmax, np.nan)
+    collision[~flyable] = np.nan
+    link[~flyable] = np.nan
+    return Outcome(flyable, bad, collision, link, tmin, tmax)
+
+
+def _fails(out: Outcome) -> tuple[np.ndarray, np.ndarray]:
+    """(R, P) bool each: the pair's collision / link check fails (unflyable: neither)."""
+    return out.collision < 0.0, out.link < 0.0
+
+
+# -- Monte-Carlo chunks -------------------------------------------------------------
+
+
+def run_chunk(m: Mission, errors: ErrorModel, seed: np.random.SeedSequence, size: int) -> dict:
+    """One task: ``size`` rollouts from their own Generator; everything the summary needs.
+
+    Returns
+    -------
+    dict of arrays: per rollout (``R = size``) and per pair counts (see the keys).
+    """
+    t0 = time.perf_counter()
+    rng = np.random.default_rng(seed)
+    n = m.n
+    e = rng.normal(0.0, errors.speed_sd, size=(size, n))
+    d = rng.uniform(0.0, errors.delay_max_s, size=(size, n))
+    flow = errors.flows(m.surface)
+    out = simulate(m, 1.0 + e, d, flow)
+    col_fail, link_fail = _fails(out)
+    static_ok = bool(m.fence_ok.all() and m.turning_ok.all())
+    pair_fail = col_fail | link_fail
+    holds = out.flyable & ~pair_fail.any(axis=1) & static_ok
+    involved = np.zeros((size, n), dtype=bool)  # the vehicle is in a failing pair
+    rows, cols = np.nonzero(pair_fail)
+    involved[rows, m.pair_i[cols]] = True
+    involved[rows, m.pair_j[cols]] = True
+    alone = np.zeros((size, n), dtype=bool)
+    for p in range(n):
+        pairs = m.pairs_of(p)
+        sub = m.restricted(pairs)
+        f = np.ones((size, n))
+        f[:, p] = 1.0 + e[:, p]
+        dd = np.zeros((size, n))
+        dd[:, p] = d[:, p]
+        w = np.zeros((n, 2))
+        w[p] = flow[p]
+        o = simulate(sub, f, dd, w)
+        cf, lf = _fails(o)
+        alone[:, p] = ~o.flyable | cf.any(axis=1) | lf.any(axis=1) | ~m.fence_ok[p] | ~m.turning_ok[p]
+    worst_col, worst_col_pair = _worst(out.collision)
+    worst_link, worst_link_pair = _worst(out.link)
+    return {
+        "speed_error": e, "delay_s": d, "holds": holds, "flyable": out.flyable,
+        "unflyable_vehicle": out.unflyable_vehicle,
+        "collision_ok": out.flyable & ~col_fail.any(axis=1), "link_ok": out.flyable & ~link_fail.any(axis=1),
+        "worst_collision_margin_m": worst_col, "worst_collision_pair": worst_col_pair,
+        "worst_link_margin_m": worst_link, "worst_link_pair": worst_link_pair,
+        "fails_alone": alone, "involved": involved,
+        "pair_collision_fail": col_fail.sum(axis=0), "pair_link_fail": link_fail.sum(axis=0),
+        "pair_unflyable": int((~out.flyable).sum()),
+        "pair_collision_min": _nanmin0(out.collision), "pair_link_min": _nanmin0(out.link),
+        "wall_s": time.perf_counter() - t0,
+    }
+
+
+def _worst(margins: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per rollout the smallest margin and its pair (NaN, -1 where no pair has one)."""
+    if margins.shape[1] == 0:
+        return np.full(margins.shape[0], np.nan), np.full(margins.shape[0], -1)
+    filled = np.where(np.isnan(margins), np.inf, margins)  # margins are finite or NaN
+    k = np.argmin(filled, axis=1)
+    worst = filled[np.arange(len(k)), k]
+    none = np.isinf(worst)
+    return np.where(none, np.nan, worst), np.where(none, -1, k)
+
+
+def _nanmin0(a: np.ndarray) -> np.ndarray:
+    """Column minimum ignoring NaN (inf where a column has none)."""
+    return np.where(np.isnan(a), np.inf, a).min(axis=0, initial=np.inf)
