@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import json
 import math
+import subprocess
+import sys
 
 import numpy as np
 import pandas as pd
@@ -242,6 +244,20 @@ def test_same_seed_same_rollouts_on_one_or_two_workers(client, hand):
     assert not np.allclose(other["delay_s:S1"], two["delay_s:S1"])
 
 
+def test_same_seed_same_results_as_before(hand):
+    """The numbers this seed gave before the module was split into a package (so a
+    refactoring that changes the samples or the checks shows here)."""
+    sc, plan = hand
+    res = swarmplan.robustness(plan, sc, rollouts=300, speed_sd=0.05, delay_max=8.0, current="0.7,30", seed=11,
+                               chunk_size=100, in_process=True)
+    frame = res.to_frame()
+    assert res.probability == pytest.approx(0.6566666666666666, abs=1e-15)
+    assert frame["delay_s:S1"].sum() == pytest.approx(1213.0184982470355, rel=1e-13)
+    assert frame["speed_error:S2"].sum() == pytest.approx(-0.1788004746217583, rel=1e-12)
+    assert frame["worst_collision_margin_m"].min() == pytest.approx(-98.98595243915038, rel=1e-12)
+    assert res.tolerances[0]["delay_s"] == pytest.approx(5.85786419241971, rel=1e-12)
+
+
 # -- an independent simulation ------------------------------------------------------------
 
 
@@ -348,6 +364,7 @@ def _write(tmp_path, sc, plan):
     (["--current", "-2,90"], "--current: speed must be >= 0"),
     (["--rollouts", "0"], "--rollouts: must be"),
     (["--local-workers", "0"], "--local-workers: must be at least 1"),
+    (["--seed", "-1"], "--seed: must be a whole number >= 0"),
 ])
 def test_cli_bad_values(cli, tmp_path, args, needle):
     s, p = _write(tmp_path, *crossing())
@@ -384,3 +401,49 @@ def test_cli_robustness_with_its_progress_bar(cli, tmp_path, client):
     assert res.returncode == 0, res.stderr
     assert "Traceback" not in res.stderr and "rollouts" in res.stderr
     assert "P(all hold)" in res.stdout and (tmp_path / "out" / "robustness.json").is_file()
+
+
+def test_a_failed_write_leaves_the_folder_as_it_was(tmp_path, hand, monkeypatch):
+    sc, plan = hand
+    res = swarmplan.robustness(plan, sc, rollouts=50, in_process=True)
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "robustness.json").write_text("old")
+
+    def broken(result):
+        raise RuntimeError("no figure")
+
+    monkeypatch.setattr("swarmplan.report.robustness.robustness_figure", broken)
+    with pytest.raises(RuntimeError, match="no figure"):
+        res.write(out)
+    assert sorted(p.name for p in out.iterdir()) == ["robustness.json"]  # no new file, no temporary
+    assert (out / "robustness.json").read_text() == "old"
+
+
+#: ``swarmplan robustness`` with a Ctrl-C as its local cluster starts: the SIGINT goes to
+#: the whole process group (as a terminal's does) right after the first worker process
+#: is spawned, while it is still importing.
+_CTRL_C_AT_START = """
+import multiprocessing.process, os, signal, sys
+signal.signal(signal.SIGINT, signal.default_int_handler)  # as in a terminal, even if the tests run without one
+real = multiprocessing.process.BaseProcess.start
+def start(self):
+    real(self)
+    if not getattr(start, "done", False):
+        start.done = True
+        os.killpg(os.getpgid(0), signal.SIGINT)
+multiprocessing.process.BaseProcess.start = start
+sys.argv = ["swarmplan", *sys.argv[1:]]
+from swarmplan.__main__ import main
+main()
+"""
+
+
+def test_ctrl_c_while_the_cluster_starts_is_one_line(tmp_path):
+    s, p = _write(tmp_path, *crossing())
+    res = subprocess.run([sys.executable, "-c", _CTRL_C_AT_START, "robustness", str(p), "--scenario", str(s),
+                          "-o", str(tmp_path / "out"), "--rollouts", "100", "--local-workers", "2", "-q"],
+                         capture_output=True, text=True, timeout=300, start_new_session=True)
+    assert res.returncode == 130, res.stderr
+    assert res.stderr.strip().splitlines() == ["interrupted: nothing written"], res.stderr
+    assert not (tmp_path / "out").exists()

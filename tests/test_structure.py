@@ -146,3 +146,59 @@ def test_a_plan_keeps_unused_libraries_off_its_start_path(tmp_path):
     assert api["plan"] == []  # rich and typer belong to the CLI
     assert _start_path("cli", str(tmp_path / "plan.json"))["cli"] == []
     assert (tmp_path / "plan.json").exists()  # the probe did plan
+
+
+def _all_modules() -> dict[str, Path]:
+    return {_module_name(f): f for f in sorted(SRC.rglob("*.py"))}
+
+
+#: The parts of the robustness and study packages, and the parts of their own package
+#: each may import (others: none).  A new module must be placed here.
+PACKAGE_PARTS = {
+    "swarmplan.robustness": {"model": set(), "rollouts": {"model"}, "certified": {"rollouts"},
+                             "summary": {"model", "rollouts", "certified"}},
+    "swarmplan.study": {"spec": set(), "progress": set(), "worker": set(), "expansion": {"spec", "progress"},
+                        "summary": {"expansion"}, "rows": {"expansion", "progress", "spec", "summary", "worker"}},
+}
+
+
+def test_the_robustness_and_study_parts_import_down_only():
+    for package, parts in PACKAGE_PARTS.items():
+        folder = SRC / package.split(".")[1]
+        assert sorted(f.stem for f in folder.glob("*.py") if f.stem != "__init__") == sorted(parts), package
+        for part, allowed in parts.items():
+            mine = {m.removeprefix(package + ".").split(".")[0] for m in _imports(folder / f"{part}.py")
+                    if m.startswith(package + ".")}
+            assert mine <= allowed, f"{package}.{part} imports {sorted(mine - allowed)}"
+
+
+def test_figures_live_in_report_and_the_core_imports_no_dask_layer():
+    for name, f in _all_modules().items():
+        drawn = {m for m in _imports(f) if _under(m, "matplotlib") or _under(m, "plotly")}
+        assert not drawn or _under(name, "swarmplan.report"), f"{name} imports {sorted(drawn)}"
+    for f in [SRC / c for c in CORE]:
+        bad = {m for m in _imports(f) if any(_under(m, f"swarmplan.{p}") for p in ("robustness", "study", "cluster"))}
+        assert not bad, f"{f.name} imports {sorted(bad)}"
+
+
+def test_no_private_name_is_imported_from_another_module():
+    # A name another module needs is public (e.g. swarmplan.validation); "_x" stays home.
+    for name, f in _all_modules().items():
+        for node in ast.walk(ast.parse(f.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.ImportFrom):
+                private = [a.name for a in node.names if a.name.startswith("_") and not a.name.startswith("__")]
+                assert not private, f"{name} imports {private} from {node.module}"
+
+
+def test_callable_modules_name_their_function_not_a_string():
+    # A module name in a string is an import no tool sees.  plan.py is the one left: it
+    # cannot import planner (planner imports it); issue 17 asks for that cycle to go.
+    strings = {}
+    for name, f in _all_modules().items():
+        for node in ast.walk(ast.parse(f.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.Call) and getattr(node.func, "id", None) == "make_callable":
+                if isinstance(node.args[1], ast.Constant):
+                    strings[name] = node.args[1].value
+    assert strings == {"swarmplan.plan": "swarmplan.planner:plan"}
+    assert callable(swarmplan.robustness) and callable(swarmplan.study)
+    assert swarmplan.robustness.__wrapped__ is swarmplan.robustness.robustness

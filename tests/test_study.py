@@ -167,6 +167,9 @@ def test_a_worker_killed_mid_study_loses_no_row_and_duplicates_none(tmp_path, cl
     ({"options": {}, "grid": {"algorithm": ["lshade", "sade"], "max_evaluations": [100]}},
      "grid cell algorithm=sade, max_evaluations=100 on scenarios[0]: max_evaluations: must be >= the population"),
     ({"extra": 1}, "extra: is not a known field"),
+    ({"seeds": 100_000_000}, "seeds: 100,000,000 seeds; a study has at most 100,000 runs"),
+    ({"seeds": [1, 2], "grid": {"population": list(range(10, 310)), "generations": list(range(1, 201))}},
+     "grid: 2 scenarios x 60,000 cells x 2 seeds = 240,000 runs; a study has at most 100,000 runs"),
 ])
 def test_a_bad_study_is_refused_in_one_line_naming_the_field(tmp_path, change, message):
     with pytest.raises(ScenarioError) as err:
@@ -196,3 +199,21 @@ def test_an_output_that_is_not_a_folder_is_refused_before_any_run(tmp_path):
     with pytest.raises(ScenarioError, match="summary.md: is a directory"):
         swarmplan.study(small_study(tmp_path), tmp_path / "out")
     assert not (tmp_path / "out" / "runs").exists()
+
+
+def test_a_study_of_too_many_runs_is_refused_at_once(tmp_path, cli):
+    """``seeds: 100000000`` used to list (and key) every run first: minutes of silence."""
+    res = cli("study", small_study(tmp_path, seeds=100_000_000), "-o", tmp_path / "out", timeout=60)
+    assert res.returncode == 2 and "Traceback" not in res.stderr
+    assert res.stderr.strip().splitlines() == [res.stderr.strip()]
+    assert "seeds: 100,000,000 seeds; a study has at most 100,000 runs" in res.stderr
+    assert not (tmp_path / "out").exists()
+
+
+def test_listing_a_large_study_reports_its_progress(tmp_path):
+    calls = []
+    ex = expand(small_study(tmp_path, scenarios=["builtin"], seeds=2500, grid={}),
+                progress=lambda done, total: calls.append((done, total)))
+    assert len(ex.runs) == 2500 and len({r.key for r in ex.runs}) == 2500
+    assert calls[0] == (1000, 2500) and calls[-1] == (2500, 2500)
+    assert [d for d, _ in calls] == sorted(d for d, _ in calls)
