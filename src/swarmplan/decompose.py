@@ -141,9 +141,7 @@ def margins(problem: Problem, x: np.ndarray, vehicles, lengths: np.ndarray) -> n
     sub = problem.restrict(vehicles, x, lengths)
     ev = sub.evaluate(x[sub.genes][None, :], exact=True)
     q = sub.pairs
-    with np.errstate(invalid="ignore"):
-        col = np.where(np.isnan(problem.safe[q]), np.inf, ev.raw.dmin[0] - problem.safe_checked[q])
-        link = np.where(np.isinf(problem.range[q]), np.inf, problem.range_checked[q] - ev.raw.dmax[0])
+    col, link = problem.limits.margins(ev.raw.dmin[0], ev.raw.dmax[0], q)
     m = np.minimum(col, link)
     out = np.full(len(problem.scenario.platforms), np.inf)
     i, j = sub.members[sub.tables.pair_i], sub.members[sub.tables.pair_j]

@@ -13,16 +13,14 @@ from pathlib import Path
 from typing import Annotated, Any, Literal
 
 import numpy as np
-import shapely
 from pydantic import AfterValidator, BaseModel, ConfigDict, Field, Strict, ValidationError, model_validator
 
 from ._callable import make_callable
-from .constraints import KEEP_IN, flown_paths
 from .errors import ScenarioError
 from .files import read_mapping, write_text_atomic
-from .problem import CONSTRAINT_MODES, CONSTRAINTS, PENALTIES, TIME_CHECKS, Evaluation, Problem
+from .mission import Checker, Mission, format_against  # noqa: F401 (format_against: its old home)
+from .problem import CONSTRAINT_MODES, CONSTRAINTS, PENALTIES, TIME_CHECKS, Problem
 from .scenario import COORD_MAX, LABEL_MAX, _FieldError, _label, _one_line
-from .timeline import departures, positions_at
 
 
 @dataclass
@@ -288,37 +286,21 @@ PAIRS_LISTED_MAX = 64
 NEAR_SEPARATION, NEAR_RANGE = 2.0, 0.8
 
 
-def _listed_pairs(problem: Problem, raw) -> np.ndarray:
+def _listed_pairs(mission: Mission) -> np.ndarray:
     """Indices of the pairs the plan lists: all of them for small swarms, else those near
     a limit (failing pairs always are)."""
-    q = np.arange(len(problem.pairs))
-    if len(problem.scenario.platforms) <= PAIRS_LISTED_MAX:
+    lim = mission.limits
+    q = np.arange(len(lim.pair_i))
+    if len(mission.vehicles) <= PAIRS_LISTED_MAX:
         return q
-    with np.errstate(invalid="ignore"):
-        near = (raw.dmin[0] < NEAR_SEPARATION * problem.safe) | (raw.dmax[0] > NEAR_RANGE * problem.range)
+    near = (mission.min_distance_m < NEAR_SEPARATION * lim.separation) | \
+        (mission.max_distance_m > NEAR_RANGE * lim.range)
     return q[near]
 
 
-def format_against(value: float, limit: float) -> tuple[str, str]:
-    """Both numbers with one decimal, or as many more as it takes for them to differ
-    (a pair 99.996 m apart against 100 m must not read "100.0 m, need >= 100 m")."""
-    for digits in range(1, 7):
-        a, b = f"{value:.{digits}f}", f"{limit:.{digits}f}"
-        if a != b:
-            return a, b.rstrip("0").rstrip(".") if digits == 1 else b
-    return f"{value:.6g}", f"{limit:.6g}"
-
-
-def _point_name(k: int, m: int) -> str:
-    if k == 0:
-        return "start"
-    if k == m - 1:
-        return "finish"
-    return f"waypoint {k}"
-
-
 def build_plan(problem: Problem, x: np.ndarray, solver: dict | None = None, history: dict | None = None) -> Plan:
-    """Evaluate one candidate and describe it completely.
+    """Evaluate one candidate and describe it completely (:meth:`Checker.mission`, then
+    :func:`plan_of`).
 
     Paths are in local metres only: for a geographic scenario the caller adds the
     lon/lat paths with :func:`swarmplan.io.geo.add_lonlat` (this module does no I/O).
@@ -329,161 +311,71 @@ def build_plan(problem: Problem, x: np.ndarray, solver: dict | None = None, hist
     x : array (D,), the candidate
     solver, history : dicts copied into the plan
     """
-    sc = problem.scenario
-    ev: Evaluation = problem.evaluate(np.asarray(x, dtype=float)[None, :], exact=True)
-    raw = ev.raw
-    paths = problem.decode(x)
-    flown, flown_len, misfit = flown_paths(problem.tables, x)
-    travel = ev.travel_time[0]
-    t_end = float(travel.max())
-    depart = departures(travel)  # eq. 14
-    platforms = []
-    for k, (p, path) in enumerate(zip(sc.platforms, paths)):
-        v = ev.violation[0, k]
-        platforms.append({
-            "id": p.id,
-            "domain": p.domain,
-            "speed_mps": p.speed_mps,
-            "path": path.tolist(),
-            # What is checked and scheduled: the polyline, or the flown path in flyable mode.
-            "length_m": float(raw.length[0, k]),
-            "travel_time_s": float(travel[k]),
-            "departure_s": float(depart[k]),
-            "arrival_s": t_end,
-            "constraints": {c: bool(v[n] <= 0.0) for n, c in enumerate(CONSTRAINTS)},
-            "violations": {c: float(v[n]) for n, c in enumerate(CONSTRAINTS)},
-            "polyline_length_m": float(np.hypot(*np.diff(path, axis=0).T).sum()),
-            "flown_length_m": float(flown_len[k]),
-            "flown_time_s": float(flown_len[k]) / p.speed_mps,
-            "turns_fit": bool(misfit[k] <= 0.0),
-            "flown_path": flown[k].tolist(),
-        })
-    listed = _listed_pairs(problem, raw)
+    return plan_of(Checker.of(problem).mission(x), solver=solver, history=history)
+
+
+def plan_of(mission: Mission, solver: dict | None = None, history: dict | None = None) -> Plan:
+    """The plan file of a checked mission (every number from the mission).
+
+    Parameters
+    ----------
+    mission : Mission
+    solver, history : dicts copied into the plan
+    """
+    sc = mission.scenario
+    platforms = [{
+        "id": v.id,
+        "domain": v.domain,
+        "speed_mps": v.speed_mps,
+        "path": v.path.tolist(),
+        # What is checked and scheduled: the polyline, or the flown path in flyable mode.
+        "length_m": v.length_m,
+        "travel_time_s": v.travel_time_s,
+        "departure_s": v.departure_s,
+        "arrival_s": v.arrival_s,
+        "constraints": dict(v.constraints),
+        "violations": dict(v.violations),
+        "polyline_length_m": v.polyline_length_m,
+        "flown_length_m": v.flown_length_m,
+        "flown_time_s": v.flown_length_m / v.speed_mps,
+        "turns_fit": v.turns_fit,
+        "flown_path": v.flown_path.tolist(),
+    } for v in mission.vehicles]
+    listed = _listed_pairs(mission)
+    lim = mission.limits
     pairs = []
     for q in listed:
-        i, j = problem.pairs[q]
-        safe, rng = problem.safe[q], problem.range[q]
+        i, j = int(lim.pair_i[q]), int(lim.pair_j[q])
         pairs.append({
             "between": [sc.platforms[i].id, sc.platforms[j].id],
             "same_domain": sc.platforms[i].domain == sc.platforms[j].domain,
-            "safe_distance_m": None if np.isnan(safe) else float(safe),
-            "range_m": None if np.isinf(rng) else float(rng),
-            "min_distance_m": float(raw.dmin[0, q]),
-            "min_time_s": float(raw.tmin[0, q]),
-            "max_distance_m": float(raw.dmax[0, q]),
-            "max_time_s": float(raw.tmax[0, q]),
+            "safe_distance_m": lim.separation_m(q),
+            "range_m": lim.range_m(q),
+            "min_distance_m": float(mission.min_distance_m[q]),
+            "min_time_s": float(mission.min_time_s[q]),
+            "max_distance_m": float(mission.max_distance_m[q]),
+            "max_time_s": float(mission.max_time_s[q]),
         })
     return Plan(
         scenario=sc.name,
-        feasible=bool(ev.feasible[0]),
-        att_s=float(ev.att[0]),
-        fitness=float(ev.fitness[0]),
-        violation_total=float(ev.total[0]),
-        time_check=problem.time_check,
-        penalty=problem.penalty,
-        constraint_mode=problem.constraint_mode,
-        mission_time_s=t_end,
+        feasible=mission.feasible,
+        att_s=mission.att_s,
+        fitness=mission.fitness,
+        violation_total=mission.violation_total,
+        time_check=mission.time_check,
+        penalty=mission.penalty,
+        constraint_mode=mission.constraint_mode,
+        mission_time_s=mission.mission_time_s,
         platforms=platforms,
         pairs=pairs,
-        pairs_listed="all" if len(listed) == len(problem.pairs) else "near limits",
-        failures=_failures(problem, ev, paths, [np.asarray(f) for f in flown], depart),
+        pairs_listed="all" if len(listed) == len(lim.pair_i) else "near limits",
+        failures=[dict(f) for f in mission.failures],
         solver=dict(solver or {}),
         history=dict(history or {}),
         geo=dict(sc.geo) if sc.geo else None,
         source=sc.source(),
         fence_margins_m=sc.fence_margins(),
     )
-
-
-def _fence_point(problem: Problem, k: int, checked: np.ndarray, seg: int, fence: int) -> list[float]:
-    """Middle of the part of segment ``seg`` of the checked path that breaks ``fence``
-    (the segment's middle when that part is a single point), metres."""
-    p = problem.scenario.platforms[k]
-    dom = problem.scenario.domains[p.domain]
-    seg = min(max(seg, 0), len(checked) - 2)
-    line = shapely.LineString(checked[seg:seg + 2])
-    area = dom.keep_in.shape() if fence == KEEP_IN else dom.keep_out[fence].shape()
-    bad = line.difference(area) if fence == KEEP_IN else line.intersection(area)
-    parts = [g for g in getattr(bad, "geoms", [bad]) if isinstance(g, shapely.LineString) and g.length > 0]
-    if not parts:
-        return checked[seg:seg + 2].mean(axis=0).tolist()
-    pt = max(parts, key=lambda g: g.length).interpolate(0.5, normalized=True)
-    return [pt.x, pt.y]
-
-
-def _failures(problem: Problem, ev: Evaluation, paths: list[np.ndarray], flown: list[np.ndarray],
-              depart: np.ndarray) -> list[dict]:
-    """One entry per failed check, saying what failed, where and by how much.
-
-    ``where_m`` lists the points (local metres) where the failure happens: the middle of
-    the worst fence-breaking stretch, the waypoint of a tight turn, or both platforms'
-    positions at the moment of a pair failure.
-    """
-    sc = problem.scenario
-    raw = ev.raw
-    checked = flown if problem.flyable else paths  # what the kernels measured
-    speeds = [p.speed_mps for p in sc.platforms]
-
-    def at(i: int, t: float) -> list[float]:
-        return positions_at(checked[i], speeds[i], float(depart[i]), [t])[0].tolist()
-
-    out = []
-    for k, p in enumerate(sc.platforms):
-        m = len(paths[k])
-        if raw.geofence[0, k] > 0.0:
-            fence = int(raw.geo_fence[0, k])
-            seg = int(raw.geo_seg[0, k])
-            name = f"{p.domain} keep-in" if fence == KEEP_IN else f"{p.domain} keep_out[{fence}]"
-            where = "outside the" if fence == KEEP_IN else "inside"
-            out.append({
-                "constraint": "geofence", "platforms": [p.id], "fence": name,
-                "segment": [_point_name(seg, m), _point_name(seg + 1, m)],
-                "violation_m": float(raw.geofence[0, k]),
-                "where_m": [_fence_point(problem, k, checked[k], seg, fence)],
-                "message": (f"{p.id}: geo-fence violation {raw.geofence[0, k]:.1f} m (length plus depth of path "
-                            f"where it may not go); worst: segment {_point_name(seg, m)} -> "
-                            f"{_point_name(seg + 1, m)} {where} {name}"),
-            })
-        if raw.turning[0, k] > 0.0 and problem.flyable:
-            out.append({
-                "constraint": "turning", "platforms": [p.id], "misfit_m": float(raw.turning[0, k]),
-                "message": (f"{p.id}: turn arcs of radius {p.min_turn_radius_m:g} m do not fit on the legs "
-                            f"(short by {raw.turning[0, k]:.1f} m in total)"),
-            })
-        elif raw.turning[0, k] > 0.0:
-            wp = int(raw.rho_wp[0, k])
-            out.append({
-                "constraint": "turning", "platforms": [p.id], "waypoint": wp,
-                "radius_m": float(raw.rho_min[0, k]), "required_m": p.min_turn_radius_m,
-                "where_m": [paths[k][wp].tolist()],
-                "message": (f"{p.id}: turn at {_point_name(wp, m)} fits a radius of {raw.rho_min[0, k]:.1f} m, "
-                            f"needs >= {p.min_turn_radius_m:g} m"),
-            })
-    for q, (i, j) in enumerate(problem.pairs):
-        a, b = sc.platforms[i], sc.platforms[j]
-        if ev.pair_collision[0, q] > 0.0:
-            need = float(problem.safe_checked[q])
-            d, lim = format_against(float(raw.dmin[0, q]), need)
-            why = f"safety radii {a.safety_radius_m:g} + {b.safety_radius_m:g}"
-            if need != problem.safe[q]:
-                why += f", plus {need - problem.safe[q]:g} m for sampled turn arcs"
-            out.append({
-                "constraint": "collision", "platforms": [a.id, b.id],
-                "distance_m": float(raw.dmin[0, q]), "time_s": float(raw.tmin[0, q]), "required_m": need,
-                "where_m": [at(i, raw.tmin[0, q]), at(j, raw.tmin[0, q])],
-                "message": f"{a.id}-{b.id}: {d} m apart at t={raw.tmin[0, q]:.1f} s, need >= {lim} m ({why})",
-            })
-        if ev.pair_link[0, q] > 0.0:
-            limit = float(problem.range_checked[q])
-            d, lim = format_against(float(raw.dmax[0, q]), limit)
-            why = "" if limit == problem.range[q] else f" ({problem.range[q]:g} m less {problem.range[q] - limit:g} m for sampled turn arcs)"
-            out.append({
-                "constraint": "communication", "platforms": [a.id, b.id],
-                "distance_m": float(raw.dmax[0, q]), "time_s": float(raw.tmax[0, q]), "range_m": limit,
-                "where_m": [at(i, raw.tmax[0, q]), at(j, raw.tmax[0, q])],
-                "message": f"{a.id}-{b.id}: {d} m apart at t={raw.tmax[0, q]:.1f} s, link range {lim} m{why}",
-            })
-    return out
 
 
 make_callable(__name__, "swarmplan.planner:plan")  # swarmplan.plan(...) plans

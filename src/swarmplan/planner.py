@@ -17,7 +17,9 @@ import numpy as np
 
 from .bound import lower_bound
 from .errors import ScenarioError
-from .plan import Plan, build_plan, format_against
+from .limits import PairLimits
+from .mission import Checker, Mission, with_failures_first
+from .plan import Plan, build_plan, format_against, plan_of
 from .problem import ARC_TOL_M, Problem, effective_clearance
 from .io.loader import load_scenario
 from .scenario import Scenario
@@ -113,18 +115,18 @@ def structural_failures(sc: Scenario, margin: float = 0.0) -> list[dict]:
     -------
     list of failure entries (plan-file form, ``"structural": true``), empty if none.
     """
-    pair_i, pair_j, safe, link = sc.pair_limits()
-    safe, link = safe + margin, link - margin
+    limits = PairLimits.of(sc, margin)
+    pair_i, pair_j = limits.pair_i, limits.pair_j
     out = []
     for end, moment in (("start", "t = 0, before anyone departs"), ("finish", "the common arrival")):
         xy = np.array([getattr(p, end) for p in sc.platforms], dtype=float)
         d = np.hypot(*(xy[pair_i] - xy[pair_j]).T)
-        with np.errstate(invalid="ignore"):
-            bad_link = np.flatnonzero(d > link)
-            bad_sep = np.flatnonzero(d < safe)
+        col, link = limits.margins(d, d)  # everybody is where it is: closest = largest distance
+        bad_link = np.flatnonzero(link < 0.0)
+        bad_sep = np.flatnonzero(col < 0.0)
         for q, kind in [(q, "communication") for q in bad_link] + [(q, "collision") for q in bad_sep]:
             a, b = sc.platforms[pair_i[q]], sc.platforms[pair_j[q]]
-            limit = link[q] if kind == "communication" else safe[q]
+            limit = limits.range_checked[q] if kind == "communication" else limits.separation_checked[q]
             dist, lim = format_against(float(d[q]), float(limit))
             what = f"link range {lim} m" if kind == "communication" else f"need >= {lim} m apart"
             if margin:
@@ -137,12 +139,6 @@ def structural_failures(sc: Scenario, margin: float = 0.0) -> list[dict]:
     return out
 
 
-def _with_structural(impossible: list[dict], failures: list[dict]) -> list[dict]:
-    """Structural failures first, then the others, without saying a pair's failure twice."""
-    said = {(f["constraint"], tuple(f["platforms"])) for f in impossible}
-    return impossible + [f for f in failures if (f["constraint"], tuple(f["platforms"])) not in said]
-
-
 def _impossible_plan(sc: Scenario, opts, impossible: list[dict], seed) -> Plan:
     """The plan of straight routes, marked infeasible with the structural failures first
     (no search: nothing a search finds could hold)."""
@@ -152,9 +148,8 @@ def _impossible_plan(sc: Scenario, opts, impossible: list[dict], seed) -> Plan:
     info = {"algorithm": opts.algorithm, "asked": opts.asked, "seed": seed, "evaluations": 0, "wall_s": 0.0,
             "interrupted": False, "message": f"structurally infeasible ({len(impossible)} pair conflicts at the "
                                              f"starts or finishes): search skipped"}
-    out = build_plan(problem, problem.encode(straight), solver=info, history={})
-    out.failures = _with_structural(impossible, out.failures)
-    out.feasible = False
+    mission = with_failures_first(Checker.of(problem).mission(problem.encode(straight)), impossible, feasible=False)
+    out = plan_of(mission, solver=info, history={})
     _add_geographic(out, sc)
     return out
 
@@ -347,11 +342,85 @@ def check(scenario: Scenario | dict | str | None, plan: Plan | dict | str, *,
     """
     sc, plan, problem, x = plan_problem(scenario, plan, time_check=time_check, penalty=penalty,
                                         constraint_mode=constraint_mode)
-    out = build_plan(problem, x, solver=plan.solver, history=plan.history)
-    impossible = structural_failures(sc, _fixed_end_margin(problem.constraint_mode))
-    if impossible:  # said first, as plan() does: no routes could fix these
-        out.failures = _with_structural(impossible, out.failures)
+    out = plan_of(_mission_of(sc, problem, x), solver=plan.solver, history=plan.history)
     _add_geographic(out, sc)
+    return out
+
+
+def _mission_of(sc: Scenario, problem: Problem, x: np.ndarray) -> Mission:
+    """The checked mission of a candidate, structural failures said first (as plan() does:
+    no routes could fix these)."""
+    mission = Checker.of(problem).mission(x)
+    impossible = structural_failures(sc, _fixed_end_margin(problem.constraint_mode))
+    return with_failures_first(mission, impossible) if impossible else mission
+
+
+#: How far a number a plan file states may be from the check's before it is a
+#: disagreement: seconds, metres, m/s (a plan file holds every float exactly).
+STATED_TOL = 1e-6
+
+
+def checked_mission(scenario: Scenario | dict | str | None, plan: Plan | dict | str, *,
+                    time_check: str | None = None, constraint_mode: str | None = None) -> Mission:
+    """A plan file checked against its scenario: the mission every output is made from.
+
+    Nothing the file states beyond its ids and paths is trusted: departures, speeds,
+    times, lengths and flown paths are recomputed, and what the file states otherwise is
+    listed in :attr:`Mission.disagreements` (the first of them names the field, the
+    file's value and the check's).  Callers that write what vehicles fly refuse a
+    mission that is infeasible or disagrees (``swarmplan export``, ``report``), unless
+    asked not to.
+
+    Raises
+    ------
+    ScenarioError
+        The plan does not fit the scenario (another platform set, ids, starts or
+        finishes), or is malformed.
+    """
+    sc, plan, problem, x = plan_problem(scenario, plan, time_check=time_check, constraint_mode=constraint_mode)
+    mission = _mission_of(sc, problem, x)
+    return dataclasses.replace(mission, disagreements=tuple(stated_disagreements(plan, mission)),
+                               planned_fence_margins_m=plan.fence_margins_m)
+
+
+def stated_disagreements(plan: Plan, mission: Mission) -> list[str]:
+    """Where a plan file's stated numbers differ from its checked mission, one line each.
+
+    Compared: each platform's ``domain``, ``speed_mps``, ``departure_s``,
+    ``travel_time_s``, ``arrival_s``, ``length_m`` and ``flown_path`` (where stated; a
+    minimal plan states only ids and paths), the plan's ``mission_time_s`` and ``att_s``,
+    and a ``feasible`` flag that claims what the check does not find.  (Lon/lat paths
+    are compared by :func:`swarmplan.io.geo.lonlat_disagreements`.)
+    """
+    out = []
+    by_id = {str(p["id"]): p for p in plan.platforms}
+
+    def differs(stated, checked) -> bool:
+        return not (isinstance(stated, (int, float)) and abs(float(stated) - checked)
+                    <= STATED_TOL * max(1.0, abs(checked)))
+
+    for v in mission.vehicles:
+        entry = by_id[v.id]
+        where = f"plan.platforms[{v.id}]"
+        if entry.get("domain") is not None and entry["domain"] != v.domain:
+            out.append(f"{where}.domain: {entry['domain']!r} in the file, {v.domain!r} in the scenario")
+        for key, checked, unit in (("speed_mps", v.speed_mps, "m/s"), ("departure_s", v.departure_s, "s"),
+                                   ("travel_time_s", v.travel_time_s, "s"), ("arrival_s", v.arrival_s, "s"),
+                                   ("length_m", v.length_m, "m")):
+            stated = entry.get(key)
+            if stated is not None and differs(stated, checked):
+                out.append(f"{where}.{key}: {stated:.6g} {unit} in the file, {checked:.6g} {unit} as checked")
+        flown = entry.get("flown_path")
+        if flown is not None:
+            flown = np.asarray(flown, dtype=float)
+            if flown.shape != v.flown_path.shape or not np.allclose(flown, v.flown_path, rtol=0, atol=STATED_TOL):
+                out.append(f"{where}.flown_path: differs from the flown path of its path, as checked")
+    for key, checked in (("mission_time_s", mission.mission_time_s), ("att_s", mission.att_s)):
+        stated = getattr(plan, key)
+        if stated is not None and np.isfinite(stated) and differs(stated, checked):
+            out.append(f"plan.{key}: {stated:.6g} s in the file, {checked:.6g} s as checked")
+    if plan.feasible and not mission.feasible:
+        out.append("plan.feasible: true in the file, but the plan is not feasible as checked")
     return out
 
 

@@ -24,6 +24,7 @@ import shapely
 
 from .constraints import CONTINUOUS, DISCRETE, Raw, Tables, arc_step, measure
 from .geometry import polygon_arrays, polygon_chunks
+from .limits import PairLimits
 from .scenario import Circle, Polygon, Scenario, pair_index
 
 #: The paper's four constraints, in the order of :attr:`Evaluation.violation`'s last axis.
@@ -113,15 +114,18 @@ class Problem:
         margin = self.clearance + (self.arc_tol if self.flyable else 0.0)
         self.tables = build_tables(scenario, flyable=self.flyable, arc_tol=self.arc_tol, margin=margin,
                                    turn_margin=self.clearance)
-        pair_i, pair_j, self.safe, self.range = scenario.pair_limits()
-        self.pairs = list(zip(pair_i.tolist(), pair_j.tolist()))
+        # Both platforms of a pair stray by ``margin``: the pair's limits tighten by twice it.
+        self.limits = PairLimits.of(scenario, 2.0 * margin)
+        self.pairs = list(zip(self.limits.pair_i.tolist(), self.limits.pair_j.tolist()))
+        # The NaN-encoded views robustness.py still reads (no separation: NaN; see limits.py).
+        _, _, self.safe, self.range = scenario.pair_limits()
         self.safe_checked = self.safe + 2.0 * margin
         self.range_checked = self.range - 2.0 * margin
         # The kernels' broad phase skips pairs that their slab boxes prove clear of both;
         # for a handful of platforms, boxing each in every slab costs more than it saves.
         broad = len(scenario.platforms) >= BROAD_PHASE_MIN if broad_phase is None else broad_phase
-        self.tables = self.tables._replace(pair_safe=np.where(np.isnan(self.safe), -np.inf, self.safe_checked),
-                                           pair_range=self.range_checked.copy(), broad=int(broad))
+        self.tables = self.tables._replace(pair_safe=self.limits.separation_checked,
+                                           pair_range=self.limits.range_checked, broad=int(broad))
         self._incidence = _incidence(self.tables.pair_i, self.tables.pair_j, len(scenario.platforms))
         self.lower, self.upper = self._bounds()
         self.n_evaluations = 0
@@ -186,11 +190,7 @@ class Problem:
         self.n_evaluations += X.shape[0]
         travel = raw.length / tables.speed
         att = (travel.sum(axis=1) + held_travel) / (n_total or travel.shape[1])
-        safe, safe_checked = self.safe[pairs], self.safe_checked[pairs]
-        rng, range_checked = self.range[pairs], self.range_checked[pairs]
-        with np.errstate(invalid="ignore"):
-            pair_col = np.where(np.isnan(safe), 0.0, np.maximum(0.0, safe_checked - raw.dmin))
-            pair_link = np.where(np.isinf(rng), 0.0, np.maximum(0.0, raw.dmax - range_checked))
+        pair_col, pair_link = self.limits.violations(raw.dmin, raw.dmax, pairs)
         viol = np.stack(
             [raw.geofence, raw.turning, _per_platform(pair_col, incidence), _per_platform(pair_link, incidence)],
             axis=-1
@@ -387,12 +387,12 @@ def effective_clearance(scenario: Scenario, wanted: float) -> float:
             slack += [f.shape().exterior.distance(point) for f in dom.keep_out if isinstance(f, Polygon)]
             slack += [math.hypot(pt[0] - f.center[0], pt[1] - f.center[1]) - f.radius
                       for f in [*dom.keep_out, dom.keep_in] if isinstance(f, Circle)]
-    pair_i, pair_j, safe, link = scenario.pair_limits()
+    lim = PairLimits.of(scenario)
     for end in ("start", "finish"):
         xy = np.array([getattr(p, end) for p in plats], dtype=float)
-        d = np.hypot(*(xy[pair_i] - xy[pair_j]).T)
-        slack.append(float(np.min(np.abs(d - safe)[~np.isnan(safe)], initial=np.inf)))
-        slack.append(float(np.min(np.abs(link - d)[np.isfinite(link)], initial=np.inf)))
+        d = np.hypot(*(xy[lim.pair_i] - xy[lim.pair_j]).T)
+        slack.append(float(np.min(np.abs(d - lim.separation)[lim.has_separation], initial=np.inf)))
+        slack.append(float(np.min(np.abs(lim.range - d)[lim.has_range], initial=np.inf)))
     return max(0.0, min(abs(v) for v in slack) / 2.0)
 
 

@@ -1,0 +1,389 @@
+"""The checked mission: what every vehicle flies, when, and how close it comes to a limit.
+
+A :class:`Checker` (the scenario and the check's settings: time check, constraint
+mode, penalty) turns a candidate, the paths of a plan, into a :class:`Mission`, once.
+Everything downstream reads the Mission instead of re-deriving the rules from dicts:
+the plan file (:func:`swarmplan.plan.build_plan`), the exporters (QGroundControl,
+GeoJSON, KML, CSV) and the report.  Per vehicle it holds its domain kind, its altitude
+(0 for surface vehicles, decided here only), its vehicle type, its paths as checked
+(the polyline, or the flown path in flyable mode), its schedule (departure, travel
+time, arrival, the passing time at every point of its checked path) and its verdict;
+per pair the limits as checked (:class:`~swarmplan.limits.PairLimits`, one encoding of
+"no limit") with the closest approach and largest distance.
+
+The execution envelope (a vehicle may leave up to ``delay_s`` late and move up to
+``speed_pct`` % off its speed) is :attr:`Mission.tolerance`; :meth:`Vehicle.passing_times`
+is where the earliest and latest passing times belong.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+
+import numpy as np
+import shapely
+
+from .constraints import KEEP_IN, flown_paths
+from .limits import PairLimits
+from .problem import CONSTRAINTS, Evaluation, Problem
+from .scenario import VEHICLE_TYPES, Scenario
+from .timeline import departures, positions_at
+
+#: The envelope of a plan made without one: no delay, no speed error (seconds, percent).
+NO_TOLERANCE = (0.0, 0.0)
+
+
+@dataclass(frozen=True)
+class Vehicle:
+    """One vehicle of a checked mission.
+
+    Attributes
+    ----------
+    id, domain : str
+    kind : ``"surface"`` or ``"air"``, its domain's kind
+    altitude_m : metres above ground; 0 for a surface vehicle
+    vehicle_type : ``boat``/``rover`` (surface), ``plane``/``copter``/``vtol`` (air)
+    speed_mps : m/s through its medium
+    path : (n_i + 2, 2) metres, start, free waypoints, finish (the polyline)
+    flown_path : (m, 2) metres, the legs joined by turn arcs (sampled)
+    checked_path : (k, 2) metres, what was checked and scheduled: ``flown_path`` in
+        flyable mode, else ``path``
+    length_m : metres of ``checked_path`` as the kernels measured it
+    travel_time_s, departure_s, arrival_s : seconds from the mission's t = 0
+    constraints : {constraint: holds}, violations : {constraint: metres}
+    polyline_length_m, flown_length_m : metres
+    turns_fit : the turn arcs fit on the legs
+    """
+
+    id: str
+    domain: str
+    kind: str
+    altitude_m: float
+    vehicle_type: str
+    speed_mps: float
+    path: np.ndarray
+    flown_path: np.ndarray
+    checked_path: np.ndarray
+    length_m: float
+    travel_time_s: float
+    departure_s: float
+    arrival_s: float
+    constraints: dict
+    violations: dict
+    polyline_length_m: float
+    flown_length_m: float
+    turns_fit: bool
+
+    @property
+    def surface(self) -> bool:
+        """True for a boat or rover."""
+        return self.kind == "surface"
+
+    @property
+    def holds(self) -> bool:
+        """True when every constraint of this vehicle holds."""
+        return all(self.constraints.values())
+
+    def passing_times(self) -> np.ndarray:
+        """When the vehicle passes each point of :attr:`checked_path`, nominally.
+
+        Returns
+        -------
+        (k,) seconds from t = 0: ``departure_s`` at the start, ``arrival_s`` at the
+        finish, in between in proportion to the distance along the path (constant speed).
+        """
+        along = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(self.checked_path, axis=0).T))])
+        total = float(along[-1])
+        if total <= 0.0:
+            return np.full(len(along), self.departure_s)
+        return self.departure_s + self.travel_time_s * along / total
+
+
+@dataclass(frozen=True)
+class Mission:
+    """A plan as checked: its vehicles, its pairs, its verdict.
+
+    Attributes
+    ----------
+    scenario : Scenario, with the plan's waypoint counts
+    vehicles : tuple of Vehicle, in scenario order
+    limits : PairLimits, the pair limits as checked (tightened in flyable mode)
+    min_distance_m, min_time_s, max_distance_m, max_time_s : (P,) each pair's closest
+        approach and largest distance (metres) and when (seconds)
+    pair_collision, pair_link : (P,) violation per pair, metres
+    feasible : every constraint of every vehicle holds
+    att_s, fitness, violation_total, mission_time_s : as in the plan file
+    time_check, penalty, constraint_mode : the check's settings
+    failures : plan-file failure entries (what fails, where, by how much)
+    tolerance : (delay_s, speed_pct), the execution envelope the check applies
+    fence_margins_m : the fence margins checked, the scenario's
+        (``{domain: {"keep_in": m, "keep_out": [m, ...]}}``)
+    planned_fence_margins_m : those a plan file says it was made with (None: the same)
+    disagreements : what a plan file stated that the check recomputed otherwise,
+        one line each (empty for a fresh plan; see :func:`swarmplan.planner.checked_mission`)
+    """
+
+    scenario: Scenario
+    vehicles: tuple
+    limits: PairLimits
+    min_distance_m: np.ndarray
+    min_time_s: np.ndarray
+    max_distance_m: np.ndarray
+    max_time_s: np.ndarray
+    pair_collision: np.ndarray
+    pair_link: np.ndarray
+    feasible: bool
+    att_s: float
+    fitness: float
+    violation_total: float
+    mission_time_s: float
+    time_check: str
+    penalty: str
+    constraint_mode: str
+    failures: list = field(default_factory=list)
+    tolerance: tuple = NO_TOLERANCE
+    fence_margins_m: dict | None = None
+    planned_fence_margins_m: dict | None = None
+    disagreements: tuple = ()
+
+    @property
+    def name(self) -> str:
+        return self.scenario.name
+
+    @property
+    def geo(self) -> dict | None:
+        """The scenario's ``geo`` block (``crs``, ``local_crs``), None on a local plane."""
+        return dict(self.scenario.geo) if self.scenario.geo else None
+
+    @property
+    def ids(self) -> list[str]:
+        return [v.id for v in self.vehicles]
+
+    def vehicle(self, vehicle_id: str) -> Vehicle:
+        """The vehicle with this id (KeyError if none)."""
+        for v in self.vehicles:
+            if v.id == vehicle_id:
+                return v
+        raise KeyError(vehicle_id)
+
+    def margins(self) -> tuple[np.ndarray, np.ndarray]:
+        """(separation margin, range margin), each (P,) metres (:meth:`PairLimits.margins`)."""
+        return self.limits.margins(self.min_distance_m, self.max_distance_m)
+
+    def passing_times(self) -> list[np.ndarray]:
+        """:meth:`Vehicle.passing_times` of every vehicle, in scenario order."""
+        return [v.passing_times() for v in self.vehicles]
+
+    def verdict(self) -> str:
+        """``"FEASIBLE"`` or ``"NOT FEASIBLE"``, as titles and files say it."""
+        return "FEASIBLE" if self.feasible else "NOT FEASIBLE"
+
+    def warning(self) -> str | None:
+        """One line for every output of an infeasible mission (None when feasible)."""
+        if self.feasible:
+            return None
+        first = self.failures[0]["message"] if self.failures else "a constraint fails"
+        return f"NOT FEASIBLE: exported on request (--allow-infeasible); {len(self.failures)} failures, first: {first}"
+
+
+class Checker:
+    """The one judge of plans for a scenario: its limits, its margins, its missions.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    time_check, penalty, penalty_M, constraint_mode : as :class:`~swarmplan.problem.Problem`
+        takes them; the limits are applied exactly (no clearance)
+    tolerance : (delay_s, speed_pct), the execution envelope (default none)
+    problem : Problem, optional; the problem to judge with (its settings win)
+    """
+
+    def __init__(self, scenario: Scenario, *, time_check: str = "continuous", penalty: str = "feasibility",
+                 penalty_M: float | None = None, constraint_mode: str = "polyline",
+                 tolerance: tuple = NO_TOLERANCE, problem: Problem | None = None):
+        self.problem = problem if problem is not None else Problem(
+            scenario, time_check=time_check, penalty=penalty, penalty_M=penalty_M, constraint_mode=constraint_mode)
+        self.scenario = self.problem.scenario
+        self.tolerance = tuple(float(v) for v in tolerance)
+
+    @classmethod
+    def of(cls, problem: Problem) -> "Checker":
+        """The checker of an existing problem (its settings and its limits)."""
+        return cls(problem.scenario, problem=problem)
+
+    @property
+    def limits(self) -> PairLimits:
+        """The pair limits as checked."""
+        return self.problem.limits
+
+    def margins(self, dmin: np.ndarray, dmax: np.ndarray, pairs=slice(None)) -> tuple[np.ndarray, np.ndarray]:
+        """(separation margin, range margin) of pairs at these distances (:meth:`PairLimits.margins`)."""
+        return self.limits.margins(dmin, dmax, pairs)
+
+    def violations(self, dmin: np.ndarray, dmax: np.ndarray, pairs=slice(None)) -> tuple[np.ndarray, np.ndarray]:
+        """(collision, link) violation of pairs at these distances (:meth:`PairLimits.violations`)."""
+        return self.limits.violations(dmin, dmax, pairs)
+
+    def mission(self, x: np.ndarray) -> Mission:
+        """Evaluate one candidate exactly and describe it completely.
+
+        Parameters
+        ----------
+        x : (D,) the candidate (free waypoints, metres)
+        """
+        problem, sc = self.problem, self.scenario
+        x = np.asarray(x, dtype=float)
+        ev: Evaluation = problem.evaluate(x[None, :], exact=True)
+        raw = ev.raw
+        paths = problem.decode(x)
+        flown, flown_len, misfit = flown_paths(problem.tables, x)
+        flown = [np.asarray(f, dtype=float) for f in flown]
+        travel = ev.travel_time[0]
+        t_end = float(travel.max())
+        depart = departures(travel)  # eq. 14
+        vehicles = []
+        for k, (p, path) in enumerate(zip(sc.platforms, paths)):
+            v = ev.violation[0, k]
+            kind = sc.domains[p.domain].kind
+            vehicles.append(Vehicle(
+                id=p.id, domain=p.domain, kind=kind,
+                altitude_m=0.0 if kind == "surface" else float(sc.domains[p.domain].altitude_m),
+                vehicle_type=p.vehicle_type or VEHICLE_TYPES[kind][0],
+                speed_mps=p.speed_mps, path=path, flown_path=flown[k],
+                checked_path=flown[k] if problem.flyable else path,
+                length_m=float(raw.length[0, k]), travel_time_s=float(travel[k]), departure_s=float(depart[k]),
+                arrival_s=t_end,
+                constraints={c: bool(v[n] <= 0.0) for n, c in enumerate(CONSTRAINTS)},
+                violations={c: float(v[n]) for n, c in enumerate(CONSTRAINTS)},
+                polyline_length_m=float(np.hypot(*np.diff(path, axis=0).T).sum()),
+                flown_length_m=float(flown_len[k]), turns_fit=bool(misfit[k] <= 0.0)))
+        return Mission(
+            scenario=sc, vehicles=tuple(vehicles), limits=self.limits,
+            min_distance_m=raw.dmin[0].copy(), min_time_s=raw.tmin[0].copy(),
+            max_distance_m=raw.dmax[0].copy(), max_time_s=raw.tmax[0].copy(),
+            pair_collision=ev.pair_collision[0].copy(), pair_link=ev.pair_link[0].copy(),
+            feasible=bool(ev.feasible[0]), att_s=float(ev.att[0]), fitness=float(ev.fitness[0]),
+            violation_total=float(ev.total[0]), mission_time_s=t_end, time_check=problem.time_check,
+            penalty=problem.penalty, constraint_mode=problem.constraint_mode,
+            failures=_failures(problem, ev, paths, flown, depart), tolerance=self.tolerance,
+            fence_margins_m=sc.fence_margins())
+
+
+def with_failures_first(mission: Mission, first: list[dict], feasible: bool | None = None) -> Mission:
+    """The mission with ``first`` (structural failures) said before its own failures,
+    without saying a pair's failure twice."""
+    said = {(f["constraint"], tuple(f["platforms"])) for f in first}
+    rest = [f for f in mission.failures if (f["constraint"], tuple(f["platforms"])) not in said]
+    return dataclasses.replace(mission, failures=first + rest,
+                               feasible=mission.feasible if feasible is None else feasible)
+
+
+def format_against(value: float, limit: float) -> tuple[str, str]:
+    """Both numbers with one decimal, or as many more as it takes for them to differ
+    (a pair 99.996 m apart against 100 m must not read "100.0 m, need >= 100 m")."""
+    for digits in range(1, 7):
+        a, b = f"{value:.{digits}f}", f"{limit:.{digits}f}"
+        if a != b:
+            return a, b.rstrip("0").rstrip(".") if digits == 1 else b
+    return f"{value:.6g}", f"{limit:.6g}"
+
+
+def _point_name(k: int, m: int) -> str:
+    if k == 0:
+        return "start"
+    if k == m - 1:
+        return "finish"
+    return f"waypoint {k}"
+
+
+def _fence_point(problem: Problem, k: int, checked: np.ndarray, seg: int, fence: int) -> list[float]:
+    """Middle of the part of segment ``seg`` of the checked path that breaks ``fence``
+    (the segment's middle when that part is a single point), metres."""
+    p = problem.scenario.platforms[k]
+    dom = problem.scenario.domains[p.domain]
+    seg = min(max(seg, 0), len(checked) - 2)
+    line = shapely.LineString(checked[seg:seg + 2])
+    area = dom.keep_in.shape() if fence == KEEP_IN else dom.keep_out[fence].shape()
+    bad = line.difference(area) if fence == KEEP_IN else line.intersection(area)
+    parts = [g for g in getattr(bad, "geoms", [bad]) if isinstance(g, shapely.LineString) and g.length > 0]
+    if not parts:
+        return checked[seg:seg + 2].mean(axis=0).tolist()
+    pt = max(parts, key=lambda g: g.length).interpolate(0.5, normalized=True)
+    return [pt.x, pt.y]
+
+
+def _failures(problem: Problem, ev: Evaluation, paths: list[np.ndarray], flown: list[np.ndarray],
+              depart: np.ndarray) -> list[dict]:
+    """One entry per failed check, saying what failed, where and by how much.
+
+    ``where_m`` lists the points (local metres) where the failure happens: the middle of
+    the worst fence-breaking stretch, the waypoint of a tight turn, or both platforms'
+    positions at the moment of a pair failure.
+    """
+    sc = problem.scenario
+    raw = ev.raw
+    lim = problem.limits
+    checked = flown if problem.flyable else paths  # what the kernels measured
+    speeds = [p.speed_mps for p in sc.platforms]
+
+    def at(i: int, t: float) -> list[float]:
+        return positions_at(checked[i], speeds[i], float(depart[i]), [t])[0].tolist()
+
+    out = []
+    for k, p in enumerate(sc.platforms):
+        m = len(paths[k])
+        if raw.geofence[0, k] > 0.0:
+            fence = int(raw.geo_fence[0, k])
+            seg = int(raw.geo_seg[0, k])
+            name = f"{p.domain} keep-in" if fence == KEEP_IN else f"{p.domain} keep_out[{fence}]"
+            where = "outside the" if fence == KEEP_IN else "inside"
+            out.append({
+                "constraint": "geofence", "platforms": [p.id], "fence": name,
+                "segment": [_point_name(seg, m), _point_name(seg + 1, m)],
+                "violation_m": float(raw.geofence[0, k]),
+                "where_m": [_fence_point(problem, k, checked[k], seg, fence)],
+                "message": (f"{p.id}: geo-fence violation {raw.geofence[0, k]:.1f} m (length plus depth of path "
+                            f"where it may not go); worst: segment {_point_name(seg, m)} -> "
+                            f"{_point_name(seg + 1, m)} {where} {name}"),
+            })
+        if raw.turning[0, k] > 0.0 and problem.flyable:
+            out.append({
+                "constraint": "turning", "platforms": [p.id], "misfit_m": float(raw.turning[0, k]),
+                "message": (f"{p.id}: turn arcs of radius {p.min_turn_radius_m:g} m do not fit on the legs "
+                            f"(short by {raw.turning[0, k]:.1f} m in total)"),
+            })
+        elif raw.turning[0, k] > 0.0:
+            wp = int(raw.rho_wp[0, k])
+            out.append({
+                "constraint": "turning", "platforms": [p.id], "waypoint": wp,
+                "radius_m": float(raw.rho_min[0, k]), "required_m": p.min_turn_radius_m,
+                "where_m": [paths[k][wp].tolist()],
+                "message": (f"{p.id}: turn at {_point_name(wp, m)} fits a radius of {raw.rho_min[0, k]:.1f} m, "
+                            f"needs >= {p.min_turn_radius_m:g} m"),
+            })
+    for q, (i, j) in enumerate(problem.pairs):
+        a, b = sc.platforms[i], sc.platforms[j]
+        if ev.pair_collision[0, q] > 0.0:
+            need, base = float(lim.separation_checked[q]), float(lim.separation[q])
+            d, shown = format_against(float(raw.dmin[0, q]), need)
+            why = f"safety radii {a.safety_radius_m:g} + {b.safety_radius_m:g}"
+            if need != base:
+                why += f", plus {need - base:g} m for sampled turn arcs"
+            out.append({
+                "constraint": "collision", "platforms": [a.id, b.id],
+                "distance_m": float(raw.dmin[0, q]), "time_s": float(raw.tmin[0, q]), "required_m": need,
+                "where_m": [at(i, raw.tmin[0, q]), at(j, raw.tmin[0, q])],
+                "message": f"{a.id}-{b.id}: {d} m apart at t={raw.tmin[0, q]:.1f} s, need >= {shown} m ({why})",
+            })
+        if ev.pair_link[0, q] > 0.0:
+            limit, base = float(lim.range_checked[q]), float(lim.range[q])
+            d, shown = format_against(float(raw.dmax[0, q]), limit)
+            why = "" if limit == base else f" ({base:g} m less {base - limit:g} m for sampled turn arcs)"
+            out.append({
+                "constraint": "communication", "platforms": [a.id, b.id],
+                "distance_m": float(raw.dmax[0, q]), "time_s": float(raw.tmax[0, q]), "range_m": limit,
+                "where_m": [at(i, raw.tmax[0, q]), at(j, raw.tmax[0, q])],
+                "message": f"{a.id}-{b.id}: {d} m apart at t={raw.tmax[0, q]:.1f} s, link range {shown} m{why}",
+            })
+    return out
