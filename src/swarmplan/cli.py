@@ -147,7 +147,9 @@ def plan_cmd(
     _summary(result)
     out.print(f"plan written to {_shown(output, 2000)}")
     if report is not None:
-        _write_report(sc, result, report)
+        from .planner import checked_mission
+
+        _write_report(checked_mission(sc, result), result, report)
     raise typer.Exit(0 if result.feasible else 1)
 
 
@@ -291,6 +293,9 @@ def report_cmd(
     plan_file: Path = typer.Argument(..., metavar="PLAN", help="Plan file."),
     scenario: Optional[Path] = typer.Option(None, "--scenario", help=SCENARIO_OF_PLAN_HELP),
     output: Path = typer.Option(Path("report"), "-o", "--output", help="Folder for the figures."),
+    allow_infeasible: bool = typer.Option(False, "--allow-infeasible",
+                                          help="Draw a plan whose file states other numbers than its check "
+                                               "(they are ignored; the check's are drawn)."),
 ) -> None:
     """Draw the figures of a plan (map, convergence, schedule, distances, animation, HTML)."""
     from .files import check_output_dir
@@ -300,14 +305,52 @@ def report_cmd(
         check_output_dir(output)
         result = Plan.read(plan_file)
         sc, note = scenario_for_plan(result.source, scenario)
+        if note:
+            err.print(f"note: {escape(note)}", highlight=False, soft_wrap=True)
+        mission = _verified_mission(result, sc, allow_infeasible, "report")
     except ScenarioError as exc:
         _fail(str(exc))
-    if note:
-        err.print(f"note: {escape(note)}", highlight=False, soft_wrap=True)
-    _write_report(sc, result, output)
+    _write_report(mission, result, output)
 
 
 EXPORT_FORMATS = ("qgc", "geojson", "csv", "kml", "all")
+ALLOW_INFEASIBLE_HELP = ("Write a plan that is not feasible as checked, or whose file states other numbers than "
+                         "its check (they are ignored): every output is marked NOT FEASIBLE.")
+
+
+def _verified_mission(plan: Plan, sc, allow_infeasible: bool, what: str):
+    """The plan checked against its scenario, as ``export`` and ``report`` write it.
+
+    A plan that is infeasible as checked (``export``), or whose file states another
+    number than its check (departures, speeds, times, lengths, flown or lon/lat paths,
+    the ``feasible`` flag), is refused in one line naming the first disagreement,
+    unless ``allow_infeasible``; then a warning says what is ignored.
+    """
+    from .planner import checked_mission
+
+    mission = checked_mission(sc, plan)
+    stated = list(mission.disagreements)
+    if sc.geo:
+        from .io._common import lonlat_disagreements
+
+        stated += lonlat_disagreements(plan, mission, dict(sc.geo))
+    infeasible = not mission.feasible and what == "export"
+    if not allow_infeasible and infeasible:
+        first = mission.failures[0]["message"] if mission.failures else "a constraint fails"
+        raise ScenarioError(f"plan: not feasible as checked against its scenario ({first}); {what} refuses it "
+                            f"(--allow-infeasible writes it, marked NOT FEASIBLE)")
+    if not allow_infeasible and stated:
+        more = f" (and {len(stated) - 1} more)" if len(stated) > 1 else ""
+        raise ScenarioError(f"{stated[0]}{more}: the plan file does not state what its check recomputes; {what} "
+                            f"writes only what is checked (plan again, or --allow-infeasible writes the check's "
+                            f"numbers, marked)")
+    if stated:
+        err.print(f"[yellow]warning:[/] ignoring what the plan file states: {_shown(stated[0], 500)}"
+                  f"{f' (and {len(stated) - 1} more)' if len(stated) > 1 else ''}; writing the check's numbers",
+                  highlight=False, soft_wrap=True)
+    if not mission.feasible and allow_infeasible:
+        err.print(f"[yellow]warning:[/] {_shown(mission.warning(), 1000)}", highlight=False, soft_wrap=True)
+    return mission
 
 
 @app.command("export")
@@ -334,6 +377,7 @@ def export_cmd(
     crs: Optional[str] = typer.Option(None, "--crs", help="CRS of a local-plane scenario's metres, for "
                                                           "geographic exports (e.g. EPSG:32760)."),
     output: Path = typer.Option(Path("export"), "-o", "--output", help="Folder for the files."),
+    allow_infeasible: bool = typer.Option(False, "--allow-infeasible", help=ALLOW_INFEASIBLE_HELP),
 ) -> None:
     """Export a plan for the tools vehicles run on: QGroundControl missions, GeoJSON, KML, CSV."""
     from . import io
@@ -347,14 +391,15 @@ def export_cmd(
         check_output_dir(output)
         start = io.parse_start_time(start_time)
         result = Plan.read(plan_file)
-        io.scenario_for_plan(result.source, scenario)  # the plan's own, or refused
+        sc, _ = io.scenario_for_plan(result.source, scenario)  # the plan's own, or refused
         if scenario is None and result.source and result.source.get("path"):
             scenario = Path(result.source["path"])
         sc_raw, base = io.raw_scenario(scenario)
         if crs is not None and "crs" in sc_raw:
             raise ScenarioError(f"--crs: the scenario gives its own crs ({str(sc_raw['crs'])[:40]!r}); "
                                 "--crs is for local-plane scenarios")
-        plan_dict = result.to_dict()
+        # Every number written below comes from this check, none from the plan file.
+        mission = _verified_mission(result, sc, allow_infeasible, "export")
         if fmt == "all" and crs is None and "crs" not in sc_raw:
             err.print("note: a local-plane scenario without --crs: writing the CSV files only "
                       "(GeoJSON, KML and QGroundControl need geographic coordinates)")
@@ -364,23 +409,22 @@ def export_cmd(
         missions = []
         if fmt in ("qgc", "all"):  # every mission built and checked before any file is written
             # with --crs the plan's metres are in that CRS (not re-projected onto a new plane)
-            basic, plan_geo, geo = io.export_inputs(sc_raw, plan_dict, base, crs, "QGroundControl export")
-            missions = io.vehicle_missions(basic, plan_geo, geo, firmware=firmware, start_time=start,
+            basic, _, geo = io.export_inputs(sc_raw, mission, base, crs, "QGroundControl export")
+            missions = io.vehicle_missions(basic, mission, geo, firmware=firmware, start_time=start,
                                            finish=finish, margin_m=margin, fence_items=fence_items)
         texts = {}  # built (and checked) before anything is written
         if fmt in ("geojson", "all"):
-            texts[output / "plan.geojson"] = io.geojson_text(sc_raw, plan_dict, base_dir=base, crs=crs)
+            texts[output / "plan.geojson"] = io.geojson_text(sc_raw, mission, base_dir=base, crs=crs)
         if fmt in ("kml", "all"):
-            texts[output / "plan.kml"] = io.kml_document(sc_raw, plan_dict, base_dir=base, crs=crs, start_time=start)
+            texts[output / "plan.kml"] = io.kml_document(sc_raw, mission, base_dir=base, crs=crs, start_time=start)
         written = []
         if fmt in ("csv", "all"):
-            basic, plan_geo, geo_csv = (io.export_inputs(sc_raw, plan_dict, base, crs, "CSV export") if geographic
-                                        else (sc_raw, plan_dict, None))
-            written += io.export_schedule_files(basic, plan_geo, output, geo=geo_csv, start_time=start,
+            geo_csv = io.export_inputs(sc_raw, mission, base, crs, "CSV export")[2] if geographic else None
+            written += io.export_schedule_files(mission, output, geo=geo_csv, start_time=start,
                                                 routes={m.id: m.route for m in missions})
         written += [write_text_atomic(path, text) for path, text in texts.items()]
         if missions:
-            written += io.write_qgc_plans(missions, geo, output, scenario_name=plan_dict.get("scenario"),
+            written += io.write_qgc_plans(missions, geo, output, scenario_name=mission.name,
                                           start_time=start, report=report)
     except ScenarioError as exc:
         _fail(str(exc))
@@ -481,11 +525,12 @@ def _say_if_compiling(workers: int = 1) -> None:
         err.print("compiling kernels (first run only)...", highlight=False)
 
 
-def _write_report(sc, result: Plan, folder: Path) -> None:
+def _write_report(mission, result: Plan, folder: Path) -> None:
+    """The report of a checked mission (its plan file gives the search's history)."""
     from .report import write_report
 
     try:
-        paths = write_report(sc.to_dict(), result.to_dict(), folder)
+        paths = write_report(mission, result, folder)
     except ScenarioError as exc:
         _fail(str(exc))
     out.print(f"report: {len(paths)} files in {_shown(folder, 2000)}")

@@ -184,7 +184,7 @@ class Mission:
         if self.feasible:
             return None
         first = self.failures[0]["message"] if self.failures else "a constraint fails"
-        return f"NOT FEASIBLE: exported on request (--allow-infeasible); {len(self.failures)} failures, first: {first}"
+        return f"NOT FEASIBLE as checked ({len(self.failures)} failures; first: {first}): do not fly it as is"
 
 
 class Checker:

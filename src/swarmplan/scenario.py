@@ -240,7 +240,8 @@ class Platform(_Model):
     ``vehicle_type`` (optional) is what the vehicle is, for exports (the autopilot's
     vehicle type, takeoff and landing items): ``boat`` or ``rover`` in a surface
     domain, ``plane``, ``copter`` or ``vtol`` in an air domain.  Without it a surface
-    platform is a boat and an air platform a plane (see :func:`vehicle_type_of`).
+    platform is a boat and an air platform a plane (the first of :data:`VEHICLE_TYPES`;
+    :class:`swarmplan.mission.Vehicle` settles it).
     """
 
     id: Label
@@ -254,17 +255,10 @@ class Platform(_Model):
     vehicle_type: Literal["boat", "rover", "plane", "copter", "vtol"] | None = None
 
 
-#: The vehicle types each domain kind allows; the first is the default.
+#: The vehicle types each domain kind allows; the first is the default (surface platforms
+#: are boats; air platforms planes: the paper's UAVs fly 20-30 m/s with turn radii of tens
+#: of metres, a fixed-wing profile).
 VEHICLE_TYPES = {"surface": ("boat", "rover"), "air": ("plane", "copter", "vtol")}
-
-
-def vehicle_type_of(platform: dict, domain_kind: str) -> str:
-    """A platform's vehicle type: its ``vehicle_type``, else the default of its domain's kind.
-
-    Surface platforms default to ``boat``; air platforms to ``plane`` (the paper's
-    UAVs fly 20-30 m/s with turn radii of tens of metres: a fixed-wing profile).
-    """
-    return platform.get("vehicle_type") or VEHICLE_TYPES[domain_kind][0]
 
 
 class Override(_Model):

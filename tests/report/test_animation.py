@@ -33,7 +33,7 @@ def test_platforms_follow_flown_path(scenario, flown_plan):
     mid = data.times.size // 2
     anim.update(mid)
     u1 = next(m for m in anim.markers if m.get_gid() == "platform:U1")
-    flown = np.asarray(flown_plan["platforms"][0]["flown_path"])
+    flown = data.mission.vehicles[0].flown_path  # as checked: the kernels' turn arcs, not the file's
     xy = np.array([u1.get_xdata()[0], u1.get_ydata()[0]])
     # On the flown polyline: close to one of its (dense) segments.
     seg_a, seg_b = flown[:-1], flown[1:]

@@ -3,6 +3,8 @@ every figure names its scenario, and failures are marked where they happen."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import copy
 
 import numpy as np
@@ -178,8 +180,10 @@ def _gid_artists(fig, prefix):
     return [a for ax in fig.axes for a in ax.get_children() if (a.get_gid() or "").startswith(prefix)]
 
 
-def test_violations_marked_where_they_happen(infeasible_data, infeasible_plan):
-    failures = infeasible_plan["failures"]
+def test_violations_marked_where_they_happen(infeasible_data):
+    # The check's failures, never the file's (the fixture's file lists only two, by hand).
+    failures = infeasible_data.mission.failures
+    assert len(failures) > 2
     fig = map_figure(infeasible_data)
     marks = _gid_artists(fig, "violation:")
     assert len(marks) == len(failures)
@@ -188,11 +192,12 @@ def test_violations_marked_where_they_happen(infeasible_data, infeasible_plan):
         assert xy == pytest.approx(np.asarray(f["where_m"]))
     # Legend names each failed constraint with its count.
     legend = [t.get_text() for t in fig.legends[0].get_texts()]
-    assert "collision failure (1)" in legend and "geofence failure (1)" in legend
+    counts = {c: sum(f["constraint"] == c for f in failures) for c in ("collision", "geofence")}
+    assert all(f"{c} failure ({n})" in legend for c, n in counts.items())
 
 
-def test_pair_failures_on_the_time_plots(infeasible_data, infeasible_plan):
-    (col,) = [f for f in infeasible_plan["failures"] if f["constraint"] == "collision"]
+def test_pair_failures_on_the_time_plots(infeasible_data):
+    (col,) = [f for f in infeasible_data.mission.failures if f["constraint"] == "collision"]
     fig8 = min_distance_figure(infeasible_data)
     (mark,) = _gid_artists(fig8, "violation:")
     assert (mark.get_xdata()[0], mark.get_ydata()[0]) == pytest.approx((col["time_s"], col["distance_m"]))
@@ -201,16 +206,15 @@ def test_pair_failures_on_the_time_plots(infeasible_data, infeasible_plan):
     assert list(mark.get_xdata()) == pytest.approx([col["time_s"]] * 2)
     rows = {p.id: k for k, p in enumerate(infeasible_data.platforms)}
     assert sorted(mark.get_ydata()) == sorted(rows[i] for i in col["platforms"])
-    # A feasible plan has no marks at all.
-    assert not _gid_artists(map_figure(build_report_data(infeasible_data.scenario, {
-        **infeasible_plan, "failures": []})), "violation:")
+    # A mission without failures has no marks at all.
+    clean = dataclasses.replace(infeasible_data.mission, failures=[], feasible=True)
+    assert not _gid_artists(map_figure(build_report_data(clean)), "violation:")
 
 
-def test_violations_of_old_plans_located_from_time(infeasible_data, infeasible_plan):
-    """Plans written before ``where_m``: a pair failure is placed from its time."""
-    old = {**infeasible_plan, "failures": [{k: v for k, v in f.items() if k != "where_m"}
-                                           for f in infeasible_plan["failures"]]}
-    d = build_report_data(infeasible_data.scenario, old)
+def test_violations_without_where_located_from_time(infeasible_data):
+    """A failure entry without ``where_m`` (a structural one, say): a pair failure is placed from its time."""
+    stripped = [{k: v for k, v in f.items() if k != "where_m"} for f in infeasible_data.mission.failures]
+    d = build_report_data(dataclasses.replace(infeasible_data.mission, failures=stripped))
     (v,) = [v for v in d.violations if v.constraint == "collision"]
     by = {p.id: p for p in d.platforms}
     expect = [positions_at(by[i].motion_path, by[i].speed_mps, by[i].departure_s, [v.time_s])[0]

@@ -18,9 +18,9 @@ def basic_scenario(scenario: dict, base_dir) -> dict:
     return resolve_scenario(scenario, Path(base_dir) if base_dir is not None else Path.cwd())
 
 
-def geo_block(plan: dict, scenario: dict, what: str) -> dict:
-    """The plan's (else the scenario's) ``geo`` block, or ScenarioError."""
-    geo = plan.get("geo") or scenario.get("geo")
+def geo_block(mission, scenario: dict, what: str) -> dict:
+    """The checked scenario's ``geo`` block, or ScenarioError."""
+    geo = mission.geo or scenario.get("geo")
     if not isinstance(geo, dict) or "local_crs" not in geo:
         raise ScenarioError(
             f"geo: {what} needs geographic coordinates, but the scenario has no \"crs\" (local plane only)"
@@ -28,17 +28,62 @@ def geo_block(plan: dict, scenario: dict, what: str) -> dict:
     return geo
 
 
-def path_lonlat(platform: dict, geo: dict, key: str = "path") -> np.ndarray:
-    """A plan platform's path as lon/lat, shape (n, 2): ``path_lonlat`` or computed from ``path``.
+def as_mission(scenario: dict, plan):
+    """The checked mission of a plan for a basic-form scenario: a :class:`~swarmplan.mission.Mission`
+    as it is, else the plan (Plan, dict or file) checked (:func:`swarmplan.planner.checked_mission`).
 
-    Either way the points are checked (finite, in range): a plan file is input too.
+    Every number an export writes comes from this mission, never from the plan file.
     """
-    field = f"plan.platforms[{platform.get('id')}].{key}"
-    if platform.get(f"{key}_lonlat") is not None:
-        return checked_lonlat(platform[f"{key}_lonlat"], field + "_lonlat")
-    if platform.get(key) is None:
-        raise ScenarioError(f"{field}: missing")
-    return checked_lonlat(to_geographic(platform[key], geo), field + " (as lon/lat)")
+    from swarmplan.mission import Mission
+
+    if isinstance(plan, Mission):
+        return plan
+    from swarmplan.io.loader import load_scenario
+    from swarmplan.planner import checked_mission
+
+    return checked_mission(load_scenario(scenario), plan)
+
+
+def lonlat_disagreements(plan, mission, geo: dict | None) -> list[str]:
+    """Where a plan file's ``geo`` block or lon/lat paths differ from its checked mission's.
+
+    Parameters
+    ----------
+    plan : swarmplan.Plan, the file as read
+    mission : Mission, its check
+    geo : the ``geo`` block the export projects with (None: local plane only)
+
+    Returns
+    -------
+    One line per disagreement (a lon/lat point farther than :data:`LONLAT_TOL_DEG` from
+    the projection of the checked path counts).
+    """
+    out = []
+    if plan.geo and mission.geo and dict(plan.geo) != mission.geo:
+        out.append("plan.geo: differs from the scenario's geo block")
+    if geo is None or mission.geo is None:
+        return out  # a --crs export projects the metres itself, and ignores the file's lon/lat
+    by_id = {str(p["id"]): p for p in plan.platforms}
+    for v in mission.vehicles:
+        entry = by_id[v.id]
+        for key, xy in (("path", v.path), ("flown_path", v.flown_path)):
+            stated = entry.get(f"{key}_lonlat")
+            if stated is None:
+                continue
+            stated = checked_lonlat(stated, f"plan.platforms[{v.id}].{key}_lonlat")
+            if stated.shape != xy.shape:
+                out.append(f"plan.platforms[{v.id}].{key}_lonlat: has {len(stated)} points, {key} has {len(xy)}")
+                continue
+            gap = np.abs(stated - to_geographic(xy, geo)).max(initial=0.0)
+            if gap > LONLAT_TOL_DEG:
+                k = int(np.abs(stated - to_geographic(xy, geo)).max(axis=1).argmax())
+                out.append(f"plan.platforms[{v.id}].{key}_lonlat[{k}]: {stated[k].round(7).tolist()} is not "
+                           f"where its {key} puts it (off by up to {gap:.2g} degrees)")
+    return out
+
+
+#: How far a plan file's lon/lat point may be from its checked path's projection, degrees (about 1 cm).
+LONLAT_TOL_DEG = 1e-7
 
 
 def domain_fences(scenario: dict, domain: str) -> tuple[dict | None, list[dict]]:
@@ -54,16 +99,17 @@ def written_fences(scenario: dict, domain: str) -> tuple[dict | None, list[dict]
             [written_fence(f, "keep_out") for f in keep_out])
 
 
-def export_inputs(scenario: dict, plan: dict, base_dir, crs: str | None, what: str) -> tuple[dict, dict, dict]:
-    """(basic-form scenario, plan, geo block) for a geographic export.
+def export_inputs(scenario: dict, plan, base_dir, crs: str | None, what: str) -> tuple[dict, object, dict]:
+    """(basic-form scenario, checked Mission, geo block) for a geographic export.
 
-    With ``crs`` (for a scenario without ``geo``), the local metres are taken to be
-    in that CRS and transformed from it directly; a plan's ``path_lonlat`` is then
-    ignored. Without it, the plan's or scenario's ``geo`` block is required.
+    ``plan`` is a :class:`~swarmplan.mission.Mission`, or a plan that is checked
+    against the scenario (:func:`as_mission`). With ``crs`` (for a scenario without
+    ``geo``), the local metres are taken to be in that CRS and transformed from it
+    directly. Without it, the scenario's ``geo`` block is required.
     """
     scenario = basic_scenario(scenario, base_dir)
+    mission = as_mission(scenario, plan)
     if crs is None:
-        return scenario, plan, geo_block(plan, scenario, what)
+        return scenario, mission, geo_block(mission, scenario, what)
     parse_crs(crs, "crs")
-    platforms = [{k: v for k, v in p.items() if k != "path_lonlat"} for p in plan.get("platforms", [])]
-    return scenario, {**plan, "platforms": platforms}, {"crs": crs, "local_crs": crs}
+    return scenario, mission, {"crs": crs, "local_crs": crs}

@@ -67,33 +67,35 @@ def _fence_features(scenario: dict, geo: dict) -> list[dict]:
     return features
 
 
-def _path_features(plan: dict, geo: dict) -> list[dict]:
+def _path_features(mission, geo: dict) -> list[dict]:
     features = []
-    for p in plan.get("platforms", []):
-        props = {"kind": "path"}
-        for key in ("id", "domain", "departure_s", "arrival_s", "travel_time_s", "length_m", "speed_mps"):
-            if p.get(key) is not None:
-                props[key] = p[key]
-        geometry = {"type": "LineString", "coordinates": _positions(path_lonlat(p, geo))}
+    for v in mission.vehicles:
+        props = {"kind": "path", "id": v.id, "domain": v.domain, "departure_s": v.departure_s,
+                 "arrival_s": v.arrival_s, "travel_time_s": v.travel_time_s, "length_m": v.length_m,
+                 "speed_mps": v.speed_mps, "plan_feasible": mission.feasible}
+        geometry = {"type": "LineString", "coordinates": _positions(path_lonlat(v, geo))}
         features.append({"type": "Feature", "geometry": geometry, "properties": props})
     return features
 
 
-def geojson_dict(scenario: dict, plan: dict, *, base_dir=None, crs: str | None = None) -> dict:
+def geojson_dict(scenario: dict, plan, *, base_dir=None, crs: str | None = None) -> dict:
     """The FeatureCollection written by :func:`export_geojson`."""
-    scenario, plan, geo = export_inputs(scenario, plan, base_dir, crs, "GeoJSON (RFC 7946, WGS84 only)")
-    return {"type": "FeatureCollection", "features": _path_features(plan, geo) + _fence_features(scenario, geo)}
+    scenario, mission, geo = export_inputs(scenario, plan, base_dir, crs, "GeoJSON (RFC 7946, WGS84 only)")
+    doc = {"type": "FeatureCollection", "features": _path_features(mission, geo) + _fence_features(scenario, geo)}
+    # A foreign member (RFC 7946 section 6.1): readers that know it see the verdict.
+    doc["swarmplan"] = {"scenario": mission.name, "feasible": mission.feasible, "warning": mission.warning()}
+    return doc
 
 
-def export_geojson(scenario: dict, plan: dict, path, *, base_dir=None, crs: str | None = None) -> Path:
+def export_geojson(scenario: dict, plan, path, *, base_dir=None, crs: str | None = None) -> Path:
     """Write paths and fences as an RFC 7946 FeatureCollection.
 
     Parameters
     ----------
     scenario : dict
         Scenario (basic form with ``geo``, or raw with ``crs``: it is resolved).
-    plan : dict
-        A plan (docs/plan-schema.md); ``path_lonlat`` is used if present.
+    plan : Mission, or a plan (docs/plan-schema.md), checked against the scenario
+        (:func:`swarmplan.io._common.as_mission`): every number is the check's.
     path : str or Path
         Output file; written atomically.
     base_dir : Path, optional
@@ -107,14 +109,15 @@ def export_geojson(scenario: dict, plan: dict, path, *, base_dir=None, crs: str 
     Path
         ``path``. Features: one LineString per platform path (properties
         ``kind="path"``, ``id``, ``domain``, ``departure_s``, ``arrival_s``,
-        ``travel_time_s``, ``length_m``, ``speed_mps``), then one Polygon per
+        ``travel_time_s``, ``length_m``, ``speed_mps``, ``plan_feasible``), then one Polygon per
         fence as written, before its margin (``kind`` keep_in/keep_out, ``domain``,
         ``index``, ``shape``, ``margin_m``: the margin routes were planned to keep from
         it, 0 for a chart's fence, whose margin is in it; circles
         as 64-gons with ``radius_m`` and ``center``, circumscribed for keep-outs
         and inscribed for keep-ins, so obeying the polygon obeys the circle).
         Rings are closed, exterior counter-clockwise; positions [lon, lat]
-        rounded to 1e-7 degree.
+        rounded to 1e-7 degree. The foreign member ``swarmplan`` holds the
+        scenario's name, ``feasible`` and a ``warning`` (null when feasible).
 
     Raises
     ------
@@ -124,6 +127,6 @@ def export_geojson(scenario: dict, plan: dict, path, *, base_dir=None, crs: str 
     return write_text_atomic(path, geojson_text(scenario, plan, base_dir=base_dir, crs=crs))
 
 
-def geojson_text(scenario: dict, plan: dict, *, base_dir=None, crs: str | None = None) -> str:
+def geojson_text(scenario: dict, plan, *, base_dir=None, crs: str | None = None) -> str:
     """The text :func:`export_geojson` writes (JSON, no NaN or Infinity)."""
     return json.dumps(geojson_dict(scenario, plan, base_dir=base_dir, crs=crs), allow_nan=False) + "\n"

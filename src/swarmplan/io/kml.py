@@ -24,7 +24,6 @@ from swarmplan.io._common import export_inputs, written_fences
 from swarmplan.io.geo import to_geographic
 from swarmplan.io.geojson import fence_ring_local
 from swarmplan.io.schedule import checked_lonlat, mission_route, utc
-from swarmplan.scenario import default_kind
 
 _COLORS = ("ff0000ff", "ffff0000", "ff00aa00", "ff00aaff", "ffaa00aa", "ffaaaa00", "ff0055aa", "ff5500ff")
 
@@ -34,14 +33,16 @@ def _text(value) -> str:
     return re.sub(r"[\x00-\x08\x0b\x0c\x0e-\x1f\ufffe\uffff]", "?", str(value))
 
 
-def kml_document(scenario: dict, plan: dict, *, base_dir=None, crs: str | None = None,
+def kml_document(scenario: dict, plan, *, base_dir=None, crs: str | None = None,
                  start_time: datetime | None = None) -> str:
     """The KML text written by :func:`export_kml`."""
     import simplekml  # only for this export
 
-    scenario, plan, geo = export_inputs(scenario, plan, base_dir, crs, "KML export")
-    kml = simplekml.Kml(name=_text(plan.get("scenario") or scenario.get("name") or "plan"))
-    mode = plan.get("constraint_mode") or "polyline"
+    scenario, mission, geo = export_inputs(scenario, plan, base_dir, crs, "KML export")
+    verdict = "" if mission.feasible else " (NOT FEASIBLE)"
+    kml = simplekml.Kml(name=_text(mission.name) + verdict)
+    if not mission.feasible:
+        kml.document.description = _text(mission.warning())
     fences = kml.newfolder(name="fences")
     for domain in sorted(scenario.get("domains") or {}):
         folder = fences.newfolder(name=_text(domain))
@@ -58,18 +59,16 @@ def kml_document(scenario: dict, plan: dict, *, base_dir=None, crs: str | None =
             poly.style.linestyle.width = 2
             poly.style.polystyle.color = "660000ff" if kind == "keep-out" else "00000000"
     routes = kml.newfolder(name="routes")
-    for n, p in enumerate(plan.get("platforms", [])):
-        pid = _text(p.get("id"))
-        spec = (scenario.get("domains") or {}).get(p.get("domain")) or {}
-        air = (spec.get("kind") or default_kind(p.get("domain"))) == "air"
-        alt = float(spec.get("altitude_m", 0.0)) if air else 0.0
-        route = mission_route(p, mode, lonlat_of=lambda xy: to_geographic(xy, geo))
-        coords = [(float(lon), float(lat), alt) for lon, lat in route.lonlat]
+    for n, v in enumerate(mission.vehicles):
+        pid = _text(v.id)
+        route = mission_route(v, mission.constraint_mode, lonlat_of=lambda xy: to_geographic(xy, geo))
+        coords = [(float(lon), float(lat), v.altitude_m) for lon, lat in route.lonlat]
         folder = routes.newfolder(name=pid)
-        altmode = simplekml.AltitudeMode.relativetoground if air else simplekml.AltitudeMode.clamptoground
-        line = folder.newlinestring(name=f"{pid} route", coords=coords, altitudemode=altmode)
-        line.description = (f"domain {_text(p.get('domain'))}, departure {route.departure_s:.1f} s, "
-                            f"arrival {float(route.arrival_s[-1]):.1f} s, speed {route.speed_mps:.2f} m/s")
+        altmode = simplekml.AltitudeMode.clamptoground if v.surface else simplekml.AltitudeMode.relativetoground
+        line = folder.newlinestring(name=f"{pid} route{verdict}", coords=coords, altitudemode=altmode)
+        line.description = (f"domain {_text(v.domain)}, departure {route.departure_s:.1f} s, "
+                            f"arrival {float(route.arrival_s[-1]):.1f} s, speed {route.speed_mps:.2f} m/s"
+                            + ("" if mission.feasible else "; the plan is NOT FEASIBLE as checked"))
         line.style.linestyle.color = _COLORS[n % len(_COLORS)]
         line.style.linestyle.width = 3
         for label, point, t in (("start", coords[0], route.departure_s), ("finish", coords[-1], route.arrival_s[-1])):
@@ -84,7 +83,7 @@ def kml_document(scenario: dict, plan: dict, *, base_dir=None, crs: str | None =
     return kml.kml()
 
 
-def export_kml(scenario: dict, plan: dict, path, *, base_dir=None, crs: str | None = None,
+def export_kml(scenario: dict, plan, path, *, base_dir=None, crs: str | None = None,
                start_time: datetime | None = None) -> Path:
     """Write the plan as KML for Google Earth.
 
@@ -92,8 +91,9 @@ def export_kml(scenario: dict, plan: dict, path, *, base_dir=None, crs: str | No
     ----------
     scenario : dict
         Scenario (basic form with ``geo``, or raw with ``crs``: it is resolved).
-    plan : dict
-        A plan (docs/plan-schema.md).
+    plan : Mission, or a plan (docs/plan-schema.md), checked against the scenario
+        (:func:`swarmplan.io._common.as_mission`): every number is the check's. An
+        infeasible plan's document and route names end in "(NOT FEASIBLE)".
     path : str or Path
         Output ``.kml`` file; written atomically.
     base_dir : Path, optional

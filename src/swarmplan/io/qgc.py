@@ -57,7 +57,7 @@ import shapely
 
 from swarmplan.errors import ScenarioError
 from swarmplan.files import write_text_atomic
-from swarmplan.io._common import export_inputs, written_fences
+from swarmplan.io._common import as_mission, export_inputs, written_fences
 from swarmplan.io.firmware import (DEFAULT_FIRMWARE, FIRMWARE_NAMES, MAV_AUTOPILOT, MAV_TYPE, FirmwareLimits,
                                    FittedFences, Margins,
                                    RouteTooClose, firmware_limits, fit_fences, free_space)
@@ -68,7 +68,7 @@ from swarmplan.io.qgc_import import (MAV_CMD_DO_CHANGE_SPEED, MAV_CMD_NAV_DELAY,
                                      import_qgc_fences, read_qgc_mission)
 from swarmplan.io.schedule import (ARC_TOLERANCES_M, MissionRoute, checked_lonlat, export_schedule_files,
                                    mission_route, utc)
-from swarmplan.scenario import VEHICLE_TYPES, default_kind, vehicle_type_of
+from swarmplan.scenario import VEHICLE_TYPES
 
 __all__ = ["export_qgc_plans", "import_qgc_fences", "plan_file_names", "planned_margins", "qgc_geofence",
            "read_qgc_mission", "vehicle_missions", "write_qgc_plans"]
@@ -177,6 +177,9 @@ class VehicleMission:
     notes: list[str] = field(default_factory=list)
     breach_return: list[float] | None = None
     rally_points: list[list[float]] = field(default_factory=list)
+    #: The whole plan's verdict as checked, and the warning every file of an infeasible one carries.
+    plan_feasible: bool = True
+    warning: str | None = None
 
 
 def _wait_item(vtype: str, limits: FirmwareLimits, departure_s: float, start: datetime | None,
@@ -228,10 +231,10 @@ def _mission_items(vtype: str, limits: FirmwareLimits, route: MissionRoute, alt:
     return [dict(sorted(i.items())) for i in items], what, notes
 
 
-def _fitted_route(platform, mode, geo, keep_in, keep_out, limits, margins, return_point, pid):
+def _fitted_route(vehicle, mode, geo, keep_in, keep_out, limits, margins, return_point, pid):
     """The mission route and its fences; flyable chords tighten until they keep the margin."""
     for k, tol in enumerate(ARC_TOLERANCES_M if mode == "flyable" else ARC_TOLERANCES_M[:1]):
-        route = mission_route(platform, mode, lonlat_of=lambda xy: to_geographic(xy, geo), tolerance_m=tol)
+        route = mission_route(vehicle, mode, lonlat_of=lambda xy: to_geographic(xy, geo), tolerance_m=tol)
         try:
             return route, fit_fences(keep_in, keep_out, route.xy, limits, margins=margins, return_point=return_point,
                                      who=pid)
@@ -297,7 +300,7 @@ def _outside_notes(fences: FittedFences, breach, rally, geo: dict) -> list[str]:
     return notes
 
 
-def _margin_notes(plan: dict, scenario: dict, domain: str, keep_in: dict | None, keep_out: list[dict]) -> list[str]:
+def _margin_notes(mission, domain: str, keep_in: dict | None, keep_out: list[dict]) -> list[str]:
     """Notes on margins still inside exported fences, and on a plan made with other margins."""
     notes = []
     inside = [f for f in [keep_in, *keep_out] if (f or {}).get("margin_inside_m")]
@@ -313,7 +316,7 @@ def _margin_notes(plan: dict, scenario: dict, domain: str, keep_in: dict | None,
     def applied(f):  # the margin resolution applied (taken out again, or still inside)
         return 0.0 if f is None else f["margin_m"] + f.get("margin_inside_m", 0.0)
 
-    planned = (plan.get("fence_margins_m") or {}).get(domain)
+    planned = (mission.planned_fence_margins_m or mission.fence_margins_m or {}).get(domain)
     now = [applied(keep_in)] + [applied(f) for f in keep_out]
     was = [planned.get("keep_in", 0.0), *planned.get("keep_out", [])] if isinstance(planned, dict) else now
     if len(was) != len(now) or not np.allclose(was, now, rtol=0, atol=1e-9):
@@ -323,7 +326,7 @@ def _margin_notes(plan: dict, scenario: dict, domain: str, keep_in: dict | None,
     return notes
 
 
-def vehicle_missions(scenario: dict, plan: dict, geo: dict, *, firmware: str = DEFAULT_FIRMWARE,
+def vehicle_missions(scenario: dict, plan, geo: dict, *, firmware: str = DEFAULT_FIRMWARE,
                      start_time: datetime | None = None, finish: str = "none", margin_m: float | None = None,
                      fence_items: int | None = None) -> list[VehicleMission]:
     """Every vehicle's mission and fences, checked against the firmware (nothing written).
@@ -334,8 +337,12 @@ def vehicle_missions(scenario: dict, plan: dict, geo: dict, *, firmware: str = D
 
     Parameters
     ----------
-    scenario, plan, geo : dict
-        Basic-form scenario, plan, ``geo`` block (see :func:`export_qgc_plans`).
+    scenario : dict
+        Basic-form scenario (its fences and QGroundControl records).
+    plan : Mission, or a plan checked against the scenario (:func:`swarmplan.io._common.as_mission`)
+        Every vehicle's kind, type, altitude, route and schedule come from the check.
+    geo : dict
+        ``geo`` block (see :func:`export_qgc_plans`).
     firmware : str
         ``"ardupilot"`` or ``"px4"`` (:data:`swarmplan.io.firmware.LIMITS`).
     start_time : datetime, optional
@@ -360,25 +367,19 @@ def vehicle_missions(scenario: dict, plan: dict, geo: dict, *, firmware: str = D
     if margin_m is not None and not (isinstance(margin_m, (int, float)) and math.isfinite(margin_m)
                                      and 0 <= margin_m <= 10_000):
         raise ScenarioError(f"--margin: must be a number of metres from 0 to 10000, not {margin_m!r}")
-    by_id = {p.get("id"): p for p in scenario.get("platforms", [])}
-    mode = plan.get("constraint_mode") or "polyline"
+    mission = as_mission(scenario, plan)
+    mode = mission.constraint_mode
     missions = []
-    for platform in plan.get("platforms", []):
-        pid, domain = str(platform.get("id")), platform.get("domain")
-        spec = (scenario.get("domains") or {}).get(domain)
-        if not isinstance(spec, dict):
-            raise ScenarioError(f"plan.platforms[{pid}].domain: {domain!r} is not a domain of the scenario")
-        kind = spec.get("kind") or default_kind(domain)
-        vtype = vehicle_type_of(by_id.get(platform.get("id"), {}), kind)
-        if vtype not in VEHICLE_TYPES[kind]:
-            raise ScenarioError(f"platforms[{pid}].vehicle_type: {vtype!r} does not fit {kind} domain {domain!r}")
+    for vehicle in mission.vehicles:
+        pid, domain, vtype = vehicle.id, vehicle.domain, vehicle.vehicle_type
+        spec = scenario["domains"][domain]
         limits = firmware_limits(firmware, vtype, fence_items=fence_items)
         keep_in, keep_out = written_fences(scenario, domain)
         breach, rally = _qgc_extras(spec, domain, limits, pid)
         margins = planned_margins(keep_in, keep_out, margin_m)
-        route, fences = _fitted_route(platform, mode, geo, keep_in, keep_out, limits, margins, breach is not None,
+        route, fences = _fitted_route(vehicle, mode, geo, keep_in, keep_out, limits, margins, breach is not None,
                                       pid)
-        alt = 0.0 if kind == "surface" else float(spec.get("altitude_m", 0.0))
+        alt = vehicle.altitude_m
         items, wait, notes = _mission_items(vtype, limits, route, alt, start_time, finish)
         if fences.clearance_m < limits.fence_margin_default_m:
             notes.append(f"some routes keep less than {FIRMWARE_NAMES[limits.firmware]}'s default fence margin "
@@ -386,7 +387,7 @@ def vehicle_missions(scenario: dict, plan: dict, geo: dict, *, firmware: str = D
                          "planned margin is smaller, or a chart's margin is inside its exported fence): the vehicle "
                          "may breach at the firmware's margin there; plan with fence_margin_m of at least "
                          f"{limits.fence_margin_default_m:g} m, or lower FENCE_MARGIN")
-        notes += _outside_notes(fences, breach, rally, geo) + _margin_notes(plan, scenario, domain, keep_in, keep_out)
+        notes += _outside_notes(fences, breach, rally, geo) + _margin_notes(mission, domain, keep_in, keep_out)
         if breach is not None and not limits.uses_breach_return:
             notes.append(f"{FIRMWARE_NAMES[limits.firmware]} stores the breach return point as a fence item but does "
                          "not fly to it")
@@ -394,7 +395,7 @@ def vehicle_missions(scenario: dict, plan: dict, geo: dict, *, firmware: str = D
             raise ScenarioError(f"{pid}: its mission has {len(items)} items and the home position, "
                                 f"{limits.label} holds {limits.mission_items_max}")
         missions.append(VehicleMission(pid, domain, vtype, limits, route, fences, alt, items, wait, notes,
-                                       breach, rally))
+                                       breach, rally, mission.feasible, mission.warning()))
     return missions
 
 
@@ -429,6 +430,8 @@ def qgc_plan_dict(mission: VehicleMission, geo: dict, *, scenario_name: str | No
             "travel_time_s": float(route.arrival_s[-1] - route.departure_s),
             "wait": mission.wait,
             "waypoint_arrival_s": np.round(route.arrival_s, 3).tolist(),
+            "plan_feasible": mission.plan_feasible,
+            "warning": mission.warning,
         },
         "version": 1,
     }
@@ -471,7 +474,7 @@ def fence_report(m: VehicleMission) -> str:
 
 def export_qgc_plans(
     scenario: dict,
-    plan: dict,
+    plan,
     out_dir,
     *,
     base_dir=None,
@@ -490,8 +493,8 @@ def export_qgc_plans(
     ----------
     scenario : dict
         The scenario (basic form with ``geo``, or raw with ``crs``: it is resolved).
-    plan : dict
-        A plan (docs/plan-schema.md); ``path_lonlat`` is used if present.
+    plan : Mission, or a plan (docs/plan-schema.md) checked against the scenario
+        (:func:`swarmplan.io._common.as_mission`): every number is the check's.
     out_dir : str or Path
         Output directory (created).
     base_dir : Path, optional
@@ -511,13 +514,12 @@ def export_qgc_plans(
         The ``.plan`` files in plan order, then the CSV files if written. Every
         mission is built and checked before the first file is written.
     """
-    scenario, plan, geo = export_inputs(scenario, plan, base_dir, crs, "QGroundControl export")
-    missions = vehicle_missions(scenario, plan, geo, firmware=firmware, start_time=start_time, finish=finish,
+    scenario, mission, geo = export_inputs(scenario, plan, base_dir, crs, "QGroundControl export")
+    missions = vehicle_missions(scenario, mission, geo, firmware=firmware, start_time=start_time, finish=finish,
                                 margin_m=margin_m, fence_items=fence_items)
-    written = write_qgc_plans(missions, geo, out_dir, scenario_name=plan.get("scenario") or scenario.get("name"),
-                              start_time=start_time, report=report)
+    written = write_qgc_plans(missions, geo, out_dir, scenario_name=mission.name, start_time=start_time, report=report)
     if schedule:
-        written += export_schedule_files(scenario, plan, out_dir, geo=geo, start_time=start_time,
+        written += export_schedule_files(mission, out_dir, geo=geo, start_time=start_time,
                                          routes={m.id: m.route for m in missions})
     return written
 

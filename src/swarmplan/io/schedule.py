@@ -1,8 +1,8 @@
 """The schedule as missions fly it: waypoints with planned arrival times; CSV files.
 
-:func:`mission_route` gives the waypoints an exported mission flies for one plan
-platform, and when it reaches each of them: the plan's path in polyline mode; in
-flyable mode its flown path (legs joined by turn arcs), the arcs kept as chords that
+:func:`mission_route` gives the waypoints an exported mission flies for one checked
+vehicle (:class:`swarmplan.mission.Vehicle`, never a plan file's stated fields), and when
+it reaches each of them: its path in polyline mode; in flyable mode its flown path (legs joined by turn arcs), the arcs kept as chords that
 stay within :data:`ARC_TOLERANCES_M` of them. Times are seconds from the mission start
 (the plan's t = 0): a vehicle waits at its start until ``departure_s``, then moves at
 its constant speed, so it reaches a point ``s`` metres along its route at
@@ -28,7 +28,8 @@ from swarmplan.errors import ScenarioError
 from swarmplan.files import write_text_atomic
 
 #: Column order of :func:`export_schedule_csv` (``departure_utc``, ``arrival_utc`` follow with a start time).
-SCHEDULE_COLUMNS = ("id", "domain", "departure_s", "arrival_s", "travel_time_s", "length_m", "speed_mps")
+SCHEDULE_COLUMNS = ("id", "domain", "departure_s", "arrival_s", "travel_time_s", "length_m", "speed_mps",
+                    "plan_feasible")
 #: Column order of :func:`export_waypoints_csv`.
 WAYPOINT_COLUMNS = ("id", "seq", "x_m", "y_m", "lon", "lat", "alt_m", "arrival_s", "arrival_utc")
 #: Largest distance between a turn arc and the chords a flyable mission flies instead, metres
@@ -116,63 +117,34 @@ def _cumulative(xy: np.ndarray) -> np.ndarray:
     return np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(xy, axis=0).T))])
 
 
-def mission_route(platform: dict, constraint_mode: str = "polyline", *, lonlat_of=None,
+def mission_route(vehicle, constraint_mode: str = "polyline", *, lonlat_of=None,
                   tolerance_m: float = ARC_TOLERANCES_M[0]) -> MissionRoute:
-    """Waypoints and planned arrival times of one plan platform.
+    """Waypoints and planned arrival times of one checked vehicle.
 
     Parameters
     ----------
-    platform : dict
-        One entry of ``plan["platforms"]`` (``path``, ``departure_s``, ``travel_time_s``;
-        ``flown_path`` in flyable mode; ``path_lonlat``/``flown_path_lonlat`` if geographic).
+    vehicle : swarmplan.mission.Vehicle
+        Its checked path, speed and schedule (never a plan file's stated fields).
     constraint_mode : str
         ``"polyline"`` (the path's corners are the waypoints) or ``"flyable"`` (the
         flown path, arcs as chords within ``tolerance_m`` of them).
     lonlat_of : callable, optional
-        Local metres (k, 2) -> lon/lat (k, 2), used when the plan has no lon/lat of its own.
+        Local metres (k, 2) -> lon/lat (k, 2).
     tolerance_m : float
         Flyable mode: largest distance between the flown path and the chords, metres.
     """
-    pid = platform.get("id")
-    flyable = constraint_mode == "flyable" and platform.get("flown_path") is not None
-    key = "flown_path" if flyable else "path"
-    dense = np.asarray(platform[key], dtype=float).reshape(-1, 2)
-    if len(dense) < 2 or not np.isfinite(dense).all():
-        raise ScenarioError(f"plan.platforms[{pid}].{key}: must be >= 2 finite [x, y] points")
-    along = _cumulative(dense)
-    if flyable:
+    dense = vehicle.checked_path
+    if constraint_mode == "flyable":
         kept = np.asarray(LineString(dense).simplify(tolerance_m, preserve_topology=False).coords)
         idx = _subset_index(dense, kept)
     else:
         idx = np.arange(len(dense))
-    total = float(along[-1])
-    departure = float(platform.get("departure_s") or 0.0)
-    travel = platform.get("travel_time_s")
-    speed = platform.get("speed_mps")
-    if travel is None and speed:
-        travel = total / float(speed)
-    if travel is None or not np.isfinite(travel) or travel < 0:
-        raise ScenarioError(f"plan.platforms[{pid}].travel_time_s: must be a finite number >= 0")
-    speed = float(speed) if speed else (total / travel if travel else 0.0)
-    arrival = departure + (float(travel) * along[idx] / total if total > 0 else np.zeros(len(idx)))
-    ll = platform.get(f"{key}_lonlat")
-    if ll is not None:
-        lonlat = checked_lonlat(ll, f"plan.platforms[{pid}].{key}_lonlat")
-        if len(lonlat) != len(dense):
-            raise ScenarioError(f"plan.platforms[{pid}].{key}_lonlat: has {len(lonlat)} points, {key} has {len(dense)}")
-        lonlat = lonlat[idx]
-    elif lonlat_of is not None:
-        lonlat = checked_lonlat(lonlat_of(dense[idx]), f"plan.platforms[{pid}].{key} (as lon/lat)")
-    else:
-        lonlat = None
-    return MissionRoute(xy=dense[idx], lonlat=lonlat, arrival_s=arrival, departure_s=departure, speed_mps=speed)
-
-
-def _speed(platform: dict):
-    if platform.get("speed_mps") is not None:
-        return platform["speed_mps"]
-    length, time = platform.get("length_m"), platform.get("travel_time_s")
-    return length / time if length is not None and time else None
+    arrival = vehicle.passing_times()[idx]
+    lonlat = None
+    if lonlat_of is not None:
+        lonlat = checked_lonlat(lonlat_of(dense[idx]), f"platforms[{vehicle.id}] route (as lon/lat)")
+    return MissionRoute(xy=dense[idx], lonlat=lonlat, arrival_s=arrival, departure_s=vehicle.departure_s,
+                        speed_mps=vehicle.speed_mps)
 
 
 def _csv(rows) -> str:
@@ -183,13 +155,12 @@ def _csv(rows) -> str:
     return buf.getvalue()
 
 
-def export_schedule_csv(plan: dict, path, *, start_time: datetime | None = None) -> Path:
-    """Write the departure schedule of a plan.
+def export_schedule_csv(mission, path, *, start_time: datetime | None = None) -> Path:
+    """Write the departure schedule of a checked mission.
 
     Parameters
     ----------
-    plan : dict
-        A plan (docs/plan-schema.md).
+    mission : swarmplan.mission.Mission
     path : str or Path
         Output CSV file; written atomically.
     start_time : datetime, optional
@@ -198,17 +169,20 @@ def export_schedule_csv(plan: dict, path, *, start_time: datetime | None = None)
     Returns
     -------
     Path
-        ``path``. Columns: id, domain, departure_s, arrival_s, travel_time_s,
-        length_m, speed_mps (seconds from mission start, metres, m/s); rows in
-        plan order. ``speed_mps`` is length / travel time if the plan lacks it.
+        ``path``. Columns :data:`SCHEDULE_COLUMNS`: id, domain, departure_s, arrival_s,
+        travel_time_s, length_m, speed_mps (seconds from mission start, metres, m/s),
+        ``plan_feasible`` (``true``, or ``false`` for a plan exported although it is
+        not feasible); rows in scenario order.
     """
     columns = SCHEDULE_COLUMNS + (("departure_utc", "arrival_utc") if start_time else ())
     rows = [columns]
-    for p in plan.get("platforms", []):
-        row = {**p, "speed_mps": _speed(p)}
+    for v in mission.vehicles:
+        row = {"id": v.id, "domain": v.domain, "departure_s": v.departure_s, "arrival_s": v.arrival_s,
+               "travel_time_s": v.travel_time_s, "length_m": v.length_m, "speed_mps": v.speed_mps,
+               "plan_feasible": "true" if mission.feasible else "false"}
         if start_time:
-            row["departure_utc"] = utc(start_time, p.get("departure_s") or 0.0)
-            row["arrival_utc"] = "" if p.get("arrival_s") is None else utc(start_time, p["arrival_s"])
+            row["departure_utc"] = utc(start_time, v.departure_s)
+            row["arrival_utc"] = utc(start_time, v.arrival_s)
         rows.append([row.get(c) for c in columns])
     return write_text_atomic(path, _csv(rows))
 
@@ -243,25 +217,22 @@ def export_waypoints_csv(routes: list[tuple[str, MissionRoute, float]], path, *,
     return write_text_atomic(path, _csv(rows))
 
 
-def export_schedule_files(scenario: dict, plan: dict, out_dir, *, geo: dict | None = None,
+def export_schedule_files(mission, out_dir, *, geo: dict | None = None,
                           start_time: datetime | None = None, routes: dict | None = None) -> list[Path]:
     """Write ``schedule.csv`` (per vehicle) and ``waypoints.csv`` (per mission waypoint).
 
     Parameters
     ----------
-    scenario : dict
-        Basic-form scenario (domain kinds and altitudes).
-    plan : dict
+    mission : swarmplan.mission.Mission
+        The checked mission (kinds, altitudes, paths, schedule).
     out_dir : str or Path
     geo : dict, optional
-        ``geo`` block for lon/lat when the plan has none of its own.
+        ``geo`` block for the lon/lat columns.
     start_time : datetime, optional
         UTC of the plan's t = 0 (adds the UTC columns).
     routes : dict, optional
         id -> :class:`MissionRoute` the missions fly (default: :func:`mission_route`).
     """
-    from swarmplan.scenario import default_kind
-
     lonlat_of = None
     if geo is not None:
         from swarmplan.io.geo import to_geographic
@@ -269,13 +240,10 @@ def export_schedule_files(scenario: dict, plan: dict, out_dir, *, geo: dict | No
         def lonlat_of(xy):
             return to_geographic(xy, geo)
 
-    mode = plan.get("constraint_mode") or "polyline"
     rows = []
-    for p in plan.get("platforms", []):
-        spec = (scenario.get("domains") or {}).get(p.get("domain")) or {}
-        air = (spec.get("kind") or default_kind(p.get("domain"))) == "air"
-        route = (routes or {}).get(str(p.get("id"))) or mission_route(p, mode, lonlat_of=lonlat_of)
-        rows.append((p.get("id"), route, float(spec.get("altitude_m", 0.0)) if air else 0.0))
+    for v in mission.vehicles:
+        route = (routes or {}).get(v.id) or mission_route(v, mission.constraint_mode, lonlat_of=lonlat_of)
+        rows.append((v.id, route, v.altitude_m))
     out_dir = Path(out_dir)
-    return [export_schedule_csv(plan, out_dir / "schedule.csv", start_time=start_time),
+    return [export_schedule_csv(mission, out_dir / "schedule.csv", start_time=start_time),
             export_waypoints_csv(rows, out_dir / "waypoints.csv", start_time=start_time)]

@@ -34,17 +34,16 @@ GIF_NAME = "swarm.gif"
 HTML_NAME = "plan.html"
 
 
-def write_report(scenario: dict, plan: dict, out_dir: Path, *, gif: bool = True, html: bool = True,
+def write_report(mission, plan, out_dir: Path, *, gif: bool = True, html: bool = True,
                  gif_frames: int = GIF_FRAMES, html_frames: int = HTML_FRAMES,
                  near_limit: float = NEAR_LIMIT, dpi: int = PNG_DPI) -> list[Path]:
     """Write every picture of a plan into ``out_dir``.
 
     Parameters
     ----------
-    scenario : dict
-        Scenario in the JSON contract form (``docs/scenario-format.md``).
-    plan : dict
-        Plan as written by ``swarmplan plan`` (``docs/plan-schema.md``).
+    mission : Mission, the plan as checked (what is drawn); or a scenario (Scenario
+        or contract-form dict) against which ``plan`` is checked
+    plan : Plan or plan-schema dict: the search's history (Fig. 6) and settings
     out_dir : Path
         Created if missing.
     gif, html : bool
@@ -64,10 +63,10 @@ def write_report(scenario: dict, plan: dict, out_dir: Path, *, gif: bool = True,
     """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    data = build_report_data(scenario, plan)
+    data = build_report_data(mission, plan)
     written = []
     for name, build in FIGURES.items():
-        if build is convergence_figure and not (plan.get("history") or {}).get("best_fitness"):
+        if build is convergence_figure and not (data.plan.get("history") or {}).get("best_fitness"):
             continue  # nothing to plot: the plan was not made by an evolutionary run
         fig = build(data)
         with atomic_path(out_dir / name) as tmp:  # a reader never sees half a file

@@ -1,8 +1,8 @@
-"""What every report picture needs, read once from a scenario dict and a plan dict.
+"""What every report picture needs, read once from a checked mission.
 
-The scenario is the JSON contract form (``docs/scenario-format.md``) and the plan
-is the dict ``swarmplan plan`` writes (``docs/plan-schema.md``).  Both are taken as
-plain dicts so the report does not depend on how the core models them.
+The report draws a :class:`~swarmplan.mission.Mission`: the plan as the check found it
+(paths, schedule, limits, verdict and failures), never the plan file's stated fields;
+the plan file gives only the search's history and settings (Fig. 6).
 
 Motion is sampled here once (positions and pair distances over the mission time)
 and shared by the distance figures, the GIF and the HTML viewer, so they agree.
@@ -15,7 +15,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from swarmplan.scenario import default_kind
 from swarmplan.timeline import positions_at
 
 #: Sampling step of the distance curves, seconds (bounded by the limits below).
@@ -254,6 +253,7 @@ class ReportData:
 
     scenario: dict
     plan: dict
+    mission: object  # swarmplan.mission.Mission: what is drawn
     domains: list[str]
     platforms: list[PlatformView]
     pairs: list[PairView]
@@ -271,7 +271,12 @@ class ReportData:
     @property
     def name(self) -> str:
         """The scenario's name, as every figure title shows it."""
-        return str(self.plan.get("scenario") or self.scenario.get("name") or "scenario")
+        return str(self.mission.name or "scenario")
+
+    @property
+    def feasible(self) -> bool:
+        """The verdict of the check (never the plan file's flag)."""
+        return bool(self.mission.feasible)
 
     @property
     def map_positions(self) -> np.ndarray:
@@ -281,8 +286,8 @@ class ReportData:
         return self._map_positions
 
     def kind(self, domain: str) -> str:
-        """``"surface"`` or ``"air"``: the domain's ``kind``, else the default for its name."""
-        return self.kinds.get(domain) or default_kind(domain)
+        """``"surface"`` or ``"air"``: the domain's ``kind``."""
+        return self.kinds[domain]
 
     def kind_pair(self, category: tuple[str, str]) -> tuple[str, str]:
         """A pair category (two domain names) as the two domains' kinds."""
@@ -355,48 +360,12 @@ class ReportData:
                 for n, p in enumerate(self.pairs) if p.range_m is not None]
 
 
-def _pairs_from_scenario(scenario: dict, platforms: list[PlatformView]) -> list[dict]:
-    """Pair entries in plan-schema form, for plans written without ``pairs``.
-
-    Safe distances and link ranges come from :class:`~swarmplan.scenario.Scenario`
-    (``safe_distance``, ``link_range``): the report applies the planner's rules.
-    """
-    from swarmplan.scenario import Scenario
-
-    sc = Scenario.model_validate(scenario)
-    index = {p.id: k for k, p in enumerate(sc.platforms)}
-    out = []
-    for n, a in enumerate(platforms):
-        for b in platforms[n + 1:]:
-            i, j = index[a.id], index[b.id]
-            out.append({"between": [a.id, b.id], "same_domain": a.domain == b.domain,
-                        "safe_distance_m": sc.safe_distance(i, j), "range_m": sc.link_range(i, j)})
-    return out
-
-
-def _platform_view(entry: dict, scen: dict) -> PlatformView:
-    """A plan platform entry, completed from its scenario entry where fields are missing."""
-    path = np.asarray(entry["path"], dtype=float)
-    flown = entry.get("flown_path")
-    flown = None if flown is None else np.asarray(flown, dtype=float)
-    length = float(entry.get("length_m", np.hypot(*np.diff(path, axis=0).T).sum()))
-    speed = entry.get("speed_mps", scen.get("speed_mps"))
-    if speed is None:
-        speed = length / float(entry["travel_time_s"])
-    travel = float(entry.get("travel_time_s", length / float(speed)))
-    departure = float(entry.get("departure_s", 0.0))
-    return PlatformView(
-        id=str(entry["id"]),
-        domain=str(entry.get("domain", scen.get("domain", "air"))),
-        speed_mps=float(speed),
-        departure_s=departure,
-        arrival_s=float(entry.get("arrival_s", departure + travel)),
-        path=path,
-        flown_path=flown,
-        length_m=length,
-        travel_time_s=travel,
-        constraints=dict(entry.get("constraints", {}) or {}),
-    )
+def _platform_view(v, flyable: bool) -> PlatformView:
+    """A checked vehicle as the report draws it."""
+    return PlatformView(id=v.id, domain=v.domain, speed_mps=v.speed_mps, departure_s=v.departure_s,
+                        arrival_s=v.arrival_s, path=v.path, flown_path=v.flown_path, length_m=v.length_m,
+                        travel_time_s=v.travel_time_s, constraints=dict(v.constraints), kind=v.kind,
+                        flies_arcs=flyable)
 
 
 def sample_times(mission_time_s: float) -> np.ndarray:
@@ -462,51 +431,43 @@ def _violation(entry: dict, by_id: dict[str, PlatformView]) -> Violation | None:
                      str(entry.get("message", "")))
 
 
-def build_report_data(scenario: dict, plan: dict) -> ReportData:
-    """Read a scenario and a plan into what the report draws.
+def build_report_data(mission, plan=None) -> ReportData:
+    """Read a checked mission into what the report draws.
 
     Parameters
     ----------
-    scenario : dict
-        Scenario in the JSON contract form.
-    plan : dict
-        Plan as written by ``swarmplan plan``; ``pairs`` and ``flown_path`` are
-        optional (pairs are then derived from the scenario).
+    mission : Mission, or a scenario (Scenario or contract-form dict) against which
+        ``plan`` is checked (:func:`swarmplan.planner.checked_mission`)
+    plan : Plan or plan-schema dict, optional; gives the search's history, solver and
+        penalty (Fig. 6); every drawn number is the mission's
 
     Returns
     -------
     ReportData
     """
-    scen_by_id = {p["id"]: p for p in scenario.get("platforms", [])}
-    platforms = [_platform_view(e, scen_by_id.get(e["id"], {})) for e in plan["platforms"]]
-    # A polyline plan carries its flown paths too, but was checked and timed on the corners.
-    flyable = plan.get("constraint_mode", "flyable") == "flyable"
-    for p in platforms:
-        p.flies_arcs = flyable
-    domains = list(scenario.get("domains", {}))
-    for p in platforms:  # a plan may use a domain the scenario has no fences for
-        if p.domain not in domains:
-            domains.append(p.domain)
-    specs = scenario.get("domains", {}) or {}
-    kinds = {d: (specs.get(d) or {}).get("kind") or default_kind(d) for d in domains}
-    for p in platforms:
-        p.kind = kinds[p.domain]
+    from swarmplan.mission import Mission
+    from swarmplan.plan import Plan
 
-    index = {p.id: k for k, p in enumerate(platforms)}
+    if not isinstance(mission, Mission):
+        from swarmplan.io.loader import load_scenario
+        from swarmplan.planner import checked_mission
+
+        mission = checked_mission(load_scenario(mission), plan)
+    plan_dict = plan.to_dict() if isinstance(plan, Plan) else dict(plan or {})
+    sc = mission.scenario
+    flyable = mission.constraint_mode == "flyable"
+    platforms = [_platform_view(v, flyable) for v in mission.vehicles]
+    domains = list(sc.domains)
+    kinds = {d: sc.domains[d].kind for d in domains}
     order = {d: k for k, d in enumerate(domains)}
-    # A large swarm's plan lists only the pairs near a limit; the figures want them all.
-    listed_all = plan.get("pairs_listed", "all") == "all"
-    pair_entries = (plan.get("pairs") if listed_all else None) or _pairs_from_scenario(scenario, platforms)
+    lim = mission.limits
     pairs = []
-    for e in pair_entries:
-        a, b = (index[x] for x in e["between"])
+    for q, (a, b) in enumerate(zip(lim.pair_i.tolist(), lim.pair_j.tolist())):
         cat = tuple(sorted((platforms[a].domain, platforms[b].domain), key=order.__getitem__))
-        safe, rng = e.get("safe_distance_m"), e.get("range_m")
-        pairs.append(PairView(a, b, cat, None if safe is None else float(safe),
-                              None if rng is None else float(rng)))
+        pairs.append(PairView(a, b, cat, lim.separation_m(q), lim.range_m(q)))
 
-    mission = max([float(plan.get("mission_time_s") or 0.0)] + [motion_end(p) for p in platforms])
-    times = sample_times(mission)
+    end = max([mission.mission_time_s] + [motion_end(p) for p in platforms])
+    times = sample_times(end)
     positions = np.stack([positions_at(p.motion_path, p.speed_mps, p.departure_s, times)
                           for p in platforms])
     if pairs:
@@ -516,7 +477,6 @@ def build_report_data(scenario: dict, plan: dict) -> ReportData:
     else:
         distances = np.zeros((0, times.size))
     by_id = {p.id: p for p in platforms}
-    violations = [v for e in plan.get("failures") or [] if (v := _violation(e, by_id)) is not None]
-    frame = MapFrame(plan.get("geo") or scenario.get("geo"))
-    return ReportData(scenario, plan, domains, platforms, pairs, times, positions, distances, kinds,
-                      frame, violations)
+    violations = [v for e in mission.failures if (v := _violation(e, by_id)) is not None]
+    return ReportData(sc.to_dict(), plan_dict, mission, domains, platforms, pairs, times, positions, distances,
+                      kinds, MapFrame(mission.geo), violations)

@@ -392,14 +392,9 @@ def _marker_legend_handles() -> list[Line2D]:
 
 def plan_summary(data: ReportData) -> str:
     """One-line summary of the plan: feasibility and ATT."""
-    plan = data.plan
-    att = plan.get("att_s")
-    feas = plan.get("feasible")
-    parts = [data.name]
-    if feas is not None:
-        parts.append("feasible" if feas else "NOT feasible")
-    if att is not None:
-        parts.append(f"ATT {att:.1f} s")
+    parts = [data.name, "feasible" if data.feasible else "NOT feasible"]
+    if np.isfinite(data.mission.att_s):
+        parts.append(f"ATT {data.mission.att_s:.1f} s")
     return ", ".join(p for p in parts if p)
 
 

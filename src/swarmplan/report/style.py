@@ -12,8 +12,6 @@ import numpy as np
 from matplotlib.colors import to_rgb
 from matplotlib.ticker import Formatter
 
-from swarmplan.scenario import default_kind
-
 # Every table is keyed by a domain's ``kind`` ("air" or "surface", see
 # swarmplan.scenario.Domain), never by its name, so domains may be named freely.
 
@@ -50,8 +48,10 @@ PNG_DPI = 220
 
 
 def _kind(kind: str) -> str:
-    """``"air"`` or ``"surface"``; a domain name (``"sea"``) is read as its default kind."""
-    return kind if kind in DOMAIN_LABEL else default_kind(kind)
+    """``"air"`` or ``"surface"`` (a domain's kind, settled by the scenario; never its name)."""
+    if kind not in DOMAIN_LABEL:
+        raise ValueError(f"kind must be 'air' or 'surface', not {kind!r}")
+    return kind
 
 
 def domain_label(kind: str) -> str:
