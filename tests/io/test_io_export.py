@@ -22,6 +22,7 @@ import swarmplan
 from swarmplan.errors import ScenarioError
 from swarmplan.io import from_geographic, parse_start_time, resolve_scenario
 from swarmplan.io.firmware import LIMITS, Margins, fit_fences, firmware_limits
+from swarmplan.io._common import as_mission
 from swarmplan.io.kml import export_kml
 from swarmplan.io.qgc import export_qgc_plans, plan_file_names, read_qgc_mission, vehicle_missions
 from swarmplan.io.schedule import export_schedule_csv
@@ -273,8 +274,12 @@ def test_mission_layout_per_vehicle_type_and_firmware(tmp_path, geo_scenario, ma
     assert delay["params"][:4] == [0.0, -1, -1, -1]  # PX4 reads the seconds only
     ap_utc = layout(firmware="ardupilot", start_time=START + timedelta(seconds=0.6))
     delay = next(i for i in ap_utc["R1"][1]["mission"]["items"] if i["command"] == 93)
-    # R1 departs at 400 s: 09:36:40.6 UTC, to the whole second
-    assert delay["params"][:4] == [-1, 9, 36, 41]
+    # R1 departs when the check says (eq. 14, never the file's departure_s), to the whole second of UTC
+    depart = as_mission(sc, plan).vehicle("R1").departure_s
+    assert depart != plan["platforms"][-1]["departure_s"]
+    when = START + timedelta(seconds=0.6 + depart)
+    when = (when + timedelta(microseconds=500_000)).replace(microsecond=0)
+    assert delay["params"][:4] == [-1, when.hour, when.minute, when.second]
 
 
 def test_fences_that_cannot_fit_are_refused_in_one_line(example_plans, tmp_path):
@@ -310,12 +315,13 @@ def test_fitting_keeps_the_route_clearance_and_is_conservative():
 
 def test_hostile_plan_values_are_refused_before_writing(tmp_path, geo_scenario, make_plan):
     sc = resolve_scenario(geo_scenario, Path("."))
-    for bad, match in ((float("inf"), r"path_lonlat\[1\]: \[inf, "), (200.0, r"path_lonlat\[1\]: \[200, ")):
+    # The plan reader refuses them (the exports never read a file's lon/lat: they project the checked path).
+    for bad, match in ((float("inf"), r"must be a finite number"), (200.0, r"must be <= 180")):
         plan = make_plan(sc, with_lonlat=True)
         plan["platforms"][0]["path_lonlat"][1][0] = bad
-        with pytest.raises(ScenarioError, match=r"^plan\.platforms\[S1\]\." + match):
+        with pytest.raises(ScenarioError, match=r"^plan\.platforms\[0\]\.path_lonlat\[1\]\[0\]: " + match):
             export_qgc_plans(sc, plan, tmp_path / "out")
-        with pytest.raises(ScenarioError, match=r"^plan\.platforms\[S1\]\." + match):
+        with pytest.raises(ScenarioError, match=r"^plan\.platforms\[0\]\.path_lonlat\[1\]\[0\]: " + match):
             export_kml(sc, plan, tmp_path / "out.kml")
     assert not (tmp_path / "out").exists() and not (tmp_path / "out.kml").exists()
 
@@ -340,9 +346,12 @@ def test_ids_that_share_a_file_name_keep_their_own_files(tmp_path, geo_scenario,
 
 
 def test_schedule_csv_has_utc_columns_with_a_start_time(tmp_path, geo_scenario, make_plan):
-    plan = make_plan(resolve_scenario(geo_scenario, Path(".")))
-    rows = list(csv.DictReader(export_schedule_csv(plan, tmp_path / "s.csv", start_time=START).open()))
-    assert rows[1]["departure_utc"] == "2025-03-01T09:31:40.000Z"  # 100 s after the start
+    sc = resolve_scenario(geo_scenario, Path("."))
+    mission = as_mission(sc, make_plan(sc))
+    rows = list(csv.DictReader(export_schedule_csv(mission, tmp_path / "s.csv", start_time=START).open()))
+    depart = mission.vehicles[1].departure_s
+    assert rows[1]["departure_utc"] == (START + timedelta(seconds=depart)).isoformat(
+        timespec="milliseconds").replace("+00:00", "Z")
     with pytest.raises(ScenarioError, match=r"^--start-time: '9:30' is not an ISO 8601 time with a time zone"):
         parse_start_time("9:30")
     with pytest.raises(ScenarioError, match="with a time zone"):
@@ -417,9 +426,9 @@ def _sea_route_beside_its_rock(geo_scenario, make_plan, margin, gap):
     plan = make_plan(sc)
     rock = np.asarray(sc["domains"]["sea"]["keep_out"][0]["outline"])
     west = rock[np.argmin(rock[:, 0])]
-    path = [[west[0] - gap, west[1] - 600.0], [west[0] - gap, west[1] + 600.0]]
-    boat = plan["platforms"][0]
-    boat.update(path=path, length_m=1200.0, travel_time_s=120.0, arrival_s=boat["departure_s"] + 120.0)
+    path = [[west[0] - gap, rock[:, 1].min() - 600.0], [west[0] - gap, rock[:, 1].max() + 600.0]]
+    plan["platforms"][0] = {"id": "S1", "path": path}
+    sc["platforms"][0].update(start=path[0], finish=path[-1])
     return sc, plan
 
 

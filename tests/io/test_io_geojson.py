@@ -12,6 +12,7 @@ import pytest
 
 from swarmplan.errors import ScenarioError
 from swarmplan.io import export_geojson, export_schedule_csv, resolve_scenario, to_geographic
+from swarmplan.io._common import as_mission
 
 
 def _position(pos):
@@ -95,13 +96,13 @@ def test_local_scenario_refused_without_crs(tmp_path, make_plan):
 
 
 def test_schedule_csv_and_atomic_writes(tmp_path, exported):
-    _, _, plan, geojson_path = exported
-    plan["platforms"][0].pop("speed_mps")
-    path = export_schedule_csv(plan, tmp_path / "schedule.csv")
+    _, scenario, plan, geojson_path = exported
+    plan["platforms"][0]["speed_mps"] = 1.0  # a file's numbers are never exported: the check's are
+    path = export_schedule_csv(as_mission(scenario, plan), tmp_path / "schedule.csv")
     lines = path.read_text().splitlines()
-    assert lines[0] == "id,domain,departure_s,arrival_s,travel_time_s,length_m,speed_mps"
+    assert lines[0] == "id,domain,departure_s,arrival_s,travel_time_s,length_m,speed_mps,plan_feasible"
     first = dict(zip(lines[0].split(","), lines[1].split(",")))
-    assert float(first["speed_mps"]) == pytest.approx(10.0)  # length / travel time
+    assert float(first["speed_mps"]) == pytest.approx(10.0)  # the scenario's speed, as checked
     # no temp files left behind, files readable by others like any new file
     assert sorted(p.name for p in tmp_path.iterdir()) == ["plan.geojson", "schedule.csv"]
     assert stat.S_IMODE(path.stat().st_mode) & stat.S_IRGRP

@@ -17,6 +17,7 @@ import swarmplan
 
 from swarmplan.errors import ScenarioError
 from swarmplan.io import export_qgc_plans, import_qgc_fences, read_qgc_mission, resolve_scenario
+from swarmplan.io._common import as_mission
 
 TOL_DEG = 1e-7
 
@@ -142,19 +143,24 @@ def test_export_format(tmp_path, geo_scenario, make_plan):
     assert plane["mission"]["cruiseSpeed"] == 25.0
     assert [f["inclusion"] for f in plane["geoFence"]["polygons"]] == [True]
     assert [c["inclusion"] for c in plane["geoFence"]["circles"]] == [False]
-    assert boat["swarmplan"]["departure_s"] == 0.0 and plane["swarmplan"]["departure_s"] == 100.0
+    # the departures the check computes (eq. 14), not the file's (0 and 100 s)
+    mission = as_mission(scenario, plan)
+    depart = {v.id: v.departure_s for v in mission.vehicles}
+    assert depart["A1"] != 100.0
+    assert boat["swarmplan"]["departure_s"] == depart["S1"] and plane["swarmplan"]["departure_s"] == depart["A1"]
     loiter = plane["mission"]["items"][2]
-    assert loiter["params"][0] == 100.0 and loiter["params"][4:6] == plane["mission"]["items"][0]["params"][4:6]
+    assert loiter["params"][0] == depart["A1"] and loiter["params"][4:6] == plane["mission"]["items"][0]["params"][4:6]
+    assert boat["swarmplan"]["plan_feasible"] == mission.feasible
     rows = list(csv.DictReader(paths[2].open()))
     assert [r["id"] for r in rows] == ["S1", "A1"]
-    assert list(rows[0]) == ["id", "domain", "departure_s", "arrival_s", "travel_time_s", "length_m", "speed_mps"]
-    assert float(rows[1]["departure_s"]) == 100.0 and float(rows[1]["speed_mps"]) == 25.0
+    assert list(rows[0]) == ["id", "domain", "departure_s", "arrival_s", "travel_time_s", "length_m", "speed_mps",
+                             "plan_feasible"]
+    assert float(rows[1]["departure_s"]) == depart["A1"] and float(rows[1]["speed_mps"]) == 25.0
     waypoints = list(csv.DictReader(paths[3].open()))
     assert [(w["id"], w["seq"]) for w in waypoints] == [("S1", "0"), ("S1", "1"), ("S1", "2"),
                                                        ("A1", "0"), ("A1", "1"), ("A1", "2")]
-    a1 = plan["platforms"][1]
-    assert float(waypoints[3]["arrival_s"]) == 100.0
-    assert float(waypoints[5]["arrival_s"]) == pytest.approx(a1["arrival_s"], abs=1e-3)
+    assert float(waypoints[3]["arrival_s"]) == pytest.approx(depart["A1"], abs=1e-3)
+    assert float(waypoints[5]["arrival_s"]) == pytest.approx(mission.vehicle("A1").arrival_s, abs=1e-3)
 
 
 def test_round_trip_import_plan_export_import(tmp_path, qgc_plan_file, geo_scenario, make_plan):
