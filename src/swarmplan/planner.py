@@ -356,7 +356,8 @@ def _mission_of(sc: Scenario, problem: Problem, x: np.ndarray) -> Mission:
 
 
 #: How far a number a plan file states may be from the check's before it is a
-#: disagreement: seconds, metres, m/s (a plan file holds every float exactly).
+#: disagreement: seconds, metres, m/s (plus 1e-12 of the value: a plan file holds every
+#: float exactly, and the check is deterministic).
 STATED_TOL = 1e-6
 
 
@@ -397,7 +398,7 @@ def stated_disagreements(plan: Plan, mission: Mission) -> list[str]:
 
     def differs(stated, checked) -> bool:
         return not (isinstance(stated, (int, float)) and abs(float(stated) - checked)
-                    <= STATED_TOL * max(1.0, abs(checked)))
+                    <= STATED_TOL + 1e-12 * abs(checked))
 
     for v in mission.vehicles:
         entry = by_id[v.id]
