@@ -13,7 +13,8 @@ import swarmplan
 SRC = Path(swarmplan.__file__).parent
 
 # The planning core: it must run without the io layer or the report.
-CORE = ["scenario.py", "plan.py", "problem.py", "constraints.py", "geometry.py", "timeline.py"]
+CORE = ["scenario.py", "plan.py", "problem.py", "constraints.py", "geometry.py", "timeline.py", "limits.py",
+        "mission.py"]
 
 
 def _module_name(path: Path) -> str:
@@ -82,6 +83,18 @@ def test_core_and_solvers_do_not_import_io_or_report():
     for f in sorted((SRC / "solvers").glob("*.py")):
         outside = {m for m in _imports(f) if _under(m, "swarmplan") and not _under(m, "swarmplan.solvers")}
         assert not outside, f"solvers/{f.name} imports {sorted(outside)}"
+
+
+def test_exports_and_report_take_kinds_and_limits_from_the_mission():
+    # The domain kind is settled once (Scenario, then Mission.vehicles), never from names or
+    # dicts again; the report never validates a scenario of its own.
+    for f in sorted((SRC / "io").glob("*.py")) + sorted((SRC / "report").glob("*.py")):
+        text = f.read_text(encoding="utf-8")
+        assert "default_kind" not in text, f"{f.name} derives a domain kind from a name"
+        assert "model_validate" not in text and "pair_limits(" not in text, f"{f.name} re-derives the scenario"
+    for f in ("plan.py", "planner.py", "decompose.py", "problem.py"):
+        text = (SRC / f).read_text(encoding="utf-8")
+        assert "isnan(problem.safe" not in text and "np.isinf(rng)" not in text, f"{f} encodes 'no limit' itself"
 
 
 _PROBE = """
