@@ -17,7 +17,7 @@ the decomposition and the plan file read them from here.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -46,6 +46,15 @@ class PairLimits:
     separation: np.ndarray
     range: np.ndarray
     tighten_m: float = 0.0
+    #: (P,) metres, the separation the check demands (``-inf`` where none)
+    separation_checked: np.ndarray = field(init=False, repr=False)
+    #: (P,) metres, the link range the check allows (``inf`` where none)
+    range_checked: np.ndarray = field(init=False, repr=False)
+
+    def __post_init__(self):
+        # Computed once: the search reads them at every evaluation.
+        object.__setattr__(self, "separation_checked", self.separation + self.tighten_m)
+        object.__setattr__(self, "range_checked", self.range - self.tighten_m)
 
     @classmethod
     def of(cls, scenario, tighten_m: float = 0.0) -> "PairLimits":
@@ -55,16 +64,6 @@ class PairLimits:
         sep = np.where(np.isnan(safe), NO_SEPARATION, safe)
         rng = np.where(np.isinf(link), NO_RANGE, link)
         return cls(pair_i, pair_j, sep, rng, float(tighten_m))
-
-    @property
-    def separation_checked(self) -> np.ndarray:
-        """(P,) metres, the separation the check demands (``-inf`` where none)."""
-        return self.separation + self.tighten_m
-
-    @property
-    def range_checked(self) -> np.ndarray:
-        """(P,) metres, the link range the check allows (``inf`` where none)."""
-        return self.range - self.tighten_m
 
     @property
     def has_separation(self) -> np.ndarray:
@@ -98,9 +97,10 @@ class PairLimits:
 
     def violations(self, dmin: np.ndarray, dmax: np.ndarray, pairs=slice(None)) -> tuple[np.ndarray, np.ndarray]:
         """How far pairs break their checked limits, metres: ``max(0, -margin)`` of
-        :meth:`margins` (0 where a pair holds, or has no such limit)."""
-        col, link = self.margins(dmin, dmax, pairs)
-        return np.maximum(0.0, -col), np.maximum(0.0, -link)
+        :meth:`margins` (0 where a pair holds, or has no such limit: ``-inf`` and ``inf``
+        make the differences ``-inf``)."""
+        return (np.maximum(0.0, self.separation_checked[pairs] - dmin),
+                np.maximum(0.0, dmax - self.range_checked[pairs]))
 
     def separation_m(self, q: int) -> float | None:
         """The scenario's separation of pair ``q`` in metres, None where it needs none."""

@@ -124,8 +124,8 @@ class Problem:
         # The kernels' broad phase skips pairs that their slab boxes prove clear of both;
         # for a handful of platforms, boxing each in every slab costs more than it saves.
         broad = len(scenario.platforms) >= BROAD_PHASE_MIN if broad_phase is None else broad_phase
-        self.tables = self.tables._replace(pair_safe=self.limits.separation_checked,
-                                           pair_range=self.limits.range_checked, broad=int(broad))
+        self.tables = self.tables._replace(pair_safe=self.limits.separation_checked.copy(),
+                                           pair_range=self.limits.range_checked.copy(), broad=int(broad))
         self._incidence = _incidence(self.tables.pair_i, self.tables.pair_j, len(scenario.platforms))
         self.lower, self.upper = self._bounds()
         self.n_evaluations = 0
