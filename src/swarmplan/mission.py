@@ -175,10 +175,6 @@ class Mission:
         """:meth:`Vehicle.passing_times` of every vehicle, in scenario order."""
         return [v.passing_times() for v in self.vehicles]
 
-    def verdict(self) -> str:
-        """``"FEASIBLE"`` or ``"NOT FEASIBLE"``, as titles and files say it."""
-        return "FEASIBLE" if self.feasible else "NOT FEASIBLE"
-
     def warning(self) -> str | None:
         """One line for every output of an infeasible mission (None when feasible)."""
         if self.feasible:
