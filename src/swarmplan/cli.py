@@ -125,9 +125,10 @@ def plan_cmd(
                                  waypoints=waypoints, workers=workers, patience=patience,
                                  early_stop=False if no_early_stop else None,
                                  constraint_mode="flyable" if flyable else "polyline")
-        check_output(output, inputs=[scenario])  # before the search, not after it
+        inputs = _inputs(scenario)
+        check_output(output, inputs=inputs)  # before the search, not after it
         if report is not None:
-            check_output_dir(report, "--report")
+            _check_report_folder(report, [*inputs, output], "--report")
         sc = load_scenario(scenario)
         options.resolve(sc)  # refuse bad options before the progress bar starts
         _say_if_compiling(workers)
@@ -147,7 +148,7 @@ def plan_cmd(
     _summary(result)
     out.print(f"plan written to {_shown(output, 2000)}")
     if report is not None:
-        _write_report(sc, result, report)
+        _write_report(sc, result, report, [*inputs, output], "--report")
     raise typer.Exit(0 if result.feasible else 1)
 
 
@@ -224,8 +225,9 @@ def robustness_cmd(
     try:
         check_output_dir(output)
         if output.is_dir():  # what is there must be files we may replace
+            inputs = _inputs(_scenario_path(scenario, Plan.read(plan_file)), plan_file)
             for name in OUTPUT_FILES:
-                check_output(output / name, inputs=[plan_file, scenario])
+                check_output(output / name, inputs=inputs)
         bar = None if quiet else Progress(TextColumn("rollouts"), MofNCompleteColumn(), BarColumn(),
                                           TimeElapsedColumn(), console=err, transient=False)
         task = [None]
@@ -293,18 +295,18 @@ def report_cmd(
     output: Path = typer.Option(Path("report"), "-o", "--output", help="Folder for the figures."),
 ) -> None:
     """Draw the figures of a plan (map, convergence, schedule, distances, animation, HTML)."""
-    from .files import check_output_dir
     from .io.loader import scenario_for_plan
 
     try:
-        check_output_dir(output)
         result = Plan.read(plan_file)
+        inputs = _inputs(_scenario_path(scenario, result), plan_file)
+        _check_report_folder(output, inputs)
         sc, note = scenario_for_plan(result.source, scenario)
     except ScenarioError as exc:
         _fail(str(exc))
     if note:
         err.print(f"note: {escape(note)}", highlight=False, soft_wrap=True)
-    _write_report(sc, result, output)
+    _write_report(sc, result, output, inputs)
 
 
 EXPORT_FORMATS = ("qgc", "geojson", "csv", "kml", "all")
@@ -338,7 +340,7 @@ def export_cmd(
     """Export a plan for the tools vehicles run on: QGroundControl missions, GeoJSON, KML, CSV."""
     from . import io
 
-    from .files import check_output_dir, write_text_atomic
+    from .files import check_output_dir, staged_folder, write_text_atomic
 
     _choice("--format", fmt, EXPORT_FORMATS)
     _choice("--firmware", firmware, ("ardupilot", "px4"))
@@ -350,17 +352,17 @@ def export_cmd(
         io.scenario_for_plan(result.source, scenario)  # the plan's own, or refused
         if scenario is None and result.source and result.source.get("path"):
             scenario = Path(result.source["path"])
+        inputs = _inputs(scenario, plan_file)
         sc_raw, base = io.raw_scenario(scenario)
         if crs is not None and "crs" in sc_raw:
             raise ScenarioError(f"--crs: the scenario gives its own crs ({str(sc_raw['crs'])[:40]!r}); "
                                 "--crs is for local-plane scenarios")
         plan_dict = result.to_dict()
         if fmt == "all" and crs is None and "crs" not in sc_raw:
-            err.print("note: a local-plane scenario without --crs: writing the CSV files only "
-                      "(GeoJSON, KML and QGroundControl need geographic coordinates)")
+            err.print("note: a local-plane scenario: writing the CSV files only; for QGroundControl missions, "
+                      f"GeoJSON and KML give {CRS_HINT}", highlight=False, soft_wrap=True)
             fmt = "csv"
         geographic = crs is not None or "crs" in sc_raw
-        report: list[str] = []
         missions = []
         if fmt in ("qgc", "all"):  # every mission built and checked before any file is written
             # with --crs the plan's metres are in that CRS (not re-projected onto a new plane)
@@ -369,25 +371,55 @@ def export_cmd(
                                            finish=finish, margin_m=margin, fence_items=fence_items)
         texts = {}  # built (and checked) before anything is written
         if fmt in ("geojson", "all"):
-            texts[output / "plan.geojson"] = io.geojson_text(sc_raw, plan_dict, base_dir=base, crs=crs)
+            texts["plan.geojson"] = io.geojson_text(sc_raw, plan_dict, base_dir=base, crs=crs)
         if fmt in ("kml", "all"):
-            texts[output / "plan.kml"] = io.kml_document(sc_raw, plan_dict, base_dir=base, crs=crs, start_time=start)
-        written = []
-        if fmt in ("csv", "all"):
-            basic, plan_geo, geo_csv = (io.export_inputs(sc_raw, plan_dict, base, crs, "CSV export") if geographic
-                                        else (sc_raw, plan_dict, None))
-            written += io.export_schedule_files(basic, plan_geo, output, geo=geo_csv, start_time=start,
-                                                routes={m.id: m.route for m in missions})
-        written += [write_text_atomic(path, text) for path, text in texts.items()]
-        if missions:
-            written += io.write_qgc_plans(missions, geo, output, scenario_name=plan_dict.get("scenario"),
-                                          start_time=start, report=report)
+            texts["plan.kml"] = io.kml_document(sc_raw, plan_dict, base_dir=base, crs=crs, start_time=start)
+        # Every file goes into a folder beside the output first, then all move in together:
+        # a failure (or a file that must not be replaced) leaves the output folder as it was.
+        with staged_folder(output, inputs) as staging:
+            written = []
+            if fmt in ("csv", "all"):
+                basic, plan_geo, geo_csv = (io.export_inputs(sc_raw, plan_dict, base, crs, "CSV export")
+                                            if geographic else (sc_raw, plan_dict, None))
+                written += io.export_schedule_files(basic, plan_geo, staging, geo=geo_csv, start_time=start,
+                                                    routes={m.id: m.route for m in missions})
+            written += [write_text_atomic(staging / name, text) for name, text in texts.items()]
+            if missions:
+                written += io.write_qgc_plans(missions, geo, staging, scenario_name=plan_dict.get("scenario"),
+                                              start_time=start)
     except ScenarioError as exc:
         _fail(str(exc))
-    for line in report:
-        out.print(escape(line), highlight=False, soft_wrap=True)
+    if missions:
+        _mission_table(missions)
     for path in written:
-        out.print(f"wrote {_shown(path, 2000)}")
+        out.print(f"wrote {_shown(output / path.name, 2000)}")
+
+
+#: How to get geographic exports from a local-plane scenario.
+CRS_HINT = "--crs with the CRS its metres are in (e.g. --crs EPSG:32760, UTM zone 60S)"
+
+
+def _mission_table(missions) -> None:
+    """The export's missions, one row each (fences before and after fitting, clearance), notes below."""
+    from rich import box
+
+    from .io.qgc import FENCE_COLUMNS, fence_cells, mission_notes
+
+    from .io.firmware import FIRMWARE_NAMES
+
+    firmware = sorted({FIRMWARE_NAMES[m.limits.firmware] for m in missions})
+    table = Table(title=f"{'/'.join(firmware)} missions: fence as polygons/vertices/circles, route clearance from "
+                        "the exported fences", title_justify="left", box=box.SIMPLE_HEAD, pad_edge=False)
+    for col in FENCE_COLUMNS:
+        table.add_column(col, justify="right" if col in ("items", "bytes", "clear m", "need m", "mission")
+                         else "left", no_wrap=col == "fence p/v/c")
+    for m in missions:
+        table.add_row(*(_shown(v, 100) for v in fence_cells(m).values()))
+    out.print(table)
+    everyone = {m.id for m in missions}
+    for note, ids in mission_notes(missions).items():
+        who = "" if set(ids) == everyone else f" ({_shown(', '.join(ids))})"
+        out.print(f"note{who}: {escape(note)}", highlight=False)
 
 
 @app.command("import-qgc")
@@ -481,11 +513,44 @@ def _say_if_compiling(workers: int = 1) -> None:
         err.print("compiling kernels (first run only)...", highlight=False)
 
 
-def _write_report(sc, result: Plan, folder: Path) -> None:
+def _inputs(scenario: Path | str | None, *others) -> list:
+    """The files a run reads: ``others``, the scenario file and every file it names
+    (charts, QGroundControl fences); outputs must replace none of them."""
+    from .io.extensions import input_files
+    from .io.loader import raw_scenario
+
+    if scenario is None or not Path(scenario).is_file():  # the built-in reads no file; a missing one
+        return [scenario, *others]                        # is refused where it is loaded
+    raw, base = raw_scenario(scenario)
+    return [Path(scenario), *input_files(raw, base), *others]
+
+
+def _scenario_path(given: Path | None, plan: Plan) -> Path | None:
+    """The scenario file of a run on ``plan``: the one given, else the one the plan records (None: built-in)."""
+    if given is not None:
+        return given
+    recorded = (plan.source or {}).get("path")
+    return None if not recorded or (plan.source or {}).get("builtin") else Path(recorded)
+
+
+def _check_report_folder(folder: Path, inputs: list, option: str = "-o") -> None:
+    """Refuse a report folder before drawing: not a folder, or holding an input under a figure's name."""
+    from .files import check_output, check_output_dir
+    from .report import REPORT_FILES
+
+    check_output_dir(folder, option)
+    if folder.is_dir():
+        for name in REPORT_FILES:
+            check_output(folder / name, inputs, option)
+
+
+def _write_report(sc, result: Plan, folder: Path, inputs: list, option: str = "-o") -> None:
+    from .files import staged_folder
     from .report import write_report
 
     try:
-        paths = write_report(sc.to_dict(), result.to_dict(), folder)
+        with staged_folder(folder, inputs, option) as staging:  # all the figures, or none
+            paths = write_report(sc.to_dict(), result.to_dict(), staging)
     except ScenarioError as exc:
         _fail(str(exc))
     out.print(f"report: {len(paths)} files in {_shown(folder, 2000)}")

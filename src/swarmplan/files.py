@@ -3,7 +3,9 @@
 :func:`read_mapping` is the one JSON/YAML reader (scenarios, plans, QGroundControl
 files): every way a file can be unusable becomes one line of
 :class:`~swarmplan.errors.ScenarioError`.  :func:`atomic_path` is the one writer:
-a reader sees the old file or the new one, never half of one.
+a reader sees the old file or the new one, never half of one; :func:`staged_folder`
+writes a set of files (an export, a report) into a folder all or nothing, and
+:func:`check_output` refuses outputs that would replace an input or a non-file.
 """
 
 from __future__ import annotations
@@ -12,6 +14,7 @@ import contextlib
 import json
 import os
 import re
+import shutil
 import stat
 import sys
 import tempfile
@@ -98,7 +101,7 @@ def _read_text(path: Path, what: str) -> str:
             data = fh.read(MAX_INPUT_BYTES + 1)  # the file may have grown since stat()
         if len(data) > MAX_INPUT_BYTES:
             raise ScenarioError(f"{path}: larger than {MAX_INPUT_BYTES:,} bytes; not read")
-        return data.decode("utf-8")
+        return data.decode("utf-8-sig")  # a byte-order mark is dropped, in JSON as in YAML
     except FileNotFoundError:
         raise ScenarioError(f"{path}: file not found") from None
     except IsADirectoryError:
@@ -198,10 +201,22 @@ def _value_problem(path: Path, text: str, exc: ValueError) -> str:
 def check_output(path: str | Path, inputs=(), option: str = "-o") -> Path:
     """Refuse an output file that cannot or must not be written, before any work.
 
-    Refused: a directory, a device, FIFO or anything else that is not a regular file
-    (swarmplan replaces only files, never what sits behind a special file), one of the
-    run's ``inputs`` (it would be overwritten), a path whose folder is missing, is a
+    Refused: a directory, a symbolic link, a device, FIFO or anything else that is
+    not a regular file (swarmplan replaces only its own kind of file, never what sits
+    behind a link or a special file), a read-only file (no write permission bits: the
+    user protected it), one of the run's ``inputs`` or a file inside an input folder
+    (it would be overwritten; compared as files, so other spellings, symbolic or hard
+    links and case-insensitive disks are caught), a path whose folder is missing, is a
     file, or is not writable.
+
+    Parameters
+    ----------
+    path : str or Path
+        The output file.
+    inputs : iterable of str, Path or None
+        Every file (or folder) the run reads; None entries are skipped.
+    option : str
+        How the user names the output, for messages.
 
     Returns
     -------
@@ -210,7 +225,8 @@ def check_output(path: str | Path, inputs=(), option: str = "-o") -> Path:
     Raises
     ------
     ScenarioError
-        One line naming the option and the problem.
+        One line naming the option, the output and the problem (and the input it would
+        replace).
     """
     try:
         return _check_output(Path(path), inputs, option)
@@ -219,15 +235,22 @@ def check_output(path: str | Path, inputs=(), option: str = "-o") -> Path:
 
 
 def _check_output(path: Path, inputs, option: str) -> Path:
-    if path.exists() or path.is_symlink():
+    if path.is_symlink():
+        raise ScenarioError(f"{option} {path}: is a symbolic link; swarmplan replaces only regular files "
+                            "(give the file it points to, or another name)")
+    if path.exists():
         if path.is_dir():
             raise ScenarioError(f"{option} {path}: is a directory; give a file name")
-        if not path.is_file():
+        info = path.stat()
+        if not stat.S_ISREG(info.st_mode):
             raise ScenarioError(f"{option} {path}: is not a regular file (a device or FIFO?); "
                                 f"swarmplan replaces only regular files")
-        for source in inputs:
-            if source is not None and Path(source).exists() and path.resolve() == Path(source).resolve():
-                raise ScenarioError(f"{option} {path}: is an input of this run; choose another output file")
+        source = input_at(path, inputs)
+        if source is not None:
+            raise ScenarioError(f"{option} {path}: is an input of this run ({source}); choose another output")
+        if not info.st_mode & 0o222 or not os.access(path, os.W_OK):
+            raise ScenarioError(f"{option} {path}: is read-only; swarmplan does not replace it "
+                                "(make it writable, or choose another output)")
     parent = path.parent
     if not parent.exists():
         raise ScenarioError(f"{option} {path}: folder {parent} does not exist")
@@ -236,6 +259,31 @@ def _check_output(path: Path, inputs, option: str) -> Path:
     if not os.access(parent, os.W_OK | os.X_OK):
         raise ScenarioError(f"{option} {path}: cannot write in {parent}")
     return path
+
+
+def input_at(path: str | Path, inputs) -> Path | None:
+    """The input that the existing file ``path`` is, or lies in (None if none).
+
+    Files are compared by identity (:func:`os.path.samefile`: device and inode), so a
+    relative spelling, ``..``, a symbolic or hard link, or another letter case on a
+    case-insensitive disk is still the same file; a folder input holds every file
+    under it (a chart given as a folder).
+    """
+    path = Path(path)
+    real = path.resolve()
+    for source in inputs:
+        if source is None:
+            continue
+        source = Path(source)
+        try:
+            if source.is_dir():
+                if any(os.path.samefile(folder, source) for folder in real.parents):
+                    return source
+            elif source.exists() and os.path.samefile(path, source):
+                return source
+        except OSError:
+            continue
+    return None
 
 
 def check_output_dir(path: str | Path, option: str = "-o") -> Path:
@@ -287,6 +335,83 @@ def atomic_path(path: str | Path, suffix: str | None = None) -> Iterator[Path]:
         if isinstance(exc, OSError):
             raise ScenarioError(f"{path}: cannot write ({exc.strerror or exc.__class__.__name__})") from None
         raise
+
+
+@contextlib.contextmanager
+def staged_folder(folder: str | Path, inputs=(), option: str = "-o") -> Iterator[Path]:
+    """Yield an empty temporary folder beside ``folder``; on success its files move into
+    ``folder`` all together, or none of them do.
+
+    Before anything moves, every file to be replaced is checked as :func:`check_output`
+    checks one (no folder, link, special or read-only file, no input of the run), so a
+    refusal leaves ``folder`` as it was.  Then each old file is kept aside (a hard
+    link) while the new one replaces it; if a move fails, the files already moved are
+    put back.  A missing ``folder`` is the temporary folder renamed in one step.
+
+    Parameters
+    ----------
+    folder : str or Path
+        The output folder (made, with its parents, if missing).
+    inputs : iterable of str, Path or None
+        Every file or folder the run reads (see :func:`check_output`).
+    option : str
+        How the user names the folder, for messages.
+
+    Raises
+    ------
+    ScenarioError
+        One line: a file that must not be replaced, or a move that failed (then
+        nothing was replaced).
+    """
+    folder = Path(folder)
+    check_output_dir(folder, option)
+    made = [p for p in [folder.parent, *folder.parent.parents] if not p.exists()]
+    staging = None
+    try:
+        folder.parent.mkdir(parents=True, exist_ok=True)
+        staging = Path(tempfile.mkdtemp(prefix=f".{folder.name}.", suffix=".tmp", dir=folder.parent))
+        yield staging
+        _move_in(staging, folder, inputs, option)
+    except BaseException as exc:
+        for p in made:  # the parents this call made, innermost first, if still empty
+            with contextlib.suppress(OSError):
+                p.rmdir()
+        if isinstance(exc, OSError):
+            raise ScenarioError(f"{option} {folder}: cannot write ({exc.strerror or exc.__class__.__name__})") from None
+        raise
+    finally:
+        if staging is not None:
+            shutil.rmtree(staging, ignore_errors=True)
+
+
+def _move_in(staging: Path, folder: Path, inputs, option: str) -> None:
+    """Move the files of ``staging`` into ``folder``: all, or none (see :func:`staged_folder`)."""
+    names = sorted(p.name for p in staging.iterdir())
+    if not (folder.exists() or folder.is_symlink()):
+        os.chmod(staging, 0o777 & ~_umask())  # mkdtemp makes 0700; give the usual mode
+        os.rename(staging, folder)
+        return
+    for name in names:  # every refusal before the first move
+        check_output(folder / name, inputs, option)
+    kept = Path(tempfile.mkdtemp(prefix=".replaced.", dir=staging))
+    moved: list[tuple[Path, Path | None]] = []
+    try:
+        for name in names:
+            target, old = folder / name, None
+            if target.exists():
+                old = kept / name
+                try:
+                    os.link(target, old)  # the old file stays in place until replaced
+                except OSError:
+                    shutil.copy2(target, old)
+            os.replace(staging / name, target)
+            moved.append((target, old))
+    except OSError as exc:
+        for target, old in reversed(moved):
+            with contextlib.suppress(OSError):
+                os.replace(old, target) if old is not None else target.unlink()
+        raise ScenarioError(f"{option} {folder / name}: cannot write ({exc.strerror or exc.__class__.__name__}); "
+                            f"nothing in {folder} was replaced") from None
 
 
 def write_text_atomic(path: str | Path, text: str) -> Path:

@@ -6,6 +6,15 @@ never imports the geographic libraries.
 
 from __future__ import annotations
 
+import re
+from pathlib import Path
+
+#: Files GDAL opens beside a shapefile (``.shp``): index, attributes, projection, code
+#: page, spatial indexes.
+SHAPEFILE_SIDECARS = (".shx", ".dbf", ".prj", ".cpg", ".sbn", ".sbx", ".qix", ".shp.xml")
+#: Files opened beside any chart: SQLite journals (GeoPackage) and GDAL's .aux.xml.
+CHART_SIDECARS = ("-wal", "-shm", "-journal", ".aux.xml")
+
 
 def domains_of(raw: dict) -> dict:
     """The ``domains`` mapping of a raw scenario, ``{}`` if it has none."""
@@ -42,3 +51,63 @@ def uses_extensions(raw: dict) -> bool:
         if any(f.get("type") == "file" or "fence_margin_m" in f for _, f in fences_of(domain)):
             return True
     return False
+
+
+def input_files(raw: dict, base_dir: str | Path) -> list[Path]:
+    """Every file a raw scenario reads besides itself (what an output must not replace).
+
+    That is each chart file of a ``{"type": "file"}`` fence with the files its reader
+    opens beside it (:data:`SHAPEFILE_SIDECARS`, an S-57 cell's update files ``.001``,
+    ``.002``, ..., :data:`CHART_SIDECARS`), and each ``qgc_fence`` file (a
+    QGroundControl plan or a fences file). Paths start from ``base_dir`` (the
+    scenario's folder); missing files are listed too (they cannot be replaced either).
+
+    Parameters
+    ----------
+    raw : dict
+        The scenario as written (not resolved).
+    base_dir : str or Path
+        The scenario's folder.
+
+    Returns
+    -------
+    list of Path
+    """
+    base = Path(base_dir)
+    named = []
+    for domain in domains_of(raw).values():
+        if not isinstance(domain, dict):
+            continue
+        qgc = domain.get("qgc_fence")
+        qgc = qgc.get("path") if isinstance(qgc, dict) else qgc
+        if isinstance(qgc, str) and qgc:
+            named.append(("qgc", base / qgc))
+        named += [("chart", base / f["path"]) for _, f in fences_of(domain)
+                  if f.get("type") == "file" and isinstance(f.get("path"), str) and f["path"]]
+    files = []
+    for kind, path in named:
+        files.append(path)
+        if kind == "chart":
+            files += _chart_sidecars(path)
+    return list(dict.fromkeys(files))
+
+
+def _chart_sidecars(path: Path) -> list[Path]:
+    """The files beside a chart that its reader opens too (those that exist, and the journals)."""
+    out = [path.with_name(path.name + s) for s in CHART_SIDECARS]
+    suffix = path.suffix.lower()
+    s57 = re.fullmatch(r"\.\d{3}", suffix) is not None
+    if suffix == ".shp" or s57:
+        stem = path.name[: -len(path.suffix)].lower()
+        try:
+            siblings = list(path.parent.iterdir())
+        except OSError:
+            siblings = []
+        for p in siblings:
+            name = p.name.lower()
+            if not name.startswith(stem + "."):
+                continue
+            rest = name[len(stem):]
+            if (s57 and re.fullmatch(r"\.\d{3}", rest)) or (not s57 and rest in SHAPEFILE_SIDECARS):
+                out.append(p)
+    return out

@@ -70,7 +70,7 @@ from swarmplan.io.schedule import (ARC_TOLERANCES_M, MissionRoute, checked_lonla
                                    mission_route, utc)
 from swarmplan.scenario import VEHICLE_TYPES, default_kind, vehicle_type_of
 
-__all__ = ["export_qgc_plans", "import_qgc_fences", "plan_file_names", "planned_margins", "qgc_geofence",
+__all__ = ["export_qgc_plans", "fence_cells", "import_qgc_fences", "mission_notes", "plan_file_names", "planned_margins", "qgc_geofence",
            "read_qgc_mission", "vehicle_missions", "write_qgc_plans"]
 
 MAV_FRAME_MISSION = 2
@@ -453,20 +453,60 @@ def plan_file_names(ids) -> list[str]:
     return [n + ".plan" for n in names]
 
 
-def fence_report(m: VehicleMission) -> str:
-    """One line: the vehicle's fence before and after fitting, and its route's clearance."""
+#: Columns of :func:`fence_cells`, in order (the export's table): id, vehicle type, the
+#: fence as polygons/vertices/circles before -> after fitting, how it was fitted, fence
+#: items and bytes used of the firmware's, the route's clearance from the exported
+#: fences and the least needed (metres), the nearest fence, the mission's items.
+FENCE_COLUMNS = ("id", "type", "fence p/v/c", "fitted", "items", "bytes", "clear m", "need m", "nearest", "mission")
+
+
+def _fence_words(m: VehicleMission) -> tuple[str, str, str]:
+    """(how the fence was fitted, its storage, its breach return and rally points) in words."""
     f, lim = m.fences, m.limits
-    (bp, bv, bc), (ap, av, ac) = f.before, f.after
     how = "as in the scenario" if f.corridor_m is None else f"within {f.corridor_m:g} m of its route"
     if f.hulls:
         how += f", {f.hulls} islands simplified outward"
     storage = "" if f.storage_bytes is None else f", {f.storage_bytes}/{lim.fence_storage_bytes} bytes"
     extras = (" with its breach return point" if f.return_point else "") + \
         (f"; {len(m.rally_points)} rally points" if m.rally_points else "")
+    return how, storage, extras
+
+
+def fence_cells(m: VehicleMission) -> dict[str, str]:
+    """One vehicle's row of the export's table, by :data:`FENCE_COLUMNS` (short words)."""
+    f, lim = m.fences, m.limits
+    (bp, bv, bc), (ap, av, ac) = f.before, f.after
+    how = "as written" if f.corridor_m is None else f"{f.corridor_m:g} m corridor"
+    how += f", {f.hulls} hulls" if f.hulls else ""
+    how += ", return point" if f.return_point else ""
+    how += f", {len(m.rally_points)} rally" if m.rally_points else ""
+    return {"id": m.id, "type": m.vehicle_type, "fence p/v/c": f"{bp}/{bv}/{bc} -> {ap}/{av}/{ac}", "fitted": how,
+            "items": f"{f.items}/{lim.fence_items_max}",
+            "bytes": "" if f.storage_bytes is None else f"{f.storage_bytes}/{lim.fence_storage_bytes}",
+            "clear m": f"{f.clearance_m:.2f}", "need m": f"{f.margins.least:g}", "nearest": str(f.nearest),
+            "mission": str(len(m.items))}
+
+
+def fence_report(m: VehicleMission) -> str:
+    """One line: the vehicle's fence before and after fitting, and its route's clearance."""
+    f, lim = m.fences, m.limits
+    (bp, bv, bc), (ap, av, ac) = f.before, f.after
+    how, storage, extras = _fence_words(m)
     return (f"{m.id} ({m.vehicle_type}, {lim.label}): fence {bp} polygons/{bv} vertices/{bc} circles -> "
             f"{ap}/{av}/{ac} ({how}); {f.items}/{lim.fence_items_max} items{storage}{extras}; "
             f"route clearance {f.clearance_m:.2f} m ({f.nearest}), >= {f.margins.least:g} m needed; "
             f"{len(m.items)} mission items")
+
+
+def mission_notes(missions: list[VehicleMission]) -> dict[str, list[str]]:
+    """Every note of the missions, once (:data:`INCLUSION_NOTE` first) -> the ids it concerns."""
+    notes: dict[str, list[str]] = {INCLUSION_NOTE: [m.id for m in missions]}
+    for m in missions:
+        for n in m.notes:
+            ids = notes.setdefault(n, [])
+            if m.id not in ids:
+                ids.append(m.id)
+    return notes
 
 
 def export_qgc_plans(
@@ -533,6 +573,6 @@ def write_qgc_plans(missions: list[VehicleMission], geo: dict, out_dir, *, scena
                        allow_nan=False) + "\n" for m in missions]
     if report is not None:
         report += [fence_report(m) for m in missions]
-        report += ["note: " + n for n in dict.fromkeys([INCLUSION_NOTE] + [n for m in missions for n in m.notes])]
+        report += ["note: " + n for n in mission_notes(missions)]
     out_dir = Path(out_dir)
     return [write_text_atomic(out_dir / name, doc) for name, doc in zip(names, docs)]

@@ -20,7 +20,7 @@ from .style import PNG_DPI
 
 __all__ = ["write_report", "build_report_data", "ReportData", "map_figure", "convergence_figure",
            "time_sequence_figure", "min_distance_figure", "max_distance_figure", "write_gif",
-           "plan_html", "plan_html_figure", "FIGURES", "GIF_NAME", "HTML_NAME"]
+           "plan_html", "plan_html_figure", "FIGURES", "GIF_NAME", "HTML_NAME", "REPORT_FILES"]
 
 #: PNG file name -> figure builder, numbered after the paper's figures.
 FIGURES: dict[str, Callable[[ReportData], object]] = {
@@ -32,6 +32,8 @@ FIGURES: dict[str, Callable[[ReportData], object]] = {
 }
 GIF_NAME = "swarm.gif"
 HTML_NAME = "plan.html"
+#: Every file :func:`write_report` may write.
+REPORT_FILES = (*FIGURES, GIF_NAME, HTML_NAME)
 
 
 def write_report(scenario: dict, plan: dict, out_dir: Path, *, gif: bool = True, html: bool = True,
