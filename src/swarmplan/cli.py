@@ -341,6 +341,7 @@ def export_cmd(
     from . import io
 
     from .files import check_output_dir, staged_folder, write_text_atomic
+    from .io._common import CRS_HINT
 
     _choice("--format", fmt, EXPORT_FORMATS)
     _choice("--firmware", firmware, ("ardupilot", "px4"))
@@ -360,7 +361,7 @@ def export_cmd(
         plan_dict = result.to_dict()
         if fmt == "all" and crs is None and "crs" not in sc_raw:
             err.print("note: a local-plane scenario: writing the CSV files only; for QGroundControl missions, "
-                      f"GeoJSON and KML give {CRS_HINT}", highlight=False, soft_wrap=True)
+                      f"GeoJSON and KML {CRS_HINT}", highlight=False, soft_wrap=True)
             fmt = "csv"
         geographic = crs is not None or "crs" in sc_raw
         missions = []
@@ -393,10 +394,6 @@ def export_cmd(
         _mission_table(missions)
     for path in written:
         out.print(f"wrote {_shown(output / path.name, 2000)}")
-
-
-#: How to get geographic exports from a local-plane scenario.
-CRS_HINT = "--crs with the CRS its metres are in (e.g. --crs EPSG:32760, UTM zone 60S)"
 
 
 def _mission_table(missions) -> None:
@@ -619,9 +616,12 @@ def _summary(p: Plan) -> None:
     if margins:
         out.print(f"fence margins: {margins}", highlight=False)
     bound = getattr(p, "bound", None)
-    if bound:
-        out.print(f"ATT lower bound {bound['att_lower_bound_s']:.1f} s (shortest fence-respecting paths): "
-                  f"gap {bound['gap_s']:.1f} s ({bound['gap_pct']:.2f} %)", highlight=False)
+    if bound and bound.get("att_lower_bound_s") is not None:
+        gap = bound.get("gap_s")
+        pct = bound.get("gap_pct")  # None when the bound is 0 (every vehicle already at its finish)
+        words = "" if gap is None else f": gap {gap:.1f} s" + ("" if pct is None else f" ({pct:.2f} %)")
+        out.print(f"ATT lower bound {bound['att_lower_bound_s']:.1f} s (shortest fence-respecting paths){words}",
+                  highlight=False)
     solver = p.solver or {}
     if "evaluations" in solver:
         hist = p.history or {}

@@ -149,6 +149,8 @@ class PlanOptions(BaseModel):
     def resolve(self, scenario: Scenario) -> "Resolved":
         """Concrete choices for ``scenario``: its ``solver`` block fills what was not given."""
         cfg = scenario.solver
+        if self.time_check == "discrete":  # before any work (Problem checks it again)
+            scenario.check_time_steps()
         asked = self.algorithm or cfg.algorithm
         if asked not in ALGORITHMS:
             raise ScenarioError(f"algorithm: unknown algorithm {asked!r} (choose from {', '.join(ALGORITHMS)})")

@@ -356,7 +356,7 @@ def build_plan(problem: Problem, x: np.ndarray, solver: dict | None = None, hist
             "flown_length_m": float(flown_len[k]),
             "flown_time_s": float(flown_len[k]) / p.speed_mps,
             "turns_fit": bool(misfit[k] <= 0.0),
-            "flown_path": flown[k].tolist(),
+            "flown_path": _two_or_more(flown[k]),
         })
     listed = _listed_pairs(problem, raw)
     pairs = []
@@ -393,6 +393,13 @@ def build_plan(problem: Problem, x: np.ndarray, solver: dict | None = None, hist
         source=sc.source(),
         fence_margins_m=sc.fence_margins(),
     )
+
+
+def _two_or_more(points: np.ndarray) -> list:
+    """A flown path as the plan file holds it, (k >= 2, 2): a vehicle that does not move
+    (start = finish, no waypoints) flies a single point, written as its start and finish."""
+    pts = np.asarray(points, dtype=float).reshape(-1, 2)
+    return (pts if len(pts) >= 2 else np.repeat(pts[:1], 2, axis=0)).tolist()
 
 
 def _fence_point(problem: Problem, k: int, checked: np.ndarray, seg: int, fence: int) -> list[float]:

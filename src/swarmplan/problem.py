@@ -93,6 +93,8 @@ class Problem:
                  clearance_m: float = 0.0, workers: int = 1, broad_phase: bool | None = None):
         if time_check not in TIME_CHECKS:
             raise ValueError(f"time_check must be one of {sorted(TIME_CHECKS)}")
+        if time_check == "discrete":  # it samples every time step; the continuous check has none
+            scenario.check_time_steps()
         if penalty not in PENALTIES:
             raise ValueError(f"penalty must be one of {PENALTIES}")
         if constraint_mode not in CONSTRAINT_MODES:

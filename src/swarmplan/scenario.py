@@ -312,14 +312,26 @@ class Scenario(_Model):
                                         for name, d in domains.items()}}
         return data
 
-    @model_validator(mode="after")
-    def _consistent(self) -> "Scenario":
+    def check_time_steps(self) -> None:
+        """Refuse a time step too fine for the discrete check (the continuous one has no steps).
+
+        The discrete check holds every platform's position at every time step, so the
+        slowest platform's straight route may take at most :data:`TIME_STEPS_MAX` steps.
+
+        Raises
+        ------
+        ScenarioError
+            ``time_step_s: ...`` naming the slowest platform and its number of steps.
+        """
         slowest = max(self.platforms, key=lambda p: math.dist(p.start, p.finish) / p.speed_mps)
         steps = math.ceil(math.dist(slowest.start, slowest.finish) / slowest.speed_mps / self.time_step_s)
         if steps > TIME_STEPS_MAX:
-            raise _FieldError("time_step_s", f"{self.time_step_s:g} s is too fine for the discrete check: "
-                                             f"{slowest.id}'s straight route alone takes {steps:,} steps "
-                                             f"(at most {TIME_STEPS_MAX:,})")
+            raise ScenarioError(f"time_step_s: {self.time_step_s:g} s is too fine for the discrete check: "
+                                f"{slowest.id}'s straight route alone takes {steps:,} steps (at most "
+                                f"{TIME_STEPS_MAX:,}); use the continuous check or a longer time step")
+
+    @model_validator(mode="after")
+    def _consistent(self) -> "Scenario":
         seen: dict[str, int] = {}
         for i, p in enumerate(self.platforms):
             where = f"platforms[{i}]"

@@ -18,12 +18,16 @@ def basic_scenario(scenario: dict, base_dir) -> dict:
     return resolve_scenario(scenario, Path(base_dir) if base_dir is not None else Path.cwd())
 
 
+#: How to get geographic exports from a local-plane scenario (``crs=`` in Python).
+CRS_HINT = "give --crs with the CRS its metres are in (e.g. --crs EPSG:32760, UTM zone 60S)"
+
+
 def geo_block(plan: dict, scenario: dict, what: str) -> dict:
     """The plan's (else the scenario's) ``geo`` block, or ScenarioError."""
     geo = plan.get("geo") or scenario.get("geo")
     if not isinstance(geo, dict) or "local_crs" not in geo:
         raise ScenarioError(
-            f"geo: {what} needs geographic coordinates, but the scenario has no \"crs\" (local plane only)"
+            f"geo: {what} needs geographic coordinates, but the scenario has no \"crs\" (local plane only): {CRS_HINT}"
         )
     return geo
 

@@ -66,7 +66,7 @@ from swarmplan.io.qgc_import import (MAV_CMD_DO_CHANGE_SPEED, MAV_CMD_NAV_DELAY,
                                      MAV_CMD_NAV_LOITER_TIME, MAV_CMD_NAV_LOITER_UNLIM, MAV_CMD_NAV_TAKEOFF,
                                      MAV_CMD_NAV_VTOL_LAND, MAV_CMD_NAV_VTOL_TAKEOFF, MAV_CMD_NAV_WAYPOINT,
                                      import_qgc_fences, read_qgc_mission)
-from swarmplan.io.schedule import (ARC_TOLERANCES_M, MissionRoute, checked_lonlat, export_schedule_files,
+from swarmplan.io.schedule import (ARC_TOLERANCES_M, MissionRoute, checked_lonlat, export_schedule_files, later,
                                    mission_route, utc)
 from swarmplan.scenario import VEHICLE_TYPES, default_kind, vehicle_type_of
 
@@ -190,8 +190,7 @@ def _wait_item(vtype: str, limits: FirmwareLimits, departure_s: float, start: da
     if start is not None and limits.absolute_delay:
         # whole seconds of UTC (ArduPilot stores hour/min/sec as integers): the departure
         # moves by at most 0.5 s
-        when = start + timedelta(seconds=departure_s)
-        when = (when + timedelta(microseconds=500_000)).replace(microsecond=0)
+        when = later(start, departure_s, timedelta(seconds=1))
         item = _item(MAV_CMD_NAV_DELAY, [-1, when.hour, when.minute, when.second, 0, 0, 0], MAV_FRAME_MISSION)
         return item, {"kind": "utc", "utc": utc(when, 0.0)}, None
     item = _item(MAV_CMD_NAV_DELAY, [departure_s, -1, -1, -1, 0, 0, 0], MAV_FRAME_MISSION)

@@ -55,14 +55,39 @@ def parse_start_time(text: str | None) -> datetime | None:
     if when is None or when.tzinfo is None:
         raise ScenarioError(f"--start-time: {str(text)[:40]!r} is not an ISO 8601 time with a time zone "
                             "(e.g. 2025-03-01T09:30:00Z)")
-    return when.astimezone(timezone.utc)
+    try:
+        return when.astimezone(timezone.utc)
+    except OverflowError:  # 0001-01-01T00:00+01:00 is in the year 0 in UTC
+        raise ScenarioError(f"--start-time: {str(text)[:40]!r} is outside the years 1 to 9999 in UTC") from None
+
+
+def later(start: datetime, seconds: float, step: timedelta = timedelta(microseconds=1)) -> datetime:
+    """``start + seconds`` rounded to the nearest ``step`` (half up), a UTC time.
+
+    ``step`` divides a second (a millisecond for the written times, a second for
+    ArduPilot's time-of-day delay).
+
+    Raises
+    ------
+    ScenarioError
+        The time is past the year 9999 (or ``seconds`` is not finite): one line naming
+        ``--start-time``.
+    """
+    try:
+        when = start + timedelta(seconds=float(seconds))
+        unit = step // timedelta(microseconds=1)
+        rest = when.microsecond % unit
+        return when - timedelta(microseconds=rest) + (step if 2 * rest >= unit else timedelta(0))
+    except (OverflowError, ValueError):
+        raise ScenarioError(f"--start-time: {start.isoformat()} plus {float(seconds):.6g} s of the mission is "
+                            "past the year 9999; give an earlier start") from None
 
 
 def utc(start: datetime | None, seconds: float) -> str:
-    """``start + seconds`` as ISO 8601 UTC to the millisecond; '' without a start."""
+    """``start + seconds`` as ISO 8601 UTC, rounded to the millisecond; '' without a start."""
     if start is None:
         return ""
-    return (start + timedelta(seconds=float(seconds))).isoformat(timespec="milliseconds").replace("+00:00", "Z")
+    return later(start, seconds, timedelta(milliseconds=1)).isoformat(timespec="milliseconds").replace("+00:00", "Z")
 
 
 def checked_lonlat(lonlat, field: str) -> np.ndarray:

@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from swarmplan.errors import ScenarioError
 from swarmplan.scenario import default_kind
 from swarmplan.timeline import positions_at
 
@@ -382,6 +383,9 @@ def _platform_view(entry: dict, scen: dict) -> PlatformView:
     length = float(entry.get("length_m", np.hypot(*np.diff(path, axis=0).T).sum()))
     speed = entry.get("speed_mps", scen.get("speed_mps"))
     if speed is None:
+        if not entry.get("travel_time_s"):
+            raise ScenarioError(f"plan.platforms[{entry['id']}]: needs speed_mps or travel_time_s > 0 (or give "
+                                "the plan's scenario with --scenario)")
         speed = length / float(entry["travel_time_s"])
     travel = float(entry.get("travel_time_s", length / float(speed)))
     departure = float(entry.get("departure_s", 0.0))
@@ -478,6 +482,10 @@ def build_report_data(scenario: dict, plan: dict) -> ReportData:
     ReportData
     """
     scen_by_id = {p["id"]: p for p in scenario.get("platforms", [])}
+    unknown = [e["id"] for e in plan["platforms"] if e["id"] not in scen_by_id]
+    if scen_by_id and unknown:  # a plan for another scenario: its schedule cannot be completed from this one
+        raise ScenarioError(f"plan.platforms: unknown platform {unknown[0]!r} for this scenario "
+                            f"{scenario.get('name')!r} (give the plan's scenario with --scenario)")
     platforms = [_platform_view(e, scen_by_id.get(e["id"], {})) for e in plan["platforms"]]
     # A polyline plan carries its flown paths too, but was checked and timed on the corners.
     flyable = plan.get("constraint_mode", "flyable") == "flyable"

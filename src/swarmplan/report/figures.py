@@ -460,6 +460,20 @@ PENALTY_TEXT = {
 }
 
 
+#: The fitness curve's legend under each search penalty: the curve is always the best
+#: candidate's ATT + M per failed constraint, but what made it the best differs.
+FITNESS_LABEL = {
+    "paper": "best candidate by the eq. 18 penalty: its ATT + M per failure",
+    "feasibility": "best candidate by feasibility rules (least violation, then ATT): its ATT + M per failure",
+}
+
+
+def fitness_label(plan: dict) -> str:
+    """The legend of the fitness curve: names the penalty the plan was searched with."""
+    name = str(plan.get("penalty") or "feasibility")
+    return FITNESS_LABEL.get(name, f"best candidate by penalty '{name}': its ATT + M per failure")
+
+
 def penalty_text(plan: dict) -> str:
     """The search penalty a plan was made with, in words."""
     name = str(plan.get("penalty") or "feasibility")
@@ -497,7 +511,8 @@ def readable_log_axis(axis, lo: float, hi: float) -> None:
 def convergence_figure(data: ReportData) -> Figure:
     """Paper Fig. 6: best fitness (log scale) and best feasible ATT against evaluations.
 
-    The top axes show the best fitness (the paper's eq. 18) and the ATT of the best
+    The top axes show the best fitness (ATT + M per failure, the paper's eq. 18, of the
+    candidate the search penalty ranks best; the legend names the penalty) and the ATT of the best
     feasible candidate against the evaluations used (the progress bar's count; the
     generation for plans without it), with a marker where the first feasible plan
     appeared; the bottom axes show the feasible fraction of the population when the
@@ -517,8 +532,7 @@ def convergence_figure(data: ReportData) -> Figure:
     nfev = _finite(hist.get("nfev") or [])
     by_evals = nfev.size == best.size and best.size > 0
     gens = nfev if by_evals else np.arange(best.size)
-    ax.plot(gens, best, color="#263238", linewidth=1.8, label="eq. 18 fitness of the best candidate (ATT + M per failure)",
-            gid="best_fitness")
+    ax.plot(gens, best, color="#263238", linewidth=1.8, label=fitness_label(data.plan), gid="best_fitness")
     if att.size and np.isfinite(att).any():
         # Once feasible, fitness equals ATT: a wide dashed line keeps both visible.
         ax.plot(gens[:att.size], att, color="#43a047", linewidth=2.6, linestyle=(0, (4, 3)),
