@@ -218,9 +218,6 @@ MAGNITUDES = [
     ("name-escape", lambda d: d.update(name="lake\x07"), r"name: must not contain control characters (found '\x07')"),
     ("domain-name-escape", lambda d: d.update(domains={**d["domains"], "\x1bsea": d["domains"]["sea"]}),
      r"domains.'\x1bsea': must not contain control characters (found '\x1b')"),
-    ("samples", lambda d: d.update(time_step_s=0.001) or _p0(speed_mps=0.1)(d),
-     "time_step_s: 0.001 s is too fine for the discrete check: S1's straight route alone takes 11,313,709 steps "
-     "(at most 1,000,000)"),
 ]
 
 

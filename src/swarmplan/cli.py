@@ -129,6 +129,8 @@ def plan_cmd(
         check_output(output, inputs=inputs)  # before the search, not after it
         if report is not None:
             _check_report_folder(report, [*inputs, output], "--report")
+            if output.resolve().parent == report.resolve() and output.name in _report_files():
+                raise ScenarioError(f"-o {output}: --report {report} writes a file of that name; choose another")
         sc = load_scenario(scenario)
         options.resolve(sc)  # refuse bad options before the progress bar starts
         _say_if_compiling(workers)
@@ -297,7 +299,10 @@ def report_cmd(
     """Draw the figures of a plan (map, convergence, schedule, distances, animation, HTML)."""
     from .io.loader import scenario_for_plan
 
+    from .files import check_output_dir
+
     try:
+        check_output_dir(output)
         result = Plan.read(plan_file)
         inputs = _inputs(_scenario_path(scenario, result), plan_file)
         _check_report_folder(output, inputs)
@@ -533,12 +538,17 @@ def _scenario_path(given: Path | None, plan: Plan) -> Path | None:
 def _check_report_folder(folder: Path, inputs: list, option: str = "-o") -> None:
     """Refuse a report folder before drawing: not a folder, or holding an input under a figure's name."""
     from .files import check_output, check_output_dir
-    from .report import REPORT_FILES
 
     check_output_dir(folder, option)
     if folder.is_dir():
-        for name in REPORT_FILES:
+        for name in _report_files():
             check_output(folder / name, inputs, option)
+
+
+def _report_files() -> tuple[str, ...]:
+    from .report import REPORT_FILES
+
+    return REPORT_FILES
 
 
 def _write_report(sc, result: Plan, folder: Path, inputs: list, option: str = "-o") -> None:

@@ -363,28 +363,30 @@ def staged_folder(folder: str | Path, inputs=(), option: str = "-o") -> Iterator
         One line: a file that must not be replaced, or a move that failed (then
         nothing was replaced).
     """
-    folder = Path(folder)
     check_output_dir(folder, option)
+    named, folder = Path(folder), Path(os.path.abspath(folder))  # "." has a parent to stage beside
     made = [p for p in [folder.parent, *folder.parent.parents] if not p.exists()]
     staging = None
     try:
         folder.parent.mkdir(parents=True, exist_ok=True)
         staging = Path(tempfile.mkdtemp(prefix=f".{folder.name}.", suffix=".tmp", dir=folder.parent))
         yield staging
-        _move_in(staging, folder, inputs, option)
+        _move_in(staging, folder, named, inputs, option)
     except BaseException as exc:
+        if staging is not None:
+            shutil.rmtree(staging, ignore_errors=True)
         for p in made:  # the parents this call made, innermost first, if still empty
             with contextlib.suppress(OSError):
                 p.rmdir()
         if isinstance(exc, OSError):
-            raise ScenarioError(f"{option} {folder}: cannot write ({exc.strerror or exc.__class__.__name__})") from None
+            raise ScenarioError(f"{option} {named}: cannot write ({exc.strerror or exc.__class__.__name__})") from None
         raise
     finally:
         if staging is not None:
             shutil.rmtree(staging, ignore_errors=True)
 
 
-def _move_in(staging: Path, folder: Path, inputs, option: str) -> None:
+def _move_in(staging: Path, folder: Path, named: Path, inputs, option: str) -> None:
     """Move the files of ``staging`` into ``folder``: all, or none (see :func:`staged_folder`)."""
     names = sorted(p.name for p in staging.iterdir())
     if not (folder.exists() or folder.is_symlink()):
@@ -392,7 +394,7 @@ def _move_in(staging: Path, folder: Path, inputs, option: str) -> None:
         os.rename(staging, folder)
         return
     for name in names:  # every refusal before the first move
-        check_output(folder / name, inputs, option)
+        check_output(named / name, inputs, option)
     kept = Path(tempfile.mkdtemp(prefix=".replaced.", dir=staging))
     moved: list[tuple[Path, Path | None]] = []
     try:
@@ -410,8 +412,8 @@ def _move_in(staging: Path, folder: Path, inputs, option: str) -> None:
         for target, old in reversed(moved):
             with contextlib.suppress(OSError):
                 os.replace(old, target) if old is not None else target.unlink()
-        raise ScenarioError(f"{option} {folder / name}: cannot write ({exc.strerror or exc.__class__.__name__}); "
-                            f"nothing in {folder} was replaced") from None
+        raise ScenarioError(f"{option} {named / name}: cannot write ({exc.strerror or exc.__class__.__name__}); "
+                            f"nothing in {named} was replaced") from None
 
 
 def write_text_atomic(path: str | Path, text: str) -> Path:
