@@ -377,7 +377,8 @@ def test_cli_export_reports_counts_and_refuses_bad_options(cli, tmp_path, exampl
     res = cli("export", plan_file, "--scenario", scen, "--firmware", "px4", "--start-time", "2025-03-01T09:30:00Z",
               "--finish", "land", "-o", tmp_path / "out")
     assert res.returncode == 0, res.stderr
-    assert "A1 (plane, PX4 (plane)): fence 2 polygons/8 vertices/1 circles -> 2/8/1" in res.stdout
+    row = next(line.split() for line in res.stdout.splitlines() if line.split()[:1] == ["A1"])
+    assert row[:5] == ["A1", "plane", "2/8/1", "->", "2/8/1"] and "PX4 missions" in res.stdout  # the table
     assert "note: one inclusion fence per mission" in res.stdout
     assert {p.name for p in (tmp_path / "out").iterdir()} == {"A1.plan", "A2.plan", "A3.plan", "plan.geojson",
                                                               "plan.kml", "schedule.csv", "waypoints.csv"}
