@@ -47,4 +47,5 @@ def test_export_schedule_matches_the_plan(cli, tmp_path):
     assert mission["fileType"] == "Plan" and mission["geoFence"]["version"] == 2
     waypoints = [i for i in mission["mission"]["items"] if i["command"] in (16, 19)]  # start (a loiter) and route
     assert len(waypoints) == len(plan["platforms"][0]["path"])
-    assert "U1 (plane, ArduPilot Plane): fence 2 polygons/8 vertices/1 circles" in res.stdout
+    row = next(line.split() for line in res.stdout.splitlines() if line.split()[:1] == ["U1"])
+    assert row[:3] == ["U1", "plane", "2/8/1"] and "ArduPilot missions" in res.stdout  # the table's row

@@ -346,7 +346,7 @@ def export_cmd(
     from . import io
 
     from .files import check_output_dir, staged_folder, write_text_atomic
-    from .io._common import CRS_HINT
+    from .io.extensions import CRS_HINT
 
     _choice("--format", fmt, EXPORT_FORMATS)
     _choice("--firmware", firmware, ("ardupilot", "px4"))

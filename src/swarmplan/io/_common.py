@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from swarmplan.errors import ScenarioError
+from swarmplan.io.extensions import CRS_HINT
 from swarmplan.io.geo import parse_crs, to_geographic
 from swarmplan.io.margins import written_fence
 from swarmplan.io.resolve import resolve_scenario
@@ -16,10 +17,6 @@ from swarmplan.io.schedule import checked_lonlat
 def basic_scenario(scenario: dict, base_dir) -> dict:
     """The scenario in basic form (resolving it if it still uses extensions)."""
     return resolve_scenario(scenario, Path(base_dir) if base_dir is not None else Path.cwd())
-
-
-#: How to get geographic exports from a local-plane scenario (``crs=`` in Python).
-CRS_HINT = "give --crs with the CRS its metres are in (e.g. --crs EPSG:32760, UTM zone 60S)"
 
 
 def geo_block(plan: dict, scenario: dict, what: str) -> dict:

@@ -1,7 +1,9 @@
-"""Does a raw scenario use the extended features?  (No pyproj, no pyogrio here.)
+"""Does a raw scenario use the extended features, and which files does it read?
+(No pyproj, no pyogrio here.)
 
 Kept apart from :mod:`swarmplan.io.resolve` so that loading a local-metre scenario
-never imports the geographic libraries.
+never imports the geographic libraries. :func:`input_files` lists what a scenario
+reads besides itself, so that no output replaces it.
 """
 
 from __future__ import annotations
@@ -9,6 +11,8 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
+#: How a local-plane scenario gets geographic exports (``crs=`` in Python).
+CRS_HINT = "give --crs with the CRS its metres are in (e.g. --crs EPSG:32760, UTM zone 60S)"
 #: Files GDAL opens beside a shapefile (``.shp``): index, attributes, projection, code
 #: page, spatial indexes.
 SHAPEFILE_SIDECARS = (".shx", ".dbf", ".prj", ".cpg", ".sbn", ".sbx", ".qix", ".shp.xml")
