@@ -43,12 +43,12 @@ def _one_line_error(code: int, text: str, *words) -> None:
     assert all(w in lines[0] for w in words), lines[0]
 
 
-def _written(tmp_path: Path, scenario: dict, name: str = "s") -> tuple[Path, Path, int]:
+def _written(tmp_path: Path, scenario: dict, *options: str, name: str = "s") -> tuple[Path, Path, int]:
     """Write ``scenario``, plan it with a small budget through the CLI: (scenario, plan file, exit code)."""
     path = tmp_path / f"{name}.json"
     path.write_text(json.dumps(scenario))
     plan = tmp_path / f"{name}-plan.json"
-    code, text = _run("plan", path, "-q", "-o", plan, "--max-evaluations", "60", "--seed", "3")
+    code, text = _run("plan", path, "-q", "-o", plan, "--max-evaluations", "60", "--seed", "3", *options)
     assert code in (0, 1) and plan.is_file(), text
     return path, plan, code
 
@@ -157,8 +157,11 @@ def small_scenarios(draw) -> dict:
 
 @settings(max_examples=6, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture,
                                                                 HealthCheck.filter_too_much])
-@given(scenario=small_scenarios())
-def test_every_command_reads_every_plan_file_that_plan_writes(tmp_path_factory, scenario):
+@given(scenario=small_scenarios(), options=st.sampled_from([(), ("--flyable",), ("--time-check", "discrete"),
+                                                           ("--waypoints", "auto")]))
+def test_every_command_reads_every_plan_file_that_plan_writes(tmp_path_factory, scenario, options):
+    if "discrete" in options and min(p["speed_mps"] for p in scenario["platforms"]) < 0.1:
+        options = ()  # too many time steps for the discrete check: refused, rightly (test_first_contact_export)
     tmp_path = tmp_path_factory.mktemp("random")
-    path, plan, _ = _written(tmp_path, scenario)
+    path, plan, _ = _written(tmp_path, scenario, *options)
     _every_command_reads(tmp_path, path, plan)

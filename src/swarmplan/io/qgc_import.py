@@ -387,13 +387,15 @@ def _utc_wait(wait: dict, reached_s: float, start_time) -> float | None:
     """Seconds from the mission start until a UTC time-of-day delay ends (None: not known)."""
     from datetime import timedelta
 
+    from swarmplan.io.schedule import later
+
     if start_time is None or min(wait["hour"], wait["minute"], wait["second"]) < 0:
         return None
-    now = start_time + timedelta(seconds=reached_s)
+    now = later(start_time, reached_s)
     target = now.replace(hour=int(wait["hour"]), minute=int(wait["minute"]), second=int(wait["second"]), microsecond=0)
     # ArduPilot waits for the next such time; a second is allowed for the rounding to whole seconds
     if target < now - timedelta(seconds=1):
-        target += timedelta(days=1)
+        target = later(target, 86400.0)
     return max(reached_s, (target - start_time).total_seconds())
 
 
