@@ -297,9 +297,8 @@ def report_cmd(
     output: Path = typer.Option(Path("report"), "-o", "--output", help="Folder for the figures."),
 ) -> None:
     """Draw the figures of a plan (map, convergence, schedule, distances, animation, HTML)."""
-    from .io.loader import scenario_for_plan
-
     from .files import check_output_dir
+    from .io.loader import scenario_for_plan
 
     try:
         check_output_dir(output)
@@ -405,9 +404,8 @@ def _mission_table(missions) -> None:
     """The export's missions, one row each (fences before and after fitting, clearance), notes below."""
     from rich import box
 
-    from .io.qgc import FENCE_COLUMNS, fence_cells, mission_notes
-
     from .io.firmware import FIRMWARE_NAMES
+    from .io.qgc import FENCE_COLUMNS, fence_cells, mission_notes
 
     firmware = sorted({FIRMWARE_NAMES[m.limits.firmware] for m in missions})
     table = Table(title=f"{'/'.join(firmware)} missions: fence as polygons/vertices/circles, route clearance from "
