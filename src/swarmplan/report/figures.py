@@ -537,9 +537,9 @@ def convergence_figure(data: ReportData) -> Figure:
         # Once feasible, fitness equals ATT: a wide dashed line keeps both visible.
         ax.plot(gens[:att.size], att, color="#43a047", linewidth=2.6, linestyle=(0, (4, 3)),
                 label="ATT of best feasible plan (s)", gid="best_att", zorder=3)
-    ax.set_yscale("log")
     shown = np.concatenate([best[np.isfinite(best) & (best > 0)], att[np.isfinite(att) & (att > 0)]])
-    if shown.size:
+    if shown.size:  # a swarm that stays where it is has fitness 0 throughout: a linear axis
+        ax.set_yscale("log")
         lo, hi = np.log10(shown.min()), np.log10(shown.max())
         span = max(hi - lo, 1e-3 * max(abs(hi), 1.0))
         # The upper third is kept free of curves for the legend.
