@@ -296,6 +296,13 @@ def build_plan(problem: Problem, x: np.ndarray, solver: dict | None = None, hist
     return plan_of(Checker.of(problem).mission(x), solver=solver, history=history)
 
 
+def _two_or_more(points: np.ndarray) -> list:
+    """A flown path as the plan file holds it, (k >= 2, 2): a vehicle that does not move
+    (start = finish, no waypoints) flies a single point, written as its start and finish."""
+    pts = np.asarray(points, dtype=float).reshape(-1, 2)
+    return (pts if len(pts) >= 2 else np.repeat(pts[:1], 2, axis=0)).tolist()
+
+
 def plan_of(mission: Mission, solver: dict | None = None, history: dict | None = None) -> Plan:
     """The plan file of a checked mission (every number from the mission).
 
@@ -321,7 +328,7 @@ def plan_of(mission: Mission, solver: dict | None = None, history: dict | None =
         "flown_length_m": v.flown_length_m,
         "flown_time_s": v.flown_length_m / v.speed_mps,
         "turns_fit": v.turns_fit,
-        "flown_path": v.flown_path.tolist(),
+        "flown_path": _two_or_more(v.flown_path),
     } for v in mission.vehicles]
     listed = _listed_pairs(mission)
     lim = mission.limits

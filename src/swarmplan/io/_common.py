@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from swarmplan.errors import ScenarioError
+from swarmplan.io.extensions import CRS_HINT
 from swarmplan.io.geo import parse_crs, to_geographic
 from swarmplan.io.margins import written_fence
 from swarmplan.io.resolve import resolve_scenario
@@ -23,7 +24,7 @@ def geo_block(mission, scenario: dict, what: str) -> dict:
     geo = mission.geo or scenario.get("geo")
     if not isinstance(geo, dict) or "local_crs" not in geo:
         raise ScenarioError(
-            f"geo: {what} needs geographic coordinates, but the scenario has no \"crs\" (local plane only)"
+            f"geo: {what} needs geographic coordinates, but the scenario has no \"crs\" (local plane only): {CRS_HINT}"
         )
     return geo
 
