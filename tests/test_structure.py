@@ -201,6 +201,16 @@ RULES = {
 @pytest.mark.parametrize("rule", sorted(RULES))
 def test_further_rule(rule):
     RULES[rule]()
+def test_exports_and_report_take_kinds_and_limits_from_the_mission():
+    # The domain kind is settled once (Scenario, then Mission.vehicles), never from names or
+    # dicts again; the report never validates a scenario of its own.
+    for f in sorted((SRC / "io").glob("*.py")) + sorted((SRC / "report").glob("*.py")):
+        text = f.read_text(encoding="utf-8")
+        assert "default_kind" not in text, f"{f.name} derives a domain kind from a name"
+        assert "model_validate" not in text and "pair_limits(" not in text, f"{f.name} re-derives the scenario"
+    for f in ("plan.py", "planner.py", "decompose.py", "problem.py"):
+        text = (SRC / f).read_text(encoding="utf-8")
+        assert "isnan(problem.safe" not in text and "np.isinf(rng)" not in text, f"{f} encodes 'no limit' itself"
 
 
 _PROBE = """

@@ -213,7 +213,8 @@ class Platform(_Model):
     ``vehicle_type`` (optional) is what the vehicle is, for exports (the autopilot's
     vehicle type, takeoff and landing items): ``boat`` or ``rover`` in a surface
     domain, ``plane``, ``copter`` or ``vtol`` in an air domain.  Without it a surface
-    platform is a boat and an air platform a plane (see :func:`vehicle_type_of`).
+    platform is a boat and an air platform a plane (the first of :data:`VEHICLE_TYPES`;
+    :class:`swarmplan.mission.Vehicle` settles it).
     """
 
     id: Label
@@ -227,17 +228,10 @@ class Platform(_Model):
     vehicle_type: Literal["boat", "rover", "plane", "copter", "vtol"] | None = None
 
 
-#: The vehicle types each domain kind allows; the first is the default.
+#: The vehicle types each domain kind allows; the first is the default (surface platforms
+#: are boats; air platforms planes: the paper's UAVs fly 20-30 m/s with turn radii of tens
+#: of metres, a fixed-wing profile).
 VEHICLE_TYPES = {"surface": ("boat", "rover"), "air": ("plane", "copter", "vtol")}
-
-
-def vehicle_type_of(platform: dict, domain_kind: str) -> str:
-    """A platform's vehicle type: its ``vehicle_type``, else the default of its domain's kind.
-
-    Surface platforms default to ``boat``; air platforms to ``plane`` (the paper's
-    UAVs fly 20-30 m/s with turn radii of tens of metres: a fixed-wing profile).
-    """
-    return platform.get("vehicle_type") or VEHICLE_TYPES[domain_kind][0]
 
 
 class Override(_Model):
@@ -324,14 +318,26 @@ class Scenario(_Model):
                                         for name, d in domains.items()}}
         return data
 
-    @model_validator(mode="after")
-    def _consistent(self) -> "Scenario":
+    def check_time_steps(self) -> None:
+        """Refuse a time step too fine for the discrete check (the continuous one has no steps).
+
+        The discrete check holds every platform's position at every time step, so the
+        slowest platform's straight route may take at most :data:`TIME_STEPS_MAX` steps.
+
+        Raises
+        ------
+        ScenarioError
+            ``time_step_s: ...`` naming the slowest platform and its number of steps.
+        """
         slowest = max(self.platforms, key=lambda p: math.dist(p.start, p.finish) / p.speed_mps)
         steps = math.ceil(math.dist(slowest.start, slowest.finish) / slowest.speed_mps / self.time_step_s)
         if steps > TIME_STEPS_MAX:
-            raise FieldError("time_step_s", f"{self.time_step_s:g} s is too fine for the discrete check: "
-                                             f"{slowest.id}'s straight route alone takes {steps:,} steps "
-                                             f"(at most {TIME_STEPS_MAX:,})")
+            raise ScenarioError(f"time_step_s: {self.time_step_s:g} s is too fine for the discrete check: "
+                                f"{slowest.id}'s straight route alone takes {steps:,} steps (at most "
+                                f"{TIME_STEPS_MAX:,}); use the continuous check or a longer time step")
+
+    @model_validator(mode="after")
+    def _consistent(self) -> "Scenario":
         seen: dict[str, int] = {}
         for i, p in enumerate(self.platforms):
             where = f"platforms[{i}]"
