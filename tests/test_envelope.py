@@ -94,9 +94,6 @@ def test_envelope_matches_brute_force_retimed_checks(paths, speeds, delay, pct):
     n = 5
     dmin, dmax, deps = kernel(paths, speeds, tolerance)
     lo, hi, _, _ = brute(paths, speeds, deps, tolerance, n)
-    if dmin < 0:  # the two can meet; below 0 grades how deep (never for a real distance)
-        assert lo <= grid_slack(paths, speeds, tolerance, n) - dmin + 1e-7 * (1.0 + hi)
-    dmin = max(0.0, dmin)
     eps = 1e-7 * (1.0 + hi)
     # Sound: no timing inside the envelope comes closer, or goes farther, than the kernel says.
     assert dmin <= lo + eps
@@ -135,7 +132,7 @@ def test_an_interior_worst_case_that_corners_miss():
     paths, speeds = crossing_paths(50.0)
     tolerance = (10.0, 0.0)
     dmin, _, deps = kernel(paths, speeds, tolerance)
-    assert dmin < 0.0  # they can meet: below 0 says how deep inside their common reach
+    assert dmin == pytest.approx(0.0, abs=1e-9)
     corners = min(timed_extremes(paths, speeds, deps, (d1, d2), (1.0, 1.0))[0]
                   for d1, d2 in itertools.product((0.0, 10.0), repeat=2))
     assert corners == pytest.approx(25 * math.sqrt(2), rel=1e-9)
@@ -159,7 +156,7 @@ def test_two_boat_crossing_closed_form(delay, pct):
     t_b = deps[1] + 1000.0 / p  # B's earliest time there
     c = t_a + delay - t_b
     expected = max(0.0, -c) / math.hypot(1 / p, 1 / q)
-    assert max(0.0, dmin) == pytest.approx(expected, rel=1e-9, abs=1e-9)
+    assert dmin == pytest.approx(expected, rel=1e-9, abs=1e-9)
 
 
 def test_a_stationary_vehicle_is_there_all_the_time():
@@ -235,16 +232,3 @@ def test_plan_records_its_envelope_and_check_judges_it(cli, tmp_path):
 
 
 ROOT = __import__("pathlib").Path(__file__).resolve().parent.parent
-
-
-def test_a_meeting_is_graded_by_how_deep_it_is():
-    # No plateau at 0 for a search to get lost on: the closer to simultaneous at the
-    # crossing, the more negative (the longer both can be there together); it rises
-    # steadily as the lead grows, through 0, wherever the pieces of the paths end.
-    values = [kernel(*crossing_paths(lead), (10.0, 3.0))[0] for lead in (0.0, 100.0, 200.0, 400.0, 800.0)]
-    assert values[0] < values[1] < values[2] < values[3] < values[4]
-    assert values[0] < 0.0 < values[4]
-    # the same crossing at a corner of both paths is graded the same as inside the pieces
-    paths, speeds = crossing_paths(100.0)
-    cornered = [[paths[0][0], (0.0, 0.0), paths[0][2]], [paths[1][0], (0.0, 0.0), paths[1][2]]]
-    assert kernel(cornered, speeds, (10.0, 3.0))[0] == pytest.approx(values[1], rel=1e-9)

@@ -670,18 +670,12 @@ def _env_pieces(pts, cum, oi, k, oj, l, dep_i, dep_j, vi, vj, delay, spread, va,
     bx, by = pts[oj + l, 0], pts[oj + l, 1]
     wx, wy = pts[oj + l + 1, 0] - bx, pts[oj + l + 1, 1] - by
     cx, cy = bx - ax, by - ay  # relative position (j minus i) is c - alpha u + beta w
-    # Largest distance: at a vertex.  Closest approach: on an edge, or 0 when the origin
-    # is inside the image polygon (the two can be at the same place).  A meeting is
-    # reported below 0, by how long both can be there together (times the slower one's
-    # speed, metres): that grades how far from resolved it is, continuously across the
-    # pieces of both paths (a search would otherwise see a plateau at 0).
+    # Largest distance: at a vertex.  Closest approach: zero if the origin is inside the
+    # image polygon (the two can be at the same place), else on an edge.
     area = 0.0
     scale = 0.0
     sign_pos = True
     sign_neg = True
-    edge = np.inf
-    e_al = 0.0
-    e_be = 0.0
     for q in range(n):
         q2 = q + 1 if q + 1 < n else 0
         r0x, r0y = cx - va[q] * ux + vb[q] * wx, cy - va[q] * uy + vb[q] * wy
@@ -697,25 +691,20 @@ def _env_pieces(pts, cum, oi, k, oj, l, dep_i, dep_j, vi, vj, delay, spread, va,
         sign_pos = sign_pos and cr >= 0.0
         sign_neg = sign_neg and cr <= 0.0
         dm, u = _origin_to_segment(r0x, r0y, r1x, r1y)
-        if dm < edge:
-            edge = dm
-            e_al = va[q] + u * (va[q2] - va[q])
-            e_be = vb[q] + u * (vb[q2] - vb[q])
-    det = -ux * wy + uy * wx
-    if n >= 3 and (sign_pos or sign_neg) and abs(area) > 1e-12 * scale * scale and det != 0.0:
-        # Inside: where they meet solves alpha u - beta w = c.
-        al = (-cx * wy + cy * wx) / det
-        be = (ux * cy - uy * cx) / det
-        a, b = ca + al * sa, cb + be * sb
-        first = max(_env_earliest(a, dep_i, vi, spread), _env_earliest(b, dep_j, vj, spread))
-        last = min(_env_latest(a, dep_i, vi, delay, spread), _env_latest(b, dep_j, vj, delay, spread))
-        depth = -max(0.0, last - first) * min(vi, vj)
-        if depth < best[0]:
-            best[0] = depth
-            best[1] = first
-    elif edge < best[0]:
-        best[0] = edge
-        best[1] = max(_env_earliest(ca + e_al * sa, dep_i, vi, spread), _env_earliest(cb + e_be * sb, dep_j, vj, spread))
+        if dm < best[0]:
+            al = va[q] + u * (va[q2] - va[q])
+            be = vb[q] + u * (vb[q2] - vb[q])
+            best[0] = dm
+            best[1] = max(_env_earliest(ca + al * sa, dep_i, vi, spread), _env_earliest(cb + be * sb, dep_j, vj, spread))
+    if n >= 3 and (sign_pos or sign_neg) and abs(area) > 1e-12 * scale * scale and best[0] > 0.0:
+        # The origin is inside: the two can be at the same place.  Where: solve
+        # alpha u - beta w = c.
+        det = -ux * wy + uy * wx
+        if det != 0.0:
+            al = (-cx * wy + cy * wx) / det
+            be = (ux * cy - uy * cx) / det
+            best[0] = 0.0
+            best[1] = max(_env_earliest(ca + al * sa, dep_i, vi, spread), _env_earliest(cb + be * sb, dep_j, vj, spread))
 
 
 @njit(cache=True)
@@ -749,9 +738,7 @@ def _env_point_path(px, py, w0, w1, pts, cum, oj, mj, dep_j, vj, delay, spread, 
 def _pairs_envelope(pts, cum, off, dep, tb, box, dmin, tmin, dmax, tmax):
     """Closest approach and largest distance of every pair over every timing of the
     execution envelope (``tb.env_delay``, ``tb.env_speed``); see above.  ``tmin`` and
-    ``tmax`` are a moment at which the extreme can happen.  A closest approach of 0 or
-    below says the two can be at the same place; below 0 it grades how long both can be
-    there together (seconds times the slower one's speed, metres)."""
+    ``tmax`` are a moment at which the extreme can happen."""
     delay, spread = tb.env_delay, tb.env_speed
     va = np.empty(_ENV_VERTS)
     vb = np.empty(_ENV_VERTS)
