@@ -30,7 +30,7 @@ def test_report_of_a_missing_plan_is_one_line_and_exit_2(cli, tmp_path):
 
 def test_export_schedule_matches_the_plan(cli, tmp_path):
     plan_file = tmp_path / "plan.json"
-    cli("plan", "--max-evaluations", "1500", "-q", "-o", plan_file)
+    cli("plan", "--max-evaluations", "1500", "--tolerance", "0,0", "-q", "-o", plan_file)
     res = cli("export", plan_file, "-o", tmp_path / "exp")
     assert res.returncode == 0, res.stderr
     plan = json.loads(plan_file.read_text())

@@ -232,3 +232,21 @@ def test_plan_records_its_envelope_and_check_judges_it(cli, tmp_path):
 
 
 ROOT = __import__("pathlib").Path(__file__).resolve().parent.parent
+
+
+def test_waypoints_csv_gives_each_waypoints_window_under_the_envelope(cli, tmp_path):
+    import csv
+
+    plan_file = tmp_path / "plan.json"
+    assert cli("plan", "-q", "-o", plan_file).returncode == 0  # the default envelope, 10 s and 3 %
+    plan = swarmplan.Plan.read(plan_file)
+    res = cli("export", plan_file, "-o", tmp_path / "exp")
+    assert res.returncode == 0, res.stderr
+    rows = list(csv.DictReader((tmp_path / "exp" / "waypoints.csv").open()))
+    dep = {p["id"]: p["departure_s"] for p in plan.platforms}
+    assert len(rows) == sum(len(p["path"]) for p in plan.platforms)
+    for r in rows:
+        t, t0, t1, d = float(r["arrival_s"]), float(r["earliest_s"]), float(r["latest_s"]), dep[r["id"]]
+        assert t0 == pytest.approx(d + (t - d) / 1.03, abs=2e-3)
+        assert t1 == pytest.approx(d + 10.0 + (t - d) / 0.97, abs=2e-3)
+        assert t0 <= t <= t1

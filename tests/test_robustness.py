@@ -69,7 +69,7 @@ def hand():
 @pytest.fixture(scope="module")
 def lake_plan():
     """A feasible plan of the built-in lake from a short search (tight: pairs 0.1 m from limits)."""
-    p = swarmplan.plan(None, seed=1, max_evaluations=1200)
+    p = swarmplan.plan(None, seed=1, max_evaluations=1200, tolerance=(0, 0))
     assert p.feasible
     return p
 

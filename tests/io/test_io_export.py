@@ -50,11 +50,12 @@ def example_plans():
     out = {}
     for name, (path, budget) in EXAMPLES.items():
         sc = swarmplan.load_scenario(ROOT / path)
-        plan = swarmplan.plan(sc, seed=1, max_evaluations=budget).to_dict()
+        # the knife-edge schedule (no envelope): a short search gets these examples feasible
+        plan = swarmplan.plan(sc, seed=1, max_evaluations=budget, tolerance=(0, 0)).to_dict()
         assert all(p["constraints"]["geofence"] for p in plan["platforms"]), name
         out[name] = (sc.to_dict(), plan, sc.to_dict().get("geo") or {"crs": LOCAL_CRS, "local_crs": LOCAL_CRS})
     sc = swarmplan.load_scenario(None)
-    plan = swarmplan.plan(sc, seed=1, max_evaluations=1500, constraint_mode="flyable").to_dict()
+    plan = swarmplan.plan(sc, seed=1, max_evaluations=1500, constraint_mode="flyable", tolerance=(0, 0)).to_dict()
     out["paper_lake_flyable"] = (sc.to_dict(), plan, {"crs": LOCAL_CRS, "local_crs": LOCAL_CRS})
     return out
 
