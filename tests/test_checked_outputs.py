@@ -28,7 +28,7 @@ CRS = ("--crs", "EPSG:32760")  # the lake's metres placed on the Earth, for QGro
 @pytest.fixture(scope="module")
 def lake_plan(tmp_path_factory):
     """A feasible plan of the built-in lake, as a plan file: (path, its dict)."""
-    plan = swarmplan.plan(None, seed=1, max_evaluations=1500)
+    plan = swarmplan.plan(None, seed=1, max_evaluations=1500, tolerance=(0, 0))
     assert plan.feasible
     path = tmp_path_factory.mktemp("lake") / "plan.json"
     plan.write(path)

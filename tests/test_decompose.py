@@ -104,7 +104,8 @@ def test_conflict_groups_respect_the_limit_and_put_the_worst_first():
 
 
 def test_decomposed_plan_is_feasible_near_the_bound_and_independently_checked(swarm24, tmp_path):
-    p = swarmplan.plan(swarm24, algorithm="decompose", seed=1)
+    # the schedule as planned (this dense crossing is not feasible under the default envelope)
+    p = swarmplan.plan(swarm24, algorithm="decompose", seed=1, tolerance=(0, 0))
     assert p.feasible and p.solver["algorithm"] == "decompose" and p.solver["conflicts_left"] == 0
     assert p.bound["gap_pct"] < 1.0
     problem = Problem(swarm24)
@@ -112,7 +113,7 @@ def test_decomposed_plan_is_feasible_near_the_bound_and_independently_checked(sw
     assert reference.evaluate(swarm24, x, "continuous").feasible  # the loop-based evaluator agrees
     p.write(tmp_path / "p.json")
     assert swarmplan.check(swarm24, tmp_path / "p.json").feasible
-    again = swarmplan.plan(swarm24, algorithm="decompose", seed=1)
+    again = swarmplan.plan(swarm24, algorithm="decompose", seed=1, tolerance=(0, 0))
     assert again.paths[0].tolist() == p.paths[0].tolist() and again.att_s == p.att_s  # deterministic
 
 
@@ -131,7 +132,7 @@ def test_decomposition_repairs_a_link_conflict():
     ev = problem.evaluate(start[None])
     assert ev.pair_link[0, 0] >= 400 and ev.pair_collision[0, 0] == 0
     assert conflicts(problem, start).pair[0] == ev.pair_link[0, 0]  # listed as a conflict
-    p = swarmplan.plan(sc, algorithm="decompose", seed=1)
+    p = swarmplan.plan(sc, algorithm="decompose", seed=1, tolerance=(0, 0))
     assert p.feasible and p.solver["conflicts_left"] == 0 and p.solver["repairs"] >= 1
     assert p.bound["gap_pct"] < 3.0  # repaired near the bound (a polish that never saw the link: 14 %)
     # both boats pass the island on the same side

@@ -250,3 +250,19 @@ def test_waypoints_csv_gives_each_waypoints_window_under_the_envelope(cli, tmp_p
         assert t0 == pytest.approx(d + (t - d) / 1.03, abs=2e-3)
         assert t1 == pytest.approx(d + 10.0 + (t - d) / 0.97, abs=2e-3)
         assert t0 <= t <= t1
+
+
+def test_the_decomposition_repairs_under_the_envelope():
+    # Two boats either side of an island lose their link (tests/test_decompose.py); with
+    # the default envelope the decomposed search must still repair it, and the plan must
+    # hold under the brute-force re-timed check of the whole envelope.
+    island = {"type": "polygon", "points": [[3500, -1500], [6500, -1500], [6500, 1500], [3500, 1500]]}
+    boats = [platform("N", "sea", [0, 150], [10000, 150], waypoints=2),
+             platform("S", "sea", [0, -150], [10000, -150], waypoints=2)]
+    sc = swarmplan.load_scenario(open_water(boats, keep_out=[island], ranges={"sea-sea": 2500}))
+    p = swarmplan.plan(sc, algorithm="decompose", seed=1)
+    assert p.envelope == (10.0, 3.0)
+    assert p.feasible and p.solver["conflicts_left"] == 0 and p.solver["repairs"] >= 1
+    lo, hi, _, _ = brute([q["path"] for q in p.platforms], [10.0, 10.0], [q["departure_s"] for q in p.platforms],
+                         (10.0, 3.0), n=4)
+    assert lo >= 100.0 and hi <= 2500.0

@@ -68,8 +68,10 @@ def _every_command_reads(tmp_path: Path, scenario: Path, plan: Path) -> None:
     assert code == 0 or (code == 2 and "infeasible" in text), text
     code, text = _run("export", plan, "--crs", LOCAL_CRS, "--start-time", "2025-03-01T09:30:00.0006Z",
                       "-o", tmp_path / "export")
-    # An infeasible plan's route may be refused by the export's own fence check (one line), never the file.
-    assert code == 0 or (not feasible and code == 2 and not _refuses_file(text, plan)), text
+    # An infeasible plan is refused by export (one line: it writes only feasible plans unless
+    # --allow-infeasible) or by its own fence check, never the file as unreadable.
+    refused_as_infeasible = "not feasible as checked" in text
+    assert code == 0 or (not feasible and code == 2 and (refused_as_infeasible or not _refuses_file(text, plan))), text
     result = swarmplan.robustness(plan, scenario, rollouts=4, in_process=True)
     assert 0.0 <= result.summary["probability"]["all"] <= 1.0
 

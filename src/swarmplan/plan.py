@@ -311,7 +311,7 @@ def build_plan(problem: Problem, x: np.ndarray, solver: dict | None = None, hist
     return plan_of(Checker.of(problem).mission(x), solver=solver, history=history)
 
 
-def _two_or_more(points: np.ndarray) -> list:
+def two_or_more(points: np.ndarray) -> list:
     """A flown path as the plan file holds it, (k >= 2, 2): a vehicle that does not move
     (start = finish, no waypoints) flies a single point, written as its start and finish."""
     pts = np.asarray(points, dtype=float).reshape(-1, 2)
@@ -343,7 +343,7 @@ def plan_of(mission: Mission, solver: dict | None = None, history: dict | None =
         "flown_length_m": v.flown_length_m,
         "flown_time_s": v.flown_length_m / v.speed_mps,
         "turns_fit": v.turns_fit,
-        "flown_path": _two_or_more(v.flown_path),
+        "flown_path": two_or_more(v.flown_path),
     } for v in mission.vehicles]
     listed = _listed_pairs(mission)
     lim = mission.limits

@@ -19,7 +19,7 @@ from .bound import lower_bound
 from .errors import ScenarioError
 from .limits import PairLimits
 from .mission import Checker, Mission, with_failures_first
-from .plan import Plan, build_plan, format_against, plan_of
+from .plan import Plan, two_or_more, build_plan, format_against, plan_of
 from .problem import ARC_TOL_M, Objective, Problem, effective_clearance
 from .io.loader import load_scenario
 from .scenario import Scenario, check_tolerance
@@ -411,7 +411,8 @@ def stated_disagreements(plan: Plan, mission: Mission) -> list[str]:
         flown = entry.get("flown_path")
         if flown is not None:
             flown = np.asarray(flown, dtype=float)
-            if flown.shape != v.flown_path.shape or not np.allclose(flown, v.flown_path, rtol=0, atol=STATED_TOL):
+            held = np.asarray(two_or_more(v.flown_path))  # as plan_of writes it (a point: twice)
+            if flown.shape != held.shape or not np.allclose(flown, held, rtol=0, atol=STATED_TOL):
                 out.append(f"{where}.flown_path: differs from the flown path of its path, as checked")
     for key, checked in (("mission_time_s", mission.mission_time_s), ("att_s", mission.att_s)):
         stated = getattr(plan, key)
@@ -445,7 +446,9 @@ def plan_problem(scenario: Scenario | dict | str | None, plan: Plan | dict | str
     by_id = {p["id"]: np.asarray(p["path"], dtype=float) for p in plan.platforms}
     extra = set(by_id) - {p.id for p in sc.platforms}
     if extra:
-        raise ScenarioError(f"plan.platforms: unknown platform {sorted(extra)[0]!r} for this scenario")
+        first = next(p["id"] for p in plan.platforms if p["id"] in extra)  # in the plan's order
+        raise ScenarioError(f"plan.platforms: unknown platform {first!r} for this scenario "
+                            f"{sc.name!r} (give the plan's scenario with --scenario)")
     paths = []
     for p in sc.platforms:
         if p.id not in by_id:

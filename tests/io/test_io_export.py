@@ -367,8 +367,8 @@ def test_schedule_csv_has_utc_columns_with_a_start_time(tmp_path, geo_scenario, 
     mission = as_mission(sc, make_plan(sc))
     rows = list(csv.DictReader(export_schedule_csv(mission, tmp_path / "s.csv", start_time=START).open()))
     depart = mission.vehicles[1].departure_s
-    assert rows[1]["departure_utc"] == (START + timedelta(seconds=depart)).isoformat(
-        timespec="milliseconds").replace("+00:00", "Z")
+    assert rows[1]["departure_utc"] == (START + timedelta(seconds=round(depart, 3))).isoformat(
+        timespec="milliseconds").replace("+00:00", "Z")  # rounded to the millisecond, not truncated
     with pytest.raises(ScenarioError, match=r"^--start-time: '9:30' is not an ISO 8601 time with a time zone"):
         parse_start_time("9:30")
     with pytest.raises(ScenarioError, match="with a time zone"):

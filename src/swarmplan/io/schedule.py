@@ -160,12 +160,15 @@ def mission_route(vehicle, constraint_mode: str = "polyline", *, lonlat_of=None,
         Flyable mode: largest distance between the flown path and the chords, metres.
     """
     dense = vehicle.checked_path
+    times = vehicle.passing_times()
+    if len(dense) < 2:  # a vehicle that does not move: its start and finish, as the plan file holds it
+        dense, times = np.repeat(dense[:1], 2, axis=0), np.repeat(times[:1], 2)
     if constraint_mode == "flyable":
         kept = np.asarray(LineString(dense).simplify(tolerance_m, preserve_topology=False).coords)
         idx = _subset_index(dense, kept)
     else:
         idx = np.arange(len(dense))
-    arrival = vehicle.passing_times()[idx]
+    arrival = times[idx]
     lonlat = None
     if lonlat_of is not None:
         lonlat = checked_lonlat(lonlat_of(dense[idx]), f"platforms[{vehicle.id}] route (as lon/lat)")

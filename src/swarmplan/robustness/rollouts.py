@@ -180,6 +180,8 @@ def passing_times(m: Mission, factor: np.ndarray, flow: np.ndarray) -> tuple[np.
         o, e = m.off[p], m.off[p + 1]
         times[:, o + 1:e] = np.cumsum(seg_t[:, o:e - 1], axis=1)
     flyable = ok.all(axis=1)
+    if ok.shape[1] == 0:  # no piece to fly at all (every vehicle stays where it is)
+        return times, flyable, np.full(R, -1)
     bad = np.where(flyable, -1, m.seg_owner[np.argmin(ok, axis=1)])
     return times, flyable, bad
 
