@@ -199,9 +199,10 @@ class Checker:
                  penalty_M: float | None = None, constraint_mode: str = "polyline",
                  tolerance: tuple = NO_TOLERANCE, problem: Problem | None = None):
         self.problem = problem if problem is not None else Problem(
-            scenario, time_check=time_check, penalty=penalty, penalty_M=penalty_M, constraint_mode=constraint_mode)
+            scenario, time_check=time_check, penalty=penalty, penalty_M=penalty_M, constraint_mode=constraint_mode,
+            tolerance=tolerance)
         self.scenario = self.problem.scenario
-        self.tolerance = tuple(float(v) for v in tolerance)
+        self.tolerance = self.problem.tolerance  # the problem's kernels check it
 
     @classmethod
     def of(cls, problem: Problem) -> "Checker":
@@ -309,6 +310,14 @@ def _fence_point(problem: Problem, k: int, checked: np.ndarray, seg: int, fence:
     return [pt.x, pt.y]
 
 
+def envelope_text(tolerance: tuple[float, float]) -> str:
+    """`` within the envelope (departing up to 10 s late, speed +-3 %)``, or "" for none."""
+    delay, pct = tolerance
+    if (delay, pct) == (0.0, 0.0):
+        return ""
+    return f" within the envelope (departing up to {delay:g} s late, speed +-{pct:g} %)"
+
+
 def _failures(problem: Problem, ev: Evaluation, paths: list[np.ndarray], flown: list[np.ndarray],
               depart: np.ndarray) -> list[dict]:
     """One entry per failed check, saying what failed, where and by how much.
@@ -322,6 +331,8 @@ def _failures(problem: Problem, ev: Evaluation, paths: list[np.ndarray], flown: 
     lim = problem.limits
     checked = flown if problem.flyable else paths  # what the kernels measured
     speeds = [p.speed_mps for p in sc.platforms]
+    envelope = envelope_text(problem.tolerance)
+    can = "can come" if envelope else "are"
 
     def at(i: int, t: float) -> list[float]:
         return positions_at(checked[i], speeds[i], float(depart[i]), [t])[0].tolist()
@@ -362,15 +373,17 @@ def _failures(problem: Problem, ev: Evaluation, paths: list[np.ndarray], flown: 
         a, b = sc.platforms[i], sc.platforms[j]
         if ev.pair_collision[0, q] > 0.0:
             need, base = float(lim.separation_checked[q]), float(lim.separation[q])
-            d, shown = format_against(float(raw.dmin[0, q]), need)
+            closest = max(0.0, float(raw.dmin[0, q]))  # the envelope grades a meeting below 0
+            d, shown = format_against(closest, need)
             why = f"safety radii {a.safety_radius_m:g} + {b.safety_radius_m:g}"
             if need != base:
                 why += f", plus {need - base:g} m for sampled turn arcs"
             out.append({
                 "constraint": "collision", "platforms": [a.id, b.id],
-                "distance_m": float(raw.dmin[0, q]), "time_s": float(raw.tmin[0, q]), "required_m": need,
+                "distance_m": closest, "time_s": float(raw.tmin[0, q]), "required_m": need,
                 "where_m": [at(i, raw.tmin[0, q]), at(j, raw.tmin[0, q])],
-                "message": f"{a.id}-{b.id}: {d} m apart at t={raw.tmin[0, q]:.1f} s, need >= {shown} m ({why})",
+                "message": (f"{a.id}-{b.id}: {can} {d} m apart at t={raw.tmin[0, q]:.1f} s{envelope}, "
+                            f"need >= {shown} m ({why})"),
             })
         if ev.pair_link[0, q] > 0.0:
             limit, base = float(lim.range_checked[q]), float(lim.range[q])
@@ -380,6 +393,7 @@ def _failures(problem: Problem, ev: Evaluation, paths: list[np.ndarray], flown: 
                 "constraint": "communication", "platforms": [a.id, b.id],
                 "distance_m": float(raw.dmax[0, q]), "time_s": float(raw.tmax[0, q]), "range_m": limit,
                 "where_m": [at(i, raw.tmax[0, q]), at(j, raw.tmax[0, q])],
-                "message": f"{a.id}-{b.id}: {d} m apart at t={raw.tmax[0, q]:.1f} s, link range {shown} m{why}",
+                "message": (f"{a.id}-{b.id}: {can.replace('come', 'be')} {d} m apart at t={raw.tmax[0, q]:.1f} s"
+                            f"{envelope}, link range {shown} m{why}"),
             })
     return out

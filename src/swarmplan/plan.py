@@ -19,7 +19,7 @@ from .errors import ScenarioError
 from .files import read_mapping, write_text_atomic
 from .mission import Checker, Mission, format_against  # noqa: F401 (format_against: its old home)
 from .problem import CONSTRAINT_MODES, CONSTRAINTS, PENALTIES, TIME_CHECKS, Problem
-from .scenario import COORD_MAX
+from .scenario import COORD_MAX, TOLERANCE_DELAY_MAX
 from .validation import LABEL_MAX, FieldError, check_label, json_ready, one_line
 
 
@@ -46,6 +46,9 @@ class Plan:
     pairs_listed: str = "all"  # or "near limits": large swarms list only the pairs that matter
     source: dict | None = None  # the scenario it was made for: Scenario.source()
     fence_margins_m: dict | None = None  # {domain: {"keep_in": m, "keep_out": [m, ...]}}, in the fences
+    # The execution envelope the pair checks held for: {"delay_s": s, "speed_pct": %};
+    # None (plans from before envelopes) reads as no envelope.
+    tolerance: dict | None = None
 
     # -- views ---------------------------------------------------------------------
 
@@ -53,6 +56,12 @@ class Plan:
     def paths(self) -> list[np.ndarray]:
         """Path of each platform, arrays (n_i + 2, 2) in metres."""
         return [np.asarray(p["path"], dtype=float) for p in self.platforms]
+
+    @property
+    def envelope(self) -> tuple[float, float]:
+        """The execution envelope ``(delay_s, speed_pct)`` the plan was checked for."""
+        t = self.tolerance or {}
+        return float(t.get("delay_s", 0.0)), float(t.get("speed_pct", 0.0))
 
     @property
     def departures(self) -> np.ndarray:
@@ -67,7 +76,7 @@ class Plan:
 
     def to_dict(self) -> dict[str, Any]:
         d = asdict(self)
-        for key in ("geo", "source"):
+        for key in ("geo", "source", "tolerance"):
             if d[key] is None:
                 del d[key]
         return json_ready(d)
@@ -211,6 +220,11 @@ class PlanSource(_Part):
     sha256: Text | None = None
 
 
+class PlanTolerance(_Part):
+    delay_s: Annotated[float, Strict(), Field(ge=0, le=TOLERANCE_DELAY_MAX, allow_inf_nan=False)]
+    speed_pct: Annotated[float, Strict(), Field(ge=0, lt=100, allow_inf_nan=False)]
+
+
 class PlanFile(_Part):
     """A plan file as :meth:`Plan.from_dict` accepts it (every field of docs/plan-schema.md)."""
 
@@ -232,6 +246,7 @@ class PlanFile(_Part):
     bound: PlanBound | None = None
     geo: PlanGeo | None = None
     source: PlanSource | None = None
+    tolerance: PlanTolerance | None = None
 
     @model_validator(mode="after")
     def _unique_ids(self) -> "PlanFile":
@@ -296,7 +311,7 @@ def build_plan(problem: Problem, x: np.ndarray, solver: dict | None = None, hist
     return plan_of(Checker.of(problem).mission(x), solver=solver, history=history)
 
 
-def _two_or_more(points: np.ndarray) -> list:
+def two_or_more(points: np.ndarray) -> list:
     """A flown path as the plan file holds it, (k >= 2, 2): a vehicle that does not move
     (start = finish, no waypoints) flies a single point, written as its start and finish."""
     pts = np.asarray(points, dtype=float).reshape(-1, 2)
@@ -328,7 +343,7 @@ def plan_of(mission: Mission, solver: dict | None = None, history: dict | None =
         "flown_length_m": v.flown_length_m,
         "flown_time_s": v.flown_length_m / v.speed_mps,
         "turns_fit": v.turns_fit,
-        "flown_path": _two_or_more(v.flown_path),
+        "flown_path": two_or_more(v.flown_path),
     } for v in mission.vehicles]
     listed = _listed_pairs(mission)
     lim = mission.limits
@@ -340,7 +355,7 @@ def plan_of(mission: Mission, solver: dict | None = None, history: dict | None =
             "same_domain": sc.platforms[i].domain == sc.platforms[j].domain,
             "safe_distance_m": lim.separation_m(q),
             "range_m": lim.range_m(q),
-            "min_distance_m": float(mission.min_distance_m[q]),
+            "min_distance_m": max(0.0, float(mission.min_distance_m[q])),  # below 0: a meeting's grade (envelope)
             "min_time_s": float(mission.min_time_s[q]),
             "max_distance_m": float(mission.max_distance_m[q]),
             "max_time_s": float(mission.max_time_s[q]),
@@ -364,6 +379,7 @@ def plan_of(mission: Mission, solver: dict | None = None, history: dict | None =
         geo=dict(sc.geo) if sc.geo else None,
         source=sc.source(),
         fence_margins_m=sc.fence_margins(),
+        tolerance={"delay_s": mission.tolerance[0], "speed_pct": mission.tolerance[1]},
     )
 
 

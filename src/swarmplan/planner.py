@@ -19,10 +19,10 @@ from .bound import lower_bound
 from .errors import ScenarioError
 from .limits import PairLimits
 from .mission import Checker, Mission, with_failures_first
-from .plan import Plan, build_plan, format_against, plan_of
+from .plan import Plan, two_or_more, build_plan, format_against, plan_of
 from .problem import ARC_TOL_M, Objective, Problem, effective_clearance
 from .io.loader import load_scenario
-from .scenario import Scenario
+from .scenario import Scenario, check_tolerance
 from .seeding import auto_waypoints, seed_paths, seed_population
 from .options import PlanOptions
 from .solvers import Progress, Termination
@@ -94,7 +94,7 @@ def _problem(sc: Scenario, opts) -> Problem:
     """The problem the options pose for ``sc``, its limits applied exactly (the verdict's;
     the search's is :meth:`~swarmplan.problem.Problem.with_clearance` of it)."""
     return Problem(sc, time_check=opts.time_check, penalty=opts.penalty, penalty_M=opts.penalty_M,
-                   constraint_mode=opts.constraint_mode, workers=opts.workers)
+                   constraint_mode=opts.constraint_mode, workers=opts.workers, tolerance=opts.tolerance)
 
 
 def _fixed_end_margin(constraint_mode: str) -> float:
@@ -321,12 +321,15 @@ def margin_text(m: dict) -> str:
 
 
 def check(scenario: Scenario | dict | str | None, plan: Plan | dict | str, *,
-          time_check: str | None = None, penalty: str | None = None, constraint_mode: str | None = None) -> Plan:
+          time_check: str | None = None, penalty: str | None = None, constraint_mode: str | None = None,
+          tolerance: tuple[float, float] | None = None) -> Plan:
     """Re-evaluate any plan against a scenario.
 
     The plan's paths must match the scenario's platforms (same ids, starts and
     finishes); their waypoint counts may differ (plans made with ``waypoints="auto"``).
-    The checks default to those the plan was made with. The fences are the
+    The checks default to those the plan was made with, the execution envelope too
+    (``tolerance=(delay_s, speed_pct)`` asks whether the plan holds another one; a plan
+    that records none is checked as scheduled). The fences are the
     scenario's, with its fence margins (recorded in the result's ``fence_margins_m``;
     :func:`margin_changes` says where they differ from the plan's).
 
@@ -335,7 +338,7 @@ def check(scenario: Scenario | dict | str | None, plan: Plan | dict | str, *,
     Plan, freshly evaluated (solver and history are carried over).
     """
     sc, plan, problem, x = plan_problem(scenario, plan, time_check=time_check, penalty=penalty,
-                                        constraint_mode=constraint_mode)
+                                        constraint_mode=constraint_mode, tolerance=tolerance)
     out = plan_of(_mission_of(sc, problem, x), solver=plan.solver, history=plan.history)
     _add_geographic(out, sc)
     return out
@@ -408,7 +411,8 @@ def stated_disagreements(plan: Plan, mission: Mission) -> list[str]:
         flown = entry.get("flown_path")
         if flown is not None:
             flown = np.asarray(flown, dtype=float)
-            if flown.shape != v.flown_path.shape or not np.allclose(flown, v.flown_path, rtol=0, atol=STATED_TOL):
+            held = np.asarray(two_or_more(v.flown_path))  # as plan_of writes it (a point: twice)
+            if flown.shape != held.shape or not np.allclose(flown, held, rtol=0, atol=STATED_TOL):
                 out.append(f"{where}.flown_path: differs from the flown path of its path, as checked")
     for key, checked in (("mission_time_s", mission.mission_time_s), ("att_s", mission.att_s)):
         stated = getattr(plan, key)
@@ -421,7 +425,8 @@ def stated_disagreements(plan: Plan, mission: Mission) -> list[str]:
 
 def plan_problem(scenario: Scenario | dict | str | None, plan: Plan | dict | str, *,
                  time_check: str | None = None, penalty: str | None = None,
-                 constraint_mode: str | None = None) -> tuple[Scenario, Plan, Problem, np.ndarray]:
+                 constraint_mode: str | None = None,
+                 tolerance: tuple[float, float] | None = None) -> tuple[Scenario, Plan, Problem, np.ndarray]:
     """A plan's paths as a candidate of the problem that judges them (for :func:`check`
     and :mod:`swarmplan.robustness`).
 
@@ -441,7 +446,9 @@ def plan_problem(scenario: Scenario | dict | str | None, plan: Plan | dict | str
     by_id = {p["id"]: np.asarray(p["path"], dtype=float) for p in plan.platforms}
     extra = set(by_id) - {p.id for p in sc.platforms}
     if extra:
-        raise ScenarioError(f"plan.platforms: unknown platform {sorted(extra)[0]!r} for this scenario")
+        first = next(p["id"] for p in plan.platforms if p["id"] in extra)  # in the plan's order
+        raise ScenarioError(f"plan.platforms: unknown platform {first!r} for this scenario "
+                            f"{sc.name!r} (give the plan's scenario with --scenario)")
     paths = []
     for p in sc.platforms:
         if p.id not in by_id:
@@ -457,6 +464,16 @@ def plan_problem(scenario: Scenario | dict | str | None, plan: Plan | dict | str
     if counts != [p.waypoints for p in sc.platforms]:
         sc = sc.model_copy(update={"platforms": [p.model_copy(update={"waypoints": c})
                                                  for p, c in zip(sc.platforms, counts)]})
-    problem = Problem(sc, time_check=time_check or plan.time_check, penalty=penalty or plan.penalty,
-                      constraint_mode=constraint_mode or plan.constraint_mode)
+    time_check = time_check or plan.time_check
+    if tolerance is None:  # the plan's own envelope, unless the check cannot see one
+        tolerance = plan.envelope if time_check == "continuous" else (0.0, 0.0)
+    try:
+        tolerance = check_tolerance(tolerance)
+    except ValueError as exc:
+        raise ScenarioError(f"tolerance: {exc}") from None
+    if time_check != "continuous" and tolerance != (0.0, 0.0):
+        raise ScenarioError("tolerance: an execution envelope is checked in continuous time; "
+                            "use the continuous time check, or tolerance 0,0")
+    problem = Problem(sc, time_check=time_check, penalty=penalty or plan.penalty,
+                      constraint_mode=constraint_mode or plan.constraint_mode, tolerance=tolerance)
     return sc, plan, problem, problem.encode(paths)

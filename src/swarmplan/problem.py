@@ -26,7 +26,7 @@ from . import fences
 from .constraints import CONTINUOUS, DISCRETE, Geometry, Raw, Tables, arc_step, measure
 from .geometry import polygon_arrays, polygon_chunks
 from .limits import PairLimits
-from .scenario import Circle, Polygon, Scenario, pair_index
+from .scenario import Circle, Polygon, Scenario, check_tolerance, pair_index
 
 #: The paper's four constraints, in the order of :attr:`Evaluation.violation`'s last axis.
 CONSTRAINTS = ("geofence", "turning", "collision", "communication")
@@ -88,11 +88,16 @@ class Problem:
     workers : threads for evaluating a population (results do not depend on it)
     broad_phase : skip pairs that their slab boxes prove clear (the verdict is the same);
         default: from :data:`BROAD_PHASE_MIN` platforms on
+    tolerance : (delay_s, speed_pct), the execution envelope the pair checks must hold
+        for: every vehicle may depart up to ``delay_s`` seconds late and move at any
+        speed within ``1 +- speed_pct / 100`` of its own; (0, 0) checks the schedule as
+        planned.  Needs the continuous time check.
     """
 
     def __init__(self, scenario: Scenario, time_check: str = "continuous", penalty: str = "feasibility",
                  penalty_M: float | None = None, constraint_mode: str = "polyline", arc_tol: float = ARC_TOL_M,
-                 clearance_m: float = 0.0, workers: int = 1, broad_phase: bool | None = None):
+                 clearance_m: float = 0.0, workers: int = 1, broad_phase: bool | None = None,
+                 tolerance: tuple[float, float] = (0.0, 0.0)):
         if time_check not in TIME_CHECKS:
             raise ValueError(f"time_check must be one of {sorted(TIME_CHECKS)}")
         if time_check == "discrete":  # it samples every time step; the continuous check has none
@@ -101,10 +106,13 @@ class Problem:
             raise ValueError(f"penalty must be one of {PENALTIES}")
         if constraint_mode not in CONSTRAINT_MODES:
             raise ValueError(f"constraint_mode must be one of {CONSTRAINT_MODES}")
+        self.tolerance = check_tolerance(tolerance)
+        if time_check != "continuous" and self.tolerance != (0.0, 0.0):
+            raise ValueError("an execution envelope (tolerance) needs the continuous time check")
         # What :meth:`with_clearance` builds the same problem from (the one copy of these).
         self._settings = dict(time_check=time_check, penalty=penalty, penalty_M=penalty_M,
                               constraint_mode=constraint_mode, arc_tol=arc_tol, clearance_m=clearance_m,
-                              workers=workers, broad_phase=broad_phase)
+                              workers=workers, broad_phase=broad_phase, tolerance=self.tolerance)
         self.scenario = scenario
         self.time_check = time_check
         self.penalty = penalty
@@ -132,7 +140,7 @@ class Problem:
         self.geometry, self.tables = build_tables(
             scenario, flyable=self.flyable, arc_tol=self.arc_tol, margin=margin, turn_margin=self.clearance,
             pair_safe=self.limits.separation_checked.copy(), pair_range=self.limits.range_checked.copy(),
-            broad=bool(broad))
+            broad=bool(broad), tolerance=self.tolerance)
         self._incidence = _incidence(self.tables.pair_i, self.tables.pair_j, len(scenario.platforms))
         self.lower, self.upper = self._bounds()
         self.n_evaluations = 0
@@ -446,7 +454,8 @@ def effective_clearance(scenario: Scenario, wanted: float) -> float:
 
 def build_tables(scenario: Scenario, flyable: bool = False, arc_tol: float = ARC_TOL_M,
                  margin: float = 0.0, turn_margin: float = 0.0, pair_safe: np.ndarray | None = None,
-                 pair_range: np.ndarray | None = None, broad: bool = False) -> tuple[Geometry, Tables]:
+                 pair_range: np.ndarray | None = None, broad: bool = False,
+                 tolerance: tuple[float, float] = (0.0, 0.0)) -> tuple[Geometry, Tables]:
     """Flatten a scenario into the arrays the compiled kernels read: its fences
     (:class:`~swarmplan.constraints.Geometry`) and its platforms, pairs and settings
     (:class:`~swarmplan.constraints.Tables`).
@@ -460,6 +469,7 @@ def build_tables(scenario: Scenario, flyable: bool = False, arc_tol: float = ARC
     pair_safe, pair_range : (P,) metres, every pair's limits as checked (see
         :class:`~swarmplan.constraints.Tables`); default no limits
     broad : use the kernels' broad phase
+    tolerance : (delay_s, speed_pct), the execution envelope the pair checks hold for
     """
     names = list(scenario.domains)
     plats = scenario.platforms
@@ -533,6 +543,8 @@ def build_tables(scenario: Scenario, flyable: bool = False, arc_tol: float = ARC
         flyable=int(flyable),
         arc_tol=float(arc_tol),
         arc_pts=int(np.ceil(np.pi / arc_step(min(p.min_turn_radius_m for p in plats), arc_tol))) + 3,
+        env_delay=float(tolerance[0]),
+        env_speed=float(tolerance[1]) / 100.0,
     )
     return geometry, tables
 

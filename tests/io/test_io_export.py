@@ -50,11 +50,12 @@ def example_plans():
     out = {}
     for name, (path, budget) in EXAMPLES.items():
         sc = swarmplan.load_scenario(ROOT / path)
-        plan = swarmplan.plan(sc, seed=1, max_evaluations=budget).to_dict()
+        # the knife-edge schedule (no envelope): a short search gets these examples feasible
+        plan = swarmplan.plan(sc, seed=1, max_evaluations=budget, tolerance=(0, 0)).to_dict()
         assert all(p["constraints"]["geofence"] for p in plan["platforms"]), name
         out[name] = (sc.to_dict(), plan, sc.to_dict().get("geo") or {"crs": LOCAL_CRS, "local_crs": LOCAL_CRS})
     sc = swarmplan.load_scenario(None)
-    plan = swarmplan.plan(sc, seed=1, max_evaluations=1500, constraint_mode="flyable").to_dict()
+    plan = swarmplan.plan(sc, seed=1, max_evaluations=1500, constraint_mode="flyable", tolerance=(0, 0)).to_dict()
     out["paper_lake_flyable"] = (sc.to_dict(), plan, {"crs": LOCAL_CRS, "local_crs": LOCAL_CRS})
     return out
 
@@ -366,8 +367,8 @@ def test_schedule_csv_has_utc_columns_with_a_start_time(tmp_path, geo_scenario, 
     mission = as_mission(sc, make_plan(sc))
     rows = list(csv.DictReader(export_schedule_csv(mission, tmp_path / "s.csv", start_time=START).open()))
     depart = mission.vehicles[1].departure_s
-    assert rows[1]["departure_utc"] == (START + timedelta(seconds=depart)).isoformat(
-        timespec="milliseconds").replace("+00:00", "Z")
+    assert rows[1]["departure_utc"] == (START + timedelta(seconds=round(depart, 3))).isoformat(
+        timespec="milliseconds").replace("+00:00", "Z")  # rounded to the millisecond, not truncated
     with pytest.raises(ScenarioError, match=r"^--start-time: '9:30' is not an ISO 8601 time with a time zone"):
         parse_start_time("9:30")
     with pytest.raises(ScenarioError, match="with a time zone"):

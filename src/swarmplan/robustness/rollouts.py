@@ -66,6 +66,7 @@ class Mission:
     turning_ok: np.ndarray  # (n,) bool, turning (flyable: arcs fit) holds
     constraint_mode: str = "polyline"
     scenario: str = ""  # the scenario's name
+    tolerance: tuple = (0.0, 0.0)  # the execution envelope (delay_s, speed_pct) the plan was checked for
 
     @property
     def n(self) -> int:
@@ -130,7 +131,7 @@ def mission(plan, scenario=None, constraint_mode: str | None = None) -> Mission:
         speed=speed, departure=departures(length / speed), length=length, pts=pts, off=off,
         seg_len=seg_len, seg_dir=seg_dir, seg_owner=owner, tables=problem.tables, safe=safe,
         reach=problem.range_checked.copy(), fence_ok=ev.raw.geofence[0] <= 0.0, turning_ok=ev.raw.turning[0] <= 0.0,
-        constraint_mode=problem.constraint_mode, scenario=sc.name)
+        constraint_mode=problem.constraint_mode, scenario=sc.name, tolerance=problem.tolerance)
 
 
 # -- re-timing and checking ---------------------------------------------------------
@@ -179,6 +180,8 @@ def passing_times(m: Mission, factor: np.ndarray, flow: np.ndarray) -> tuple[np.
         o, e = m.off[p], m.off[p + 1]
         times[:, o + 1:e] = np.cumsum(seg_t[:, o:e - 1], axis=1)
     flyable = ok.all(axis=1)
+    if ok.shape[1] == 0:  # no piece to fly at all (every vehicle stays where it is)
+        return times, flyable, np.full(R, -1)
     bad = np.where(flyable, -1, m.seg_owner[np.argmin(ok, axis=1)])
     return times, flyable, bad
 
@@ -209,6 +212,33 @@ def simulate(m: Mission, factor: np.ndarray, delay: np.ndarray, flow: np.ndarray
     return Outcome(flyable, bad, collision, link, tmin, tmax)
 
 
+def inside_envelope(m: Mission, times: np.ndarray, delay: np.ndarray) -> np.ndarray:
+    """Rollouts that stayed inside the plan's execution envelope: every vehicle left at
+    most ``delay_s`` late and covered every leg at a ground speed within ``speed_pct`` of
+    its planned speed (a plan that holds its envelope holds for all of them).
+
+    Parameters
+    ----------
+    times : (R, N) s, passing times after departure (:func:`passing_times`)
+    delay : (R, n) s, departure delays
+
+    Returns
+    -------
+    (R,) bool
+    """
+    d_max, pct = m.tolerance
+    s = pct / 100.0
+    own = np.maximum(m.seg_owner, 0)
+    moving = (m.seg_owner >= 0) & (m.seg_len > 0.0)
+    took = np.diff(times, axis=1)  # (R, N - 1) s per piece (across two paths: unused)
+    planned = np.where(moving, m.seg_len / m.speed[own], 1.0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = np.where(moving, planned / took, 1.0)  # ground speed over planned speed
+    # a hair of slack: a rollout exactly on the envelope's edge is inside it
+    ok = (ratio >= 1.0 - s - 1e-12) & (ratio <= 1.0 + s + 1e-12)
+    return ok.all(axis=1) & (delay <= d_max + 1e-12).all(axis=1)
+
+
 def _fails(out: Outcome) -> tuple[np.ndarray, np.ndarray]:
     """(R, P) bool each: the pair's collision / link check fails (unflyable: neither)."""
     return out.collision < 0.0, out.link < 0.0
@@ -235,6 +265,8 @@ def run_chunk(m: Mission, errors: ErrorModel, seed: np.random.SeedSequence, size
     static_ok = bool(m.fence_ok.all() and m.turning_ok.all())
     pair_fail = col_fail | link_fail
     holds = out.flyable & ~pair_fail.any(axis=1) & static_ok
+    times, flyable, _ = passing_times(m, 1.0 + e, flow)
+    inside = flyable & inside_envelope(m, times, d)
     involved = np.zeros((size, n), dtype=bool)  # the vehicle is in a failing pair
     rows, cols = np.nonzero(pair_fail)
     involved[rows, m.pair_i[cols]] = True
@@ -255,7 +287,7 @@ def run_chunk(m: Mission, errors: ErrorModel, seed: np.random.SeedSequence, size
     worst_col, worst_col_pair = _worst(out.collision)
     worst_link, worst_link_pair = _worst(out.link)
     return {
-        "speed_error": e, "delay_s": d, "holds": holds, "flyable": out.flyable,
+        "speed_error": e, "delay_s": d, "holds": holds, "flyable": out.flyable, "inside_envelope": inside,
         "unflyable_vehicle": out.unflyable_vehicle,
         "collision_ok": out.flyable & ~col_fail.any(axis=1), "link_ok": out.flyable & ~link_fail.any(axis=1),
         "worst_collision_margin_m": worst_col, "worst_collision_pair": worst_col_pair,

@@ -101,7 +101,7 @@ def summarise(m: Mission, errors: ErrorModel, chunks: list[dict], tol: list[dict
     cat = {k: np.concatenate([c[k] for c in chunks]) for k in (
         "speed_error", "delay_s", "holds", "flyable", "unflyable_vehicle", "collision_ok", "link_ok",
         "worst_collision_margin_m", "worst_collision_pair", "worst_link_margin_m", "worst_link_pair",
-        "fails_alone", "involved")}
+        "fails_alone", "involved", "inside_envelope")}
     R = len(cat["holds"])
     pair_col_fail = sum(c["pair_collision_fail"] for c in chunks)
     pair_link_fail = sum(c["pair_link_fail"] for c in chunks)
@@ -145,6 +145,12 @@ def summarise(m: Mission, errors: ErrorModel, chunks: list[dict], tol: list[dict
                   "timing_independent": ["geofence", "turning"],
                   "note": "geo-fence and turning depend on the paths only, which execution errors do not change"},
         "probability": probability,
+        "envelope": {"delay_s": m.tolerance[0], "speed_pct": m.tolerance[1],
+                     "rollouts_inside": int(cat["inside_envelope"].sum()),
+                     "inside_failed": int((cat["inside_envelope"] & ~cat["holds"]).sum()),
+                     "note": "the plan's execution envelope: rollouts whose every vehicle left at most delay_s "
+                             "late and flew every leg within speed_pct of its planned ground speed; a plan that "
+                             "holds its envelope holds for each of them"},
         "worst_margin_m": {"collision": _quantiles(cat["worst_collision_margin_m"]),
                            "communication": _quantiles(cat["worst_link_margin_m"])},
         "pairs": pairs,
@@ -163,7 +169,8 @@ def summarise(m: Mission, errors: ErrorModel, chunks: list[dict], tol: list[dict
     }
     rollouts = {"rollout": np.arange(R), "chunk": np.concatenate([np.full(len(c["holds"]), k)
                                                                    for k, c in enumerate(chunks)]),
-                "holds": cat["holds"], "flyable": cat["flyable"], "collision_ok": cat["collision_ok"],
+                "holds": cat["holds"], "flyable": cat["flyable"], "inside_envelope": cat["inside_envelope"],
+                "collision_ok": cat["collision_ok"],
                 "link_ok": cat["link_ok"], "worst_collision_margin_m": cat["worst_collision_margin_m"],
                 "worst_collision_pair": _pair_names(m, cat["worst_collision_pair"]),
                 "worst_link_margin_m": cat["worst_link_margin_m"],
