@@ -33,7 +33,7 @@ def _run(*args):
 @pytest.fixture(scope="module")
 def lake_plan(tmp_path_factory) -> Path:
     path = tmp_path_factory.mktemp("lake") / "plan.json"
-    swarmplan.plan(None, seed=1, max_evaluations=300).write(path)
+    swarmplan.plan(None, seed=1, max_evaluations=300, tolerance=(0, 0)).write(path)  # feasible in 300
     return path
 
 
