@@ -15,7 +15,7 @@ import pytest
 import swarmplan
 
 SRC = Path(swarmplan.__file__).parent
-ARCHITECTURE = SRC.parents[1] / "docs" / "architecture.md"
+ARCHITECTURE = Path(__file__).resolve().parents[1] / "docs" / "architecture.md"  # the repository, not the installed package
 
 #: ``"package.module:function"``: a module reached through a string (make_callable targets).
 _TARGET = re.compile(r"^(swarmplan(?:\.\w+)*):\w+$")
