@@ -143,8 +143,9 @@ def write_report(rows: list[dict], names: list[str]) -> None:
              "the same seed; survival = share of 1,000 rollouts (speed sd 3 %, delays U(0, 10 s); 'flow' adds "
              "a 0.5 m/s current toward 90 deg and a 5 m/s wind toward 270 deg) in which every constraint holds; "
              "'indep.' = smallest margin over every pair under a 3 x 3 grid of delays and speed factors per "
-             "vehicle, each timing checked by the reference evaluator (>= 0: the guarantee holds). Medians "
-             "over seeds; 'feasible' counts seeds.", ""]
+             "vehicle, each timing checked by the reference evaluator (>= 0: the guarantee holds); 'inside "
+             "failed' = rollouts inside the envelope that failed. Medians over the seeds whose plan is "
+             "feasible ('feasible' counts them; the figure draws a point only when every seed is).", ""]
     fig = Figure(figsize=(5 * len(names), 4.2))
     axes = fig.subplots(1, len(names), squeeze=False)[0]
     for ax, name in zip(axes, names):
@@ -160,14 +161,18 @@ def write_report(rows: list[dict], names: list[str]) -> None:
                 pts = [r for r in mine if r["delay_s"] == delay and r["speed_pct"] == pct]
                 if not pts:
                     continue
-                costs = [100 * (r["att_s"] / base[(name, r["seed"])] - 1) for r in pts if (name, r["seed"]) in base]
-                feas = sum(r["feasible"] for r in pts)
-                margins = [r["independent_margin_m"] for r in pts if r["independent_margin_m"] is not None]
-                inside_failed = sum(r["inside_failed_still"] + r["inside_failed_flow"] for r in pts)
+                ok = [r for r in pts if r["feasible"]]  # an infeasible plan holds no envelope: not counted
+                feas = len(ok)
+                if not ok:
+                    lines.append(f"| {delay:g} | {pct:g} | 0/{len(pts)} | - | - | - | - | - | - |")
+                    continue
+                costs = [100 * (r["att_s"] / base[(name, r["seed"])] - 1) for r in ok if (name, r["seed"]) in base]
+                margins = [r["independent_margin_m"] for r in ok if r["independent_margin_m"] is not None]
+                inside_failed = sum(r["inside_failed_still"] + r["inside_failed_flow"] for r in ok)
                 cost = float(np.median(costs)) if costs else float("nan")
-                lines.append(f"| {delay:g} | {pct:g} | {feas}/{len(pts)} | {np.median([r['att_s'] for r in pts]):.1f} "
-                             f"| {cost:+.2f} | {np.median([r['survival_still'] for r in pts]):.3f} "
-                             f"| {np.median([r['survival_flow'] for r in pts]):.3f} | {inside_failed} "
+                lines.append(f"| {delay:g} | {pct:g} | {feas}/{len(pts)} | {np.median([r['att_s'] for r in ok]):.1f} "
+                             f"| {cost:+.2f} | {np.median([r['survival_still'] for r in ok]):.3f} "
+                             f"| {np.median([r['survival_flow'] for r in ok]):.3f} | {inside_failed} "
                              f"| {min(margins) if margins else float('nan'):.2f} |")
                 if feas == len(pts):
                     xs.append(delay)
