@@ -529,6 +529,23 @@ def link_range(sc, i, j) -> float | None:
     raise KeyError(f"no range for {a.id}-{b.id}")
 
 
+def altitude(sc, k) -> float:
+    """Metres above ground: 0 at the surface, an aircraft's own layer, else its domain's."""
+    p = sc.platforms[k]
+    dom = sc.domains[p.domain]
+    if dom.kind == "surface":
+        return 0.0
+    return p.altitude_m if dom.altitude_layers_m is not None else dom.altitude_m
+
+
+def vertical(sc, i, j) -> float | None:
+    """The altitude difference of a pair checked in 3-D (one of them in a domain with
+    altitude layers), None for a pair checked in the plane (no layers: the paper's model)."""
+    if all(sc.domains[sc.platforms[k].domain].altitude_layers_m is None for k in (i, j)):
+        return None
+    return abs(altitude(sc, i) - altitude(sc, j))
+
+
 # -- everything -----------------------------------------------------------------------
 
 
@@ -580,6 +597,13 @@ def evaluate(sc, x, time_check: str = "continuous", constraint_mode: str = "poly
             ext = extremes(times, pos[i], pos[j], exact=time_check == "continuous")
             same = plats[i].domain == plats[j].domain
             safe = plats[i].safety_radius_m + plats[j].safety_radius_m + 2.0 * margin if same else None
+            dz = vertical(sc, i, j)
+            if dz is not None:  # altitude layers: 3-D distance at constant altitudes
+                dmin, tmin, dmax, tmax = ext
+                ext = (math.hypot(dmin, dz), tmin, math.hypot(dmax, dz), tmax)
+                vsep = sc.domains[plats[i].domain].vertical_separation_m
+                if same and dz >= vsep:
+                    safe = None
             rng = link_range(sc, i, j)
             pr = PairResult(i, j, safe, None if rng is None else rng - 2.0 * margin, *ext)
             pairs.append(pr)

@@ -42,7 +42,8 @@ class Vehicle:
     ----------
     id, domain : str
     kind : ``"surface"`` or ``"air"``, its domain's kind
-    altitude_m : metres above ground; 0 for a surface vehicle
+    altitude_m : metres above ground: 0 for a surface vehicle, its layer in a layered
+        domain, else its domain's ``altitude_m`` (:meth:`Scenario.altitudes`)
     vehicle_type : ``boat``/``rover`` (surface), ``plane``/``copter``/``vtol`` (air)
     speed_mps : m/s through its medium
     path : (n_i + 2, 2) metres, start, free waypoints, finish (the polyline)
@@ -240,12 +241,13 @@ class Checker:
         t_end = float(travel.max())
         depart = departures(travel)  # eq. 14
         vehicles = []
+        altitudes = sc.altitudes()
         for k, (p, path) in enumerate(zip(sc.platforms, paths)):
             v = ev.violation[0, k]
             kind = sc.domains[p.domain].kind
             vehicles.append(Vehicle(
                 id=p.id, domain=p.domain, kind=kind,
-                altitude_m=0.0 if kind == "surface" else float(sc.domains[p.domain].altitude_m),
+                altitude_m=float(altitudes[k]),
                 vehicle_type=p.vehicle_type or VEHICLE_TYPES[kind][0],
                 speed_mps=p.speed_mps, path=path, flown_path=flown[k],
                 checked_path=flown[k] if problem.flyable else path,
@@ -389,6 +391,9 @@ def _failures(problem: Problem, ev: Evaluation, paths: list[np.ndarray], flown: 
             limit, base = float(lim.range_checked[q]), float(lim.range[q])
             d, shown = format_against(float(raw.dmax[0, q]), limit)
             why = "" if limit == base else f" ({base:g} m less {base - limit:g} m for sampled turn arcs)"
+            if lim.vertical(q) > 0.0:  # altitude layers: the kernels measure across (limits.py)
+                why += (f" across, {lim.stated_range_m(q):g} m in 3-D at {lim.vertical(q):g} m of altitude "
+                        f"difference")
             out.append({
                 "constraint": "communication", "platforms": [a.id, b.id],
                 "distance_m": float(raw.dmax[0, q]), "time_s": float(raw.tmax[0, q]), "range_m": limit,

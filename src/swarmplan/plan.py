@@ -19,7 +19,7 @@ from .errors import ScenarioError
 from .files import read_mapping, write_text_atomic
 from .mission import Checker, Mission, format_against  # noqa: F401 (format_against: its old home)
 from .problem import CONSTRAINT_MODES, CONSTRAINTS, PENALTIES, TIME_CHECKS, Problem
-from .scenario import COORD_MAX, TOLERANCE_DELAY_MAX
+from .scenario import ALTITUDE_MAX, COORD_MAX, TOLERANCE_DELAY_MAX
 from .validation import LABEL_MAX, FieldError, check_label, json_ready, one_line
 
 
@@ -154,6 +154,7 @@ class PlanPlatform(_Part):
     path_lonlat: LonLatPath | None = None
     flown_path_lonlat: LonLatPath | None = None
     speed_mps: Num | None = None
+    altitude_m: Annotated[float, Strict(), Field(ge=0, le=ALTITUDE_MAX, allow_inf_nan=False)] | None = None
     length_m: Num | None = None
     travel_time_s: Num | None = None
     departure_s: Num | None = None
@@ -171,6 +172,7 @@ class PlanPair(_Part):
     same_domain: Flag | None = None
     safe_distance_m: Num | None = None
     range_m: Num | None = None
+    vertical_m: Num | None = None
     min_distance_m: Num | None = None
     min_time_s: Num | None = None
     max_distance_m: Num | None = None
@@ -332,6 +334,8 @@ def plan_of(mission: Mission, solver: dict | None = None, history: dict | None =
         "domain": v.domain,
         "speed_mps": v.speed_mps,
         "path": v.path.tolist(),
+        # With altitude layers every aircraft's altitude (without, plans stay as they were).
+        **({"altitude_m": v.altitude_m} if sc.layered and not v.surface else {}),
         # What is checked and scheduled: the polyline, or the flown path in flyable mode.
         "length_m": v.length_m,
         "travel_time_s": v.travel_time_s,
@@ -359,6 +363,8 @@ def plan_of(mission: Mission, solver: dict | None = None, history: dict | None =
             "min_time_s": float(mission.min_time_s[q]),
             "max_distance_m": float(mission.max_distance_m[q]),
             "max_time_s": float(mission.max_time_s[q]),
+            # Altitude layers: distances and limits above are horizontal (limits.py).
+            **({"vertical_m": lim.vertical(q)} if lim.vertical(q) > 0.0 else {}),
         })
     return Plan(
         scenario=sc.name,

@@ -22,7 +22,8 @@ from .mission import Checker, Mission, with_failures_first
 from .plan import Plan, two_or_more, build_plan, format_against, plan_of
 from .problem import ARC_TOL_M, Objective, Problem, effective_clearance
 from .io.loader import load_scenario
-from .scenario import Scenario, check_tolerance
+from .layers import assign_layers
+from .scenario import Scenario, check_tolerance, layer_text
 from .seeding import auto_waypoints, seed_paths, seed_population
 from .options import PlanOptions
 from .solvers import Progress, Termination
@@ -71,6 +72,7 @@ def plan(scenario: Scenario | dict | str | None = None, options: PlanOptions | N
     """
     sc = load_scenario(scenario)
     opts = PlanOptions.of(options, **given).resolve(sc)
+    sc = assign_layers(sc, opts.tolerance)  # before all else: the pair limits depend on the layers
     impossible = structural_failures(sc, _fixed_end_margin(opts.constraint_mode))
     if impossible:
         return _impossible_plan(sc, opts, impossible, seed=None if rng is not None else opts.seed)
@@ -133,6 +135,12 @@ def structural_failures(sc: Scenario, margin: float = 0.0) -> list[dict]:
             limit = limits.range_checked[q] if kind == "communication" else limits.separation_checked[q]
             dist, lim = format_against(float(d[q]), float(limit))
             what = f"link range {lim} m" if kind == "communication" else f"need >= {lim} m apart"
+            dz = limits.vertical(q)
+            if kind == "communication" and dz > 0.0:  # layers: a horizontal range (limits.py)
+                what = (f"link range {limits.stated_range_m(q):g} m in 3-D, {lim} m across at {dz:g} m of "
+                        f"altitude difference" if limits.range[q] >= 0.0 else
+                        f"their altitudes alone are {dz:g} m apart, beyond the link range "
+                        f"{limits.stated_range_m(q):g} m")
             if margin:
                 what += f" (with {margin:g} m for sampled turn arcs)"
             out.append({"constraint": kind, "platforms": [a.id, b.id], "structural": True, "at": end,
@@ -385,7 +393,7 @@ def stated_disagreements(plan: Plan, mission: Mission) -> list[str]:
     """Where a plan file's stated numbers differ from its checked mission, one line each.
 
     Compared: each platform's ``domain``, ``speed_mps``, ``departure_s``,
-    ``travel_time_s``, ``arrival_s``, ``length_m`` and ``flown_path`` (where stated; a
+    ``travel_time_s``, ``arrival_s``, ``length_m``, ``altitude_m`` and ``flown_path`` (where stated; a
     minimal plan states only ids and paths), the plan's ``mission_time_s`` and ``att_s``,
     and a ``feasible`` flag that claims what the check does not find.  (Lon/lat paths
     are compared by :func:`swarmplan.io.geo.lonlat_disagreements`.)
@@ -404,7 +412,7 @@ def stated_disagreements(plan: Plan, mission: Mission) -> list[str]:
             out.append(f"{where}.domain: {entry['domain']!r} in the file, {v.domain!r} in the scenario")
         for key, checked, unit in (("speed_mps", v.speed_mps, "m/s"), ("departure_s", v.departure_s, "s"),
                                    ("travel_time_s", v.travel_time_s, "s"), ("arrival_s", v.arrival_s, "s"),
-                                   ("length_m", v.length_m, "m")):
+                                   ("length_m", v.length_m, "m"), ("altitude_m", v.altitude_m, "m")):
             stated = entry.get(key)
             if stated is not None and differs(stated, checked):
                 out.append(f"{where}.{key}: {stated:.6g} {unit} in the file, {checked:.6g} {unit} as checked")
@@ -420,6 +428,38 @@ def stated_disagreements(plan: Plan, mission: Mission) -> list[str]:
             out.append(f"plan.{key}: {stated:.6g} s in the file, {checked:.6g} s as checked")
     if plan.feasible and not mission.feasible:
         out.append("plan.feasible: true in the file, but the plan is not feasible as checked")
+    return out
+
+
+def plan_altitudes(sc: Scenario, plan: Plan) -> list[float | None]:
+    """The altitude layer a plan gives each aircraft of a layered domain (None for the
+    other platforms), checked against the scenario.
+
+    Raises
+    ------
+    ScenarioError
+        An aircraft of a layered domain without ``altitude_m`` in the plan, at an altitude
+        that is not one of its domain's layers, or at another than the one the scenario
+        fixes for it.
+    """
+    by_id = {p["id"]: p.get("altitude_m") for p in plan.platforms}
+    out = []
+    for p in sc.platforms:
+        dom = sc.domains[p.domain]
+        if not dom.layered:
+            out.append(None)
+            continue
+        where = f"plan.platforms[{p.id}].altitude_m"
+        a = by_id[p.id]
+        if a is None:
+            raise ScenarioError(f"{where}: missing; {p.domain} flies at altitude_layers_m "
+                                f"({layer_text(dom.altitude_layers_m)}), so the plan must say which")
+        if a not in dom.altitude_layers_m:
+            raise ScenarioError(f"{where}: {a:g} m is not one of {p.domain}'s altitude_layers_m "
+                                f"({layer_text(dom.altitude_layers_m)})")
+        if p.altitude_m is not None and a != p.altitude_m:
+            raise ScenarioError(f"{where}: {a:g} m, but the scenario fixes {p.id} at {p.altitude_m:g} m")
+        out.append(float(a))
     return out
 
 
@@ -464,6 +504,8 @@ def plan_problem(scenario: Scenario | dict | str | None, plan: Plan | dict | str
     if counts != [p.waypoints for p in sc.platforms]:
         sc = sc.model_copy(update={"platforms": [p.model_copy(update={"waypoints": c})
                                                  for p, c in zip(sc.platforms, counts)]})
+    if sc.layered:
+        sc = sc.with_altitudes(plan_altitudes(sc, plan))
     time_check = time_check or plan.time_check
     if tolerance is None:  # the plan's own envelope, unless the check cannot see one
         tolerance = plan.envelope if time_check == "continuous" else (0.0, 0.0)

@@ -130,8 +130,10 @@ class Problem:
         # Both platforms of a pair stray by ``margin``: the pair's limits tighten by twice it.
         self.limits = PairLimits.of(scenario, 2.0 * margin)
         self.pairs = list(zip(self.limits.pair_i.tolist(), self.limits.pair_j.tolist()))
-        # The NaN-encoded views robustness still reads (no separation: NaN; see limits.py).
-        _, _, self.safe, self.range = scenario.pair_limits()
+        # The NaN-encoded views robustness still reads (no separation: NaN; see limits.py),
+        # horizontal as the kernels measure (altitude layers).
+        self.safe = np.where(self.limits.has_separation, self.limits.separation, np.nan)
+        self.range = self.limits.range
         self.safe_checked = self.safe + 2.0 * margin
         self.range_checked = self.range - 2.0 * margin
         # The kernels' broad phase skips pairs that their slab boxes prove clear of both;

@@ -48,6 +48,8 @@ TIME_STEP_MIN, TIME_STEP_MAX = 1e-3, 1e5
 TIME_STEPS_MAX = 1_000_000
 #: Altitude of a domain, metres.
 ALTITUDE_MAX = 1e5
+#: Altitude layers of one domain.
+LAYERS_MAX = 100
 #: Platforms of one scenario (pairs grow as N^2: 12.5 million at this many).
 PLATFORMS_MAX = 5_000
 #: Free waypoints of one platform.
@@ -85,6 +87,7 @@ TimeStep = Annotated[float, Field(gt=0, le=TIME_STEP_MAX, allow_inf_nan=False), 
                      BeforeValidator(_not_bool)]
 Label = Annotated[str, Field(min_length=1, max_length=LABEL_MAX), AfterValidator(check_label)]
 Point = tuple[Coordinate, Coordinate]
+Altitude = Annotated[NonNegative, Field(le=ALTITUDE_MAX)]
 
 
 class _Model(BaseModel):
@@ -186,12 +189,42 @@ class Domain(_Model):
 
     kind: Literal["surface", "air"] = "air"
     altitude_m: Annotated[NonNegative, Field(le=ALTITUDE_MAX)] = 0.0
+    #: Altitude layers (metres above ground) its aircraft fly at, one layer each (the
+    #: planner assigns them, or a platform fixes its own ``altitude_m``); with them, two
+    #: aircraft at least ``vertical_separation_m`` apart vertically never conflict and
+    #: links count 3-D distance (see :mod:`swarmplan.layers`).  None: one altitude,
+    #: ``altitude_m``, and planar checks (the paper's model).
+    altitude_layers_m: Annotated[list[Altitude], Field(min_length=1, max_length=LAYERS_MAX)] | None = None
+    vertical_separation_m: Length | None = None
     keep_in: Fence
     keep_out: list[Fence] = Field(default_factory=list)
     #: What a ``qgc_fence`` source said besides its fences (lon/lat): ``source``,
     #: ``firmware_type``, ``inclusion_rule``, ``breach_return``, ``rally_points``; kept
     #: for exports (see :func:`swarmplan.io.qgc_import.read_fence_record`).
     qgc: dict[str, Any] | None = None
+
+    @model_validator(mode="after")
+    def _layers(self) -> "Domain":
+        layers, vsep = self.altitude_layers_m, self.vertical_separation_m
+        if layers is None:
+            if vsep is not None:
+                raise FieldError("vertical_separation_m", "needs altitude_layers_m (the layers it separates)")
+            return self
+        if self.kind != "air":
+            raise FieldError("altitude_layers_m", f"only an air domain has altitude layers (this one is {self.kind})")
+        if len(set(layers)) != len(layers):
+            raise FieldError("altitude_layers_m", "the same altitude is given twice")
+        if vsep is None:
+            raise FieldError("vertical_separation_m", "needed with altitude_layers_m (metres between aircraft "
+                                                      "that do not conflict, e.g. 30)")
+        if "altitude_m" in self.model_fields_set:
+            raise FieldError("altitude_m", "give altitude_layers_m or altitude_m, not both")
+        return self
+
+    @property
+    def layered(self) -> bool:
+        """True when the domain's aircraft fly at altitude layers."""
+        return self.altitude_layers_m is not None
 
     def fence_margins(self) -> dict[str, Any]:
         """Margins in the fences (metres): ``{"keep_in": m, "keep_out": [m, ...]}``."""
@@ -226,6 +259,9 @@ class Platform(_Model):
     safety_radius_m: Length
     waypoints: Annotated[int, BeforeValidator(_not_bool)] = Field(ge=0, le=WAYPOINTS_MAX)
     vehicle_type: Literal["boat", "rover", "plane", "copter", "vtol"] | None = None
+    #: An aircraft's own altitude layer (metres above ground), one of its domain's
+    #: ``altitude_layers_m``; None: the planner chooses (:func:`swarmplan.layers.assign_layers`).
+    altitude_m: Altitude | None = None
 
 
 #: The vehicle types each domain kind allows; the first is the default (surface platforms
@@ -351,6 +387,12 @@ class Scenario(_Model):
                 raise FieldError(f"{where}.vehicle_type",
                                   f"{p.vehicle_type!r} does not fit {dom.kind} domain {p.domain!r} "
                                   f"(use {', '.join(VEHICLE_TYPES[dom.kind][:-1])} or {VEHICLE_TYPES[dom.kind][-1]})")
+            if p.altitude_m is not None and not dom.layered:
+                raise FieldError(f"{where}.altitude_m", f"domain {p.domain!r} has no altitude_layers_m to fly at "
+                                                        f"(its aircraft fly at the domain's altitude_m)")
+            if p.altitude_m is not None and p.altitude_m not in dom.altitude_layers_m:
+                raise FieldError(f"{where}.altitude_m", f"{p.altitude_m:g} m is not one of {p.domain}'s "
+                                                        f"altitude_layers_m ({layer_text(dom.altitude_layers_m)})")
             for end in ("start", "finish"):
                 pt = getattr(p, end)
                 if not dom.keep_in.covers(pt):
@@ -400,12 +442,46 @@ class Scenario(_Model):
         n = len(self.platforms)
         return [(i, j) for i in range(n) for j in range(i + 1, n)]
 
+    @property
+    def layered(self) -> bool:
+        """True when some domain has altitude layers (then pairs with an aircraft in one
+        are checked in 3-D: :class:`swarmplan.limits.PairLimits`)."""
+        return any(d.layered for d in self.domains.values())
+
+    def altitudes(self) -> np.ndarray:
+        """Each platform's altitude, metres above ground: 0 at the surface, an aircraft's
+        own ``altitude_m`` in a layered domain (NaN while it has no layer), else its
+        domain's ``altitude_m``.
+
+        Returns
+        -------
+        (n,) metres
+        """
+        out = np.empty(len(self.platforms))
+        for k, p in enumerate(self.platforms):
+            dom = self.domains[p.domain]
+            if dom.kind == "surface":
+                out[k] = 0.0
+            elif dom.layered:
+                out[k] = np.nan if p.altitude_m is None else p.altitude_m
+            else:
+                out[k] = dom.altitude_m
+        return out
+
+    def with_altitudes(self, altitudes) -> "Scenario":
+        """The scenario with these altitudes (metres; None leaves a platform as it is) as
+        the platforms' ``altitude_m`` (not validated again: for assigned layers)."""
+        return self.model_copy(update={"platforms": [p if a is None else p.model_copy(update={"altitude_m": float(a)})
+                                                     for p, a in zip(self.platforms, altitudes)]})
+
     def pair_limits(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Every pair's limits at once, by the rules of :meth:`safe_distance` and
         :meth:`link_range` (for swarms of hundreds, without a Python loop per pair).
 
         :meth:`link_range` and :meth:`safe_distance` give the same for one pair (tested
-        pair by pair in ``tests/test_scenario.py``).
+        pair by pair in ``tests/test_scenario.py``).  These are the limits as stated, in
+        3-D for pairs with an aircraft in a layered domain;
+        :class:`swarmplan.limits.PairLimits` turns them into the plane's.
 
         Returns
         -------
@@ -475,15 +551,18 @@ class Scenario(_Model):
     def content_hash(self) -> str:
         """``sha256:<hex>`` of the problem this scenario poses: domains and their fences
         (as validated, so chart files count by their content), platforms, link ranges,
-        time step and CRS. Its name, description, solver block, execution envelope and
-        waypoint counts are left out: renaming a scenario or changing its search settings
-        does not change which plans are valid (a plan records the envelope it holds)."""
+        time step and CRS. Its name, description, solver block, execution envelope,
+        waypoint counts and platforms' altitude layers are left out: renaming a scenario or
+        changing its search settings does not change which plans are valid (a plan records
+        the envelope and the layers it holds; the check holds a fixed layer to the plan's)."""
         import hashlib
         import json
 
         body = {k: v for k, v in self.to_dict().items() if k not in _NOT_HASHED}
-        # A platform's waypoint count is a search setting too (``--waypoints auto``).
-        body["platforms"] = [{k: v for k, v in p.items() if k != "waypoints"} for p in body["platforms"]]
+        # A platform's waypoint count is a search setting too (``--waypoints auto``), and
+        # so is its altitude layer: the plan records both, and the check judges them.
+        body["platforms"] = [{k: v for k, v in p.items() if k not in ("waypoints", "altitude_m")}
+                             for p in body["platforms"]]
         text = json.dumps(body, sort_keys=True, separators=(",", ":"), allow_nan=False)
         return "sha256:" + hashlib.sha256(text.encode()).hexdigest()
 
@@ -500,6 +579,11 @@ _NOT_HASHED = ("name", "description", "solver", "tolerance")
 def _margin_note(fence, how: str) -> str:
     m = fence.applied_margin_m or 0.0
     return f" (the fence is {how} by its {m:g} m fence margin)" if m > 0 else ""
+
+
+def layer_text(layers) -> str:
+    """``60, 90, 120 m``: altitude layers in words."""
+    return ", ".join(f"{a:g}" for a in sorted(layers)) + " m"
 
 
 def pair_index(i, j, n: int):
