@@ -697,7 +697,10 @@ def _summary(p: Plan) -> None:
     checks = ", ".join(w for w in (p.time_check, _envelope_words(p)) if w)
     table = Table(title=f"{_shown(p.scenario)}: {'FEASIBLE' if p.feasible else 'NOT FEASIBLE'}  "
                         f"ATT {p.att_s:.1f} s  ({checks})")
-    for col in ("id", "domain", "length m", "travel s", "depart s", "geo-fence", "turning", "collision", "link"):
+    layered = any("altitude_m" in pl for pl in p.platforms)  # altitude layers: each aircraft's
+    cols = ("id", "domain", *(("alt m",) if layered else ()), "length m", "travel s", "depart s", "geo-fence",
+            "turning", "collision", "link")
+    for col in cols:
         table.add_column(col, justify="right" if col.endswith((" m", " s")) else "left")
     for pl in p.platforms:
         marks = []
@@ -705,7 +708,8 @@ def _summary(p: Plan) -> None:
             ok = pl["constraints"][c]
             v = pl.get("violations", {}).get(c, 0.0) or 0.0
             marks.append("[green]ok[/]" if ok else f"[red]FAIL {v:.1f} m[/]")
-        table.add_row(_shown(pl["id"]), _shown(pl["domain"]), f"{pl['length_m']:.0f}", f"{pl['travel_time_s']:.1f}",
+        alt = (f"{pl['altitude_m']:g}" if "altitude_m" in pl else "-",) if layered else ()
+        table.add_row(_shown(pl["id"]), _shown(pl["domain"]), *alt, f"{pl['length_m']:.0f}", f"{pl['travel_time_s']:.1f}",
                       f"{pl['departure_s']:.1f}", *marks)
     out.print(table)
     for f in p.failures:

@@ -203,24 +203,6 @@ class Domain(_Model):
     #: for exports (see :func:`swarmplan.io.qgc_import.read_fence_record`).
     qgc: dict[str, Any] | None = None
 
-    @model_validator(mode="after")
-    def _layers(self) -> "Domain":
-        layers, vsep = self.altitude_layers_m, self.vertical_separation_m
-        if layers is None:
-            if vsep is not None:
-                raise FieldError("vertical_separation_m", "needs altitude_layers_m (the layers it separates)")
-            return self
-        if self.kind != "air":
-            raise FieldError("altitude_layers_m", f"only an air domain has altitude layers (this one is {self.kind})")
-        if len(set(layers)) != len(layers):
-            raise FieldError("altitude_layers_m", "the same altitude is given twice")
-        if vsep is None:
-            raise FieldError("vertical_separation_m", "needed with altitude_layers_m (metres between aircraft "
-                                                      "that do not conflict, e.g. 30)")
-        if "altitude_m" in self.model_fields_set:
-            raise FieldError("altitude_m", "give altitude_layers_m or altitude_m, not both")
-        return self
-
     @property
     def layered(self) -> bool:
         """True when the domain's aircraft fly at altitude layers."""
@@ -374,6 +356,8 @@ class Scenario(_Model):
 
     @model_validator(mode="after")
     def _consistent(self) -> "Scenario":
+        for name, dom in self.domains.items():
+            _check_layers(name, dom)
         seen: dict[str, int] = {}
         for i, p in enumerate(self.platforms):
             where = f"platforms[{i}]"
@@ -579,6 +563,26 @@ _NOT_HASHED = ("name", "description", "solver", "tolerance")
 def _margin_note(fence, how: str) -> str:
     m = fence.applied_margin_m or 0.0
     return f" (the fence is {how} by its {m:g} m fence margin)" if m > 0 else ""
+
+
+def _check_layers(name: str, dom: Domain) -> None:
+    """A domain's altitude layers: an air domain's, distinct, with a vertical separation."""
+    layers, vsep = dom.altitude_layers_m, dom.vertical_separation_m
+    where = f"domains.{name}"
+    if layers is None:
+        if vsep is not None:
+            raise FieldError(f"{where}.vertical_separation_m", "needs altitude_layers_m (the layers it separates)")
+        return
+    if dom.kind != "air":
+        raise FieldError(f"{where}.altitude_layers_m",
+                         f"only an air domain has altitude layers (this one is {dom.kind})")
+    if len(set(layers)) != len(layers):
+        raise FieldError(f"{where}.altitude_layers_m", "the same altitude is given twice")
+    if vsep is None:
+        raise FieldError(f"{where}.vertical_separation_m", "needed with altitude_layers_m (metres between "
+                                                          "aircraft that do not conflict, e.g. 30)")
+    if "altitude_m" in dom.model_fields_set:
+        raise FieldError(f"{where}.altitude_m", "give altitude_layers_m or altitude_m, not both")
 
 
 def layer_text(layers) -> str:

@@ -72,7 +72,11 @@ def _path_features(mission, geo: dict) -> list[dict]:
         props = {"kind": "path", "id": v.id, "domain": v.domain, "departure_s": v.departure_s,
                  "arrival_s": v.arrival_s, "travel_time_s": v.travel_time_s, "length_m": v.length_m,
                  "speed_mps": v.speed_mps, "plan_feasible": mission.feasible}
-        geometry = {"type": "LineString", "coordinates": _positions(path_lonlat(v, geo))}
+        coords = _positions(path_lonlat(v, geo))
+        if mission.scenario.layered:  # altitude layers: each position's z, metres above ground
+            props["altitude_m"] = v.altitude_m
+            coords = [[*c, v.altitude_m] for c in coords]
+        geometry = {"type": "LineString", "coordinates": coords}
         features.append({"type": "Feature", "geometry": geometry, "properties": props})
     return features
 

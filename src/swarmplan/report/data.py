@@ -197,6 +197,12 @@ class PlatformView:
     kind: str = "air"
     #: True when the plan was checked and scheduled on the flown paths (flyable mode).
     flies_arcs: bool = True
+    #: Metres above ground of an aircraft flying at an altitude layer (None otherwise).
+    layer_m: float | None = None
+
+    def label(self, kind_label: str) -> str:
+        """``U1 (UAV)``, or ``U1 (UAV, 90 m)`` for an aircraft at an altitude layer."""
+        return f"{self.id} ({kind_label})" if self.layer_m is None else f"{self.id} ({kind_label}, {self.layer_m:g} m)"
 
     @property
     def motion_path(self) -> np.ndarray:
@@ -232,6 +238,10 @@ class PairView:
     category: tuple[str, str]
     safe_distance_m: float | None
     range_m: float | None
+    #: Metres between the pair's altitudes where it is checked in 3-D (altitude layers):
+    #: ``safe_distance_m`` and ``range_m`` are then horizontal, ``link_range_m`` the 3-D range.
+    vertical_m: float = 0.0
+    link_range_m: float | None = None
 
     @property
     def same_domain(self) -> bool:
@@ -321,11 +331,12 @@ class ReportData:
         distances of that domain's pairs (metres); None when the domain has
         fewer than two platforms.
         """
-        rows = [k for k, p in enumerate(self.pairs) if p.category == (domain, domain)]
+        # Pairs that need a separation (aircraft at layers far enough apart need none).
+        rows = [k for k, p in enumerate(self.pairs)
+                if p.category == (domain, domain) and p.safe_distance_m is not None]
         if not rows:
             return None
-        safe = sorted({self.pairs[k].safe_distance_m for k in rows
-                       if self.pairs[k].safe_distance_m is not None})
+        safe = sorted({self.pairs[k].safe_distance_m for k in rows})
         return self.distances[rows].min(axis=0), safe
 
     def max_distance(self, category: tuple[str, str]) -> tuple[np.ndarray, list[float]] | None:
@@ -339,8 +350,10 @@ class ReportData:
         rows = [k for k, p in enumerate(self.pairs) if p.category == category and p.range_m is not None]
         if not rows:
             return None
-        ranges = sorted({self.pairs[k].range_m for k in rows})
-        return self.distances[rows].max(axis=0), ranges
+        # In 3-D (the links' distance with altitude layers; the plane's without).
+        ranges = sorted({self.pairs[k].link_range_m or self.pairs[k].range_m for k in rows})
+        vertical = np.array([self.pairs[k].vertical_m for k in rows])[:, None]
+        return np.hypot(self.distances[rows], vertical).max(axis=0), ranges
 
     def link_state(self, k: int, near_limit: float) -> list[tuple[int, int, bool]]:
         """Links to draw at time index ``k``.
@@ -360,12 +373,12 @@ class ReportData:
                 for n, p in enumerate(self.pairs) if p.range_m is not None]
 
 
-def _platform_view(v, flyable: bool) -> PlatformView:
+def _platform_view(v, flyable: bool, layer_m: float | None = None) -> PlatformView:
     """A checked vehicle as the report draws it."""
     return PlatformView(id=v.id, domain=v.domain, speed_mps=v.speed_mps, departure_s=v.departure_s,
                         arrival_s=v.arrival_s, path=v.path, flown_path=v.flown_path, length_m=v.length_m,
                         travel_time_s=v.travel_time_s, constraints=dict(v.constraints), kind=v.kind,
-                        flies_arcs=flyable)
+                        flies_arcs=flyable, layer_m=layer_m)
 
 
 def sample_times(mission_time_s: float) -> np.ndarray:
@@ -456,7 +469,8 @@ def build_report_data(mission, plan=None) -> ReportData:
     plan_dict = plan.to_dict() if isinstance(plan, Plan) else dict(plan or {})
     sc = mission.scenario
     flyable = mission.constraint_mode == "flyable"
-    platforms = [_platform_view(v, flyable) for v in mission.vehicles]
+    platforms = [_platform_view(v, flyable, v.altitude_m if sc.domains[v.domain].layered else None)
+                 for v in mission.vehicles]
     domains = list(sc.domains)
     kinds = {d: sc.domains[d].kind for d in domains}
     order = {d: k for k, d in enumerate(domains)}
@@ -464,7 +478,9 @@ def build_report_data(mission, plan=None) -> ReportData:
     pairs = []
     for q, (a, b) in enumerate(zip(lim.pair_i.tolist(), lim.pair_j.tolist())):
         cat = tuple(sorted((platforms[a].domain, platforms[b].domain), key=order.__getitem__))
-        pairs.append(PairView(a, b, cat, lim.separation_m(q), lim.range_m(q)))
+        dz = lim.vertical(q)
+        pairs.append(PairView(a, b, cat, lim.separation_m(q), lim.range_m(q), dz,
+                              lim.stated_range_m(q) if dz > 0.0 else None))
 
     end = max([mission.mission_time_s] + [motion_end(p) for p in platforms])
     times = sample_times(end)

@@ -253,7 +253,7 @@ def draw_paths(ax: Axes, data: ReportData, colours: dict[str, str], *,
         (line,) = ax.plot(path[:, 0], path[:, 1], color=c, linestyle=style.path_style(p.kind),
                           linewidth=1.8, marker=style.waypoint_marker(p.kind), markevery=interior,
                           markersize=6, markerfacecolor="white", markeredgewidth=1.4,
-                          alpha=alpha, zorder=3, label=f"{p.id} ({kind})" if labels else None,
+                          alpha=alpha, zorder=3, label=p.label(kind) if labels else None,
                           gid=f"path:{p.id}")
         lines.append(line)
         if p.flown_path is not None:
@@ -725,7 +725,7 @@ def max_distance_figure(data: ReportData) -> Figure:
     _mark_pair_failures(ax, data, "communication", lambda v: True)
     ax.set_ylim(0, math.ceil(top * 1.12 / 1000.0) * 1000.0 if top else 1.0)
     ax.yaxis.set_major_formatter(style.km_formatter())
-    ax.set_ylabel("distance (km)")
+    ax.set_ylabel("3-D distance (km)" if any(p.vertical_m > 0.0 for p in data.pairs) else "distance (km)")
     ax.set_xlabel("time (s)")
     ax.set_xlim(0, data.mission_time_s)
     ax.grid(True, color="0.9", linewidth=0.6)

@@ -37,7 +37,8 @@ def _status_lines(constraints: dict) -> str:
 def platform_hover(data: ReportData, n: int, k: int) -> str:
     """Hover text of platform ``n`` at time index ``k`` (HTML)."""
     p = data.platforms[n]
-    return (f"<b>{p.id}</b> ({style.domain_label(p.kind)}, {p.domain})<br>"
+    layer = "" if p.layer_m is None else f", {p.layer_m:g} m"
+    return (f"<b>{p.id}</b> ({style.domain_label(p.kind)}, {p.domain}{layer})<br>"
             f"speed {p.speed_mps:.2f} m/s<br>departure {p.departure_s:.1f} s<br>"
             f"arrival {p.arrival_s:.1f} s<br>path {p.length_m / KM:.2f} km<br>"
             f"status: {p.status}<br>{_status_lines(p.constraints)}<br>"
@@ -117,7 +118,7 @@ def _add_map(fig: go.Figure, data: ReportData, colours: dict[str, str]) -> None:
         path = _xy(data, p.path)
         fig.add_trace(go.Scatter(
             x=path[:, 0], y=path[:, 1], mode="lines+markers",
-            name=f"{p.id} ({style.domain_label(p.kind)})", legendgroup=p.id,
+            name=p.label(style.domain_label(p.kind)), legendgroup=p.id,
             line=dict(color=colours[p.id], width=2, dash="solid" if style.path_style(p.kind) == "-" else "dash"),
             marker=dict(size=sizes, symbol=symbols, color=colours[p.id], line=dict(color="black", width=1)),
             hovertemplate=f"{p.id} path point (%{{x:.5g}}{unit}, %{{y:.5g}}{unit})<extra></extra>"), row=1, col=1)
