@@ -18,6 +18,7 @@ from swarmplan.limits import PairLimits
 from swarmplan.problem import Problem
 from swarmplan.scenario import validate_scenario
 
+LOCAL_CRS = "+proj=tmerc +lat_0=-35.2 +lon_0=174.1 +k=1 +x_0=0 +y_0=0 +datum=WGS84 +units=m +no_defs"
 SQUARE = {"type": "polygon", "points": [[-4000, -4000], [4000, -4000], [4000, 4000], [-4000, 4000]]}
 
 
@@ -205,6 +206,7 @@ def test_a_swarm_infeasible_without_layers_is_feasible_with_them(tmp_path):
 
 def test_exports_and_the_report_carry_each_aircrafts_altitude(tmp_path):
     from swarmplan.io.geojson import geojson_dict
+    from swarmplan.io.qgc import export_qgc_plans
     from swarmplan.planner import checked_mission
     from swarmplan.report.data import build_report_data
 
@@ -215,7 +217,30 @@ def test_exports_and_the_report_carry_each_aircrafts_altitude(tmp_path):
     assert sorted(alts.values()) == [60.0, 90.0]
     data = build_report_data(mission, out)
     assert [p.label("UAV") for p in data.platforms] == [f"{p.id} (UAV, {alts[p.id]:g} m)" for p in data.platforms]
-    gj = geojson_dict(d, out.to_dict(), crs="EPSG:32760")
+    gj = geojson_dict(d, out.to_dict(), crs=LOCAL_CRS)
     paths = [f for f in gj["features"] if f["properties"].get("kind") == "path"]
+    assert len(paths) == 2
     for f in paths:
         assert {c[2] for c in f["geometry"]["coordinates"]} == {alts[f["properties"]["id"]]}
+    for firmware in ("ardupilot", "px4"):
+        files = export_qgc_plans(d, out.to_dict(), tmp_path / firmware, crs=LOCAL_CRS, firmware=firmware)
+        for f in (f for f in files if f.suffix == ".plan"):
+            items = json.loads(f.read_text())["mission"]["items"]
+            heights = {it["params"][6] for it in items if it["command"] in (16, 22)}  # waypoints, takeoff
+            assert heights == {alts[f.stem]}, (firmware, f.name, heights)
+
+
+def test_the_decomposition_plans_a_dense_crossing_on_layers():
+    # 18 aircraft crossing everyone in the middle, on three layers: the decomposition
+    # (auto above 16 vehicles) sees the layers through the pair limits.
+    d = _scenario(_crossing(18), layers=(60, 90, 120), vsep=30)
+    out = swarmplan.plan(d, seed=1)
+    assert out.solver["algorithm"] == "decompose" and out.feasible
+    alts = [p["altitude_m"] for p in out.platforms]
+    assert sorted(set(alts)) == [60.0, 90.0, 120.0]
+    sc = validate_scenario(d).with_altitudes(alts)
+    ref = reference.evaluate(sc, Problem(sc).encode(out.paths))
+    assert all(v["collision"] == 0.0 for v in ref.violation)
+    # Pairs on one layer do pass each other: the routes, not only the layers, keep them apart.
+    same = [pr for pr in ref.pairs if pr.safe is not None]
+    assert same and min(pr.dmin for pr in same) >= same[0].safe
