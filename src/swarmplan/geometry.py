@@ -338,3 +338,45 @@ def polygon_arrays(polys: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray, np.
     off = np.concatenate([[0], np.cumsum([len(p) for p in polys])]).astype(np.int64)
     bbox = np.array([[*np.min(p, axis=0), *np.max(p, axis=0)] for p in polys], dtype=float)
     return xy, off, bbox
+
+
+# -- NumPy helpers (not compiled): many segments at once, for planning aids and figures --
+
+def point_segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Distances from points to segments, metres.
+
+    Parameters
+    ----------
+    p, a, b : (..., 2) metres, broadcast together: the points and each segment's ends
+
+    Returns
+    -------
+    (...,) metres
+    """
+    ab = b - a
+    den = (ab * ab).sum(axis=-1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        t = np.where(den > 0.0, ((p - a) * ab).sum(axis=-1) / np.where(den > 0.0, den, 1.0), 0.0)
+    t = np.clip(t, 0.0, 1.0)
+    return np.hypot(*np.moveaxis(a + t[..., None] * ab - p, -1, 0))
+
+
+def segment_distance(a0: np.ndarray, a1: np.ndarray, b0: np.ndarray, b1: np.ndarray) -> np.ndarray:
+    """Least distance between segments ``a0``-``a1`` and ``b0``-``b1``, metres.
+
+    Parameters
+    ----------
+    a0, a1, b0, b1 : (..., 2) metres, broadcast together
+
+    Returns
+    -------
+    (...,) metres: 0 where they cross, else the least of the four end-to-segment distances.
+    """
+    def side(p, q, r):
+        return np.sign((q[..., 0] - p[..., 0]) * (r[..., 1] - p[..., 1])
+                       - (q[..., 1] - p[..., 1]) * (r[..., 0] - p[..., 0]))
+
+    cross = (side(a0, a1, b0) * side(a0, a1, b1) < 0) & (side(b0, b1, a0) * side(b0, b1, a1) < 0)
+    d = np.minimum(np.minimum(point_segment_distance(a0, b0, b1), point_segment_distance(a1, b0, b1)),
+                   np.minimum(point_segment_distance(b0, a0, a1), point_segment_distance(b1, a0, a1)))
+    return np.where(cross, 0.0, d)

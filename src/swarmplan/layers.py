@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .geometry import point_segment_distance, segment_distance
 from .scenario import Scenario
 
 #: Improvement passes after the greedy colouring (each moves every free aircraft to its
@@ -78,7 +79,7 @@ def assign_layers(scenario: Scenario, tolerance: tuple[float, float] = (0.0, 0.0
     if same.any():
         a, b = pi[same], pj[same]
         reach = 2.0 * (radius[a] + radius[b])
-        apart = _segment_distance(start[a], finish[a], start[b], finish[b])
+        apart = segment_distance(start[a], finish[a], start[b], finish[b])
         travel = np.hypot(*(finish - start).T) / speed
         t_end = float(travel.max())
         delay, pct = tolerance
@@ -141,25 +142,6 @@ def assign_layers(scenario: Scenario, tolerance: tuple[float, float] = (0.0, 0.0
     return scenario.with_altitudes([float(alt[k]) if free[k] else None for k in range(n)])
 
 
-def _point_segment(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """(m,) distances from points ``p`` to segments ``a``-``b``, each (m, 2) metres."""
-    ab = b - a
-    den = (ab * ab).sum(axis=1)
-    t = np.clip(np.where(den > 0, ((p - a) * ab).sum(axis=1) / np.where(den > 0, den, 1.0), 0.0), 0.0, 1.0)
-    return np.hypot(*(a + t[:, None] * ab - p).T)
-
-
-def _segment_distance(a0, a1, b0, b1) -> np.ndarray:
-    """(m,) least distance between segments ``a0``-``a1`` and ``b0``-``b1`` ((m, 2) each)."""
-    def side(p, q, r):
-        return np.sign((q[:, 0] - p[:, 0]) * (r[:, 1] - p[:, 1]) - (q[:, 1] - p[:, 1]) * (r[:, 0] - p[:, 0]))
-
-    cross = (side(a0, a1, b0) * side(a0, a1, b1) < 0) & (side(b0, b1, a0) * side(b0, b1, a1) < 0)
-    d = np.minimum.reduce([_point_segment(a0, b0, b1), _point_segment(a1, b0, b1),
-                           _point_segment(b0, a0, a1), _point_segment(b1, a0, a1)])
-    return np.where(cross, 0.0, d)
-
-
 def _positions(start, finish, travel, t_end, k, t) -> np.ndarray:
     """(m, 2) where platforms ``k`` (m,) are at times ``t`` (m,), flying straight and
     arriving together at ``t_end`` (eq. 14)."""
@@ -178,7 +160,7 @@ def _closest_scheduled(start, finish, travel, t_end, a, b) -> np.ndarray:
     rel = [_positions(start, finish, travel, t_end, a, t) - _positions(start, finish, travel, t_end, b, t)
            for t in times]
     zero = np.zeros_like(rel[0])
-    return np.minimum.reduce([_point_segment(zero, rel[m], rel[m + 1]) for m in range(3)])
+    return np.minimum.reduce([point_segment_distance(zero, rel[m], rel[m + 1]) for m in range(3)])
 
 
 def _farthest_scheduled(start, finish, speed, a, b) -> np.ndarray:

@@ -16,12 +16,15 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from swarmplan.fences import INNER, circle_polygon
+from swarmplan.geometry import segment_distance
 from swarmplan.timeline import positions_at
 
 #: Sampling step of the distance curves, seconds (bounded by the limits below).
 TIME_STEP_S = 1.0
 MIN_SAMPLES = 501
 MAX_SAMPLES = 5001
+#: Values per array when the envelope band measures pieces of two paths at many times.
+_BAND_BLOCK = 1_000_000
 
 CONSTRAINTS = ("geofence", "turning", "collision", "communication")
 
@@ -355,6 +358,58 @@ class ReportData:
         vertical = np.array([self.pairs[k].vertical_m for k in rows])[:, None]
         return np.hypot(self.distances[rows], vertical).max(axis=0), ranges
 
+    @property
+    def envelope(self) -> tuple[float, float]:
+        """The execution envelope of the check, ``(delay_s, speed_pct)``."""
+        return tuple(self.mission.tolerance)
+
+    def min_band(self, domain: str) -> tuple[np.ndarray, np.ndarray] | None:
+        """Where :meth:`min_distance`'s curve can be over every timing of the execution
+        envelope (Fig. 8): at each time, ``lo <= min over pairs <= hi`` whatever each
+        vehicle's delay and speed factor inside the envelope.
+
+        Returns
+        -------
+        (lo, hi) : arrays (n_times,) metres; None without an envelope or without pairs.
+        """
+        rows = [k for k, p in enumerate(self.pairs)
+                if p.category == (domain, domain) and p.safe_distance_m is not None]
+        return self._band(rows, "min")
+
+    def max_band(self, category: tuple[str, str]) -> tuple[np.ndarray, np.ndarray] | None:
+        """Where :meth:`max_distance`'s curve can be over every timing of the execution
+        envelope (Fig. 9; in 3-D for pairs at altitude layers), as :meth:`min_band`."""
+        rows = [k for k, p in enumerate(self.pairs) if p.category == category and p.range_m is not None]
+        return self._band(rows, "max")
+
+    def _band(self, rows: list[int], which: str) -> tuple[np.ndarray, np.ndarray] | None:
+        delay, pct = self.envelope
+        if not rows or (delay, pct) == (0.0, 0.0):
+            return None
+        stretch = [_Stretch(p, self.times, delay, pct / 100.0) for p in self.platforms]
+        dz = np.array([self.pairs[k].vertical_m for k in rows])[:, None] if which == "max" else 0.0
+        nominal = np.hypot(self.distances[rows], dz)
+        # A vehicle is within ``width`` (arc length) of its nominal point, so a pair's band
+        # lies within the sum of its two widths of its nominal distance; a pair whose
+        # nearest possible value is beyond the nominal extreme pair's farthest cannot set
+        # either end of the band at that time (exact pruning, no sampling).
+        spread = np.array([stretch[self.pairs[k].i].width + stretch[self.pairs[k].j].width for k in rows])
+        pick = np.argmin(nominal, axis=0) if which == "min" else np.argmax(nominal, axis=0)
+        cols = np.arange(nominal.shape[1])
+        reach = nominal[pick, cols] + (spread[pick, cols] if which == "min" else -spread[pick, cols])
+        near = (nominal - spread < reach) if which == "min" else (nominal + spread > reach)
+        lo = np.full(nominal.shape[1], np.inf if which == "min" else -np.inf)
+        hi = lo.copy()
+        for r in np.flatnonzero(near.any(axis=1)):
+            p = self.pairs[rows[r]]
+            a, b = stretch[p.i], stretch[p.j]
+            d_lo, d_hi = a.closest(b), a.farthest(b)
+            if which == "max":
+                d_lo, d_hi = np.hypot(d_lo, p.vertical_m), np.hypot(d_hi, p.vertical_m)
+            agg = np.minimum if which == "min" else np.maximum
+            lo, hi = agg(lo, d_lo), agg(hi, d_hi)
+        return lo, hi
+
     def link_state(self, k: int, near_limit: float) -> list[tuple[int, int, bool]]:
         """Links to draw at time index ``k``.
 
@@ -371,6 +426,55 @@ class ReportData:
         """
         return [(p.i, p.j, bool(self.distances[n, k] > near_limit * p.range_m))
                 for n, p in enumerate(self.pairs) if p.range_m is not None]
+
+
+class _Stretch:
+    """The stretch of a vehicle's path it can occupy at each time under an execution
+    envelope: departing 0 to ``delay`` s late at a speed factor within ``1 +- spread``,
+    it has covered between ``v (1 - spread) (t - dep - delay)`` and ``v (1 + spread)
+    (t - dep)`` metres of its path (clipped to the path), and every length between
+    (constraints.py bounds positions the same way).  Held as each segment of the path
+    clipped to that interval: (n_times, K) ends, ``valid`` where the clip is not empty."""
+
+    def __init__(self, p: PlatformView, times: np.ndarray, delay: float, spread: float):
+        path = np.asarray(p.motion_path, dtype=float)
+        cum = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(path, axis=0).T))])
+        total = cum[-1]
+        lo = np.clip(p.speed_mps * (1.0 - spread) * (times - p.departure_s - delay), 0.0, total)
+        hi = np.clip(p.speed_mps * (1.0 + spread) * (times - p.departure_s), 0.0, total)
+        #: (n_times,) metres of path between the least and the most covered
+        self.width = hi - lo
+        a = np.maximum(cum[None, :-1], lo[:, None])
+        b = np.minimum(cum[None, 1:], hi[:, None])
+        self.valid = a <= b  # the piece that holds ``lo`` always is
+        a, b = np.minimum(a, b), np.maximum(a, b)
+        self.a = np.stack([np.interp(a, cum, path[:, 0]), np.interp(a, cum, path[:, 1])], axis=-1)
+        self.b = np.stack([np.interp(b, cum, path[:, 0]), np.interp(b, cum, path[:, 1])], axis=-1)
+
+    def _blocks(self, other: "_Stretch"):
+        """Slices of the times small enough for (times, K, K') arrays of ~10^6 values."""
+        n, step = len(self.width), max(1, _BAND_BLOCK // (self.a.shape[1] * other.a.shape[1]))
+        return [slice(k, k + step) for k in range(0, n, step)]
+
+    def closest(self, other: "_Stretch") -> np.ndarray:
+        """(n_times,) least distance between the two stretches, metres."""
+        out = np.empty(len(self.width))
+        for t in self._blocks(other):
+            d = segment_distance(self.a[t, :, None], self.b[t, :, None], other.a[t, None, :], other.b[t, None, :])
+            ok = self.valid[t, :, None] & other.valid[t, None, :]
+            out[t] = np.where(ok, d, np.inf).min(axis=(1, 2))
+        return out
+
+    def farthest(self, other: "_Stretch") -> np.ndarray:
+        """(n_times,) largest distance between the two stretches, metres: at two of their
+        ends (the distance is convex along each piece)."""
+        mine, theirs = np.concatenate([self.a, self.b], axis=1), np.concatenate([other.a, other.b], axis=1)
+        mine_ok, theirs_ok = np.concatenate([self.valid] * 2, axis=1), np.concatenate([other.valid] * 2, axis=1)
+        out = np.empty(len(self.width))
+        for t in self._blocks(other):
+            d = np.hypot(*np.moveaxis(mine[t, :, None] - theirs[t, None, :], -1, 0))
+            out[t] = np.where(mine_ok[t, :, None] & theirs_ok[t, None, :], d, -np.inf).max(axis=(1, 2))
+        return out
 
 
 def _platform_view(v, flyable: bool, layer_m: float | None = None) -> PlatformView:

@@ -10,7 +10,8 @@ Artists that tests and callers may look for carry a ``gid``:
 - convergence: ``best_fitness``, ``best_att``, ``first_feasible``, ``final``;
 - time sequence: ``row:<id>``, ``departure_label:<id>``;
 - distances: ``min_distance:<domain>``, ``safety:<domain>``, ``min_label:<domain>``,
-  ``max_distance:<a>-<b>``, ``range:<a>-<b>``;
+  ``max_distance:<a>-<b>``, ``range:<a>-<b>``, ``band:<domain>`` and ``band:<a>-<b>``
+  (the execution envelope's band of distances, when the plan has an envelope);
 - every figure: ``violation:<k>``, where the plan's failure ``k`` happens.
 
 Maps are drawn in map coordinates (:class:`~swarmplan.report.data.MapFrame`): km of
@@ -634,6 +635,15 @@ def time_sequence_figure(data: ReportData) -> Figure:
 # ---------------------------------------------------------------------- distances
 
 
+def _draw_band(ax: Axes, data: ReportData, band, colour: str, gid: str) -> None:
+    """Shade where the curve can be over every timing of the execution envelope."""
+    if band is None:
+        return
+    delay, pct = data.envelope
+    ax.fill_between(data.times, band[0], band[1], color=colour, alpha=0.18, linewidth=0, gid=gid,
+                    label=f"any timing within the envelope ({delay:g} s late, speed +-{pct:g} %)")
+
+
 def _reference_line(ax: Axes, y: float, colour: str, label: str, gid: str) -> None:
     """Horizontal limit line (safety distance or link range)."""
     ax.axhline(y, color=colour, linestyle=(0, (2, 2)), linewidth=1.3, label=label, gid=gid)
@@ -678,6 +688,8 @@ def min_distance_figure(data: ReportData) -> Figure:
         colour = style.category_color(data.kind_pair((dom, dom)))
         ax.plot(data.times, curve, color=colour, linewidth=1.6, label=f"min {name}-{name} distance",
                 gid=f"min_distance:{dom}")
+        band = data.min_band(dom)
+        _draw_band(ax, data, band, colour, f"band:{dom}")
         for k, s in enumerate(safe):
             _reference_line(ax, s, "k", f"safety distance {s:.0f} m",
                             f"safety:{dom}" if k == 0 else f"safety:{dom}:{k}")
@@ -686,7 +698,7 @@ def min_distance_figure(data: ReportData) -> Figure:
         fmt = (lambda v: f"{format_against(v, safe[0])[0]} m") if safe else (lambda v: f"{v:.0f} m")
         _mark_extreme(ax, data.times, curve, "min", fmt, gid=f"min_label:{dom}")
         # Headroom above the curve for the legend and the label of the minimum.
-        ax.set_ylim(0, max(curve.max(), max(safe, default=0)) * 1.3)
+        ax.set_ylim(0, max(curve.max(), max(safe, default=0), 0 if band is None else band[1].max()) * 1.3)
         ax.set_ylabel(f"{name}-{name} (m)")
         ax.grid(True, color="0.9", linewidth=0.6)
         ax.legend(loc="upper right", fontsize=8.5, framealpha=0.9)
@@ -718,6 +730,10 @@ def max_distance_figure(data: ReportData) -> Figure:
         key = "-".join(cat)
         ax.plot(data.times, curve, color=colour, linewidth=1.7, label=f"max {name} distance",
                 gid=f"max_distance:{key}")
+        band = data.max_band(cat)
+        _draw_band(ax, data, band, colour, f"band:{key}")
+        if band is not None:
+            top = max(top, band[1].max())
         for k, r in enumerate(ranges):
             _reference_line(ax, r, colour, f"{name} link range {r / 1000:g} km",
                             f"range:{key}" if k == 0 else f"range:{key}:{k}")
