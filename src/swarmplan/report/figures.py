@@ -635,13 +635,13 @@ def time_sequence_figure(data: ReportData) -> Figure:
 # ---------------------------------------------------------------------- distances
 
 
-def _draw_band(ax: Axes, data: ReportData, band, colour: str, gid: str) -> None:
+def _draw_band(ax: Axes, data: ReportData, band, colour: str, gid: str, labelled: bool = True) -> None:
     """Shade where the curve can be over every timing of the execution envelope."""
     if band is None:
         return
     delay, pct = data.envelope
     ax.fill_between(data.times, band[0], band[1], color=colour, alpha=0.18, linewidth=0, gid=gid,
-                    label=f"any timing within the envelope ({delay:g} s late, speed +-{pct:g} %)")
+                    label=f"shaded: any timing within\nthe envelope ({delay:g} s late, +-{pct:g} %)" if labelled else None)
 
 
 def _reference_line(ax: Axes, y: float, colour: str, label: str, gid: str) -> None:
@@ -719,7 +719,7 @@ def max_distance_figure(data: ReportData) -> Figure:
     fig = Figure(figsize=(8.0, 4.6), layout="constrained")
     ax = fig.add_subplot()
     cats = data.categories()
-    top = 0.0
+    top, banded = 0.0, False
     for cat in cats:
         res = data.max_distance(cat)
         if res is None:
@@ -731,9 +731,9 @@ def max_distance_figure(data: ReportData) -> Figure:
         ax.plot(data.times, curve, color=colour, linewidth=1.7, label=f"max {name} distance",
                 gid=f"max_distance:{key}")
         band = data.max_band(cat)
-        _draw_band(ax, data, band, colour, f"band:{key}")
+        _draw_band(ax, data, band, colour, f"band:{key}", labelled=not banded)  # one legend entry says it
         if band is not None:
-            top = max(top, band[1].max())
+            top, banded = max(top, band[1].max()), True
         for k, r in enumerate(ranges):
             _reference_line(ax, r, colour, f"{name} link range {r / 1000:g} km",
                             f"range:{key}" if k == 0 else f"range:{key}:{k}")
