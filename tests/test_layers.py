@@ -82,6 +82,17 @@ def test_vertical_separation_without_layers_is_refused():
         validate_scenario(d)
 
 
+def test_cli_plan_and_check_show_each_aircrafts_altitude(tmp_path):
+    path = tmp_path / "s.json"
+    path.write_text(json.dumps(_scenario(_stacked(), layers=(60, 90), vsep=30)))
+    for args in (["plan", str(path), "-o", str(tmp_path / "p.json"), "-q", "--max-evaluations", "400"],
+                 ["check", str(path), str(tmp_path / "p.json")]):
+        r = subprocess.run([sys.executable, "-m", "swarmplan", *args], capture_output=True, text=True)
+        assert r.returncode == 0, r.stderr
+        rows = [line for line in r.stdout.splitlines() if line.startswith("│ A")]
+        assert "alt m" in r.stdout and sorted(row.split("│")[3].strip() for row in rows) == ["60", "90"]
+
+
 def test_cli_refuses_a_bad_layer_in_one_line_with_exit_2(tmp_path):
     d = _scenario(_crossing(2))
     d["platforms"][1]["altitude_m"] = 100
@@ -206,6 +217,7 @@ def test_a_swarm_infeasible_without_layers_is_feasible_with_them(tmp_path):
 
 def test_exports_and_the_report_carry_each_aircrafts_altitude(tmp_path):
     from swarmplan.io.geojson import geojson_dict
+    from swarmplan.io.kml import export_kml
     from swarmplan.io.qgc import export_qgc_plans
     from swarmplan.planner import checked_mission
     from swarmplan.report.data import build_report_data
@@ -222,6 +234,10 @@ def test_exports_and_the_report_carry_each_aircrafts_altitude(tmp_path):
     assert len(paths) == 2
     for f in paths:
         assert {c[2] for c in f["geometry"]["coordinates"]} == {alts[f["properties"]["id"]]}
+    kml = export_kml(d, out.to_dict(), tmp_path / "swarm.kml", crs=LOCAL_CRS).read_text()
+    for pid, alt in alts.items():  # each route's coordinates end in its aircraft's altitude
+        route = kml.split(f"<name>{pid} route")[1].split("</coordinates>")[0].split("<coordinates>")[1]
+        assert {float(c.split(",")[2]) for c in route.split()} == {alt}
     for firmware in ("ardupilot", "px4"):
         files = export_qgc_plans(d, out.to_dict(), tmp_path / firmware, crs=LOCAL_CRS, firmware=firmware)
         for f in (f for f in files if f.suffix == ".plan"):
