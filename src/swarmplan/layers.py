@@ -88,7 +88,8 @@ def assign_layers(scenario: Scenario, tolerance: tuple[float, float] = (0.0, 0.0
         conflict[same] = np.where(apart < reach, 1.0, 0.0) + np.where(timed < reach + spread, _TIMED - 1.0, 0.0)
     linked = np.isfinite(link)
     ends = np.maximum(np.hypot(*(start[pi] - start[pj]).T), np.hypot(*(finish[pi] - finish[pj]).T))
-    straight = _farthest_scheduled(start, finish, speed, pi, pj)
+    straight = np.full(len(pi), np.inf)
+    straight[linked] = _farthest_scheduled(start, finish, speed, pi[linked], pj[linked])
     with np.errstate(invalid="ignore"):  # dz allowed: sqrt(r^2 - d^2), -1 where even dz = 0 fails
         dz_end = np.where(linked & (ends <= link), np.sqrt(np.maximum(0.0, link**2 - ends**2)), -1.0)
         dz_route = np.where(linked & (straight <= link), np.sqrt(np.maximum(0.0, link**2 - straight**2)), -1.0)
