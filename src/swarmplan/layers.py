@@ -20,8 +20,11 @@ layers before the search, once, deterministically:
   the least used layer), followed by a few passes in which every free aircraft moves to
   its best layer given all the others.
 
-Measured on a dense everyone-crosses-everyone case (``tests/test_layers.py``,
-``_dense``; see the lead's report): see :data:`PASSES`.
+Why this one: on 10 random layouts of 24 aircraft crossing an 8 km square on 3 layers
+30 m apart, the straight routes kept 180 conflicting pairs in one layer, 53 with the
+layers dealt round-robin, 58 at random, 31 with the graph of space alone, 13 with this
+graph without the improvement passes and 9 with them (``docs/checks.md``).  The
+straight routes stand for the routes: cheap, and what the search starts near.
 """
 
 from __future__ import annotations
