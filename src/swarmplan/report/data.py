@@ -387,21 +387,38 @@ class ReportData:
         if not rows or (delay, pct) == (0.0, 0.0):
             return None
         stretch = [_Stretch(p, self.times, delay, pct / 100.0) for p in self.platforms]
-        dz = np.array([self.pairs[k].vertical_m for k in rows])[:, None] if which == "max" else 0.0
-        nominal = np.hypot(self.distances[rows], dz)
+        rows = np.asarray(rows)
+        n_t = len(self.times)
+        blocks = [rows[k:k + max(1, _BAND_BLOCK // n_t)] for k in range(0, len(rows), max(1, _BAND_BLOCK // n_t))]
+
+        def nominal_and_spread(block):
+            """(rows, n_times) nominal distance (3-D for Fig. 9) and summed widths, metres."""
+            dz = np.array([self.pairs[k].vertical_m for k in block])[:, None] if which == "max" else 0.0
+            spread = np.array([stretch[self.pairs[k].i].width + stretch[self.pairs[k].j].width for k in block])
+            return np.hypot(self.distances[block], dz), spread
+
         # A vehicle is within ``width`` (arc length) of its nominal point, so a pair's band
         # lies within the sum of its two widths of its nominal distance; a pair whose
         # nearest possible value is beyond the nominal extreme pair's farthest cannot set
         # either end of the band at that time (exact pruning, no sampling).
-        spread = np.array([stretch[self.pairs[k].i].width + stretch[self.pairs[k].j].width for k in rows])
-        pick = np.argmin(nominal, axis=0) if which == "min" else np.argmax(nominal, axis=0)
-        cols = np.arange(nominal.shape[1])
-        reach = nominal[pick, cols] + (spread[pick, cols] if which == "min" else -spread[pick, cols])
-        near = (nominal - spread < reach) if which == "min" else (nominal + spread > reach)
-        lo = np.full(nominal.shape[1], np.inf if which == "min" else -np.inf)
+        sign = 1.0 if which == "min" else -1.0
+        best = np.full(n_t, np.inf)  # sign * the extreme nominal distance, per time
+        reach = np.zeros(n_t)
+        for block in blocks:
+            nominal, spread = nominal_and_spread(block)
+            k = np.argmin(sign * nominal, axis=0)
+            cand = sign * nominal[k, np.arange(n_t)]
+            better = cand < best
+            best[better] = cand[better]
+            reach[better] = (nominal + sign * spread)[k, np.arange(n_t)][better]
+        near = []
+        for block in blocks:
+            nominal, spread = nominal_and_spread(block)
+            near += block[(sign * (nominal - sign * spread) < sign * reach).any(axis=1)].tolist()
+        lo = np.full(n_t, np.inf if which == "min" else -np.inf)
         hi = lo.copy()
-        for r in np.flatnonzero(near.any(axis=1)):
-            p = self.pairs[rows[r]]
+        for r in near:
+            p = self.pairs[r]
             a, b = stretch[p.i], stretch[p.j]
             d_lo, d_hi = a.closest(b), a.farthest(b)
             if which == "max":
