@@ -7,14 +7,16 @@ one each for the whole mission; two aircraft of the domain at least its
 the search and the decomposition are unchanged).  :func:`assign_layers` chooses the
 layers before the search, once, deterministically:
 
+- the expected **routes**: the shortest fence-respecting paths the search starts from
+  (the planner's), or straight lines;
 - the **conflict graph**: an edge between two aircraft of one layered domain whose
-  straight routes pass within twice their separation (weight 1), and more (weight 3)
-  when, flown as scheduled (eq. 14) with the envelope's timing spread, they also come
-  that close in time;
+  routes pass within twice their separation (weight 1), and more (weight 3) when,
+  flown as scheduled (eq. 14) with the envelope's timing spread, they also come that
+  close in time;
 - **links shorten with height**: a layer is refused (when any other is left) if it puts
   a linked pair beyond its range at the start or finish (no route could fix that), and
-  costs where it leaves the straight routes' largest distance out of range; near layers
-  are preferred for pairs close to their range;
+  costs where it leaves the routes' largest distance out of range; near layers are
+  preferred for pairs close to their range;
 - greedy colouring, most-conflicted aircraft first (fixed layers are given), each taking
   the layer of least cost (conflicts with vertically close neighbours, then links, then
   the least used layer), followed by a few passes in which every free aircraft moves to
@@ -23,8 +25,9 @@ layers before the search, once, deterministically:
 Why this one: on 10 random layouts of 24 aircraft crossing an 8 km square on 3 layers
 30 m apart, the straight routes kept 180 conflicting pairs in one layer, 53 with the
 layers dealt round-robin, 58 at random, 31 with the graph of space alone, 13 with this
-graph without the improvement passes and 9 with them (``docs/checks.md``).  The
-straight routes stand for the routes: cheap, and what the search starts near.
+graph without the improvement passes and 9 with them; around a no-fly circle, the
+search's starting routes kept 36 conflicting pairs with layers chosen for the straight
+lines and 15 with layers chosen for those routes (``docs/checks.md``).
 """
 
 from __future__ import annotations
@@ -38,14 +41,16 @@ from .scenario import Scenario
 #: best layer given the others; stops early once nothing moves).
 PASSES = 4
 #: Costs of a layer choice, in order of weight: a link broken at a start or finish
-#: (structural), a link the straight routes break, a conflict weight unit, one more
+#: (structural), a link the expected routes break, a conflict weight unit, one more
 #: aircraft already in that layer (spread ties), metres of altitude difference on a link.
 _STRUCTURAL, _LINK, _CONFLICT, _LOAD, _HEIGHT = 1e6, 1e2, 1.0, 1e-3, 1e-6
-#: Weight of a conflict the scheduled straight routes also meet in time (1 for space only).
+#: Weight of a conflict the expected routes, flown as scheduled, also meet in time (1 for
+#: space only).
 _TIMED = 3.0
 
 
-def assign_layers(scenario: Scenario, tolerance: tuple[float, float] = (0.0, 0.0)) -> Scenario:
+def assign_layers(scenario: Scenario, tolerance: tuple[float, float] = (0.0, 0.0),
+                  routes: list[np.ndarray] | None = None) -> Scenario:
     """The scenario with every aircraft of a layered domain at a layer.
 
     Parameters
@@ -53,6 +58,9 @@ def assign_layers(scenario: Scenario, tolerance: tuple[float, float] = (0.0, 0.0
     scenario : Scenario
     tolerance : (delay_s, speed_pct), the execution envelope: how far timings may spread,
         which widens the conflicts counted as meeting in time
+    routes : the routes expected, one (m_i, 2) array of metres per platform, start to
+        finish (the planner passes the shortest fence-respecting paths it seeds the search
+        with); default the straight lines
 
     Returns
     -------
@@ -68,6 +76,7 @@ def assign_layers(scenario: Scenario, tolerance: tuple[float, float] = (0.0, 0.0
     start = np.array([p.start for p in plats], dtype=float)
     finish = np.array([p.finish for p in plats], dtype=float)
     speed = np.array([p.speed_mps for p in plats], dtype=float)
+    flown = _Routes([np.array([p.start, p.finish], dtype=float) for p in plats] if routes is None else routes, speed)
     radius = np.array([p.safety_radius_m for p in plats], dtype=float)
     names = list(scenario.domains)
     dom = np.array([names.index(p.domain) for p in plats])
@@ -82,17 +91,15 @@ def assign_layers(scenario: Scenario, tolerance: tuple[float, float] = (0.0, 0.0
     if same.any():
         a, b = pi[same], pj[same]
         reach = 2.0 * (radius[a] + radius[b])
-        apart = segment_distance(start[a], finish[a], start[b], finish[b])
-        travel = np.hypot(*(finish - start).T) / speed
-        t_end = float(travel.max())
+        apart = flown.apart(a, b)
         delay, pct = tolerance
-        spread = (delay + pct / 100.0 * t_end) * np.maximum(speed[a], speed[b])
-        timed = _closest_scheduled(start, finish, travel, t_end, a, b)
+        spread = (delay + pct / 100.0 * flown.t_end) * np.maximum(speed[a], speed[b])
+        timed = flown.closest(a, b)
         conflict[same] = np.where(apart < reach, 1.0, 0.0) + np.where(timed < reach + spread, _TIMED - 1.0, 0.0)
     linked = np.isfinite(link)
     ends = np.maximum(np.hypot(*(start[pi] - start[pj]).T), np.hypot(*(finish[pi] - finish[pj]).T))
     straight = np.full(len(pi), np.inf)
-    straight[linked] = _farthest_scheduled(start, finish, speed, pi[linked], pj[linked])
+    straight[linked] = flown.farthest(pi[linked], pj[linked])
     with np.errstate(invalid="ignore"):  # dz allowed: sqrt(r^2 - d^2), -1 where even dz = 0 fails
         dz_end = np.where(linked & (ends <= link), np.sqrt(np.maximum(0.0, link**2 - ends**2)), -1.0)
         dz_route = np.where(linked & (straight <= link), np.sqrt(np.maximum(0.0, link**2 - straight**2)), -1.0)
@@ -146,33 +153,56 @@ def assign_layers(scenario: Scenario, tolerance: tuple[float, float] = (0.0, 0.0
     return scenario.with_altitudes([float(alt[k]) if free[k] else None for k in range(n)])
 
 
-def _positions(start, finish, travel, t_end, k, t) -> np.ndarray:
-    """(m, 2) where platforms ``k`` (m,) are at times ``t`` (m,), flying straight and
-    arriving together at ``t_end`` (eq. 14)."""
-    depart = t_end - travel[k]
-    with np.errstate(invalid="ignore", divide="ignore"):
-        share = np.where(travel[k] > 0, np.clip((t - depart) / travel[k], 0.0, 1.0), 1.0)
-    return start[k] + share[:, None] * (finish[k] - start[k])
+#: Moments at which :class:`_Routes` compares the expected routes in time.
+SAMPLES = 129
+#: Values per array when comparing many pairs of routes at once.
+_BLOCK = 2_000_000
 
 
-def _closest_scheduled(start, finish, travel, t_end, a, b) -> np.ndarray:
-    """(m,) closest approach of pairs ``a``, ``b`` flying their straight routes as
-    scheduled: between the departures and the common arrival both move linearly, so the
-    relative position is piecewise linear with breaks at the two departures."""
-    da, db = t_end - travel[a], t_end - travel[b]
-    times = [np.zeros(len(a)), np.minimum(da, db), np.maximum(da, db), np.full(len(a), t_end)]
-    rel = [_positions(start, finish, travel, t_end, a, t) - _positions(start, finish, travel, t_end, b, t)
-           for t in times]
-    zero = np.zeros_like(rel[0])
-    return np.minimum.reduce([point_segment_distance(zero, rel[m], rel[m + 1]) for m in range(3)])
+class _Routes:
+    """The expected routes of every platform, flown as scheduled: at its speed, departing
+    so that all arrive together (eq. 14), waiting at the start before and at the finish
+    after; padded to one number of points (the last repeated) so pairs vectorise."""
 
+    def __init__(self, routes: list[np.ndarray], speed: np.ndarray):
+        routes = [np.asarray(r, dtype=float).reshape(-1, 2) for r in routes]
+        m = max(len(r) for r in routes)
+        self.points = np.stack([np.vstack([r, np.repeat(r[-1:], m - len(r), axis=0)]) for r in routes])
+        cum = [np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(r, axis=0).T))]) for r in routes]
+        travel = np.array([c[-1] for c in cum]) / speed
+        self.t_end = float(travel.max())
+        times = np.linspace(0.0, self.t_end, SAMPLES)
+        #: (n, SAMPLES, 2) metres, where each platform is at each sample time
+        self.at = np.stack([np.stack([np.interp(s, c, r[:, 0]), np.interp(s, c, r[:, 1])], axis=-1)
+                            for r, c, s in ((r, c, np.clip((times - (self.t_end - t)) * v, 0.0, c[-1]))
+                                            for r, c, t, v in zip(routes, cum, travel, speed))])
 
-def _farthest_scheduled(start, finish, speed, a, b) -> np.ndarray:
-    """(m,) largest distance of pairs ``a``, ``b`` on their straight routes as scheduled
-    (a convex function of time on each linear piece: its largest value is at a break)."""
-    travel = np.hypot(*(finish - start).T) / speed
-    t_end = float(travel.max())
-    da, db = t_end - travel[a], t_end - travel[b]
-    times = [np.zeros(len(a)), da, db, np.full(len(a), t_end)]
-    return np.maximum.reduce([np.hypot(*(_positions(start, finish, travel, t_end, a, t)
-                                         - _positions(start, finish, travel, t_end, b, t)).T) for t in times])
+    def _blocks(self, a: np.ndarray, width: int):
+        step = max(1, _BLOCK // max(1, width))
+        return [slice(k, k + step) for k in range(0, len(a), step)]
+
+    def apart(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """(m,) least distance between the routes of pairs ``a``, ``b`` whenever flown, metres."""
+        p0, p1 = self.points[:, :-1], self.points[:, 1:]
+        out = np.empty(len(a))
+        for q in self._blocks(a, p0.shape[1] ** 2):
+            i, j = a[q], b[q]
+            out[q] = segment_distance(p0[i][:, :, None], p1[i][:, :, None], p0[j][:, None, :],
+                                      p1[j][:, None, :]).min(axis=(1, 2))
+        return out
+
+    def closest(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """(m,) closest approach of pairs ``a``, ``b`` as scheduled (between samples the
+        relative position is taken as linear), metres."""
+        out = np.empty(len(a))
+        for q in self._blocks(a, SAMPLES):
+            rel = self.at[a[q]] - self.at[b[q]]
+            out[q] = point_segment_distance(np.zeros(2), rel[:, :-1], rel[:, 1:]).min(axis=1)
+        return out
+
+    def farthest(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """(m,) largest distance of pairs ``a``, ``b`` as scheduled, at the samples, metres."""
+        out = np.empty(len(a))
+        for q in self._blocks(a, SAMPLES):
+            out[q] = np.hypot(*np.moveaxis(self.at[a[q]] - self.at[b[q]], -1, 0)).max(axis=1)
+        return out

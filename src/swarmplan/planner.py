@@ -72,11 +72,14 @@ def plan(scenario: Scenario | dict | str | None = None, options: PlanOptions | N
     """
     sc = load_scenario(scenario)
     opts = PlanOptions.of(options, **given).resolve(sc)
-    sc = assign_layers(sc, opts.tolerance)  # before all else: the pair limits depend on the layers
+    # Layers before all else: the pair limits depend on them.  They are chosen for the
+    # shortest paths, the routes the search starts from.
+    routes = seed_paths(sc) if sc.layered else None
+    sc = assign_layers(sc, opts.tolerance, routes)
     impossible = structural_failures(sc, _fixed_end_margin(opts.constraint_mode))
     if impossible:
         return _impossible_plan(sc, opts, impossible, seed=None if rng is not None else opts.seed)
-    sc, paths = _choose_waypoints(sc, opts)
+    sc, paths = _choose_waypoints(sc, opts, routes)
     problem = _problem(sc, opts).with_clearance(effective_clearance(sc, CLEARANCE_M))
     seed = None if rng is not None else opts.seed  # a plan claims no seed it did not use
     rng = rng if rng is not None else np.random.default_rng(opts.seed)
@@ -165,9 +168,12 @@ def _impossible_plan(sc: Scenario, opts, impossible: list[dict], seed) -> Plan:
     return out
 
 
-def _choose_waypoints(sc: Scenario, opts) -> tuple[Scenario, list[np.ndarray] | None]:
-    """The scenario with its final n_i, and the shortest paths when they are needed."""
-    paths = seed_paths(sc) if opts.seeding or opts.waypoints == "auto" else None
+def _choose_waypoints(sc: Scenario, opts, paths: list[np.ndarray] | None = None
+                      ) -> tuple[Scenario, list[np.ndarray] | None]:
+    """The scenario with its final n_i, and the shortest paths when they are needed
+    (``paths``: those already found, :func:`~swarmplan.seeding.seed_paths`)."""
+    needed = opts.seeding or opts.waypoints == "auto"
+    paths = (seed_paths(sc) if paths is None else paths) if needed else None
     if opts.waypoints == "auto":
         sc = auto_waypoints(sc, paths=paths)
     return sc, paths
