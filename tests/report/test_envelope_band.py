@@ -88,3 +88,20 @@ def test_figures_shade_the_band_only_with_an_envelope(enveloped, data):
     assert data.min_band(data.domains[0]) is None  # the hand-built plan records no envelope
     for fig in (min_distance_figure(data), max_distance_figure(data)):
         assert not any((c.get_gid() or "").startswith("band:") for ax in fig.axes for c in ax.collections)
+
+
+def test_a_vehicle_that_stays_has_a_band_of_one_point(scenario, plan_factory):
+    # Start = finish, no waypoints, flyable: its flown path is a single point.
+    sc = {**scenario, "platforms": [dict(p) for p in scenario["platforms"]]}
+    for p in sc["platforms"][:2]:
+        p["finish"], p["waypoints"] = p["start"], 0
+    plan = plan_factory(sc, flown=True)
+    plan["tolerance"] = {"delay_s": DELAY_S, "speed_pct": SPEED_PCT}
+    plan["constraint_mode"] = "flyable"
+    data = build_report_data(sc, plan)
+    for dom in data.domains:
+        band = data.min_band(dom)
+        if band is not None:
+            assert np.isfinite(band[0]).all() and np.isfinite(band[1]).all()
+    min_distance_figure(data)
+    max_distance_figure(data)

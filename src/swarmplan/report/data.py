@@ -454,7 +454,8 @@ class _Stretch:
     clipped to that interval: (n_times, K) ends, ``valid`` where the clip is not empty."""
 
     def __init__(self, p: PlatformView, times: np.ndarray, delay: float, spread: float):
-        path = np.asarray(p.motion_path, dtype=float)
+        path = np.asarray(p.motion_path, dtype=float).reshape(-1, 2)
+        path = np.vstack([path, path[-1:]]) if len(path) < 2 else path  # a vehicle that stays: one piece
         cum = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(path, axis=0).T))])
         total = cum[-1]
         lo = np.clip(p.speed_mps * (1.0 - spread) * (times - p.departure_s - delay), 0.0, total)
