@@ -372,8 +372,10 @@ class Scenario(_Model):
                                   f"{p.vehicle_type!r} does not fit {dom.kind} domain {p.domain!r} "
                                   f"(use {', '.join(VEHICLE_TYPES[dom.kind][:-1])} or {VEHICLE_TYPES[dom.kind][-1]})")
             if p.altitude_m is not None and not dom.layered:
+                why = ("a surface platform stays at 0 m" if dom.kind == "surface"
+                       else "its aircraft fly at the domain's altitude_m")
                 raise FieldError(f"{where}.altitude_m", f"domain {p.domain!r} has no altitude_layers_m to fly at "
-                                                        f"(its aircraft fly at the domain's altitude_m)")
+                                                        f"({why})")
             if p.altitude_m is not None and p.altitude_m not in dom.altitude_layers_m:
                 raise FieldError(f"{where}.altitude_m", f"{p.altitude_m:g} m is not one of {p.domain}'s "
                                                         f"altitude_layers_m ({layer_text(dom.altitude_layers_m)})")
