@@ -105,3 +105,18 @@ def test_a_vehicle_that_stays_has_a_band_of_one_point(scenario, plan_factory):
             assert np.isfinite(band[0]).all() and np.isfinite(band[1]).all()
     min_distance_figure(data)
     max_distance_figure(data)
+
+
+def test_two_vehicles_that_stay_together_have_a_band_at_zero(tmp_path):
+    # Both rest at one point for the whole (empty) mission: the band is 0 m wide, at 0 m.
+    from swarmplan import plan as make
+
+    plat = {"domain": "sea", "start": [50, 50], "finish": [50, 50], "speed_mps": 1.0, "min_turn_radius_m": 1.0,
+            "safety_radius_m": 5.0, "waypoints": 0}
+    sc = {"name": "stay", "time_step_s": 5.0, "communication_range_m": {"sea-sea": None},
+          "domains": {"sea": {"keep_in": {"type": "polygon", "points": [[0, 0], [100, 0], [100, 100], [0, 100]]}}},
+          "platforms": [{"id": "V0", **plat}, {"id": "V1", **plat}]}
+    data = build_report_data(sc, make(sc, seed=1, constraint_mode="flyable").to_dict())
+    lo, hi = data.min_band("sea")
+    assert np.all(lo == 0.0) and np.all(hi == 0.0)
+    min_distance_figure(data)

@@ -400,7 +400,8 @@ class ReportData:
         # A vehicle is within ``width`` (arc length) of its nominal point, so a pair's band
         # lies within the sum of its two widths of its nominal distance; a pair whose
         # nearest possible value is beyond the nominal extreme pair's farthest cannot set
-        # either end of the band at that time (exact pruning, no sampling).
+        # either end of the band at that time (exact pruning, no sampling; the extreme pair
+        # itself always stays).
         sign = 1.0 if which == "min" else -1.0
         best = np.full(n_t, np.inf)  # sign * the extreme nominal distance, per time
         reach = np.zeros(n_t)
@@ -414,7 +415,7 @@ class ReportData:
         near = []
         for block in blocks:
             nominal, spread = nominal_and_spread(block)
-            near += block[(sign * (nominal - sign * spread) < sign * reach).any(axis=1)].tolist()
+            near += block[(sign * (nominal - sign * spread) <= sign * reach).any(axis=1)].tolist()
         lo = np.full(n_t, np.inf if which == "min" else -np.inf)
         hi = lo.copy()
         for r in near:
