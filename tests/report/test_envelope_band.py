@@ -107,7 +107,7 @@ def test_a_vehicle_that_stays_has_a_band_of_one_point(scenario, plan_factory):
     max_distance_figure(data)
 
 
-def test_two_vehicles_that_stay_together_have_a_band_at_zero(tmp_path):
+def test_two_vehicles_that_stay_together_have_a_band_at_zero():
     # Both rest at one point for the whole (empty) mission: the band is 0 m wide, at 0 m.
     from swarmplan import plan as make
 
