@@ -170,7 +170,11 @@ def kept_margin(margin: float, join: str = MITRE, quad_segs: int = 16, factor: f
 def _offset(geom, margin: float, sign: float, join: str, mitre_limit: float, quad_segs: int,
             factor: float | None, pad: float):
     distance = buffer_distance(margin, join, quad_segs, factor, pad)
-    out = shapely.buffer(geom, sign * distance, quad_segs=quad_segs, join_style=join, mitre_limit=mitre_limit)
+    if isinstance(geom, np.ndarray):
+        out = np.array([_buffer(g, sign * distance, join, mitre_limit, quad_segs) for g in geom.flat],
+                       dtype=object).reshape(geom.shape)
+    else:
+        out = _buffer(geom, sign * distance, join, mitre_limit, quad_segs)
     if distance <= 0.0:
         return out
     # no sample of a true part (hole) lies nearer than this to the fence (farther from it)
@@ -179,6 +183,26 @@ def _offset(geom, margin: float, sign: float, join: str, mitre_limit: float, qua
         return np.array([_without_artefacts(o, g, sign, allow) for o, g in zip(out.flat, np.asarray(geom).flat)],
                         dtype=object).reshape(out.shape)
     return _without_artefacts(out, geom, sign, allow)
+
+
+def _buffer(geom, distance: float, join: str, mitre_limit: float, quad_segs: int, snapped: bool = False):
+    """GEOS's buffer, made right where GEOS 3.14 is not: a line that doubles back on
+    itself (seen: a closed line with a reversal, grown by 2.6 m, came out with its
+    boundary 0.59 m from the line) is grown as the union of its segments' buffers,
+    which is the same set; coordinates far below a nanometre beside ordinary ones
+    (seen: 1.7e-178 beside 1.0), which overflow GEOS's orientation test, are snapped
+    to a 1e-9 m grid first."""
+    kw = dict(quad_segs=quad_segs, join_style=join, mitre_limit=mitre_limit)
+    try:
+        if distance > 0 and shapely.get_type_id(geom) in (1, 5) and not geom.is_simple:
+            coords = [np.asarray(line.coords) for line in shapely.get_parts(geom)]
+            segments = shapely.linestrings(np.concatenate([np.stack([c[:-1], c[1:]], axis=1) for c in coords]))
+            return shapely.union_all(shapely.buffer(segments, distance, **kw))
+        return shapely.buffer(geom, distance, **kw)
+    except shapely.errors.GEOSException:
+        if snapped:
+            raise
+        return _buffer(shapely.set_precision(geom, 1e-9), distance, join, mitre_limit, quad_segs, True)
 
 
 def _without_artefacts(out, geom, sign: float, allow: float):
