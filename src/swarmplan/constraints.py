@@ -39,7 +39,7 @@ import numpy as np
 from numba import njit, prange
 
 from .geometry import segment_circle_length, segment_polygon_length
-from .timeline import departures_into
+from .timeline import departures_into, leg_times_batch, leg_times_into
 
 
 def _drop_stale_cache() -> None:
@@ -135,6 +135,9 @@ class Tables(NamedTuple):
     arc_pts: int  # most points one turn adds to a flown path
     env_delay: float  # seconds: execution envelope, latest departure after the schedule (0: none)
     env_speed: float  # fraction: execution envelope, speed within 1 +- this (0: as planned)
+    # -- flows (current on surface platforms, wind on air platforms)
+    flow: np.ndarray  # (n, 2) m/s, the steady flow on each platform (east, north)
+    flowing: int  # 1: some platform has a flow (ground speed per leg), 0: still air and water
 
 
 class Raw(NamedTuple):
@@ -152,6 +155,8 @@ class Raw(NamedTuple):
     tmin: np.ndarray  # (b, P) its time, seconds
     dmax: np.ndarray  # (b, P) largest separation, metres
     tmax: np.ndarray  # (b, P) its time, seconds
+    travel: np.ndarray  # (b, n) seconds from departure to arrival (at ground speed in a flow)
+    unflyable: np.ndarray  # (b, n) metres of path that cannot be flown in the flow
 
 
 #: dtype of each :class:`Raw` field and whether it is per pair ``(b, P)`` or per platform
@@ -160,7 +165,8 @@ _RAW_LAYOUT = {
     "length": (np.float64, False), "geofence": (np.float64, False), "geo_fence": (np.int64, False),
     "geo_seg": (np.int64, False), "turning": (np.float64, False), "rho_min": (np.float64, False),
     "rho_wp": (np.int64, False), "dmin": (np.float64, True), "tmin": (np.float64, True),
-    "dmax": (np.float64, True), "tmax": (np.float64, True),
+    "dmax": (np.float64, True), "tmax": (np.float64, True), "travel": (np.float64, False),
+    "unflyable": (np.float64, False),
 }
 assert tuple(_RAW_LAYOUT) == Raw._fields
 
@@ -238,6 +244,10 @@ def _measure_range(X, geo, tb, time_check, lo, hi, out):
     foff = np.empty(n + 1, dtype=np.int64)
     fit = np.empty(n)
     box = np.empty((n, SLABS, 4))
+    tcum = np.empty(n_fly)
+    fast = np.empty(n)
+    slow = np.empty(n)
+    unit = np.ones(n)
     for b in range(lo, hi):
         _build_paths(X[b], tb, pts, cum)
         for p in range(n):
@@ -265,21 +275,47 @@ def _measure_range(X, geo, tb, time_check, lo, hi, out):
             out.geofence[b, p] = g
             out.geo_fence[b, p] = f
             out.geo_seg[b, p] = s
+        spread = tb.env_speed
+        if tb.flowing:
+            # Ground speed per piece: the pair kernels run on the time coordinate
+            # (arc length = seconds at ground speed, speed 1), see leg_times_into.
+            for p in range(n):
+                o = goff[p]
+                m = goff[p + 1] - o
+                u, f, s = leg_times_into(gp, gc, o, m, tb.speed[p], tb.flow[p, 0], tb.flow[p, 1], spread, tcum)
+                out.unflyable[b, p] = u if tb.active[p] else 0.0
+                travel[p] = tcum[o + m - 1]
+                fast[p] = f
+                slow[p] = s
+            tc, speed = tcum, unit
+        else:
+            for p in range(n):
+                out.unflyable[b, p] = 0.0
+                travel[p] = out.length[b, p] / tb.speed[p]
+                fast[p] = tb.speed[p] * (1.0 + spread)
+                slow[p] = tb.speed[p] * (1.0 - spread)
+            tc, speed = gc, tb.speed
         for p in range(n):
-            travel[p] = out.length[b, p] / tb.speed[p]
+            out.travel[b, p] = travel[p]
         t_end = departures_into(travel, dep, tb.t_floor)
-        enveloped = tb.env_delay > 0.0 or tb.env_speed > 0.0
+        enveloped = tb.env_delay > 0.0 or spread > 0.0
         if enveloped:  # the last moment any vehicle may still be under way
             for p in range(n):
-                t_end = max(t_end, dep[p] + tb.env_delay + travel[p] / (1.0 - tb.env_speed))
+                if tb.flowing:
+                    t_end = max(t_end, dep[p] + tb.env_delay + travel[p] / slow[p])
+                else:
+                    t_end = max(t_end, dep[p] + tb.env_delay + travel[p] / (1.0 - spread))
         if tb.broad:
-            _slab_boxes(gp, gc, goff, dep, tb.speed, t_end, box, tb.env_delay, tb.env_speed)
+            _slab_boxes(gp, tc, goff, dep, fast, slow, t_end, box, tb.env_delay)
         if time_check == CONTINUOUS and enveloped:
-            _pairs_envelope(gp, gc, goff, dep, tb, box, out.dmin[b], out.tmin[b], out.dmax[b], out.tmax[b])
+            _pairs_envelope(gp, tc, goff, dep, fast, slow, tb, box, out.dmin[b], out.tmin[b], out.dmax[b],
+                            out.tmax[b])
         elif time_check == CONTINUOUS:
-            _pairs_continuous(gp, gc, goff, dep, t_end, tb, box, out.dmin[b], out.tmin[b], out.dmax[b], out.tmax[b])
+            _pairs_continuous(gp, tc, goff, dep, speed, t_end, tb, box, out.dmin[b], out.tmin[b], out.dmax[b],
+                              out.tmax[b])
         else:
-            _pairs_discrete(gp, gc, goff, dep, t_end, tb, box, out.dmin[b], out.tmin[b], out.dmax[b], out.tmax[b])
+            _pairs_discrete(gp, tc, goff, dep, speed, t_end, tb, box, out.dmin[b], out.tmin[b], out.dmax[b],
+                            out.tmax[b])
 
 
 @njit(cache=True)
@@ -411,7 +447,7 @@ SLABS = 16
 
 
 @njit(cache=True)
-def _slab_boxes(pts, cum, off, dep, speed, t_end, box, delay=0.0, spread=0.0):
+def _slab_boxes(pts, cum, off, dep, fast, slow, t_end, box, delay=0.0):
     """Box ``xmin, ymin, xmax, ymax`` of each platform's positions in each time slab.
 
     Slab ``s`` is ``[s, s + 1] * t_end / S``; in it a platform covers the arc lengths
@@ -419,7 +455,9 @@ def _slab_boxes(pts, cum, off, dep, speed, t_end, box, delay=0.0, spread=0.0):
     positions lie in the box of the two points there and the corners between.  Under an
     execution envelope (up to ``delay`` seconds late, speed within ``1 +- spread``) the
     arc lengths run from the slowest, latest one at the slab's start to the fastest,
-    earliest one at its end.  ``box`` is (n, S, 4), metres.
+    earliest one at its end: ``slow`` and ``fast`` are each platform's slowest and fastest
+    speed along ``cum`` (``v (1 -+ spread)``; in a flow, along the time coordinate).
+    ``box`` is (n, S, 4), metres.
     """
     n_slabs = box.shape[1]
     for p in range(off.shape[0] - 1):
@@ -428,8 +466,8 @@ def _slab_boxes(pts, cum, off, dep, speed, t_end, box, delay=0.0, spread=0.0):
         total = cum[o + m - 1]
         k = 0
         for s in range(n_slabs):
-            a0 = _arc(t_end * s / n_slabs, dep[p] + delay, speed[p] * (1.0 - spread), total)
-            a1 = _arc(t_end * (s + 1) / n_slabs, dep[p], speed[p] * (1.0 + spread), total)
+            a0 = _arc(t_end * s / n_slabs, dep[p] + delay, slow[p], total)
+            a1 = _arc(t_end * (s + 1) / n_slabs, dep[p], fast[p], total)
             x0, y0, k = _locate(pts, cum, o, m, a0, k)
             x1, y1, k1 = _locate(pts, cum, o, m, a1, k)
             bx0, bx1 = min(x0, x1), max(x0, x1)
@@ -475,7 +513,7 @@ def _clear_by_boxes(tb, box, q, i, j, dmin, tmin, dmax, tmax):
 
 
 @njit(cache=True)
-def _pairs_continuous(pts, cum, off, dep, t_end, tb, box, dmin, tmin, dmax, tmax):
+def _pairs_continuous(pts, cum, off, dep, speed, t_end, tb, box, dmin, tmin, dmax, tmax):
     times = np.empty(2 * (np.max(off[1:] - off[:-1])) + 2)
     for q in range(tb.pair_i.shape[0]):
         i = tb.pair_i[q]
@@ -485,7 +523,7 @@ def _pairs_continuous(pts, cum, off, dep, t_end, tb, box, dmin, tmin, dmax, tmax
         oi, mi = off[i], off[i + 1] - off[i]
         oj, mj = off[j], off[j + 1] - off[j]
         li, lj = cum[oi + mi - 1], cum[oj + mj - 1]
-        vi, vj = tb.speed[i], tb.speed[j]
+        vi, vj = speed[i], speed[j]
         # Merge both platforms' breakpoint times (each already sorted) into one list.
         nt = 0
         times[nt] = 0.0
@@ -563,13 +601,13 @@ _ENV_VERTS = 8  # a square cut by two half-planes has at most 6 vertices
 
 
 @njit(cache=True, inline="always")
-def _env_earliest(a, dep, v, spread):
-    return dep + a / (v * (1.0 + spread))
+def _env_earliest(a, dep, fast):
+    return dep + a / fast
 
 
 @njit(cache=True, inline="always")
-def _env_latest(a, dep, v, delay, spread):
-    return dep + delay + a / (v * (1.0 - spread))
+def _env_latest(a, dep, slow, delay):
+    return dep + delay + a / slow
 
 
 @njit(cache=True)
@@ -619,16 +657,16 @@ def _origin_to_segment(rx0, ry0, rx1, ry1):
 
 
 @njit(cache=True)
-def _env_point_piece(px, py, w0, w1, pts, cum, oj, l, dep_j, vj, delay, spread, best):
-    """A point occupied during ``[w0, w1]`` against piece ``l`` of path ``oj``; updates
-    ``best = [dmin, tmin, dmax, tmax]``."""
+def _env_point_piece(px, py, w0, w1, pts, cum, oj, l, dep_j, fj, sj, delay, best):
+    """A point occupied during ``[w0, w1]`` against piece ``l`` of path ``oj`` (fastest
+    ``fj``, slowest ``sj`` along ``cum``); updates ``best = [dmin, tmin, dmax, tmax]``."""
     c0 = cum[oj + l]
     span = cum[oj + l + 1] - c0
     # E_j(b) <= w1 and w0 <= L_j(b), b = c0 + x span, x in [0, 1]
-    e0 = _env_earliest(c0, dep_j, vj, spread)
-    lo, hi = _clip_interval(0.0, 1.0, e0 - w1, span / (vj * (1.0 + spread)))
-    lt0 = _env_latest(c0, dep_j, vj, delay, spread)
-    lo, hi = _clip_interval(lo, hi, w0 - lt0, -span / (vj * (1.0 - spread)))
+    e0 = _env_earliest(c0, dep_j, fj)
+    lo, hi = _clip_interval(0.0, 1.0, e0 - w1, span / fj)
+    lt0 = _env_latest(c0, dep_j, sj, delay)
+    lo, hi = _clip_interval(lo, hi, w0 - lt0, -span / sj)
     if lo > hi:
         return
     ax, ay = pts[oj + l, 0], pts[oj + l, 1]
@@ -639,21 +677,19 @@ def _env_point_piece(px, py, w0, w1, pts, cum, oj, l, dep_j, vj, delay, spread, 
     if d < best[0]:
         x = lo + u * (hi - lo)
         best[0] = d
-        best[1] = max(w0, _env_earliest(c0 + x * span, dep_j, vj, spread))
+        best[1] = max(w0, _env_earliest(c0 + x * span, dep_j, fj))
     for x in (lo, hi):
         d = math.hypot(ax + x * dx - px, ay + x * dy - py)
         if d > best[2]:
             best[2] = d
-            best[3] = max(w0, _env_earliest(c0 + x * span, dep_j, vj, spread))
+            best[3] = max(w0, _env_earliest(c0 + x * span, dep_j, fj))
 
 
 @njit(cache=True)
-def _env_pieces(pts, cum, oi, k, oj, l, dep_i, dep_j, vi, vj, delay, spread, va, vb, wa, wb, best):
+def _env_pieces(pts, cum, oi, k, oj, l, dep_i, dep_j, fi, si, fj, sj, delay, va, vb, wa, wb, best):
     """Piece ``k`` of path ``oi`` against piece ``l`` of path ``oj`` (see above)."""
     ca, sa = cum[oi + k], cum[oi + k + 1] - cum[oi + k]
     cb, sb = cum[oj + l], cum[oj + l + 1] - cum[oj + l]
-    fi, si = vi * (1.0 + spread), vi * (1.0 - spread)
-    fj, sj = vj * (1.0 + spread), vj * (1.0 - spread)
     va[0], vb[0] = 0.0, 0.0
     va[1], vb[1] = 1.0, 0.0
     va[2], vb[2] = 1.0, 1.0
@@ -684,8 +720,8 @@ def _env_pieces(pts, cum, oi, k, oj, l, dep_i, dep_j, vi, vj, delay, spread, va,
         scale = max(scale, d)
         if d > best[2]:
             best[2] = d
-            best[3] = max(_env_earliest(ca + va[q] * sa, dep_i, vi, spread),
-                          _env_earliest(cb + vb[q] * sb, dep_j, vj, spread))
+            best[3] = max(_env_earliest(ca + va[q] * sa, dep_i, fi),
+                          _env_earliest(cb + vb[q] * sb, dep_j, fj))
         cr = r0x * r1y - r0y * r1x
         area += cr
         sign_pos = sign_pos and cr >= 0.0
@@ -695,7 +731,7 @@ def _env_pieces(pts, cum, oi, k, oj, l, dep_i, dep_j, vi, vj, delay, spread, va,
             al = va[q] + u * (va[q2] - va[q])
             be = vb[q] + u * (vb[q2] - vb[q])
             best[0] = dm
-            best[1] = max(_env_earliest(ca + al * sa, dep_i, vi, spread), _env_earliest(cb + be * sb, dep_j, vj, spread))
+            best[1] = max(_env_earliest(ca + al * sa, dep_i, fi), _env_earliest(cb + be * sb, dep_j, fj))
     if n >= 3 and (sign_pos or sign_neg) and abs(area) > 1e-12 * scale * scale and best[0] > 0.0:
         # The origin is inside: the two can be at the same place.  Where: solve
         # alpha u - beta w = c.
@@ -704,24 +740,24 @@ def _env_pieces(pts, cum, oi, k, oj, l, dep_i, dep_j, vi, vj, delay, spread, va,
             al = (-cx * wy + cy * wx) / det
             be = (ux * cy - uy * cx) / det
             best[0] = 0.0
-            best[1] = max(_env_earliest(ca + al * sa, dep_i, vi, spread), _env_earliest(cb + be * sb, dep_j, vj, spread))
+            best[1] = max(_env_earliest(ca + al * sa, dep_i, fi), _env_earliest(cb + be * sb, dep_j, fj))
 
 
 @njit(cache=True)
-def _env_ends(pts, cum, o, m, dep, v, delay, spread):
+def _env_ends(pts, cum, o, m, dep, fast, delay):
     """The two resting places of a path and when they are occupied: start ``[0, dep + D]``,
     finish ``[E(L), inf)``.  Returns ``sx, sy, s1, fx, fy, f0``."""
     total = cum[o + m - 1]
     return (pts[o, 0], pts[o, 1], dep + delay, pts[o + m - 1, 0], pts[o + m - 1, 1],
-            _env_earliest(total, dep, v, spread))
+            _env_earliest(total, dep, fast))
 
 
 @njit(cache=True)
-def _env_point_path(px, py, w0, w1, pts, cum, oj, mj, dep_j, vj, delay, spread, best):
+def _env_point_path(px, py, w0, w1, pts, cum, oj, mj, dep_j, fj, sj, delay, best):
     """A resting point against every piece of the other path and its two ends."""
     for l in range(mj - 1):
-        _env_point_piece(px, py, w0, w1, pts, cum, oj, l, dep_j, vj, delay, spread, best)
-    sx, sy, s1, fx, fy, f0 = _env_ends(pts, cum, oj, mj, dep_j, vj, delay, spread)
+        _env_point_piece(px, py, w0, w1, pts, cum, oj, l, dep_j, fj, sj, delay, best)
+    sx, sy, s1, fx, fy, f0 = _env_ends(pts, cum, oj, mj, dep_j, fj, delay)
     for qx, qy, q0, q1 in ((sx, sy, 0.0, s1), (fx, fy, f0, np.inf)):
         if w0 <= q1 and q0 <= w1:
             d = math.hypot(qx - px, qy - py)
@@ -735,11 +771,12 @@ def _env_point_path(px, py, w0, w1, pts, cum, oj, mj, dep_j, vj, delay, spread, 
 
 
 @njit(cache=True)
-def _pairs_envelope(pts, cum, off, dep, tb, box, dmin, tmin, dmax, tmax):
+def _pairs_envelope(pts, cum, off, dep, fast, slow, tb, box, dmin, tmin, dmax, tmax):
     """Closest approach and largest distance of every pair over every timing of the
     execution envelope (``tb.env_delay``, ``tb.env_speed``); see above.  ``tmin`` and
-    ``tmax`` are a moment at which the extreme can happen."""
-    delay, spread = tb.env_delay, tb.env_speed
+    ``tmax`` are a moment at which the extreme can happen.  ``fast``, ``slow``: (n,) each
+    platform's fastest and slowest speed along ``cum`` (``v (1 +- spread)``)."""
+    delay = tb.env_delay
     va = np.empty(_ENV_VERTS)
     vb = np.empty(_ENV_VERTS)
     wa = np.empty(_ENV_VERTS)
@@ -752,31 +789,31 @@ def _pairs_envelope(pts, cum, off, dep, tb, box, dmin, tmin, dmax, tmax):
             continue
         oi, mi = off[i], off[i + 1] - off[i]
         oj, mj = off[j], off[j + 1] - off[j]
-        vi, vj = tb.speed[i], tb.speed[j]
+        fi, si, fj, sj = fast[i], slow[i], fast[j], slow[j]
         best[0] = np.inf
         best[1] = 0.0
         best[2] = -1.0
         best[3] = 0.0
         # Resting ends of each path against the whole of the other.
-        sx, sy, s1, fx, fy, f0 = _env_ends(pts, cum, oi, mi, dep[i], vi, delay, spread)
-        _env_point_path(sx, sy, 0.0, s1, pts, cum, oj, mj, dep[j], vj, delay, spread, best)
-        _env_point_path(fx, fy, f0, np.inf, pts, cum, oj, mj, dep[j], vj, delay, spread, best)
-        sx, sy, s1, fx, fy, f0 = _env_ends(pts, cum, oj, mj, dep[j], vj, delay, spread)
+        sx, sy, s1, fx, fy, f0 = _env_ends(pts, cum, oi, mi, dep[i], fi, delay)
+        _env_point_path(sx, sy, 0.0, s1, pts, cum, oj, mj, dep[j], fj, sj, delay, best)
+        _env_point_path(fx, fy, f0, np.inf, pts, cum, oj, mj, dep[j], fj, sj, delay, best)
+        sx, sy, s1, fx, fy, f0 = _env_ends(pts, cum, oj, mj, dep[j], fj, delay)
         for l in range(mi - 1):
-            _env_point_piece(sx, sy, 0.0, s1, pts, cum, oi, l, dep[i], vi, delay, spread, best)
-            _env_point_piece(fx, fy, f0, np.inf, pts, cum, oi, l, dep[i], vi, delay, spread, best)
+            _env_point_piece(sx, sy, 0.0, s1, pts, cum, oi, l, dep[i], fi, si, delay, best)
+            _env_point_piece(fx, fy, f0, np.inf, pts, cum, oi, l, dep[i], fi, si, delay, best)
         # Moving pieces against moving pieces: windows grow along each path, so the
         # pieces of j that piece k can meet form a band that only moves forward.
         l0 = 0
         for k in range(mi - 1):
-            k_first = _env_earliest(cum[oi + k], dep[i], vi, spread)
-            k_last = _env_latest(cum[oi + k + 1], dep[i], vi, delay, spread)
-            while l0 < mj - 1 and _env_latest(cum[oj + l0 + 1], dep[j], vj, delay, spread) < k_first:
+            k_first = _env_earliest(cum[oi + k], dep[i], fi)
+            k_last = _env_latest(cum[oi + k + 1], dep[i], si, delay)
+            while l0 < mj - 1 and _env_latest(cum[oj + l0 + 1], dep[j], sj, delay) < k_first:
                 l0 += 1
             for l in range(l0, mj - 1):
-                if _env_earliest(cum[oj + l], dep[j], vj, spread) > k_last:
+                if _env_earliest(cum[oj + l], dep[j], fj) > k_last:
                     break
-                _env_pieces(pts, cum, oi, k, oj, l, dep[i], dep[j], vi, vj, delay, spread, va, vb, wa, wb, best)
+                _env_pieces(pts, cum, oi, k, oj, l, dep[i], dep[j], fi, si, fj, sj, delay, va, vb, wa, wb, best)
         dmin[q] = best[0]
         tmin[q] = best[1]
         dmax[q] = best[2]
@@ -784,7 +821,7 @@ def _pairs_envelope(pts, cum, off, dep, tb, box, dmin, tmin, dmax, tmax):
 
 
 @njit(cache=True)
-def _pairs_discrete(pts, cum, off, dep, t_end, tb, box, dmin, tmin, dmax, tmax):
+def _pairs_discrete(pts, cum, off, dep, speed, t_end, tb, box, dmin, tmin, dmax, tmax):
     n = tb.speed.shape[0]
     n_t = int(math.ceil(t_end / tb.dt)) + 1
     pos = np.empty((n, n_t, 2))
@@ -794,7 +831,7 @@ def _pairs_discrete(pts, cum, off, dep, t_end, tb, box, dmin, tmin, dmax, tmax):
         k = 0
         for s in range(n_t):
             t = min(s * tb.dt, t_end)
-            x, y, k = _locate(pts, cum, o, m, _arc(t, dep[p], tb.speed[p], total), k)
+            x, y, k = _locate(pts, cum, o, m, _arc(t, dep[p], speed[p], total), k)
             pos[p, s, 0] = x
             pos[p, s, 1] = y
     for q in range(tb.pair_i.shape[0]):
@@ -1016,6 +1053,40 @@ def checked_paths(tables: Tables, x: np.ndarray) -> tuple[np.ndarray, np.ndarray
     return fpts[:end].copy(), fcum[:end].copy(), foff
 
 
+def checked_times(tables: Tables, pts: np.ndarray, cum: np.ndarray, off: np.ndarray,
+                  speed_factor: np.ndarray | None = None, flow: np.ndarray | None = None
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """When each platform passes each point of its checked path, after its departure, at
+    its ground speed per piece (:func:`swarmplan.timeline.leg_times_into`, the kernels'
+    one leg-duration computation).
+
+    Parameters
+    ----------
+    tables : Tables (speeds, flows, the envelope's speed band)
+    pts, cum, off : the checked paths (:func:`checked_paths`)
+    speed_factor : (n,) speed through the medium relative to the tables' (default 1)
+    flow : (n, 2) m/s, the flow on each platform (default the tables')
+
+    Returns
+    -------
+    times : (N,) seconds, 0 at each platform's start
+    unflyable : (n,) metres that cannot be flown (within the envelope's speed band)
+    fast, slow : (n,) the envelope's bounds on how much faster / slower than planned a
+        platform covers its time coordinate (:func:`~swarmplan.timeline.leg_times_into`)
+    """
+    n = off.shape[0] - 1
+    factor = np.ones(n) if speed_factor is None else np.asarray(speed_factor, dtype=float)
+    flow = tables.flow if flow is None else np.asarray(flow, dtype=float)
+    times = np.zeros((1, len(pts)))
+    out = np.empty((3, 1, n))
+    leg_times_batch(np.ascontiguousarray(pts, dtype=np.float64), np.ascontiguousarray(cum, dtype=np.float64),
+                    np.ascontiguousarray(off, dtype=np.int64), (tables.speed * factor)[None, :],
+                    np.ascontiguousarray(flow, dtype=np.float64)[None], float(tables.env_speed), times, *out)
+    times = times[0]
+    out = out[:, 0]
+    return times, out[0], out[1], out[2]
+
+
 def _polyline_arrays(tables: Tables, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     n_pts = tables.pt_off[tables.speed.shape[0]]
     pts = np.empty((n_pts, 2))
@@ -1086,7 +1157,7 @@ def _pairs_timed(pts, times, off, dep, tb, dmin, tmin, dmax, tmax):
         t_end = 0.0
         for p in range(n):
             t_end = max(t_end, dep[r, p] + times[r, off[p + 1] - 1])
-        _pairs_continuous(pts, times[r], off, dep[r], t_end, tb, box, dmin[r], tmin[r], dmax[r], tmax[r])
+        _pairs_continuous(pts, times[r], off, dep[r], tb.speed, t_end, tb, box, dmin[r], tmin[r], dmax[r], tmax[r])
 
 
 def kernels_cached(parallel: bool = False) -> bool:

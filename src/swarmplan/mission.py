@@ -24,11 +24,11 @@ from dataclasses import dataclass, field
 import numpy as np
 import shapely
 
-from .constraints import KEEP_IN, flown_paths
+from .constraints import KEEP_IN, checked_paths, checked_times, flown_paths
 from .limits import PairLimits
 from .problem import CONSTRAINTS, Evaluation, Problem
 from .scenario import VEHICLE_TYPES, Scenario
-from .timeline import departures, positions_at
+from .timeline import departures, positions_at, positions_passing
 
 #: The envelope of a plan made without one: no delay, no speed error (seconds, percent).
 NO_TOLERANCE = (0.0, 0.0)
@@ -54,6 +54,12 @@ class Vehicle:
     constraints : {constraint: holds}, violations : {constraint: metres}
     polyline_length_m, flown_length_m : metres
     turns_fit : the turn arcs fit on the legs
+    flow : (2,) m/s, the steady flow it moves in (east, north); zero in still air and water
+    leg_times_s : (k,) seconds after departure at which it passes each point of
+        ``checked_path`` at its ground speed per leg; None in still air and water
+        (constant speed: in proportion to the distance)
+    unflyable_m : metres of its path it cannot fly in the flow (within the envelope's
+        speed band)
     """
 
     id: str
@@ -74,6 +80,9 @@ class Vehicle:
     polyline_length_m: float
     flown_length_m: float
     turns_fit: bool
+    flow: tuple = (0.0, 0.0)
+    leg_times_s: np.ndarray | None = None
+    unflyable_m: float = 0.0
 
     @property
     def surface(self) -> bool:
@@ -91,8 +100,11 @@ class Vehicle:
         Returns
         -------
         (k,) seconds from t = 0: ``departure_s`` at the start, ``arrival_s`` at the
-        finish, in between in proportion to the distance along the path (constant speed).
+        finish, in between in proportion to the distance along the path (constant speed),
+        or in a flow at each leg's ground speed.
         """
+        if self.leg_times_s is not None:
+            return self.departure_s + np.asarray(self.leg_times_s, dtype=float)
         along = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(self.checked_path, axis=0).T))])
         total = float(along[-1])
         if total <= 0.0:
@@ -239,6 +251,12 @@ class Checker:
         travel = ev.travel_time[0]
         t_end = float(travel.max())
         depart = departures(travel)  # eq. 14
+        legs = [None] * len(sc.platforms)
+        unflyable = np.zeros(len(sc.platforms))
+        if problem.tables.flowing:
+            pts, cum, off = checked_paths(problem.tables, x)
+            times, unflyable, _, _ = checked_times(problem.tables, pts, cum, off)
+            legs = [times[off[k]:off[k + 1]].copy() for k in range(len(sc.platforms))]
         vehicles = []
         for k, (p, path) in enumerate(zip(sc.platforms, paths)):
             v = ev.violation[0, k]
@@ -254,7 +272,9 @@ class Checker:
                 constraints={c: bool(v[n] <= 0.0) for n, c in enumerate(CONSTRAINTS)},
                 violations={c: float(v[n]) for n, c in enumerate(CONSTRAINTS)},
                 polyline_length_m=float(np.hypot(*np.diff(path, axis=0).T).sum()),
-                flown_length_m=float(flown_len[k]), turns_fit=bool(misfit[k] <= 0.0)))
+                flown_length_m=float(flown_len[k]), turns_fit=bool(misfit[k] <= 0.0),
+                flow=tuple(float(w) for w in problem.tables.flow[k]), leg_times_s=legs[k],
+                unflyable_m=float(unflyable[k])))
         return Mission(
             scenario=sc, vehicles=tuple(vehicles), limits=self.limits,
             min_distance_m=raw.dmin[0].copy(), min_time_s=raw.tmin[0].copy(),
@@ -263,7 +283,7 @@ class Checker:
             feasible=bool(ev.feasible[0]), att_s=float(ev.att[0]), fitness=float(ev.fitness[0]),
             violation_total=float(ev.total[0]), mission_time_s=t_end, time_check=problem.time_check,
             penalty=problem.penalty, constraint_mode=problem.constraint_mode,
-            failures=_failures(problem, ev, paths, flown, depart), tolerance=self.tolerance,
+            failures=_failures(problem, ev, paths, flown, depart, vehicles), tolerance=self.tolerance,
             fence_margins_m=sc.fence_margins())
 
 
@@ -319,7 +339,7 @@ def envelope_text(tolerance: tuple[float, float]) -> str:
 
 
 def _failures(problem: Problem, ev: Evaluation, paths: list[np.ndarray], flown: list[np.ndarray],
-              depart: np.ndarray) -> list[dict]:
+              depart: np.ndarray, vehicles: list[Vehicle]) -> list[dict]:
     """One entry per failed check, saying what failed, where and by how much.
 
     ``where_m`` lists the points (local metres) where the failure happens: the middle of
@@ -335,11 +355,23 @@ def _failures(problem: Problem, ev: Evaluation, paths: list[np.ndarray], flown: 
     can = "can come" if envelope else "are"
 
     def at(i: int, t: float) -> list[float]:
+        if vehicles[i].leg_times_s is not None:
+            return positions_passing(checked[i], vehicles[i].passing_times(), [t])[0].tolist()
         return positions_at(checked[i], speeds[i], float(depart[i]), [t])[0].tolist()
 
     out = []
     for k, p in enumerate(sc.platforms):
         m = len(paths[k])
+        if vehicles[k].unflyable_m > 0.0:
+            w = float(np.hypot(*vehicles[k].flow))
+            band = problem.tolerance[1]
+            at_speed = f"{p.speed_mps:g} m/s" + (f" (-{band:g} % within the envelope)" if band > 0 else "")
+            out.append({
+                "constraint": "turning", "platforms": [p.id], "unflyable_m": vehicles[k].unflyable_m,
+                "message": (f"{p.id}: {vehicles[k].unflyable_m:.1f} m of its path cannot be flown in the "
+                            f"{w:g} m/s {'current' if vehicles[k].surface else 'wind'} at {at_speed}: the "
+                            f"cross-flow exceeds its speed or it makes no headway"),
+            })
         if raw.geofence[0, k] > 0.0:
             fence = int(raw.geo_fence[0, k])
             seg = int(raw.geo_seg[0, k])
@@ -354,13 +386,15 @@ def _failures(problem: Problem, ev: Evaluation, paths: list[np.ndarray], flown: 
                             f"where it may not go); worst: segment {_point_name(seg, m)} -> "
                             f"{_point_name(seg + 1, m)} {where} {name}"),
             })
-        if raw.turning[0, k] > 0.0 and problem.flyable:
+        if raw.turning[0, k] <= 0.0:
+            pass
+        elif problem.flyable:
             out.append({
                 "constraint": "turning", "platforms": [p.id], "misfit_m": float(raw.turning[0, k]),
                 "message": (f"{p.id}: turn arcs of radius {p.min_turn_radius_m:g} m do not fit on the legs "
                             f"(short by {raw.turning[0, k]:.1f} m in total)"),
             })
-        elif raw.turning[0, k] > 0.0:
+        else:
             wp = int(raw.rho_wp[0, k])
             out.append({
                 "constraint": "turning", "platforms": [p.id], "waypoint": wp,

@@ -49,6 +49,9 @@ class Plan:
     # The execution envelope the pair checks held for: {"delay_s": s, "speed_pct": %};
     # None (plans from before envelopes) reads as no envelope.
     tolerance: dict | None = None
+    # The steady flow of each domain that has one, as planned in:
+    # {domain: {"speed_mps": m/s, "toward_deg": deg}}; None: still air and water.
+    flows: dict | None = None
 
     # -- views ---------------------------------------------------------------------
 
@@ -76,7 +79,7 @@ class Plan:
 
     def to_dict(self) -> dict[str, Any]:
         d = asdict(self)
-        for key in ("geo", "source", "tolerance"):
+        for key in ("geo", "source", "tolerance", "flows"):
             if d[key] is None:
                 del d[key]
         return json_ready(d)
@@ -225,6 +228,11 @@ class PlanTolerance(_Part):
     speed_pct: Annotated[float, Strict(), Field(ge=0, lt=100, allow_inf_nan=False)]
 
 
+class PlanFlow(_Part):
+    speed_mps: Annotated[float, Strict(), Field(ge=0, allow_inf_nan=False)]
+    toward_deg: Num
+
+
 class PlanFile(_Part):
     """A plan file as :meth:`Plan.from_dict` accepts it (every field of docs/plan-schema.md)."""
 
@@ -247,6 +255,7 @@ class PlanFile(_Part):
     geo: PlanGeo | None = None
     source: PlanSource | None = None
     tolerance: PlanTolerance | None = None
+    flows: dict[Id, PlanFlow] | None = None
 
     @model_validator(mode="after")
     def _unique_ids(self) -> "PlanFile":
@@ -380,6 +389,7 @@ def plan_of(mission: Mission, solver: dict | None = None, history: dict | None =
         source=sc.source(),
         fence_margins_m=sc.fence_margins(),
         tolerance={"delay_s": mission.tolerance[0], "speed_pct": mission.tolerance[1]},
+        flows={name: d.flow.model_dump() for name, d in sc.domains.items() if d.flow is not None} or None,
     )
 
 

@@ -199,6 +199,14 @@ class Problem:
         tables = self.tables._replace(broad=0) if exact else self.tables
         return self._evaluate_with(tables, X, slice(None), self._incidence)
 
+    def travel_times(self, x: np.ndarray) -> np.ndarray:
+        """(n,) seconds, every platform's travel time for candidate ``x`` (D,), at its
+        ground speed per leg (not counted as an evaluation)."""
+        tables = self.tables._replace(broad=0, pair_i=self.tables.pair_i[:0], pair_j=self.tables.pair_j[:0],
+                                      pair_safe=self.tables.pair_safe[:0], pair_range=self.tables.pair_range[:0])
+        raw = measure(self.geometry, tables, np.asarray(x, dtype=float)[None, :], TIME_CHECKS[self.time_check])
+        return raw.travel[0]
+
     def restrict(self, platforms, base: np.ndarray, lengths: np.ndarray | None = None,
                  lower: np.ndarray | None = None, upper: np.ndarray | None = None,
                  ignore: np.ndarray | None = None) -> SubProblem:
@@ -212,17 +220,20 @@ class Problem:
                        n_total: int | None = None) -> Evaluation:
         raw = measure(self.geometry, tables, X, TIME_CHECKS[self.time_check], workers=self.workers)
         self.n_evaluations += X.shape[0]
-        travel = raw.length / tables.speed
+        travel = raw.travel
         att = (travel.sum(axis=1) + held_travel) / (n_total or travel.shape[1])
         pair_col, pair_link = self.limits.violations(raw.dmin, raw.dmax, pairs)
+        # A leg that cannot be flown in the flow is a kinematic failure, as a turn too
+        # tight is: its metres count under turning (0 in still air and water).
+        turning = raw.turning + raw.unflyable if tables.flowing else raw.turning
         viol = np.stack(
-            [raw.geofence, raw.turning, _per_platform(pair_col, incidence), _per_platform(pair_link, incidence)],
+            [raw.geofence, turning, _per_platform(pair_col, incidence), _per_platform(pair_link, incidence)],
             axis=-1
         )
         failed = viol > 0.0
         feasible = ~failed.any(axis=(1, 2))
         fitness = att + self.M * failed.sum(axis=(1, 2))  # eq. 18
-        total = total_violation(raw.geofence, raw.turning, pair_col, pair_link)
+        total = total_violation(raw.geofence, turning, pair_col, pair_link)
         if self.penalty == "paper":
             f, cv = fitness, np.zeros_like(att)
         else:
@@ -328,6 +339,8 @@ class SubProblem:
         local = np.full(n, -1, dtype=np.int64)
         local[self.members] = np.arange(len(self.members))
         travel = np.asarray(lengths, dtype=float) / tb.speed
+        if tb.flowing:  # per-leg ground speeds: the held paths' travel times as measured
+            travel = problem.travel_times(self.base)
         self._held_travel = float(travel[~keep].sum())
         self._n = n
         # Pairs with a free platform, among the members, as full-problem pair indices.
@@ -338,7 +351,8 @@ class SubProblem:
         mem = self.members
         n_wp = tb.n_wp[mem]
         self.tables = tb._replace(
-            start=tb.start[mem], finish=tb.finish[mem], speed=tb.speed[mem], turn_r=tb.turn_r[mem], n_wp=n_wp,
+            start=tb.start[mem], finish=tb.finish[mem], speed=tb.speed[mem], flow=tb.flow[mem],
+            turn_r=tb.turn_r[mem], n_wp=n_wp,
             gene_off=np.concatenate([[0], np.cumsum(2 * n_wp)[:-1]]).astype(np.int64),
             pt_off=np.concatenate([[0], np.cumsum(n_wp + 2)]).astype(np.int64), dom=tb.dom[mem],
             pair_i=local[pi], pair_j=local[pj], pair_safe=tb.pair_safe[self.pairs],
@@ -507,6 +521,7 @@ def build_tables(scenario: Scenario, flyable: bool = False, arc_tol: float = ARC
     ko_cbox, ko_coff = polygon_chunks(ko_xy.reshape(-1, 2), ko_off)
     sizes = [len(p) for p in kin_polys + ko_polys] or [0]
     pairs = scenario.pairs()
+    flows = platform_flows(scenario)
     geometry = Geometry(
         kin_kind=np.array(kin_kind, dtype=np.int64),
         kin_xy=np.ascontiguousarray(kin_xy.reshape(-1, 2)),
@@ -545,8 +560,21 @@ def build_tables(scenario: Scenario, flyable: bool = False, arc_tol: float = ARC
         arc_pts=int(np.ceil(np.pi / arc_step(min(p.min_turn_radius_m for p in plats), arc_tol))) + 3,
         env_delay=float(tolerance[0]),
         env_speed=float(tolerance[1]) / 100.0,
+        flow=flows,
+        flowing=int(bool(np.any(flows != 0.0))),
     )
     return geometry, tables
+
+
+def platform_flows(scenario: Scenario) -> np.ndarray:
+    """(n, 2) m/s, the steady flow each platform moves in (its domain's ``flow``: current
+    on the water, wind in the air; 0 where a domain has none), ``(east, north)``."""
+    out = np.zeros((len(scenario.platforms), 2))
+    for k, p in enumerate(scenario.platforms):
+        flow = scenario.domains[p.domain].flow
+        if flow is not None:
+            out[k] = flow.vector()
+    return out
 
 
 def _offset(points, distance: float) -> np.ndarray:

@@ -175,6 +175,29 @@ def default_kind(domain_name: str) -> str:
     return "surface" if str(domain_name).lower() in SURFACE_NAMES else "air"
 
 
+def flow_vector(speed_mps: float, toward_deg: float) -> np.ndarray:
+    """A flow's velocity from its speed and the direction it goes *toward* (degrees
+    clockwise from north, +y): ``(east, north)`` m/s, shape (2,).  The one conversion
+    (the robustness command's ``--current``/``--wind`` use it too)."""
+    a = math.radians(toward_deg)
+    return np.array([speed_mps * math.sin(a), speed_mps * math.cos(a)])
+
+
+class SteadyFlow(_Model):
+    """A steady, uniform flow over a domain: the current under its boats or the wind
+    around its aircraft.  ``toward_deg`` is the direction the flow goes *toward*,
+    degrees clockwise from north (+y): ``{"speed_mps": 0.5, "toward_deg": 90}`` is a
+    0.5 m/s current setting east (for wind this is the opposite of the meteorological
+    "wind from")."""
+
+    speed_mps: Annotated[NonNegative, Field(le=SPEED_MAX)]
+    toward_deg: Annotated[Finite, Field(ge=-360, le=360)]
+
+    def vector(self) -> np.ndarray:
+        """(2,) m/s, ``(east, north)`` (:func:`flow_vector`)."""
+        return flow_vector(self.speed_mps, self.toward_deg)
+
+
 class Domain(_Model):
     """One domain: one keep-in fence, any number of keep-outs.
 
@@ -192,6 +215,8 @@ class Domain(_Model):
     #: ``firmware_type``, ``inclusion_rule``, ``breach_return``, ``rally_points``; kept
     #: for exports (see :func:`swarmplan.io.qgc_import.read_fence_record`).
     qgc: dict[str, Any] | None = None
+    #: The flow its platforms move in (current for surface, wind for air); None: still.
+    flow: SteadyFlow | None = None
 
     def fence_margins(self) -> dict[str, Any]:
         """Margins in the fences (metres): ``{"keep_in": m, "keep_out": [m, ...]}``."""

@@ -1,6 +1,8 @@
-"""Departure alignment (the paper's eq. 14) and positions over time.
+"""Departure alignment (the paper's eq. 14), leg durations and positions over time.
 
-Every platform moves at constant speed along its path.  Departures are chosen so
+Every platform moves at constant speed through its medium along its path; in a flow
+(current, wind) its ground speed is constant per leg (:func:`ground_speed`), and
+:func:`leg_times_into` is the one computation of how long each leg takes.  Departures are chosen so
 that all platforms arrive at the same moment; before its departure a platform
 waits at its start point, after its arrival it stays at its finish point.
 
@@ -9,6 +11,8 @@ call it per candidate, :func:`departures` (NumPy, any batch shape) and the plan 
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 from numba import njit
@@ -78,3 +82,140 @@ def positions_at(path: np.ndarray, speed: float, departure: float, times: np.nda
     x = np.interp(s, cum, path[:, 0])
     y = np.interp(s, cum, path[:, 1])
     return np.stack([x, y], axis=-1)
+
+
+def positions_passing(path: np.ndarray, passing: np.ndarray, times: np.ndarray) -> np.ndarray:
+    """Positions of one platform at the given times, from when it passes its points.
+
+    Parameters
+    ----------
+    path : array (n_points, 2), metres
+    passing : array (n_points,), seconds, non-decreasing (constant speed between points)
+    times : array (n_times,), seconds; before the first passing time it waits at its
+        start, after the last at its finish
+
+    Returns
+    -------
+    array (n_times, 2), metres.
+    """
+    path = np.asarray(path, dtype=float)
+    passing = np.asarray(passing, dtype=float)
+    times = np.asarray(times, dtype=float)
+    x = np.interp(times, passing, path[:, 0])
+    y = np.interp(times, passing, path[:, 1])
+    return np.stack([x, y], axis=-1)
+
+
+# -- ground speed in a flow (current on the water, wind in the air) -------------------
+
+
+@njit(cache=True, inline="always")
+def ground_speed(v, ux, uy, wx, wy):
+    """Ground speed along a leg in a steady flow, the one formula of the package.
+
+    A vehicle holds its track: it heads so that its velocity through the medium (size
+    ``v``) plus the flow ``w`` points along the leg's unit direction ``u``.  Then
+    ``g = u.w + sqrt(v^2 - (u x w)^2)``.
+
+    Parameters
+    ----------
+    v : float, m/s through the medium
+    ux, uy : float, the leg's unit direction (0, 0 for a point: ``g = v``)
+    wx, wy : float, m/s, the flow (east, north in the local plane)
+
+    Returns
+    -------
+    float, m/s; ``<= 0`` (``-inf`` when the cross-flow exceeds ``v``) when the leg
+    cannot be flown: no heading holds the track, or it makes no headway.
+    """
+    across = ux * wy - uy * wx
+    disc = v * v - across * across
+    if disc < 0.0:
+        return -np.inf
+    return (wx * ux + wy * uy) + math.sqrt(disc)
+
+
+@njit(cache=True, inline="always")
+def leg_duration(length, ground):
+    """Seconds to cover a leg of ``length`` metres at ``ground`` m/s: the one place a
+    leg's duration is formed (a timing model of the vehicle, e.g. acceleration and
+    turns, adds its seconds here)."""
+    return length / ground
+
+
+@njit(cache=True)
+def leg_times_into(pts, cum, o, m, v, wx, wy, spread, tcum):
+    """Time coordinate of one path in a steady flow: the one leg-duration kernel.
+
+    ``tcum[o + k]`` receives the seconds from the path's start to its point ``k`` at the
+    ground speed of every piece (:func:`ground_speed` on the piece's chord direction,
+    its arc length from ``cum``).  Within a piece the ground speed is constant, so the
+    vehicle is where a unit-speed vehicle with arc-length coordinate ``tcum`` is: the
+    pair kernels run unchanged on ``cum = tcum`` and speed 1.
+
+    Parameters
+    ----------
+    pts : (N, 2) metres; cum : (N,) metres, arc length from each path's start
+    o, m : first point of the path and its number of points
+    v : m/s through the medium; wx, wy : m/s, the flow on this vehicle
+    spread : fraction, the execution envelope's speed band (``v (1 +- spread)``)
+    tcum : (N,) receives seconds
+
+    Returns
+    -------
+    unflyable : metres of the path that cannot be flown at ``v (1 - spread)`` (a
+        piece then takes its still-water time, so times stay finite)
+    fast, slow : the largest ``g(v (1 + spread)) / g(v)`` and the smallest
+        ``g(v (1 - spread)) / g(v)`` over the pieces (1, 1 with no band): a vehicle
+        inside the envelope covers any stretch of ``tcum`` between ``1 / fast`` and
+        ``1 / slow`` times as fast as planned, whatever the flow does per piece.
+    """
+    tcum[o] = 0.0
+    unflyable = 0.0
+    fast = 1.0
+    slow = 1.0
+    for k in range(m - 1):
+        seg = cum[o + k + 1] - cum[o + k]
+        if not seg > 0.0:
+            tcum[o + k + 1] = tcum[o + k]
+            continue
+        cx = pts[o + k + 1, 0] - pts[o + k, 0]
+        cy = pts[o + k + 1, 1] - pts[o + k, 1]
+        size = math.hypot(cx, cy)
+        ux, uy = (cx / size, cy / size) if size > 0.0 else (0.0, 0.0)
+        g = ground_speed(v, ux, uy, wx, wy)
+        ok = g > 0.0
+        if spread > 0.0 and ok:
+            gs = ground_speed(v * (1.0 - spread), ux, uy, wx, wy)
+            if gs > 0.0:
+                fast = max(fast, ground_speed(v * (1.0 + spread), ux, uy, wx, wy) / g)
+                slow = min(slow, gs / g)
+            else:
+                ok = False
+        if not ok:
+            unflyable += seg
+            g = v
+        tcum[o + k + 1] = tcum[o + k] + leg_duration(seg, g)
+    return unflyable, fast, slow
+
+
+@njit(cache=True)
+def leg_times_batch(pts, cum, off, v, flow, spread, times, unflyable, fast, slow):
+    """:func:`leg_times_into` for every platform of several timings.
+
+    Parameters
+    ----------
+    pts : (N, 2) metres; cum : (N,) metres; off : (n + 1,) first point of each platform
+    v : (R, n) m/s through the medium; flow : (R, n, 2) m/s
+    spread : fraction, the envelope's speed band
+    times : (R, N) receives seconds after departure; unflyable, fast, slow : (R, n)
+    """
+    n = off.shape[0] - 1
+    for r in range(v.shape[0]):
+        for p in range(n):
+            o = off[p]
+            u, f, s = leg_times_into(pts, cum, o, off[p + 1] - o, v[r, p], flow[r, p, 0], flow[r, p, 1],
+                                     spread, times[r])
+            unflyable[r, p] = u
+            fast[r, p] = f
+            slow[r, p] = s

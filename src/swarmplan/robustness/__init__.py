@@ -16,7 +16,9 @@ vehicle's exact tolerances; ``docs/robustness.md`` describes the method.  The pa
 
 from __future__ import annotations
 
+import math
 import time
+from dataclasses import replace
 from typing import Callable
 
 import numpy as np
@@ -50,7 +52,8 @@ def robustness(plan, scenario=None, *, rollouts: int = 1000, speed_sd: float = 0
     speed_sd : standard deviation of each vehicle's relative speed error
     delay_max : s, departure delays are uniform in ``[0, delay_max]``
     current, wind : ``"SPEED,DIRECTION"``, a pair or a :class:`Flow` (see
-        :data:`FLOW_CONVENTION`); None: none
+        :data:`FLOW_CONVENTION`); None: the flow the plan was made in (its scenario's
+        domains' ``flow``), still water or air if it has none
     seed : the samples depend on it alone (not on workers or chunk scheduling)
     scheduler, local_workers : where the chunks run (:func:`swarmplan.cluster.connect`)
     client : a ``distributed.Client`` to use instead (not closed here)
@@ -70,6 +73,7 @@ def robustness(plan, scenario=None, *, rollouts: int = 1000, speed_sd: float = 0
     if not in_process and client is None:
         check_options(scheduler, local_workers)  # before the tolerances take their time
     m = mission(plan, scenario)
+    errors = as_planned(errors, m, current is None, wind is None)
     t0 = time.perf_counter()
     tol = tolerances_of(m)  # also compiles the timed kernel here, before any worker needs it
     tol_wall = time.perf_counter() - t0
@@ -86,6 +90,29 @@ def robustness(plan, scenario=None, *, rollouts: int = 1000, speed_sd: float = 0
                                                   chunks=len(sizes), wall_s=wall, tolerance_wall_s=tol_wall,
                                                   rollouts_per_s=rollouts / wall if wall > 0 else None,
                                                   ran_on=where))
+
+
+def as_planned(errors: ErrorModel, m: Mission, current: bool, wind: bool) -> ErrorModel:
+    """The error model with the plan's own current (``current``) and wind (``wind``) for
+    the flows the caller did not give.
+
+    Raises
+    ------
+    ScenarioError
+        The plan's domains of one kind have different flows (one ``--current`` or
+        ``--wind`` cannot stand for them; give it).
+    """
+    if m.flow is None:
+        return errors
+    for use, surface, name in ((current, True, "current"), (wind, False, "wind")):
+        rows = m.flow[m.surface == surface]
+        if not use or len(rows) == 0 or not np.any(rows != 0.0):
+            continue
+        if np.any(rows != rows[0]):
+            raise ScenarioError(f"--{name}: the plan's domains have different {name}s; give one with --{name}")
+        e, n = (float(v) for v in rows[0])
+        errors = replace(errors, **{name: Flow(math.hypot(e, n), math.degrees(math.atan2(e, n)) % 360.0)})
+    return errors
 
 
 def _run(client, m: Mission, errors: ErrorModel, seeds: list, sizes: list[int],

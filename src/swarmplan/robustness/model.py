@@ -29,6 +29,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import ScenarioError
+from ..scenario import flow_vector
 
 FLOW_CONVENTION = ("(speed m/s, direction deg): the direction the flow goes toward, clockwise from north (+y); "
                    "current acts on surface domains, wind on air domains")
@@ -44,8 +45,7 @@ class Flow:
 
     def vector(self) -> np.ndarray:
         """(2,) m/s, ``(east, north)``."""
-        a = math.radians(self.toward_deg)
-        return np.array([self.speed_mps * math.sin(a), self.speed_mps * math.cos(a)])
+        return flow_vector(self.speed_mps, self.toward_deg)
 
 
 def parse_flow(text: str | tuple | Flow | None, option: str = "--current") -> Flow:

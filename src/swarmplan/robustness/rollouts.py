@@ -32,8 +32,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..constraints import Tables, checked_paths, pair_extremes_timed
-from ..timeline import departures
+from ..constraints import Tables, checked_paths, checked_times, pair_extremes_timed
+from ..timeline import departures, leg_times_batch
 from .model import ErrorModel
 
 #: Rollouts per task: fixed, so the samples (one Generator per chunk) do not depend on
@@ -67,6 +67,11 @@ class Mission:
     constraint_mode: str = "polyline"
     scenario: str = ""  # the scenario's name
     tolerance: tuple = (0.0, 0.0)  # the execution envelope (delay_s, speed_pct) the plan was checked for
+    flow: np.ndarray | None = None  # (n, 2) m/s, the steady flow the plan was made in (None: still)
+    cum: np.ndarray | None = None  # (N,) m, arc length from each path's start (the kernels')
+    planned_times: np.ndarray | None = None  # (N,) s after departure, the plan's passing times
+    env_fast: np.ndarray | None = None  # (n,) the envelope's fastest progress relative to the plan
+    env_slow: np.ndarray | None = None  # (n,) and its slowest (leg_times_into)
 
     @property
     def n(self) -> int:
@@ -117,6 +122,7 @@ def mission(plan, scenario=None, constraint_mode: str | None = None) -> Mission:
     n = len(sc.platforms)
     speed = problem.tables.speed.copy()
     length = cum[off[1:] - 1]
+    planned, _, fast, slow = checked_times(problem.tables, pts, cum, off)
     owner = np.full(len(pts) - 1, -1, dtype=np.int64)
     for p in range(n):
         owner[off[p]:off[p + 1] - 1] = p
@@ -128,10 +134,11 @@ def mission(plan, scenario=None, constraint_mode: str | None = None) -> Mission:
     return Mission(
         ids=[p.id for p in sc.platforms],
         surface=np.array([sc.domains[p.domain].kind == "surface" for p in sc.platforms]),
-        speed=speed, departure=departures(length / speed), length=length, pts=pts, off=off,
+        speed=speed, departure=departures(ev.travel_time[0]), length=length, pts=pts, off=off,
         seg_len=seg_len, seg_dir=seg_dir, seg_owner=owner, tables=problem.tables, safe=safe,
         reach=problem.range_checked.copy(), fence_ok=ev.raw.geofence[0] <= 0.0, turning_ok=ev.raw.turning[0] <= 0.0,
-        constraint_mode=problem.constraint_mode, scenario=sc.name, tolerance=problem.tolerance)
+        constraint_mode=problem.constraint_mode, scenario=sc.name, tolerance=problem.tolerance,
+        flow=problem.tables.flow.copy(), cum=cum, planned_times=planned, env_fast=fast, env_slow=slow)
 
 
 # -- re-timing and checking ---------------------------------------------------------
@@ -164,25 +171,14 @@ def passing_times(m: Mission, factor: np.ndarray, flow: np.ndarray) -> tuple[np.
     """
     factor = np.atleast_2d(np.asarray(factor, dtype=float))
     R = factor.shape[0]
-    flow = np.broadcast_to(np.asarray(flow, dtype=float), (R, m.n, 2))
-    own = np.maximum(m.seg_owner, 0)
-    v = m.speed[own][None, :] * factor[:, own]  # (R, S)
-    w = flow[:, own, :]  # (R, S, 2)
-    along = w[..., 0] * m.seg_dir[:, 0] + w[..., 1] * m.seg_dir[:, 1]
-    across = m.seg_dir[:, 0] * w[..., 1] - m.seg_dir[:, 1] * w[..., 0]
-    disc = v * v - across * across
-    ground = along + np.sqrt(np.maximum(disc, 0.0))
-    moving = (m.seg_owner >= 0) & (m.seg_len > 0.0)
-    ok = ~moving | ((v > 0.0) & (disc >= 0.0) & (ground > 0.0))
-    seg_t = np.where(moving, m.seg_len / np.where(moving & ok, ground, 1.0), 0.0)
+    flow = np.ascontiguousarray(np.broadcast_to(np.asarray(flow, dtype=float), (R, m.n, 2)))
     times = np.zeros((R, len(m.pts)))
-    for p in range(m.n):
-        o, e = m.off[p], m.off[p + 1]
-        times[:, o + 1:e] = np.cumsum(seg_t[:, o:e - 1], axis=1)
+    unflyable, fast, slow = (np.empty((R, m.n)) for _ in range(3))
+    # The planning kernels' one leg-duration computation (ground speed per piece).
+    leg_times_batch(m.pts, m.cum, m.off, m.speed[None, :] * factor, flow, 0.0, times, unflyable, fast, slow)
+    ok = unflyable <= 0.0
     flyable = ok.all(axis=1)
-    if ok.shape[1] == 0:  # no piece to fly at all (every vehicle stays where it is)
-        return times, flyable, np.full(R, -1)
-    bad = np.where(flyable, -1, m.seg_owner[np.argmin(ok, axis=1)])
+    bad = np.where(flyable, -1, np.argmin(ok, axis=1)) if m.n else np.full(R, -1)
     return times, flyable, bad
 
 
@@ -231,11 +227,18 @@ def inside_envelope(m: Mission, times: np.ndarray, delay: np.ndarray) -> np.ndar
     own = np.maximum(m.seg_owner, 0)
     moving = (m.seg_owner >= 0) & (m.seg_len > 0.0)
     took = np.diff(times, axis=1)  # (R, N - 1) s per piece (across two paths: unused)
-    planned = np.where(moving, m.seg_len / m.speed[own], 1.0)
+    lo, hi = 1.0 - s, 1.0 + s
+    if m.flow is not None and np.any(m.flow != 0.0):
+        # In a flow the envelope bounds each vehicle's progress along its planned time
+        # coordinate (constraints.checked_times): within [slow, fast] of the plan's pace.
+        planned = np.where(moving, np.diff(m.planned_times), 1.0)
+        lo, hi = m.env_slow[own], m.env_fast[own]
+    else:
+        planned = np.where(moving, m.seg_len / m.speed[own], 1.0)
     with np.errstate(divide="ignore", invalid="ignore"):
         ratio = np.where(moving, planned / took, 1.0)  # ground speed over planned speed
     # a hair of slack: a rollout exactly on the envelope's edge is inside it
-    ok = (ratio >= 1.0 - s - 1e-12) & (ratio <= 1.0 + s + 1e-12)
+    ok = (ratio >= lo - 1e-12) & (ratio <= hi + 1e-12)
     return ok.all(axis=1) & (delay <= d_max + 1e-12).all(axis=1)
 
 
