@@ -1,0 +1,235 @@
+"""Flows: a steady current (surface domains) or wind (air domains) in the plan.
+
+Every leg is flown at its ground speed ``g = u.w + sqrt(v^2 - (u x w)^2)``; travel
+times, departures (eq. 14), the pair checks and the execution envelope use it.  The
+brute force here re-times the vehicles itself (heading solved per leg, positions
+interpolated between passing times) and is independent of the kernels.
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+import math
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+import swarmplan
+from builders import open_water, platform
+from swarmplan.mission import Checker
+from swarmplan.problem import Problem
+from swarmplan.timeline import ground_speed
+
+
+def flow(speed, toward):
+    return {"speed_mps": speed, "toward_deg": toward}
+
+
+def scenario(paths, speeds, current=None, safety=10.0, link=None):
+    plats = [platform(f"S{k + 1}", "sea", p[0], p[-1], speed=v, turn=1.0, safety=safety, waypoints=len(p) - 2)
+             for k, (p, v) in enumerate(zip(paths, speeds))]
+    raw = open_water(plats, ranges={"sea-sea": link} if link else None)
+    if current is not None:
+        raw["domains"]["sea"]["flow"] = current
+    return swarmplan.load_scenario(raw)
+
+
+def problem(paths, speeds, current=None, tolerance=(0.0, 0.0), **kw):
+    sc = scenario(paths, speeds, current, **kw)
+    pr = Problem(sc, tolerance=tolerance)
+    return pr, pr.encode([np.asarray(p, dtype=float) for p in paths])
+
+
+# -- the ground speed --------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("w", [0.0, 0.5, 2.0])
+def test_ground_speed_closed_forms_head_tail_cross(w):
+    v = 5.0
+    assert ground_speed(v, 1.0, 0.0, w, 0.0) == pytest.approx(v + w)  # tail
+    assert ground_speed(v, 1.0, 0.0, -w, 0.0) == pytest.approx(v - w)  # head
+    assert ground_speed(v, 1.0, 0.0, 0.0, w) == pytest.approx(math.sqrt(v * v - w * w))  # cross
+    # 45 degrees off the leg: u.w + sqrt(v^2 - (u x w)^2) with both parts w / sqrt(2)
+    c = w / math.sqrt(2)
+    assert ground_speed(v, 1.0, 0.0, c, c) == pytest.approx(c + math.sqrt(v * v - c * c))
+
+
+def test_no_headway_and_too_much_cross_flow_are_unflyable():
+    assert ground_speed(2.0, 1.0, 0.0, -2.0, 0.0) <= 0.0  # a headwind as fast as the vehicle
+    assert ground_speed(2.0, 1.0, 0.0, -3.0, 0.0) <= 0.0
+    assert ground_speed(2.0, 0.0, 1.0, 2.5, 0.0) <= 0.0  # cross-flow beyond its speed
+
+
+def test_travel_times_and_departures_use_ground_speed():
+    # S1 east into... a current setting east: 1000 m at 5 + 1 m/s; S2 north: sqrt(25 - 1).
+    paths = [[(0.0, 0.0), (1000.0, 0.0)], [(5000.0, 0.0), (5000.0, 1000.0)]]
+    pr, x = problem(paths, [5.0, 5.0], flow(1.0, 90))
+    ev = pr.evaluate(x[None, :], exact=True)
+    assert ev.travel_time[0] == pytest.approx([1000 / 6, 1000 / math.sqrt(24)])
+    still = Problem(scenario(paths, [5.0, 5.0])).evaluate(x[None, :], exact=True)
+    assert still.travel_time[0] == pytest.approx([200.0, 200.0])
+    mission = Checker.of(pr).mission(x)
+    assert [v.departure_s for v in mission.vehicles] == pytest.approx([1000 / math.sqrt(24) - 1000 / 6, 0.0])
+    # passing times are the ground-speed ones (waypoints.csv, report)
+    legs = [[(0.0, 0.0), (600.0, 0.0), (600.0, 800.0)]]
+    pr2, x2 = problem(legs, [5.0], flow(1.0, 90))
+    v = Checker.of(pr2).mission(x2).vehicles[0]
+    assert v.passing_times() == pytest.approx([0.0, 100.0, 100.0 + 800 / math.sqrt(24)])
+
+
+def test_the_pair_check_follows_the_flow():
+    # Head-on on one line, 2000 m apart, both at 5 m/s: in still water they meet in the
+    # middle; with a 1 m/s current east, S1 (going east) covers 6/10 of the gap.
+    paths = [[(-1000.0, 0.0), (1000.0, 0.0)], [(1000.0, 1.0), (-1000.0, 1.0)]]
+    pr, x = problem(paths, [5.0, 5.0], flow(1.0, 90))
+    raw = pr.evaluate(x[None, :], exact=True).raw
+    # S1 takes 2000/6 s, S2 2000/4 s: S1 leaves later by 2000/4 - 2000/6 s
+    dep1 = 2000 / 4 - 2000 / 6
+    # they meet where -1000 + 6 (t - dep1) = 1000 - 4 t
+    t = (2000 + 6 * dep1) / 10
+    assert raw.dmin[0, 0] == pytest.approx(1.0, abs=1e-9)
+    assert raw.tmin[0, 0] == pytest.approx(t, rel=1e-9)
+
+
+def test_an_unflyable_leg_is_a_violation_named_per_vehicle():
+    paths = [[(0.0, 0.0), (1000.0, 0.0)], [(0.0, 500.0), (0.0, 1500.0)]]
+    pr, x = problem(paths, [3.0, 1.0], flow(2.0, 270))  # S2 crosses a 2 m/s current at 1 m/s
+    ev = pr.evaluate(x[None, :], exact=True)
+    assert not ev.feasible[0]
+    assert ev.violation[0, 1, 1] == pytest.approx(1000.0)  # its leg's metres, under turning
+    assert ev.violation[0, 0, 1] == 0.0
+    mission = Checker.of(pr).mission(x)
+    msgs = [f["message"] for f in mission.failures if f["platforms"] == ["S2"]]
+    assert any("cannot be flown" in m and "current" in m for m in msgs), msgs
+    # and within the envelope: a leg flyable at its speed but not 5 % slower
+    pr3, x3 = problem([[(0.0, 0.0), (1000.0, 0.0)]], [2.05], flow(2.0, 270), tolerance=(0.0, 5.0))
+    assert Problem(pr3.scenario).evaluate(x3[None, :], exact=True).feasible[0]
+    assert not pr3.evaluate(x3[None, :], exact=True).feasible[0]
+
+
+def test_a_bad_flow_names_its_field():
+    paths = [[(0.0, 0.0), (1000.0, 0.0)]]
+    for bad, word in [(flow(-1, 90), "speed_mps"), (flow(1, math.nan), "toward_deg"), ({"speed_mps": 1}, "toward_deg")]:
+        with pytest.raises(swarmplan.ScenarioError, match=r"^domains\.sea\.flow\." + word):
+            scenario(paths, [5.0], bad)
+
+
+# -- the envelope stays sound in a flow --------------------------------------------------
+
+
+def passing(path, v, w):
+    """Passing times of a vehicle holding its track at ``v`` through a flow ``w``: the
+    heading solved per leg (independently of the kernels' formula)."""
+    t = [0.0]
+    for a, b in zip(path[:-1], path[1:]):
+        d = np.subtract(b, a)
+        L = float(np.hypot(*d))
+        if L == 0.0:
+            t.append(t[-1])
+            continue
+        u = d / L
+        n = np.array([-u[1], u[0]])
+        # heading h (unit): v h . n + w . n = 0; ground speed = v h . u + w . u
+        s = -float(np.dot(w, n)) / v
+        g = v * math.sqrt(1.0 - s * s) + float(np.dot(w, u))
+        assert abs(s) < 1 and g > 0
+        t.append(t[-1] + L / g)
+    return np.array(t)
+
+
+def timed_min(paths, times):
+    """Closest approach of two vehicles passing their points at these (absolute) times,
+    exact: relative motion is linear between merged breakpoints."""
+    bps = sorted(set(np.concatenate([times[0], times[1], [0.0]])))
+
+    def pos(k, t):
+        return np.array([np.interp(t, times[k], np.asarray(paths[k])[:, c]) for c in (0, 1)])
+    best = math.inf
+    for t0, t1 in zip(bps[:-1], bps[1:]):
+        r0, r1 = pos(1, t0) - pos(0, t0), pos(1, t1) - pos(0, t1)
+        e = r1 - r0
+        ee = float(np.dot(e, e))
+        u = min(1.0, max(0.0, -float(np.dot(r0, e)) / ee)) if ee > 0.0 else 0.0
+        best = min(best, float(np.hypot(*(r0 + u * e))))
+    return min(best, float(np.hypot(*(pos(1, bps[-1]) - pos(0, bps[-1])))))
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(paths=st.lists(st.lists(st.tuples(st.floats(-2000, 2000), st.floats(-2000, 2000)), min_size=2, max_size=4),
+                      min_size=2, max_size=2),
+       speeds=st.lists(st.floats(3.0, 8.0), min_size=2, max_size=2),
+       w=st.floats(0.5, 2.0), toward=st.floats(0, 360), delay=st.sampled_from([0.0, 10.0]),
+       pct=st.sampled_from([3.0, 10.0]))
+def test_envelope_in_a_flow_is_sound_against_brute_force(paths, speeds, w, toward, delay, pct):
+    pr, x = problem(paths, speeds, flow(w, toward), tolerance=(delay, pct))
+    ev = pr.evaluate(x[None, :], exact=True)
+    if ev.violation[0, :, 1].any():  # an unflyable leg: nothing to time
+        return
+    dmin = ev.raw.dmin[0, 0]
+    dep = ev.travel_time[0].max() - ev.travel_time[0]
+    wv = swarmplan.scenario.flow_vector(w, toward)
+    lo = math.inf
+    s = pct / 100
+    for d1, f1, d2, f2 in itertools.product(np.linspace(0, delay, 3), np.linspace(1 - s, 1 + s, 5), repeat=2):
+        times = [dep[0] + d1 + passing(paths[0], speeds[0] * f1, wv), dep[1] + d2 + passing(paths[1], speeds[1] * f2, wv)]
+        lo = min(lo, timed_min(paths, times))
+    # Sound: no timing inside the envelope comes closer than the kernel says.
+    assert dmin <= lo + 1e-7 * (1.0 + lo)
+
+
+def test_envelope_widens_more_for_a_headwind_leg():
+    # One vehicle into a 4 m/s current at 5 m/s: +-3 % through the water is -15 %/+12 %
+    # over ground, so the envelope's latest arrival is far later than in still water.
+    from swarmplan.constraints import checked_paths, checked_times
+
+    pr, x = problem([[(0.0, 0.0), (1000.0, 0.0)]], [5.0], flow(4.0, 270), tolerance=(0.0, 3.0))
+    pts, cum, off = checked_paths(pr.tables, x)
+    _, _, fast, slow = checked_times(pr.tables, pts, cum, off)
+    assert fast[0] == pytest.approx((5.15 - 4) / 1.0)
+    assert slow[0] == pytest.approx((4.85 - 4) / 1.0)
+
+
+# -- the same model in the rollouts, the plan file and check -----------------------------
+
+
+def test_the_nominal_rollout_reproduces_the_plan_exactly():
+    from swarmplan.robustness.rollouts import mission, simulate
+
+    paths = [[(-1000.0, 0.0), (0.0, 300.0), (1000.0, 0.0)], [(1000.0, 40.0), (0.0, -200.0), (-1000.0, 40.0)]]
+    pr, x = problem(paths, [5.0, 4.0], flow(0.8, 60), tolerance=(0.0, 0.0), safety=5.0, link=10_000.0)
+    from swarmplan.plan import plan_of
+
+    checked = Checker.of(pr).mission(x)
+    m = mission(plan_of(checked), pr.scenario)
+    assert np.array_equal(m.departure, [v.departure_s for v in checked.vehicles])
+    assert np.array_equal(m.planned_times, np.concatenate([v.leg_times_s for v in checked.vehicles]))
+    out = simulate(m, np.ones((1, m.n)), np.zeros((1, m.n)), m.flow)
+    raw = Problem(pr.scenario).evaluate(x[None, :], exact=True).raw
+    assert np.array_equal(out.collision[0], raw.dmin[0] - m.safe)
+    assert np.array_equal(out.link[0], m.reach - raw.dmax[0])
+    assert np.array_equal(out.tmin[0], raw.tmin[0])
+
+
+def test_the_plan_file_records_the_flows_and_check_uses_them(tmp_path, cli):
+    paths = [[(0.0, 0.0), (1000.0, 0.0)], [(0.0, 500.0), (1000.0, 500.0)]]
+    raw = json.loads(json.dumps(scenario(paths, [5.0, 5.0], flow(1.0, 90)).to_dict()))
+    path = tmp_path / "sc.json"
+    path.write_text(json.dumps(raw))
+    out = tmp_path / "plan.json"
+    r = cli("plan", path, "-q", "-o", out, "--max-evaluations", "400", "--tolerance", "0,0")
+    assert r.returncode in (0, 1), r.stderr
+    plan = json.loads(out.read_text())
+    assert plan["flows"] == {"sea": {"speed_mps": 1.0, "toward_deg": 90.0}}
+    assert [p["travel_time_s"] for p in plan["platforms"]] == pytest.approx(
+        [p["length_m"] / 6.0 for p in plan["platforms"]])
+    ok = cli("check", path, out)
+    assert ok.returncode == r.returncode, ok.stdout + ok.stderr
+    # in still water the same plan's times differ: check says the plan disagrees
+    raw["domains"]["sea"].pop("flow")
+    still = tmp_path / "still.json"
+    still.write_text(json.dumps(raw))
+    other = cli("check", still, out)
+    assert "travel" in (other.stdout + other.stderr) or other.returncode != 0
