@@ -35,6 +35,7 @@ import numpy as np
 import shapely
 
 from . import fences
+from .problem import platform_flows
 from .scenario import Domain, Scenario
 
 #: Sides of the polygon that stands for a circle.
@@ -237,7 +238,7 @@ class Bound:
     ----------
     att_lower_bound_s : float, seconds
     shortest_m : (n,) shortest path length per platform, metres
-    time_s : (n,) ``shortest_m / speed``, seconds
+    time_s : (n,) ``shortest_m / speed`` (in a flow ``/ (speed + |flow|)``), seconds
     paths : list of arrays (m_i, 2), the shortest paths (corners included)
     """
 
@@ -283,5 +284,7 @@ def lower_bound(scenario: Scenario, simplify_m: float | None = None, margin_m: f
         length, path = graphs[p.domain].shortest_path(p.start, p.finish)
         lengths.append(length), paths.append(path)
     lengths = np.array(lengths)
-    times = lengths / np.array([p.speed_mps for p in scenario.platforms])
+    # In a flow no leg is faster over ground than speed + flow (a tailwind all the way).
+    fastest = np.array([p.speed_mps for p in scenario.platforms]) + np.hypot(*platform_flows(scenario).T)
+    times = lengths / fastest
     return Bound([p.id for p in scenario.platforms], float(times.mean()), lengths, times, paths)

@@ -60,6 +60,10 @@ class Vehicle:
         (constant speed: in proportion to the distance)
     unflyable_m : metres of its path it cannot fly in the flow (within the envelope's
         speed band)
+    envelope_pace : (fast, slow) in a flow: inside the envelope it covers its planned
+        passing times between ``1 / fast`` and ``1 / slow`` times as fast as planned
+        (:func:`~swarmplan.timeline.leg_times_into`); None in still air and water
+        (``1 +- speed_pct / 100``)
     """
 
     id: str
@@ -83,6 +87,7 @@ class Vehicle:
     flow: tuple = (0.0, 0.0)
     leg_times_s: np.ndarray | None = None
     unflyable_m: float = 0.0
+    envelope_pace: tuple | None = None
 
     @property
     def surface(self) -> bool:
@@ -253,9 +258,10 @@ class Checker:
         depart = departures(travel)  # eq. 14
         legs = [None] * len(sc.platforms)
         unflyable = np.zeros(len(sc.platforms))
+        fast = slow = [None] * len(sc.platforms)
         if problem.tables.flowing:
             pts, cum, off = checked_paths(problem.tables, x)
-            times, unflyable, _, _ = checked_times(problem.tables, pts, cum, off)
+            times, unflyable, fast, slow = checked_times(problem.tables, pts, cum, off)
             legs = [times[off[k]:off[k + 1]].copy() for k in range(len(sc.platforms))]
         vehicles = []
         for k, (p, path) in enumerate(zip(sc.platforms, paths)):
@@ -274,7 +280,8 @@ class Checker:
                 polyline_length_m=float(np.hypot(*np.diff(path, axis=0).T).sum()),
                 flown_length_m=float(flown_len[k]), turns_fit=bool(misfit[k] <= 0.0),
                 flow=tuple(float(w) for w in problem.tables.flow[k]), leg_times_s=legs[k],
-                unflyable_m=float(unflyable[k])))
+                unflyable_m=float(unflyable[k]),
+                envelope_pace=None if legs[k] is None else (float(fast[k]), float(slow[k]))))
         return Mission(
             scenario=sc, vehicles=tuple(vehicles), limits=self.limits,
             min_distance_m=raw.dmin[0].copy(), min_time_s=raw.tmin[0].copy(),

@@ -211,14 +211,24 @@ def _mission_items(vtype: str, limits: FirmwareLimits, route: MissionRoute, alt:
         items.append(_at(MAV_CMD_NAV_TAKEOFF, TAKEOFF_PITCH_DEG if vtype == "plane" else 0.0, 0, 0, lat0, lon0, alt))
     elif vtype == "vtol":
         items.append(_at(MAV_CMD_NAV_VTOL_TAKEOFF, 0, 0, 0, lat0, lon0, alt))
-    items.append(_item(MAV_CMD_DO_CHANGE_SPEED, [SPEED_TYPE[vtype], float(route.speed_mps), -1, 0, 0, 0, 0],
-                       MAV_FRAME_MISSION))
+    # In a flow a vehicle told a ground speed (boats, rovers, copters) gets each leg's
+    # planned ground speed before that leg; an airspeed (planes) stays the planned one.
+    ground = route.leg_ground_speeds() if SPEED_TYPE[vtype] == 1 else None
+    speeds = [float(route.speed_mps)] * (len(latlon) - 1) if ground is None else [float(g) for g in ground]
+
+    def speed_item(v):
+        return _item(MAV_CMD_DO_CHANGE_SPEED, [SPEED_TYPE[vtype], v, -1, 0, 0, 0, 0], MAV_FRAME_MISSION)
+
+    items.append(speed_item(speeds[0] if speeds else float(route.speed_mps)))
     wait, what, note = _wait_item(vtype, limits, float(route.departure_s), start, lat0, lon0, alt)
     if wait["command"] != MAV_CMD_NAV_LOITER_TIME:  # a loiter is itself at the start
         items.append(_at(MAV_CMD_NAV_WAYPOINT, 0, ACCEPTANCE_RADIUS_M, 0, lat0, lon0, alt))
     items.append(wait)
     notes += [note] if note else []
-    items += [_at(MAV_CMD_NAV_WAYPOINT, 0, ACCEPTANCE_RADIUS_M, 0, lat, lon, alt) for lat, lon in latlon[1:]]
+    for k, (lat, lon) in enumerate(latlon[1:]):
+        if ground is not None and k > 0 and speeds[k] != speeds[k - 1]:
+            items.append(speed_item(speeds[k]))
+        items.append(_at(MAV_CMD_NAV_WAYPOINT, 0, ACCEPTANCE_RADIUS_M, 0, lat, lon, alt))
     if finish == "loiter" or (finish == "land" and vtype in VEHICLE_TYPES["surface"]):
         items.append(_at(MAV_CMD_NAV_LOITER_UNLIM, 0, 0, 0, lat1, lon1, alt))
         if finish == "land":

@@ -6,7 +6,8 @@ it reaches each of them: its path in polyline mode; in flyable mode its flown pa
 stay within :data:`ARC_TOLERANCES_M` of them. Times are seconds from the mission start
 (the plan's t = 0): a vehicle waits at its start until ``departure_s``, then moves at
 its constant speed, so it reaches a point ``s`` metres along its route at
-``departure_s + travel_time_s * s / length``.
+``departure_s + travel_time_s * s / length`` (in a flow, at each leg's ground speed:
+:meth:`swarmplan.mission.Vehicle.passing_times`).
 
 CSV cells that hold text (ids, domain names) and start with ``=``, ``+``, ``-``,
 ``@``, a tab or a carriage return get a leading ``'``, so spreadsheets do not run them
@@ -120,6 +121,10 @@ class MissionRoute:
     arrival_s : array (k,)
         Planned arrival at each, seconds from the mission start (``arrival_s[0]`` is the departure).
     departure_s, speed_mps : float
+        ``speed_mps`` through the medium (water, air), what the autopilot is told to hold
+    pace : (fast, slow) or None
+        In a flow, the envelope's bounds on how much faster and slower than planned the
+        vehicle passes its waypoints (:attr:`swarmplan.mission.Vehicle.envelope_pace`)
     """
 
     xy: np.ndarray
@@ -127,6 +132,13 @@ class MissionRoute:
     arrival_s: np.ndarray
     departure_s: float
     speed_mps: float
+    pace: tuple | None = None
+    ground_mps: np.ndarray | None = None
+
+    def leg_ground_speeds(self) -> np.ndarray | None:
+        """(k - 1,) m/s, the planned ground speed of each leg (distance over planned
+        time) in a flow; None in still air and water (``speed_mps`` throughout)."""
+        return self.ground_mps
 
 
 def _subset_index(dense: np.ndarray, kept: np.ndarray) -> np.ndarray:
@@ -172,8 +184,13 @@ def mission_route(vehicle, constraint_mode: str = "polyline", *, lonlat_of=None,
     lonlat = None
     if lonlat_of is not None:
         lonlat = checked_lonlat(lonlat_of(dense[idx]), f"platforms[{vehicle.id}] route (as lon/lat)")
+    ground = None
+    if getattr(vehicle, "leg_times_s", None) is not None:
+        along = _cumulative(dense)[idx]
+        took = np.diff(arrival)
+        ground = np.divide(np.diff(along), took, out=np.full(len(took), float(vehicle.speed_mps)), where=took > 0)
     return MissionRoute(xy=dense[idx], lonlat=lonlat, arrival_s=arrival, departure_s=vehicle.departure_s,
-                        speed_mps=vehicle.speed_mps)
+                        speed_mps=vehicle.speed_mps, pace=getattr(vehicle, "envelope_pace", None), ground_mps=ground)
 
 
 def _csv(rows) -> str:
@@ -222,7 +239,8 @@ def envelope_times(route: MissionRoute, tolerance: tuple[float, float]) -> tuple
     A vehicle that leaves up to ``delay_s`` late and holds a speed within ``speed_pct``
     of its planned one passes a waypoint it is planned to pass ``t`` seconds after its
     departure ``t0`` no sooner than ``t0 + t / (1 + s)`` and no later than
-    ``t0 + delay_s + t / (1 - s)`` (``s = speed_pct / 100``).
+    ``t0 + delay_s + t / (1 - s)`` (``s = speed_pct / 100``); in a flow ``1 +- s`` are
+    the route's ``pace`` (the envelope's bounds over its legs' ground speeds).
 
     Returns
     -------
@@ -231,7 +249,8 @@ def envelope_times(route: MissionRoute, tolerance: tuple[float, float]) -> tuple
     delay, pct = tolerance
     s = pct / 100.0
     after = np.asarray(route.arrival_s, dtype=float) - route.departure_s
-    return route.departure_s + after / (1.0 + s), route.departure_s + delay + after / (1.0 - s)
+    fast, slow = route.pace if route.pace is not None else (1.0 + s, 1.0 - s)
+    return route.departure_s + after / fast, route.departure_s + delay + after / slow
 
 
 def export_waypoints_csv(routes: list[tuple[str, MissionRoute, float]], path, *,
