@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from swarmplan.fences import INNER, circle_polygon
-from swarmplan.timeline import positions_at
+from swarmplan.timeline import positions_at, positions_passing
 
 #: Sampling step of the distance curves, seconds (bounded by the limits below).
 TIME_STEP_S = 1.0
@@ -197,6 +197,16 @@ class PlatformView:
     kind: str = "air"
     #: True when the plan was checked and scheduled on the flown paths (flyable mode).
     flies_arcs: bool = True
+    #: In a flow: when it passes each point of ``motion_path`` (seconds); None: constant speed.
+    passing_s: np.ndarray | None = None
+    #: The steady flow it moves in, ``(east, north)`` m/s.
+    flow_mps: tuple = (0.0, 0.0)
+
+    def positions(self, times) -> np.ndarray:
+        """(len(times), 2) metres: where it is at these times (waits before, stays after)."""
+        if self.passing_s is not None:
+            return positions_passing(self.motion_path, self.passing_s, times)
+        return positions_at(self.motion_path, self.speed_mps, self.departure_s, times)
 
     @property
     def motion_path(self) -> np.ndarray:
@@ -365,7 +375,8 @@ def _platform_view(v, flyable: bool) -> PlatformView:
     return PlatformView(id=v.id, domain=v.domain, speed_mps=v.speed_mps, departure_s=v.departure_s,
                         arrival_s=v.arrival_s, path=v.path, flown_path=v.flown_path, length_m=v.length_m,
                         travel_time_s=v.travel_time_s, constraints=dict(v.constraints), kind=v.kind,
-                        flies_arcs=flyable)
+                        flies_arcs=flyable, flow_mps=tuple(v.flow),
+                        passing_s=v.passing_times() if v.leg_times_s is not None else None)
 
 
 def sample_times(mission_time_s: float) -> np.ndarray:
@@ -382,6 +393,8 @@ def sample_times(mission_time_s: float) -> np.ndarray:
 
 def motion_end(p: PlatformView) -> float:
     """Time the platform reaches its finish moving along ``motion_path``, seconds."""
+    if p.passing_s is not None:
+        return float(p.passing_s[-1])
     seg = np.hypot(*np.diff(p.motion_path, axis=0).T)
     return p.departure_s + float(seg.sum()) / p.speed_mps
 
@@ -417,7 +430,7 @@ def _violation(entry: dict, by_id: dict[str, PlatformView]) -> Violation | None:
         pts = np.array([p.path[0 if entry["at"] == "start" else -1] for p in plats])
         t = 0.0 if entry["at"] == "start" else None
     elif t is not None:
-        pts = np.array([positions_at(p.motion_path, p.speed_mps, p.departure_s, [float(t)])[0] for p in plats])
+        pts = np.array([p.positions([float(t)])[0] for p in plats])
     elif entry.get("waypoint") is not None and 0 <= int(entry["waypoint"]) < len(plats[0].path):
         pts = plats[0].path[[int(entry["waypoint"])]]
     elif entry.get("segment"):
@@ -468,8 +481,7 @@ def build_report_data(mission, plan=None) -> ReportData:
 
     end = max([mission.mission_time_s] + [motion_end(p) for p in platforms])
     times = sample_times(end)
-    positions = np.stack([positions_at(p.motion_path, p.speed_mps, p.departure_s, times)
-                          for p in platforms])
+    positions = np.stack([p.positions(times) for p in platforms])
     if pairs:
         ii = np.array([p.i for p in pairs])
         jj = np.array([p.j for p in pairs])

@@ -398,6 +398,30 @@ def plan_summary(data: ReportData) -> str:
     return ", ".join(p for p in parts if p)
 
 
+def draw_flows(ax: Axes, data: ReportData, per_side: int = 4) -> list:
+    """Arrows of each domain's steady flow (current, wind) on a grid over its keep-in,
+    in the domain's fence colour; one legend entry per flow.  Returns the arrows drawn."""
+    out = []
+    sc = data.mission.scenario
+    for k, (name, dom) in enumerate(sc.domains.items()):
+        if dom.flow is None or dom.flow.speed_mps <= 0.0:
+            continue
+        x0, y0, x1, y1 = dom.bounds()
+        # the two domains' grids are offset so that their arrows do not sit on each other
+        f = (np.arange(per_side) + 0.5 + 0.25 * (k % 2)) / per_side
+        gx, gy = np.meshgrid(x0 + f * (x1 - x0), y0 + f * (y1 - y0))
+        base = np.column_stack([gx.ravel(), gy.ravel()])
+        step = 0.35 * min(x1 - x0, y1 - y0) / per_side
+        tip = base + step * dom.flow.vector() / dom.flow.speed_mps
+        a, b = data.frame.to_map(base), data.frame.to_map(tip)
+        what = "current" if dom.kind == "surface" else "wind"
+        label = f"{what} ({name}) {dom.flow.speed_mps:g} m/s toward {dom.flow.toward_deg % 360:g}\N{DEGREE SIGN}"
+        out.append(ax.quiver(a[:, 0], a[:, 1], b[:, 0] - a[:, 0], b[:, 1] - a[:, 1], angles="xy",
+                             scale_units="xy", scale=1.0, color=style.fence_color(dom.kind), alpha=0.55,
+                             width=0.004, zorder=1, label=label, gid=f"flow:{name}"))
+    return out
+
+
 def map_figure(data: ReportData) -> Figure:
     """Paper Fig. 5: fences of both domains and every planned path.
 
@@ -410,6 +434,7 @@ def map_figure(data: ReportData) -> Figure:
     ax = fig.add_subplot()
     colours = style.platform_colors(data.ids, [p.kind for p in data.platforms])
     land = draw_fences(ax, data)
+    draw_flows(ax, data)
     draw_paths(ax, data, colours)
     draw_violations(ax, data)
     setup_map_axes(ax, data)
