@@ -35,7 +35,7 @@ import numpy as np
 import shapely
 
 from . import fences
-from .problem import platform_flows
+from .problem import peak_flows
 from .scenario import Domain, Scenario
 
 #: Sides of the polygon that stands for a circle.
@@ -285,6 +285,6 @@ def lower_bound(scenario: Scenario, simplify_m: float | None = None, margin_m: f
         lengths.append(length), paths.append(path)
     lengths = np.array(lengths)
     # In a flow no leg is faster over ground than speed + flow (a tailwind all the way).
-    fastest = np.array([p.speed_mps for p in scenario.platforms]) + np.hypot(*platform_flows(scenario).T)
+    fastest = np.array([p.speed_mps for p in scenario.platforms]) + peak_flows(scenario)
     times = lengths / fastest
     return Bound([p.id for p in scenario.platforms], float(times.mean()), lengths, times, paths)

@@ -39,7 +39,7 @@ import numpy as np
 from numba import njit, prange
 
 from .geometry import segment_circle_length, segment_polygon_length
-from .timeline import departures_into, leg_times_batch, leg_times_into
+from .timeline import departures_into, leg_times_into, sample_field
 
 
 def _drop_stale_cache() -> None:
@@ -138,6 +138,12 @@ class Tables(NamedTuple):
     # -- flows (current on surface platforms, wind on air platforms)
     flow: np.ndarray  # (n, 2) m/s, the steady flow on each platform (east, north)
     flowing: int  # 1: some platform has a flow (ground speed per leg), 0: still air and water
+    field_of: np.ndarray  # (n,) gridded flow of each platform (index into the fields), -1: steady ``flow``
+    fdata: np.ndarray  # (M, 2) m/s, the gridded flows' nodes, field after field (time, y, x order)
+    fshape: np.ndarray  # (F, 4) int: first node in ``fdata``, nt, ny, nx
+    fmeta: np.ndarray  # (F, 6) x0, y0, dx, dy (metres), t0, dt (seconds from the mission's start)
+    split: int  # pieces each checked piece is timed in (a gridded flow changes along it), 1: none
+    passes: int  # timing passes (a flow that changes in time depends on the departures), >= 1
 
 
 class Raw(NamedTuple):
@@ -244,7 +250,12 @@ def _measure_range(X, geo, tb, time_check, lo, hi, out):
     foff = np.empty(n + 1, dtype=np.int64)
     fit = np.empty(n)
     box = np.empty((n, SLABS, 4))
-    tcum = np.empty(n_fly)
+    n_split = n_fly + (n_fly - n) * (tb.split - 1)
+    spts = np.empty((n_split if tb.split > 1 else 1, 2))
+    scum = np.empty(n_split if tb.split > 1 else 1)
+    soff = np.empty(n + 1, dtype=np.int64)
+    tcum = np.empty(n_split)
+    wxy = np.empty((n_split, 2))
     fast = np.empty(n)
     slow = np.empty(n)
     unit = np.ones(n)
@@ -279,15 +290,9 @@ def _measure_range(X, geo, tb, time_check, lo, hi, out):
         if tb.flowing:
             # Ground speed per piece: the pair kernels run on the time coordinate
             # (arc length = seconds at ground speed, speed 1), see leg_times_into.
-            for p in range(n):
-                o = goff[p]
-                m = goff[p + 1] - o
-                u, f, s = leg_times_into(gp, gc, o, m, tb.speed[p], tb.flow[p, 0], tb.flow[p, 1], spread, tcum)
-                out.unflyable[b, p] = u if tb.active[p] else 0.0
-                travel[p] = tcum[o + m - 1]
-                fast[p] = f
-                slow[p] = s
-            tc, speed = tcum, unit
+            gp, tc, goff = _timing(gp, gc, goff, tb, spts, scum, soff, wxy, tcum, travel, dep, out.unflyable[b],
+                                   fast, slow)
+            speed = unit
         else:
             for p in range(n):
                 out.unflyable[b, p] = 0.0
@@ -316,6 +321,86 @@ def _measure_range(X, geo, tb, time_check, lo, hi, out):
         else:
             _pairs_discrete(gp, tc, goff, dep, speed, t_end, tb, box, out.dmin[b], out.tmin[b], out.dmax[b],
                             out.tmax[b])
+
+
+@njit(cache=True)
+def _timing(pts, cum, off, tb, spts, scum, soff, wxy, tcum, travel, dep, unflyable, fast, slow):
+    """Every platform's time coordinate in its flow: the one timing of the kernels.
+
+    A gridded flow changes along a piece: each piece is then timed as ``tb.split`` equal
+    pieces (``spts``, ``scum``, ``soff``), each at the flow at its middle when the
+    platform passes it.  That moment depends on the departures (eq. 14), which depend on
+    every travel time: ``tb.passes`` passes, each with the previous one's departures.
+
+    Returns
+    -------
+    pts, cum, off : the (split) paths the pair kernels check
+    and fills ``tcum`` (seconds after departure at each of their points), ``travel``,
+    ``dep``, ``unflyable`` (metres, 0 for held platforms), ``fast``, ``slow``
+    (:func:`~swarmplan.timeline.leg_times_into`).
+    """
+    n = off.shape[0] - 1
+    if tb.split > 1:
+        _split(pts, cum, off, tb.split, spts, scum, soff)
+        pts, cum, off = spts, scum, soff
+    for p in range(n):
+        dep[p] = 0.0
+    for it in range(tb.passes):
+        for p in range(n):
+            o = off[p]
+            m = off[p + 1] - o
+            f = tb.field_of[p]
+            for k in range(o, o + m - 1):
+                if f < 0:
+                    wxy[k, 0] = tb.flow[p, 0]
+                    wxy[k, 1] = tb.flow[p, 1]
+                else:
+                    # when it passes the middle: still-water pace on the first pass
+                    if it == 0:
+                        t = dep[p] + 0.5 * (cum[k] + cum[k + 1]) / tb.speed[p]
+                    else:
+                        t = dep[p] + 0.5 * (tcum[k] + tcum[k + 1])
+                    sh = tb.fshape[f]
+                    wxy[k, 0], wxy[k, 1] = sample_field(tb.fdata, sh[0], sh[1], sh[2], sh[3], tb.fmeta[f],
+                                                        0.5 * (pts[k, 0] + pts[k + 1, 0]),
+                                                        0.5 * (pts[k, 1] + pts[k + 1, 1]), t)
+        for p in range(n):
+            o = off[p]
+            m = off[p + 1] - o
+            u, fa, sl = leg_times_into(pts, cum, o, m, tb.speed[p], wxy, tb.env_speed, tcum)
+            unflyable[p] = u if tb.active[p] else 0.0
+            travel[p] = tcum[o + m - 1]
+            fast[p] = fa
+            slow[p] = sl
+        if it + 1 < tb.passes:
+            departures_into(travel, dep, tb.t_floor)
+    return pts, tcum, off
+
+
+@njit(cache=True)
+def _split(pts, cum, off, k_split, spts, scum, soff):
+    """Each piece of every path as ``k_split`` equal pieces (same geometry, more points)."""
+    w = 0
+    for p in range(off.shape[0] - 1):
+        o = off[p]
+        soff[p] = w
+        spts[w, 0] = pts[o, 0]
+        spts[w, 1] = pts[o, 1]
+        scum[w] = cum[o]
+        w += 1
+        for k in range(o, off[p + 1] - 1):
+            for s in range(1, k_split + 1):
+                if s == k_split:  # the piece's end exactly
+                    spts[w, 0] = pts[k + 1, 0]
+                    spts[w, 1] = pts[k + 1, 1]
+                    scum[w] = cum[k + 1]
+                else:
+                    f = s / k_split
+                    spts[w, 0] = pts[k, 0] + f * (pts[k + 1, 0] - pts[k, 0])
+                    spts[w, 1] = pts[k, 1] + f * (pts[k + 1, 1] - pts[k, 1])
+                    scum[w] = cum[k] + f * (cum[k + 1] - cum[k])
+                w += 1
+    soff[off.shape[0] - 1] = w
 
 
 @njit(cache=True)
@@ -1053,19 +1138,15 @@ def checked_paths(tables: Tables, x: np.ndarray) -> tuple[np.ndarray, np.ndarray
     return fpts[:end].copy(), fcum[:end].copy(), foff
 
 
-def checked_times(tables: Tables, pts: np.ndarray, cum: np.ndarray, off: np.ndarray,
-                  speed_factor: np.ndarray | None = None, flow: np.ndarray | None = None
+def checked_times(tables: Tables, pts: np.ndarray, cum: np.ndarray, off: np.ndarray
                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """When each platform passes each point of its checked path, after its departure, at
-    its ground speed per piece (:func:`swarmplan.timeline.leg_times_into`, the kernels'
-    one leg-duration computation).
+    """When each platform passes each point of its checked path, after its departure, in
+    its flow (:func:`_timing`, the kernels' one timing, on one candidate's paths).
 
     Parameters
     ----------
     tables : Tables (speeds, flows, the envelope's speed band)
     pts, cum, off : the checked paths (:func:`checked_paths`)
-    speed_factor : (n,) speed through the medium relative to the tables' (default 1)
-    flow : (n, 2) m/s, the flow on each platform (default the tables')
 
     Returns
     -------
@@ -1075,16 +1156,19 @@ def checked_times(tables: Tables, pts: np.ndarray, cum: np.ndarray, off: np.ndar
         platform covers its time coordinate (:func:`~swarmplan.timeline.leg_times_into`)
     """
     n = off.shape[0] - 1
-    factor = np.ones(n) if speed_factor is None else np.asarray(speed_factor, dtype=float)
-    flow = tables.flow if flow is None else np.asarray(flow, dtype=float)
-    times = np.zeros((1, len(pts)))
-    out = np.empty((3, 1, n))
-    leg_times_batch(np.ascontiguousarray(pts, dtype=np.float64), np.ascontiguousarray(cum, dtype=np.float64),
-                    np.ascontiguousarray(off, dtype=np.int64), (tables.speed * factor)[None, :],
-                    np.ascontiguousarray(flow, dtype=np.float64)[None], float(tables.env_speed), times, *out)
-    times = times[0]
-    out = out[:, 0]
-    return times, out[0], out[1], out[2]
+    k = int(tables.split)
+    pts = np.ascontiguousarray(pts, dtype=np.float64)
+    cum = np.ascontiguousarray(cum, dtype=np.float64)
+    off = np.ascontiguousarray(off, dtype=np.int64)
+    size = len(pts) + (len(pts) - n) * (k - 1)
+    spts, scum = np.empty((size if k > 1 else 1, 2)), np.empty(size if k > 1 else 1)
+    soff, tcum, wxy = np.empty(n + 1, dtype=np.int64), np.empty(size), np.empty((size, 2))
+    travel, dep, unflyable, fast, slow = (np.empty(n) for _ in range(5))
+    tb = tables._replace(active=np.ones(n, dtype=np.int64))
+    _, times, split_off = _timing(pts, cum, off, tb, spts, scum, soff, wxy, tcum, travel, dep, unflyable, fast, slow)
+    # the checked points are every k-th point of the split paths
+    idx = np.concatenate([split_off[p] + k * np.arange(off[p + 1] - off[p]) for p in range(n)]).astype(np.int64)
+    return times[idx], unflyable, fast, slow
 
 
 def _polyline_arrays(tables: Tables, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

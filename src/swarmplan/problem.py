@@ -26,7 +26,7 @@ from . import fences
 from .constraints import CONTINUOUS, DISCRETE, Geometry, Raw, Tables, arc_step, measure
 from .geometry import polygon_arrays, polygon_chunks
 from .limits import PairLimits
-from .scenario import Circle, Polygon, Scenario, check_tolerance, pair_index
+from .scenario import Circle, GridFlow, Polygon, Scenario, SteadyFlow, check_tolerance, pair_index
 
 #: The paper's four constraints, in the order of :attr:`Evaluation.violation`'s last axis.
 CONSTRAINTS = ("geofence", "turning", "collision", "communication")
@@ -352,6 +352,7 @@ class SubProblem:
         n_wp = tb.n_wp[mem]
         self.tables = tb._replace(
             start=tb.start[mem], finish=tb.finish[mem], speed=tb.speed[mem], flow=tb.flow[mem],
+            field_of=tb.field_of[mem],
             turn_r=tb.turn_r[mem], n_wp=n_wp,
             gene_off=np.concatenate([[0], np.cumsum(2 * n_wp)[:-1]]).astype(np.int64),
             pt_off=np.concatenate([[0], np.cumsum(n_wp + 2)]).astype(np.int64), dom=tb.dom[mem],
@@ -522,6 +523,7 @@ def build_tables(scenario: Scenario, flyable: bool = False, arc_tol: float = ARC
     sizes = [len(p) for p in kin_polys + ko_polys] or [0]
     pairs = scenario.pairs()
     flows = platform_flows(scenario)
+    fields = _Fields.of(scenario)
     geometry = Geometry(
         kin_kind=np.array(kin_kind, dtype=np.int64),
         kin_xy=np.ascontiguousarray(kin_xy.reshape(-1, 2)),
@@ -561,20 +563,89 @@ def build_tables(scenario: Scenario, flyable: bool = False, arc_tol: float = ARC
         env_delay=float(tolerance[0]),
         env_speed=float(tolerance[1]) / 100.0,
         flow=flows,
-        flowing=int(bool(np.any(flows != 0.0))),
+        flowing=int(bool(np.any(flows != 0.0)) or fields.n > 0),
+        field_of=fields.field_of, fdata=fields.data, fshape=fields.shape, fmeta=fields.meta,
+        split=fields.split, passes=fields.passes,
     )
     return geometry, tables
 
 
 def platform_flows(scenario: Scenario) -> np.ndarray:
     """(n, 2) m/s, the steady flow each platform moves in (its domain's ``flow``: current
-    on the water, wind in the air; 0 where a domain has none), ``(east, north)``."""
+    on the water, wind in the air; 0 where a domain has none or its flow is gridded; a
+    uniform gridded flow is that steady flow), ``(east, north)``."""
     out = np.zeros((len(scenario.platforms), 2))
     for k, p in enumerate(scenario.platforms):
         flow = scenario.domains[p.domain].flow
-        if flow is not None:
+        if isinstance(flow, SteadyFlow):
             out[k] = flow.vector()
+        elif isinstance(flow, GridFlow) and flow.uniform() is not None:
+            out[k] = flow.uniform()
     return out
+
+
+def peak_flows(scenario: Scenario) -> np.ndarray:
+    """(n,) m/s, the strongest flow each platform can meet (steady or anywhere in its
+    gridded field): no ground speed is above ``speed + peak``."""
+    out = np.zeros(len(scenario.platforms))
+    for k, p in enumerate(scenario.platforms):
+        flow = scenario.domains[p.domain].flow
+        if isinstance(flow, SteadyFlow):
+            out[k] = flow.speed_mps
+        elif isinstance(flow, GridFlow):
+            out[k] = float(np.hypot(*flow.grid.arrays().reshape(-1, 2).T).max())
+    return out
+
+
+#: Most pieces a checked piece is timed in, in a gridded flow (its tolerance may ask more).
+SPLIT_MAX = 64
+#: Timing passes in a flow that changes in time (each with the previous departures).
+FLOW_PASSES = 3
+
+
+@dataclass(frozen=True)
+class _Fields:
+    """The gridded flows of a scenario as the kernels read them (see :class:`Tables`)."""
+
+    n: int
+    field_of: np.ndarray
+    data: np.ndarray
+    shape: np.ndarray
+    meta: np.ndarray
+    split: int
+    passes: int
+
+    @classmethod
+    def of(cls, scenario: Scenario) -> "_Fields":
+        names = [n for n, d in scenario.domains.items()
+                 if isinstance(d.flow, GridFlow) and d.flow.uniform() is None]
+        field_of = np.array([names.index(p.domain) if p.domain in names else -1 for p in scenario.platforms],
+                            dtype=np.int64)
+        data, shape, meta, split, passes, base = [], [], [], 1, 1, 0
+        for name in names:
+            dom = scenario.domains[name]
+            g, tol = dom.flow.grid, dom.flow.tolerance_mps
+            a = g.arrays()  # (nt, ny, nx, 2)
+            data.append(a.reshape(-1, 2))
+            shape.append([base, g.nt, g.ny, g.nx])
+            meta.append([g.x0, g.y0, g.dx, g.dy, g.t0_s, g.dt_s])
+            base += a.shape[0] * a.shape[1] * a.shape[2]
+            # Split legs so that the flow changes by at most ``tol`` along one piece: the
+            # longest leg is the keep-in's diagonal; in time, a piece lasts at most its
+            # length over the slowest ground speed.
+            x0, y0, x1, y1 = dom.bounds()
+            diag = math.hypot(x1 - x0, y1 - y0)
+            grad = max(float(np.abs(np.diff(a, axis=2)).max(initial=0.0)) / g.dx,
+                       float(np.abs(np.diff(a, axis=1)).max(initial=0.0)) / g.dy)
+            rate = float(np.abs(np.diff(a, axis=0)).max(initial=0.0)) / g.dt_s
+            slowest = min(p.speed_mps for p in scenario.platforms if p.domain == name)
+            peak = float(np.hypot(a[..., 0], a[..., 1]).max())
+            pace = max(slowest - peak, 0.1 * slowest)
+            split = max(split, int(math.ceil(diag * grad / tol)), int(math.ceil(diag / pace * rate / tol)))
+            passes = max(passes, FLOW_PASSES if g.nt > 1 else 1)
+        return cls(len(names), field_of, np.concatenate(data) if data else np.zeros((0, 2)),
+                   np.array(shape, dtype=np.int64).reshape(-1, 4), np.array(meta, dtype=float).reshape(-1, 6),
+                   min(max(split, 1), SPLIT_MAX), passes)
 
 
 def _offset(points, distance: float) -> np.ndarray:

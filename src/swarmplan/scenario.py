@@ -15,8 +15,8 @@ from typing import Annotated, Any, Literal, Union
 
 import numpy as np
 import shapely
-from pydantic import (AfterValidator, BaseModel, BeforeValidator, ConfigDict, Field, PrivateAttr, ValidationError,
-                      field_validator, model_validator)
+from pydantic import (AfterValidator, BaseModel, BeforeValidator, ConfigDict, Discriminator, Field, PrivateAttr, Tag,
+                      ValidationError, field_validator, model_validator)
 
 from .errors import ScenarioError, brief
 from .fences import INNER, circle_polygon
@@ -198,6 +198,67 @@ class SteadyFlow(_Model):
         return flow_vector(self.speed_mps, self.toward_deg)
 
 
+#: Default tolerance of a gridded flow: legs are split so that the flow changes by at
+#: most this much along one piece, m/s.
+FLOW_TOLERANCE_MPS = 0.05
+
+
+class FlowGrid(_Model):
+    """A flow sampled on a regular grid of the local plane and a regular time axis:
+    node ``(k, j, i)`` is at ``x0 + i dx``, ``y0 + j dy``, ``t0_s + k dt_s`` seconds from
+    the mission's start; ``u``, ``v`` (east, north, m/s) flattened in that order."""
+
+    x0: Coordinate
+    y0: Coordinate
+    dx: Length
+    dy: Length
+    nx: int = Field(ge=1, le=4096)
+    ny: int = Field(ge=1, le=4096)
+    t0_s: Finite
+    dt_s: Positive
+    nt: int = Field(ge=1, le=100_000)
+    u: list[Annotated[Finite, Field(ge=-SPEED_MAX, le=SPEED_MAX)]]
+    v: list[Annotated[Finite, Field(ge=-SPEED_MAX, le=SPEED_MAX)]]
+
+    @model_validator(mode="after")
+    def _sizes(self) -> "FlowGrid":
+        n = self.nt * self.ny * self.nx
+        for name in ("u", "v"):
+            if len(getattr(self, name)) != n:
+                raise ValueError(f"{name} must hold nt * ny * nx = {n} values, has {len(getattr(self, name))}")
+        return self
+
+    def arrays(self) -> np.ndarray:
+        """(nt, ny, nx, 2) m/s."""
+        shape = (self.nt, self.ny, self.nx)
+        return np.stack([np.reshape(self.u, shape), np.reshape(self.v, shape)], axis=-1).astype(float)
+
+
+class GridFlow(_Model):
+    """A gridded flow (from a forecast file, :mod:`swarmplan.io.flows`): ``grid``, whether
+    values beyond its edges hold the edge values, and the tolerance legs are split to."""
+
+    grid: FlowGrid
+    hold_edges: bool = False
+    tolerance_mps: Annotated[Positive, Field(le=SPEED_MAX)] = FLOW_TOLERANCE_MPS
+    file: str | None = None
+    valid_from: str | None = None
+
+    def uniform(self) -> np.ndarray | None:
+        """(2,) m/s when the field is the same everywhere and always, else None."""
+        a = self.grid.arrays().reshape(-1, 2)
+        return a[0].copy() if np.all(a == a[0]) else None
+
+
+def _flow_kind(v: Any) -> str:
+    return "gridded_flow" if isinstance(v, GridFlow) or (isinstance(v, dict) and "grid" in v) else "steady_flow"
+
+
+#: A domain's flow: steady, or gridded (a ``grid``).
+Flow = Annotated[Union[Annotated[SteadyFlow, Tag("steady_flow")], Annotated[GridFlow, Tag("gridded_flow")]],
+                 Discriminator(_flow_kind)]
+
+
 class Domain(_Model):
     """One domain: one keep-in fence, any number of keep-outs.
 
@@ -216,7 +277,7 @@ class Domain(_Model):
     #: for exports (see :func:`swarmplan.io.qgc_import.read_fence_record`).
     qgc: dict[str, Any] | None = None
     #: The flow its platforms move in (current for surface, wind for air); None: still.
-    flow: SteadyFlow | None = None
+    flow: Flow | None = None
 
     def fence_margins(self) -> dict[str, Any]:
         """Margins in the fences (metres): ``{"keep_in": m, "keep_out": [m, ...]}``."""

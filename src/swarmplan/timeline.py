@@ -144,7 +144,7 @@ def leg_duration(length, ground):
 
 
 @njit(cache=True)
-def leg_times_into(pts, cum, o, m, v, wx, wy, spread, tcum):
+def leg_times_into(pts, cum, o, m, v, wxy, spread, tcum):
     """Time coordinate of one path in a steady flow: the one leg-duration kernel.
 
     ``tcum[o + k]`` receives the seconds from the path's start to its point ``k`` at the
@@ -157,7 +157,9 @@ def leg_times_into(pts, cum, o, m, v, wx, wy, spread, tcum):
     ----------
     pts : (N, 2) metres; cum : (N,) metres, arc length from each path's start
     o, m : first point of the path and its number of points
-    v : m/s through the medium; wx, wy : m/s, the flow on this vehicle
+    v : m/s through the medium
+    wxy : (N, 2) m/s, the flow on each piece: ``wxy[o + k]`` on the piece from point
+        ``k`` to ``k + 1`` (steady: the same for all)
     spread : fraction, the execution envelope's speed band (``v (1 +- spread)``)
     tcum : (N,) receives seconds
 
@@ -183,6 +185,8 @@ def leg_times_into(pts, cum, o, m, v, wx, wy, spread, tcum):
         cy = pts[o + k + 1, 1] - pts[o + k, 1]
         size = math.hypot(cx, cy)
         ux, uy = (cx / size, cy / size) if size > 0.0 else (0.0, 0.0)
+        wx = wxy[o + k, 0]
+        wy = wxy[o + k, 1]
         g = ground_speed(v, ux, uy, wx, wy)
         ok = g > 0.0
         if spread > 0.0 and ok:
@@ -206,16 +210,61 @@ def leg_times_batch(pts, cum, off, v, flow, spread, times, unflyable, fast, slow
     Parameters
     ----------
     pts : (N, 2) metres; cum : (N,) metres; off : (n + 1,) first point of each platform
-    v : (R, n) m/s through the medium; flow : (R, n, 2) m/s
+    v : (R, n) m/s through the medium; flow : (R, n, 2) m/s, steady per platform
     spread : fraction, the envelope's speed band
     times : (R, N) receives seconds after departure; unflyable, fast, slow : (R, n)
     """
     n = off.shape[0] - 1
+    wxy = np.empty((pts.shape[0], 2))
     for r in range(v.shape[0]):
         for p in range(n):
             o = off[p]
-            u, f, s = leg_times_into(pts, cum, o, off[p + 1] - o, v[r, p], flow[r, p, 0], flow[r, p, 1],
-                                     spread, times[r])
+            for k in range(o, off[p + 1]):
+                wxy[k, 0] = flow[r, p, 0]
+                wxy[k, 1] = flow[r, p, 1]
+            u, f, s = leg_times_into(pts, cum, o, off[p + 1] - o, v[r, p], wxy, spread, times[r])
             unflyable[r, p] = u
             fast[r, p] = f
             slow[r, p] = s
+
+
+@njit(cache=True, inline="always")
+def _cell(x, x0, dx, n):
+    """Index of the grid cell holding ``x`` and the fraction across it (clamped to the grid)."""
+    if n < 2:
+        return 0, 0.0
+    f = min(max((x - x0) / dx, 0.0), n - 1.0)
+    i = min(int(f), n - 2)
+    return i, f - i
+
+
+@njit(cache=True)
+def sample_field(data, base, nt, ny, nx, meta, x, y, t):
+    """A gridded flow at ``(x, y)`` metres and ``t`` seconds: bilinear in space, linear in
+    time, edge values beyond the grid.
+
+    Parameters
+    ----------
+    data : (M, 2) m/s, every field's nodes flattened (time, y, x order)
+    base : first node of this field in ``data``; nt, ny, nx : its sizes
+    meta : (6,) ``x0, y0, dx, dy, t0, dt`` (metres, seconds)
+
+    Returns
+    -------
+    wx, wy : m/s
+    """
+    i, a = _cell(x, meta[0], meta[2], nx)
+    j, b = _cell(y, meta[1], meta[3], ny)
+    k, c = _cell(t, meta[4], meta[5], nt)
+    wx = 0.0
+    wy = 0.0
+    for dk in range(2 if nt > 1 else 1):
+        ck = c if dk else 1.0 - c
+        for dj in range(2 if ny > 1 else 1):
+            cj = b if dj else 1.0 - b
+            for di in range(2 if nx > 1 else 1):
+                w = ck * cj * (a if di else 1.0 - a)
+                q = base + ((k + dk) * ny + (j + dj)) * nx + (i + di)
+                wx += w * data[q, 0]
+                wy += w * data[q, 1]
+    return wx, wy

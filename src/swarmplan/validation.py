@@ -59,7 +59,7 @@ def _loc(loc: tuple) -> str:
     for part in loc:
         if isinstance(part, int):
             out += f"[{part}]"
-        elif part in ("circle", "polygon", "[key]"):
+        elif part in ("circle", "polygon", "[key]", "steady_flow", "gridded_flow"):
             continue  # discriminator tag or pydantic's mark of a key: not what the user wrote
         else:
             try:

@@ -52,6 +52,8 @@ def uses_extensions(raw: dict) -> bool:
     for domain in domains_of(raw).values():
         if isinstance(domain, dict) and ("qgc_fence" in domain or "fence_margin_m" in domain):
             return True
+        if isinstance(domain, dict) and isinstance(domain.get("flow"), dict) and "file" in domain["flow"]:
+            return True
         if any(f.get("type") == "file" or "fence_margin_m" in f for _, f in fences_of(domain)):
             return True
     return False
@@ -63,7 +65,7 @@ def input_files(raw: dict, base_dir: str | Path) -> list[Path]:
     That is each chart file of a ``{"type": "file"}`` fence with the files its reader
     opens beside it (:data:`SHAPEFILE_SIDECARS`, an S-57 cell's update files ``.001``,
     ``.002``, ..., :data:`CHART_SIDECARS`), and each ``qgc_fence`` file (a
-    QGroundControl plan or a fences file). Paths start from ``base_dir`` (the
+    QGroundControl plan or a fences file), and each flow file. Paths start from ``base_dir`` (the
     scenario's folder); missing files are listed too (they cannot be replaced either).
 
     Parameters
@@ -88,6 +90,9 @@ def input_files(raw: dict, base_dir: str | Path) -> list[Path]:
             named.append(("qgc", base / qgc))
         named += [("chart", base / f["path"]) for _, f in fences_of(domain)
                   if f.get("type") == "file" and isinstance(f.get("path"), str) and f["path"]]
+        flow = domain.get("flow")
+        if isinstance(flow, dict) and isinstance(flow.get("file"), str) and flow["file"]:
+            named.append(("flow", base / flow["file"]))
     files = []
     for kind, path in named:
         files.append(path)

@@ -35,6 +35,7 @@ from swarmplan.errors import ScenarioError, brief
 from swarmplan.io.extensions import domains_of as _domains
 from swarmplan.io.extensions import fences_of as _fences
 from swarmplan.io.extensions import uses_extensions
+from swarmplan.io.flows import is_file_flow
 from swarmplan.io.margins import DEFAULT_MARGIN_M, apply_margin, domain_margin, fence_margin, margin_value
 
 #: Keys of the object form of a domain's ``qgc_fence``.
@@ -312,6 +313,41 @@ def resolve_scenario(raw: dict, base_dir: Path, *, report: list | None = None) -
             name: _resolve_domain(d, f"domains.{name}", Path(base_dir), frame, report) if isinstance(d, dict) else d
             for name, d in domains.items()
         }
+    for name, d in (out.get("domains") or {}).items():
+        if isinstance(d, dict) and is_file_flow(d.get("flow")):
+            d["flow"] = _file_flow(d, name, out, Path(base_dir), frame)
     if frame.src is not None:
         out["geo"] = {"crs": frame.src, "local_crs": frame.local}
     return out
+
+
+def _file_flow(domain: dict, name: str, scenario: dict, base_dir: Path, frame: _Frame) -> dict:
+    """A domain's ``{"file": ...}`` flow read and sampled (:mod:`swarmplan.io.flows`)."""
+    from swarmplan.io.flows import horizon_s, resolve_flow
+    from swarmplan.scenario import default_kind
+
+    field = f"domains.{name}.flow"
+    keep_in = domain.get("keep_in")
+    if isinstance(keep_in, dict) and keep_in.get("type") == "circle":
+        (cx, cy), r = keep_in["center"], float(keep_in["radius"])
+        bounds = (cx - r, cy - r, cx + r, cy + r)
+    elif isinstance(keep_in, dict) and "points" in keep_in:
+        pts = _points(keep_in["points"], f"domains.{name}.keep_in.points", single=False)
+        bounds = (*pts.min(axis=0), *pts.max(axis=0))
+    else:
+        raise ScenarioError(f"{field}: a flow file needs the domain's keep_in to place it")
+    to_lonlat = to_xy = None
+    if frame.local is not None:
+        from swarmplan.io.geo import WGS84, transform_xy
+
+        def to_lonlat(xy):
+            return transform_xy(np.asarray(xy, dtype=float), frame.local, WGS84)
+
+        def to_xy(xy):
+            return transform_xy(np.asarray(xy, dtype=float), frame.local, frame.src) if frame.src else xy.copy()
+    else:
+        def to_xy(xy):
+            return np.asarray(xy, dtype=float).copy()
+    kind = domain.get("kind") or default_kind(name)
+    horizon = horizon_s(domain, scenario.get("platforms") or [], name, bounds)
+    return resolve_flow(domain["flow"], field, base_dir, kind, bounds, horizon, to_lonlat, to_xy)
