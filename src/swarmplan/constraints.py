@@ -141,8 +141,8 @@ class Tables(NamedTuple):
     field_of: np.ndarray  # (n,) gridded flow of each platform (index into the fields), -1: steady ``flow``
     fdata: np.ndarray  # (M, 2) m/s, the gridded flows' nodes, field after field (time, y, x order)
     fshape: np.ndarray  # (F, 4) int: first node in ``fdata``, nt, ny, nx
-    fmeta: np.ndarray  # (F, 6) x0, y0, dx, dy (metres), t0, dt (seconds from the mission's start)
-    split: int  # pieces each checked piece is timed in (a gridded flow changes along it), 1: none
+    fmeta: np.ndarray  # (F, 7) x0, y0, dx, dy (metres), t0, dt (seconds from the mission's start), longest
+    #                    sub-piece a leg is timed in (metres)
     passes: int  # timing passes (a flow that changes in time depends on the departures), >= 1
 
 
@@ -250,12 +250,8 @@ def _measure_range(X, geo, tb, time_check, lo, hi, out):
     foff = np.empty(n + 1, dtype=np.int64)
     fit = np.empty(n)
     box = np.empty((n, SLABS, 4))
-    n_split = n_fly + (n_fly - n) * (tb.split - 1)
-    spts = np.empty((n_split if tb.split > 1 else 1, 2))
-    scum = np.empty(n_split if tb.split > 1 else 1)
-    soff = np.empty(n + 1, dtype=np.int64)
-    tcum = np.empty(n_split)
-    wxy = np.empty((n_split, 2))
+    tcum = np.empty(n_fly)
+    dev = np.zeros(n)
     fast = np.empty(n)
     slow = np.empty(n)
     unit = np.ones(n)
@@ -290,9 +286,8 @@ def _measure_range(X, geo, tb, time_check, lo, hi, out):
         if tb.flowing:
             # Ground speed per piece: the pair kernels run on the time coordinate
             # (arc length = seconds at ground speed, speed 1), see leg_times_into.
-            gp, tc, goff = _timing(gp, gc, goff, tb, spts, scum, soff, wxy, tcum, travel, dep, out.unflyable[b],
-                                   fast, slow)
-            speed = unit
+            _timing(gp, gc, goff, tb, tcum, travel, dep, out.unflyable[b], fast, slow, dev)
+            tc, speed = tcum, unit
         else:
             for p in range(n):
                 out.unflyable[b, p] = 0.0
@@ -312,6 +307,8 @@ def _measure_range(X, geo, tb, time_check, lo, hi, out):
                     t_end = max(t_end, dep[p] + tb.env_delay + travel[p] / (1.0 - spread))
         if tb.broad:
             _slab_boxes(gp, tc, goff, dep, fast, slow, t_end, box, tb.env_delay)
+            if tb.flowing:
+                _widen_boxes(dev, box)
         if time_check == CONTINUOUS and enveloped:
             _pairs_envelope(gp, tc, goff, dep, fast, slow, tb, box, out.dmin[b], out.tmin[b], out.dmax[b],
                             out.tmax[b])
@@ -321,86 +318,65 @@ def _measure_range(X, geo, tb, time_check, lo, hi, out):
         else:
             _pairs_discrete(gp, tc, goff, dep, speed, t_end, tb, box, out.dmin[b], out.tmin[b], out.dmax[b],
                             out.tmax[b])
+        if tb.flowing:
+            _widen_pairs(tb, dev, out.dmin[b], out.dmax[b])
 
 
 @njit(cache=True)
-def _timing(pts, cum, off, tb, spts, scum, soff, wxy, tcum, travel, dep, unflyable, fast, slow):
-    """Every platform's time coordinate in its flow: the one timing of the kernels.
+def _timing(pts, cum, off, tb, tcum, travel, dep, unflyable, fast, slow, dev):
+    """Every platform's time coordinate in its flow: the one timing of the kernels
+    (:func:`~swarmplan.timeline.leg_times_into` per platform).
 
-    A gridded flow changes along a piece: each piece is then timed as ``tb.split`` equal
-    pieces (``spts``, ``scum``, ``soff``), each at the flow at its middle when the
-    platform passes it.  That moment depends on the departures (eq. 14), which depend on
-    every travel time: ``tb.passes`` passes, each with the previous one's departures.
+    In a gridded flow that changes in time, when a platform flows a piece depends on its
+    departure (eq. 14), which depends on every travel time: ``tb.passes`` passes, each
+    with the previous one's departures (the first with everybody leaving at t = 0).
 
-    Returns
-    -------
-    pts, cum, off : the (split) paths the pair kernels check
-    and fills ``tcum`` (seconds after departure at each of their points), ``travel``,
-    ``dep``, ``unflyable`` (metres, 0 for held platforms), ``fast``, ``slow``
-    (:func:`~swarmplan.timeline.leg_times_into`).
+    Fills ``tcum`` (seconds after departure at each point), ``travel``, ``dep``,
+    ``unflyable`` (metres, 0 for held platforms), ``fast``, ``slow`` and ``dev`` (metres).
     """
     n = off.shape[0] - 1
-    if tb.split > 1:
-        _split(pts, cum, off, tb.split, spts, scum, soff)
-        pts, cum, off = spts, scum, soff
+    steady = np.full(4, -1, dtype=np.int64)
+    none = np.zeros(7)
     for p in range(n):
         dep[p] = 0.0
     for it in range(tb.passes):
         for p in range(n):
             o = off[p]
-            m = off[p + 1] - o
             f = tb.field_of[p]
-            for k in range(o, o + m - 1):
-                if f < 0:
-                    wxy[k, 0] = tb.flow[p, 0]
-                    wxy[k, 1] = tb.flow[p, 1]
-                else:
-                    # when it passes the middle: still-water pace on the first pass
-                    if it == 0:
-                        t = dep[p] + 0.5 * (cum[k] + cum[k + 1]) / tb.speed[p]
-                    else:
-                        t = dep[p] + 0.5 * (tcum[k] + tcum[k + 1])
-                    sh = tb.fshape[f]
-                    wxy[k, 0], wxy[k, 1] = sample_field(tb.fdata, sh[0], sh[1], sh[2], sh[3], tb.fmeta[f],
-                                                        0.5 * (pts[k, 0] + pts[k + 1, 0]),
-                                                        0.5 * (pts[k, 1] + pts[k + 1, 1]), t)
-        for p in range(n):
-            o = off[p]
-            m = off[p + 1] - o
-            u, fa, sl = leg_times_into(pts, cum, o, m, tb.speed[p], wxy, tb.env_speed, tcum)
+            shape = tb.fshape[f] if f >= 0 else steady
+            meta = tb.fmeta[f] if f >= 0 else none
+            u, fa, sl, dv = leg_times_into(pts, cum, o, off[p + 1] - o, tb.speed[p], tb.flow[p, 0], tb.flow[p, 1],
+                                           tb.env_speed, tcum, tb.fdata, shape, meta, dep[p])
             unflyable[p] = u if tb.active[p] else 0.0
-            travel[p] = tcum[o + m - 1]
+            travel[p] = tcum[off[p + 1] - 1]
             fast[p] = fa
             slow[p] = sl
+            dev[p] = dv
         if it + 1 < tb.passes:
             departures_into(travel, dep, tb.t_floor)
-    return pts, tcum, off
 
 
 @njit(cache=True)
-def _split(pts, cum, off, k_split, spts, scum, soff):
-    """Each piece of every path as ``k_split`` equal pieces (same geometry, more points)."""
-    w = 0
-    for p in range(off.shape[0] - 1):
-        o = off[p]
-        soff[p] = w
-        spts[w, 0] = pts[o, 0]
-        spts[w, 1] = pts[o, 1]
-        scum[w] = cum[o]
-        w += 1
-        for k in range(o, off[p + 1] - 1):
-            for s in range(1, k_split + 1):
-                if s == k_split:  # the piece's end exactly
-                    spts[w, 0] = pts[k + 1, 0]
-                    spts[w, 1] = pts[k + 1, 1]
-                    scum[w] = cum[k + 1]
-                else:
-                    f = s / k_split
-                    spts[w, 0] = pts[k, 0] + f * (pts[k + 1, 0] - pts[k, 0])
-                    spts[w, 1] = pts[k, 1] + f * (pts[k + 1, 1] - pts[k, 1])
-                    scum[w] = cum[k] + f * (cum[k + 1] - cum[k])
-                w += 1
-    soff[off.shape[0] - 1] = w
+def _widen_boxes(dev, box):
+    """Slab boxes grown by ``dev`` (:func:`_widen_pairs`)."""
+    for p in range(dev.shape[0]):
+        if dev[p] > 0.0:
+            for s in range(box.shape[1]):
+                box[p, s, 0] -= dev[p]
+                box[p, s, 1] -= dev[p]
+                box[p, s, 2] += dev[p]
+                box[p, s, 3] += dev[p]
+
+
+@njit(cache=True)
+def _widen_pairs(tb, dev, dmin, dmax):
+    """Pair extremes made good for a platform up to ``dev`` metres from where constant
+    speed between its passing times puts it (a gridded flow; 0 otherwise)."""
+    for q in range(tb.pair_i.shape[0]):
+        d = dev[tb.pair_i[q]] + dev[tb.pair_j[q]]
+        if d > 0.0:
+            dmin[q] -= d
+            dmax[q] += d
 
 
 @njit(cache=True)
@@ -1156,19 +1132,14 @@ def checked_times(tables: Tables, pts: np.ndarray, cum: np.ndarray, off: np.ndar
         platform covers its time coordinate (:func:`~swarmplan.timeline.leg_times_into`)
     """
     n = off.shape[0] - 1
-    k = int(tables.split)
     pts = np.ascontiguousarray(pts, dtype=np.float64)
     cum = np.ascontiguousarray(cum, dtype=np.float64)
     off = np.ascontiguousarray(off, dtype=np.int64)
-    size = len(pts) + (len(pts) - n) * (k - 1)
-    spts, scum = np.empty((size if k > 1 else 1, 2)), np.empty(size if k > 1 else 1)
-    soff, tcum, wxy = np.empty(n + 1, dtype=np.int64), np.empty(size), np.empty((size, 2))
-    travel, dep, unflyable, fast, slow = (np.empty(n) for _ in range(5))
+    times = np.empty(len(pts))
+    travel, dep, unflyable, fast, slow, dev = (np.empty(n) for _ in range(6))
     tb = tables._replace(active=np.ones(n, dtype=np.int64))
-    _, times, split_off = _timing(pts, cum, off, tb, spts, scum, soff, wxy, tcum, travel, dep, unflyable, fast, slow)
-    # the checked points are every k-th point of the split paths
-    idx = np.concatenate([split_off[p] + k * np.arange(off[p + 1] - off[p]) for p in range(n)]).astype(np.int64)
-    return times[idx], unflyable, fast, slow
+    _timing(pts, cum, off, tb, times, travel, dep, unflyable, fast, slow, dev)
+    return times, unflyable, fast, slow
 
 
 def _polyline_arrays(tables: Tables, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -565,7 +565,7 @@ def build_tables(scenario: Scenario, flyable: bool = False, arc_tol: float = ARC
         flow=flows,
         flowing=int(bool(np.any(flows != 0.0)) or fields.n > 0),
         field_of=fields.field_of, fdata=fields.data, fshape=fields.shape, fmeta=fields.meta,
-        split=fields.split, passes=fields.passes,
+        passes=fields.passes,
     )
     return geometry, tables
 
@@ -597,8 +597,6 @@ def peak_flows(scenario: Scenario) -> np.ndarray:
     return out
 
 
-#: Most pieces a checked piece is timed in, in a gridded flow (its tolerance may ask more).
-SPLIT_MAX = 64
 #: Timing passes in a flow that changes in time (each with the previous departures).
 FLOW_PASSES = 3
 
@@ -612,7 +610,6 @@ class _Fields:
     data: np.ndarray
     shape: np.ndarray
     meta: np.ndarray
-    split: int
     passes: int
 
     @classmethod
@@ -621,31 +618,28 @@ class _Fields:
                  if isinstance(d.flow, GridFlow) and d.flow.uniform() is None]
         field_of = np.array([names.index(p.domain) if p.domain in names else -1 for p in scenario.platforms],
                             dtype=np.int64)
-        data, shape, meta, split, passes, base = [], [], [], 1, 1, 0
+        data, shape, meta, passes, base = [], [], [], 1, 0
         for name in names:
             dom = scenario.domains[name]
             g, tol = dom.flow.grid, dom.flow.tolerance_mps
             a = g.arrays()  # (nt, ny, nx, 2)
             data.append(a.reshape(-1, 2))
             shape.append([base, g.nt, g.ny, g.nx])
-            meta.append([g.x0, g.y0, g.dx, g.dy, g.t0_s, g.dt_s])
             base += a.shape[0] * a.shape[1] * a.shape[2]
-            # Split legs so that the flow changes by at most ``tol`` along one piece: the
-            # longest leg is the keep-in's diagonal; in time, a piece lasts at most its
-            # length over the slowest ground speed.
-            x0, y0, x1, y1 = dom.bounds()
-            diag = math.hypot(x1 - x0, y1 - y0)
+            # Legs are timed in sub-pieces along which the flow changes by at most ``tol``:
+            # in space by the grid's steepest slope, in time by its fastest change over a
+            # sub-piece's duration at the slowest ground speed.
             grad = max(float(np.abs(np.diff(a, axis=2)).max(initial=0.0)) / g.dx,
                        float(np.abs(np.diff(a, axis=1)).max(initial=0.0)) / g.dy)
             rate = float(np.abs(np.diff(a, axis=0)).max(initial=0.0)) / g.dt_s
-            slowest = min(p.speed_mps for p in scenario.platforms if p.domain == name)
+            slowest = min([p.speed_mps for p in scenario.platforms if p.domain == name], default=1.0)
             peak = float(np.hypot(a[..., 0], a[..., 1]).max())
             pace = max(slowest - peak, 0.1 * slowest)
-            split = max(split, int(math.ceil(diag * grad / tol)), int(math.ceil(diag / pace * rate / tol)))
+            change = max(grad, rate / pace)  # m/s of flow per metre of sub-piece
+            meta.append([g.x0, g.y0, g.dx, g.dy, g.t0_s, g.dt_s, tol / change if change > 0 else 1e12])
             passes = max(passes, FLOW_PASSES if g.nt > 1 else 1)
         return cls(len(names), field_of, np.concatenate(data) if data else np.zeros((0, 2)),
-                   np.array(shape, dtype=np.int64).reshape(-1, 4), np.array(meta, dtype=float).reshape(-1, 6),
-                   min(max(split, 1), SPLIT_MAX), passes)
+                   np.array(shape, dtype=np.int64).reshape(-1, 4), np.array(meta, dtype=float).reshape(-1, 7), passes)
 
 
 def _offset(points, distance: float) -> np.ndarray:

@@ -143,39 +143,53 @@ def leg_duration(length, ground):
     return length / ground
 
 
-@njit(cache=True)
-def leg_times_into(pts, cum, o, m, v, wxy, spread, tcum):
-    """Time coordinate of one path in a steady flow: the one leg-duration kernel.
+#: Most sub-pieces one piece is timed in, in a gridded flow.
+SUB_MAX = 256
 
-    ``tcum[o + k]`` receives the seconds from the path's start to its point ``k`` at the
-    ground speed of every piece (:func:`ground_speed` on the piece's chord direction,
-    its arc length from ``cum``).  Within a piece the ground speed is constant, so the
-    vehicle is where a unit-speed vehicle with arc-length coordinate ``tcum`` is: the
-    pair kernels run unchanged on ``cum = tcum`` and speed 1.
+
+@njit(cache=True)
+def leg_times_into(pts, cum, o, m, v, wx, wy, spread, tcum, fdata, fshape, fmeta, t0):
+    """Time coordinate of one path in its flow: the one leg-duration kernel.
+
+    ``tcum[o + k]`` receives the seconds from the path's start to its point ``k``, each
+    piece flown at its ground speed (:func:`ground_speed` on the piece's chord direction,
+    its arc length from ``cum``).  In a steady flow the ground speed is constant on a
+    piece, so the vehicle is where a unit-speed vehicle with arc-length coordinate
+    ``tcum`` is: the pair kernels run unchanged on ``cum = tcum`` and speed 1.  In a
+    gridded flow (``fshape[0] >= 0``) each piece is timed in sub-pieces no longer than
+    ``fmeta[6]`` metres, each at the flow at its middle at the moment it is flown
+    (:func:`sample_field`); the returned ``dev`` bounds how far the vehicle is, within a
+    piece, from where constant speed between its passing times would put it.
 
     Parameters
     ----------
     pts : (N, 2) metres; cum : (N,) metres, arc length from each path's start
     o, m : first point of the path and its number of points
     v : m/s through the medium
-    wxy : (N, 2) m/s, the flow on each piece: ``wxy[o + k]`` on the piece from point
-        ``k`` to ``k + 1`` (steady: the same for all)
+    wx, wy : m/s, the steady flow on this vehicle (a gridded flow: not used)
     spread : fraction, the execution envelope's speed band (``v (1 +- spread)``)
     tcum : (N,) receives seconds
+    fdata, fshape, fmeta : the gridded flow (:func:`sample_field`; ``fshape`` is
+        ``(first node, nt, ny, nx)``, ``fshape[0] < 0``: none; ``fmeta[6]`` the longest
+        sub-piece, metres)
+    t0 : seconds, the vehicle's departure on the field's clock (mission time)
 
     Returns
     -------
     unflyable : metres of the path that cannot be flown at ``v (1 - spread)`` (a
         piece then takes its still-water time, so times stay finite)
     fast, slow : the largest ``g(v (1 + spread)) / g(v)`` and the smallest
-        ``g(v (1 - spread)) / g(v)`` over the pieces (1, 1 with no band): a vehicle
+        ``g(v (1 - spread)) / g(v)`` over the (sub-)pieces (1, 1 with no band): a vehicle
         inside the envelope covers any stretch of ``tcum`` between ``1 / fast`` and
         ``1 / slow`` times as fast as planned, whatever the flow does per piece.
+    dev : metres (0 in a steady flow)
     """
     tcum[o] = 0.0
     unflyable = 0.0
     fast = 1.0
     slow = 1.0
+    dev = 0.0
+    gridded = fshape[0] >= 0
     for k in range(m - 1):
         seg = cum[o + k + 1] - cum[o + k]
         if not seg > 0.0:
@@ -185,22 +199,45 @@ def leg_times_into(pts, cum, o, m, v, wxy, spread, tcum):
         cy = pts[o + k + 1, 1] - pts[o + k, 1]
         size = math.hypot(cx, cy)
         ux, uy = (cx / size, cy / size) if size > 0.0 else (0.0, 0.0)
-        wx = wxy[o + k, 0]
-        wy = wxy[o + k, 1]
-        g = ground_speed(v, ux, uy, wx, wy)
-        ok = g > 0.0
-        if spread > 0.0 and ok:
-            gs = ground_speed(v * (1.0 - spread), ux, uy, wx, wy)
-            if gs > 0.0:
-                fast = max(fast, ground_speed(v * (1.0 + spread), ux, uy, wx, wy) / g)
-                slow = min(slow, gs / g)
-            else:
-                ok = False
-        if not ok:
-            unflyable += seg
-            g = v
-        tcum[o + k + 1] = tcum[o + k] + leg_duration(seg, g)
-    return unflyable, fast, slow
+        n_sub = 1
+        if gridded:
+            n_sub = max(1, min(SUB_MAX, int(math.ceil(seg / fmeta[6]))))
+        sub = seg / n_sub
+        took = 0.0
+        worst_ahead = 0.0  # of (arc done) - seg * (time so far) / (piece's time): needs the total
+        for j in range(n_sub):
+            if gridded:
+                f = (j + 0.5) / n_sub
+                wx, wy = sample_field(fdata, fshape[0], fshape[1], fshape[2], fshape[3], fmeta,
+                                      pts[o + k, 0] + f * cx, pts[o + k, 1] + f * cy, t0 + tcum[o + k] + took)
+            g = ground_speed(v, ux, uy, wx, wy)
+            ok = g > 0.0
+            if spread > 0.0 and ok:
+                gs = ground_speed(v * (1.0 - spread), ux, uy, wx, wy)
+                if gs > 0.0:
+                    fast = max(fast, ground_speed(v * (1.0 + spread), ux, uy, wx, wy) / g)
+                    slow = min(slow, gs / g)
+                else:
+                    ok = False
+            if not ok:
+                unflyable += sub
+                g = v
+            took += leg_duration(sub if n_sub > 1 else seg, g)
+        if n_sub > 1:
+            # Deviation from constant speed on the piece: at the sub-piece ends (the
+            # motion is linear in between), |j sub - seg T_j / T|.  A second sweep of the
+            # same samples' durations (recomputed, so nothing is stored per sub-piece).
+            t_run = 0.0
+            for j in range(n_sub - 1):
+                f = (j + 0.5) / n_sub
+                wx, wy = sample_field(fdata, fshape[0], fshape[1], fshape[2], fshape[3], fmeta,
+                                      pts[o + k, 0] + f * cx, pts[o + k, 1] + f * cy, t0 + tcum[o + k] + t_run)
+                g = ground_speed(v, ux, uy, wx, wy)
+                t_run += leg_duration(sub, g if g > 0.0 else v)
+                worst_ahead = max(worst_ahead, abs((j + 1) * sub - seg * t_run / took))
+            dev = max(dev, worst_ahead)
+        tcum[o + k + 1] = tcum[o + k] + took
+    return unflyable, fast, slow, dev
 
 
 @njit(cache=True)
@@ -215,14 +252,14 @@ def leg_times_batch(pts, cum, off, v, flow, spread, times, unflyable, fast, slow
     times : (R, N) receives seconds after departure; unflyable, fast, slow : (R, n)
     """
     n = off.shape[0] - 1
-    wxy = np.empty((pts.shape[0], 2))
+    none = np.zeros((0, 2))
+    steady = np.full(4, -1, dtype=np.int64)
+    meta = np.zeros(7)
     for r in range(v.shape[0]):
         for p in range(n):
             o = off[p]
-            for k in range(o, off[p + 1]):
-                wxy[k, 0] = flow[r, p, 0]
-                wxy[k, 1] = flow[r, p, 1]
-            u, f, s = leg_times_into(pts, cum, o, off[p + 1] - o, v[r, p], wxy, spread, times[r])
+            u, f, s, _ = leg_times_into(pts, cum, o, off[p + 1] - o, v[r, p], flow[r, p, 0], flow[r, p, 1], spread,
+                                        times[r], none, steady, meta, 0.0)
             unflyable[r, p] = u
             fast[r, p] = f
             slow[r, p] = s
@@ -247,7 +284,7 @@ def sample_field(data, base, nt, ny, nx, meta, x, y, t):
     ----------
     data : (M, 2) m/s, every field's nodes flattened (time, y, x order)
     base : first node of this field in ``data``; nt, ny, nx : its sizes
-    meta : (6,) ``x0, y0, dx, dy, t0, dt`` (metres, seconds)
+    meta : (6,) or more, ``x0, y0, dx, dy, t0, dt`` (metres, seconds)
 
     Returns
     -------

@@ -99,12 +99,15 @@ def as_planned(errors: ErrorModel, m: Mission, current: bool, wind: bool) -> Err
     Raises
     ------
     ScenarioError
-        The plan's domains of one kind have different flows (one ``--current`` or
-        ``--wind`` cannot stand for them; give it).
+        The plan's domains of one kind have different flows, or a gridded one (one
+        steady ``--current`` or ``--wind`` cannot stand for them; give it).
     """
     if m.flow is None:
         return errors
     for use, surface, name in ((current, True, "current"), (wind, False, "wind")):
+        if use and np.any(m.tables.field_of[m.surface == surface] >= 0):
+            raise ScenarioError(f"--{name}: the plan was made in a gridded {name}; the rollouts fly steady flows "
+                                f"only: give one with --{name}")
         rows = m.flow[m.surface == surface]
         if not use or len(rows) == 0 or not np.any(rows != 0.0):
             continue
