@@ -233,3 +233,152 @@ def test_the_plan_file_records_the_flows_and_check_uses_them(tmp_path, cli):
     still.write_text(json.dumps(raw))
     other = cli("check", still, out)
     assert "travel" in (other.stdout + other.stderr) or other.returncode != 0
+
+
+# -- gridded fields (CF-NetCDF, GRIB) ------------------------------------------------------
+
+xr = pytest.importorskip("xarray")
+
+
+def write_field(path, xs, ys, u, v, times=None, names=("uo", "vo"), std=True):
+    """A CF-NetCDF flow on local x/y metres: u, v of shape (nt, ny, nx) (or (ny, nx))."""
+    dims = ("time", "y", "x") if times is not None else ("y", "x")
+    attrs = [{"standard_name": s, "units": "m s-1"} if std else {} for s in
+             ("eastward_sea_water_velocity", "northward_sea_water_velocity")]
+    coords = {"x": ("x", np.asarray(xs, dtype=float)), "y": ("y", np.asarray(ys, dtype=float))}
+    if times is not None:
+        coords["time"] = ("time", np.asarray(times, dtype="datetime64[ns]"))
+    ds = xr.Dataset({names[0]: (dims, np.asarray(u, dtype=float), attrs[0]),
+                     names[1]: (dims, np.asarray(v, dtype=float), attrs[1])}, coords=coords)
+    ds.to_netcdf(path, engine="scipy")
+    return path
+
+
+def file_scenario(tmp_path, paths, speeds, flow_spec):
+    plats = [platform(f"S{k + 1}", "sea", p[0], p[-1], speed=v, turn=1.0, safety=10.0, waypoints=len(p) - 2)
+             for k, (p, v) in enumerate(zip(paths, speeds))]
+    raw = open_water(plats)
+    raw["domains"]["sea"]["flow"] = flow_spec
+    path = tmp_path / "sc.json"
+    path.write_text(json.dumps(raw))
+    return path
+
+
+BIG = (-5e4, 5e4)  # the builders' keep-in: a square of +-50 km
+
+
+def test_a_gridded_field_equal_to_a_steady_one_gives_the_same_plan(tmp_path):
+    w = swarmplan.scenario.flow_vector(0.7, 60)
+    nc = write_field(tmp_path / "c.nc", BIG, BIG, np.full((2, 2), w[0]), np.full((2, 2), w[1]))
+    paths = [[(-800.0, 0.0), (0.0, 100.0), (800.0, 0.0)], [(-800.0, 60.0), (0.0, -100.0), (800.0, 60.0)]]
+    gridded = swarmplan.load_scenario(file_scenario(tmp_path, paths, [5.0, 4.0], {"file": "c.nc"}))
+    steady = scenario(paths, [5.0, 4.0], flow(0.7, 60))
+    a = swarmplan.plan(gridded, seed=3, max_evaluations=400)
+    b = swarmplan.plan(steady, seed=3, max_evaluations=400)
+    assert a.att_s == b.att_s and a.paths[0].tolist() == b.paths[0].tolist()
+    assert [p["travel_time_s"] for p in a.platforms] == [p["travel_time_s"] for p in b.platforms]
+
+
+def test_a_current_changing_along_a_leg_matches_the_integral(tmp_path):
+    # u = a + b x from x = 0 to 4000 m, a boat east at 5 m/s: T = ln((v + a + b L) / (v + a)) / b
+    a0, slope, v, L = -0.5, 2e-4, 5.0, 4000.0
+    xs = np.linspace(-5e4, 5e4, 1001)
+    u = np.tile(np.clip(a0 + slope * xs, -2.0, 2.0), (2, 1))
+    write_field(tmp_path / "c.nc", xs, BIG, u, np.zeros_like(u))
+    sc = swarmplan.load_scenario(file_scenario(tmp_path, [[(0.0, 0.0), (L, 0.0)]], [v], {"file": "c.nc"}))
+    pr = Problem(sc)
+    x = pr.encode([np.array([(0.0, 0.0), (L, 0.0)])])
+    got = pr.evaluate(x[None, :], exact=True).travel_time[0, 0]
+    expected = math.log((v + a0 + slope * L) / (v + a0)) / slope
+    assert got == pytest.approx(expected, rel=2e-3)
+    assert got != pytest.approx(L / (v + a0 + slope * L / 2), rel=1e-6)  # not one mean flow
+
+
+def test_time_interpolation_from_valid_from(tmp_path):
+    # A uniform current rising from 0 at 09:00 to 1 m/s at 10:00; the mission starts at
+    # 09:30 (u = 0.5 + t / 3600): a boat east at 4 m/s covers L = 4.5 t + t^2 / 7200.
+    times = ["2025-03-01T09:00", "2025-03-01T10:00"]
+    u = np.stack([np.zeros((2, 2)), np.ones((2, 2))])
+    write_field(tmp_path / "c.nc", BIG, BIG, u, np.zeros_like(u), times=times)
+    L, v = 6000.0, 4.0
+    spec = {"file": "c.nc", "valid_from": "2025-03-01T09:30:00Z", "hold_edges": True}
+    sc = swarmplan.load_scenario(file_scenario(tmp_path, [[(0.0, 0.0), (L, 0.0)]], [v], spec))
+    pr = Problem(sc)
+    x = pr.encode([np.array([(0.0, 0.0), (L, 0.0)])])
+    got = pr.evaluate(x[None, :], exact=True).travel_time[0, 0]
+    c = 1 / 7200
+    expected = (-(v + 0.5) + math.sqrt((v + 0.5) ** 2 + 4 * c * L)) / (2 * c)
+    assert got == pytest.approx(expected, rel=2e-3)
+    spec["valid_from"] = "2025-03-01T09:00:00Z"  # an earlier start meets a weaker current
+    slower = swarmplan.load_scenario(file_scenario(tmp_path, [[(0.0, 0.0), (L, 0.0)]], [v], spec))
+    assert Problem(slower).evaluate(x[None, :], exact=True).travel_time[0, 0] > got + 50
+
+
+def test_a_file_that_misses_the_area_or_the_times_is_refused(tmp_path, cli):
+    write_field(tmp_path / "small.nc", [-100.0, 100.0], [-100.0, 100.0], np.zeros((2, 2)), np.zeros((2, 2)))
+    sc = file_scenario(tmp_path, [[(0.0, 0.0), (1000.0, 0.0)]], [5.0], {"file": "small.nc"})
+    out = tmp_path / "plan.json"
+    r = cli("plan", sc, "-q", "-o", out)
+    assert r.returncode == 2 and not out.exists() and r.stderr.count("\n") == 1, r.stderr
+    assert "domains.sea.flow" in r.stderr and "does not cover" in r.stderr and "Traceback" not in r.stderr
+    held = file_scenario(tmp_path, [[(0.0, 0.0), (1000.0, 0.0)]], [5.0], {"file": "small.nc", "hold_edges": True})
+    assert swarmplan.load_scenario(held).domains["sea"].flow is not None
+    times = ["2025-03-01T09:00", "2025-03-01T09:10"]
+    write_field(tmp_path / "short.nc", BIG, BIG, np.zeros((2, 2, 2)), np.zeros((2, 2, 2)), times=times)
+    spec = {"file": "short.nc", "valid_from": "2025-03-01T09:00:00Z"}
+    with pytest.raises(swarmplan.ScenarioError, match=r"^domains\.sea\.flow: short\.nc covers .*hold_edges"):
+        swarmplan.load_scenario(file_scenario(tmp_path, [[(0.0, 0.0), (1000.0, 0.0)]], [5.0], spec))
+    with pytest.raises(swarmplan.ScenarioError, match=r"^domains\.sea\.flow\.valid_from"):
+        swarmplan.load_scenario(file_scenario(tmp_path, [[(0.0, 0.0), (1000.0, 0.0)]], [5.0], {"file": "short.nc"}))
+
+
+def test_components_are_found_by_standard_name_or_short_name(tmp_path):
+    write_field(tmp_path / "a.nc", BIG, BIG, np.ones((2, 2)), np.zeros((2, 2)), names=("east", "north"))
+    sc = swarmplan.load_scenario(file_scenario(tmp_path, [[(0.0, 0.0), (1000.0, 0.0)]], [5.0], {"file": "a.nc"}))
+    assert sc.domains["sea"].flow.uniform().tolist() == [1.0, 0.0]
+    write_field(tmp_path / "b.nc", BIG, BIG, np.ones((2, 2)), np.zeros((2, 2)), names=("u", "v"), std=False)
+    sc = swarmplan.load_scenario(file_scenario(tmp_path, [[(0.0, 0.0), (1000.0, 0.0)]], [5.0], {"file": "b.nc"}))
+    assert sc.domains["sea"].flow.uniform().tolist() == [1.0, 0.0]
+    write_field(tmp_path / "c.nc", BIG, BIG, np.ones((2, 2)), np.zeros((2, 2)), names=("p", "q"), std=False)
+    with pytest.raises(swarmplan.ScenarioError, match="no flow components"):
+        swarmplan.load_scenario(file_scenario(tmp_path, [[(0.0, 0.0), (1000.0, 0.0)]], [5.0], {"file": "c.nc"}))
+
+
+def test_the_grib_sample_loads_and_the_bay_of_islands_plans_in_it():
+    pytest.importorskip("cfgrib")
+    from pathlib import Path
+
+    sc = swarmplan.load_scenario(Path(__file__).parent.parent / "examples/bay_of_islands/scenario_flows.json")
+    air = sc.domains["air"].flow
+    # ERA5 1000 hPa over 174-175 E, 35-40 S, 2017-10-18 18:00 and 2017-10-19 00:00 UTC
+    assert air.grid.nt == 2 and air.grid.dt_s == 6 * 3600
+    w = air.grid.arrays()
+    assert 1.0 < np.hypot(w[..., 0], w[..., 1]).max() < 30.0
+    import xarray as xr
+
+    ds = xr.open_dataset(Path(__file__).parent.parent / "examples/bay_of_islands/era5_uv_sample.grib", engine="cfgrib",
+                         backend_kwargs={"filter_by_keys": {"shortName": "u", "level": 1000}, "indexpath": ""})
+    corner = ds["u"].isel(step=0).sel(latitude=[-35.0, -40.0], longitude=[170.0, 175.0]).values
+    assert corner.min() - 1e-6 <= w[0, ..., 0].min() and w[0, ..., 0].max() <= corner.max() + 1e-6
+    pr = Problem(sc)
+    x = np.random.default_rng(1).uniform(pr.lower, pr.upper, size=(4, pr.dim))
+    ev = pr.evaluate(x, exact=True)
+    assert np.isfinite(ev.travel_time).all()
+
+
+def test_a_missing_reader_says_which_extra_to_install(tmp_path, monkeypatch):
+    import builtins
+
+    real = builtins.__import__
+
+    def no_xarray(name, *a, **k):
+        if name == "xarray":
+            raise ImportError(name)
+        return real(name, *a, **k)
+
+    write_field(tmp_path / "c.nc", BIG, BIG, np.ones((2, 2)), np.zeros((2, 2)))
+    sc = file_scenario(tmp_path, [[(0.0, 0.0), (1000.0, 0.0)]], [5.0], {"file": "c.nc"})
+    monkeypatch.setattr(builtins, "__import__", no_xarray)
+    monkeypatch.delitem(__import__("sys").modules, "xarray", raising=False)
+    with pytest.raises(swarmplan.ScenarioError, match=r"pip install 'swarmplan\[flows\]'"):
+        swarmplan.load_scenario(sc)

@@ -147,6 +147,20 @@ def leg_duration(length, ground):
 SUB_MAX = 256
 
 
+@njit(cache=True, inline="always")
+def _sub_flow(fdata, fshape, fmeta, pts, a, cx, cy, j, n_sub, sub, v, ux, uy, t_start):
+    """The flow sub-piece ``j`` of the piece from point ``a`` is flown in: at its middle,
+    when the vehicle passes it (midpoint rule: the flow at its start gives the time it
+    takes to reach the middle)."""
+    f0 = j / n_sub
+    wx, wy = sample_field(fdata, fshape[0], fshape[1], fshape[2], fshape[3], fmeta,
+                          pts[a, 0] + f0 * cx, pts[a, 1] + f0 * cy, t_start)
+    g = ground_speed(v, ux, uy, wx, wy)
+    fm = (j + 0.5) / n_sub
+    return sample_field(fdata, fshape[0], fshape[1], fshape[2], fshape[3], fmeta, pts[a, 0] + fm * cx,
+                        pts[a, 1] + fm * cy, t_start + 0.5 * sub / (g if g > 0.0 else v))
+
+
 @njit(cache=True)
 def leg_times_into(pts, cum, o, m, v, wx, wy, spread, tcum, fdata, fshape, fmeta, t0):
     """Time coordinate of one path in its flow: the one leg-duration kernel.
@@ -207,9 +221,8 @@ def leg_times_into(pts, cum, o, m, v, wx, wy, spread, tcum, fdata, fshape, fmeta
         worst_ahead = 0.0  # of (arc done) - seg * (time so far) / (piece's time): needs the total
         for j in range(n_sub):
             if gridded:
-                f = (j + 0.5) / n_sub
-                wx, wy = sample_field(fdata, fshape[0], fshape[1], fshape[2], fshape[3], fmeta,
-                                      pts[o + k, 0] + f * cx, pts[o + k, 1] + f * cy, t0 + tcum[o + k] + took)
+                wx, wy = _sub_flow(fdata, fshape, fmeta, pts, o + k, cx, cy, j, n_sub, sub, v, ux, uy,
+                                   t0 + tcum[o + k] + took)
             g = ground_speed(v, ux, uy, wx, wy)
             ok = g > 0.0
             if spread > 0.0 and ok:
@@ -229,9 +242,8 @@ def leg_times_into(pts, cum, o, m, v, wx, wy, spread, tcum, fdata, fshape, fmeta
             # same samples' durations (recomputed, so nothing is stored per sub-piece).
             t_run = 0.0
             for j in range(n_sub - 1):
-                f = (j + 0.5) / n_sub
-                wx, wy = sample_field(fdata, fshape[0], fshape[1], fshape[2], fshape[3], fmeta,
-                                      pts[o + k, 0] + f * cx, pts[o + k, 1] + f * cy, t0 + tcum[o + k] + t_run)
+                wx, wy = _sub_flow(fdata, fshape, fmeta, pts, o + k, cx, cy, j, n_sub, sub, v, ux, uy,
+                                   t0 + tcum[o + k] + t_run)
                 g = ground_speed(v, ux, uy, wx, wy)
                 t_run += leg_duration(sub, g if g > 0.0 else v)
                 worst_ahead = max(worst_ahead, abs((j + 1) * sub - seg * t_run / took))

@@ -229,6 +229,9 @@ def resolve_flow(spec: dict, field: str, base_dir: Path, kind: str, bounds: tupl
         vals = np.asarray(da.interp({xname: px, yname: py}, method="linear").values, dtype=float)  # (nt, node)
         if not np.all(np.isfinite(vals)):
             raise ScenarioError(f"{field}: {path.name} has missing values over the domain's area (land or fill)")
+        raw = np.asarray(da.values, dtype=float)
+        if raw.size and np.all(raw == raw.flat[0]):  # a constant field stays exactly that constant
+            vals[:] = raw.flat[0]
         comp.append(vals)
     # A regular time axis (the kernels index it directly): the file's smallest step.
     if t_s.size > 1:
