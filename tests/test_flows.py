@@ -382,3 +382,63 @@ def test_a_missing_reader_says_which_extra_to_install(tmp_path, monkeypatch):
     monkeypatch.delitem(__import__("sys").modules, "xarray", raising=False)
     with pytest.raises(swarmplan.ScenarioError, match=r"pip install 'swarmplan\[flows\]'"):
         swarmplan.load_scenario(sc)
+
+
+# -- what is exported and drawn follows the flow -------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def lake_in_flows(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("flows")
+    raw = swarmplan.load_scenario(None).to_dict()
+    raw["domains"]["sea"]["flow"] = flow(0.5, 90)
+    raw["domains"]["air"]["flow"] = flow(5.0, 270)
+    sc_path = tmp / "lake.json"
+    sc_path.write_text(json.dumps(raw))
+    plan = swarmplan.plan(swarmplan.load_scenario(sc_path), seed=1, max_evaluations=300, tolerance=(10, 3))
+    plan_path = tmp / "plan.json"
+    plan.write(plan_path)
+    return sc_path, plan_path
+
+
+def test_missions_and_waypoints_follow_the_flow(lake_in_flows, tmp_path, cli):
+    import csv
+
+    sc_path, plan_path = lake_in_flows
+    r = cli("export", plan_path, "--scenario", sc_path, "--crs", "EPSG:32760", "--format", "all",
+            "--allow-infeasible", "-o", tmp_path / "out")
+    assert r.returncode == 0, r.stderr
+    checked = Checker(swarmplan.load_scenario(sc_path), tolerance=(10, 3)).mission(
+        Problem(swarmplan.load_scenario(sc_path)).encode(swarmplan.Plan.read(plan_path).paths))
+    rows = list(csv.DictReader((tmp_path / "out" / "waypoints.csv").open()))
+    for v in checked.vehicles:
+        mine = [r for r in rows if r["id"] == v.id]
+        times = v.passing_times()
+        assert [float(r["arrival_s"]) for r in mine] == pytest.approx(times, abs=1e-3)
+        fast, slow = v.envelope_pace
+        assert [float(r["latest_s"]) for r in mine] == pytest.approx(
+            v.departure_s + 10 + (times - v.departure_s) / slow, abs=1e-3)
+        items = json.loads((tmp_path / "out" / f"{v.id}.plan").read_text())["mission"]["items"]
+        speeds = [i["params"] for i in items if i["command"] == 178]
+        if v.surface:  # boats hold ground speed: each leg's planned one
+            legs = np.hypot(*np.diff(v.checked_path, axis=0).T) / np.diff(times)
+            assert [s[0] for s in speeds] == [1] * len(speeds)
+            assert sorted(set(round(s[1], 6) for s in speeds)) == sorted(set(np.round(legs, 6)))
+        else:  # planes hold airspeed: the planned one
+            assert speeds == [[0, v.speed_mps, -1, 0, 0, 0, 0]]
+
+
+def test_fig5_draws_the_flows(lake_in_flows):
+    from swarmplan.planner import checked_mission
+    from swarmplan.report.data import build_report_data
+    from swarmplan.report.figures import map_figure
+
+    sc_path, plan_path = lake_in_flows
+    data = build_report_data(checked_mission(swarmplan.load_scenario(sc_path), swarmplan.Plan.read(plan_path)))
+    fig = map_figure(data)
+    arrows = {c.get_gid(): c for c in fig.axes[0].collections if (c.get_gid() or "").startswith("flow:")}
+    assert set(arrows) == {"flow:sea", "flow:air"}
+    u, v = arrows["flow:air"].U, arrows["flow:air"].V
+    assert np.all(u < 0) and np.allclose(v, 0.0, atol=1e-9 * np.abs(u).max())  # toward 270: west
+    labels = [t.get_text() for t in fig.legends[0].get_texts()]
+    assert any("current (sea) 0.5 m/s toward 90" in t for t in labels)
