@@ -1096,6 +1096,14 @@ def flown_paths(tables: Tables, x: np.ndarray) -> tuple[list[np.ndarray], np.nda
     return paths, lengths, fit
 
 
+def flown_arrays(tables: Tables, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The flown paths of one candidate as the kernels hold them: ``pts`` (N, 2),
+    ``cum`` (N,) arc length, ``off`` (n + 1,) (whatever the constraint mode)."""
+    fpts, fcum, foff, _ = _flown_arrays(tables, *_polyline_arrays(tables, x))
+    end = foff[-1]
+    return fpts[:end].copy(), fcum[:end].copy(), foff
+
+
 def checked_paths(tables: Tables, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The paths the kernels check for one candidate, as the kernels hold them.
 

@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import shapely
 
-from .constraints import KEEP_IN, checked_paths, checked_times, flown_paths
+from .constraints import KEEP_IN, checked_paths, checked_times, flown_arrays, flown_paths
 from .limits import PairLimits
 from .problem import CONSTRAINTS, Evaluation, Problem
 from .scenario import VEHICLE_TYPES, Scenario
@@ -60,6 +60,8 @@ class Vehicle:
         (constant speed: in proportion to the distance)
     unflyable_m : metres of its path it cannot fly in the flow (within the envelope's
         speed band)
+    flown_time_s : seconds to fly ``flown_path`` at its ground speeds in a flow (None in
+        still air and water: ``flown_length_m / speed_mps``)
     envelope_pace : (fast, slow) in a flow: inside the envelope it covers its planned
         passing times between ``1 / fast`` and ``1 / slow`` times as fast as planned
         (:func:`~swarmplan.timeline.leg_times_into`); None in still air and water
@@ -88,6 +90,7 @@ class Vehicle:
     leg_times_s: np.ndarray | None = None
     unflyable_m: float = 0.0
     envelope_pace: tuple | None = None
+    flown_time_s: float | None = None
 
     @property
     def surface(self) -> bool:
@@ -258,11 +261,13 @@ class Checker:
         depart = departures(travel)  # eq. 14
         legs = [None] * len(sc.platforms)
         unflyable = np.zeros(len(sc.platforms))
-        fast = slow = [None] * len(sc.platforms)
+        fast = slow = flown_t = [None] * len(sc.platforms)
         if problem.tables.flowing:
             pts, cum, off = checked_paths(problem.tables, x)
             times, unflyable, fast, slow = checked_times(problem.tables, pts, cum, off)
             legs = [times[off[k]:off[k + 1]].copy() for k in range(len(sc.platforms))]
+            fp, fc, fo = flown_arrays(problem.tables, x)
+            flown_t = checked_times(problem.tables, fp, fc, fo)[0][fo[1:] - 1]
         vehicles = []
         for k, (p, path) in enumerate(zip(sc.platforms, paths)):
             v = ev.violation[0, k]
@@ -281,7 +286,8 @@ class Checker:
                 flown_length_m=float(flown_len[k]), turns_fit=bool(misfit[k] <= 0.0),
                 flow=tuple(float(w) for w in problem.tables.flow[k]), leg_times_s=legs[k],
                 unflyable_m=float(unflyable[k]),
-                envelope_pace=None if legs[k] is None else (float(fast[k]), float(slow[k]))))
+                envelope_pace=None if legs[k] is None else (float(fast[k]), float(slow[k])),
+                flown_time_s=None if legs[k] is None else float(flown_t[k])))
         return Mission(
             scenario=sc, vehicles=tuple(vehicles), limits=self.limits,
             min_distance_m=raw.dmin[0].copy(), min_time_s=raw.tmin[0].copy(),

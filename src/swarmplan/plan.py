@@ -350,7 +350,7 @@ def plan_of(mission: Mission, solver: dict | None = None, history: dict | None =
         "violations": dict(v.violations),
         "polyline_length_m": v.polyline_length_m,
         "flown_length_m": v.flown_length_m,
-        "flown_time_s": v.flown_length_m / v.speed_mps,
+        "flown_time_s": v.flown_length_m / v.speed_mps if v.flown_time_s is None else v.flown_time_s,
         "turns_fit": v.turns_fit,
         "flown_path": two_or_more(v.flown_path),
     } for v in mission.vehicles]
