@@ -228,7 +228,7 @@ def inside_envelope(m: Mission, times: np.ndarray, delay: np.ndarray) -> np.ndar
     moving = (m.seg_owner >= 0) & (m.seg_len > 0.0)
     took = np.diff(times, axis=1)  # (R, N - 1) s per piece (across two paths: unused)
     lo, hi = 1.0 - s, 1.0 + s
-    if m.flow is not None and np.any(m.flow != 0.0):
+    if m.planned_times is not None and m.tables.flowing:
         # In a flow the envelope bounds each vehicle's progress along its planned time
         # coordinate (constraints.checked_times): within [slow, fast] of the plan's pace.
         planned = np.where(moving, np.diff(m.planned_times), 1.0)
