@@ -442,3 +442,17 @@ def test_fig5_draws_the_flows(lake_in_flows):
     assert np.all(u < 0) and np.allclose(v, 0.0, atol=1e-9 * np.abs(u).max())  # toward 270: west
     labels = [t.get_text() for t in fig.legends[0].get_texts()]
     assert any("current (sea) 0.5 m/s toward 90" in t for t in labels)
+
+
+def test_robustness_flies_the_plans_own_steady_flow_unless_told_otherwise(lake_in_flows):
+    from swarmplan.robustness import as_planned
+    from swarmplan.robustness.model import ErrorModel, Flow
+    from swarmplan.robustness.rollouts import mission
+
+    sc_path, plan_path = lake_in_flows
+    m = mission(plan_path, swarmplan.load_scenario(sc_path))
+    errors = as_planned(ErrorModel(), m, current=True, wind=True)
+    assert errors.current.speed_mps == pytest.approx(0.5) and errors.current.toward_deg == pytest.approx(90)
+    assert errors.wind.speed_mps == pytest.approx(5.0) and errors.wind.toward_deg == pytest.approx(270)
+    given = as_planned(ErrorModel(current=Flow(1.0, 0.0)), m, current=False, wind=True)
+    assert given.current == Flow(1.0, 0.0)
