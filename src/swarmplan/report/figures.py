@@ -399,23 +399,37 @@ def plan_summary(data: ReportData) -> str:
 
 
 def draw_flows(ax: Axes, data: ReportData, per_side: int = 4) -> list:
-    """Arrows of each domain's steady flow (current, wind) on a grid over its keep-in,
-    in the domain's fence colour; one legend entry per flow.  Returns the arrows drawn."""
+    """Arrows of each domain's flow (current, wind) on a grid over its keep-in, in the
+    domain's fence colour, one legend entry per flow: a steady flow as equal arrows, a
+    gridded one as it is at the mission's start (t = 0), arrows scaled to its peak there.
+    Returns the arrows drawn."""
     out = []
     sc = data.mission.scenario
     for k, (name, dom) in enumerate(sc.domains.items()):
-        if dom.flow is None or dom.flow.speed_mps <= 0.0:
+        if dom.flow is None:
             continue
         x0, y0, x1, y1 = dom.bounds()
         # the two domains' grids are offset so that their arrows do not sit on each other
         f = (np.arange(per_side) + 0.5 + 0.25 * (k % 2)) / per_side
         gx, gy = np.meshgrid(x0 + f * (x1 - x0), y0 + f * (y1 - y0))
         base = np.column_stack([gx.ravel(), gy.ravel()])
-        step = 0.35 * min(x1 - x0, y1 - y0) / per_side
-        tip = base + step * dom.flow.vector() / dom.flow.speed_mps
-        a, b = data.frame.to_map(base), data.frame.to_map(tip)
         what = "current" if dom.kind == "surface" else "wind"
-        label = f"{what} ({name}) {dom.flow.speed_mps:g} m/s toward {dom.flow.toward_deg % 360:g}\N{DEGREE SIGN}"
+        if hasattr(dom.flow, "grid"):
+            g = dom.flow.grid
+            a = g.arrays()[int(np.clip(round(-g.t0_s / g.dt_s), 0, g.nt - 1))]  # (ny, nx, 2) near t = 0
+            i = np.clip(np.rint((base[:, 0] - g.x0) / g.dx), 0, g.nx - 1).astype(int)
+            j = np.clip(np.rint((base[:, 1] - g.y0) / g.dy), 0, g.ny - 1).astype(int)
+            w = a[j, i]
+            peak = float(np.hypot(w[:, 0], w[:, 1]).max())
+            label = f"{what} ({name}) gridded, up to {peak:.2g} m/s at t = 0"
+        else:
+            w = np.tile(dom.flow.vector(), (len(base), 1))
+            peak = dom.flow.speed_mps
+            label = f"{what} ({name}) {peak:g} m/s toward {dom.flow.toward_deg % 360:g}\N{DEGREE SIGN}"
+        if peak <= 0.0:
+            continue
+        tip = base + 0.35 * min(x1 - x0, y1 - y0) / per_side * w / peak
+        a, b = data.frame.to_map(base), data.frame.to_map(tip)
         out.append(ax.quiver(a[:, 0], a[:, 1], b[:, 0] - a[:, 0], b[:, 1] - a[:, 1], angles="xy",
                              scale_units="xy", scale=1.0, color=style.fence_color(dom.kind), alpha=0.55,
                              width=0.004, zorder=1, label=label, gid=f"flow:{name}"))
