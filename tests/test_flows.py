@@ -364,6 +364,11 @@ def test_the_grib_sample_loads_and_the_bay_of_islands_plans_in_it():
     x = np.random.default_rng(1).uniform(pr.lower, pr.upper, size=(4, pr.dim))
     ev = pr.evaluate(x, exact=True)
     assert np.isfinite(ev.travel_time).all()
+    # the plan file records where the gridded flows came from, and reads back
+    from swarmplan.plan import Plan, plan_of
+
+    again = Plan.from_dict(json.loads(plan_of(Checker.of(pr).mission(x[0])).to_json()))
+    assert again.flows["air"]["gridded"] and again.flows["sea"]["file"].endswith("tidal_current_synthetic.nc")
 
 
 def test_a_missing_reader_says_which_extra_to_install(tmp_path, monkeypatch):

@@ -229,8 +229,14 @@ class PlanTolerance(_Part):
 
 
 class PlanFlow(_Part):
-    speed_mps: Annotated[float, Strict(), Field(ge=0, allow_inf_nan=False)]
-    toward_deg: Num
+    """A domain's flow as a plan records it: steady (speed, direction), or gridded (where
+    it came from; the grid itself is in the scenario, whose ``source.sha256`` covers it)."""
+
+    speed_mps: Annotated[float, Strict(), Field(ge=0, allow_inf_nan=False)] | None = None
+    toward_deg: Num | None = None
+    gridded: Flag | None = None
+    file: Text | None = None
+    valid_from: Text | None = None
 
 
 class PlanFile(_Part):
@@ -327,6 +333,15 @@ def two_or_more(points: np.ndarray) -> list:
     return (pts if len(pts) >= 2 else np.repeat(pts[:1], 2, axis=0)).tolist()
 
 
+def _flow_record(flow) -> dict:
+    """What a plan file says of a domain's flow (``flows``)."""
+    if not hasattr(flow, "grid"):
+        return flow.model_dump()
+    g = flow.grid
+    return {"gridded": True, "file": flow.file, "valid_from": flow.valid_from, "hold_edges": flow.hold_edges,
+            "tolerance_mps": flow.tolerance_mps, "grid_nodes": [g.nt, g.ny, g.nx]}
+
+
 def plan_of(mission: Mission, solver: dict | None = None, history: dict | None = None) -> Plan:
     """The plan file of a checked mission (every number from the mission).
 
@@ -389,7 +404,7 @@ def plan_of(mission: Mission, solver: dict | None = None, history: dict | None =
         source=sc.source(),
         fence_margins_m=sc.fence_margins(),
         tolerance={"delay_s": mission.tolerance[0], "speed_pct": mission.tolerance[1]},
-        flows={name: d.flow.model_dump() for name, d in sc.domains.items() if d.flow is not None} or None,
+        flows={name: _flow_record(d.flow) for name, d in sc.domains.items() if d.flow is not None} or None,
     )
 
 
