@@ -327,7 +327,7 @@ def _timing(pts, cum, off, tb, tcum, travel, dep, unflyable, fast, slow, dev):
     """Every platform's time coordinate in its flow: the one timing of the kernels
     (:func:`~swarmplan.timeline.leg_times_into` per platform).
 
-    In a gridded flow that changes in time, when a platform flows a piece depends on its
+    In a gridded flow that changes in time, when a platform flies a piece depends on its
     departure (eq. 14), which depends on every travel time: ``tb.passes`` passes, each
     with the previous one's departures (the first with everybody leaving at t = 0).
 
