@@ -7,8 +7,8 @@ A domain's ``flow`` may name a file instead of a steady flow::
              "valid_from": "2017-10-18T18:00:00Z"}
 
 The two components are found by their CF standard names (``eastward_sea_water_velocity``
-and ``northward_sea_water_velocity`` for a surface domain, ``eastward_wind`` and
-``northward_wind`` for an air domain), else by the names ``u``/``v``, ``uo``/``vo`` or
+and ``northward_sea_water_velocity`` for a current, ``eastward_wind`` and
+``northward_wind`` for a wind: whichever the file holds), else by the names ``u``/``v``, ``uo``/``vo`` or
 ``u10``/``v10``, or as ``"variables": ["U", "V"]`` says.  A dimension besides time and
 space (a level) is chosen with ``"select": {"isobaricInhPa": 1000}`` (GRIB: or with
 ``filter_by_keys``); one of a single value is dropped.
@@ -39,7 +39,7 @@ from swarmplan.errors import ScenarioError, brief
 #: Keys of a file flow.
 FLOW_FILE_KEYS = frozenset({"file", "variables", "select", "filter_by_keys", "valid_from", "hold_edges",
                             "tolerance_mps", "engine"})
-#: CF standard names of the components, by domain kind.
+#: CF standard names of the components: a current, a wind (whichever the file holds).
 CF_NAMES = {"surface": ("eastward_sea_water_velocity", "northward_sea_water_velocity"),
             "air": ("eastward_wind", "northward_wind")}
 #: Variable names tried when no standard name matches, in order.
@@ -59,13 +59,17 @@ def is_file_flow(flow) -> bool:
     return isinstance(flow, dict) and "file" in flow
 
 
-def _need(module: str, what: str, field: str):
-    import importlib
+def _missing(module: str, what: str, field: str) -> ScenarioError:
+    return ScenarioError(f"{field}: reading {what} needs the optional {module} package: {EXTRA_HINT}")
 
+
+def _xarray(field: str):
+    """xarray, or a one-line error saying which extra to install."""
     try:
-        return importlib.import_module(module)
+        import xarray
     except ImportError:
-        raise ScenarioError(f"{field}: reading {what} needs the optional {module} package: {EXTRA_HINT}") from None
+        raise _missing("xarray", "gridded flows", field) from None
+    return xarray
 
 
 def _utc(text, field: str) -> datetime:
@@ -81,12 +85,15 @@ def _utc(text, field: str) -> datetime:
 
 def _open(path: Path, spec: dict, field: str):
     """The file's u and v DataArrays (one per component)."""
-    xr = _need("xarray", "gridded flows", field)
+    xr = _xarray(field)
     grib = path.suffix.lower() in GRIB_SUFFIXES
     names = spec.get("variables")
     try:
         if grib:
-            _need("cfgrib", "GRIB files", field)
+            try:
+                import cfgrib  # noqa: F401  (xarray's "cfgrib" engine)
+            except ImportError:
+                raise _missing("cfgrib", "GRIB files", field) from None
             try:
                 import eccodes  # noqa: F401  (cfgrib needs the ecCodes library)
             except (ImportError, RuntimeError):
@@ -111,16 +118,19 @@ def _open(path: Path, spec: dict, field: str):
         if missing:
             raise ScenarioError(f"{field}.variables: {path.name} has no variable {missing[0]!r}")
         return [ds[n] for n in names]
-    kind = spec["_kind"]
     by_std = {ds[n].attrs.get("standard_name"): n for n in ds.data_vars}
-    if all(s in by_std for s in CF_NAMES[kind]):
-        return [ds[by_std[s]] for s in CF_NAMES[kind]]
+    found = [pair for pair in CF_NAMES.values() if all(s in by_std for s in pair)]
+    if len(found) > 1:
+        raise ScenarioError(f"{field}: {path.name} holds both a current and a wind; name the components with "
+                            "\"variables\"")
+    if found:
+        return [ds[by_std[s]] for s in found[0]]
     for pair in SHORT_NAMES:
         if all(n in ds.data_vars for n in pair):
             return [ds[n] for n in pair]
-    raise ScenarioError(f"{field}: {path.name} has no flow components (CF standard names "
-                        f"{' / '.join(CF_NAMES[kind])}, or variables u/v, uo/vo, u10/v10); "
-                        "name them with \"variables\"")
+    names = " or ".join("/".join(pair) for pair in CF_NAMES.values())
+    raise ScenarioError(f"{field}: {path.name} has no flow components (CF standard names {names}, or "
+                        "variables u/v, uo/vo, u10/v10); name them with \"variables\"")
 
 
 _LON = ("longitude", "lon")
@@ -155,7 +165,7 @@ def _reduce(da, spec: dict, field: str):
     return da.transpose(tname, yname, xname), tname, yname, xname
 
 
-def resolve_flow(spec: dict, field: str, base_dir: Path, kind: str, bounds: tuple, horizon_s: float,
+def resolve_flow(spec: dict, field: str, base_dir: Path, bounds: tuple, horizon_s: float,
                  to_lonlat, to_xy) -> dict:
     """A file flow -> the basic form of a gridded flow (see the module docstring).
 
@@ -164,14 +174,13 @@ def resolve_flow(spec: dict, field: str, base_dir: Path, kind: str, bounds: tupl
     spec : the domain's ``flow`` dict (with ``file``)
     field : e.g. ``domains.sea.flow`` (for messages)
     base_dir : where a relative ``file`` starts
-    kind : ``"surface"`` or ``"air"``
     bounds : (xmin, ymin, xmax, ymax), the keep-in's box in local metres
     horizon_s : seconds from ``valid_from`` the file must cover
     to_lonlat : callable (k, 2) local metres -> (k, 2) lon/lat, or None (a local-plane
         scenario: a lon/lat file cannot be placed)
     to_xy : callable (k, 2) local metres -> the scenario's own x/y (a file on x/y)
     """
-    unknown = sorted(set(spec) - FLOW_FILE_KEYS - {"_kind"})
+    unknown = sorted(set(spec) - FLOW_FILE_KEYS)
     if unknown:
         raise ScenarioError(f"{field}.{unknown[0]}: unknown key (a file flow takes {', '.join(sorted(FLOW_FILE_KEYS))})")
     path = Path(str(spec["file"]))
@@ -181,7 +190,7 @@ def resolve_flow(spec: dict, field: str, base_dir: Path, kind: str, bounds: tupl
     hold = spec.get("hold_edges", False)
     if not isinstance(hold, bool):
         raise ScenarioError(f"{field}.hold_edges: must be true or false")
-    parts = _open(path, {**spec, "_kind": kind}, field)
+    parts = _open(path, spec, field)
     reduced = [_reduce(da, spec, field) for da in parts]
     (u, tname, yname, xname), (v, *_) = reduced
     lonlat = xname in _LON
@@ -220,7 +229,7 @@ def resolve_flow(spec: dict, field: str, base_dir: Path, kind: str, bounds: tupl
     else:
         t_s = np.zeros(1)
         u, v = u.isel({tname: [0]}), v.isel({tname: [0]})
-    xr = _need("xarray", "gridded flows", field)
+    xr = _xarray(field)
     px = xr.DataArray(fxy[:, 0], dims="node")
     py = xr.DataArray(fxy[:, 1], dims="node")
     comp = []

@@ -324,7 +324,6 @@ def resolve_scenario(raw: dict, base_dir: Path, *, report: list | None = None) -
 def _file_flow(domain: dict, name: str, scenario: dict, base_dir: Path, frame: _Frame) -> dict:
     """A domain's ``{"file": ...}`` flow read and sampled (:mod:`swarmplan.io.flows`)."""
     from swarmplan.io.flows import horizon_s, resolve_flow
-    from swarmplan.scenario import default_kind
 
     field = f"domains.{name}.flow"
     keep_in = domain.get("keep_in")
@@ -348,6 +347,5 @@ def _file_flow(domain: dict, name: str, scenario: dict, base_dir: Path, frame: _
     else:
         def to_xy(xy):
             return np.asarray(xy, dtype=float).copy()
-    kind = domain.get("kind") or default_kind(name)
     horizon = horizon_s(domain, scenario.get("platforms") or [], name, bounds)
-    return resolve_flow(domain["flow"], field, base_dir, kind, bounds, horizon, to_lonlat, to_xy)
+    return resolve_flow(domain["flow"], field, base_dir, bounds, horizon, to_lonlat, to_xy)
