@@ -49,6 +49,9 @@ class Plan:
     # The execution envelope the pair checks held for: {"delay_s": s, "speed_pct": %};
     # None (plans from before envelopes) reads as no envelope.
     tolerance: dict | None = None
+    # The steady flow of each domain that has one, as planned in:
+    # {domain: {"speed_mps": m/s, "toward_deg": deg}}; None: still air and water.
+    flows: dict | None = None
 
     # -- views ---------------------------------------------------------------------
 
@@ -76,7 +79,7 @@ class Plan:
 
     def to_dict(self) -> dict[str, Any]:
         d = asdict(self)
-        for key in ("geo", "source", "tolerance"):
+        for key in ("geo", "source", "tolerance", "flows"):
             if d[key] is None:
                 del d[key]
         return json_ready(d)
@@ -227,6 +230,17 @@ class PlanTolerance(_Part):
     speed_pct: Annotated[float, Strict(), Field(ge=0, lt=100, allow_inf_nan=False)]
 
 
+class PlanFlow(_Part):
+    """A domain's flow as a plan records it: steady (speed, direction), or gridded (where
+    it came from; the grid itself is in the scenario, whose ``source.sha256`` covers it)."""
+
+    speed_mps: Annotated[float, Strict(), Field(ge=0, allow_inf_nan=False)] | None = None
+    toward_deg: Num | None = None
+    gridded: Flag | None = None
+    file: Text | None = None
+    valid_from: Text | None = None
+
+
 class PlanFile(_Part):
     """A plan file as :meth:`Plan.from_dict` accepts it (every field of docs/plan-schema.md)."""
 
@@ -249,6 +263,7 @@ class PlanFile(_Part):
     geo: PlanGeo | None = None
     source: PlanSource | None = None
     tolerance: PlanTolerance | None = None
+    flows: dict[Id, PlanFlow] | None = None
 
     @model_validator(mode="after")
     def _unique_ids(self) -> "PlanFile":
@@ -320,6 +335,15 @@ def two_or_more(points: np.ndarray) -> list:
     return (pts if len(pts) >= 2 else np.repeat(pts[:1], 2, axis=0)).tolist()
 
 
+def _flow_record(flow) -> dict:
+    """What a plan file says of a domain's flow (``flows``)."""
+    if not hasattr(flow, "grid"):
+        return flow.model_dump()
+    g = flow.grid
+    return {"gridded": True, "file": flow.file, "valid_from": flow.valid_from, "hold_edges": flow.hold_edges,
+            "tolerance_mps": flow.tolerance_mps, "grid_nodes": [g.nt, g.ny, g.nx]}
+
+
 def plan_of(mission: Mission, solver: dict | None = None, history: dict | None = None) -> Plan:
     """The plan file of a checked mission (every number from the mission).
 
@@ -345,7 +369,7 @@ def plan_of(mission: Mission, solver: dict | None = None, history: dict | None =
         "violations": dict(v.violations),
         "polyline_length_m": v.polyline_length_m,
         "flown_length_m": v.flown_length_m,
-        "flown_time_s": v.flown_length_m / v.speed_mps,
+        "flown_time_s": v.flown_length_m / v.speed_mps if v.flown_time_s is None else v.flown_time_s,
         "turns_fit": v.turns_fit,
         "flown_path": two_or_more(v.flown_path),
     } for v in mission.vehicles]
@@ -386,6 +410,7 @@ def plan_of(mission: Mission, solver: dict | None = None, history: dict | None =
         source=sc.source(),
         fence_margins_m=sc.fence_margins(),
         tolerance={"delay_s": mission.tolerance[0], "speed_pct": mission.tolerance[1]},
+        flows={name: _flow_record(d.flow) for name, d in sc.domains.items() if d.flow is not None} or None,
     )
 
 

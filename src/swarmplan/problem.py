@@ -26,7 +26,7 @@ from . import fences
 from .constraints import CONTINUOUS, DISCRETE, Geometry, Raw, Tables, arc_step, measure
 from .geometry import polygon_arrays, polygon_chunks
 from .limits import PairLimits
-from .scenario import Circle, Polygon, Scenario, check_tolerance, pair_index
+from .scenario import Circle, GridFlow, Polygon, Scenario, SteadyFlow, check_tolerance, pair_index
 
 #: The paper's four constraints, in the order of :attr:`Evaluation.violation`'s last axis.
 CONSTRAINTS = ("geofence", "turning", "collision", "communication")
@@ -201,6 +201,14 @@ class Problem:
         tables = self.tables._replace(broad=0) if exact else self.tables
         return self._evaluate_with(tables, X, slice(None), self._incidence)
 
+    def travel_times(self, x: np.ndarray) -> np.ndarray:
+        """(n,) seconds, every platform's travel time for candidate ``x`` (D,), at its
+        ground speed per leg (not counted as an evaluation)."""
+        tables = self.tables._replace(broad=0, pair_i=self.tables.pair_i[:0], pair_j=self.tables.pair_j[:0],
+                                      pair_safe=self.tables.pair_safe[:0], pair_range=self.tables.pair_range[:0])
+        raw = measure(self.geometry, tables, np.asarray(x, dtype=float)[None, :], TIME_CHECKS[self.time_check])
+        return raw.travel[0]
+
     def restrict(self, platforms, base: np.ndarray, lengths: np.ndarray | None = None,
                  lower: np.ndarray | None = None, upper: np.ndarray | None = None,
                  ignore: np.ndarray | None = None) -> SubProblem:
@@ -214,17 +222,20 @@ class Problem:
                        n_total: int | None = None) -> Evaluation:
         raw = measure(self.geometry, tables, X, TIME_CHECKS[self.time_check], workers=self.workers)
         self.n_evaluations += X.shape[0]
-        travel = raw.length / tables.speed
+        travel = raw.travel
         att = (travel.sum(axis=1) + held_travel) / (n_total or travel.shape[1])
         pair_col, pair_link = self.limits.violations(raw.dmin, raw.dmax, pairs)
+        # A leg that cannot be flown in the flow is a kinematic failure, as a turn too
+        # tight is: its metres count under turning (0 in still air and water).
+        turning = raw.turning + raw.unflyable if tables.flowing else raw.turning
         viol = np.stack(
-            [raw.geofence, raw.turning, _per_platform(pair_col, incidence), _per_platform(pair_link, incidence)],
+            [raw.geofence, turning, _per_platform(pair_col, incidence), _per_platform(pair_link, incidence)],
             axis=-1
         )
         failed = viol > 0.0
         feasible = ~failed.any(axis=(1, 2))
         fitness = att + self.M * failed.sum(axis=(1, 2))  # eq. 18
-        total = total_violation(raw.geofence, raw.turning, pair_col, pair_link)
+        total = total_violation(raw.geofence, turning, pair_col, pair_link)
         if self.penalty == "paper":
             f, cv = fitness, np.zeros_like(att)
         else:
@@ -330,6 +341,8 @@ class SubProblem:
         local = np.full(n, -1, dtype=np.int64)
         local[self.members] = np.arange(len(self.members))
         travel = np.asarray(lengths, dtype=float) / tb.speed
+        if tb.flowing:  # per-leg ground speeds: the held paths' travel times as measured
+            travel = problem.travel_times(self.base)
         self._held_travel = float(travel[~keep].sum())
         self._n = n
         # Pairs with a free platform, among the members, as full-problem pair indices.
@@ -340,7 +353,9 @@ class SubProblem:
         mem = self.members
         n_wp = tb.n_wp[mem]
         self.tables = tb._replace(
-            start=tb.start[mem], finish=tb.finish[mem], speed=tb.speed[mem], turn_r=tb.turn_r[mem], n_wp=n_wp,
+            start=tb.start[mem], finish=tb.finish[mem], speed=tb.speed[mem], flow=tb.flow[mem],
+            field_of=tb.field_of[mem],
+            turn_r=tb.turn_r[mem], n_wp=n_wp,
             gene_off=np.concatenate([[0], np.cumsum(2 * n_wp)[:-1]]).astype(np.int64),
             pt_off=np.concatenate([[0], np.cumsum(n_wp + 2)]).astype(np.int64), dom=tb.dom[mem],
             pair_i=local[pi], pair_j=local[pj], pair_safe=tb.pair_safe[self.pairs],
@@ -509,6 +524,8 @@ def build_tables(scenario: Scenario, flyable: bool = False, arc_tol: float = ARC
     ko_cbox, ko_coff = polygon_chunks(ko_xy.reshape(-1, 2), ko_off)
     sizes = [len(p) for p in kin_polys + ko_polys] or [0]
     pairs = scenario.pairs()
+    flows = platform_flows(scenario)
+    fields = _Fields.of(scenario)
     geometry = Geometry(
         kin_kind=np.array(kin_kind, dtype=np.int64),
         kin_xy=np.ascontiguousarray(kin_xy.reshape(-1, 2)),
@@ -547,8 +564,84 @@ def build_tables(scenario: Scenario, flyable: bool = False, arc_tol: float = ARC
         arc_pts=int(np.ceil(np.pi / arc_step(min(p.min_turn_radius_m for p in plats), arc_tol))) + 3,
         env_delay=float(tolerance[0]),
         env_speed=float(tolerance[1]) / 100.0,
+        flow=flows,
+        flowing=int(bool(np.any(flows != 0.0)) or fields.n > 0),
+        field_of=fields.field_of, fdata=fields.data, fshape=fields.shape, fmeta=fields.meta,
+        passes=fields.passes,
     )
     return geometry, tables
+
+
+def platform_flows(scenario: Scenario) -> np.ndarray:
+    """(n, 2) m/s, the steady flow each platform moves in (its domain's ``flow``: current
+    on the water, wind in the air; 0 where a domain has none or its flow is gridded; a
+    uniform gridded flow is that steady flow), ``(east, north)``."""
+    out = np.zeros((len(scenario.platforms), 2))
+    for k, p in enumerate(scenario.platforms):
+        flow = scenario.domains[p.domain].flow
+        if isinstance(flow, SteadyFlow):
+            out[k] = flow.vector()
+        elif isinstance(flow, GridFlow) and flow.uniform() is not None:
+            out[k] = flow.uniform()
+    return out
+
+
+def peak_flows(scenario: Scenario) -> np.ndarray:
+    """(n,) m/s, the strongest flow each platform can meet (steady or anywhere in its
+    gridded field): no ground speed is above ``speed + peak``."""
+    out = np.zeros(len(scenario.platforms))
+    for k, p in enumerate(scenario.platforms):
+        flow = scenario.domains[p.domain].flow
+        if isinstance(flow, SteadyFlow):
+            out[k] = flow.speed_mps
+        elif isinstance(flow, GridFlow):
+            out[k] = float(np.hypot(*flow.grid.arrays().reshape(-1, 2).T).max())
+    return out
+
+
+#: Timing passes in a flow that changes in time (each with the previous departures).
+FLOW_PASSES = 3
+
+
+@dataclass(frozen=True)
+class _Fields:
+    """The gridded flows of a scenario as the kernels read them (see :class:`Tables`)."""
+
+    n: int
+    field_of: np.ndarray
+    data: np.ndarray
+    shape: np.ndarray
+    meta: np.ndarray
+    passes: int
+
+    @classmethod
+    def of(cls, scenario: Scenario) -> "_Fields":
+        names = [n for n, d in scenario.domains.items()
+                 if isinstance(d.flow, GridFlow) and d.flow.uniform() is None]
+        field_of = np.array([names.index(p.domain) if p.domain in names else -1 for p in scenario.platforms],
+                            dtype=np.int64)
+        data, shape, meta, passes, base = [], [], [], 1, 0
+        for name in names:
+            dom = scenario.domains[name]
+            g, tol = dom.flow.grid, dom.flow.tolerance_mps
+            a = g.arrays()  # (nt, ny, nx, 2)
+            data.append(a.reshape(-1, 2))
+            shape.append([base, g.nt, g.ny, g.nx])
+            base += a.shape[0] * a.shape[1] * a.shape[2]
+            # Legs are timed in sub-pieces along which the flow changes by at most ``tol``:
+            # in space by the grid's steepest slope, in time by its fastest change over a
+            # sub-piece's duration at the slowest ground speed.
+            grad = max(float(np.abs(np.diff(a, axis=2)).max(initial=0.0)) / g.dx,
+                       float(np.abs(np.diff(a, axis=1)).max(initial=0.0)) / g.dy)
+            rate = float(np.abs(np.diff(a, axis=0)).max(initial=0.0)) / g.dt_s
+            slowest = min([p.speed_mps for p in scenario.platforms if p.domain == name], default=1.0)
+            peak = float(np.hypot(a[..., 0], a[..., 1]).max())
+            pace = max(slowest - peak, 0.1 * slowest)
+            change = max(grad, rate / pace)  # m/s of flow per metre of sub-piece
+            meta.append([g.x0, g.y0, g.dx, g.dy, g.t0_s, g.dt_s, tol / change if change > 0 else 1e12])
+            passes = max(passes, FLOW_PASSES if g.nt > 1 else 1)
+        return cls(len(names), field_of, np.concatenate(data) if data else np.zeros((0, 2)),
+                   np.array(shape, dtype=np.int64).reshape(-1, 4), np.array(meta, dtype=float).reshape(-1, 7), passes)
 
 
 def _offset(points, distance: float) -> np.ndarray:

@@ -17,7 +17,7 @@ import numpy as np
 
 from swarmplan.fences import INNER, circle_polygon
 from swarmplan.geometry import segment_distance
-from swarmplan.timeline import positions_at
+from swarmplan.timeline import positions_at, positions_passing
 
 #: Sampling step of the distance curves, seconds (bounded by the limits below).
 TIME_STEP_S = 1.0
@@ -202,6 +202,19 @@ class PlatformView:
     flies_arcs: bool = True
     #: Metres above ground of an aircraft flying at an altitude layer (None otherwise).
     layer_m: float | None = None
+
+    #: In a flow: when it passes each point of ``motion_path`` (seconds); None: constant speed.
+    passing_s: np.ndarray | None = None
+    #: The steady flow it moves in, ``(east, north)`` m/s.
+    flow_mps: tuple = (0.0, 0.0)
+    #: In a flow: ``(fast, slow)``, its pace inside the envelope relative to the plan.
+    envelope_pace: tuple | None = None
+
+    def positions(self, times) -> np.ndarray:
+        """(len(times), 2) metres: where it is at these times (waits before, stays after)."""
+        if self.passing_s is not None:
+            return positions_passing(self.motion_path, self.passing_s, times)
+        return positions_at(self.motion_path, self.speed_mps, self.departure_s, times)
 
     def label(self, kind_label: str) -> str:
         """``U1 (UAV)``, or ``U1 (UAV, 90 m)`` for an aircraft at an altitude layer."""
@@ -457,10 +470,19 @@ class _Stretch:
     def __init__(self, p: PlatformView, times: np.ndarray, delay: float, spread: float):
         path = np.asarray(p.motion_path, dtype=float).reshape(-1, 2)
         path = np.vstack([path, path[-1:]]) if len(path) < 2 else path  # a vehicle that stays: one piece
-        cum = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(path, axis=0).T))])
+        if p.passing_s is not None and len(p.passing_s) == len(path):
+            # In a flow, on the planned time coordinate (seconds after departure, in which
+            # the vehicle moves at unit pace): inside the envelope its pace lies within
+            # ``1 / fast`` and ``1 / slow`` of the plan (constraints.py does the same).
+            cum = np.asarray(p.passing_s, dtype=float) - p.departure_s
+            fast, slow = p.envelope_pace or (1.0 + spread, 1.0 - spread)
+            rate_lo, rate_hi = slow, fast
+        else:
+            cum = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(path, axis=0).T))])
+            rate_lo, rate_hi = p.speed_mps * (1.0 - spread), p.speed_mps * (1.0 + spread)
         total = cum[-1]
-        lo = np.clip(p.speed_mps * (1.0 - spread) * (times - p.departure_s - delay), 0.0, total)
-        hi = np.clip(p.speed_mps * (1.0 + spread) * (times - p.departure_s), 0.0, total)
+        lo = np.clip(rate_lo * (times - p.departure_s - delay), 0.0, total)
+        hi = np.clip(rate_hi * (times - p.departure_s), 0.0, total)
         #: (n_times,) metres of path between the least and the most covered
         self.width = hi - lo
         a = np.maximum(cum[None, :-1], lo[:, None])
@@ -501,7 +523,9 @@ def _platform_view(v, flyable: bool, layer_m: float | None = None) -> PlatformVi
     return PlatformView(id=v.id, domain=v.domain, speed_mps=v.speed_mps, departure_s=v.departure_s,
                         arrival_s=v.arrival_s, path=v.path, flown_path=v.flown_path, length_m=v.length_m,
                         travel_time_s=v.travel_time_s, constraints=dict(v.constraints), kind=v.kind,
-                        flies_arcs=flyable, layer_m=layer_m)
+                        flies_arcs=flyable, layer_m=layer_m, flow_mps=tuple(v.flow),
+                        passing_s=v.passing_times() if v.leg_times_s is not None else None,
+                        envelope_pace=v.envelope_pace)
 
 
 def sample_times(mission_time_s: float) -> np.ndarray:
@@ -518,6 +542,8 @@ def sample_times(mission_time_s: float) -> np.ndarray:
 
 def motion_end(p: PlatformView) -> float:
     """Time the platform reaches its finish moving along ``motion_path``, seconds."""
+    if p.passing_s is not None:
+        return float(p.passing_s[-1])
     seg = np.hypot(*np.diff(p.motion_path, axis=0).T)
     return p.departure_s + float(seg.sum()) / p.speed_mps
 
@@ -553,7 +579,7 @@ def _violation(entry: dict, by_id: dict[str, PlatformView]) -> Violation | None:
         pts = np.array([p.path[0 if entry["at"] == "start" else -1] for p in plats])
         t = 0.0 if entry["at"] == "start" else None
     elif t is not None:
-        pts = np.array([positions_at(p.motion_path, p.speed_mps, p.departure_s, [float(t)])[0] for p in plats])
+        pts = np.array([p.positions([float(t)])[0] for p in plats])
     elif entry.get("waypoint") is not None and 0 <= int(entry["waypoint"]) < len(plats[0].path):
         pts = plats[0].path[[int(entry["waypoint"])]]
     elif entry.get("segment"):
@@ -607,8 +633,7 @@ def build_report_data(mission, plan=None) -> ReportData:
 
     end = max([mission.mission_time_s] + [motion_end(p) for p in platforms])
     times = sample_times(end)
-    positions = np.stack([positions_at(p.motion_path, p.speed_mps, p.departure_s, times)
-                          for p in platforms])
+    positions = np.stack([p.positions(times) for p in platforms])
     if pairs:
         ii = np.array([p.i for p in pairs])
         jj = np.array([p.j for p in pairs])
