@@ -329,6 +329,26 @@ def local_blocks(north_first: np.ndarray, size: int = LOCAL_BLOCK) -> list[np.nd
     return [b for b in np.array_split(north_first, max(1, round(count / size))) if len(b)]
 
 
+def reversed_finishes(start: np.ndarray, W: float, crossing: str) -> tuple[np.ndarray, np.ndarray]:
+    """Starts listed north to south and their finishes in reversed order: (k, 2) each.
+
+    The finishes are the starts mirrored through ``x = W / 2``; the k-th north-most start
+    goes to the k-th south-most finish of the whole set (``"mirror"``) or of its block of
+    y-adjacent starts (``"local"``, :func:`local_blocks`).
+    """
+    finish = start.copy()
+    finish[:, 0] = W - finish[:, 0]
+    north_first = np.argsort(-start[:, 1], kind="stable")
+    paired = np.empty_like(finish)
+    if crossing == "mirror":
+        south_first = np.argsort(finish[:, 1], kind="stable")
+        paired[north_first] = finish[south_first]
+    else:
+        for block in local_blocks(north_first):
+            paired[block] = finish[block[::-1]]
+    return start[north_first], paired[north_first]
+
+
 def make_swarm(n: int, seed: int, *, width_m: float = 40000.0, height_m: float = 30000.0, islands: int = 30,
                no_fly: int = 2, waypoints: int = 3, link_rule: str = "routes",
                structural_break: bool = False, crossing: str = "mirror") -> dict:
@@ -386,18 +406,7 @@ def make_swarm(n: int, seed: int, *, width_m: float = 40000.0, height_m: float =
         start = lattices[dom]
         # Finishes: the mirror image; the k-th north-most start goes to the k-th south-most finish
         # (of the whole domain, "mirror"; of its block of y-adjacent starts, "local").
-        finish = start.copy()
-        finish[:, 0] = W - finish[:, 0]
-        north_first = np.argsort(-start[:, 1], kind="stable")
-        paired = np.empty_like(finish)
-        if crossing == "mirror":
-            south_first = np.argsort(finish[:, 1], kind="stable")
-            paired[north_first] = finish[south_first]
-        else:
-            for block in local_blocks(north_first):
-                paired[block] = finish[block[::-1]]
-        # Platforms listed north to south by start.
-        starts[dom], finishes[dom] = start[north_first], paired[north_first]
+        starts[dom], finishes[dom] = reversed_finishes(start, W, crossing)
         params[dom] = {
             "speed": rng.uniform(*spec["speed"], count),
             "turn": rng.uniform(*spec["turn"], count),
@@ -448,6 +457,122 @@ def make_swarm(n: int, seed: int, *, width_m: float = 40000.0, height_m: float =
         "communication_range_m": ranges,
         "platforms": platforms,
     }
+
+
+#: The strait layout (:func:`make_strait`): fleet parameter ranges per domain, speed (m/s),
+#: turn radius (m), safety radius (m), waypoints; the issue-22 crossing as a new user tried it.
+STRAIT_FLEET = {
+    "air": {"prefix": "A", "speed": (20.0, 30.0), "turn": (80.0, 150.0), "safety": (100.0, 100.0), "waypoints": 2},
+    "sea": {"prefix": "S", "speed": (12.0, 18.0), "turn": (50.0, 150.0), "safety": (100.0, 100.0), "waypoints": 3},
+}
+#: Width of the strait's gap between its two headlands, and the no-fly circle's radius (metres, at scale 1).
+STRAIT_GAP_M = 8000.0
+STRAIT_NO_FLY_M = 1500.0
+
+
+def _headlands(W: float, H: float, gap: float, s: float) -> list[list[float]]:
+    """Sea keep-in of the strait: the rectangle with one trapezoidal headland from the south
+    and one from the north coast, meeting ``x = W / 2`` and leaving ``gap`` metres between
+    their tips (a simple polygon)."""
+    depth = 0.5 * (H - gap)
+    base, tip = 6000.0 * s, 2000.0 * s  # widths at the coast and at the tip
+    c = W / 2.0
+    pts = [[0.0, 0.0], [c - base / 2, 0.0], [c - tip / 2, depth], [c + tip / 2, depth], [c + base / 2, 0.0],
+           [W, 0.0], [W, H], [c + base / 2, H], [c + tip / 2, H - depth], [c - tip / 2, H - depth],
+           [c - base / 2, H], [0.0, H]]
+    return [[round(x, 1), round(y, 1)] for x, y in pts]
+
+
+def make_strait(n: int, seed: int, *, crossing: str = "mirror", tolerance: tuple[float, float] | None = None,
+                altitude_layers_m: list[float] | None = None, width_m: float = 40000.0, height_m: float = 30000.0,
+                islands: int = 30) -> dict:
+    """A crossing through a strait (issue 22's "Why"): ``n`` platforms cross a sound whose
+    two headlands narrow it to :data:`STRAIT_GAP_M`, among ``islands`` islands, with a
+    no-fly circle (radius :data:`STRAIT_NO_FLY_M`) on the aircraft's straight lines.
+
+    Half boats (12-18 m/s, 3 waypoints), half aircraft (20-30 m/s, 2 waypoints), safety
+    radius 100 m (:data:`STRAIT_FLEET`); starts on a lattice in the west band, finishes
+    mirrored in the east band in reversed order (``crossing``: "mirror", everyone crosses
+    everyone, or "local", crossings within blocks of ~6; :func:`reversed_finishes`); link
+    ranges 15 % above the widest start or finish spread (at least 15 km,
+    :func:`link_ranges` without routes).  Above 256 platforms the area grows as in
+    :func:`make_swarm` (``sqrt(n / 256)``), with the gap, headlands, islands and no-fly
+    circle.  One ``numpy.random.default_rng(seed)`` draws the islands first, then the fleet.
+
+    Parameters
+    ----------
+    n : int >= 2
+    seed : int
+    crossing : "mirror" or "local"
+    tolerance : (delay_s, speed_pct) written as the scenario's ``tolerance`` block;
+        None writes none (the planner's default envelope applies); (0, 0) is the schedule
+        as planned
+    altitude_layers_m : written as the air domain's ``altitude_layers_m`` (a hook for
+        aircraft layers: only a swarmplan that knows that field loads it); None writes none
+    width_m, height_m : the sound's size up to 256 platforms, metres
+    islands : star-shaped islands (``islands // 6`` round rocks come on top)
+
+    Returns
+    -------
+    dict in the scenario contract form (local metres).
+    """
+    n = int(n)
+    if n < 2:
+        raise ValueError("make_strait: n must be >= 2 (one aircraft and one boat at least)")
+    if crossing not in CROSSINGS:
+        raise ValueError(f"make_strait: crossing must be one of {CROSSINGS}, not {crossing!r}")
+    s = area_scale(n)
+    W, H = round(float(width_m) * s, 1), round(float(height_m) * s, 1)
+    counts = {"air": n // 2, "sea": n - n // 2}
+    lattices = {}
+    for dom, count in counts.items():
+        spacing = SPACING_FACTOR * 2.0 * STRAIT_FLEET[dom]["safety"][1]
+        offset = 0.0 if dom == "air" else 0.5 * min(spacing, MAX_PITCH_M)
+        lattices[dom] = _lattice(count, spacing, H, s, offset)
+    widest = max(float(p[:, 0].max()) for p in lattices.values() if len(p))
+    band = max(BAND_M * s, widest + 400.0)
+    rng = np.random.default_rng(seed)
+    sea_in = _headlands(W, H, STRAIT_GAP_M * s, s)
+    sea_out = _islands(rng, shapely.Polygon(sea_in), W, H, band, s, int(islands), int(islands) // 6)
+    air_out = [{"type": "circle", "center": [round(W / 2, 1), round(H / 2, 1)], "radius": STRAIT_NO_FLY_M * s}]
+    starts, finishes, params = {}, {}, {}
+    for dom, count in counts.items():
+        spec = STRAIT_FLEET[dom]
+        start, finish = reversed_finishes(lattices[dom], W, crossing)
+        starts[dom], finishes[dom] = np.round(start, 1), np.round(finish, 1)
+        params[dom] = {key: rng.uniform(*spec[key], count) for key in ("speed", "turn", "safety")}
+    ranges = link_ranges(starts, finishes)
+    platforms = []
+    for dom, count in counts.items():
+        spec, par = STRAIT_FLEET[dom], params[dom]
+        for k in range(count):
+            platforms.append({
+                "id": f"{spec['prefix']}{k + 1:03d}", "domain": dom,
+                "start": starts[dom][k].tolist(), "finish": finishes[dom][k].tolist(),
+                "speed_mps": round(float(par["speed"][k]), 2),
+                "min_turn_radius_m": round(float(par["turn"][k]), 1),
+                "safety_radius_m": round(float(par["safety"][k]), 1),
+                "waypoints": spec["waypoints"],
+            })
+    air = {"altitude_m": 120.0,
+           "keep_in": {"type": "polygon", "points": [[0.0, 0.0], [W, 0.0], [W, H], [0.0, H]]}, "keep_out": air_out}
+    if altitude_layers_m is not None:
+        air["altitude_layers_m"] = [float(a) for a in altitude_layers_m]
+    out = {
+        "name": f"strait-{n}-seed{seed}" + ("-local" if crossing == "local" else ""),
+        "description": (f"Synthetic strait (benchmarks/scale_scenarios.py): {counts['air']} UAVs and "
+                        f"{counts['sea']} USVs cross a {W / 1000:.1f} x {H / 1000:.1f} km sound narrowed by two "
+                        f"headlands to {STRAIT_GAP_M * s / 1000:.1f} km, {len(sea_out)} islands and rocks, "
+                        f"a no-fly circle on the aircraft's straight lines, reversed order"
+                        + (" within blocks" if crossing == "local" else "") + "."),
+        "time_step_s": 5.0,
+        "domains": {"air": air, "sea": {"keep_in": {"type": "polygon", "points": sea_in}, "keep_out": sea_out}},
+        "communication_range_m": ranges,
+        "platforms": platforms,
+    }
+    if tolerance is not None:
+        out["tolerance"] = {"delay_s": float(tolerance[0]), "speed_pct": float(tolerance[1])}
+    return out
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -30,6 +30,7 @@ with its own budget and stop rule.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 from typing import Callable
 
@@ -56,6 +57,18 @@ PLACE_TRIES = 3
 WINDOW = 0.08
 #: Polish vehicles whose travel time exceeds their shortest possible one by this fraction.
 POLISH_MIN_EXCESS = 1e-3
+#: Sideways moves of a detour, as fractions of the vehicle's path length (both sides).
+DETOUR_STEPS = (0.004, 0.01, 0.02, 0.04, 0.07, 0.11, 0.16, 0.22)
+#: Most rounds of detour moves before a repair (each from the best candidate of the last).
+DETOUR_ROUNDS = 4
+ACCEPT_PARTIAL = False
+DETOUR_PLACE = False
+DETOUR_LOOP = True
+#: Weight of the planned-schedule shortfall that grades a repair's overlapping pairs (:class:`Graded`).
+GRADE_WEIGHT = 0.01
+GRADED = True
+#: Failed repairs of one group after which its conflicts are given up (and reported).
+GIVE_UP_TRIES = 3
 
 
 @dataclass
@@ -170,6 +183,7 @@ class Outcome:
     message: str
     history: dict = field(default_factory=dict)
     polished: int = 0
+    given_up: list = field(default_factory=list)  # groups (vehicle indices) left in conflict after GIVE_UP_TRIES
 
 
 def repair_start(sub, x_sub: np.ndarray, size: int, rng: np.random.Generator, scale: np.ndarray,
@@ -179,6 +193,54 @@ def repair_start(sub, x_sub: np.ndarray, size: int, rng: np.random.Generator, sc
     spread = np.linspace(0.0, jitter, size)[:, None]
     X = x_sub + spread * scale * rng.standard_normal((size, x_sub.size))
     return np.clip(X, sub.lower, sub.upper)
+
+
+class Graded:
+    """A repair's sub-problem whose violation also grades pairs that the envelope makes
+    touch (same genes, bounds and feasibility as ``sub``).
+
+    Under an execution envelope two vehicles whose stretches of path overlap can come
+    0 m apart, so their violation is the whole separation over a wide range of routes:
+    a flat plateau no local search descends.  For an infeasible candidate, each such
+    pair adds :data:`GRADE_WEIGHT` times the shortfall of its closest approach on the
+    schedule as planned (``nominal``, the problem without envelope) against the
+    separation plus the mean of the two vehicles' stretch lengths at arrival
+    (``v delay + 2 speed_pct/100 L``), which grows as the pair moves apart in space or
+    time.  Feasible candidates are untouched, so what is feasible stays so.
+
+    Parameters
+    ----------
+    sub : SubProblem of the envelope's problem
+    nominal : Problem, the same problem with tolerance (0, 0)
+    lengths : (n,) metres, every vehicle's path length
+    """
+
+    def __init__(self, sub, nominal: Problem, lengths: np.ndarray):
+        self.sub, self.lower, self.upper, self.genes = sub, sub.lower, sub.upper, sub.genes
+        n = len(nominal.scenario.platforms)
+        outside = np.ones(n, dtype=bool)
+        outside[sub.members] = False
+        self.nominal = nominal.restrict(sub.platforms, sub.base, np.zeros(n), sub.lower, sub.upper, outside)
+        q, self._a, self._b = np.intersect1d(sub.pairs, self.nominal.pairs, return_indices=True)
+        delay, pct = sub.problem.tolerance
+        stretch = delay * nominal.tables.speed + 2.0 * pct / 100.0 * np.asarray(lengths, dtype=float)
+        tb = nominal.tables
+        self._need = nominal.limits.separation_checked[q] + 0.5 * (stretch[tb.pair_i[q]] + stretch[tb.pair_j[q]])
+
+    @property
+    def dim(self) -> int:
+        return self.sub.dim
+
+    def evaluate(self, Xs: np.ndarray):
+        ev = self.sub.evaluate(Xs)
+        bad = np.flatnonzero(ev.cv > 0)
+        if bad.size == 0 or self._need.size == 0:
+            return ev
+        touching = ev.pair_collision[bad][:, self._a] > 0
+        short = np.maximum(0.0, self._need - self.nominal.evaluate(Xs[bad]).raw.dmin[:, self._b])
+        cv = ev.cv.copy()
+        cv[bad] += GRADE_WEIGHT * (short * touching).sum(axis=1)
+        return dataclasses.replace(ev, cv=cv)
 
 
 @dataclass
@@ -196,6 +258,8 @@ class _Search:
     progress: Callable[[dict], None] | None
     should_stop: Callable[[], bool]
     nfev: int = 0
+    nominal: Problem | None = None  # the problem without its envelope (None when it has none)
+    path_m: np.ndarray | None = None  # (n,) metres, every vehicle's starting path length
 
     @property
     def left(self) -> int:
@@ -230,7 +294,9 @@ def solve_decomposed(problem: Problem, x0: np.ndarray, rng: np.random.Generator,
     tb = problem.tables
     lengths = problem.evaluate(x[None, :]).raw.length[0]
     ctx = _Search(problem, solver, rng, np.repeat(lengths, 2 * tb.n_wp), seed_fraction, max_evaluations,
-                  progress, should_stop, nfev=1)
+                  progress, should_stop, nfev=1,
+                  nominal=problem.with_tolerance((0.0, 0.0)) if GRADED and any(problem.tolerance) else None,
+                  path_m=lengths.copy())
     rounds = repairs = 0
     failures: dict[tuple, int] = {}
     history = {"nfev": [], "conflicts": [], "best_att": [], "best_fitness": [], "feasible_fraction": [],
@@ -252,37 +318,54 @@ def solve_decomposed(problem: Problem, x0: np.ndarray, rng: np.random.Generator,
         x, interrupted = _prioritised(ctx, x, state)
         state = conflicts(problem, x)
         record(state)
+    given_up: set[tuple] = set()
     while state.count and ctx.nfev < max_evaluations and not interrupted:
         rounds += 1
+        tried = False
         for group in state.groups():
             if ctx.nfev >= max_evaluations or interrupted:
                 break
             key = tuple(group)
             tries = failures.get(key, 0)
+            if tries >= GIVE_UP_TRIES:
+                given_up.add(key)  # a stubborn group: reported, not looped on
+                continue
+            tried = True
             if tries:
                 group = _grown(problem, x, group, tries, state.lengths)
-            sub = _window(problem, x, group, state.lengths, ctx.gene_scale, WINDOW * 2 ** min(tries, 3))
-            if sub.dim == 0:
-                continue  # nothing to move: a fixed-path vehicle (its conflict stays)
-            budget = min(ctx.left, EVALS_PER_GENE * sub.dim * 2 ** min(tries, 4))
-            settled_before = n - len(state.vehicles())
-            result, interrupted = _repair(ctx, sub, x, max(budget, 1), state.count, settled_before, n)
+            cv = _detour(ctx, x, group, state.lengths) if DETOUR_LOOP else np.inf
+            if cv > 0:
+                sub = _window(problem, x, group, state.lengths, ctx.gene_scale, WINDOW * 2 ** min(tries, 3))
+                if sub.dim == 0:
+                    failures[key] = GIVE_UP_TRIES
+                    continue  # nothing to move: a fixed-path vehicle (its conflict stays)
+                budget = min(ctx.left, EVALS_PER_GENE * sub.dim * 2 ** min(tries, 4))
+                settled_before = n - len(state.vehicles())
+                result, interrupted = _repair(ctx, sub, x, max(budget, 1), state.count, settled_before, n)
+                x[sub.genes] = result.x
+                cv = result.cv
             repairs += 1
-            x[sub.genes] = result.x
             state = conflicts(problem, x)
             ctx.nfev += 1
-            if result.cv > 0:
+            if cv > 0:
                 failures[key] = tries + 1
             record(state)
+        if not tried:
+            break  # every group left has been given up
     polished = 0
     if not state.count and not interrupted and shortest_s is not None:
         x, polished, interrupted = _polish(ctx, x, x0, shortest_s)
         state = conflicts(problem, x)
         record(state)
+    left = set(state.vehicles().tolist())
+    stubborn = [list(g) for g in sorted(given_up) if left.intersection(g)]
     message = ("no conflict left" if not state.count else
-               "interrupted" if interrupted else f"budget spent with {state.count} conflicts left")
+               "interrupted" if interrupted else
+               f"gave up on {len(stubborn)} conflict group(s) after {GIVE_UP_TRIES} failed repairs each, "
+               f"{state.count} conflicts left" if stubborn and ctx.left > 0 else
+               f"budget spent with {state.count} conflicts left")
     return Outcome(x=x, nfev=ctx.nfev, rounds=rounds, repairs=repairs, conflicts_left=state.count,
-                   interrupted=interrupted, message=message, history=history, polished=polished)
+                   interrupted=interrupted, message=message, history=history, polished=polished, given_up=stubborn)
 
 
 def _prioritised(ctx: _Search, x, state: Conflicts):
@@ -317,8 +400,9 @@ def _prioritised(ctx: _Search, x, state: Conflicts):
                 break
             if attempt == 0:
                 ctx.nfev += 1
-                if sub.evaluate(x[sub.genes][None, :]).cv[0] <= 0:
+                if sub.evaluate(x[sub.genes][None, :]).cv[0] <= 0 or (DETOUR_PLACE and _detour(ctx, x, [v], lengths, ignore) <= 0):
                     break
+                sub = _window(ctx.problem, x, [v], lengths, ctx.gene_scale, WINDOW, ignore=ignore)
             budget = int(min(ctx.left, EVALS_PER_GENE * sub.dim * 2 ** attempt))
             result, stop = _repair(ctx, sub, x, budget, int(n - placed.sum()), rank, n,
                                    label=f"placing {rank + 1}/{n}", jitter=0.03 * 2 ** attempt)
@@ -329,6 +413,74 @@ def _prioritised(ctx: _Search, x, state: Conflicts):
             if result.cv <= 0:
                 break
     return x, False
+
+
+def detour_candidates(problem: Problem, sub, x: np.ndarray, lengths: np.ndarray) -> np.ndarray:
+    """Geometric detours of each free vehicle of ``sub``: (m, sub.dim) sub-candidates.
+
+    Each one moves one free vehicle's waypoint, or that waypoint and every later one
+    (the rest of the route), sideways (across the route at that waypoint) by each of
+    :data:`DETOUR_STEPS` times the vehicle's path length, to either side; the other free
+    vehicles stay as in ``x`` (D,).  Small moves go around a conflict point; large ones
+    take the far side of an island or another gap; a move after a crossing lengthens the
+    rest of the route, so the vehicle passes the crossing earlier (everybody arrives
+    together, eq. 14: a vehicle's time at a point is set by the route left after it,
+    the only timing lever of the model).  ``lengths`` (n,) metres, every path's.
+    """
+    tb = problem.tables
+    base = x[sub.genes]
+    steps = np.concatenate([np.asarray(DETOUR_STEPS), -np.asarray(DETOUR_STEPS)])
+    out = [np.zeros((0, sub.dim))]
+    for a in sub.platforms:
+        m = int(tb.n_wp[a])
+        g0 = int(tb.gene_off[a])
+        cols = np.searchsorted(sub.genes, np.arange(g0, g0 + 2 * m))
+        pts = np.vstack([tb.start[a], x[g0:g0 + 2 * m].reshape(-1, 2), tb.finish[a]])
+        for w in range(1, m + 1):
+            d = pts[w + 1] - pts[w - 1]
+            if np.hypot(*d) == 0.0:
+                d = pts[-1] - pts[0]
+            normal = np.array([-d[1], d[0]]) / max(float(np.hypot(*d)), 1e-9)
+            for last in sorted({w, m}):
+                shift = np.zeros((len(steps), m, 2))
+                shift[:, w - 1:last] = (steps * lengths[a])[:, None, None] * normal
+                C = np.repeat(base[None, :], len(steps), axis=0)
+                C[:, cols] = (pts[1:-1][None] + shift).reshape(len(steps), -1)
+                out.append(C)
+    return np.clip(np.vstack(out), sub.lower, sub.upper)
+
+
+def _detour(ctx: _Search, x: np.ndarray, group, lengths: np.ndarray, ignore: np.ndarray | None = None) -> float:
+    """Greedy rounds of geometric detours of ``group`` (:func:`detour_candidates`).
+
+    A candidate's violation is flat while a pair's stretches of path overlap (their
+    distance is 0 over a whole range of routes), which a local search in a window
+    cannot climb out of; detours jump across it.  Each round measures every detour of
+    the current routes (every other vehicle held, within the whole box) and keeps the
+    best by feasibility rules if it lowers the violation; rounds stop once feasible,
+    after :data:`DETOUR_ROUNDS` or when no detour helps.  Updates ``x`` (D,) and the
+    group's ``lengths`` (n,) in place; returns the group's remaining violation (metres).
+    """
+    problem = ctx.problem
+    sub = problem.restrict(group, x, lengths, ignore=ignore)
+    if sub.dim == 0 or ctx.left <= 0:
+        return np.inf
+    ev = sub.evaluate(x[sub.genes][None, :])
+    ctx.nfev += 1
+    cv = float(ev.cv[0])
+    for _ in range(DETOUR_ROUNDS):
+        if cv <= 0 or ctx.left <= 0:
+            break
+        C = detour_candidates(problem, sub, x, lengths)[:ctx.left]
+        ev = sub.evaluate(C)
+        ctx.nfev += len(C)
+        k = int(np.lexsort((ev.f, ev.cv))[0])
+        if ev.cv[k] >= cv or (ev.cv[k] > 0 and not ACCEPT_PARTIAL):
+            break
+        cv = float(ev.cv[k])
+        x[sub.genes] = C[k]
+        lengths[sub.members] = ev.raw.length[k]
+    return cv
 
 
 def _polish(ctx: _Search, x, x0, shortest_s):
@@ -422,7 +574,8 @@ def _repair(ctx: _Search, sub, x: np.ndarray, budget: int, n_conflicts: int, set
                                 f"{label or f'repairing {len(sub.platforms)} vehicles'}"})
 
     until = Termination(max_evaluations=budget, rule=REPAIR_RULE, requested=lambda state: ctx.should_stop())
-    result = ctx.solver.solve(Objective(sub), sub.lower, sub.upper, ctx.rng, termination=until, callback=callback,
+    graded = sub if ctx.nominal is None else Graded(sub, ctx.nominal, ctx.path_m)
+    result = ctx.solver.solve(Objective(graded), sub.lower, sub.upper, ctx.rng, termination=until, callback=callback,
                               x0=start)
     ctx.nfev += result.nfev
     return result, result.stop in ("requested", "interrupted")
