@@ -1,15 +1,19 @@
 """How planning scales with the swarm size (issue 10, "Swarms, not squads").
 
 ``python benchmarks/scale.py [--sizes 8,16,32,64,128,256] [--seeds 1,2,3,4,5]
-[--methods default,lshade] [--crossing mirror|local] [--timeout-s 900] [--out benchmarks/results]``
+[--methods default,lshade] [--crossing mirror|local] [--layout swarm|strait] [--tolerance DELAY_S,SPEED_PCT]
+[--timeout-s 900] [--out benchmarks/results]``
 
 For every size N, seed s and method M, the scenario ``make_swarm(N, s, crossing=C)`` of
 ``benchmarks/scale_scenarios.py`` (``--crossing``: ``mirror``, the default, every route
 of a domain crossing near the centre; ``local``, routes crossing only within small
-blocks, so the conflicts grow about linearly in N) is planned with ``swarmplan.plan(scenario, seed=s)``
+blocks, so the conflicts grow about linearly in N; ``--layout strait``: ``make_strait``
+instead, the chokepoint crossing of issue 22: two headlands, islands, a no-fly circle on the
+aircraft's lines; ``--tolerance``: the execution envelope written into every scenario,
+e.g. ``0,0``; by default none is written and the planner's default applies) is planned with ``swarmplan.plan(scenario, seed=s)``
 (method ``default``: no ``algorithm=``, whatever the planner's default is) or
 ``swarmplan.plan(scenario, seed=s, algorithm=M)``, **each run in a fresh subprocess**
-(``python benchmarks/scale.py --one N SEED METHOD OUT.json [CROSSING]``), so that peak memory
+(``python benchmarks/scale.py --one N SEED METHOD OUT.json [CROSSING [LAYOUT [TOLERANCE]]]``), so that peak memory
 (the child's ``VmHWM``) is per run.  A run whose process exceeds ``--timeout-s`` (the
 whole child: start-up, scenario, plan, re-check) is killed and counts as infeasible
 with wall = timeout.  Before the sweep one tiny warm-up child
@@ -77,15 +81,27 @@ def _plan_kwargs(method: str) -> dict:
     return {} if method == "default" else {"algorithm": method}
 
 
-def run_one(n: int, seed: int, method: str, out: Path, crossing: str = "mirror") -> dict:
-    """Plan ``make_swarm(n, seed, crossing=crossing)`` with ``method`` in this process; write the row to ``out``."""
+def scenario(n: int, seed: int, crossing: str = "mirror", layout: str = "swarm", tolerance: str = "default") -> dict:
+    """The scenario dict of one run: ``make_swarm`` or ``make_strait`` (``layout``), with
+    ``tolerance`` ("default": no block; "DELAY_S,SPEED_PCT": that envelope)."""
+    sys.path.insert(0, str(HERE))
+    import scale_scenarios
+
+    data = getattr(scale_scenarios, LAYOUTS[layout])(n, seed, crossing=crossing)
+    if tolerance != "default":
+        delay, pct = (float(v) for v in tolerance.split(","))
+        data["tolerance"] = {"delay_s": delay, "speed_pct": pct}
+    return data
+
+
+def run_one(n: int, seed: int, method: str, out: Path, crossing: str = "mirror", layout: str = "swarm",
+            tolerance: str = "default") -> dict:
+    """Plan :func:`scenario` with ``method`` in this process; write the row to ``out``."""
     import resource
 
-    sys.path.insert(0, str(HERE))
     import swarmplan
-    from scale_scenarios import make_swarm
 
-    sc = swarmplan.load_scenario(make_swarm(n, seed, crossing=crossing))
+    sc = swarmplan.load_scenario(scenario(n, seed, crossing, layout, tolerance))
     t0 = time.perf_counter()
     p = swarmplan.plan(sc, seed=seed, **_plan_kwargs(method))
     wall = time.perf_counter() - t0
@@ -98,7 +114,8 @@ def run_one(n: int, seed: int, method: str, out: Path, crossing: str = "mirror")
     evals = int(p.solver.get("evaluations") or 0)
     fails = Counter(f["constraint"] for f in p.failures)
     row = {
-        "n": n, "seed": seed, "method": method, "crossing": crossing, "algorithm": p.solver.get("algorithm"),
+        "n": n, "seed": seed, "method": method, "crossing": crossing, "layout": layout, "tolerance": tolerance,
+        "algorithm": p.solver.get("algorithm"),
         "status": "ok", "feasible": bool(p.feasible), "att_s": p.att_s,
         "wall_s": wall, "solver_wall_s": p.solver.get("wall_s"), "evaluations": evals,
         "us_per_eval": 1e6 * wall / evals if evals else None,
@@ -139,14 +156,16 @@ def _child_env() -> dict:
     return env
 
 
-def spawn(n: int, seed: int, method: str, timeout_s: float, crossing: str = "mirror") -> dict:
+def spawn(n: int, seed: int, method: str, timeout_s: float, crossing: str = "mirror", layout: str = "swarm",
+          tolerance: str = "default") -> dict:
     """One run in a fresh subprocess, killed after ``timeout_s``."""
     with tempfile.TemporaryDirectory(prefix="swarmplan-scale-") as tmp:
         out = Path(tmp) / f"run-{n}-{seed}-{method}.json"
         log = Path(tmp) / "child.log"
         t0 = time.perf_counter()
         with log.open("wb") as fh:
-            proc = subprocess.Popen(_child_cmd("--one", str(n), str(seed), method, str(out), crossing), env=_child_env(),
+            proc = subprocess.Popen(_child_cmd("--one", str(n), str(seed), method, str(out), crossing, layout, tolerance),
+                                    env=_child_env(),
                                     stdout=fh, stderr=subprocess.STDOUT, start_new_session=True)
             peak, timed_out = None, False
             while proc.poll() is None:
@@ -316,9 +335,10 @@ def report(rows: list[dict], out: Path, stem: str, command: str, meta: dict | No
     lines = [f"# Scaling: plan() wall time vs swarm size{' (push)' if push else ''}, crossing = {crossing}", "",
              f"Command: `{command}`", "",
              f"Machine: {meta.get('machine', machine_note())}.", "",
-             f"Scenarios: `benchmarks/scale_scenarios.py` `make_swarm(N, seed, crossing=\"{crossing}\")` "
+             f"Scenarios: `benchmarks/scale_scenarios.py` `{LAYOUTS[meta.get('layout', 'swarm')]}(N, seed, "
+             f"crossing=\"{crossing}\")`, envelope {meta.get('tolerance', 'default')} "
              f"(half UAVs, half USVs, west-to-east crossing in reversed order {CROSSING_NOTES.get(crossing, '')}, "
-             "30 islands + 5 rocks, 2 no-fly zones, 3 waypoints each). "
+             f"{LAYOUT_NOTES[meta.get('layout', 'swarm')]}). "
              "`default` = `swarmplan.plan(scenario, seed=s)` with no `algorithm=`; other methods pass "
              "`algorithm=`. Wall = `time.perf_counter()` around `plan()` in the child (timeout runs: the "
              f"timeout, counted infeasible). Timeout per run: {meta.get('timeout_s', '?')} s.", "",
@@ -349,6 +369,11 @@ def report(rows: list[dict], out: Path, stem: str, command: str, meta: dict | No
 
 
 CROSSINGS = ("mirror", "local")
+#: ``--layout``: the scenario maker of ``benchmarks/scale_scenarios.py``.
+LAYOUTS = {"swarm": "make_swarm", "strait": "make_strait"}
+LAYOUT_NOTES = {"swarm": "30 islands + 5 rocks, 2 no-fly zones, 3 waypoints each",
+                "strait": "two headlands leaving an 8 km strait, 30 islands + 5 rocks, a no-fly circle on the "
+                          "aircraft's straight lines, aircraft 2 waypoints, boats 3"}
 CROSSING_NOTES = {"mirror": "(whole domain: one central conflict knot)",
                   "local": "within blocks of ~6 y-adjacent vehicles (conflicts ~ linear in N)"}
 
@@ -377,7 +402,7 @@ def main(argv: list[str] | None = None) -> None:
     argv = sys.argv[1:] if argv is None else argv
     if argv[:1] == ["--one"]:
         n, seed, method, out = argv[1:5]
-        run_one(int(n), int(seed), method, Path(out), *argv[5:6])
+        run_one(int(n), int(seed), method, Path(out), *argv[5:8])
         return
     if argv[:1] == ["--warm-up"]:
         warm_up(argv[1].split(","))
@@ -389,6 +414,10 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--crossing", choices=CROSSINGS, default="mirror",
                     help="scenario layout (make_swarm crossing=): 'mirror' (default, one central knot) or "
                          "'local' (routes cross within small blocks)")
+    ap.add_argument("--layout", choices=tuple(LAYOUTS), default="swarm",
+                    help="scenario maker: 'swarm' (make_swarm, default) or 'strait' (make_strait: chokepoints)")
+    ap.add_argument("--tolerance", default="default",
+                    help="execution envelope DELAY_S,SPEED_PCT written into every scenario (default: none written)")
     ap.add_argument("--timeout-s", type=float, default=None, help="per run (default 900; 600 with --push)")
     ap.add_argument("--out", type=Path, default=None,
                     help="output directory (default benchmarks/results; with --from-json, that file's directory)")
@@ -411,7 +440,7 @@ def main(argv: list[str] | None = None) -> None:
     stem = "scale-push" if a.push else "scale"
     a.out = a.out or RESULTS
     meta = {"command": command, "machine": machine_note(), "timeout_s": timeout, "sizes": sizes, "seeds": seeds,
-            "methods": methods, "crossing": a.crossing, "push": a.push, "started": time.strftime("%Y-%m-%d %H:%M:%S")}
+            "methods": methods, "crossing": a.crossing, "layout": a.layout, "tolerance": a.tolerance, "push": a.push, "started": time.strftime("%Y-%m-%d %H:%M:%S")}
     a.out.mkdir(parents=True, exist_ok=True)
     if not a.no_warm_up:
         t0 = time.perf_counter()
@@ -424,7 +453,7 @@ def main(argv: list[str] | None = None) -> None:
             for m in methods:
                 if m in skip:
                     continue
-                r = spawn(n, seed, m, timeout, a.crossing)
+                r = spawn(n, seed, m, timeout, a.crossing, a.layout, a.tolerance)
                 rows.append(r)
                 print(f"{m:>10} N={n:<5} seed={seed}: {r['status']:<8} feasible={r['feasible']!s:<5} "
                       f"wall={_fmt(r.get('wall_s'))} s evals={_fmt(r.get('evaluations'), ',.0f')} "

@@ -135,6 +135,7 @@ def test_decomposition_repairs_a_link_conflict():
     p = swarmplan.plan(sc, algorithm="decompose", seed=1, tolerance=(0, 0))
     assert p.feasible and p.solver["conflicts_left"] == 0 and p.solver["repairs"] >= 1
     assert p.bound["gap_pct"] < 3.0  # repaired near the bound (a polish that never saw the link: 14 %)
+    assert _independently_feasible(sc, p)
     # both boats pass the island on the same side
     north = [np.asarray(path)[1:-1, 1].mean() > 0 for path in p.paths]
     assert north[0] == north[1]
@@ -183,3 +184,60 @@ def test_large_swarm_plans_list_only_pairs_near_a_limit():
     assert np.isfinite(ev.raw.dmin).all()
     again = Plan.from_dict(plan.to_dict())
     assert again.pairs_listed == "near limits"
+
+
+def _independently_feasible(sc, plan) -> bool:
+    """tests/reference.py's loop-based check of a plan (the schedule as planned)."""
+    return reference.evaluate(sc, Problem(sc).encode(plan.paths), "continuous").feasible
+
+
+#: A sound split by two headlands that leave a 1.2 km strait between x = 4.5 and 5.5 km.
+STRAIT = [[0, -5000], [4500, -5000], [4500, -600], [5500, -600], [5500, -5000], [10000, -5000],
+          [10000, 5000], [5500, 5000], [5500, 600], [4500, 600], [4500, 5000], [0, 5000]]
+
+
+@pytest.mark.parametrize("tolerance", [(0, 0), None])
+def test_decomposition_repairs_a_collision_in_a_strait(tolerance):
+    """Two boats swap sides through the strait: their shortest paths meet in its middle at
+    the same moment (equal lengths and speeds, everybody arrives together). The search
+    must move them apart inside the strait (by route or by timing), with the envelope
+    (default) and without."""
+    from builders import open_water, platform
+
+    boats = [platform("N", "sea", [500, 3000], [9500, -3000], safety=150, waypoints=2),
+             platform("S", "sea", [500, -3000], [9500, 3000], safety=150, waypoints=2)]
+    sc = swarmplan.load_scenario(open_water(boats, keep_in={"type": "polygon", "points": STRAIT}))
+    problem = Problem(sc)
+    start = problem.encode([np.vstack([pl.start, swarmplan.seeding.fit_waypoints(p, pl.waypoints), pl.finish])
+                            for p, pl in zip(swarmplan.seeding.seed_paths(sc), sc.platforms)])
+    first = conflicts(problem, start)
+    assert first.pair[0] > 0 and first.own.max() == 0  # a collision, nothing else
+    kw = {} if tolerance is None else {"tolerance": tolerance}
+    p = swarmplan.plan(sc, algorithm="decompose", seed=1, **kw)
+    assert p.feasible and p.solver["conflicts_left"] == 0 and p.solver["given_up"] == []
+    assert np.abs(problem.encode(p.paths) - start).max() > 10.0  # repaired, not the start
+    assert _independently_feasible(sc, p)
+    for path in p.paths:  # both still go through the strait
+        path = np.asarray(path)
+        assert (np.abs(path[:, 1])[(path[:, 0] > 4500) & (path[:, 0] < 5500)] < 600).all()
+
+
+def test_a_stubborn_pair_is_given_up_and_reported_not_looped_on():
+    """Two boats meet head-on in a channel narrower than their separation: no route or
+    timing lets them pass (the starts and finishes are fine, so no structural check sees
+    it). The search gives the pair up after GIVE_UP_TRIES failed repairs and says so,
+    leaving most of its budget unspent."""
+    from builders import open_water, platform
+    from swarmplan.decompose import GIVE_UP_TRIES
+
+    channel = {"type": "polygon", "points": [[0, -30], [6000, -30], [6000, 30], [0, 30]]}
+    boats = [platform("E", "sea", [100, 0], [5900, 0], safety=50, waypoints=1),
+             platform("W", "sea", [5900, 0], [100, 0], safety=50, waypoints=1)]
+    sc = swarmplan.load_scenario(open_water(boats, keep_in=channel))
+    cap = 100_000
+    p = swarmplan.plan(sc, algorithm="decompose", seed=1, tolerance=(0, 0), max_evaluations=cap)
+    assert not p.feasible and p.solver["conflicts_left"] == 1
+    assert p.solver["given_up"] == [["E", "W"]]
+    assert f"after {GIVE_UP_TRIES} failed repairs" in p.solver["message"]
+    assert p.solver["evaluations"] < cap / 4  # not the whole budget on one pair
+    assert [f["platforms"] for f in p.failures] == [["E", "W"]]

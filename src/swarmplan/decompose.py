@@ -58,7 +58,7 @@ WINDOW = 0.08
 #: Polish vehicles whose travel time exceeds their shortest possible one by this fraction.
 POLISH_MIN_EXCESS = 1e-3
 #: Sideways moves of a detour, as fractions of the vehicle's path length (both sides).
-DETOUR_STEPS = (0.004, 0.01, 0.02, 0.04, 0.07, 0.11, 0.16, 0.22)
+DETOUR_STEPS = (0.004, 0.01, 0.02, 0.04, 0.07, 0.11, 0.16, 0.22, 0.32, 0.45)
 #: Most rounds of detour moves before a repair (each from the best candidate of the last).
 DETOUR_ROUNDS = 4
 ACCEPT_PARTIAL = False
