@@ -98,7 +98,20 @@ Rules
   start distance to other platforms then exceeds their link range, so no plan can be
   feasible (for tests of structural infeasibility).
 
-Command line: ``python benchmarks/scale_scenarios.py 64 --seed 3 [--crossing local] -o /tmp/s64.json``.
+Chokepoints: :func:`make_strait` ``(n, seed)`` is the crossing of issue 22's "Why": the same
+40 x 30 km sound, but its keep-in has two headlands (from the south and the north coast
+at ``x = W / 2``) that narrow it to an 8 km strait, 30 islands and 5 rocks (as above), one
+no-fly circle of radius 1.5 km at the centre, right on the aircraft's straight lines; half
+boats (12-18 m/s, 3 waypoints), half aircraft (20-30 m/s, 2 waypoints), safety radius
+100 m, starts and finishes as above in reversed order (``crossing="mirror"``: everyone
+crosses everyone, in the strait; ``"local"``: within blocks), link ranges 15 % above the
+widest start or finish spread (at least 15 km).  ``tolerance=(delay_s, speed_pct)`` writes
+the scenario's envelope (``(0, 0)``: the schedule as planned; None: the planner's default),
+``altitude_layers_m=[...]`` the air domain's layers (a hook: the field belongs to the
+altitude-layer work, and only a swarmplan that knows it loads such a scenario).
+
+Command line: ``python benchmarks/scale_scenarios.py 64 --seed 3 [--crossing local] [--layout strait]
+[--tolerance 0,0] -o /tmp/s64.json``.
 """
 
 from __future__ import annotations
@@ -586,10 +599,18 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--structural-break", action="store_true")
     ap.add_argument("--crossing", choices=CROSSINGS, default="mirror",
                     help="start/finish layout: 'mirror' (one central knot) or 'local' (crossings within blocks)")
+    ap.add_argument("--layout", choices=("swarm", "strait"), default="swarm",
+                    help="'swarm' (make_swarm, default) or 'strait' (make_strait: headlands, a no-fly circle on the "
+                         "lines; --islands and --crossing apply, the other options do not)")
+    ap.add_argument("--tolerance", help="strait only: the envelope DELAY_S,SPEED_PCT written into the scenario")
     ap.add_argument("-o", "--output", type=Path, help="output file (default: standard output)")
     a = ap.parse_args(argv)
-    data = make_swarm(a.n, a.seed, islands=a.islands, no_fly=a.no_fly, waypoints=a.waypoints,
-                      link_rule=a.link_rule, structural_break=a.structural_break, crossing=a.crossing)
+    if a.layout == "strait":
+        tol = None if a.tolerance is None else tuple(float(v) for v in a.tolerance.split(","))
+        data = make_strait(a.n, a.seed, crossing=a.crossing, tolerance=tol, islands=a.islands)
+    else:
+        data = make_swarm(a.n, a.seed, islands=a.islands, no_fly=a.no_fly, waypoints=a.waypoints,
+                          link_rule=a.link_rule, structural_break=a.structural_break, crossing=a.crossing)
     text = json.dumps(data, indent=1) + "\n"
     if a.output is None:
         sys.stdout.write(text)

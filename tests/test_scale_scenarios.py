@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import shapely
 
 import swarmplan
 from swarmplan.bound import lower_bound
@@ -209,3 +210,47 @@ def test_cli_writes_a_local_scenario(tmp_path):
     sc = swarmplan.load_scenario(out)
     assert len(sc.platforms) == 32
     assert swarmplan.load_scenario(make_swarm(32, 2, crossing="local")).platforms == sc.platforms
+
+
+@pytest.mark.parametrize("crossing", ["mirror", "local"])
+def test_strait_has_its_narrows_and_every_vehicle_a_route(crossing):
+    """The chokepoint layout: two headlands leave the strait's gap, the no-fly circle lies
+    on the aircraft's straight lines, every vehicle has a route, starts and finishes hold
+    every separation and link, and routes cross in reversed order."""
+    data = scale_scenarios.make_strait(64, 2, crossing=crossing)
+    sc = swarmplan.load_scenario(data)
+    assert len(sc.platforms) == 64 and "tolerance" not in data
+    assert np.isfinite(lower_bound(sc).shortest_m).all()
+    sea = shapely.Polygon(data["domains"]["sea"]["keep_in"]["points"])
+    mid = data["domains"]["air"]["keep_in"]["points"][2][0] / 2
+    crossing_line = sea.intersection(shapely.LineString([(mid, -1), (mid, 1e6)]))
+    assert crossing_line.length == pytest.approx(scale_scenarios.STRAIT_GAP_M)  # the narrows
+    (zone,) = data["domains"]["air"]["keep_out"]
+    air = [p for p in data["platforms"] if p["domain"] == "air"]
+    hit = sum(shapely.LineString([p["start"], p["finish"]]).distance(shapely.Point(zone["center"])) < zone["radius"]
+              for p in air)
+    assert hit >= (len(air) // 4 if crossing == "mirror" else 2)  # on the straight lines
+    for p in data["platforms"]:
+        assert p["safety_radius_m"] == 100 and p["waypoints"] == (2 if p["domain"] == "air" else 3)
+    for ps in _by_domain(data).values():
+        sy, fy = np.array([p["start"][1] for p in ps]), np.array([p["finish"][1] for p in ps])
+        if crossing == "mirror":
+            assert list(np.argsort(sy)) == list(np.argsort(-fy))
+    assert scale_scenarios.make_strait(64, 2, crossing=crossing) == data  # deterministic
+    from swarmplan.planner import structural_failures
+
+    assert structural_failures(sc) == []  # starts and finishes hold every separation and link, envelope too
+
+
+def test_strait_writes_the_envelope_and_the_layer_hook():
+    plain = scale_scenarios.make_strait(16, 1)
+    knife = scale_scenarios.make_strait(16, 1, tolerance=(0, 0))
+    assert knife["tolerance"] == {"delay_s": 0.0, "speed_pct": 0.0}
+    tol = swarmplan.load_scenario(knife).tolerance
+    assert (tol.delay_s, tol.speed_pct) == (0, 0)
+    layered = scale_scenarios.make_strait(16, 1, altitude_layers_m=[60, 90, 120])
+    assert layered["domains"]["air"]["altitude_layers_m"] == [60.0, 90.0, 120.0]
+    for d in (knife, layered):  # nothing else changes
+        d.pop("tolerance", None)
+        d["domains"]["air"].pop("altitude_layers_m", None)
+        assert d == plain

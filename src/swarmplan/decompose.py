@@ -64,6 +64,7 @@ DETOUR_ROUNDS = 4
 ACCEPT_PARTIAL = False
 DETOUR_PLACE = False
 DETOUR_LOOP = True
+RESTART = True
 #: Weight of the planned-schedule shortfall that grades a repair's overlapping pairs (:class:`Graded`).
 GRADE_WEIGHT = 0.01
 GRADED = True
@@ -333,6 +334,12 @@ def solve_decomposed(problem: Problem, x0: np.ndarray, rng: np.random.Generator,
             tried = True
             if tries:
                 group = _grown(problem, x, group, tries, state.lengths)
+            if RESTART and tries == GIVE_UP_TRIES - 1:
+                x, state, interrupted = _restart(ctx, x, x0, group, list(key), state)
+                repairs += 1
+                failures[key] = tries + 1
+                record(state)
+                continue
             cv = _detour(ctx, x, group, state.lengths) if DETOUR_LOOP else np.inf
             if cv > 0:
                 sub = _window(problem, x, group, state.lengths, ctx.gene_scale, WINDOW * 2 ** min(tries, 3))
@@ -393,26 +400,68 @@ def _prioritised(ctx: _Search, x, state: Conflicts):
             break
         ignore = ~placed
         placed[v] = True
-        for attempt in range(PLACE_TRIES):
-            # A failed placement tries again in a window and with a budget twice as large.
-            sub = _window(ctx.problem, x, [v], lengths, ctx.gene_scale, WINDOW * 2 ** attempt, ignore=ignore)
-            if sub.dim == 0 or ctx.left <= 0:
-                break
-            if attempt == 0:
-                ctx.nfev += 1
-                if sub.evaluate(x[sub.genes][None, :]).cv[0] <= 0 or (DETOUR_PLACE and _detour(ctx, x, [v], lengths, ignore) <= 0):
-                    break
-                sub = _window(ctx.problem, x, [v], lengths, ctx.gene_scale, WINDOW, ignore=ignore)
-            budget = int(min(ctx.left, EVALS_PER_GENE * sub.dim * 2 ** attempt))
-            result, stop = _repair(ctx, sub, x, budget, int(n - placed.sum()), rank, n,
-                                   label=f"placing {rank + 1}/{n}", jitter=0.03 * 2 ** attempt)
-            x[sub.genes] = result.x
-            lengths[v] = sub.evaluate(result.x[None, :]).raw.length[0][np.searchsorted(sub.members, v)]
-            if stop:
-                return x, True
-            if result.cv <= 0:
-                break
+        _, stop = _place(ctx, x, int(v), lengths, ignore, f"placing {rank + 1}/{n}", int(n - placed.sum()), rank)
+        if stop:
+            return x, True
     return x, False
+
+
+def _place(ctx: _Search, x, v: int, lengths, ignore, label: str, n_conflicts: int, settled: int):
+    """Check vehicle ``v`` against every vehicle not in ``ignore`` and, when it fails,
+    repair it alone in a window around its route (then in a window and with a budget
+    twice, then four times as large).  Updates ``x`` and ``lengths[v]`` in place;
+    returns (placed without conflict, the caller asked to stop)."""
+    n = len(lengths)
+    for attempt in range(PLACE_TRIES):
+        sub = _window(ctx.problem, x, [v], lengths, ctx.gene_scale, WINDOW * 2 ** attempt, ignore=ignore)
+        if sub.dim == 0 or ctx.left <= 0:
+            return False, False
+        if attempt == 0:
+            ctx.nfev += 1
+            if sub.evaluate(x[sub.genes][None, :]).cv[0] <= 0 or (DETOUR_PLACE and _detour(ctx, x, [v], lengths, ignore) <= 0):
+                return True, False
+            sub = _window(ctx.problem, x, [v], lengths, ctx.gene_scale, WINDOW, ignore=ignore)
+        budget = int(min(ctx.left, EVALS_PER_GENE * sub.dim * 2 ** attempt))
+        result, stop = _repair(ctx, sub, x, budget, n_conflicts, settled, n, label=label, jitter=0.03 * 2 ** attempt)
+        x[sub.genes] = result.x
+        lengths[v] = sub.evaluate(result.x[None, :]).raw.length[0][np.searchsorted(sub.members, v)]
+        if stop or result.cv <= 0:
+            return result.cv <= 0, stop
+    return False, False
+
+
+def _restart(ctx: _Search, x, x0, group, first, state: Conflicts):
+    """Re-plan a stubborn ``group`` in another priority order, from its shortest routes.
+
+    Every vehicle of ``group`` goes back to its route in ``x0``; then the vehicles of
+    ``first`` (the stubborn conflict) are placed first, the rest of ``group`` after
+    them, each against every vehicle outside the group and those of the group placed
+    before it (:func:`_place`).  The new routes are kept only if the whole plan has fewer
+    conflicts than ``state``; otherwise ``x`` is restored.  Returns (x, state, stop).
+    """
+    saved = x.copy()
+    problem = ctx.problem
+    tb = problem.tables
+    for k in group:
+        g = slice(tb.gene_off[k], tb.gene_off[k] + 2 * tb.n_wp[k])
+        x[g] = x0[g]
+    lengths = problem.evaluate(x[None, :]).raw.length[0]
+    ctx.nfev += 1
+    order = [k for k in first] + [k for k in group if k not in first]
+    ignore = np.zeros(len(lengths), dtype=bool)
+    ignore[order] = True
+    stop = False
+    for rank, v in enumerate(order):
+        ignore[v] = False
+        _, stop = _place(ctx, x, int(v), lengths, ignore, f"re-planning {rank + 1}/{len(order)}", state.count,
+                         len(lengths) - len(order) + rank)
+        if stop or ctx.left <= 0:
+            break
+    new = conflicts(problem, x)
+    ctx.nfev += 1
+    if new.count >= state.count:
+        return saved, state, stop
+    return x, new, stop
 
 
 def detour_candidates(problem: Problem, sub, x: np.ndarray, lengths: np.ndarray) -> np.ndarray:
