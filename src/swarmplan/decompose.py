@@ -13,8 +13,14 @@ right: what fails are local conflicts between a few vehicles.  So:
    the group's waypoints (ATT under feasibility rules) while every other vehicle holds
    its path (:class:`~swarmplan.problem.SubProblem`: the cost of a candidate is
    O(k N) pair checks, not O(N^2));
+   Before each repair the group's geometric detours are tried (:func:`detour_candidates`:
+   waypoints moved sideways, around the conflict point, to an island's far side or
+   another gap, or lengthening the route after a crossing so the vehicle passes it
+   earlier); the cheapest that clears the group's conflicts replaces the repair;
 4. repeat until no conflict is left or the budget is spent.  A group that stays in
-   conflict grows by the vehicles that constrain it most, and its budget doubles.
+   conflict grows by the vehicles that constrain it most, and its budget doubles; after
+   :data:`GIVE_UP_TRIES` failed repairs it is given up (its conflicts stay and are
+   reported in :attr:`Outcome.given_up`) and the search ends once only such groups are left.
 
 Departures couple everybody only through the slowest vehicle (eq. 14); a repair that
 changes which vehicle is slowest shifts every departure alike, which leaves the pairs
@@ -30,7 +36,6 @@ with its own budget and stop rule.
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass, field
 from typing import Callable
 
@@ -59,15 +64,6 @@ WINDOW = 0.08
 POLISH_MIN_EXCESS = 1e-3
 #: Sideways moves of a detour, as fractions of the vehicle's path length (both sides).
 DETOUR_STEPS = (0.004, 0.01, 0.02, 0.04, 0.07, 0.11, 0.16, 0.22, 0.32, 0.45)
-#: Most rounds of detour moves before a repair (each from the best candidate of the last).
-DETOUR_ROUNDS = 4
-ACCEPT_PARTIAL = False
-DETOUR_PLACE = False
-DETOUR_LOOP = True
-RESTART = True
-#: Weight of the planned-schedule shortfall that grades a repair's overlapping pairs (:class:`Graded`).
-GRADE_WEIGHT = 0.01
-GRADED = True
 #: Failed repairs of one group after which its conflicts are given up (and reported).
 GIVE_UP_TRIES = 3
 
@@ -196,54 +192,6 @@ def repair_start(sub, x_sub: np.ndarray, size: int, rng: np.random.Generator, sc
     return np.clip(X, sub.lower, sub.upper)
 
 
-class Graded:
-    """A repair's sub-problem whose violation also grades pairs that the envelope makes
-    touch (same genes, bounds and feasibility as ``sub``).
-
-    Under an execution envelope two vehicles whose stretches of path overlap can come
-    0 m apart, so their violation is the whole separation over a wide range of routes:
-    a flat plateau no local search descends.  For an infeasible candidate, each such
-    pair adds :data:`GRADE_WEIGHT` times the shortfall of its closest approach on the
-    schedule as planned (``nominal``, the problem without envelope) against the
-    separation plus the mean of the two vehicles' stretch lengths at arrival
-    (``v delay + 2 speed_pct/100 L``), which grows as the pair moves apart in space or
-    time.  Feasible candidates are untouched, so what is feasible stays so.
-
-    Parameters
-    ----------
-    sub : SubProblem of the envelope's problem
-    nominal : Problem, the same problem with tolerance (0, 0)
-    lengths : (n,) metres, every vehicle's path length
-    """
-
-    def __init__(self, sub, nominal: Problem, lengths: np.ndarray):
-        self.sub, self.lower, self.upper, self.genes = sub, sub.lower, sub.upper, sub.genes
-        n = len(nominal.scenario.platforms)
-        outside = np.ones(n, dtype=bool)
-        outside[sub.members] = False
-        self.nominal = nominal.restrict(sub.platforms, sub.base, np.zeros(n), sub.lower, sub.upper, outside)
-        q, self._a, self._b = np.intersect1d(sub.pairs, self.nominal.pairs, return_indices=True)
-        delay, pct = sub.problem.tolerance
-        stretch = delay * nominal.tables.speed + 2.0 * pct / 100.0 * np.asarray(lengths, dtype=float)
-        tb = nominal.tables
-        self._need = nominal.limits.separation_checked[q] + 0.5 * (stretch[tb.pair_i[q]] + stretch[tb.pair_j[q]])
-
-    @property
-    def dim(self) -> int:
-        return self.sub.dim
-
-    def evaluate(self, Xs: np.ndarray):
-        ev = self.sub.evaluate(Xs)
-        bad = np.flatnonzero(ev.cv > 0)
-        if bad.size == 0 or self._need.size == 0:
-            return ev
-        touching = ev.pair_collision[bad][:, self._a] > 0
-        short = np.maximum(0.0, self._need - self.nominal.evaluate(Xs[bad]).raw.dmin[:, self._b])
-        cv = ev.cv.copy()
-        cv[bad] += GRADE_WEIGHT * (short * touching).sum(axis=1)
-        return dataclasses.replace(ev, cv=cv)
-
-
 @dataclass
 class _Search:
     """What every step of one decomposed search shares: the whole problem, the solver
@@ -259,8 +207,6 @@ class _Search:
     progress: Callable[[dict], None] | None
     should_stop: Callable[[], bool]
     nfev: int = 0
-    nominal: Problem | None = None  # the problem without its envelope (None when it has none)
-    path_m: np.ndarray | None = None  # (n,) metres, every vehicle's starting path length
 
     @property
     def left(self) -> int:
@@ -295,9 +241,7 @@ def solve_decomposed(problem: Problem, x0: np.ndarray, rng: np.random.Generator,
     tb = problem.tables
     lengths = problem.evaluate(x[None, :]).raw.length[0]
     ctx = _Search(problem, solver, rng, np.repeat(lengths, 2 * tb.n_wp), seed_fraction, max_evaluations,
-                  progress, should_stop, nfev=1,
-                  nominal=problem.with_tolerance((0.0, 0.0)) if GRADED and any(problem.tolerance) else None,
-                  path_m=lengths.copy())
+                  progress, should_stop, nfev=1)
     rounds = repairs = 0
     failures: dict[tuple, int] = {}
     history = {"nfev": [], "conflicts": [], "best_att": [], "best_fitness": [], "feasible_fraction": [],
@@ -334,13 +278,7 @@ def solve_decomposed(problem: Problem, x0: np.ndarray, rng: np.random.Generator,
             tried = True
             if tries:
                 group = _grown(problem, x, group, tries, state.lengths)
-            if RESTART and tries == GIVE_UP_TRIES - 1:
-                x, state, interrupted = _restart(ctx, x, x0, group, list(key), state)
-                repairs += 1
-                failures[key] = tries + 1
-                record(state)
-                continue
-            cv = _detour(ctx, x, group, state.lengths) if DETOUR_LOOP else np.inf
+            cv = _detour(ctx, x, group, state.lengths)
             if cv > 0:
                 sub = _window(problem, x, group, state.lengths, ctx.gene_scale, WINDOW * 2 ** min(tries, 3))
                 if sub.dim == 0:
@@ -418,9 +356,8 @@ def _place(ctx: _Search, x, v: int, lengths, ignore, label: str, n_conflicts: in
             return False, False
         if attempt == 0:
             ctx.nfev += 1
-            if sub.evaluate(x[sub.genes][None, :]).cv[0] <= 0 or (DETOUR_PLACE and _detour(ctx, x, [v], lengths, ignore) <= 0):
+            if sub.evaluate(x[sub.genes][None, :]).cv[0] <= 0:
                 return True, False
-            sub = _window(ctx.problem, x, [v], lengths, ctx.gene_scale, WINDOW, ignore=ignore)
         budget = int(min(ctx.left, EVALS_PER_GENE * sub.dim * 2 ** attempt))
         result, stop = _repair(ctx, sub, x, budget, n_conflicts, settled, n, label=label, jitter=0.03 * 2 ** attempt)
         x[sub.genes] = result.x
@@ -428,40 +365,6 @@ def _place(ctx: _Search, x, v: int, lengths, ignore, label: str, n_conflicts: in
         if stop or result.cv <= 0:
             return result.cv <= 0, stop
     return False, False
-
-
-def _restart(ctx: _Search, x, x0, group, first, state: Conflicts):
-    """Re-plan a stubborn ``group`` in another priority order, from its shortest routes.
-
-    Every vehicle of ``group`` goes back to its route in ``x0``; then the vehicles of
-    ``first`` (the stubborn conflict) are placed first, the rest of ``group`` after
-    them, each against every vehicle outside the group and those of the group placed
-    before it (:func:`_place`).  The new routes are kept only if the whole plan has fewer
-    conflicts than ``state``; otherwise ``x`` is restored.  Returns (x, state, stop).
-    """
-    saved = x.copy()
-    problem = ctx.problem
-    tb = problem.tables
-    for k in group:
-        g = slice(tb.gene_off[k], tb.gene_off[k] + 2 * tb.n_wp[k])
-        x[g] = x0[g]
-    lengths = problem.evaluate(x[None, :]).raw.length[0]
-    ctx.nfev += 1
-    order = [k for k in first] + [k for k in group if k not in first]
-    ignore = np.zeros(len(lengths), dtype=bool)
-    ignore[order] = True
-    stop = False
-    for rank, v in enumerate(order):
-        ignore[v] = False
-        _, stop = _place(ctx, x, int(v), lengths, ignore, f"re-planning {rank + 1}/{len(order)}", state.count,
-                         len(lengths) - len(order) + rank)
-        if stop or ctx.left <= 0:
-            break
-    new = conflicts(problem, x)
-    ctx.nfev += 1
-    if new.count >= state.count:
-        return saved, state, stop
-    return x, new, stop
 
 
 def detour_candidates(problem: Problem, sub, x: np.ndarray, lengths: np.ndarray) -> np.ndarray:
@@ -499,37 +402,29 @@ def detour_candidates(problem: Problem, sub, x: np.ndarray, lengths: np.ndarray)
     return np.clip(np.vstack(out), sub.lower, sub.upper)
 
 
-def _detour(ctx: _Search, x: np.ndarray, group, lengths: np.ndarray, ignore: np.ndarray | None = None) -> float:
-    """Greedy rounds of geometric detours of ``group`` (:func:`detour_candidates`).
+def _detour(ctx: _Search, x: np.ndarray, group, lengths: np.ndarray) -> float:
+    """Try the geometric detours of ``group`` (:func:`detour_candidates`) before a repair.
 
-    A candidate's violation is flat while a pair's stretches of path overlap (their
-    distance is 0 over a whole range of routes), which a local search in a window
-    cannot climb out of; detours jump across it.  Each round measures every detour of
-    the current routes (every other vehicle held, within the whole box) and keeps the
-    best by feasibility rules if it lowers the violation; rounds stop once feasible,
-    after :data:`DETOUR_ROUNDS` or when no detour helps.  Updates ``x`` (D,) and the
-    group's ``lengths`` (n,) in place; returns the group's remaining violation (metres).
+    Under an execution envelope two vehicles whose stretches of path overlap can come
+    0 m apart over a whole range of routes: their violation is flat, which a local search
+    in a window climbs out of slowly or never, and an island's far side or another gap
+    lies outside any window.  Every detour of the current routes is measured (every other
+    vehicle held, within the whole box); the cheapest (by ATT) that clears the group's
+    conflicts is kept, none otherwise (a partial one would cost the later repairs).
+    Updates ``x`` (D,) and the group's ``lengths`` (n,) in place; returns the group's
+    remaining violation, metres (``inf`` when nothing was measured).
     """
-    problem = ctx.problem
-    sub = problem.restrict(group, x, lengths, ignore=ignore)
-    if sub.dim == 0 or ctx.left <= 0:
+    sub = ctx.problem.restrict(group, x, lengths)
+    if sub.dim == 0 or ctx.left <= 1:
         return np.inf
-    ev = sub.evaluate(x[sub.genes][None, :])
-    ctx.nfev += 1
-    cv = float(ev.cv[0])
-    for _ in range(DETOUR_ROUNDS):
-        if cv <= 0 or ctx.left <= 0:
-            break
-        C = detour_candidates(problem, sub, x, lengths)[:ctx.left]
-        ev = sub.evaluate(C)
-        ctx.nfev += len(C)
-        k = int(np.lexsort((ev.f, ev.cv))[0])
-        if ev.cv[k] >= cv or (ev.cv[k] > 0 and not ACCEPT_PARTIAL):
-            break
-        cv = float(ev.cv[k])
+    C = np.vstack([x[sub.genes][None, :], detour_candidates(ctx.problem, sub, x, lengths)])[:ctx.left]
+    ev = sub.evaluate(C)
+    ctx.nfev += len(C)
+    k = int(np.lexsort((ev.f, ev.cv))[0])
+    if ev.cv[k] <= 0:
         x[sub.genes] = C[k]
         lengths[sub.members] = ev.raw.length[k]
-    return cv
+    return float(ev.cv[k])
 
 
 def _polish(ctx: _Search, x, x0, shortest_s):
@@ -623,8 +518,7 @@ def _repair(ctx: _Search, sub, x: np.ndarray, budget: int, n_conflicts: int, set
                                 f"{label or f'repairing {len(sub.platforms)} vehicles'}"})
 
     until = Termination(max_evaluations=budget, rule=REPAIR_RULE, requested=lambda state: ctx.should_stop())
-    graded = sub if ctx.nominal is None else Graded(sub, ctx.nominal, ctx.path_m)
-    result = ctx.solver.solve(Objective(graded), sub.lower, sub.upper, ctx.rng, termination=until, callback=callback,
+    result = ctx.solver.solve(Objective(sub), sub.lower, sub.upper, ctx.rng, termination=until, callback=callback,
                               x0=start)
     ctx.nfev += result.nfev
     return result, result.stop in ("requested", "interrupted")

@@ -150,11 +150,6 @@ class Problem:
         ``clearance_m`` metres from every limit (the search's; see :data:`~swarmplan.planner.CLEARANCE_M`)."""
         return Problem(self.scenario, **{**self._settings, "clearance_m": float(clearance_m)})
 
-    def with_tolerance(self, tolerance: tuple[float, float]) -> "Problem":
-        """The same problem checking its pairs for another execution envelope
-        ``(delay_s, speed_pct)``; (0, 0) is the schedule as planned."""
-        return Problem(self.scenario, **{**self._settings, "tolerance": tolerance})
-
     def exact(self) -> "Problem":
         """The same problem with every limit applied exactly (no clearance): the verdict's."""
         return self if self.clearance == 0.0 else self.with_clearance(0.0)
