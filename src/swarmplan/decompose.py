@@ -16,7 +16,8 @@ right: what fails are local conflicts between a few vehicles.  So:
    Before each repair the group's geometric detours are tried (:func:`detour_candidates`:
    waypoints moved sideways, around the conflict point, to an island's far side or
    another gap, or lengthening the route after a crossing so the vehicle passes it
-   earlier); the cheapest that clears the group's conflicts replaces the repair;
+   earlier); the cheapest that clears the group's conflicts replaces the repair, else
+   the repair starts from the detour that leaves the least violation;
 4. repeat until no conflict is left or the budget is spent.  A group that stays in
    conflict grows by the vehicles that constrain it most, and its budget doubles; after
    :data:`GIVE_UP_TRIES` failed repairs it is given up (its conflicts stay and are
@@ -409,10 +410,13 @@ def _detour(ctx: _Search, x: np.ndarray, group, lengths: np.ndarray) -> float:
     0 m apart over a whole range of routes: their violation is flat, which a local search
     in a window climbs out of slowly or never, and an island's far side or another gap
     lies outside any window.  Every detour of the current routes is measured (every other
-    vehicle held, within the whole box); the cheapest (by ATT) that clears the group's
-    conflicts is kept, none otherwise (a partial one would cost the later repairs).
-    Updates ``x`` (D,) and the group's ``lengths`` (n,) in place; returns the group's
-    remaining violation, metres (``inf`` when nothing was measured).
+    vehicle held, within the whole box) and the best by feasibility rules is kept if it
+    lowers the group's violation: the cheapest (by ATT) that clears the conflicts, or
+    the one that leaves least for the repair that follows.  (In the prioritised pass,
+    against only the vehicles placed so far, detours made the later placements fail
+    more often; they are used in the conflict repair only.)  Updates ``x`` (D,) and the
+    group's ``lengths`` (n,) in place; returns the group's remaining violation, metres
+    (``inf`` when nothing was measured).
     """
     sub = ctx.problem.restrict(group, x, lengths)
     if sub.dim == 0 or ctx.left <= 1:
@@ -421,7 +425,7 @@ def _detour(ctx: _Search, x: np.ndarray, group, lengths: np.ndarray) -> float:
     ev = sub.evaluate(C)
     ctx.nfev += len(C)
     k = int(np.lexsort((ev.f, ev.cv))[0])
-    if ev.cv[k] <= 0:
+    if ev.cv[k] < ev.cv[0]:
         x[sub.genes] = C[k]
         lengths[sub.members] = ev.raw.length[k]
     return float(ev.cv[k])
