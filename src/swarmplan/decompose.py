@@ -13,8 +13,15 @@ right: what fails are local conflicts between a few vehicles.  So:
    the group's waypoints (ATT under feasibility rules) while every other vehicle holds
    its path (:class:`~swarmplan.problem.SubProblem`: the cost of a candidate is
    O(k N) pair checks, not O(N^2));
+   Before each repair the group's geometric detours are tried (:func:`detour_candidates`:
+   waypoints moved sideways, around the conflict point, to an island's far side or
+   another gap, or lengthening the route after a crossing so the vehicle passes it
+   earlier); the cheapest that clears the group's conflicts replaces the repair, else
+   the repair starts from the detour that leaves the least violation;
 4. repeat until no conflict is left or the budget is spent.  A group that stays in
-   conflict grows by the vehicles that constrain it most, and its budget doubles.
+   conflict grows by the vehicles that constrain it most, and its budget doubles; after
+   :data:`GIVE_UP_TRIES` failed repairs it is given up (its conflicts stay and are
+   reported in :attr:`Outcome.given_up`) and the search ends once only such groups are left.
 
 Departures couple everybody only through the slowest vehicle (eq. 14); a repair that
 changes which vehicle is slowest shifts every departure alike, which leaves the pairs
@@ -56,6 +63,10 @@ PLACE_TRIES = 3
 WINDOW = 0.08
 #: Polish vehicles whose travel time exceeds their shortest possible one by this fraction.
 POLISH_MIN_EXCESS = 1e-3
+#: Sideways moves of a detour, as fractions of the vehicle's path length (both sides).
+DETOUR_STEPS = (0.004, 0.01, 0.02, 0.04, 0.07, 0.11, 0.16, 0.22, 0.32, 0.45)
+#: Failed repairs of one group after which its conflicts are given up (and reported).
+GIVE_UP_TRIES = 3
 
 
 @dataclass
@@ -170,6 +181,7 @@ class Outcome:
     message: str
     history: dict = field(default_factory=dict)
     polished: int = 0
+    given_up: list = field(default_factory=list)  # groups (vehicle indices) left in conflict after GIVE_UP_TRIES
 
 
 def repair_start(sub, x_sub: np.ndarray, size: int, rng: np.random.Generator, scale: np.ndarray,
@@ -252,37 +264,54 @@ def solve_decomposed(problem: Problem, x0: np.ndarray, rng: np.random.Generator,
         x, interrupted = _prioritised(ctx, x, state)
         state = conflicts(problem, x)
         record(state)
+    given_up: set[tuple] = set()
     while state.count and ctx.nfev < max_evaluations and not interrupted:
         rounds += 1
+        tried = False
         for group in state.groups():
             if ctx.nfev >= max_evaluations or interrupted:
                 break
             key = tuple(group)
             tries = failures.get(key, 0)
+            if tries >= GIVE_UP_TRIES:
+                given_up.add(key)  # a stubborn group: reported, not looped on
+                continue
+            tried = True
             if tries:
                 group = _grown(problem, x, group, tries, state.lengths)
-            sub = _window(problem, x, group, state.lengths, ctx.gene_scale, WINDOW * 2 ** min(tries, 3))
-            if sub.dim == 0:
-                continue  # nothing to move: a fixed-path vehicle (its conflict stays)
-            budget = min(ctx.left, EVALS_PER_GENE * sub.dim * 2 ** min(tries, 4))
-            settled_before = n - len(state.vehicles())
-            result, interrupted = _repair(ctx, sub, x, max(budget, 1), state.count, settled_before, n)
+            cv = _detour(ctx, x, group, state.lengths)
+            if cv > 0:
+                sub = _window(problem, x, group, state.lengths, ctx.gene_scale, WINDOW * 2 ** min(tries, 3))
+                if sub.dim == 0:
+                    failures[key] = GIVE_UP_TRIES
+                    continue  # nothing to move: a fixed-path vehicle (its conflict stays)
+                budget = min(ctx.left, EVALS_PER_GENE * sub.dim * 2 ** min(tries, 4))
+                settled_before = n - len(state.vehicles())
+                result, interrupted = _repair(ctx, sub, x, max(budget, 1), state.count, settled_before, n)
+                x[sub.genes] = result.x
+                cv = result.cv
             repairs += 1
-            x[sub.genes] = result.x
             state = conflicts(problem, x)
             ctx.nfev += 1
-            if result.cv > 0:
+            if cv > 0:
                 failures[key] = tries + 1
             record(state)
+        if not tried:
+            break  # every group left has been given up
     polished = 0
     if not state.count and not interrupted and shortest_s is not None:
         x, polished, interrupted = _polish(ctx, x, x0, shortest_s)
         state = conflicts(problem, x)
         record(state)
+    left = set(state.vehicles().tolist())
+    stubborn = [list(g) for g in sorted(given_up) if left.intersection(g)]
     message = ("no conflict left" if not state.count else
-               "interrupted" if interrupted else f"budget spent with {state.count} conflicts left")
+               "interrupted" if interrupted else
+               f"gave up on {len(stubborn)} conflict group(s) after {GIVE_UP_TRIES} failed repairs each, "
+               f"{state.count} conflicts left" if stubborn and ctx.left > 0 else
+               f"budget spent with {state.count} conflicts left")
     return Outcome(x=x, nfev=ctx.nfev, rounds=rounds, repairs=repairs, conflicts_left=state.count,
-                   interrupted=interrupted, message=message, history=history, polished=polished)
+                   interrupted=interrupted, message=message, history=history, polished=polished, given_up=stubborn)
 
 
 def _prioritised(ctx: _Search, x, state: Conflicts):
@@ -310,25 +339,96 @@ def _prioritised(ctx: _Search, x, state: Conflicts):
             break
         ignore = ~placed
         placed[v] = True
-        for attempt in range(PLACE_TRIES):
-            # A failed placement tries again in a window and with a budget twice as large.
-            sub = _window(ctx.problem, x, [v], lengths, ctx.gene_scale, WINDOW * 2 ** attempt, ignore=ignore)
-            if sub.dim == 0 or ctx.left <= 0:
-                break
-            if attempt == 0:
-                ctx.nfev += 1
-                if sub.evaluate(x[sub.genes][None, :]).cv[0] <= 0:
-                    break
-            budget = int(min(ctx.left, EVALS_PER_GENE * sub.dim * 2 ** attempt))
-            result, stop = _repair(ctx, sub, x, budget, int(n - placed.sum()), rank, n,
-                                   label=f"placing {rank + 1}/{n}", jitter=0.03 * 2 ** attempt)
-            x[sub.genes] = result.x
-            lengths[v] = sub.evaluate(result.x[None, :]).raw.length[0][np.searchsorted(sub.members, v)]
-            if stop:
-                return x, True
-            if result.cv <= 0:
-                break
+        _, stop = _place(ctx, x, int(v), lengths, ignore, f"placing {rank + 1}/{n}", int(n - placed.sum()), rank)
+        if stop:
+            return x, True
     return x, False
+
+
+def _place(ctx: _Search, x, v: int, lengths, ignore, label: str, n_conflicts: int, settled: int):
+    """Check vehicle ``v`` against every vehicle not in ``ignore`` and, when it fails,
+    repair it alone in a window around its route (then in a window and with a budget
+    twice, then four times as large).  Updates ``x`` and ``lengths[v]`` in place;
+    returns (placed without conflict, the caller asked to stop)."""
+    n = len(lengths)
+    for attempt in range(PLACE_TRIES):
+        sub = _window(ctx.problem, x, [v], lengths, ctx.gene_scale, WINDOW * 2 ** attempt, ignore=ignore)
+        if sub.dim == 0 or ctx.left <= 0:
+            return False, False
+        if attempt == 0:
+            ctx.nfev += 1
+            if sub.evaluate(x[sub.genes][None, :]).cv[0] <= 0:
+                return True, False
+        budget = int(min(ctx.left, EVALS_PER_GENE * sub.dim * 2 ** attempt))
+        result, stop = _repair(ctx, sub, x, budget, n_conflicts, settled, n, label=label, jitter=0.03 * 2 ** attempt)
+        x[sub.genes] = result.x
+        lengths[v] = sub.evaluate(result.x[None, :]).raw.length[0][np.searchsorted(sub.members, v)]
+        if stop or result.cv <= 0:
+            return result.cv <= 0, stop
+    return False, False
+
+
+def detour_candidates(problem: Problem, sub, x: np.ndarray, lengths: np.ndarray) -> np.ndarray:
+    """Geometric detours of each free vehicle of ``sub``: (m, sub.dim) sub-candidates.
+
+    Each one moves one free vehicle's waypoint, or that waypoint and every later one
+    (the rest of the route), sideways (across the route at that waypoint) by each of
+    :data:`DETOUR_STEPS` times the vehicle's path length, to either side; the other free
+    vehicles stay as in ``x`` (D,).  Small moves go around a conflict point; large ones
+    take the far side of an island or another gap; a move after a crossing lengthens the
+    rest of the route, so the vehicle passes the crossing earlier (everybody arrives
+    together, eq. 14: a vehicle's time at a point is set by the route left after it,
+    the only timing lever of the model).  ``lengths`` (n,) metres, every path's.
+    """
+    tb = problem.tables
+    base = x[sub.genes]
+    steps = np.concatenate([np.asarray(DETOUR_STEPS), -np.asarray(DETOUR_STEPS)])
+    out = [np.zeros((0, sub.dim))]
+    for a in sub.platforms:
+        m = int(tb.n_wp[a])
+        g0 = int(tb.gene_off[a])
+        cols = np.searchsorted(sub.genes, np.arange(g0, g0 + 2 * m))
+        pts = np.vstack([tb.start[a], x[g0:g0 + 2 * m].reshape(-1, 2), tb.finish[a]])
+        for w in range(1, m + 1):
+            d = pts[w + 1] - pts[w - 1]
+            if np.hypot(*d) == 0.0:
+                d = pts[-1] - pts[0]
+            normal = np.array([-d[1], d[0]]) / max(float(np.hypot(*d)), 1e-9)
+            for last in sorted({w, m}):
+                shift = np.zeros((len(steps), m, 2))
+                shift[:, w - 1:last] = (steps * lengths[a])[:, None, None] * normal
+                C = np.repeat(base[None, :], len(steps), axis=0)
+                C[:, cols] = (pts[1:-1][None] + shift).reshape(len(steps), -1)
+                out.append(C)
+    return np.clip(np.vstack(out), sub.lower, sub.upper)
+
+
+def _detour(ctx: _Search, x: np.ndarray, group, lengths: np.ndarray) -> float:
+    """Try the geometric detours of ``group`` (:func:`detour_candidates`) before a repair.
+
+    Under an execution envelope two vehicles whose stretches of path overlap can come
+    0 m apart over a whole range of routes: their violation is flat, which a local search
+    in a window climbs out of slowly or never, and an island's far side or another gap
+    lies outside any window.  Every detour of the current routes is measured (every other
+    vehicle held, within the whole box) and the best by feasibility rules is kept if it
+    lowers the group's violation: the cheapest (by ATT) that clears the conflicts, or
+    the one that leaves least for the repair that follows.  (In the prioritised pass,
+    against only the vehicles placed so far, detours made the later placements fail
+    more often; they are used in the conflict repair only.)  Updates ``x`` (D,) and the
+    group's ``lengths`` (n,) in place; returns the group's remaining violation, metres
+    (``inf`` when nothing was measured).
+    """
+    sub = ctx.problem.restrict(group, x, lengths)
+    if sub.dim == 0 or ctx.left <= 1:
+        return np.inf
+    C = np.vstack([x[sub.genes][None, :], detour_candidates(ctx.problem, sub, x, lengths)])[:ctx.left]
+    ev = sub.evaluate(C)
+    ctx.nfev += len(C)
+    k = int(np.lexsort((ev.f, ev.cv))[0])
+    if ev.cv[k] < ev.cv[0]:
+        x[sub.genes] = C[k]
+        lengths[sub.members] = ev.raw.length[k]
+    return float(ev.cv[k])
 
 
 def _polish(ctx: _Search, x, x0, shortest_s):
