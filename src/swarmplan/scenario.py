@@ -207,10 +207,27 @@ class Domain(_Model):
         return (*pts.min(axis=0), *pts.max(axis=0))
 
 
+Accel = Annotated[float, Field(gt=0, le=1000.0, allow_inf_nan=False), BeforeValidator(_not_bool)]
+
+
+class PlatformDynamics(_Model):
+    """A platform's own vehicle dynamics, over its firmware's defaults (:mod:`swarmplan.dynamics`):
+    m/s^2, m/s^3 and metres; omitted fields keep the defaults."""
+
+    accel_mps2: Accel | None = None
+    decel_mps2: Accel | None = None
+    jerk_mps3: Accel | None = None
+    lateral_accel_mps2: Accel | None = None
+    corner_deviation_m: NonNegative | None = None
+    start_moving: bool | None = None
+    stops_at_end: bool | None = None
+
+
 class Platform(_Model):
     """One vehicle: a start, a finish, n_i free waypoints between them.
 
-    ``vehicle_type`` (optional) is what the vehicle is, for exports (the autopilot's
+    ``dynamics`` (optional) overrides its firmware's acceleration and cornering
+    defaults (:class:`PlatformDynamics`). ``vehicle_type`` (optional) is what the vehicle is, for exports (the autopilot's
     vehicle type, takeoff and landing items): ``boat`` or ``rover`` in a surface
     domain, ``plane``, ``copter`` or ``vtol`` in an air domain.  Without it a surface
     platform is a boat and an air platform a plane (the first of :data:`VEHICLE_TYPES`;
@@ -226,6 +243,8 @@ class Platform(_Model):
     safety_radius_m: Length
     waypoints: Annotated[int, BeforeValidator(_not_bool)] = Field(ge=0, le=WAYPOINTS_MAX)
     vehicle_type: Literal["boat", "rover", "plane", "copter", "vtol"] | None = None
+    #: Overrides of the vehicle-dynamics timing model (``swarmplan fly``'s monitor, SITL runs).
+    dynamics: PlatformDynamics | None = None
 
 
 #: The vehicle types each domain kind allows; the first is the default (surface platforms

@@ -253,11 +253,11 @@ def test_mission_layout_per_vehicle_type_and_firmware(tmp_path, geo_scenario, ma
 
     def layout(**kw):
         paths = export_qgc_plans(sc, plan, tmp_path / str(len(list(tmp_path.iterdir()))), schedule=False, **kw)
-        docs = [check_qgc_plan(p.read_text()) for p in paths]
+        docs = [check_qgc_plan(p.read_text()) for p in paths if p.suffix == ".plan"]
         return {d["swarmplan"]["platform"]: ([i["command"] for i in d["mission"]["items"]], d) for d in docs}
 
     ap = layout(firmware="ardupilot", finish="land")
-    assert ap["S1"][0] == [178, 16, 93, 16, 16, 17]  # boats hold at the finish
+    assert ap["S1"][0] == [16, 178, 93, 16, 16, 17]  # boats hold at the finish
     assert ap["A1"][0] == [22, 178, 16, 93, 16, 16, 21]  # copter: takeoff, ..., land
     assert ap["V1"][0] == [84, 178, 16, 93, 16, 16, 85]
     assert ap["P1"][0] == [22, 178, 19, 16, 16, 21]  # ArduPlane waits in a loiter at the start
@@ -406,8 +406,9 @@ def test_cli_export_reports_counts_and_refuses_bad_options(cli, tmp_path, exampl
     row = next(line.split() for line in res.stdout.splitlines() if line.split()[:1] == ["A1"])
     assert row[:5] == ["A1", "plane", "2/8/1", "->", "2/8/1"] and "PX4 missions" in res.stdout  # the table
     assert "note: one inclusion fence per mission" in res.stdout
-    assert {p.name for p in (tmp_path / "out").iterdir()} == {"A1.plan", "A2.plan", "A3.plan", "plan.geojson",
-                                                              "plan.kml", "schedule.csv", "waypoints.csv"}
+    assert {p.name for p in (tmp_path / "out").iterdir()} == {"A1.plan", "A2.plan", "A3.plan", "A1.param", "A2.param",
+                                                              "A3.param", "plan.geojson", "plan.kml", "schedule.csv",
+                                                              "waypoints.csv"}
     for args, match in ((["--firmware", "inav"], "--firmware: 'inav' is not one of ardupilot, px4"),
                         (["--start-time", "tomorrow"], "--start-time: 'tomorrow' is not an ISO 8601"),
                         (["--finish", "crash"], "--finish: 'crash' is not one of"),
@@ -494,7 +495,7 @@ def test_breach_return_and_rally_points_are_carried_into_the_plan_files(example_
     report = []
     paths = export_qgc_plans(raw, plan, tmp_path / "out", base_dir=folder, firmware=firmware, report=report,
                              schedule=False)
-    for path in paths:
+    for path in (p for p in paths if p.suffix == ".plan"):
         doc = check_qgc_plan(path.read_text())
         assert doc["geoFence"]["breachReturn"] == [47.42, 8.5, 80.0]
         assert doc["rallyPoints"] == {"points": [[47.385, 8.51, 60.0], [47.386, 8.51, 60.0], [47.387, 8.51, 60.0]],

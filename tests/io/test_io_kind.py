@@ -59,7 +59,8 @@ def test_freely_named_domains_plan_export_and_draw_by_kind(tmp_path, geo_scenari
     assert all(len(p["path_lonlat"]) == len(p["path"]) for p in result.platforms)
 
     boat, drone = (json.loads(p.read_text())
-                   for p in export_qgc_plans(sc.to_dict(), result.to_dict(), tmp_path / "qgc", schedule=False))
+                   for p in export_qgc_plans(sc.to_dict(), result.to_dict(), tmp_path / "qgc", schedule=False)
+                   if p.suffix == ".plan")
     def altitudes(doc):  # of the position items
         return {i["params"][6] for i in doc["mission"]["items"] if i["command"] in (16, 19, 22)}
 
@@ -83,7 +84,8 @@ def test_freely_named_domains_plan_export_and_draw_by_kind(tmp_path, geo_scenari
 def test_a_surface_kind_is_a_boat_whatever_the_name(tmp_path, geo_scenario, make_plan):
     # the name says "air", the kind says surface: the kind wins
     raw = _renamed(geo_scenario, {"air": "air", "sea": "sea"}, {"air": "surface"})
-    plans = export_qgc_plans(raw, make_plan(resolve_scenario(raw, Path("."))), tmp_path, schedule=False)
+    plans = [p for p in export_qgc_plans(raw, make_plan(resolve_scenario(raw, Path("."))), tmp_path, schedule=False)
+             if p.suffix == ".plan"]
     assert {json.loads(p.read_text())["mission"]["vehicleType"] for p in plans} == {11}
 
 

@@ -18,6 +18,7 @@ import swarmplan
 from swarmplan.errors import ScenarioError
 from swarmplan.io import export_qgc_plans, import_qgc_fences, read_qgc_mission, resolve_scenario
 from swarmplan.io._common import as_mission
+from swarmplan.io.params import read_param_file
 
 TOL_DEG = 1e-7
 
@@ -125,7 +126,7 @@ def test_export_format(tmp_path, geo_scenario, make_plan):
     scenario = resolve_scenario(geo_scenario, Path("."))
     plan = make_plan(scenario)
     paths = export_qgc_plans(scenario, plan, tmp_path / "out")
-    assert [p.name for p in paths] == ["S1.plan", "A1.plan", "schedule.csv", "waypoints.csv"]
+    assert [p.name for p in paths] == ["S1.plan", "A1.plan", "S1.param", "A1.param", "schedule.csv", "waypoints.csv"]
     boat, plane = (check_qgc_plan(p.read_text()) for p in paths[:2])  # QGC's loader rules
     for doc in (boat, plane):
         assert doc["groundStation"] == "QGroundControl" and doc["rallyPoints"] == {"points": [], "version": 2}
@@ -134,8 +135,9 @@ def test_export_format(tmp_path, geo_scenario, make_plan):
         for p in doc["geoFence"]["polygons"]:
             lonlat = np.asarray(p["polygon"])[:, ::-1]
             assert not shapely.is_ccw(shapely.linearrings(np.vstack([lonlat, lonlat[:1]])))
-    # boat: speed, start, wait, waypoints; plane: takeoff, speed, loiter at the start (ArduPlane), waypoints
-    assert [i["command"] for i in boat["mission"]["items"]] == [178, 16, 93, 16, 16]
+    # boat: start, speed (after the first NAV item: Rover refuses it before), wait, waypoints;
+    # plane: takeoff, speed, loiter at the start (ArduPlane), waypoints
+    assert [i["command"] for i in boat["mission"]["items"]] == [16, 178, 93, 16, 16]
     assert [i["command"] for i in plane["mission"]["items"]] == [22, 178, 19, 16, 16]
     assert boat["mission"]["vehicleType"] == 11 and plane["mission"]["vehicleType"] == 1
     assert {i["params"][6] for i in boat["mission"]["items"] if i["command"] == 16} == {0.0}
@@ -151,12 +153,16 @@ def test_export_format(tmp_path, geo_scenario, make_plan):
     loiter = plane["mission"]["items"][2]
     assert loiter["params"][0] == depart["A1"] and loiter["params"][4:6] == plane["mission"]["items"][0]["params"][4:6]
     assert boat["swarmplan"]["plan_feasible"] == mission.feasible
-    rows = list(csv.DictReader(paths[2].open()))
+    params = {p.name: read_param_file(p.read_text()) for p in paths[2:4]}
+    assert params["S1.param"]["WP_SPEED"] == 10.0 and params["S1.param"]["FENCE_TYPE"] == 4
+    assert params["S1.param"]["FENCE_ACTION"] == 2 and params["A1.param"]["AIRSPEED_CRUISE"] == 25.0
+    assert params["A1.param"]["AIRSPEED_MAX"] >= 25.0  # the default 22 would refuse the planned speed
+    rows = list(csv.DictReader(paths[4].open()))
     assert [r["id"] for r in rows] == ["S1", "A1"]
     assert list(rows[0]) == ["id", "domain", "departure_s", "arrival_s", "travel_time_s", "length_m", "speed_mps",
                              "plan_feasible"]
     assert float(rows[1]["departure_s"]) == depart["A1"] and float(rows[1]["speed_mps"]) == 25.0
-    waypoints = list(csv.DictReader(paths[3].open()))
+    waypoints = list(csv.DictReader(paths[5].open()))
     assert [(w["id"], w["seq"]) for w in waypoints] == [("S1", "0"), ("S1", "1"), ("S1", "2"),
                                                        ("A1", "0"), ("A1", "1"), ("A1", "2")]
     assert float(waypoints[3]["arrival_s"]) == pytest.approx(depart["A1"], abs=1e-3)
@@ -188,7 +194,7 @@ def test_export_computes_lonlat_from_path(tmp_path, geo_scenario, make_plan):
     with_ll, without = make_plan(scenario, with_lonlat=True), make_plan(scenario)
     a = export_qgc_plans(scenario, with_ll, tmp_path / "a", schedule=False)
     b = export_qgc_plans(geo_scenario, without, tmp_path / "b", schedule=False)  # raw scenario is resolved
-    for pa, pb in zip(a, b):
+    for pa, pb in zip(a[:2], b[:2]):  # the .plan files, then the .param files
         wa, wb = (np.asarray(read_qgc_mission(p)["waypoints"]) for p in (pa, pb))
         assert np.abs(wa - wb).max() < 1e-9
 
@@ -200,5 +206,5 @@ def test_export_needs_geo(tmp_path):
         export_qgc_plans(lake, plan, tmp_path)
     # naming the CRS of the local metres makes it exportable
     paths = export_qgc_plans(lake, plan, tmp_path, crs="EPSG:32760", schedule=False)
-    assert len(paths) == len(lake["platforms"])
+    assert [p.suffix for p in paths] == [".plan"] * len(lake["platforms"]) + [".param"] * len(lake["platforms"])
     assert all(-90 <= w[1] <= 90 for w in read_qgc_mission(paths[0])["waypoints"])

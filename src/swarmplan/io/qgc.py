@@ -32,8 +32,8 @@ docs/en/qgc-dev-guide/file_formats/plan.md) and its source (src/MissionManager):
 QGC stores latitude first; swarmplan's geographic points are lon, lat.
 
 Each mission carries the plan's schedule (``docs/export.md``): a takeoff for aircraft
-(MAV_CMD_NAV_TAKEOFF 22, MAV_CMD_NAV_VTOL_TAKEOFF 84), the planned speed
-(MAV_CMD_DO_CHANGE_SPEED 178), a waypoint at the start, the wait until the departure
+(MAV_CMD_NAV_TAKEOFF 22, MAV_CMD_NAV_VTOL_TAKEOFF 84), a waypoint at the start, the
+planned speed right after the first of these (MAV_CMD_DO_CHANGE_SPEED 178), the wait until the departure
 (MAV_CMD_NAV_DELAY 93, or MAV_CMD_NAV_LOITER_TIME 19 on ArduPlane, which skips a delay
 when armed), the route's waypoints (MAV_CMD_NAV_WAYPOINT 16; in flyable mode the turn
 arcs as chords) and optionally a landing (21, 85) or an unlimited loiter (17). The
@@ -62,6 +62,7 @@ from swarmplan.io.firmware import (DEFAULT_FIRMWARE, FIRMWARE_NAMES, MAV_AUTOPIL
                                    FittedFences, Margins,
                                    RouteTooClose, firmware_limits, fit_fences, free_space)
 from swarmplan.io.geo import from_geographic, to_geographic
+from swarmplan.io.params import Param, param_file_text, parameter_notes, vehicle_parameters
 from swarmplan.io.qgc_import import (MAV_CMD_DO_CHANGE_SPEED, MAV_CMD_NAV_DELAY, MAV_CMD_NAV_LAND,
                                      MAV_CMD_NAV_LOITER_TIME, MAV_CMD_NAV_LOITER_UNLIM, MAV_CMD_NAV_TAKEOFF,
                                      MAV_CMD_NAV_VTOL_LAND, MAV_CMD_NAV_VTOL_TAKEOFF, MAV_CMD_NAV_WAYPOINT,
@@ -180,6 +181,8 @@ class VehicleMission:
     #: The whole plan's verdict as checked, and the warning every file of an infeasible one carries.
     plan_feasible: bool = True
     warning: str | None = None
+    #: The autopilot parameters the mission assumes (:mod:`swarmplan.io.params`), its ``<id>.param``.
+    params: list[Param] = field(default_factory=list)
 
 
 def _wait_item(vtype: str, limits: FirmwareLimits, departure_s: float, start: datetime | None,
@@ -211,11 +214,15 @@ def _mission_items(vtype: str, limits: FirmwareLimits, route: MissionRoute, alt:
         items.append(_at(MAV_CMD_NAV_TAKEOFF, TAKEOFF_PITCH_DEG if vtype == "plane" else 0.0, 0, 0, lat0, lon0, alt))
     elif vtype == "vtol":
         items.append(_at(MAV_CMD_NAV_VTOL_TAKEOFF, 0, 0, 0, lat0, lon0, alt))
-    items.append(_item(MAV_CMD_DO_CHANGE_SPEED, [SPEED_TYPE[vtype], float(route.speed_mps), -1, 0, 0, 0, 0],
-                       MAV_FRAME_MISSION))
     wait, what, note = _wait_item(vtype, limits, float(route.departure_s), start, lat0, lon0, alt)
     if wait["command"] != MAV_CMD_NAV_LOITER_TIME:  # a loiter is itself at the start
         items.append(_at(MAV_CMD_NAV_WAYPOINT, 0, ACCEPTANCE_RADIUS_M, 0, lat0, lon0, alt))
+    # The speed goes right after the first navigation item (the takeoff, or the waypoint at
+    # the start): a DO item ahead of every NAV item runs when AUTO starts, in Rover's loiter
+    # submode, which refuses it (ModeAuto::set_desired_speed; seen on SITL), while after a
+    # NAV item it runs during that item (AP_Mission), as Plane, Copter and PX4 also take it.
+    items.insert(1, _item(MAV_CMD_DO_CHANGE_SPEED, [SPEED_TYPE[vtype], float(route.speed_mps), -1, 0, 0, 0, 0],
+                          MAV_FRAME_MISSION))
     items.append(wait)
     notes += [note] if note else []
     items += [_at(MAV_CMD_NAV_WAYPOINT, 0, ACCEPTANCE_RADIUS_M, 0, lat, lon, alt) for lat, lon in latlon[1:]]
@@ -393,8 +400,10 @@ def vehicle_missions(scenario: dict, plan, geo: dict, *, firmware: str = DEFAULT
         if len(items) + 1 > limits.mission_items_max:  # the home position is item 0 on the vehicle
             raise ScenarioError(f"{pid}: its mission has {len(items)} items and the home position, "
                                 f"{limits.label} holds {limits.mission_items_max}")
+        params = vehicle_parameters(firmware, vtype, float(route.speed_mps), fences.clearance_m,
+                                    ACCEPTANCE_RADIUS_M)
         missions.append(VehicleMission(pid, domain, vtype, limits, route, fences, alt, items, wait, notes,
-                                       breach, rally, mission.feasible, mission.warning()))
+                                       breach, rally, mission.feasible, mission.warning(), params))
     return missions
 
 
@@ -503,6 +512,8 @@ def fence_report(m: VehicleMission) -> str:
 def mission_notes(missions: list[VehicleMission]) -> dict[str, list[str]]:
     """Every note of the missions, once (:data:`INCLUSION_NOTE` first) -> the ids it concerns."""
     notes: dict[str, list[str]] = {INCLUSION_NOTE: [m.id for m in missions]}
+    for firmware in sorted({m.limits.firmware for m in missions}):
+        notes[parameter_notes(firmware)[0]] = [m.id for m in missions if m.limits.firmware == firmware]
     for m in missions:
         for n in m.notes:
             ids = notes.setdefault(n, [])
@@ -565,7 +576,8 @@ def export_qgc_plans(
 
 def write_qgc_plans(missions: list[VehicleMission], geo: dict, out_dir, *, scenario_name: str | None = None,
                     start_time: datetime | None = None, report: list | None = None) -> list[Path]:
-    """Write the ``.plan`` files of :func:`vehicle_missions` (names from :func:`plan_file_names`).
+    """Write the ``.plan`` files of :func:`vehicle_missions` (names from :func:`plan_file_names`),
+    each with its ``.param`` file (:func:`param_file_text`) beside it.
 
     ``report`` receives one line per vehicle (:func:`fence_report`) and the notes.
     """
@@ -576,4 +588,9 @@ def write_qgc_plans(missions: list[VehicleMission], geo: dict, out_dir, *, scena
         report += [fence_report(m) for m in missions]
         report += ["note: " + n for n in mission_notes(missions)]
     out_dir = Path(out_dir)
-    return [write_text_atomic(out_dir / name, doc) for name, doc in zip(names, docs)]
+    written = [write_text_atomic(out_dir / name, doc) for name, doc in zip(names, docs)]
+    for m, name in zip(missions, names):
+        header = [f"{m.id}: {m.limits.label} parameters the swarmplan mission {name} assumes",
+                  f"load with MAVProxy: param load {name[:-5]}.param"]
+        written.append(write_text_atomic(out_dir / (name[:-5] + ".param"), param_file_text(m.params, header)))
+    return written

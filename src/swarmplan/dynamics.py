@@ -1,0 +1,284 @@
+"""How long an autopilot takes over a route: acceleration, deceleration, turns, the stops.
+
+A constant-speed schedule (leg length over speed) is what the planner assumes; an
+autopilot accelerates from rest, slows where a corner is too sharp for its lateral
+acceleration, and decelerates to a stop at the end. On ArduPilot Rover SITL (boat
+frame) that made every Bay of Islands boat 21-30 s late on a 1300 s plan
+(``../shared/sitl/README.md``). This module is a pure model of it (NumPy, no I/O):
+a jerk-limited (S-curve) speed profile along the route, with the speed at each
+waypoint bounded by the corner, and the defaults of each firmware's parameters.
+
+The profile: at waypoint ``k`` the vehicle passes at ``u_k <= v`` (``v`` the planned
+speed), ``u_k = min(v, sqrt(a_lat R_k))`` with ``R_k`` the radius of an arc tangent
+to both legs that passes ``corner_deviation_m`` inside the waypoint (the corner an
+S-curve cuts within its waypoint radius): ``R = e / (1 / cos(theta / 2) - 1)`` for a
+turn of ``theta``. The first and last speeds are 0 for vehicles that start from rest
+and stop (``start_moving``, ``stops_at_end``). Forward and backward passes make the
+waypoint speeds reachable within each leg; each leg then runs up to ``v`` (or the
+highest speed the leg allows) and down again. A speed change of ``dv`` with
+acceleration ``a`` and jerk ``j`` takes ``dv / a + a / j`` (``2 sqrt(dv / j)`` when
+``dv < a^2 / j``) at the mean of its two speeds.
+
+Defaults (:data:`DEFAULTS`) come from the firmware parameters named in
+:attr:`Dynamics.sources`; :func:`dynamics_for` applies a platform's overrides.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields, replace
+
+import numpy as np
+
+G = 9.80665  # m/s^2
+
+
+@dataclass(frozen=True)
+class Dynamics:
+    """Speed-change and cornering limits of one vehicle type.
+
+    Attributes
+    ----------
+    accel_mps2, decel_mps2 : float
+        Along-track acceleration and deceleration limits, m/s^2 (> 0).
+    jerk_mps3 : float
+        Jerk limit of the S-curve, m/s^3 (``inf``: trapezoidal ramps).
+    lateral_accel_mps2 : float
+        Lateral acceleration allowed in a corner, m/s^2 (``inf``: corners never slow
+        the vehicle, as a plane holding its airspeed through a banked turn).
+    corner_deviation_m : float
+        How far inside a waypoint the vehicle cuts the corner, metres (its waypoint
+        radius); 0 makes every turn a stop.
+    start_moving : bool
+        The vehicle is already at its speed at the start (an aircraft after its takeoff).
+    stops_at_end : bool
+        The vehicle stops at its finish (a plane flies on, or loiters, at its speed).
+    sources : tuple of str
+        The firmware parameters the numbers come from.
+    """
+
+    accel_mps2: float
+    decel_mps2: float
+    jerk_mps3: float
+    lateral_accel_mps2: float
+    corner_deviation_m: float
+    start_moving: bool = False
+    stops_at_end: bool = True
+    sources: tuple[str, ...] = ()
+
+    def __post_init__(self):
+        for name in ("accel_mps2", "decel_mps2", "jerk_mps3", "lateral_accel_mps2"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and not isinstance(value, bool) and value > 0):
+                raise ValueError(f"dynamics.{name}: must be a number > 0, not {value!r}")
+        if not (isinstance(self.corner_deviation_m, (int, float)) and math.isfinite(self.corner_deviation_m)
+                and self.corner_deviation_m >= 0):
+            raise ValueError(f"dynamics.corner_deviation_m: must be a number of metres >= 0, "
+                             f"not {self.corner_deviation_m!r}")
+
+
+#: Fields a platform may override (its scenario's ``"dynamics"`` object).
+OVERRIDABLE = ("accel_mps2", "decel_mps2", "jerk_mps3", "lateral_accel_mps2", "corner_deviation_m",
+               "start_moving", "stops_at_end")
+
+_ROVER = Dynamics(
+    accel_mps2=1.0, decel_mps2=1.0, jerk_mps3=1.0, lateral_accel_mps2=0.6 * G, corner_deviation_m=2.0,
+    sources=("ArduPilot Rover ATC_ACCEL_MAX 1.0 m/s^2 (AR_AttitudeControl.cpp AR_ATTCONTROL_THR_ACCEL_MAX)",
+             "ATC_DECEL_MAX 0: the acceleration limit (AR_AttitudeControl::get_decel_max)",
+             "WP_ACCEL 0 and WP_JERK 0: ATC_ACCEL_MAX, and a jerk of the same value (AR_WPNav::init)",
+             "ATC_TURN_MAX_G 0.6 g, WP_RADIUS 2 m (AR_AttitudeControl.cpp, AR_WPNav.cpp)"))
+_COPTER = Dynamics(
+    accel_mps2=2.5, decel_mps2=2.5, jerk_mps3=1.0, lateral_accel_mps2=5.0, corner_deviation_m=2.0,
+    start_moving=False,
+    sources=("ArduPilot Copter WPNAV_ACCEL 250 cm/s^2, WPNAV_JERK 1 m/s^3 (AC_WPNav.cpp)",
+             "WPNAV_ACCEL_C 0: twice WPNAV_ACCEL in corners; WPNAV_RADIUS 200 cm"))
+_PLANE = Dynamics(
+    accel_mps2=1.0, decel_mps2=1.0, jerk_mps3=math.inf, lateral_accel_mps2=math.inf, corner_deviation_m=0.0,
+    start_moving=True, stops_at_end=False,
+    sources=("ArduPlane holds AIRSPEED_CRUISE through its turns (TECS, L1/ROLL_LIMIT_DEG 45)",
+             "airborne at its speed after the takeoff, flying on at the finish; "
+             "no along-track acceleration parameter: 1 m/s^2 assumed for speed changes"))
+_PX4_ROVER = replace(_ROVER, sources=("PX4 rover: ArduPilot Rover's values assumed (no PX4 source read)",))
+_PX4_COPTER = replace(_COPTER, accel_mps2=3.0, decel_mps2=3.0, jerk_mps3=4.0, lateral_accel_mps2=3.0,
+                      sources=("PX4 MPC_ACC_HOR 3 m/s^2, MPC_JERK_AUTO 4 m/s^3 (PX4 defaults)",
+                               "corner acceleration assumed MPC_ACC_HOR; NAV_ACC_RAD 2 m"))
+_PX4_PLANE = replace(_PLANE, sources=("PX4 fixed wing holds FW_AIRSPD_TRIM through its turns",))
+
+#: (firmware, vehicle type) -> the firmware's defaults.
+DEFAULTS: dict[tuple[str, str], Dynamics] = {
+    ("ardupilot", "boat"): _ROVER, ("ardupilot", "rover"): _ROVER,
+    ("ardupilot", "copter"): _COPTER, ("ardupilot", "plane"): _PLANE, ("ardupilot", "vtol"): _PLANE,
+    ("px4", "boat"): _PX4_ROVER, ("px4", "rover"): _PX4_ROVER,
+    ("px4", "copter"): _PX4_COPTER, ("px4", "plane"): _PX4_PLANE, ("px4", "vtol"): _PX4_PLANE,
+}
+
+
+def dynamics_for(vehicle_type: str, firmware: str = "ardupilot", overrides=None) -> Dynamics:
+    """The dynamics of a vehicle type on a firmware, with a platform's overrides.
+
+    Parameters
+    ----------
+    vehicle_type : str
+        ``boat``, ``rover``, ``plane``, ``copter`` or ``vtol``.
+    firmware : str
+        ``ardupilot`` or ``px4``.
+    overrides : mapping, optional
+        Values of :data:`OVERRIDABLE` (None values are ignored).
+
+    Raises
+    ------
+    ValueError
+        An unknown vehicle type, firmware or field, or a value out of range (the
+        message names the field).
+    """
+    try:
+        base = DEFAULTS[(firmware, vehicle_type)]
+    except KeyError:
+        raise ValueError(f"dynamics: no defaults for {firmware!r} {vehicle_type!r}") from None
+    given = {k: v for k, v in dict(overrides or {}).items() if v is not None}
+    unknown = sorted(set(given) - set(OVERRIDABLE))
+    if unknown:
+        raise ValueError(f"dynamics.{unknown[0]}: not one of {', '.join(OVERRIDABLE)}")
+    if not given:
+        return base
+    return replace(base, **given, sources=base.sources + (f"overridden: {', '.join(sorted(given))}",))
+
+
+def turn_angles(points) -> np.ndarray:
+    """Heading change at each interior point of a polyline, radians in [0, pi].
+
+    Parameters
+    ----------
+    points : array (k, 2), metres
+
+    Returns
+    -------
+    (k - 2,) radians (0 where a leg has no length)
+    """
+    p = np.asarray(points, dtype=float)
+    d = np.diff(p, axis=0)
+    a, b = d[:-1], d[1:]
+    na, nb = np.hypot(*a.T), np.hypot(*b.T)
+    ok = (na > 0) & (nb > 0)
+    cos = np.where(ok, np.einsum("ij,ij->i", a, b) / np.where(ok, na * nb, 1.0), 1.0)
+    return np.arccos(np.clip(cos, -1.0, 1.0))
+
+
+def corner_speeds(angles, speed_mps: float, dyn: Dynamics) -> np.ndarray:
+    """The highest speed through each corner, m/s (``angles`` in radians, see the module notes)."""
+    th = np.asarray(angles, dtype=float)
+    if math.isinf(dyn.lateral_accel_mps2):
+        return np.full(th.shape, float(speed_mps))
+    with np.errstate(divide="ignore"):
+        excess = 1.0 / np.cos(np.minimum(th, math.pi * 0.999999) / 2) - 1.0
+        radius = np.where(excess > 1e-12, dyn.corner_deviation_m / excess, np.inf)
+    return np.minimum(float(speed_mps), np.sqrt(dyn.lateral_accel_mps2 * radius))
+
+
+def _ramp(v0: float, v1: float, accel: float, jerk: float) -> tuple[float, float]:
+    """(seconds, metres) of a jerk-limited speed change from v0 to v1 at ``accel``."""
+    dv = abs(v1 - v0)
+    if dv == 0.0:
+        return 0.0, 0.0
+    t = dv / accel + accel / jerk if dv >= accel * accel / jerk else 2.0 * math.sqrt(dv / jerk)
+    return t, 0.5 * (v0 + v1) * t
+
+
+def _ramp_to(v0: float, v1: float, dyn: Dynamics) -> tuple[float, float]:
+    return _ramp(v0, v1, dyn.accel_mps2 if v1 >= v0 else dyn.decel_mps2, dyn.jerk_mps3)
+
+
+def _reachable(v0: float, length: float, cap: float, accel: float, jerk: float) -> float:
+    """The highest speed reachable from v0 within ``length`` at ``accel`` (at most ``cap``)."""
+    if _ramp(v0, cap, accel, jerk)[1] <= length:
+        return cap
+    lo, hi = v0, cap
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if _ramp(v0, mid, accel, jerk)[1] <= length else (lo, mid)
+    return lo
+
+
+def _leg_time(u0: float, u1: float, length: float, v: float, dyn: Dynamics) -> float:
+    """Seconds over one leg entered at u0 and left at u1, cruising at up to v."""
+    def span(peak):
+        return _ramp_to(u0, peak, dyn)[1] + _ramp_to(peak, u1, dyn)[1]
+
+    peak = v
+    if span(v) > length:  # the leg is too short to reach v: the highest peak that fits
+        lo, hi = max(u0, u1), v
+        for _ in range(60):
+            mid = 0.5 * (lo + hi)
+            lo, hi = (mid, hi) if span(mid) <= length else (lo, mid)
+        peak = lo
+    (t0, d0), (t1, d1) = _ramp_to(u0, peak, dyn), _ramp_to(peak, u1, dyn)
+    rest = max(length - d0 - d1, 0.0)
+    return t0 + t1 + (rest / peak if peak > 0 else 0.0)
+
+
+def waypoint_speeds(points, speed_mps: float, dyn: Dynamics) -> np.ndarray:
+    """The speed at each point of the route, m/s: corners, the start and the stop, made reachable.
+
+    Parameters
+    ----------
+    points : array (k, 2), metres
+    speed_mps : float, the planned speed
+    dyn : Dynamics
+
+    Returns
+    -------
+    (k,) m/s
+    """
+    p = np.asarray(points, dtype=float)
+    lengths = np.hypot(*np.diff(p, axis=0).T)
+    v = float(speed_mps)
+    u = np.concatenate([[v if dyn.start_moving else 0.0], corner_speeds(turn_angles(p), v, dyn),
+                        [0.0 if dyn.stops_at_end else v]])
+    for k in range(len(lengths)):  # forward: what accelerating from the previous point allows
+        u[k + 1] = min(u[k + 1], _reachable(u[k], lengths[k], v, dyn.accel_mps2, dyn.jerk_mps3))
+    for k in range(len(lengths) - 1, -1, -1):  # backward: what braking to the next point allows
+        u[k] = min(u[k], _reachable(u[k + 1], lengths[k], v, dyn.decel_mps2, dyn.jerk_mps3))
+    return u
+
+
+def leg_durations(points, speed_mps: float, dyn: Dynamics) -> np.ndarray:
+    """Seconds over each leg of a route flown with these dynamics.
+
+    Parameters
+    ----------
+    points : array (k, 2)
+        The route (start, waypoints, finish), metres.
+    speed_mps : float
+        The planned (cruise) speed, m/s (> 0).
+    dyn : Dynamics
+
+    Returns
+    -------
+    (k - 1,) seconds, each at least the leg's length over the speed.
+    """
+    if not speed_mps > 0:
+        raise ValueError(f"speed_mps: must be > 0, not {speed_mps!r}")
+    p = np.asarray(points, dtype=float)
+    lengths = np.hypot(*np.diff(p, axis=0).T)
+    u = waypoint_speeds(p, speed_mps, dyn)
+    return np.array([_leg_time(u[k], u[k + 1], lengths[k], float(speed_mps), dyn) for k in range(len(lengths))])
+
+
+def extra_seconds(points, speed_mps: float, dyn: Dynamics) -> np.ndarray:
+    """Seconds each leg takes beyond its constant-speed time (length / speed), (k - 1,)."""
+    p = np.asarray(points, dtype=float)
+    return leg_durations(p, speed_mps, dyn) - np.hypot(*np.diff(p, axis=0).T) / float(speed_mps)
+
+
+def passing_times(points, speed_mps: float, dyn: Dynamics, departure_s: float = 0.0) -> np.ndarray:
+    """When the vehicle passes each point, seconds from t = 0 (it leaves the start at ``departure_s``), (k,)."""
+    return float(departure_s) + np.concatenate([[0.0], np.cumsum(leg_durations(points, speed_mps, dyn))])
+
+
+def as_dict(dyn: Dynamics) -> dict:
+    """The fields of :class:`Dynamics` as JSON-ready values (``inf`` as None)."""
+    out = {}
+    for f in fields(dyn):
+        value = getattr(dyn, f.name)
+        out[f.name] = list(value) if isinstance(value, tuple) else (None if value == math.inf else value)
+    return out

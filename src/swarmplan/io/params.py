@@ -1,0 +1,148 @@
+"""A parameter file per vehicle: what the plan assumes of the autopilot's settings.
+
+The file is the ``NAME VALUE`` text that MAVProxy's ``param load`` and Mission
+Planner read (one parameter a line, ``#`` comments), written beside each vehicle's
+``.plan`` as ``<id>.param``; ``swarmplan fly`` uploads the same values. Names and
+units were read in the firmware sources (ArduPilot at Rover-4.5.7):
+
+* ArduPilot Rover (boat, rover): ``WP_SPEED`` m/s and ``WP_RADIUS`` m
+  (``libraries/AR_WPNav``); Copter: ``WPNAV_SPEED`` cm/s and ``WPNAV_RADIUS`` cm
+  (``libraries/AC_WPNav``); Plane and QuadPlane: ``AIRSPEED_CRUISE`` m/s,
+  ``AIRSPEED_MAX`` raised to the planned speed when it is above the default 22 m/s
+  (DO_CHANGE_SPEED is refused above it: ``Plane::do_change_speed``), ``WP_RADIUS`` m;
+* fences (``libraries/AC_Fence/AC_Fence.cpp``): ``FENCE_ENABLE 1``, ``FENCE_TYPE 4``
+  (polygons and circles of the uploaded fence only: the default 6 or 7 adds a 300 m
+  circle around home, and for aircraft a 100 m altitude ceiling), ``FENCE_ACTION``
+  (Rover 2 hold: a boat sent home in a straight line may cross land; aircraft 1 RTL,
+  to the nearest rally point), ``FENCE_MARGIN`` (the least clearance the route keeps
+  from its exported fences, at most the default 2 m);
+* PX4: ``NAV_ACC_RAD`` m, ``MPC_XY_CRUISE`` (multicopter), ``FW_AIRSPD_TRIM``
+  (fixed wing), ``GND_SPEED_TRIM`` (rover), ``GF_ACTION`` (2 hold, 3 return); PX4 has
+  no fence margin parameter and no home circle unless ``GF_MAX_HOR_DIST`` is set.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from swarmplan.errors import ScenarioError
+
+#: ArduPlane's default AIRSPEED_MAX (ArduPlane/config.h AIRSPEED_FBW_MAX), m/s.
+PLANE_AIRSPEED_MAX_DEFAULT = 22.0
+
+
+@dataclass(frozen=True)
+class Param:
+    """One autopilot parameter: its name, value and why it is set."""
+
+    name: str
+    value: float
+    why: str
+
+
+def _fence(firmware: str, vehicle_type: str, margin_m: float) -> list[Param]:
+    if firmware == "px4":
+        return [Param("GF_ACTION", 2 if vehicle_type in ("boat", "rover") else 3,
+                      "on a breach: hold (surface), return (aircraft)")]
+    surface = vehicle_type in ("boat", "rover")
+    return [Param("FENCE_ENABLE", 1, "enforce the uploaded fence"),
+            Param("FENCE_TYPE", 4, "polygons and circles only: no 300 m home circle, no altitude fence"),
+            Param("FENCE_ACTION", 2 if surface else 1,
+                  "on a breach: hold (a boat sent home straight may cross land)" if surface
+                  else "on a breach: RTL to the nearest rally point"),
+            Param("FENCE_MARGIN", round(margin_m, 2), "the least clearance the route keeps from its fences")]
+
+
+def vehicle_parameters(firmware: str, vehicle_type: str, speed_mps: float, clearance_m: float,
+                       acceptance_radius_m: float) -> list[Param]:
+    """The parameters one vehicle's mission assumes.
+
+    Parameters
+    ----------
+    firmware : str
+        ``"ardupilot"`` or ``"px4"``.
+    vehicle_type : str
+        ``boat``, ``rover``, ``plane``, ``copter`` or ``vtol``.
+    speed_mps : float
+        The planned speed, m/s.
+    clearance_m : float
+        The route's least clearance from its exported fences, metres (the fence margin
+        is at most this, and at most ArduPilot's default 2 m).
+    acceptance_radius_m : float
+        The waypoint radius of the mission's items, metres.
+
+    Returns
+    -------
+    list of Param, in the order written.
+    """
+    if not (isinstance(speed_mps, (int, float)) and math.isfinite(speed_mps) and speed_mps > 0):
+        raise ScenarioError(f"speed_mps: must be a number > 0, not {speed_mps!r}")
+    speed = round(float(speed_mps), 3)
+    margin = max(0.0, min(2.0, float(clearance_m)))
+    out: list[Param]
+    if firmware == "px4":
+        out = [Param("NAV_ACC_RAD", acceptance_radius_m, "waypoint acceptance radius, m")]
+        out += {"copter": [Param("MPC_XY_CRUISE", speed, "cruise speed, m/s")],
+                "plane": [Param("FW_AIRSPD_TRIM", speed, "cruise airspeed, m/s")],
+                "vtol": [Param("FW_AIRSPD_TRIM", speed, "cruise airspeed, m/s")]}.get(
+                    vehicle_type, [Param("GND_SPEED_TRIM", speed, "cruise ground speed, m/s")])
+        return out + _fence(firmware, vehicle_type, margin)
+    if firmware != "ardupilot":
+        raise ScenarioError(f"--firmware: {firmware!r} is not one of ardupilot, px4")
+    if vehicle_type in ("boat", "rover"):
+        out = [Param("WP_SPEED", speed, "waypoint speed, m/s (also set by the mission's DO_CHANGE_SPEED)"),
+               Param("WP_RADIUS", acceptance_radius_m, "waypoint radius, m")]
+    elif vehicle_type == "copter":
+        out = [Param("WPNAV_SPEED", round(speed * 100, 1), "waypoint speed, cm/s"),
+               Param("WPNAV_RADIUS", round(acceptance_radius_m * 100, 1), "waypoint radius, cm")]
+    else:  # plane, vtol (QuadPlane flies its route as a plane)
+        out = [Param("AIRSPEED_CRUISE", speed, "cruise airspeed, m/s")]
+        if speed > PLANE_AIRSPEED_MAX_DEFAULT:
+            out.append(Param("AIRSPEED_MAX", math.ceil(speed + 2.0),
+                             "above the default 22 m/s, which would refuse the planned speed; "
+                             "check the airframe flies it"))
+        out.append(Param("WP_RADIUS", acceptance_radius_m, "waypoint radius, m (the mission's items give theirs)"))
+    return out + _fence(firmware, vehicle_type, margin)
+
+
+def param_file_text(params: list[Param], header: list[str] = ()) -> str:
+    """``NAME VALUE`` lines (``#`` comments: the header, then why each is set)."""
+    lines = [f"# {h}" for h in header]
+    for p in params:
+        value = int(p.value) if float(p.value).is_integer() else p.value
+        lines.append(f"{p.name:<16} {value:<10} # {p.why}")
+    return "\n".join(lines) + "\n"
+
+
+def read_param_file(text: str) -> dict[str, float]:
+    """The ``NAME VALUE`` pairs of a parameter file (commas also separate, ``#`` starts a comment).
+
+    Raises
+    ------
+    ScenarioError
+        A line that is not a name and a number (names the line).
+    """
+    out = {}
+    for n, raw in enumerate(text.splitlines(), start=1):
+        line = raw.split("#", 1)[0].replace(",", " ").split()
+        if not line:
+            continue
+        try:
+            if len(line) != 2:
+                raise ValueError
+            out[line[0]] = float(line[1])
+        except ValueError:
+            raise ScenarioError(f"parameter file line {n}: must be NAME VALUE, not {raw.strip()[:60]!r}") from None
+    return out
+
+
+def parameter_notes(firmware: str) -> list[str]:
+    """What the parameter files cannot set, once per export."""
+    if firmware == "px4":
+        return ["each <id>.param sets PX4's cruise speed, acceptance radius and geofence action; PX4 has no "
+                "fence margin parameter, and its acceleration limits (MPC_ACC_HOR, ...) are left as they are"]
+    return ["each <id>.param sets the speed, waypoint radius and fence parameters the mission assumes "
+            "(FENCE_TYPE 4: without it ArduPilot adds a 300 m circle around home and breaches beyond it); "
+            "acceleration limits (ATC_ACCEL_MAX, WPNAV_ACCEL) are left as they are: arrivals are later than "
+            "planned by the time they take (swarmplan.dynamics)"]
