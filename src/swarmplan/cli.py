@@ -336,11 +336,17 @@ def report_cmd(
     allow_infeasible: bool = typer.Option(False, "--allow-infeasible",
                                           help="Draw a plan whose file states other numbers than its check "
                                                "(they are ignored; the check's are drawn)."),
+    flown: Optional[Path] = typer.Option(None, "--flown", metavar="LOGS",
+                                         help="A flight folder of swarmplan fly: draw the flown tracks and "
+                                              "times against the plan instead (flown.png, flown.csv)."),
 ) -> None:
     """Draw the figures of a plan (map, convergence, schedule, distances, animation, HTML)."""
     from .files import check_output_dir
     from .io.loader import scenario_for_plan
 
+    if flown is not None:
+        _flown_report(plan_file, scenario, flown, output)
+        return
     try:
         check_output_dir(output)
         result = Plan.read(plan_file)
@@ -353,6 +359,33 @@ def report_cmd(
     except ScenarioError as exc:
         _fail(str(exc))
     _write_report(mission, result, output, inputs)
+
+
+def _flown_report(plan_file: Path, scenario: Path | None, flown: Path, output: Path) -> None:
+    """``report --flown``: a flight's tracks and times against its plan."""
+    import json
+
+    from .files import check_output_dir, staged_folder
+    from .fly.flown import compare, read_flight
+    from .report.flown import write_flown
+
+    try:
+        check_output_dir(output)
+        try:
+            firmware = json.loads((flown / "flight.json").read_text()).get("vehicles", [{}])[0].get("firmware")
+        except (OSError, ValueError, AttributeError, IndexError):
+            firmware = None
+        crafts, missions, geo, inputs = _flight_crafts(plan_file, scenario, firmware or "ardupilot", "loiter")
+        record, tracks = read_flight(flown, geo)
+        fences = {m.id: (m.fences.keep_in, m.fences.keep_out) for m in missions}
+        result = compare(crafts, tracks, fences)
+        with staged_folder(output, inputs) as staging:
+            paths = write_flown(result, crafts, tracks, staging)
+    except ScenarioError as exc:
+        _fail(str(exc))
+    planned, spread = result.arrival_spread_s()
+    out.print(f"report: {len(paths)} files in {_shown(output, 2000)}; arrival spread {spread:.1f} s flown, "
+              f"{planned:.1f} s planned", highlight=False)
 
 
 EXPORT_FORMATS = ("qgc", "geojson", "csv", "kml", "all")
@@ -376,7 +409,7 @@ def _verified_mission(plan: Plan, sc, allow_infeasible: bool, what: str):
         from .io._common import lonlat_disagreements
 
         stated += lonlat_disagreements(plan, mission, dict(sc.geo))
-    infeasible = not mission.feasible and what == "export"
+    infeasible = not mission.feasible and what in ("export", "fly")
     if not allow_infeasible and infeasible:
         first = mission.failures[0]["message"] if mission.failures else "a constraint fails"
         raise ScenarioError(f"plan: not feasible as checked against its scenario ({first}); {what} refuses it "
@@ -433,17 +466,10 @@ def export_cmd(
     try:
         check_output_dir(output)
         start = io.parse_start_time(start_time)
-        result = Plan.read(plan_file)
-        sc, _ = io.scenario_for_plan(result.source, scenario)  # the plan's own, or refused
-        if scenario is None and result.source and result.source.get("path"):
-            scenario = Path(result.source["path"])
-        inputs = _inputs(scenario, plan_file)
-        sc_raw, base = io.raw_scenario(scenario)
+        mission, sc_raw, base, inputs = _plan_to_fly(plan_file, scenario, allow_infeasible, "export")
         if crs is not None and "crs" in sc_raw:
             raise ScenarioError(f"--crs: the scenario gives its own crs ({str(sc_raw['crs'])[:40]!r}); "
                                 "--crs is for local-plane scenarios")
-        # Every number written below comes from this check, none from the plan file.
-        mission = _verified_mission(result, sc, allow_infeasible, "export")
         if fmt == "all" and crs is None and "crs" not in sc_raw:
             err.print("note: a local-plane scenario: writing the CSV files only; for QGroundControl missions, "
                       f"GeoJSON and KML {CRS_HINT}", highlight=False, soft_wrap=True)
@@ -480,6 +506,33 @@ def export_cmd(
         out.print(f"wrote {_shown(output / path.name, 2000)}")
 
 
+def _plan_to_fly(plan_file: Path, scenario: Path | None, allow_infeasible: bool, what: str):
+    """(checked mission, raw scenario, its folder, the input files) of a plan that is to be exported or flown.
+
+    Every number written or sent comes from the check, none from the plan file.
+    """
+    from . import io
+
+    result = Plan.read(plan_file)
+    sc, _ = io.scenario_for_plan(result.source, scenario)  # the plan's own, or refused
+    if scenario is None and result.source and result.source.get("path"):
+        scenario = Path(result.source["path"])
+    inputs = _inputs(scenario, plan_file)
+    sc_raw, base = io.raw_scenario(scenario)
+    return _verified_mission(result, sc, allow_infeasible, what), sc_raw, base, inputs
+
+
+def _flight_crafts(plan_file: Path, scenario: Path | None, firmware: str, finish: str):
+    """The crafts of a flight of a plan (its missions as exported, waits in seconds), and the geo block."""
+    from . import io
+    from .fly.session import prepare
+
+    mission, sc_raw, base, inputs = _plan_to_fly(plan_file, scenario, False, "fly")
+    basic, _, geo = io.export_inputs(sc_raw, mission, base, None, "fly")
+    missions = io.vehicle_missions(basic, mission, geo, firmware=firmware, finish=finish)
+    return prepare(missions, mission, geo, mission.name), missions, geo, inputs
+
+
 def _mission_table(missions) -> None:
     """The export's missions, one row each (fences before and after fitting, clearance), notes below."""
     from rich import box
@@ -500,6 +553,90 @@ def _mission_table(missions) -> None:
     for note, ids in mission_notes(missions).items():
         who = "" if set(ids) == everyone else f" ({_shown(', '.join(ids))})"
         out.print(f"note{who}: {escape(note)}", highlight=False)
+
+
+@app.command("fly")
+def fly_cmd(
+    plan_file: Path = typer.Argument(..., metavar="PLAN", help="Plan file."),
+    connect: list[str] = typer.Option([], "--connect", metavar="ID=URL",
+                                      help="A vehicle of the plan and its MAVLink connection (pymavlink: "
+                                           "tcp:HOST:PORT, udpin:0.0.0.0:14550, /dev/ttyUSB0,57600); one per "
+                                           "vehicle."),
+    scenario: Optional[Path] = typer.Option(None, "--scenario", help=SCENARIO_OF_PLAN_HELP),
+    firmware: str = typer.Option("ardupilot", "--firmware", metavar="[ardupilot|px4]",
+                                 help="The vehicles' firmware: the missions and parameters sent."),
+    finish: str = typer.Option("loiter", "--finish", metavar="[none|loiter|land]",
+                               help="What each mission does at its finish (boats hold)."),
+    start_time: Optional[str] = typer.Option(None, "--start-time",
+                                             help="UTC to start every vehicle (the plan's t = 0), ISO 8601; "
+                                                  "default: as soon as all are uploaded and verified."),
+    output: Path = typer.Option(Path("flight"), "-o", "--output",
+                                help="Folder for the tlogs and flight.json."),
+    timeout: float = typer.Option(10.0, "--timeout", help="Seconds to wait for each MAVLink answer."),
+    position_timeout: float = typer.Option(180.0, "--position-timeout",
+                                           help="Seconds to wait for each vehicle's position."),
+    max_time: float = typer.Option(600.0, "--max-time",
+                                   help="Stop watching this many mission seconds after the planned arrival."),
+    upload_only: bool = typer.Option(False, "--upload-only", help="Upload and verify, do not start."),
+) -> None:
+    """Fly a plan: upload each vehicle's mission, fence, rally points and parameters over
+    MAVLink, verify them, start all vehicles together and watch them against the plan."""
+    import math
+
+    from .files import check_output, check_output_dir
+    from .fly.link import LinkError
+    from .fly.session import Flight, parse_connections, status_table
+
+    _choice("--firmware", firmware, ("ardupilot", "px4"))
+    _choice("--finish", finish, ("none", "loiter", "land"))
+    try:
+        from .io import parse_start_time
+
+        if not (math.isfinite(timeout) and timeout > 0 and math.isfinite(position_timeout)
+                and position_timeout > 0 and math.isfinite(max_time) and max_time >= 0):
+            raise ScenarioError("--timeout, --position-timeout, --max-time: must be positive numbers of seconds")
+        start = parse_start_time(start_time)
+        check_output_dir(output)
+        crafts, missions, geo, inputs = _flight_crafts(plan_file, scenario, firmware, finish)
+        urls = parse_connections(connect, [c.id for c in crafts])
+        flight = Flight(crafts, urls, output, geo, str(plan_file), timeout_s=timeout,
+                        say=lambda m: err.print(escape(m), highlight=False, soft_wrap=True))
+        for name in [*flight.tlog_names.values(), "flight.json"] if output.is_dir() else []:
+            check_output(output / name, inputs)  # logs are written as they come: never over an input
+    except ScenarioError as exc:
+        _fail(str(exc))
+    try:
+        flight.connect()
+        flight.upload(position_timeout)
+        if upload_only:
+            flight.close()
+            out.print("uploaded and verified; not started (--upload-only)")
+            return
+        flight.start(start.timestamp() if start else None)
+        from rich.live import Live
+
+        end = max(c.route.along[-1] / c.route.speed_mps + c.route.departure_s for c in crafts) + max_time
+        with Live(status_table(flight), console=out, refresh_per_second=2, transient=False) as live:
+            while not flight.done() and min(w.mission_time_s for w in flight.watches) < end:
+                flight.step()
+                live.update(status_table(flight))
+    except LinkError as exc:
+        flight.close()
+        err.print(f"error: {escape(str(exc))}", highlight=False, soft_wrap=True)
+        err.print("vehicles already started go on with their missions" if flight.started
+                  else "no vehicle was started", highlight=False)
+        raise typer.Exit(1)
+    except KeyboardInterrupt:
+        flight.close()
+        err.print(("interrupted: the vehicles go on with their missions (switch them to HOLD/LOITER from a ground "
+                   "station to stop them)" if flight.started else "interrupted before the start: no vehicle armed")
+                  + f"; logs in {_shown(output, 500)}", highlight=False, soft_wrap=True)
+        raise typer.Exit(130)
+    flight.close()
+    late = [w for w in flight.watches if w.status != "arrived"]
+    out.print(f"flight logs: {_shown(output, 2000)}; " + ("every vehicle arrived" if not late else
+              f"not arrived: {', '.join(w.craft.id for w in late)}"), highlight=False)
+    raise typer.Exit(0 if not late and not flight.warnings else 1)
 
 
 @app.command("import-qgc")

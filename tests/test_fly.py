@@ -1,0 +1,273 @@
+"""swarmplan fly without SITL: items, parameter files, the timing model, progress, and whole
+flights against fake vehicles on loopback UDP (tests/fake_vehicle.py)."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("pymavlink")
+
+import swarmplan  # noqa: E402
+from fake_vehicle import FakeVehicle  # noqa: E402
+from swarmplan.dynamics import (corner_speeds, dynamics_for, extra_seconds, leg_durations,  # noqa: E402
+                                passing_times)
+from swarmplan.errors import ScenarioError  # noqa: E402
+from swarmplan.fly.items import FENCE, MISSION, Item, differences, fence_items, mission_items  # noqa: E402
+from swarmplan.fly.link import Link, LinkError  # noqa: E402
+from swarmplan.fly.progress import Route, progress, project  # noqa: E402
+from swarmplan.fly.session import parse_connections  # noqa: E402
+from swarmplan.io.params import param_file_text, read_param_file, vehicle_parameters  # noqa: E402
+
+SCENARIO = {
+    "name": "fly-test", "crs": "EPSG:4326", "time_step_s": 5.0,
+    "domains": {"sea": {"keep_in": {"type": "polygon", "points": [[174.10, -35.28], [174.13, -35.28],
+                                                                  [174.13, -35.26], [174.10, -35.26]]},
+                        "keep_out": []}},
+    "communication_range_m": {"sea-sea": 8000},
+    "platforms": [
+        {"id": "S1", "domain": "sea", "start": [174.105, -35.275], "finish": [174.124, -35.266], "speed_mps": 10.0,
+         "min_turn_radius_m": 40, "safety_radius_m": 20, "waypoints": 1},
+        {"id": "S2", "domain": "sea", "start": [174.106, -35.265], "finish": [174.125, -35.274], "speed_mps": 12.0,
+         "min_turn_radius_m": 40, "safety_radius_m": 20, "waypoints": 1}],
+}
+
+
+# ------------------------------------------------------------------ the timing model
+
+def test_a_straight_leg_costs_one_ramp_up_and_one_down():
+    dyn = dynamics_for("boat")  # ATC_ACCEL_MAX 1 m/s^2, jerk 1 m/s^3
+    extra = extra_seconds([[0, 0], [5000, 0]], 10.0, dyn)
+    # each ramp of 10 m/s takes v/a + a/j = 11 s at half the speed: 5.5 s lost at each end
+    assert extra == pytest.approx([11.0], abs=1e-6)
+    plane = dynamics_for("plane")  # airborne at its speed, flies on at the finish
+    assert extra_seconds([[0, 0], [5000, 0]], 25.0, plane) == pytest.approx([0.0], abs=1e-9)
+
+
+def test_sharper_corners_cost_more_and_short_legs_never_reach_cruise():
+    dyn = dynamics_for("boat")
+    times = [leg_durations([[0, 0], [2000, 0], [2000 + 2000 * math.cos(a), 2000 * math.sin(a)]], 10.0, dyn).sum()
+             for a in np.radians([10, 45, 60, 90, 150])]
+    assert times[0] == pytest.approx(times[1])  # gentle corners are taken at full speed
+    assert times[1] < times[2] < times[3] < times[4]
+    # 2 m inside the waypoint at 0.6 g: a 90 degree corner is taken at sqrt(5.88 * 2 / (sqrt 2 - 1)) m/s
+    assert corner_speeds([np.pi / 2], 10.0, dyn)[0] == pytest.approx(math.sqrt(0.6 * 9.80665 * 2 / (2 ** 0.5 - 1)))
+    short = leg_durations([[0, 0], [20, 0]], 10.0, dyn)[0]
+    assert short > 20 / 10.0 * 2  # far below cruise on a 20 m leg
+    t = passing_times([[0, 0], [100, 0], [200, 0]], 10.0, dyn, departure_s=5.0)
+    assert t[0] == 5.0 and np.all(np.diff(t) > 0)
+
+
+def test_dynamics_overrides_are_checked_and_applied():
+    slow = dynamics_for("boat", overrides={"accel_mps2": 0.5, "decel_mps2": 0.5})
+    assert extra_seconds([[0, 0], [5000, 0]], 10.0, slow)[0] > extra_seconds([[0, 0], [5000, 0]], 10.0,
+                                                                            dynamics_for("boat"))[0]
+    with pytest.raises(ValueError, match=r"dynamics\.accel_mps2: must be a number > 0"):
+        dynamics_for("boat", overrides={"accel_mps2": -1.0})
+    with pytest.raises(ValueError, match=r"dynamics\.warp: not one of"):
+        dynamics_for("boat", overrides={"warp": 9})
+    sc = json.loads(json.dumps(SCENARIO))
+    sc["platforms"][0]["dynamics"] = {"accel_mps2": 0}
+    with pytest.raises(ScenarioError, match=r"platforms\[0\]\.dynamics\.accel_mps2"):
+        swarmplan.load_scenario(sc)
+
+
+# ------------------------------------------------------------------ parameter files, items
+
+def test_parameter_files_say_what_the_mission_assumes_and_read_back():
+    boat = {p.name: p.value for p in vehicle_parameters("ardupilot", "boat", 10.0, 16.0, 2.0)}
+    assert boat == {"WP_SPEED": 10.0, "WP_RADIUS": 2.0, "FENCE_ENABLE": 1, "FENCE_TYPE": 4, "FENCE_ACTION": 2,
+                    "FENCE_MARGIN": 2.0}
+    copter = {p.name: p.value for p in vehicle_parameters("ardupilot", "copter", 12.5, 0.5, 2.0)}
+    assert copter["WPNAV_SPEED"] == 1250.0 and copter["WPNAV_RADIUS"] == 200.0 and copter["FENCE_MARGIN"] == 0.5
+    plane = {p.name: p.value for p in vehicle_parameters("ardupilot", "plane", 20.0, 3.0, 2.0)}
+    assert "AIRSPEED_MAX" not in plane and plane["FENCE_ACTION"] == 1  # 20 m/s is within the default 22
+    px4 = {p.name for p in vehicle_parameters("px4", "copter", 12.0, 3.0, 2.0)}
+    assert px4 == {"NAV_ACC_RAD", "MPC_XY_CRUISE", "GF_ACTION"}
+    params = vehicle_parameters("ardupilot", "boat", 10.0, 16.0, 2.0)
+    text = param_file_text(params, ["a header"])
+    assert text.startswith("# a header\n") and read_param_file(text) == {p.name: float(p.value) for p in params}
+    with pytest.raises(ScenarioError, match=r"parameter file line 2: must be NAME VALUE"):
+        read_param_file("WP_SPEED 3\nWP_RADIUS two\n")
+
+
+def _doc():
+    return {"mission": {"plannedHomePosition": [-35.27, 174.1, 0.0], "items": [
+        {"command": 16, "frame": 3, "params": [0, 2.0, 0, None, -35.27, 174.1, 0.0], "autoContinue": True},
+        {"command": 178, "frame": 2, "params": [1, 10.0, -1, 0, 0, 0, 0], "autoContinue": True},
+        {"command": 93, "frame": 2, "params": [30.0, -1, -1, -1, 0, 0, 0], "autoContinue": True},
+        {"command": 16, "frame": 3, "params": [0, 2.0, 0, None, -35.26, 174.12, 0.0], "autoContinue": True}]},
+        "geoFence": {"polygons": [{"inclusion": True, "polygon": [[-35.28, 174.1], [-35.28, 174.13],
+                                                                  [-35.26, 174.13]]}],
+                     "circles": [{"inclusion": False, "circle": {"center": [-35.27, 174.11], "radius": 50.0}}]},
+        "rallyPoints": {"points": []}}
+
+
+def test_items_put_home_first_on_ardupilot_and_spell_fences_vertex_by_vertex():
+    doc = _doc()
+    ap, px = mission_items(doc, "ardupilot"), mission_items(doc, "px4")
+    assert [i.command for i in ap] == [16, 16, 178, 93, 16] and [i.command for i in px] == [16, 178, 93, 16]
+    assert ap[4].x == -352600000 and ap[4].y == 1741200000 and ap[2].x == 0  # a DO item has no position
+    fence = fence_items(doc)
+    assert [i.command for i in fence] == [5001, 5001, 5001, 5004] and fence[0].params[0] == 3.0
+    assert fence[3].params[0] == 50.0
+    assert differences(ap, list(ap)) == []
+    moved = list(ap)
+    moved[4] = Item(16, 3, moved[4].params, moved[4].x + 5, moved[4].y, 0.0)
+    assert differences(ap, moved) == [f"mission[4]: position -35.2599995, 174.1200000, 0.00 read back, "
+                                      f"-35.2600000, 174.1200000, 0.00 sent"]
+    slow = list(ap)
+    slow[2] = Item(178, 2, (1.0, 5.0, -1.0, 0.0), 0, 0, 0.0)
+    assert differences(ap, slow) == ["mission[2]: param2 5 read back, 10 sent"]
+    assert differences(ap, ap[:-1]) == ["mission: 4 items read back, 5 sent"]
+
+
+# ------------------------------------------------------------------ progress against the plan
+
+def test_progress_follows_the_route_and_judges_the_envelope():
+    route = Route(np.array([[0.0, 0.0], [1000.0, 0.0], [1000.0, 1000.0]]), 10.0, 20.0, 10.0, 3.0)
+    assert project(route.xy, [500.0, 3.0]) == pytest.approx((500.0, 3.0))
+    # the route passes near itself only through its corner; progress never jumps back
+    assert project(route.xy, [990.0, 5.0], from_along=1004.0)[0] >= 1004.0
+    on = progress(route, [500.0, 0.0], 20.0 + 50.0)
+    assert on.status == "on plan" and on.lag_s == pytest.approx(0.0)
+    late = progress(route, [500.0, 0.0], 20.0 + 50.0 + 12.0)  # 12 s late: 10 s delay + 3 % of 50 s = 11.5 s
+    assert late.status == "late" and late.lag_s == pytest.approx(12.0)
+    assert progress(route, [500.0, 0.0], 20.0 + 50.0 + 11.0).status == "on plan"
+    assert progress(route, [500.0, 0.0], 20.0 + 47.0).status == "early"  # earlier than 50 / 1.03 s
+    assert progress(route, [500.0, 40.0], 70.0).status == "off route"
+    assert progress(route, [0.0, 0.0], 5.0).status == "waiting"
+    assert progress(route, [1000.0, 999.0], 230.0).status == "arrived"
+
+
+def test_connections_are_checked_before_anything_is_sent():
+    assert parse_connections(["S1=udpout:127.0.0.1:1", "S2=tcp:h:2"], ["S1", "S2"]) == {
+        "S1": "udpout:127.0.0.1:1", "S2": "tcp:h:2"}
+    for specs, match in ((["S1"], r"--connect 'S1': must be ID=URL"),
+                         (["S9=tcp:h:1", "S1=tcp:h:2"], r"--connect 'S9': no such vehicle"),
+                         (["S1=a", "S1=b"], r"--connect 'S1': given twice"),
+                         (["S1=tcp:h:1"], r"--connect: no connection for S2")):
+        with pytest.raises(ScenarioError, match=match):
+            parse_connections(specs, ["S1", "S2"])
+
+
+# ------------------------------------------------------------------ against fake vehicles
+
+@pytest.fixture
+def fake():
+    """A fake vehicle (its refusals set by the test) and a link to it."""
+    made = []
+
+    def make(no_space: int):
+        v = FakeVehicle(-35.27, 174.1, no_space=no_space)
+        v.start()
+        link = Link("S1", v.url, timeout_s=3.0)
+        made.append((v, link))
+        link.wait_heartbeat()
+        return v, link
+
+    yield make
+    for v, link in made:
+        link.close()
+        v.stop()
+
+
+def test_upload_retries_the_after_boot_refusal_and_reads_back(fake):
+    v, link = fake(no_space=2)
+    link.wait_position(5.0)
+    items = mission_items(_doc(), "ardupilot")
+    link.upload(items, MISSION, retry_s=30.0)
+    assert v.refusals == 2 and [i.command for i in v.lists[MISSION]] == [16, 16, 178, 93, 16]
+    assert differences(items, link.download(MISSION)) == []
+    link.upload(fence_items(_doc()), FENCE)
+    assert differences(fence_items(_doc()), link.download(FENCE), "fence") == []
+    assert link.set_params({"WP_SPEED": 10.0, "FENCE_TYPE": 4}) == []
+    assert v.params["WP_SPEED"] == 10.0
+
+
+def test_a_refusal_that_lasts_is_one_line(fake):
+    _, link = fake(no_space=1000)
+    with pytest.raises(LinkError, match=r"^S1: mission upload refused \(MAV_MISSION_RESULT 4\)$"):
+        link.upload(mission_items(_doc(), "ardupilot"), MISSION, retry_s=0.5)
+
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _cli(*args, timeout=240):
+    return subprocess.run([sys.executable, "-m", "swarmplan", *map(str, args)], capture_output=True, text=True,
+                          timeout=timeout, cwd=ROOT)
+
+
+@pytest.fixture(scope="module")
+def tiny_plan(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("fly")
+    (folder / "scenario.json").write_text(json.dumps(SCENARIO))
+    plan = swarmplan.plan(swarmplan.load_scenario(folder / "scenario.json"), seed=1, max_evaluations=800)
+    assert plan.feasible
+    plan.write(folder / "plan.json")
+    return folder
+
+
+def test_fly_uploads_starts_together_watches_and_reports(tiny_plan, tmp_path):
+    plan = json.loads((tiny_plan / "plan.json").read_text())
+    starts = {p["id"]: p["path_lonlat"][0] for p in plan["platforms"]}
+    fakes = {vid: FakeVehicle(lat=lonlat[1], lon=lonlat[0], speedup=25.0, no_space=1) for vid, lonlat in starts.items()}
+    for f in fakes.values():
+        f.start()
+    try:
+        res = _cli("fly", tiny_plan / "plan.json", *sum((["--connect", f"{k}={f.url}"] for k, f in fakes.items()), []),
+                   "-o", tmp_path / "flight", "--timeout", "3", "--max-time", "60")
+    finally:
+        for f in fakes.values():
+            f.stop()
+    assert res.returncode == 0, res.stderr[-2000:]
+    assert "uploaded and read back identical" in res.stderr and "every vehicle arrived" in res.stdout
+    for k, f in fakes.items():
+        assert f.params["WP_SPEED"] == {"S1": 10.0, "S2": 12.0}[k] and f.params["FENCE_TYPE"] == 4
+        assert [i.command for i in f.lists[MISSION]][:4] == [16, 16, 178, 93]  # home, start, speed, wait
+    record = json.loads((tmp_path / "flight" / "flight.json").read_text())
+    assert [v["id"] for v in record["vehicles"]] == ["S1", "S2"] and all(v["start_boot_s"] is not None
+                                                                         for v in record["vehicles"])
+    assert all((tmp_path / "flight" / v["tlog"]).stat().st_size > 0 for v in record["vehicles"])
+    rep = _cli("report", tiny_plan / "plan.json", "--flown", tmp_path / "flight", "-o", tmp_path / "rep")
+    assert rep.returncode == 0, rep.stderr[-2000:]
+    rows = list(csv.DictReader((tmp_path / "rep" / "flown.csv").open()))
+    assert [(r["id"], r["k"]) for r in rows] == [("S1", "0"), ("S1", "1"), ("S1", "2"), ("S2", "0"), ("S2", "1"),
+                                                 ("S2", "2")]
+    # the fake flies at constant speed: it passes every point within a few of its position reports of the plan
+    assert max(abs(float(r["late_s"])) for r in rows) < 3.0
+    assert (tmp_path / "rep" / "flown.png").stat().st_size > 10_000
+
+
+def test_fly_refuses_bad_input_in_one_line(tiny_plan, tmp_path):
+    for args, match in (([], "--connect: no connection for S1, S2"),
+                        (["--connect", "S1"], "--connect 'S1': must be ID=URL"),
+                        (["--connect", "S1=udpout:127.0.0.1:9", "--connect", "S2=udpout:127.0.0.1:9",
+                          "--start-time", "soon"], "--start-time: 'soon' is not an ISO 8601")):
+        res = _cli("fly", tiny_plan / "plan.json", *args, "-o", tmp_path / "f")
+        assert res.returncode == 2 and match in res.stderr and len(res.stderr.strip().splitlines()) == 1, res.stderr
+    assert not (tmp_path / "f" / "flight.json").exists()
+
+
+def test_a_read_back_that_differs_stops_before_any_start(tiny_plan, tmp_path):
+    plan = json.loads((tiny_plan / "plan.json").read_text())
+    fakes = [FakeVehicle(lat=p["path_lonlat"][0][1], lon=p["path_lonlat"][0][0], corrupt_readback=(k == 1))
+             for k, p in enumerate(plan["platforms"])]
+    for f in fakes:
+        f.start()
+    try:
+        res = _cli("fly", tiny_plan / "plan.json", "--connect", f"S1={fakes[0].url}", "--connect",
+                   f"S2={fakes[1].url}", "-o", tmp_path / "f", "--timeout", "3")
+    finally:
+        for f in fakes:
+            f.stop()
+    assert res.returncode == 1 and "S2: read back differs: mission[1]: position" in res.stderr
+    assert "no vehicle was started" in res.stderr and not any(f.armed for f in fakes)
