@@ -524,13 +524,10 @@ def _plan_to_fly(plan_file: Path, scenario: Path | None, allow_infeasible: bool,
 
 def _flight_crafts(plan_file: Path, scenario: Path | None, firmware: str, finish: str):
     """The crafts of a flight of a plan (its missions as exported, waits in seconds), and the geo block."""
-    from . import io
-    from .fly.session import prepare
+    from .fly.session import flight_missions
 
     mission, sc_raw, base, inputs = _plan_to_fly(plan_file, scenario, False, "fly")
-    basic, _, geo = io.export_inputs(sc_raw, mission, base, None, "fly")
-    missions = io.vehicle_missions(basic, mission, geo, firmware=firmware, finish=finish)
-    return prepare(missions, mission, geo, mission.name), missions, geo, inputs
+    return (*flight_missions(mission, sc_raw, base, firmware, finish), inputs)
 
 
 def _mission_table(missions) -> None:
@@ -615,11 +612,8 @@ def fly_cmd(
         flight.start(start.timestamp() if start else None)
         from rich.live import Live
 
-        end = max(c.route.along[-1] / c.route.speed_mps + c.route.departure_s for c in crafts) + max_time
         with Live(status_table(flight), console=out, refresh_per_second=2, transient=False) as live:
-            while not flight.done() and min(w.mission_time_s for w in flight.watches) < end:
-                flight.step()
-                live.update(status_table(flight))
+            flight.watch(max_time, lambda f: live.update(status_table(f)))
     except LinkError as exc:
         flight.close()
         err.print(f"error: {escape(str(exc))}", highlight=False, soft_wrap=True)

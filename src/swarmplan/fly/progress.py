@@ -109,8 +109,9 @@ def progress(route: Route, point, t: float, *, from_along: float = 0.0, off_rout
              arrive_m: float = 5.0) -> Progress:
     """Where a vehicle at ``point`` (metres) at mission time ``t`` (seconds) is against ``route``.
 
-    Before its departure a vehicle at its start is ``waiting``; ``off route`` beats the
-    time status; ``arrived`` within ``arrive_m`` of the finish.
+    Before its departure a vehicle at its start is ``waiting``; ``off route`` (more than
+    ``off_route_m`` from the route) beats the others; ``arrived`` within ``arrive_m`` of
+    the finish along the route.
     """
     along, cross = project(route.xy, point, from_along)
     total = float(route.along[-1])
@@ -119,7 +120,7 @@ def progress(route: Route, point, t: float, *, from_along: float = 0.0, off_rout
     early, late = route.window(along)
     if cross > off_route_m:
         status = "off route"
-    elif total - along <= arrive_m and float(np.hypot(*(np.asarray(point) - route.xy[-1]))) <= arrive_m + cross:
+    elif total - along <= arrive_m:
         status = "arrived"
     elif along <= arrive_m and t <= route.departure_s + route.delay_s:
         status = "waiting"

@@ -71,6 +71,16 @@ class Craft:
                 RALLY: rally_items(self.doc)}
 
 
+def flight_missions(mission, raw_scenario: dict, base_dir, firmware: str = "ardupilot", finish: str = "loiter"):
+    """(crafts, exported missions, geo block) of a checked mission: the export's missions
+    with waits in seconds (:func:`swarmplan.io.qgc.vehicle_missions`), and :func:`prepare`."""
+    from swarmplan.io import export_inputs, vehicle_missions
+
+    basic, _, geo = export_inputs(raw_scenario, mission, base_dir, None, "fly")
+    missions = vehicle_missions(basic, mission, geo, firmware=firmware, finish=finish)
+    return prepare(missions, mission, geo, mission.name), missions, geo
+
+
 def prepare(missions, mission, geo: dict, scenario_name: str | None = None) -> list[Craft]:
     """The crafts of a flight from the export's missions and the checked mission."""
     out = []
@@ -238,12 +248,22 @@ class Flight:
                        f"{p.cross_m:.1f} m off the route)")
                 self.warnings.append(msg)
                 self.say("warning: " + msg)
-            w.progress, w.status = p, p.status
+            w.progress = p
+            w.status = "arrived" if w.status == "arrived" else p.status  # then it loiters, or holds
             if not w.released and s.seq == c.seqs["wait"] and t >= c.route.departure_s:
                 link.set_current(c.seqs["first_leg"])  # the vehicle's own wait may still be running
                 w.released = True
             elif s.seq > c.seqs["wait"]:
                 w.released = True
+
+    def watch(self, max_time_s: float = 600.0, on_step=None) -> None:
+        """Step until every vehicle is done, or ``max_time_s`` mission seconds after the last
+        planned arrival; ``on_step(flight)`` after each step (a live table)."""
+        end = max(float(c.route.planned_time(c.route.along[-1])) for c in self.crafts) + max_time_s
+        while not self.done() and min(w.mission_time_s for w in self.watches) < end:
+            self.step()
+            if on_step is not None:
+                on_step(self)
 
     def done(self) -> bool:
         """Every vehicle has arrived (or disarmed after its start)."""
