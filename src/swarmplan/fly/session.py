@@ -207,7 +207,7 @@ class Flight:
             w.link.set_current(1 if w.craft.firmware == "ardupilot" else 0)
             w.link.arm()
         for w in self.watches:
-            w.link.set_mode("AUTO")
+            w.link.set_mode("AUTO" if w.craft.firmware == "ardupilot" else "MISSION")  # PX4's mission mode
             w.start_boot_s = w.link.state.time_boot_s
         self.started = True
         self.epoch_utc = datetime.now(timezone.utc).isoformat(timespec="milliseconds").replace("+00:00", "Z")
