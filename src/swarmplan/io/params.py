@@ -9,7 +9,8 @@ units were read in the firmware sources (ArduPilot at Rover-4.5.7):
   (``libraries/AR_WPNav``); Copter: ``WPNAV_SPEED`` cm/s and ``WPNAV_RADIUS`` cm
   (``libraries/AC_WPNav``); Plane and QuadPlane: ``AIRSPEED_CRUISE`` m/s,
   ``AIRSPEED_MAX`` raised to the planned speed when it is above the default 22 m/s
-  (DO_CHANGE_SPEED is refused above it: ``Plane::do_change_speed``), ``WP_RADIUS`` m;
+  (DO_CHANGE_SPEED is refused above it: ``Plane::do_change_speed``); Plane's WP_RADIUS
+  (its turn anticipation, default 90 m) is left as it is;
 * fences (``libraries/AC_Fence/AC_Fence.cpp``): ``FENCE_ENABLE 1``, ``FENCE_TYPE 4``
   (polygons and circles of the uploaded fence only: the default 6 or 7 adds a 300 m
   circle around home, and for aircraft a 100 m altitude ceiling), ``FENCE_ACTION``
@@ -51,7 +52,8 @@ def _fence(firmware: str, vehicle_type: str, margin_m: float) -> list[Param]:
             Param("FENCE_ACTION", 2 if surface else 1,
                   "on a breach: hold (a boat sent home straight may cross land)" if surface
                   else "on a breach: RTL to the nearest rally point"),
-            Param("FENCE_MARGIN", round(margin_m, 2), "the least clearance the route keeps from its fences")]
+            Param("FENCE_MARGIN", round(margin_m, 2), "m: the route's least clearance from its fences, "
+                  "at most the default 2")]
 
 
 def vehicle_parameters(firmware: str, vehicle_type: str, speed_mps: float, clearance_m: float,
@@ -102,7 +104,6 @@ def vehicle_parameters(firmware: str, vehicle_type: str, speed_mps: float, clear
             out.append(Param("AIRSPEED_MAX", math.ceil(speed + 2.0),
                              "above the default 22 m/s, which would refuse the planned speed; "
                              "check the airframe flies it"))
-        out.append(Param("WP_RADIUS", acceptance_radius_m, "waypoint radius, m (the mission's items give theirs)"))
     return out + _fence(firmware, vehicle_type, margin)
 
 
