@@ -94,20 +94,25 @@ def read_flight(folder, geo: dict) -> tuple[dict, dict[str, Track]]:
 
 
 def passing_times(track: Track, route: Route, reach_m: float = 2.0) -> np.ndarray:
-    """When the track passes each point of the route (NaN: never), seconds; the start: its departure."""
+    """When the track passes each point of the route (NaN: never), seconds; the start: its departure.
+
+    Between two fixes the time is interpolated on the progress along the route.
+    """
     along_pts = route.along
     out = np.full(len(along_pts), np.nan)
-    reached = 0.0
+    reached, t_prev, r_prev = 0.0, None, 0.0
     k = 1
-    left = False
     for t, p in zip(track.t, track.xy):
         a, _ = project(route.xy, p, reached)
         reached = max(reached, a)
-        if not left and float(np.hypot(*(p - route.xy[0]))) >= reach_m and reached > 0:
-            out[0], left = t, True
+        if np.isnan(out[0]) and float(np.hypot(*(p - route.xy[0]))) >= reach_m and reached > 0:
+            out[0] = t
         while k < len(along_pts) and reached >= along_pts[k] - reach_m:
-            out[k] = t
+            target = along_pts[k] - reach_m
+            frac = 1.0 if t_prev is None or reached <= r_prev else (target - r_prev) / (reached - r_prev)
+            out[k] = t if t_prev is None else t_prev + min(max(frac, 0.0), 1.0) * (t - t_prev)
             k += 1
+        t_prev, r_prev = t, reached
     return out
 
 

@@ -153,8 +153,15 @@ class Link:
         self._note(msg)
 
     def request_streams(self, rate_hz: int = 4) -> None:
-        """Ask for position, mission progress and status at ``rate_hz`` (vehicle time)."""
-        self.conn.mav.request_data_stream_send(*self.target, 0, rate_hz, 1)  # MAV_DATA_STREAM_ALL
+        """Ask for positions at ``rate_hz`` and status (fix, mission item) at half that, vehicle time.
+
+        Only these: on SITL at a speed-up every stream comes that many times faster, and all
+        of them from several vehicles is more than one Python process parses.
+        """
+        mav = self.conn.mav
+        mav.request_data_stream_send(*self.target, 0, 0, 0)  # MAV_DATA_STREAM_ALL off
+        mav.request_data_stream_send(*self.target, 6, rate_hz, 1)  # POSITION: GLOBAL_POSITION_INT
+        mav.request_data_stream_send(*self.target, 2, max(1, rate_hz // 2), 1)  # EXTENDED_STATUS: GPS, MISSION_CURRENT
 
     # ------------------------------------------------------------------ mission protocol
 
@@ -248,8 +255,17 @@ class Link:
                 return
         raise LinkError(f"{self.vid}: {what}: no COMMAND_ACK within {self.timeout_s:g} s")
 
-    def arm(self) -> None:
-        self.command(MAV_CMD_COMPONENT_ARM_DISARM, 1, what="arming")
+    def arm(self, retry_s: float = 60.0) -> None:
+        """Arm; a refusal (pre-arm checks still failing after boot) is retried for ``retry_s``."""
+        give_up = time.monotonic() + retry_s
+        while True:
+            try:
+                return self.command(MAV_CMD_COMPONENT_ARM_DISARM, 1, what="arming")
+            except LinkError:
+                if time.monotonic() >= give_up:
+                    raise
+                self.heartbeat()
+                self.pump(1.0)
 
     def set_mode(self, name: str) -> None:
         """Switch to a flight mode by name (``AUTO``, ``HOLD``, ``LOITER``, ...)."""
