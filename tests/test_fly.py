@@ -271,3 +271,18 @@ def test_a_read_back_that_differs_stops_before_any_start(tiny_plan, tmp_path):
             f.stop()
     assert res.returncode == 1 and "S2: read back differs: mission[1]: position" in res.stderr
     assert "no vehicle was started" in res.stderr and not any(f.armed for f in fakes)
+
+
+def test_passing_times_interpolate_between_fixes_and_pairs_meet_at_equal_mission_times():
+    from swarmplan.fly.flown import Track, closest_approach, passing_times as flown_passing
+
+    route = Route(np.array([[0.0, 0.0], [100.0, 0.0], [100.0, 100.0]]), 10.0, 0.0)
+    t = np.arange(0.0, 25.0, 3.0)  # a fix every 3 s at 10 m/s along the route, leaving at t = 1
+    along = np.clip((t - 1.0) * 10.0, 0.0, 200.0)
+    xy = np.column_stack([np.minimum(along, 100.0), np.maximum(along - 100.0, 0.0)])
+    track = Track("a", t, xy, xy, np.zeros(len(t)))
+    got = flown_passing(track, route, reach_m=2.0)
+    # departs at the first fix 2 m out (t = 3); passes 98 m at 10.8 s and 198 m at 20.8 s
+    assert got == pytest.approx([3.0, 10.8, 20.8])
+    other = Track("b", t, xy, xy + [0.0, 30.0], np.zeros(len(t)))
+    assert closest_approach(track, other)[0] == pytest.approx(30.0)
