@@ -65,9 +65,11 @@ def main() -> int:
     mission = checked_mission(SCENARIO, plan_path)
     raw, base = raw_scenario(SCENARIO)
     crafts, missions, geo = flight_missions(mission, raw, base, "ardupilot", "loiter")
-    why = sitl.missing(sorted({c.vehicle_type for c in crafts}))
-    if why:
-        print(f"cannot fly: {why}", file=sys.stderr)
+    skipped = {c.id: sitl.missing([c.vehicle_type]) for c in crafts}  # vehicles without a SITL binary here
+    skipped = {k: v for k, v in skipped.items() if v}
+    crafts = [c for c in crafts if c.id not in skipped]
+    if not crafts:
+        print(f"cannot fly: {'; '.join(sorted(set(skipped.values())))}", file=sys.stderr)
         return 2
     load0 = os.getloadavg()
     wall0 = time.monotonic()
@@ -98,7 +100,7 @@ def main() -> int:
     fences = {m.id: (m.fences.keep_in, m.fences.keep_out) for m in missions}
     result = compare(crafts, tracks, fences)
     text = report(mission, crafts, missions, result, statuses, clocks, wall_flight, load0, load1, args, said,
-                  time.monotonic() - wall0)
+                  time.monotonic() - wall0, skipped)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     tmp = args.out.with_suffix(".tmp")
     tmp.write_text(text)
@@ -113,13 +115,13 @@ def _f(x, nd=1):
 
 
 def report(mission, crafts, missions, result, statuses, clocks, wall_flight, load0, load1, args, said,
-           wall_total) -> str:
+           wall_total, skipped) -> str:
     ids = mission.ids
     lines = ["# Bay of Islands on ArduPilot SITL: planned against flown", "",
              f"`python benchmarks/sitl.py --speedup {args.speedup:g}` (issue 20). Every vehicle of "
              "`examples/bay_of_islands` (plan: seed 1, default options) on its own SITL instance: the four boats "
              "on Rover 4.5.7's motorboat (FRAME_CLASS 2, with motorboat.parm's 3 m/s wind, 0.5 m/s tide and "
-             "waves), the three aircraft on Plane (same source tree, `models/plane.parm`). Missions, fences, "
+             "waves), the three aircraft on Plane (same source tree, `models/plane.parm`) where its binary was built. Missions, fences, "
              "rally points and parameters as `swarmplan fly` sends them (ArduPilot, waits in seconds, finish "
              "loiter; DO_CHANGE_SPEED after the first NAV item; FENCE_TYPE 4), uploaded and read back, all "
              "vehicles started together, watched by `swarmplan.fly.session.Flight`.", "",
@@ -132,6 +134,8 @@ def report(mission, crafts, missions, result, statuses, clocks, wall_flight, loa
              "**The plan's schedule is constant-speed**: the timing model (`swarmplan.dynamics`, the firmware's "
              "default acceleration, jerk and cornering limits) is *not yet* in the plan's schedule; its column "
              "shows what it predicts for the same route.", ""]
+    if skipped:
+        lines += ["**Not flown**: " + ", ".join(f"{k} ({v})" for k, v in skipped.items()) + ".", ""]
     lines += ["## Uploads", ""] + [f"- {s}" for s in said if "uploaded" in s] + [""]
     lines += ["## Arrivals", "", "| id | type | status | planned s | model s | flown s | flown - planned s | "
               "flown - model s |", "| --- | --- | --- | ---: | ---: | ---: | ---: | ---: |"]

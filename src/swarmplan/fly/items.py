@@ -67,13 +67,15 @@ def _num(v) -> float:
 
 
 def mission_items(doc: dict, firmware: str) -> list[Item]:
-    """The mission of a ``.plan`` document as sent (ArduPilot: home first)."""
+    """The mission of a ``.plan`` document as sent (ArduPilot: home first, no NaN parameter)."""
     out = []
     if firmware == "ardupilot":
         lat, lon, alt = doc["mission"]["plannedHomePosition"]
         out.append(Item(16, MAV_FRAME_GLOBAL, (0.0, 0.0, 0.0, 0.0), _e7(lat), _e7(lon), float(alt)))
     for it in doc["mission"]["items"]:
         p = [_num(v) for v in it["params"]]
+        if firmware == "ardupilot":  # it refuses NaN (MAV_MISSION_INVALID_PARAM4 for a waypoint's yaw)
+            p = [0.0 if math.isnan(v) else v for v in p]
         positioned = it["command"] not in _NO_POSITION
         out.append(Item(int(it["command"]), int(it["frame"]), tuple(p[:4]), _e7(p[4]) if positioned else 0,
                         _e7(p[5]) if positioned else 0, p[6] if positioned and math.isfinite(p[6]) else 0.0,

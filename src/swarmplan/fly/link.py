@@ -255,24 +255,28 @@ class Link:
                 return
         raise LinkError(f"{self.vid}: {what}: no COMMAND_ACK within {self.timeout_s:g} s")
 
-    def arm(self, retry_s: float = 60.0) -> None:
-        """Arm; a refusal (pre-arm checks still failing after boot) is retried for ``retry_s``."""
+    def _retried(self, retry_s: float, cmd: int, *params: float, what: str) -> None:
+        """A command refused while the vehicle is not yet ready (pre-arm checks, an EKF without
+        a position after boot) is sent again every second for ``retry_s``."""
         give_up = time.monotonic() + retry_s
         while True:
             try:
-                return self.command(MAV_CMD_COMPONENT_ARM_DISARM, 1, what="arming")
+                return self.command(cmd, *params, what=what)
             except LinkError:
                 if time.monotonic() >= give_up:
                     raise
                 self.heartbeat()
                 self.pump(1.0)
 
-    def set_mode(self, name: str) -> None:
-        """Switch to a flight mode by name (``AUTO``, ``HOLD``, ``LOITER``, ...)."""
+    def arm(self, retry_s: float = 60.0) -> None:
+        self._retried(retry_s, MAV_CMD_COMPONENT_ARM_DISARM, 1, what="arming")
+
+    def set_mode(self, name: str, retry_s: float = 60.0) -> None:
+        """Switch to a flight mode by name (``AUTO``, ``HOLD``, ``LOITER``, ...), retried as :meth:`arm`."""
         modes = self.conn.mode_mapping() or {}
         if name not in modes:
             raise LinkError(f"{self.vid}: no mode {name!r} on this vehicle ({', '.join(sorted(modes)) or 'none'})")
-        self.command(176, 1, modes[name], what=f"mode {name}")  # MAV_CMD_DO_SET_MODE, custom mode
+        self._retried(retry_s, 176, 1, modes[name], what=f"mode {name}")  # MAV_CMD_DO_SET_MODE, custom mode
 
     def set_current(self, seq: int) -> None:
         """Make mission item ``seq`` the current one (MISSION_SET_CURRENT)."""

@@ -133,6 +133,7 @@ class Watch:
     progress: Progress | None = None
     released: bool = False
     status: str = "ready"
+    arrived_s: float = math.nan  # mission time it came within 5 m of its finish
     track: list = field(default_factory=list)  # (t, x, y)
 
     @property
@@ -249,6 +250,8 @@ class Flight:
                 self.warnings.append(msg)
                 self.say("warning: " + msg)
             w.progress = p
+            if w.status != "arrived" and p.status == "arrived":
+                w.arrived_s = t
             w.status = "arrived" if w.status == "arrived" else p.status  # then it loiters, or holds
             if not w.released and s.seq == c.seqs["wait"] and t >= c.route.departure_s:
                 link.set_current(c.seqs["first_leg"])  # the vehicle's own wait may still be running
@@ -265,11 +268,14 @@ class Flight:
             if on_step is not None:
                 on_step(self)
 
+    #: Mission seconds watched after a vehicle's arrival: its logs hold its stop at the finish.
+    SETTLE_S = 20.0
+
     def done(self) -> bool:
-        """Every vehicle has arrived (or disarmed after its start)."""
-        return bool(self.watches) and all(w.status == "arrived" or (self.started and not w.link.state.armed
-                                                                     and w.mission_time_s > 5)
-                                          for w in self.watches)
+        """Every vehicle has arrived :attr:`SETTLE_S` ago (or disarmed after its start)."""
+        return bool(self.watches) and all(
+            (w.status == "arrived" and w.mission_time_s - w.arrived_s >= self.SETTLE_S)
+            or (self.started and not w.link.state.armed and w.mission_time_s > 5) for w in self.watches)
 
     def rows(self) -> list[dict]:
         """The monitor's table: one row per vehicle (strings)."""
