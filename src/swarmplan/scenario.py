@@ -308,10 +308,27 @@ class Domain(_Model):
         return (*pts.min(axis=0), *pts.max(axis=0))
 
 
+Accel = Annotated[float, Field(gt=0, le=1000.0, allow_inf_nan=False), BeforeValidator(_not_bool)]
+
+
+class PlatformDynamics(_Model):
+    """A platform's own vehicle dynamics, over its firmware's defaults (:mod:`swarmplan.dynamics`):
+    m/s^2, m/s^3 and metres; omitted fields keep the defaults."""
+
+    accel_mps2: Accel | None = None
+    decel_mps2: Accel | None = None
+    jerk_mps3: Accel | None = None
+    lateral_accel_mps2: Accel | None = None
+    corner_deviation_m: NonNegative | None = None
+    start_moving: bool | None = None
+    stops_at_end: bool | None = None
+
+
 class Platform(_Model):
     """One vehicle: a start, a finish, n_i free waypoints between them.
 
-    ``vehicle_type`` (optional) is what the vehicle is, for exports (the autopilot's
+    ``dynamics`` (optional) overrides its firmware's acceleration and cornering
+    defaults (:class:`PlatformDynamics`). ``vehicle_type`` (optional) is what the vehicle is, for exports (the autopilot's
     vehicle type, takeoff and landing items): ``boat`` or ``rover`` in a surface
     domain, ``plane``, ``copter`` or ``vtol`` in an air domain.  Without it a surface
     platform is a boat and an air platform a plane (the first of :data:`VEHICLE_TYPES`;
@@ -330,6 +347,8 @@ class Platform(_Model):
     #: An aircraft's own altitude layer (metres above ground), one of its domain's
     #: ``altitude_layers_m``; None: the planner chooses (:func:`swarmplan.layers.assign_layers`).
     altitude_m: Altitude | None = None
+    #: Overrides of the vehicle-dynamics timing model (``swarmplan fly``'s monitor, SITL runs).
+    dynamics: PlatformDynamics | None = None
 
 
 #: The vehicle types each domain kind allows; the first is the default (surface platforms
