@@ -71,7 +71,7 @@ def _drop_stale_cache() -> None:
         pass
 
 
-_INLINED = ("geometry.py", "timeline.py")
+_INLINED = ("geometry.py", "timeline.py", "dynamics.py")
 _drop_stale_cache()
 
 CONTINUOUS = 0
@@ -137,13 +137,14 @@ class Tables(NamedTuple):
     env_speed: float  # fraction: execution envelope, speed within 1 +- this (0: as planned)
     # -- flows (current on surface platforms, wind on air platforms)
     flow: np.ndarray  # (n, 2) m/s, the steady flow on each platform (east, north)
-    flowing: int  # 1: some platform has a flow (ground speed per leg), 0: still air and water
+    flowing: int  # 1: legs timed one by one (a flow: ground speed per leg; or the dynamics model), 0: constant speed
     field_of: np.ndarray  # (n,) gridded flow of each platform (index into the fields), -1: steady ``flow``
     fdata: np.ndarray  # (M, 2) m/s, the gridded flows' nodes, field after field (time, y, x order)
     fshape: np.ndarray  # (F, 4) int: first node in ``fdata``, nt, ny, nx
     fmeta: np.ndarray  # (F, 7) x0, y0, dx, dy (metres), t0, dt (seconds from the mission's start), longest
     #                    sub-piece a leg is timed in (metres)
     passes: int  # timing passes (a flow that changes in time depends on the departures), >= 1
+    dyn: np.ndarray  # (n, DYN_COLS) each platform's dynamics (swarmplan.dynamics.as_row); zeros: constant speed
 
 
 class Raw(NamedTuple):
@@ -346,7 +347,7 @@ def _timing(pts, cum, off, tb, tcum, travel, dep, unflyable, fast, slow, dev):
             shape = tb.fshape[f] if f >= 0 else steady
             meta = tb.fmeta[f] if f >= 0 else none
             u, fa, sl, dv = leg_times_into(pts, cum, o, off[p + 1] - o, tb.speed[p], tb.flow[p, 0], tb.flow[p, 1],
-                                           tb.env_speed, tcum, tb.fdata, shape, meta, dep[p])
+                                           tb.env_speed, tcum, tb.fdata, shape, meta, dep[p], tb.dyn[p])
             unflyable[p] = u if tb.active[p] else 0.0
             travel[p] = tcum[off[p + 1] - 1]
             fast[p] = fa

@@ -29,6 +29,7 @@ import math
 from dataclasses import dataclass, fields, replace
 
 import numpy as np
+from numba import njit
 
 G = 9.80665  # m/s^2
 
@@ -175,45 +176,103 @@ def corner_speeds(angles, speed_mps: float, dyn: Dynamics) -> np.ndarray:
     return np.minimum(float(speed_mps), np.sqrt(dyn.lateral_accel_mps2 * radius))
 
 
-def _ramp(v0: float, v1: float, accel: float, jerk: float) -> tuple[float, float]:
+#: Bisection steps where a speed has no closed form (a leg too short to reach cruise):
+#: 2^-40 of the speed, far below what a schedule can tell.
+BISECT = 40
+
+@njit(cache=True, inline="always")
+def _ramp_nb(v0, v1, accel, jerk):
     """(seconds, metres) of a jerk-limited speed change from v0 to v1 at ``accel``."""
     dv = abs(v1 - v0)
     if dv == 0.0:
         return 0.0, 0.0
-    t = dv / accel + accel / jerk if dv >= accel * accel / jerk else 2.0 * math.sqrt(dv / jerk)
+    if dv >= accel * accel / jerk:
+        t = dv / accel + accel / jerk
+    else:
+        t = 2.0 * math.sqrt(dv / jerk)
     return t, 0.5 * (v0 + v1) * t
 
 
-def _ramp_to(v0: float, v1: float, dyn: Dynamics) -> tuple[float, float]:
-    return _ramp(v0, v1, dyn.accel_mps2 if v1 >= v0 else dyn.decel_mps2, dyn.jerk_mps3)
+@njit(cache=True, inline="always")
+def _ramp_to_nb(v0, v1, row):
+    return _ramp_nb(v0, v1, row[0] if v1 >= v0 else row[1], row[2])
 
 
-def _reachable(v0: float, length: float, cap: float, accel: float, jerk: float) -> float:
+@njit(cache=True)
+def _reachable_nb(v0, length, cap, accel, jerk):
     """The highest speed reachable from v0 within ``length`` at ``accel`` (at most ``cap``)."""
-    if _ramp(v0, cap, accel, jerk)[1] <= length:
+    if _ramp_nb(v0, cap, accel, jerk)[1] <= length:
         return cap
     lo, hi = v0, cap
-    for _ in range(60):
+    for _ in range(BISECT):
         mid = 0.5 * (lo + hi)
-        lo, hi = (mid, hi) if _ramp(v0, mid, accel, jerk)[1] <= length else (lo, mid)
+        if _ramp_nb(v0, mid, accel, jerk)[1] <= length:
+            lo = mid
+        else:
+            hi = mid
     return lo
 
 
-def _leg_time(u0: float, u1: float, length: float, v: float, dyn: Dynamics) -> float:
-    """Seconds over one leg entered at u0 and left at u1, cruising at up to v."""
-    def span(peak):
-        return _ramp_to(u0, peak, dyn)[1] + _ramp_to(peak, u1, dyn)[1]
+@njit(cache=True)
+def _span_nb(u0, peak, u1, row):
+    return _ramp_to_nb(u0, peak, row)[1] + _ramp_to_nb(peak, u1, row)[1]
 
+
+@njit(cache=True)
+def leg_time_nb(u0, u1, length, v, row):
+    """Seconds over one leg of ``length`` metres entered at u0 and left at u1 (m/s),
+    cruising at up to ``v``."""
     peak = v
-    if span(v) > length:  # the leg is too short to reach v: the highest peak that fits
+    if _span_nb(u0, v, u1, row) > length:  # too short to reach v: the highest peak that fits
         lo, hi = max(u0, u1), v
-        for _ in range(60):
+        for _ in range(BISECT):
             mid = 0.5 * (lo + hi)
-            lo, hi = (mid, hi) if span(mid) <= length else (lo, mid)
+            if _span_nb(u0, mid, u1, row) <= length:
+                lo = mid
+            else:
+                hi = mid
         peak = lo
-    (t0, d0), (t1, d1) = _ramp_to(u0, peak, dyn), _ramp_to(peak, u1, dyn)
+    t0, d0 = _ramp_to_nb(u0, peak, row)
+    t1, d1 = _ramp_to_nb(peak, u1, row)
     rest = max(length - d0 - d1, 0.0)
-    return t0 + t1 + (rest / peak if peak > 0 else 0.0)
+    return t0 + t1 + (rest / peak if peak > 0.0 else 0.0)
+
+
+@njit(cache=True)
+def waypoint_speeds_into(pts, o, m, v, row, u):
+    """The speed at each point of the path ``pts[o:o + m]``, m/s, into ``u[:m]``: the
+    start and the stop, each corner's :func:`corner_speeds`, then made reachable."""
+    u[0] = v if row[5] > 0.0 else 0.0
+    u[m - 1] = v if row[6] <= 0.0 else 0.0
+    for k in range(1, m - 1):
+        ax, ay = pts[o + k, 0] - pts[o + k - 1, 0], pts[o + k, 1] - pts[o + k - 1, 1]
+        bx, by = pts[o + k + 1, 0] - pts[o + k, 0], pts[o + k + 1, 1] - pts[o + k, 1]
+        na, nb = math.hypot(ax, ay), math.hypot(bx, by)
+        c = (ax * bx + ay * by) / (na * nb) if na > 0.0 and nb > 0.0 else 1.0
+        th = math.acos(min(1.0, max(-1.0, c)))
+        u[k] = v
+        if not math.isinf(row[3]):
+            excess = 1.0 / math.cos(min(th, math.pi * 0.999999) / 2.0) - 1.0
+            if excess > 1e-12:
+                u[k] = min(v, math.sqrt(row[3] * row[4] / excess))
+    for k in range(m - 1):  # forward: what accelerating from the previous point allows
+        seg = math.hypot(pts[o + k + 1, 0] - pts[o + k, 0], pts[o + k + 1, 1] - pts[o + k, 1])
+        u[k + 1] = min(u[k + 1], _reachable_nb(u[k], seg, v, row[0], row[2]))
+    for k in range(m - 2, -1, -1):  # backward: what braking to the next point allows
+        seg = math.hypot(pts[o + k + 1, 0] - pts[o + k, 0], pts[o + k + 1, 1] - pts[o + k, 1])
+        u[k] = min(u[k], _reachable_nb(u[k + 1], seg, v, row[1], row[2]))
+
+
+def as_row(dyn: Dynamics) -> np.ndarray:
+    """A :class:`Dynamics` as the compiled kernels' row (:data:`DYN_COLS` values):
+    accel, decel, jerk, lateral acceleration, corner deviation, start moving (0/1),
+    stops at end (0/1)."""
+    return np.array([dyn.accel_mps2, dyn.decel_mps2, dyn.jerk_mps3, dyn.lateral_accel_mps2,
+                     dyn.corner_deviation_m, float(dyn.start_moving), float(dyn.stops_at_end)])
+
+
+#: Columns of a platform's row (:func:`as_row`); a row of zeros is "constant speed".
+DYN_COLS = 7
 
 
 def waypoint_speeds(points, speed_mps: float, dyn: Dynamics) -> np.ndarray:
@@ -229,15 +288,9 @@ def waypoint_speeds(points, speed_mps: float, dyn: Dynamics) -> np.ndarray:
     -------
     (k,) m/s
     """
-    p = np.asarray(points, dtype=float)
-    lengths = np.hypot(*np.diff(p, axis=0).T)
-    v = float(speed_mps)
-    u = np.concatenate([[v if dyn.start_moving else 0.0], corner_speeds(turn_angles(p), v, dyn),
-                        [0.0 if dyn.stops_at_end else v]])
-    for k in range(len(lengths)):  # forward: what accelerating from the previous point allows
-        u[k + 1] = min(u[k + 1], _reachable(u[k], lengths[k], v, dyn.accel_mps2, dyn.jerk_mps3))
-    for k in range(len(lengths) - 1, -1, -1):  # backward: what braking to the next point allows
-        u[k] = min(u[k], _reachable(u[k + 1], lengths[k], v, dyn.decel_mps2, dyn.jerk_mps3))
+    p = np.ascontiguousarray(points, dtype=float).reshape(-1, 2)
+    u = np.empty(len(p))
+    waypoint_speeds_into(p, 0, len(p), float(speed_mps), as_row(dyn), u)
     return u
 
 
@@ -260,8 +313,8 @@ def leg_durations(points, speed_mps: float, dyn: Dynamics) -> np.ndarray:
         raise ValueError(f"speed_mps: must be > 0, not {speed_mps!r}")
     p = np.asarray(points, dtype=float)
     lengths = np.hypot(*np.diff(p, axis=0).T)
-    u = waypoint_speeds(p, speed_mps, dyn)
-    return np.array([_leg_time(u[k], u[k + 1], lengths[k], float(speed_mps), dyn) for k in range(len(lengths))])
+    u, row = waypoint_speeds(p, speed_mps, dyn), as_row(dyn)
+    return np.array([leg_time_nb(u[k], u[k + 1], lengths[k], float(speed_mps), row) for k in range(len(lengths))])
 
 
 def extra_seconds(points, speed_mps: float, dyn: Dynamics) -> np.ndarray:

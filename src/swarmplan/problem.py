@@ -24,9 +24,10 @@ import shapely
 
 from . import fences
 from .constraints import CONTINUOUS, DISCRETE, Geometry, Raw, Tables, arc_step, measure
+from .dynamics import DYN_COLS, as_row, dynamics_for
 from .geometry import polygon_arrays, polygon_chunks
 from .limits import PairLimits
-from .scenario import Circle, GridFlow, Polygon, Scenario, SteadyFlow, check_tolerance, pair_index
+from .scenario import VEHICLE_TYPES, Circle, GridFlow, Polygon, Scenario, SteadyFlow, check_tolerance, pair_index
 
 #: The paper's four constraints, in the order of :attr:`Evaluation.violation`'s last axis.
 CONSTRAINTS = ("geofence", "turning", "collision", "communication")
@@ -526,6 +527,7 @@ def build_tables(scenario: Scenario, flyable: bool = False, arc_tol: float = ARC
     pairs = scenario.pairs()
     flows = platform_flows(scenario)
     fields = _Fields.of(scenario)
+    dyn = platform_dynamics(scenario)
     geometry = Geometry(
         kin_kind=np.array(kin_kind, dtype=np.int64),
         kin_xy=np.ascontiguousarray(kin_xy.reshape(-1, 2)),
@@ -565,11 +567,27 @@ def build_tables(scenario: Scenario, flyable: bool = False, arc_tol: float = ARC
         env_delay=float(tolerance[0]),
         env_speed=float(tolerance[1]) / 100.0,
         flow=flows,
-        flowing=int(bool(np.any(flows != 0.0)) or fields.n > 0),
+        flowing=int(bool(np.any(flows != 0.0)) or fields.n > 0 or bool(np.any(dyn != 0.0))),
         field_of=fields.field_of, fdata=fields.data, fshape=fields.shape, fmeta=fields.meta,
         passes=fields.passes,
+        dyn=dyn,
     )
     return geometry, tables
+
+
+def platform_dynamics(scenario: Scenario) -> np.ndarray:
+    """(n, DYN_COLS) each platform's dynamics row (:func:`swarmplan.dynamics.as_row`):
+    its ``vehicle_type``'s ArduPilot defaults (a boat on the water, a plane in the air
+    when none is given) with its own ``dynamics`` overrides, when the scenario's
+    ``timing`` is ``dynamics``; zeros (constant speed) otherwise."""
+    out = np.zeros((len(scenario.platforms), DYN_COLS))
+    if scenario.timing != "dynamics":
+        return out
+    for k, p in enumerate(scenario.platforms):
+        kind = scenario.domains[p.domain].kind
+        over = p.dynamics.model_dump() if p.dynamics is not None else None
+        out[k] = as_row(dynamics_for(p.vehicle_type or VEHICLE_TYPES[kind][0], "ardupilot", over))
+    return out
 
 
 def platform_flows(scenario: Scenario) -> np.ndarray:

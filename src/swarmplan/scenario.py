@@ -425,6 +425,11 @@ class Scenario(_Model):
     platforms: list[Platform] = Field(min_length=1, max_length=PLATFORMS_MAX)
     solver: SolverConfig = Field(default_factory=SolverConfig)
     tolerance: Tolerance | None = None  # None: DEFAULT_TOLERANCE, unless the caller says
+    #: How long a leg takes: ``constant`` (None, the paper's model: length over speed) or
+    #: ``dynamics`` (the autopilot's speed profile: from rest, slowing for corners, the
+    #: stop; :mod:`swarmplan.dynamics`, each platform's ``vehicle_type`` defaults on
+    #: ArduPilot, its ``dynamics`` overrides).
+    timing: Literal["constant", "dynamics"] | None = None
     geo: dict[str, str] | None = None
     # Set by the loader: the file it was read from (absolute), or the built-in example.
     _path: str | None = PrivateAttr(default=None)

@@ -17,6 +17,8 @@ import math
 import numpy as np
 from numba import njit
 
+from .dynamics import leg_time_nb, waypoint_speeds_into
+
 
 @njit(cache=True)
 def departures_into(travel_times, out, t_floor=0.0):
@@ -162,7 +164,7 @@ def _sub_flow(fdata, fshape, fmeta, pts, a, cx, cy, j, n_sub, sub, v, ux, uy, t_
 
 
 @njit(cache=True)
-def leg_times_into(pts, cum, o, m, v, wx, wy, spread, tcum, fdata, fshape, fmeta, t0):
+def leg_times_into(pts, cum, o, m, v, wx, wy, spread, tcum, fdata, fshape, fmeta, t0, dyn):
     """Time coordinate of one path in its flow: the one leg-duration kernel.
 
     ``tcum[o + k]`` receives the seconds from the path's start to its point ``k``, each
@@ -187,6 +189,12 @@ def leg_times_into(pts, cum, o, m, v, wx, wy, spread, tcum, fdata, fshape, fmeta
         ``(first node, nt, ny, nx)``, ``fshape[0] < 0``: none; ``fmeta[6]`` the longest
         sub-piece, metres)
     t0 : seconds, the vehicle's departure on the field's clock (mission time)
+    dyn : (DYN_COLS,) the vehicle's dynamics (:func:`swarmplan.dynamics.as_row`); all
+        zeros: constant speed on every leg. Otherwise each leg also takes the seconds the
+        autopilot's speed profile adds (from rest, corners, the stop; at most the leg's
+        ground speed), and ``dev`` grows by ``L e / T`` for a leg of ``L`` metres taking
+        ``T`` seconds of which ``e`` are those: a vehicle never faster than its ground
+        speed is never farther than that from uniform motion between its passing times.
 
     Returns
     -------
@@ -196,7 +204,7 @@ def leg_times_into(pts, cum, o, m, v, wx, wy, spread, tcum, fdata, fshape, fmeta
         ``g(v (1 - spread)) / g(v)`` over the (sub-)pieces (1, 1 with no band): a vehicle
         inside the envelope covers any stretch of ``tcum`` between ``1 / fast`` and
         ``1 / slow`` times as fast as planned, whatever the flow does per piece.
-    dev : metres (0 in a steady flow)
+    dev : metres (0 in a steady flow at constant speed)
     """
     tcum[o] = 0.0
     unflyable = 0.0
@@ -204,6 +212,10 @@ def leg_times_into(pts, cum, o, m, v, wx, wy, spread, tcum, fdata, fshape, fmeta
     slow = 1.0
     dev = 0.0
     gridded = fshape[0] >= 0
+    timed = dyn[0] > 0.0
+    u = np.empty(m if timed else 0)
+    if timed:
+        waypoint_speeds_into(pts, o, m, v, dyn, u)
     for k in range(m - 1):
         seg = cum[o + k + 1] - cum[o + k]
         if not seg > 0.0:
@@ -248,12 +260,18 @@ def leg_times_into(pts, cum, o, m, v, wx, wy, spread, tcum, fdata, fshape, fmeta
                 t_run += leg_duration(sub, g if g > 0.0 else v)
                 worst_ahead = max(worst_ahead, abs((j + 1) * sub - seg * t_run / took))
             dev = max(dev, worst_ahead)
+        if timed:  # the speed profile's seconds on this leg, at its (mean) ground speed
+            g = seg / took
+            extra = leg_time_nb(min(u[k], g), min(u[k + 1], g), seg, g, dyn) - took * 1.0
+            if extra > 0.0:
+                dev = max(dev, (worst_ahead if n_sub > 1 else 0.0) + seg * extra / (took + extra))
+                took += extra
         tcum[o + k + 1] = tcum[o + k] + took
     return unflyable, fast, slow, dev
 
 
 @njit(cache=True)
-def leg_times_batch(pts, cum, off, v, flow, spread, times, unflyable, fast, slow):
+def leg_times_batch(pts, cum, off, v, flow, spread, times, unflyable, fast, slow, dyn):
     """:func:`leg_times_into` for every platform of several timings.
 
     Parameters
@@ -262,6 +280,7 @@ def leg_times_batch(pts, cum, off, v, flow, spread, times, unflyable, fast, slow
     v : (R, n) m/s through the medium; flow : (R, n, 2) m/s, steady per platform
     spread : fraction, the envelope's speed band
     times : (R, N) receives seconds after departure; unflyable, fast, slow : (R, n)
+    dyn : (n, DYN_COLS) each platform's dynamics (zeros: constant speed)
     """
     n = off.shape[0] - 1
     none = np.zeros((0, 2))
@@ -271,7 +290,7 @@ def leg_times_batch(pts, cum, off, v, flow, spread, times, unflyable, fast, slow
         for p in range(n):
             o = off[p]
             u, f, s, _ = leg_times_into(pts, cum, o, off[p + 1] - o, v[r, p], flow[r, p, 0], flow[r, p, 1], spread,
-                                        times[r], none, steady, meta, 0.0)
+                                        times[r], none, steady, meta, 0.0, dyn[p])
             unflyable[r, p] = u
             fast[r, p] = f
             slow[r, p] = s

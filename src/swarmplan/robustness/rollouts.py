@@ -174,8 +174,10 @@ def passing_times(m: Mission, factor: np.ndarray, flow: np.ndarray) -> tuple[np.
     flow = np.ascontiguousarray(np.broadcast_to(np.asarray(flow, dtype=float), (R, m.n, 2)))
     times = np.zeros((R, len(m.pts)))
     unflyable, fast, slow = (np.empty((R, m.n)) for _ in range(3))
-    # The planning kernels' one leg-duration computation (ground speed per piece).
-    leg_times_batch(m.pts, m.cum, m.off, m.speed[None, :] * factor, flow, 0.0, times, unflyable, fast, slow)
+    # The planning kernels' one leg-duration computation (ground speed per piece, the
+    # vehicles' dynamics when the scenario times them so).
+    leg_times_batch(m.pts, m.cum, m.off, m.speed[None, :] * factor, flow, 0.0, times, unflyable, fast, slow,
+                    m.tables.dyn)
     ok = unflyable <= 0.0
     flyable = ok.all(axis=1)
     bad = np.where(flyable, -1, np.argmin(ok, axis=1)) if m.n else np.full(R, -1)
