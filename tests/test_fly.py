@@ -136,6 +136,8 @@ def test_progress_follows_the_route_and_judges_the_envelope():
     assert project(route.xy, [500.0, 3.0]) == pytest.approx((500.0, 3.0))
     # the route passes near itself only through its corner; progress never jumps back
     assert project(route.xy, [990.0, 5.0], from_along=1004.0)[0] >= 1004.0
+    # a vehicle drifting a little back (holding its start in a tide) stays where it was, not on a later leg
+    assert project(route.xy, [1.0, 0.0], from_along=2.0) == pytest.approx((2.0, 1.0))
     on = progress(route, [500.0, 0.0], 20.0 + 50.0)
     assert on.status == "on plan" and on.lag_s == pytest.approx(0.0)
     late = progress(route, [500.0, 0.0], 20.0 + 50.0 + 12.0)  # 12 s late: 10 s delay + 3 % of 50 s = 11.5 s
@@ -282,7 +284,7 @@ def test_passing_times_interpolate_between_fixes_and_pairs_meet_at_equal_mission
     xy = np.column_stack([np.minimum(along, 100.0), np.maximum(along - 100.0, 0.0)])
     track = Track("a", t, xy, xy, np.zeros(len(t)))
     got = flown_passing(track, route, reach_m=2.0)
-    # departs at the first fix 2 m out (t = 3); passes 98 m at 10.8 s and 198 m at 20.8 s
-    assert got == pytest.approx([3.0, 10.8, 20.8])
+    # departs (10 m along) at 1.5 s between the fixes at 0 and 3 s; passes 98 m at 10.8 s and 198 m at 20.8 s
+    assert got == pytest.approx([1.5, 10.8, 20.8])
     other = Track("b", t, xy, xy + [0.0, 30.0], np.zeros(len(t)))
     assert closest_approach(track, other)[0] == pytest.approx(30.0)

@@ -4,8 +4,8 @@ A flight folder is what ``swarmplan fly`` writes (:mod:`swarmplan.fly.session`):
 ``flight.json`` and a tlog per vehicle. Times are mission times, each vehicle's own
 clock since its start. A vehicle passes a route point when its progress along the
 route (each fix projected on the route, never backwards) first comes within
-``reach_m`` of the point's distance along; it departs when it first gets ``reach_m``
-from its start.
+``reach_m`` of the point's distance along; it departs when its progress first reaches
+:data:`DEPARTED_M`.
 """
 
 from __future__ import annotations
@@ -93,22 +93,35 @@ def read_flight(folder, geo: dict) -> tuple[dict, dict[str, Track]]:
     return record, tracks
 
 
-def passing_times(track: Track, route: Route, reach_m: float = 2.0) -> np.ndarray:
-    """When the track passes each point of the route (NaN: never), seconds; the start: its departure.
+#: Progress along the route that counts as the departure, metres (a boat holding its start
+#: with a tide and wind drifts a few metres).
+DEPARTED_M = 10.0
 
-    Between two fixes the time is interpolated on the progress along the route.
+
+def marks(route: Route) -> np.ndarray:
+    """The distances along the route whose passing times are compared: the departure
+    (:data:`DEPARTED_M`), then every route point after the start, metres."""
+    along = route.along.copy()
+    along[0] = min(DEPARTED_M, float(along[-1]))
+    return along
+
+
+def passing_times(track: Track, route: Route, reach_m: float = 2.0) -> np.ndarray:
+    """When the track passes each of :func:`marks` (NaN: never), seconds.
+
+    A route point counts as passed ``reach_m`` before it (the waypoint radius); between
+    two fixes the time is interpolated on the progress along the route.
     """
-    along_pts = route.along
+    along_pts = marks(route)
+    along_pts[1:] -= reach_m
     out = np.full(len(along_pts), np.nan)
     reached, t_prev, r_prev = 0.0, None, 0.0
-    k = 1
+    k = 0
     for t, p in zip(track.t, track.xy):
         a, _ = project(route.xy, p, reached)
         reached = max(reached, a)
-        if np.isnan(out[0]) and float(np.hypot(*(p - route.xy[0]))) >= reach_m and reached > 0:
-            out[0] = t
-        while k < len(along_pts) and reached >= along_pts[k] - reach_m:
-            target = along_pts[k] - reach_m
+        while k < len(along_pts) and reached >= along_pts[k]:
+            target = along_pts[k]
             frac = 1.0 if t_prev is None or reached <= r_prev else (target - r_prev) / (reached - r_prev)
             out[k] = t if t_prev is None else t_prev + min(max(frac, 0.0), 1.0) * (t - t_prev)
             k += 1
@@ -175,8 +188,8 @@ def compare(crafts, tracks: dict[str, Track], fences: dict, reach_m: float = 2.0
     rows, arrivals, clear = [], {}, {}
     for c in crafts:
         tr = tracks.get(c.id)
-        planned = c.route.planned_time(c.route.along)
-        model = c.route.model_time(c.route.along)
+        planned = c.route.planned_time(marks(c.route))
+        model = c.route.model_time(marks(c.route))
         flown = passing_times(tr, c.route, reach_m) if tr is not None and len(tr.t) else np.full(len(planned), np.nan)
         for k, (p, m, f) in enumerate(zip(planned, model, flown)):
             rows.append({"id": c.id, "k": k, "planned_s": float(p), "model_s": float(m), "flown_s": float(f),

@@ -75,7 +75,9 @@ def project(xy, point, from_along: float = 0.0) -> tuple[float, float]:
     along0 = np.concatenate([[0.0], np.cumsum(seg)])[:-1]
     with np.errstate(invalid="ignore", divide="ignore"):
         u = np.where(seg > 0, np.einsum("ij,ij->i", q - a0, d) / np.where(seg > 0, seg * seg, 1.0), 0.0)
-    u = np.clip(u, 0.0, 1.0)
+    # on the segment that holds from_along the foot goes no further back than it
+    low = np.clip(np.where(seg > 0, (from_along - along0) / np.where(seg > 0, seg, 1.0), 0.0), 0.0, 1.0)
+    u = np.clip(u, low, 1.0)
     foot = a0 + u[:, None] * d
     dist = np.hypot(*(q - foot).T)
     along = along0 + u * seg
