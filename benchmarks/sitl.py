@@ -99,8 +99,16 @@ def main() -> int:
     _, tracks = read_flight(work / "flight", geo)
     fences = {m.id: (m.fences.keep_in, m.fences.keep_out) for m in missions}
     result = compare(crafts, tracks, fences)
+    speeds = {}
+    for c in crafts:  # median ground speed between the departure and the arrival, m/s
+        tr = tracks[c.id]
+        v = np.hypot(*np.diff(tr.xy, axis=0).T) / np.maximum(np.diff(tr.t), 1e-3)
+        dep, arr = result.waypoints[[r["id"] for r in result.waypoints].index(c.id)]["flown_s"], max(tr.t)
+        sel = v[(tr.t[1:] > dep + 30) & (tr.t[1:] < min(arr, result.arrivals[c.id][1] if not math.isnan(
+            result.arrivals[c.id][1]) else arr) - 30)]
+        speeds[c.id] = float(np.median(sel)) if len(sel) else math.nan
     text = report(mission, crafts, missions, result, statuses, clocks, wall_flight, load0, load1, args, said,
-                  time.monotonic() - wall0, skipped)
+                  time.monotonic() - wall0, skipped, speeds)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     tmp = args.out.with_suffix(".tmp")
     tmp.write_text(text)
@@ -115,7 +123,7 @@ def _f(x, nd=1):
 
 
 def report(mission, crafts, missions, result, statuses, clocks, wall_flight, load0, load1, args, said,
-           wall_total, skipped) -> str:
+           wall_total, skipped, speeds) -> str:
     ids = mission.ids
     lines = ["# Bay of Islands on ArduPilot SITL: planned against flown", "",
              f"`python benchmarks/sitl.py --speedup {args.speedup:g}` (issue 20). Every vehicle of "
@@ -137,13 +145,16 @@ def report(mission, crafts, missions, result, statuses, clocks, wall_flight, loa
     if skipped:
         lines += ["**Not flown**: " + ", ".join(f"{k} ({v})" for k, v in skipped.items()) + ".", ""]
     lines += ["## Uploads", ""] + [f"- {s}" for s in said if "uploaded" in s] + [""]
-    lines += ["## Arrivals", "", "| id | type | status | planned s | model s | flown s | flown - planned s | "
-              "flown - model s |", "| --- | --- | --- | ---: | ---: | ---: | ---: | ---: |"]
+    lines += ["## Arrivals", "", "Speed: the planned speed and the flown median ground speed between departure "
+              "and arrival (30 s off each end).", "",
+              "| id | type | status | planned m/s | flown m/s | planned s | model s | flown s | flown - planned s | "
+              "flown - model s |", "| --- | --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |"]
     final = {r["id"]: r for r in result.waypoints if r["k"] == max(q["k"] for q in result.waypoints
                                                                    if q["id"] == r["id"])}
     for c in crafts:
         r = final[c.id]
-        lines.append(f"| {c.id} | {c.vehicle_type} | {statuses.get(c.id, '-')} | {_f(r['planned_s'])} | "
+        lines.append(f"| {c.id} | {c.vehicle_type} | {statuses.get(c.id, '-')} | {c.route.speed_mps:g} | "
+                     f"{_f(speeds.get(c.id), 2)} | {_f(r['planned_s'])} | "
                      f"{_f(r['model_s'])} | {_f(r['flown_s'])} | {_f(r['late_s'], 1)} | {_f(r['vs_model_s'], 1)} |")
     planned_spread, flown_spread = result.arrival_spread_s()
     lines += ["", f"Arrival spread: planned {_f(planned_spread, 2)} s, flown {_f(flown_spread, 1)} s.", ""]
@@ -156,8 +167,8 @@ def report(mission, crafts, missions, result, statuses, clocks, wall_flight, loa
         vs = [r["vs_model_s"] for r in rows]
         lines.append(f"- {kind}: flown - planned {_f(np.nanmin(late))} to {_f(np.nanmax(late))} s, flown - model "
                      f"{_f(np.nanmin(vs))} to {_f(np.nanmax(vs))} s at the finish")
-    lines += ["", "## Per route point", "", "Point 0 is the departure (the first fix 2 m from the start); a point is "
-              "passed when the track's progress along the route comes within 2 m of it.", "",
+    lines += ["", "## Per route point", "", "Point 0 is the departure (the track's progress along the route reaches "
+              "10 m); a point is passed when the progress comes within 2 m of it.", "",
               "| id | point | planned s | model s | flown s | flown - planned | flown - model |",
               "| --- | ---: | ---: | ---: | ---: | ---: | ---: |"]
     for r in result.waypoints:
