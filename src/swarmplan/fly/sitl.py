@@ -29,6 +29,13 @@ MODELS = {
     "copter": ("arducopter", "+", ("default_params/copter.parm",)),
 }
 
+#: The motorboat model's top speed, m/s: its full throttle balances its hull drag at
+#: 10 m/s (libraries/SITL/SIM_Sailboat.cpp, which MotorBoat reuses), so a boat planned
+#: faster can never keep its schedule there. Such a boat runs on the rover model (20 m/s,
+#: SIM_Rover.h) with the boat's parameters (FRAME_CLASS 2: the boat's navigation).
+MOTORBOAT_TOP_MPS = 10.0
+FAST_BOAT = ("ardurover", "rover", ("default_params/rover.parm", "default_params/motorboat.parm"))
+
 
 def sitl_bin() -> Path | None:
     """The SITL binary folder named by ``SWARMPLAN_SITL_BIN`` (None when unset)."""
@@ -80,13 +87,16 @@ class Instance:
 
 
 def start(vid: str, vehicle_type: str, lat: float, lon: float, heading_deg: float, instance: int, folder,
-          speedup: float = 10.0) -> Instance:
-    """Start one SITL vehicle at ``lat, lon`` facing ``heading_deg``; ``folder`` holds its eeprom and logs."""
+          speedup: float = 10.0, speed_mps: float = 0.0) -> Instance:
+    """Start one SITL vehicle at ``lat, lon`` facing ``heading_deg``; ``folder`` holds its eeprom and logs.
+    A boat planned at ``speed_mps`` above 90 % of :data:`MOTORBOAT_TOP_MPS` runs on :data:`FAST_BOAT`."""
     bin_dir = sitl_bin()
     why = missing([vehicle_type])
     if why:
         raise RuntimeError(why)
     exe, model, params = MODELS[vehicle_type]
+    if vehicle_type == "boat" and speed_mps > 0.9 * MOTORBOAT_TOP_MPS:
+        exe, model, params = FAST_BOAT
     defaults = _defaults_dir(bin_dir)
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
@@ -129,7 +139,7 @@ def start_for(crafts, folder, speedup: float = 10.0, first_instance: int = 0) ->
             nxt = next((p["params"][4:6] for p in pts[1:] if p["command"] == 16
                         and (p["params"][4], p["params"][5]) != (lat, lon)), (lat, lon + 1e-3))
             inst = start(c.id, c.vehicle_type, lat, lon, heading((lon, lat), (nxt[1], nxt[0])),
-                         first_instance + k, Path(folder) / c.id, speedup)
+                         first_instance + k, Path(folder) / c.id, speedup, float(c.route.speed_mps))
             out.append(inst)
         for inst in out:
             port = int(inst.url.rsplit(":", 1)[1])
