@@ -556,7 +556,12 @@ def test_a_mission_read_back_gives_the_same_route_and_timing(example_plans, tmp_
         wait = back["wait"]["kind"]
         assert wait == ("loiter" if air and firmware == "ardupilot" else
                         "utc" if start is not None and firmware == "ardupilot" else "delay")
-        # timing: within the 0.5 s of UTC's whole seconds, else to the centisecond
+        # timing: within the 0.5 s of UTC's whole seconds; a loiter's whole seconds, rounded
+        # up (AP_Mission keeps an integer), at most 1 s late; else to the centisecond
+        if wait == "loiter":
+            assert 0.0 <= back["departure_s"] - platform["departure_s"] < 1.0
+            assert -0.01 <= back["arrival_s"][-1] - platform["arrival_s"] < 1.01
+            continue
         tol = 0.51 if wait == "utc" else 0.01
         assert back["departure_s"] == pytest.approx(platform["departure_s"], abs=tol)
         assert back["arrival_s"][-1] == pytest.approx(platform["arrival_s"], abs=tol + 0.01)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import copy
 import csv
+import math
 import json
 from pathlib import Path
 
@@ -151,7 +152,7 @@ def test_export_format(tmp_path, geo_scenario, make_plan):
     assert depart["A1"] != 100.0
     assert boat["swarmplan"]["departure_s"] == depart["S1"] and plane["swarmplan"]["departure_s"] == depart["A1"]
     loiter = plane["mission"]["items"][2]
-    assert loiter["params"][0] == depart["A1"] and loiter["params"][4:6] == plane["mission"]["items"][0]["params"][4:6]
+    assert loiter["params"][0] == math.ceil(depart["A1"]) and loiter["params"][4:6] == plane["mission"]["items"][0]["params"][4:6]
     assert boat["swarmplan"]["plan_feasible"] == mission.feasible
     params = {p.name: read_param_file(p.read_text()) for p in paths[2:4]}
     assert params["S1.param"]["WP_SPEED"] == 10.0 and params["S1.param"]["FENCE_TYPE"] == 4

@@ -189,10 +189,14 @@ def _wait_item(vtype: str, limits: FirmwareLimits, departure_s: float, start: da
                lat: float, lon: float, alt: float) -> tuple[dict, dict, str | None]:
     """The wait before departure: (item, what it encodes, a note or None)."""
     if not limits.delay_while_flying:
-        item = _at(MAV_CMD_NAV_LOITER_TIME, departure_s, 0, 0, lat, lon, alt)
+        # AP_Mission stores a loiter's time as whole seconds (a 16-bit integer): rounded up,
+        # the departure is at most 1 s late, inside any execution envelope of 1 s or more.
+        seconds = float(math.ceil(departure_s - 1e-9))
+        item = _at(MAV_CMD_NAV_LOITER_TIME, seconds, 0, 0, lat, lon, alt)
         note = ("ArduPlane skips MAV_CMD_NAV_DELAY when armed: the wait is a loiter of "
-                "departure_s seconds at the start, counted from reaching it") if start else None
-        return item, {"kind": "loiter", "seconds": departure_s}, note
+                "departure_s seconds (rounded up to whole seconds) at the start, counted from reaching it"
+                ) if start else None
+        return item, {"kind": "loiter", "seconds": seconds}, note
     if start is not None and limits.absolute_delay:
         # whole seconds of UTC (ArduPilot stores hour/min/sec as integers): the departure
         # moves by at most 0.5 s
