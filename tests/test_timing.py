@@ -10,7 +10,6 @@ or all last) and is independent of the kernels.
 
 from __future__ import annotations
 
-import itertools
 import json
 
 import numpy as np
@@ -59,47 +58,99 @@ def test_constant_timing_is_the_paper_model():
                                                                       zip(m.vehicles, [5.0, 4.0])])
 
 
-def _extreme_positions(path, passing, speed, times, late):
-    """Where a vehicle is when each leg's lost seconds come all first (``late``: it
-    waits, then runs at ``speed``) or all last (runs at ``speed``, then waits)."""
+def _ramp_speed(va, vb, accel, jerk, t):
+    """Speed ``t`` seconds into a jerk-limited change from ``va`` to ``vb`` (written out
+    here from the profile's definition, independently of swarmplan.dynamics)."""
+    dv, sign = abs(vb - va), (1.0 if vb >= va else -1.0)
+    if dv == 0.0:
+        return va
+    if dv >= accel * accel / jerk:
+        tj = accel / jerk
+        total = dv / accel + tj
+        if t < tj:
+            return va + sign * jerk * t * t / 2
+        if t > total - tj:
+            return vb - sign * jerk * (total - t) ** 2 / 2
+        return va + sign * (accel * tj / 2 + accel * (t - tj))
+    th = (dv / jerk) ** 0.5
+    return va + sign * jerk * t * t / 2 if t < th else vb - sign * jerk * (2 * th - t) ** 2 / 2
+
+
+def _flown(path, speed, dyn, departure, times, dt=0.005):
+    """Positions at ``times`` of a vehicle flying the dynamics' own profile: on each leg a
+    ramp from its entry speed to the highest peak the leg allows, cruise, a ramp to its
+    exit speed, integrated in steps of ``dt`` seconds."""
     path = np.asarray(path, dtype=float)
-    out = np.empty((len(times), 2))
-    for n, t in enumerate(times):
-        if t <= passing[0]:
-            out[n] = path[0]
-            continue
-        if t >= passing[-1]:
-            out[n] = path[-1]
-            continue
-        k = int(np.searchsorted(passing, t, side="right") - 1)
+    u = dynamics.waypoint_speeds(path, speed, dyn)
+    t_all, x_all = [departure], [path[0]]
+    t = departure
+    for k in range(len(path) - 1):
         a, b = path[k], path[k + 1]
         seg = float(np.hypot(*(b - a)))
-        dur = passing[k + 1] - passing[k]
-        lost = dur - seg / speed
-        run = t - passing[k] - (lost if late[k] else 0.0)
-        s = float(np.clip(run * speed, 0.0, seg))
-        out[n] = a + (b - a) * (s / seg if seg > 0 else 0.0)
-    return out
+        peak = speed
+        for _ in range(60):  # the highest peak whose two ramps fit the leg
+            d = sum(_ramp_distance(v0, v1, dyn) for v0, v1 in ((u[k], peak), (peak, u[k + 1])))
+            if d <= seg:
+                break
+            peak = max(u[k], u[k + 1]) + 0.9 * (peak - max(u[k], u[k + 1]))
+        r0 = _ramp_time(u[k], peak, dyn)
+        r1 = _ramp_time(peak, u[k + 1], dyn)
+        cruise = (seg - _ramp_distance(u[k], peak, dyn) - _ramp_distance(peak, u[k + 1], dyn)) / peak
+        s, tau = 0.0, 0.0
+        while s < seg:
+            if tau < r0:
+                v = _ramp_speed(u[k], peak, *_limits(u[k], peak, dyn), tau)
+            elif tau < r0 + cruise:
+                v = peak
+            else:
+                v = _ramp_speed(peak, u[k + 1], *_limits(peak, u[k + 1], dyn), min(tau - r0 - cruise, r1))
+            s = min(seg, s + max(v, 1e-3) * dt)
+            tau += dt
+            t_all.append(t + tau)
+            x_all.append(a + (b - a) * (s / seg))
+        t += tau
+    t_all, x_all = np.array(t_all), np.array(x_all)
+    return np.stack([np.interp(times, t_all, x_all[:, 0]), np.interp(times, t_all, x_all[:, 1])], axis=-1)
 
 
-def test_the_pair_check_is_sound_for_every_speed_profile_within_the_timing():
-    # Two boats crossing, their legs slowed by the corners: the closest approach the check
-    # reports is no more than any profile flown (each leg's lost seconds first or last).
-    paths = [[(-600.0, 0.0), (0.0, 150.0), (600.0, 0.0)], [(0.0, -600.0), (60.0, 0.0), (0.0, 600.0)]]
-    speeds = [5.0, 5.0]
+def _limits(va, vb, dyn):
+    return (dyn.accel_mps2 if vb >= va else dyn.decel_mps2), dyn.jerk_mps3
+
+
+def _ramp_time(va, vb, dyn):
+    accel, jerk = _limits(va, vb, dyn)
+    dv = abs(vb - va)
+    if dv == 0.0:
+        return 0.0
+    return dv / accel + accel / jerk if dv >= accel * accel / jerk else 2 * (dv / jerk) ** 0.5
+
+
+def _ramp_distance(va, vb, dyn):
+    return 0.5 * (va + vb) * _ramp_time(va, vb, dyn)
+
+
+def test_the_pair_check_is_sound_for_the_flown_speed_profile():
+    # Two boats crossing near their starts, their legs slowed by a sharp corner: the
+    # closest approach the check reports is no more than that of the profiles flown.
+    paths = [[(-300.0, 0.0), (0.0, 60.0), (300.0, -200.0)], [(0.0, -300.0), (40.0, 0.0), (-200.0, 300.0)]]
+    speeds = [6.0, 5.0]
     pr, x, m = checked(paths, speeds, safety=5.0)
+    boat = dynamics.dynamics_for("boat")
     passing = [v.passing_times() for v in m.vehicles]
-    times = np.linspace(0.0, max(p[-1] for p in passing) + 1.0, 6001)
+    times = np.linspace(0.0, max(p[-1] for p in passing) + 1.0, 20001)
+    flown = [_flown(p, v, boat, veh.departure_s, times) for p, v, veh in zip(paths, speeds, m.vehicles)]
     raw = pr.evaluate(x[None, :], exact=True).raw
-    worst = np.inf
-    for late0 in itertools.product([False, True], repeat=len(paths[0]) - 1):
-        a = _extreme_positions(paths[0], passing[0], speeds[0], times, late0)
-        for late1 in itertools.product([False, True], repeat=len(paths[1]) - 1):
-            b = _extreme_positions(paths[1], passing[1], speeds[1], times, late1)
-            worst = min(worst, float(np.hypot(*(a - b).T).min()))
-    assert raw.dmin[0, 0] <= worst + 1e-6
-    # ... and the widening is what makes it sound: uniform motion alone comes closer to the truth
-    assert raw.dmin[0, 0] < worst - 1.0
+    true_min = float(np.hypot(*(flown[0] - flown[1]).T).min())
+    assert raw.dmin[0, 0] <= true_min + 1e-6
+    assert raw.dmin[0, 0] > true_min - 40.0  # widened, not given up
+    for f, path, when in zip(flown, paths, passing):  # the schedule is the profile's
+        for k, point in enumerate(path[1:], start=1):
+            last = k == len(path) - 1
+            near = np.hypot(*(f - np.asarray(point)).T) < (1e-3 if last else 0.05)
+            assert near.any()
+            at = times[np.argmax(near)]
+            # a stop creeps its last millimetre (speed -> 0): 0.6 s; a waypoint passed at speed: 0.05 s
+            assert at == pytest.approx(when[k], abs=0.6 if last else 0.05)
 
 
 def test_the_nominal_rollout_reproduces_the_plan_with_dynamics():

@@ -253,6 +253,9 @@ def _measure_range(X, geo, tb, time_check, lo, hi, out):
     box = np.empty((n, SLABS, 4))
     tcum = np.empty(n_fly)
     dev = np.zeros(n)
+    shift = np.zeros(n)
+    tail = np.zeros(n)
+    dep_pos = np.empty(n)
     fast = np.empty(n)
     slow = np.empty(n)
     unit = np.ones(n)
@@ -287,7 +290,8 @@ def _measure_range(X, geo, tb, time_check, lo, hi, out):
         if tb.flowing:
             # Ground speed per piece: the pair kernels run on the time coordinate
             # (arc length = seconds at ground speed, speed 1), see leg_times_into.
-            _timing(gp, gc, goff, tb, tcum, travel, dep, out.unflyable[b], fast, slow, dev)
+            _timing(gp, gc, goff, tb, tcum, travel, dep, out.unflyable[b], fast, slow, dev, shift, tail)
+            _hold_ramps(goff, tcum, shift, tail)
             tc, speed = tcum, unit
         else:
             for p in range(n):
@@ -299,6 +303,8 @@ def _measure_range(X, geo, tb, time_check, lo, hi, out):
         for p in range(n):
             out.travel[b, p] = travel[p]
         t_end = departures_into(travel, dep, tb.t_floor)
+        for p in range(n):  # when each starts to move in the pair checks (a start from rest: later)
+            dep_pos[p] = dep[p] + shift[p]
         enveloped = tb.env_delay > 0.0 or spread > 0.0
         if enveloped:  # the last moment any vehicle may still be under way
             for p in range(n):
@@ -307,24 +313,24 @@ def _measure_range(X, geo, tb, time_check, lo, hi, out):
                 else:
                     t_end = max(t_end, dep[p] + tb.env_delay + travel[p] / (1.0 - spread))
         if tb.broad:
-            _slab_boxes(gp, tc, goff, dep, fast, slow, t_end, box, tb.env_delay)
+            _slab_boxes(gp, tc, goff, dep_pos, fast, slow, t_end, box, tb.env_delay)
             if tb.flowing:
                 _widen_boxes(dev, box)
         if time_check == CONTINUOUS and enveloped:
-            _pairs_envelope(gp, tc, goff, dep, fast, slow, tb, box, out.dmin[b], out.tmin[b], out.dmax[b],
+            _pairs_envelope(gp, tc, goff, dep_pos, fast, slow, tb, box, out.dmin[b], out.tmin[b], out.dmax[b],
                             out.tmax[b])
         elif time_check == CONTINUOUS:
-            _pairs_continuous(gp, tc, goff, dep, speed, t_end, tb, box, out.dmin[b], out.tmin[b], out.dmax[b],
+            _pairs_continuous(gp, tc, goff, dep_pos, speed, t_end, tb, box, out.dmin[b], out.tmin[b], out.dmax[b],
                               out.tmax[b])
         else:
-            _pairs_discrete(gp, tc, goff, dep, speed, t_end, tb, box, out.dmin[b], out.tmin[b], out.dmax[b],
+            _pairs_discrete(gp, tc, goff, dep_pos, speed, t_end, tb, box, out.dmin[b], out.tmin[b], out.dmax[b],
                             out.tmax[b])
         if tb.flowing:
             _widen_pairs(tb, dev, out.dmin[b], out.dmax[b])
 
 
 @njit(cache=True)
-def _timing(pts, cum, off, tb, tcum, travel, dep, unflyable, fast, slow, dev):
+def _timing(pts, cum, off, tb, tcum, travel, dep, unflyable, fast, slow, dev, shift, tail):
     """Every platform's time coordinate in its flow: the one timing of the kernels
     (:func:`~swarmplan.timeline.leg_times_into` per platform).
 
@@ -333,7 +339,9 @@ def _timing(pts, cum, off, tb, tcum, travel, dep, unflyable, fast, slow, dev):
     with the previous one's departures (the first with everybody leaving at t = 0).
 
     Fills ``tcum`` (seconds after departure at each point), ``travel``, ``dep``,
-    ``unflyable`` (metres, 0 for held platforms), ``fast``, ``slow`` and ``dev`` (metres).
+    ``unflyable`` (metres, 0 for held platforms), ``fast``, ``slow``, ``dev`` (metres),
+    ``shift`` and ``tail`` (seconds, the vehicle dynamics' start and stop,
+    :func:`~swarmplan.timeline.leg_times_into`).
     """
     n = off.shape[0] - 1
     steady = np.full(4, -1, dtype=np.int64)
@@ -346,15 +354,32 @@ def _timing(pts, cum, off, tb, tcum, travel, dep, unflyable, fast, slow, dev):
             f = tb.field_of[p]
             shape = tb.fshape[f] if f >= 0 else steady
             meta = tb.fmeta[f] if f >= 0 else none
-            u, fa, sl, dv = leg_times_into(pts, cum, o, off[p + 1] - o, tb.speed[p], tb.flow[p, 0], tb.flow[p, 1],
+            u, fa, sl, dv, sh, ta = leg_times_into(pts, cum, o, off[p + 1] - o, tb.speed[p], tb.flow[p, 0],
+                                                   tb.flow[p, 1],
                                            tb.env_speed, tcum, tb.fdata, shape, meta, dep[p], tb.dyn[p])
             unflyable[p] = u if tb.active[p] else 0.0
             travel[p] = tcum[off[p + 1] - 1]
             fast[p] = fa
             slow[p] = sl
             dev[p] = dv
+            shift[p] = sh
+            tail[p] = ta
         if it + 1 < tb.passes:
             departures_into(travel, dep, tb.t_floor)
+
+
+@njit(cache=True)
+def _hold_ramps(off, tcum, shift, tail):
+    """The pair checks' time coordinate from the true passing times ``tcum``: a vehicle
+    that starts from rest waits ``shift`` seconds longer at its start and one that stops
+    arrives ``tail`` seconds early, each then at full speed (within the ``dev`` of
+    :func:`~swarmplan.timeline.leg_times_into`)."""
+    for p in range(off.shape[0] - 1):
+        if shift[p] > 0.0 or tail[p] > 0.0:
+            last = off[p + 1] - 1
+            for q in range(off[p] + 1, last + 1):
+                tcum[q] -= shift[p]
+            tcum[last] -= tail[p]
 
 
 @njit(cache=True)
@@ -1145,9 +1170,9 @@ def checked_times(tables: Tables, pts: np.ndarray, cum: np.ndarray, off: np.ndar
     cum = np.ascontiguousarray(cum, dtype=np.float64)
     off = np.ascontiguousarray(off, dtype=np.int64)
     times = np.empty(len(pts))
-    travel, dep, unflyable, fast, slow, dev = (np.empty(n) for _ in range(6))
+    travel, dep, unflyable, fast, slow, dev, shift, tail = (np.zeros(n) for _ in range(8))
     tb = tables._replace(active=np.ones(n, dtype=np.int64))
-    _timing(pts, cum, off, tb, times, travel, dep, unflyable, fast, slow, dev)
+    _timing(pts, cum, off, tb, times, travel, dep, unflyable, fast, slow, dev, shift, tail)
     return times, unflyable, fast, slow
 
 

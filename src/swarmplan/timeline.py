@@ -17,7 +17,7 @@ import math
 import numpy as np
 from numba import njit
 
-from .dynamics import leg_time_nb, waypoint_speeds_into
+from .dynamics import _ramp_to_nb, leg_time_nb, waypoint_speeds_into
 
 
 @njit(cache=True)
@@ -205,6 +205,10 @@ def leg_times_into(pts, cum, o, m, v, wx, wy, spread, tcum, fdata, fshape, fmeta
         inside the envelope covers any stretch of ``tcum`` between ``1 / fast`` and
         ``1 / slow`` times as fast as planned, whatever the flow does per piece.
     dev : metres (0 in a steady flow at constant speed)
+    shift, tail : seconds of the start from rest and of the final stop (0 at constant
+        speed): ``tcum`` holds the true passing times; the pair checks hold the vehicle
+        at its start ``shift`` seconds longer and let it arrive ``tail`` seconds early
+        (within ``dev``), see :func:`swarmplan.constraints._timing`.
     """
     tcum[o] = 0.0
     unflyable = 0.0
@@ -213,6 +217,8 @@ def leg_times_into(pts, cum, o, m, v, wx, wy, spread, tcum, fdata, fshape, fmeta
     dev = 0.0
     gridded = fshape[0] >= 0
     timed = dyn[0] > 0.0
+    shift = 0.0
+    tail = 0.0
     u = np.empty(m if timed else 0)
     if timed:
         waypoint_speeds_into(pts, o, m, v, dyn, u)
@@ -262,12 +268,32 @@ def leg_times_into(pts, cum, o, m, v, wx, wy, spread, tcum, fdata, fshape, fmeta
             dev = max(dev, worst_ahead)
         if timed:  # the speed profile's seconds on this leg, at its (mean) ground speed
             g = seg / took
-            extra = leg_time_nb(min(u[k], g), min(u[k + 1], g), seg, g, dyn) - took * 1.0
+            a0, a1 = min(u[k], g), min(u[k + 1], g)
+            extra = leg_time_nb(a0, a1, seg, g, dyn) - took
             if extra > 0.0:
-                dev = max(dev, (worst_ahead if n_sub > 1 else 0.0) + seg * extra / (took + extra))
+                # The start from rest and the final stop are held out of the leg's uniform
+                # motion: a ramp of t_r seconds over d_r metres is a wait of t_r - d_r / g
+                # then full speed, within g t_r / 8 (a symmetric ramp lags the linear one).
+                s0 = t0r = s1 = t1r = 0.0
+                d_ramps = 0.0
+                if k == 0 and a0 < g:
+                    t0r, d0r = _ramp_to_nb(a0, g, dyn)
+                    s0, d_ramps = t0r - d0r / g, d0r
+                if k == m - 2 and a1 < g:
+                    t1r, d1r = _ramp_to_nb(g, a1, dyn)
+                    s1, d_ramps = t1r - d1r / g, d_ramps + d1r
+                rest = extra - s0 - s1
+                if d_ramps > seg or rest < -1e-9:  # too short to reach g: all spread on the leg
+                    s0 = t0r = s1 = t1r = 0.0
+                    rest = extra
+                rest = max(rest, 0.0)
+                shift += s0
+                tail += s1
+                dev = max(dev, (worst_ahead if n_sub > 1 else 0.0) + g * max(t0r, t1r) / 8.0
+                          + seg * rest / (took + rest))
                 took += extra
         tcum[o + k + 1] = tcum[o + k] + took
-    return unflyable, fast, slow, dev
+    return unflyable, fast, slow, dev, shift, tail
 
 
 @njit(cache=True)
@@ -289,7 +315,7 @@ def leg_times_batch(pts, cum, off, v, flow, spread, times, unflyable, fast, slow
     for r in range(v.shape[0]):
         for p in range(n):
             o = off[p]
-            u, f, s, _ = leg_times_into(pts, cum, o, off[p + 1] - o, v[r, p], flow[r, p, 0], flow[r, p, 1], spread,
+            u, f, s, _, _, _ = leg_times_into(pts, cum, o, off[p + 1] - o, v[r, p], flow[r, p, 0], flow[r, p, 1], spread,
                                         times[r], none, steady, meta, 0.0, dyn[p])
             unflyable[r, p] = u
             fast[r, p] = f
