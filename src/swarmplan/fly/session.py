@@ -244,7 +244,10 @@ class Flight:
             w.track.append((t, float(xy[0]), float(xy[1])))
             p = progress(c.route, xy, t, from_along=w.along_m)
             w.along_m = max(w.along_m, p.along_m)
-            if p.status != w.status and p.status in ("early", "late", "off route"):
+            # No deviation warnings once it has arrived (a loiter circles its finish), nor
+            # for an aircraft before its release (it takes off and circles its start).
+            settled = w.status == "arrived" or (not w.released and c.vehicle_type in ("plane", "copter", "vtol"))
+            if p.status != w.status and p.status in ("early", "late", "off route") and not settled:
                 msg = (f"{c.id}: {p.status} at t = {t:.1f} s ({p.lag_s:+.1f} s against the plan, "
                        f"{p.cross_m:.1f} m off the route)")
                 self.warnings.append(msg)
