@@ -128,8 +128,9 @@ def report(mission, crafts, missions, result, statuses, clocks, wall_flight, loa
     lines = ["# Bay of Islands on ArduPilot SITL: planned against flown", "",
              f"`python benchmarks/sitl.py --speedup {args.speedup:g}` (issue 20). Every vehicle of "
              "`examples/bay_of_islands` (plan: seed 1, default options) on its own SITL instance: the four boats "
-             "on Rover 4.5.7's motorboat (FRAME_CLASS 2, with motorboat.parm's 3 m/s wind, 0.5 m/s tide and "
-             "waves), the three aircraft on Plane (same source tree, `models/plane.parm`) where its binary was built. Missions, fences, "
+             "on Rover 4.5.7 (FRAME_CLASS 2, motorboat.parm; the motorboat model with its 3 m/s wind, 0.5 m/s tide "
+             "and waves, or, for a boat planned above 9 m/s, the rover model: the motorboat's hull cannot pass "
+             "10 m/s), the three aircraft on Plane (same source tree, `models/plane.parm`) where its binary was built. Missions, fences, "
              "rally points and parameters as `swarmplan fly` sends them (ArduPilot, waits in seconds, finish "
              "loiter; DO_CHANGE_SPEED after the first NAV item; FENCE_TYPE 4), uploaded and read back, all "
              "vehicles started together, watched by `swarmplan.fly.session.Flight`.", "",
@@ -139,9 +140,9 @@ def report(mission, crafts, missions, result, statuses, clocks, wall_flight, loa
              "vehicle's simulated clock ran at: "
              + ", ".join(f"{k} {clocks[k] / wall_flight:.1f}x" for k in ids if k in clocks)
              + f" (asked {args.speedup:g}x). Times below are each vehicle's own clock since its start.", "",
-             "**The plan's schedule is constant-speed**: the timing model (`swarmplan.dynamics`, the firmware's "
-             "default acceleration, jerk and cornering limits) is *not yet* in the plan's schedule; its column "
-             "shows what it predicts for the same route.", ""]
+             "**The plan's schedule is constant-speed** (its scenario's `timing` is `constant`): the model "
+             "column is what the timing model (`swarmplan.dynamics`, the firmware's default acceleration, jerk "
+             "and cornering limits; `\"timing\": \"dynamics\"` plans on it) predicts for the same route.", ""]
     if skipped:
         lines += ["**Not flown**: " + ", ".join(f"{k} ({v})" for k, v in skipped.items()) + ".", ""]
     lines += ["## Uploads", ""] + [f"- {s}" for s in said if "uploaded" in s] + [""]
