@@ -347,7 +347,8 @@ class Platform(_Model):
     #: An aircraft's own altitude layer (metres above ground), one of its domain's
     #: ``altitude_layers_m``; None: the planner chooses (:func:`swarmplan.layers.assign_layers`).
     altitude_m: Altitude | None = None
-    #: Overrides of the vehicle-dynamics timing model (``swarmplan fly``'s monitor, SITL runs).
+    #: Overrides of the vehicle-dynamics timing model (the plan's with ``timing: dynamics``,
+    #: ``swarmplan fly``'s monitor, SITL runs).
     dynamics: PlatformDynamics | None = None
 
 
