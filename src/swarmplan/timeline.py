@@ -274,16 +274,15 @@ def leg_times_into(pts, cum, o, m, v, wx, wy, spread, tcum, fdata, fshape, fmeta
                 # The start from rest and the final stop are held out of the leg's uniform
                 # motion: a ramp of t_r seconds over d_r metres is a wait of t_r - d_r / g
                 # then full speed, within g t_r / 8 (a symmetric ramp lags the linear one).
-                s0 = t0r = s1 = t1r = 0.0
-                d_ramps = 0.0
-                if k == 0 and a0 < g:
-                    t0r, d0r = _ramp_to_nb(a0, g, dyn)
-                    s0, d_ramps = t0r - d0r / g, d0r
-                if k == m - 2 and a1 < g:
-                    t1r, d1r = _ramp_to_nb(g, a1, dyn)
-                    s1, d_ramps = t1r - d1r / g, d_ramps + d1r
+                t0r, d0r = _ramp_to_nb(a0, g, dyn)
+                t1r, d1r = _ramp_to_nb(g, a1, dyn)
+                s0 = t0r - d0r / g if k == 0 else 0.0
+                s1 = t1r - d1r / g if k == m - 2 else 0.0
+                t0r = t0r if k == 0 else 0.0
+                t1r = t1r if k == m - 2 else 0.0
                 rest = extra - s0 - s1
-                if d_ramps > seg or rest < -1e-9:  # too short to reach g: all spread on the leg
+                # Held only where the leg reaches g (its two ramps fit): else all spread on it.
+                if d0r + d1r > seg or rest < -1e-9:
                     s0 = t0r = s1 = t1r = 0.0
                     rest = extra
                 rest = max(rest, 0.0)
