@@ -181,7 +181,7 @@ def corner_speeds(angles, speed_mps: float, dyn: Dynamics) -> np.ndarray:
 BISECT = 40
 
 @njit(cache=True, inline="always")
-def _ramp_nb(v0, v1, accel, jerk):
+def ramp_nb(v0, v1, accel, jerk):
     """(seconds, metres) of a jerk-limited speed change from v0 to v1 at ``accel``."""
     dv = abs(v1 - v0)
     if dv == 0.0:
@@ -194,19 +194,20 @@ def _ramp_nb(v0, v1, accel, jerk):
 
 
 @njit(cache=True, inline="always")
-def _ramp_to_nb(v0, v1, row):
-    return _ramp_nb(v0, v1, row[0] if v1 >= v0 else row[1], row[2])
+def ramp_to_nb(v0, v1, row):
+    """(seconds, metres) of a speed change from v0 to v1 with a dynamics row's limits."""
+    return ramp_nb(v0, v1, row[0] if v1 >= v0 else row[1], row[2])
 
 
 @njit(cache=True)
 def _reachable_nb(v0, length, cap, accel, jerk):
     """The highest speed reachable from v0 within ``length`` at ``accel`` (at most ``cap``)."""
-    if _ramp_nb(v0, cap, accel, jerk)[1] <= length:
+    if ramp_nb(v0, cap, accel, jerk)[1] <= length:
         return cap
     lo, hi = v0, cap
     for _ in range(BISECT):
         mid = 0.5 * (lo + hi)
-        if _ramp_nb(v0, mid, accel, jerk)[1] <= length:
+        if ramp_nb(v0, mid, accel, jerk)[1] <= length:
             lo = mid
         else:
             hi = mid
@@ -215,7 +216,7 @@ def _reachable_nb(v0, length, cap, accel, jerk):
 
 @njit(cache=True)
 def _span_nb(u0, peak, u1, row):
-    return _ramp_to_nb(u0, peak, row)[1] + _ramp_to_nb(peak, u1, row)[1]
+    return ramp_to_nb(u0, peak, row)[1] + ramp_to_nb(peak, u1, row)[1]
 
 
 @njit(cache=True)
@@ -232,8 +233,8 @@ def leg_time_nb(u0, u1, length, v, row):
             else:
                 hi = mid
         peak = lo
-    t0, d0 = _ramp_to_nb(u0, peak, row)
-    t1, d1 = _ramp_to_nb(peak, u1, row)
+    t0, d0 = ramp_to_nb(u0, peak, row)
+    t1, d1 = ramp_to_nb(peak, u1, row)
     rest = max(length - d0 - d1, 0.0)
     return t0 + t1 + (rest / peak if peak > 0.0 else 0.0)
 

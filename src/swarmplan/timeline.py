@@ -17,7 +17,7 @@ import math
 import numpy as np
 from numba import njit
 
-from .dynamics import _ramp_to_nb, leg_time_nb, waypoint_speeds_into
+from .dynamics import leg_time_nb, ramp_to_nb, waypoint_speeds_into
 
 
 @njit(cache=True)
@@ -274,8 +274,8 @@ def leg_times_into(pts, cum, o, m, v, wx, wy, spread, tcum, fdata, fshape, fmeta
                 # The start from rest and the final stop are held out of the leg's uniform
                 # motion: a ramp of t_r seconds over d_r metres is a wait of t_r - d_r / g
                 # then full speed, within g t_r / 8 (a symmetric ramp lags the linear one).
-                t0r, d0r = _ramp_to_nb(a0, g, dyn)
-                t1r, d1r = _ramp_to_nb(g, a1, dyn)
+                t0r, d0r = ramp_to_nb(a0, g, dyn)
+                t1r, d1r = ramp_to_nb(g, a1, dyn)
                 s0 = t0r - d0r / g if k == 0 else 0.0
                 s1 = t1r - d1r / g if k == m - 2 else 0.0
                 t0r = t0r if k == 0 else 0.0
