@@ -41,6 +41,10 @@ import swarmplan  # noqa: E402
 from swarmplan.fly import sitl  # noqa: E402
 from swarmplan.fly.flown import compare, read_flight  # noqa: E402
 from swarmplan.fly.session import Flight, flight_missions  # noqa: E402
+
+#: The air SITL simulates: its airspeed sensor converts true to equivalent airspeed at
+#: 25 degrees C (AP_HAL_SITL/sitl_airspeed.cpp), so the missions are converted alike.
+SITL_AIR_TEMP_C = 25.0
 from swarmplan.io.loader import raw_scenario  # noqa: E402
 from swarmplan.planner import checked_mission  # noqa: E402
 
@@ -54,6 +58,8 @@ def main() -> int:
     ap.add_argument("--out", type=Path, default=ROOT / "benchmarks/results/sitl.md")
     ap.add_argument("--work", type=Path, help="folder for SITL instances and the flight logs (default: temporary)")
     ap.add_argument("--max-time", type=float, default=400.0, help="mission seconds to wait past the planned arrival")
+    ap.add_argument("--air-temp", type=float, default=SITL_AIR_TEMP_C,
+                    help="air temperature the aircraft's airspeeds are converted with (default: SITL's simulated 25 C)")
     args = ap.parse_args()
     work = args.work or Path(tempfile.mkdtemp(prefix="swarmplan-sitl-"))
     work.mkdir(parents=True, exist_ok=True)
@@ -64,7 +70,7 @@ def main() -> int:
         swarmplan.plan(swarmplan.load_scenario(SCENARIO), seed=1).write(plan_path)
     mission = checked_mission(SCENARIO, plan_path)
     raw, base = raw_scenario(SCENARIO)
-    crafts, missions, geo = flight_missions(mission, raw, base, "ardupilot", "loiter")
+    crafts, missions, geo = flight_missions(mission, raw, base, "ardupilot", "loiter", args.air_temp)
     skipped = {c.id: sitl.missing([c.vehicle_type]) for c in crafts}  # vehicles without a SITL binary here
     skipped = {k: v for k, v in skipped.items() if v}
     crafts = [c for c in crafts if c.id not in skipped]

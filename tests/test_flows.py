@@ -409,6 +409,8 @@ def lake_in_flows(tmp_path_factory):
 def test_missions_and_waypoints_follow_the_flow(lake_in_flows, tmp_path, cli):
     import csv
 
+    from swarmplan.io.params import equivalent_airspeed
+
     sc_path, plan_path = lake_in_flows
     r = cli("export", plan_path, "--scenario", sc_path, "--crs", "EPSG:32760", "--format", "all",
             "--allow-infeasible", "-o", tmp_path / "out")
@@ -429,8 +431,9 @@ def test_missions_and_waypoints_follow_the_flow(lake_in_flows, tmp_path, cli):
             legs = np.hypot(*np.diff(v.checked_path, axis=0).T) / np.diff(times)
             assert [s[0] for s in speeds] == [1] * len(speeds)
             assert sorted(set(round(s[1], 6) for s in speeds)) == sorted(set(np.round(legs, 6)))
-        else:  # planes hold airspeed: the planned one
-            assert speeds == [[0, v.speed_mps, -1, 0, 0, 0, 0]]
+        else:  # planes hold airspeed: the planned one, as the equivalent airspeed in standard air
+            told = round(equivalent_airspeed(v.speed_mps, v.altitude_m), 3)
+            assert speeds == [[0, told, -1, 0, 0, 0, 0]] and told < v.speed_mps
 
 
 def test_fig5_draws_the_flows(lake_in_flows):

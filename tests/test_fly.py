@@ -24,7 +24,8 @@ from swarmplan.fly.items import FENCE, MISSION, Item, differences, fence_items, 
 from swarmplan.fly.link import Link, LinkError  # noqa: E402
 from swarmplan.fly.progress import Route, progress, project  # noqa: E402
 from swarmplan.fly.session import parse_connections  # noqa: E402
-from swarmplan.io.params import param_file_text, read_param_file, vehicle_parameters  # noqa: E402
+from swarmplan.io.params import (check_air_temp, equivalent_airspeed, param_file_text, read_param_file,  # noqa: E402
+                                 vehicle_parameters)
 
 SCENARIO = {
     "name": "fly-test", "crs": "EPSG:4326", "time_step_s": 5.0,
@@ -87,8 +88,9 @@ def test_parameter_files_say_what_the_mission_assumes_and_read_back():
                     "FENCE_MARGIN": 2.0}
     copter = {p.name: p.value for p in vehicle_parameters("ardupilot", "copter", 12.5, 0.5, 2.0)}
     assert copter["WPNAV_SPEED"] == 1250.0 and copter["WPNAV_RADIUS"] == 200.0 and copter["FENCE_MARGIN"] == 0.5
-    plane = {p.name: p.value for p in vehicle_parameters("ardupilot", "plane", 20.0, 3.0, 2.0)}
+    plane = {p.name: p.value for p in vehicle_parameters("ardupilot", "plane", 20.0, 3.0, 2.0, 25.0)}
     assert "AIRSPEED_MAX" not in plane and plane["FENCE_ACTION"] == 1  # 20 m/s is within the default 22
+    assert plane["AIRSPEED_CRUISE"] == 20.0 and plane["BARO_GND_TEMP"] == 25.0  # the air it was converted for
     px4 = {p.name for p in vehicle_parameters("px4", "copter", 12.0, 3.0, 2.0)}
     assert px4 == {"NAV_ACC_RAD", "MPC_XY_CRUISE", "GF_ACTION"}
     params = vehicle_parameters("ardupilot", "boat", 10.0, 16.0, 2.0)
@@ -96,6 +98,22 @@ def test_parameter_files_say_what_the_mission_assumes_and_read_back():
     assert text.startswith("# a header\n") and read_param_file(text) == {p.name: float(p.value) for p in params}
     with pytest.raises(ScenarioError, match=r"parameter file line 2: must be NAME VALUE"):
         read_param_file("WP_SPEED 3\nWP_RADIUS two\n")
+
+
+def test_aircraft_are_told_the_equivalent_airspeed_of_their_true_airspeed():
+    # Independently: ArduPilot SITL's own conversion (AP_HAL_SITL/sitl_airspeed.cpp) at 25 C,
+    # with the standard atmosphere's pressure at the altitude.
+    for h in (0.0, 100.0, 1500.0):
+        p = 101325.0 * (1 - 2.25577e-5 * h) ** 5.25588
+        eas2tas = math.sqrt(1.225 / (p / (287.053 * (298.15 - 0.0065 * h))))
+        assert equivalent_airspeed(22.0, h, 25.0) == pytest.approx(22.0 / eas2tas, rel=1e-4)
+    assert equivalent_airspeed(22.0, 0.0) == pytest.approx(22.0, rel=1e-4)  # standard air at sea level
+    # SITL's 25 C air at 100 m: told 22 m/s, a plane flies 3 % fast (seen on SITL before this conversion)
+    assert 1.02 < 22.0 / equivalent_airspeed(22.0, 100.0, 25.0) < 1.03
+    assert equivalent_airspeed(22.0, 100.0, 35.0) < equivalent_airspeed(22.0, 100.0, 5.0)  # hot air is thin
+    for bad in (float("nan"), 80.0, -100.0, "15", True):
+        with pytest.raises(ScenarioError, match=r"^--air-temp: must be a sea-level air temperature"):
+            check_air_temp(bad)
 
 
 def _doc():

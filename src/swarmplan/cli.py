@@ -449,6 +449,9 @@ def export_cmd(
                                                                   "each fence, less 0.01 m."),
     fence_items: Optional[int] = typer.Option(None, "--fence-items", help="Override the firmware's fence item "
                                                                           "limit (e.g. 127 for PX4 before 2023)."),
+    air_temp: float = typer.Option(15.0, "--air-temp", help="Air temperature at sea level, degrees C: aircraft "
+                                                            "are told the equivalent airspeed of their planned "
+                                                            "true airspeed in it (default: standard 15)."),
     crs: Optional[str] = typer.Option(None, "--crs", help="CRS of a local-plane scenario's metres, for "
                                                           "geographic exports (e.g. EPSG:32760)."),
     output: Path = typer.Option(Path("export"), "-o", "--output", help="Folder for the files."),
@@ -480,7 +483,8 @@ def export_cmd(
             # with --crs the plan's metres are in that CRS (not re-projected onto a new plane)
             basic, _, geo = io.export_inputs(sc_raw, mission, base, crs, "QGroundControl export")
             missions = io.vehicle_missions(basic, mission, geo, firmware=firmware, start_time=start,
-                                           finish=finish, margin_m=margin, fence_items=fence_items)
+                                           finish=finish, margin_m=margin, fence_items=fence_items,
+                                           air_temp_c=air_temp)
         texts = {}  # built (and checked) before anything is written
         if fmt in ("geojson", "all"):
             texts["plan.geojson"] = io.geojson_text(sc_raw, mission, base_dir=base, crs=crs)
@@ -522,12 +526,12 @@ def _plan_to_fly(plan_file: Path, scenario: Path | None, allow_infeasible: bool,
     return _verified_mission(result, sc, allow_infeasible, what), sc_raw, base, inputs
 
 
-def _flight_crafts(plan_file: Path, scenario: Path | None, firmware: str, finish: str):
+def _flight_crafts(plan_file: Path, scenario: Path | None, firmware: str, finish: str, air_temp_c: float = 15.0):
     """The crafts of a flight of a plan (its missions as exported, waits in seconds), and the geo block."""
     from .fly.session import flight_missions
 
     mission, sc_raw, base, inputs = _plan_to_fly(plan_file, scenario, False, "fly")
-    return (*flight_missions(mission, sc_raw, base, firmware, finish), inputs)
+    return (*flight_missions(mission, sc_raw, base, firmware, finish, air_temp_c), inputs)
 
 
 def _mission_table(missions) -> None:
@@ -575,6 +579,9 @@ def fly_cmd(
     max_time: float = typer.Option(600.0, "--max-time",
                                    help="Stop watching this many mission seconds after the planned arrival."),
     upload_only: bool = typer.Option(False, "--upload-only", help="Upload and verify, do not start."),
+    air_temp: float = typer.Option(15.0, "--air-temp", help="Air temperature at sea level, degrees C: aircraft "
+                                                            "are told the equivalent airspeed of their planned "
+                                                            "true airspeed in it (default: standard 15)."),
 ) -> None:
     """Fly a plan: upload each vehicle's mission, fence, rally points and parameters over
     MAVLink, verify them, start all vehicles together and watch them against the plan."""
@@ -594,7 +601,7 @@ def fly_cmd(
             raise ScenarioError("--timeout, --position-timeout, --max-time: must be positive numbers of seconds")
         start = parse_start_time(start_time)
         check_output_dir(output)
-        crafts, missions, geo, inputs = _flight_crafts(plan_file, scenario, firmware, finish)
+        crafts, missions, geo, inputs = _flight_crafts(plan_file, scenario, firmware, finish, air_temp)
         urls = parse_connections(connect, [c.id for c in crafts])
         flight = Flight(crafts, urls, output, geo, str(plan_file), timeout_s=timeout,
                         say=lambda m: err.print(escape(m), highlight=False, soft_wrap=True))

@@ -100,7 +100,9 @@ def replay(doc: dict, start_time: datetime | None = None) -> list[tuple[float, f
     for item in doc["mission"]["items"]:
         cmd, p = item["command"], item["params"]
         if cmd == 178:
-            speed = p[1]
+            told = doc["swarmplan"].get("airspeed")
+            # an airspeed is an equivalent one: the plan's true airspeed is what the air moves it at
+            speed = p[1] * told["true_mps"] / told["equivalent_mps"] if p[0] == 0 and told else p[1]
         elif cmd in (16, 19):
             lat, lon = p[4], p[5]
             if pos is not None:

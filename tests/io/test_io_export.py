@@ -265,7 +265,12 @@ def test_mission_layout_per_vehicle_type_and_firmware(tmp_path, geo_scenario, ma
                                                                            "P1": 1, "R1": 10}
     assert {d["mission"]["firmwareType"] for _, d in ap.values()} == {3}
     speed = {k: next(i["params"][:2] for i in d["mission"]["items"] if i["command"] == 178) for k, (_, d) in ap.items()}
-    assert speed["S1"] == [1, 10.0] and speed["A1"] == [1, 25.0] and speed["P1"] == [0, 25.0]  # type, m/s
+    assert speed["S1"] == [1, 10.0] and speed["A1"] == [1, 25.0]  # type, m/s: ground speeds as planned
+    # a plane is told the equivalent airspeed of its planned 25 m/s true airspeed at 300 m in standard air
+    told = ap["P1"][1]["swarmplan"]["airspeed"]
+    assert speed["P1"][0] == 0 and speed["P1"][1] == told["equivalent_mps"] and told["true_mps"] == 25.0
+    assert 24.5 < told["equivalent_mps"] < 24.8 and told["air_temp_c"] == 15.0
+    assert ap["S1"][1]["swarmplan"]["airspeed"] is None
     wp = next(i for i in ap["A1"][1]["mission"]["items"] if i["command"] == 16)
     assert wp["params"][1] == 2.0 and wp["params"][6] == 300.0  # acceptance radius, altitude
     px = layout(firmware="px4", finish="loiter", start_time=START)
@@ -412,7 +417,8 @@ def test_cli_export_reports_counts_and_refuses_bad_options(cli, tmp_path, exampl
     for args, match in ((["--firmware", "inav"], "--firmware: 'inav' is not one of ardupilot, px4"),
                         (["--start-time", "tomorrow"], "--start-time: 'tomorrow' is not an ISO 8601"),
                         (["--finish", "crash"], "--finish: 'crash' is not one of"),
-                        (["--margin", "nan"], "--margin: must be a number of metres")):
+                        (["--margin", "nan"], "--margin: must be a number of metres"),
+                        (["--air-temp", "99"], "--air-temp: must be a sea-level air temperature")):
         res = cli("export", plan_file, "--scenario", scen, *args, "-o", tmp_path / "bad")
         assert res.returncode == 2 and match in res.stderr and len(res.stderr.strip().splitlines()) == 1, res.stderr
         assert not (tmp_path / "bad").exists()

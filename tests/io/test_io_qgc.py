@@ -156,7 +156,11 @@ def test_export_format(tmp_path, geo_scenario, make_plan):
     assert boat["swarmplan"]["plan_feasible"] == mission.feasible
     params = {p.name: read_param_file(p.read_text()) for p in paths[2:4]}
     assert params["S1.param"]["WP_SPEED"] == 10.0 and params["S1.param"]["FENCE_TYPE"] == 4
-    assert params["S1.param"]["FENCE_ACTION"] == 2 and params["A1.param"]["AIRSPEED_CRUISE"] == 25.0
+    assert params["S1.param"]["FENCE_ACTION"] == 2
+    # the plane: the equivalent airspeed of its 25 m/s true airspeed at 300 m, as its mission says
+    assert params["A1.param"]["AIRSPEED_CRUISE"] == plane["swarmplan"]["airspeed"]["equivalent_mps"] < 25.0
+    assert next(i["params"][1] for i in plane["mission"]["items"] if i["command"] == 178) \
+        == params["A1.param"]["AIRSPEED_CRUISE"]
     assert params["A1.param"]["AIRSPEED_MAX"] >= 25.0  # the default 22 would refuse the planned speed
     rows = list(csv.DictReader(paths[4].open()))
     assert [r["id"] for r in rows] == ["S1", "A1"]

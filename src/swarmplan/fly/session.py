@@ -71,13 +71,15 @@ class Craft:
                 RALLY: rally_items(self.doc)}
 
 
-def flight_missions(mission, raw_scenario: dict, base_dir, firmware: str = "ardupilot", finish: str = "loiter"):
+def flight_missions(mission, raw_scenario: dict, base_dir, firmware: str = "ardupilot", finish: str = "loiter",
+                    air_temp_c: float = 15.0):
     """(crafts, exported missions, geo block) of a checked mission: the export's missions
-    with waits in seconds (:func:`swarmplan.io.qgc.vehicle_missions`), and :func:`prepare`."""
+    with waits in seconds (:func:`swarmplan.io.qgc.vehicle_missions`, ``air_temp_c`` as
+    there), and :func:`prepare`."""
     from swarmplan.io import export_inputs, vehicle_missions
 
     basic, _, geo = export_inputs(raw_scenario, mission, base_dir, None, "fly")
-    missions = vehicle_missions(basic, mission, geo, firmware=firmware, finish=finish)
+    missions = vehicle_missions(basic, mission, geo, firmware=firmware, finish=finish, air_temp_c=air_temp_c)
     return prepare(missions, mission, geo, mission.name), missions, geo
 
 

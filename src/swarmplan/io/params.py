@@ -31,6 +31,51 @@ from swarmplan.errors import ScenarioError
 
 #: ArduPlane's default AIRSPEED_MAX (ArduPlane/config.h AIRSPEED_FBW_MAX), m/s.
 PLANE_AIRSPEED_MAX_DEFAULT = 22.0
+#: The air temperature at sea level an export assumes unless told (ISA), degrees C.
+ISA_TEMP_C = 15.0
+#: Air temperatures an export accepts, degrees C at sea level.
+AIR_TEMP_RANGE_C = (-60.0, 60.0)
+_SEA_LEVEL_PA, _SEA_LEVEL_DENSITY, _GAS_CONSTANT, _LAPSE_K_PER_M = 101_325.0, 1.225, 287.053, 0.0065
+
+
+def check_air_temp(air_temp_c) -> float:
+    """``air_temp_c`` as a float, or a one-line :class:`ScenarioError` naming ``--air-temp``."""
+    lo, hi = AIR_TEMP_RANGE_C
+    if isinstance(air_temp_c, bool) or not isinstance(air_temp_c, (int, float)) \
+            or not (math.isfinite(air_temp_c) and lo <= air_temp_c <= hi):
+        raise ScenarioError(f"--air-temp: must be a sea-level air temperature from {lo:g} to {hi:g} degrees C, "
+                            f"not {air_temp_c!r}")
+    return float(air_temp_c)
+
+
+def equivalent_airspeed(true_airspeed_mps: float, altitude_m: float, air_temp_c: float = ISA_TEMP_C) -> float:
+    """The equivalent airspeed (what a pitot tube holds) of a true airspeed.
+
+    The plan's speed through the air is a true airspeed; ArduPlane's AIRSPEED_CRUISE and
+    DO_CHANGE_SPEED, and PX4's FW_AIRSPD_TRIM, are equivalent (calibrated) airspeeds, so
+    a plane told the true airspeed flies faster than planned by the square root of the
+    density ratio: 3 % at 25 degrees C and 100 m (ArduPilot SITL's simulated air,
+    ``AP_HAL_SITL/sitl_airspeed.cpp``). The air is the standard atmosphere's pressure
+    with the given sea-level temperature and the standard lapse rate.
+
+    Parameters
+    ----------
+    true_airspeed_mps : float
+        Planned speed through the air, m/s.
+    altitude_m : float
+        Flight altitude above sea level, metres.
+    air_temp_c : float
+        Air temperature at sea level, degrees C.
+
+    Returns
+    -------
+    float
+        Equivalent airspeed, m/s.
+    """
+    h = max(0.0, float(altitude_m))
+    pressure = _SEA_LEVEL_PA * (1.0 - _LAPSE_K_PER_M * h / 288.15) ** 5.25588
+    density = pressure / (_GAS_CONSTANT * (float(air_temp_c) + 273.15 - _LAPSE_K_PER_M * h))
+    return float(true_airspeed_mps) * math.sqrt(density / _SEA_LEVEL_DENSITY)
 
 
 @dataclass(frozen=True)
@@ -57,7 +102,7 @@ def _fence(firmware: str, vehicle_type: str, margin_m: float) -> list[Param]:
 
 
 def vehicle_parameters(firmware: str, vehicle_type: str, speed_mps: float, clearance_m: float,
-                       acceptance_radius_m: float) -> list[Param]:
+                       acceptance_radius_m: float, air_temp_c: float = ISA_TEMP_C) -> list[Param]:
     """The parameters one vehicle's mission assumes.
 
     Parameters
@@ -67,12 +112,18 @@ def vehicle_parameters(firmware: str, vehicle_type: str, speed_mps: float, clear
     vehicle_type : str
         ``boat``, ``rover``, ``plane``, ``copter`` or ``vtol``.
     speed_mps : float
-        The planned speed, m/s.
+        The speed the autopilot is told, m/s: for planes and VTOL the equivalent airspeed
+        (:func:`equivalent_airspeed`), else the planned speed.
     clearance_m : float
         The route's least clearance from its exported fences, metres (the fence margin
         is at most this, and at most ArduPilot's default 2 m).
     acceptance_radius_m : float
         The waypoint radius of the mission's items, metres.
+    air_temp_c : float
+        The air temperature at sea level the airspeeds were converted with, degrees C:
+        ArduPlane gets it as BARO_GND_TEMP, so that its own conversion to true airspeed
+        agrees (without it the autopilot guesses from the barometer's temperature, which
+        reads high: up to its 35 degree clamp).
 
     Returns
     -------
@@ -86,8 +137,8 @@ def vehicle_parameters(firmware: str, vehicle_type: str, speed_mps: float, clear
     if firmware == "px4":
         out = [Param("NAV_ACC_RAD", acceptance_radius_m, "waypoint acceptance radius, m")]
         out += {"copter": [Param("MPC_XY_CRUISE", speed, "cruise speed, m/s")],
-                "plane": [Param("FW_AIRSPD_TRIM", speed, "cruise airspeed, m/s")],
-                "vtol": [Param("FW_AIRSPD_TRIM", speed, "cruise airspeed, m/s")]}.get(
+                "plane": [Param("FW_AIRSPD_TRIM", speed, "cruise calibrated airspeed, m/s")],
+                "vtol": [Param("FW_AIRSPD_TRIM", speed, "cruise calibrated airspeed, m/s")]}.get(
                     vehicle_type, [Param("GND_SPEED_TRIM", speed, "cruise ground speed, m/s")])
         return out + _fence(firmware, vehicle_type, margin)
     if firmware != "ardupilot":
@@ -99,11 +150,14 @@ def vehicle_parameters(firmware: str, vehicle_type: str, speed_mps: float, clear
         out = [Param("WPNAV_SPEED", round(speed * 100, 1), "waypoint speed, cm/s"),
                Param("WPNAV_RADIUS", round(acceptance_radius_m * 100, 1), "waypoint radius, cm")]
     else:  # plane, vtol (QuadPlane flies its route as a plane)
-        out = [Param("AIRSPEED_CRUISE", speed, "cruise airspeed, m/s")]
+        out = [Param("AIRSPEED_CRUISE", speed, "cruise equivalent airspeed, m/s (the planned true airspeed "
+                     "converted)")]
         if speed > PLANE_AIRSPEED_MAX_DEFAULT:
             out.append(Param("AIRSPEED_MAX", math.ceil(speed + 2.0),
                              "above the default 22 m/s, which would refuse the planned speed; "
                              "check the airframe flies it"))
+        out.append(Param("BARO_GND_TEMP", round(check_air_temp(air_temp_c), 1),
+                         "air temperature, degrees C, the airspeeds were converted with"))
     return out + _fence(firmware, vehicle_type, margin)
 
 

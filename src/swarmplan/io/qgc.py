@@ -62,7 +62,8 @@ from swarmplan.io.firmware import (DEFAULT_FIRMWARE, FIRMWARE_NAMES, MAV_AUTOPIL
                                    FittedFences, Margins,
                                    RouteTooClose, firmware_limits, fit_fences, free_space)
 from swarmplan.io.geo import from_geographic, to_geographic
-from swarmplan.io.params import Param, param_file_text, parameter_notes, vehicle_parameters
+from swarmplan.io.params import (ISA_TEMP_C, Param, check_air_temp, equivalent_airspeed, param_file_text,
+                                 parameter_notes, vehicle_parameters)
 from swarmplan.io.qgc_import import (MAV_CMD_DO_CHANGE_SPEED, MAV_CMD_NAV_DELAY, MAV_CMD_NAV_LAND,
                                      MAV_CMD_NAV_LOITER_TIME, MAV_CMD_NAV_LOITER_UNLIM, MAV_CMD_NAV_TAKEOFF,
                                      MAV_CMD_NAV_VTOL_LAND, MAV_CMD_NAV_VTOL_TAKEOFF, MAV_CMD_NAV_WAYPOINT,
@@ -183,6 +184,9 @@ class VehicleMission:
     warning: str | None = None
     #: The autopilot parameters the mission assumes (:mod:`swarmplan.io.params`), its ``<id>.param``.
     params: list[Param] = field(default_factory=list)
+    #: Aircraft told an airspeed: the equivalent airspeed of the planned true airspeed
+    #: (m/s) and the sea-level air temperature it was converted with (degrees C); else None.
+    airspeed: dict | None = None
 
 
 def _wait_item(vtype: str, limits: FirmwareLimits, departure_s: float, start: datetime | None,
@@ -210,7 +214,7 @@ def _wait_item(vtype: str, limits: FirmwareLimits, departure_s: float, start: da
 
 
 def _mission_items(vtype: str, limits: FirmwareLimits, route: MissionRoute, alt: float, start: datetime | None,
-                   finish: str) -> tuple[list[dict], dict, list[str]]:
+                   finish: str, airspeed: float | None = None) -> tuple[list[dict], dict, list[str]]:
     latlon = _latlon(route.lonlat, "route")
     (lat0, lon0), (lat1, lon1) = latlon[0], latlon[-1]
     items, notes = [], []
@@ -219,9 +223,11 @@ def _mission_items(vtype: str, limits: FirmwareLimits, route: MissionRoute, alt:
     elif vtype == "vtol":
         items.append(_at(MAV_CMD_NAV_VTOL_TAKEOFF, 0, 0, 0, lat0, lon0, alt))
     # In a flow a vehicle told a ground speed (boats, rovers, copters) gets each leg's
-    # planned ground speed before that leg; an airspeed (planes) stays the planned one.
+    # planned ground speed before that leg; a plane is told one equivalent airspeed
+    # (``airspeed``: the planned true airspeed converted).
     ground = route.leg_ground_speeds() if SPEED_TYPE[vtype] == 1 else None
-    speeds = [float(route.speed_mps)] * (len(latlon) - 1) if ground is None else [float(g) for g in ground]
+    told = float(route.speed_mps) if airspeed is None else float(airspeed)
+    speeds = [told] * (len(latlon) - 1) if ground is None else [float(g) for g in ground]
 
     def speed_item(v):
         return _item(MAV_CMD_DO_CHANGE_SPEED, [SPEED_TYPE[vtype], v, -1, 0, 0, 0, 0], MAV_FRAME_MISSION)
@@ -232,7 +238,7 @@ def _mission_items(vtype: str, limits: FirmwareLimits, route: MissionRoute, alt:
     # the start): a DO item ahead of every NAV item runs when AUTO starts, in Rover's loiter
     # submode, which refuses it (ModeAuto::set_desired_speed; seen on SITL), while after a
     # NAV item it runs during that item (AP_Mission), as Plane, Copter and PX4 also take it.
-    items.insert(1, speed_item(speeds[0] if speeds else float(route.speed_mps)))
+    items.insert(1, speed_item(speeds[0] if speeds else told))
     items.append(wait)
     notes += [note] if note else []
     for k, (lat, lon) in enumerate(latlon[1:]):
@@ -347,7 +353,7 @@ def _margin_notes(mission, domain: str, keep_in: dict | None, keep_out: list[dic
 
 def vehicle_missions(scenario: dict, plan, geo: dict, *, firmware: str = DEFAULT_FIRMWARE,
                      start_time: datetime | None = None, finish: str = "none", margin_m: float | None = None,
-                     fence_items: int | None = None) -> list[VehicleMission]:
+                     fence_items: int | None = None, air_temp_c: float = ISA_TEMP_C) -> list[VehicleMission]:
     """Every vehicle's mission and fences, checked against the firmware (nothing written).
 
     The fences exported are the domain's fences as written, before their margins
@@ -374,6 +380,10 @@ def vehicle_missions(scenario: dict, plan, geo: dict, *, firmware: str = DEFAULT
         (:func:`planned_margins`).
     fence_items : int, optional
         Overrides the firmware's fence item limit.
+    air_temp_c : float
+        Air temperature at sea level, degrees C: planes and VTOL are told the equivalent
+        airspeed of their planned true airspeed at their altitude in that air
+        (:func:`swarmplan.io.params.equivalent_airspeed`). Default: the standard 15.
 
     Raises
     ------
@@ -381,6 +391,7 @@ def vehicle_missions(scenario: dict, plan, geo: dict, *, firmware: str = DEFAULT
         A vehicle's fences, rally points or mission do not fit, its route is too close
         to its fences, bad lon/lat in the plan, an unknown option.
     """
+    air_temp_c = check_air_temp(air_temp_c)
     if finish not in FINISHES:
         raise ScenarioError(f"--finish: {finish!r} is not one of {', '.join(FINISHES)}")
     if margin_m is not None and not (isinstance(margin_m, (int, float)) and math.isfinite(margin_m)
@@ -399,7 +410,12 @@ def vehicle_missions(scenario: dict, plan, geo: dict, *, firmware: str = DEFAULT
         route, fences = _fitted_route(vehicle, mode, geo, keep_in, keep_out, limits, margins, breach is not None,
                                       pid)
         alt = vehicle.altitude_m
-        items, wait, notes = _mission_items(vtype, limits, route, alt, start_time, finish)
+        airspeed = None if SPEED_TYPE[vtype] else round(equivalent_airspeed(route.speed_mps, alt, air_temp_c), 3)
+        items, wait, notes = _mission_items(vtype, limits, route, alt, start_time, finish, airspeed)
+        if airspeed is not None:
+            notes.append("aircraft are told equivalent airspeeds (what the pitot holds): each planned true "
+                         f"airspeed at its altitude in {air_temp_c:g} degree C air at sea level (--air-temp; "
+                         "AIRSPEED_CRUISE in each <id>.param)")
         if fences.clearance_m < limits.fence_margin_default_m:
             notes.append(f"some routes keep less than {FIRMWARE_NAMES[limits.firmware]}'s default fence margin "
                          f"({limits.fence_margin_default_m:g} m, FENCE_MARGIN) from their exported fences (their "
@@ -413,10 +429,12 @@ def vehicle_missions(scenario: dict, plan, geo: dict, *, firmware: str = DEFAULT
         if len(items) + 1 > limits.mission_items_max:  # the home position is item 0 on the vehicle
             raise ScenarioError(f"{pid}: its mission has {len(items)} items and the home position, "
                                 f"{limits.label} holds {limits.mission_items_max}")
-        params = vehicle_parameters(firmware, vtype, float(route.speed_mps), fences.clearance_m,
-                                    ACCEPTANCE_RADIUS_M)
+        params = vehicle_parameters(firmware, vtype, float(route.speed_mps if airspeed is None else airspeed),
+                                    fences.clearance_m, ACCEPTANCE_RADIUS_M, air_temp_c)
+        told = None if airspeed is None else {"true_mps": float(route.speed_mps), "equivalent_mps": airspeed,
+                                              "air_temp_c": air_temp_c}
         missions.append(VehicleMission(pid, domain, vtype, limits, route, fences, alt, items, wait, notes,
-                                       breach, rally, mission.feasible, mission.warning(), params))
+                                       breach, rally, mission.feasible, mission.warning(), params, told))
     return missions
 
 
@@ -450,6 +468,7 @@ def qgc_plan_dict(mission: VehicleMission, geo: dict, *, scenario_name: str | No
             "arrival_s": float(route.arrival_s[-1]),
             "travel_time_s": float(route.arrival_s[-1] - route.departure_s),
             "wait": mission.wait,
+            "airspeed": mission.airspeed,
             "waypoint_arrival_s": np.round(route.arrival_s, 3).tolist(),
             "plan_feasible": mission.plan_feasible,
             "warning": mission.warning,
@@ -546,6 +565,7 @@ def export_qgc_plans(
     finish: str = "none",
     margin_m: float | None = None,
     fence_items: int | None = None,
+    air_temp_c: float = ISA_TEMP_C,
     schedule: bool = True,
     crs: str | None = None,
     report: list | None = None,
@@ -562,7 +582,7 @@ def export_qgc_plans(
         Output directory (created).
     base_dir : Path, optional
         Where a raw scenario's chart files are (default: current directory).
-    firmware, start_time, finish, margin_m, fence_items
+    firmware, start_time, finish, margin_m, fence_items, air_temp_c
         See :func:`vehicle_missions`.
     schedule : bool
         Also write ``schedule.csv`` (per vehicle) and ``waypoints.csv`` (per waypoint).
@@ -579,7 +599,7 @@ def export_qgc_plans(
     """
     scenario, mission, geo = export_inputs(scenario, plan, base_dir, crs, "QGroundControl export")
     missions = vehicle_missions(scenario, mission, geo, firmware=firmware, start_time=start_time, finish=finish,
-                                margin_m=margin_m, fence_items=fence_items)
+                                margin_m=margin_m, fence_items=fence_items, air_temp_c=air_temp_c)
     written = write_qgc_plans(missions, geo, out_dir, scenario_name=mission.name, start_time=start_time, report=report)
     if schedule:
         written += export_schedule_files(mission, out_dir, geo=geo, start_time=start_time,

@@ -425,7 +425,9 @@ def read_qgc_mission(plan_path, *, start_time=None) -> dict:
         ``home`` [lon, lat, alt]; ``waypoints`` list of [lon, lat, alt] (the route, in
         order); ``takeoff`` (None or ``{"kind", "command", "lon", "lat", "alt"}``);
         ``speed_mps`` and ``speed_type`` (DO_CHANGE_SPEED's speed and param1, the first
-        one; None without); ``wait`` (None, ``{"kind": "delay", "seconds"}``,
+        one; None without: an airspeed, type 0, is the equivalent airspeed the autopilot is
+        told, and ``speed_mps`` the true airspeed it stands for when the file's
+        ``swarmplan.airspeed`` says, with ``told_speed_mps`` as written); ``wait`` (None, ``{"kind": "delay", "seconds"}``,
         ``{"kind": "loiter", "seconds"}`` or ``{"kind": "utc", "hour", "minute",
         "second"}``); ``finish`` (None or ``{"kind", "command", "lon", "lat", "alt"}``);
         ``departure_s`` and ``arrival_s`` (seconds from t = 0 when the vehicle leaves its
@@ -448,7 +450,7 @@ def read_qgc_mission(plan_path, *, start_time=None) -> dict:
     home = mission.get("plannedHomePosition")
     out = {
         "home": _lonlat(home, f"{name}: mission.plannedHomePosition") + [float(home[2]) if len(home) > 2 else 0.0],
-        "waypoints": [], "takeoff": None, "speed_mps": None, "speed_type": None, "wait": None, "finish": None,
+        "waypoints": [], "takeoff": None, "speed_mps": None, "speed_type": None, "told_speed_mps": None, "wait": None, "finish": None,
         "departure_s": None, "arrival_s": None, "ignored": [],
         "vehicle_type": mission.get("vehicleType"),
         "firmware_type": mission.get("firmwareType"),
@@ -460,6 +462,11 @@ def read_qgc_mission(plan_path, *, start_time=None) -> dict:
         raise ScenarioError(f"{name}: mission.items: must be a list")
     geod = Geod(ellps="WGS84")
     speed, t, times = None, 0.0, []  # times: when the vehicle leaves each waypoint (None: unknown)
+    # An airspeed item is an equivalent airspeed; our export records the true one it stands for.
+    told = out["swarmplan"].get("airspeed") if isinstance(out["swarmplan"], dict) else None
+    true_per_told = 1.0
+    if isinstance(told, dict) and all(_number(told.get(k)) and told[k] > 0 for k in ("true_mps", "equivalent_mps")):
+        true_per_told = float(told["true_mps"]) / float(told["equivalent_mps"])
 
     def go(lonlat):
         nonlocal t
@@ -484,9 +491,9 @@ def read_qgc_mission(plan_path, *, start_time=None) -> dict:
         p = _params(item, field)
         if cmd == MAV_CMD_DO_CHANGE_SPEED:
             if _number(p[1]) and p[1] > 0:  # -1: unchanged
-                speed = float(p[1])
+                speed = float(p[1]) * (true_per_told if p[0] == 0 else 1.0)
                 if out["speed_mps"] is None:
-                    out["speed_mps"], out["speed_type"] = speed, p[0]
+                    out["speed_mps"], out["speed_type"], out["told_speed_mps"] = speed, p[0], float(p[1])
         elif cmd == MAV_CMD_NAV_DELAY:
             if p[0] is not None and p[0] >= 0:
                 out["wait"] = out["wait"] or {"kind": "delay", "seconds": float(p[0])}
