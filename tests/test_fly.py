@@ -236,6 +236,33 @@ def tiny_plan(tmp_path_factory):
     return folder
 
 
+def test_the_monitor_judges_each_vehicle_by_the_checked_schedule_and_its_window(tmp_path):
+    """A plan timed by the dynamics model: fly's planned times and envelope windows are the
+    check's (waypoints.csv), not the route's length over its speed."""
+    from swarmplan.fly.session import flight_missions
+    from swarmplan.io.loader import raw_scenario
+    from swarmplan.io.schedule import envelope_times
+    from swarmplan.planner import checked_mission
+
+    (tmp_path / "scenario.json").write_text(json.dumps({**SCENARIO, "timing": "dynamics"}))
+    plan = swarmplan.plan(swarmplan.load_scenario(tmp_path / "scenario.json"), seed=1, max_evaluations=300)
+    plan.write(tmp_path / "plan.json")
+    mission = checked_mission(tmp_path / "scenario.json", tmp_path / "plan.json")
+    raw, base = raw_scenario(tmp_path / "scenario.json")
+    crafts, missions, _ = flight_missions(mission, raw, base)
+    for c, m in zip(crafts, missions):
+        along = c.route.along
+        np.testing.assert_allclose(c.route.planned_time(along), m.route.arrival_s, atol=1e-9)
+        constant = c.route.departure_s + along / c.route.speed_mps
+        assert c.route.planned_time(along)[-1] > constant[-1] + 5  # the ramps and the stop cost seconds
+        for got, want in zip(c.route.window(along), envelope_times(m.route, mission.tolerance)):
+            np.testing.assert_allclose(got, want, atol=1e-9)
+        # half-way along a leg the window lies between its ends' windows
+        mid = 0.5 * (along[0] + along[1])
+        early, late = c.route.window(mid)
+        assert c.route.window(along[0])[0] <= early <= c.route.window(along[1])[0] and early < late
+
+
 def test_fly_uploads_starts_together_watches_and_reports(tiny_plan, tmp_path):
     plan = json.loads((tiny_plan / "plan.json").read_text())
     starts = {p["id"]: p["path_lonlat"][0] for p in plan["platforms"]}

@@ -25,6 +25,10 @@ class Route:
     speed_mps, departure_s : the plan's speed and departure
     delay_s, speed_pct : the execution envelope
     model_times_s : (k,) when the timing model passes each point (None: constant speed)
+    times_s : (k,) when the plan passes each point, as checked (its flows and timing
+        model included; None: constant speed in still air and water)
+    earliest_s, latest_s : (k,) the envelope's window at each point, as the export's
+        ``waypoints.csv`` gives it (None: from ``delay_s`` and ``speed_pct`` at constant speed)
     """
 
     xy: np.ndarray
@@ -33,6 +37,9 @@ class Route:
     delay_s: float = 0.0
     speed_pct: float = 0.0
     model_times_s: np.ndarray | None = None
+    times_s: np.ndarray | None = None
+    earliest_s: np.ndarray | None = None
+    latest_s: np.ndarray | None = None
 
     @property
     def along(self) -> np.ndarray:
@@ -41,6 +48,8 @@ class Route:
 
     def planned_time(self, a) -> np.ndarray:
         """When the plan passes distance ``a`` (metres along), seconds."""
+        if self.times_s is not None:
+            return np.interp(a, self.along, self.times_s)
         return self.departure_s + np.asarray(a, dtype=float) / self.speed_mps
 
     def model_time(self, a) -> np.ndarray:
@@ -51,6 +60,9 @@ class Route:
 
     def window(self, a) -> tuple[np.ndarray, np.ndarray]:
         """(earliest, latest) passing time of ``a`` inside the execution envelope, seconds."""
+        if self.earliest_s is not None and self.latest_s is not None:
+            along = self.along
+            return np.interp(a, along, self.earliest_s), np.interp(a, along, self.latest_s)
         s = self.speed_pct / 100.0
         a = np.asarray(a, dtype=float)
         return (self.departure_s + a / (self.speed_mps * (1 + s)),

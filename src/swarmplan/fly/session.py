@@ -32,6 +32,7 @@ from swarmplan.errors import ScenarioError
 from swarmplan.files import write_text_atomic
 from swarmplan.io.geo import from_geographic
 from swarmplan.io.qgc import plan_file_names, qgc_plan_dict
+from swarmplan.io.schedule import envelope_times
 
 from .items import FENCE, MISSION, RALLY, differences, fence_items, mission_items, rally_items, route_seqs
 from .link import Link, LinkError
@@ -94,7 +95,10 @@ def prepare(missions, mission, geo: dict, scenario_name: str | None = None) -> l
         dyn = dynamics_for(m.vehicle_type, m.limits.firmware, over.model_dump() if over is not None else None)
         xy = np.asarray(m.route.xy, dtype=float)
         speed, dep = float(m.route.speed_mps), float(m.route.departure_s)
-        route = Route(xy, speed, dep, float(delay_s), float(speed_pct), passing_times(xy, speed, dyn, dep))
+        # planned times and windows as the check computes them (flows, timing model), as in waypoints.csv
+        earliest, latest = envelope_times(m.route, (delay_s, speed_pct))
+        route = Route(xy, speed, dep, float(delay_s), float(speed_pct), passing_times(xy, speed, dyn, dep),
+                      np.asarray(m.route.arrival_s, dtype=float), earliest, latest)
         out.append(Craft(m.id, m.domain, m.vehicle_type, m.limits.firmware, doc, {p.name: float(p.value) for p in m.params},
                          route, route_seqs(doc, m.limits.firmware)))
     return out
