@@ -48,12 +48,16 @@ SITL_AIR_TEMP_C = 25.0
 from swarmplan.io.loader import raw_scenario  # noqa: E402
 from swarmplan.planner import checked_mission  # noqa: E402
 
-SCENARIO = ROOT / "examples/bay_of_islands/scenario.json"
+#: Planned with the vehicle-dynamics timing model (``"timing": "dynamics"``); ``--scenario``
+#: ``examples/bay_of_islands/scenario.json`` flies the constant-speed schedule instead.
+SCENARIO = ROOT / "examples/bay_of_islands/scenario_dynamics.json"
 
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--plan", type=Path, help="a plan of the Bay of Islands (default: plan it, seed 1)")
+    ap.add_argument("--scenario", type=Path, default=SCENARIO,
+                    help="a Bay of Islands scenario (default: scenario_dynamics.json, timed by the dynamics model)")
+    ap.add_argument("--plan", type=Path, help="a plan of the scenario (default: plan it, seed 1)")
     ap.add_argument("--speedup", type=float, default=10.0)
     ap.add_argument("--out", type=Path, default=ROOT / "benchmarks/results/sitl.md")
     ap.add_argument("--work", type=Path, help="folder for SITL instances and the flight logs (default: temporary)")
@@ -66,10 +70,10 @@ def main() -> int:
     plan_path = args.plan
     if plan_path is None:
         plan_path = work / "plan.json"
-        print("planning the Bay of Islands (seed 1)...", flush=True)
-        swarmplan.plan(swarmplan.load_scenario(SCENARIO), seed=1).write(plan_path)
-    mission = checked_mission(SCENARIO, plan_path)
-    raw, base = raw_scenario(SCENARIO)
+        print(f"planning {args.scenario.name} (seed 1)...", flush=True)
+        swarmplan.plan(swarmplan.load_scenario(args.scenario), seed=1).write(plan_path)
+    mission = checked_mission(args.scenario, plan_path)
+    raw, base = raw_scenario(args.scenario)
     crafts, missions, geo = flight_missions(mission, raw, base, "ardupilot", "loiter", args.air_temp)
     skipped = {c.id: sitl.missing([c.vehicle_type]) for c in crafts}  # vehicles without a SITL binary here
     skipped = {k: v for k, v in skipped.items() if v}
@@ -146,9 +150,14 @@ def report(mission, crafts, missions, result, statuses, clocks, wall_flight, loa
              "vehicle's simulated clock ran at: "
              + ", ".join(f"{k} {clocks[k] / wall_flight:.1f}x" for k in ids if k in clocks)
              + f" (asked {args.speedup:g}x). Times below are each vehicle's own clock since its start.", "",
-             "**The plan's schedule is constant-speed** (its scenario's `timing` is `constant`): the model "
-             "column is what the timing model (`swarmplan.dynamics`, the firmware's default acceleration, jerk "
-             "and cornering limits; `\"timing\": \"dynamics\"` plans on it) predicts for the same route.", ""]
+             (f"**The plan's schedule is the vehicle-dynamics model's** (`{args.scenario.name}`, `timing: "
+              "dynamics`: the firmware's default acceleration, jerk and cornering limits, `swarmplan.dynamics`)."
+              if mission.scenario.timing == "dynamics" else
+              f"**The plan's schedule is constant-speed** (`{args.scenario.name}`, `timing: constant`).")
+             + " The model column is what that model predicts for each route point on its own (the plan's "
+             f"schedule spreads the ramps' loss over each leg); the window is the plan's execution envelope "
+             f"({mission.tolerance[0]:g} s, +-{mission.tolerance[1]:g} %) at the point, as `waypoints.csv` gives it.",
+             ""]
     if skipped:
         lines += ["**Not flown**: " + ", ".join(f"{k} ({v})" for k, v in skipped.items()) + ".", ""]
     lines += ["## Uploads", ""] + [f"- {s}" for s in said if "uploaded" in s] + [""]
@@ -174,13 +183,21 @@ def report(mission, crafts, missions, result, statuses, clocks, wall_flight, loa
         vs = [r["vs_model_s"] for r in rows]
         lines.append(f"- {kind}: flown - planned {_f(np.nanmin(late))} to {_f(np.nanmax(late))} s, flown - model "
                      f"{_f(np.nanmin(vs))} to {_f(np.nanmax(vs))} s at the finish")
+    aircraft = {c.id for c in crafts if c.vehicle_type not in ("boat", "rover")}
     lines += ["", "## Per route point", "", "Point 0 is the departure (the track's progress along the route reaches "
               "10 m); a point is passed when the progress comes within 2 m of it.", "",
-              "| id | point | planned s | model s | flown s | flown - planned | flown - model |",
-              "| --- | ---: | ---: | ---: | ---: | ---: | ---: |"]
+              "| id | point | planned s | model s | flown s | flown - planned | flown - model | window s | inside |",
+              "| --- | ---: | ---: | ---: | ---: | ---: | ---: | --- | --- |"]
     for r in result.waypoints:
         lines.append(f"| {r['id']} | {r['k']} | {_f(r['planned_s'])} | {_f(r['model_s'])} | {_f(r['flown_s'])} | "
-                     f"{_f(r['late_s'])} | {_f(r['vs_model_s'])} |")
+                     f"{_f(r['late_s'])} | {_f(r['vs_model_s'])} | {_f(r['earliest_s'])}-{_f(r['latest_s'])} | "
+                     f"{'yes' if r['inside'] else '**no**'} |")
+    # point 0 of an aircraft is its takeoff, hours before its departure: judged from point 1 on
+    judged = [r for r in result.waypoints if r["k"] > 0 or r["id"] not in aircraft]
+    outside = [f"{r['id']} point {r['k']}" for r in judged if not r["inside"]]
+    lines += ["", f"Inside the envelope window: {len(judged) - len(outside)} of {len(judged)} route points"
+              + (f"; outside: {', '.join(outside)}." if outside else ".")
+              + " An aircraft's point 0 is left out: it is reached at its takeoff and left at its departure."]
     lim = mission.limits
     planned_min = {}
     for k, (i, j) in enumerate(zip(lim.pair_i, lim.pair_j)):

@@ -158,7 +158,8 @@ class Comparison:
     waypoints : list of dict
         One row per vehicle and route point: ``id``, ``k`` (0 the start), ``planned_s``,
         ``model_s`` (the timing model), ``flown_s``, ``late_s`` (flown - planned),
-        ``vs_model_s`` (flown - model).
+        ``vs_model_s`` (flown - model), ``earliest_s``/``latest_s`` (the plan's envelope
+        window there) and ``inside`` (flown within it).
     arrivals : dict
         id -> (planned, flown) arrival at the finish, seconds.
     pairs : list of dict
@@ -190,10 +191,12 @@ def compare(crafts, tracks: dict[str, Track], fences: dict, reach_m: float = 2.0
         tr = tracks.get(c.id)
         planned = c.route.planned_time(marks(c.route))
         model = c.route.model_time(marks(c.route))
+        earliest, latest = c.route.window(marks(c.route))
         flown = passing_times(tr, c.route, reach_m) if tr is not None and len(tr.t) else np.full(len(planned), np.nan)
-        for k, (p, m, f) in enumerate(zip(planned, model, flown)):
+        for k, (p, m, f, e, lt) in enumerate(zip(planned, model, flown, earliest, latest)):
             rows.append({"id": c.id, "k": k, "planned_s": float(p), "model_s": float(m), "flown_s": float(f),
-                         "late_s": float(f - p), "vs_model_s": float(f - m)})
+                         "late_s": float(f - p), "vs_model_s": float(f - m), "earliest_s": float(e),
+                         "latest_s": float(lt), "inside": bool(e <= f <= lt)})
         arrivals[c.id] = (float(planned[-1]), float(flown[-1]))
         if tr is not None and c.id in fences:
             clear[c.id] = fence_clearance(tr, *fences[c.id])
