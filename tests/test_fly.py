@@ -88,6 +88,7 @@ def test_parameter_files_say_what_the_mission_assumes_and_read_back():
                     "FENCE_MARGIN": 2.0}
     copter = {p.name: p.value for p in vehicle_parameters("ardupilot", "copter", 12.5, 0.5, 2.0)}
     assert copter["WPNAV_SPEED"] == 1250.0 and copter["WPNAV_RADIUS"] == 200.0 and copter["FENCE_MARGIN"] == 0.5
+    assert copter["AUTO_OPTIONS"] == 2  # takeoff in AUTO with no pilot on the throttle
     plane = {p.name: p.value for p in vehicle_parameters("ardupilot", "plane", 20.0, 3.0, 2.0, 25.0)}
     assert "AIRSPEED_MAX" not in plane and plane["FENCE_ACTION"] == 1  # 20 m/s is within the default 22
     assert plane["AIRSPEED_CRUISE"] == 20.0 and plane["BARO_GND_TEMP"] == 25.0  # the air it was converted for

@@ -7,7 +7,8 @@ units were read in the firmware sources (ArduPilot at Rover-4.5.7):
 
 * ArduPilot Rover (boat, rover): ``WP_SPEED`` m/s and ``WP_RADIUS`` m
   (``libraries/AR_WPNav``); Copter: ``WPNAV_SPEED`` cm/s and ``WPNAV_RADIUS`` cm
-  (``libraries/AC_WPNav``); Plane and QuadPlane: ``AIRSPEED_CRUISE`` m/s,
+  (``libraries/AC_WPNav``) and ``AUTO_OPTIONS 2`` (AUTO's takeoff without a pilot raising
+  the throttle: ``ArduCopter/mode.h`` ``ModeAuto::Options``); Plane and QuadPlane: ``AIRSPEED_CRUISE`` m/s,
   ``AIRSPEED_MAX`` raised to the planned speed when it is above the default 22 m/s
   (DO_CHANGE_SPEED is refused above it: ``Plane::do_change_speed``); Plane's WP_RADIUS
   (its turn anticipation, default 90 m) is left as it is;
@@ -148,7 +149,9 @@ def vehicle_parameters(firmware: str, vehicle_type: str, speed_mps: float, clear
                Param("WP_RADIUS", acceptance_radius_m, "waypoint radius, m")]
     elif vehicle_type == "copter":
         out = [Param("WPNAV_SPEED", round(speed * 100, 1), "waypoint speed, cm/s"),
-               Param("WPNAV_RADIUS", round(acceptance_radius_m * 100, 1), "waypoint radius, cm")]
+               Param("WPNAV_RADIUS", round(acceptance_radius_m * 100, 1), "waypoint radius, cm"),
+               Param("AUTO_OPTIONS", 2, "the mission's takeoff starts without a pilot raising the throttle "
+                     "(ModeAuto::Options; a ground station starts the swarm)")]
     else:  # plane, vtol (QuadPlane flies its route as a plane)
         out = [Param("AIRSPEED_CRUISE", speed, "cruise equivalent airspeed, m/s (the planned true airspeed "
                      "converted)")]
