@@ -174,3 +174,21 @@ def test_a_bad_timing_is_refused_in_one_line(tmp_path, cli):
     assert r.returncode == 2
     assert "timing" in r.stderr and len(r.stderr.strip().splitlines()) == 1
     assert not (tmp_path / "plan.json").exists()
+
+
+def test_the_lower_bound_counts_the_ramps_and_stays_below_every_route():
+    from swarmplan.bound import lower_bound
+
+    straight = [[(-1000.0, 0.0), (1000.0, 0.0)]]
+    sc = scenario(straight, [5.0])
+    boat = dynamics.dynamics_for("boat")
+    b = lower_bound(sc)
+    # one straight leg: the bound is that leg's time with its ramp from rest and its stop
+    assert b.time_s[0] == pytest.approx(dynamics.leg_durations(np.array(straight[0]), 5.0, boat).sum(), rel=1e-9)
+    assert b.time_s[0] > 2000.0 / 5.0 + 4.0
+    assert lower_bound(scenario(straight, [5.0], timing=None)).time_s[0] == pytest.approx(400.0)
+    # never above a route with corners or a longer one
+    for path in ([(-1000.0, 0.0), (0.0, 300.0), (1000.0, 0.0)], [(-1000.0, 0.0), (0.0, 1.0), (1000.0, 0.0)],
+                 [(-1000.0, 0.0), (-999.0, 0.0), (1000.0, 0.0)]):
+        _, _, m = checked([path], [5.0])
+        assert b.time_s[0] <= m.vehicles[0].travel_time_s + 1e-9

@@ -35,7 +35,8 @@ import numpy as np
 import shapely
 
 from . import fences
-from .problem import peak_flows
+from .dynamics import leg_time_nb
+from .problem import peak_flows, platform_dynamics
 from .scenario import Domain, Scenario
 
 #: Sides of the polygon that stands for a circle.
@@ -238,7 +239,8 @@ class Bound:
     ----------
     att_lower_bound_s : float, seconds
     shortest_m : (n,) shortest path length per platform, metres
-    time_s : (n,) ``shortest_m / speed`` (in a flow ``/ (speed + |flow|)``), seconds
+    time_s : (n,) ``shortest_m / speed`` (in a flow ``/ (speed + |flow|)``; timed by the
+        dynamics model, one straight leg of that length with its ramps), seconds
     paths : list of arrays (m_i, 2), the shortest paths (corners included)
     """
 
@@ -285,6 +287,15 @@ def lower_bound(scenario: Scenario, simplify_m: float | None = None, margin_m: f
         lengths.append(length), paths.append(path)
     lengths = np.array(lengths)
     # In a flow no leg is faster over ground than speed + flow (a tailwind all the way).
-    fastest = np.array([p.speed_mps for p in scenario.platforms]) + peak_flows(scenario)
-    times = lengths / fastest
+    speeds = np.array([p.speed_mps for p in scenario.platforms])
+    flows = peak_flows(scenario)
+    times = lengths / (speeds + flows)
+    # Timed by the dynamics model (still water and air): no route is quicker than one
+    # straight leg of the shortest length, from rest (or moving) to a stop (or not):
+    # corners only slow a vehicle down and a longer route only takes longer.
+    for k, row in enumerate(platform_dynamics(scenario)):
+        if row.any() and flows[k] == 0.0:
+            u0 = speeds[k] if row[5] > 0.0 else 0.0
+            u1 = speeds[k] if row[6] <= 0.0 else 0.0
+            times[k] = leg_time_nb(u0, u1, float(lengths[k]), float(speeds[k]), row)
     return Bound([p.id for p in scenario.platforms], float(times.mean()), lengths, times, paths)
