@@ -14,7 +14,7 @@ import pytest
 import swarmplan
 from swarmplan.errors import ScenarioError
 from swarmplan.options import PlanOptions
-from swarmplan.solvers import LSHADE, Convergence, Progress, SaDE, Stagnation, Termination
+from swarmplan.solvers import LSHADE, Convergence, Progress, SaDE, Stagnation, Stuck, Termination, solve_restarting
 
 from builders import open_water, platform
 
@@ -206,3 +206,59 @@ def test_stagnation_stops_once_the_best_feasible_value_is_flat_for_its_generatio
     res = LSHADE(max_evaluations=50_000).solve(sphere, *BOX, np.random.default_rng(1),
                                               termination=Termination(rule=Stagnation(generations=10, tol=1e-3)))
     assert res.stop == "converged" and res.nfev < 50_000 and "10 generations" in res.message
+
+
+# -- restarts of a run that is stuck infeasible -------------------------------------------
+
+
+def trap(X):
+    """Feasible only in the corner x > 0.9 (every coordinate); cv elsewhere is flat at 1
+    (no way to tell which way it is), f = |x|^2."""
+    cv = np.where((X > 0.9).all(axis=1), 0.0, 1.0)
+    return (X**2).sum(axis=1), cv, np.zeros((len(X), 1))
+
+
+def test_a_stuck_run_starts_afresh_and_the_budget_is_shared():
+    seen, starts = [], []
+
+    def x0(k, rng):
+        starts.append(k)
+        return np.full((1, 4), 0.95) if k == 2 else None  # the third run is shown the corner
+
+    res = solve_restarting(LSHADE(max_evaluations=20_000), trap, *BOX, np.random.default_rng(3),
+                           stuck=Stuck(window=1_000), callback=lambda st: seen.append(st.nfev), x0=x0)
+    assert starts == [0, 1, 2] and res.extra["restarts"] == 2 and "2 restarts" in res.message
+    assert res.success and res.cv == 0.0 and (res.x > 0.9).all()
+    assert res.nfev <= 20_000 and seen[-1] == res.nfev  # one budget over all runs
+    assert all(b > a for a, b in zip(seen, seen[1:]))  # evaluations counted across the runs
+
+
+def test_a_run_that_finds_a_feasible_candidate_is_never_restarted():
+    rule = Convergence(window=400, tol=1e-3)
+    res = solve_restarting(LSHADE(max_evaluations=60_000), sphere, *BOX, np.random.default_rng(1),
+                           stuck=Stuck(window=200), termination=Termination(rule=rule))
+    assert res.extra["restarts"] == 0 and res.stop == "converged"
+
+
+def test_a_run_still_improving_is_not_stuck_and_restarts_stop_near_the_end_of_the_budget():
+    watch = Stuck(window=100, tol=0.01).watcher()
+    cv = [10.0, 9.0, 8.0, 7.9999, 7.9998]
+    states = [Progress(0, 50 * (k + 1), np.zeros((1, 1)), np.zeros(1), np.array([c]), np.zeros((1, 1)), 0)
+              for k, c in enumerate(cv)]
+    assert [watch.stuck(st) for st in states] == [False, False, False, False, True]
+    # Never feasible and flat: the runs restart while two windows are left, then the last
+    # one uses the rest.
+    res = solve_restarting(LSHADE(max_evaluations=5_000), never_feasible_flat, *BOX, np.random.default_rng(0),
+                           stuck=Stuck(window=1_000))
+    assert res.nfev == 5_000 and not res.success and res.extra["restarts"] >= 1
+
+
+def never_feasible_flat(X):
+    return np.zeros(len(X)), np.ones(len(X)), np.zeros((len(X), 1))
+
+
+def test_restarts_are_deterministic():
+    a, b = (solve_restarting(LSHADE(max_evaluations=8_000), trap, *BOX, np.random.default_rng(7),
+                             stuck=Stuck(window=1_000)) for _ in range(2))
+    assert a.extra["restarts"] == b.extra["restarts"] and np.array_equal(a.x, b.x) and a.nfev == b.nfev
+

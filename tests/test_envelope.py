@@ -98,9 +98,10 @@ def test_envelope_matches_brute_force_retimed_checks(paths, speeds, delay, pct):
     # Sound: no timing inside the envelope comes closer, or goes farther, than the kernel says.
     assert dmin <= lo + eps
     assert dmax >= hi - eps
-    # Exact: the grid gets as close as its spacing allows.
+    # Exact: the grid gets as close as its spacing allows (a meeting is graded below 0 m
+    # by how much time the two have to spare there; its distance is 0).
     slack = grid_slack(paths, speeds, tolerance, n)
-    assert lo <= dmin + slack + eps
+    assert lo <= max(dmin, 0.0) + slack + eps
     assert hi >= dmax - slack - eps
 
 
@@ -132,7 +133,10 @@ def test_an_interior_worst_case_that_corners_miss():
     paths, speeds = crossing_paths(50.0)
     tolerance = (10.0, 0.0)
     dmin, _, deps = kernel(paths, speeds, tolerance)
-    assert dmin == pytest.approx(0.0, abs=1e-9)
+    # They can meet; graded by the time they have to spare there: A may pass from 0 to
+    # 10 s after its planned time, B from 5 to 15 s after A's: min(15, 5) s at 10 m/s,
+    # saturating at the 20 m separation.
+    assert dmin == pytest.approx(-20.0 * (1.0 - math.exp(-50.0 / 20.0)), abs=1e-9)
     corners = min(timed_extremes(paths, speeds, deps, (d1, d2), (1.0, 1.0))[0]
                   for d1, d2 in itertools.product((0.0, 10.0), repeat=2))
     assert corners == pytest.approx(25 * math.sqrt(2), rel=1e-9)
@@ -140,6 +144,21 @@ def test_an_interior_worst_case_that_corners_miss():
     pr, x = pair_problem(paths, speeds, tolerance, safety=10.0)  # 20 m needed
     assert not pr.evaluate(x[None, :], exact=True).feasible[0]
     assert Problem(pr.scenario).evaluate(x[None, :], exact=True).feasible[0]
+
+
+@pytest.mark.parametrize("lead_m", [0.0, 20.0, 50.0, 80.0, 99.0])
+def test_a_meeting_is_graded_by_the_time_to_spare(lead_m):
+    # A reaches the crossing lead/10 s before B, both may be up to 10 s late: they can
+    # meet there until A is 10 s ahead, and the grade rises steadily to 0 m on the way
+    # (10 - lead/10 s to spare, at 10 m/s, saturating at the 200 m separation), so a
+    # search sees which way parts them; the verdict stays "they can meet".
+    paths, speeds = crossing_paths(lead_m)
+    pr, x = pair_problem(paths, speeds, (10.0, 0.0), safety=100.0)
+    ev = pr.evaluate(x[None, :], exact=True)
+    spare_m = (10.0 - lead_m / 10.0) * 10.0
+    dmin = ev.raw.dmin[0, 0]
+    assert dmin == pytest.approx(-200.0 * (1.0 - math.exp(-spare_m / 200.0)), abs=1e-9)
+    assert not ev.feasible[0] and ev.pair_collision[0, 0] == pytest.approx(200.0 - dmin)
 
 
 @pytest.mark.parametrize("delay,pct", [(10.0, 0.0), (5.0, 3.0), (0.0, 4.0), (20.0, 10.0)])
@@ -266,3 +285,21 @@ def test_the_decomposition_repairs_under_the_envelope():
     lo, hi, _, _ = brute([q["path"] for q in p.platforms], [10.0, 10.0], [q["departure_s"] for q in p.platforms],
                          (10.0, 3.0), n=4)
     assert lo >= 100.0 and hi <= 2500.0
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3, 4])
+def test_the_built_in_lake_holds_the_default_envelope_under_a_re_timed_check(seed):
+    # The default plan of the built-in lake, seed by seed (some seeds used to end
+    # infeasible: the search now starts afresh when stuck); every pair re-timed over a
+    # 3 x 3 grid of delays and speed factors per vehicle, each timing judged exactly by
+    # the reference, keeps its separation and its link.
+    p = swarmplan.plan(seed=seed)
+    assert p.feasible and p.envelope == (10.0, 3.0)
+    assert p.att_s < 1.03 * 561.7  # the knife-edge optimum of seeds 1-3 is 561.3-562.0 s
+    lim = Problem(swarmplan.load_scenario(None)).limits
+    rows = p.platforms
+    for q, (i, j) in enumerate(zip(lim.pair_i, lim.pair_j)):
+        a, b = rows[i], rows[j]
+        lo, hi, _, _ = brute([a["path"], b["path"]], [a["speed_mps"], b["speed_mps"]],
+                             [a["departure_s"], b["departure_s"]], (10.0, 3.0), n=3)
+        assert lo >= lim.separation_checked[q] - 1e-6 and hi <= lim.range_checked[q] + 1e-6, (a["id"], b["id"])

@@ -773,8 +773,9 @@ def _env_point_piece(px, py, w0, w1, pts, cum, oj, l, dep_j, fj, sj, delay, best
 
 
 @njit(cache=True)
-def _env_pieces(pts, cum, oi, k, oj, l, dep_i, dep_j, fi, si, fj, sj, delay, va, vb, wa, wb, best):
-    """Piece ``k`` of path ``oi`` against piece ``l`` of path ``oj`` (see above)."""
+def _env_pieces(pts, cum, oi, k, oj, l, dep_i, dep_j, fi, si, fj, sj, delay, vscale, gscale, va, vb, wa, wb, best):
+    """Piece ``k`` of path ``oi`` against piece ``l`` of path ``oj`` (see above); a meeting
+    is graded below 0 m by its time slack at ``vscale`` m/s, down to ``-gscale`` m."""
     ca, sa = cum[oi + k], cum[oi + k + 1] - cum[oi + k]
     cb, sb = cum[oj + l], cum[oj + l + 1] - cum[oj + l]
     va[0], vb[0] = 0.0, 0.0
@@ -819,15 +820,25 @@ def _env_pieces(pts, cum, oi, k, oj, l, dep_i, dep_j, fi, si, fj, sj, delay, va,
             be = vb[q] + u * (vb[q2] - vb[q])
             best[0] = dm
             best[1] = max(_env_earliest(ca + al * sa, dep_i, fi), _env_earliest(cb + be * sb, dep_j, fj))
-    if n >= 3 and (sign_pos or sign_neg) and abs(area) > 1e-12 * scale * scale and best[0] > 0.0:
+    if n >= 3 and (sign_pos or sign_neg) and abs(area) > 1e-12 * scale * scale:
         # The origin is inside: the two can be at the same place.  Where: solve
-        # alpha u - beta w = c.
+        # alpha u - beta w = c.  How deep: the smaller time slack of the two window
+        # conditions there (seconds the timing must shift before they can no longer meet
+        # at that spot) at ``vscale`` m/s, saturating at ``gscale`` m, as a negative
+        # distance: the search then sees crossings that almost part, not one flat 0 m,
+        # and a meeting never weighs more than twice the separation (feasibility is
+        # unchanged).
         det = -ux * wy + uy * wx
         if det != 0.0:
             al = (-cx * wy + cy * wx) / det
             be = (ux * cy - uy * cx) / det
-            best[0] = 0.0
-            best[1] = max(_env_earliest(ca + al * sa, dep_i, fi), _env_earliest(cb + be * sb, dep_j, fj))
+            ai, bj = ca + al * sa, cb + be * sb
+            slack = min(_env_latest(bj, dep_j, sj, delay) - _env_earliest(ai, dep_i, fi),
+                        _env_latest(ai, dep_i, si, delay) - _env_earliest(bj, dep_j, fj))
+            depth = -gscale * (1.0 - math.exp(-max(0.0, slack) * vscale / gscale)) if gscale > 0.0 else 0.0
+            if depth < best[0]:
+                best[0] = depth
+                best[1] = max(_env_earliest(ai, dep_i, fi), _env_earliest(bj, dep_j, fj))
 
 
 @njit(cache=True)
@@ -877,6 +888,8 @@ def _pairs_envelope(pts, cum, off, dep, fast, slow, tb, box, dmin, tmin, dmax, t
         oi, mi = off[i], off[i + 1] - off[i]
         oj, mj = off[j], off[j + 1] - off[j]
         fi, si, fj, sj = fast[i], slow[i], fast[j], slow[j]
+        vscale = min(tb.speed[i], tb.speed[j])
+        gscale = tb.pair_safe[q] if np.isfinite(tb.pair_safe[q]) else 0.0
         best[0] = np.inf
         best[1] = 0.0
         best[2] = -1.0
@@ -900,7 +913,8 @@ def _pairs_envelope(pts, cum, off, dep, fast, slow, tb, box, dmin, tmin, dmax, t
             for l in range(l0, mj - 1):
                 if _env_earliest(cum[oj + l], dep[j], fj) > k_last:
                     break
-                _env_pieces(pts, cum, oi, k, oj, l, dep[i], dep[j], fi, si, fj, sj, delay, va, vb, wa, wb, best)
+                _env_pieces(pts, cum, oi, k, oj, l, dep[i], dep[j], fi, si, fj, sj, delay, vscale, gscale, va, vb, wa, wb,
+                            best)
         dmin[q] = best[0]
         tmin[q] = best[1]
         dmax[q] = best[2]

@@ -26,7 +26,7 @@ from .layers import assign_layers
 from .scenario import Scenario, check_tolerance, layer_text
 from .seeding import auto_waypoints, seed_paths, seed_population
 from .options import PlanOptions
-from .solvers import Progress, Termination
+from .solvers import Progress, Stuck, Termination, solve_restarting
 
 
 #: Share of the initial population built from the shortest paths.  Measured on the paper
@@ -34,6 +34,13 @@ from .solvers import Progress, Termination
 #: ~8,000 (NP_init 60) ... 75 % ~1,050 and 100 % ~750, same final ATT; on the archipelago
 #: 75 % and 100 % both work.  The rest stays random, to keep other routes in reach.
 SEED_FRACTION = 0.75
+#: Largest jitter of the seeded candidates, as a fraction of each path's length (the first
+#: run's; each restart widens it by as much again).
+SEED_JITTER = 0.02
+#: A joint run with no feasible candidate whose violation improved less than 1 % over this
+#: share of the budget (at least :data:`STUCK_MIN_EVALUATIONS`) starts afresh.
+STUCK_FRACTION = 0.05
+STUCK_MIN_EVALUATIONS = 2000
 
 
 CLEARANCE_M = 0.01
@@ -86,8 +93,7 @@ def plan(scenario: Scenario | dict | str | None = None, options: PlanOptions | N
     if opts.algorithm == "decompose":
         result, history, wall, stopped = _search_decomposed(problem, opts, rng, paths, progress)
     else:
-        x0 = _initial_candidates(problem, opts, rng, paths)
-        result, history, wall, stopped = _search(problem, opts, rng, x0, progress)
+        result, history, wall, stopped = _search(problem, opts, rng, paths, progress)
     info = _solver_info(opts, problem, result, wall, stopped, seed=seed)
     out = build_plan(problem.exact(), result.x, solver=info, history=history)
     out.bound = lower_bound(sc).report(out.att_s)
@@ -179,16 +185,22 @@ def _choose_waypoints(sc: Scenario, opts, paths: list[np.ndarray] | None = None
     return sc, paths
 
 
-def _initial_candidates(problem: Problem, opts, rng, paths) -> np.ndarray | None:
-    """Seeded candidates for the first population (:data:`SEED_FRACTION` of it), or None."""
+def _initial_candidates(problem: Problem, opts, rng, paths, restart: int = 0) -> np.ndarray | None:
+    """Seeded candidates for the first population (:data:`SEED_FRACTION` of it), or None.
+    Each restart spreads them wider around the shortest paths (a stuck run's seeds
+    led it into a basin with no feasible plan)."""
     if not (opts.seeding and problem.dim):
         return None
     n0 = opts.solver.initial_size(problem.dim)
-    return seed_population(problem, max(1, round(SEED_FRACTION * n0)), rng, paths=paths)
+    return seed_population(problem, max(1, round(SEED_FRACTION * n0)), rng, paths=paths,
+                           jitter=SEED_JITTER * (1 + restart))
 
 
-def _search(problem: Problem, opts, rng, x0, progress):
-    """Run the solver on the problem; returns (result, history, wall seconds, stopped by Ctrl-C)."""
+def _search(problem: Problem, opts, rng, paths, progress):
+    """Run the solver on the problem, from the seeded candidates, starting afresh while a
+    run is stuck infeasible (:class:`~swarmplan.solvers.Stuck`: graded violations only;
+    the paper's penalty says nothing of feasibility in ``cv``); returns (result, history,
+    wall seconds, stopped by Ctrl-C)."""
     solver = opts.solver
     budget = solver.max_evaluations
     history = {"best_fitness": [], "best_att": [], "feasible_fraction": [], "first_feasible_generation": None,
@@ -216,8 +228,14 @@ def _search(problem: Problem, opts, rng, x0, progress):
         # The rule watches the best feasible ATT (with the paper's penalty, cv says nothing).
         until = Termination(rule=rule and dataclasses.replace(rule, value=Objective.best_feasible_att),
                             requested=lambda state: stop.is_set())
-        result = solver.solve(Objective(problem), problem.lower, problem.upper, rng, termination=until,
-                              callback=callback, x0=x0)
+        if problem.penalty == "feasibility":
+            stuck = Stuck(window=max(STUCK_MIN_EVALUATIONS, round(STUCK_FRACTION * budget)))
+            result = solve_restarting(solver, Objective(problem), problem.lower, problem.upper, rng, stuck=stuck,
+                                      termination=until, callback=callback,
+                                      x0=lambda k, r: _initial_candidates(problem, opts, r, paths, k))
+        else:
+            result = solver.solve(Objective(problem), problem.lower, problem.upper, rng, termination=until,
+                                  callback=callback, x0=_initial_candidates(problem, opts, rng, paths))
     return result, history, time.perf_counter() - t0, stop.is_set()
 
 

@@ -5,7 +5,8 @@ ending by its :class:`Termination`."""
 
 from __future__ import annotations
 
-from .base import Convergence, EvolutionarySolver, Progress, Run, Solver, SolverResult, Stagnation, Termination
+from .base import (Convergence, EvolutionarySolver, Progress, Run, Solver, SolverResult, Stagnation, Stuck, Termination,
+                   solve_restarting)
 from .lshade import LSHADE
 from .sade import SaDE
 
@@ -13,4 +14,4 @@ from .sade import SaDE
 SOLVERS: dict[str, type[EvolutionarySolver]] = {"sade": SaDE, "lshade": LSHADE}
 
 __all__ = ["SOLVERS", "Convergence", "EvolutionarySolver", "Progress", "Run", "Solver", "SolverResult", "Stagnation",
-           "Termination", "SaDE", "LSHADE"]
+           "Stuck", "Termination", "SaDE", "LSHADE", "solve_restarting"]

@@ -23,6 +23,7 @@ budget of evaluations, a stop the caller requests (Ctrl-C), or its stop rule
 from __future__ import annotations
 
 import bisect
+import dataclasses
 import math
 from dataclasses import dataclass, field
 from typing import Callable, Literal, Protocol
@@ -175,6 +176,122 @@ class _StagnationWatcher:
 #: A stop rule: anything with ``watcher()`` (a fresh state per run, answering
 #: ``converged(Progress) -> bool`` after each generation) and ``describe()``.
 Rule = Convergence | Stagnation
+
+
+@dataclass(frozen=True)
+class Stuck:
+    """Restart rule: a run is stuck when none of its candidates is feasible and its
+    smallest ``cv`` improved by less than ``tol`` (relative) over the last ``window``
+    evaluations.  A run that has found a feasible candidate is never stuck.
+
+    Parameters
+    ----------
+    window : int, evaluations (>= 1)
+    tol : float, relative decrease of the smallest ``cv`` (>= 0) that still counts as
+        progress
+    """
+
+    window: int
+    tol: float = 0.01
+
+    def __post_init__(self):
+        _check_window("window", self.window, " evaluations", self.tol)
+
+    def watcher(self) -> "_StuckWatcher":
+        return _StuckWatcher(self)
+
+    def describe(self) -> str:
+        return f"no feasible candidate and cv improved less than {self.tol:g} over {self.window} evaluations"
+
+
+class _StuckWatcher:
+    """State of a :class:`Stuck` rule during one run."""
+
+    def __init__(self, rule: Stuck):
+        self.rule = rule
+        self.nfev: list[int] = []
+        self.best: list[float] = []
+
+    def stuck(self, state: "Progress") -> bool:
+        if (state.cv <= 0.0).any():
+            return False
+        now = float(state.cv.min())
+        now = min(now, self.best[-1]) if self.best else now
+        self.nfev.append(state.nfev)
+        self.best.append(now)
+        then = state.nfev - self.rule.window
+        if then < self.nfev[0]:
+            return False
+        old = self.best[bisect.bisect_right(self.nfev, then) - 1]
+        return old - now <= self.rule.tol * now
+
+
+def solve_restarting(solver: "EvolutionarySolver", func: Func, lower, upper, rng: np.random.Generator, *,
+                     stuck: Stuck, termination: Termination | None = None, callback: Callback | None = None,
+                     x0: Callable[[int, np.random.Generator], np.ndarray | None] | None = None) -> SolverResult:
+    """:meth:`EvolutionarySolver.solve` that starts afresh when a run is :class:`Stuck`.
+
+    Runs one after another on one budget (``termination.max_evaluations``, else the
+    solver's), each from a new first population, while the last one is stuck and at
+    least two windows of the budget are left; each run ends by ``termination``'s rule
+    or request as a single run would.  The best candidate of all runs (feasibility
+    rules) is the result.
+
+    Parameters
+    ----------
+    stuck : when to give up on a run
+    x0 : optional ``(restart, rng) -> candidates`` for the first rows of each run's first
+        population (``restart`` counts from 0)
+    callback : sees every generation of every run, with ``nfev`` and ``generation``
+        counted over all runs
+
+    Returns
+    -------
+    SolverResult, whose ``extra["restarts"]`` counts the runs after the first
+    """
+    t = termination if termination is not None else Termination()
+    budget = solver.max_evaluations if t.max_evaluations is None else int(t.max_evaluations)
+    used = generations = restarts = 0
+    best: SolverResult | None = None
+    while True:
+        watch = stuck.watcher()
+        left = budget - used
+        gave_up = []
+
+        def requested(state, watch=watch, left=left, gave_up=gave_up):
+            if t.requested is not None and t.requested(state):
+                return True
+            if left - state.nfev >= 2 * stuck.window and watch.stuck(state):
+                gave_up.append(True)
+                return True
+            return False
+
+        def shifted(state, used=used, generations=generations):
+            if callback is not None:
+                callback(dataclasses.replace(state, nfev=state.nfev + used, generation=state.generation + generations))
+
+        run_t = Termination(max_evaluations=left, rule=t.rule, requested=requested)
+        start = None if x0 is None else x0(restarts, rng)
+        res = solver.solve(func, lower, upper, rng, termination=run_t, callback=shifted, x0=start)
+        used += res.nfev
+        generations += res.nit
+        if best is None or _better(res, best):
+            best = res
+        if not gave_up or res.interrupted:
+            break
+        restarts += 1
+    why = res.stop
+    extra = dict(best.extra, restarts=restarts)
+    message = res.message if not restarts else f"{res.message} ({restarts} restarts after runs that were stuck)"
+    return dataclasses.replace(best, nfev=used, nit=generations, extra=extra, stop=why, message=message,
+                               interrupted=res.interrupted, success=best.success and not res.interrupted)
+
+
+def _better(a: SolverResult, b: SolverResult) -> bool:
+    """Is result ``a`` better than ``b`` by the feasibility rules?"""
+    if (a.cv <= 0.0) != (b.cv <= 0.0):
+        return a.cv <= 0.0
+    return a.fun < b.fun if a.cv <= 0.0 else a.cv < b.cv
 
 
 @dataclass(frozen=True)
