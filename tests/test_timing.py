@@ -192,3 +192,17 @@ def test_the_lower_bound_counts_the_ramps_and_stays_below_every_route():
                  [(-1000.0, 0.0), (-999.0, 0.0), (1000.0, 0.0)]):
         _, _, m = checked([path], [5.0])
         assert b.time_s[0] <= m.vehicles[0].travel_time_s + 1e-9
+
+
+def test_the_autopilot_is_told_the_cruise_speed_and_makes_the_ramps_itself():
+    # The schedule's legs include the model's start, corner and stop; what a boat is told
+    # to hold on each leg is its cruising speed (told a leg's average speed, it would make
+    # those losses a second time: on SITL 1-3 % slow per leg).
+    from swarmplan.io.schedule import mission_route
+
+    _, _, m = checked(PATHS, [5.0, 4.0])
+    for v, speed in zip(m.vehicles, [5.0, 4.0]):
+        route = mission_route(v)
+        assert route.leg_ground_speeds() == pytest.approx([speed] * (len(route.xy) - 1), rel=1e-9)
+        average = np.hypot(*np.diff(route.xy, axis=0).T) / np.diff(route.arrival_s)
+        assert (average < 0.995 * speed).all()  # the schedule itself counts the ramps

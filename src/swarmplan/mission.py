@@ -67,6 +67,9 @@ class Vehicle:
         passing times between ``1 / fast`` and ``1 / slow`` times as fast as planned
         (:func:`~swarmplan.timeline.leg_times_into`); None in still air and water
         (``1 +- speed_pct / 100``)
+    cruise_times_s : (k,) like ``leg_times_s`` but at each leg's cruising ground speed,
+        without the timing model's starts, corners and stop (what an autopilot is told to
+        hold: it makes those itself); None where ``leg_times_s`` has none of them
     """
 
     id: str
@@ -92,6 +95,7 @@ class Vehicle:
     unflyable_m: float = 0.0
     envelope_pace: tuple | None = None
     flown_time_s: float | None = None
+    cruise_times_s: np.ndarray | None = None
 
     @property
     def surface(self) -> bool:
@@ -261,12 +265,17 @@ class Checker:
         t_end = float(travel.max())
         depart = departures(travel)  # eq. 14
         legs = [None] * len(sc.platforms)
+        cruise = [None] * len(sc.platforms)
         unflyable = np.zeros(len(sc.platforms))
         fast = slow = flown_t = [None] * len(sc.platforms)
         if problem.tables.flowing:
             pts, cum, off = checked_paths(problem.tables, x)
             times, unflyable, fast, slow = checked_times(problem.tables, pts, cum, off)
             legs = [times[off[k]:off[k + 1]].copy() for k in range(len(sc.platforms))]
+            if problem.tables.dyn.any():  # the timing model: and without it, to cruise on
+                still = checked_times(problem.tables._replace(dyn=np.zeros_like(problem.tables.dyn)), pts, cum,
+                                      off)[0]
+                cruise = [still[off[k]:off[k + 1]].copy() for k in range(len(sc.platforms))]
             fp, fc, fo = flown_arrays(problem.tables, x)
             flown_t = checked_times(problem.tables, fp, fc, fo)[0][fo[1:] - 1]
         vehicles = []
@@ -289,7 +298,7 @@ class Checker:
                 flow=tuple(float(w) for w in problem.tables.flow[k]), leg_times_s=legs[k],
                 unflyable_m=float(unflyable[k]),
                 envelope_pace=None if legs[k] is None else (float(fast[k]), float(slow[k])),
-                flown_time_s=None if legs[k] is None else float(flown_t[k])))
+                flown_time_s=None if legs[k] is None else float(flown_t[k]), cruise_times_s=cruise[k]))
         return Mission(
             scenario=sc, vehicles=tuple(vehicles), limits=self.limits,
             min_distance_m=raw.dmin[0].copy(), min_time_s=raw.tmin[0].copy(),

@@ -186,8 +186,12 @@ def mission_route(vehicle, constraint_mode: str = "polyline", *, lonlat_of=None,
         lonlat = checked_lonlat(lonlat_of(dense[idx]), f"platforms[{vehicle.id}] route (as lon/lat)")
     ground = None
     if getattr(vehicle, "leg_times_s", None) is not None:
+        # Each leg's ground speed to hold: distance over time at cruise (the timing model's
+        # starts, corners and stop are the autopilot's own: told the schedule's average
+        # speed of a leg, a boat made those losses on top, 1-3 % late per leg on SITL).
+        cruise = getattr(vehicle, "cruise_times_s", None)
         along = _cumulative(dense)[idx]
-        took = np.diff(arrival)
+        took = np.diff(arrival if cruise is None else np.asarray(cruise, dtype=float)[idx])
         ground = np.divide(np.diff(along), took, out=np.full(len(took), float(vehicle.speed_mps)), where=took > 0)
     return MissionRoute(xy=dense[idx], lonlat=lonlat, arrival_s=arrival, departure_s=vehicle.departure_s,
                         speed_mps=vehicle.speed_mps, pace=getattr(vehicle, "envelope_pace", None), ground_mps=ground)
