@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 import plotly.graph_objects as go
+import plotly.io as pio
 from plotly.subplots import make_subplots
 
 from . import style
@@ -177,27 +178,29 @@ def _add_distances(fig: go.Figure, data: ReportData) -> None:
                                      line=dict(color=colour, width=1.2, dash="dot")), row=2, col=2)
 
 
-def _dynamic(data: ReportData, colours: dict[str, str], k: int, near_limit: float) -> list[go.Scatter]:
-    """Traces that move with the slider, at time index ``k``: platforms, links, cursors."""
+def _dynamic(data: ReportData, colours: dict[str, str], k: int, near_limit: float) -> list[dict]:
+    """Traces that move with the slider, at time index ``k``: platforms, links, cursors, as
+    plain plotly trace dicts (hundreds of frames: building validated objects for each
+    took most of a report's time)."""
     t = float(data.times[k])
     traces = []
     for n, p in enumerate(data.platforms):
         x, y = data.map_positions[n, k] * data.frame.scale()
         symbol = {"^": "triangle-up", "o": "circle"}.get(style.waypoint_marker(p.kind), "square")
-        traces.append(go.Scatter(
-            x=[x], y=[y], mode="markers+text", text=[p.id], textposition="top right",
+        traces.append(dict(
+            type="scatter", x=[x], y=[y], mode="markers+text", text=[p.id], textposition="top right",
             name=f"{p.id} now", showlegend=False, hovertext=[platform_hover(data, n, k)],
             hoverinfo="text", marker=dict(size=14, symbol=symbol, color=colours[p.id],
                                           line=dict(color="black", width=1.5))))
     xo, yo, xn, yn = _link_xy(data, k, near_limit)
-    traces.append(go.Scatter(x=xo, y=yo, mode="lines", name="link", hoverinfo="skip",
+    traces.append(dict(type="scatter", x=xo, y=yo, mode="lines", name="link", hoverinfo="skip",
                              line=dict(color=style.LINK_OK_COLOR, width=1)))
-    traces.append(go.Scatter(x=xn, y=yn, mode="lines", name=f"link > {near_limit:.0%} of range",
+    traces.append(dict(type="scatter", x=xn, y=yn, mode="lines", name=f"link > {near_limit:.0%} of range",
                              hoverinfo="skip", line=dict(color=style.LINK_NEAR_COLOR, width=2)))
     y_min = max([1.0] + [max(r[0].max(), *r[1]) for d in data.domains if (r := data.min_distance(d))])
     y_max = max([1.0] + [max(r[0].max(), *r[1]) for c in data.categories() if (r := data.max_distance(c))])
     for top, name in ((y_min * 1.05, "cursor-min"), (y_max * 1.05 / KM, "cursor-max")):
-        traces.append(go.Scatter(x=[t, t], y=[0, top], mode="lines", name=name, showlegend=False,
+        traces.append(dict(type="scatter", x=[t, t], y=[0, top], mode="lines", name=name, showlegend=False,
                                  hoverinfo="skip", line=dict(color="#555", width=1)))
     return traces
 
@@ -214,6 +217,13 @@ def plan_html_figure(data: ReportData, *, frames: int = HTML_FRAMES,
     near_limit : float
         Fraction of a link's range above which the link is drawn red.
     """
+    fig, frame_list = _viewer(data, frames, near_limit)
+    fig.frames = frame_list
+    return fig
+
+
+def _viewer(data: ReportData, frames: int, near_limit: float) -> tuple[go.Figure, list[dict]]:
+    """:func:`plan_html_figure` without its frames, and the frames as plain dicts."""
     colours = style.platform_colors(data.ids, [p.kind for p in data.platforms])
     fig = make_subplots(rows=2, cols=2, column_widths=[0.6, 0.4], horizontal_spacing=0.08,
                         vertical_spacing=0.12, specs=[[{"rowspan": 2}, {}], [None, {}]],
@@ -227,16 +237,16 @@ def plan_html_figure(data: ReportData, *, frames: int = HTML_FRAMES,
     for trace, (r, c) in zip(_dynamic(data, colours, int(ks[0]), near_limit), rows_cols):
         fig.add_trace(trace, row=r, col=c)
     moving = list(range(first, len(fig.data)))
-    fig.frames = [go.Frame(name=f"{data.times[k]:.1f}", traces=moving,
-                           data=_dynamic(data, colours, int(k), near_limit)) for k in ks]
+    frame_list = [dict(name=f"{data.times[k]:.1f}", traces=moving, data=_dynamic(data, colours, int(k), near_limit))
+                  for k in ks]
     step_args = dict(mode="immediate", frame=dict(duration=0, redraw=False), transition=dict(duration=0))
     fig.update_layout(
         title=f"swarmplan: {plan_summary(data)}", height=820, template="plotly_white",
         legend=dict(font=dict(size=10), groupclick="toggleitem"),
         sliders=[dict(active=0, currentvalue=dict(prefix="t = ", suffix=" s"), pad=dict(t=40),
                       x=0.1, len=0.9, y=0.0, yanchor="top",
-                      steps=[dict(label=f.name, method="animate", args=[[f.name], step_args])
-                             for f in fig.frames])],
+                      steps=[dict(label=f["name"], method="animate", args=[[f["name"]], step_args])
+                             for f in frame_list])],
         updatemenus=[dict(type="buttons", direction="left", x=0.0, y=0.0, xanchor="left", yanchor="top",
                           pad=dict(t=75, r=10), showactive=False,
                           buttons=[dict(label="Play", method="animate",
@@ -254,10 +264,14 @@ def plan_html_figure(data: ReportData, *, frames: int = HTML_FRAMES,
     fig.update_xaxes(title_text="time (s)", row=2, col=2)
     fig.update_yaxes(title_text="distance (m)", rangemode="tozero", row=1, col=2)
     fig.update_yaxes(title_text="distance (km)", rangemode="tozero", row=2, col=2)
-    return fig
+    return fig, frame_list
 
 
-def plan_html(data: ReportData, **kw) -> str:
-    """The viewer as one self-contained HTML page (plotly.js embedded, works offline)."""
-    return plan_html_figure(data, **kw).to_html(include_plotlyjs=True, full_html=True,
-                                                 auto_play=False, config={"displaylogo": False})
+def plan_html(data: ReportData, *, frames: int = HTML_FRAMES, near_limit: float = NEAR_LIMIT) -> str:
+    """The viewer as one self-contained HTML page (plotly.js embedded, works offline);
+    the figure of :func:`plan_html_figure`, written without validating every frame again."""
+    fig, frame_list = _viewer(data, frames, near_limit)
+    page = fig.to_plotly_json()
+    page["frames"] = frame_list
+    return pio.to_html(page, include_plotlyjs=True, full_html=True, auto_play=False, config={"displaylogo": False},
+                       validate=False)
