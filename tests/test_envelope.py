@@ -202,7 +202,7 @@ def test_envelope_needs_the_continuous_check_and_sane_values(lake):
 def test_the_default_envelope_and_who_overrides_it(lake):
     from swarmplan.options import PlanOptions
 
-    assert PlanOptions.of().resolve(lake).tolerance == (10.0, 3.0)
+    assert PlanOptions.of().resolve(lake).tolerance == (10.0, 5.0)
     assert PlanOptions.of(tolerance=(2, 1)).resolve(lake).tolerance == (2.0, 1.0)
     assert PlanOptions.of(paper=True).resolve(lake).tolerance == (0.0, 0.0)
     assert PlanOptions.of(time_check="discrete").resolve(lake).tolerance == (0.0, 0.0)
@@ -257,7 +257,7 @@ def test_waypoints_csv_gives_each_waypoints_window_under_the_envelope(cli, tmp_p
     import csv
 
     plan_file = tmp_path / "plan.json"
-    assert cli("plan", "-q", "-o", plan_file).returncode == 0  # the default envelope, 10 s and 3 %
+    assert cli("plan", "-q", "-o", plan_file).returncode == 0  # the default envelope, 10 s and 5 %
     plan = swarmplan.Plan.read(plan_file)
     res = cli("export", plan_file, "-o", tmp_path / "exp")
     assert res.returncode == 0, res.stderr
@@ -266,8 +266,8 @@ def test_waypoints_csv_gives_each_waypoints_window_under_the_envelope(cli, tmp_p
     assert len(rows) == sum(len(p["path"]) for p in plan.platforms)
     for r in rows:
         t, t0, t1, d = float(r["arrival_s"]), float(r["earliest_s"]), float(r["latest_s"]), dep[r["id"]]
-        assert t0 == pytest.approx(d + (t - d) / 1.03, abs=2e-3)
-        assert t1 == pytest.approx(d + 10.0 + (t - d) / 0.97, abs=2e-3)
+        assert t0 == pytest.approx(d + (t - d) / 1.05, abs=2e-3)
+        assert t1 == pytest.approx(d + 10.0 + (t - d) / 0.95, abs=2e-3)
         assert t0 <= t <= t1
 
 
@@ -280,10 +280,10 @@ def test_the_decomposition_repairs_under_the_envelope():
              platform("S", "sea", [0, -150], [10000, -150], waypoints=2)]
     sc = swarmplan.load_scenario(open_water(boats, keep_out=[island], ranges={"sea-sea": 2500}))
     p = swarmplan.plan(sc, algorithm="decompose", seed=1)
-    assert p.envelope == (10.0, 3.0)
+    assert p.envelope == (10.0, 5.0)
     assert p.feasible and p.solver["conflicts_left"] == 0 and p.solver["repairs"] >= 1
     lo, hi, _, _ = brute([q["path"] for q in p.platforms], [10.0, 10.0], [q["departure_s"] for q in p.platforms],
-                         (10.0, 3.0), n=4)
+                         (10.0, 5.0), n=4)
     assert lo >= 100.0 and hi <= 2500.0
 
 
@@ -294,12 +294,12 @@ def test_the_built_in_lake_holds_the_default_envelope_under_a_re_timed_check(see
     # 3 x 3 grid of delays and speed factors per vehicle, each timing judged exactly by
     # the reference, keeps its separation and its link.
     p = swarmplan.plan(seed=seed)
-    assert p.feasible and p.envelope == (10.0, 3.0)
+    assert p.feasible and p.envelope == (10.0, 5.0)
     assert p.att_s < 1.03 * 561.7  # the knife-edge optimum of seeds 1-3 is 561.3-562.0 s
     lim = Problem(swarmplan.load_scenario(None)).limits
     rows = p.platforms
     for q, (i, j) in enumerate(zip(lim.pair_i, lim.pair_j)):
         a, b = rows[i], rows[j]
         lo, hi, _, _ = brute([a["path"], b["path"]], [a["speed_mps"], b["speed_mps"]],
-                             [a["departure_s"], b["departure_s"]], (10.0, 3.0), n=3)
+                             [a["departure_s"], b["departure_s"]], (10.0, 5.0), n=3)
         assert lo >= lim.separation_checked[q] - 1e-6 and hi <= lim.range_checked[q] + 1e-6, (a["id"], b["id"])

@@ -432,12 +432,12 @@ def test_cli_robustness_with_its_progress_bar(cli, tmp_path, client):
 
 @pytest.fixture(scope="module")
 def envelope_plan():
-    """The built-in lake planned for the default envelope (10 s, +-3 %)."""
+    """The built-in lake planned for the default envelope (10 s, +-5 %)."""
     return swarmplan.plan(None, seed=1)
 
 
 def test_rollouts_inside_the_plans_envelope_never_fail(envelope_plan):
-    assert envelope_plan.feasible and envelope_plan.envelope == (10.0, 3.0)
+    assert envelope_plan.feasible and envelope_plan.envelope == (10.0, 5.0)
     res = swarmplan.robustness(envelope_plan, None, rollouts=2000, speed_sd=0.015, delay_max=15.0, in_process=True)
     env = res.summary["envelope"]
     frame = res.to_frame()
@@ -446,11 +446,11 @@ def test_rollouts_inside_the_plans_envelope_never_fail(envelope_plan):
     assert env["inside_failed"] == 0 and frame["holds"][inside].all()
     # the count is not vacuous: outside the envelope (delays up to 15 s) some rollouts fail
     assert not frame["holds"][~inside].all()
-    # inside means every delay <= 10 s and every speed error within 3 % (no flow)
+    # inside means every delay <= 10 s and every speed error within 5 % (no flow)
     ids = [p["id"] for p in envelope_plan.platforms]
     delays = frame[[f"delay_s:{i}" for i in ids]].to_numpy()
     speeds = frame[[f"speed_error:{i}" for i in ids]].to_numpy()
-    assert np.array_equal(inside, (delays <= 10.0).all(axis=1) & (np.abs(speeds) <= 0.03).all(axis=1))
+    assert np.array_equal(inside, (delays <= 10.0).all(axis=1) & (np.abs(speeds) <= 0.05).all(axis=1))
 
 
 def test_a_plan_checked_without_its_envelope_fails_inside_it(envelope_plan):

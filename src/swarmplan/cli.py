@@ -54,10 +54,10 @@ def _tolerance(text: str | None) -> tuple[float, float] | None:
     try:
         parts = [float(v) for v in text.split(",")]
         if len(parts) != 2:
-            raise ValueError("must be two numbers, delay_s and speed_pct (e.g. 10,3)")
+            raise ValueError("must be two numbers, delay_s and speed_pct (e.g. 10,5)")
         return check_tolerance(parts)
     except ValueError as exc:
-        msg = str(exc) if "must" in str(exc) else "must be two numbers, delay_s and speed_pct (e.g. 10,3)"
+        msg = str(exc) if "must" in str(exc) else "must be two numbers, delay_s and speed_pct (e.g. 10,5)"
         _fail(f"--tolerance {_shown(text, 40)!r}: {msg}")
 
 
@@ -123,7 +123,7 @@ def plan_cmd(
                                  help="Check the flown paths (legs joined by turn arcs), not the corners."),
     tolerance: Optional[str] = typer.Option(None, "--tolerance", metavar="DELAY_S,SPEED_PCT",
                                             help=TOLERANCE_HELP + " (default: the scenario's "
-                                                 "tolerance, else 10,3; none with --paper or the discrete check)."),
+                                                 "tolerance, else 10,5; none with --paper or the discrete check)."),
     report: Optional[Path] = typer.Option(None, "--report", help="Also write the figures to this folder."),
     patience: Optional[int] = typer.Option(None, "--patience", metavar="EVALS",
                                            help=f"Stop once the best feasible ATT improved by less than "

@@ -355,7 +355,7 @@ def _fence_point(problem: Problem, k: int, checked: np.ndarray, seg: int, fence:
 
 
 def envelope_text(tolerance: tuple[float, float]) -> str:
-    """`` within the envelope (departing up to 10 s late, speed +-3 %)``, or "" for none."""
+    """`` within the envelope (departing up to 10 s late, speed +-5 %)``, or "" for none."""
     delay, pct = tolerance
     if (delay, pct) == (0.0, 0.0):
         return ""

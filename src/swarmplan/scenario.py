@@ -61,9 +61,12 @@ POPULATION_MAX, GENERATIONS_MAX, F0_MAX, PENALTY_MAX = 100_000, 1_000_000, 2.0, 
 TOLERANCE_DELAY_MAX = 86_400.0
 
 #: The execution envelope planned for when neither the scenario (``tolerance``) nor the
-#: caller names one: every vehicle may leave up to 10 s late and move within 3 % of its
-#: planned speed (chosen in ``benchmarks/results/robustness_price.md``).
-DEFAULT_TOLERANCE = (10.0, 3.0)
+#: caller names one: every vehicle may leave up to 10 s late and move within 5 % of its
+#: planned speed.  Chosen in ``benchmarks/results/robustness_price.md``: the cheapest
+#: envelope whose plans survive >= 99 % of the robustness command's default errors (speed
+#: sd 3 %, delays up to 10 s) on the lake, the crossing and the Bay of Islands (99.6 %,
+#: 99.7 %, 100 %, at +1.8 %, +0.6 %, +0.2 % ATT); 10 s and 3 % gave 96.5-98.9 %.
+DEFAULT_TOLERANCE = (10.0, 5.0)
 
 
 def _at_least(low: float):
@@ -394,7 +397,7 @@ def check_tolerance(tolerance) -> tuple[float, float]:
             raise TypeError
         delay, pct = float(delay), float(pct)
     except (TypeError, ValueError):
-        raise ValueError("must be two numbers, delay_s and speed_pct (e.g. 10,3)") from None
+        raise ValueError("must be two numbers, delay_s and speed_pct (e.g. 10,5)") from None
     if not (math.isfinite(delay) and 0.0 <= delay <= TOLERANCE_DELAY_MAX):
         raise ValueError(f"delay_s must be a number of seconds from 0 to {TOLERANCE_DELAY_MAX:g}, not {delay:g}")
     if not (math.isfinite(pct) and 0.0 <= pct < 100.0):
