@@ -166,6 +166,11 @@ def test_progress_follows_the_route_and_judges_the_envelope():
     assert progress(route, [500.0, 40.0], 70.0).status == "off route"
     assert progress(route, [0.0, 0.0], 5.0).status == "waiting"
     assert progress(route, [1000.0, 999.0], 230.0).status == "arrived"
+    # at the route's end 65 m to the side: a boat is off route, a plane swinging onto the
+    # circle it loiters on at its finish has arrived; farther out it is off route too
+    assert progress(route, [1065.0, 998.0], 230.0, from_along=1995.0).status == "off route"
+    assert progress(route, [1065.0, 998.0], 230.0, from_along=1995.0, finish_radius_m=85.0).status == "arrived"
+    assert progress(route, [1100.0, 998.0], 230.0, from_along=1995.0, finish_radius_m=85.0).status == "off route"
 
 
 def test_connections_are_checked_before_anything_is_sent():

@@ -120,22 +120,24 @@ class Progress:
 
 
 def progress(route: Route, point, t: float, *, from_along: float = 0.0, off_route_m: float = 25.0,
-             arrive_m: float = 5.0) -> Progress:
+             arrive_m: float = 5.0, finish_radius_m: float | None = None) -> Progress:
     """Where a vehicle at ``point`` (metres) at mission time ``t`` (seconds) is against ``route``.
 
     Before its departure a vehicle at its start is ``waiting``; ``off route`` (more than
-    ``off_route_m`` from the route) beats the others; ``arrived`` within ``arrive_m`` of
-    the finish along the route.
+    ``off_route_m`` from the route) beats the others but ``arrived``: within ``arrive_m``
+    of the finish along the route and within ``finish_radius_m`` of it across (default
+    ``off_route_m``; an aircraft swings onto the circle it loiters on at its finish).
     """
     along, cross = project(route.xy, point, from_along)
     total = float(route.along[-1])
     lag = float(t - route.planned_time(along))
     model_lag = float(t - route.model_time(along))
     early, late = route.window(along)
-    if cross > off_route_m:
-        status = "off route"
-    elif total - along <= arrive_m:
+    at_end = total - along <= arrive_m
+    if at_end and cross <= (off_route_m if finish_radius_m is None else max(off_route_m, finish_radius_m)):
         status = "arrived"
+    elif cross > off_route_m:
+        status = "off route"
     elif along <= arrive_m and t <= route.departure_s + route.delay_s:
         status = "waiting"
     elif t < float(early) - 1e-9:

@@ -40,6 +40,10 @@ from .progress import Progress, Route, progress
 
 #: What ``flight.json`` says it is.
 FLIGHT_FORMAT = "swarmplan-flight/1"
+#: Radius an ArduPlane circles its finish at (the finish loiter's radius 0: WP_LOITER_RAD,
+#: default 60 m); within it, and 25 m more, a plane at the end of its route has arrived
+#: (on SITL planes swung 65-67 m off the route's end onto that circle: "off route").
+FINISH_LOITER_M = 60.0
 
 
 @dataclass
@@ -248,7 +252,8 @@ class Flight:
             t = w.mission_time_s
             xy = from_geographic(np.array([[s.lon, s.lat]]), self.geo)[0]
             w.track.append((t, float(xy[0]), float(xy[1])))
-            p = progress(c.route, xy, t, from_along=w.along_m)
+            p = progress(c.route, xy, t, from_along=w.along_m,
+                         finish_radius_m=FINISH_LOITER_M + 25.0 if c.vehicle_type in ("plane", "vtol") else None)
             w.along_m = max(w.along_m, p.along_m)
             # No deviation warnings once it has arrived (a loiter circles its finish), nor
             # for an aircraft before its release (it takes off and circles its start).
