@@ -2,7 +2,7 @@
 
 ``python benchmarks/scale.py [--sizes 8,16,32,64,128,256] [--seeds 1,2,3,4,5]
 [--methods default,lshade] [--crossing mirror|local] [--layout swarm|strait] [--tolerance DELAY_S,SPEED_PCT]
-[--timeout-s 900] [--out benchmarks/results]``
+[--layers 60,90,120] [--timeout-s 900] [--out benchmarks/results]``
 
 For every size N, seed s and method M, the scenario ``make_swarm(N, s, crossing=C)`` of
 ``benchmarks/scale_scenarios.py`` (``--crossing``: ``mirror``, the default, every route
@@ -10,10 +10,11 @@ of a domain crossing near the centre; ``local``, routes crossing only within sma
 blocks, so the conflicts grow about linearly in N; ``--layout strait``: ``make_strait``
 instead, the chokepoint crossing of issue 22: two headlands, islands, a no-fly circle on the
 aircraft's lines; ``--tolerance``: the execution envelope written into every scenario,
-e.g. ``0,0``; by default none is written and the planner's default applies) is planned with ``swarmplan.plan(scenario, seed=s)``
+e.g. ``0,0``; by default none is written and the planner's default applies; ``--layers``:
+the air domain's ``altitude_layers_m``, none by default) is planned with ``swarmplan.plan(scenario, seed=s)``
 (method ``default``: no ``algorithm=``, whatever the planner's default is) or
 ``swarmplan.plan(scenario, seed=s, algorithm=M)``, **each run in a fresh subprocess**
-(``python benchmarks/scale.py --one N SEED METHOD OUT.json [CROSSING [LAYOUT [TOLERANCE]]]``), so that peak memory
+(``python benchmarks/scale.py --one N SEED METHOD OUT.json [CROSSING [LAYOUT [TOLERANCE [LAYERS]]]]``), so that peak memory
 (the child's ``VmHWM``) is per run.  A run whose process exceeds ``--timeout-s`` (the
 whole child: start-up, scenario, plan, re-check) is killed and counts as infeasible
 with wall = timeout.  Before the sweep one tiny warm-up child
@@ -30,7 +31,9 @@ Output: per (method, N) feasible k/runs, median wall, evaluations, microseconds 
 evaluation, gap (feasible runs), max peak RSS, median plan size; the growth exponent
 of the median wall time in N (least squares on log-log, over the N where every run
 was feasible and over all N) and wall(128) / wall(32).  Files: ``scale.md``,
-``scale.json`` (raw rows, written after every run) and ``scale.png`` in ``--out``.
+``scale.json`` (raw rows, written after every run) and ``scale.png`` in ``--out``; away
+from the defaults the name says the options (:func:`results_stem`, e.g.
+``scale-strait-tol0,0-layers.md``).
 ``--from-json PATH`` redraws table and plot from saved rows without running.
 
 ``--push``: N = 512 and 1000, one seed (the first of ``--seeds``), 600 s timeout
@@ -81,9 +84,11 @@ def _plan_kwargs(method: str) -> dict:
     return {} if method == "default" else {"algorithm": method}
 
 
-def scenario(n: int, seed: int, crossing: str = "mirror", layout: str = "swarm", tolerance: str = "default") -> dict:
+def scenario(n: int, seed: int, crossing: str = "mirror", layout: str = "swarm", tolerance: str = "default",
+             layers: str = "none") -> dict:
     """The scenario dict of one run: ``make_swarm`` or ``make_strait`` (``layout``), with
-    ``tolerance`` ("default": no block; "DELAY_S,SPEED_PCT": that envelope)."""
+    ``tolerance`` ("default": no block; "DELAY_S,SPEED_PCT": that envelope) and ``layers``
+    ("none", or "A1,A2,...": the air domain's ``altitude_layers_m``, metres)."""
     sys.path.insert(0, str(HERE))
     import scale_scenarios
 
@@ -91,17 +96,19 @@ def scenario(n: int, seed: int, crossing: str = "mirror", layout: str = "swarm",
     if tolerance != "default":
         delay, pct = (float(v) for v in tolerance.split(","))
         data["tolerance"] = {"delay_s": delay, "speed_pct": pct}
+    if layers != "none":
+        scale_scenarios.with_layers(data, [float(v) for v in layers.split(",")])
     return data
 
 
 def run_one(n: int, seed: int, method: str, out: Path, crossing: str = "mirror", layout: str = "swarm",
-            tolerance: str = "default") -> dict:
+            tolerance: str = "default", layers: str = "none") -> dict:
     """Plan :func:`scenario` with ``method`` in this process; write the row to ``out``."""
     import resource
 
     import swarmplan
 
-    sc = swarmplan.load_scenario(scenario(n, seed, crossing, layout, tolerance))
+    sc = swarmplan.load_scenario(scenario(n, seed, crossing, layout, tolerance, layers))
     t0 = time.perf_counter()
     p = swarmplan.plan(sc, seed=seed, **_plan_kwargs(method))
     wall = time.perf_counter() - t0
@@ -115,7 +122,7 @@ def run_one(n: int, seed: int, method: str, out: Path, crossing: str = "mirror",
     fails = Counter(f["constraint"] for f in p.failures)
     row = {
         "n": n, "seed": seed, "method": method, "crossing": crossing, "layout": layout, "tolerance": tolerance,
-        "algorithm": p.solver.get("algorithm"),
+        "layers": layers, "algorithm": p.solver.get("algorithm"),
         "status": "ok", "feasible": bool(p.feasible), "att_s": p.att_s,
         "wall_s": wall, "solver_wall_s": p.solver.get("wall_s"), "evaluations": evals,
         "us_per_eval": 1e6 * wall / evals if evals else None,
@@ -157,14 +164,15 @@ def _child_env() -> dict:
 
 
 def spawn(n: int, seed: int, method: str, timeout_s: float, crossing: str = "mirror", layout: str = "swarm",
-          tolerance: str = "default") -> dict:
+          tolerance: str = "default", layers: str = "none") -> dict:
     """One run in a fresh subprocess, killed after ``timeout_s``."""
     with tempfile.TemporaryDirectory(prefix="swarmplan-scale-") as tmp:
         out = Path(tmp) / f"run-{n}-{seed}-{method}.json"
         log = Path(tmp) / "child.log"
         t0 = time.perf_counter()
         with log.open("wb") as fh:
-            proc = subprocess.Popen(_child_cmd("--one", str(n), str(seed), method, str(out), crossing, layout, tolerance),
+            proc = subprocess.Popen(_child_cmd("--one", str(n), str(seed), method, str(out), crossing, layout, tolerance,
+                                              layers),
                                     env=_child_env(),
                                     stdout=fh, stderr=subprocess.STDOUT, start_new_session=True)
             peak, timed_out = None, False
@@ -336,7 +344,8 @@ def report(rows: list[dict], out: Path, stem: str, command: str, meta: dict | No
              f"Command: `{command}`", "",
              f"Machine: {meta.get('machine', machine_note())}.", "",
              f"Scenarios: `benchmarks/scale_scenarios.py` `{LAYOUTS[meta.get('layout', 'swarm')]}(N, seed, "
-             f"crossing=\"{crossing}\")`, envelope {meta.get('tolerance', 'default')} "
+             f"crossing=\"{crossing}\")`, envelope {meta.get('tolerance', 'default')}, "
+             f"air altitude layers {meta.get('layers', 'none')} "
              f"(half UAVs, half USVs, west-to-east crossing in reversed order {CROSSING_NOTES.get(crossing, '')}, "
              f"{LAYOUT_NOTES[meta.get('layout', 'swarm')]}). "
              "`default` = `swarmplan.plan(scenario, seed=s)` with no `algorithm=`; other methods pass "
@@ -386,6 +395,15 @@ def _crossing(rows: list[dict], meta: dict) -> str:
     return "+".join(found)
 
 
+def results_stem(push: bool, crossing: str, layout: str, tolerance: str, layers: str) -> str:
+    """The results' file name: ``scale``, with a part per option away from its default
+    (e.g. ``scale-strait-tol0,0-layers`` for ``--layout strait --tolerance 0,0 --layers ...``),
+    so that one sweep does not overwrite another's."""
+    parts = ["scale"] + ["push"] * push + ["local"] * (crossing == "local") + ["strait"] * (layout == "strait")
+    parts += [f"tol{tolerance}"] * (tolerance != "default") + ["layers"] * (layers != "none")
+    return "-".join(parts)
+
+
 def _ints(s: str) -> list[int]:
     out = []
     for part in s.split(","):
@@ -402,7 +420,7 @@ def main(argv: list[str] | None = None) -> None:
     argv = sys.argv[1:] if argv is None else argv
     if argv[:1] == ["--one"]:
         n, seed, method, out = argv[1:5]
-        run_one(int(n), int(seed), method, Path(out), *argv[5:8])
+        run_one(int(n), int(seed), method, Path(out), *argv[5:9])
         return
     if argv[:1] == ["--warm-up"]:
         warm_up(argv[1].split(","))
@@ -418,6 +436,9 @@ def main(argv: list[str] | None = None) -> None:
                     help="scenario maker: 'swarm' (make_swarm, default) or 'strait' (make_strait: chokepoints)")
     ap.add_argument("--tolerance", default="default",
                     help="execution envelope DELAY_S,SPEED_PCT written into every scenario (default: none written)")
+    ap.add_argument("--layers", default="none",
+                    help="altitude layers A1,A2,... (metres) written as the air domain's altitude_layers_m "
+                         "with vertical_separation_m their smallest step (default: none, one altitude)")
     ap.add_argument("--timeout-s", type=float, default=None, help="per run (default 900; 600 with --push)")
     ap.add_argument("--out", type=Path, default=None,
                     help="output directory (default benchmarks/results; with --from-json, that file's directory)")
@@ -437,10 +458,10 @@ def main(argv: list[str] | None = None) -> None:
     sizes = list(PUSH_SIZES) if a.push else a.sizes
     seeds = a.seeds[:1] if a.push else a.seeds
     timeout = a.timeout_s if a.timeout_s is not None else (600.0 if a.push else 900.0)
-    stem = "scale-push" if a.push else "scale"
+    stem = results_stem(a.push, a.crossing, a.layout, a.tolerance, a.layers)
     a.out = a.out or RESULTS
     meta = {"command": command, "machine": machine_note(), "timeout_s": timeout, "sizes": sizes, "seeds": seeds,
-            "methods": methods, "crossing": a.crossing, "layout": a.layout, "tolerance": a.tolerance, "push": a.push, "started": time.strftime("%Y-%m-%d %H:%M:%S")}
+            "methods": methods, "crossing": a.crossing, "layout": a.layout, "tolerance": a.tolerance, "layers": a.layers, "push": a.push, "started": time.strftime("%Y-%m-%d %H:%M:%S")}
     a.out.mkdir(parents=True, exist_ok=True)
     if not a.no_warm_up:
         t0 = time.perf_counter()
@@ -453,7 +474,7 @@ def main(argv: list[str] | None = None) -> None:
             for m in methods:
                 if m in skip:
                     continue
-                r = spawn(n, seed, m, timeout, a.crossing, a.layout, a.tolerance)
+                r = spawn(n, seed, m, timeout, a.crossing, a.layout, a.tolerance, a.layers)
                 rows.append(r)
                 print(f"{m:>10} N={n:<5} seed={seed}: {r['status']:<8} feasible={r['feasible']!s:<5} "
                       f"wall={_fmt(r.get('wall_s'))} s evals={_fmt(r.get('evaluations'), ',.0f')} "

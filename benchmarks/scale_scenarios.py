@@ -107,11 +107,11 @@ boats (12-18 m/s, 3 waypoints), half aircraft (20-30 m/s, 2 waypoints), safety r
 crosses everyone, in the strait; ``"local"``: within blocks), link ranges 15 % above the
 widest start or finish spread (at least 15 km).  ``tolerance=(delay_s, speed_pct)`` writes
 the scenario's envelope (``(0, 0)``: the schedule as planned; None: the planner's default),
-``altitude_layers_m=[...]`` the air domain's layers (a hook: the field belongs to the
-altitude-layer work, and only a swarmplan that knows it loads such a scenario).
+``altitude_layers_m=[...]`` puts the aircraft at altitude layers (:func:`with_layers`,
+which also serves ``make_swarm``'s dicts).
 
 Command line: ``python benchmarks/scale_scenarios.py 64 --seed 3 [--crossing local] [--layout strait]
-[--tolerance 0,0] -o /tmp/s64.json``.
+[--tolerance 0,0] [--layers 60,90,120] -o /tmp/s64.json``.
 """
 
 from __future__ import annotations
@@ -520,8 +520,8 @@ def make_strait(n: int, seed: int, *, crossing: str = "mirror", tolerance: tuple
     tolerance : (delay_s, speed_pct) written as the scenario's ``tolerance`` block;
         None writes none (the planner's default envelope applies); (0, 0) is the schedule
         as planned
-    altitude_layers_m : written as the air domain's ``altitude_layers_m`` (a hook for
-        aircraft layers: only a swarmplan that knows that field loads it); None writes none
+    altitude_layers_m : the aircraft's altitude layers, metres (:func:`with_layers`); None:
+        one altitude
     width_m, height_m : the sound's size up to 256 platforms, metres
     islands : star-shaped islands (``islands // 6`` round rocks come on top)
 
@@ -569,8 +569,6 @@ def make_strait(n: int, seed: int, *, crossing: str = "mirror", tolerance: tuple
             })
     air = {"altitude_m": 120.0,
            "keep_in": {"type": "polygon", "points": [[0.0, 0.0], [W, 0.0], [W, H], [0.0, H]]}, "keep_out": air_out}
-    if altitude_layers_m is not None:
-        air["altitude_layers_m"] = [float(a) for a in altitude_layers_m]
     out = {
         "name": f"strait-{n}-seed{seed}" + ("-local" if crossing == "local" else ""),
         "description": (f"Synthetic strait (benchmarks/scale_scenarios.py): {counts['air']} UAVs and "
@@ -585,7 +583,23 @@ def make_strait(n: int, seed: int, *, crossing: str = "mirror", tolerance: tuple
     }
     if tolerance is not None:
         out["tolerance"] = {"delay_s": float(tolerance[0]), "speed_pct": float(tolerance[1])}
-    return out
+    return with_layers(out, altitude_layers_m)
+
+
+def with_layers(data: dict, altitude_layers_m: list[float] | None) -> dict:
+    """``data`` (a scenario dict, changed in place and returned) with its aircraft at
+    altitude layers: the air domain's ``altitude_layers_m``, sorted, in place of its one
+    ``altitude_m``, and ``vertical_separation_m`` the smallest step between neighbouring
+    layers (so that every two layers count as separated; 30 m for a single layer).
+    None leaves ``data`` as it is."""
+    if altitude_layers_m is None:
+        return data
+    alts = sorted(float(a) for a in altitude_layers_m)
+    air = data["domains"]["air"]
+    air.pop("altitude_m", None)
+    air["altitude_layers_m"] = alts
+    air["vertical_separation_m"] = min((b - a for a, b in zip(alts, alts[1:])), default=30.0)
+    return data
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -603,6 +617,7 @@ def main(argv: list[str] | None = None) -> None:
                     help="'swarm' (make_swarm, default) or 'strait' (make_strait: headlands, a no-fly circle on the "
                          "lines; --islands and --crossing apply, the other options do not)")
     ap.add_argument("--tolerance", help="strait only: the envelope DELAY_S,SPEED_PCT written into the scenario")
+    ap.add_argument("--layers", help="the aircraft's altitude layers A1,A2,... in metres (with_layers)")
     ap.add_argument("-o", "--output", type=Path, help="output file (default: standard output)")
     a = ap.parse_args(argv)
     if a.layout == "strait":
@@ -611,6 +626,8 @@ def main(argv: list[str] | None = None) -> None:
     else:
         data = make_swarm(a.n, a.seed, islands=a.islands, no_fly=a.no_fly, waypoints=a.waypoints,
                           link_rule=a.link_rule, structural_break=a.structural_break, crossing=a.crossing)
+    if a.layers:
+        with_layers(data, [float(v) for v in a.layers.split(",")])
     text = json.dumps(data, indent=1) + "\n"
     if a.output is None:
         sys.stdout.write(text)

@@ -117,6 +117,18 @@ def test_cli_writes_a_scenario(tmp_path):
     scale_scenarios.main(["8", "--seed", "3", "-o", str(out)])
     sc = swarmplan.load_scenario(out)
     assert len(sc.platforms) == 8
+    assert not sc.layered
+
+
+def test_cli_writes_layers_that_the_planner_assigns(tmp_path):
+    out = tmp_path / "s8.json"
+    scale_scenarios.main(["8", "--seed", "3", "--layers", "90,60", "-o", str(out)])
+    sc = swarmplan.load_scenario(out)
+    assert sc.domains["air"].altitude_layers_m == [60.0, 90.0] and sc.domains["air"].vertical_separation_m == 30.0
+    p = swarmplan.plan(sc, seed=1, max_evaluations=200)
+    alts = {pl["id"]: pl.get("altitude_m") for pl in p.platforms}
+    aircraft = [pl.id for pl in sc.platforms if pl.domain == "air"]
+    assert {alts[a] for a in aircraft} <= {60.0, 90.0} and None not in {alts[a] for a in aircraft}
 
 
 # -- the "local" crossing layout ------------------------------------------------------
@@ -248,9 +260,15 @@ def test_strait_writes_the_envelope_and_the_layer_hook():
     assert knife["tolerance"] == {"delay_s": 0.0, "speed_pct": 0.0}
     tol = swarmplan.load_scenario(knife).tolerance
     assert (tol.delay_s, tol.speed_pct) == (0, 0)
-    layered = scale_scenarios.make_strait(16, 1, altitude_layers_m=[60, 90, 120])
-    assert layered["domains"]["air"]["altitude_layers_m"] == [60.0, 90.0, 120.0]
+    layered = scale_scenarios.make_strait(16, 1, altitude_layers_m=[120, 60, 90])
+    air = layered["domains"]["air"]
+    assert air["altitude_layers_m"] == [60.0, 90.0, 120.0] and air["vertical_separation_m"] == 30.0
+    assert "altitude_m" not in air
+    sc = swarmplan.load_scenario(layered)
+    assert sc.domains["air"].layered and sc.domains["air"].vertical_separation_m == 30.0
     for d in (knife, layered):  # nothing else changes
         d.pop("tolerance", None)
-        d["domains"]["air"].pop("altitude_layers_m", None)
+        for key in ("altitude_layers_m", "vertical_separation_m"):
+            d["domains"]["air"].pop(key, None)
+        d["domains"]["air"].setdefault("altitude_m", plain["domains"]["air"]["altitude_m"])
         assert d == plain
