@@ -81,7 +81,12 @@ def build() -> dict:
         "name": "archipelago",
         "description": ("Synthetic test case (examples/make_archipelago.py): 5 UAVs and 7 USVs cross a "
                         "24 x 16 km sound west to east; concave coast with two headlands, 45 islands, "
-                        "three no-fly zones. Larger than the paper lake: 12 platforms, 66 pairs."),
+                        "three no-fly zones. Larger than the paper lake: 12 platforms, 66 pairs. The boats "
+                        "finish in the reverse of their starting order past both headland tips. The envelope "
+                        "here is 10 s and +-1 % (speed held as an autopilot holds ground speed in calm "
+                        "water): under the default +-5 % no search finds a feasible plan yet "
+                        "(docs/solvers.md). Planned by decompose, which finds this envelope where the "
+                        "joint search does not."),
         "time_step_s": 5.0,
         "domains": {
             "air": {"altitude_m": 400,
@@ -94,7 +99,8 @@ def build() -> dict:
         },
         "communication_range_m": {"air-air": 16000, "sea-sea": 12000, "air-sea": 14000},
         "platforms": platforms,
-        "solver": {"population": 200, "generations": 500, "penalty_M": 1000},
+        "tolerance": {"delay_s": 10, "speed_pct": 1},
+        "solver": {"algorithm": "decompose", "population": 200, "generations": 500, "penalty_M": 1000},
     }
 
 

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import itertools
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -302,4 +303,22 @@ def test_the_built_in_lake_holds_the_default_envelope_under_a_re_timed_check(see
         a, b = rows[i], rows[j]
         lo, hi, _, _ = brute([a["path"], b["path"]], [a["speed_mps"], b["speed_mps"]],
                              [a["departure_s"], b["departure_s"]], (10.0, 5.0), n=3)
+        assert lo >= lim.separation_checked[q] - 1e-6 and hi <= lim.range_checked[q] + 1e-6, (a["id"], b["id"])
+
+
+def test_the_archipelago_holds_the_envelope_its_file_records_under_a_re_timed_check():
+    # The archipelago states its own envelope (10 s, +-1 %: the default +-5 % is not
+    # found there yet) and its own strategy; its default plan must hold that envelope
+    # pair by pair, each pair re-timed over a 3 x 3 grid per vehicle by the reference.
+    path = Path(__file__).resolve().parents[1] / "examples" / "archipelago.json"
+    sc = swarmplan.load_scenario(path)
+    assert (sc.tolerance.delay_s, sc.tolerance.speed_pct) == (10, 1)
+    p = swarmplan.plan(path, seed=1)
+    assert p.feasible and p.envelope == (10.0, 1.0) and p.solver["algorithm"] == "decompose"
+    lim = Problem(sc).limits
+    rows = p.platforms
+    for q, (i, j) in enumerate(zip(lim.pair_i, lim.pair_j)):
+        a, b = rows[i], rows[j]
+        lo, hi, _, _ = brute([a["path"], b["path"]], [a["speed_mps"], b["speed_mps"]],
+                             [a["departure_s"], b["departure_s"]], (10.0, 1.0), n=3)
         assert lo >= lim.separation_checked[q] - 1e-6 and hi <= lim.range_checked[q] + 1e-6, (a["id"], b["id"])
