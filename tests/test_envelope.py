@@ -288,6 +288,18 @@ def test_the_decomposition_repairs_under_the_envelope():
     assert lo >= 100.0 and hi <= 2500.0
 
 
+def assert_re_timed(p, sc, tolerance, n=3):
+    """Every pair of plan ``p`` keeps its separation and its link when re-timed over an
+    n x n grid of delays and speed factors per vehicle (:func:`brute`)."""
+    lim = Problem(sc).limits
+    rows = p.platforms
+    for q, (i, j) in enumerate(zip(lim.pair_i, lim.pair_j)):
+        a, b = rows[i], rows[j]
+        lo, hi, _, _ = brute([a["path"], b["path"]], [a["speed_mps"], b["speed_mps"]],
+                             [a["departure_s"], b["departure_s"]], tolerance, n=n)
+        assert lo >= lim.separation_checked[q] - 1e-6 and hi <= lim.range_checked[q] + 1e-6, (a["id"], b["id"])
+
+
 @pytest.mark.parametrize("seed", [1, 2, 3, 4])
 def test_the_built_in_lake_holds_the_default_envelope_under_a_re_timed_check(seed):
     # The default plan of the built-in lake, seed by seed (some seeds used to end
@@ -297,13 +309,7 @@ def test_the_built_in_lake_holds_the_default_envelope_under_a_re_timed_check(see
     p = swarmplan.plan(seed=seed)
     assert p.feasible and p.envelope == (10.0, 5.0)
     assert p.att_s < 1.03 * 561.7  # the knife-edge optimum of seeds 1-3 is 561.3-562.0 s
-    lim = Problem(swarmplan.load_scenario(None)).limits
-    rows = p.platforms
-    for q, (i, j) in enumerate(zip(lim.pair_i, lim.pair_j)):
-        a, b = rows[i], rows[j]
-        lo, hi, _, _ = brute([a["path"], b["path"]], [a["speed_mps"], b["speed_mps"]],
-                             [a["departure_s"], b["departure_s"]], (10.0, 5.0), n=3)
-        assert lo >= lim.separation_checked[q] - 1e-6 and hi <= lim.range_checked[q] + 1e-6, (a["id"], b["id"])
+    assert_re_timed(p, swarmplan.load_scenario(None), (10.0, 5.0))
 
 
 def test_the_archipelago_holds_the_envelope_its_file_records_under_a_re_timed_check():
@@ -315,10 +321,4 @@ def test_the_archipelago_holds_the_envelope_its_file_records_under_a_re_timed_ch
     assert (sc.tolerance.delay_s, sc.tolerance.speed_pct) == (10, 1)
     p = swarmplan.plan(path, seed=1)
     assert p.feasible and p.envelope == (10.0, 1.0) and p.solver["algorithm"] == "decompose"
-    lim = Problem(sc).limits
-    rows = p.platforms
-    for q, (i, j) in enumerate(zip(lim.pair_i, lim.pair_j)):
-        a, b = rows[i], rows[j]
-        lo, hi, _, _ = brute([a["path"], b["path"]], [a["speed_mps"], b["speed_mps"]],
-                             [a["departure_s"], b["departure_s"]], (10.0, 1.0), n=3)
-        assert lo >= lim.separation_checked[q] - 1e-6 and hi <= lim.range_checked[q] + 1e-6, (a["id"], b["id"])
+    assert_re_timed(p, sc, (10.0, 1.0))
