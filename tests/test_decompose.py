@@ -147,6 +147,39 @@ def test_auto_decomposes_large_swarms_and_keeps_joint_search_for_small_ones(swar
     assert swarmplan.options.PlanOptions.of().resolve(swarm24).algorithm == "decompose"
 
 
+def test_auto_tries_decompose_when_the_joint_search_ends_infeasible(monkeypatch):
+    """A joint search that ends with nothing feasible (here: one that returns its start,
+    the shortest paths, which lose the link round the island) is followed by the
+    decomposed search; the better plan is kept and the plan says what happened.  A
+    solver asked for by name is not second-guessed."""
+    from builders import open_water, platform
+    from swarmplan import planner
+    from swarmplan.solvers import SolverResult
+
+    island = {"type": "polygon", "points": [[3500, -1500], [6500, -1500], [6500, 1500], [3500, 1500]]}
+    boats = [platform("N", "sea", [0, 150], [10000, 150], waypoints=2),
+             platform("S", "sea", [0, -150], [10000, -150], waypoints=2)]
+    sc = swarmplan.load_scenario(open_water(boats, keep_out=[island], ranges={"sea-sea": 2500}))
+
+    def no_search(problem, opts, rng, paths, progress):
+        x = seed_population(problem, 1, rng, paths=paths)[0]
+        cv = float(problem.evaluate(x[None]).cv[0])
+        assert cv > 0  # the start is infeasible
+        return SolverResult(x=x, fun=np.nan, cv=cv, nfev=1, nit=0, success=False, message="no search",
+                            interrupted=False, stop="budget"), {}, 0.0, False
+
+    monkeypatch.setattr(planner, "_search", no_search)
+    p = swarmplan.plan(sc, seed=1)
+    assert p.feasible and p.solver["algorithm"] == "decompose" and p.solver["asked"] == "auto"
+    fb = p.solver["fallback"]
+    assert fb["kept"] == "decompose" and fb["joint"] == {"algorithm": "lshade", "evaluations": 1, "wall_s": 0.0,
+                                                         "message": "no search"}
+    assert fb["decompose"]["evaluations"] == p.solver["evaluations"] and fb["decompose"]["message"] == "no conflict left"
+    assert _independently_feasible(sc, p)
+    named = swarmplan.plan(sc, seed=1, algorithm="lshade")
+    assert not named.feasible and "fallback" not in named.solver
+
+
 def test_structural_infeasibility_is_reported_at_once_with_the_pair(tmp_path):
     data = scale_scenarios.make_swarm(64, 1, structural_break=True)
     t0 = time.perf_counter()

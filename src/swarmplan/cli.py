@@ -871,6 +871,12 @@ def _summary(p: Plan) -> None:
                 else f"generation {first}")
         why = {"converged": " (converged)", "budget": " (budget)", "interrupted": " (interrupted)"}.get(
             solver.get("stopped"), "")
+        fb = solver.get("fallback")
+        if fb:  # auto: the joint search found nothing feasible, then decompose ran
+            j, d = fb["joint"], fb["decompose"]
+            out.print(f"{_shown(j['algorithm'])} found no feasible plan in {j['evaluations']:,} evaluations "
+                      f"({j['wall_s']:.2f} s); decompose then used {d['evaluations']:,}; kept: {_shown(fb['kept'])}",
+                      highlight=False)
         out.print(f"{_shown(solver.get('algorithm'))} seed {solver.get('seed')}: {solver['evaluations']:,} "
                   f"evaluations{why} in {solver.get('wall_s', 0):.2f} s; first feasible after {when}", highlight=False)
 

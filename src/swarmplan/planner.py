@@ -90,15 +90,65 @@ def plan(scenario: Scenario | dict | str | None = None, options: PlanOptions | N
     problem = _problem(sc, opts).with_clearance(effective_clearance(sc, CLEARANCE_M))
     seed = None if rng is not None else opts.seed  # a plan claims no seed it did not use
     rng = rng if rng is not None else np.random.default_rng(opts.seed)
+    fallback = None
     if opts.algorithm == "decompose":
         result, history, wall, stopped = _search_decomposed(problem, opts, rng, paths, progress)
     else:
         result, history, wall, stopped = _search(problem, opts, rng, paths, progress)
+        decomposed = _fallback_options(opts, sc) if result.cv > 0 and problem.dim and not stopped else None
+        if decomposed is not None:  # nothing feasible: the repairs from the shortest paths may find it
+            joint = {"algorithm": opts.algorithm, "evaluations": result.nfev, "wall_s": wall,
+                     "message": result.message}
+            tried = _search_decomposed(problem, decomposed, rng, paths, _labelled(progress, opts.algorithm))
+            kept = _better(problem, tried[0].x, result.x)
+            fallback = {"joint": joint, "decompose": {"evaluations": tried[0].nfev, "wall_s": tried[2],
+                                                      "message": tried[0].message},
+                        "kept": "decompose" if kept else opts.algorithm}
+            if kept:  # the solver block is the kept run's; "fallback" has both
+                opts, (result, history, wall, stopped) = decomposed, tried
+            else:
+                stopped = tried[3]
     info = _solver_info(opts, problem, result, wall, stopped, seed=seed)
+    if fallback is not None:
+        info["fallback"] = fallback
     out = build_plan(problem.exact(), result.x, solver=info, history=history)
     out.bound = lower_bound(sc).report(out.att_s)
     _add_geographic(out, sc)
     return out
+
+
+def _fallback_options(opts, sc: Scenario):
+    """The options of a decomposed search to try after a joint one that found nothing
+    feasible, or None: only when the strategy was left to ``auto`` and with graded
+    violations (the paper's penalty says nothing of feasibility), and not when the
+    options given are ones ``decompose`` refuses (``patience``, ``early_stop``).
+
+    Under an execution envelope the joint search can miss plans that the repairs find
+    from the shortest paths in seconds (the archipelago at 10 s and +-0 %: 100,200
+    evaluations in 67 s without a feasible candidate, against 28,315 in 4 s).
+    """
+    if opts.asked != "auto" or opts.penalty != "feasibility":
+        return None
+    try:
+        decomposed = opts.options.model_copy(update={"algorithm": "decompose"}).resolve(sc)
+    except ScenarioError:
+        return None
+    return dataclasses.replace(decomposed, asked=opts.asked)  # still what the caller asked for
+
+
+def _labelled(progress, joint: str):
+    """``progress`` for the decomposed search that follows a joint one: its status line
+    says so."""
+    if progress is None:
+        return None
+    return lambda s: progress({**s, "status": f"decompose after {joint}: {s.get('status', '')}"})
+
+
+def _better(problem: Problem, x: np.ndarray, than: np.ndarray) -> bool:
+    """Whether candidate ``x`` beats ``than`` by feasibility rules: less violation, or
+    as little and a lower ATT."""
+    ev = problem.evaluate(np.vstack([x, than]))
+    return bool((ev.cv[0], ev.att[0]) < (ev.cv[1], ev.att[1]))
 
 
 def _problem(sc: Scenario, opts) -> Problem:
