@@ -75,7 +75,9 @@ def plan(scenario: Scenario | dict | str | None = None, options: PlanOptions | N
     Plan, with ``feasible`` true only when every constraint of every platform holds
     exactly (the search keeps :data:`CLEARANCE_M` of slack; the verdict does not).
     Ctrl-C stops the search; the plan then holds the best candidate so far and
-    ``solver["interrupted"]`` is true.
+    ``solver["interrupted"]`` is true.  With ``algorithm`` left to ``auto``, a joint
+    search that ends with nothing feasible is followed by ``decompose`` (the better
+    plan is kept, ``solver["fallback"]`` says so).
     """
     sc = load_scenario(scenario)
     opts = PlanOptions.of(options, **given).resolve(sc)
