@@ -274,3 +274,17 @@ def test_a_stubborn_pair_is_given_up_and_reported_not_looped_on():
     assert f"after {GIVE_UP_TRIES} failed repairs" in p.solver["message"]
     assert p.solver["evaluations"] < cap / 4  # not the whole budget on one pair
     assert [f["platforms"] for f in p.failures] == [["E", "W"]]
+
+
+def test_a_lone_vehicle_is_decomposed_without_a_pair():
+    # Found by tests/test_plan_files_readable.py once auto fell back to decompose: one
+    # boat, start = finish, too slow and too tight to turn in its box, has no pair, and
+    # the sub-problem's broad phase indexed the empty pair table.
+    sc = {"name": "lone", "time_step_s": 5.0,
+          "domains": {"sea": {"keep_in": {"type": "polygon", "points": [[0, 0], [2000, 0], [2000, 2000], [0, 2000]]}}},
+          "communication_range_m": {"sea-sea": None},
+          "platforms": [{"id": "V0", "domain": "sea", "start": [50, 50], "finish": [50, 50], "speed_mps": 0.001,
+                         "min_turn_radius_m": 1.0, "safety_radius_m": 5.0, "waypoints": 1}]}
+    p = swarmplan.plan(sc, seed=1, algorithm="decompose", max_evaluations=2000)
+    assert p.solver["algorithm"] == "decompose" and p.solver["evaluations"] > 0
+    assert p.feasible == (p.solver["conflicts_left"] == 0)

@@ -371,6 +371,8 @@ class SubProblem:
         free one: (n,) bool.  Boxes: each free platform's reach, each held path's extent."""
         pr, tb = self.problem, self.problem.tables
         n = len(free)
+        if tb.pair_safe.size == 0:  # a lone platform: no pair to meet
+            return np.zeros(n, dtype=bool)
         held_box = np.empty((n, 4))
         for k, path in enumerate(pr.decode(self.base)):
             held_box[k] = (*path.min(axis=0), *path.max(axis=0))
