@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.colors import to_rgb
 from PIL import Image
 
@@ -59,3 +60,17 @@ def test_link_colours_follow_threshold(data):
     anim.update(0)
     assert _near_links(anim) == sum(d > 0.9 * p.range_m for p, d in zip(data.pairs, data.distances[:, 0])
                                     if p.range_m is not None)
+
+
+def test_a_blitted_frame_is_the_full_drawing_of_its_moment(data):
+    # Frames restore the static map and draw only what moves: nothing of an earlier frame may stay.
+    k = frame_indices(data, 6)
+    blitted = list(SwarmAnimation(data).frames(k, dpi=50))[-1]
+    anim = SwarmAnimation(data)
+    anim.update(int(k[-1]))
+    canvas = FigureCanvasAgg(anim.fig)
+    anim.fig.set_dpi(50)
+    canvas.draw()
+    full = np.asarray(canvas.buffer_rgba())[..., :3]
+    assert np.asarray(blitted).shape == full.shape
+    assert (np.asarray(blitted) != full).any(axis=-1).sum() == 0

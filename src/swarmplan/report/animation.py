@@ -1,4 +1,4 @@
-"""Animated GIF of the swarm moving along its routes (matplotlib + PillowWriter).
+"""Animated GIF of the swarm moving along its routes (matplotlib, blitted; Pillow writes the GIF).
 
 Every platform waits at its start until its departure, moves at constant speed
 along its flown path (or its planned path when the plan has no flown path) and
@@ -11,7 +11,6 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-from matplotlib.animation import PillowWriter
 from PIL import Image
 from matplotlib.collections import LineCollection
 from matplotlib.figure import Figure
@@ -88,32 +87,35 @@ class SwarmAnimation:
         if fitted:
             fit_map_height(self.fig, ax, data, max_in=8.0)
 
-    def freeze_background(self, dpi: float) -> None:
-        """Render the static map once and show it as an image behind the moving parts.
+    def dynamic(self) -> list:
+        """The moving artists (markers, labels, links, clock), in drawing order."""
+        return sorted([self.links, self.clock, *self.markers, *self.labels], key=lambda a: a.get_zorder())
 
-        Redrawing fences, paths, ticks and legend costs most of a frame; drawn
-        once at the GIF's dpi, each frame only draws markers, links and clock.
+    def frames(self, indices, dpi: float):
+        """Render the frames at time indices ``indices`` of ``data.times``: PIL RGB images.
+
+        The static map (fences, paths, ticks, legend) costs most of a drawing, so it is
+        rendered once and restored into the canvas before each frame; only the moving
+        artists are drawn on top (matplotlib's blitting).
         """
         from matplotlib.backends.backend_agg import FigureCanvasAgg
 
-        dynamic = {self.links, self.clock, *self.markers, *self.labels}
-        for art in self.dynamic_hidden():
-            art.set_visible(False)
         canvas = FigureCanvasAgg(self.fig)
         self.fig.set_dpi(dpi)
+        moving = self.dynamic()
+        for art in moving:
+            art.set_visible(False)
         canvas.draw()
-        background = np.asarray(canvas.buffer_rgba()).copy()
-        self.fig.set_layout_engine("none")  # keep the axes exactly where the image has them
-        for art in self.ax.get_children():
-            art.set_visible(art in dynamic)
-        self.ax.set_axis_off()
-        self.fig.figimage(background, 0, 0, origin="upper", zorder=-1)  # below the axes
-        for art in self.dynamic_hidden():
+        background = canvas.copy_from_bbox(self.fig.bbox)
+        for art in moving:
             art.set_visible(True)
-
-    def dynamic_hidden(self) -> list:
-        """Moving artists, hidden while the background is rendered."""
-        return [self.links, self.clock, *self.markers, *self.labels]
+        size = canvas.get_width_height()
+        for k in indices:
+            canvas.restore_region(background)
+            self.update(int(k))
+            for art in moving:
+                self.fig.draw_artist(art)
+            yield Image.frombuffer("RGBA", size, canvas.buffer_rgba(), "raw", "RGBA", 0, 1).convert("RGB")
 
     def update(self, k: int) -> None:
         """Move everything to time index ``k`` of ``data.times``."""
@@ -131,26 +133,20 @@ class SwarmAnimation:
                             + (f"   {n_near} link(s) near limit" if n_near else ""))
 
 
-class SharedPaletteWriter(PillowWriter):
-    """PillowWriter that maps every frame onto the first frame's palette.
+def shared_palette(frames) -> list:
+    """Map every frame onto the first frame's palette, without dithering.
 
-    Quantising each frame on its own gives each a different palette and
-    dithering, so every pixel changes and the GIF grows to megabytes; with one
-    palette and no dithering only the moving parts differ between frames, which
-    the GIF encoder stores as small deltas.
+    Quantising each frame on its own gives each a different palette and dithering, so
+    every pixel changes and the GIF grows to megabytes; with one palette and no
+    dithering only the moving parts differ between frames, which the GIF encoder
+    stores as small deltas.
     """
-
-    def setup(self, fig, outfile, dpi=None):
-        super().setup(fig, outfile, dpi=dpi)
-        self._palette = None
-
-    def grab_frame(self, **savefig_kwargs):
-        super().grab_frame(**savefig_kwargs)
-        frame = self._frames[-1].convert("RGB")
-        if self._palette is None:
-            self._palette = frame.quantize(colors=255, method=Image.Quantize.MEDIANCUT,
-                                           dither=Image.Dither.NONE)
-        self._frames[-1] = frame.quantize(palette=self._palette, dither=Image.Dither.NONE)
+    out, palette = [], None
+    for frame in frames:
+        if palette is None:
+            palette = frame.quantize(colors=255, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE)
+        out.append(frame.quantize(palette=palette, dither=Image.Dither.NONE))
+    return out
 
 
 def write_gif(data: ReportData, path: Path, *, frames: int = GIF_FRAMES, fps: int = GIF_FPS,
@@ -161,7 +157,7 @@ def write_gif(data: ReportData, path: Path, *, frames: int = GIF_FRAMES, fps: in
     ----------
     data : ReportData
     path : Path
-        Output file; must end in ``.gif``.
+        Output file (written as GIF whatever its name).
     frames : int
         Number of frames, evenly spread over the mission time.
     fps : int
@@ -176,10 +172,6 @@ def write_gif(data: ReportData, path: Path, *, frames: int = GIF_FRAMES, fps: in
     Path written.
     """
     anim = SwarmAnimation(data, near_limit=near_limit)
-    anim.freeze_background(dpi)
-    writer = SharedPaletteWriter(fps=fps)
-    with writer.saving(anim.fig, str(path), dpi):
-        for k in frame_indices(data, frames):
-            anim.update(int(k))
-            writer.grab_frame()
+    images = shared_palette(anim.frames(frame_indices(data, frames), dpi))
+    images[0].save(path, format="GIF", save_all=True, append_images=images[1:], duration=int(1000 / fps), loop=0)
     return Path(path)
