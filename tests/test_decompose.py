@@ -288,3 +288,39 @@ def test_a_lone_vehicle_is_decomposed_without_a_pair():
     p = swarmplan.plan(sc, seed=1, algorithm="decompose", max_evaluations=2000)
     assert p.solver["algorithm"] == "decompose" and p.solver["evaluations"] > 0
     assert p.feasible == (p.solver["conflicts_left"] == 0)
+
+
+def test_a_priority_swap_gives_a_detoured_vehicle_its_route_back():
+    """K (5 m/s, 10 km north) and B (15 m/s, 30 km east) reach the crossing of their
+    straight routes at the same moment (1000 s before everybody arrives).  A plan in which
+    K goes 3 km out of its way is feasible but dear; the swap gives K its straight route
+    back, moves B (which needs much less for the same seconds) and keeps that plan:
+    feasible and faster."""
+    from builders import open_water, platform
+    from swarmplan import decompose
+    from swarmplan.bound import lower_bound
+    from swarmplan.options import PlanOptions
+
+    boats = [platform("K", "sea", [0, -5000], [0, 5000], speed=5.0, waypoints=1),
+             platform("B", "sea", [-15000, 0], [15000, 0], speed=15.0, waypoints=1)]
+    sc = swarmplan.load_scenario(open_water(boats))
+    problem = Problem(sc)
+    straight = np.array([0.0, 0.0, 0.0, 0.0])
+    assert conflicts(problem, straight).pair[0] > 0  # they meet
+    detoured = np.array([3000.0, 0.0, 0.0, 0.0])
+    before = conflicts(problem, detoured)
+    assert before.count == 0
+    shortest = lower_bound(sc).time_s
+
+    def swap(x):
+        lengths = problem.evaluate(x[None]).raw.length[0]
+        ctx = decompose._Search(problem, PlanOptions.of(algorithm="decompose").resolve(sc).solver,
+                                np.random.default_rng(1), np.repeat(lengths, 2), 0.75, 20_000, None, lambda: False)
+        return decompose._swap(ctx, x.copy(), straight, shortest)
+
+    x, kept, stopped = swap(detoured)
+    after = conflicts(problem, x)
+    assert kept == 1 and not stopped and after.count == 0
+    assert x[:2].tolist() == [0.0, 0.0]  # K's own route back
+    assert after.att < before.att - 50.0  # K's detour cost 166 s; B's timing costs a few
+    assert reference.evaluate(sc, x, "continuous").feasible

@@ -21,7 +21,11 @@ right: what fails are local conflicts between a few vehicles.  So:
 4. repeat until no conflict is left or the budget is spent.  A group that stays in
    conflict grows by the vehicles that constrain it most, and its budget doubles; after
    :data:`GIVE_UP_TRIES` failed repairs it is given up (its conflicts stay and are
-   reported in :attr:`Outcome.given_up`) and the search ends once only such groups are left.
+   reported in :attr:`Outcome.given_up`) and the search ends once only such groups are left;
+5. once feasible, polish: the vehicles furthest above their shortest time are re-optimised
+   alone (:func:`_polish`), then priority swaps (:func:`_swap`) give a vehicle that a late
+   place left on a long detour its shortest route back and move the few vehicles in its
+   way instead, when that lowers the ATT.
 
 Departures couple everybody only through the slowest vehicle (eq. 14); a repair that
 changes which vehicle is slowest shifts every departure alike, which leaves the pairs
@@ -67,6 +71,12 @@ POLISH_MIN_EXCESS = 1e-3
 DETOUR_STEPS = (0.004, 0.01, 0.02, 0.04, 0.07, 0.11, 0.16, 0.22, 0.32, 0.45)
 #: Failed repairs of one group after which its conflicts are given up (and reported).
 GIVE_UP_TRIES = 3
+#: Priority swaps (:func:`_swap`): vehicles this far above their shortest time (fraction)
+#: get their original route back when at most :data:`SWAP_BLOCKERS_MAX` vehicles block
+#: it; at most :data:`SWAP_ROUNDS` passes over the swarm.
+SWAP_MIN_EXCESS = 0.03
+SWAP_BLOCKERS_MAX = 6
+SWAP_ROUNDS = 2
 
 
 @dataclass
@@ -181,6 +191,7 @@ class Outcome:
     message: str
     history: dict = field(default_factory=dict)
     polished: int = 0
+    swapped: int = 0  # priority swaps kept (:func:`_swap`)
     given_up: list = field(default_factory=list)  # groups (vehicle indices) left in conflict after GIVE_UP_TRIES
 
 
@@ -298,9 +309,11 @@ def solve_decomposed(problem: Problem, x0: np.ndarray, rng: np.random.Generator,
             record(state)
         if not tried:
             break  # every group left has been given up
-    polished = 0
+    polished = swapped = 0
     if not state.count and not interrupted and shortest_s is not None:
         x, polished, interrupted = _polish(ctx, x, x0, shortest_s)
+        if not interrupted:
+            x, swapped, interrupted = _swap(ctx, x, x0, shortest_s)
         state = conflicts(problem, x)
         record(state)
     left = set(state.vehicles().tolist())
@@ -311,7 +324,8 @@ def solve_decomposed(problem: Problem, x0: np.ndarray, rng: np.random.Generator,
                f"{state.count} conflicts left" if stubborn and ctx.left > 0 else
                f"budget spent with {state.count} conflicts left")
     return Outcome(x=x, nfev=ctx.nfev, rounds=rounds, repairs=repairs, conflicts_left=state.count,
-                   interrupted=interrupted, message=message, history=history, polished=polished, given_up=stubborn)
+                   interrupted=interrupted, message=message, history=history, polished=polished, swapped=swapped,
+                   given_up=stubborn)
 
 
 def _prioritised(ctx: _Search, x, state: Conflicts):
@@ -466,6 +480,63 @@ def _polish(ctx: _Search, x, x0, shortest_s):
         if stop:
             return x, polished, True
     return x, polished, False
+
+
+def _swap(ctx: _Search, x, x0, shortest_s):
+    """Priority swaps: give a detoured vehicle its original route back and move the
+    vehicles that block it there instead.
+
+    In the prioritised pass a vehicle placed late has to go around every vehicle placed
+    before it, and a repair or a polish moves it alone: it keeps a long detour although
+    the few vehicles in its way could often make room for less.  So, worst first, each
+    vehicle more than :data:`SWAP_MIN_EXCESS` above its shortest time gets its route of
+    ``x0`` (D,) back, the vehicles it then conflicts with (at most
+    :data:`SWAP_BLOCKERS_MAX`, none of them its own fences or turns) are re-placed one by
+    one, longest first, each against every other vehicle (:func:`_place`), and the swap
+    is kept when the whole plan is then feasible and its ATT lower (measured whole, so a
+    new slowest vehicle cannot hide a conflict).  Up to :data:`SWAP_ROUNDS` passes, while
+    a pass keeps a swap and budget remains.  Returns (x, swaps kept, interrupted).
+    """
+    problem = ctx.problem
+    tb = problem.tables
+    n = len(shortest_s)
+    kept = 0
+    for _ in range(SWAP_ROUNDS):
+        ev = problem.evaluate(x[None, :])
+        att = float(ev.att[0])
+        excess = (ev.travel_time[0] - shortest_s) / np.maximum(shortest_s, 1e-9)
+        kept_before = kept
+        for k in np.argsort(-excess, kind="stable"):
+            if excess[k] < SWAP_MIN_EXCESS or ctx.left <= 0:
+                break
+            genes = slice(int(tb.gene_off[k]), int(tb.gene_off[k] + 2 * tb.n_wp[k]))
+            trial = x.copy()
+            trial[genes] = x0[genes]
+            c = conflicts(problem, trial)
+            ctx.nfev += 1
+            q = (c.pair > 0) & ((c.pair_i == k) | (c.pair_j == k))
+            blockers = np.unique(np.where(c.pair_i[q] == k, c.pair_j[q], c.pair_i[q]))
+            if c.own[k] > 0 or not 0 < len(blockers) <= SWAP_BLOCKERS_MAX:
+                continue
+            lengths = c.lengths.copy()
+            placed = True
+            for b in blockers[np.argsort(-shortest_s[blockers], kind="stable")]:
+                placed, stop = _place(ctx, trial, int(b), lengths, np.zeros(n, dtype=bool),
+                                      f"swapping {k + 1}", 0, n)
+                if stop:
+                    return x, kept, True
+                if not placed:
+                    break
+            if not placed:
+                continue
+            c = conflicts(problem, trial)
+            ctx.nfev += 1
+            if c.count == 0 and c.att < att:
+                x, att = trial, c.att
+                kept += 1
+        if kept == kept_before:
+            break
+    return x, kept, False
 
 
 def _window(problem: Problem, x: np.ndarray, group, lengths: np.ndarray, gene_scale: np.ndarray,

@@ -309,6 +309,7 @@ def _search_decomposed(problem: Problem, opts, rng, paths, progress):
     result = SolverResult(x=out.x, fun=float("nan"), cv=float(out.conflicts_left), nfev=out.nfev, nit=out.repairs,
                           success=out.conflicts_left == 0, message=out.message, interrupted=out.interrupted, stop=why,
                           extra={"rounds": out.rounds, "repairs": out.repairs, "polished": out.polished,
+                                 "swapped": out.swapped,
                                  "conflicts_left": out.conflicts_left,
                                  "given_up": [[problem.scenario.platforms[k].id for k in g] for g in out.given_up]})
     return result, out.history, wall, stop.is_set()
