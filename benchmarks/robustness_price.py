@@ -92,7 +92,8 @@ def one_point(name: str, delay: float, pct: float, seed: int, rollouts: int) -> 
     wall = time.perf_counter() - t0
     row = {"scenario": name, "delay_s": delay, "speed_pct": pct, "seed": seed, "feasible": plan.feasible,
            "att_s": plan.att_s, "evaluations": plan.solver.get("evaluations"), "plan_wall_s": wall,
-           "independent_margin_m": independent_check(plan, scenario) if plan.feasible else None}
+           "independent_margin_m": independent_check(plan, scenario) if plan.feasible else None,
+           "refined": "refined" in plan.solver}  # auto's polish and priority swaps ran (since 2026-12-22)
     for label, flow in FLOWS.items():
         res = swarmplan.robustness(plan, scenario, rollouts=rollouts, speed_sd=0.03, delay_max=10.0, seed=1,
                                    in_process=True, **flow)
@@ -152,8 +153,11 @@ def write_report(rows: list[dict], names: list[str]) -> None:
         mine = [r for r in rows if r["scenario"] == name]
         if not mine:
             continue
-        lines += [f"## {name}", "",
-                  "| delay s | speed % | feasible | ATT s | cost % | survival still | survival flow | inside failed "
+        lines += [f"## {name}", ""]
+        if any("refined" not in r for r in mine):
+            lines += ["Planned before `auto` refined a feasible joint plan (polish and priority swaps, "
+                      "2026-12-22): delete these rows from the JSON and re-run to measure them with it.", ""]
+        lines += ["| delay s | speed % | feasible | ATT s | cost % | survival still | survival flow | inside failed "
                   "| indep. margin m |", "|---|---|---|---|---|---|---|---|---|"]
         for pct in SPEEDS:
             xs, ys = [], []

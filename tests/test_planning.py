@@ -24,8 +24,13 @@ runner = CliRunner()
 
 def _without_wall_time(plan: Plan) -> dict:
     d = plan.to_dict()
-    d["solver"] = {k: v for k, v in d["solver"].items() if k != "wall_s"}
+    d["solver"] = _no_clock(d["solver"])
     return d
+
+
+def _no_clock(d: dict) -> dict:
+    """``d`` without its wall times, nested ones (the refinement's, a fallback's) too."""
+    return {k: _no_clock(v) if isinstance(v, dict) else v for k, v in d.items() if k != "wall_s"}
 
 
 def test_same_seed_same_plan():

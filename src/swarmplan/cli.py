@@ -877,6 +877,11 @@ def _summary(p: Plan) -> None:
             out.print(f"{_shown(j['algorithm'])} found no feasible plan in {j['evaluations']:,} evaluations "
                       f"({j['wall_s']:.2f} s); decompose then used {d['evaluations']:,}; kept: {_shown(fb['kept'])}",
                       highlight=False)
+        rf = solver.get("refined")
+        if rf and (rf["polished"] or rf["swapped"]):  # auto: the feasible joint plan was shortened
+            out.print(f"refined: {rf['swapped']} priority swap(s), {rf['polished']} vehicle(s) polished, ATT "
+                      f"{rf['att_before_s']:.1f} -> {rf['att_after_s']:.1f} s ({rf['evaluations']:,} evaluations)",
+                      highlight=False)
         out.print(f"{_shown(solver.get('algorithm'))} seed {solver.get('seed')}: {solver['evaluations']:,} "
                   f"evaluations{why} in {solver.get('wall_s', 0):.2f} s; first feasible after {when}", highlight=False)
 

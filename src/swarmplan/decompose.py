@@ -311,9 +311,7 @@ def solve_decomposed(problem: Problem, x0: np.ndarray, rng: np.random.Generator,
             break  # every group left has been given up
     polished = swapped = 0
     if not state.count and not interrupted and shortest_s is not None:
-        x, polished, interrupted = _polish(ctx, x, x0, shortest_s)
-        if not interrupted:
-            x, swapped, interrupted = _swap(ctx, x, x0, shortest_s)
+        x, polished, swapped, interrupted = _finish(ctx, x, x0, shortest_s)
         state = conflicts(problem, x)
         record(state)
     left = set(state.vehicles().tolist())
@@ -326,6 +324,50 @@ def solve_decomposed(problem: Problem, x0: np.ndarray, rng: np.random.Generator,
     return Outcome(x=x, nfev=ctx.nfev, rounds=rounds, repairs=repairs, conflicts_left=state.count,
                    interrupted=interrupted, message=message, history=history, polished=polished, swapped=swapped,
                    given_up=stubborn)
+
+
+def refine(problem: Problem, x: np.ndarray, x0: np.ndarray, rng: np.random.Generator, *, solver: Solver,
+           max_evaluations: int, shortest_s: np.ndarray,
+           progress: Callable[[dict], None] | None = None,
+           should_stop: Callable[[], bool] = lambda: False) -> Outcome:
+    """Shorten a feasible plan found otherwise (by a joint search) with the last steps of
+    the decomposition: the polish and the priority swaps (module docstring, step 5).
+
+    Parameters
+    ----------
+    problem : Problem (the search's, with its clearance)
+    x : (D,) a feasible candidate
+    x0 : (D,) the fitted shortest paths (the routes a swap gives back)
+    rng, solver, progress, should_stop : as for :func:`solve_decomposed`
+    max_evaluations : cap on the evaluations this step may use
+    shortest_s : (n,) each vehicle's shortest possible travel time, seconds
+
+    Returns
+    -------
+    Outcome, its ``x`` feasible and no slower than ``x`` (an infeasible ``x`` is returned
+    as it is, with no evaluation spent).
+    """
+    x = np.asarray(x, dtype=float).copy()
+    if conflicts(problem, x).count or max_evaluations <= 1:
+        return Outcome(x=x, nfev=0, rounds=0, repairs=0, conflicts_left=conflicts(problem, x).count,
+                       interrupted=False, message="not refined")
+    lengths = problem.evaluate(x[None, :]).raw.length[0]
+    ctx = _Search(problem, solver, rng, np.repeat(lengths, 2 * problem.tables.n_wp), 0.75, max_evaluations,
+                  progress, should_stop, nfev=2)
+    x, polished, swapped, interrupted = _finish(ctx, x, np.asarray(x0, dtype=float), shortest_s)
+    left = conflicts(problem, x).count
+    return Outcome(x=x, nfev=ctx.nfev + 1, rounds=0, repairs=0, conflicts_left=left, interrupted=interrupted,
+                   message="interrupted" if interrupted else "refined", polished=polished, swapped=swapped)
+
+
+def _finish(ctx: _Search, x, x0, shortest_s):
+    """The polish, then the priority swaps, of a feasible ``x``: (x, polished, swapped,
+    interrupted)."""
+    x, polished, interrupted = _polish(ctx, x, x0, shortest_s)
+    swapped = 0
+    if not interrupted:
+        x, swapped, interrupted = _swap(ctx, x, x0, shortest_s)
+    return x, polished, swapped, interrupted
 
 
 def _prioritised(ctx: _Search, x, state: Conflicts):

@@ -77,7 +77,9 @@ def plan(scenario: Scenario | dict | str | None = None, options: PlanOptions | N
     Ctrl-C stops the search; the plan then holds the best candidate so far and
     ``solver["interrupted"]`` is true.  With ``algorithm`` left to ``auto``, a joint
     search that ends with nothing feasible is followed by ``decompose`` (the better
-    plan is kept, ``solver["fallback"]`` says so).
+    plan is kept, ``solver["fallback"]`` says so), and a feasible one is refined by the
+    decomposition's polish and priority swaps within the budget left
+    (``solver["refined"]``).
     """
     sc = load_scenario(scenario)
     opts = PlanOptions.of(options, **given).resolve(sc)
@@ -101,7 +103,8 @@ def plan(scenario: Scenario | dict | str | None = None, options: PlanOptions | N
         if decomposed is not None:  # nothing feasible: the repairs from the shortest paths may find it
             joint = {"algorithm": opts.algorithm, "evaluations": result.nfev, "wall_s": wall,
                      "message": result.message}
-            tried = _search_decomposed(problem, decomposed, rng, paths, _labelled(progress, opts.algorithm))
+            tried = _search_decomposed(problem, decomposed, rng, paths,
+                                       _labelled(progress, f"decompose after {opts.algorithm}"))
             kept = _better(problem, tried[0].x, result.x)
             fallback = {"joint": joint, "decompose": {"evaluations": tried[0].nfev, "wall_s": tried[2],
                                                       "message": tried[0].message},
@@ -110,9 +113,16 @@ def plan(scenario: Scenario | dict | str | None = None, options: PlanOptions | N
                 opts, (result, history, wall, stopped) = decomposed, tried
             else:
                 stopped = tried[3]
+    refined = None
+    if opts.asked == "auto" and opts.algorithm != "decompose" and opts.penalty == "feasibility" \
+            and result.cv <= 0 and problem.dim and not stopped:
+        result, refined, stopped = _refine(problem, opts, rng, paths, result, progress)
+        wall += refined["wall_s"]
     info = _solver_info(opts, problem, result, wall, stopped, seed=seed)
     if fallback is not None:
         info["fallback"] = fallback
+    if refined is not None:
+        info["refined"] = refined
     out = build_plan(problem.exact(), result.x, solver=info, history=history)
     out.bound = lower_bound(sc).report(out.att_s)
     _add_geographic(out, sc)
@@ -138,12 +148,52 @@ def _fallback_options(opts, sc: Scenario):
     return dataclasses.replace(decomposed, asked=opts.asked)  # still what the caller asked for
 
 
-def _labelled(progress, joint: str):
-    """``progress`` for the decomposed search that follows a joint one: its status line
-    says so."""
+def _labelled(progress, label: str):
+    """``progress`` for a step that follows a joint search (the decomposed search, the
+    refinement): its status line starts with ``label``."""
     if progress is None:
         return None
-    return lambda s: progress({**s, "status": f"decompose after {joint}: {s.get('status', '')}"})
+    return lambda s: progress({**s, "status": f"{label}: {s.get('status', '')}"})
+
+
+def _refine(problem: Problem, opts, rng, paths, result, progress):
+    """The polish and priority swaps of :func:`swarmplan.decompose.refine` on a feasible
+    joint plan, within the budget the search left: (result, the plan's ``refined``
+    block, stopped by Ctrl-C).  ``result`` then holds the refined candidate and counts
+    both runs' evaluations.
+
+    A joint search stops at a plan none of whose small moves helps; a vehicle it left on
+    a long detour often gets its shortest route back once the one or two vehicles in
+    its way move instead (the lake, seeds 1-3 under the default envelope: ATT 572.0 /
+    568.9 / 574.2 s -> 568.5 / 567.3 / 567.7 s, 5,500-9,700 evaluations).
+    """
+    from .decompose import refine
+
+    x0 = seed_population(problem, 1, rng, paths=paths)[0]
+    before = float(problem.evaluate(result.x[None, :]).att[0])
+    cap, used = opts.solver.max_evaluations, result.nfev
+
+    def counted(s: dict) -> None:  # the bar goes on counting the whole budget
+        done = used + s["evaluations"]
+        progress({**s, "evaluations": done, "max_evaluations": cap, "done": min(1.0, done / cap),
+                  "status": "refining: polish, priority swaps"})
+
+    t0 = time.perf_counter()
+    with _stop_on_sigint() as stop:
+        out = refine(problem, result.x, x0, rng, solver=opts.solver, max_evaluations=cap - used,
+                     shortest_s=lower_bound(problem.scenario).time_s, progress=progress and counted,
+                     should_stop=stop.is_set)
+    wall = time.perf_counter() - t0
+    ev = problem.evaluate(out.x[None, :])
+    if progress is not None and out.nfev:  # the bar ends at every evaluation counted
+        counted({"evaluations": out.nfev, "best_att": float(ev.att[0]), "best_fitness": float(ev.fitness[0]),
+                 "feasible_fraction": 1.0})
+    block = {"evaluations": out.nfev, "wall_s": wall, "polished": out.polished, "swapped": out.swapped,
+             "att_before_s": before, "att_after_s": float(ev.att[0])}
+    stop_reason = "interrupted" if out.interrupted else result.stop
+    return (dataclasses.replace(result, x=out.x, fun=float(ev.fitness[0]), nfev=used + out.nfev,
+                                stop=stop_reason, interrupted=result.interrupted or out.interrupted),
+            block, stop.is_set())
 
 
 def _better(problem: Problem, x: np.ndarray, than: np.ndarray) -> bool:
