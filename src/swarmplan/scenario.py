@@ -64,8 +64,8 @@ TOLERANCE_DELAY_MAX = 86_400.0
 #: caller names one: every vehicle may leave up to 10 s late and move within 5 % of its
 #: planned speed.  Chosen in ``benchmarks/results/robustness_price.md``: the cheapest
 #: envelope whose plans survive >= 99 % of the robustness command's default errors (speed
-#: sd 3 %, delays up to 10 s) on the lake, the crossing and the Bay of Islands (99.6 %,
-#: 99.7 %, 100 %, at +1.8 %, +0.6 %, +0.2 % ATT); 10 s and 3 % gave 96.5-98.9 %.
+#: sd 3 %, delays up to 10 s) on the lake, the crossing and the Bay of Islands (99.4 %,
+#: 99.7 %, 100 %, at +1.2 %, +0.6 %, +0.1 % ATT); 10 s and 3 % gave 96.0-97.2 %.
 DEFAULT_TOLERANCE = (10.0, 5.0)
 
 
