@@ -348,9 +348,10 @@ def refine(problem: Problem, x: np.ndarray, x0: np.ndarray, rng: np.random.Gener
     as it is, with no evaluation spent).
     """
     x = np.asarray(x, dtype=float).copy()
-    if conflicts(problem, x).count or max_evaluations <= 1:
-        return Outcome(x=x, nfev=0, rounds=0, repairs=0, conflicts_left=conflicts(problem, x).count,
-                       interrupted=False, message="not refined")
+    left = conflicts(problem, x).count
+    if left or max_evaluations <= 1:
+        return Outcome(x=x, nfev=0, rounds=0, repairs=0, conflicts_left=left, interrupted=False,
+                       message="not refined")
     lengths = problem.evaluate(x[None, :]).raw.length[0]
     ctx = _Search(problem, solver, rng, np.repeat(lengths, 2 * problem.tables.n_wp), 0.75, max_evaluations,
                   progress, should_stop, nfev=2)
@@ -532,9 +533,9 @@ def _swap(ctx: _Search, x, x0, shortest_s):
     before it, and a repair or a polish moves it alone: it keeps a long detour although
     the few vehicles in its way could often make room for less.  So, worst first, each
     vehicle more than :data:`SWAP_MIN_EXCESS` above its shortest time gets its route of
-    ``x0`` (D,) back, the vehicles it then conflicts with (at most
-    :data:`SWAP_BLOCKERS_MAX`, none of them its own fences or turns) are re-placed one by
-    one, longest first, each against every other vehicle (:func:`_place`), and the swap
+    ``x0`` (D,) back (when that route keeps its own fences and turns), the vehicles it
+    then conflicts with (at most :data:`SWAP_BLOCKERS_MAX`) are re-placed one by one,
+    longest first, each against every other vehicle (:func:`_place`), and the swap
     is kept when the whole plan is then feasible and its ATT lower (measured whole, so a
     new slowest vehicle cannot hide a conflict).  Up to :data:`SWAP_ROUNDS` passes, while
     a pass keeps a swap and budget remains.  Returns (x, swaps kept, interrupted).
