@@ -287,6 +287,7 @@ def test_a_stubborn_pair_is_given_up_and_reported_not_looped_on():
     assert p.solver["given_up"] == [["E", "W"]]
     assert f"after {GIVE_UP_TRIES} failed repairs" in p.solver["message"]
     assert p.solver["evaluations"] < cap / 4  # not the whole budget on one pair
+    assert p.solver["stopped"] == "gave up"  # not "budget": most of it is left
     assert [f["platforms"] for f in p.failures] == [["E", "W"]]
 
 

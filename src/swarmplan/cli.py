@@ -869,7 +869,8 @@ def _summary(p: Plan) -> None:
         nfev = hist.get("nfev") or []
         when = ("-" if first is None else f"{nfev[first]:,} evaluations" if first < len(nfev)
                 else f"generation {first}")
-        why = {"converged": " (converged)", "budget": " (budget)", "interrupted": " (interrupted)"}.get(
+        why = {"converged": " (converged)", "budget": " (budget)", "interrupted": " (interrupted)",
+               "gave up": " (gave up on its stubborn conflicts)"}.get(
             solver.get("stopped"), "")
         fb = solver.get("fallback")
         if fb:  # auto: the joint search found nothing feasible, then decompose ran

@@ -355,7 +355,8 @@ def _search_decomposed(problem: Problem, opts, rng, paths, progress):
                                progress=progress, should_stop=stop.is_set)
     wall = time.perf_counter() - t0
     cap = opts.solver.max_evaluations
-    why = "interrupted" if out.interrupted else "converged" if out.conflicts_left == 0 and out.nfev < cap else "budget"
+    why = ("interrupted" if out.interrupted else "converged" if out.conflicts_left == 0 and out.nfev < cap else
+           "gave up" if out.given_up and out.nfev < cap else "budget")
     result = SolverResult(x=out.x, fun=float("nan"), cv=float(out.conflicts_left), nfev=out.nfev, nit=out.repairs,
                           success=out.conflicts_left == 0, message=out.message, interrupted=out.interrupted, stop=why,
                           extra={"rounds": out.rounds, "repairs": out.repairs, "polished": out.polished,

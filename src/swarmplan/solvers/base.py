@@ -33,7 +33,7 @@ import numpy as np
 Func = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray]]
 Callback = Callable[["Progress"], None]
 #: Why a run ended: its budget was used, it had converged, the caller asked, Ctrl-C.
-Stop = Literal["budget", "converged", "requested", "interrupted"]
+Stop = Literal["budget", "converged", "requested", "interrupted", "gave up"]  # "gave up": decompose only
 
 
 @dataclass
