@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import itertools
 import math
+import re
 from pathlib import Path
 
 import numpy as np
@@ -249,6 +250,53 @@ def test_plan_records_its_envelope_and_check_judges_it(cli, tmp_path):
     asked = cli("check", "examples/paper_lake.json", knife, "--tolerance", "10,3", cwd=ROOT)
     assert asked.returncode == 1 and "NOT FEASIBLE" in asked.stdout and "(continuous, envelope 10 s, +-3 %)" in asked.stdout
     assert "within the envelope" in asked.stdout
+    # What it does hold, as it stands: that envelope passes the check, a step more fails.
+    line = re.search(r"largest envelope it holds within 10 s, \+-3 %: (.*)", asked.stdout)
+    assert line, asked.stdout
+    held = [(float(d), float(s)) for d, s in re.findall(r"([0-9.]+) s late with speed \+-([0-9.]+) %", line[1])]
+    assert held and all(d <= 10.0 and s <= 3.0 and (d, s) != (10.0, 3.0) for d, s in held)
+    for d, s in held:
+        ok = cli("check", "examples/paper_lake.json", knife, "--tolerance", f"{d:g},{s:g}", cwd=ROOT)
+        assert ok.returncode == 0 and "largest envelope" not in ok.stdout
+
+
+def _held_speed_closed_form(delay: float) -> float:
+    """The largest speed band (fraction) under which the boats of ``crossing_paths(600)``
+    keep 20 m apart with up to ``delay`` s of delay (test_two_boat_crossing_closed_form)."""
+    from scipy.optimize import brentq
+
+    def margin(s):
+        p, q = 10.0 * (1 + s), 10.0 * (1 - s)
+        return (1000.0 / p - 400.0 / q - delay) / math.hypot(1 / p, 1 / q) - 20.0
+
+    return brentq(margin, 0.0, 0.9, xtol=1e-12)
+
+
+def test_the_largest_envelope_a_plan_holds_is_the_closed_forms():
+    from swarmplan.mission import HELD_DELAY_STEP_S, HELD_SPEED_STEP_PCT, Checker
+
+    paths, speeds = crossing_paths(600.0)  # A 60 s ahead at the crossing, 20 m needed
+    pr, x = pair_problem(paths, speeds, (10.0, 50.0))
+    check = Checker.of(pr)
+    assert check.held_envelope(x, (10.0, 5.0)) == ((10.0, 5.0), (10.0, 5.0))  # holds what is asked
+    (delay, pct), (late, band) = check.held_envelope(x)  # within 10 s, +-50 %
+    best = 100 * _held_speed_closed_form(10.0)  # keeping 10 s, the speed band narrows
+    assert delay == 10.0 and best - HELD_SPEED_STEP_PCT - 1e-9 <= pct <= best
+    # +-50 % fails even with no delay: then the band alone narrows, wider than at 10 s.
+    best = 100 * _held_speed_closed_form(0.0)
+    assert late == 0.0 and best - HELD_SPEED_STEP_PCT - 1e-9 <= band <= best and band > pct
+    # With no speed error the delay alone may reach 60 - 20 / |relative speed| s; with
+    # +-5 %, until A's latest and B's earliest passing part by that much.
+    (delay, pct), (late, band) = check.held_envelope(x, (80.0, 5.0))
+    best = 60.0 - 20.0 * math.hypot(1 / 10.0, 1 / 10.0)
+    assert pct == 0.0 and best - HELD_DELAY_STEP_S - 1e-9 <= delay <= best
+    p, q = 10.0 * 1.05, 10.0 * 0.95
+    best = 1000.0 / p - 400.0 / q - 20.0 * math.hypot(1 / p, 1 / q)
+    assert band == 5.0 and best - HELD_DELAY_STEP_S - 1e-9 <= late <= best
+    # Boats that meet as scheduled hold no envelope at all.
+    paths, speeds = crossing_paths(0.0)
+    pr, x = pair_problem(paths, speeds, (10.0, 5.0))
+    assert Checker.of(pr).held_envelope(x) is None
 
 
 ROOT = __import__("pathlib").Path(__file__).resolve().parent.parent

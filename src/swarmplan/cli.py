@@ -171,6 +171,7 @@ def plan_cmd(
     if result.solver.get("interrupted"):
         err.print(f"[yellow]interrupted:[/] wrote the best plan found so far to {_shown(output, 2000)}")
     _summary(result)
+    _held_line(sc, result)
     out.print(f"plan written to {_shown(output, 2000)}")
     if report is not None:
         from .planner import checked_mission
@@ -220,6 +221,7 @@ def check_cmd(
                   f"{escape(str(made_for.get('sha256')))[:19]}); checking it against {escape(str(scenario))}",
                   highlight=False, soft_wrap=True)
     _summary(result)
+    _held_line(scenario, result)
     if tolerances:
         _tolerance_table(tol)
     raise typer.Exit(0 if result.feasible else 1)
@@ -829,6 +831,24 @@ def _envelope_words(p: Plan) -> str:
     if (delay, pct) == (0.0, 0.0):
         return "no envelope" if p.time_check == "continuous" else ""
     return f"envelope {delay:g} s, +-{pct:g} %"
+
+
+def _held_line(scenario, p: Plan) -> None:
+    """For a plan that fails its execution envelope: the largest one it holds as it stands."""
+    from .planner import held_envelope
+
+    if p.feasible or p.envelope == (0.0, 0.0):
+        return
+    try:
+        held = held_envelope(scenario, p, tolerance=p.envelope)
+    except ScenarioError as exc:
+        _fail(str(exc))
+    delay, pct = p.envelope
+    if held is None:
+        words = "none: it fails even as scheduled (no delay, no speed error)"
+    else:
+        words = " or ".join(dict.fromkeys(f"{d:g} s late with speed +-{s:g} %" for d, s in held))
+    out.print(f"largest envelope it holds within {delay:g} s, +-{pct:g} %: {words}", highlight=False)
 
 
 def _summary(p: Plan) -> None:

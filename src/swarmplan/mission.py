@@ -19,6 +19,7 @@ is where the earliest and latest passing times belong.
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -309,6 +310,53 @@ class Checker:
             penalty=problem.penalty, constraint_mode=problem.constraint_mode,
             failures=_failures(problem, ev, paths, flown, depart, vehicles), tolerance=self.tolerance,
             fence_margins_m=sc.fence_margins())
+
+
+    def held_envelope(self, x: np.ndarray, within: tuple[float, float] | None = None
+                      ) -> tuple[tuple[float, float], tuple[float, float]] | None:
+        """The largest execution envelopes inside ``within`` that candidate ``x`` holds.
+
+        Envelopes are nested (a smaller delay or speed band allows fewer timings), so a
+        bisection on the exact check finds where one stops holding, to
+        :data:`HELD_SPEED_STEP_PCT` and :data:`HELD_DELAY_STEP_S`.  Two answers, one per
+        way of giving in: keeping the delay of ``within`` (default: the checker's
+        envelope), the widest speed band; keeping its speed band, the longest delay.
+        Where keeping one fails even when the other is 0, the other alone is reduced
+        (the largest delay with no speed error, or the widest band with no delay).
+
+        Returns
+        -------
+        ((delay_s, speed_pct) at the asked delay, (delay_s, speed_pct) at the asked band),
+        both ``within`` when that holds; None when ``x`` fails as scheduled (no envelope
+        helps: a fence, a turn, or a pair without any timing error).
+        """
+        x = np.asarray(x, dtype=float)
+        delay, pct = (float(v) for v in (self.tolerance if within is None else within))
+
+        def holds(d: float, s: float) -> bool:
+            return bool(self.problem.with_tolerance((d, s)).evaluate(x[None, :], exact=True).feasible[0])
+
+        def largest(at, top: float, step: float) -> tuple[float, float]:
+            lo, hi = 0.0, top  # holds at(lo), fails at(hi)
+            while hi - lo > step:
+                mid = 0.5 * (lo + hi)
+                lo, hi = (mid, hi) if holds(*at(mid)) else (lo, mid)
+            return at(math.floor(lo / step) * step)  # a round value below lo: it holds too
+
+        if holds(delay, pct):
+            return (delay, pct), (delay, pct)
+        if not holds(0.0, 0.0):
+            return None
+        band = (largest(lambda v: (delay, v), pct, HELD_SPEED_STEP_PCT) if holds(delay, 0.0) else
+                largest(lambda v: (v, 0.0), delay, HELD_DELAY_STEP_S))
+        late = (largest(lambda v: (v, pct), delay, HELD_DELAY_STEP_S) if holds(0.0, pct) else
+                largest(lambda v: (0.0, v), pct, HELD_SPEED_STEP_PCT))
+        return band, late
+
+
+#: Resolution of :meth:`Checker.held_envelope`: percentage points of speed, seconds of delay.
+HELD_SPEED_STEP_PCT = 0.01
+HELD_DELAY_STEP_S = 0.1
 
 
 def with_failures_first(mission: Mission, first: list[dict], feasible: bool | None = None) -> Mission:

@@ -481,6 +481,17 @@ def check(scenario: Scenario | dict | str | None, plan: Plan | dict | str, *,
     return out
 
 
+def held_envelope(scenario: Scenario | dict | str | None, plan: Plan | dict | str, *,
+                  tolerance: tuple[float, float] | None = None):
+    """The largest execution envelopes within ``tolerance`` (default: the plan's own) that
+    a plan holds: ``((delay_s, speed_pct) at that delay, (delay_s, speed_pct) at that
+    speed band)``, None when it fails as scheduled
+    (:meth:`~swarmplan.mission.Checker.held_envelope`).  For a plan that fails its
+    envelope: what it is safe for as it stands."""
+    sc, plan, problem, x = plan_problem(scenario, plan, tolerance=tolerance)
+    return Checker.of(problem).held_envelope(x)
+
+
 def _mission_of(sc: Scenario, problem: Problem, x: np.ndarray) -> Mission:
     """The checked mission of a candidate, structural failures said first (as plan() does:
     no routes could fix these)."""

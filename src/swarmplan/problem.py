@@ -16,6 +16,7 @@ Penalty modes
 
 from __future__ import annotations
 
+import copy
 import math
 from dataclasses import dataclass
 
@@ -152,6 +153,22 @@ class Problem:
         """The same problem (scenario, checks, penalty, mode, workers) keeping
         ``clearance_m`` metres from every limit (the search's; see :data:`~swarmplan.planner.CLEARANCE_M`)."""
         return Problem(self.scenario, **{**self._settings, "clearance_m": float(clearance_m)})
+
+    def with_tolerance(self, tolerance: tuple[float, float]) -> "Problem":
+        """The same problem checking another execution envelope ``(delay_s, speed_pct)``.
+
+        Only the tables' two envelope fields change, so the fences and tables are shared
+        with this problem, not rebuilt (a check of many envelopes stays cheap).
+        """
+        tolerance = check_tolerance(tolerance)
+        if self.time_check != "continuous" and tolerance != (0.0, 0.0):
+            raise ValueError("an execution envelope (tolerance) needs the continuous time check")
+        out = copy.copy(self)
+        out.tolerance = tolerance
+        out._settings = {**self._settings, "tolerance": tolerance}
+        out.tables = self.tables._replace(env_delay=float(tolerance[0]), env_speed=float(tolerance[1]) / 100.0)
+        out.n_evaluations = 0
+        return out
 
     def exact(self) -> "Problem":
         """The same problem with every limit applied exactly (no clearance): the verdict's."""
