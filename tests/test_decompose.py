@@ -182,12 +182,14 @@ def test_auto_tries_decompose_when_the_joint_search_ends_infeasible(monkeypatch)
 
 def test_auto_refines_a_feasible_joint_plan_within_its_budget():
     """The built-in lake: the joint search ends feasible, then the decomposition's polish
-    and priority swaps shorten its plan within the budget left, and the plan says so.
+    and priority swaps, and a joint search around their result, shorten its plan within
+    the budget left, and the plan says so.
     The same search asked for by name is not refined: it ends where auto started."""
     p = swarmplan.plan(None, seed=1)
     rf = p.solver["refined"]
     assert p.feasible and p.solver["algorithm"] == "lshade" and rf["swapped"] + rf["polished"] >= 1
     assert rf["att_after_s"] == pytest.approx(p.att_s) and rf["att_after_s"] < rf["att_before_s"] - 1.0
+    assert rf["searched"] >= 1  # a joint search around the polished plan shortened it further
     assert rf["evaluations"] > 0 and p.solver["evaluations"] <= p.solver["max_evaluations"]
     named = swarmplan.plan(None, seed=1, algorithm="lshade")
     assert "refined" not in named.solver and named.att_s == pytest.approx(rf["att_before_s"])

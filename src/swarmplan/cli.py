@@ -899,10 +899,10 @@ def _summary(p: Plan) -> None:
                       f"({j['wall_s']:.2f} s); decompose then used {d['evaluations']:,}; kept: {_shown(fb['kept'])}",
                       highlight=False)
         rf = solver.get("refined")
-        if rf and (rf["polished"] or rf["swapped"]):  # auto: the feasible joint plan was shortened
-            out.print(f"refined: {rf['swapped']} priority swap(s), {rf['polished']} vehicle(s) polished, ATT "
-                      f"{rf['att_before_s']:.1f} -> {rf['att_after_s']:.1f} s ({rf['evaluations']:,} evaluations)",
-                      highlight=False)
+        if rf and (rf["polished"] or rf["swapped"] or rf.get("searched")):  # auto: the joint plan was shortened
+            out.print(f"refined: {rf['swapped']} priority swap(s), {rf['polished']} vehicle(s) polished, "
+                      f"{rf.get('searched', 0)} joint search(es) kept, ATT {rf['att_before_s']:.1f} -> "
+                      f"{rf['att_after_s']:.1f} s ({rf['evaluations']:,} evaluations)", highlight=False)
         out.print(f"{_shown(solver.get('algorithm'))} seed {solver.get('seed')}: {solver['evaluations']:,} "
                   f"evaluations{why} in {solver.get('wall_s', 0):.2f} s; first feasible after {when}", highlight=False)
 

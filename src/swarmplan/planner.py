@@ -78,8 +78,8 @@ def plan(scenario: Scenario | dict | str | None = None, options: PlanOptions | N
     ``solver["interrupted"]`` is true.  With ``algorithm`` left to ``auto``, a joint
     search that ends with nothing feasible is followed by ``decompose`` (the better
     plan is kept, ``solver["fallback"]`` says so), and a feasible one is refined by the
-    decomposition's polish and priority swaps within the budget left
-    (``solver["refined"]``).
+    decomposition's polish and priority swaps and a joint search around the result,
+    within the budget left (``solver["refined"]``, :func:`_refine`).
     """
     sc = load_scenario(scenario)
     opts = PlanOptions.of(options, **given).resolve(sc)
@@ -156,43 +156,90 @@ def _labelled(progress, label: str):
     return lambda s: progress({**s, "status": f"{label}: {s.get('status', '')}"})
 
 
+#: Rounds of :func:`_refine`: each the polish and the priority swaps, then a joint search
+#: around the result; a round whose joint search shortens the ATT by less than
+#: :data:`REFINE_MIN_GAIN_S` seconds is the last.
+REFINE_ROUNDS = 3
+REFINE_MIN_GAIN_S = 0.01
+#: The joint search of a round starts from the plan and copies of it jittered by up to
+#: this share of each vehicle's path length.
+REFINE_JITTER = 0.01
+
+
 def _refine(problem: Problem, opts, rng, paths, result, progress):
-    """The polish and priority swaps of :func:`swarmplan.decompose.refine` on a feasible
-    joint plan, within the budget the search left: (result, the plan's ``refined``
-    block, stopped by Ctrl-C).  ``result`` then holds the refined candidate and counts
-    both runs' evaluations.
+    """Shorten a feasible joint plan within the budget its search left: (result, the
+    plan's ``refined`` block, stopped by Ctrl-C).  ``result`` then holds the refined
+    candidate and counts every run's evaluations.
 
     A joint search stops at a plan none of whose small moves helps; a vehicle it left on
     a long detour often gets its shortest route back once the one or two vehicles in
-    its way move instead (the lake, seeds 1-3 under the default envelope: ATT 572.0 /
-    568.9 / 574.2 s -> 568.5 / 567.3 / 567.7 s, 5,500-9,700 evaluations).
+    its way move instead.  So each round runs the polish and priority swaps of
+    :func:`swarmplan.decompose.refine`, then the joint solver again, from copies of the
+    result (:data:`REFINE_JITTER`): the moves of one vehicle at a time leave a plan that
+    small moves of all together can shorten further (the lake, seeds 1-3 under the
+    default envelope: ATT 572.0 / 568.9 / 574.2 s after the joint search, 568.5 / 567.3 /
+    567.7 s after one polish and swaps, 567.7 / 567.1 / 567.1 s after the rounds).  Up to
+    :data:`REFINE_ROUNDS` rounds, while the joint search gains at least
+    :data:`REFINE_MIN_GAIN_S`.
     """
     from .decompose import refine
 
     x0 = seed_population(problem, 1, rng, paths=paths)[0]
-    before = float(problem.evaluate(result.x[None, :]).att[0])
+
+    def att_of(x: np.ndarray) -> float:
+        return float(problem.evaluate(x[None, :]).att[0])
+
+    before = att_of(result.x)
     cap, used = opts.solver.max_evaluations, result.nfev
+    spent = 0  # evaluations of the refinement so far
 
     def counted(s: dict) -> None:  # the bar goes on counting the whole budget
-        done = used + s["evaluations"]
+        done = used + spent + s["evaluations"]
         progress({**s, "evaluations": done, "max_evaluations": cap, "done": min(1.0, done / cap),
-                  "status": "refining: polish, priority swaps"})
+                  "status": "refining: polish, priority swaps, joint search"})
 
     t0 = time.perf_counter()
+    x, polished, swapped, searched, interrupted = result.x, 0, 0, 0, False
+    scale = np.repeat(problem.evaluate(x[None, :]).raw.length[0], 2 * problem.tables.n_wp)
+    rule = opts.convergence(problem.dim)
     with _stop_on_sigint() as stop:
-        out = refine(problem, result.x, x0, rng, solver=opts.solver, max_evaluations=cap - used,
-                     shortest_s=lower_bound(problem.scenario).time_s, progress=progress and counted,
-                     should_stop=stop.is_set)
+        for _ in range(REFINE_ROUNDS):
+            out = refine(problem, x, x0, rng, solver=opts.solver, max_evaluations=cap - used - spent,
+                         shortest_s=lower_bound(problem.scenario).time_s, progress=progress and counted,
+                         should_stop=stop.is_set)
+            spent += out.nfev
+            x, polished, swapped = out.x, polished + out.polished, swapped + out.swapped
+            n0 = opts.solver.initial_size(problem.dim, cap - used - spent)
+            if out.interrupted or stop.is_set() or cap - used - spent < 2 * n0:
+                interrupted = out.interrupted or stop.is_set()
+                break
+            start = x + np.linspace(0.0, REFINE_JITTER, n0)[:, None] * scale * rng.standard_normal((n0, x.size))
+            until = Termination(max_evaluations=cap - used - spent,
+                                rule=rule and dataclasses.replace(rule, value=Objective.best_feasible_att),
+                                requested=lambda state: stop.is_set())
+            joint = opts.solver.solve(Objective(problem), problem.lower, problem.upper, rng, termination=until,
+                                      x0=np.clip(start, problem.lower, problem.upper),
+                                      callback=progress and (lambda st: counted({
+                                          "evaluations": st.nfev, "best_att": None,
+                                          "best_fitness": float(st.f[st.best]),
+                                          "feasible_fraction": float((st.cv <= 0).mean())})))
+            spent += joint.nfev
+            interrupted = stop.is_set()
+            if joint.cv > 0 or att_of(joint.x) > att_of(x) - REFINE_MIN_GAIN_S:
+                break
+            x, searched = joint.x, searched + 1
+            if interrupted:
+                break
     wall = time.perf_counter() - t0
-    ev = problem.evaluate(out.x[None, :])
-    if progress is not None and out.nfev:  # the bar ends at every evaluation counted
-        counted({"evaluations": out.nfev, "best_att": float(ev.att[0]), "best_fitness": float(ev.fitness[0]),
+    ev = problem.evaluate(x[None, :])
+    if progress is not None and spent:  # the bar ends at every evaluation counted
+        counted({"evaluations": 0, "best_att": float(ev.att[0]), "best_fitness": float(ev.fitness[0]),
                  "feasible_fraction": 1.0})
-    block = {"evaluations": out.nfev, "wall_s": wall, "polished": out.polished, "swapped": out.swapped,
+    block = {"evaluations": spent, "wall_s": wall, "polished": polished, "swapped": swapped, "searched": searched,
              "att_before_s": before, "att_after_s": float(ev.att[0])}
-    stop_reason = "interrupted" if out.interrupted else result.stop
-    return (dataclasses.replace(result, x=out.x, fun=float(ev.fitness[0]), nfev=used + out.nfev,
-                                stop=stop_reason, interrupted=result.interrupted or out.interrupted),
+    stop_reason = "interrupted" if interrupted else result.stop
+    return (dataclasses.replace(result, x=x, fun=float(ev.fitness[0]), nfev=used + spent,
+                                stop=stop_reason, interrupted=result.interrupted or interrupted),
             block, stop.is_set())
 
 
