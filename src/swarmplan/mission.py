@@ -311,7 +311,6 @@ class Checker:
             failures=_failures(problem, ev, paths, flown, depart, vehicles), tolerance=self.tolerance,
             fence_margins_m=sc.fence_margins())
 
-
     def held_envelope(self, x: np.ndarray, within: tuple[float, float] | None = None
                       ) -> tuple[tuple[float, float], tuple[float, float]] | None:
         """The largest execution envelopes inside ``within`` that candidate ``x`` holds.
