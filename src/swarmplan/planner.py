@@ -196,7 +196,7 @@ def _refine(problem: Problem, opts, rng, paths, result, progress):
     def counted(s: dict) -> None:  # the bar goes on counting the whole budget
         done = used + spent + s["evaluations"]
         progress({**s, "evaluations": done, "max_evaluations": cap, "done": min(1.0, done / cap),
-                  "status": "refining: polish, priority swaps, joint search"})
+                  "status": "refining: polish, swaps, joint"})
 
     t0 = time.perf_counter()
     x, polished, swapped, searched, interrupted = result.x, 0, 0, 0, False
