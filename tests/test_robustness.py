@@ -438,13 +438,15 @@ def envelope_plan():
 
 def test_rollouts_inside_the_plans_envelope_never_fail(envelope_plan):
     assert envelope_plan.feasible and envelope_plan.envelope == (10.0, 5.0)
-    res = swarmplan.robustness(envelope_plan, None, rollouts=2000, speed_sd=0.015, delay_max=15.0, in_process=True)
+    # Errors that leave the envelope often enough to matter: delays up to 15 s (the plan
+    # holds 15.4 s alone), speed sd 3 % (it holds +-6.26 % alone).
+    res = swarmplan.robustness(envelope_plan, None, rollouts=2000, speed_sd=0.03, delay_max=15.0, in_process=True)
     env = res.summary["envelope"]
     frame = res.to_frame()
     inside = frame["inside_envelope"].to_numpy()
     assert env["rollouts_inside"] == inside.sum() > 20
     assert env["inside_failed"] == 0 and frame["holds"][inside].all()
-    # the count is not vacuous: outside the envelope (delays up to 15 s) some rollouts fail
+    # the count is not vacuous: outside the envelope some rollouts fail
     assert not frame["holds"][~inside].all()
     # inside means every delay <= 10 s and every speed error within 5 % (no flow)
     ids = [p["id"] for p in envelope_plan.platforms]
