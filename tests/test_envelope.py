@@ -250,7 +250,7 @@ def test_plan_records_its_envelope_and_check_judges_it(cli, tmp_path):
     asked = cli("check", "examples/paper_lake.json", knife, "--tolerance", "10,3", cwd=ROOT)
     assert asked.returncode == 1 and "NOT FEASIBLE" in asked.stdout and "(continuous, envelope 10 s, +-3 %)" in asked.stdout
     assert "within the envelope" in asked.stdout
-    # What it does hold, as it stands: that envelope passes the check, a step more fails.
+    # What it does hold, as it stands: every envelope the line names passes the check.
     line = re.search(r"largest envelope it holds within 10 s, \+-3 %: (.*)", asked.stdout)
     assert line, asked.stdout
     held = [(float(d), float(s)) for d, s in re.findall(r"([0-9.]+) s late with speed \+-([0-9.]+) %", line[1])]
@@ -285,8 +285,9 @@ def test_the_largest_envelope_a_plan_holds_is_the_closed_forms():
     # +-50 % fails even with no delay: then the band alone narrows, wider than at 10 s.
     best = 100 * _held_speed_closed_form(0.0)
     assert late == 0.0 and best - HELD_SPEED_STEP_PCT - 1e-9 <= band <= best and band > pct
-    # With no speed error the delay alone may reach 60 - 20 / |relative speed| s; with
-    # +-5 %, until A's latest and B's earliest passing part by that much.
+    # With no speed error the delay alone may reach 60 s less the lead that 20 m takes
+    # (the closest approach is 10 / sqrt(2) m per second of lead); with +-5 %, until A's
+    # latest and B's earliest passing at the crossing part by that much.
     (delay, pct), (late, band) = check.held_envelope(x, (80.0, 5.0))
     best = 60.0 - 20.0 * math.hypot(1 / 10.0, 1 / 10.0)
     assert pct == 0.0 and best - HELD_DELAY_STEP_S - 1e-9 <= delay <= best
