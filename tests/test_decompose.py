@@ -341,3 +341,64 @@ def test_a_priority_swap_gives_a_detoured_vehicle_its_route_back():
     assert x[:2].tolist() == [0.0, 0.0]  # K's own route back
     assert after.att < before.att - 50.0  # K's detour cost 166 s; B's timing costs a few
     assert reference.evaluate(sc, x, "continuous").feasible
+
+
+def test_re_placing_moves_the_vehicles_in_the_way_and_keeps_the_one_they_block():
+    """K (5 m/s, 10 km north) meets B1 and B2 (15 m/s, east) at the crossings of their
+    straight routes at the same moments (1400 s and 600 s before everybody arrives): K is
+    in two conflicts, each B in one.  Re-placing the group moves the Bs, fewest conflicts
+    first, each against everybody; K then needs nothing and keeps its straight route."""
+    from builders import open_water, platform
+    from swarmplan import decompose
+    from swarmplan.options import PlanOptions
+
+    boats = [platform("K", "sea", [0, -5000], [0, 5000], speed=5.0, waypoints=1),
+             platform("B1", "sea", [-9000, -2000], [21000, -2000], speed=15.0, waypoints=1),
+             platform("B2", "sea", [-21000, 2000], [9000, 2000], speed=15.0, waypoints=1)]
+    sc = swarmplan.load_scenario(open_water(boats))
+    problem = Problem(sc)
+    x = np.array([0.0, 0.0, 6000.0, -2000.0, -6000.0, 2000.0])  # each waypoint mid-route
+    state = conflicts(problem, x)
+    assert state.count == 2 and set(zip(state.pair_i[state.pair > 0], state.pair_j[state.pair > 0])) == {(0, 1), (0, 2)}
+    ctx = decompose._Search(problem, PlanOptions.of(algorithm="decompose").resolve(sc).solver,
+                            np.random.default_rng(1), np.repeat(state.lengths, 2), 0.75, 50_000, None, lambda: False)
+    moved = x.copy()
+    cv, stopped = decompose._replace(ctx, moved, [0, 1, 2], state)
+    after = conflicts(problem, moved)
+    assert cv == 0.0 and not stopped and after.count == 0
+    assert moved[:2].tolist() == [0.0, 0.0]  # K kept its route
+    assert np.abs(moved[2:] - x[2:]).max() > 1.0  # the Bs moved
+    assert reference.evaluate(sc, moved, "continuous").feasible
+    # A group it cannot clear (head-on in a channel narrower than their separation) keeps
+    # the least violation found, and the violation returned is the plan's.
+    channel = {"type": "polygon", "points": [[0, -30], [6000, -30], [6000, 30], [0, 30]]}
+    head_on = [platform("E", "sea", [100, 0], [5900, 0], safety=50), platform("W", "sea", [5900, 0], [100, 0], safety=50)]
+    sc2 = swarmplan.load_scenario(open_water(head_on, keep_in=channel))
+    problem2 = Problem(sc2)
+    x2 = np.array([3000.0, 0.0, 3000.0, 0.0])
+    state2 = conflicts(problem2, x2)
+    ctx2 = decompose._Search(problem2, ctx.solver, np.random.default_rng(1), np.repeat(state2.lengths, 2), 0.75,
+                             20_000, None, lambda: False)
+    kept = x2.copy()
+    cv2, _ = decompose._replace(ctx2, kept, [0, 1], state2)
+    left = conflicts(problem2, kept)
+    assert 0 < cv2 <= float(state2.pair.sum()) and cv2 == pytest.approx(float(left.pair.sum() + left.own.sum()))
+
+
+def test_the_broad_phase_is_used_where_it_pays_and_never_changes_a_verdict(swarm24):
+    """Slab boxes pay under an envelope and with the discrete check; the exact check of a
+    planned schedule is as cheap as them, so there it is off by default.  Whichever is
+    used, every verdict and measured pair violation is the same."""
+    x = seed_population(Problem(swarm24), 6, np.random.default_rng(3))
+    for kw, broad in [({"tolerance": (0, 0)}, 0), ({"tolerance": (10, 5)}, 1), ({"time_check": "discrete"}, 1)]:
+        chosen = Problem(swarm24, **kw)
+        assert chosen.tables.broad == broad, kw
+        other = Problem(swarm24, broad_phase=not broad, **kw)
+        a, b = chosen.evaluate(x), other.evaluate(x)
+        np.testing.assert_array_equal(a.feasible, b.feasible)
+        np.testing.assert_allclose(a.pair_collision, b.pair_collision, atol=1e-9)
+        np.testing.assert_allclose(a.pair_link, b.pair_link, atol=1e-9)
+    # A copy for another envelope follows it, unless the caller fixed the broad phase.
+    assert Problem(swarm24, tolerance=(0, 0)).with_tolerance((10, 5)).tables.broad == 1
+    assert Problem(swarm24, tolerance=(10, 5)).with_tolerance((0, 0)).tables.broad == 0
+    assert Problem(swarm24, tolerance=(0, 0), broad_phase=True).with_tolerance((0, 0)).tables.broad == 1

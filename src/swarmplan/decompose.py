@@ -13,7 +13,9 @@ right: what fails are local conflicts between a few vehicles.  So:
    the group's waypoints (ATT under feasibility rules) while every other vehicle holds
    its path (:class:`~swarmplan.problem.SubProblem`: the cost of a candidate is
    O(k N) pair checks, not O(N^2));
-   Before each repair the group's geometric detours are tried (:func:`detour_candidates`:
+   Before each repair the group's vehicles are re-placed one at a time against every
+   other vehicle (:func:`_replace`: the priority re-ordering of prioritised planning),
+   then its geometric detours are tried (:func:`detour_candidates`:
    waypoints moved sideways, around the conflict point, to an island's far side or
    another gap, or lengthening the route after a crossing so the vehicle passes it
    earlier); the cheapest that clears the group's conflicts replaces the repair, else
@@ -290,8 +292,10 @@ def solve_decomposed(problem: Problem, x0: np.ndarray, rng: np.random.Generator,
             tried = True
             if tries:
                 group = _grown(problem, x, group, tries, state.lengths)
-            cv = _detour(ctx, x, group, state.lengths)
-            if cv > 0:
+            cv, interrupted = _replace(ctx, x, group, state)
+            if cv > 0 and not interrupted:
+                cv = _detour(ctx, x, group, state.lengths)
+            if cv > 0 and not interrupted:
                 sub = _window(problem, x, group, state.lengths, ctx.gene_scale, WINDOW * 2 ** min(tries, 3))
                 if sub.dim == 0:
                     failures[key] = GIVE_UP_TRIES
@@ -458,6 +462,43 @@ def detour_candidates(problem: Problem, sub, x: np.ndarray, lengths: np.ndarray)
                 C[:, cols] = (pts[1:-1][None] + shift).reshape(len(steps), -1)
                 out.append(C)
     return np.clip(np.vstack(out), sub.lower, sub.upper)
+
+
+def _replace(ctx: _Search, x: np.ndarray, group, state: Conflicts) -> tuple[float, bool]:
+    """Re-place the vehicles of ``group`` one at a time, each against every other
+    vehicle (:func:`_place`), those with the fewest conflicts first.
+
+    A vehicle the prioritised pass could not place had to avoid everybody placed before
+    it; the few it conflicts with were placed earlier, when the strait was emptier, and
+    can often still make room.  Moving them one by one is a search over one vehicle's
+    waypoints at a time, where the group's repair searches all of theirs at once; each
+    placement keeps clear of every vehicle, so it adds no conflict elsewhere.  The
+    result is kept when it lowers the group's violation.  Updates ``x`` (D,) and
+    ``state.lengths`` (n,) in place; returns the group's violation (metres) and whether
+    the caller asked to stop.
+    """
+    n = len(state.own)
+    q = state.pair > 0
+    count = (state.own > 0).astype(int)
+    np.add.at(count, state.pair_i[q], 1)
+    np.add.at(count, state.pair_j[q], 1)
+    before = ctx.problem.restrict(group, x, state.lengths)
+    cv0 = float(before.evaluate(x[before.genes][None, :]).cv[0])
+    trial, lengths = x.copy(), state.lengths.copy()
+    settled = n - len(state.vehicles())
+    stop = False
+    for k in sorted(group, key=lambda k: (count[k], k)):
+        if ctx.left <= 0 or stop:
+            break
+        _, stop = _place(ctx, trial, int(k), lengths, np.zeros(n, dtype=bool), "re-placing", state.count, settled)
+    after = ctx.problem.restrict(group, trial, lengths)
+    cv = float(after.evaluate(trial[after.genes][None, :]).cv[0])
+    ctx.nfev += 2
+    if cv >= cv0:
+        return cv0, stop
+    x[:] = trial
+    state.lengths[:] = lengths
+    return cv, stop
 
 
 def _detour(ctx: _Search, x: np.ndarray, group, lengths: np.ndarray) -> float:

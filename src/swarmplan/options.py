@@ -73,8 +73,10 @@ ALGORITHMS = ("auto", "decompose", *SOLVERS)
 #: decomposes larger swarms.
 JOINT_MAX_VEHICLES = 16
 
-#: Default evaluation cap of ``decompose`` per vehicle (when no budget is stated).
-DECOMPOSE_EVALS_PER_VEHICLE = 2_000
+#: Default evaluation cap of ``decompose`` per vehicle (when no budget is stated).  The
+#: 256-vehicle strait (tolerance 0,0, seed 1) first becomes feasible after about 700,000
+#: evaluations (2,700 per vehicle); a search that is done stops before the cap.
+DECOMPOSE_EVALS_PER_VEHICLE = 3_000
 
 
 class PlanOptions(BaseModel):

@@ -37,7 +37,13 @@ PENALTIES = ("feasibility", "paper")
 CONSTRAINT_MODES = ("polyline", "flyable")
 #: Platforms from which the search uses the kernels' broad phase.  Below, boxing every
 #: platform in every time slab costs more than the few pairs it skips (paper lake, 7
-#: platforms: 36k evaluations/s with it, 62k without).
+#: platforms: 36k evaluations/s with it, 62k without).  It pays only where a pair's
+#: exact check costs more than its slab test: under an execution envelope or with the
+#: discrete check.  The exact continuous check of a planned schedule is a walk over the
+#: pair's breakpoints, about as cheap as the test (strait of 256 vehicles at tolerance
+#: 0,0: 21 ms per whole candidate without the broad phase, 27 ms with it; a one-vehicle
+#: repair 178 against 297 µs; 1,000 vehicles: 560-630 against 810-870 µs), so it is off
+#: there.
 BROAD_PHASE_MIN = 24
 ARC_TOL_M = 0.5  # metres: how far a sampled turn arc may stray from the true arc
 
@@ -89,7 +95,8 @@ class Problem:
         separation, link range); 0 checks the limits exactly
     workers : threads for evaluating a population (results do not depend on it)
     broad_phase : skip pairs that their slab boxes prove clear (the verdict is the same);
-        default: from :data:`BROAD_PHASE_MIN` platforms on
+        default: from :data:`BROAD_PHASE_MIN` platforms on, under an envelope or with the
+        discrete check
     tolerance : (delay_s, speed_pct), the execution envelope the pair checks must hold
         for: every vehicle may depart up to ``delay_s`` seconds late and move at any
         speed within ``1 +- speed_pct / 100`` of its own; (0, 0) checks the schedule as
@@ -139,8 +146,9 @@ class Problem:
         self.safe_checked = self.safe + 2.0 * margin
         self.range_checked = self.range - 2.0 * margin
         # The kernels' broad phase skips pairs that their slab boxes prove clear of both;
-        # for a handful of platforms, boxing each in every slab costs more than it saves.
-        broad = len(scenario.platforms) >= BROAD_PHASE_MIN if broad_phase is None else broad_phase
+        # for a handful of platforms, or an exact check as cheap as the test, boxing each
+        # in every slab costs more than it saves (BROAD_PHASE_MIN).
+        broad = _broad_default(scenario, time_check, self.tolerance) if broad_phase is None else broad_phase
         self.geometry, self.tables = build_tables(
             scenario, flyable=self.flyable, arc_tol=self.arc_tol, margin=margin, turn_margin=self.clearance,
             pair_safe=self.limits.separation_checked.copy(), pair_range=self.limits.range_checked.copy(),
@@ -167,6 +175,8 @@ class Problem:
         out.tolerance = tolerance
         out._settings = {**self._settings, "tolerance": tolerance}
         out.tables = self.tables._replace(env_delay=float(tolerance[0]), env_speed=float(tolerance[1]) / 100.0)
+        if self._settings["broad_phase"] is None:  # the default follows the envelope
+            out.tables = out.tables._replace(broad=int(_broad_default(self.scenario, self.time_check, tolerance)))
         out.n_evaluations = 0
         return out
 
@@ -307,6 +317,12 @@ def total_violation(geofence: np.ndarray, turning: np.ndarray, pair_collision: n
     (b,) sum of all four, zero exactly when every constraint holds.
     """
     return geofence.sum(axis=1) + turning.sum(axis=1) + pair_collision.sum(axis=1) + pair_link.sum(axis=1)
+
+
+def _broad_default(scenario: Scenario, time_check: str, tolerance: tuple[float, float]) -> bool:
+    """Whether the kernels' broad phase pays (:data:`BROAD_PHASE_MIN`)."""
+    costly = time_check == "discrete" or tolerance != (0.0, 0.0)
+    return costly and len(scenario.platforms) >= BROAD_PHASE_MIN
 
 
 class SubProblem:
