@@ -82,11 +82,9 @@ def build() -> dict:
         "description": ("Synthetic test case (examples/make_archipelago.py): 5 UAVs and 7 USVs cross a "
                         "24 x 16 km sound west to east; concave coast with two headlands, 45 islands, "
                         "three no-fly zones. Larger than the paper lake: 12 platforms, 66 pairs. The boats "
-                        "finish in the reverse of their starting order past both headland tips. The envelope "
-                        "here is 10 s and +-1 % (speed held as an autopilot holds ground speed in calm "
-                        "water): under the default +-5 % no search finds a feasible plan yet "
-                        "(docs/solvers.md). Planned by decompose, which finds this envelope where the "
-                        "joint search does not."),
+                        "finish in the reverse of their starting order past both headland tips. Planned "
+                        "by decompose with 400,000 evaluations, which finds plans that hold the default "
+                        "envelope (10 s, +-5 %) where the joint search does not (docs/solvers.md)."),
         "time_step_s": 5.0,
         "domains": {
             "air": {"altitude_m": 400,
@@ -99,8 +97,7 @@ def build() -> dict:
         },
         "communication_range_m": {"air-air": 16000, "sea-sea": 12000, "air-sea": 14000},
         "platforms": platforms,
-        "tolerance": {"delay_s": 10, "speed_pct": 1},
-        "solver": {"algorithm": "decompose", "population": 200, "generations": 500, "penalty_M": 1000},
+        "solver": {"algorithm": "decompose", "population": 200, "generations": 1999, "penalty_M": 1000},
     }
 
 

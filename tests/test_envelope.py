@@ -361,13 +361,13 @@ def test_the_built_in_lake_holds_the_default_envelope_under_a_re_timed_check(see
     assert_re_timed(p, swarmplan.load_scenario(None), (10.0, 5.0))
 
 
-def test_the_archipelago_holds_the_envelope_its_file_records_under_a_re_timed_check():
-    # The archipelago states its own envelope (10 s, +-1 %: the default +-5 % is not
-    # found there yet) and its own strategy; its default plan must hold that envelope
+def test_the_archipelago_holds_the_default_envelope_under_a_re_timed_check():
+    # The archipelago states its own strategy and budget (decompose, 400,000
+    # evaluations) but not an envelope: its default plan must hold the default one
     # pair by pair, each pair re-timed over a 3 x 3 grid per vehicle by the reference.
     path = Path(__file__).resolve().parents[1] / "examples" / "archipelago.json"
     sc = swarmplan.load_scenario(path)
-    assert (sc.tolerance.delay_s, sc.tolerance.speed_pct) == (10, 1)
-    p = swarmplan.plan(path, seed=1)
-    assert p.feasible and p.envelope == (10.0, 1.0) and p.solver["algorithm"] == "decompose"
-    assert_re_timed(p, sc, (10.0, 1.0))
+    assert sc.tolerance is None
+    p = swarmplan.plan(path)
+    assert p.feasible and p.envelope == (10.0, 5.0) and p.solver["algorithm"] == "decompose"
+    assert_re_timed(p, sc, (10.0, 5.0))
