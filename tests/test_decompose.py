@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import importlib.util
 import subprocess
 import sys
@@ -11,9 +12,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import builders
 import reference
 import swarmplan
 from swarmplan.decompose import Conflicts, conflicts
+from swarmplan.layers import assign_layers
 from swarmplan.problem import Problem
 from swarmplan.seeding import seed_population
 
@@ -60,6 +63,103 @@ def test_sub_problem_measures_what_the_whole_problem_does(swarm24, mode, window)
     touching = np.flatnonzero(free[tb.pair_i] | free[tb.pair_j])
     left_out = np.setdiff1d(touching, sub.pairs)
     assert (ev_full.pair_collision[:, left_out] == 0).all() and (ev_full.pair_link[:, left_out] == 0).all()
+
+
+@pytest.fixture(scope="module")
+def strait64():
+    return swarmplan.load_scenario(scale_scenarios.make_strait(64, 1))
+
+
+@pytest.mark.parametrize("kw, layered", [({}, False), ({"tolerance": (10, 5)}, False),
+                                         ({"time_check": "discrete"}, False),
+                                         ({"constraint_mode": "flyable"}, False), ({}, True)])
+def test_a_crowded_sub_problem_measures_only_whom_it_can_meet_and_the_same_verdicts(strait64, kw, layered):
+    """With many held vehicles a sub-problem measures, per candidate, only those its time
+    boxes do not prove clear (everyone crosses everyone here: every path box meets every
+    other).  What it measures, and every verdict, is what the whole problem measures."""
+    sc = strait64
+    if layered:
+        sc = assign_layers(swarmplan.load_scenario(
+            scale_scenarios.with_layers(scale_scenarios.make_strait(64, 1), [60, 90, 120])))
+    problem = Problem(sc, clearance_m=0.01, **kw)
+    rng = np.random.default_rng(5)
+    x = seed_population(problem, 1, rng, jitter=0.0)[0]
+    lengths = problem.evaluate(x[None]).raw.length[0]
+    tb = problem.tables
+    for group in ([3], [10, 40], [63]):
+        genes = np.concatenate([np.arange(tb.gene_off[k], tb.gene_off[k] + 2 * tb.n_wp[k]) for k in group])
+        half = 0.06 * np.repeat(lengths[group], 2 * tb.n_wp[group])
+        lower = np.maximum(problem.lower[genes], x[genes] - half)
+        upper = np.minimum(problem.upper[genes], x[genes] + half)
+        sub = problem.restrict(group, x, lengths, lower, upper)
+        assert sub._sweep is not None and len(sub.members) == 64
+        Xs = np.vstack([x[genes], lower + rng.random((24, sub.dim)) * (upper - lower)])
+        ev_sub = sub.evaluate(Xs)
+        every = copy.copy(sub)
+        every._sweep = None  # the same sub-problem measuring every member
+        ev_every = every.evaluate(Xs)
+        ev_full = problem.evaluate(sub.full(Xs), exact=True)
+        assert (ev_every.pair_collision > 0).any()  # candidates that do meet somebody
+        np.testing.assert_array_equal(ev_sub.feasible, ev_every.feasible)
+        np.testing.assert_array_equal(ev_sub.att, ev_every.att)
+        np.testing.assert_allclose(ev_sub.cv, ev_every.cv, rtol=1e-12, atol=1e-9)
+        np.testing.assert_allclose(ev_sub.att, ev_full.att, rtol=1e-12)
+        np.testing.assert_allclose(ev_sub.pair_collision, ev_full.pair_collision[:, sub.pairs], atol=1e-9)
+        np.testing.assert_allclose(ev_sub.pair_link, ev_full.pair_link[:, sub.pairs], atol=1e-9)
+        local = np.searchsorted(sub.members, group)
+        np.testing.assert_array_equal(ev_sub.raw.geofence[:, local], ev_full.raw.geofence[:, group])
+        np.testing.assert_array_equal(ev_sub.raw.length, ev_full.raw.length[:, sub.members])
+        # Most pairs were not measured at all (no distance), and those were clear.
+        unmeasured = np.isinf(ev_sub.raw.dmin)
+        assert unmeasured.mean() > 0.25, unmeasured.mean()
+        assert (ev_full.pair_collision[:, sub.pairs][unmeasured] == 0).all()
+        assert (ev_full.pair_link[:, sub.pairs][unmeasured] == 0).all()
+        # Measuring every member (the reports' way) gives the same verdicts.
+        exact = sub.evaluate(Xs, exact=True)
+        assert not np.isinf(exact.raw.dmin).any()
+        np.testing.assert_allclose(exact.cv, ev_sub.cv, rtol=1e-12, atol=1e-9)
+
+
+def test_a_free_vehicle_that_becomes_the_slowest_is_measured_whole(strait64):
+    """The time boxes put the common arrival at the longest travel time; a candidate
+    slower than that leaves the frame, and its population is measured with every member."""
+    problem = Problem(strait64)
+    x = seed_population(problem, 1, np.random.default_rng(1), jitter=0.0)[0]
+    lengths = problem.evaluate(x[None]).raw.length[0]
+    tb = problem.tables
+    k = int(np.argmax(lengths / tb.speed))  # the slowest vehicle
+    sub = problem.restrict([k], x, lengths)
+    detour = x[sub.genes].copy()
+    detour[1::2] = problem.upper[sub.genes][1::2]  # every waypoint at the north edge: a long way round
+    Xs = np.vstack([x[sub.genes], detour])
+    assert sub._sweep.measure(sub, Xs, sub.full(Xs)[:, sub._member_genes]) is None
+    ev, full = sub.evaluate(Xs), problem.evaluate(sub.full(Xs), exact=True)
+    assert not np.isinf(ev.raw.dmin).any()
+    np.testing.assert_allclose(ev.pair_collision, full.pair_collision[:, sub.pairs], atol=1e-9)
+    np.testing.assert_allclose(ev.pair_link, full.pair_link[:, sub.pairs], atol=1e-9)
+    np.testing.assert_allclose(ev.att, full.att, rtol=1e-12)
+    assert sub.evaluate(Xs[:1]).raw.dmin.size and np.isinf(sub.evaluate(Xs[:1]).raw.dmin).any()  # alone: swept
+
+
+def test_a_sub_problem_times_each_member_with_its_own_dynamics():
+    """Under the dynamics timing each platform's speed profile is its own; a sub-problem
+    that leaves a platform out must not time the others with a neighbour's profile."""
+    plats = [builders.platform("S1", "sea", (0, -3000), (4000, -3000), speed=8.0),
+             builders.platform("S2", "sea", (0, 3000), (4000, 3000), speed=8.0),
+             builders.platform("S3", "sea", (0, 0), (4000, 0), speed=8.0, waypoints=2)]
+    plats[0]["dynamics"] = {"accel_mps2": 0.05, "decel_mps2": 0.05}  # S1 much slower to speed up
+    raw = builders.open_water(plats)
+    raw["timing"] = "dynamics"
+    sc = swarmplan.load_scenario(raw)
+    problem = Problem(sc)
+    x = seed_population(problem, 1, np.random.default_rng(2), jitter=0.0)[0]
+    lengths = problem.evaluate(x[None]).raw.length[0]
+    ignore = np.array([True, False, False])  # S1 not placed yet: S2 and S3 are the members
+    sub = problem.restrict([2], x, lengths, ignore=ignore)
+    assert list(sub.members) == [1, 2]
+    ev = sub.evaluate(x[sub.genes][None])
+    whole = problem.evaluate(x[None])
+    np.testing.assert_allclose(ev.travel_time[0], whole.travel_time[0, [1, 2]], rtol=1e-12)
 
 
 def test_vehicles_out_of_reach_are_left_out_and_still_count_in_time():

@@ -371,3 +371,32 @@ def test_the_archipelago_holds_the_default_envelope_under_a_re_timed_check():
     p = swarmplan.plan(path)
     assert p.feasible and p.envelope == (10.0, 5.0) and p.solver["algorithm"] == "decompose"
     assert_re_timed(p, sc, (10.0, 5.0))
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.integers(0, 2**32 - 1), st.sampled_from([(0.0, 0.0), (10.0, 5.0), (30.0, 3.0), (5.0, 20.0)]))
+def test_time_slab_boxes_hold_every_timing_in_the_envelope(seed, tolerance):
+    """Every position a vehicle can be at in a time slab, for any delay and speed factor
+    in the envelope, lies in that slab's box (the broad phase and the sub-problems'
+    sweep skip pairs on these boxes).  A zigzag with short legs makes a slab's range of
+    arc lengths start legs before the previous slab's ends."""
+    from swarmplan.constraints import time_boxes
+
+    rng = np.random.default_rng(seed)
+    k = int(rng.integers(2, 7))
+    pts = np.cumsum(rng.uniform(-400.0, 900.0, (k + 2, 2)), axis=0)
+    speed = float(rng.uniform(3.0, 30.0))
+    pr, x = pair_problem([pts, pts[::-1]], [speed, speed], tolerance)
+    L = float(np.hypot(*np.diff(pts, axis=0).T).sum())
+    t_ref = L / speed * float(rng.uniform(1.0, 2.0))
+    d, s = pr.tables.env_delay, pr.tables.env_speed
+    t_end = t_ref + d + t_ref * s / (1.0 - s)
+    slabs = int(rng.integers(4, 64))
+    box = time_boxes(pr.tables, x[None], t_ref, t_end, slabs)[0][0, 0]
+    dep = t_ref - L / speed
+    cum = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(pts, axis=0).T))])
+    t = rng.uniform(0.0, t_end, 4000)
+    arc = np.clip((1.0 + s * rng.uniform(-1.0, 1.0, t.size)) * speed * (t - dep - d * rng.random(t.size)), 0.0, L)
+    p = np.column_stack([np.interp(arc, cum, pts[:, 0]), np.interp(arc, cum, pts[:, 1])])
+    b = box[np.minimum((t / t_end * slabs).astype(int), slabs - 1)]
+    assert (p >= b[:, :2] - 1e-6).all() and (p <= b[:, 2:] + 1e-6).all()

@@ -168,21 +168,21 @@ class Raw(NamedTuple):
 
 #: dtype of each :class:`Raw` field and whether it is per pair ``(b, P)`` or per platform
 #: ``(b, n)``.  A new measurement is a field of ``Raw``, an entry here and its computation.
-_RAW_LAYOUT = {
+RAW_LAYOUT = {
     "length": (np.float64, False), "geofence": (np.float64, False), "geo_fence": (np.int64, False),
     "geo_seg": (np.int64, False), "turning": (np.float64, False), "rho_min": (np.float64, False),
     "rho_wp": (np.int64, False), "dmin": (np.float64, True), "tmin": (np.float64, True),
     "dmax": (np.float64, True), "tmax": (np.float64, True), "travel": (np.float64, False),
     "unflyable": (np.float64, False),
 }
-assert tuple(_RAW_LAYOUT) == Raw._fields
+assert tuple(RAW_LAYOUT) == Raw._fields
 
 #: Candidates per thread below which waking threads costs more than it saves.
 PARALLEL_MIN_PER_WORKER = 32
 
 
 def measure(geometry: Geometry, tables: Tables, X: np.ndarray, time_check: int = CONTINUOUS,
-            workers: int = 1) -> Raw:
+            workers: int = 1, skip: np.ndarray | None = None) -> Raw:
     """Measure a population.
 
     Parameters
@@ -193,6 +193,8 @@ def measure(geometry: Geometry, tables: Tables, X: np.ndarray, time_check: int =
         Candidate vectors: for each platform its waypoints ``x1, y1, x2, y2, ...``.
     time_check : CONTINUOUS or DISCRETE
     workers : threads to spread the candidates over (same results for any number)
+    skip : (n_pop, P) bool, optional: pairs the caller has proven clear for a candidate;
+        they are not measured (``dmin`` inf, ``dmax`` 0, times NaN)
 
     Returns
     -------
@@ -205,27 +207,28 @@ def measure(geometry: Geometry, tables: Tables, X: np.ndarray, time_check: int =
     n = tables.speed.shape[0]
     p = tables.pair_i.shape[0]
     raw = Raw(**{name: np.empty((b, p if per_pair else n), dtype=dtype)
-                 for name, (dtype, per_pair) in _RAW_LAYOUT.items()})
+                 for name, (dtype, per_pair) in RAW_LAYOUT.items()})
+    skip = np.zeros((0, p), dtype=np.bool_) if skip is None else np.ascontiguousarray(skip, dtype=np.bool_)
     workers = max(1, min(int(workers), numba.config.NUMBA_NUM_THREADS))
     if workers > 1 and b >= PARALLEL_MIN_PER_WORKER * workers:
         previous = numba.get_num_threads()
         numba.set_num_threads(workers)
         try:
-            _measure_parallel(X, geometry, tables, int(time_check), workers, raw)
+            _measure_parallel(X, geometry, tables, int(time_check), workers, raw, skip)
         finally:
             numba.set_num_threads(previous)  # the caller's setting, not ours
     else:
-        _measure(X, geometry, tables, int(time_check), raw)
+        _measure(X, geometry, tables, int(time_check), raw, skip)
     return raw
 
 
 @njit(cache=True)
-def _measure(X, geo, tb, time_check, out):
-    _measure_range(X, geo, tb, time_check, 0, X.shape[0], out)
+def _measure(X, geo, tb, time_check, out, skip):
+    _measure_range(X, geo, tb, time_check, 0, X.shape[0], out, skip)
 
 
 @njit(cache=True, parallel=True)
-def _measure_parallel(X, geo, tb, time_check, n_chunks, out):
+def _measure_parallel(X, geo, tb, time_check, n_chunks, out, skip):
     # One chunk of candidates per thread, each with its own scratch space; candidates are
     # independent, so the results are the same as the serial pass.
     size = (X.shape[0] + n_chunks - 1) // n_chunks
@@ -233,11 +236,11 @@ def _measure_parallel(X, geo, tb, time_check, n_chunks, out):
         lo = c * size
         hi = min(X.shape[0], lo + size)
         if lo < hi:
-            _measure_range(X, geo, tb, time_check, lo, hi, out)
+            _measure_range(X, geo, tb, time_check, lo, hi, out, skip)
 
 
 @njit(cache=True)
-def _measure_range(X, geo, tb, time_check, lo, hi, out):
+def _measure_range(X, geo, tb, time_check, lo, hi, out, skip):
     n = tb.speed.shape[0]
     n_pts = tb.pt_off[n]
     pts = np.empty((n_pts, 2))
@@ -259,7 +262,9 @@ def _measure_range(X, geo, tb, time_check, lo, hi, out):
     fast = np.empty(n)
     slow = np.empty(n)
     unit = np.ones(n)
+    measure_all = np.zeros(tb.pair_i.shape[0], dtype=np.bool_)
     for b in range(lo, hi):
+        skipped = skip[b] if skip.shape[0] > 0 else measure_all
         _build_paths(X[b], tb, pts, cum)
         for p in range(n):
             t, r, w = 0.0, np.inf, -1
@@ -317,14 +322,14 @@ def _measure_range(X, geo, tb, time_check, lo, hi, out):
             if tb.flowing:
                 _widen_boxes(dev, box)
         if time_check == CONTINUOUS and enveloped:
-            _pairs_envelope(gp, tc, goff, dep_pos, fast, slow, tb, box, out.dmin[b], out.tmin[b], out.dmax[b],
-                            out.tmax[b])
+            _pairs_envelope(gp, tc, goff, dep_pos, fast, slow, tb, box, skipped, out.dmin[b], out.tmin[b],
+                            out.dmax[b], out.tmax[b])
         elif time_check == CONTINUOUS:
-            _pairs_continuous(gp, tc, goff, dep_pos, speed, t_end, tb, box, out.dmin[b], out.tmin[b], out.dmax[b],
-                              out.tmax[b])
+            _pairs_continuous(gp, tc, goff, dep_pos, speed, t_end, tb, box, skipped, out.dmin[b], out.tmin[b],
+                              out.dmax[b], out.tmax[b])
         else:
-            _pairs_discrete(gp, tc, goff, dep_pos, speed, t_end, tb, box, out.dmin[b], out.tmin[b], out.dmax[b],
-                            out.tmax[b])
+            _pairs_discrete(gp, tc, goff, dep_pos, speed, t_end, tb, box, skipped, out.dmin[b], out.tmin[b],
+                            out.dmax[b], out.tmax[b])
         if tb.flowing:
             _widen_pairs(tb, dev, out.dmin[b], out.dmax[b])
 
@@ -551,15 +556,18 @@ def _slab_boxes(pts, cum, off, dep, fast, slow, t_end, box, delay=0.0):
         o = off[p]
         m = off[p + 1] - o
         total = cum[o + m - 1]
-        k = 0
+        # Each end of the slabs' arc ranges grows from slab to slab, but under an envelope
+        # a slab's range starts before the previous one ends: each end has its own hint.
+        k0 = 0
+        k1 = 0
         for s in range(n_slabs):
             a0 = _arc(t_end * s / n_slabs, dep[p] + delay, slow[p], total)
             a1 = _arc(t_end * (s + 1) / n_slabs, dep[p], fast[p], total)
-            x0, y0, k = _locate(pts, cum, o, m, a0, k)
-            x1, y1, k1 = _locate(pts, cum, o, m, a1, k)
+            x0, y0, k0 = _locate(pts, cum, o, m, a0, k0)
+            x1, y1, k1 = _locate(pts, cum, o, m, a1, k1)
             bx0, bx1 = min(x0, x1), max(x0, x1)
             by0, by1 = min(y0, y1), max(y0, y1)
-            for c in range(k + 1, k1 + 1):  # corners passed within the slab
+            for c in range(k0 + 1, k1 + 1):  # corners passed within the slab
                 bx0 = min(bx0, pts[o + c, 0])
                 bx1 = max(bx1, pts[o + c, 0])
                 by0 = min(by0, pts[o + c, 1])
@@ -568,7 +576,6 @@ def _slab_boxes(pts, cum, off, dep, fast, slow, t_end, box, delay=0.0):
             box[p, s, 1] = by0
             box[p, s, 2] = bx1
             box[p, s, 3] = by1
-            k = k1
 
 
 @njit(cache=True, inline="always")
@@ -599,13 +606,214 @@ def _clear_by_boxes(tb, box, q, i, j, dmin, tmin, dmax, tmax):
     return True
 
 
+# -- held platforms a moving one can meet (sub-problems) -----------------------------
+#
+# Everybody arrives together (eq. 14), so how two platforms move relative to each other
+# depends only on their travel times, not on when the common arrival is: put it at a
+# fixed ``t_ref`` no travel time can exceed and every platform's positions in each time
+# slab can be boxed once for the held ones and per candidate for the moving ones.  A
+# held platform whose boxes are, in every slab, clear of a moving one's by its
+# separation and within its link range cannot break either limit with it.
+
+
+def time_boxes(tables: Tables, X: np.ndarray, t_ref: float, t_end: float, slabs: int) -> tuple[np.ndarray, np.ndarray]:
+    """Box each platform's positions in each time slab, the common arrival at ``t_ref``.
+
+    Parameters
+    ----------
+    tables : Tables of the platforms boxed (no flow: constant speeds)
+    X : (b, D) candidates of those platforms
+    t_ref : seconds, the common arrival; at least every travel time of ``X`` (checked by
+        the caller: a platform that would have left before 0 is not boxed)
+    t_end : seconds, the last moment any platform may move (``t_ref`` plus the
+        envelope's latest late arrival)
+    slabs : number of equal time slabs of ``[0, t_end]``
+
+    Returns
+    -------
+    box : (b, n, slabs, 4) metres, ``xmin, ymin, xmax, ymax`` (:func:`_slab_boxes`)
+    length : (b, n) metres, each checked path's length (travel time: ``length / speed``)
+    """
+    X = np.ascontiguousarray(np.atleast_2d(X), dtype=np.float64)
+    n = tables.speed.shape[0]
+    box = np.empty((X.shape[0], n, int(slabs), 4))
+    length = np.empty((X.shape[0], n))
+    _time_boxes(X, tables, float(t_ref), float(t_end), box, length)
+    return box, length
+
+
 @njit(cache=True)
-def _pairs_continuous(pts, cum, off, dep, speed, t_end, tb, box, dmin, tmin, dmax, tmax):
+def _time_boxes(X, tb, t_ref, t_end, box, length):
+    n = tb.speed.shape[0]
+    n_pts = tb.pt_off[n]
+    pts = np.empty((n_pts, 2))
+    cum = np.empty(n_pts)
+    n_fly = n_pts + (n_pts - 2 * n) * tb.arc_pts
+    fpts = np.empty((n_fly, 2))
+    fcum = np.empty(n_fly)
+    foff = np.empty(n + 1, dtype=np.int64)
+    fit = np.empty(n)
+    dep = np.empty(n)
+    fast = np.empty(n)
+    slow = np.empty(n)
+    for b in range(X.shape[0]):
+        _build_paths(X[b], tb, pts, cum)
+        if tb.flyable:
+            _build_flown(pts, tb, fpts, fcum, foff, fit)
+            gp, gc, goff = fpts, fcum, foff
+        else:
+            gp, gc, goff = pts, cum, tb.pt_off
+        for p in range(n):
+            length[b, p] = gc[goff[p + 1] - 1]
+            dep[p] = t_ref - length[b, p] / tb.speed[p]
+            fast[p] = tb.speed[p] * (1.0 + tb.env_speed)
+            slow[p] = tb.speed[p] * (1.0 - tb.env_speed)
+        _slab_boxes(gp, gc, goff, dep, fast, slow, t_end, box[b], tb.env_delay)
+
+
+class HeldIndex(NamedTuple):
+    """Held platforms' slab boxes arranged for queries (:func:`held_index`)."""
+
+    box: np.ndarray  # (h, S, 4) metres
+    sorted_box: np.ndarray  # (S, h, 4) metres, each slab's boxes in the order of ``order``
+    axis: np.ndarray  # (S,) 0 or 1: the axis (x or y) along which a slab's boxes spread most
+    order: np.ndarray  # (S, h) held platforms by increasing lower edge along that axis in each slab
+    low: np.ndarray  # (S, h) metres, those lower edges, sorted
+    width: np.ndarray  # (S,) metres, the widest box along the axis in each slab
+    support: np.ndarray  # (S, K) metres, how far the held boxes of a slab reach along each of K directions
+
+
+#: Directions of :attr:`HeldIndex.support`: the farthest a held box reaches from a point is
+#: bounded from the K support values within a factor 1 / cos(pi / K).
+SUPPORT_DIRECTIONS = 32
+
+
+def held_index(box: np.ndarray) -> HeldIndex:
+    """Arrange held boxes (h, S, 4) for :func:`flag_meetings`."""
+    box = np.ascontiguousarray(box, dtype=np.float64)
+    centre = (box[:, :, :2] + box[:, :, 2:]) / 2.0  # (h, S, 2)
+    axis = np.argmax(centre.max(axis=0) - centre.min(axis=0), axis=1)  # (S,)
+    lo = np.where(axis[None, :] == 0, box[:, :, 0], box[:, :, 1]).T  # (S, h)
+    hi = np.where(axis[None, :] == 0, box[:, :, 2], box[:, :, 3]).T
+    order = np.argsort(lo, axis=1, kind="stable").astype(np.int64)
+    width = (hi - lo).max(axis=1, initial=0.0)
+    support = np.full((box.shape[1], SUPPORT_DIRECTIONS), -np.inf)
+    _support(box, support)
+    sorted_box = np.ascontiguousarray(np.take_along_axis(box.transpose(1, 0, 2), order[:, :, None], axis=1))
+    return HeldIndex(box, sorted_box, axis.astype(np.int64), np.ascontiguousarray(order),
+                     np.ascontiguousarray(np.take_along_axis(lo, order, axis=1)), width, support)
+
+
+@njit(cache=True)
+def _support(box, support):
+    n_dir = support.shape[1]
+    for k in range(n_dir):
+        ux = math.cos(2.0 * math.pi * k / n_dir)
+        uy = math.sin(2.0 * math.pi * k / n_dir)
+        for j in range(box.shape[0]):
+            for s in range(box.shape[1]):
+                h = max(ux * box[j, s, 0], ux * box[j, s, 2]) + max(uy * box[j, s, 1], uy * box[j, s, 3])
+                support[s, k] = max(support[s, k], h)
+
+
+def flag_meetings(moving: np.ndarray, row: np.ndarray, held: HeldIndex, safe: np.ndarray,
+                  reach: np.ndarray) -> np.ndarray:
+    """Held platforms that some moving platform's boxes do not prove clear of.
+
+    Parameters
+    ----------
+    moving : (c, S, 4) metres, slab boxes of ``c`` moving platforms (candidates)
+    row : (c,) int, each one's row of ``safe`` and ``reach``
+    held : HeldIndex of ``h`` held platforms
+    safe, reach : (k, h) metres, the checked separation (``-inf``: none) and link range
+        (``inf``: none) of each moving platform with each held one
+
+    Returns
+    -------
+    (c, h) bool: True where, in some slab, the boxes of a moving platform and the held
+    one come closer than their separation or reach farther than their range.  False
+    proves the pair clear of both limits at every moment.
+    """
+    flags = np.zeros((len(moving), held.box.shape[0]), dtype=np.bool_)
+    _flag_meetings(np.ascontiguousarray(moving, dtype=np.float64), np.asarray(row, dtype=np.int64), held.box,
+                   held.sorted_box, held.axis, held.order, held.low, held.width, held.support,
+                   np.ascontiguousarray(safe), np.ascontiguousarray(reach), flags)
+    return flags
+
+
+@njit(cache=True)
+def _flag_meetings(moving, row, hbox, sbox, axis, order, low, width, support, safe, reach, flags):
+    h = hbox.shape[0]
+    n_slabs = hbox.shape[1]
+    safe_max = np.empty(safe.shape[0])
+    reach_min = np.empty(safe.shape[0])
+    for r in range(safe.shape[0]):
+        safe_max[r] = -np.inf
+        reach_min[r] = np.inf
+        for j in range(h):
+            safe_max[r] = max(safe_max[r], safe[r, j])
+            reach_min[r] = min(reach_min[r], reach[r, j])
+    n_dir = support.shape[1]
+    dirs = np.empty((n_dir, 2))
+    for k in range(n_dir):
+        dirs[k, 0] = math.cos(2.0 * math.pi * k / n_dir)
+        dirs[k, 1] = math.sin(2.0 * math.pi * k / n_dir)
+    stretch = 1.0 / math.cos(math.pi / n_dir) * (1.0 + 1e-12)
+    for c in range(moving.shape[0]):
+        r = row[c]
+        for s in range(n_slabs):
+            ax0, ay0 = moving[c, s, 0], moving[c, s, 1]
+            ax1, ay1 = moving[c, s, 2], moving[c, s, 3]
+            if safe_max[r] > 0.0:
+                # Only boxes whose extent along the slab's axis comes within the largest
+                # separation can be too close.
+                e0, e1 = (ax0, ax1) if axis[s] == 0 else (ay0, ay1)
+                t = np.searchsorted(low[s], e0 - safe_max[r] - width[s])
+                while t < h and low[s, t] <= e1 + safe_max[r]:
+                    gx = max(0.0, max(ax0, sbox[s, t, 0]) - min(ax1, sbox[s, t, 2]))
+                    gy = max(0.0, max(ay0, sbox[s, t, 1]) - min(ay1, sbox[s, t, 3]))
+                    j = order[s, t]
+                    t += 1
+                    lim = safe[r, j]
+                    if lim > 0.0 and gx * gx + gy * gy < lim * lim:
+                        flags[c, j] = True
+            if reach_min[r] < np.inf:
+                # The farthest a held box reaches from this one's corners, along the
+                # nearest support direction, and at most 1 / cos(pi / K) times that.
+                far = 0.0
+                for k in range(n_dir):
+                    ux, uy = dirs[k, 0], dirs[k, 1]
+                    near = min(ux * ax0, ux * ax1) + min(uy * ay0, uy * ay1)
+                    far = max(far, support[s, k] - near)
+                if far * stretch > reach_min[r]:
+                    for j in range(h):
+                        lim = reach[r, j]
+                        if flags[c, j] or lim == np.inf:
+                            continue
+                        fx = max(ax1, hbox[j, s, 2]) - min(ax0, hbox[j, s, 0])
+                        fy = max(ay1, hbox[j, s, 3]) - min(ay0, hbox[j, s, 1])
+                        if fx * fx + fy * fy > lim * lim:
+                            flags[c, j] = True
+
+
+@njit(cache=True, inline="always")
+def _unmeasured(q, dmin, tmin, dmax, tmax):
+    """What a pair the caller proved clear reports: no distance measured."""
+    dmin[q] = np.inf
+    dmax[q] = 0.0
+    tmin[q] = np.nan
+    tmax[q] = np.nan
+
+
+@njit(cache=True)
+def _pairs_continuous(pts, cum, off, dep, speed, t_end, tb, box, skip, dmin, tmin, dmax, tmax):
     times = np.empty(2 * (np.max(off[1:] - off[:-1])) + 2)
     for q in range(tb.pair_i.shape[0]):
         i = tb.pair_i[q]
         j = tb.pair_j[q]
-        if tb.broad and _clear_by_boxes(tb, box, q, i, j, dmin, tmin, dmax, tmax):
+        if skip[q] or (tb.broad and _clear_by_boxes(tb, box, q, i, j, dmin, tmin, dmax, tmax)):
+            if skip[q]:
+                _unmeasured(q, dmin, tmin, dmax, tmax)
             continue
         oi, mi = off[i], off[i + 1] - off[i]
         oj, mj = off[j], off[j + 1] - off[j]
@@ -869,7 +1077,7 @@ def _env_point_path(px, py, w0, w1, pts, cum, oj, mj, dep_j, fj, sj, delay, best
 
 
 @njit(cache=True)
-def _pairs_envelope(pts, cum, off, dep, fast, slow, tb, box, dmin, tmin, dmax, tmax):
+def _pairs_envelope(pts, cum, off, dep, fast, slow, tb, box, skip, dmin, tmin, dmax, tmax):
     """Closest approach and largest distance of every pair over every timing of the
     execution envelope (``tb.env_delay``, ``tb.env_speed``); see above.  ``tmin`` and
     ``tmax`` are a moment at which the extreme can happen.  ``fast``, ``slow``: (n,) each
@@ -883,7 +1091,9 @@ def _pairs_envelope(pts, cum, off, dep, fast, slow, tb, box, dmin, tmin, dmax, t
     for q in range(tb.pair_i.shape[0]):
         i = tb.pair_i[q]
         j = tb.pair_j[q]
-        if tb.broad and _clear_by_boxes(tb, box, q, i, j, dmin, tmin, dmax, tmax):
+        if skip[q] or (tb.broad and _clear_by_boxes(tb, box, q, i, j, dmin, tmin, dmax, tmax)):
+            if skip[q]:
+                _unmeasured(q, dmin, tmin, dmax, tmax)
             continue
         oi, mi = off[i], off[i + 1] - off[i]
         oj, mj = off[j], off[j + 1] - off[j]
@@ -922,7 +1132,7 @@ def _pairs_envelope(pts, cum, off, dep, fast, slow, tb, box, dmin, tmin, dmax, t
 
 
 @njit(cache=True)
-def _pairs_discrete(pts, cum, off, dep, speed, t_end, tb, box, dmin, tmin, dmax, tmax):
+def _pairs_discrete(pts, cum, off, dep, speed, t_end, tb, box, skip, dmin, tmin, dmax, tmax):
     n = tb.speed.shape[0]
     n_t = int(math.ceil(t_end / tb.dt)) + 1
     pos = np.empty((n, n_t, 2))
@@ -938,7 +1148,9 @@ def _pairs_discrete(pts, cum, off, dep, speed, t_end, tb, box, dmin, tmin, dmax,
     for q in range(tb.pair_i.shape[0]):
         i = tb.pair_i[q]
         j = tb.pair_j[q]
-        if tb.broad and _clear_by_boxes(tb, box, q, i, j, dmin, tmin, dmax, tmax):
+        if skip[q] or (tb.broad and _clear_by_boxes(tb, box, q, i, j, dmin, tmin, dmax, tmax)):
+            if skip[q]:
+                _unmeasured(q, dmin, tmin, dmax, tmax)
             continue
         best_min = np.inf
         best_max = -1.0
@@ -1255,12 +1467,14 @@ def pair_extremes_timed(tables: Tables, pts: np.ndarray, off: np.ndarray, times:
 @njit(cache=True)
 def _pairs_timed(pts, times, off, dep, tb, dmin, tmin, dmax, tmax):
     box = np.empty((0, SLABS, 4))  # no broad phase: every pair measured
+    skip = np.zeros(tb.pair_i.shape[0], dtype=np.bool_)
     n = off.shape[0] - 1
     for r in range(times.shape[0]):
         t_end = 0.0
         for p in range(n):
             t_end = max(t_end, dep[r, p] + times[r, off[p + 1] - 1])
-        _pairs_continuous(pts, times[r], off, dep[r], tb.speed, t_end, tb, box, dmin[r], tmin[r], dmax[r], tmax[r])
+        _pairs_continuous(pts, times[r], off, dep[r], tb.speed, t_end, tb, box, skip, dmin[r], tmin[r], dmax[r],
+                          tmax[r])
 
 
 def kernels_cached(parallel: bool = False) -> bool:

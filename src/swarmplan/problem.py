@@ -24,7 +24,8 @@ import numpy as np
 import shapely
 
 from . import fences
-from .constraints import CONTINUOUS, DISCRETE, Geometry, Raw, Tables, arc_step, measure
+from .constraints import (CONTINUOUS, DISCRETE, NO_FENCE, Geometry, Raw, Tables, arc_step, checked_paths,
+                          RAW_LAYOUT, flag_meetings, held_index, measure, time_boxes)
 from .dynamics import DYN_COLS, as_row, dynamics_for
 from .geometry import polygon_arrays, polygon_chunks
 from .limits import PairLimits
@@ -248,8 +249,17 @@ class Problem:
 
     def _evaluate_with(self, tables: Tables, X: np.ndarray, pairs, incidence, held_travel: float = 0.0,
                        n_total: int | None = None) -> Evaluation:
-        raw = measure(self.geometry, tables, X, TIME_CHECKS[self.time_check], workers=self.workers)
+        raw = self._measure(tables, X)
+        return self._evaluation(raw, tables, pairs, incidence, held_travel, n_total)
+
+    def _measure(self, tables: Tables, X: np.ndarray, skip: np.ndarray | None = None) -> Raw:
+        """The kernels' measurements of ``X`` (b, D of ``tables``), counted as evaluations
+        (``skip``: pairs proven clear, see :func:`~swarmplan.constraints.measure`)."""
         self.n_evaluations += X.shape[0]
+        return measure(self.geometry, tables, X, TIME_CHECKS[self.time_check], workers=self.workers, skip=skip)
+
+    def _evaluation(self, raw: Raw, tables: Tables, pairs, incidence, held_travel: float = 0.0,
+                    n_total: int | None = None) -> Evaluation:
         travel = raw.travel
         att = (travel.sum(axis=1) + held_travel) / (n_total or travel.shape[1])
         pair_col, pair_link = self.limits.violations(raw.dmin, raw.dmax, pairs)
@@ -341,8 +351,12 @@ class SubProblem:
     - A held platform whose path box is provably clear of every free platform's reach
       (the box of its start, finish and waypoint bounds) for both checks is left out
       altogether; it only counts through its travel time (the common arrival is at least
-      its arrival, and it adds to the ATT).  So a candidate costs O(k * m) for the m
-      platforms that can still meet or lose a free one, not O(N).
+      its arrival, and it adds to the ATT).
+    - Of the held platforms left (the *members*), each population measures only those
+      that some candidate's slab boxes in time do not prove clear (:class:`_Sweep`): in
+      a crossing every path box meets every other, but at any one moment a vehicle is
+      near a few.  So a candidate costs O(k * m) for the m platforms it can still meet
+      or lose, not O(N).
 
     Parameters
     ----------
@@ -372,32 +386,27 @@ class SubProblem:
         if ignore is not None:
             keep &= free | ~np.asarray(ignore, dtype=bool)
         self.members = np.flatnonzero(keep)  # platforms measured, in scenario order
-        local = np.full(n, -1, dtype=np.int64)
-        local[self.members] = np.arange(len(self.members))
         travel = np.asarray(lengths, dtype=float) / tb.speed
         if tb.flowing:  # per-leg ground speeds: the held paths' travel times as measured
             travel = problem.travel_times(self.base)
+        self.lengths = np.asarray(lengths, dtype=float)
         self._held_travel = float(travel[~keep].sum())
         self._n = n
-        # Pairs with a free platform, among the members, as full-problem pair indices.
-        m_i, m_j = np.meshgrid(self.members, self.members, indexing="ij")
-        sel = (m_i < m_j) & (free[m_i] | free[m_j])
-        pi, pj = m_i[sel], m_j[sel]
+        # Pairs with a free platform, among the members, as full-problem pair indices
+        # (in the order of the whole problem's pairs).
+        f = self.members[free[self.members]]
+        a, b = np.repeat(f, len(self.members)), np.tile(self.members, len(f))
+        ok = (a != b) & ~(free[b] & (b < a))  # a pair of two free platforms once
+        pi, pj = np.minimum(a, b)[ok], np.maximum(a, b)[ok]
         self.pairs = pair_index(pi, pj, n)
-        mem = self.members
-        n_wp = tb.n_wp[mem]
-        self.tables = tb._replace(
-            start=tb.start[mem], finish=tb.finish[mem], speed=tb.speed[mem], flow=tb.flow[mem],
-            field_of=tb.field_of[mem],
-            turn_r=tb.turn_r[mem], n_wp=n_wp,
-            gene_off=np.concatenate([[0], np.cumsum(2 * n_wp)[:-1]]).astype(np.int64),
-            pt_off=np.concatenate([[0], np.cumsum(n_wp + 2)]).astype(np.int64), dom=tb.dom[mem],
-            pair_i=local[pi], pair_j=local[pj], pair_safe=tb.pair_safe[self.pairs],
-            pair_range=tb.pair_range[self.pairs], active=free[mem].astype(np.int64),
-            t_floor=float(travel[~keep].max(initial=0.0)))
-        self._member_genes = _genes(tb, mem)
+        order = np.argsort(self.pairs, kind="stable")
+        self.pairs = self.pairs[order]
+        self.tables = _take(tb, self.members, pi[order], pj[order], self.pairs, active=free[self.members],
+                            t_floor=float(travel[~keep].max(initial=0.0)))
+        self._member_genes = _genes(tb, self.members)
         self._free_cols = np.searchsorted(self._member_genes, self.genes)
-        self._incidence = _incidence(self.tables.pair_i, self.tables.pair_j, len(mem))
+        self._incidence = _incidence(self.tables.pair_i, self.tables.pair_j, len(self.members))
+        self._sweep = _Sweep.of(self) if _Sweep.pays(self) else None
 
     def _may_meet(self, free: np.ndarray) -> np.ndarray:
         """Held platforms that some candidate could bring too close to, or too far from, a
@@ -406,18 +415,14 @@ class SubProblem:
         n = len(free)
         if tb.pair_safe.size == 0:  # a lone platform: no pair to meet
             return np.zeros(n, dtype=bool)
-        held_box = np.empty((n, 4))
-        for k, path in enumerate(pr.decode(self.base)):
-            held_box[k] = (*path.min(axis=0), *path.max(axis=0))
+        pts, _, off = checked_paths(tb, self.base)
+        held_box = np.hstack([np.minimum.reduceat(pts, off[:-1]), np.maximum.reduceat(pts, off[:-1])])
         out = np.zeros(n, dtype=bool)
         others = ~free
         lo_all, hi_all = np.full(pr.dim, np.nan), np.full(pr.dim, np.nan)
         lo_all[self.genes], hi_all[self.genes] = self.lower, self.upper
         for a in self.platforms:
-            g = slice(tb.gene_off[a], tb.gene_off[a] + 2 * tb.n_wp[a])
-            xs = np.concatenate([[tb.start[a, 0], tb.finish[a, 0]], lo_all[g][0::2], hi_all[g][0::2]])
-            ys = np.concatenate([[tb.start[a, 1], tb.finish[a, 1]], lo_all[g][1::2], hi_all[g][1::2]])
-            reach = np.array([xs.min(), ys.min(), xs.max(), ys.max()])
+            reach = _reach_box(tb, a, lo_all, hi_all)
             gap = np.hypot(np.maximum(0.0, np.maximum(reach[0], held_box[:, 0]) - np.minimum(reach[2], held_box[:, 2])),
                            np.maximum(0.0, np.maximum(reach[1], held_box[:, 1]) - np.minimum(reach[3], held_box[:, 3])))
             far = np.hypot(np.maximum(reach[2], held_box[:, 2]) - np.minimum(reach[0], held_box[:, 0]),
@@ -442,20 +447,187 @@ class SubProblem:
         """Evaluate sub-candidates (b, dim).
 
         Per-platform arrays cover :attr:`members`, pair arrays the pairs :attr:`pairs`
-        (full-problem indices); ``att`` is the whole swarm's.
+        (full-problem indices); ``att`` is the whole swarm's.  With ``exact=False`` (the
+        search) a pair that boxes prove clear may be left unmeasured: its ``dmin`` is
+        then ``inf`` or a lower bound, its ``dmax`` 0 or an upper bound, its times NaN;
+        its violations (zero) and every verdict are the same either way.
         """
         Xs = np.atleast_2d(np.asarray(Xs, dtype=float))
         X = np.repeat(self.base[self._member_genes][None, :], Xs.shape[0], axis=0)
         X[:, self._free_cols] = Xs
+        if self._sweep is not None and not exact:
+            raw = self._sweep.measure(self, Xs, X)
+            if raw is not None:
+                return self.problem._evaluation(raw, self.tables, self.pairs, self._incidence,
+                                                held_travel=self._held_travel, n_total=self._n)
         tables = self.tables._replace(broad=0) if exact else self.tables
         return self.problem._evaluate_with(tables, X, self.pairs, self._incidence,
                                            held_travel=self._held_travel, n_total=self._n)
 
 
+#: Held members from which a sub-problem sorts them out per population (:class:`_Sweep`),
+#: and the time slabs it boxes them in.
+SWEEP_MIN_HELD = 32
+SWEEP_SLABS = 128
+#: A free platform's travel time may grow by this factor before a population is measured whole.
+SWEEP_ROOM = 1.1
+
+
+@dataclass
+class _Sweep:
+    """Which held members of a sub-problem a population can meet or lose, per population.
+
+    Everybody arrives together (eq. 14), so relative motion depends on travel times
+    only: with the common arrival put at ``t_ref``, which no candidate's travel time can
+    exceed (the longest path through the free genes' bounds), each held member's
+    positions are boxed once in each of :data:`SWEEP_SLABS` slabs of ``[0, t_end]``
+    (:func:`~swarmplan.constraints.time_boxes`), and each candidate's free platforms
+    per population.  The members some candidate's boxes come within separation of, or
+    reach beyond link range of (:func:`~swarmplan.constraints.flag_meetings`), are
+    measured exactly; the rest are provably clear.  Only without flows: in a flow a
+    platform's timing depends on when it departs.
+    """
+
+    t_ref: float
+    t_end: float
+    free_tables: Tables  # the free platforms alone, no pairs
+    held: np.ndarray  # (h,) members' local indices (rows of self.tables) of the held ones
+    index: object  # constraints.HeldIndex
+    safe: np.ndarray  # (k, h) checked separation of each free platform with each held one
+    reach: np.ndarray  # (k, h) checked link range
+    pair_held: np.ndarray  # (P,) column of the pair's held platform, -1 for two free ones
+    defaults: dict  # per-platform Raw fields of every member, as measured when not moving
+
+    @staticmethod
+    def pays(sub: SubProblem) -> bool:
+        return not sub.tables.flowing and len(sub.members) - len(sub.platforms) >= SWEEP_MIN_HELD
+
+    @classmethod
+    def of(cls, sub: SubProblem) -> "_Sweep":
+        tb, pr = sub.tables, sub.problem
+        free_local = np.flatnonzero(tb.active)
+        held = np.flatnonzero(tb.active == 0)
+        empty = np.zeros(0, dtype=np.int64)
+        free_tables = _take(tb, free_local, empty, empty, empty, active=np.ones(len(free_local), dtype=bool),
+                            t_floor=0.0)
+        held_tables = _take(tb, held, empty, empty, empty, active=np.zeros(len(held), dtype=bool), t_floor=0.0)
+        Xm = sub.base[sub._member_genes]
+        held_x = Xm[_genes(tb, held)]
+        # Slabs as short as the motion allows: the common arrival is put at the longest
+        # travel time of a held platform or a little above the free ones' (a population
+        # with a longer one is measured whole).
+        held_length = time_boxes(held_tables, held_x[None, :], 0.0, 0.0, 1)[1][0]
+        held_travel = held_length / held_tables.speed
+        free_travel = sub.lengths[sub.platforms] / pr.tables.speed[sub.platforms]
+        t_ref = max(float(held_travel.max(initial=0.0)), SWEEP_ROOM * float(free_travel.max(initial=0.0)))
+        s = tb.env_speed
+        t_end = t_ref + tb.env_delay + t_ref * s / (1.0 - s)
+        box = time_boxes(held_tables, held_x[None, :], t_ref, t_end, SWEEP_SLABS)[0][0]
+        # The pair limits of each free platform (row) with each held one (column).
+        col = np.full(len(tb.speed), -1, dtype=np.int64)
+        col[held] = np.arange(len(held))
+        row = np.full(len(tb.speed), -1, dtype=np.int64)
+        row[free_local] = np.arange(len(free_local))
+        i, j = tb.pair_i, tb.pair_j
+        held_end = np.where(tb.active[j] == 0, j, np.where(tb.active[i] == 0, i, -1))
+        free_end = np.where(held_end == j, i, j)
+        mixed = held_end >= 0
+        safe = np.full((len(free_local), len(held)), -np.inf)
+        reach = np.full((len(free_local), len(held)), np.inf)
+        safe[row[free_end[mixed]], col[held_end[mixed]]] = tb.pair_safe[mixed]
+        reach[row[free_end[mixed]], col[held_end[mixed]]] = tb.pair_range[mixed]
+        pair_held = np.where(mixed, col[np.maximum(held_end, 0)], -1)
+        m = len(tb.speed)
+        length, travel = np.zeros(m), np.zeros(m)
+        length[held], travel[held] = held_length, held_travel
+        defaults = {"length": length, "travel": travel, "geofence": np.zeros(m),
+                    "geo_fence": np.full(m, NO_FENCE, dtype=np.int64), "geo_seg": np.full(m, -1, dtype=np.int64),
+                    "turning": np.zeros(m), "rho_min": np.full(m, np.inf), "rho_wp": np.full(m, -1, dtype=np.int64),
+                    "unflyable": np.zeros(m)}
+        return cls(t_ref, t_end, free_tables, held, held_index(box), safe, reach, pair_held, defaults)
+
+    def measure(self, sub: SubProblem, Xs: np.ndarray, X: np.ndarray) -> Raw | None:
+        """The sub-problem's measurements of sub-candidates ``Xs`` (b, dim), whose member
+        genes are ``X`` (b, member genes), measuring only the held members that some
+        candidate may meet or lose; None when a candidate's travel time exceeds ``t_ref``
+        (the caller then measures every member)."""
+        box, length = time_boxes(self.free_tables, Xs, self.t_ref, self.t_end, SWEEP_SLABS)
+        if length.size and (length / self.free_tables.speed).max() > self.t_ref:
+            return None
+        b, k = length.shape
+        moving = box.reshape(b * k, SWEEP_SLABS, 4)
+        met = flag_meetings(moving, np.tile(np.arange(k), b), self.index, self.safe, self.reach)
+        met = met.reshape(b, k, -1).any(axis=1)  # (b, h): held members a candidate may meet
+        tb = sub.tables
+        kept = tb.active.astype(bool)
+        kept[self.held[met.any(axis=0)]] = True
+        rows = np.flatnonzero(kept)
+        mixed = self.pair_held >= 0
+        measured = ~mixed | kept[self.held[np.maximum(self.pair_held, 0)]]
+        q = np.flatnonzero(measured)
+        # A pair some candidate needs is measured for those candidates only.
+        skip = np.zeros((b, len(q)), dtype=bool)
+        m = mixed[q]
+        skip[:, m] = ~met[:, self.pair_held[q[m]]]
+        local = np.cumsum(kept) - 1
+        idle = self.defaults["travel"][~kept]
+        reduced = _take(tb, rows, local[tb.pair_i[q]], local[tb.pair_j[q]], q, active=tb.active[rows].astype(bool),
+                        t_floor=max(tb.t_floor, float(idle.max(initial=0.0))), local=True)
+        part = sub.problem._measure(reduced, X[:, _genes(tb, rows)], skip)
+        out = {}
+        for name, (dtype, per_pair) in RAW_LAYOUT.items():
+            if per_pair:
+                full = np.full((b, len(measured)), _UNMEASURED[name])
+                full[:, q] = getattr(part, name)
+            else:
+                full = np.repeat(self.defaults[name][None, :], b, axis=0)
+                full[:, rows] = getattr(part, name)
+            out[name] = full
+        return Raw(**out)
+
+
+#: What a sub-problem reports for a pair it did not measure (provably clear of both limits).
+_UNMEASURED = {"dmin": np.inf, "tmin": np.nan, "dmax": 0.0, "tmax": np.nan}
+
+
+def _take(tb: Tables, rows: np.ndarray, pair_i: np.ndarray, pair_j: np.ndarray, pairs: np.ndarray, *,
+          active: np.ndarray, t_floor: float, local: bool = False) -> Tables:
+    """The tables of platforms ``rows`` of ``tb`` and of the pairs ``pairs`` between them.
+
+    ``pair_i``, ``pair_j`` (P,) are the pairs' platforms as indices into the new tables'
+    rows when ``local``, else as rows of ``tb`` (mapped here); ``pairs`` (P,) are the
+    pairs' rows of ``tb``'s pair arrays; ``active`` (len(rows),) bool: the platforms whose
+    fences and turns are measured; ``t_floor`` seconds: the common arrival is at least this.
+    """
+    if not local:
+        index = np.full(len(tb.speed), -1, dtype=np.int64)
+        index[rows] = np.arange(len(rows))
+        pair_i, pair_j = index[pair_i], index[pair_j]
+    n_wp = tb.n_wp[rows]
+    return tb._replace(
+        start=tb.start[rows], finish=tb.finish[rows], speed=tb.speed[rows], flow=tb.flow[rows],
+        field_of=tb.field_of[rows], dyn=tb.dyn[rows], turn_r=tb.turn_r[rows], n_wp=n_wp,
+        gene_off=np.concatenate([[0], np.cumsum(2 * n_wp)[:-1]]).astype(np.int64),
+        pt_off=np.concatenate([[0], np.cumsum(n_wp + 2)]).astype(np.int64), dom=tb.dom[rows],
+        pair_i=np.asarray(pair_i, dtype=np.int64), pair_j=np.asarray(pair_j, dtype=np.int64),
+        pair_safe=tb.pair_safe[pairs], pair_range=tb.pair_range[pairs],
+        active=np.asarray(active).astype(np.int64), t_floor=float(t_floor))
+
+
+def _reach_box(tb: Tables, a: int, lo_all: np.ndarray, hi_all: np.ndarray) -> np.ndarray:
+    """Box (4,) of platform ``a``'s start, finish and waypoint bounds ``lo_all``, ``hi_all`` (D,)."""
+    g = slice(tb.gene_off[a], tb.gene_off[a] + 2 * tb.n_wp[a])
+    xs = np.concatenate([[tb.start[a, 0], tb.finish[a, 0]], lo_all[g][0::2], hi_all[g][0::2]])
+    ys = np.concatenate([[tb.start[a, 1], tb.finish[a, 1]], lo_all[g][1::2], hi_all[g][1::2]])
+    return np.array([xs.min(), ys.min(), xs.max(), ys.max()])
+
+
 def _genes(tb: Tables, platforms: np.ndarray) -> np.ndarray:
     """Gene indices of ``platforms`` in a whole candidate, in their order."""
-    parts = [np.arange(tb.gene_off[k], tb.gene_off[k] + 2 * tb.n_wp[k]) for k in platforms]
-    return np.concatenate(parts + [np.zeros(0, dtype=np.int64)]).astype(np.int64)
+    platforms = np.asarray(platforms, dtype=np.int64)
+    size = 2 * tb.n_wp[platforms]
+    first = np.repeat(tb.gene_off[platforms] - np.concatenate([[0], np.cumsum(size)[:-1]]), size)
+    return (first + np.arange(int(size.sum()))).astype(np.int64)
 
 
 def _incidence(pair_i: np.ndarray, pair_j: np.ndarray, n: int):
