@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+import dataclasses
 import importlib.util
 import subprocess
 import sys
@@ -483,6 +484,51 @@ def test_re_placing_moves_the_vehicles_in_the_way_and_keeps_the_one_they_block()
     cv2, _ = decompose._replace(ctx2, kept, [0, 1], state2)
     left = conflicts(problem2, kept)
     assert 0 < cv2 <= float(state2.pair.sum()) and cv2 == pytest.approx(float(left.pair.sum() + left.own.sum()))
+
+
+def test_a_restart_replans_a_stuck_group_from_its_shortest_routes_and_keeps_only_a_better_plan():
+    """A restart puts a given-up group (and whoever constrains it most) back on the
+    shortest routes and places them one at a time in a random order: K's two meetings
+    with B1 and B2 are cleared so.  A group that nothing clears (head-on in a channel
+    narrower than the separation) keeps its conflict, with less violation if the restart
+    found that, and a restart that does worse leaves the plan exactly as it was."""
+    from builders import open_water, platform
+    from swarmplan import decompose
+    from swarmplan.options import PlanOptions
+
+    boats = [platform("K", "sea", [0, -5000], [0, 5000], speed=5.0, waypoints=1),
+             platform("B1", "sea", [-9000, -2000], [21000, -2000], speed=15.0, waypoints=1),
+             platform("B2", "sea", [-21000, 2000], [9000, 2000], speed=15.0, waypoints=1)]
+    sc = swarmplan.load_scenario(open_water(boats))
+    problem = Problem(sc)
+    solver = PlanOptions.of(algorithm="decompose").resolve(sc).solver
+    x0 = np.array([0.0, 0.0, 6000.0, -2000.0, -6000.0, 2000.0])  # the straight routes
+    stuck = np.array([0.0, 400.0, 6000.0, -2000.0, -6000.0, 2000.0])  # K a little off them: still both meetings
+    state = conflicts(problem, stuck)
+    assert state.count == 2
+    ctx = decompose._Search(problem, solver, np.random.default_rng(4), np.repeat(state.lengths, 2), 0.75, 50_000,
+                            None, lambda: False)
+    x = stuck.copy()
+    after, stopped = decompose._restart(ctx, x, x0, conflicts(problem, x0).lengths, [0, 1], state)
+    assert after is not None and after.count == 0 and not stopped
+    assert conflicts(problem, x).count == 0 and reference.evaluate(sc, x, "continuous").feasible
+    channel = {"type": "polygon", "points": [[0, -30], [6000, -30], [6000, 30], [0, 30]]}
+    head_on = [platform("E", "sea", [100, 0], [5900, 0], safety=50), platform("W", "sea", [5900, 0], [100, 0], safety=50)]
+    sc2 = swarmplan.load_scenario(open_water(head_on, keep_in=channel))
+    problem2 = Problem(sc2)
+    x2 = np.array([3000.0, 0.0, 3000.0, 0.0])
+    state2 = conflicts(problem2, x2)
+    ctx2 = decompose._Search(problem2, solver, np.random.default_rng(1), np.repeat(state2.lengths, 2), 0.75, 20_000,
+                             None, lambda: False)
+    moved = x2.copy()
+    out, stopped = decompose._restart(ctx2, moved, x2, state2.lengths, [0, 1], state2)
+    assert not stopped and out.count == 1 and out.pair.sum() < state2.pair.sum()  # less violation: kept
+    np.testing.assert_array_equal(conflicts(problem2, moved).pair, out.pair)
+    # Measured against a plan that had no conflict, the restart's is worse: nothing changes.
+    clear = dataclasses.replace(state2, pair=np.zeros(1))
+    kept = x2.copy()
+    assert decompose._restart(ctx2, kept, x2, state2.lengths, [0, 1], clear) == (None, False)
+    np.testing.assert_array_equal(kept, x2)
 
 
 def test_the_broad_phase_is_used_where_it_pays_and_never_changes_a_verdict(swarm24):

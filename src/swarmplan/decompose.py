@@ -22,8 +22,12 @@ right: what fails are local conflicts between a few vehicles.  So:
    the repair starts from the detour that leaves the least violation;
 4. repeat until no conflict is left or the budget is spent.  A group that stays in
    conflict grows by the vehicles that constrain it most, and its budget doubles; after
-   :data:`GIVE_UP_TRIES` failed repairs it is given up (its conflicts stay and are
-   reported in :attr:`Outcome.given_up`) and the search ends once only such groups are left;
+   :data:`GIVE_UP_TRIES` failed repairs it is given up.  Once only such groups are left,
+   each is **restarted** while budget remains (:func:`_restart`, up to
+   :data:`RESTART_ROUNDS` rounds, each with more of the vehicles that constrain it most):
+   it and those vehicles are put back on their shortest routes and placed again one at a time, in a random order; a restart
+   that leaves the whole plan fewer conflicts is kept and the repairs go on.  What is
+   still in conflict then is reported in :attr:`Outcome.given_up`;
 5. once feasible, polish: the vehicles furthest above their shortest time are re-optimised
    alone (:func:`_polish`), then priority swaps (:func:`_swap`) give a vehicle that a late
    place left on a long detour its shortest route back and move the few vehicles in its
@@ -73,6 +77,11 @@ POLISH_MIN_EXCESS = 1e-3
 DETOUR_STEPS = (0.004, 0.01, 0.02, 0.04, 0.07, 0.11, 0.16, 0.22, 0.32, 0.45)
 #: Failed repairs of one group after which its conflicts are given up (and reported).
 GIVE_UP_TRIES = 3
+#: Once only given-up groups are left, rounds of restarts (:func:`_restart`) while budget
+#: remains; round r re-plans a group with the r * :data:`RESTART_NEIGHBOURS` vehicles that
+#: constrain it most (at most :data:`GROUP_GROWN_MAX` vehicles in all).
+RESTART_ROUNDS = 4
+RESTART_NEIGHBOURS = 2
 #: Priority swaps (:func:`_swap`): vehicles this far above their shortest time (fraction)
 #: get their original route back when at most :data:`SWAP_BLOCKERS_MAX` vehicles block
 #: it; at most :data:`SWAP_ROUNDS` passes over the swarm.
@@ -273,11 +282,13 @@ def solve_decomposed(problem: Problem, x0: np.ndarray, rng: np.random.Generator,
             history["first_feasible_generation"] = len(history["nfev"]) - 1
 
     record(state)
+    lengths0 = state.lengths.copy()  # of the shortest routes (x0)
     if state.count:
         x, interrupted = _prioritised(ctx, x, state)
         state = conflicts(problem, x)
         record(state)
     given_up: set[tuple] = set()
+    restarts = 0
     while state.count and ctx.nfev < max_evaluations and not interrupted:
         rounds += 1
         tried = False
@@ -311,8 +322,21 @@ def solve_decomposed(problem: Problem, x0: np.ndarray, rng: np.random.Generator,
             if cv > 0:
                 failures[key] = tries + 1
             record(state)
-        if not tried:
-            break  # every group left has been given up
+        if not tried:  # every group left has been given up: restart them, or stop
+            if restarts >= RESTART_ROUNDS or ctx.left <= 0 or interrupted:
+                break
+            restarts += 1
+            kept = False
+            for key in sorted(given_up):
+                if ctx.left <= 0 or interrupted or not set(state.vehicles().tolist()).intersection(key):
+                    continue
+                better, interrupted = _restart(ctx, x, x0, lengths0, list(key), state, restarts)
+                if better is not None:
+                    state, kept = better, True
+                    record(state)
+            if kept:  # a new plan: its groups are repaired afresh
+                failures.clear()
+                given_up.clear()
     polished = swapped = 0
     if not state.count and not interrupted and shortest_s is not None:
         x, polished, swapped, interrupted = _finish(ctx, x, x0, shortest_s)
@@ -322,8 +346,9 @@ def solve_decomposed(problem: Problem, x0: np.ndarray, rng: np.random.Generator,
     stubborn = [list(g) for g in sorted(given_up) if left.intersection(g)]
     message = ("no conflict left" if not state.count else
                "interrupted" if interrupted else
-               f"gave up on {len(stubborn)} conflict group(s) after {GIVE_UP_TRIES} failed repairs each, "
-               f"{state.count} conflicts left" if stubborn and ctx.left > 0 else
+               f"gave up on {len(stubborn)} conflict group(s) after {GIVE_UP_TRIES} failed repairs each"
+               f"{f' and {restarts} restart(s)' if restarts else ''}, {state.count} conflicts left"
+               if stubborn and ctx.left > 0 else
                f"budget spent with {state.count} conflicts left")
     return Outcome(x=x, nfev=ctx.nfev, rounds=rounds, repairs=repairs, conflicts_left=state.count,
                    interrupted=interrupted, message=message, history=history, polished=polished, swapped=swapped,
@@ -499,6 +524,49 @@ def _replace(ctx: _Search, x: np.ndarray, group, state: Conflicts) -> tuple[floa
     x[:] = trial
     state.lengths[:] = lengths
     return cv, stop
+
+
+def _restart(ctx: _Search, x: np.ndarray, x0: np.ndarray, lengths0: np.ndarray, group,
+             state: Conflicts, round_: int = 1) -> tuple[Conflicts | None, bool]:
+    """Re-plan a given-up group and the vehicles that constrain it most from scratch.
+
+    Repairs and re-placings move a stubborn group's vehicles from where they are, and a
+    group that failed :data:`GIVE_UP_TRIES` times is stuck there.  So the group and the
+    ``round_ * RESTART_NEIGHBOURS`` vehicles that constrain it most (:func:`margins`; at
+    most :data:`GROUP_GROWN_MAX` in all) are put back on their shortest routes (``x0``
+    (D,), lengths ``lengths0`` (n,)) and placed one at a time in a random order, each
+    against every vehicle outside them and those of them placed before (a local
+    prioritised pass with another priority order).  The result is kept, in ``x`` (D,),
+    when the whole plan then has fewer conflicts, or as many with less violation.  Returns (the new plan's
+    conflicts, or None when not kept; whether the caller asked to stop).
+    """
+    problem = ctx.problem
+    tb = problem.tables
+    n = len(state.own)
+    hood = _grown(problem, x, group, round_ * RESTART_NEIGHBOURS // 2, state.lengths)
+    trial, lengths = x.copy(), state.lengths.copy()
+    for k in hood:
+        genes = slice(int(tb.gene_off[k]), int(tb.gene_off[k] + 2 * tb.n_wp[k]))
+        trial[genes] = x0[genes]
+        lengths[k] = lengths0[k]
+    placed = np.ones(n, dtype=bool)
+    placed[hood] = False
+    settled = n - len(state.vehicles())
+    for k in ctx.rng.permutation(np.asarray(hood)):
+        if ctx.left <= 0:
+            return None, False
+        ignore = ~placed
+        placed[k] = True
+        _, stop = _place(ctx, trial, int(k), lengths, ignore, "restarting", state.count, settled)
+        if stop:
+            return None, True
+    after = conflicts(problem, trial)
+    ctx.nfev += 1
+    total = float(after.own.sum() + after.pair.sum())
+    if (after.count, total) < (state.count, float(state.own.sum() + state.pair.sum())):
+        x[:] = trial
+        return after, False
+    return None, False
 
 
 def _detour(ctx: _Search, x: np.ndarray, group, lengths: np.ndarray) -> float:

@@ -74,9 +74,10 @@ ALGORITHMS = ("auto", "decompose", *SOLVERS)
 JOINT_MAX_VEHICLES = 16
 
 #: Default evaluation cap of ``decompose`` per vehicle (when no budget is stated).  The
-#: 256-vehicle strait (tolerance 0,0, seed 1) first becomes feasible after about 700,000
-#: evaluations (2,700 per vehicle); a search that is done stops before the cap.
-DECOMPOSE_EVALS_PER_VEHICLE = 3_000
+#: 256-vehicle strait (tolerance 0,0) first becomes feasible after about 700,000
+#: evaluations for seed 1 (2,700 per vehicle) and 1,170,000 for seed 2 (4,600); a search
+#: that is done stops before the cap, one left with given-up conflicts only as well.
+DECOMPOSE_EVALS_PER_VEHICLE = 6_000
 
 
 class PlanOptions(BaseModel):
