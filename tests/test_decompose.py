@@ -444,6 +444,22 @@ def test_a_priority_swap_gives_a_detoured_vehicle_its_route_back():
     assert reference.evaluate(sc, x, "continuous").feasible
 
 
+def _head_on_in_a_channel(solver):
+    """Two boats head-on in a channel narrower than their separation, both waypoints at
+    its middle: (problem, x, its conflicts, a search context of 20,000 evaluations)."""
+    from builders import open_water, platform
+    from swarmplan import decompose
+
+    channel = {"type": "polygon", "points": [[0, -30], [6000, -30], [6000, 30], [0, 30]]}
+    head_on = [platform("E", "sea", [100, 0], [5900, 0], safety=50), platform("W", "sea", [5900, 0], [100, 0], safety=50)]
+    problem = Problem(swarmplan.load_scenario(open_water(head_on, keep_in=channel)))
+    x = np.array([3000.0, 0.0, 3000.0, 0.0])
+    state = conflicts(problem, x)
+    ctx = decompose._Search(problem, solver, np.random.default_rng(1), np.repeat(state.lengths, 2), 0.75, 20_000,
+                            None, lambda: False)
+    return problem, x, state, ctx
+
+
 def test_re_placing_moves_the_vehicles_in_the_way_and_keeps_the_one_they_block():
     """K (5 m/s, 10 km north) meets B1 and B2 (15 m/s, east) at the crossings of their
     straight routes at the same moments (1400 s and 600 s before everybody arrives): K is
@@ -472,14 +488,7 @@ def test_re_placing_moves_the_vehicles_in_the_way_and_keeps_the_one_they_block()
     assert reference.evaluate(sc, moved, "continuous").feasible
     # A group it cannot clear (head-on in a channel narrower than their separation) keeps
     # the least violation found, and the violation returned is the plan's.
-    channel = {"type": "polygon", "points": [[0, -30], [6000, -30], [6000, 30], [0, 30]]}
-    head_on = [platform("E", "sea", [100, 0], [5900, 0], safety=50), platform("W", "sea", [5900, 0], [100, 0], safety=50)]
-    sc2 = swarmplan.load_scenario(open_water(head_on, keep_in=channel))
-    problem2 = Problem(sc2)
-    x2 = np.array([3000.0, 0.0, 3000.0, 0.0])
-    state2 = conflicts(problem2, x2)
-    ctx2 = decompose._Search(problem2, ctx.solver, np.random.default_rng(1), np.repeat(state2.lengths, 2), 0.75,
-                             20_000, None, lambda: False)
+    problem2, x2, state2, ctx2 = _head_on_in_a_channel(ctx.solver)
     kept = x2.copy()
     cv2, _ = decompose._replace(ctx2, kept, [0, 1], state2)
     left = conflicts(problem2, kept)
@@ -512,14 +521,7 @@ def test_a_restart_replans_a_stuck_group_from_its_shortest_routes_and_keeps_only
     after, stopped = decompose._restart(ctx, x, x0, conflicts(problem, x0).lengths, [0, 1], state)
     assert after is not None and after.count == 0 and not stopped
     assert conflicts(problem, x).count == 0 and reference.evaluate(sc, x, "continuous").feasible
-    channel = {"type": "polygon", "points": [[0, -30], [6000, -30], [6000, 30], [0, 30]]}
-    head_on = [platform("E", "sea", [100, 0], [5900, 0], safety=50), platform("W", "sea", [5900, 0], [100, 0], safety=50)]
-    sc2 = swarmplan.load_scenario(open_water(head_on, keep_in=channel))
-    problem2 = Problem(sc2)
-    x2 = np.array([3000.0, 0.0, 3000.0, 0.0])
-    state2 = conflicts(problem2, x2)
-    ctx2 = decompose._Search(problem2, solver, np.random.default_rng(1), np.repeat(state2.lengths, 2), 0.75, 20_000,
-                             None, lambda: False)
+    problem2, x2, state2, ctx2 = _head_on_in_a_channel(solver)
     moved = x2.copy()
     out, stopped = decompose._restart(ctx2, moved, x2, state2.lengths, [0, 1], state2)
     assert not stopped and out.count == 1 and out.pair.sum() < state2.pair.sum()  # less violation: kept
