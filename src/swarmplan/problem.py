@@ -478,11 +478,12 @@ class _Sweep:
     """Which held members of a sub-problem a population can meet or lose, per population.
 
     Everybody arrives together (eq. 14), so relative motion depends on travel times
-    only: with the common arrival put at ``t_ref``, which no candidate's travel time can
-    exceed (the longest path through the free genes' bounds), each held member's
-    positions are boxed once in each of :data:`SWEEP_SLABS` slabs of ``[0, t_end]``
-    (:func:`~swarmplan.constraints.time_boxes`), and each candidate's free platforms
-    per population.  The members some candidate's boxes come within separation of, or
+    only: with the common arrival put at ``t_ref`` (the longest travel time of a held
+    member, or :data:`SWEEP_ROOM` times a free one's if that is longer), each held
+    member's positions are boxed once in each of :data:`SWEEP_SLABS` slabs of
+    ``[0, t_end]`` (:func:`~swarmplan.constraints.time_boxes`; ``t_end`` adds the
+    envelope's latest arrival), and each candidate's free platforms per population; a
+    population with a candidate slower than ``t_ref`` is measured whole.  The members some candidate's boxes come within separation of, or
     reach beyond link range of (:func:`~swarmplan.constraints.flag_meetings`), are
     measured exactly; the rest are provably clear.  Only without flows: in a flow a
     platform's timing depends on when it departs.
