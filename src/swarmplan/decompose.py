@@ -24,10 +24,11 @@ right: what fails are local conflicts between a few vehicles.  So:
    conflict grows by the vehicles that constrain it most, and its budget doubles; after
    :data:`GIVE_UP_TRIES` failed repairs it is given up.  Once only such groups are left,
    each is **restarted** while budget remains (:func:`_restart`, up to
-   :data:`RESTART_ROUNDS` rounds, each with more of the vehicles that constrain it most):
-   it and those vehicles are put back on their shortest routes and placed again one at a time, in a random order; a restart
-   that leaves the whole plan fewer conflicts is kept and the repairs go on.  What is
-   still in conflict then is reported in :attr:`Outcome.given_up`;
+   :data:`RESTART_ROUNDS` rounds, each with more of the vehicles that constrain it
+   most): it and those vehicles are put back on their shortest routes and placed again
+   one at a time, in a random order; a restart that leaves the whole plan fewer
+   conflicts is kept and the repairs go on.  What is still in conflict then is reported
+   in :attr:`Outcome.given_up`;
 5. once feasible, polish: the vehicles furthest above their shortest time are re-optimised
    alone (:func:`_polish`), then priority swaps (:func:`_swap`) give a vehicle that a late
    place left on a long detour its shortest route back and move the few vehicles in its
@@ -537,8 +538,9 @@ def _restart(ctx: _Search, x: np.ndarray, x0: np.ndarray, lengths0: np.ndarray, 
     (D,), lengths ``lengths0`` (n,)) and placed one at a time in a random order, each
     against every vehicle outside them and those of them placed before (a local
     prioritised pass with another priority order).  The result is kept, in ``x`` (D,),
-    when the whole plan then has fewer conflicts, or as many with less violation.  Returns (the new plan's
-    conflicts, or None when not kept; whether the caller asked to stop).
+    when the whole plan then has fewer conflicts, or as many with less violation.
+    Returns (the new plan's conflicts, or None when not kept; whether the caller asked
+    to stop).
     """
     problem = ctx.problem
     tb = problem.tables

@@ -483,10 +483,11 @@ class _Sweep:
     member's positions are boxed once in each of :data:`SWEEP_SLABS` slabs of
     ``[0, t_end]`` (:func:`~swarmplan.constraints.time_boxes`; ``t_end`` adds the
     envelope's latest arrival), and each candidate's free platforms per population; a
-    population with a candidate slower than ``t_ref`` is measured whole.  The members some candidate's boxes come within separation of, or
-    reach beyond link range of (:func:`~swarmplan.constraints.flag_meetings`), are
-    measured exactly; the rest are provably clear.  Only without flows: in a flow a
-    platform's timing depends on when it departs.
+    population with a candidate slower than ``t_ref`` is measured whole.  The members
+    some candidate's boxes come within separation of, or reach beyond link range of
+    (:func:`~swarmplan.constraints.flag_meetings`), are measured exactly, for those
+    candidates only; the rest are provably clear.  Only without flows or dynamics: there
+    a platform's timing depends on when it departs.
     """
 
     t_ref: float
