@@ -405,17 +405,26 @@ def _prioritised(ctx: _Search, x, state: Conflicts):
     """One prioritised pass: vehicles in turn, each repaired against those before it.
 
     Vehicles without conflicts come first and keep their routes; then those in conflict,
-    fewest conflicts first.  Each one's route is checked against the vehicles already
+    most conflicts first.  Each one's route is checked against the vehicles already
     placed (the rest are ignored for now) and, when it fails, repaired alone in a window
     around it.  Every pair is thus checked once, by its later vehicle, at O(N) pair work
-    per candidate.  Returns (x, interrupted).
+    per candidate.
+
+    Whatever the order, each conflicting pair is resolved once, by its later vehicle;
+    the order decides how those resolutions are shared out.  Fewest first leaves a
+    vehicle that crosses many others to dodge them all at once, late, in a full strait:
+    the long detours and the failed placements.  Most first gives it its shortest route
+    and leaves each later vehicle to dodge only its partners with more conflicts than
+    itself (on the 128-vehicle strait, seed 2: 1 conflict left after the pass instead
+    of 7; on the local 128 swarm under the default envelope, 42 instead of 72).
+    Returns (x, interrupted).
     """
     n = len(state.own)
     involved = (state.own > 0).astype(int)
     q = state.pair > 0
     np.add.at(involved, state.pair_i[q], 1)
     np.add.at(involved, state.pair_j[q], 1)
-    order = np.lexsort((np.arange(n), involved))
+    order = np.lexsort((np.arange(n), -involved, involved > 0))
     placed = np.zeros(n, dtype=bool)
     lengths = state.lengths.copy()
     for rank, v in enumerate(order):

@@ -33,7 +33,7 @@ ROOT = Path(__file__).resolve().parents[2]
 LOCAL_CRS = "+proj=tmerc +lat_0=-35.2 +lon_0=174.1 +k=1 +x_0=0 +y_0=0 +datum=WGS84 +units=m +no_defs"
 EXAMPLES = {
     "paper_lake": ("examples/paper_lake.json", 1500),
-    "archipelago": ("examples/archipelago.json", 1500),
+    "archipelago": ("examples/archipelago.json", 20000),
     "crossing_fast": ("examples/crossing_fast.json", 600),
     "bay_of_islands": ("examples/bay_of_islands/scenario.json", 800),
     "qgc_fence": ("examples/qgc_fence/scenario.json", 600),
