@@ -378,7 +378,7 @@ def test_a_stubborn_pair_is_given_up_and_reported_not_looped_on():
     it). The search gives the pair up after GIVE_UP_TRIES failed repairs and says so,
     leaving most of its budget unspent."""
     from builders import open_water, platform
-    from swarmplan.decompose import GIVE_UP_TRIES
+    from swarmplan.decompose import GIVE_UP_TRIES, RESTART_ROUNDS
 
     channel = {"type": "polygon", "points": [[0, -30], [6000, -30], [6000, 30], [0, 30]]}
     boats = [platform("E", "sea", [100, 0], [5900, 0], safety=50, waypoints=1),
@@ -389,6 +389,8 @@ def test_a_stubborn_pair_is_given_up_and_reported_not_looped_on():
     assert not p.feasible and p.solver["conflicts_left"] == 1
     assert p.solver["given_up"] == [["E", "W"]]
     assert f"after {GIVE_UP_TRIES} failed repairs" in p.solver["message"]
+    # nobody else constrains the pair, so its restarts cannot grow: RESTART_ROUNDS of them
+    assert f"and {RESTART_ROUNDS} restart(s)" in p.solver["message"]
     assert p.solver["evaluations"] < cap / 4  # not the whole budget on one pair
     assert p.solver["stopped"] == "gave up"  # not "budget": most of it is left
     assert [f["platforms"] for f in p.failures] == [["E", "W"]]
@@ -518,7 +520,9 @@ def test_a_restart_replans_a_stuck_group_from_its_shortest_routes_and_keeps_only
     ctx = decompose._Search(problem, solver, np.random.default_rng(4), np.repeat(state.lengths, 2), 0.75, 50_000,
                             None, lambda: False)
     x = stuck.copy()
-    after, stopped = decompose._restart(ctx, x, x0, conflicts(problem, x0).lengths, [0, 1], state)
+    hood = decompose._grown(problem, x, [0, 1], 1, state.lengths)  # K, B1 and who constrains them: B2
+    assert hood == [0, 1, 2]
+    after, stopped = decompose._restart(ctx, x, x0, conflicts(problem, x0).lengths, hood, state)
     assert after is not None and after.count == 0 and not stopped
     assert conflicts(problem, x).count == 0 and reference.evaluate(sc, x, "continuous").feasible
     problem2, x2, state2, ctx2 = _head_on_in_a_channel(solver)

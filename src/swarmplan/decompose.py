@@ -23,11 +23,11 @@ right: what fails are local conflicts between a few vehicles.  So:
 4. repeat until no conflict is left or the budget is spent.  A group that stays in
    conflict grows by the vehicles that constrain it most, and its budget doubles; after
    :data:`GIVE_UP_TRIES` failed repairs it is given up.  Once only such groups are left,
-   each is **restarted** while budget remains (:func:`_restart`, up to
-   :data:`RESTART_ROUNDS` rounds, each with more of the vehicles that constrain it
-   most): it and those vehicles are put back on their shortest routes and placed again
-   one at a time, in a random order; a restart that leaves the whole plan fewer
-   conflicts is kept and the repairs go on.  What is still in conflict then is reported
+   each is **restarted** while budget remains (:func:`_restart`, each round with more
+   of the vehicles that constrain it most, and :data:`RESTART_ROUNDS` more once that
+   neighbourhood stops growing): it and those vehicles are put back on their shortest
+   routes and placed again one at a time, in a random order; a restart that leaves the
+   whole plan fewer conflicts is kept and the repairs go on.  What is still in conflict then is reported
    in :attr:`Outcome.given_up`;
 5. once feasible, polish: the vehicles furthest above their shortest time are re-optimised
    alone (:func:`_polish`), then priority swaps (:func:`_swap`) give a vehicle that a late
@@ -289,7 +289,8 @@ def solve_decomposed(problem: Problem, x0: np.ndarray, rng: np.random.Generator,
         state = conflicts(problem, x)
         record(state)
     given_up: set[tuple] = set()
-    restarts = 0
+    restarts = flat = 0  # restart rounds, and those in a row whose neighbourhoods could not grow
+    hoods: dict[tuple, int] = {}  # each given-up group's last restart neighbourhood, vehicles
     while state.count and ctx.nfev < max_evaluations and not interrupted:
         rounds += 1
         tried = False
@@ -324,17 +325,21 @@ def solve_decomposed(problem: Problem, x0: np.ndarray, rng: np.random.Generator,
                 failures[key] = tries + 1
             record(state)
         if not tried:  # every group left has been given up: restart them, or stop
-            if restarts >= RESTART_ROUNDS or ctx.left <= 0 or interrupted:
+            if flat >= RESTART_ROUNDS or ctx.left <= 0 or interrupted:
                 break
             restarts += 1
-            kept = False
+            kept = grew = False
             for key in sorted(given_up):
                 if ctx.left <= 0 or interrupted or not set(state.vehicles().tolist()).intersection(key):
                     continue
-                better, interrupted = _restart(ctx, x, x0, lengths0, list(key), state, restarts)
+                hood = _grown(problem, x, list(key), restarts * RESTART_NEIGHBOURS // 2, state.lengths)
+                grew |= len(hood) > hoods.get(key, len(key))
+                hoods[key] = len(hood)
+                better, interrupted = _restart(ctx, x, x0, lengths0, hood, state)
                 if better is not None:
                     state, kept = better, True
                     record(state)
+            flat = 0 if grew else flat + 1
             if kept:  # a new plan: its groups are repaired afresh
                 failures.clear()
                 given_up.clear()
@@ -405,26 +410,17 @@ def _prioritised(ctx: _Search, x, state: Conflicts):
     """One prioritised pass: vehicles in turn, each repaired against those before it.
 
     Vehicles without conflicts come first and keep their routes; then those in conflict,
-    most conflicts first.  Each one's route is checked against the vehicles already
+    fewest conflicts first.  Each one's route is checked against the vehicles already
     placed (the rest are ignored for now) and, when it fails, repaired alone in a window
     around it.  Every pair is thus checked once, by its later vehicle, at O(N) pair work
-    per candidate.
-
-    Whatever the order, each conflicting pair is resolved once, by its later vehicle;
-    the order decides how those resolutions are shared out.  Fewest first leaves a
-    vehicle that crosses many others to dodge them all at once, late, in a full strait:
-    the long detours and the failed placements.  Most first gives it its shortest route
-    and leaves each later vehicle to dodge only its partners with more conflicts than
-    itself (on the 128-vehicle strait, seed 2: 1 conflict left after the pass instead
-    of 7; on the local 128 swarm under the default envelope, 42 instead of 72).
-    Returns (x, interrupted).
+    per candidate.  Returns (x, interrupted).
     """
     n = len(state.own)
     involved = (state.own > 0).astype(int)
     q = state.pair > 0
     np.add.at(involved, state.pair_i[q], 1)
     np.add.at(involved, state.pair_j[q], 1)
-    order = np.lexsort((np.arange(n), -involved, involved > 0))
+    order = np.lexsort((np.arange(n), involved))
     placed = np.zeros(n, dtype=bool)
     lengths = state.lengths.copy()
     for rank, v in enumerate(order):
@@ -536,25 +532,23 @@ def _replace(ctx: _Search, x: np.ndarray, group, state: Conflicts) -> tuple[floa
     return cv, stop
 
 
-def _restart(ctx: _Search, x: np.ndarray, x0: np.ndarray, lengths0: np.ndarray, group,
-             state: Conflicts, round_: int = 1) -> tuple[Conflicts | None, bool]:
+def _restart(ctx: _Search, x: np.ndarray, x0: np.ndarray, lengths0: np.ndarray, hood,
+             state: Conflicts) -> tuple[Conflicts | None, bool]:
     """Re-plan a given-up group and the vehicles that constrain it most from scratch.
 
     Repairs and re-placings move a stubborn group's vehicles from where they are, and a
-    group that failed :data:`GIVE_UP_TRIES` times is stuck there.  So the group and the
-    ``round_ * RESTART_NEIGHBOURS`` vehicles that constrain it most (:func:`margins`; at
-    most :data:`GROUP_GROWN_MAX` in all) are put back on their shortest routes (``x0``
-    (D,), lengths ``lengths0`` (n,)) and placed one at a time in a random order, each
-    against every vehicle outside them and those of them placed before (a local
-    prioritised pass with another priority order).  The result is kept, in ``x`` (D,),
-    when the whole plan then has fewer conflicts, or as many with less violation.
-    Returns (the new plan's conflicts, or None when not kept; whether the caller asked
-    to stop).
+    group that failed :data:`GIVE_UP_TRIES` times is stuck there.  So the vehicles of
+    ``hood`` (the group and those that constrain it most, :func:`_grown`) are put back
+    on their shortest routes (``x0`` (D,), lengths ``lengths0`` (n,)) and placed one at
+    a time in a random order, each against every vehicle outside them and those of them
+    placed before (a local prioritised pass with another priority order).  The result is
+    kept, in ``x`` (D,), when the whole plan then has fewer conflicts, or as many with
+    less violation.  Returns (the new plan's conflicts, or None when not kept; whether
+    the caller asked to stop).
     """
     problem = ctx.problem
     tb = problem.tables
     n = len(state.own)
-    hood = _grown(problem, x, group, round_ * RESTART_NEIGHBOURS // 2, state.lengths)
     trial, lengths = x.copy(), state.lengths.copy()
     for k in hood:
         genes = slice(int(tb.gene_off[k]), int(tb.gene_off[k] + 2 * tb.n_wp[k]))
