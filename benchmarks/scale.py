@@ -34,7 +34,9 @@ was feasible and over all N) and wall(128) / wall(32).  Files: ``scale.md``,
 ``scale.json`` (raw rows, written after every run) and ``scale.png`` in ``--out``; away
 from the defaults the name says the options (:func:`results_stem`, e.g.
 ``scale-strait-tol0,0-layers.md``).
-``--from-json PATH`` redraws table and plot from saved rows without running.
+``--from-json PATH`` redraws table and plot from saved rows without running; with
+``--merge NEW.json`` it first replaces those rows that ``NEW.json`` re-ran (same N, seed and
+method; e.g. a few runs re-done with ``--out`` elsewhere) and lists the re-runs under the table.
 
 ``--push``: N = 512 and 1000, one seed (the first of ``--seeds``), 600 s timeout
 (unless ``--timeout-s`` is given); writes ``scale-push.*`` and reports the largest N
@@ -354,6 +356,9 @@ def report(rows: list[dict], out: Path, stem: str, command: str, meta: dict | No
              f"Per (method, N), crossing = {crossing}:", "",
              *table(summary), "", "Growth of the median wall time (least squares on log N, log wall):", "",
              *growth_lines(g), ""]
+    for rerun in meta.get("reruns", []):
+        which = ", ".join(f"N={n} seed={seed}" for n, seed, _ in rerun["rows"])
+        lines += [f"Re-run on {rerun.get('started', '?')}: {which}, by `{rerun.get('command')}`.", ""]
     if push:
         best = {}
         for r in rows:
@@ -393,6 +398,20 @@ def _crossing(rows: list[dict], meta: dict) -> str:
         return str(meta["crossing"])
     found = sorted({r.get("crossing", "mirror") for r in rows}) or ["mirror"]
     return "+".join(found)
+
+
+def _key(row: dict) -> tuple:
+    return row["n"], row["seed"], row["method"]
+
+
+def merged(data: dict, new: dict) -> dict:
+    """``data`` (a results file's content) with its rows replaced by ``new``'s rows of the
+    same (N, seed, method), the others appended, and ``new``'s command listed under
+    ``reruns``."""
+    fresh = {_key(r): r for r in new["rows"]}
+    rows = [fresh.pop(_key(r), r) for r in data["rows"]] + list(fresh.values())
+    rerun = {"command": new.get("command"), "started": new.get("started"), "rows": [list(_key(r)) for r in new["rows"]]}
+    return {**data, "rows": rows, "reruns": [*data.get("reruns", []), rerun]}
 
 
 def results_stem(push: bool, crossing: str, layout: str, tolerance: str, layers: str) -> str:
@@ -443,6 +462,9 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--out", type=Path, default=None,
                     help="output directory (default benchmarks/results; with --from-json, that file's directory)")
     ap.add_argument("--from-json", type=Path, help="redraw table and plot from saved rows; no runs")
+    ap.add_argument("--merge", type=Path,
+                    help="with --from-json: first replace its rows by this file's rows of the same (N, seed, "
+                         "method), e.g. a few runs re-done with --out elsewhere, and record them as re-runs")
     ap.add_argument("--push", action="store_true", help="N = 512 and 1000, one seed, 600 s timeout")
     ap.add_argument("--no-warm-up", action="store_true", help="skip the numba cache warm-up child")
     a = ap.parse_args(argv)
@@ -450,6 +472,9 @@ def main(argv: list[str] | None = None) -> None:
 
     if a.from_json:
         data = json.loads(a.from_json.read_text())
+        if a.merge:
+            data = merged(data, json.loads(a.merge.read_text()))
+            a.from_json.write_text(json.dumps(data, indent=1, default=float) + "\n", encoding="utf-8")
         report(data["rows"], a.out or a.from_json.parent, a.from_json.stem, data.get("command", command), meta=data,
                push=bool(data.get("push")))
         return
