@@ -1,6 +1,6 @@
 """How planning scales with the swarm size (issue 10, "Swarms, not squads").
 
-``python benchmarks/scale.py [--sizes 8,16,32,64,128,256] [--seeds 1,2,3,4,5]
+``python benchmarks/scale.py [--sizes 8,16,32,64,128,256] [--seeds 1,2,3,4,5] [--plan-seeds 1-3]
 [--methods default,lshade] [--crossing mirror|local] [--layout swarm|strait] [--tolerance DELAY_S,SPEED_PCT]
 [--layers 60,90,120] [--timeout-s 900] [--out benchmarks/results]``
 
@@ -13,8 +13,11 @@ aircraft's lines; ``--tolerance``: the execution envelope written into every sce
 e.g. ``0,0``; by default none is written and the planner's default applies; ``--layers``:
 the air domain's ``altitude_layers_m``, none by default) is planned with ``swarmplan.plan(scenario, seed=s)``
 (method ``default``: no ``algorithm=``, whatever the planner's default is) or
-``swarmplan.plan(scenario, seed=s, algorithm=M)``, **each run in a fresh subprocess**
-(``python benchmarks/scale.py --one N SEED METHOD OUT.json [CROSSING [LAYOUT [TOLERANCE [LAYERS]]]]``), so that peak memory
+``swarmplan.plan(scenario, seed=s, algorithm=M)`` (``--plan-seeds``: with each of those
+seeds instead, every scenario planned several times: one run per scenario cannot tell two
+variants of the search apart, the random stream alone moves a 128-vehicle strait's gap
+between 1.35 and 1.59 %), **each run in a fresh subprocess**
+(``python benchmarks/scale.py --one N SEED METHOD OUT.json [CROSSING [LAYOUT [TOLERANCE [LAYERS [PLAN_SEED]]]]]``), so that peak memory
 (the child's ``VmHWM``) is per run.  A run whose process exceeds ``--timeout-s`` (the
 whole child: start-up, scenario, plan, re-check) is killed and counts as infeasible
 with wall = timeout.  Before the sweep one tiny warm-up child
@@ -35,8 +38,8 @@ was feasible and over all N) and wall(128) / wall(32).  Files: ``scale.md``,
 from the defaults the name says the options (:func:`results_stem`, e.g.
 ``scale-strait-tol0,0-layers.md``).
 ``--from-json PATH`` redraws table and plot from saved rows without running; with
-``--merge NEW.json`` it first replaces those rows that ``NEW.json`` re-ran (same N, seed and
-method; e.g. a few runs re-done with ``--out`` elsewhere) and lists the re-runs under the table.
+``--merge NEW.json`` it first replaces those rows that ``NEW.json`` re-ran (same N, seed, plan seed
+and method; e.g. a few runs re-done with ``--out`` elsewhere) and lists the re-runs under the table.
 
 ``--push``: N = 512 and 1000, one seed (the first of ``--seeds``), 600 s timeout
 (unless ``--timeout-s`` is given); writes ``scale-push.*`` and reports the largest N
@@ -104,15 +107,17 @@ def scenario(n: int, seed: int, crossing: str = "mirror", layout: str = "swarm",
 
 
 def run_one(n: int, seed: int, method: str, out: Path, crossing: str = "mirror", layout: str = "swarm",
-            tolerance: str = "default", layers: str = "none") -> dict:
-    """Plan :func:`scenario` with ``method`` in this process; write the row to ``out``."""
+            tolerance: str = "default", layers: str = "none", plan_seed: int | str | None = None) -> dict:
+    """Plan :func:`scenario` with ``method`` in this process; write the row to ``out``.
+    ``plan_seed``: the planner's seed (default ``seed``, the scenario's)."""
+    plan_seed = seed if plan_seed in (None, "") else int(plan_seed)
     import resource
 
     import swarmplan
 
     sc = swarmplan.load_scenario(scenario(n, seed, crossing, layout, tolerance, layers))
     t0 = time.perf_counter()
-    p = swarmplan.plan(sc, seed=seed, **_plan_kwargs(method))
+    p = swarmplan.plan(sc, seed=plan_seed, **_plan_kwargs(method))
     wall = time.perf_counter() - t0
     rss = _vm_hwm_mib()
     if rss is None:  # not Linux: ru_maxrss is KiB on Linux, bytes on macOS
@@ -123,7 +128,7 @@ def run_one(n: int, seed: int, method: str, out: Path, crossing: str = "mirror",
     evals = int(p.solver.get("evaluations") or 0)
     fails = Counter(f["constraint"] for f in p.failures)
     row = {
-        "n": n, "seed": seed, "method": method, "crossing": crossing, "layout": layout, "tolerance": tolerance,
+        "n": n, "seed": seed, "plan_seed": plan_seed, "method": method, "crossing": crossing, "layout": layout, "tolerance": tolerance,
         "layers": layers, "algorithm": p.solver.get("algorithm"),
         "status": "ok", "feasible": bool(p.feasible), "att_s": p.att_s,
         "wall_s": wall, "solver_wall_s": p.solver.get("wall_s"), "evaluations": evals,
@@ -166,15 +171,17 @@ def _child_env() -> dict:
 
 
 def spawn(n: int, seed: int, method: str, timeout_s: float, crossing: str = "mirror", layout: str = "swarm",
-          tolerance: str = "default", layers: str = "none") -> dict:
-    """One run in a fresh subprocess, killed after ``timeout_s``."""
+          tolerance: str = "default", layers: str = "none", plan_seed: int | None = None) -> dict:
+    """One run in a fresh subprocess, killed after ``timeout_s`` (``plan_seed``: the
+    planner's seed, default ``seed``)."""
+    plan_seed = seed if plan_seed is None else int(plan_seed)
     with tempfile.TemporaryDirectory(prefix="swarmplan-scale-") as tmp:
-        out = Path(tmp) / f"run-{n}-{seed}-{method}.json"
+        out = Path(tmp) / f"run-{n}-{seed}-{plan_seed}-{method}.json"
         log = Path(tmp) / "child.log"
         t0 = time.perf_counter()
         with log.open("wb") as fh:
             proc = subprocess.Popen(_child_cmd("--one", str(n), str(seed), method, str(out), crossing, layout, tolerance,
-                                              layers),
+                                              layers, str(plan_seed)),
                                     env=_child_env(),
                                     stdout=fh, stderr=subprocess.STDOUT, start_new_session=True)
             peak, timed_out = None, False
@@ -187,7 +194,8 @@ def spawn(n: int, seed: int, method: str, timeout_s: float, crossing: str = "mir
                     break
                 time.sleep(0.2)
         elapsed = time.perf_counter() - t0
-        base = {"n": n, "seed": seed, "method": method, "crossing": crossing, "process_s": elapsed}
+        base = {"n": n, "seed": seed, "plan_seed": plan_seed, "method": method, "crossing": crossing,
+                "process_s": elapsed}
         if timed_out:
             return {**base, "status": "timeout", "feasible": False, "wall_s": float(timeout_s), "peak_rss_mib": peak}
         if proc.returncode != 0 or not out.exists():
@@ -356,8 +364,16 @@ def report(rows: list[dict], out: Path, stem: str, command: str, meta: dict | No
              f"Per (method, N), crossing = {crossing}:", "",
              *table(summary), "", "Growth of the median wall time (least squares on log N, log wall):", "",
              *growth_lines(g), ""]
+    if meta.get("plan_seeds"):  # several runs per scenario: each one, to see the spread
+        lines += ["Every run (scenario seed, plan seed):", "",
+                  "| method | N | seed | plan seed | feasible | wall (s) | evaluations | gap % | failures |",
+                  "|---|---|---|---|---|---|---|---|---|"]
+        lines += [f"| {r['method']} | {r['n']} | {r['seed']} | {r.get('plan_seed', r['seed'])} | {r['feasible']} "
+                  f"| {_fmt(r.get('wall_s'))} | {_fmt(r.get('evaluations'), ',.0f')} | {_fmt(r.get('gap_pct'))} "
+                  f"| {r.get('failures', '-')} |" for r in rows]
+        lines.append("")
     for rerun in meta.get("reruns", []):
-        which = ", ".join(f"N={n} seed={seed}" for n, seed, _ in rerun["rows"])
+        which = ", ".join(f"N={r[0]} seed={r[1]}" + (f" plan seed={r[3]}" if len(r) > 3 else "") for r in rerun["rows"])
         lines += [f"Re-run on {rerun.get('started', '?')}: {which}, by `{rerun.get('command')}`.", ""]
     if push:
         best = {}
@@ -401,7 +417,7 @@ def _crossing(rows: list[dict], meta: dict) -> str:
 
 
 def _key(row: dict) -> tuple:
-    return row["n"], row["seed"], row["method"]
+    return row["n"], row["seed"], row.get("plan_seed", row["seed"]), row["method"]
 
 
 def merged(data: dict, new: dict) -> dict:
@@ -410,17 +426,20 @@ def merged(data: dict, new: dict) -> dict:
     ``reruns``."""
     fresh = {_key(r): r for r in new["rows"]}
     rows = [fresh.pop(_key(r), r) for r in data["rows"]] + list(fresh.values())
-    rerun = {"command": new.get("command"), "started": new.get("started"), "rows": [list(_key(r)) for r in new["rows"]]}
+    rerun = {"command": new.get("command"), "started": new.get("started"),
+             "rows": [[r["n"], r["seed"], r["method"]] + ([r["plan_seed"]] if r.get("plan_seed", r["seed"]) != r["seed"]
+                                                          else []) for r in new["rows"]]}
     return {**data, "rows": rows, "reruns": [*data.get("reruns", []), rerun]}
 
 
-def results_stem(push: bool, crossing: str, layout: str, tolerance: str, layers: str) -> str:
+def results_stem(push: bool, crossing: str, layout: str, tolerance: str, layers: str,
+                 plan_seeds: bool = False) -> str:
     """The results' file name: ``scale``, with a part per option away from its default
-    (e.g. ``scale-strait-tol0,0-layers`` for ``--layout strait --tolerance 0,0 --layers ...``),
-    so that one sweep does not overwrite another's."""
+    (e.g. ``scale-strait-tol0,0-layers`` for ``--layout strait --tolerance 0,0 --layers ...``,
+    ``-plans`` with ``--plan-seeds``), so that one sweep does not overwrite another's."""
     parts = ["scale"] + ["push"] * push + ["local"] * (crossing == "local") + ["strait"] * (layout == "strait")
     parts += [f"tol{tolerance}"] * (tolerance != "default") + ["layers"] * (layers != "none")
-    return "-".join(parts)
+    return "-".join(parts + ["plans"] * bool(plan_seeds))
 
 
 def _ints(s: str) -> list[int]:
@@ -439,7 +458,7 @@ def main(argv: list[str] | None = None) -> None:
     argv = sys.argv[1:] if argv is None else argv
     if argv[:1] == ["--one"]:
         n, seed, method, out = argv[1:5]
-        run_one(int(n), int(seed), method, Path(out), *argv[5:9])
+        run_one(int(n), int(seed), method, Path(out), *argv[5:10])
         return
     if argv[:1] == ["--warm-up"]:
         warm_up(argv[1].split(","))
@@ -447,6 +466,9 @@ def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--sizes", type=_ints, default=list(SIZES), help="e.g. 8,16,32 (default 8..256)")
     ap.add_argument("--seeds", type=_ints, default=[1, 2, 3, 4, 5], help="e.g. 1,2 or 1-5 (default 1-5)")
+    ap.add_argument("--plan-seeds", type=_ints, default=None,
+                    help="plan every scenario seed with each of these planner seeds, e.g. 1-3 (default: the "
+                         "scenario's own seed); one run per scenario cannot tell two variants of the search apart")
     ap.add_argument("--methods", default="default,lshade", help="comma-separated; 'default' = plan() without algorithm=")
     ap.add_argument("--crossing", choices=CROSSINGS, default="mirror",
                     help="scenario layout (make_swarm crossing=): 'mirror' (default, one central knot) or "
@@ -483,9 +505,10 @@ def main(argv: list[str] | None = None) -> None:
     sizes = list(PUSH_SIZES) if a.push else a.sizes
     seeds = a.seeds[:1] if a.push else a.seeds
     timeout = a.timeout_s if a.timeout_s is not None else (600.0 if a.push else 900.0)
-    stem = results_stem(a.push, a.crossing, a.layout, a.tolerance, a.layers)
+    stem = results_stem(a.push, a.crossing, a.layout, a.tolerance, a.layers, bool(a.plan_seeds))
     a.out = a.out or RESULTS
     meta = {"command": command, "machine": machine_note(), "timeout_s": timeout, "sizes": sizes, "seeds": seeds,
+            "plan_seeds": a.plan_seeds,
             "methods": methods, "crossing": a.crossing, "layout": a.layout, "tolerance": a.tolerance, "layers": a.layers, "push": a.push, "started": time.strftime("%Y-%m-%d %H:%M:%S")}
     a.out.mkdir(parents=True, exist_ok=True)
     if not a.no_warm_up:
@@ -496,12 +519,13 @@ def main(argv: list[str] | None = None) -> None:
     skip: set[str] = set()
     for n in sizes:
         for seed in seeds:
-            for m in methods:
+            for m, ps in ((m, ps) for m in methods for ps in (a.plan_seeds or [seed])):
                 if m in skip:
                     continue
-                r = spawn(n, seed, m, timeout, a.crossing, a.layout, a.tolerance, a.layers)
+                r = spawn(n, seed, m, timeout, a.crossing, a.layout, a.tolerance, a.layers, ps)
                 rows.append(r)
-                print(f"{m:>10} N={n:<5} seed={seed}: {r['status']:<8} feasible={r['feasible']!s:<5} "
+                print(f"{m:>10} N={n:<5} seed={seed}{f' plan seed={ps}' if a.plan_seeds else ''}: "
+                      f"{r['status']:<8} feasible={r['feasible']!s:<5} "
                       f"wall={_fmt(r.get('wall_s'))} s evals={_fmt(r.get('evaluations'), ',.0f')} "
                       f"gap={_fmt(r.get('gap_pct'))} % rss={_fmt(r.get('peak_rss_mib'), ',.0f')} MiB "
                       f"re-check agrees={r.get('check_agrees', '-')}", flush=True)

@@ -28,3 +28,12 @@ def test_a_re_run_replaces_only_its_own_rows_and_is_listed_under_the_table():
                               "rows": [[64, 1, "default"], [128, 1, "default"]]}]
     again = scale.merged(out, {"command": "c", "rows": [_row(32, 1, 4.0)]})
     assert len(again["reruns"]) == 2 and again["rows"][0]["wall_s"] == 4.0
+    # another plan seed of the same scenario is another run, not a re-run of it
+    other = scale.merged(again, {"command": "c", "rows": [{**_row(32, 1, 6.0), "plan_seed": 2}]})
+    assert [(r["n"], r.get("plan_seed", r["seed"]), r["wall_s"]) for r in other["rows"]][:1] == [(32, 1, 4.0)]
+    assert other["rows"][-1]["wall_s"] == 6.0 and other["reruns"][-1]["rows"] == [[32, 1, "default", 2]]
+
+
+def test_a_sweep_over_plan_seeds_writes_its_own_files():
+    assert scale.results_stem(False, "mirror", "strait", "0,0", "none") == "scale-strait-tol0,0"
+    assert scale.results_stem(False, "mirror", "strait", "0,0", "none", plan_seeds=True) == "scale-strait-tol0,0-plans"
