@@ -17,7 +17,8 @@ the air domain's ``altitude_layers_m``, none by default) is planned with ``swarm
 seeds instead, every scenario planned several times: one run per scenario cannot tell two
 variants of the search apart, the random stream alone moves a 128-vehicle strait's gap
 between 1.35 and 1.59 %), **each run in a fresh subprocess**
-(``python benchmarks/scale.py --one N SEED METHOD OUT.json [CROSSING [LAYOUT [TOLERANCE [LAYERS [PLAN_SEED]]]]]``), so that peak memory
+(``python benchmarks/scale.py --one N SEED METHOD OUT.json [CROSSING [LAYOUT [TOLERANCE
+[LAYERS [PLAN_SEED]]]]]``), so that peak memory
 (the child's ``VmHWM``) is per run.  A run whose process exceeds ``--timeout-s`` (the
 whole child: start-up, scenario, plan, re-check) is killed and counts as infeasible
 with wall = timeout.  Before the sweep one tiny warm-up child
@@ -128,7 +129,8 @@ def run_one(n: int, seed: int, method: str, out: Path, crossing: str = "mirror",
     evals = int(p.solver.get("evaluations") or 0)
     fails = Counter(f["constraint"] for f in p.failures)
     row = {
-        "n": n, "seed": seed, "plan_seed": plan_seed, "method": method, "crossing": crossing, "layout": layout, "tolerance": tolerance,
+        "n": n, "seed": seed, "plan_seed": plan_seed, "method": method, "crossing": crossing, "layout": layout,
+        "tolerance": tolerance,
         "layers": layers, "algorithm": p.solver.get("algorithm"),
         "status": "ok", "feasible": bool(p.feasible), "att_s": p.att_s,
         "wall_s": wall, "solver_wall_s": p.solver.get("wall_s"), "evaluations": evals,
@@ -374,7 +376,7 @@ def report(rows: list[dict], out: Path, stem: str, command: str, meta: dict | No
         lines.append("")
     for rerun in meta.get("reruns", []):
         which = ", ".join(f"N={r[0]} seed={r[1]}" + (f" plan seed={r[3]}" if len(r) > 3 else "") for r in rerun["rows"])
-        lines += [f"Re-run on {rerun.get('started', '?')}: {which}, by `{rerun.get('command')}`.", ""]
+        lines += [f"Rows run again or added on {rerun.get('started', '?')}: {which}, by `{rerun.get('command')}`.", ""]
     if push:
         best = {}
         for r in rows:

@@ -27,8 +27,8 @@ right: what fails are local conflicts between a few vehicles.  So:
    of the vehicles that constrain it most, and :data:`RESTART_ROUNDS` more once that
    neighbourhood stops growing): it and those vehicles are put back on their shortest
    routes and placed again one at a time, in a random order; a restart that leaves the
-   whole plan fewer conflicts is kept and the repairs go on.  What is still in conflict then is reported
-   in :attr:`Outcome.given_up`;
+   whole plan fewer conflicts is kept and the repairs go on.  What is still in conflict
+   then is reported in :attr:`Outcome.given_up`;
 5. once feasible, polish: the vehicles furthest above their shortest time are re-optimised
    alone (:func:`_polish`), then priority swaps (:func:`_swap`) give a vehicle that a late
    place left on a long detour its shortest route back and move the few vehicles in its
