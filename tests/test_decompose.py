@@ -73,23 +73,30 @@ def strait64():
 
 @pytest.mark.parametrize("kw, layered", [({}, False), ({"tolerance": (10, 5)}, False),
                                          ({"time_check": "discrete"}, False),
-                                         ({"constraint_mode": "flyable"}, False), ({}, True)])
+                                         ({"constraint_mode": "flyable"}, False), ({}, True),
+                                         ({"window": 120.0}, False), ({"window": 120.0, "tolerance": (10, 5)}, False)])
 def test_a_crowded_sub_problem_measures_only_whom_it_can_meet_and_the_same_verdicts(strait64, kw, layered):
     """With many held vehicles a sub-problem measures, per candidate, only those its time
     boxes do not prove clear (everyone crosses everyone here: every path box meets every
-    other).  What it measures, and every verdict, is what the whole problem measures."""
+    other).  What it measures, and every verdict, is what the whole problem measures
+    (with an arrival window too: every vehicle, free or held, with a hold of its own)."""
     sc = strait64
+    kw = dict(kw)
+    window = kw.pop("window", 0.0)
     if layered:
         sc = assign_layers(swarmplan.load_scenario(
             scale_scenarios.with_layers(scale_scenarios.make_strait(64, 1), [60, 90, 120])))
+    if window:
+        sc = sc.model_copy(update={"arrival_window_s": window})
     problem = Problem(sc, clearance_m=0.01, **kw)
     rng = np.random.default_rng(5)
     x = seed_population(problem, 1, rng, jitter=0.0)[0]
+    if window:
+        x[problem.tables.hold_off:] = rng.uniform(0.0, window, len(sc.platforms))
     lengths = problem.evaluate(x[None]).raw.length[0]
-    tb = problem.tables
     for group in ([3], [10, 40], [63]):
-        genes = np.concatenate([np.arange(tb.gene_off[k], tb.gene_off[k] + 2 * tb.n_wp[k]) for k in group])
-        half = 0.06 * np.repeat(lengths[group], 2 * tb.n_wp[group])
+        genes = problem.genes(group)
+        half = 0.06 * problem.gene_scale(lengths)[genes]
         lower = np.maximum(problem.lower[genes], x[genes] - half)
         upper = np.minimum(problem.upper[genes], x[genes] + half)
         sub = problem.restrict(group, x, lengths, lower, upper)

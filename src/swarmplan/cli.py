@@ -6,6 +6,8 @@ says what fails), 2 bad input (one line on stderr, nothing written).
 
 from __future__ import annotations
 
+import math
+
 import sys
 import time
 import unicodedata
@@ -59,6 +61,14 @@ def _tolerance(text: str | None) -> tuple[float, float] | None:
     except ValueError as exc:
         msg = str(exc) if "must" in str(exc) else "must be two numbers, delay_s and speed_pct (e.g. 10,5)"
         _fail(f"--tolerance {_shown(text, 40)!r}: {msg}")
+
+
+def _check_window(seconds: float | None) -> None:
+    """``--arrival-window SECONDS``: a number of seconds from 0 to a day (or not given)."""
+    from .scenario import ARRIVAL_WINDOW_MAX
+
+    if seconds is not None and not (math.isfinite(seconds) and 0.0 <= seconds <= ARRIVAL_WINDOW_MAX):
+        _fail(f"--arrival-window {seconds:g}: must be a number of seconds from 0 to {ARRIVAL_WINDOW_MAX:g}")
 
 
 ScenarioArg = typer.Argument(None, metavar="SCENARIO", help="Scenario file (JSON or YAML); omit for the built-in paper lake.",
@@ -124,6 +134,11 @@ def plan_cmd(
     tolerance: Optional[str] = typer.Option(None, "--tolerance", metavar="DELAY_S,SPEED_PCT",
                                             help=TOLERANCE_HELP + " (default: the scenario's "
                                                  "tolerance, else 10,5; none with --paper or the discrete check)."),
+    arrival_window: Optional[float] = typer.Option(
+        None, "--arrival-window", metavar="SECONDS",
+        help="Arrivals may spread over this many seconds: each vehicle may arrive up to SECONDS after the "
+             "common arrival, leaving later at no cost in travel time (default: the scenario's "
+             "arrival_window_s, else 0: everybody arrives together, as in the paper)."),
     report: Optional[Path] = typer.Option(None, "--report", help="Also write the figures to this folder."),
     patience: Optional[int] = typer.Option(None, "--patience", metavar="EVALS",
                                            help=f"Stop once the best feasible ATT improved by less than "
@@ -142,11 +157,13 @@ def plan_cmd(
     from .options import PlanOptions
     from .planner import plan
 
+    _check_window(arrival_window)
     try:
         options = PlanOptions.of(paper=paper, seed=seed, algorithm=algorithm, population=population, generations=generations,
                                  max_evaluations=max_evaluations, time_check=time_check, penalty=penalty,
                                  waypoints=waypoints, workers=workers, patience=patience,
                                  early_stop=False if no_early_stop else None, tolerance=_tolerance(tolerance),
+                                 arrival_window_s=arrival_window,
                                  constraint_mode="flyable" if flyable else "polyline")
         inputs = _inputs(scenario)
         check_output(output, inputs=inputs)  # before the search, not after it
@@ -852,12 +869,14 @@ def _held_line(scenario, p: Plan) -> None:
 
 
 def _summary(p: Plan) -> None:
-    checks = ", ".join(w for w in (p.time_check, _envelope_words(p)) if w)
+    window = f"arrivals within {p.arrival_window_s:g} s" if p.arrival_window_s else ""
+    checks = ", ".join(w for w in (p.time_check, _envelope_words(p), window) if w)
     table = Table(title=f"{_shown(p.scenario)}: {'FEASIBLE' if p.feasible else 'NOT FEASIBLE'}  "
                         f"ATT {p.att_s:.1f} s  ({checks})")
     layered = any("altitude_m" in pl for pl in p.platforms)  # altitude layers: each aircraft's
-    cols = ("id", "domain", *(("alt m",) if layered else ()), "length m", "travel s", "depart s", "geo-fence",
-            "turning", "collision", "link")
+    held = bool(p.arrival_window_s)  # an arrival window: each vehicle's hold
+    cols = ("id", "domain", *(("alt m",) if layered else ()), "length m", "travel s", "depart s",
+            *(("hold s",) if held else ()), "geo-fence", "turning", "collision", "link")
     for col in cols:
         table.add_column(col, justify="right" if col.endswith((" m", " s")) else "left")
     for pl in p.platforms:
@@ -868,7 +887,7 @@ def _summary(p: Plan) -> None:
             marks.append("[green]ok[/]" if ok else f"[red]FAIL {v:.1f} m[/]")
         alt = (f"{pl['altitude_m']:g}" if "altitude_m" in pl else "-",) if layered else ()
         table.add_row(_shown(pl["id"]), _shown(pl["domain"]), *alt, f"{pl['length_m']:.0f}", f"{pl['travel_time_s']:.1f}",
-                      f"{pl['departure_s']:.1f}", *marks)
+                      f"{pl['departure_s']:.1f}", *((f"{pl.get('hold_s') or 0.0:.1f}",) if held else ()), *marks)
     out.print(table)
     for f in p.failures:
         out.print(f"  [red]✗[/] {_shown(f['constraint'])}: {_shown(f['message'], 2000)}", highlight=False)

@@ -135,6 +135,8 @@ class Tables(NamedTuple):
     arc_pts: int  # most points one turn adds to a flown path
     env_delay: float  # seconds: execution envelope, latest departure after the schedule (0: none)
     env_speed: float  # fraction: execution envelope, speed within 1 +- this (0: as planned)
+    hold_off: int  # gene of platform 0's hold (seconds it arrives after the common arrival; the
+    #                others follow it), -1: no holds (every platform arrives together, eq. 14)
     # -- flows (current on surface platforms, wind on air platforms)
     flow: np.ndarray  # (n, 2) m/s, the steady flow on each platform (east, north)
     flowing: int  # 1: legs timed one by one (a flow: ground speed per leg; or the dynamics model), 0: constant speed
@@ -262,10 +264,12 @@ def _measure_range(X, geo, tb, time_check, lo, hi, out, skip):
     fast = np.empty(n)
     slow = np.empty(n)
     unit = np.ones(n)
+    hold = np.zeros(n)
     measure_all = np.zeros(tb.pair_i.shape[0], dtype=np.bool_)
     for b in range(lo, hi):
         skipped = skip[b] if skip.shape[0] > 0 else measure_all
         _build_paths(X[b], tb, pts, cum)
+        _holds_into(X[b], tb, hold)
         for p in range(n):
             t, r, w = 0.0, np.inf, -1
             if tb.active[p]:
@@ -295,7 +299,7 @@ def _measure_range(X, geo, tb, time_check, lo, hi, out, skip):
         if tb.flowing:
             # Ground speed per piece: the pair kernels run on the time coordinate
             # (arc length = seconds at ground speed, speed 1), see leg_times_into.
-            _timing(gp, gc, goff, tb, tcum, travel, dep, out.unflyable[b], fast, slow, dev, shift, tail)
+            _timing(gp, gc, goff, tb, tcum, travel, dep, out.unflyable[b], fast, slow, dev, shift, tail, hold)
             _hold_ramps(goff, tcum, shift, tail)
             tc, speed = tcum, unit
         else:
@@ -307,7 +311,7 @@ def _measure_range(X, geo, tb, time_check, lo, hi, out, skip):
             tc, speed = gc, tb.speed
         for p in range(n):
             out.travel[b, p] = travel[p]
-        t_end = departures_into(travel, dep, tb.t_floor)
+        t_end = departures_into(travel, dep, tb.t_floor, hold)
         for p in range(n):  # when each starts to move in the pair checks (a start from rest: later)
             dep_pos[p] = dep[p] + shift[p]
         enveloped = tb.env_delay > 0.0 or spread > 0.0
@@ -335,7 +339,7 @@ def _measure_range(X, geo, tb, time_check, lo, hi, out, skip):
 
 
 @njit(cache=True)
-def _timing(pts, cum, off, tb, tcum, travel, dep, unflyable, fast, slow, dev, shift, tail):
+def _timing(pts, cum, off, tb, tcum, travel, dep, unflyable, fast, slow, dev, shift, tail, hold):
     """Every platform's time coordinate in its flow: the one timing of the kernels
     (:func:`~swarmplan.timeline.leg_times_into` per platform).
 
@@ -370,7 +374,15 @@ def _timing(pts, cum, off, tb, tcum, travel, dep, unflyable, fast, slow, dev, sh
             shift[p] = sh
             tail[p] = ta
         if it + 1 < tb.passes:
-            departures_into(travel, dep, tb.t_floor)
+            departures_into(travel, dep, tb.t_floor, hold)
+
+
+@njit(cache=True)
+def _holds_into(x, tb, hold):
+    """Each platform's hold (seconds after the common arrival) from candidate ``x`` (D,)
+    into ``hold`` (n,): its hold gene, or 0 without holds (``tb.hold_off`` -1)."""
+    for p in range(hold.shape[0]):
+        hold[p] = x[tb.hold_off + p] if tb.hold_off >= 0 else 0.0
 
 
 @njit(cache=True)
@@ -624,9 +636,10 @@ def time_boxes(tables: Tables, X: np.ndarray, t_ref: float, t_end: float, slabs:
     tables : Tables of the platforms boxed (no flow: constant speeds)
     X : (b, D) candidates of those platforms
     t_ref : seconds, the common arrival; at least every travel time of ``X`` (checked by
-        the caller: a platform that would have left before 0 is not boxed)
-    t_end : seconds, the last moment any platform may move (``t_ref`` plus the
-        envelope's latest late arrival)
+        the caller: a platform that would have left before 0 is not boxed); a platform
+        with a hold arrives that much later
+    t_end : seconds, the last moment any platform may move (``t_ref`` plus the longest
+        hold and the envelope's latest late arrival)
     slabs : number of equal time slabs of ``[0, t_end]``
 
     Returns
@@ -656,8 +669,10 @@ def _time_boxes(X, tb, t_ref, t_end, box, length):
     dep = np.empty(n)
     fast = np.empty(n)
     slow = np.empty(n)
+    hold = np.zeros(n)
     for b in range(X.shape[0]):
         _build_paths(X[b], tb, pts, cum)
+        _holds_into(X[b], tb, hold)
         if tb.flyable:
             _build_flown(pts, tb, fpts, fcum, foff, fit)
             gp, gc, goff = fpts, fcum, foff
@@ -665,7 +680,7 @@ def _time_boxes(X, tb, t_ref, t_end, box, length):
             gp, gc, goff = pts, cum, tb.pt_off
         for p in range(n):
             length[b, p] = gc[goff[p + 1] - 1]
-            dep[p] = t_ref - length[b, p] / tb.speed[p]
+            dep[p] = t_ref - length[b, p] / tb.speed[p] + hold[p]
             fast[p] = tb.speed[p] * (1.0 + tb.env_speed)
             slow[p] = tb.speed[p] * (1.0 - tb.env_speed)
         _slab_boxes(gp, gc, goff, dep, fast, slow, t_end, box[b], tb.env_delay)
@@ -1374,8 +1389,8 @@ def checked_paths(tables: Tables, x: np.ndarray) -> tuple[np.ndarray, np.ndarray
     return fpts[:end].copy(), fcum[:end].copy(), foff
 
 
-def checked_times(tables: Tables, pts: np.ndarray, cum: np.ndarray, off: np.ndarray
-                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def checked_times(tables: Tables, pts: np.ndarray, cum: np.ndarray, off: np.ndarray,
+                  holds: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """When each platform passes each point of its checked path, after its departure, in
     its flow (:func:`_timing`, the kernels' one timing, on one candidate's paths).
 
@@ -1383,6 +1398,8 @@ def checked_times(tables: Tables, pts: np.ndarray, cum: np.ndarray, off: np.ndar
     ----------
     tables : Tables (speeds, flows, the envelope's speed band)
     pts, cum, off : the checked paths (:func:`checked_paths`)
+    holds : (n,) seconds, each platform's hold (a flow that changes in time is met
+        when the platform flies); default 0
 
     Returns
     -------
@@ -1398,7 +1415,8 @@ def checked_times(tables: Tables, pts: np.ndarray, cum: np.ndarray, off: np.ndar
     times = np.empty(len(pts))
     travel, dep, unflyable, fast, slow, dev, shift, tail = (np.zeros(n) for _ in range(8))
     tb = tables._replace(active=np.ones(n, dtype=np.int64))
-    _timing(pts, cum, off, tb, times, travel, dep, unflyable, fast, slow, dev, shift, tail)
+    hold = np.zeros(n) if holds is None else np.ascontiguousarray(holds, dtype=np.float64)
+    _timing(pts, cum, off, tb, times, travel, dep, unflyable, fast, slow, dev, shift, tail, hold)
     return times, unflyable, fast, slow
 
 

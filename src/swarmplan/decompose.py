@@ -34,6 +34,11 @@ right: what fails are local conflicts between a few vehicles.  So:
    place left on a long detour its shortest route back and move the few vehicles in its
    way instead, when that lowers the ATT.
 
+With an arrival window (``Scenario.arrival_window_s``) each vehicle's hold is one more
+gene of its own: a placement that fails first tries its route with each hold of
+:data:`HOLD_STEPS` (:func:`_hold_scan`: leaving later costs no travel time), the
+detours try them too, and the repairs search the hold with the waypoints.
+
 Departures couple everybody only through the slowest vehicle (eq. 14); a repair that
 changes which vehicle is slowest shifts every departure alike, which leaves the pairs
 of held vehicles as they were (exactly so for the continuous check; the discrete
@@ -76,6 +81,9 @@ WINDOW = 0.08
 POLISH_MIN_EXCESS = 1e-3
 #: Sideways moves of a detour, as fractions of the vehicle's path length (both sides).
 DETOUR_STEPS = (0.004, 0.01, 0.02, 0.04, 0.07, 0.11, 0.16, 0.22, 0.32, 0.45)
+#: Holds a placement or a detour tries on a vehicle's current route, as fractions of the
+#: arrival window (with one: waiting at the start costs no travel time).
+HOLD_STEPS = np.linspace(0.0, 1.0, 25)
 #: Failed repairs of one group after which its conflicts are given up (and reported).
 GIVE_UP_TRIES = 3
 #: Once only given-up groups are left, rounds of restarts (:func:`_restart`) while budget
@@ -225,7 +233,7 @@ class _Search:
     problem: Problem
     solver: Solver
     rng: np.random.Generator
-    gene_scale: np.ndarray  # (D,) metres, each gene's vehicle's path length
+    gene_scale: np.ndarray  # (D,) each gene's vehicle's path length (metres), or the window (a hold, s)
     seed_fraction: float
     cap: int
     progress: Callable[[dict], None] | None
@@ -264,7 +272,7 @@ def solve_decomposed(problem: Problem, x0: np.ndarray, rng: np.random.Generator,
     n = len(problem.scenario.platforms)
     tb = problem.tables
     lengths = problem.evaluate(x[None, :]).raw.length[0]
-    ctx = _Search(problem, solver, rng, np.repeat(lengths, 2 * tb.n_wp), seed_fraction, max_evaluations,
+    ctx = _Search(problem, solver, rng, problem.gene_scale(lengths), seed_fraction, max_evaluations,
                   progress, should_stop, nfev=1)
     rounds = repairs = 0
     failures: dict[tuple, int] = {}
@@ -388,7 +396,7 @@ def refine(problem: Problem, x: np.ndarray, x0: np.ndarray, rng: np.random.Gener
         return Outcome(x=x, nfev=0, rounds=0, repairs=0, conflicts_left=left, interrupted=False,
                        message="not refined")
     lengths = problem.evaluate(x[None, :]).raw.length[0]
-    ctx = _Search(problem, solver, rng, np.repeat(lengths, 2 * problem.tables.n_wp), 0.75, max_evaluations,
+    ctx = _Search(problem, solver, rng, problem.gene_scale(lengths), 0.75, max_evaluations,
                   progress, should_stop, nfev=2)
     x, polished, swapped, interrupted = _finish(ctx, x, np.asarray(x0, dtype=float), shortest_s)
     left = conflicts(problem, x).count
@@ -438,9 +446,9 @@ def _prioritised(ctx: _Search, x, state: Conflicts):
 
 
 def _place(ctx: _Search, x, v: int, lengths, ignore, label: str, n_conflicts: int, settled: int):
-    """Check vehicle ``v`` against every vehicle not in ``ignore`` and, when it fails,
-    repair it alone in a window around its route (then in a window and with a budget
-    twice, then four times as large).  Updates ``x`` and ``lengths[v]`` in place;
+    """Check vehicle ``v`` against every vehicle not in ``ignore`` and, when it fails
+    (and no hold clears it, :func:`_hold_scan`), repair it alone in a window around its
+    route (then in a window and with a budget twice, then four times as large).  Updates ``x`` and ``lengths[v]`` in place;
     returns (placed without conflict, the caller asked to stop)."""
     n = len(lengths)
     for attempt in range(PLACE_TRIES):
@@ -449,7 +457,7 @@ def _place(ctx: _Search, x, v: int, lengths, ignore, label: str, n_conflicts: in
             return False, False
         if attempt == 0:
             ctx.nfev += 1
-            if sub.evaluate(x[sub.genes][None, :]).cv[0] <= 0:
+            if sub.evaluate(x[sub.genes][None, :]).cv[0] <= 0 or _hold_scan(ctx, sub, x, v):
                 return True, False
         budget = int(min(ctx.left, EVALS_PER_GENE * sub.dim * 2 ** attempt))
         result, stop = _repair(ctx, sub, x, budget, n_conflicts, settled, n, label=label, jitter=0.03 * 2 ** attempt)
@@ -458,6 +466,25 @@ def _place(ctx: _Search, x, v: int, lengths, ignore, label: str, n_conflicts: in
         if stop or result.cv <= 0:
             return result.cv <= 0, stop
     return False, False
+
+
+def _hold_scan(ctx: _Search, sub, x: np.ndarray, v: int) -> bool:
+    """With an arrival window: vehicle ``v`` on its current route with each hold of
+    :data:`HOLD_STEPS`.  The shortest hold that clears its conflicts is kept in ``x``
+    (D,); when none does, the one with the least violation if that is less than now.
+    Returns whether ``v`` is now clear (always False without a window)."""
+    problem = ctx.problem
+    if problem.tables.hold_off < 0 or ctx.left <= len(HOLD_STEPS):
+        return False
+    col = int(np.searchsorted(sub.genes, problem.tables.hold_off + v))
+    C = np.repeat(x[sub.genes][None, :], len(HOLD_STEPS) + 1, axis=0)
+    C[1:, col] = np.clip(HOLD_STEPS * problem.window, sub.lower[col], sub.upper[col])
+    ev = sub.evaluate(C)
+    ctx.nfev += len(C)
+    k = int(np.lexsort((C[:, col], ev.cv))[0])  # least violation, then the shortest hold
+    if ev.cv[k] < ev.cv[0]:
+        x[sub.genes] = C[k]
+    return bool(ev.cv[k] <= 0)
 
 
 def detour_candidates(problem: Problem, sub, x: np.ndarray, lengths: np.ndarray) -> np.ndarray:
@@ -469,8 +496,10 @@ def detour_candidates(problem: Problem, sub, x: np.ndarray, lengths: np.ndarray)
     vehicles stay as in ``x`` (D,).  Small moves go around a conflict point; large ones
     take the far side of an island or another gap; a move after a crossing lengthens the
     rest of the route, so the vehicle passes the crossing earlier (everybody arrives
-    together, eq. 14: a vehicle's time at a point is set by the route left after it,
-    the only timing lever of the model).  ``lengths`` (n,) metres, every path's.
+    together, eq. 14: a vehicle's time at a point is set by the route left after it).
+    With an arrival window, each free vehicle's route is also tried with each hold of
+    :data:`HOLD_STEPS` (a later departure, at no cost in travel time).  ``lengths``
+    (n,) metres, every path's.
     """
     tb = problem.tables
     base = x[sub.genes]
@@ -492,6 +521,10 @@ def detour_candidates(problem: Problem, sub, x: np.ndarray, lengths: np.ndarray)
                 C = np.repeat(base[None, :], len(steps), axis=0)
                 C[:, cols] = (pts[1:-1][None] + shift).reshape(len(steps), -1)
                 out.append(C)
+        if tb.hold_off >= 0:  # the same route, leaving later (an arrival window)
+            C = np.repeat(base[None, :], len(HOLD_STEPS), axis=0)
+            C[:, np.searchsorted(sub.genes, tb.hold_off + a)] = HOLD_STEPS * problem.window
+            out.append(C)
     return np.clip(np.vstack(out), sub.lower, sub.upper)
 
 
@@ -551,7 +584,7 @@ def _restart(ctx: _Search, x: np.ndarray, x0: np.ndarray, lengths0: np.ndarray, 
     n = len(state.own)
     trial, lengths = x.copy(), state.lengths.copy()
     for k in hood:
-        genes = slice(int(tb.gene_off[k]), int(tb.gene_off[k] + 2 * tb.n_wp[k]))
+        genes = problem.genes([k])  # its route and its hold
         trial[genes] = x0[genes]
         lengths[k] = lengths0[k]
     placed = np.ones(n, dtype=bool)
@@ -701,10 +734,10 @@ def _window(problem: Problem, x: np.ndarray, group, lengths: np.ndarray, gene_sc
     """The sub-problem of ``group``, its waypoints free within ``fraction`` of their
     vehicle's path length around where they are (a repair is a local change; a small box
     also leaves out the vehicles it cannot reach)."""
-    tb = problem.tables
-    idx = np.concatenate([np.arange(tb.gene_off[k], tb.gene_off[k] + 2 * tb.n_wp[k]) for k in sorted(group)]
-                         + [np.zeros(0, dtype=np.int64)]).astype(np.int64)
+    idx = problem.genes(group)
     half = fraction * gene_scale[idx]
+    # A hold may take any value in the window: waiting longer costs no travel time.
+    half[idx >= problem.tables.hold_off if problem.tables.hold_off >= 0 else np.zeros(len(idx), dtype=bool)] = np.inf
     lower = np.maximum(problem.lower[idx], x[idx] - half)
     upper = np.minimum(problem.upper[idx], x[idx] + half)
     return problem.restrict(group, x, lengths, lower, upper, ignore)

@@ -53,6 +53,8 @@ class Vehicle:
         flyable mode, else ``path``
     length_m : metres of ``checked_path`` as the kernels measured it
     travel_time_s, departure_s, arrival_s : seconds from the mission's t = 0
+    hold_s : seconds it arrives after the common arrival of eq. 14 (within the scenario's
+        ``arrival_window_s``; 0 without one)
     constraints : {constraint: holds}, violations : {constraint: metres}
     polyline_length_m, flown_length_m : metres
     turns_fit : the turn arcs fit on the legs
@@ -97,6 +99,7 @@ class Vehicle:
     envelope_pace: tuple | None = None
     flown_time_s: float | None = None
     cruise_times_s: np.ndarray | None = None
+    hold_s: float = 0.0
 
     @property
     def surface(self) -> bool:
@@ -263,22 +266,24 @@ class Checker:
         flown, flown_len, misfit = flown_paths(problem.tables, x)
         flown = [np.asarray(f, dtype=float) for f in flown]
         travel = ev.travel_time[0]
-        t_end = float(travel.max())
-        depart = departures(travel)  # eq. 14
+        holds = problem.holds(x)
+        depart = departures(travel, holds)  # eq. 14, each arrival its hold later
+        arrive = float(travel.max(initial=0.0)) + holds
+        t_end = float(arrive.max(initial=0.0))
         legs = [None] * len(sc.platforms)
         cruise = [None] * len(sc.platforms)
         unflyable = np.zeros(len(sc.platforms))
         fast = slow = flown_t = [None] * len(sc.platforms)
         if problem.tables.flowing:
             pts, cum, off = checked_paths(problem.tables, x)
-            times, unflyable, fast, slow = checked_times(problem.tables, pts, cum, off)
+            times, unflyable, fast, slow = checked_times(problem.tables, pts, cum, off, holds)
             legs = [times[off[k]:off[k + 1]].copy() for k in range(len(sc.platforms))]
             if problem.tables.dyn.any():  # the timing model: and without it, to cruise on
                 still = checked_times(problem.tables._replace(dyn=np.zeros_like(problem.tables.dyn)), pts, cum,
-                                      off)[0]
+                                      off, holds)[0]
                 cruise = [still[off[k]:off[k + 1]].copy() for k in range(len(sc.platforms))]
             fp, fc, fo = flown_arrays(problem.tables, x)
-            flown_t = checked_times(problem.tables, fp, fc, fo)[0][fo[1:] - 1]
+            flown_t = checked_times(problem.tables, fp, fc, fo, holds)[0][fo[1:] - 1]
         vehicles = []
         altitudes = sc.altitudes()
         for k, (p, path) in enumerate(zip(sc.platforms, paths)):
@@ -291,7 +296,7 @@ class Checker:
                 speed_mps=p.speed_mps, path=path, flown_path=flown[k],
                 checked_path=flown[k] if problem.flyable else path,
                 length_m=float(raw.length[0, k]), travel_time_s=float(travel[k]), departure_s=float(depart[k]),
-                arrival_s=t_end,
+                arrival_s=float(arrive[k]), hold_s=float(holds[k]),
                 constraints={c: bool(v[n] <= 0.0) for n, c in enumerate(CONSTRAINTS)},
                 violations={c: float(v[n]) for n, c in enumerate(CONSTRAINTS)},
                 polyline_length_m=float(np.hypot(*np.diff(path, axis=0).T).sum()),

@@ -21,7 +21,8 @@ from typing import Any, Literal
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
 from .errors import ScenarioError
-from .scenario import DEFAULT_TOLERANCE, GENERATIONS_MAX, POPULATION_MAX, Scenario, check_tolerance
+from .scenario import (ARRIVAL_WINDOW_MAX, DEFAULT_TOLERANCE, GENERATIONS_MAX, POPULATION_MAX, Scenario,
+                       check_tolerance)
 from .solvers import SOLVERS, Convergence, Solver
 
 TimeCheck = Literal["continuous", "discrete"]
@@ -42,10 +43,10 @@ SOLVER_OPTIONS = {
 #: The paper's method exactly: SaDE from random candidates, samples every time step,
 #: eq. 18 penalty, NP = 200, Gm = 500, F0 = 0.3, CR = 0.1, M = 1000.
 #: Its Step 5 ends the search at Gm: no early stop.
-#: It plans the schedule as it stands: no execution envelope.
+#: It plans the schedule as it stands: no execution envelope, everybody arriving together.
 PAPER = {"algorithm": "sade", "time_check": "discrete", "penalty": "paper", "population": 200,
          "generations": 500, "F0": 0.3, "CR": 0.1, "penalty_M": 1000.0, "seeding": False, "early_stop": False,
-         "tolerance": (0.0, 0.0)}
+         "tolerance": (0.0, 0.0), "arrival_window_s": 0.0}
 
 #: Early stop of a joint search: converged once the best feasible ATT improved by less
 #: than :data:`CONVERGENCE_TOL` (relative) over the last ``patience`` evaluations,
@@ -107,6 +108,9 @@ class PlanOptions(BaseModel):
         ``tolerance`` block, else :data:`~swarmplan.scenario.DEFAULT_TOLERANCE` with the
         continuous check and none with the discrete one; (0, 0) plans the schedule as
         it stands (the knife-edge optimum)
+    arrival_window_s : seconds by which arrivals may spread (each vehicle's hold, a
+        decision of the plan; see ``Scenario.arrival_window_s``); default the scenario's,
+        0 (everybody arrives together) with ``paper``
     """
 
     model_config = ConfigDict(extra="forbid", frozen=True)
@@ -129,6 +133,7 @@ class PlanOptions(BaseModel):
     workers: int = Field(1, ge=1)
     solver_options: dict[str, Any] = Field(default_factory=dict)
     tolerance: tuple[float, float] | None = None
+    arrival_window_s: float | None = Field(None, ge=0, le=ARRIVAL_WINDOW_MAX, allow_inf_nan=False)
 
     @field_validator("tolerance", mode="before")
     @classmethod

@@ -19,7 +19,7 @@ from .errors import ScenarioError
 from .files import read_mapping, write_text_atomic
 from .mission import Checker, Mission, format_against  # noqa: F401 (format_against: its old home)
 from .problem import CONSTRAINT_MODES, CONSTRAINTS, PENALTIES, TIME_CHECKS, Problem
-from .scenario import ALTITUDE_MAX, COORD_MAX, TOLERANCE_DELAY_MAX
+from .scenario import ALTITUDE_MAX, ARRIVAL_WINDOW_MAX, COORD_MAX, TOLERANCE_DELAY_MAX
 from .validation import LABEL_MAX, FieldError, check_label, json_ready, one_line
 
 
@@ -52,6 +52,9 @@ class Plan:
     # The steady flow of each domain that has one, as planned in:
     # {domain: {"speed_mps": m/s, "toward_deg": deg}}; None: still air and water.
     flows: dict | None = None
+    # Seconds by which arrivals may spread (the scenario's arrival_window_s, as planned);
+    # None: everybody arrives together.  Each platform then states its ``hold_s``.
+    arrival_window_s: float | None = None
 
     # -- views ---------------------------------------------------------------------
 
@@ -67,6 +70,11 @@ class Plan:
         return float(t.get("delay_s", 0.0)), float(t.get("speed_pct", 0.0))
 
     @property
+    def holds(self) -> np.ndarray:
+        """Each platform's hold, seconds after the common arrival (0 where not stated)."""
+        return np.array([float(p.get("hold_s") or 0.0) for p in self.platforms])
+
+    @property
     def departures(self) -> np.ndarray:
         """Departure time of each platform, seconds."""
         return np.array([p["departure_s"] for p in self.platforms])
@@ -79,7 +87,7 @@ class Plan:
 
     def to_dict(self) -> dict[str, Any]:
         d = asdict(self)
-        for key in ("geo", "source", "tolerance", "flows"):
+        for key in ("geo", "source", "tolerance", "flows", "arrival_window_s"):
             if d[key] is None:
                 del d[key]
         return json_ready(d)
@@ -162,6 +170,7 @@ class PlanPlatform(_Part):
     travel_time_s: Num | None = None
     departure_s: Num | None = None
     arrival_s: Num | None = None
+    hold_s: Annotated[float, Strict(), Field(ge=0, le=ARRIVAL_WINDOW_MAX, allow_inf_nan=False)] | None = None
     polyline_length_m: Num | None = None
     flown_length_m: Num | None = None
     flown_time_s: Num | None = None
@@ -264,6 +273,7 @@ class PlanFile(_Part):
     source: PlanSource | None = None
     tolerance: PlanTolerance | None = None
     flows: dict[Id, PlanFlow] | None = None
+    arrival_window_s: Annotated[float, Strict(), Field(ge=0, le=ARRIVAL_WINDOW_MAX, allow_inf_nan=False)] | None = None
 
     @model_validator(mode="after")
     def _unique_ids(self) -> "PlanFile":
@@ -365,6 +375,8 @@ def plan_of(mission: Mission, solver: dict | None = None, history: dict | None =
         "travel_time_s": v.travel_time_s,
         "departure_s": v.departure_s,
         "arrival_s": v.arrival_s,
+        # With an arrival window each platform's hold, the plan's decision (without, as before).
+        **({"hold_s": v.hold_s} if sc.window_s > 0.0 else {}),
         "constraints": dict(v.constraints),
         "violations": dict(v.violations),
         "polyline_length_m": v.polyline_length_m,
@@ -411,6 +423,7 @@ def plan_of(mission: Mission, solver: dict | None = None, history: dict | None =
         fence_margins_m=sc.fence_margins(),
         tolerance={"delay_s": mission.tolerance[0], "speed_pct": mission.tolerance[1]},
         flows={name: _flow_record(d.flow) for name, d in sc.domains.items() if d.flow is not None} or None,
+        arrival_window_s=sc.window_s or None,
     )
 
 

@@ -83,6 +83,8 @@ def plan(scenario: Scenario | dict | str | None = None, options: PlanOptions | N
     """
     sc = load_scenario(scenario)
     opts = PlanOptions.of(options, **given).resolve(sc)
+    if opts.arrival_window_s is not None and opts.arrival_window_s != sc.window_s:
+        sc = sc.model_copy(update={"arrival_window_s": float(opts.arrival_window_s)})
     # Layers before all else: the pair limits depend on them.  They are chosen for the
     # shortest paths, the routes the search starts from.
     routes = seed_paths(sc) if sc.layered else None
@@ -200,7 +202,7 @@ def _refine(problem: Problem, opts, rng, paths, result, progress):
 
     t0 = time.perf_counter()
     x, polished, swapped, searched, interrupted = result.x, 0, 0, 0, False
-    scale = np.repeat(problem.evaluate(x[None, :]).raw.length[0], 2 * problem.tables.n_wp)
+    scale = problem.gene_scale(problem.evaluate(x[None, :]).raw.length[0])
     rule = opts.convergence(problem.dim)
     with _stop_on_sigint() as stop:
         for _ in range(REFINE_ROUNDS):
@@ -267,7 +269,8 @@ def structural_failures(sc: Scenario, margin: float = 0.0) -> list[dict]:
     """Conflicts no routes can avoid: where everybody is at the same moment.
 
     At ``t = 0`` every platform is at its start, and at the common arrival every one is
-    at its finish (eq. 14), whatever the routes.  A pair farther apart there than its
+    at its finish (eq. 14; with an arrival window, once the last has arrived), whatever
+    the routes and holds.  A pair farther apart there than its
     link range, or closer than its separation, makes every plan infeasible.
 
     Parameters
@@ -282,7 +285,8 @@ def structural_failures(sc: Scenario, margin: float = 0.0) -> list[dict]:
     limits = PairLimits.of(sc, margin)
     pair_i, pair_j = limits.pair_i, limits.pair_j
     out = []
-    for end, moment in (("start", "t = 0, before anyone departs"), ("finish", "the common arrival")):
+    last = "once the last has arrived" if sc.window_s > 0.0 else "the common arrival"
+    for end, moment in (("start", "t = 0, before anyone departs"), ("finish", last)):
         xy = np.array([getattr(p, end) for p in sc.platforms], dtype=float)
         d = np.hypot(*(xy[pair_i] - xy[pair_j]).T)
         col, link = limits.margins(d, d)  # everybody is where it is: closest = largest distance
@@ -650,6 +654,26 @@ def plan_altitudes(sc: Scenario, plan: Plan) -> list[float | None]:
     return out
 
 
+def plan_holds(plan: Plan) -> np.ndarray:
+    """Each platform's hold as the plan states it (seconds after the common arrival, 0
+    where not stated), checked against the plan's ``arrival_window_s``: (n,) in the
+    plan's order.
+
+    Raises
+    ------
+    ScenarioError
+        A hold longer than the plan's arrival window (or any hold without one).
+    """
+    window = float(plan.arrival_window_s or 0.0)
+    holds = plan.holds
+    for p, h in zip(plan.platforms, holds):
+        if h > window:
+            said = f"the plan's arrival_window_s is {window:g} s" if window > 0 else "the plan has no arrival_window_s"
+            raise ScenarioError(f"plan.platforms[{p['id']}].hold_s: {h:g} s is longer than the arrival window "
+                                f"({said}): a vehicle may arrive at most that long after the common arrival")
+    return holds
+
+
 def plan_problem(scenario: Scenario | dict | str | None, plan: Plan | dict | str, *,
                  time_check: str | None = None, penalty: str | None = None,
                  constraint_mode: str | None = None,
@@ -693,6 +717,10 @@ def plan_problem(scenario: Scenario | dict | str | None, plan: Plan | dict | str
                                                  for p, c in zip(sc.platforms, counts)]})
     if sc.layered:
         sc = sc.with_altitudes(plan_altitudes(sc, plan))
+    held = dict(zip((p["id"] for p in plan.platforms), plan_holds(plan)))
+    holds = np.array([held[p.id] for p in sc.platforms])
+    if (plan.arrival_window_s or 0.0) != sc.window_s:  # the window the plan was made for
+        sc = sc.model_copy(update={"arrival_window_s": plan.arrival_window_s or None})
     time_check = time_check or plan.time_check
     if tolerance is None:  # the plan's own envelope, unless the check cannot see one
         tolerance = plan.envelope if time_check == "continuous" else (0.0, 0.0)
@@ -705,4 +733,4 @@ def plan_problem(scenario: Scenario | dict | str | None, plan: Plan | dict | str
                             "use the continuous time check, or tolerance 0,0")
     problem = Problem(sc, time_check=time_check, penalty=penalty or plan.penalty,
                       constraint_mode=constraint_mode or plan.constraint_mode, tolerance=tolerance)
-    return sc, plan, problem, problem.encode(paths)
+    return sc, plan, problem, problem.encode(paths, holds if problem.window > 0.0 else None)

@@ -1,7 +1,10 @@
 """The optimisation problem: decode candidate vectors into paths and evaluate them.
 
 A candidate is one real vector of length ``D = 2 * sum(n_i)`` (the paper's eq. 19): for each
-platform, in scenario order, its free waypoints ``x1, y1, x2, y2, ...`` in metres.
+platform, in scenario order, its free waypoints ``x1, y1, x2, y2, ...`` in metres.  With
+a scenario's ``arrival_window_s`` > 0 the vector ends with one more gene per platform,
+its hold: the seconds, within the window, by which it arrives after the common arrival
+of eq. 14 (``D = 2 * sum(n_i) + n``; :meth:`Problem.holds`).
 :meth:`Problem.evaluate` takes a whole population ``(n_pop, D)`` and returns the
 objective (ATT, eq. 7), the graded violation of each constraint for each platform,
 and the two numbers a solver needs: a value ``f`` to minimise and a total violation
@@ -124,6 +127,7 @@ class Problem:
                               constraint_mode=constraint_mode, arc_tol=arc_tol, clearance_m=clearance_m,
                               workers=workers, broad_phase=broad_phase, tolerance=self.tolerance)
         self.scenario = scenario
+        self.window = scenario.window_s  # seconds; > 0: one hold gene per platform
         self.time_check = time_check
         self.penalty = penalty
         self.constraint_mode = constraint_mode
@@ -153,7 +157,7 @@ class Problem:
         self.geometry, self.tables = build_tables(
             scenario, flyable=self.flyable, arc_tol=self.arc_tol, margin=margin, turn_margin=self.clearance,
             pair_safe=self.limits.separation_checked.copy(), pair_range=self.limits.range_checked.copy(),
-            broad=bool(broad), tolerance=self.tolerance)
+            broad=bool(broad), tolerance=self.tolerance, holds=self.window > 0.0)
         self._incidence = _incidence(self.tables.pair_i, self.tables.pair_j, len(scenario.platforms))
         self.lower, self.upper = self._bounds()
         self.n_evaluations = 0
@@ -197,6 +201,9 @@ class Problem:
             xmin, ymin, xmax, ymax = self.scenario.domains[p.domain].bounds()
             lo += [xmin, ymin] * p.waypoints
             hi += [xmax, ymax] * p.waypoints
+        if self.window > 0.0:  # the holds, seconds within the arrival window
+            lo += [0.0] * len(self.scenario.platforms)
+            hi += [self.window] * len(self.scenario.platforms)
         return np.array(lo, dtype=float), np.array(hi, dtype=float)
 
     def decode(self, x: np.ndarray) -> list[np.ndarray]:
@@ -209,15 +216,41 @@ class Problem:
             paths.append(np.vstack([p.start, wps, p.finish]))
         return paths
 
-    def encode(self, paths: list[np.ndarray]) -> np.ndarray:
-        """Inverse of :meth:`decode`: the free waypoints of each path, concatenated."""
+    def holds(self, x: np.ndarray) -> np.ndarray:
+        """(n,) seconds: by how much each platform of candidate ``x`` (D,) arrives after
+        the common arrival (all 0 without an arrival window)."""
+        n = len(self.scenario.platforms)
+        if self.tables.hold_off < 0:
+            return np.zeros(n)
+        return np.asarray(x, dtype=float)[self.tables.hold_off:self.tables.hold_off + n].copy()
+
+    def encode(self, paths: list[np.ndarray], holds=None) -> np.ndarray:
+        """Inverse of :meth:`decode` and :meth:`holds`: the free waypoints of each path,
+        concatenated, then (with an arrival window) the holds, seconds (default 0)."""
         parts = []
         for path, p in zip(paths, self.scenario.platforms):
             path = np.asarray(path, dtype=float)
             if path.shape != (p.waypoints + 2, 2):
                 raise ValueError(f"path of {p.id} must have {p.waypoints + 2} points, has {len(path)}")
             parts.append(path[1:-1].ravel())
+        if self.tables.hold_off >= 0:
+            parts.append(np.zeros(len(paths)) if holds is None else np.asarray(holds, dtype=float).reshape(-1))
+        elif holds is not None and np.any(np.asarray(holds) != 0.0):
+            raise ValueError("holds need an arrival window (the scenario's arrival_window_s)")
         return np.concatenate(parts) if parts else np.zeros(0)
+
+    def gene_scale(self, lengths: np.ndarray) -> np.ndarray:
+        """(D,) the scale of each gene for jitter and windows: its platform's path length
+        ``lengths`` (n,) metres for a waypoint gene, the arrival window (seconds) for a hold."""
+        scale = np.repeat(np.asarray(lengths, dtype=float), 2 * self.tables.n_wp)
+        if self.tables.hold_off >= 0:
+            scale = np.concatenate([scale, np.full(len(self.scenario.platforms), self.window)])
+        return scale
+
+    def genes(self, platforms) -> np.ndarray:
+        """Gene indices of ``platforms`` (sorted or not) in a whole candidate: their
+        waypoints, then their holds (with an arrival window), ascending."""
+        return _genes(self.tables, np.sort(np.asarray(platforms, dtype=np.int64)))
 
     def evaluate(self, X: np.ndarray, exact: bool = False) -> Evaluation:
         """Evaluate a population ``X`` of shape (n_pop, D).
@@ -523,7 +556,9 @@ class _Sweep:
         free_travel = sub.lengths[sub.platforms] / pr.tables.speed[sub.platforms]
         t_ref = max(float(held_travel.max(initial=0.0)), SWEEP_ROOM * float(free_travel.max(initial=0.0)))
         s = tb.env_speed
-        t_end = t_ref + tb.env_delay + t_ref * s / (1.0 - s)
+        # The latest any member may still move: the longest hold, then the envelope's
+        # latest late arrival.
+        t_end = t_ref + pr.window + tb.env_delay + t_ref * s / (1.0 - s)
         box = time_boxes(held_tables, held_x[None, :], t_ref, t_end, SWEEP_SLABS)[0][0]
         # The pair limits of each free platform (row) with each held one (column).
         col = np.full(len(tb.speed), -1, dtype=np.int64)
@@ -613,7 +648,8 @@ def _take(tb: Tables, rows: np.ndarray, pair_i: np.ndarray, pair_j: np.ndarray, 
         pt_off=np.concatenate([[0], np.cumsum(n_wp + 2)]).astype(np.int64), dom=tb.dom[rows],
         pair_i=np.asarray(pair_i, dtype=np.int64), pair_j=np.asarray(pair_j, dtype=np.int64),
         pair_safe=tb.pair_safe[pairs], pair_range=tb.pair_range[pairs],
-        active=np.asarray(active).astype(np.int64), t_floor=float(t_floor))
+        active=np.asarray(active).astype(np.int64), t_floor=float(t_floor),
+        hold_off=int(2 * n_wp.sum()) if tb.hold_off >= 0 else -1)
 
 
 def _reach_box(tb: Tables, a: int, lo_all: np.ndarray, hi_all: np.ndarray) -> np.ndarray:
@@ -625,11 +661,16 @@ def _reach_box(tb: Tables, a: int, lo_all: np.ndarray, hi_all: np.ndarray) -> np
 
 
 def _genes(tb: Tables, platforms: np.ndarray) -> np.ndarray:
-    """Gene indices of ``platforms`` in a whole candidate, in their order."""
+    """Gene indices of ``platforms`` in a whole candidate: their waypoints in their order,
+    then their holds in the same order (with an arrival window, ``tb.hold_off`` >= 0).
+    Ascending for ascending ``platforms``: the layout :func:`_take` gives their tables."""
     platforms = np.asarray(platforms, dtype=np.int64)
     size = 2 * tb.n_wp[platforms]
     first = np.repeat(tb.gene_off[platforms] - np.concatenate([[0], np.cumsum(size)[:-1]]), size)
-    return (first + np.arange(int(size.sum()))).astype(np.int64)
+    wp = (first + np.arange(int(size.sum()))).astype(np.int64)
+    if tb.hold_off < 0:
+        return wp
+    return np.concatenate([wp, tb.hold_off + platforms]).astype(np.int64)
 
 
 def _incidence(pair_i: np.ndarray, pair_j: np.ndarray, n: int):
@@ -682,7 +723,7 @@ def effective_clearance(scenario: Scenario, wanted: float) -> float:
 def build_tables(scenario: Scenario, flyable: bool = False, arc_tol: float = ARC_TOL_M,
                  margin: float = 0.0, turn_margin: float = 0.0, pair_safe: np.ndarray | None = None,
                  pair_range: np.ndarray | None = None, broad: bool = False,
-                 tolerance: tuple[float, float] = (0.0, 0.0)) -> tuple[Geometry, Tables]:
+                 tolerance: tuple[float, float] = (0.0, 0.0), holds: bool = False) -> tuple[Geometry, Tables]:
     """Flatten a scenario into the arrays the compiled kernels read: its fences
     (:class:`~swarmplan.constraints.Geometry`) and its platforms, pairs and settings
     (:class:`~swarmplan.constraints.Tables`).
@@ -697,6 +738,7 @@ def build_tables(scenario: Scenario, flyable: bool = False, arc_tol: float = ARC
         :class:`~swarmplan.constraints.Tables`); default no limits
     broad : use the kernels' broad phase
     tolerance : (delay_s, speed_pct), the execution envelope the pair checks hold for
+    holds : candidates end with one hold gene per platform (an arrival window)
     """
     names = list(scenario.domains)
     plats = scenario.platforms
@@ -775,6 +817,7 @@ def build_tables(scenario: Scenario, flyable: bool = False, arc_tol: float = ARC
         arc_pts=int(np.ceil(np.pi / arc_step(min(p.min_turn_radius_m for p in plats), arc_tol))) + 3,
         env_delay=float(tolerance[0]),
         env_speed=float(tolerance[1]) / 100.0,
+        hold_off=int(2 * n_wp.sum()) if holds else -1,
         flow=flows,
         flowing=int(bool(np.any(flows != 0.0)) or fields.n > 0 or bool(np.any(dyn != 0.0))),
         field_of=fields.field_of, fdata=fields.data, fshape=fields.shape, fmeta=fields.meta,

@@ -59,6 +59,8 @@ WAYPOINTS_MAX = 500
 POPULATION_MAX, GENERATIONS_MAX, F0_MAX, PENALTY_MAX = 100_000, 1_000_000, 2.0, 1e12
 #: Longest departure delay an execution envelope may allow, seconds (one day).
 TOLERANCE_DELAY_MAX = 86_400.0
+#: Longest arrival window a scenario may give (``arrival_window_s``), seconds (one day).
+ARRIVAL_WINDOW_MAX = 86_400.0
 
 #: The execution envelope planned for when neither the scenario (``tolerance``) nor the
 #: caller names one: every vehicle may leave up to 10 s late and move within 5 % of its
@@ -429,6 +431,12 @@ class Scenario(_Model):
     platforms: list[Platform] = Field(min_length=1, max_length=PLATFORMS_MAX)
     solver: SolverConfig = Field(default_factory=SolverConfig)
     tolerance: Tolerance | None = None  # None: DEFAULT_TOLERANCE, unless the caller says
+    #: Seconds by which arrivals may spread: each vehicle arrives up to this long after the
+    #: common arrival of eq. 14, its hold a decision of the plan (a later departure at no
+    #: cost in travel time: a timing lever for crossings).  None or 0: everybody arrives
+    #: together, the paper's model (:attr:`window_s`).
+    arrival_window_s: Annotated[float, Field(ge=0, le=ARRIVAL_WINDOW_MAX, allow_inf_nan=False),
+                                BeforeValidator(_not_bool)] | None = None
     #: How long a leg takes: ``constant`` (None, the paper's model: length over speed) or
     #: ``dynamics`` (the autopilot's speed profile: from rest, slowing for corners, the
     #: stop; :mod:`swarmplan.dynamics`, each platform's ``vehicle_type`` defaults on
@@ -449,6 +457,11 @@ class Scenario(_Model):
                                         if isinstance(d, dict) and "kind" not in d else d
                                         for name, d in domains.items()}}
         return data
+
+    @property
+    def window_s(self) -> float:
+        """Seconds by which arrivals may spread (``arrival_window_s``; 0: all together)."""
+        return float(self.arrival_window_s or 0.0)
 
     def check_time_steps(self) -> None:
         """Refuse a time step too fine for the discrete check (the continuous one has no steps).
@@ -673,7 +686,7 @@ class Scenario(_Model):
 
 
 #: What a plan's validity does not depend on, so not part of ``Scenario.content_hash``.
-_NOT_HASHED = ("name", "description", "solver", "tolerance")
+_NOT_HASHED = ("name", "description", "solver", "tolerance", "arrival_window_s")
 
 
 def _margin_note(fence, how: str) -> str:

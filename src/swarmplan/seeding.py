@@ -139,7 +139,8 @@ def seed_population(problem: Problem, size: int, rng: np.random.Generator, jitte
 
     The first candidate is the fitted paths themselves; the others move each waypoint
     by a normal jitter of ``jitter`` times the length of its platform's path, with a
-    spread that grows across the candidates, so both tight and loose copies exist.
+    spread that grows across the candidates, so both tight and loose copies exist (and,
+    with an arrival window, each hold by ``jitter`` times the window, from 0).
 
     Parameters
     ----------
@@ -159,6 +160,9 @@ def seed_population(problem: Problem, size: int, rng: np.random.Generator, jitte
                           + [np.zeros(0)])
     scale = np.concatenate([np.full(2 * pl.waypoints, _length(p)) for p, pl in zip(paths, sc.platforms)]
                            + [np.zeros(0)])
+    if problem.window > 0.0:  # the holds: 0 in the first candidate, jittered over the window
+        base = np.concatenate([base, np.zeros(len(paths))])
+        scale = np.concatenate([scale, np.full(len(paths), problem.window)])
     spread = np.linspace(0.0, jitter, size)[:, None]
     X = base + spread * scale * rng.standard_normal((size, base.size))
     return np.clip(X, problem.lower, problem.upper)

@@ -3,7 +3,8 @@
 Every platform moves at constant speed through its medium along its path; in a flow
 (current, wind) its ground speed is constant per leg (:func:`ground_speed`), and
 :func:`leg_times_into` is the one computation of how long each leg takes.  Departures are chosen so
-that all platforms arrive at the same moment; before its departure a platform
+that all platforms arrive at the same moment (or, with a scenario's
+``arrival_window_s``, each its own hold after it); before its departure a platform
 waits at its start point, after its arrival it stays at its finish point.
 
 :func:`departures_into` is the one implementation of eq. 14: the compiled kernels
@@ -21,44 +22,51 @@ from .dynamics import leg_time_nb, ramp_to_nb, waypoint_speeds_into
 
 
 @njit(cache=True)
-def departures_into(travel_times, out, t_floor=0.0):
+def departures_into(travel_times, out, t_floor, hold):
     """Departure times that align all arrivals (eq. 14), written into ``out``.
 
     Parameters
     ----------
     travel_times : array (n_platforms,), seconds
-    out : array (n_platforms,), receives ``max(T) - T_i``, seconds
+    out : array (n_platforms,), receives ``max(T) - T_i + hold_i``, seconds
     t_floor : float, seconds: the slowest travel time of platforms not listed (a
         sub-problem leaves some out; they arrive with everybody else)
+    hold : array (n_platforms,), seconds each platform arrives after the common
+        arrival ``max(T)`` (within a scenario's ``arrival_window_s``; zeros: all together)
 
     Returns
     -------
-    float, the common arrival time ``max(T)`` (``t_floor`` for no platform), seconds.
+    float, the last arrival ``max(T) + max(hold)`` (``t_floor`` for no platform), seconds.
     """
     t_end = t_floor
     for p in range(travel_times.shape[0]):
         t_end = max(t_end, travel_times[p])
+    last = t_end
     for p in range(travel_times.shape[0]):
-        out[p] = t_end - travel_times[p]
-    return t_end
+        out[p] = t_end - travel_times[p] + hold[p]
+        last = max(last, t_end + hold[p])
+    return last
 
 
-def departures(travel_times: np.ndarray) -> np.ndarray:
-    """Departure times that align all arrivals (eq. 14).
+def departures(travel_times: np.ndarray, holds: np.ndarray | None = None) -> np.ndarray:
+    """Departure times that align all arrivals (eq. 14), each arrival ``holds`` later.
 
     Parameters
     ----------
     travel_times : array (..., n_platforms), seconds
+    holds : array (..., n_platforms), optional, seconds after the common arrival
+        ``max(T)`` at which each platform arrives (0: all together, the paper's model)
 
     Returns
     -------
-    array (..., n_platforms), seconds: ``max(T) - T_i``.
+    array (..., n_platforms), seconds: ``max(T) - T_i + hold_i``.
     """
     t = np.ascontiguousarray(travel_times, dtype=float)
+    h = np.zeros_like(t) if holds is None else np.ascontiguousarray(np.broadcast_to(holds, t.shape), dtype=float)
     out = np.empty_like(t)
-    flat_t, flat_out = t.reshape(-1, t.shape[-1]), out.reshape(-1, t.shape[-1])
+    flat_t, flat_h, flat_out = (a.reshape(-1, t.shape[-1]) for a in (t, h, out))
     for row in range(flat_t.shape[0]):
-        departures_into(flat_t[row], flat_out[row])
+        departures_into(flat_t[row], flat_out[row], 0.0, flat_h[row])
     return out
 
 

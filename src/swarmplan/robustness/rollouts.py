@@ -122,7 +122,8 @@ def mission(plan, scenario=None, constraint_mode: str | None = None) -> Mission:
     n = len(sc.platforms)
     speed = problem.tables.speed.copy()
     length = cum[off[1:] - 1]
-    planned, _, fast, slow = checked_times(problem.tables, pts, cum, off)
+    holds = problem.holds(x)
+    planned, _, fast, slow = checked_times(problem.tables, pts, cum, off, holds)
     owner = np.full(len(pts) - 1, -1, dtype=np.int64)
     for p in range(n):
         owner[off[p]:off[p + 1] - 1] = p
@@ -134,7 +135,7 @@ def mission(plan, scenario=None, constraint_mode: str | None = None) -> Mission:
     return Mission(
         ids=[p.id for p in sc.platforms],
         surface=np.array([sc.domains[p.domain].kind == "surface" for p in sc.platforms]),
-        speed=speed, departure=departures(ev.travel_time[0]), length=length, pts=pts, off=off,
+        speed=speed, departure=departures(ev.travel_time[0], holds), length=length, pts=pts, off=off,
         seg_len=seg_len, seg_dir=seg_dir, seg_owner=owner, tables=problem.tables, safe=safe,
         reach=problem.range_checked.copy(), fence_ok=ev.raw.geofence[0] <= 0.0, turning_ok=ev.raw.turning[0] <= 0.0,
         constraint_mode=problem.constraint_mode, scenario=sc.name, tolerance=problem.tolerance,
