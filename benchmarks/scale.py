@@ -2,7 +2,7 @@
 
 ``python benchmarks/scale.py [--sizes 8,16,32,64,128,256] [--seeds 1,2,3,4,5] [--plan-seeds 1-3]
 [--methods default,lshade] [--crossing mirror|local] [--layout swarm|strait] [--tolerance DELAY_S,SPEED_PCT]
-[--layers 60,90,120] [--timeout-s 900] [--out benchmarks/results]``
+[--layers 60,90,120] [--arrival-window SECONDS] [--timeout-s 900] [--out benchmarks/results]``
 
 For every size N, seed s and method M, the scenario ``make_swarm(N, s, crossing=C)`` of
 ``benchmarks/scale_scenarios.py`` (``--crossing``: ``mirror``, the default, every route
@@ -11,14 +11,15 @@ blocks, so the conflicts grow about linearly in N; ``--layout strait``: ``make_s
 instead, the chokepoint crossing of issue 22: two headlands, islands, a no-fly circle on the
 aircraft's lines; ``--tolerance``: the execution envelope written into every scenario,
 e.g. ``0,0``; by default none is written and the planner's default applies; ``--layers``:
-the air domain's ``altitude_layers_m``, none by default) is planned with ``swarmplan.plan(scenario, seed=s)``
+the air domain's ``altitude_layers_m``, none by default; ``--arrival-window``: the
+scenarios' ``arrival_window_s``, none by default) is planned with ``swarmplan.plan(scenario, seed=s)``
 (method ``default``: no ``algorithm=``, whatever the planner's default is) or
 ``swarmplan.plan(scenario, seed=s, algorithm=M)`` (``--plan-seeds``: with each of those
 seeds instead, every scenario planned several times: one run per scenario cannot tell two
 variants of the search apart, the random stream alone moves a 128-vehicle strait's gap
 between 1.35 and 1.59 %), **each run in a fresh subprocess**
 (``python benchmarks/scale.py --one N SEED METHOD OUT.json [CROSSING [LAYOUT [TOLERANCE
-[LAYERS [PLAN_SEED]]]]]``), so that peak memory
+[LAYERS [PLAN_SEED [WINDOW]]]]]]``), so that peak memory
 (the child's ``VmHWM``) is per run.  A run whose process exceeds ``--timeout-s`` (the
 whole child: start-up, scenario, plan, re-check) is killed and counts as infeasible
 with wall = timeout.  Before the sweep one tiny warm-up child
@@ -91,10 +92,11 @@ def _plan_kwargs(method: str) -> dict:
 
 
 def scenario(n: int, seed: int, crossing: str = "mirror", layout: str = "swarm", tolerance: str = "default",
-             layers: str = "none") -> dict:
+             layers: str = "none", window: str = "0") -> dict:
     """The scenario dict of one run: ``make_swarm`` or ``make_strait`` (``layout``), with
-    ``tolerance`` ("default": no block; "DELAY_S,SPEED_PCT": that envelope) and ``layers``
-    ("none", or "A1,A2,...": the air domain's ``altitude_layers_m``, metres)."""
+    ``tolerance`` ("default": no block; "DELAY_S,SPEED_PCT": that envelope), ``layers``
+    ("none", or "A1,A2,...": the air domain's ``altitude_layers_m``, metres) and
+    ``window`` (seconds, the ``arrival_window_s``; "0": none written)."""
     sys.path.insert(0, str(HERE))
     import scale_scenarios
 
@@ -104,11 +106,14 @@ def scenario(n: int, seed: int, crossing: str = "mirror", layout: str = "swarm",
         data["tolerance"] = {"delay_s": delay, "speed_pct": pct}
     if layers != "none":
         scale_scenarios.with_layers(data, [float(v) for v in layers.split(",")])
+    if float(window) > 0:
+        data["arrival_window_s"] = float(window)
     return data
 
 
 def run_one(n: int, seed: int, method: str, out: Path, crossing: str = "mirror", layout: str = "swarm",
-            tolerance: str = "default", layers: str = "none", plan_seed: int | str | None = None) -> dict:
+            tolerance: str = "default", layers: str = "none", plan_seed: int | str | None = None,
+            window: str = "0") -> dict:
     """Plan :func:`scenario` with ``method`` in this process; write the row to ``out``.
     ``plan_seed``: the planner's seed (default ``seed``, the scenario's)."""
     plan_seed = seed if plan_seed in (None, "") else int(plan_seed)
@@ -116,7 +121,7 @@ def run_one(n: int, seed: int, method: str, out: Path, crossing: str = "mirror",
 
     import swarmplan
 
-    sc = swarmplan.load_scenario(scenario(n, seed, crossing, layout, tolerance, layers))
+    sc = swarmplan.load_scenario(scenario(n, seed, crossing, layout, tolerance, layers, window))
     t0 = time.perf_counter()
     p = swarmplan.plan(sc, seed=plan_seed, **_plan_kwargs(method))
     wall = time.perf_counter() - t0
@@ -131,7 +136,8 @@ def run_one(n: int, seed: int, method: str, out: Path, crossing: str = "mirror",
     row = {
         "n": n, "seed": seed, "plan_seed": plan_seed, "method": method, "crossing": crossing, "layout": layout,
         "tolerance": tolerance,
-        "layers": layers, "algorithm": p.solver.get("algorithm"),
+        "layers": layers, "arrival_window_s": float(window), "algorithm": p.solver.get("algorithm"),
+        "max_hold_s": float(p.holds.max(initial=0.0)), "mission_time_s": p.mission_time_s,
         "status": "ok", "feasible": bool(p.feasible), "att_s": p.att_s,
         "wall_s": wall, "solver_wall_s": p.solver.get("wall_s"), "evaluations": evals,
         "us_per_eval": 1e6 * wall / evals if evals else None,
@@ -173,9 +179,10 @@ def _child_env() -> dict:
 
 
 def spawn(n: int, seed: int, method: str, timeout_s: float, crossing: str = "mirror", layout: str = "swarm",
-          tolerance: str = "default", layers: str = "none", plan_seed: int | None = None) -> dict:
+          tolerance: str = "default", layers: str = "none", plan_seed: int | None = None,
+          window: str = "0") -> dict:
     """One run in a fresh subprocess, killed after ``timeout_s`` (``plan_seed``: the
-    planner's seed, default ``seed``)."""
+    planner's seed, default ``seed``; ``window``: the arrival window, seconds)."""
     plan_seed = seed if plan_seed is None else int(plan_seed)
     with tempfile.TemporaryDirectory(prefix="swarmplan-scale-") as tmp:
         out = Path(tmp) / f"run-{n}-{seed}-{plan_seed}-{method}.json"
@@ -183,7 +190,7 @@ def spawn(n: int, seed: int, method: str, timeout_s: float, crossing: str = "mir
         t0 = time.perf_counter()
         with log.open("wb") as fh:
             proc = subprocess.Popen(_child_cmd("--one", str(n), str(seed), method, str(out), crossing, layout, tolerance,
-                                              layers, str(plan_seed)),
+                                              layers, str(plan_seed), window),
                                     env=_child_env(),
                                     stdout=fh, stderr=subprocess.STDOUT, start_new_session=True)
             peak, timed_out = None, False
@@ -357,7 +364,8 @@ def report(rows: list[dict], out: Path, stem: str, command: str, meta: dict | No
              f"Machine: {meta.get('machine', machine_note())}.", "",
              f"Scenarios: `benchmarks/scale_scenarios.py` `{LAYOUTS[meta.get('layout', 'swarm')]}(N, seed, "
              f"crossing=\"{crossing}\")`, envelope {meta.get('tolerance', 'default')}, "
-             f"air altitude layers {meta.get('layers', 'none')} "
+             f"air altitude layers {meta.get('layers', 'none')}, "
+             f"arrival window {meta.get('arrival_window_s') or 0:g} s "
              f"(half UAVs, half USVs, west-to-east crossing in reversed order {CROSSING_NOTES.get(crossing, '')}, "
              f"{LAYOUT_NOTES[meta.get('layout', 'swarm')]}). "
              "`default` = `swarmplan.plan(scenario, seed=s)` with no `algorithm=`; other methods pass "
@@ -435,12 +443,13 @@ def merged(data: dict, new: dict) -> dict:
 
 
 def results_stem(push: bool, crossing: str, layout: str, tolerance: str, layers: str,
-                 plan_seeds: bool = False) -> str:
+                 plan_seeds: bool = False, window: str = "0") -> str:
     """The results' file name: ``scale``, with a part per option away from its default
     (e.g. ``scale-strait-tol0,0-layers`` for ``--layout strait --tolerance 0,0 --layers ...``,
     ``-plans`` with ``--plan-seeds``), so that one sweep does not overwrite another's."""
     parts = ["scale"] + ["push"] * push + ["local"] * (crossing == "local") + ["strait"] * (layout == "strait")
     parts += [f"tol{tolerance}"] * (tolerance != "default") + ["layers"] * (layers != "none")
+    parts += [f"win{float(window):g}"] * (float(window) > 0)
     return "-".join(parts + ["plans"] * bool(plan_seeds))
 
 
@@ -460,7 +469,7 @@ def main(argv: list[str] | None = None) -> None:
     argv = sys.argv[1:] if argv is None else argv
     if argv[:1] == ["--one"]:
         n, seed, method, out = argv[1:5]
-        run_one(int(n), int(seed), method, Path(out), *argv[5:10])
+        run_one(int(n), int(seed), method, Path(out), *argv[5:11])
         return
     if argv[:1] == ["--warm-up"]:
         warm_up(argv[1].split(","))
@@ -482,6 +491,9 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--layers", default="none",
                     help="altitude layers A1,A2,... (metres) written as the air domain's altitude_layers_m "
                          "with vertical_separation_m their smallest step (default: none, one altitude)")
+    ap.add_argument("--arrival-window", default="0", metavar="SECONDS",
+                    help="arrival_window_s written into every scenario: each vehicle may arrive up to this long "
+                         "after the common arrival (default 0: none written, everybody arrives together)")
     ap.add_argument("--timeout-s", type=float, default=None, help="per run (default 900; 600 with --push)")
     ap.add_argument("--out", type=Path, default=None,
                     help="output directory (default benchmarks/results; with --from-json, that file's directory)")
@@ -507,11 +519,12 @@ def main(argv: list[str] | None = None) -> None:
     sizes = list(PUSH_SIZES) if a.push else a.sizes
     seeds = a.seeds[:1] if a.push else a.seeds
     timeout = a.timeout_s if a.timeout_s is not None else (600.0 if a.push else 900.0)
-    stem = results_stem(a.push, a.crossing, a.layout, a.tolerance, a.layers, bool(a.plan_seeds))
+    stem = results_stem(a.push, a.crossing, a.layout, a.tolerance, a.layers, bool(a.plan_seeds), a.arrival_window)
     a.out = a.out or RESULTS
     meta = {"command": command, "machine": machine_note(), "timeout_s": timeout, "sizes": sizes, "seeds": seeds,
             "plan_seeds": a.plan_seeds,
-            "methods": methods, "crossing": a.crossing, "layout": a.layout, "tolerance": a.tolerance, "layers": a.layers, "push": a.push, "started": time.strftime("%Y-%m-%d %H:%M:%S")}
+            "methods": methods, "crossing": a.crossing, "layout": a.layout, "tolerance": a.tolerance, "layers": a.layers,
+            "arrival_window_s": float(a.arrival_window), "push": a.push, "started": time.strftime("%Y-%m-%d %H:%M:%S")}
     a.out.mkdir(parents=True, exist_ok=True)
     if not a.no_warm_up:
         t0 = time.perf_counter()
@@ -524,7 +537,7 @@ def main(argv: list[str] | None = None) -> None:
             for m, ps in ((m, ps) for m in methods for ps in (a.plan_seeds or [seed])):
                 if m in skip:
                     continue
-                r = spawn(n, seed, m, timeout, a.crossing, a.layout, a.tolerance, a.layers, ps)
+                r = spawn(n, seed, m, timeout, a.crossing, a.layout, a.tolerance, a.layers, ps, a.arrival_window)
                 rows.append(r)
                 print(f"{m:>10} N={n:<5} seed={seed}{f' plan seed={ps}' if a.plan_seeds else ''}: "
                       f"{r['status']:<8} feasible={r['feasible']!s:<5} "

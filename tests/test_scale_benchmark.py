@@ -37,3 +37,6 @@ def test_a_re_run_replaces_only_its_own_rows_and_is_listed_under_the_table():
 def test_a_sweep_over_plan_seeds_writes_its_own_files():
     assert scale.results_stem(False, "mirror", "strait", "0,0", "none") == "scale-strait-tol0,0"
     assert scale.results_stem(False, "mirror", "strait", "0,0", "none", plan_seeds=True) == "scale-strait-tol0,0-plans"
+    assert scale.results_stem(False, "local", "swarm", "default", "none", window="300") == "scale-local-win300"
+    assert scale.scenario(8, 1, window="120")["arrival_window_s"] == 120.0
+    assert "arrival_window_s" not in scale.scenario(8, 1)

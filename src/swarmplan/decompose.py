@@ -36,7 +36,7 @@ right: what fails are local conflicts between a few vehicles.  So:
 
 With an arrival window (``Scenario.arrival_window_s``) each vehicle's hold is one more
 gene of its own: a placement that fails first tries its route with each hold of
-:data:`HOLD_STEPS` (:func:`_hold_scan`: leaving later costs no travel time), the
+:func:`hold_steps` (:func:`_hold_scan`: leaving later costs no travel time), the
 detours try them too, and the repairs search the hold with the waypoints.
 
 Departures couple everybody only through the slowest vehicle (eq. 14); a repair that
@@ -53,6 +53,7 @@ with its own budget and stop rule.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Callable
 
@@ -81,9 +82,11 @@ WINDOW = 0.08
 POLISH_MIN_EXCESS = 1e-3
 #: Sideways moves of a detour, as fractions of the vehicle's path length (both sides).
 DETOUR_STEPS = (0.004, 0.01, 0.02, 0.04, 0.07, 0.11, 0.16, 0.22, 0.32, 0.45)
-#: Holds a placement or a detour tries on a vehicle's current route, as fractions of the
-#: arrival window (with one: waiting at the start costs no travel time).
-HOLD_STEPS = np.linspace(0.0, 1.0, 25)
+#: Holds a placement or a detour tries on a vehicle's current route (with an arrival
+#: window: waiting at the start costs no travel time): 0 to the window in steps of at
+#: most :data:`HOLD_STEP_S` seconds, at most :data:`HOLD_TRIES` of them (:func:`hold_steps`).
+HOLD_STEP_S = 2.0
+HOLD_TRIES = 151
 #: Failed repairs of one group after which its conflicts are given up (and reported).
 GIVE_UP_TRIES = 3
 #: Once only given-up groups are left, rounds of restarts (:func:`_restart`) while budget
@@ -468,17 +471,25 @@ def _place(ctx: _Search, x, v: int, lengths, ignore, label: str, n_conflicts: in
     return False, False
 
 
+def hold_steps(window: float) -> np.ndarray:
+    """The holds a scan tries, seconds: ``0 .. window`` evenly (:data:`HOLD_STEP_S`)."""
+    return np.linspace(0.0, window, int(min(HOLD_TRIES, math.ceil(window / HOLD_STEP_S) + 1)))
+
+
 def _hold_scan(ctx: _Search, sub, x: np.ndarray, v: int) -> bool:
     """With an arrival window: vehicle ``v`` on its current route with each hold of
-    :data:`HOLD_STEPS`.  The shortest hold that clears its conflicts is kept in ``x``
+    :func:`hold_steps`.  The shortest hold that clears its conflicts is kept in ``x``
     (D,); when none does, the one with the least violation if that is less than now.
     Returns whether ``v`` is now clear (always False without a window)."""
     problem = ctx.problem
-    if problem.tables.hold_off < 0 or ctx.left <= len(HOLD_STEPS):
+    if problem.tables.hold_off < 0:
+        return False
+    steps = hold_steps(problem.window)
+    if ctx.left <= len(steps):
         return False
     col = int(np.searchsorted(sub.genes, problem.tables.hold_off + v))
-    C = np.repeat(x[sub.genes][None, :], len(HOLD_STEPS) + 1, axis=0)
-    C[1:, col] = np.clip(HOLD_STEPS * problem.window, sub.lower[col], sub.upper[col])
+    C = np.repeat(x[sub.genes][None, :], len(steps) + 1, axis=0)
+    C[1:, col] = np.clip(steps, sub.lower[col], sub.upper[col])
     ev = sub.evaluate(C)
     ctx.nfev += len(C)
     k = int(np.lexsort((C[:, col], ev.cv))[0])  # least violation, then the shortest hold
@@ -498,7 +509,7 @@ def detour_candidates(problem: Problem, sub, x: np.ndarray, lengths: np.ndarray)
     rest of the route, so the vehicle passes the crossing earlier (everybody arrives
     together, eq. 14: a vehicle's time at a point is set by the route left after it).
     With an arrival window, each free vehicle's route is also tried with each hold of
-    :data:`HOLD_STEPS` (a later departure, at no cost in travel time).  ``lengths``
+    :func:`hold_steps` (a later departure, at no cost in travel time).  ``lengths``
     (n,) metres, every path's.
     """
     tb = problem.tables
@@ -522,8 +533,9 @@ def detour_candidates(problem: Problem, sub, x: np.ndarray, lengths: np.ndarray)
                 C[:, cols] = (pts[1:-1][None] + shift).reshape(len(steps), -1)
                 out.append(C)
         if tb.hold_off >= 0:  # the same route, leaving later (an arrival window)
-            C = np.repeat(base[None, :], len(HOLD_STEPS), axis=0)
-            C[:, np.searchsorted(sub.genes, tb.hold_off + a)] = HOLD_STEPS * problem.window
+            steps = hold_steps(problem.window)
+            C = np.repeat(base[None, :], len(steps), axis=0)
+            C[:, np.searchsorted(sub.genes, tb.hold_off + a)] = steps
             out.append(C)
     return np.clip(np.vstack(out), sub.lower, sub.upper)
 
@@ -702,11 +714,13 @@ def _swap(ctx: _Search, x, x0, shortest_s):
             genes = slice(int(tb.gene_off[k]), int(tb.gene_off[k] + 2 * tb.n_wp[k]))
             trial = x.copy()
             trial[genes] = x0[genes]
+            if tb.hold_off >= 0:  # the original route leaving later may need nobody to move
+                _hold_scan(ctx, problem.restrict([k], trial), trial, int(k))
             c = conflicts(problem, trial)
             ctx.nfev += 1
             q = (c.pair > 0) & ((c.pair_i == k) | (c.pair_j == k))
             blockers = np.unique(np.where(c.pair_i[q] == k, c.pair_j[q], c.pair_i[q]))
-            if c.own[k] > 0 or not 0 < len(blockers) <= SWAP_BLOCKERS_MAX:
+            if c.own[k] > 0 or len(blockers) > SWAP_BLOCKERS_MAX or (len(blockers) == 0 and c.count):
                 continue
             lengths = c.lengths.copy()
             placed = True
