@@ -561,3 +561,22 @@ def test_the_broad_phase_is_used_where_it_pays_and_never_changes_a_verdict(swarm
     assert Problem(swarm24, tolerance=(0, 0)).with_tolerance((10, 5)).tables.broad == 1
     assert Problem(swarm24, tolerance=(10, 5)).with_tolerance((0, 0)).tables.broad == 0
     assert Problem(swarm24, tolerance=(0, 0), broad_phase=True).with_tolerance((0, 0)).tables.broad == 1
+
+
+def test_detours_are_measured_in_batches_with_the_same_numbers(strait64):
+    """The detours and hold scans measure thousands of candidates in batches of
+    ``decompose.BATCH`` (bounded memory): the numbers are those of one evaluation."""
+    import swarmplan.decompose as dec
+
+    sc = strait64.model_copy(update={"arrival_window_s": 120.0})
+    problem = Problem(sc, clearance_m=0.01)
+    x = seed_population(problem, 1, np.random.default_rng(2), jitter=0.0)[0]
+    lengths = problem.evaluate(x[None]).raw.length[0]
+    sub = problem.restrict([3, 30], x, lengths)
+    C = np.vstack([x[sub.genes][None, :], dec.detour_candidates(problem, sub, x, lengths)])
+    assert len(C) > dec.BATCH  # holds included: several batches
+    f, cv, measured = dec._measured(sub, C)
+    whole = sub.evaluate(C)
+    np.testing.assert_array_equal(f, whole.f)
+    np.testing.assert_array_equal(cv, whole.cv)
+    np.testing.assert_array_equal(measured, whole.raw.length)

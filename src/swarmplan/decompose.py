@@ -87,6 +87,9 @@ DETOUR_STEPS = (0.004, 0.01, 0.02, 0.04, 0.07, 0.11, 0.16, 0.22, 0.32, 0.45)
 #: most :data:`HOLD_STEP_S` seconds, at most :data:`HOLD_TRIES` of them (:func:`hold_steps`).
 HOLD_STEP_S = 2.0
 HOLD_TRIES = 151
+#: Candidates the detours and hold scans measure at once: their pair arrays are (batch,
+#: pairs), and a group's detours with holds number in the thousands.
+BATCH = 256
 #: Failed repairs of one group after which its conflicts are given up (and reported).
 GIVE_UP_TRIES = 3
 #: Once only given-up groups are left, rounds of restarts (:func:`_restart`) while budget
@@ -490,12 +493,22 @@ def _hold_scan(ctx: _Search, sub, x: np.ndarray, v: int) -> bool:
     col = int(np.searchsorted(sub.genes, problem.tables.hold_off + v))
     C = np.repeat(x[sub.genes][None, :], len(steps) + 1, axis=0)
     C[1:, col] = np.clip(steps, sub.lower[col], sub.upper[col])
-    ev = sub.evaluate(C)
+    _, cv, _ = _measured(sub, C)
     ctx.nfev += len(C)
-    k = int(np.lexsort((C[:, col], ev.cv))[0])  # least violation, then the shortest hold
-    if ev.cv[k] < ev.cv[0]:
+    k = int(np.lexsort((C[:, col], cv))[0])  # least violation, then the shortest hold
+    if cv[k] < cv[0]:
         x[sub.genes] = C[k]
-    return bool(ev.cv[k] <= 0)
+    return bool(cv[k] <= 0)
+
+
+def _measured(sub, C: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(f, cv, lengths (b, members)) of sub-candidates ``C`` (b, dim), :data:`BATCH` at
+    a time (the same numbers as all at once, in bounded memory)."""
+    f, cv, lengths = np.empty(len(C)), np.empty(len(C)), np.empty((len(C), len(sub.members)))
+    for i in range(0, len(C), BATCH):  # each batch's evaluation (its pair arrays) dropped at once
+        ev = sub.evaluate(C[i:i + BATCH])
+        f[i:i + BATCH], cv[i:i + BATCH], lengths[i:i + BATCH] = ev.f, ev.cv, ev.raw.length
+    return f, cv, lengths
 
 
 def detour_candidates(problem: Problem, sub, x: np.ndarray, lengths: np.ndarray) -> np.ndarray:
@@ -638,13 +651,13 @@ def _detour(ctx: _Search, x: np.ndarray, group, lengths: np.ndarray) -> float:
     if sub.dim == 0 or ctx.left <= 1:
         return np.inf
     C = np.vstack([x[sub.genes][None, :], detour_candidates(ctx.problem, sub, x, lengths)])[:ctx.left]
-    ev = sub.evaluate(C)
+    f, cv, measured = _measured(sub, C)
     ctx.nfev += len(C)
-    k = int(np.lexsort((ev.f, ev.cv))[0])
-    if ev.cv[k] < ev.cv[0]:
+    k = int(np.lexsort((f, cv))[0])
+    if cv[k] < cv[0]:
         x[sub.genes] = C[k]
-        lengths[sub.members] = ev.raw.length[k]
-    return float(ev.cv[k])
+        lengths[sub.members] = measured[k]
+    return float(cv[k])
 
 
 def _polish(ctx: _Search, x, x0, shortest_s):
