@@ -454,8 +454,9 @@ def _prioritised(ctx: _Search, x, state: Conflicts):
 def _place(ctx: _Search, x, v: int, lengths, ignore, label: str, n_conflicts: int, settled: int):
     """Check vehicle ``v`` against every vehicle not in ``ignore`` and, when it fails
     (and no hold clears it, :func:`_hold_scan`), repair it alone in a window around its
-    route (then in a window and with a budget twice, then four times as large).  Updates ``x`` and ``lengths[v]`` in place;
-    returns (placed without conflict, the caller asked to stop)."""
+    route (then in a window and with a budget twice, then four times as large).
+    Updates ``x`` and ``lengths[v]`` in place; returns (placed without conflict, the
+    caller asked to stop)."""
     n = len(lengths)
     for attempt in range(PLACE_TRIES):
         sub = _window(ctx.problem, x, [v], lengths, ctx.gene_scale, WINDOW * 2 ** attempt, ignore=ignore)
