@@ -568,7 +568,7 @@ def test_detours_are_measured_in_batches_with_the_same_numbers(strait64):
     ``decompose.BATCH`` (bounded memory): the numbers are those of one evaluation."""
     import swarmplan.decompose as dec
 
-    sc = strait64.model_copy(update={"arrival_window_s": 120.0})
+    sc = strait64.model_copy(update={"arrival_window_s": 300.0})
     problem = Problem(sc, clearance_m=0.01)
     x = seed_population(problem, 1, np.random.default_rng(2), jitter=0.0)[0]
     lengths = problem.evaluate(x[None]).raw.length[0]
@@ -580,3 +580,27 @@ def test_detours_are_measured_in_batches_with_the_same_numbers(strait64):
     np.testing.assert_array_equal(f, whole.f)
     np.testing.assert_array_equal(cv, whole.cv)
     np.testing.assert_array_equal(measured, whole.raw.length)
+
+
+@pytest.mark.parametrize("window", [0.0, 120.0])
+def test_a_groups_detours_are_each_vehicles_own(strait64, window):
+    """The detours of a group are those of each of its vehicles alone, the others held:
+    the second vehicle's moves are as large as its own path asks, with or without a
+    window (until 2026-12-25 the hold steps replaced the detour steps after the first
+    vehicle of a group with a window, so the others' detours were flung to the box)."""
+    import swarmplan.decompose as dec
+
+    sc = strait64.model_copy(update={"arrival_window_s": window})
+    problem = Problem(sc, clearance_m=0.01)
+    x = seed_population(problem, 1, np.random.default_rng(2), jitter=0.0)[0]
+    lengths = problem.evaluate(x[None]).raw.length[0]
+    group = problem.restrict([3, 30], x, lengths)
+    together = dec.detour_candidates(problem, group, x, lengths)
+    alone = []
+    for a in (3, 30):
+        sub = problem.restrict([a], x, lengths)
+        own = dec.detour_candidates(problem, sub, x, lengths)
+        C = np.repeat(x[group.genes][None, :], len(own), axis=0)
+        C[:, np.searchsorted(group.genes, sub.genes)] = own
+        alone.append(C)
+    np.testing.assert_allclose(together, np.vstack(alone))

@@ -547,9 +547,9 @@ def detour_candidates(problem: Problem, sub, x: np.ndarray, lengths: np.ndarray)
                 C[:, cols] = (pts[1:-1][None] + shift).reshape(len(steps), -1)
                 out.append(C)
         if tb.hold_off >= 0:  # the same route, leaving later (an arrival window)
-            steps = hold_steps(problem.window)
-            C = np.repeat(base[None, :], len(steps), axis=0)
-            C[:, np.searchsorted(sub.genes, tb.hold_off + a)] = steps
+            holds = hold_steps(problem.window)
+            C = np.repeat(base[None, :], len(holds), axis=0)
+            C[:, np.searchsorted(sub.genes, tb.hold_off + a)] = holds
             out.append(C)
     return np.clip(np.vstack(out), sub.lower, sub.upper)
 
