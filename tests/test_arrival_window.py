@@ -154,6 +154,10 @@ def test_the_plan_file_carries_the_holds_and_the_check_judges_them(tmp_path, cli
     (tmp_path / "none.json").write_text(json.dumps(data))
     with pytest.raises(swarmplan.ScenarioError, match="no arrival_window_s"):
         swarmplan.check(str(sc_file), str(tmp_path / "none.json"))
+    data["arrival_window_s"] = 0.0
+    (tmp_path / "zero.json").write_text(json.dumps(data))
+    with pytest.raises(swarmplan.ScenarioError, match="the plan's arrival_window_s is 0\\)"):
+        swarmplan.check(str(sc_file), str(tmp_path / "zero.json"))
 
 
 @pytest.mark.parametrize("value, needle", [("-1", "--arrival-window -1"), ("nan", "--arrival-window nan"),
@@ -179,3 +183,28 @@ def test_rollouts_fly_the_planned_holds():
         p["hold_s"] = 0.0
     res = swarmplan.robustness(flat, crossing(60.0), rollouts=50, speed_sd=0.0, delay_max=0.0, in_process=True)
     assert res.probability == 0.0
+
+
+def test_a_delay_tolerance_looks_until_every_held_vehicle_has_arrived():
+    """A crosses B's line 200 s after leaving; B, held 300 s, reaches the crossing 690 s
+    after A leaves, near its own finish.  A delayed by 476-504 s meets it there, later
+    than A's travel time (400 s), where without holds nothing could change any more: the
+    search must go on until B has arrived and report the delay that meets it."""
+    from swarmplan.plan import plan_of
+    from swarmplan.robustness.certified import delay_cap, tolerances_of
+    from swarmplan.robustness.rollouts import mission
+
+    plats = [platform("A", "sea", (-2000.0, 0.0), (2000.0, 0.0), speed=SPEED, turn=1.0, safety=SAFETY),
+             platform("B", "sea", (0.0, -3900.0), (0.0, 100.0), speed=SPEED, turn=1.0, safety=SAFETY)]
+    sc = swarmplan.load_scenario({**open_water(plats), "arrival_window_s": 300.0})
+    pr = Problem(sc, tolerance=(0.0, 0.0))
+    x = straight(pr, [0.0, 300.0])
+    m = mission(plan_of(Checker.of(pr).mission(x)), sc)
+    assert m.departure == pytest.approx([0.0, 300.0])
+    assert delay_cap(m, 0) == pytest.approx(700.0) and delay_cap(m, 1) == pytest.approx(400.0)
+    a, b = tolerances_of(m)
+    assert a["holds_as_planned"] and b["holds_as_planned"]
+    # A's closest approach to B at delay D is |690 - 200 - D| * SPEED / sqrt 2.
+    first = 490.0 - SEPARATION * math.sqrt(2.0) / SPEED
+    assert a["delay_s"] == pytest.approx(first, abs=1e-3) and a["limited_by"]["delay"]
+    assert b["delay_s"] is None  # B later still only moves away from A's finished line

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import codecs
 import json
+import math
 import shutil
 from datetime import datetime, timezone
 from pathlib import Path
@@ -96,6 +97,21 @@ def test_slow_vehicles_within_the_limits_plan_with_the_continuous_check():
         with pytest.raises(ScenarioError, match=r"^time_step_s: 5 s is too fine for the discrete check: U4's "
                                                 r"straight route alone takes 1,489,410 steps"):
             run()
+
+
+def test_the_discrete_checks_step_rule_counts_the_arrival_window():
+    """A held vehicle moves up to the window later, and the discrete check holds every
+    position until then: 990,000 steps of straight route pass, a day's window more not."""
+    d = json.loads((ROOT / "examples" / "paper_lake.json").read_text())
+    u4 = d["platforms"][3]
+    u4["speed_mps"] = math.dist(u4["start"], u4["finish"]) / (d["time_step_s"] * 990_000)
+    swarmplan.load_scenario(d).check_time_steps()
+    sc = swarmplan.load_scenario({**d, "arrival_window_s": 86400})
+    with pytest.raises(ScenarioError, match=r"^time_step_s: 5 s is too fine for the discrete check: U4's straight "
+                                            r"route and the 86400 s arrival window alone take 1,007,280 steps"):
+        sc.check_time_steps()
+    with pytest.raises(ScenarioError, match=r"^time_step_s: .*86400 s arrival window"):
+        swarmplan.plan(d, seed=1, max_evaluations=60, time_check="discrete", arrival_window_s=86400)
 
 
 def test_utc_times_are_rounded_to_the_millisecond_not_truncated():

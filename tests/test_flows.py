@@ -464,3 +464,29 @@ def test_robustness_flies_the_plans_own_steady_flow_unless_told_otherwise(lake_i
     assert errors.wind.speed_mps == pytest.approx(5.0) and errors.wind.toward_deg == pytest.approx(270)
     given = as_planned(ErrorModel(current=Flow(1.0, 0.0)), m, current=False, wind=True)
     assert given.current == Flow(1.0, 0.0)
+
+
+def test_an_arrival_window_lengthens_the_times_a_forecast_must_cover(tmp_path, cli):
+    """A held vehicle moves up to the window later: a file covering the mission of a
+    scenario without one (24 h here, 23.6 h needed) is refused for a 1 h window, in the
+    scenario or widened on the command line, and accepted when it holds its edges."""
+    times = ["2025-03-01T09:00", "2025-03-02T09:00"]
+    write_field(tmp_path / "day.nc", BIG, BIG, np.zeros((2, 2, 2)), np.zeros((2, 2, 2)), times=times)
+    spec = {"file": "day.nc", "valid_from": "2025-03-01T09:00:00Z"}
+    path = file_scenario(tmp_path, [[(0.0, 0.0), (1000.0, 0.0)]], [5.0], spec)
+    sc = swarmplan.load_scenario(path)  # no window: 24 h cover the 23.6 h the check asks
+    raw = json.loads(path.read_text())
+    raw["arrival_window_s"] = 3600.0
+    (tmp_path / "windowed.json").write_text(json.dumps(raw))
+    with pytest.raises(swarmplan.ScenarioError, match=r"^domains\.sea\.flow: day\.nc covers .*24\.6 h"):
+        swarmplan.load_scenario(tmp_path / "windowed.json")
+    with pytest.raises(swarmplan.ScenarioError, match=r"^arrival_window_s: with 3600 s .*day\.nc ends 24\.0 h"):
+        swarmplan.plan(sc, seed=1, max_evaluations=200, arrival_window_s=3600)
+    out = tmp_path / "plan.json"
+    r = cli("plan", path, "-q", "-o", out, "--arrival-window", "3600")
+    assert r.returncode == 2 and not out.exists() and r.stderr.count("\n") == 1, r.stderr
+    assert r.stderr.startswith("error: arrival_window_s: with 3600 s") and "Traceback" not in r.stderr
+    assert swarmplan.plan(sc, seed=1, max_evaluations=200, arrival_window_s=60).feasible  # within the cover
+    spec["hold_edges"] = True
+    held = swarmplan.load_scenario(file_scenario(tmp_path, [[(0.0, 0.0), (1000.0, 0.0)]], [5.0], spec))
+    assert swarmplan.plan(held, seed=1, max_evaluations=200, arrival_window_s=3600).feasible

@@ -83,8 +83,9 @@ POLISH_MIN_EXCESS = 1e-3
 #: Sideways moves of a detour, as fractions of the vehicle's path length (both sides).
 DETOUR_STEPS = (0.004, 0.01, 0.02, 0.04, 0.07, 0.11, 0.16, 0.22, 0.32, 0.45)
 #: Holds a placement or a detour tries on a vehicle's current route (with an arrival
-#: window: waiting at the start costs no travel time): 0 to the window in steps of at
-#: most :data:`HOLD_STEP_S` seconds, at most :data:`HOLD_TRIES` of them (:func:`hold_steps`).
+#: window: waiting at the start costs no travel time): 0 to the window evenly, in steps of
+#: :data:`HOLD_STEP_S` seconds, or more when that would take over :data:`HOLD_TRIES` holds
+#: (a window over 300 s: steps of window / 150) (:func:`hold_steps`).
 HOLD_STEP_S = 2.0
 HOLD_TRIES = 151
 #: Candidates the detours and hold scans measure at once: their pair arrays are (batch,

@@ -21,6 +21,7 @@ from .limits import PairLimits
 from .mission import Checker, Mission, with_failures_first
 from .plan import Plan, two_or_more, build_plan, format_against, plan_of
 from .problem import ARC_TOL_M, Objective, Problem, effective_clearance
+from .io.flows import check_cover
 from .io.loader import load_scenario
 from .layers import assign_layers
 from .scenario import Scenario, check_tolerance, layer_text
@@ -84,7 +85,10 @@ def plan(scenario: Scenario | dict | str | None = None, options: PlanOptions | N
     sc = load_scenario(scenario)
     opts = PlanOptions.of(options, **given).resolve(sc)
     if opts.arrival_window_s is not None and opts.arrival_window_s != sc.window_s:
+        widened = opts.arrival_window_s > sc.window_s
         sc = sc.model_copy(update={"arrival_window_s": float(opts.arrival_window_s)})
+        if widened:  # a forecast file was checked to cover the scenario's own window only
+            check_cover(sc)
     # Layers before all else: the pair limits depend on them.  They are chosen for the
     # shortest paths, the routes the search starts from.
     routes = seed_paths(sc) if sc.layered else None
@@ -668,7 +672,9 @@ def plan_holds(plan: Plan) -> np.ndarray:
     holds = plan.holds
     for p, h in zip(plan.platforms, holds):
         if h > window:
-            said = f"the plan's arrival_window_s is {window:g} s" if window > 0 else "the plan has no arrival_window_s"
+            said = (f"the plan's arrival_window_s is {window:g} s" if window > 0 else
+                    "the plan's arrival_window_s is 0" if plan.arrival_window_s is not None else
+                    "the plan has no arrival_window_s")
             raise ScenarioError(f"plan.platforms[{p['id']}].hold_s: {h:g} s is longer than the arrival window "
                                 f"({said}): a vehicle may arrive at most that long after the common arrival")
     return holds

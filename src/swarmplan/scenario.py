@@ -467,7 +467,8 @@ class Scenario(_Model):
         """Refuse a time step too fine for the discrete check (the continuous one has no steps).
 
         The discrete check holds every platform's position at every time step, so the
-        slowest platform's straight route may take at most :data:`TIME_STEPS_MAX` steps.
+        slowest platform's straight route, and the arrival window after it (a held vehicle
+        moves up to that much later), may take at most :data:`TIME_STEPS_MAX` steps.
 
         Raises
         ------
@@ -475,11 +476,13 @@ class Scenario(_Model):
             ``time_step_s: ...`` naming the slowest platform and its number of steps.
         """
         slowest = max(self.platforms, key=lambda p: math.dist(p.start, p.finish) / p.speed_mps)
-        steps = math.ceil(math.dist(slowest.start, slowest.finish) / slowest.speed_mps / self.time_step_s)
+        steps = math.ceil((math.dist(slowest.start, slowest.finish) / slowest.speed_mps + self.window_s)
+                          / self.time_step_s)
         if steps > TIME_STEPS_MAX:
+            window = f" and the {self.window_s:g} s arrival window" if self.window_s else ""
             raise ScenarioError(f"time_step_s: {self.time_step_s:g} s is too fine for the discrete check: "
-                                f"{slowest.id}'s straight route alone takes {steps:,} steps (at most "
-                                f"{TIME_STEPS_MAX:,}); use the continuous check or a longer time step")
+                                f"{slowest.id}'s straight route{window} alone take{'' if window else 's'} {steps:,} "
+                                f"steps (at most {TIME_STEPS_MAX:,}); use the continuous check or a longer time step")
 
     @model_validator(mode="after")
     def _consistent(self) -> "Scenario":

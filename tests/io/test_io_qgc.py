@@ -213,3 +213,29 @@ def test_export_needs_geo(tmp_path):
     paths = export_qgc_plans(lake, plan, tmp_path, crs="EPSG:32760", schedule=False)
     assert [p.suffix for p in paths] == [".plan"] * len(lake["platforms"]) + [".param"] * len(lake["platforms"])
     assert all(-90 <= w[1] <= 90 for w in read_qgc_mission(paths[0])["waypoints"])
+
+
+@pytest.mark.parametrize("vehicle, hold, start, needle", [
+    ("A1", 70000.0, None, r"^A1: departs 70,\d{3} s after the start, and ArduPilot .*65,535 s"),
+    ("S1", 86400.0, "2025-03-01T09:30:00Z", r"^S1: departs 8\d,\d{3} s after --start-time, .*a day early"),
+])
+def test_a_wait_that_the_item_cannot_hold_is_refused(tmp_path, geo_scenario, make_plan, vehicle, hold, start,
+                                                     needle):
+    """A plane waits with a loiter of whole seconds in 16 bits, a boat told a UTC time of
+    day waits for its next occurrence: a departure beyond either (a long hold) is refused
+    with the vehicle named, nothing written; a day's hold less 2 h still fits the boat."""
+    from swarmplan.io import parse_start_time
+
+    scenario = resolve_scenario({**geo_scenario, "arrival_window_s": 86400.0}, Path("."))
+    plan = make_plan(scenario)
+    plan["arrival_window_s"] = 86400.0
+    for p in plan["platforms"]:
+        p["hold_s"] = hold if p["id"] == vehicle else 0.0
+    when = parse_start_time(start) if start else None
+    out = tmp_path / "out"
+    with pytest.raises(ScenarioError, match=needle):
+        export_qgc_plans(scenario, plan, out, start_time=when)
+    assert not out.exists() or not any(out.iterdir())
+    for p in plan["platforms"]:
+        p["hold_s"] = hold - 7200.0 if p["id"] == vehicle and start else 0.0
+    assert export_qgc_plans(scenario, plan, out, start_time=when)

@@ -19,7 +19,8 @@ and latitude or the scenario's x/y), and in time onto a regular axis in seconds 
 ``valid_from`` (the moment the mission starts, t = 0); the kernels interpolate that grid
 bilinearly in space and linearly in time (:func:`swarmplan.timeline.sample_field`).  A
 file that does not cover the keep-in, or the mission's times (from ``valid_from`` to
-:data:`HORIZON_FACTOR` times the slowest vehicle's time across its keep-in), is refused
+:data:`HORIZON_FACTOR` times the slowest vehicle's time across its keep-in, plus the
+scenario's arrival window), is refused
 (one line), unless the flow says ``"hold_edges": true``: values beyond the file's edges
 are then those at its edges.  A file with one time is a field constant in time.
 
@@ -264,9 +265,39 @@ def resolve_flow(spec: dict, field: str, base_dir: Path, bounds: tuple, horizon_
     return out
 
 
-def horizon_s(raw_domain: dict, platforms: list, name: str, bounds: tuple) -> float:
+def horizon_s(raw_domain: dict, platforms: list, name: str, bounds: tuple, window_s=0.0) -> float:
     """Seconds a flow file must cover from ``valid_from`` for a domain
-    (:data:`HORIZON_FACTOR` times its slowest vehicle's straight time across its keep-in)."""
-    diag = math.hypot(bounds[2] - bounds[0], bounds[3] - bounds[1])
+    (:data:`HORIZON_FACTOR` times its slowest vehicle's straight time across its keep-in,
+    plus the arrival window: a held vehicle moves up to that much later)."""
     speeds = [float(p.get("speed_mps", 1.0)) for p in platforms if isinstance(p, dict) and p.get("domain") == name]
-    return HORIZON_FACTOR * diag / max(min(speeds, default=1.0), 1e-3)
+    window = float(window_s) if isinstance(window_s, (int, float)) and math.isfinite(window_s) else 0.0
+    return _horizon(bounds, speeds, max(window, 0.0))
+
+
+def _horizon(bounds: tuple, speeds: list, window_s: float) -> float:
+    diag = math.hypot(bounds[2] - bounds[0], bounds[3] - bounds[1])
+    return HORIZON_FACTOR * diag / max(min(speeds, default=1.0), 1e-3) + window_s
+
+
+def check_cover(sc) -> None:
+    """Refuse a forecast file that does not cover the mission of a scenario whose arrival
+    window was widened after it was loaded (``--arrival-window``): its times must reach
+    :func:`horizon_s` with that window, unless it holds its edge values.
+
+    Raises
+    ------
+    ScenarioError
+        ``arrival_window_s: ...`` naming the domain's flow file and the times it covers.
+    """
+    for name, dom in sc.domains.items():
+        grid = getattr(dom.flow, "grid", None)
+        if grid is None or dom.flow.hold_edges or dom.flow.file is None or grid.nt < 2:
+            continue
+        speeds = [p.speed_mps for p in sc.platforms if p.domain == name]
+        need = _horizon(dom.keep_in.shape().bounds, speeds, sc.window_s)
+        end = grid.t0_s + (grid.nt - 1) * grid.dt_s
+        if grid.t0_s > 0.0 or end < need:
+            raise ScenarioError(f"arrival_window_s: with {sc.window_s:g} s the mission needs domains.{name}.flow "
+                                f"until {need / 3600:.1f} h after valid_from, {Path(dom.flow.file).name} ends "
+                                f"{end / 3600:.1f} h after it; add \"hold_edges\": true to hold its edge values, "
+                                "or give a shorter window")

@@ -189,13 +189,30 @@ class VehicleMission:
     airspeed: dict | None = None
 
 
-def _wait_item(vtype: str, limits: FirmwareLimits, departure_s: float, start: datetime | None,
+#: Longest loiter AP_Mission stores (whole seconds, a 16-bit integer).
+LOITER_S_MAX = 65535
+#: A departure at a UTC time of day (hour, minute, second) is unambiguous within a day.
+UTC_DELAY_S_MAX = 86400.0
+
+
+def _wait_item(pid: str, vtype: str, limits: FirmwareLimits, departure_s: float, start: datetime | None,
                lat: float, lon: float, alt: float) -> tuple[dict, dict, str | None]:
-    """The wait before departure: (item, what it encodes, a note or None)."""
+    """The wait before departure: (item, what it encodes, a note or None).
+
+    Raises
+    ------
+    ScenarioError
+        The wait does not fit the item (``pid`` names the vehicle): a loiter over
+        :data:`LOITER_S_MAX`, or a UTC time of day a day or more after the start.
+    """
     if not limits.delay_while_flying:
         # AP_Mission stores a loiter's time as whole seconds (a 16-bit integer): rounded up,
         # the departure is at most 1 s late, inside any execution envelope of 1 s or more.
         seconds = float(math.ceil(departure_s - 1e-9))
+        if seconds > LOITER_S_MAX:
+            raise ScenarioError(f"{pid}: departs {seconds:,.0f} s after the start, and {limits.label} waits with "
+                                f"a loiter of at most {LOITER_S_MAX:,} s; plan with a shorter arrival window or "
+                                "start it later")
         item = _at(MAV_CMD_NAV_LOITER_TIME, seconds, 0, 0, lat, lon, alt)
         note = ("ArduPlane skips MAV_CMD_NAV_DELAY when armed: the wait is a loiter of "
                 "departure_s seconds (rounded up to whole seconds) at the start, counted from reaching it"
@@ -204,6 +221,10 @@ def _wait_item(vtype: str, limits: FirmwareLimits, departure_s: float, start: da
     if start is not None and limits.absolute_delay:
         # whole seconds of UTC (ArduPilot stores hour/min/sec as integers): the departure
         # moves by at most 0.5 s
+        if departure_s >= UTC_DELAY_S_MAX - 0.5:  # the same time of day comes round sooner
+            raise ScenarioError(f"{pid}: departs {departure_s:,.0f} s after --start-time, and MAV_CMD_NAV_DELAY "
+                                "names a UTC time of day: a departure a day or more later is reached a day early; "
+                                "plan with a shorter arrival window or start it later")
         when = later(start, departure_s, timedelta(seconds=1))
         item = _item(MAV_CMD_NAV_DELAY, [-1, when.hour, when.minute, when.second, 0, 0, 0], MAV_FRAME_MISSION)
         return item, {"kind": "utc", "utc": utc(when, 0.0)}, None
@@ -213,8 +234,9 @@ def _wait_item(vtype: str, limits: FirmwareLimits, departure_s: float, start: da
     return item, {"kind": "delay", "seconds": departure_s}, note
 
 
-def _mission_items(vtype: str, limits: FirmwareLimits, route: MissionRoute, alt: float, start: datetime | None,
-                   finish: str, airspeed: float | None = None) -> tuple[list[dict], dict, list[str]]:
+def _mission_items(pid: str, vtype: str, limits: FirmwareLimits, route: MissionRoute, alt: float,
+                   start: datetime | None, finish: str,
+                   airspeed: float | None = None) -> tuple[list[dict], dict, list[str]]:
     latlon = _latlon(route.lonlat, "route")
     (lat0, lon0), (lat1, lon1) = latlon[0], latlon[-1]
     items, notes = [], []
@@ -231,7 +253,7 @@ def _mission_items(vtype: str, limits: FirmwareLimits, route: MissionRoute, alt:
 
     def speed_item(v):
         return _item(MAV_CMD_DO_CHANGE_SPEED, [SPEED_TYPE[vtype], v, -1, 0, 0, 0, 0], MAV_FRAME_MISSION)
-    wait, what, note = _wait_item(vtype, limits, float(route.departure_s), start, lat0, lon0, alt)
+    wait, what, note = _wait_item(pid, vtype, limits, float(route.departure_s), start, lat0, lon0, alt)
     if wait["command"] != MAV_CMD_NAV_LOITER_TIME:  # a loiter is itself at the start
         items.append(_at(MAV_CMD_NAV_WAYPOINT, 0, ACCEPTANCE_RADIUS_M, 0, lat0, lon0, alt))
     # The speed goes right after the first navigation item (the takeoff, or the waypoint at
@@ -411,7 +433,7 @@ def vehicle_missions(scenario: dict, plan, geo: dict, *, firmware: str = DEFAULT
                                       pid)
         alt = vehicle.altitude_m
         airspeed = None if SPEED_TYPE[vtype] else round(equivalent_airspeed(route.speed_mps, alt, air_temp_c), 3)
-        items, wait, notes = _mission_items(vtype, limits, route, alt, start_time, finish, airspeed)
+        items, wait, notes = _mission_items(pid, vtype, limits, route, alt, start_time, finish, airspeed)
         if airspeed is not None:
             notes.append("aircraft are told equivalent airspeeds (what the pitot holds): each planned true "
                          f"airspeed at its altitude in {air_temp_c:g} degree C air at sea level (--air-temp; "

@@ -347,5 +347,5 @@ def _file_flow(domain: dict, name: str, scenario: dict, base_dir: Path, frame: _
     else:
         def to_xy(xy):
             return np.asarray(xy, dtype=float).copy()
-    horizon = horizon_s(domain, scenario.get("platforms") or [], name, bounds)
+    horizon = horizon_s(domain, scenario.get("platforms") or [], name, bounds, scenario.get("arrival_window_s") or 0.0)
     return resolve_flow(domain["flow"], field, base_dir, bounds, horizon, to_lonlat, to_xy)

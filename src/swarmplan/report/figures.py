@@ -656,7 +656,8 @@ def time_sequence_figure(data: ReportData) -> Figure:
     ax.set_yticks(range(n), [f"{p.id} ({style.domain_label(p.kind)})" for p in data.platforms])
     arrival = max(p.arrival_s for p in data.platforms)
     ax.axvline(arrival, color="0.4", linewidth=0.8, linestyle="--")
-    ax.annotate(f"common arrival {arrival:.1f} s", (arrival, n - 0.4), xytext=(-4, 4),
+    spread = max(p.arrival_s for p in data.platforms) - min(p.arrival_s for p in data.platforms) > 1e-6
+    ax.annotate(f"{'last' if spread else 'common'} arrival {arrival:.1f} s", (arrival, n - 0.4), xytext=(-4, 4),
                 textcoords="offset points", ha="right", va="bottom", fontsize=8, color="0.3")
     ax.set_ylim(n - 0.4, -1.5)  # inverted: first platform on top, room for the legend
     ax.set_xlim(0, data.mission_time_s * 1.04)

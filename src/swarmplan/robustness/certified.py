@@ -10,9 +10,10 @@ that.  The search steps from 0 by ``m(x) / L`` (sphere tracing): every step is
 certified to hold throughout.  Within :data:`TOL_M` of a limit it steps by ``TOL_M / L``
 instead, and at the first step where the exact check fails it stops: the tolerance lies
 in ``[lo, hi]`` with ``hi - lo <= TOL_M / L``, the check holds exactly at ``lo`` and fails
-exactly at ``hi``, and no margin on ``[0, lo]`` is below ``-TOL_M / 2``.  A delay of the
-vehicle's travel time or more starts it after everybody else has arrived, after which
-nothing changes any more: a vehicle that holds up to there absorbs any delay.  Speed
+exactly at ``hi``, and no margin on ``[0, lo]`` is below ``-TOL_M / 2``.  A delay that
+starts the vehicle once everybody else has arrived (its travel time when all arrive
+together; with an arrival window, up to the longest other hold more, :func:`delay_cap`)
+changes nothing any more: a vehicle that holds up to there absorbs any delay.  Speed
 errors are searched for speed factors in ``[1 / SPEED_FACTOR_CAP, SPEED_FACTOR_CAP]``.
 """
 
@@ -106,6 +107,19 @@ def _margin_fn(sub: Mission, p: int, make: Callable[[float], tuple[np.ndarray, n
     return margin
 
 
+def delay_cap(m: Mission, p: int) -> float:
+    """Seconds: a delay of vehicle ``p`` from which on it starts after every other vehicle
+    has arrived (in still water and air, as the tolerance searches fly), and never less
+    than its travel time.  Any larger delay moves ``p`` against vehicles that all wait at
+    their finishes, so it meets them as at this one.  When everybody arrives together
+    that is ``p``'s travel time; with holds another vehicle may still be under way up to
+    the longest hold after ``p`` would have arrived."""
+    arrival = m.departure + m.length / m.speed
+    others = np.delete(arrival, p)
+    last = float(others.max()) if len(others) else -math.inf
+    return max(float(m.length[p] / m.speed[p]), last - float(m.departure[p]))
+
+
 def tolerances_of(m: Mission, tol_m: float = TOL_M) -> list[dict]:
     """Exact per-vehicle tolerances (module docstring): one dict per vehicle.
 
@@ -138,7 +152,7 @@ def tolerances_of(m: Mission, tol_m: float = TOL_M) -> list[dict]:
         else:
             u_cap = math.log(SPEED_FACTOR_CAP)
             searches = {
-                "delay": first_failure(_margin_fn(sub, p, delayed), m.speed[p], m.length[p] / m.speed[p], tol_m),
+                "delay": first_failure(_margin_fn(sub, p, delayed), m.speed[p], delay_cap(m, p), tol_m),
                 "plus": first_failure(_margin_fn(sub, p, scaled), m.length[p], u_cap, tol_m),
                 "minus": first_failure(_margin_fn(sub, p, lambda u, p=p: scaled(u, p, -1.0)), m.length[p], u_cap,
                                        tol_m),
