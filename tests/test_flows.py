@@ -110,6 +110,23 @@ def test_an_unflyable_leg_is_a_violation_named_per_vehicle():
     assert not pr3.evaluate(x3[None, :], exact=True).feasible[0]
 
 
+def test_the_decomposition_counts_an_unflyable_leg_as_a_conflict():
+    """A leg the current makes unflyable is the vehicle's own failure to the
+    decomposition, as to the evaluation: its pass and repairs see it, and it never ends
+    saying no conflict is left while the plan fails (until 2026-12-25 its conflicts
+    counted only fences and turns)."""
+    from swarmplan.decompose import conflicts, solve_decomposed
+    from swarmplan.solvers import LSHADE
+
+    paths = [[(0.0, 0.0), (1000.0, 0.0)], [(0.0, 500.0), (0.0, 1500.0)]]
+    pr, x = problem(paths, [3.0, 1.0], flow(2.0, 270))  # S2 cannot cross the current
+    c = conflicts(pr, x)
+    assert c.count == 1 and c.vehicles().tolist() == [1] and c.own[1] == pytest.approx(1000.0)
+    out = solve_decomposed(pr, x, np.random.default_rng(1), solver=LSHADE(), max_evaluations=2000)
+    assert out.conflicts_left >= 1 and out.message != "no conflict left"
+    assert not pr.evaluate(out.x[None, :]).feasible[0]
+
+
 def test_a_bad_flow_names_its_field():
     paths = [[(0.0, 0.0), (1000.0, 0.0)]]
     for bad, word in [(flow(-1, 90), "speed_mps"), (flow(1, math.nan), "toward_deg"), ({"speed_mps": 1}, "toward_deg")]:

@@ -71,7 +71,11 @@ def _every_command_reads(tmp_path: Path, scenario: Path, plan: Path) -> None:
     # An infeasible plan is refused by export (one line: it writes only feasible plans unless
     # --allow-infeasible) or by its own fence check, never the file as unreadable.
     refused_as_infeasible = "not feasible as checked" in text
-    assert code == 0 or (not feasible and code == 2 and (refused_as_infeasible or not _refuses_file(text, plan))), text
+    # A plane waits at its start with a loiter AP_Mission stores in 16 bits of seconds: a
+    # departure later than that is refused naming the vehicle (docs/export.md), never the file.
+    too_long = code == 2 and re.search(r"^error: \S+: departs [\d,]+ s after the start, .*loiter of at most", text, re.M)
+    assert code == 0 or too_long or (not feasible and code == 2 and (refused_as_infeasible or
+                                                                   not _refuses_file(text, plan))), text
     result = swarmplan.robustness(plan, scenario, rollouts=4, in_process=True)
     assert 0.0 <= result.summary["probability"]["all"] <= 1.0
 

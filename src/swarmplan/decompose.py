@@ -177,7 +177,8 @@ class Conflicts:
 def conflicts(problem: Problem, x: np.ndarray) -> Conflicts:
     """Measure one whole candidate (D,) and list what fails."""
     ev = problem.evaluate(np.asarray(x, dtype=float)[None, :])
-    return Conflicts(own=ev.raw.geofence[0] + ev.raw.turning[0],
+    # The evaluation's own columns: in a flow, a leg that cannot be flown counts under turning.
+    return Conflicts(own=ev.violation[0, :, 0] + ev.violation[0, :, 1],
                      pair=ev.pair_collision[0] + ev.pair_link[0],
                      pair_i=problem.tables.pair_i, pair_j=problem.tables.pair_j, lengths=ev.raw.length[0],
                      att=float(ev.att[0]), fitness=float(ev.fitness[0]))
@@ -354,8 +355,8 @@ def solve_decomposed(problem: Problem, x0: np.ndarray, rng: np.random.Generator,
                 if better is not None:
                     state, kept = better, True
                     record(state)
-            flat = 0 if grew else flat + 1
-            if kept:  # a new plan: its groups are repaired afresh
+            flat = 0 if grew or kept else flat + 1
+            if kept:  # a new plan: its groups are repaired (and restarted) afresh
                 failures.clear()
                 given_up.clear()
     polished = swapped = 0
@@ -687,10 +688,13 @@ def _polish(ctx: _Search, x, x0, shortest_s):
         if result.cv <= 0:
             before = x[sub.genes].copy()
             x[sub.genes] = result.x
-            if problem.time_check == "discrete" and conflicts(problem, x).count:
+            if (problem.time_check == "discrete" or problem.tables.passes > 1) and conflicts(problem, x).count:
                 # A new slowest vehicle moves every departure, and with them the samples of
-                # the pairs the repair did not measure: keep the route that held.
+                # the pairs the repair did not measure (and, in a flow that changes in time,
+                # every held vehicle's timing): keep the route that held.
                 x[sub.genes] = before
+                if stop:
+                    return x, polished, True
                 continue
             lengths[k] = sub.evaluate(result.x[None, :]).raw.length[0][np.searchsorted(sub.members, k)]
             polished += 1

@@ -215,27 +215,39 @@ def test_export_needs_geo(tmp_path):
     assert all(-90 <= w[1] <= 90 for w in read_qgc_mission(paths[0])["waypoints"])
 
 
-@pytest.mark.parametrize("vehicle, hold, start, needle", [
-    ("A1", 70000.0, None, r"^A1: departs 70,\d{3} s after the start, and ArduPilot .*65,535 s"),
-    ("S1", 86400.0, "2025-03-01T09:30:00Z", r"^S1: departs 8\d,\d{3} s after --start-time, .*a day early"),
-])
-def test_a_wait_that_the_item_cannot_hold_is_refused(tmp_path, geo_scenario, make_plan, vehicle, hold, start,
-                                                     needle):
-    """A plane waits with a loiter of whole seconds in 16 bits, a boat told a UTC time of
-    day waits for its next occurrence: a departure beyond either (a long hold) is refused
-    with the vehicle named, nothing written; a day's hold less 2 h still fits the boat."""
+def test_a_wait_that_the_item_cannot_hold_is_refused_or_counted_in_seconds(tmp_path, geo_scenario, make_plan):
+    """A plane waits with a loiter of whole seconds in 16 bits: a departure beyond it (a
+    long hold) is refused with the vehicle named, nothing written.  A boat told a UTC time
+    of day would meet it a day early: a departure a day or more after --start-time is a
+    delay in seconds from reaching the start, with a note; less than a day, the UTC time."""
+    from datetime import timedelta
+
     from swarmplan.io import parse_start_time
 
     scenario = resolve_scenario({**geo_scenario, "arrival_window_s": 86400.0}, Path("."))
     plan = make_plan(scenario)
     plan["arrival_window_s"] = 86400.0
-    for p in plan["platforms"]:
-        p["hold_s"] = hold if p["id"] == vehicle else 0.0
-    when = parse_start_time(start) if start else None
-    out = tmp_path / "out"
-    with pytest.raises(ScenarioError, match=needle):
-        export_qgc_plans(scenario, plan, out, start_time=when)
-    assert not out.exists() or not any(out.iterdir())
-    for p in plan["platforms"]:
-        p["hold_s"] = hold - 7200.0 if p["id"] == vehicle and start else 0.0
-    assert export_qgc_plans(scenario, plan, out, start_time=when)
+
+    def export(holds, name, start=None, report=None):
+        for p in plan["platforms"]:
+            p["hold_s"] = holds.get(p["id"], 0.0)
+        when = parse_start_time(start) if start else None
+        return export_qgc_plans(scenario, plan, tmp_path / name, start_time=when, report=report)
+
+    with pytest.raises(ScenarioError, match=r"^A1: departs 70,\d{3} s after the start, and ArduPilot .*65,535 s"):
+        export({"A1": 70000.0}, "plane")
+    assert not (tmp_path / "plane").exists() or not any((tmp_path / "plane").iterdir())
+    start = "2025-03-01T09:30:00Z"
+    for hold, kind in ((86400.0, "delay"), (86400.0 - 7200.0, "utc")):
+        report = []
+        paths = export({"S1": hold}, kind, start, report)
+        boat = json.loads(next(p for p in paths if p.name == "S1.plan").read_text())
+        wait, depart = boat["swarmplan"]["wait"], boat["swarmplan"]["departure_s"]
+        assert wait["kind"] == kind and depart >= hold and (kind == "utc") is (depart < 86400.0)
+        item = next(i for i in boat["mission"]["items"] if i["command"] == 93)  # MAV_CMD_NAV_DELAY
+        day_late = [n for n in report if "S1 departs" in n and "a day or more" in n]
+        if kind == "delay":
+            assert item["params"][:4] == [depart, -1, -1, -1] and wait["seconds"] == depart and day_late
+        else:
+            when = parse_start_time(start) + timedelta(seconds=round(depart))
+            assert item["params"][:4] == [-1, when.hour, when.minute, when.second] and not day_late

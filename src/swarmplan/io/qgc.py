@@ -199,11 +199,15 @@ def _wait_item(pid: str, vtype: str, limits: FirmwareLimits, departure_s: float,
                lat: float, lon: float, alt: float) -> tuple[dict, dict, str | None]:
     """The wait before departure: (item, what it encodes, a note or None).
 
+    A departure a day or more after ``start`` cannot be a UTC time of day (the same time
+    comes round a day early): it is a delay in seconds from reaching the start instead,
+    with a note.
+
     Raises
     ------
     ScenarioError
-        The wait does not fit the item (``pid`` names the vehicle): a loiter over
-        :data:`LOITER_S_MAX`, or a UTC time of day a day or more after the start.
+        A loiter over :data:`LOITER_S_MAX` (``pid`` names the vehicle): AP_Mission cannot
+        store it.
     """
     if not limits.delay_while_flying:
         # AP_Mission stores a loiter's time as whole seconds (a 16-bit integer): rounded up,
@@ -211,25 +215,25 @@ def _wait_item(pid: str, vtype: str, limits: FirmwareLimits, departure_s: float,
         seconds = float(math.ceil(departure_s - 1e-9))
         if seconds > LOITER_S_MAX:
             raise ScenarioError(f"{pid}: departs {seconds:,.0f} s after the start, and {limits.label} waits with "
-                                f"a loiter of at most {LOITER_S_MAX:,} s; plan with a shorter arrival window or "
-                                "start it later")
+                                f"a loiter of at most {LOITER_S_MAX:,} s (counted from reaching the start): launch it "
+                                "that much later, or plan with a shorter arrival window")
         item = _at(MAV_CMD_NAV_LOITER_TIME, seconds, 0, 0, lat, lon, alt)
         note = ("ArduPlane skips MAV_CMD_NAV_DELAY when armed: the wait is a loiter of "
                 "departure_s seconds (rounded up to whole seconds) at the start, counted from reaching it"
                 ) if start else None
         return item, {"kind": "loiter", "seconds": seconds}, note
-    if start is not None and limits.absolute_delay:
+    late = start is not None and departure_s >= UTC_DELAY_S_MAX - 0.5  # that time of day comes round sooner
+    if start is not None and limits.absolute_delay and not late:
         # whole seconds of UTC (ArduPilot stores hour/min/sec as integers): the departure
         # moves by at most 0.5 s
-        if departure_s >= UTC_DELAY_S_MAX - 0.5:  # the same time of day comes round sooner
-            raise ScenarioError(f"{pid}: departs {departure_s:,.0f} s after --start-time, and MAV_CMD_NAV_DELAY "
-                                "names a UTC time of day: a departure a day or more later is reached a day early; "
-                                "plan with a shorter arrival window or start it later")
         when = later(start, departure_s, timedelta(seconds=1))
         item = _item(MAV_CMD_NAV_DELAY, [-1, when.hour, when.minute, when.second, 0, 0, 0], MAV_FRAME_MISSION)
         return item, {"kind": "utc", "utc": utc(when, 0.0)}, None
     item = _item(MAV_CMD_NAV_DELAY, [departure_s, -1, -1, -1, 0, 0, 0], MAV_FRAME_MISSION)
-    note = (f"{limits.firmware} reads only the seconds of MAV_CMD_NAV_DELAY: delays count from reaching "
+    note = (f"{pid} departs {departure_s:,.0f} s after --start-time, a day or more: a UTC time of day would "
+            "come round a day early, so its delay is in seconds from reaching the start; start its mission at "
+            "--start-time" if late and limits.absolute_delay else
+            f"{limits.firmware} reads only the seconds of MAV_CMD_NAV_DELAY: delays count from reaching "
             "the start; start every mission at --start-time") if start else None
     return item, {"kind": "delay", "seconds": departure_s}, note
 
