@@ -208,3 +208,20 @@ def test_a_delay_tolerance_looks_until_every_held_vehicle_has_arrived():
     first = 490.0 - SEPARATION * math.sqrt(2.0) / SPEED
     assert a["delay_s"] == pytest.approx(first, abs=1e-3) and a["limited_by"]["delay"]
     assert b["delay_s"] is None  # B later still only moves away from A's finished line
+
+
+def test_a_plan_left_in_collision_without_a_window_points_to_one(tmp_path, cli):
+    """The summary of a plan that ends with a collision and no window names the lever
+    that waiting gives; with a window, or with no collision left, it says nothing of it."""
+    sc_file = tmp_path / "crossing.json"
+    sc_file.write_text(json.dumps(crossing(0.0)))
+    r = cli("plan", str(sc_file), "-o", str(tmp_path / "p.json"), "--tolerance", "0,0", "--max-evaluations", "1",
+            "--algorithm", "decompose")  # the straight routes, not repaired
+    assert r.returncode == 1 and "collision" in r.stdout, r.stdout
+    assert "hint: every vehicle arrives at the same moment" in r.stdout and "--arrival-window" in r.stdout
+    r = cli("plan", str(sc_file), "-o", str(tmp_path / "q.json"), "--tolerance", "0,0", "--max-evaluations", "1",
+            "--algorithm", "decompose", "--arrival-window", "60")
+    assert r.returncode == 1 and "collision" in r.stdout, r.stdout
+    assert "hint:" not in r.stdout
+    r = cli("plan", str(sc_file), "-o", str(tmp_path / "r.json"), "--tolerance", "0,0")
+    assert r.returncode == 0 and "hint:" not in r.stdout

@@ -891,6 +891,13 @@ def _summary(p: Plan) -> None:
     out.print(table)
     for f in p.failures:
         out.print(f"  [red]✗[/] {_shown(f['constraint'])}: {_shown(f['message'], 2000)}", highlight=False)
+    if (not p.arrival_window_s and p.time_check == "continuous"
+            and any(f.get("constraint") == "collision" for f in p.failures)):
+        # Everybody arriving together leaves a longer route as the only way to pass a
+        # crossing earlier; waiting is often what a crowded crossing needs.
+        out.print("hint: every vehicle arrives at the same moment (the paper's eq. 14), so only longer routes "
+                  "separate a crossing in time; --arrival-window SECONDS lets arrivals spread and vehicles wait "
+                  "instead (docs/checks.md, Arrival windows)", highlight=False)
     margins = _margin_words(p.fence_margins_m)
     if margins:
         out.print(f"fence margins: {margins}", highlight=False)
