@@ -256,3 +256,17 @@ def test_path_lonlat_moved_onto_a_keep_out_is_refused_and_never_exported(cli, tm
     assert np.abs(wps - expect).max() < 1e-8  # the checked path, not the file's lon/lat
     assert not shapely.Polygon(to_geographic(np.asarray(fence.exterior.coords), sc.geo)).contains(
         shapely.MultiPoint(wps))
+
+
+def test_export_says_when_a_plan_holds_less_than_its_scenario_asks(cli, lake_plan, tmp_path):
+    # The lake asks for the default envelope; this plan was made for none (tolerance 0,0).
+    path, _ = lake_plan
+    res = cli("export", path, "--format", "csv", "-o", tmp_path / "knife")
+    assert res.returncode == 0, res.stderr
+    assert ("the plan holds the execution envelope it was made for, departures up to 0 s late and speeds within "
+            "0 % (continuous check), less than its scenario's 10 s and 5 %") in res.stderr
+    robust = swarmplan.plan(None, seed=1)
+    assert robust.feasible and robust.tolerance == {"delay_s": 10.0, "speed_pct": 5.0}
+    robust.write(tmp_path / "robust.json")
+    res = cli("export", tmp_path / "robust.json", "--format", "csv", "-o", tmp_path / "robust")
+    assert res.returncode == 0 and "warning" not in res.stderr, res.stderr

@@ -151,3 +151,32 @@ def test_py_typed_is_package_data():
     assert (ROOT / "src" / "swarmplan" / "py.typed").is_file()
     data = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]["package-data"]["swarmplan"]
     assert "py.typed" in data
+
+
+def test_import_qgc_of_odd_but_valid_sources(cli, tmp_path):
+    # A fences file with no fences at all (every key may be left out) is read as such,
+    # and a .plan whose firmwareType is no number counts as unknown firmware.
+    bare = write_plan(tmp_path, {"format": "swarmplan-fences", "version": 1}, "bare.json")
+    res = cli("import-qgc", bare, "-o", tmp_path / "bare_out.json")
+    assert res.returncode == 0, res.stderr
+    assert "no keep-in, 0 keep-outs" in res.stdout
+    assert json.loads((tmp_path / "bare_out.json").read_text())["keep_in"] is None
+    qgc = json.loads((ROOT / "examples" / "qgc_fence" / "fence.plan").read_text())
+    qgc["mission"]["firmwareType"] = []
+    res = cli("import-qgc", write_plan(tmp_path, qgc, "odd.plan"), "-o", tmp_path / "odd.json")
+    assert res.returncode == 0, res.stderr
+    record = json.loads((tmp_path / "odd.json").read_text())
+    assert record["firmware"] == "unknown" and record["inclusion_rule"] == "union"
+
+
+def test_check_prints_a_plan_whose_search_record_is_incomplete(cli, tmp_path, plan_dict):
+    # What the search did is a record, not a verdict: missing or mistyped numbers in it
+    # print as '-' and the plan is still checked.
+    d = copy.deepcopy(plan_dict)
+    d["solver"]["wall_s"] = None
+    d["solver"]["refined"] = "yes"
+    d["solver"]["fallback"] = {"joint": None}
+    res = cli("check", LAKE, write_plan(tmp_path, d))
+    assert res.returncode in (0, 1), res.stderr
+    assert "Traceback" not in res.stderr
+    assert f"{d['solver']['evaluations']:,} evaluations" in res.stdout and " in - s;" in res.stdout

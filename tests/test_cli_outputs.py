@@ -12,7 +12,7 @@ def test_plan_with_report_then_report_from_the_plan_file(cli, tmp_path):
     plan_file = tmp_path / "plan.json"
     res = cli("plan", "--generations", "30", "-q", "-o", plan_file, "--report", tmp_path / "a")
     assert res.returncode in (0, 1), res.stderr
-    expected = {*FIGURES, GIF_NAME, HTML_NAME}
+    expected = {*FIGURES, GIF_NAME, HTML_NAME, ".swarmplan-report.json"}  # and the record of what it wrote
     assert {p.name for p in (tmp_path / "a").iterdir()} == expected
     res = cli("report", plan_file, "-o", tmp_path / "b")
     assert res.returncode == 0, res.stderr

@@ -298,6 +298,19 @@ def test_fly_uploads_starts_together_watches_and_reports(tiny_plan, tmp_path):
     # the fake flies at constant speed: it passes every point within a few of its position reports of the plan
     assert max(abs(float(r["late_s"])) for r in rows) < 3.0
     assert (tmp_path / "rep" / "flown.png").stat().st_size > 10_000
+    # Flying again into the same folder would truncate these logs under the old record: refused.
+    logs = {p.name: p.read_bytes() for p in (tmp_path / "flight").iterdir()}
+    again = _cli("fly", tiny_plan / "plan.json", *sum((["--connect", f"{k}=udpout:127.0.0.1:9"] for k in fakes), []),
+                 "-o", tmp_path / "flight")
+    assert again.returncode == 2 and "holds an earlier flight's S1.tlog, S2.tlog, flight.json" in again.stderr
+    assert {p.name: p.read_bytes() for p in (tmp_path / "flight").iterdir()} == logs
+    # A flight record that is not one is refused in one line.
+    bad = tmp_path / "bad_flight"
+    bad.mkdir()
+    (bad / "flight.json").write_text(json.dumps({**record, "vehicles": None}))
+    rep = _cli("report", tiny_plan / "plan.json", "--flown", bad, "-o", tmp_path / "rep2")
+    assert rep.returncode == 2 and "vehicles: must be a list" in rep.stderr, rep.stderr
+    assert len(rep.stderr.strip().splitlines()) == 1 and not (tmp_path / "rep2").exists()
 
 
 def test_fly_refuses_bad_input_in_one_line(tiny_plan, tmp_path):

@@ -164,6 +164,50 @@ def test_a_move_that_fails_half_way_puts_the_old_files_back(tmp_path, monkeypatc
     assert [p.name for p in tmp_path.iterdir()] == ["out"]  # the staging folder is gone
 
 
+def test_a_folder_holds_one_output_of_a_kind(tmp_path, monkeypatch):
+    out = tmp_path / "out"
+    changes: dict = {}
+    with staged_folder(out, kind="export", changes=changes) as staging:
+        for name in ("U1.plan", "U2.plan", "schedule.csv"):
+            (staging / name).write_text("first " + name)
+    assert changes == {"removed": [], "others": []}
+    (out / "mine.txt").write_text("the user's")
+    (out / "linked.plan").symlink_to(out / "mine.txt")
+    record = json.loads((out / ".swarmplan-export.json").read_text())
+    # A record that names files outside its folder, a link, or the user's file removes none of them.
+    record["files"] += ["../outside.txt", "linked.plan", "/etc/passwd"]
+    (out / ".swarmplan-export.json").write_text(json.dumps(record))
+    (tmp_path / "outside.txt").write_text("not in the folder")
+    with staged_folder(out, kind="report", changes=changes) as staging:  # another kind removes nothing
+        (staging / "fig.png").write_text("figure")
+    assert changes["removed"] == [] and (out / "U2.plan").exists()
+    with staged_folder(out, kind="export", changes=changes) as staging:
+        (staging / "U1.plan").write_text("second U1.plan")
+        (staging / "schedule.csv").write_text("second schedule.csv")
+    # The last export's U2.plan is gone with the new files' arrival; the user's files stay.
+    assert changes["removed"] == ["U2.plan"]
+    assert changes["others"] == ["fig.png", "linked.plan", "mine.txt"]
+    assert sorted(p.name for p in out.iterdir() if not p.name.startswith(".")) == [
+        "U1.plan", "fig.png", "linked.plan", "mine.txt", "schedule.csv"]
+    assert (out / "U1.plan").read_text() == "second U1.plan" and (tmp_path / "outside.txt").exists()
+    # A move that fails leaves the folder as it was, the last export's files too.
+    with staged_folder(out, kind="export") as staging:
+        (staging / "U1.plan").write_text("third U1.plan")
+        (staging / "U3.plan").write_text("third U3.plan")
+    real_replace = os.replace
+
+    def failing_replace(src, dst):
+        if Path(dst).name == "U1.plan" and Path(src).parent != out and "replaced" not in str(src):
+            raise OSError(5, "Input/output error")
+        return real_replace(src, dst)
+
+    monkeypatch.setattr(os, "replace", failing_replace)
+    with pytest.raises(ScenarioError, match="nothing in .* was replaced"):
+        with staged_folder(out, kind="export") as staging:
+            (staging / "U1.plan").write_text("fourth U1.plan")
+    assert (out / "U3.plan").read_text() == "third U3.plan" and (out / "U1.plan").read_text() == "third U1.plan"
+
+
 def test_a_new_output_folder_appears_whole_or_not_at_all(tmp_path):
     with pytest.raises(RuntimeError):
         with staged_folder(tmp_path / "deep" / "new") as staging:

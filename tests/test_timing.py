@@ -206,3 +206,24 @@ def test_the_autopilot_is_told_the_cruise_speed_and_makes_the_ramps_itself():
         assert route.leg_ground_speeds() == pytest.approx([speed] * (len(route.xy) - 1), rel=1e-9)
         average = np.hypot(*np.diff(route.xy, axis=0).T) / np.diff(route.arrival_s)
         assert (average < 0.995 * speed).all()  # the schedule itself counts the ramps
+
+
+def test_the_broad_phase_grows_a_pair_cleared_by_its_boxes_once():
+    # Two boats side by side on parallel lines, G metres apart: the exact check widens
+    # their distance by each one's dev (their speed profiles), to G - 2 dev.  A pair the
+    # slab boxes clear must not be widened again (G - 4 dev): at G = sep + 3 dev the exact
+    # verdict is clear, and the broad phase's must be too.
+    def measured(gap, broad):
+        paths = [[(-1000.0, 0.0), (0.0, 0.0), (1000.0, 0.0)], [(-1000.0, gap), (0.0, gap), (1000.0, gap)]]
+        pr = Problem(scenario(paths, [5.0, 5.0], safety=50.0), tolerance=(0.0, 0.0), broad_phase=broad)
+        ev = pr.evaluate(pr.encode([np.asarray(p) for p in paths])[None, :], exact=not broad)
+        return float(ev.raw.dmin[0, 0]), float(ev.pair_collision[0, 0]), bool(np.isnan(ev.raw.tmin[0, 0]))
+
+    dmin, _, _ = measured(300.0, False)
+    dev = (300.0 - dmin) / 2
+    assert dev > 0.5  # the dynamics' widening is there to be counted twice
+    gap = 100.0 + 3 * dev
+    exact_dmin, exact_violation, _ = measured(gap, False)
+    broad_dmin, broad_violation, cleared = measured(gap, True)
+    assert exact_dmin == pytest.approx(100.0 + dev) and exact_violation == 0.0
+    assert cleared and broad_violation == 0.0 and 100.0 <= broad_dmin <= exact_dmin + 1e-9

@@ -7,7 +7,7 @@ says what fails), 2 bad input (one line on stderr, nothing written).
 from __future__ import annotations
 
 import math
-
+import os
 import sys
 import time
 import unicodedata
@@ -169,6 +169,9 @@ def plan_cmd(
         check_output(output, inputs=inputs)  # before the search, not after it
         if report is not None:
             _check_report_folder(report, [*inputs, output], "--report")
+            if os.path.abspath(output) == os.path.abspath(report):  # neither exists yet
+                raise ScenarioError(f"--report {report}: is the plan file -o {output}; give the figures a folder "
+                                    "of their own")
             if output.resolve().parent == report.resolve() and output.name in _report_files():
                 raise ScenarioError(f"-o {output}: --report {report} writes a file of that name; choose another")
         sc = load_scenario(scenario)
@@ -388,20 +391,22 @@ def _flown_report(plan_file: Path, scenario: Path | None, flown: Path, output: P
     from .fly.flown import compare, read_flight
     from .report.flown import write_flown
 
+    changes: dict = {}
     try:
         check_output_dir(output)
         try:
             firmware = json.loads((flown / "flight.json").read_text()).get("vehicles", [{}])[0].get("firmware")
-        except (OSError, ValueError, AttributeError, IndexError):
-            firmware = None
-        crafts, missions, geo, inputs = _flight_crafts(plan_file, scenario, firmware or "ardupilot", "loiter")
+        except (OSError, ValueError, AttributeError, IndexError, KeyError, TypeError):
+            firmware = None  # read_flight says what is wrong with the file
+        crafts, missions, geo, inputs, _ = _flight_crafts(plan_file, scenario, firmware or "ardupilot", "loiter")
         record, tracks = read_flight(flown, geo)
         fences = {m.id: (m.fences.keep_in, m.fences.keep_out) for m in missions}
         result = compare(crafts, tracks, fences)
-        with staged_folder(output, inputs) as staging:
+        with staged_folder(output, inputs, kind="flown-report", changes=changes) as staging:
             paths = write_flown(result, crafts, tracks, staging)
     except ScenarioError as exc:
         _fail(str(exc))
+    _folder_changes(output, changes, "report")
     planned, spread = result.arrival_spread_s()
     out.print(f"report: {len(paths)} files in {_shown(output, 2000)}; arrival spread {spread:.1f} s flown, "
               f"{planned:.1f} s planned", highlight=False)
@@ -447,6 +452,33 @@ def _verified_mission(plan: Plan, sc, allow_infeasible: bool, what: str):
     return mission
 
 
+def _below_scenario(sc, plan: Plan, mission) -> list[str]:
+    """Warnings for a plan that holds less than its scenario asks: a narrower execution
+    envelope (a plan made with ``--tolerance``, or checked in discrete time), or a wider
+    arrival window (``--arrival-window``).  The plan's own terms are what was checked and
+    are written; the scenario's are what the mission was meant to meet."""
+    from .scenario import DEFAULT_TOLERANCE
+
+    lines = []
+    wanted = sc.tolerance.pair() if sc.tolerance is not None else DEFAULT_TOLERANCE
+    delay, pct = (float(v) for v in mission.tolerance)
+    if delay < wanted[0] or pct < wanted[1]:
+        lines.append(f"the plan holds the execution envelope it was made for, departures up to {delay:g} s late "
+                     f"and speeds within {pct:g} % ({plan.time_check} check), less than its scenario's "
+                     f"{wanted[0]:g} s and {wanted[1]:g} %: a later departure or a larger speed error can bring "
+                     f"vehicles into conflict ('swarmplan check --tolerance {wanted[0]:g},{wanted[1]:g}' says "
+                     "whether it holds the scenario's)")
+    if (plan.arrival_window_s or 0.0) > sc.window_s:
+        lines.append(f"the plan's arrivals spread over up to {plan.arrival_window_s:g} s (--arrival-window), its "
+                     f"scenario's over {sc.window_s:g} s")
+    return lines
+
+
+def _cautions(lines: list[str]) -> None:
+    for line in lines:
+        err.print(f"[yellow]warning:[/] {_shown(line, 1000)}", highlight=False, soft_wrap=True)
+
+
 @app.command("export")
 def export_cmd(
     plan_file: Path = typer.Argument(..., metavar="PLAN", help="Plan file."),
@@ -485,18 +517,23 @@ def export_cmd(
     _choice("--format", fmt, EXPORT_FORMATS)
     _choice("--firmware", firmware, ("ardupilot", "px4"))
     _choice("--finish", finish, ("none", "loiter", "land"))
+    changes: dict = {}
     try:
         check_output_dir(output)
         start = io.parse_start_time(start_time)
-        mission, sc_raw, base, inputs = _plan_to_fly(plan_file, scenario, allow_infeasible, "export")
-        if crs is not None and "crs" in sc_raw:
-            raise ScenarioError(f"--crs: the scenario gives its own crs ({str(sc_raw['crs'])[:40]!r}); "
+        mission, sc_raw, base, inputs, cautions = _plan_to_fly(plan_file, scenario, allow_infeasible, "export")
+        # A scenario places its metres by its crs, or (resolved already) by its geo block.
+        geo_block = sc_raw.get("geo") if isinstance(sc_raw.get("geo"), dict) else mission.geo or {}
+        own = sc_raw.get("crs") or geo_block.get("crs") or geo_block.get("local_crs")
+        placed = "crs" in sc_raw or bool(geo_block)
+        if crs is not None and placed:
+            raise ScenarioError(f"--crs: the scenario gives its own crs ({str(own)[:40]!r}); "
                                 "--crs is for local-plane scenarios")
-        if fmt == "all" and crs is None and "crs" not in sc_raw:
+        if fmt == "all" and crs is None and not placed:
             err.print("note: a local-plane scenario: writing the CSV files only; for QGroundControl missions, "
                       f"GeoJSON and KML {CRS_HINT}", highlight=False, soft_wrap=True)
             fmt = "csv"
-        geographic = crs is not None or "crs" in sc_raw
+        geographic = crs is not None or placed
         missions = []
         if fmt in ("qgc", "all"):  # every mission built and checked before any file is written
             # with --crs the plan's metres are in that CRS (not re-projected onto a new plane)
@@ -511,7 +548,7 @@ def export_cmd(
             texts["plan.kml"] = io.kml_document(sc_raw, mission, base_dir=base, crs=crs, start_time=start)
         # Every file goes into a folder beside the output first, then all move in together:
         # a failure (or a file that must not be replaced) leaves the output folder as it was.
-        with staged_folder(output, inputs) as staging:
+        with staged_folder(output, inputs, kind="export", changes=changes) as staging:
             written = []
             if fmt in ("csv", "all"):
                 geo_csv = io.export_inputs(sc_raw, mission, base, crs, "CSV export")[2] if geographic else None
@@ -527,6 +564,8 @@ def export_cmd(
         _mission_table(missions)
     for path in written:
         out.print(f"wrote {_shown(output / path.name, 2000)}")
+    _folder_changes(output, changes, "export")
+    _cautions(cautions)
 
 
 def _plan_to_fly(plan_file: Path, scenario: Path | None, allow_infeasible: bool, what: str):
@@ -542,15 +581,17 @@ def _plan_to_fly(plan_file: Path, scenario: Path | None, allow_infeasible: bool,
         scenario = Path(result.source["path"])
     inputs = _inputs(scenario, plan_file)
     sc_raw, base = io.raw_scenario(scenario)
-    return _verified_mission(result, sc, allow_infeasible, what), sc_raw, base, inputs
+    mission = _verified_mission(result, sc, allow_infeasible, what)
+    return mission, sc_raw, base, inputs, _below_scenario(sc, result, mission)
 
 
 def _flight_crafts(plan_file: Path, scenario: Path | None, firmware: str, finish: str, air_temp_c: float = 15.0):
-    """The crafts of a flight of a plan (its missions as exported, waits in seconds), and the geo block."""
+    """The crafts of a flight of a plan (its missions as exported, waits in seconds), the geo
+    block, the input files, and the warnings for a plan that holds less than its scenario asks."""
     from .fly.session import flight_missions
 
-    mission, sc_raw, base, inputs = _plan_to_fly(plan_file, scenario, False, "fly")
-    return (*flight_missions(mission, sc_raw, base, firmware, finish, air_temp_c), inputs)
+    mission, sc_raw, base, inputs, cautions = _plan_to_fly(plan_file, scenario, False, "fly")
+    return (*flight_missions(mission, sc_raw, base, firmware, finish, air_temp_c), inputs, cautions)
 
 
 def _mission_table(missions) -> None:
@@ -620,14 +661,20 @@ def fly_cmd(
             raise ScenarioError("--timeout, --position-timeout, --max-time: must be positive numbers of seconds")
         start = parse_start_time(start_time)
         check_output_dir(output)
-        crafts, missions, geo, inputs = _flight_crafts(plan_file, scenario, firmware, finish, air_temp)
+        crafts, missions, geo, inputs, cautions = _flight_crafts(plan_file, scenario, firmware, finish, air_temp)
         urls = parse_connections(connect, [c.id for c in crafts])
         flight = Flight(crafts, urls, output, geo, str(plan_file), timeout_s=timeout,
                         say=lambda m: err.print(escape(m), highlight=False, soft_wrap=True))
-        for name in [*flight.tlog_names.values(), "flight.json"] if output.is_dir() else []:
+        names = [*flight.tlog_names.values(), "flight.json"]
+        for name in names if output.is_dir() else []:
             check_output(output / name, inputs)  # logs are written as they come: never over an input
+        earlier = [n for n in names if (output / n).exists() or (output / n).is_symlink()]
+        if earlier:  # a new flight's logs would truncate an earlier one's while its record stays
+            raise ScenarioError(f"-o {output}: holds an earlier flight's {', '.join(earlier[:3])}"
+                                f"{' ...' if len(earlier) > 3 else ''}; fly into another folder, or move them away")
     except ScenarioError as exc:
         _fail(str(exc))
+    _cautions(cautions)  # before anything is sent
     try:
         flight.connect()
         flight.upload(position_timeout)
@@ -680,10 +727,10 @@ def import_qgc_cmd(
     try:
         check_output(output, inputs=[qgc_plan])
         record = io.read_fence_record(qgc_plan, inclusion)
+        record = {**record, "fence_margin_m": record.get("fence_margin_m", DEFAULT_MARGIN_M["qgc"])}
+        write_text_atomic(output, json.dumps(record, indent=1) + "\n")
     except ScenarioError as exc:
         _fail(str(exc))
-    record = {**record, "fence_margin_m": record.get("fence_margin_m", DEFAULT_MARGIN_M["qgc"])}
-    write_text_atomic(output, json.dumps(record, indent=1) + "\n")
     for note in record["notes"]:
         err.print(f"note: {escape(note)}", highlight=False, soft_wrap=True)
     out.print(f"wrote {_shown(output, 2000)}: {escape(_fences_summary(record, output.name))}",
@@ -791,12 +838,28 @@ def _write_report(mission, result: Plan, folder: Path, inputs: list, option: str
     from .files import staged_folder
     from .report import write_report
 
+    changes: dict = {}
     try:
-        with staged_folder(folder, inputs, option) as staging:  # all the figures, or none
+        with staged_folder(folder, inputs, option, kind="report", changes=changes) as staging:  # all, or none
             paths = write_report(mission, result, staging)
     except ScenarioError as exc:
         _fail(str(exc))
     out.print(f"report: {len(paths)} files in {_shown(folder, 2000)}")
+    _folder_changes(folder, changes, "report")
+
+
+def _folder_changes(folder: Path, changes: dict, what: str) -> None:
+    """Say which earlier files of ours a staged write removed, and what else the folder holds."""
+    def names(files: list[str]) -> str:
+        return ", ".join(_shown(n) for n in files[:6]) + (", ..." if len(files) > 6 else "")
+
+    removed, others = changes.get("removed", []), changes.get("others", [])
+    if removed:
+        out.print(f"removed from {_shown(folder, 500)} {len(removed)} file(s) of the last {what} there that this "
+                  f"one does not write: {names(removed)}", highlight=False, soft_wrap=True)
+    if others:
+        err.print(f"note: {_shown(folder, 500)} also holds {len(others)} file(s) this {what} did not write "
+                  f"({names(others)}); they were left as they are", highlight=False, soft_wrap=True)
 
 
 class _progress:
@@ -910,27 +973,40 @@ def _summary(p: Plan) -> None:
                   highlight=False)
     solver = p.solver or {}
     if "evaluations" in solver:
+        # What the search did, as the file records it (a hand-edited file may hold anything).
         hist = p.history or {}
         first = hist.get("first_feasible_generation")
         nfev = hist.get("nfev") or []
-        when = ("-" if first is None else f"{nfev[first]:,} evaluations" if first < len(nfev)
+        when = ("-" if first is None else f"{_fmt(nfev[first], ',.0f')} evaluations" if first < len(nfev)
                 else f"generation {first}")
         why = {"converged": " (converged)", "budget": " (budget)", "interrupted": " (interrupted)",
                "gave up": " (gave up on its stubborn conflicts)"}.get(
-            solver.get("stopped"), "")
-        fb = solver.get("fallback")
+            solver.get("stopped") if isinstance(solver.get("stopped"), str) else None, "")
+        fb, rf = (solver.get(k) if isinstance(solver.get(k), dict) else {} for k in ("fallback", "refined"))
         if fb:  # auto: the joint search found nothing feasible, then decompose ran
-            j, d = fb["joint"], fb["decompose"]
-            out.print(f"{_shown(j['algorithm'])} found no feasible plan in {j['evaluations']:,} evaluations "
-                      f"({j['wall_s']:.2f} s); decompose then used {d['evaluations']:,}; kept: {_shown(fb['kept'])}",
-                      highlight=False)
-        rf = solver.get("refined")
-        if rf and (rf["polished"] or rf["swapped"] or rf.get("searched")):  # auto: the joint plan was shortened
-            out.print(f"refined: {rf['swapped']} priority swap(s), {rf['polished']} vehicle(s) polished, "
-                      f"{rf.get('searched', 0)} joint search(es) kept, ATT {rf['att_before_s']:.1f} -> "
-                      f"{rf['att_after_s']:.1f} s ({rf['evaluations']:,} evaluations)", highlight=False)
-        out.print(f"{_shown(solver.get('algorithm'))} seed {solver.get('seed')}: {solver['evaluations']:,} "
-                  f"evaluations{why} in {solver.get('wall_s', 0):.2f} s; first feasible after {when}", highlight=False)
+            j, d = (fb.get(k) if isinstance(fb.get(k), dict) else {} for k in ("joint", "decompose"))
+            out.print(f"{_shown(j.get('algorithm'))} found no feasible plan in {_fmt(j.get('evaluations'), ',.0f')} "
+                      f"evaluations ({_fmt(j.get('wall_s'), '.2f')} s); decompose then used "
+                      f"{_fmt(d.get('evaluations'), ',.0f')}; kept: {_shown(fb.get('kept'))}", highlight=False)
+        if rf.get("polished") or rf.get("swapped") or rf.get("searched"):  # auto: the joint plan was shortened
+            out.print(f"refined: {_fmt(rf.get('swapped'), 'd')} priority swap(s), {_fmt(rf.get('polished'), 'd')} "
+                      f"vehicle(s) polished, {_fmt(rf.get('searched', 0), 'd')} joint search(es) kept, ATT "
+                      f"{_fmt(rf.get('att_before_s'), '.1f')} -> {_fmt(rf.get('att_after_s'), '.1f')} s "
+                      f"({_fmt(rf.get('evaluations'), ',.0f')} evaluations)", highlight=False)
+        out.print(f"{_shown(solver.get('algorithm'))} seed {solver.get('seed')}: {_fmt(solver['evaluations'], ',.0f')} "
+                  f"evaluations{why} in {_fmt(solver.get('wall_s'), '.2f')} s; first feasible after {when}",
+                  highlight=False)
+
+
+def _fmt(value, spec: str) -> str:
+    """A number as ``spec`` formats it, or ``-`` for anything else (a file's missing or
+    mistyped record of the search)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return "-"
+    if spec == "d" and isinstance(value, float):
+        value = int(value) if value.is_integer() else value
+        spec = "d" if isinstance(value, int) else "g"
+    return format(value, spec)
 
 
 # The command-line parser's usage error (typer's own, or click's in older typers).

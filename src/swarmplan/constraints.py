@@ -335,7 +335,7 @@ def _measure_range(X, geo, tb, time_check, lo, hi, out, skip):
             _pairs_discrete(gp, tc, goff, dep_pos, speed, t_end, tb, box, skipped, out.dmin[b], out.tmin[b],
                             out.dmax[b], out.tmax[b])
         if tb.flowing:
-            _widen_pairs(tb, dev, out.dmin[b], out.dmax[b])
+            _widen_pairs(tb, dev, out.dmin[b], out.tmin[b], out.dmax[b])
 
 
 @njit(cache=True)
@@ -412,12 +412,15 @@ def _widen_boxes(dev, box):
 
 
 @njit(cache=True)
-def _widen_pairs(tb, dev, dmin, dmax):
+def _widen_pairs(tb, dev, dmin, tmin, dmax):
     """Pair extremes made good for a platform up to ``dev`` metres from where constant
-    speed between its passing times puts it (a gridded flow; 0 otherwise)."""
+    speed between its passing times puts it (a gridded flow; 0 otherwise).  Pairs not
+    measured (``tmin`` NaN) are left: a pair cleared by its slab boxes reports the bounds
+    of boxes already grown by ``dev`` (:func:`_widen_boxes`), and growing them once more
+    would report a conflict the exact measurement does not."""
     for q in range(tb.pair_i.shape[0]):
         d = dev[tb.pair_i[q]] + dev[tb.pair_j[q]]
-        if d > 0.0:
+        if d > 0.0 and not np.isnan(tmin[q]):
             dmin[q] -= d
             dmax[q] += d
 

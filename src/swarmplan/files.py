@@ -337,8 +337,19 @@ def atomic_path(path: str | Path, suffix: str | None = None) -> Iterator[Path]:
         raise
 
 
+#: What a folder's record of the files one kind of output wrote there says it is.
+WRITTEN_FORMAT = "swarmplan-written"
+
+
+def written_record(kind: str) -> str:
+    """The name of the record of the files the last ``kind`` output (``export``,
+    ``report``) wrote into a folder: a hidden JSON file in that folder."""
+    return f".swarmplan-{kind}.json"
+
+
 @contextlib.contextmanager
-def staged_folder(folder: str | Path, inputs=(), option: str = "-o") -> Iterator[Path]:
+def staged_folder(folder: str | Path, inputs=(), option: str = "-o", kind: str | None = None,
+                  changes: dict | None = None) -> Iterator[Path]:
     """Yield an empty temporary folder beside ``folder``; on success its files move into
     ``folder`` all together, or none of them do.
 
@@ -348,6 +359,12 @@ def staged_folder(folder: str | Path, inputs=(), option: str = "-o") -> Iterator
     link) while the new one replaces it; if a move fails, the files already moved are
     put back.  A missing ``folder`` is the temporary folder renamed in one step.
 
+    With ``kind``, the folder keeps a record of the files written (:func:`written_record`),
+    and the files the last output of that kind wrote there that this one does not write
+    are removed in the same all-or-nothing move: a vehicle left out of a new plan must
+    not keep the old plan's mission beside the new ones.  Files the record does not
+    name, and any that is no longer a plain file of ours (:func:`check_output`), stay.
+
     Parameters
     ----------
     folder : str or Path
@@ -356,6 +373,11 @@ def staged_folder(folder: str | Path, inputs=(), option: str = "-o") -> Iterator
         Every file or folder the run reads (see :func:`check_output`).
     option : str
         How the user names the folder, for messages.
+    kind : str, optional
+        What writes (``export``, ``report``): whose earlier files may be removed.
+    changes : dict, optional
+        Filled on success with ``removed`` (names of the earlier files removed) and
+        ``others`` (names of the other visible files the folder holds, not written now).
 
     Raises
     ------
@@ -371,7 +393,15 @@ def staged_folder(folder: str | Path, inputs=(), option: str = "-o") -> Iterator
         folder.parent.mkdir(parents=True, exist_ok=True)
         staging = Path(tempfile.mkdtemp(prefix=f".{folder.name}.", suffix=".tmp", dir=folder.parent))
         yield staging
-        _move_in(staging, folder, named, inputs, option)
+        names = sorted(p.name for p in staging.iterdir())
+        if kind is not None:
+            (staging / written_record(kind)).write_text(
+                json.dumps({"format": WRITTEN_FORMAT, "files": names}, indent=1) + "\n", encoding="utf-8")
+        removed = _move_in(staging, folder, named, inputs, option, kind)
+        if changes is not None:
+            changes["removed"] = removed
+            changes["others"] = sorted(p.name for p in folder.iterdir()
+                                       if p.name not in names and not p.name.startswith("."))
     except BaseException as exc:
         if staging is not None:
             shutil.rmtree(staging, ignore_errors=True)
@@ -386,19 +416,22 @@ def staged_folder(folder: str | Path, inputs=(), option: str = "-o") -> Iterator
             shutil.rmtree(staging, ignore_errors=True)
 
 
-def _move_in(staging: Path, folder: Path, named: Path, inputs, option: str) -> None:
-    """Move the files of ``staging`` into ``folder``: all, or none (see :func:`staged_folder`)."""
+def _move_in(staging: Path, folder: Path, named: Path, inputs, option: str, kind: str | None) -> list[str]:
+    """Move the files of ``staging`` into ``folder``, and remove the earlier files of
+    ``kind`` it does not hold: all, or none (see :func:`staged_folder`).  Returns the
+    names removed."""
     names = sorted(p.name for p in staging.iterdir())
     if not (folder.exists() or folder.is_symlink()):
         os.chmod(staging, 0o777 & ~_umask())  # mkdtemp makes 0700; give the usual mode
         os.rename(staging, folder)
-        return
+        return []
     for name in names:  # every refusal before the first move
         check_output(named / name, inputs, option)
+    stale = [name for name in _earlier_files(folder, kind) if name not in names and _ours(named / name, inputs)]
     kept = Path(tempfile.mkdtemp(prefix=".replaced.", dir=staging))
     moved: list[tuple[Path, Path | None]] = []
     try:
-        for name in names:
+        for name in [*names, *stale]:
             target, old = folder / name, None
             if target.exists():
                 old = kept / name
@@ -406,7 +439,10 @@ def _move_in(staging: Path, folder: Path, named: Path, inputs, option: str) -> N
                     os.link(target, old)  # the old file stays in place until replaced
                 except OSError:
                     shutil.copy2(target, old)
-            os.replace(staging / name, target)
+            if name in names:
+                os.replace(staging / name, target)
+            else:
+                target.unlink()
             moved.append((target, old))
     except OSError as exc:
         for target, old in reversed(moved):
@@ -414,6 +450,39 @@ def _move_in(staging: Path, folder: Path, named: Path, inputs, option: str) -> N
                 os.replace(old, target) if old is not None else target.unlink()
         raise ScenarioError(f"{option} {named / name}: cannot write ({exc.strerror or exc.__class__.__name__}); "
                             f"nothing in {named} was replaced") from None
+    return stale
+
+
+def _earlier_files(folder: Path, kind: str | None) -> list[str]:
+    """The files the record of ``kind`` in ``folder`` says the last such output wrote
+    (none without a kind, a record, or a readable one)."""
+    if kind is None:
+        return []
+    record = folder / written_record(kind)
+    try:
+        if record.is_symlink() or not record.is_file():
+            return []
+        data = json.loads(record.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return []
+    files = data.get("files") if isinstance(data, dict) and data.get("format") == WRITTEN_FORMAT else None
+    if not isinstance(files, list):
+        return []
+    # Plain names only: a record can never reach outside its folder.
+    return sorted({f for f in files if isinstance(f, str) and f not in ("", ".", "..") and Path(f).name == f
+                   and f != written_record(kind)})
+
+
+def _ours(path: Path, inputs) -> bool:
+    """Whether ``path`` is a plain file that may be removed (:func:`check_output` would
+    let it be replaced); a missing one is skipped too."""
+    if not path.is_file():
+        return False
+    try:
+        check_output(path, inputs)
+    except ScenarioError:
+        return False
+    return True
 
 
 def write_text_atomic(path: str | Path, text: str) -> Path:

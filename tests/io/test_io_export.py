@@ -413,7 +413,7 @@ def test_cli_export_reports_counts_and_refuses_bad_options(cli, tmp_path, exampl
     assert "note: one inclusion fence per mission" in res.stdout
     assert {p.name for p in (tmp_path / "out").iterdir()} == {"A1.plan", "A2.plan", "A3.plan", "A1.param", "A2.param",
                                                               "A3.param", "plan.geojson", "plan.kml", "schedule.csv",
-                                                              "waypoints.csv"}
+                                                              "waypoints.csv", ".swarmplan-export.json"}
     for args, match in ((["--firmware", "inav"], "--firmware: 'inav' is not one of ardupilot, px4"),
                         (["--start-time", "tomorrow"], "--start-time: 'tomorrow' is not an ISO 8601"),
                         (["--finish", "crash"], "--finish: 'crash' is not one of"),

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from swarmplan.errors import ScenarioError
+from swarmplan.errors import ScenarioError, brief
 from swarmplan.io.firmware import fence_clearances
 from swarmplan.io.geo import from_geographic
 
@@ -80,8 +80,17 @@ def read_flight(folder, geo: dict) -> tuple[dict, dict[str, Track]]:
         raise ScenarioError(f"--flown {folder}: no readable flight.json ({exc.__class__.__name__})") from None
     if not isinstance(record, dict) or record.get("format") != FLIGHT_FORMAT:
         raise ScenarioError(f"--flown {folder}/flight.json: not a swarmplan flight record ({FLIGHT_FORMAT})")
+    vehicles = record.get("vehicles")
+    if not isinstance(vehicles, list) or not vehicles:
+        raise ScenarioError(f"--flown {folder}/flight.json: vehicles: must be a list of the vehicles flown")
     tracks = {}
-    for v in record.get("vehicles", []):
+    for k, v in enumerate(vehicles):
+        ok = (isinstance(v, dict) and isinstance(v.get("id"), str) and isinstance(v.get("tlog"), str)
+              and Path(v["tlog"]).name == v["tlog"] and v["tlog"] not in ("", ".", "..")
+              and (v.get("start_boot_s") is None or isinstance(v["start_boot_s"], (int, float))))
+        if not ok:
+            raise ScenarioError(f"--flown {folder}/flight.json: vehicles[{k}]: must have an id, a tlog file name "
+                                f"in the folder and start_boot_s (seconds or null), got {brief(v)}")
         if v.get("start_boot_s") is None:
             raise ScenarioError(f"--flown {folder}: vehicle {v.get('id')!r} never started")
         path = folder / v["tlog"]

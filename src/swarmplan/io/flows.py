@@ -184,6 +184,7 @@ def resolve_flow(spec: dict, field: str, base_dir: Path, bounds: tuple, horizon_
     unknown = sorted(set(spec) - FLOW_FILE_KEYS)
     if unknown:
         raise ScenarioError(f"{field}.{unknown[0]}: unknown key (a file flow takes {', '.join(sorted(FLOW_FILE_KEYS))})")
+    _check_spec(spec, field)
     path = Path(str(spec["file"]))
     path = path if path.is_absolute() else Path(base_dir) / path
     if not path.is_file():
@@ -265,11 +266,29 @@ def resolve_flow(spec: dict, field: str, base_dir: Path, bounds: tuple, horizon_
     return out
 
 
+def _check_spec(spec: dict, field: str) -> None:
+    """Refuse a file flow's keys of the wrong kind, naming the key."""
+    names = spec.get("variables")
+    if names is not None and not (isinstance(names, list) and len(names) == 2
+                                  and all(isinstance(n, str) and n for n in names)):
+        raise ScenarioError(f"{field}.variables: must be the two component names [u, v], got {brief(names)}")
+    for key in ("select", "filter_by_keys"):
+        if spec.get(key) is not None and not isinstance(spec[key], dict):
+            raise ScenarioError(f"{field}.{key}: must be a mapping of names to values, got {brief(spec[key])}")
+    if spec.get("engine") is not None and not isinstance(spec["engine"], str):
+        raise ScenarioError(f"{field}.engine: must be an xarray engine name, got {brief(spec['engine'])}")
+    if not isinstance(spec.get("file"), str) or not spec["file"]:
+        raise ScenarioError(f"{field}.file: must be a file name, got {brief(spec.get('file'))}")
+
+
 def horizon_s(raw_domain: dict, platforms: list, name: str, bounds: tuple, window_s=0.0) -> float:
     """Seconds a flow file must cover from ``valid_from`` for a domain
     (:data:`HORIZON_FACTOR` times its slowest vehicle's straight time across its keep-in,
     plus the arrival window: a held vehicle moves up to that much later)."""
-    speeds = [float(p.get("speed_mps", 1.0)) for p in platforms if isinstance(p, dict) and p.get("domain") == name]
+    speeds = [p.get("speed_mps", 1.0) for p in platforms if isinstance(p, dict) and p.get("domain") == name]
+    # A speed that is not a positive number is left out here: validation refuses it next.
+    speeds = [float(v) for v in speeds if isinstance(v, (int, float)) and not isinstance(v, bool)
+              and math.isfinite(v) and v > 0]
     window = float(window_s) if isinstance(window_s, (int, float)) and math.isfinite(window_s) else 0.0
     return _horizon(bounds, speeds, max(window, 0.0))
 

@@ -129,7 +129,8 @@ def warn_degree_like(raw: dict) -> None:
 
 def _points_of(raw: dict):
     """Starts, finishes and fence points of a scenario as written (no validation)."""
-    for p in raw.get("platforms") or []:
+    platforms = raw.get("platforms")
+    for p in platforms if isinstance(platforms, list) else []:  # anything else: validation says so
         if isinstance(p, dict):
             yield from (p[k] for k in ("start", "finish") if isinstance(p.get(k), (list, tuple)))
     domains = raw.get("domains")

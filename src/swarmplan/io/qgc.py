@@ -55,7 +55,7 @@ from pathlib import Path
 import numpy as np
 import shapely
 
-from swarmplan.errors import ScenarioError
+from swarmplan.errors import ScenarioError, brief
 from swarmplan.files import write_text_atomic
 from swarmplan.io._common import as_mission, export_inputs, written_fences
 from swarmplan.io.firmware import (DEFAULT_FIRMWARE, FIRMWARE_NAMES, MAV_AUTOPILOT, MAV_TYPE, FirmwareLimits,
@@ -320,7 +320,9 @@ def _qgc_extras(spec: dict, domain: str, limits: FirmwareLimits, pid: str):
     """(breach return or None, rally points) of a domain's QGroundControl source, checked against the limits."""
     record = spec.get("qgc") if isinstance(spec.get("qgc"), dict) else {}
     breach = record.get("breach_return")
-    rally = list(record.get("rally_points") or [])
+    rally = record.get("rally_points") or []
+    if not isinstance(rally, list):
+        raise ScenarioError(f"domains.{domain}.qgc.rally_points: must be a list of [lon, lat, alt], got {brief(rally)}")
     for what, pts in (("breach_return", [breach] if breach is not None else []), ("rally_points", rally)):
         for k, p in enumerate(pts):
             if not (isinstance(p, (list, tuple)) and len(p) == 3):

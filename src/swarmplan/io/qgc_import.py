@@ -204,7 +204,7 @@ def _plan_record(data: dict, name: str, inclusion: str | None) -> dict:
     record = {
         "format": FENCES_FORMAT, "version": FENCES_VERSION, "source": name, "crs": WGS84,
         "firmware_type": firmware_type if isinstance(firmware_type, int) else None,
-        "firmware": FIRMWARE_NAMES.get(firmware_type, "unknown"),
+        "firmware": FIRMWARE_NAMES.get(firmware_type, "unknown") if isinstance(firmware_type, int) else "unknown",
         "inclusion_rule": rule, "inclusion_reason": reason, "inclusion_fences": 0,
         "keep_in": None, "keep_out": [], "breach_return": None,
         "rally_points": _rally_points(data, name, notes), "notes": notes,
@@ -277,9 +277,23 @@ def _check_record(data: dict, name: str) -> dict:
         fence(f, f"keep_out[{k}]")
     if data.get("breach_return") is not None:
         lonlat(data["breach_return"], "breach_return")
+    if not isinstance(data.get("rally_points") or [], list):
+        raise ScenarioError(f"{name}: rally_points: must be a list of [longitude, latitude] points")
     for k, pt in enumerate(data.get("rally_points") or []):
         lonlat(pt, f"rally_points[{k}]")
-    return {"keep_out": [], "rally_points": [], "notes": [], **data, "source": data.get("source") or name}
+    notes = data.get("notes") or []
+    if not isinstance(notes, list) or not all(isinstance(t, str) for t in notes):
+        raise ScenarioError(f"{name}: notes: must be a list of texts")
+    for key in ("inclusion_rule", "inclusion_reason"):
+        if not isinstance(data.get(key, ""), str):
+            raise ScenarioError(f"{name}: {key}: must be a text, got {brief(data[key])}")
+    n_in = data.get("inclusion_fences", 1 if data.get("keep_in") is not None else 0)
+    if not isinstance(n_in, int) or isinstance(n_in, bool) or n_in < 0:
+        raise ScenarioError(f"{name}: inclusion_fences: must be a whole number >= 0, got {brief(n_in)}")
+    return {"keep_in": None, "keep_out": [], "breach_return": None, "inclusion_rule": "union",
+            "inclusion_reason": "as written in the fences file", **data,
+            "rally_points": data.get("rally_points") or [], "notes": notes, "inclusion_fences": n_in,
+            "source": data.get("source") or name}
 
 
 def read_fence_record(path, inclusion: str | None = None) -> dict:

@@ -27,6 +27,7 @@ local-metre scenario with margins only needs shapely.
 from __future__ import annotations
 
 import copy
+import math
 from pathlib import Path
 
 import numpy as np
@@ -60,10 +61,17 @@ def _points(value, field: str, single: bool, crs: str | None = None) -> np.ndarr
     return arr.reshape(-1, 2)
 
 
+def _platforms(raw: dict) -> list:
+    """The scenario's platforms as written, or none when they are not a list (the
+    validation that follows the resolving says so)."""
+    platforms = raw.get("platforms")
+    return platforms if isinstance(platforms, list) else []
+
+
 def _sample_points(raw: dict, crs: str) -> list:
     """Points of the scenario in its own CRS ``crs``, to centre the local plane on."""
     pts: list = []
-    for i, p in enumerate(raw.get("platforms") or []):
+    for i, p in enumerate(_platforms(raw)):
         for key in ("start", "finish"):
             if isinstance(p, dict) and key in p:
                 pts.extend(_points(p[key], f"platforms[{i}].{key}", single=True, crs=crs))
@@ -302,7 +310,7 @@ def resolve_scenario(raw: dict, base_dir: Path, *, report: list | None = None) -
     frame = _frame(raw)
     out = copy.deepcopy(raw)
     out.pop("crs", None)
-    for i, platform in enumerate(out.get("platforms") or []):
+    for i, platform in enumerate(_platforms(out)):
         for key in ("start", "finish"):
             if isinstance(platform, dict) and key in platform:
                 xy = _points(platform[key], f"platforms[{i}].{key}", single=True)
@@ -328,7 +336,10 @@ def _file_flow(domain: dict, name: str, scenario: dict, base_dir: Path, frame: _
     field = f"domains.{name}.flow"
     keep_in = domain.get("keep_in")
     if isinstance(keep_in, dict) and keep_in.get("type") == "circle":
-        (cx, cy), r = keep_in["center"], float(keep_in["radius"])
+        (cx, cy), = _points(keep_in.get("center"), f"domains.{name}.keep_in.center", single=True)
+        r = keep_in.get("radius")
+        if not (isinstance(r, (int, float)) and not isinstance(r, bool) and math.isfinite(r) and r > 0):
+            raise ScenarioError(f"domains.{name}.keep_in.radius: must be a number > 0 (metres), got {brief(r)}")
         bounds = (cx - r, cy - r, cx + r, cy + r)
     elif isinstance(keep_in, dict) and "points" in keep_in:
         pts = _points(keep_in["points"], f"domains.{name}.keep_in.points", single=False)
@@ -347,5 +358,5 @@ def _file_flow(domain: dict, name: str, scenario: dict, base_dir: Path, frame: _
     else:
         def to_xy(xy):
             return np.asarray(xy, dtype=float).copy()
-    horizon = horizon_s(domain, scenario.get("platforms") or [], name, bounds, scenario.get("arrival_window_s") or 0.0)
+    horizon = horizon_s(domain, _platforms(scenario), name, bounds, scenario.get("arrival_window_s") or 0.0)
     return resolve_flow(domain["flow"], field, base_dir, bounds, horizon, to_lonlat, to_xy)
