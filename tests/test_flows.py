@@ -230,6 +230,36 @@ def test_the_nominal_rollout_reproduces_the_plan_exactly():
     assert np.array_equal(out.tmin[0], raw.tmin[0])
 
 
+def test_robustness_measures_each_vehicle_against_the_others_as_planned_in_their_flow():
+    # Two boats crossing twice in a current, on a schedule made for the current: at no
+    # error the summary's margins are the check's, no vehicle fails alone, and each one's
+    # delay tolerance is where, flown in the current with the other as planned, a delay
+    # first breaks the separation (the search flew still water, off the plan's schedule).
+    from swarmplan.plan import plan_of
+    from swarmplan.robustness import robustness, tolerances_of
+    from swarmplan.robustness.rollouts import mission, simulate
+
+    paths = [[(-1000.0, 0.0), (0.0, 300.0), (1000.0, 0.0)], [(1000.0, 40.0), (0.0, -200.0), (-1000.0, 40.0)]]
+    pr, x = problem(paths, [5.0, 4.0], flow(0.8, 60), tolerance=(0.0, 0.0), safety=20.0, link=10_000.0)
+    checked = Checker.of(pr).mission(x)
+    assert checked.feasible
+    plan = plan_of(checked)
+    s = robustness(plan, pr.scenario, rollouts=20, speed_sd=0.0, delay_max=0.0, in_process=True).summary
+    raw = pr.evaluate(x[None, :], exact=True).raw
+    nominal = {p["constraint"]: p["nominal_margin_m"] for p in s["pairs"]}
+    assert nominal["collision"] == pytest.approx(float(raw.dmin[0, 0] - 40.0), abs=1e-9)
+    assert s["probability"]["all"] == 1.0 and all(v["failure_rate_alone"] == 0.0 for v in s["vehicles"])
+    m = mission(plan, pr.scenario)
+    for p, t in enumerate(tolerances_of(m)):
+        assert t["speed_searched"] is False and t["speed_error_plus"] is None
+        lo, hi = t["delay_s_bracket"]
+        assert 0.0 < lo <= hi < lo + 1e-3 and t["limited_by"]["delay"] == "collision S1-S2"
+        for d, holds in ((lo, True), (hi, False)):
+            late = np.zeros((1, m.n))
+            late[0, p] = d
+            assert (simulate(m, np.ones((1, m.n)), late, m.flow).collision[0, 0] >= 0.0) == holds
+
+
 def test_the_plan_file_records_the_flows_and_check_uses_them(tmp_path, cli):
     paths = [[(0.0, 0.0), (1000.0, 0.0)], [(0.0, 500.0), (1000.0, 500.0)]]
     raw = json.loads(json.dumps(scenario(paths, [5.0, 5.0], flow(1.0, 90)).to_dict()))

@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import os
 import shutil
+import tempfile
 from pathlib import Path
 
 import pytest
@@ -206,6 +207,36 @@ def test_a_folder_holds_one_output_of_a_kind(tmp_path, monkeypatch):
         with staged_folder(out, kind="export") as staging:
             (staging / "U1.plan").write_text("fourth U1.plan")
     assert (out / "U3.plan").read_text() == "third U3.plan" and (out / "U1.plan").read_text() == "third U1.plan"
+
+
+def test_ctrl_c_half_way_through_the_moves_puts_the_old_files_back(tmp_path, monkeypatch):
+    out = tmp_path / "out"
+    out.mkdir()
+    for name in ("a.txt", "b.txt"):
+        (out / name).write_text("old " + name)
+    real_replace, moves, made_in = os.replace, [], []
+    real_mkdtemp = tempfile.mkdtemp
+
+    def interrupted(src, dst):
+        if Path(dst).parent == out and Path(src).parent != out:
+            moves.append(Path(dst).name)
+            if len(moves) == 2:
+                raise KeyboardInterrupt
+        return real_replace(src, dst)
+
+    def mkdtemp(**kw):
+        made_in.append(Path(kw["dir"]))
+        return real_mkdtemp(**kw)
+
+    monkeypatch.setattr(os, "replace", interrupted)
+    monkeypatch.setattr(tempfile, "mkdtemp", mkdtemp)
+    with pytest.raises(KeyboardInterrupt):
+        with staged_folder(out) as staging:
+            for name in ("a.txt", "b.txt"):
+                (staging / name).write_text("new " + name)
+    assert {p.name: p.read_text() for p in out.iterdir()} == {"a.txt": "old a.txt", "b.txt": "old b.txt"}
+    # Staged inside the existing folder (its parent need not be writable: -o /tmp).
+    assert made_in[0] == out
 
 
 def test_a_new_output_folder_appears_whole_or_not_at_all(tmp_path):

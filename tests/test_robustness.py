@@ -282,6 +282,32 @@ def test_same_seed_same_results_as_before(hand):
     assert res.tolerances[0]["delay_s"] == pytest.approx(5.85786419241971, rel=1e-12)
 
 
+def test_a_speed_factor_at_or_below_zero_is_unflyable(hand):
+    # The ground speed of -v would pass for that of +v: such a rollout cannot move.
+    sc, plan = hand
+    m = rb.mission(plan, sc)
+    _, flyable, bad = rb.passing_times(m, np.array([[-0.5, 1.0], [1.0, 0.0], [1.0, 1.0]]), np.zeros((2, 2)))
+    assert flyable.tolist() == [False, False, True] and bad.tolist() == [0, 1, -1]
+    res = swarmplan.robustness(plan, sc, rollouts=400, speed_sd=1.0, delay_max=0.0, seed=3, in_process=True)
+    stopped = (res.to_frame()[["speed_error:S1", "speed_error:S2"]] <= -1.0).any(axis=1)
+    assert stopped.sum() > 0 and res.summary["probability"]["flyable"] == pytest.approx(1.0 - stopped.mean())
+
+
+def test_the_delay_search_reaches_the_arrivals_of_the_vehicles_dynamics():
+    # With the vehicles' dynamics a boat takes longer than length / speed; a delay is
+    # searched until every other one has arrived as planned.
+    sc, plan = crossing()
+    sc["timing"] = "dynamics"
+    m = rb.mission(plan, swarmplan.load_scenario(sc))
+    travel = m.planned_times[m.off[1:] - 1]
+    assert np.all(travel > m.length / m.speed + 1.0)
+    from swarmplan.robustness.certified import delay_cap
+
+    for p in range(m.n):
+        assert delay_cap(m, p) >= float(np.max(np.delete(m.departure + travel, p)) - m.departure[p]) - 1e-9
+        assert delay_cap(m, p) >= travel[p] - 1e-9
+
+
 # -- an independent simulation ------------------------------------------------------------
 
 

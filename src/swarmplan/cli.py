@@ -343,11 +343,15 @@ def _tolerance_table(tol: list[dict]) -> None:
 
     for t in tol:
         why = t.get("limited_by") or {}
-        table.add_row(t["id"], "any" if t["delay_s"] is None else f"{t['delay_s']:.4g}",
-                      pct(t["speed_error_plus"], f">+{100 * (SPEED_FACTOR_CAP - 1):g}"),
-                      pct(t["speed_error_minus"], f"<{100 * (1 / SPEED_FACTOR_CAP - 1):g}"),
-                      " / ".join(why.get(k) or "-" for k in ("delay", "speed_plus", "speed_minus")))
+        delay = "n/a" if t.get("searched") is False else "any" if t["delay_s"] is None else f"{t['delay_s']:.4g}"
+        speeds = (("n/a", "n/a") if t.get("speed_searched") is False else
+                  (pct(t["speed_error_plus"], f">+{100 * (SPEED_FACTOR_CAP - 1):g}"),
+                   pct(t["speed_error_minus"], f"<{100 * (1 / SPEED_FACTOR_CAP - 1):g}")))
+        table.add_row(t["id"], delay, *speeds, " / ".join(why.get(k) or "-" for k in ("delay", "speed_plus", "speed_minus")))
     out.print(table)
+    if any(t.get("speed_searched") is False for t in tol):
+        out.print("n/a: in a current or wind a speed error has no bound to search by (a gridded flow that changes "
+                  "in time: nor a delay); the robustness command's rollouts fly them", highlight=False)
 
 
 @app.command("report")

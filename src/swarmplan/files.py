@@ -350,8 +350,8 @@ def written_record(kind: str) -> str:
 @contextlib.contextmanager
 def staged_folder(folder: str | Path, inputs=(), option: str = "-o", kind: str | None = None,
                   changes: dict | None = None) -> Iterator[Path]:
-    """Yield an empty temporary folder beside ``folder``; on success its files move into
-    ``folder`` all together, or none of them do.
+    """Yield an empty temporary folder (hidden inside ``folder`` when that exists, else
+    beside it); on success its files move into ``folder`` all together, or none of them do.
 
     Before anything moves, every file to be replaced is checked as :func:`check_output`
     checks one (no folder, link, special or read-only file, no input of the run), so a
@@ -391,7 +391,11 @@ def staged_folder(folder: str | Path, inputs=(), option: str = "-o", kind: str |
     staging = None
     try:
         folder.parent.mkdir(parents=True, exist_ok=True)
-        staging = Path(tempfile.mkdtemp(prefix=f".{folder.name}.", suffix=".tmp", dir=folder.parent))
+        # Inside an existing folder (its parent may not be writable: -o /tmp, a mount's
+        # root), else beside it: the moves stay on one file system either way.
+        inside = folder.is_dir() and not folder.is_symlink()
+        staging = Path(tempfile.mkdtemp(prefix=f".{folder.name}.", suffix=".tmp",
+                                        dir=folder if inside else folder.parent))
         yield staging
         names = sorted(p.name for p in staging.iterdir())
         if kind is not None:
@@ -444,10 +448,12 @@ def _move_in(staging: Path, folder: Path, named: Path, inputs, option: str, kind
             else:
                 target.unlink()
             moved.append((target, old))
-    except OSError as exc:
+    except BaseException as exc:  # a disk error, or Ctrl-C half-way: put back what moved
         for target, old in reversed(moved):
             with contextlib.suppress(OSError):
                 os.replace(old, target) if old is not None else target.unlink()
+        if not isinstance(exc, OSError):
+            raise
         raise ScenarioError(f"{option} {named / name}: cannot write ({exc.strerror or exc.__class__.__name__}); "
                             f"nothing in {named} was replaced") from None
     return stale

@@ -62,7 +62,9 @@ def robustness_figure(result) -> Figure:
     bars = ax.barh(ids[::-1], widths[::-1], color="tab:green", gid="delay_tolerance")
     for bar, i in zip(bars, ids[::-1]):
         t = tol[i]
-        text = (" any delay" if t["delay_s"] is None else f" {t['delay_s']:.3g} s") + (
+        text = (" n/a" if t.get("searched") is False else " any delay" if t["delay_s"] is None
+                else f" {t['delay_s']:.3g} s") + (
+            ";  speed n/a (flow)" if t.get("speed_searched") is False else
             f";  speed {_pct(t['speed_error_plus'], True)} / {_pct(t['speed_error_minus'], False)}")
         ax.text(bar.get_width(), bar.get_y() + bar.get_height() / 2, text, va="center", fontsize=8)
     ax.set_xscale("log")

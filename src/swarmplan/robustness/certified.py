@@ -1,8 +1,11 @@
 """Exact tolerances: the largest delay and speed errors each vehicle absorbs alone.
 
-For each vehicle alone (no flow, the others as planned): the largest departure delay and
-the largest speed errors, faster and slower, under which every constraint it takes part
-in still holds.  The margin ``m(x)`` (smallest margin of its pairs) is not monotone in
+For each vehicle alone (the others as planned, in the plan's own flow): the largest
+departure delay and the largest speed errors, faster and slower, under which every
+constraint it takes part in still holds.  In a flow only the delay is searched (a delay
+shifts the vehicle's planned passing times, at most at its fastest ground speed); how a
+speed error moves a vehicle through a current or wind has no bound the search could
+step by, so its speed tolerances are not given (``speed_searched`` False).  The margin ``m(x)`` (smallest margin of its pairs) is not monotone in
 the delay or speed, so bisection alone could miss an earlier failure.  It is Lipschitz:
 delaying the vehicle by ``dx`` moves it by at most ``v dx`` at every moment, and scaling
 its speed by ``exp(du)`` by at most ``length * du``, so no margin moves faster than
@@ -24,7 +27,7 @@ from typing import Callable, NamedTuple, Optional
 
 import numpy as np
 
-from .rollouts import Mission, mission, simulate
+from .rollouts import Mission, as_planned, mission, passing_each
 
 #: Metres: the tolerance searches resolve each margin to this (see the module docstring).
 TOL_M = 1e-5
@@ -88,11 +91,14 @@ def first_failure(margin: Callable[[float], tuple[float, Optional[tuple]]], lips
 
 
 def _margin_fn(sub: Mission, p: int, make: Callable[[float], tuple[np.ndarray, np.ndarray]]):
-    """x -> (smallest margin of vehicle p's pairs, what fails) for one perturbation."""
+    """x -> (smallest margin of vehicle p's pairs, what fails) for one perturbation of p
+    (the others as planned)."""
+    flow = np.zeros((sub.n, 2)) if sub.flow is None else sub.flow
 
     def margin(x: float):
         factor, delay = make(x)
-        out = simulate(sub, factor[None, :], delay[None, :])
+        times, ok = passing_each(sub, factor[None, :], flow)
+        out = as_planned(sub, p, times, delay[p:p + 1], ok[:, p])
         if not out.flyable[0]:
             return -math.inf, ("unflyable", -1)
         col = np.where(np.isnan(out.collision[0]), np.inf, out.collision[0])
@@ -109,15 +115,28 @@ def _margin_fn(sub: Mission, p: int, make: Callable[[float], tuple[np.ndarray, n
 
 def delay_cap(m: Mission, p: int) -> float:
     """Seconds: a delay of vehicle ``p`` from which on it starts after every other vehicle
-    has arrived (in still water and air, as the tolerance searches fly), and never less
-    than its travel time.  Any larger delay moves ``p`` against vehicles that all wait at
-    their finishes, so it meets them as at this one.  When everybody arrives together
-    that is ``p``'s travel time; with holds another vehicle may still be under way up to
-    the longest hold after ``p`` would have arrived."""
-    arrival = m.departure + m.length / m.speed
-    others = np.delete(arrival, p)
+    has arrived (as planned: their own passing times, in the plan's flow and dynamics),
+    and never less than its travel time.  Any larger delay moves ``p`` against vehicles
+    that all wait at their finishes, so it meets them as at this one.  When everybody
+    arrives together that is ``p``'s travel time; with holds another vehicle may still be
+    under way up to the longest hold after ``p`` would have arrived."""
+    travel = m.planned_times[m.off[1:] - 1]
+    others = np.delete(m.departure + travel, p)
     last = float(others.max()) if len(others) else -math.inf
-    return max(float(m.length[p] / m.speed[p]), last - float(m.departure[p]))
+    return max(float(travel[p]), last - float(m.departure[p]))
+
+
+def _fastest(m: Mission, p: int) -> float:
+    """m/s: vehicle ``p``'s fastest ground speed as planned (over its pieces)."""
+    own = slice(int(m.off[p]), int(m.off[p + 1]))
+    took, length = np.diff(m.planned_times[own]), np.diff(m.cum[own])
+    moving = (length > 0.0) & (took > 0.0)
+    return float((length[moving] / took[moving]).max(initial=m.speed[p]))
+
+
+def _in_flow(m: Mission) -> bool:
+    """Whether the plan was made in a current or wind (steady or gridded)."""
+    return bool((m.flow is not None and np.any(m.flow != 0.0)) or np.any(m.tables.field_of >= 0))
 
 
 def tolerances_of(m: Mission, tol_m: float = TOL_M) -> list[dict]:
@@ -129,6 +148,15 @@ def tolerances_of(m: Mission, tol_m: float = TOL_M) -> list[dict]:
     first (``limited_by``); ``holds_as_planned`` (its constraints hold at no error).
     """
     out = []
+    flowing = _in_flow(m)
+    if flowing and np.any(m.tables.field_of >= 0):
+        # A gridded flow may change in time: a later departure meets another flow, so a
+        # delay is no shift of the planned passing times and nothing here is certified.
+        none = {"delay": None, "speed_plus": None, "speed_minus": None}
+        return [{"id": pid, "searched": False, "speed_searched": False, "holds_as_planned": None,
+                 "delay_s": None, "delay_s_bracket": [None, None], "speed_error_plus": None,
+                 "speed_error_plus_bracket": [None, None], "speed_error_minus": None,
+                 "speed_error_minus_bracket": [None, None], "limited_by": dict(none)} for pid in m.ids]
     for p in range(m.n):
         pairs = m.pairs_of(p)
         sub = m.restricted(pairs)
@@ -151,12 +179,14 @@ def tolerances_of(m: Mission, tol_m: float = TOL_M) -> list[dict]:
             searches = {"delay": None, "plus": None, "minus": None}
         else:
             u_cap = math.log(SPEED_FACTOR_CAP)
-            searches = {
-                "delay": first_failure(_margin_fn(sub, p, delayed), m.speed[p], delay_cap(m, p), tol_m),
-                "plus": first_failure(_margin_fn(sub, p, scaled), m.length[p], u_cap, tol_m),
-                "minus": first_failure(_margin_fn(sub, p, lambda u, p=p: scaled(u, p, -1.0)), m.length[p], u_cap,
-                                       tol_m),
-            }
+            searches = {"delay": first_failure(_margin_fn(sub, p, delayed), _fastest(m, p), delay_cap(m, p), tol_m)}
+            if flowing:
+                entry["speed_searched"] = False
+                searches.update(plus=None, minus=None)
+            else:
+                searches.update(plus=first_failure(_margin_fn(sub, p, scaled), m.length[p], u_cap, tol_m),
+                                minus=first_failure(_margin_fn(sub, p, lambda u, p=p: scaled(u, p, -1.0)),
+                                                    m.length[p], u_cap, tol_m))
         if not static:  # its path fails whatever the timing
             why = "geofence" if not m.fence_ok[p] else "turning"
             entry.update(delay_s=0.0, delay_s_bracket=[0.0, 0.0], speed_error_plus=0.0, speed_error_minus=0.0,

@@ -161,7 +161,8 @@ def passing_times(m: Mission, factor: np.ndarray, flow: np.ndarray) -> tuple[np.
 
     Parameters
     ----------
-    factor : (R, n) speed through the medium relative to ``speed_mps``
+    factor : (R, n) speed through the medium relative to ``speed_mps`` (a factor <= 0
+        cannot move: its vehicle is unflyable)
     flow : (n, 2) or (R, n, 2) m/s, the flow on each vehicle
 
     Returns
@@ -170,19 +171,25 @@ def passing_times(m: Mission, factor: np.ndarray, flow: np.ndarray) -> tuple[np.
     flyable : (R,) bool
     unflyable_vehicle : (R,) int, the first vehicle with an unflyable leg (-1: none)
     """
+    times, ok = passing_each(m, factor, flow)
+    flyable = ok.all(axis=1)
+    bad = np.where(flyable, -1, np.argmin(ok, axis=1)) if m.n else np.full(len(flyable), -1)
+    return times, flyable, bad
+
+
+def passing_each(m: Mission, factor: np.ndarray, flow: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(times (R, N) s, flyable (R, n) bool per vehicle) of :func:`passing_times`."""
     factor = np.atleast_2d(np.asarray(factor, dtype=float))
     R = factor.shape[0]
     flow = np.ascontiguousarray(np.broadcast_to(np.asarray(flow, dtype=float), (R, m.n, 2)))
     times = np.zeros((R, len(m.pts)))
     unflyable, fast, slow = (np.empty((R, m.n)) for _ in range(3))
+    moving = factor > 0.0  # the ground speed of a negative speed would pass for its opposite's
     # The planning kernels' one leg-duration computation (ground speed per piece, the
     # vehicles' dynamics when the scenario times them so).
-    leg_times_batch(m.pts, m.cum, m.off, m.speed[None, :] * factor, flow, 0.0, times, unflyable, fast, slow,
-                    m.tables.dyn)
-    ok = unflyable <= 0.0
-    flyable = ok.all(axis=1)
-    bad = np.where(flyable, -1, np.argmin(ok, axis=1)) if m.n else np.full(R, -1)
-    return times, flyable, bad
+    leg_times_batch(m.pts, m.cum, m.off, m.speed[None, :] * np.where(moving, factor, 1.0), flow, 0.0, times,
+                    unflyable, fast, slow, m.tables.dyn)
+    return times, (unflyable <= 0.0) & moving
 
 
 def simulate(m: Mission, factor: np.ndarray, delay: np.ndarray, flow: np.ndarray | None = None) -> Outcome:
@@ -198,11 +205,33 @@ def simulate(m: Mission, factor: np.ndarray, delay: np.ndarray, flow: np.ndarray
     -------
     Outcome
     """
-    factor = np.atleast_2d(np.asarray(factor, dtype=float))
-    delay = np.atleast_2d(np.asarray(delay, dtype=float))
     times, flyable, bad = passing_times(m, factor, np.zeros((m.n, 2)) if flow is None else flow)
+    return timed(m, times, delay, flyable, bad)
+
+
+def as_planned(m: Mission, moved: int | None = None, times: np.ndarray | None = None,
+               delay: np.ndarray | None = None, flyable: np.ndarray | None = None) -> Outcome:
+    """The plan flown as planned (its own passing times, in its own flow): every vehicle,
+    or every vehicle but ``moved``, which passes its points at ``times`` (R, N) s (its
+    columns are used) after a departure ``delay`` (R,) s late, ``flyable`` (R,) bool."""
+    if moved is None:
+        return timed(m, m.planned_times[None, :], np.zeros((1, m.n)), np.ones(1, dtype=bool), np.full(1, -1))
+    R = times.shape[0]
+    planned = np.repeat(m.planned_times[None, :], R, axis=0)
+    own = slice(int(m.off[moved]), int(m.off[moved + 1]))
+    planned[:, own] = times[:, own]
+    late = np.zeros((R, m.n))
+    late[:, moved] = delay
+    return timed(m, planned, late, flyable, np.where(flyable, -1, moved))
+
+
+def timed(m: Mission, times: np.ndarray, delay: np.ndarray, flyable: np.ndarray, bad: np.ndarray) -> Outcome:
+    """Measure every pair of ``m`` whose vehicles pass their points at ``times`` (R, N) s
+    after departures ``delay`` (R, n) s late (``flyable`` (R,) bool, ``bad`` (R,) the
+    first unflyable vehicle or -1)."""
+    delay = np.atleast_2d(np.asarray(delay, dtype=float))
     dep = m.departure[None, :] + delay
-    dmin, tmin, dmax, tmax = pair_extremes_timed(m.tables, m.pts, m.off, times, dep)
+    dmin, tmin, dmax, tmax = pair_extremes_timed(m.tables, m.pts, m.off, np.ascontiguousarray(times), dep)
     with np.errstate(invalid="ignore"):
         collision = dmin - m.safe[None, :]
         link = np.where(np.isfinite(m.reach), m.reach - dmax, np.nan)
@@ -266,28 +295,21 @@ def run_chunk(m: Mission, errors: ErrorModel, seed: np.random.SeedSequence, size
     e = rng.normal(0.0, errors.speed_sd, size=(size, n))
     d = rng.uniform(0.0, errors.delay_max_s, size=(size, n))
     flow = errors.flows(m.surface)
-    out = simulate(m, 1.0 + e, d, flow)
+    times, ok = passing_each(m, 1.0 + e, flow)
+    flyable = ok.all(axis=1)
+    out = timed(m, times, d, flyable, np.where(flyable, -1, np.argmin(ok, axis=1)) if n else np.full(size, -1))
     col_fail, link_fail = _fails(out)
     static_ok = bool(m.fence_ok.all() and m.turning_ok.all())
     pair_fail = col_fail | link_fail
     holds = out.flyable & ~pair_fail.any(axis=1) & static_ok
-    times, flyable, _ = passing_times(m, 1.0 + e, flow)
     inside = flyable & inside_envelope(m, times, d)
     involved = np.zeros((size, n), dtype=bool)  # the vehicle is in a failing pair
     rows, cols = np.nonzero(pair_fail)
     involved[rows, m.pair_i[cols]] = True
     involved[rows, m.pair_j[cols]] = True
     alone = np.zeros((size, n), dtype=bool)
-    for p in range(n):
-        pairs = m.pairs_of(p)
-        sub = m.restricted(pairs)
-        f = np.ones((size, n))
-        f[:, p] = 1.0 + e[:, p]
-        dd = np.zeros((size, n))
-        dd[:, p] = d[:, p]
-        w = np.zeros((n, 2))
-        w[p] = flow[p]
-        o = simulate(sub, f, dd, w)
+    for p in range(n):  # p with its errors, everybody else as planned (in the plan's own flow)
+        o = as_planned(m.restricted(m.pairs_of(p)), p, times, d[:, p], ok[:, p])
         cf, lf = _fails(o)
         alone[:, p] = ~o.flyable | cf.any(axis=1) | lf.any(axis=1) | ~m.fence_ok[p] | ~m.turning_ok[p]
     worst_col, worst_col_pair = _worst(out.collision)

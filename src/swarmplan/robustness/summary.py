@@ -10,18 +10,17 @@ at worst), ``vehicles`` (ranked by ``failure_rate_alone``), ``unflyable``,
 
 from __future__ import annotations
 
-import contextlib
 import json
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from ..files import atomic_path
+from ..files import staged_folder
 from ..validation import json_ready
 from .certified import SPEED_FACTOR_CAP, TOL_M
 from .model import ErrorModel
-from .rollouts import Mission, simulate
+from .rollouts import Mission, as_planned
 
 #: The files :meth:`RobustnessResult.write` writes.
 OUTPUT_FILES = ("robustness.json", "rollouts.parquet", "robustness.png")
@@ -69,13 +68,11 @@ class RobustnessResult:
         from ..report.robustness import robustness_figure
 
         folder = Path(folder)
-        folder.mkdir(parents=True, exist_ok=True)
         text = json.dumps(json_ready(self.summary), indent=1, allow_nan=False) + "\n"
-        with contextlib.ExitStack() as stack:
-            tmp = {name: stack.enter_context(atomic_path(folder / name)) for name in OUTPUT_FILES}
-            tmp["robustness.json"].write_text(text, encoding="utf-8")
-            self.to_frame().to_parquet(tmp["rollouts.parquet"], engine="pyarrow", index=False)
-            robustness_figure(self).savefig(tmp["robustness.png"], dpi=110, format="png")
+        with staged_folder(folder) as staging:  # the three move in together, or none does
+            (staging / "robustness.json").write_text(text, encoding="utf-8")
+            self.to_frame().to_parquet(staging / "rollouts.parquet", engine="pyarrow", index=False)
+            robustness_figure(self).savefig(staging / "robustness.png", dpi=110, format="png")
         return [folder / name for name in OUTPUT_FILES]
 
 
@@ -108,7 +105,7 @@ def summarise(m: Mission, errors: ErrorModel, chunks: list[dict], tol: list[dict
     unflyable = sum(c["pair_unflyable"] for c in chunks)
     col_min = np.min([c["pair_collision_min"] for c in chunks], axis=0)
     link_min = np.min([c["pair_link_min"] for c in chunks], axis=0)
-    nominal = simulate(m, np.ones((1, m.n)), np.zeros((1, m.n)))
+    nominal = as_planned(m)  # its own passing times, in its own flow
 
     fence_p = float(m.fence_ok.all())
     turn_p = float(m.turning_ok.all())
@@ -162,9 +159,11 @@ def summarise(m: Mission, errors: ErrorModel, chunks: list[dict], tol: list[dict
         "tolerances": {"vehicles": tol, "method": (
             "exact continuous check; first failure found by Lipschitz-certified stepping (sphere tracing): "
             f"bracket [lo, hi] with the check holding at lo and failing at hi, hi - lo <= {TOL_M:g} m / L "
-            "(L: the vehicle's speed for delays, its path length per unit log speed factor); each vehicle alone, "
-            f"no flow; speed factors searched in [1/{SPEED_FACTOR_CAP:g}, {SPEED_FACTOR_CAP:g}]; delay_s null: "
-            "any delay is absorbed"), "tol_m": TOL_M},
+            "(L: the vehicle's fastest ground speed for delays, its path length per unit log speed factor); "
+            "each vehicle alone, the others as planned in the plan's flow; speed factors searched in "
+            f"[1/{SPEED_FACTOR_CAP:g}, {SPEED_FACTOR_CAP:g}], in still water and air only (speed_searched false "
+            "in a flow; searched false: a gridded flow, nothing certified); delay_s null: any delay is "
+            "absorbed"), "tol_m": TOL_M},
         "run": run,
     }
     rollouts = {"rollout": np.arange(R), "chunk": np.concatenate([np.full(len(c["holds"]), k)
