@@ -32,7 +32,7 @@ def free_udp_port() -> int:
 
 class FakeVehicle(threading.Thread):
     def __init__(self, lat: float, lon: float, *, speedup: float = 20.0, no_space: int = 0,
-                 mav_type: int = 11, corrupt_readback: bool = False):
+                 mav_type: int = 11, corrupt_readback: bool = False, refuse_auto: bool = False):
         super().__init__(daemon=True)
         self.port = free_udp_port()
         self.url = f"udpout:127.0.0.1:{self.port}"
@@ -41,6 +41,7 @@ class FakeVehicle(threading.Thread):
         self.lat, self.lon, self.alt = lat, lon, 0.0
         self.speedup, self.no_space, self.mav_type = speedup, no_space, mav_type
         self.corrupt_readback = corrupt_readback
+        self.refuse_auto = refuse_auto  # every mode change refused (a vehicle that will not start)
         self.lists = {0: [], 1: [], 2: []}
         self.params = {"WP_SPEED": 2.0}
         self.armed, self.mode = False, ROVER_MODES["HOLD"]
@@ -96,6 +97,9 @@ class FakeVehicle(threading.Thread):
             if msg.command == 400:
                 self.armed = msg.param1 == 1
             elif msg.command == 176:
+                if self.refuse_auto:
+                    mav.command_ack_send(msg.command, 4)  # MAV_RESULT_FAILED
+                    return
                 self.mode = int(msg.param2)
                 self.item_started = None
             mav.command_ack_send(msg.command, 0)

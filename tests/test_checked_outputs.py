@@ -270,3 +270,24 @@ def test_export_says_when_a_plan_holds_less_than_its_scenario_asks(cli, lake_pla
     robust.write(tmp_path / "robust.json")
     res = cli("export", tmp_path / "robust.json", "--format", "csv", "-o", tmp_path / "robust")
     assert res.returncode == 0 and "warning" not in res.stderr, res.stderr
+
+
+def test_a_circle_fence_is_written_in_ground_metres_under_a_given_crs(cli, lake_plan, tmp_path):
+    # The lake's metres read as UTM zone 60S are grid metres: at the lake the zone's scale is
+    # about 1.00046, so a circle of r grid metres is r / 1.00046 metres on the ground.
+    import pyproj
+
+    path, _ = lake_plan
+    res = cli("export", path, "--format", "qgc", *CRS, "-o", tmp_path / "out")
+    assert res.returncode == 0, res.stderr
+    lake = json.loads((ROOT / "examples" / "paper_lake.json").read_text())
+    radius = {f["radius"] for d in lake["domains"].values() for f in d.get("keep_out", []) if f["type"] == "circle"}
+    utm = pyproj.Proj("EPSG:32760")
+    written = []
+    for plan_file in (tmp_path / "out").glob("*.plan"):
+        for c in json.loads(plan_file.read_text())["geoFence"]["circles"]:
+            lat, lon = c["circle"]["center"]
+            k = utm.get_factors(lon, lat).meridional_scale
+            assert abs(k - 1.0) > 1e-4  # the check below tells the scaled radius from the grid one
+            written.append(c["circle"]["radius"] * k)
+    assert written and all(min(abs(w - r) for r in radius) < 1e-6 for w in written)

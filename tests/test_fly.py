@@ -94,6 +94,11 @@ def test_parameter_files_say_what_the_mission_assumes_and_read_back():
     assert plane["AIRSPEED_CRUISE"] == 20.0 and plane["BARO_GND_TEMP"] == 25.0  # the air it was converted for
     px4 = {p.name for p in vehicle_parameters("px4", "copter", 12.0, 3.0, 2.0)}
     assert px4 == {"NAV_ACC_RAD", "MPC_XY_CRUISE", "GF_ACTION"}
+    # PX4's speed caps (FW_AIRSPD_MAX 20, MPC_XY_VEL_MAX 12 by default) are raised above a faster plan.
+    fast = {p.name: p.value for p in vehicle_parameters("px4", "plane", 24.6, 3.0, 2.0)}
+    assert fast["FW_AIRSPD_TRIM"] == 24.6 and fast["FW_AIRSPD_MAX"] == 27
+    fast = {p.name: p.value for p in vehicle_parameters("px4", "copter", 15.0, 3.0, 2.0)}
+    assert fast["MPC_XY_VEL_MAX"] == 16
     params = vehicle_parameters("ardupilot", "boat", 10.0, 16.0, 2.0)
     text = param_file_text(params, ["a header"])
     assert text.startswith("# a header\n") and read_param_file(text) == {p.name: float(p.value) for p in params}
@@ -146,6 +151,61 @@ def test_items_put_home_first_on_ardupilot_and_spell_fences_vertex_by_vertex():
     slow[2] = Item(178, 2, (1.0, 5.0, -1.0, 0.0), 0, 0, 0.0)
     assert differences(ap, slow) == ["mission[2]: param2 5 read back, 10 sent"]
     assert differences(ap, ap[:-1]) == ["mission: 4 items read back, 5 sent"]
+    # ArduPilot keeps no altitude of a fence item: a breach return point reads back at 0.
+    doc["geoFence"]["breachReturn"] = [-35.26, 174.12, 60.0]
+    sent = fence_items(doc)
+    got = [Item(i.command, i.frame, i.params, i.x, i.y, 0.0) for i in sent]
+    assert sent[-1].z == 60.0 and differences(sent, got, "fence") == []
+
+
+class _Conn:
+    """A MAVLink connection that records what is sent and echoes parameters and acks."""
+
+    def __init__(self, modes):
+        self.modes, self.sent, self.mav = modes, [], self
+        self.queue = []
+
+    def mode_mapping(self):
+        return self.modes
+
+    def command_long_send(self, *args):
+        self.sent.append(("command", args))
+        self.queue.append(types_ns(get_type=lambda: "COMMAND_ACK", command=args[2], result=0))
+
+    def param_set_send(self, target_system, target_component, name, value, kind):
+        self.sent.append(("param", name.decode(), value, kind))
+        self.queue.append(types_ns(get_type=lambda: "PARAM_VALUE", param_id=name.decode(), param_value=value,
+                                   param_type=kind))
+
+    def recv_match(self, blocking=False, timeout=None):
+        return self.queue.pop(0) if self.queue else None
+
+
+def types_ns(**kw):
+    import types
+
+    return types.SimpleNamespace(get_srcSystem=lambda: 1, **kw)
+
+
+def test_px4_modes_and_integer_parameters_are_sent_as_px4_reads_them():
+    import struct
+
+    from pymavlink import mavutil
+
+    link = Link.__new__(Link)
+    link.vid, link.timeout_s, link.tlog, link.target = "V1", 1.0, None, (1, 1)
+    link.state = type(Link("x", "udpout:127.0.0.1:9").state)()
+    link.conn = _Conn(mavutil.px4_map)
+    link.set_mode("MISSION", retry_s=0.0)
+    _, args = link.conn.sent[-1]
+    assert args[2] == 176 and args[4:7] == tuple(float(v) for v in mavutil.px4_map["MISSION"])
+    assert link.set_params({"GF_ACTION": 2, "NAV_ACC_RAD": 2.5}, frozenset({"GF_ACTION"})) == []
+    (_, _, wire, kind), (_, _, value, real) = [s for s in link.conn.sent if s[0] == "param"]
+    assert kind == 6 and struct.unpack("<i", struct.pack("<f", wire))[0] == 2  # the int's four bytes
+    assert real == 9 and value == 2.5
+    link.conn = _Conn({"AUTO": 10})  # ArduPilot: one custom mode number
+    link.set_mode("AUTO", retry_s=0.0)
+    assert link.conn.sent[-1][1][4:6] == (1, 10)
 
 
 # ------------------------------------------------------------------ progress against the plan
@@ -352,3 +412,32 @@ def test_passing_times_interpolate_between_fixes_and_pairs_meet_at_equal_mission
     assert got == pytest.approx([1.5, 10.8, 20.8])
     other = Track("b", t, xy, xy + [0.0, 30.0], np.zeros(len(t)))
     assert closest_approach(track, other)[0] == pytest.approx(30.0)
+
+
+def test_a_start_that_fails_half_way_disarms_who_has_not_moved_and_records_who_has(tiny_plan, tmp_path,
+                                                                                   monkeypatch):
+    from typer.testing import CliRunner
+
+    from swarmplan.cli import app
+
+    real = Link.set_mode
+    monkeypatch.setattr(Link, "set_mode", lambda self, name, retry_s=60.0: real(self, name, retry_s=0.5))
+    plan = json.loads((tiny_plan / "plan.json").read_text())
+    starts = {p["id"]: p["path_lonlat"][0] for p in plan["platforms"]}
+    fakes = {vid: FakeVehicle(lat=ll[1], lon=ll[0], speedup=25.0, refuse_auto=vid == "S2") for vid, ll in starts.items()}
+    for f in fakes.values():
+        f.start()
+    try:
+        res = CliRunner().invoke(app, ["fly", str(tiny_plan / "plan.json"),
+                                       *sum((["--connect", f"{k}={f.url}"] for k, f in fakes.items()), []),
+                                       "-o", str(tmp_path / "flight"), "--timeout", "3", "--max-time", "5"])
+    finally:
+        for f in fakes.values():
+            f.stop()
+    assert res.exit_code == 1, res.output
+    assert "start called off: S1 started, S2 disarmed" in res.stderr
+    assert "vehicles already started go on with their missions" in res.stderr
+    assert fakes["S1"].armed and not fakes["S2"].armed
+    record = json.loads((tmp_path / "flight" / "flight.json").read_text())
+    boots = {v["id"]: v["start_boot_s"] for v in record["vehicles"]}
+    assert boots["S1"] is not None and boots["S2"] is None and "the start failed" in record["warnings"][0]

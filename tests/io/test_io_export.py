@@ -259,8 +259,8 @@ def test_mission_layout_per_vehicle_type_and_firmware(tmp_path, geo_scenario, ma
     ap = layout(firmware="ardupilot", finish="land")
     assert ap["S1"][0] == [16, 178, 93, 16, 16, 17]  # boats hold at the finish
     assert ap["A1"][0] == [22, 178, 16, 93, 16, 16, 21]  # copter: takeoff, ..., land
-    assert ap["V1"][0] == [84, 178, 16, 93, 16, 16, 85]
     assert ap["P1"][0] == [22, 178, 19, 16, 16, 21]  # ArduPlane waits in a loiter at the start
+    assert ap["V1"][0] == [84, 178, 19, 16, 16, 85]  # so does QuadPlane (ArduPlane: NAV_DELAY ends when armed)
     assert {k: d["mission"]["vehicleType"] for k, (_, d) in ap.items()} == {"S1": 11, "A1": 2, "V1": 22,
                                                                            "P1": 1, "R1": 10}
     assert {d["mission"]["firmwareType"] for _, d in ap.values()} == {3}
@@ -279,13 +279,20 @@ def test_mission_layout_per_vehicle_type_and_firmware(tmp_path, geo_scenario, ma
     delay = next(i for i in px["S1"][1]["mission"]["items"] if i["command"] == 93)
     assert delay["params"][:4] == [0.0, -1, -1, -1]  # PX4 reads the seconds only
     ap_utc = layout(firmware="ardupilot", start_time=START + timedelta(seconds=0.6))
-    delay = next(i for i in ap_utc["R1"][1]["mission"]["items"] if i["command"] == 93)
-    # R1 departs when the check says (eq. 14, never the file's departure_s), to the whole second of UTC
-    depart = as_mission(sc, plan).vehicle("R1").departure_s
-    assert depart != plan["platforms"][-1]["departure_s"]
+    delay = next(i for i in ap_utc["A1"][1]["mission"]["items"] if i["command"] == 93)
+    # A1 departs when the check says (eq. 14, never the file's departure_s), to the whole second of UTC
+    depart = as_mission(sc, plan).vehicle("A1").departure_s
+    assert depart >= 60.0 and depart != next(p for p in plan["platforms"] if p["id"] == "A1").get("departure_s")
     when = START + timedelta(seconds=0.6 + depart)
     when = (when + timedelta(microseconds=500_000)).replace(microsecond=0)
     assert delay["params"][:4] == [-1, when.hour, when.minute, when.second]
+    # A departure under a minute after --start-time may have passed when the vehicle reaches
+    # its wait, and ArduPilot would wait for that time of day the next day: seconds instead.
+    checked = as_mission(sc, plan)
+    first = min((v for v in checked.vehicles if v.id in ("S1", "R1", "A1")), key=lambda v: v.departure_s)
+    assert first.departure_s < 60.0
+    delay = next(i for i in ap_utc[first.id][1]["mission"]["items"] if i["command"] == 93)
+    assert delay["params"][:4] == [pytest.approx(first.departure_s), -1, -1, -1]
 
 
 def test_fences_that_cannot_fit_are_refused_in_one_line(example_plans, tmp_path):
@@ -560,8 +567,10 @@ def test_a_mission_read_back_gives_the_same_route_and_timing(example_plans, tmp_
         assert (back["takeoff"] is not None) == air
         assert back["finish"]["kind"] == ("land" if air else "loiter") and back["ignored"] == []
         wait = back["wait"]["kind"]
-        assert wait == ("loiter" if air and firmware == "ardupilot" else
-                        "utc" if start is not None and firmware == "ardupilot" else "delay")
+        # A UTC time of day under a minute after the start may have passed when the wait is
+        # reached (ArduPilot would wait a day): seconds then (qgc.UTC_DELAY_S_MIN).
+        utc = start is not None and firmware == "ardupilot" and platform["departure_s"] >= 60.0
+        assert wait == ("loiter" if air and firmware == "ardupilot" else "utc" if utc else "delay")
         # timing: within the 0.5 s of UTC's whole seconds; a loiter's whole seconds, rounded
         # up (AP_Mission keeps an integer), at most 1 s late; else to the centisecond
         if wait == "loiter":

@@ -117,7 +117,7 @@ def differences(sent: list[Item], got: list[Item], what: str = "mission") -> lis
 
     Compared where the firmware keeps them: the count, each command, the position of
     positioned items (1e-7 degree, altitude within 1 cm; rally altitudes are whole
-    metres on ArduPilot, within 0.5 m), and the one parameter the plan depends on
+    metres on ArduPilot, within 0.5 m; fence items have none), and the one parameter the plan depends on
     (speed of DO_CHANGE_SPEED, seconds of NAV_DELAY and LOITER_TIME, a fence's vertex
     count or radius, to 0.01). Frames and the other parameters are the firmware's.
     """
@@ -132,7 +132,10 @@ def differences(sent: list[Item], got: list[Item], what: str = "mission") -> lis
             continue  # ArduPilot's home: the vehicle sets it where it is
         if a.command not in _NO_POSITION:
             alt_tol = 0.5 if a.command == CMD_RALLY else 0.01
-            if abs(a.x - b.x) > 1 or abs(a.y - b.y) > 1 or not _close(a.z, b.z, alt_tol):
+            # A fence item has no altitude on the vehicle (ArduPilot keeps a return point's
+            # latitude and longitude only, and reads every fence item back at 0).
+            z_ok = what == "fence" or _close(a.z, b.z, alt_tol)
+            if abs(a.x - b.x) > 1 or abs(a.y - b.y) > 1 or not z_ok:
                 out.append(f"{what}[{k}]: position {b.x / 1e7:.7f}, {b.y / 1e7:.7f}, {b.z:.2f} read back, "
                            f"{a.x / 1e7:.7f}, {a.y / 1e7:.7f}, {a.z:.2f} sent")
         j = _KEY_PARAM.get(a.command)

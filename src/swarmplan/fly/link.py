@@ -22,6 +22,7 @@ from .items import Item, LIST_NAMES
 MAV_RESULT_ACCEPTED = 0
 MAV_MISSION_ACCEPTED, MAV_MISSION_NO_SPACE = 0, 4
 MAV_PARAM_TYPE_REAL32 = 9
+MAV_PARAM_TYPE_INT32 = 6
 MAV_CMD_COMPONENT_ARM_DISARM = 400
 #: MAV_STATE values before which a vehicle is not ready (uninit, boot, calibrating).
 _GCS_SYSTEM = 255
@@ -225,16 +226,23 @@ class Link:
 
     # ------------------------------------------------------------------ parameters, commands
 
-    def set_params(self, params: dict[str, float]) -> list[str]:
-        """Set parameters and read each back; the names not confirmed (empty: all set)."""
+    def set_params(self, params: dict[str, float], ints: frozenset = frozenset()) -> list[str]:
+        """Set parameters and read each back; the names not confirmed (empty: all set).
+
+        Those in ``ints`` are INT32 parameters of a PX4 vehicle: PX4 reads the four bytes
+        of PARAM_SET's float as the integer (its bytewise encoding; ArduPilot casts, and
+        takes every value as a float)."""
         bad = []
         for name, value in params.items():
             ok = False
+            wire, kind = (_int_bytes(int(value)), MAV_PARAM_TYPE_INT32) if name in ints else \
+                (float(value), MAV_PARAM_TYPE_REAL32)
             for _ in range(3):
-                self.conn.mav.param_set_send(*self.target, name.encode(), float(value), MAV_PARAM_TYPE_REAL32)
+                self.conn.mav.param_set_send(*self.target, name.encode(), wire, kind)
                 msg = self.recv(["PARAM_VALUE"], timeout_s=self.timeout_s / 3,
                                 condition=lambda m: m.param_id == name)
-                if msg is not None and abs(msg.param_value - float(value)) <= 1e-3 * max(1.0, abs(float(value))):
+                got = None if msg is None else (_bytes_int(msg.param_value) if name in ints else msg.param_value)
+                if got is not None and abs(got - float(value)) <= 1e-3 * max(1.0, abs(float(value))):
                     ok = True
                     break
             if not ok:
@@ -276,7 +284,15 @@ class Link:
         modes = self.conn.mode_mapping() or {}
         if name not in modes:
             raise LinkError(f"{self.vid}: no mode {name!r} on this vehicle ({', '.join(sorted(modes)) or 'none'})")
-        self._retried(retry_s, 176, 1, modes[name], what=f"mode {name}")  # MAV_CMD_DO_SET_MODE, custom mode
+        mode = modes[name]
+        # MAV_CMD_DO_SET_MODE: ArduPilot's modes are one custom mode number; PX4's (pymavlink's
+        # px4_map) are (base mode, main mode, sub mode).
+        params = (1, mode) if isinstance(mode, int) else tuple(mode)
+        self._retried(retry_s, 176, *params, what=f"mode {name}")
+
+    def disarm(self) -> None:
+        """Disarm (a vehicle that has not moved: the start was called off)."""
+        self.command(MAV_CMD_COMPONENT_ARM_DISARM, 0, what="disarming")
 
     def set_current(self, seq: int) -> None:
         """Make mission item ``seq`` the current one (MISSION_SET_CURRENT)."""
@@ -299,3 +315,13 @@ class Link:
             self.conn.close()
         except OSError:  # closing a dead transport: nothing left to do
             pass
+
+
+def _int_bytes(value: int) -> float:
+    """The float whose four bytes are the INT32 ``value`` (PX4's bytewise parameter encoding)."""
+    return struct.unpack("<f", struct.pack("<i", value))[0]
+
+
+def _bytes_int(value: float) -> int:
+    """The INT32 in the four bytes of a PARAM_VALUE's float (:func:`_int_bytes` reversed)."""
+    return struct.unpack("<i", struct.pack("<f", value))[0]

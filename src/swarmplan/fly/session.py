@@ -31,6 +31,7 @@ from swarmplan.dynamics import dynamics_for, passing_times
 from swarmplan.errors import ScenarioError
 from swarmplan.files import write_text_atomic
 from swarmplan.io.geo import from_geographic
+from swarmplan.io.params import PX4_INT32
 from swarmplan.io.qgc import plan_file_names, qgc_plan_dict
 from swarmplan.io.schedule import envelope_times
 
@@ -193,7 +194,7 @@ class Flight:
         for w in self.watches:
             c, link = w.craft, w.link
             link.wait_position(position_timeout_s)
-            bad = link.set_params(c.params)
+            bad = link.set_params(c.params, PX4_INT32 if c.firmware == "px4" else frozenset())
             if bad:
                 raise LinkError(f"{c.id}: parameters not set: {', '.join(bad)}")
             for kind, items in c.lists().items():
@@ -214,16 +215,40 @@ class Flight:
                 for w in self.watches:
                     w.link.heartbeat()
                     w.link.pump(min(0.2, max(0.0, epoch - time.time())))
-        for w in self.watches:
-            w.link.set_current(1 if w.craft.firmware == "ardupilot" else 0)
-            w.link.arm()
-        for w in self.watches:
-            w.link.set_mode("AUTO" if w.craft.firmware == "ardupilot" else "MISSION")  # PX4's mission mode
-            w.start_boot_s = w.link.state.time_boot_s
-        self.started = True
+        armed: list[Watch] = []
+        try:
+            for w in self.watches:
+                w.link.set_current(1 if w.craft.firmware == "ardupilot" else 0)
+                w.link.arm()
+                armed.append(w)
+            for w in self.watches:
+                w.link.set_mode("AUTO" if w.craft.firmware == "ardupilot" else "MISSION")  # PX4's mission mode
+                w.start_boot_s = w.link.state.time_boot_s
+                self.started = True
+        except LinkError as exc:
+            self._called_off(armed, exc)
+            raise
         self.epoch_utc = datetime.now(timezone.utc).isoformat(timespec="milliseconds").replace("+00:00", "Z")
         self.write_record()
         self.say(f"started {len(self.watches)} vehicles at {self.epoch_utc}")
+
+    def _called_off(self, armed: list, exc: Exception) -> None:
+        """A start that failed half-way: the vehicles armed but not started are disarmed
+        (they have not moved), those already started go on (the record says which, for
+        ``report --flown``), and the failure names both."""
+        going = [w for w in armed if not math.isnan(w.start_boot_s)]
+        for w in armed:
+            if w not in going:
+                try:
+                    w.link.disarm()
+                except LinkError as err:
+                    self.say(f"{w.craft.id}: could not disarm ({err}); disarm it from a ground station")
+        if going:
+            self.epoch_utc = datetime.now(timezone.utc).isoformat(timespec="milliseconds").replace("+00:00", "Z")
+            self.warnings.append(f"the start failed ({exc}); started: {', '.join(w.craft.id for w in going)}")
+            self.write_record()
+        self.say(f"start called off: {', '.join(w.craft.id for w in going) or 'no vehicle'} started, "
+                 f"{', '.join(w.craft.id for w in armed if w not in going) or 'none'} disarmed")
 
     def write_record(self) -> Path:
         """``flight.json``: the plan, each vehicle's connection, tlog, firmware and start on its clock."""

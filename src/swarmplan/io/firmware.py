@@ -153,7 +153,9 @@ LIMITS: dict[tuple[str, str], FirmwareLimits] = {
     ("ardupilot", "rover"): FirmwareLimits(label="ArduPilot Rover", **_ARDUPILOT_LARGE),
     ("ardupilot", "plane"): FirmwareLimits(label="ArduPilot Plane",
                                            **{**_ARDUPILOT_LARGE, "delay_while_flying": False}),
-    ("ardupilot", "vtol"): FirmwareLimits(label="ArduPilot Plane (QuadPlane)", **_ARDUPILOT_LARGE),
+    # QuadPlane is ArduPlane: its NAV_DELAY ends at once while armed too (verify_nav_delay).
+    ("ardupilot", "vtol"): FirmwareLimits(label="ArduPilot Plane (QuadPlane)",
+                                          **{**_ARDUPILOT_LARGE, "delay_while_flying": False}),
     ("ardupilot", "copter"): FirmwareLimits(label="ArduPilot Copter", **{**_ARDUPILOT_LARGE, "fence_items_max": 70,
                                                                          "fence_storage_bytes": 560,
                                                                          "mission_items_max": 650,

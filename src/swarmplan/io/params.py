@@ -18,9 +18,11 @@ units were read in the firmware sources (ArduPilot at Rover-4.5.7):
   (Rover 2 hold: a boat sent home in a straight line may cross land; aircraft 1 RTL,
   to the nearest rally point), ``FENCE_MARGIN`` (the least clearance the route keeps
   from its exported fences, at most the default 2 m);
-* PX4: ``NAV_ACC_RAD`` m, ``MPC_XY_CRUISE`` (multicopter), ``FW_AIRSPD_TRIM``
-  (fixed wing), ``GND_SPEED_TRIM`` (rover), ``GF_ACTION`` (2 hold, 3 return); PX4 has
-  no fence margin parameter and no home circle unless ``GF_MAX_HOR_DIST`` is set.
+* PX4: ``NAV_ACC_RAD`` m, ``MPC_XY_CRUISE`` (multicopter; ``MPC_XY_VEL_MAX`` raised
+  above its default 12 m/s when the planned speed is), ``FW_AIRSPD_TRIM`` (fixed wing;
+  ``FW_AIRSPD_MAX`` raised above its default 20 m/s likewise), ``GND_SPEED_TRIM``
+  (rover), ``GF_ACTION`` (2 hold, 3 return; an INT32, sent in PX4's bytewise encoding);
+  PX4 has no fence margin parameter and no home circle unless ``GF_MAX_HOR_DIST`` is set.
 """
 
 from __future__ import annotations
@@ -32,6 +34,12 @@ from swarmplan.errors import ScenarioError
 
 #: ArduPlane's default AIRSPEED_MAX (ArduPlane/config.h AIRSPEED_FBW_MAX), m/s.
 PLANE_AIRSPEED_MAX_DEFAULT = 22.0
+#: PX4's defaults that cap a cruise speed: FW_AIRSPD_MAX (fixed wing) and MPC_XY_VEL_MAX
+#: (multicopter), m/s (PX4 parameter reference).
+PX4_AIRSPEED_MAX_DEFAULT = 20.0
+PX4_XY_VEL_MAX_DEFAULT = 12.0
+#: PX4 parameters of type INT32 (sent bytewise, PX4's parameter encoding).
+PX4_INT32 = frozenset({"GF_ACTION"})
 #: The air temperature at sea level an export assumes unless told (ISA), degrees C.
 ISA_TEMP_C = 15.0
 #: Air temperatures an export accepts, degrees C at sea level.
@@ -141,6 +149,13 @@ def vehicle_parameters(firmware: str, vehicle_type: str, speed_mps: float, clear
                 "plane": [Param("FW_AIRSPD_TRIM", speed, "cruise calibrated airspeed, m/s")],
                 "vtol": [Param("FW_AIRSPD_TRIM", speed, "cruise calibrated airspeed, m/s")]}.get(
                     vehicle_type, [Param("GND_SPEED_TRIM", speed, "cruise ground speed, m/s")])
+        if vehicle_type in ("plane", "vtol") and speed > PX4_AIRSPEED_MAX_DEFAULT:
+            out.append(Param("FW_AIRSPD_MAX", math.ceil(speed + 2.0), f"above the default "
+                             f"{PX4_AIRSPEED_MAX_DEFAULT:g} m/s, which would cap the planned speed; check the "
+                             "airframe flies it"))
+        if vehicle_type == "copter" and speed > PX4_XY_VEL_MAX_DEFAULT:
+            out.append(Param("MPC_XY_VEL_MAX", math.ceil(speed + 1.0), f"above the default "
+                             f"{PX4_XY_VEL_MAX_DEFAULT:g} m/s, which would cap the planned speed"))
         return out + _fence(firmware, vehicle_type, margin)
     if firmware != "ardupilot":
         raise ScenarioError(f"--firmware: {firmware!r} is not one of ardupilot, px4")

@@ -104,13 +104,27 @@ def _latlon(lonlat, field: str = "lon/lat") -> list[list[float]]:
     return np.round(checked_lonlat(lonlat, field)[:, ::-1], 9).tolist()
 
 
+def _scale(geo: dict, lon: float, lat: float) -> float:
+    """The point scale of the scenario's plane (``geo["local_crs"]``) at ``lon``, ``lat``
+    (conformal: one scale in every direction); 1 where pyproj gives none."""
+    import pyproj
+
+    try:
+        k = float(pyproj.Proj(geo["local_crs"]).get_factors(lon, lat).meridional_scale)
+    except (pyproj.exceptions.CRSError, RuntimeError, TypeError, KeyError, ValueError):
+        return 1.0
+    return k if math.isfinite(k) and k > 0 else 1.0
+
+
 def _qgc_fence_item(fence: dict, inclusion: bool, geo: dict) -> tuple[str, dict]:
     """A swarmplan fence (local metres) as a QGC polygon or circle item."""
     if fence["type"] == "circle":
         center = _latlon(to_geographic([fence["center"]], geo), "fence centre")[0]
-        # The local plane is conformal and centred: its scale error is < 1e-5, so
-        # the radius in metres carries over as is.
-        item = {"circle": {"center": center, "radius": float(fence["radius"])}, "inclusion": inclusion, "version": 1}
+        # A circle's metres are the plane's; on the ground they are those over the plane's
+        # scale at the centre (swarmplan's own plane is centred: < 1e-5; a --crs such as a
+        # UTM zone: up to 1e-3, metres on a large circle).
+        radius = float(fence["radius"]) / _scale(geo, center[1], center[0])
+        item = {"circle": {"center": center, "radius": radius}, "inclusion": inclusion, "version": 1}
         return "circles", item
     lonlat = checked_lonlat(to_geographic(fence["points"], geo), "fence vertices")
     # The guide asks for clockwise vertices: reverse a counter-clockwise ring.
@@ -193,6 +207,10 @@ class VehicleMission:
 LOITER_S_MAX = 65535
 #: A departure at a UTC time of day (hour, minute, second) is unambiguous within a day.
 UTC_DELAY_S_MAX = 86400.0
+#: A UTC time of day less than this after ``--start-time`` may have passed when the
+#: vehicle reaches its wait (a takeoff, a boat's first metres), and ArduPilot then waits
+#: for it the next day (AP_RTC::get_time_utc): such a wait is a delay in seconds, s.
+UTC_DELAY_S_MIN = 60.0
 
 
 def _wait_item(pid: str, vtype: str, limits: FirmwareLimits, departure_s: float, start: datetime | None,
@@ -210,8 +228,10 @@ def _wait_item(pid: str, vtype: str, limits: FirmwareLimits, departure_s: float,
         store it.
     """
     if not limits.delay_while_flying:
-        # AP_Mission stores a loiter's time as whole seconds (a 16-bit integer): rounded up,
-        # the departure is at most 1 s late, inside any execution envelope of 1 s or more.
+        # AP_Mission stores a loiter's time as whole seconds (a 16-bit integer): rounded up
+        # (at most 1 s late).  ArduPlane then leaves the circle once it heads for the next
+        # waypoint, up to one more circle (2 pi WP_LOITER_RAD / v: 15 s at 60 m and 25 m/s);
+        # swarmplan fly releases the wait at the departure itself.
         seconds = float(math.ceil(departure_s - 1e-9))
         if seconds > LOITER_S_MAX:
             raise ScenarioError(f"{pid}: departs {seconds:,.0f} s after the start, and {limits.label} waits with "
@@ -219,11 +239,14 @@ def _wait_item(pid: str, vtype: str, limits: FirmwareLimits, departure_s: float,
                                 "that much later, or plan with a shorter arrival window")
         item = _at(MAV_CMD_NAV_LOITER_TIME, seconds, 0, 0, lat, lon, alt)
         note = ("ArduPlane skips MAV_CMD_NAV_DELAY when armed: the wait is a loiter of "
-                "departure_s seconds (rounded up to whole seconds) at the start, counted from reaching it"
+                "departure_s seconds (rounded up to whole seconds) at the start, counted from reaching it, "
+                "which it leaves once headed for its first leg, up to one loiter circle later (15 s at 60 m "
+                "and 25 m/s: more than a 10 s envelope); swarmplan fly releases it on time"
                 ) if start else None
         return item, {"kind": "loiter", "seconds": seconds}, note
     late = start is not None and departure_s >= UTC_DELAY_S_MAX - 0.5  # that time of day comes round sooner
-    if start is not None and limits.absolute_delay and not late:
+    soon = start is not None and departure_s < UTC_DELAY_S_MIN  # that time of day may have passed already
+    if start is not None and limits.absolute_delay and not late and not soon:
         # whole seconds of UTC (ArduPilot stores hour/min/sec as integers): the departure
         # moves by at most 0.5 s
         when = later(start, departure_s, timedelta(seconds=1))
@@ -233,6 +256,10 @@ def _wait_item(pid: str, vtype: str, limits: FirmwareLimits, departure_s: float,
     note = (f"{pid} departs {departure_s:,.0f} s after --start-time, a day or more: a UTC time of day would "
             "come round a day early, so its delay is in seconds from reaching the start; start its mission at "
             "--start-time" if late and limits.absolute_delay else
+            f"{pid} departs {departure_s:,.1f} s after --start-time, under {UTC_DELAY_S_MIN:g} s: that UTC time "
+            "of day may have passed when it reaches its wait, and ArduPilot would then wait for it the next day, "
+            "so its delay is in seconds from reaching the start; start its mission at --start-time"
+            if soon and limits.absolute_delay else
             f"{limits.firmware} reads only the seconds of MAV_CMD_NAV_DELAY: delays count from reaching "
             "the start; start every mission at --start-time") if start else None
     return item, {"kind": "delay", "seconds": departure_s}, note
