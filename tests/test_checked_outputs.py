@@ -291,3 +291,15 @@ def test_a_circle_fence_is_written_in_ground_metres_under_a_given_crs(cli, lake_
             assert abs(k - 1.0) > 1e-4  # the check below tells the scaled radius from the grid one
             written.append(c["circle"]["radius"] * k)
     assert written and all(min(abs(w - r) for r in radius) < 1e-6 for w in written)
+
+
+def test_a_plan_of_the_built_in_scenario_exports_its_fences_whatever_path_it_names(cli, lake_plan, tmp_path):
+    # The check uses the built-in lake when the plan says so; the fences written must be its
+    # too, not those of a file the plan's record also names.
+    path, d = lake_plan
+    edited = _edited(tmp_path, d, lambda p: p["source"].update(path=str(ROOT / "examples" / "crossing_fast.json")))
+    for plan_file, out in ((path, "own"), (edited, "named")):
+        res = cli("export", plan_file, "--format", "geojson", *CRS, "-o", tmp_path / out)
+        assert res.returncode == 0, res.stderr
+    assert d["source"]["builtin"] is True
+    assert (tmp_path / "own" / "plan.geojson").read_text() == (tmp_path / "named" / "plan.geojson").read_text()

@@ -97,8 +97,9 @@ def test_parameter_files_say_what_the_mission_assumes_and_read_back():
     # PX4's speed caps (FW_AIRSPD_MAX 20, MPC_XY_VEL_MAX 12 by default) are raised above a faster plan.
     fast = {p.name: p.value for p in vehicle_parameters("px4", "plane", 24.6, 3.0, 2.0)}
     assert fast["FW_AIRSPD_TRIM"] == 24.6 and fast["FW_AIRSPD_MAX"] == 27
-    fast = {p.name: p.value for p in vehicle_parameters("px4", "copter", 15.0, 3.0, 2.0)}
-    assert fast["MPC_XY_VEL_MAX"] == 16
+    fast = [(p.name, p.value) for p in vehicle_parameters("px4", "copter", 15.0, 3.0, 2.0)]
+    names = [n for n, _ in fast]  # the cap before the cruise speed, which PX4 would clamp to it
+    assert dict(fast)["MPC_XY_VEL_MAX"] == 16 and names.index("MPC_XY_VEL_MAX") < names.index("MPC_XY_CRUISE")
     params = vehicle_parameters("ardupilot", "boat", 10.0, 16.0, 2.0)
     text = param_file_text(params, ["a header"])
     assert text.startswith("# a header\n") and read_param_file(text) == {p.name: float(p.value) for p in params}
@@ -441,3 +442,9 @@ def test_a_start_that_fails_half_way_disarms_who_has_not_moved_and_records_who_h
     record = json.loads((tmp_path / "flight" / "flight.json").read_text())
     boots = {v["id"]: v["start_boot_s"] for v in record["vehicles"]}
     assert boots["S1"] is not None and boots["S2"] is None and "the start failed" in record["warnings"][0]
+    # The record reads back: S1's flight is drawn and compared, S2 was never flown.
+    rep = _cli("report", tiny_plan / "plan.json", "--flown", tmp_path / "flight", "-o", tmp_path / "rep")
+    assert rep.returncode == 0, rep.stderr[-2000:]
+    rows = list(csv.DictReader((tmp_path / "rep" / "flown.csv").open()))
+    assert {r["id"] for r in rows} == {"S1", "S2"}
+    assert all(r["flown_s"] == "" for r in rows if r["id"] == "S2")

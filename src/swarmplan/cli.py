@@ -581,8 +581,8 @@ def _plan_to_fly(plan_file: Path, scenario: Path | None, allow_infeasible: bool,
 
     result = Plan.read(plan_file)
     sc, _ = io.scenario_for_plan(result.source, scenario)  # the plan's own, or refused
-    if scenario is None and result.source and result.source.get("path"):
-        scenario = Path(result.source["path"])
+    if scenario is None and result.source and result.source.get("path") and not result.source.get("builtin"):
+        scenario = Path(result.source["path"])  # the file the check loaded (a built-in one has none)
     inputs = _inputs(scenario, plan_file)
     sc_raw, base = io.raw_scenario(scenario)
     mission = _verified_mission(result, sc, allow_infeasible, what)

@@ -391,9 +391,9 @@ def staged_folder(folder: str | Path, inputs=(), option: str = "-o", kind: str |
     staging = None
     try:
         folder.parent.mkdir(parents=True, exist_ok=True)
-        # Inside an existing folder (its parent may not be writable: -o /tmp, a mount's
-        # root), else beside it: the moves stay on one file system either way.
-        inside = folder.is_dir() and not folder.is_symlink()
+        # Inside an existing folder, or the one a link names (its parent may not be
+        # writable: -o /tmp, a mount's root), else beside it: one file system either way.
+        inside = folder.is_dir()
         staging = Path(tempfile.mkdtemp(prefix=f".{folder.name}.", suffix=".tmp",
                                         dir=folder if inside else folder.parent))
         yield staging
@@ -434,20 +434,30 @@ def _move_in(staging: Path, folder: Path, named: Path, inputs, option: str, kind
     stale = [name for name in _earlier_files(folder, kind) if name not in names and _ours(named / name, inputs)]
     kept = Path(tempfile.mkdtemp(prefix=".replaced.", dir=staging))
     moved: list[tuple[Path, Path | None]] = []
+    removed: list[str] = []
     try:
+        fresh: set = set()
         for name in [*names, *stale]:
             target, old = folder / name, None
+            if name not in names:
+                # On a case-insensitive disk an earlier S1.plan may be the new s1.plan.
+                info = target.stat()
+                if (info.st_dev, info.st_ino) in fresh:
+                    continue
             if target.exists():
                 old = kept / name
                 try:
                     os.link(target, old)  # the old file stays in place until replaced
                 except OSError:
                     shutil.copy2(target, old)
+            moved.append((target, old))  # before the change: a Ctrl-C right after it is undone too
             if name in names:
                 os.replace(staging / name, target)
+                info = target.stat()
+                fresh.add((info.st_dev, info.st_ino))
             else:
                 target.unlink()
-            moved.append((target, old))
+                removed.append(name)
     except BaseException as exc:  # a disk error, or Ctrl-C half-way: put back what moved
         for target, old in reversed(moved):
             with contextlib.suppress(OSError):
@@ -456,7 +466,7 @@ def _move_in(staging: Path, folder: Path, named: Path, inputs, option: str, kind
             raise
         raise ScenarioError(f"{option} {named / name}: cannot write ({exc.strerror or exc.__class__.__name__}); "
                             f"nothing in {named} was replaced") from None
-    return stale
+    return removed
 
 
 def _earlier_files(folder: Path, kind: str | None) -> list[str]:

@@ -71,7 +71,8 @@ def read_flight(folder, geo: dict) -> tuple[dict, dict[str, Track]]:
     Raises
     ------
     ScenarioError
-        No flight record, another format, a vehicle never started, a tlog missing.
+        No flight record, another format, a tlog missing (a vehicle whose start was called off
+        before it has no track).
     """
     folder = Path(folder)
     try:
@@ -91,8 +92,8 @@ def read_flight(folder, geo: dict) -> tuple[dict, dict[str, Track]]:
         if not ok:
             raise ScenarioError(f"--flown {folder}/flight.json: vehicles[{k}]: must have an id, a tlog file name "
                                 f"in the folder and start_boot_s (seconds or null), got {brief(v)}")
-        if v.get("start_boot_s") is None:
-            raise ScenarioError(f"--flown {folder}: vehicle {v.get('id')!r} never started")
+        if v.get("start_boot_s") is None:  # a start called off before it (its track: none)
+            continue
         path = folder / v["tlog"]
         if not path.is_file():
             raise ScenarioError(f"--flown {folder}: {v['tlog']} is missing")

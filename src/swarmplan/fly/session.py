@@ -215,12 +215,12 @@ class Flight:
                 for w in self.watches:
                     w.link.heartbeat()
                     w.link.pump(min(0.2, max(0.0, epoch - time.time())))
-        armed: list[Watch] = []
+        armed: list[Watch] = []  # armed, or asked to arm (an ACK lost: it may be)
         try:
             for w in self.watches:
                 w.link.set_current(1 if w.craft.firmware == "ardupilot" else 0)
-                w.link.arm()
                 armed.append(w)
+                w.link.arm()
             for w in self.watches:
                 w.link.set_mode("AUTO" if w.craft.firmware == "ardupilot" else "MISSION")  # PX4's mission mode
                 w.start_boot_s = w.link.state.time_boot_s
@@ -237,18 +237,25 @@ class Flight:
         (they have not moved), those already started go on (the record says which, for
         ``report --flown``), and the failure names both."""
         going = [w for w in armed if not math.isnan(w.start_boot_s)]
+        disarmed, stuck = [], []
         for w in armed:
             if w not in going:
                 try:
                     w.link.disarm()
+                    disarmed.append(w.craft.id)
                 except LinkError as err:
+                    stuck.append(w.craft.id)
                     self.say(f"{w.craft.id}: could not disarm ({err}); disarm it from a ground station")
         if going:
             self.epoch_utc = datetime.now(timezone.utc).isoformat(timespec="milliseconds").replace("+00:00", "Z")
             self.warnings.append(f"the start failed ({exc}); started: {', '.join(w.craft.id for w in going)}")
-            self.write_record()
+            try:
+                self.write_record()
+            except ScenarioError as err:  # a full disk: the flight goes on, unrecorded
+                self.say(f"flight.json not written: {err}")
         self.say(f"start called off: {', '.join(w.craft.id for w in going) or 'no vehicle'} started, "
-                 f"{', '.join(w.craft.id for w in armed if w not in going) or 'none'} disarmed")
+                 f"{', '.join(disarmed) or 'none'} disarmed"
+                 + (f", {', '.join(stuck)} perhaps still armed" if stuck else ""))
 
     def write_record(self) -> Path:
         """``flight.json``: the plan, each vehicle's connection, tlog, firmware and start on its clock."""

@@ -145,10 +145,7 @@ def vehicle_parameters(firmware: str, vehicle_type: str, speed_mps: float, clear
     out: list[Param]
     if firmware == "px4":
         out = [Param("NAV_ACC_RAD", acceptance_radius_m, "waypoint acceptance radius, m")]
-        out += {"copter": [Param("MPC_XY_CRUISE", speed, "cruise speed, m/s")],
-                "plane": [Param("FW_AIRSPD_TRIM", speed, "cruise calibrated airspeed, m/s")],
-                "vtol": [Param("FW_AIRSPD_TRIM", speed, "cruise calibrated airspeed, m/s")]}.get(
-                    vehicle_type, [Param("GND_SPEED_TRIM", speed, "cruise ground speed, m/s")])
+        # A cap first: PX4 clamps (and stores) a cruise speed above its cap when it is set.
         if vehicle_type in ("plane", "vtol") and speed > PX4_AIRSPEED_MAX_DEFAULT:
             out.append(Param("FW_AIRSPD_MAX", math.ceil(speed + 2.0), f"above the default "
                              f"{PX4_AIRSPEED_MAX_DEFAULT:g} m/s, which would cap the planned speed; check the "
@@ -156,6 +153,10 @@ def vehicle_parameters(firmware: str, vehicle_type: str, speed_mps: float, clear
         if vehicle_type == "copter" and speed > PX4_XY_VEL_MAX_DEFAULT:
             out.append(Param("MPC_XY_VEL_MAX", math.ceil(speed + 1.0), f"above the default "
                              f"{PX4_XY_VEL_MAX_DEFAULT:g} m/s, which would cap the planned speed"))
+        out += {"copter": [Param("MPC_XY_CRUISE", speed, "cruise speed, m/s")],
+                "plane": [Param("FW_AIRSPD_TRIM", speed, "cruise calibrated airspeed, m/s")],
+                "vtol": [Param("FW_AIRSPD_TRIM", speed, "cruise calibrated airspeed, m/s")]}.get(
+                    vehicle_type, [Param("GND_SPEED_TRIM", speed, "cruise ground speed, m/s")])
         return out + _fence(firmware, vehicle_type, margin)
     if firmware != "ardupilot":
         raise ScenarioError(f"--firmware: {firmware!r} is not one of ardupilot, px4")

@@ -241,8 +241,7 @@ def _wait_item(pid: str, vtype: str, limits: FirmwareLimits, departure_s: float,
         note = ("ArduPlane skips MAV_CMD_NAV_DELAY when armed: the wait is a loiter of "
                 "departure_s seconds (rounded up to whole seconds) at the start, counted from reaching it, "
                 "which it leaves once headed for its first leg, up to one loiter circle later (15 s at 60 m "
-                "and 25 m/s: more than a 10 s envelope); swarmplan fly releases it on time"
-                ) if start else None
+                "and 25 m/s: more than a 10 s envelope); swarmplan fly releases it on time")
         return item, {"kind": "loiter", "seconds": seconds}, note
     late = start is not None and departure_s >= UTC_DELAY_S_MAX - 0.5  # that time of day comes round sooner
     soon = start is not None and departure_s < UTC_DELAY_S_MIN  # that time of day may have passed already

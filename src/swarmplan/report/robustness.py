@@ -58,7 +58,9 @@ def robustness_figure(result) -> Figure:
     finite = [v for v in values if v is not None and v > 0]
     low = min(finite + [1.0]) / 3.0
     top = max(finite + [1.0]) * 3.0
-    widths = [top if v is None else max(v, low) for v in values]
+    # "any delay" spans the axis; a delay not searched (a gridded flow) draws no bar
+    widths = [low if tol[i].get("searched") is False else top if v is None else max(v, low)
+              for i, v in zip(ids, values)]
     bars = ax.barh(ids[::-1], widths[::-1], color="tab:green", gid="delay_tolerance")
     for bar, i in zip(bars, ids[::-1]):
         t = tol[i]

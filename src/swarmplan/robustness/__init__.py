@@ -54,7 +54,8 @@ def robustness(plan, scenario=None, *, rollouts: int = 1000, speed_sd: float = 0
     current, wind : ``"SPEED,DIRECTION"``, a pair or a :class:`Flow` (see
         :data:`FLOW_CONVENTION`); None: the flow the plan was made in (its scenario's
         domains' ``flow``), still water or air if it has none
-    seed : the samples depend on it alone (not on workers or chunk scheduling)
+    seed : the samples depend on it and on ``chunk_size`` alone (each chunk draws from its own
+        generator, spawned from the seed), not on the workers or the order chunks run in
     scheduler, local_workers : where the chunks run (:func:`swarmplan.cluster.connect`)
     client : a ``distributed.Client`` to use instead (not closed here)
     in_process : run the chunks here, one after another (no Dask; same results)

@@ -134,9 +134,10 @@ def _fastest(m: Mission, p: int) -> float:
     return float((length[moving] / took[moving]).max(initial=m.speed[p]))
 
 
-def _in_flow(m: Mission) -> bool:
-    """Whether the plan was made in a current or wind (steady or gridded)."""
-    return bool((m.flow is not None and np.any(m.flow != 0.0)) or np.any(m.tables.field_of >= 0))
+def _flows_on(m: Mission, p: int) -> tuple[bool, bool]:
+    """(a current or wind acts on vehicle ``p``, it is a gridded one)."""
+    gridded = bool(m.tables.field_of[p] >= 0)
+    return gridded or bool(m.flow is not None and np.any(m.flow[p] != 0.0)), gridded
 
 
 def tolerances_of(m: Mission, tol_m: float = TOL_M) -> list[dict]:
@@ -145,22 +146,16 @@ def tolerances_of(m: Mission, tol_m: float = TOL_M) -> list[dict]:
     Keys: ``id``; ``delay_s`` (the largest delay absorbed, ``None``: any), ``delay_s_bracket``;
     ``speed_error_plus`` and ``speed_error_minus`` (relative, e.g. 0.05 = 5 % faster,
     -0.04 = 4 % slower; ``None``: beyond the searched factor), their brackets; what fails
-    first (``limited_by``); ``holds_as_planned`` (its constraints hold at no error).
+    first (``limited_by``); ``holds_as_planned`` (its constraints hold at no error);
+    ``speed_searched`` False for a vehicle in a current or wind (no speed tolerances),
+    ``searched`` False in a gridded one (nothing certified).
     """
     out = []
-    flowing = _in_flow(m)
-    if flowing and np.any(m.tables.field_of >= 0):
-        # A gridded flow may change in time: a later departure meets another flow, so a
-        # delay is no shift of the planned passing times and nothing here is certified.
-        none = {"delay": None, "speed_plus": None, "speed_minus": None}
-        return [{"id": pid, "searched": False, "speed_searched": False, "holds_as_planned": None,
-                 "delay_s": None, "delay_s_bracket": [None, None], "speed_error_plus": None,
-                 "speed_error_plus_bracket": [None, None], "speed_error_minus": None,
-                 "speed_error_minus_bracket": [None, None], "limited_by": dict(none)} for pid in m.ids]
     for p in range(m.n):
         pairs = m.pairs_of(p)
         sub = m.restricted(pairs)
         ones, zeros = np.ones(m.n), np.zeros(m.n)
+        flowing, gridded = _flows_on(m, p)
 
         def delayed(x, p=p):
             d = zeros.copy()
@@ -174,26 +169,37 @@ def tolerances_of(m: Mission, tol_m: float = TOL_M) -> list[dict]:
 
         entry = {"id": m.ids[p]}
         static = bool(m.fence_ok[p] and m.turning_ok[p])
-        entry["holds_as_planned"] = static and _margin_fn(sub, p, delayed)(0.0)[0] >= 0.0
+        if not static:  # its path fails whatever the timing
+            why = "geofence" if not m.fence_ok[p] else "turning"
+            entry.update(holds_as_planned=False, delay_s=0.0, delay_s_bracket=[0.0, 0.0], speed_error_plus=0.0,
+                         speed_error_minus=0.0, speed_error_plus_bracket=[0.0, 0.0],
+                         speed_error_minus_bracket=[0.0, 0.0],
+                         limited_by={"delay": why, "speed_plus": why, "speed_minus": why})
+            out.append(entry)
+            continue
+        if gridded:
+            # A gridded flow may change in time: a later departure meets another flow, so a
+            # delay is no shift of the planned passing times and nothing here is certified.
+            entry.update(searched=False, speed_searched=False, holds_as_planned=None, delay_s=None,
+                         delay_s_bracket=[None, None], speed_error_plus=None, speed_error_plus_bracket=[None, None],
+                         speed_error_minus=None, speed_error_minus_bracket=[None, None],
+                         limited_by={"delay": None, "speed_plus": None, "speed_minus": None})
+            out.append(entry)
+            continue
+        entry["holds_as_planned"] = _margin_fn(sub, p, delayed)(0.0)[0] >= 0.0
         if m.length[p] <= 0.0 or not len(pairs):  # never moves, or no pair limit: timing cannot matter
             searches = {"delay": None, "plus": None, "minus": None}
         else:
             u_cap = math.log(SPEED_FACTOR_CAP)
             searches = {"delay": first_failure(_margin_fn(sub, p, delayed), _fastest(m, p), delay_cap(m, p), tol_m)}
             if flowing:
-                entry["speed_searched"] = False
                 searches.update(plus=None, minus=None)
             else:
                 searches.update(plus=first_failure(_margin_fn(sub, p, scaled), m.length[p], u_cap, tol_m),
                                 minus=first_failure(_margin_fn(sub, p, lambda u, p=p: scaled(u, p, -1.0)),
                                                     m.length[p], u_cap, tol_m))
-        if not static:  # its path fails whatever the timing
-            why = "geofence" if not m.fence_ok[p] else "turning"
-            entry.update(delay_s=0.0, delay_s_bracket=[0.0, 0.0], speed_error_plus=0.0, speed_error_minus=0.0,
-                         speed_error_plus_bracket=[0.0, 0.0], speed_error_minus_bracket=[0.0, 0.0],
-                         limited_by={"delay": why, "speed_plus": why, "speed_minus": why})
-            out.append(entry)
-            continue
+        if flowing:
+            entry["speed_searched"] = False
         b = searches["delay"]
         entry["delay_s"], entry["delay_s_bracket"] = _value(b, lambda x: x, unlimited=True)
         entry["speed_error_plus"], entry["speed_error_plus_bracket"] = _value(

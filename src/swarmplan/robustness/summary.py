@@ -161,9 +161,9 @@ def summarise(m: Mission, errors: ErrorModel, chunks: list[dict], tol: list[dict
             f"bracket [lo, hi] with the check holding at lo and failing at hi, hi - lo <= {TOL_M:g} m / L "
             "(L: the vehicle's fastest ground speed for delays, its path length per unit log speed factor); "
             "each vehicle alone, the others as planned in the plan's flow; speed factors searched in "
-            f"[1/{SPEED_FACTOR_CAP:g}, {SPEED_FACTOR_CAP:g}], in still water and air only (speed_searched false "
-            "in a flow; searched false: a gridded flow, nothing certified); delay_s null: any delay is "
-            "absorbed"), "tol_m": TOL_M},
+            f"[1/{SPEED_FACTOR_CAP:g}, {SPEED_FACTOR_CAP:g}] for a vehicle in still water or air only "
+            "(speed_searched false in a current or wind; searched false: in a gridded one, nothing certified); "
+            "delay_s null: any delay is absorbed"), "tol_m": TOL_M},
         "run": run,
     }
     rollouts = {"rollout": np.arange(R), "chunk": np.concatenate([np.full(len(c["holds"]), k)
