@@ -111,6 +111,10 @@ CASES = [
      "rally_points: must be a list"),
     ("import-qgc-temporary-name-too-long", "import-qgc {s} -o " + "n" * 250 + ".json",
      (ROOT / "examples" / "qgc_fence" / "fence.plan").read_text(), None, "File name too long"),
+    ("duplicate-key-json", "plan {s} -o out.json", _scenario(lambda d: None).replace(
+        '"domains": {', '"domains": {"air": {}, ', 1), None, "the key 'air' appears twice in one object"),
+    ("duplicate-key-yaml", "plan {s:yaml} -o out.json", "time_step_s: 5\nname: a\ntime_step_s: 6\n", None,
+     "the key 'time_step_s' appears twice in one mapping (line 3)"),
     ("report-folder-is-the-plan-file", "plan {s} -o run1 --report run1", _scenario(lambda d: None), None,
      "--report run1: is the plan file -o run1"),
     ("plan-duplicate-id", "check {s} {p}", _scenario(lambda d: None), _plan(lambda d: d["platforms"].append(d["platforms"][0])),

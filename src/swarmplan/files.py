@@ -71,7 +71,7 @@ def read_mapping(path: str | Path, what: str = "scenario") -> dict:
             data = _parse_yaml(path, text)
         else:
             try:
-                data = json.loads(text)
+                data = json.loads(text, object_pairs_hook=lambda pairs: _unique(path, pairs))
             except json.JSONDecodeError as exc:
                 raise ScenarioError(f"{path}: not valid JSON (line {exc.lineno}: {exc.msg})") from None
             _check_depth(path, data)
@@ -84,6 +84,17 @@ def read_mapping(path: str | Path, what: str = "scenario") -> dict:
     if not isinstance(data, dict):
         raise ScenarioError(f"{path}: the top level must be a mapping (is this a {what} file?)")
     return data
+
+
+def _unique(path: Path, pairs: list) -> dict:
+    """A JSON object's pairs as a dict, refusing a key given twice (JSON would keep the
+    last silently: a second ``keep_out`` list would drop the first's islands)."""
+    out = dict(pairs)
+    if len(out) != len(pairs):
+        seen: set = set()
+        twice = next(k for k, _ in pairs if k in seen or seen.add(k))
+        raise ScenarioError(f"{path}: the key {twice!r} appears twice in one object; give it once")
+    return out
 
 
 def _read_text(path: Path, what: str) -> str:
@@ -167,6 +178,14 @@ def _check_nodes(path: Path, root) -> None:
         elif key not in counted:  # else an alias of a node already counted
             if depth > MAX_DEPTH:
                 raise deep
+            if isinstance(node, yaml.MappingNode):  # a key given twice: YAML keeps the last silently
+                seen: set = set()
+                for k, _ in node.value:
+                    if isinstance(k, yaml.ScalarNode) and k.tag != "tag:yaml.org,2002:merge":
+                        if k.value in seen:
+                            raise ScenarioError(f"{path}: the key {k.value!r} appears twice in one mapping "
+                                                f"(line {k.start_mark.line + 1}); give it once")
+                        seen.add(k.value)
             on_path.add(key)
             stack.append((node, depth, True))
             stack.extend((k, depth + 1, False) for k in children(node))

@@ -144,6 +144,23 @@ def test_keep_out_file_where_and_clip(chart):
     assert polys(cut["domains"]["sea"]["keep_out"])[0].area == pytest.approx(500 * 1000, rel=AREA_TOL)
 
 
+def test_a_keep_out_just_outside_the_clip_keeps_what_its_margin_reaches_inside(chart):
+    # The big island ends at x = X0 + 500; the clip starts 20 m east of it. Grown by its
+    # 30 m margin, the island reaches 10 m into the area of interest: that strip is kept.
+    base = {"type": "file", "path": chart.name, "layer": "land", "margin_m": 30,
+            "clip": [X0 + 520, Y0 - 3000, X0 + 5000, Y0 + 3000]}
+    out = polys(resolve(scenario(base, role="keep_out"), chart.parent)["domains"]["sea"]["keep_out"])
+    assert len(out) == 2  # the tiny rock, and the big island's strip
+    strip, rock = sorted(out, key=lambda p: p.bounds[1] - p.bounds[3])
+    clip_edge = rock.centroid.x - 3000 + 520  # on the local plane, from the rock's centre
+    assert strip.bounds[3] - strip.bounds[1] > 1000  # the island's east side
+    assert strip.bounds[2] >= clip_edge + 10 - 0.5  # reaching 10 m (and more) into the clip
+    # A clip ring that crosses itself is refused, not repaired into an area of its own choosing.
+    bow = [[X0, Y0], [X0 + 1000, Y0 + 1000], [X0 + 1000, Y0], [X0, Y0 + 1000]]
+    with pytest.raises(ScenarioError, match=r"keep_out\[0\]\.clip: the polygon self-intersection"):
+        resolve(scenario({**base, "clip": bow}, role="keep_out"), chart.parent)
+
+
 def test_invert_land_into_water(chart):
     clip = list(OUTER.bounds)
     fence = {"type": "file", "path": chart.name, "layer": "land", "invert": True, "clip": clip,

@@ -120,3 +120,13 @@ def test_two_vehicles_that_stay_together_have_a_band_at_zero():
     lo, hi = data.min_band("sea")
     assert np.all(lo == 0.0) and np.all(hi == 0.0)
     min_distance_figure(data)
+
+
+def test_the_time_axis_reaches_the_envelopes_latest_arrival(enveloped, data):
+    # Under the envelope a vehicle may arrive delay + travel / (1 - s) after its departure,
+    # past the nominal mission end: the band (and any failure the check finds there) is drawn.
+    d = enveloped[False]
+    latest = max(v.departure_s + DELAY_S + v.travel_time_s / (1.0 - SPEED_PCT / 100.0) for v in d.mission.vehicles)
+    assert latest > d.mission.mission_time_s + 1.0
+    assert d.mission_time_s == pytest.approx(latest)
+    assert data.mission_time_s == pytest.approx(data.mission.mission_time_s)  # no envelope: the nominal end

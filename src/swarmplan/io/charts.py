@@ -47,7 +47,7 @@ import shapely
 from shapely.geometry import Polygon
 
 from swarmplan import fences
-from swarmplan.errors import ScenarioError
+from swarmplan.errors import ScenarioError, ScenarioWarning
 from swarmplan.io.geo import transform_xy
 from swarmplan.io.margins import margin_value
 
@@ -158,8 +158,11 @@ def clip_polygon(clip, field: str, to_local) -> Polygon:
         arr = None
     if arr is not None and arr.shape == (4,) and arr[0] < arr[2] and arr[1] < arr[3]:
         poly = shapely.box(*arr)
-    elif arr is not None and arr.ndim == 2 and arr.shape[1] == 2 and len(arr) >= 3:
-        poly = shapely.make_valid(Polygon(arr))
+    elif arr is not None and arr.ndim == 2 and arr.shape[1] == 2 and len(arr) >= 3 and np.isfinite(arr).all():
+        poly = Polygon(arr)
+        if not poly.is_valid or poly.area <= 0.0:  # a repair would choose an area for the user
+            raise ScenarioError(f"{field}.clip: the polygon {shapely.is_valid_reason(poly).lower()}; give a "
+                                "simple ring (its edges crossing nowhere)")
     else:
         raise ScenarioError(
             f"{field}.clip: must be [xmin, ymin, xmax, ymax] with min < max, or a list of >= 3 [x, y] points"
@@ -316,7 +319,8 @@ def _depth_keep(values, safe_depth: float, role: str) -> np.ndarray:
     return deep if role == "keep_in" else ~deep
 
 
-def read_chart(spec: dict, field: str, base_dir: Path, scenario_crs, local_crs, clip_local, role: str):
+def read_chart(spec: dict, field: str, base_dir: Path, scenario_crs, local_crs, clip_local, role: str,
+               reach: float = 0.0):
     """Read the features of a chart file fence onto the local plane, as polygons.
 
     Parameters
@@ -336,15 +340,22 @@ def read_chart(spec: dict, field: str, base_dir: Path, scenario_crs, local_crs, 
     role : {"keep_in", "keep_out"}
         A keep-out turns points and lines into areas (``buffer_m``); a keep-in uses
         areas only.
+    reach : float
+        Metres around the clip from which a keep-out's features are read and kept: a
+        rock just outside the area of interest whose ``buffer_m`` and margin reach into
+        it is a hazard inside it (its ``buffer_m`` plus the margin).
 
     Returns
     -------
     polys : list of Polygon
-        Valid polygons on the local plane (metres), clipped.
+        Valid polygons on the local plane (metres), clipped (to the clip grown by ``reach``).
     info : dict
         ``layers``, ``features`` (read, after ``where`` and the depth filter),
         ``areas``, ``points``, ``lines`` (simple parts), ``file_crs``.
     """
+    area = clip_local
+    if clip_local is not None and reach > 0.0 and role == "keep_out":
+        area = clip_local.buffer(reach)
     rel = spec.get("path")
     if not isinstance(rel, str) or not rel:
         raise ScenarioError(f"{field}.path: must be a file name")
@@ -385,11 +396,11 @@ def read_chart(spec: dict, field: str, base_dir: Path, scenario_crs, local_crs, 
         # A layer without a CRS is taken to be in the scenario's CRS.
         src_crs = file_crs if file_crs is not None else scenario_crs
         bbox = None
-        if clip_local is not None and src_crs is not None:
-            corners = transform_xy(shapely.get_coordinates(clip_local), local_crs, src_crs)
+        if area is not None and src_crs is not None:
+            corners = transform_xy(shapely.get_coordinates(area), local_crs, src_crs)
             bbox = (*corners.min(axis=0), *corners.max(axis=0))
-        elif clip_local is not None:
-            bbox = clip_local.bounds
+        elif area is not None:
+            bbox = area.bounds
         try:
             with warnings.catch_warnings():  # OGR_GEOM_AREA of a point or line: 0, as wanted
                 warnings.filterwarnings("ignore", "OGR_G_Area.. called against non-surface", RuntimeWarning)
@@ -418,8 +429,8 @@ def read_chart(spec: dict, field: str, base_dir: Path, scenario_crs, local_crs, 
         polys += _hazard_areas(others, spec, field, info)
     elif "buffer_m" in spec:
         raise ScenarioError(f"{field}.buffer_m: only for keep-outs (a keep-in uses the areas of the file)")
-    if clip_local is not None and polys:
-        polys = polygons_of(shapely.intersection(shapely.MultiPolygon(polys), clip_local))
+    if area is not None and polys:
+        polys = polygons_of(shapely.intersection(shapely.union_all(polys), area))
     return polys, info
 
 
@@ -571,6 +582,11 @@ def chart_fences(spec: dict, *, role: str, field: str, base_dir: Path, scenario_
         raise ScenarioError(f"{field}.{unknown[0]}: unknown key (allowed: {', '.join(sorted(FILE_FENCE_KEYS))})")
     margin, margin_origin = _chart_margin(spec, field, default_margin)
     tolerance = _number(spec, "simplify_m", field)
+    if tolerance > margin:
+        # Simplifying moves an outline by up to simplify_m, either way: onto the land too.
+        warnings.warn(f"{field}.simplify_m: {tolerance:g} m is more than the fence's margin of {margin:g} m, so "
+                      f"its outline may move up to {tolerance - margin:g} m onto what it fences; give margin_m >= "
+                      "simplify_m", ScenarioWarning, stacklevel=2)
     min_area = _number(spec, "min_area_m2", field)
     invert = spec.get("invert", False)
     if not isinstance(invert, bool):
@@ -586,7 +602,8 @@ def chart_fences(spec: dict, *, role: str, field: str, base_dir: Path, scenario_
     clip_local = None if clip is None else clip_polygon(clip, field, to_local)
     if invert and clip_local is None:
         raise ScenarioError(f"{field}.clip: needed with invert (water = clip area minus land)")
-    polys, info = read_chart(spec, field, base_dir, scenario_crs, local_crs, clip_local, role)
+    reach = margin + _number(spec, "buffer_m", field) if role == "keep_out" else 0.0
+    polys, info = read_chart(spec, field, base_dir, scenario_crs, local_crs, clip_local, role, reach)
     stats = {
         "field": field,
         "path": spec.get("path"),

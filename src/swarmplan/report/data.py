@@ -172,6 +172,8 @@ class Violation:
     time_s: float | None = None
     value_m: float | None = None
     message: str = ""
+    #: Its place in the plan's failures (``violation:<index>`` in the figures).
+    index: int = -1
 
 
 @dataclass
@@ -455,7 +457,9 @@ class ReportData:
         -------
         list of (i, j, near) for every pair that needs a link.
         """
-        return [(p.i, p.j, bool(self.distances[n, k] > near_limit * p.range_m))
+        # In 3-D where the pair is checked so (altitude layers): its distance and its range.
+        return [(p.i, p.j, bool(math.hypot(self.distances[n, k], p.vertical_m) >
+                                near_limit * (p.link_range_m if p.vertical_m > 0.0 else p.range_m)))
                 for n, p in enumerate(self.pairs) if p.range_m is not None]
 
 
@@ -632,6 +636,11 @@ def build_report_data(mission, plan=None) -> ReportData:
                               lim.stated_range_m(q) if dz > 0.0 else None))
 
     end = max([mission.mission_time_s] + [motion_end(p) for p in platforms])
+    delay, pct = (float(v) for v in mission.tolerance)
+    if delay > 0.0 or pct > 0.0:  # the envelope's latest arrival: its bands and failures reach there
+        for v in mission.vehicles:
+            slow = v.envelope_pace[1] if v.envelope_pace else 1.0 - pct / 100.0
+            end = max(end, v.departure_s + delay + v.travel_time_s / slow)
     times = sample_times(end)
     positions = np.stack([p.positions(times) for p in platforms])
     if pairs:
@@ -641,6 +650,16 @@ def build_report_data(mission, plan=None) -> ReportData:
     else:
         distances = np.zeros((0, times.size))
     by_id = {p.id: p for p in platforms}
-    violations = [v for e in mission.failures if (v := _violation(e, by_id)) is not None]
+    vertical = {frozenset((platforms[p.i].id, platforms[p.j].id)): p.vertical_m for p in pairs}
+    violations = []
+    for k, e in enumerate(mission.failures):
+        v = _violation(e, by_id)
+        if v is None:
+            continue
+        dz = vertical.get(frozenset(v.platforms), 0.0) if len(v.platforms) == 2 else 0.0
+        if v.constraint == "communication" and v.value_m is not None and dz > 0.0:
+            v.value_m = float(math.hypot(v.value_m, dz))  # Fig. 9 draws links in 3-D
+        v.index = k
+        violations.append(v)
     return ReportData(sc.to_dict(), plan_dict, mission, domains, platforms, pairs, times, positions, distances,
                       kinds, MapFrame(mission.geo), violations)

@@ -299,7 +299,8 @@ def draw_violations(ax: Axes, data: ReportData, *, labels: bool = True, links: b
     """
     out = []
     seen = set()
-    for k, v in enumerate(data.violations):
+    for v in data.violations:
+        k = v.index
         marker, colour = violation_style(v.constraint)
         xy = data.frame.to_map(v.points_m)
         label = None
@@ -616,7 +617,7 @@ def convergence_figure(data: ReportData) -> Figure:
 
 def _pair_violations(data: ReportData, constraint: str) -> list[tuple[int, object]]:
     """(index, violation) of the failures of one pair constraint that have a time."""
-    return [(k, v) for k, v in enumerate(data.violations) if v.constraint == constraint and v.time_s is not None]
+    return [(v.index, v) for v in data.violations if v.constraint == constraint and v.time_s is not None]
 
 
 def time_sequence_figure(data: ReportData) -> Figure:
