@@ -260,3 +260,25 @@ def test_the_decomposition_plans_a_dense_crossing_on_layers():
     # Pairs on one layer do pass each other: the routes, not only the layers, keep them apart.
     same = [pr for pr in ref.pairs if pr.safe is not None]
     assert same and min(pr.dmin for pr in same) >= same[0].safe
+
+
+def test_fig9_marks_a_link_failure_at_its_3d_distance():
+    # A plane at 300 m and a boat 410 m off its track: 508 m apart in 3-D, beyond the 500 m
+    # range. Fig. 9 draws 3-D distances, so its failure mark is at 508 m, above the range.
+    from swarmplan.plan import plan_of
+    from swarmplan.mission import Checker
+    from swarmplan.report.data import build_report_data
+    from swarmplan.report.figures import max_distance_figure
+
+    plane = _aircraft(0, (0, 0), (0, 2000), altitude_m=300)
+    boat = {"id": "B0", "domain": "sea", "start": [410, 0], "finish": [410, 2000], "speed_mps": 20.0,
+            "min_turn_radius_m": 10, "safety_radius_m": 10, "waypoints": 1}
+    sc = validate_scenario(_scenario([plane], layers=(300,), link=500, boats=[boat]))
+    pr = Problem(sc)
+    x = pr.encode([np.array([p.start, np.add(p.start, p.finish) / 2, p.finish]) for p in sc.platforms])
+    mission = Checker.of(pr).mission(x)
+    (fail,) = [f for f in mission.failures if f["constraint"] == "communication"]
+    fig = max_distance_figure(build_report_data(mission, plan_of(mission)))
+    (mark,) = [a for ax in fig.axes for a in ax.get_lines() if (a.get_gid() or "").startswith("violation:")]
+    assert mark.get_ydata()[0] == pytest.approx(math.hypot(fail["distance_m"], 300.0))
+    assert mark.get_ydata()[0] > 500.0

@@ -220,3 +220,13 @@ def test_violations_without_where_located_from_time(infeasible_data):
     expect = [positions_at(by[i].motion_path, by[i].speed_mps, by[i].departure_s, [v.time_s])[0]
               for i in v.platforms]
     assert v.points_m == pytest.approx(np.array(expect))
+
+
+def test_violation_marks_are_numbered_by_the_plans_failures(infeasible_data):
+    # A failure with no place to draw (nothing locates it) is skipped, and the marks of
+    # the others keep their own index in the plan's failures.
+    failures = list(infeasible_data.mission.failures)
+    unplaced = {"constraint": "turning", "platforms": [infeasible_data.platforms[0].id], "message": "no place"}
+    mission = dataclasses.replace(infeasible_data.mission, failures=[unplaced, *failures])
+    marks = _gid_artists(map_figure(build_report_data(mission)), "violation:")
+    assert sorted(int(a.get_gid().split(":")[1]) for a in marks) == list(range(1, len(failures) + 1))
