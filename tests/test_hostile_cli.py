@@ -115,6 +115,11 @@ CASES = [
         '"domains": {', '"domains": {"air": {}, ', 1), None, "the key 'air' appears twice in one object"),
     ("duplicate-key-yaml", "plan {s:yaml} -o out.json", "time_step_s: 5\nname: a\ntime_step_s: 6\n", None,
      "the key 'time_step_s' appears twice in one mapping (line 3)"),
+    ("lonlat-scenario-too-wide", "plan {s} -o out.json",
+     json.dumps({**GEO, "domains": {"air": {"keep_in": {"type": "polygon", "points": [
+         [150.0, -36.0], [175.0, -36.0], [175.0, -34.0], [150.0, -34.0]]}}},
+         "platforms": [{**GEO["platforms"][0], "start": [151.0, -35.0], "finish": [174.0, -35.0]}]}), None,
+     "crs: the scenario spreads so far that its local plane's distances are up to"),
     ("report-folder-is-the-plan-file", "plan {s} -o run1 --report run1", _scenario(lambda d: None), None,
      "--report run1: is the plan file -o run1"),
     ("plan-duplicate-id", "check {s} {p}", _scenario(lambda d: None), _plan(lambda d: d["platforms"].append(d["platforms"][0])),

@@ -14,13 +14,14 @@ a zone edge (scale error up to 1e-3) and gives seven-digit coordinates.
 
 from __future__ import annotations
 
+import warnings
 from functools import lru_cache
 
 import numpy as np
 import pyproj
 from pyproj.exceptions import CRSError
 
-from swarmplan.errors import ScenarioError, brief
+from swarmplan.errors import ScenarioError, ScenarioWarning, brief
 
 #: The CRS of every geographic output (GeoJSON, QGC, ``path_lonlat``): WGS84 lon/lat.
 WGS84 = "EPSG:4326"
@@ -166,7 +167,31 @@ def choose_local_plane(points, crs: str) -> str:
     lon_hi, lat_hi = lonlat.max(axis=0)
     if lon_hi - lon_lo > 180.0:
         raise ScenarioError("crs: scenarios that cross the antimeridian are not supported")
-    return local_plane(0.5 * (lon_lo + lon_hi), 0.5 * (lat_lo + lat_hi))
+    plane = local_plane(0.5 * (lon_lo + lon_hi), 0.5 * (lat_lo + lat_hi))
+    _check_scale(plane, lonlat)
+    return plane
+
+
+#: The local plane's largest scale error over a scenario's points that is accepted silently,
+#: and the largest accepted at all: distances on the plane are up to this fraction longer
+#: than on the ground at the scenario's edges (a transverse Mercator grows as x^2 / 2R^2:
+#: 0.1 % at 285 km from the centre, 1 % at 900 km).
+SCALE_WARN = 1e-3
+SCALE_MAX = 1e-2
+
+
+def _check_scale(plane: str, lonlat: np.ndarray) -> None:
+    """Warn, or refuse, a scenario so wide that its plane's distances are off on the ground."""
+    k = np.asarray(pyproj.Proj(plane).get_factors(lonlat[:, 0], lonlat[:, 1]).meridional_scale, dtype=float)
+    error = float(np.nanmax(np.abs(k - 1.0))) if k.size else 0.0
+    if error > SCALE_MAX:
+        raise ScenarioError(f"crs: the scenario spreads so far that its local plane's distances are up to "
+                            f"{100 * error:.1f} % off the ground's at its edges (at most {100 * SCALE_MAX:g} %): "
+                            "separations and ranges would be checked wrongly; split it, or give it a projected crs")
+    if error > SCALE_WARN:
+        warnings.warn(f"crs: the scenario spreads so far that its local plane's distances are up to "
+                      f"{100 * error:.2f} % longer than the ground's at its edges; separations and link ranges "
+                      "are checked on the plane", ScenarioWarning, stacklevel=3)
 
 
 def _geo_local_crs(geo: dict) -> str:
