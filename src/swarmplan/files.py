@@ -460,7 +460,10 @@ def _move_in(staging: Path, folder: Path, named: Path, inputs, option: str, kind
             target, old = folder / name, None
             if name not in names:
                 # On a case-insensitive disk an earlier S1.plan may be the new s1.plan.
-                info = target.stat()
+                try:
+                    info = target.stat()
+                except FileNotFoundError:  # gone already
+                    continue
                 if (info.st_dev, info.st_ino) in fresh:
                     continue
             if target.exists():
