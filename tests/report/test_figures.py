@@ -174,3 +174,28 @@ def test_convergence_counts_evaluations_like_the_progress_bar(scenario, plan):
     mark = next(a for a in ax.get_lines() if a.get_gid() == "first_feasible")
     assert list(mark.get_xdata()) == [nfev[hist["first_feasible_generation"]]]
     assert "penalty 'paper': eq. 18 penalty" in ax.get_title()
+
+
+def test_two_domains_of_one_kind_are_told_apart():
+    import swarmplan
+    from builders import BIG, platform
+    from swarmplan.report.data import build_report_data
+    from swarmplan.report.figures import max_distance_figure, min_distance_figure
+
+    keep_in = {"type": "polygon", "points": BIG}
+    raw = {"name": "two-air", "time_step_s": 5.0,
+           "domains": {"high": {"kind": "air", "keep_in": keep_in}, "low": {"kind": "air", "keep_in": keep_in}},
+           "communication_range_m": {"high-high": 20000, "low-low": 20000, "high-low": 20000},
+           "platforms": [platform("H1", "high", [0, 0], [5000, 0], speed=20.0),
+                         platform("H2", "high", [0, 800], [5000, 800], speed=20.0),
+                         platform("L1", "low", [0, 3000], [5000, 3000], speed=20.0),
+                         platform("L2", "low", [0, 3800], [5000, 3800], speed=20.0)]}
+    from swarmplan.planner import checked_mission
+
+    sc = swarmplan.load_scenario(raw)
+    data = build_report_data(checked_mission(sc, swarmplan.plan(sc, seed=1, max_evaluations=200)))
+    fig8 = min_distance_figure(data)
+    assert [ax.get_ylabel() for ax in fig8.axes] == ["UAV-UAV (high) (m)", "UAV-UAV (low) (m)"]
+    labels = [line.get_label() for ax in max_distance_figure(data).axes for line in ax.get_lines()
+              if (line.get_gid() or "").startswith("max_distance:")]
+    assert len(set(labels)) == len(labels) == 3 and any("(high-low)" in t for t in labels)

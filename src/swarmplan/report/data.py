@@ -321,6 +321,15 @@ class ReportData:
         """A pair category (two domain names) as the two domains' kinds."""
         return self.kind(category[0]), self.kind(category[1])
 
+    def domain_tag(self, domain: str) -> str:
+        """`` (name)`` when another domain has the same kind (labels come from the kind), else ``""``."""
+        return f" ({domain})" if sum(self.kind(d) == self.kind(domain) for d in self.domains) > 1 else ""
+
+    def category_tag(self, category: tuple[str, str]) -> str:
+        """`` (a-b)`` when another pair category has the same kinds, else ``""``."""
+        same = sum(self.kind_pair(c) == self.kind_pair(category) for c in self.categories())
+        return f" ({'-'.join(category)})" if same > 1 else ""
+
     @property
     def ids(self) -> list[str]:
         return [p.id for p in self.platforms]

@@ -726,8 +726,9 @@ def min_distance_figure(data: ReportData) -> Figure:
     for ax, dom in zip(axes, doms):
         curve, safe = data.min_distance(dom)
         name = style.domain_label(data.kind(dom))
+        tag = data.domain_tag(dom)  # two domains of one kind: each panel says which
         colour = style.category_color(data.kind_pair((dom, dom)))
-        ax.plot(data.times, curve, color=colour, linewidth=1.6, label=f"min {name}-{name} distance",
+        ax.plot(data.times, curve, color=colour, linewidth=1.6, label=f"min {name}-{name} distance{tag}",
                 gid=f"min_distance:{dom}")
         band = data.min_band(dom)
         _draw_band(ax, data, band, colour, f"band:{dom}")
@@ -740,7 +741,7 @@ def min_distance_figure(data: ReportData) -> Figure:
         _mark_extreme(ax, data.times, curve, "min", fmt, gid=f"min_label:{dom}")
         # Headroom above the curve for the legend and the label of the minimum.
         ax.set_ylim(0, max(curve.max(), max(safe, default=0), 0 if band is None else band[1].max()) * 1.3)
-        ax.set_ylabel(f"{name}-{name} (m)")
+        ax.set_ylabel(f"{name}-{name}{tag} (m)")
         ax.grid(True, color="0.9", linewidth=0.6)
         ax.legend(loc="upper right", fontsize=8.5, framealpha=0.9)
     axes[-1].set_xlabel("time (s)")
@@ -769,6 +770,7 @@ def max_distance_figure(data: ReportData) -> Figure:
         colour = style.category_color(data.kind_pair(cat))
         name = style.pair_category_label(data.kind_pair(cat))
         key = "-".join(cat)
+        name += data.category_tag(cat)  # domains of one kind: say which
         ax.plot(data.times, curve, color=colour, linewidth=1.7, label=f"max {name} distance",
                 gid=f"max_distance:{key}")
         band = data.max_band(cat)

@@ -155,19 +155,21 @@ def _add_distances(fig: go.Figure, data: ReportData) -> None:
         curve, safe = res
         name = style.domain_label(data.kind(dom))
         colour = style.category_color(data.kind_pair((dom, dom)))
-        fig.add_trace(go.Scatter(x=data.times, y=curve, mode="lines", name=f"min {name}-{name} distance",
+        fig.add_trace(go.Scatter(x=data.times, y=curve, mode="lines",
+                                 name=f"min {name}-{name} distance{data.domain_tag(dom)}",
                                  line=dict(color=colour, width=2), legendgroup="dist",
                                  hovertemplate="t=%{x:.0f} s: %{y:.0f} m<extra></extra>"), row=1, col=2)
         for s in safe:
             fig.add_trace(go.Scatter(x=[0, data.mission_time_s], y=[s, s], mode="lines",
-                                     name=f"{name} safety distance {s:.0f} m", legendgroup="dist",
+                                     name=f"{name}{data.domain_tag(dom)} safety distance {s:.0f} m",
+                                     legendgroup="dist",
                                      line=dict(color=colour, width=1.2, dash="dash")), row=1, col=2)
     for cat in cats:
         res = data.max_distance(cat)
         if res is None:
             continue
         curve, ranges = res
-        name = style.pair_category_label(data.kind_pair(cat))
+        name = style.pair_category_label(data.kind_pair(cat)) + data.category_tag(cat)
         colour = style.category_color(data.kind_pair(cat))
         fig.add_trace(go.Scatter(x=data.times, y=curve / KM, mode="lines", name=f"max {name} distance",
                                  line=dict(color=colour, width=2), legendgroup="dist",
