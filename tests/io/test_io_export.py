@@ -638,3 +638,23 @@ def test_fitting_checks_each_fence_with_its_own_margin():
         fit_fences(keep_in, [island, rock], route, limits, margins=Margins(0.0, (0.0, 12.0), "plan"))
     with pytest.raises(ScenarioError, match=r"comes 80\.00 m from its keep_out\[0\], needs >= 81 m"):
         fit_fences(keep_in, [island, rock], route, limits, margins=Margins(0.0, (81.0, 0.0), "plan"))
+
+
+def test_a_planes_loiter_circle_near_its_fence_is_noted(tmp_path, geo_scenario, make_plan):
+    # ArduPlane waits on a 60 m circle (WP_LOITER_RAD) at its start: 30 m from the keep-in's
+    # north edge, that circle leaves the fence although the route keeps clear of it.
+    raw = copy.deepcopy(geo_scenario)
+    raw["platforms"][1]["vehicle_type"] = "plane"
+    north = -35.21 + 30.0 / 111_000  # the air keep-in's north edge 30 m north of A1's start
+    raw["domains"]["air"]["keep_in"]["points"] = [[174.10, -35.28], [174.20, -35.28], [174.20, north], [174.10, north]]
+    sc = resolve_scenario(raw, Path("."))
+    plan = make_plan(sc)
+    notes = [n for m in vehicle_missions(sc, plan, sc["geo"], firmware="ardupilot", finish="loiter")
+             for n in m.notes if "loiters at its" in n]
+    assert len(notes) == 1 and notes[0].startswith("A1 loiters at its start on a 60 m circle")
+    assert "comes -" in notes[0]  # it crosses the fence
+    far = copy.deepcopy(geo_scenario)
+    far["platforms"][1]["vehicle_type"] = "plane"
+    sc = resolve_scenario(far, Path("."))
+    assert not [n for m in vehicle_missions(sc, make_plan(sc), sc["geo"], firmware="ardupilot", finish="loiter")
+                for n in m.notes if "loiters at its" in n]

@@ -31,7 +31,7 @@ from swarmplan.dynamics import dynamics_for, passing_times
 from swarmplan.errors import ScenarioError
 from swarmplan.files import write_text_atomic
 from swarmplan.io.geo import from_geographic
-from swarmplan.io.params import PX4_INT32
+from swarmplan.io.params import PLANE_LOITER_RADIUS_M, PX4_INT32
 from swarmplan.io.qgc import plan_file_names, qgc_plan_dict
 from swarmplan.io.schedule import envelope_times
 
@@ -44,7 +44,7 @@ FLIGHT_FORMAT = "swarmplan-flight/1"
 #: Radius an ArduPlane circles its finish at (the finish loiter's radius 0: WP_LOITER_RAD,
 #: default 60 m); within it, and 25 m more, a plane at the end of its route has arrived
 #: (on SITL planes swung 65-67 m off the route's end onto that circle: "off route").
-FINISH_LOITER_M = 60.0
+FINISH_LOITER_M = PLANE_LOITER_RADIUS_M
 
 
 @dataclass

@@ -32,6 +32,9 @@ from dataclasses import dataclass
 
 from swarmplan.errors import ScenarioError
 
+#: ArduPlane's default WP_LOITER_RAD, m: the circle a plane (and a QuadPlane flying as
+#: one) loiters on when a loiter item gives radius 0, as the exported waits and finishes do.
+PLANE_LOITER_RADIUS_M = 60.0
 #: ArduPlane's default AIRSPEED_MAX (ArduPlane/config.h AIRSPEED_FBW_MAX), m/s.
 PLANE_AIRSPEED_MAX_DEFAULT = 22.0
 #: PX4's defaults that cap a cruise speed: FW_AIRSPD_MAX (fixed wing) and MPC_XY_VEL_MAX

@@ -60,10 +60,10 @@ from swarmplan.files import write_text_atomic
 from swarmplan.io._common import as_mission, export_inputs, written_fences
 from swarmplan.io.firmware import (DEFAULT_FIRMWARE, FIRMWARE_NAMES, MAV_AUTOPILOT, MAV_TYPE, FirmwareLimits,
                                    FittedFences, Margins,
-                                   RouteTooClose, firmware_limits, fit_fences, free_space)
+                                   RouteTooClose, firmware_limits, fit_fences, free_space, route_clearance)
 from swarmplan.io.geo import from_geographic, to_geographic
-from swarmplan.io.params import (ISA_TEMP_C, Param, check_air_temp, equivalent_airspeed, param_file_text,
-                                 parameter_notes, vehicle_parameters)
+from swarmplan.io.params import (ISA_TEMP_C, PLANE_LOITER_RADIUS_M, Param, check_air_temp, equivalent_airspeed,
+                                 param_file_text, parameter_notes, vehicle_parameters)
 from swarmplan.io.qgc_import import (MAV_CMD_DO_CHANGE_SPEED, MAV_CMD_NAV_DELAY, MAV_CMD_NAV_LAND,
                                      MAV_CMD_NAV_LOITER_TIME, MAV_CMD_NAV_LOITER_UNLIM, MAV_CMD_NAV_TAKEOFF,
                                      MAV_CMD_NAV_VTOL_LAND, MAV_CMD_NAV_VTOL_TAKEOFF, MAV_CMD_NAV_WAYPOINT,
@@ -308,6 +308,29 @@ def _mission_items(pid: str, vtype: str, limits: FirmwareLimits, route: MissionR
     return [dict(sorted(i.items())) for i in items], what, notes
 
 
+def _loiter_notes(pid: str, vtype: str, limits: FirmwareLimits, route, fences: FittedFences, wait: dict,
+                  finish: str, margins: Margins) -> list[str]:
+    """A note for each circle a fixed wing flies beside its route that comes closer to its
+    exported fences than the route may: the wait's loiter at the start (ArduPlane) and an
+    unlimited loiter at the finish, both on WP_LOITER_RAD (the route's clearance is checked
+    on its legs only)."""
+    if vtype not in ("plane", "vtol"):
+        return []
+    where = [("start", route.xy[0])] if wait.get("kind") == "loiter" else []
+    if finish == "loiter":
+        where.append(("finish", route.xy[-1]))
+    out = []
+    angles = np.linspace(0.0, 2.0 * np.pi, 65)[:-1]
+    for what, (x, y) in where:
+        ring = np.column_stack([x + PLANE_LOITER_RADIUS_M * np.cos(angles), y + PLANE_LOITER_RADIUS_M * np.sin(angles)])
+        clearance, nearest = route_clearance(np.vstack([ring, ring[:1]]), fences.keep_in, fences.keep_out)
+        if clearance < margins.least:
+            out.append(f"{pid} loiters at its {what} on a {PLANE_LOITER_RADIUS_M:g} m circle (WP_LOITER_RAD, "
+                       f"the loiter's radius 0), which comes {clearance:.1f} m from its exported {nearest} where its "
+                       f"route keeps {margins.least:.1f} m: lower WP_LOITER_RAD, or move the {what} further in")
+    return out
+
+
 def _fitted_route(vehicle, mode, geo, keep_in, keep_out, limits, margins, return_point, pid):
     """The mission route and its fences; flyable chords tighten until they keep the margin."""
     for k, tol in enumerate(ARC_TOLERANCES_M if mode == "flyable" else ARC_TOLERANCES_M[:1]):
@@ -476,6 +499,7 @@ def vehicle_missions(scenario: dict, plan, geo: dict, *, firmware: str = DEFAULT
                          "planned margin is smaller, or a chart's margin is inside its exported fence): the vehicle "
                          "may breach at the firmware's margin there; plan with fence_margin_m of at least "
                          f"{limits.fence_margin_default_m:g} m, or lower FENCE_MARGIN")
+        notes += _loiter_notes(pid, vtype, limits, route, fences, wait, finish, margins)
         notes += _outside_notes(fences, breach, rally, geo) + _margin_notes(mission, domain, keep_in, keep_out)
         if breach is not None and not limits.uses_breach_return:
             notes.append(f"{FIRMWARE_NAMES[limits.firmware]} stores the breach return point as a fence item but does "
