@@ -86,6 +86,13 @@ def test_a_radius_that_looks_like_degrees_warns():
         swarmplan.load_scenario(_lonlat())
 
 
+def test_a_margin_that_looks_like_degrees_warns():
+    d = _lonlat()
+    d["domains"]["sea"]["fence_margin_m"] = 0.0005  # 0.5 mm, or about 56 m meant in degrees
+    with pytest.warns(ScenarioWarning, match=r"domains\.sea\.fence_margin_m: 0.0005 m; lengths are metres"):
+        swarmplan.load_scenario(d)
+
+
 @pytest.mark.parametrize("where, wrong, right", [
     (("platforms", 0), "speed_mp", "speed_mps"),
     (("domains", "sea", "keep_out", 0), "radus", "radius"),

@@ -142,13 +142,24 @@ def _warn_degree_radii(raw: dict) -> None:
 
     from swarmplan.errors import ScenarioWarning
 
+    def small(v, below: float) -> bool:
+        return isinstance(v, (int, float)) and not isinstance(v, bool) and 0 < v < below
+
     for name, domain in _domains(raw).items():
+        # A margin or a buffer of under a centimetre is a length in degrees (0.0005: 56 m).
+        lengths = [("fence_margin_m", domain.get("fence_margin_m"))]
         for suffix, fence in _fences(domain):
             r = fence.get("radius") if fence.get("type") == "circle" else None
-            if isinstance(r, (int, float)) and not isinstance(r, bool) and 0 < r < 1.0:
+            if small(r, 1.0):
                 warnings.warn(f"domains.{name}.{suffix}.radius: {r:g} m; radii are metres even when points "
                               f"are lon/lat ({r:g} looks like degrees: about {r * 111_320:,.0f} m)",
                               ScenarioWarning, stacklevel=2)
+            lengths += [(f"{suffix}.{key}", fence.get(key)) for key in ("fence_margin_m", "margin_m", "buffer_m")]
+        for key, v in lengths:
+            if small(v, 0.01):
+                warnings.warn(f"domains.{name}.{key}: {v:g} m; lengths are metres even when points are lon/lat "
+                              f"({v:g} looks like degrees: about {v * 111_320:,.1f} m)", ScenarioWarning,
+                              stacklevel=2)
 
 
 def _explicit_fence(fence: dict, field: str, frame: _Frame, role: str, domain_m: float | None) -> dict:
