@@ -352,9 +352,11 @@ def arc_chord_angle(radius, tol) -> float:
     return 0.5 * math.pi if tol >= radius else 2.0 * math.acos(1.0 - tol / radius)
 
 
-def max_arc_points(sc, tol) -> int:
-    """Most chords one turn gets (+ 3): enough for a half turn of the smallest radius."""
-    return int(math.ceil(math.pi / arc_chord_angle(min(p.min_turn_radius_m for p in sc.platforms), tol))) + 3
+def max_arc_points(sc, tol, clearance: float = 0.0) -> int:
+    """Most chords one turn gets (+ 3): enough for a half turn of the largest radius (a
+    larger radius needs more chords to stay within ``tol`` of its arc)."""
+    r = max(p.min_turn_radius_m for p in sc.platforms) + clearance
+    return int(math.ceil(math.pi / arc_chord_angle(r, tol))) + 3
 
 
 def is_repeat(a, b) -> bool:
@@ -561,7 +563,7 @@ def evaluate(sc, x, time_check: str = "continuous", constraint_mode: str = "poly
     domains = {name: tightened(dom, margin) for name, dom in sc.domains.items()}
     speeds = [p.speed_mps for p in plats]
     violation, rho, rho_wp, checked = [], [], [], []
-    arc_pts = max_arc_points(sc, arc_tol)
+    arc_pts = max_arc_points(sc, arc_tol, clearance)
     for p, path in zip(plats, paths):
         r_t = p.min_turn_radius_m + clearance
         turn, r, wp = turning(path, r_t)

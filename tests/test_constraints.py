@@ -408,6 +408,28 @@ def test_nearly_straight_corners_give_tiny_arcs_not_wild_points(deflection, rota
     assert 2 * leg - 2 * tangent - 1e-6 <= lengths[0] <= 2 * leg + 1e-9
 
 
+def test_every_turn_keeps_its_chords_within_the_tolerance_whatever_the_fleets_smallest_radius():
+    # The chord budget of a turn was sized by the fleet's smallest radius: beside a 5 m boat, an
+    # 80 m turn of 150 degrees got 6 chords instead of 12, 1.9 m off its arc (tolerance 0.5 m).
+    from swarmplan.constraints import flown_paths
+
+    r, tol = 80.0, 0.5
+    corner, finish = [3000.0, 0.0], [3000.0 - 3000.0 * math.cos(math.radians(30)), 3000.0 * math.sin(math.radians(30))]
+    wide = platform("S1", "sea", [0, 0], finish, turn=r, waypoints=1)
+    tight = platform("S2", "sea", [0, 20000], [1000, 20000], turn=5.0, waypoints=0)
+    out = []
+    for fleet in ([wide], [wide, tight]):
+        problem = Problem(load_scenario(open_water(fleet)), constraint_mode="flyable", arc_tol=tol)
+        x = problem.encode([np.vstack([[0.0, 0.0], corner, finish])] + [np.array([[0.0, 20000.0], [1000.0, 20000.0]])] * (len(fleet) - 1))
+        out.append(flown_paths(problem.tables, x)[0][0])
+    alone, beside = out
+    np.testing.assert_array_equal(beside, alone)
+    chords = np.hypot(*np.diff(beside, axis=0).T)
+    on_arc = chords[(chords > 0) & (chords < 2 * r)]  # the legs are kilometres long
+    assert len(on_arc) >= 12
+    assert (r - np.sqrt(r ** 2 - (on_arc / 2) ** 2)).max() <= tol + 1e-9  # each chord's sagitta
+
+
 # -- repeated waypoints in flyable mode ----------------------------------------------------
 
 # (path, its points without repeats): a hairpin whose turn arc (r = 200 m, tangent length

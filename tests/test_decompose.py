@@ -469,6 +469,21 @@ def _head_on_in_a_channel(solver):
     return problem, x, state, ctx
 
 
+def test_a_placement_that_meets_the_end_of_the_budget_returns_unplaced():
+    # Its first check spent the last evaluation: a repair of 0 evaluations was started,
+    # and Termination(max_evaluations=0) raised, so a plan ended in a ValueError.
+    from swarmplan import decompose
+    from swarmplan.options import PlanOptions
+
+    problem, x, state, ctx = _head_on_in_a_channel(None)
+    ctx.solver = PlanOptions.of(algorithm="decompose").resolve(problem.scenario).solver
+    ctx.nfev = ctx.cap - 1
+    before = x.copy()
+    placed, stop = decompose._place(ctx, x, 0, state.lengths.copy(), np.zeros(2, dtype=bool), "placing", 1, 0)
+    assert (placed, stop) == (False, False) and ctx.left == 0
+    np.testing.assert_array_equal(x, before)
+
+
 def test_re_placing_moves_the_vehicles_in_the_way_and_keeps_the_one_they_block():
     """K (5 m/s, 10 km north) meets B1 and B2 (15 m/s, east) at the crossings of their
     straight routes at the same moments (1400 s and 600 s before everybody arrives): K is

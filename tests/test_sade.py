@@ -35,6 +35,20 @@ def test_mutation_factor_matches_eq_20_midway():
     assert mutation_factor(500, 500, 0.3) == pytest.approx(0.3, rel=1e-12)
 
 
+def test_a_run_past_its_last_generation_keeps_the_last_factor():
+    # eq. 20 divides by zero at G = Gm + 1: a run given more than NP (Gm + 1) evaluations
+    # ended in ZeroDivisionError at its generation Gm + 1.
+    from swarmplan.solvers import Termination
+
+    Gm, F0 = 5, 0.3
+    last = mutation_factor(Gm, Gm, F0)
+    assert [mutation_factor(G, Gm, F0) for G in (Gm + 1, Gm + 2, 10 * Gm)] == [last] * 3
+    result = SaDE(population=20, generations=Gm).solve(lambda X: (np.sum(X ** 2, axis=1), np.zeros(len(X)), np.zeros((len(X), 0))),
+                                                       -np.ones(2), np.ones(2), np.random.default_rng(1),
+                                                       termination=Termination(max_evaluations=400))
+    assert result.nfev == 400 and result.fun < 0.05
+
+
 # -- bounds ---------------------------------------------------------------------------
 
 

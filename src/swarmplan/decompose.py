@@ -469,6 +469,8 @@ def _place(ctx: _Search, x, v: int, lengths, ignore, label: str, n_conflicts: in
             if sub.evaluate(x[sub.genes][None, :]).cv[0] <= 0 or _hold_scan(ctx, sub, x, v):
                 return True, False
         budget = int(min(ctx.left, EVALS_PER_GENE * sub.dim * 2 ** attempt))
+        if budget <= 0:  # the check or the hold scan above spent what was left
+            return False, False
         result, stop = _repair(ctx, sub, x, budget, n_conflicts, settled, n, label=label, jitter=0.03 * 2 ** attempt)
         x[sub.genes] = result.x
         lengths[v] = sub.evaluate(result.x[None, :]).raw.length[0][np.searchsorted(sub.members, v)]

@@ -814,7 +814,9 @@ def build_tables(scenario: Scenario, flyable: bool = False, arc_tol: float = ARC
         dt=float(scenario.time_step_s),
         flyable=int(flyable),
         arc_tol=float(arc_tol),
-        arc_pts=int(np.ceil(np.pi / arc_step(min(p.min_turn_radius_m for p in plats), arc_tol))) + 3,
+        # Enough chords for a half turn of the largest radius: a larger radius needs more
+        # of them to stay within arc_tol of its arc (a turn's radius is at most turn_r).
+        arc_pts=int(np.ceil(np.pi / arc_step(max(p.min_turn_radius_m for p in plats) + turn_margin, arc_tol))) + 3,
         env_delay=float(tolerance[0]),
         env_speed=float(tolerance[1]) / 100.0,
         hold_off=int(2 * n_wp.sum()) if holds else -1,
