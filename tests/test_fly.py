@@ -18,7 +18,7 @@ pytest.importorskip("pymavlink")
 import swarmplan  # noqa: E402
 from fake_vehicle import FakeVehicle  # noqa: E402
 from swarmplan.dynamics import (corner_speeds, dynamics_for, extra_seconds, leg_durations,  # noqa: E402
-                                passing_times)
+                                passing_times, waypoint_speeds)
 from swarmplan.errors import ScenarioError  # noqa: E402
 from swarmplan.fly.items import FENCE, MISSION, Item, differences, fence_items, mission_items  # noqa: E402
 from swarmplan.fly.link import Link, LinkError  # noqa: E402
@@ -64,6 +64,23 @@ def test_sharper_corners_cost_more_and_short_legs_never_reach_cruise():
     assert short > 20 / 10.0 * 2  # far below cruise on a 20 m leg
     t = passing_times([[0, 0], [100, 0], [200, 0]], 10.0, dyn, departure_s=5.0)
     assert t[0] == 5.0 and np.all(np.diff(t) > 0)
+
+
+@pytest.mark.parametrize("chords", [4, 16, 64])
+def test_a_turn_sampled_by_chords_is_taken_at_its_arcs_speed_however_fine_the_samples(chords):
+    # Each chord corner alone is gentle (a huge radius 2 m inside it): a flown turn of 20 m
+    # radius was timed at full speed, faster the finer its samples, where the boat's 0.6 g
+    # allows sqrt(5.88 * 20) = 10.8 m/s.
+    dyn = dynamics_for("boat")
+    r = 20.0
+    phi = np.linspace(0.0, np.pi / 2, chords + 1)
+    arc = np.column_stack([r * np.sin(phi), r - r * np.cos(phi)]) + [500.0, 0.0]
+    pts = np.vstack([[0.0, 0.0], arc, arc[-1] + [0.0, 500.0]])
+    u = waypoint_speeds(pts, 15.0, dyn)
+    on_arc = u[2:-2]  # the samples inside the turn
+    limit = math.sqrt(0.6 * 9.80665 * r)
+    assert on_arc.max() <= limit * (1 + 1e-9)
+    assert on_arc.min() >= 0.9 * limit  # a chord's radius is within its sagitta of r
 
 
 def test_dynamics_overrides_are_checked_and_applied():

@@ -12,7 +12,9 @@ The profile: at waypoint ``k`` the vehicle passes at ``u_k <= v`` (``v`` the pla
 speed), ``u_k = min(v, sqrt(a_lat R_k))`` with ``R_k`` the radius of an arc tangent
 to both legs that passes ``corner_deviation_m`` inside the waypoint (the corner an
 S-curve cuts within its waypoint radius): ``R = e / (1 / cos(theta / 2) - 1)`` for a
-turn of ``theta``. The first and last speeds are 0 for vehicles that start from rest
+turn of ``theta``, at most ``min(leg in, leg out) / (2 tan(theta / 2))`` (the arc fits
+on half of each leg: the chords that sample a flown turn arc of radius r give about r,
+however many there are). The first and last speeds are 0 for vehicles that start from rest
 and stop (``start_moving``, ``stops_at_end``). Forward and backward passes make the
 waypoint speeds reachable within each leg; each leg then runs up to ``v`` (or the
 highest speed the leg allows) and down again. A speed change of ``dv`` with
@@ -255,7 +257,10 @@ def waypoint_speeds_into(pts, o, m, v, row, u):
         if not math.isinf(row[3]):
             excess = 1.0 / math.cos(min(th, math.pi * 0.999999) / 2.0) - 1.0
             if excess > 1e-12:
-                u[k] = min(v, math.sqrt(row[3] * row[4] / excess))
+                # The corner's arc must fit on half of each leg: a turn sampled by short
+                # chords (a flown arc) is a string of gentle corners on a small radius.
+                radius = min(row[4] / excess, 0.5 * min(na, nb) / math.tan(min(th, math.pi * 0.999999) / 2.0))
+                u[k] = min(v, math.sqrt(row[3] * radius))
     for k in range(m - 1):  # forward: what accelerating from the previous point allows
         seg = math.hypot(pts[o + k + 1, 0] - pts[o + k, 0], pts[o + k + 1, 1] - pts[o + k, 1])
         u[k + 1] = min(u[k + 1], _reachable_nb(u[k], seg, v, row[0], row[2]))
