@@ -89,6 +89,35 @@ def test_stationary_vehicles_plan_and_every_command_reads_the_plan(tmp_path):
     _every_command_reads(tmp_path, scenario, plan)
 
 
+def test_a_geographic_plan_with_a_vehicle_that_stays_put_is_exported_and_reported(tmp_path):
+    # Its checked flown path is one point, the file's flown_path_lonlat two (as plan_of writes
+    # it): export and report refused the plan that plan had just written.
+    d = minimal()
+    d["platforms"][0].update(finish=d["platforms"][0]["start"], waypoints=0)
+    lon0, lat0 = 174.1, -35.2
+
+    def lonlat(xy):
+        return [round(lon0 + xy[0] / (111_320.0 * math.cos(math.radians(lat0))), 7), round(lat0 + xy[1] / 110_574.0, 7)]
+
+    for dom in d["domains"].values():
+        for fence in [dom["keep_in"], *dom.get("keep_out", [])]:
+            if fence["type"] == "circle":
+                fence["center"] = lonlat(fence["center"])
+            else:
+                fence["points"] = [lonlat(q) for q in fence["points"]]
+    for q in d["platforms"]:
+        q["start"], q["finish"] = lonlat(q["start"]), lonlat(q["finish"])
+    d["crs"] = "EPSG:4326"
+    path, plan = tmp_path / "geo.json", tmp_path / "geo-plan.json"
+    path.write_text(json.dumps(d))
+    code, text = _run("plan", path, "-q", "-o", plan, "--seed", "3")
+    assert code == 0, text
+    assert len(json.loads(plan.read_text())["platforms"][0]["flown_path_lonlat"]) == 2
+    for command in (("report", plan, "-o", tmp_path / "report"), ("export", plan, "-o", tmp_path / "export")):
+        code, text = _run(*command)
+        assert code == 0, text
+
+
 def test_start_equal_to_finish_everywhere_prints_a_zero_bound_without_a_percentage(tmp_path):
     d = minimal()
     for p in d["platforms"]:

@@ -12,6 +12,7 @@ from swarmplan.io.geo import parse_crs, to_geographic
 from swarmplan.io.margins import written_fence
 from swarmplan.io.resolve import resolve_scenario
 from swarmplan.io.schedule import checked_lonlat
+from swarmplan.plan import two_or_more
 
 
 def basic_scenario(scenario: dict, base_dir) -> dict:
@@ -67,7 +68,8 @@ def lonlat_disagreements(plan, mission, geo: dict | None) -> list[str]:
     by_id = {str(p["id"]): p for p in plan.platforms}
     for v in mission.vehicles:
         entry = by_id[v.id]
-        for key, xy in (("path", v.path), ("flown_path", v.flown_path)):
+        # The flown path as plan_of writes it (a vehicle that stays put: its point twice).
+        for key, xy in (("path", v.path), ("flown_path", np.asarray(two_or_more(v.flown_path)))):
             stated = entry.get(f"{key}_lonlat")
             if stated is None:
                 continue
