@@ -76,6 +76,8 @@ CASES = [
      "[/nope]: is not a known field"),
     ("escape-in-an-id", "plan {s} -o out.json", _scenario(_p0(id="\x1b]0;pwned\x07S1")), None,
      r"platforms[0].id: must not contain control characters (found '\x1b')"),
+    ("surrogate-in-an-id", "plan {s} -o out.json", _scenario(_p0(id="A\ud800")), None,
+     "platforms[0].id: Input should be a valid string, unable to parse raw data as a unicode string"),
     ("seed-negative", "plan {s} -o out.json --seed -1", _scenario(lambda d: None), None, "seed: "),
     ("deep-json", "plan {s} -o out.json", '{"a": ' + "[" * 50_000 + "]" * 50_000 + "}", None,
      "nested more than 64 levels deep"),

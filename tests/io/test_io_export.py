@@ -587,6 +587,24 @@ def test_a_mission_read_back_gives_the_same_route_and_timing(example_plans, tmp_
         assert (back["arrival_s"] is None) == (back["wait"]["kind"] == "utc")
 
 
+@pytest.mark.parametrize("name", ["paper_lake", "paper_lake_flyable"])
+def test_the_geojson_draws_the_routes_the_missions_fly(example_plans, tmp_path, name):
+    # In flyable mode the GeoJSON drew the polyline's corners, where every vehicle flies arcs.
+    from swarmplan.io import export_geojson
+
+    scenario, plan, geo = example_plans[name]
+    paths, _ = _export(example_plans[name], tmp_path)
+    doc = json.loads(export_geojson(scenario, plan, tmp_path / "plan.geojson", crs=LOCAL_CRS).read_text())
+    drawn = {f["properties"]["id"]: np.asarray(f["geometry"]["coordinates"]) for f in doc["features"]
+             if f["properties"]["kind"] == "path"}
+    for path, platform in zip([p for p in paths if p.suffix == ".plan"], plan["platforms"]):
+        flown = np.asarray(read_qgc_mission(path)["waypoints"])[:, :2]
+        assert drawn[platform["id"]].shape == flown.shape
+        assert np.abs(drawn[platform["id"]] - flown).max() < 1e-7
+        if name == "paper_lake_flyable":
+            assert len(flown) > len(platform["path"])  # the arcs' chords
+
+
 def test_mission_reader_lists_what_it_does_not_read(tmp_path):
     doc = {"fileType": "Plan", "version": 1, "geoFence": {}, "rallyPoints": {"points": [], "version": 2},
            "mission": {"version": 2, "firmwareType": 3, "plannedHomePosition": [-35.2, 174.1, 0], "items": [

@@ -89,11 +89,6 @@ def lonlat_disagreements(plan, mission, geo: dict | None) -> list[str]:
 LONLAT_TOL_DEG = 1e-7
 
 
-def path_lonlat(vehicle, geo: dict) -> np.ndarray:
-    """A checked vehicle's polyline as lon/lat, shape (n, 2), checked (finite, in range)."""
-    return checked_lonlat(to_geographic(vehicle.path, geo), f"platforms[{vehicle.id}].path (as lon/lat)")
-
-
 def domain_fences(scenario: dict, domain: str) -> tuple[dict | None, list[dict]]:
     """(keep_in, keep_out list) of a basic-form scenario's domain; (None, []) if absent."""
     d = (scenario.get("domains") or {}).get(domain) or {}

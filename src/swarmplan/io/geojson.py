@@ -17,8 +17,9 @@ from shapely.geometry import Polygon
 
 from swarmplan.fences import INNER, OUTER, as_polygon
 from swarmplan.files import write_text_atomic
-from swarmplan.io._common import export_inputs, path_lonlat, written_fences
+from swarmplan.io._common import export_inputs, written_fences
 from swarmplan.io.geo import to_geographic
+from swarmplan.io.schedule import mission_route
 
 #: Decimal places of a position: 1e-7 degree is about 1 cm.
 COORD_DECIMALS = 7
@@ -72,7 +73,10 @@ def _path_features(mission, geo: dict) -> list[dict]:
         props = {"kind": "path", "id": v.id, "domain": v.domain, "departure_s": v.departure_s,
                  "arrival_s": v.arrival_s, "travel_time_s": v.travel_time_s, "length_m": v.length_m,
                  "speed_mps": v.speed_mps, "plan_feasible": mission.feasible}
-        coords = _positions(path_lonlat(v, geo))
+        # The route the vehicle flies, as the KML draws it: in flyable mode the checked flown
+        # path (its arcs as chords), not the polyline's corners.
+        route = mission_route(v, mission.constraint_mode, lonlat_of=lambda xy: to_geographic(xy, geo))
+        coords = _positions(route.lonlat)
         if mission.scenario.layered:  # altitude layers: each position's z, metres above ground
             props["altitude_m"] = v.altitude_m
             coords = [[*c, v.altitude_m] for c in coords]
@@ -110,7 +114,8 @@ def export_geojson(scenario: dict, plan, path, *, base_dir=None, crs: str | None
     Returns
     -------
     Path
-        ``path``. Features: one LineString per platform path (properties
+        ``path``. Features: one LineString per platform route (the path's points; in flyable
+        mode the flown path, arcs as chords within 0.5 m, as the KML draws it) (properties
         ``kind="path"``, ``id``, ``domain``, ``departure_s``, ``arrival_s``,
         ``travel_time_s``, ``length_m``, ``speed_mps``, ``plan_feasible``), then one Polygon per
         fence as written, before its margin (``kind`` keep_in/keep_out, ``domain``,
