@@ -83,6 +83,25 @@ def test_paper_switch_is_the_papers_method_and_refuses_other_settings():
     assert (opts.solver.population, opts.solver.generations, opts.solver.F0, opts.solver.CR) == (200, 500, 0.3, 0.1)
     with pytest.raises(ScenarioError, match="algorithm: --paper runs the paper's method with algorithm='sade'"):
         PlanOptions.of(paper=True, algorithm="lshade")
+    # The paper's own values given as a study file gives them (a list) are its values ...
+    assert PlanOptions.of(paper=True, tolerance=[0, 0]).tolerance == (0.0, 0.0)
+    # ... and another value in the options passed in is refused, as given by keyword (it was
+    # silently replaced by the paper's 200).
+    with pytest.raises(ScenarioError, match="population: --paper runs the paper's method with population=200"):
+        PlanOptions.of(PlanOptions(population=50), paper=True)
+
+
+@pytest.mark.parametrize("given, message", [
+    (dict(arrival_window_s=True), "arrival_window_s: must be a number, not true"),
+    (dict(workers=True), "workers: must be a number, not true"),
+    (dict(max_evaluations=False), "max_evaluations: must be a number, not false"),
+    (dict(F0=5.0), "F0: Input should be less than or equal to 2"),
+    (dict(penalty_M=1e300), "penalty_M: Input should be less than or equal to 1000000000000"),
+])
+def test_planning_options_refuse_what_the_scenario_refuses(given, message):
+    with pytest.raises(ScenarioError) as err:
+        PlanOptions.of(**given)
+    assert str(err.value) == message
 
 
 def test_sade_without_a_penalty_uses_the_papers_and_the_default_solver_is_the_best():

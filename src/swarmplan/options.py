@@ -21,9 +21,10 @@ from typing import Any, Literal
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
 from .errors import ScenarioError
-from .scenario import (ARRIVAL_WINDOW_MAX, DEFAULT_TOLERANCE, GENERATIONS_MAX, POPULATION_MAX, Scenario,
-                       check_tolerance)
+from .scenario import (ARRIVAL_WINDOW_MAX, DEFAULT_TOLERANCE, F0_MAX, GENERATIONS_MAX, PENALTY_MAX, POPULATION_MAX,
+                       Scenario, check_tolerance)
 from .solvers import SOLVERS, Convergence, Solver
+from .validation import not_bool
 
 TimeCheck = Literal["continuous", "discrete"]
 Penalty = Literal["feasibility", "paper"]
@@ -120,9 +121,9 @@ class PlanOptions(BaseModel):
     population: int | None = Field(None, ge=1, le=POPULATION_MAX)
     generations: int | None = Field(None, ge=0, le=GENERATIONS_MAX)
     max_evaluations: int | None = Field(None, ge=1)
-    F0: float | None = Field(None, gt=0, allow_inf_nan=False)
+    F0: float | None = Field(None, gt=0, le=F0_MAX, allow_inf_nan=False)
     CR: float | None = Field(None, ge=0, le=1)
-    penalty_M: float | None = Field(None, gt=0, allow_inf_nan=False)
+    penalty_M: float | None = Field(None, gt=0, le=PENALTY_MAX, allow_inf_nan=False)
     time_check: TimeCheck = "continuous"
     penalty: Penalty | None = None
     constraint_mode: ConstraintMode = "polyline"
@@ -134,6 +135,12 @@ class PlanOptions(BaseModel):
     solver_options: dict[str, Any] = Field(default_factory=dict)
     tolerance: tuple[float, float] | None = None
     arrival_window_s: float | None = Field(None, ge=0, le=ARRIVAL_WINDOW_MAX, allow_inf_nan=False)
+
+    @field_validator("seed", "population", "generations", "max_evaluations", "F0", "CR", "penalty_M", "patience",
+                     "workers", "arrival_window_s", mode="before")
+    @classmethod
+    def _number(cls, v):
+        return not_bool(v)  # true would be 1: a 1 s window, one worker
 
     @field_validator("tolerance", mode="before")
     @classmethod
@@ -148,13 +155,15 @@ class PlanOptions(BaseModel):
         with another value than the paper's is refused.
         """
         given = {k: v for k, v in given.items() if v is not None}
+        base = options.model_dump(exclude_unset=True) if options is not None else {}
         if paper:
+            asked = {**base, **given}  # an option given either way must be the paper's
             for key, value in PAPER.items():
-                if key in given and given[key] != value:
+                mine = asked.get(key)
+                if mine is not None and (tuple(mine) if isinstance(mine, list) else mine) != value:
                     raise ScenarioError(f"{key}: --paper runs the paper's method with {key}={value!r}; "
                                         f"drop one of them")
             given = {**given, **PAPER}
-        base = options.model_dump(exclude_unset=True) if options is not None else {}
         try:
             return cls.model_validate({**base, **given})
         except ValidationError as err:

@@ -20,14 +20,7 @@ from pydantic import (AfterValidator, BaseModel, BeforeValidator, ConfigDict, Di
 
 from .errors import ScenarioError, brief
 from .fences import INNER, circle_polygon
-from .validation import LABEL_MAX, FieldError, check_label, one_line
-
-
-def _not_bool(v):
-    """pydantic turns true/false into 1/0; in a scenario they are a mistake."""
-    if isinstance(v, bool):
-        raise ValueError(f"must be a number, not {str(v).lower()}")
-    return v
+from .validation import LABEL_MAX, FieldError, check_label, not_bool, one_line
 
 
 # -- magnitude limits (docs/scenario-format.md, "Ranges") ------------------------------
@@ -81,15 +74,15 @@ def _at_least(low: float):
 
 
 # (the before-validator goes last: placed first, it would make NaN fail "> 0" instead)
-Finite = Annotated[float, Field(allow_inf_nan=False), BeforeValidator(_not_bool)]
-Positive = Annotated[float, Field(gt=0, allow_inf_nan=False), BeforeValidator(_not_bool)]
-NonNegative = Annotated[float, Field(ge=0, allow_inf_nan=False), BeforeValidator(_not_bool)]
-Coordinate = Annotated[float, Field(ge=-COORD_MAX, le=COORD_MAX, allow_inf_nan=False), BeforeValidator(_not_bool)]
-Length = Annotated[float, Field(gt=0, le=LENGTH_MAX, allow_inf_nan=False), BeforeValidator(_not_bool)]
+Finite = Annotated[float, Field(allow_inf_nan=False), BeforeValidator(not_bool)]
+Positive = Annotated[float, Field(gt=0, allow_inf_nan=False), BeforeValidator(not_bool)]
+NonNegative = Annotated[float, Field(ge=0, allow_inf_nan=False), BeforeValidator(not_bool)]
+Coordinate = Annotated[float, Field(ge=-COORD_MAX, le=COORD_MAX, allow_inf_nan=False), BeforeValidator(not_bool)]
+Length = Annotated[float, Field(gt=0, le=LENGTH_MAX, allow_inf_nan=False), BeforeValidator(not_bool)]
 Speed = Annotated[float, Field(gt=0, le=SPEED_MAX, allow_inf_nan=False), _at_least(SPEED_MIN),
-                  BeforeValidator(_not_bool)]
+                  BeforeValidator(not_bool)]
 TimeStep = Annotated[float, Field(gt=0, le=TIME_STEP_MAX, allow_inf_nan=False), _at_least(TIME_STEP_MIN),
-                     BeforeValidator(_not_bool)]
+                     BeforeValidator(not_bool)]
 Label = Annotated[str, Field(min_length=1, max_length=LABEL_MAX), AfterValidator(check_label)]
 Point = tuple[Coordinate, Coordinate]
 Altitude = Annotated[NonNegative, Field(le=ALTITUDE_MAX)]
@@ -313,7 +306,7 @@ class Domain(_Model):
         return (*pts.min(axis=0), *pts.max(axis=0))
 
 
-Accel = Annotated[float, Field(gt=0, le=1000.0, allow_inf_nan=False), BeforeValidator(_not_bool)]
+Accel = Annotated[float, Field(gt=0, le=1000.0, allow_inf_nan=False), BeforeValidator(not_bool)]
 
 
 class PlatformDynamics(_Model):
@@ -347,7 +340,7 @@ class Platform(_Model):
     speed_mps: Speed
     min_turn_radius_m: Length
     safety_radius_m: Length
-    waypoints: Annotated[int, BeforeValidator(_not_bool)] = Field(ge=0, le=WAYPOINTS_MAX)
+    waypoints: Annotated[int, BeforeValidator(not_bool)] = Field(ge=0, le=WAYPOINTS_MAX)
     vehicle_type: Literal["boat", "rover", "plane", "copter", "vtol"] | None = None
     #: An aircraft's own altitude layer (metres above ground), one of its domain's
     #: ``altitude_layers_m``; None: the planner chooses (:func:`swarmplan.layers.assign_layers`).
@@ -412,8 +405,8 @@ class Tolerance(_Model):
     ``delay_s`` seconds after its scheduled departure and move at any speed within
     ``speed_pct`` per cent of its planned speed, each independently of the others."""
 
-    delay_s: Annotated[float, Field(ge=0, le=TOLERANCE_DELAY_MAX, allow_inf_nan=False), BeforeValidator(_not_bool)]
-    speed_pct: Annotated[float, Field(ge=0, lt=100, allow_inf_nan=False), BeforeValidator(_not_bool)]
+    delay_s: Annotated[float, Field(ge=0, le=TOLERANCE_DELAY_MAX, allow_inf_nan=False), BeforeValidator(not_bool)]
+    speed_pct: Annotated[float, Field(ge=0, lt=100, allow_inf_nan=False), BeforeValidator(not_bool)]
 
     def pair(self) -> tuple[float, float]:
         return float(self.delay_s), float(self.speed_pct)
@@ -436,7 +429,7 @@ class Scenario(_Model):
     #: cost in travel time: a timing lever for crossings).  None or 0: everybody arrives
     #: together, the paper's model (:attr:`window_s`).
     arrival_window_s: Annotated[float, Field(ge=0, le=ARRIVAL_WINDOW_MAX, allow_inf_nan=False),
-                                BeforeValidator(_not_bool)] | None = None
+                                BeforeValidator(not_bool)] | None = None
     #: How long a leg takes: ``constant`` (None, the paper's model: length over speed) or
     #: ``dynamics`` (the autopilot's speed profile: from rest, slowing for corners, the
     #: stop; :mod:`swarmplan.dynamics`, each platform's ``vehicle_type`` defaults on

@@ -32,6 +32,13 @@ def check_label(v: str) -> str:
 
 
 
+def not_bool(v):
+    """pydantic turns true/false into 1/0; where a number is asked for they are a mistake."""
+    if isinstance(v, bool):
+        raise ValueError(f"must be a number, not {str(v).lower()}")
+    return v
+
+
 class FieldError(ValueError):
     """Raised inside validators to name a field precisely.
 

@@ -120,7 +120,7 @@ def export_geojson(scenario: dict, plan, path, *, base_dir=None, crs: str | None
         ``travel_time_s``, ``length_m``, ``speed_mps``, ``plan_feasible``), then one Polygon per
         fence as written, before its margin (``kind`` keep_in/keep_out, ``domain``,
         ``index``, ``shape``, ``margin_m``: the margin routes were planned to keep from
-        it, 0 for a chart's fence, whose margin is in it; circles
+        it, for a chart's fence the part of its margin taken out, m' (docs/export.md); circles
         as 64-gons with ``radius_m`` and ``center``, circumscribed for keep-outs
         and inscribed for keep-ins, so obeying the polygon obeys the circle).
         Rings are closed, exterior counter-clockwise; positions [lon, lat]
