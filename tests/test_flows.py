@@ -110,6 +110,36 @@ def test_an_unflyable_leg_is_a_violation_named_per_vehicle():
     assert not pr3.evaluate(x3[None, :], exact=True).feasible[0]
 
 
+def test_a_vehicle_that_cannot_hold_against_the_current_while_it_waits_fails():
+    # S1 at 1.5 m/s rides a 2 m/s current east; it could fly its leg but not wait at its
+    # start (under the envelope it may leave 10 s late) or at its finish (it may arrive
+    # early): it drifts.  S2 at 3 m/s holds.  Both plans were feasible.
+    paths = [[(0.0, 0.0), (1000.0, 0.0)], [(0.0, 500.0), (2500.0, 500.0)]]
+    pr, x = problem(paths, [1.5, 3.0], flow(2.0, 90), tolerance=(10.0, 5.0))
+    ev = pr.evaluate(x[None, :], exact=True)
+    assert not ev.feasible[0] and ev.violation[0, 1, 1] == 0.0
+    # at its start up to 10 s at 2 - 1.5 * 0.95 m/s; at its finish from its earliest arrival
+    # (1000 m at 1.425 + 2 ... 1.575 + 2 m/s) to the last moment S2 may still be under way
+    mission = Checker.of(pr).mission(x)
+    s1 = mission.vehicles[0]
+    lack = 2.0 - 1.5 * 0.95
+    t_last = mission.vehicles[1].departure_s + 10.0 + 2500.0 / (3.0 * 0.95 + 2.0)  # S2 may arrive last
+    earliest = s1.departure_s + 1000.0 / (1.5 * 1.05 + 2.0)
+    assert s1.drift_m == pytest.approx((lack * (s1.departure_s + 10.0), lack * (t_last - earliest)), rel=1e-9)
+    assert ev.violation[0, 0, 1] == pytest.approx(sum(s1.drift_m), rel=1e-9) and s1.unflyable_m == 0.0
+    msgs = [f["message"] for f in mission.failures if f["platforms"] == ["S1"]]
+    assert len(msgs) == 2 and all("cannot hold its" in m and "current" in m for m in msgs), msgs
+    assert mission.vehicles[1].drift_m == (0.0, 0.0)
+    # As scheduled (no envelope) S2 is the slower: S1 waits at its start, never at its finish.
+    pr0, x0 = problem(paths, [1.5, 3.0], flow(2.0, 90))
+    s1 = Checker.of(pr0).mission(x0).vehicles[0]
+    assert s1.drift_m[1] == 0.0 and s1.drift_m[0] == pytest.approx(0.5 * s1.departure_s) and s1.departure_s > 0
+    # the slower of the two at the front departs at once and arrives last: nothing to hold
+    pr1, x1 = problem([paths[0], [(0.0, 500.0), (500.0, 500.0)]], [1.5, 3.0], flow(2.0, 90))
+    assert Checker.of(pr1).mission(x1).vehicles[0].drift_m == (0.0, 0.0)
+    assert pr1.evaluate(x1[None, :], exact=True).feasible[0]
+
+
 def test_the_decomposition_counts_an_unflyable_leg_as_a_conflict():
     """A leg the current makes unflyable is the vehicle's own failure to the
     decomposition, as to the evaluation: its pass and repairs see it, and it never ends

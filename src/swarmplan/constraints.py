@@ -39,7 +39,7 @@ import numpy as np
 from numba import njit, prange
 
 from .geometry import segment_circle_length, segment_polygon_length
-from .timeline import departures_into, leg_times_into, sample_field
+from .timeline import departures_into, hold_drift, leg_times_into, sample_field
 
 
 def _drop_stale_cache() -> None:
@@ -321,6 +321,11 @@ def _measure_range(X, geo, tb, time_check, lo, hi, out, skip):
                     t_end = max(t_end, dep[p] + tb.env_delay + travel[p] / slow[p])
                 else:
                     t_end = max(t_end, dep[p] + tb.env_delay + travel[p] / (1.0 - spread))
+        if tb.flowing:  # waiting at the start and at the finish means holding against the flow
+            for p in range(n):
+                if tb.active[p]:
+                    a, z = _drift_of(tb, p, dep[p], travel[p], fast[p], t_end)
+                    out.unflyable[b, p] += a + z
         if tb.broad:
             _slab_boxes(gp, tc, goff, dep_pos, fast, slow, t_end, box, tb.env_delay)
             if tb.flowing:
@@ -375,6 +380,41 @@ def _timing(pts, cum, off, tb, tcum, travel, dep, unflyable, fast, slow, dev, sh
             tail[p] = ta
         if it + 1 < tb.passes:
             departures_into(travel, dep, tb.t_floor, hold)
+
+
+@njit(cache=True)
+def _drift_of(tb, p, dep, travel, fast, t_end):
+    """(at its start, at its finish) metres platform ``p`` may drift while it waits
+    (:func:`~swarmplan.timeline.hold_drift`): at its start until its latest departure
+    ``dep + delay``, at its finish from its earliest arrival ``dep + travel / fast`` to
+    ``t_end`` (the last moment anybody may still be under way), holding against the flow
+    at the slow end of the envelope's speed band."""
+    f = tb.field_of[p]
+    shape = tb.fshape[f] if f >= 0 else np.full(4, -1, dtype=np.int64)
+    meta = tb.fmeta[f] if f >= 0 else np.zeros(7)
+    v = tb.speed[p] * (1.0 - tb.env_speed)
+    wx, wy = tb.flow[p, 0], tb.flow[p, 1]
+    at_start = hold_drift(tb.start[p, 0], tb.start[p, 1], 0.0, dep + tb.env_delay, v, wx, wy, tb.fdata, shape, meta)
+    at_finish = hold_drift(tb.finish[p, 0], tb.finish[p, 1], dep + travel / fast, t_end, v, wx, wy, tb.fdata,
+                           shape, meta)
+    return at_start, at_finish
+
+
+def hold_drifts(tables: Tables, dep: np.ndarray, travel: np.ndarray, fast: np.ndarray, t_end: float) -> np.ndarray:
+    """(n, 2) metres each platform may drift while it waits at its start and at its finish
+    (:func:`_drift_of`; 0 where it holds against its flow).
+
+    Parameters
+    ----------
+    dep, travel : (n,) seconds, departures and travel times as the kernels time them
+    fast : (n,) the envelope's fast pace factors (:func:`checked_times`)
+    t_end : seconds, the last moment any vehicle may still be under way
+    """
+    out = np.zeros((len(dep), 2))
+    if tables.flowing:
+        for p in range(len(dep)):
+            out[p] = _drift_of(tables, p, float(dep[p]), float(travel[p]), float(fast[p]), float(t_end))
+    return out
 
 
 @njit(cache=True)

@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import shapely
 
-from .constraints import KEEP_IN, checked_paths, checked_times, flown_arrays, flown_paths
+from .constraints import KEEP_IN, checked_paths, checked_times, flown_arrays, flown_paths, hold_drifts
 from .limits import PairLimits
 from .problem import CONSTRAINTS, Evaluation, Problem
 from .scenario import VEHICLE_TYPES, Scenario
@@ -64,6 +64,9 @@ class Vehicle:
         (constant speed: in proportion to the distance)
     unflyable_m : metres of its path it cannot fly in the flow (within the envelope's
         speed band)
+    drift_m : (at its start, at its finish) metres it may drift while it waits there,
+        where the flow is stronger than it (at the slow end of the envelope's speed band);
+        (0, 0) when it holds station (also counted under turning)
     flown_time_s : seconds to fly ``flown_path`` at its ground speeds in a flow (None in
         still air and water: ``flown_length_m / speed_mps``)
     envelope_pace : (fast, slow) in a flow: inside the envelope it covers its planned
@@ -100,6 +103,7 @@ class Vehicle:
     flown_time_s: float | None = None
     cruise_times_s: np.ndarray | None = None
     hold_s: float = 0.0
+    drift_m: tuple = (0.0, 0.0)
 
     @property
     def surface(self) -> bool:
@@ -273,6 +277,7 @@ class Checker:
         legs = [None] * len(sc.platforms)
         cruise = [None] * len(sc.platforms)
         unflyable = np.zeros(len(sc.platforms))
+        drift = np.zeros((len(sc.platforms), 2))
         fast = slow = flown_t = [None] * len(sc.platforms)
         if problem.tables.flowing:
             pts, cum, off = checked_paths(problem.tables, x)
@@ -284,6 +289,10 @@ class Checker:
                 cruise = [still[off[k]:off[k + 1]].copy() for k in range(len(sc.platforms))]
             fp, fc, fo = flown_arrays(problem.tables, x)
             flown_t = checked_times(problem.tables, fp, fc, fo, holds)[0][fo[1:] - 1]
+            last = t_end  # the last moment anybody may be under way, as the kernels take it
+            if problem.tolerance[0] > 0.0 or problem.tolerance[1] > 0.0:
+                last = max(last, float((depart + problem.tolerance[0] + travel / slow).max(initial=0.0)))
+            drift = hold_drifts(problem.tables, depart, travel, fast, last)
         vehicles = []
         altitudes = sc.altitudes()
         for k, (p, path) in enumerate(zip(sc.platforms, paths)):
@@ -302,7 +311,7 @@ class Checker:
                 polyline_length_m=float(np.hypot(*np.diff(path, axis=0).T).sum()),
                 flown_length_m=float(flown_len[k]), turns_fit=bool(misfit[k] <= 0.0),
                 flow=tuple(float(w) for w in problem.tables.flow[k]), leg_times_s=legs[k],
-                unflyable_m=float(unflyable[k]),
+                unflyable_m=float(unflyable[k]), drift_m=(float(drift[k, 0]), float(drift[k, 1])),
                 envelope_pace=None if legs[k] is None else (float(fast[k]), float(slow[k])),
                 flown_time_s=None if legs[k] is None else float(flown_t[k]), cruise_times_s=cruise[k]))
         return Mission(
@@ -448,6 +457,17 @@ def _failures(problem: Problem, ev: Evaluation, paths: list[np.ndarray], flown: 
                             f"{w:g} m/s {'current' if vehicles[k].surface else 'wind'} at {at_speed}: the "
                             f"cross-flow exceeds its speed or it makes no headway"),
             })
+        for end, drift, wait in (("start", vehicles[k].drift_m[0], "before it departs"),
+                                 ("finish", vehicles[k].drift_m[1], "after it arrives")):
+            if drift > 0.0:
+                band = problem.tolerance[1]
+                at_speed = f"{p.speed_mps:g} m/s" + (f" (-{band:g} % within the envelope)" if band > 0 else "")
+                medium = "current" if vehicles[k].surface else "wind"
+                out.append({
+                    "constraint": "turning", "platforms": [p.id], "at": end, "drift_m": drift,
+                    "message": (f"{p.id}: cannot hold its {end} {wait}: the {medium} there is stronger than its "
+                                f"{at_speed}, and it may drift {drift:.1f} m while it waits"),
+                })
         if raw.geofence[0, k] > 0.0:
             fence = int(raw.geo_fence[0, k])
             seg = int(raw.geo_seg[0, k])

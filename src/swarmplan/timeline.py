@@ -172,6 +172,34 @@ def _sub_flow(fdata, fshape, fmeta, pts, a, cx, cy, j, n_sub, sub, v, ux, uy, t_
 
 
 @njit(cache=True)
+def hold_drift(x, y, t0, t1, v, wx, wy, fdata, fshape, fmeta):
+    """How far a vehicle waiting at ``(x, y)`` from ``t0`` to ``t1`` seconds may drift:
+    metres, ``max(|w| - v, 0) (t1 - t0)`` with ``|w|`` the strongest flow there in that
+    time (0 when it can hold against it: a vehicle waits at its start before it departs
+    and at its finish after it arrives, and holding station takes its speed).
+
+    ``v`` m/s through the medium; ``wx, wy`` the steady flow (m/s); ``fdata, fshape,
+    fmeta`` a gridded flow as for :func:`leg_times_into` (``fshape[0] < 0``: none).  The
+    flow is linear in time between the field's time nodes, so its strength is largest at
+    a node or at an end of the wait: those are what is sampled.
+    """
+    if not t1 > t0:
+        return 0.0
+    if fshape[0] < 0:
+        peak = math.hypot(wx, wy)
+    else:
+        peak = 0.0
+        t_first, dt, nt = fmeta[4], fmeta[5], fshape[1]
+        k0 = max(0, int(math.ceil((t0 - t_first) / dt)))
+        k1 = min(nt - 1, int(math.floor((t1 - t_first) / dt)))
+        for k in range(-2, max(k1 - k0 + 1, 0)):
+            t = t0 if k == -2 else t1 if k == -1 else t_first + (k0 + k) * dt
+            fx, fy = sample_field(fdata, fshape[0], fshape[1], fshape[2], fshape[3], fmeta, x, y, t)
+            peak = max(peak, math.hypot(fx, fy))
+    return max(peak - v, 0.0) * (t1 - t0)
+
+
+@njit(cache=True)
 def leg_times_into(pts, cum, o, m, v, wx, wy, spread, tcum, fdata, fshape, fmeta, t0, dyn):
     """Time coordinate of one path in its flow: the one leg-duration kernel.
 
