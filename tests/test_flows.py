@@ -140,6 +140,24 @@ def test_a_vehicle_that_cannot_hold_against_the_current_while_it_waits_fails():
     assert pr1.evaluate(x1[None, :], exact=True).feasible[0]
 
 
+def test_a_steady_flow_a_vehicle_cannot_hold_against_under_an_envelope_is_structural(tmp_path):
+    # Within an envelope every vehicle waits at its start and at its finish: no route can
+    # save a 1.5 m/s boat in a 2 m/s current, so the search is skipped and the plan says why.
+    from swarmplan.planner import structural_failures
+
+    paths = [[(0.0, 0.0), (1000.0, 0.0)], [(0.0, 500.0), (2500.0, 500.0)]]
+    sc = scenario(paths, [1.5, 3.0], flow(2.0, 90))
+    assert structural_failures(sc) == []  # as scheduled the slowest may leave at once
+    found = structural_failures(sc, tolerance=(10.0, 5.0))
+    assert [(f["constraint"], f["platforms"], f["station"]) for f in found] == [("turning", ["S1"], True)]
+    assert "cannot hold station" in found[0]["message"] and "1.425 m/s" in found[0]["message"]
+    plan = swarmplan.plan(sc, seed=1, tolerance=(10.0, 5.0))
+    assert not plan.feasible and plan.solver["evaluations"] == 0
+    assert plan.failures[0]["message"] == found[0]["message"]
+    # the check's own station failures (start, finish) are said once, by the structural one
+    assert sum(f.get("station", False) for f in plan.failures) == 1
+
+
 def test_the_decomposition_counts_an_unflyable_leg_as_a_conflict():
     """A leg the current makes unflyable is the vehicle's own failure to the
     decomposition, as to the evaluation: its pass and repairs see it, and it never ends

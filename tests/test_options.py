@@ -85,6 +85,7 @@ def test_paper_switch_is_the_papers_method_and_refuses_other_settings():
         PlanOptions.of(paper=True, algorithm="lshade")
     # The paper's own values given as a study file gives them (a list) are its values ...
     assert PlanOptions.of(paper=True, tolerance=[0, 0]).tolerance == (0.0, 0.0)
+    assert PlanOptions.of(paper=True, tolerance={"delay_s": 0, "speed_pct": 0}).tolerance == (0.0, 0.0)
     # ... and another value in the options passed in is refused, as given by keyword (it was
     # silently replaced by the paper's 200).
     with pytest.raises(ScenarioError, match="population: --paper runs the paper's method with population=200"):

@@ -43,6 +43,7 @@ def test_a_run_past_its_last_generation_keeps_the_last_factor():
     Gm, F0 = 5, 0.3
     last = mutation_factor(Gm, Gm, F0)
     assert [mutation_factor(G, Gm, F0) for G in (Gm + 1, Gm + 2, 10 * Gm)] == [last] * 3
+    assert mutation_factor(1, 0, F0) == mutation_factor(7, 0, F0) == F0  # no schedule: the constant factor
     result = SaDE(population=20, generations=Gm).solve(lambda X: (np.sum(X ** 2, axis=1), np.zeros(len(X)), np.zeros((len(X), 0))),
                                                        -np.ones(2), np.ones(2), np.random.default_rng(1),
                                                        termination=Termination(max_evaluations=400))

@@ -375,8 +375,11 @@ HELD_DELAY_STEP_S = 0.1
 def with_failures_first(mission: Mission, first: list[dict], feasible: bool | None = None) -> Mission:
     """The mission with ``first`` (structural failures) said before its own failures,
     without saying a pair's failure twice."""
-    said = {(f["constraint"], tuple(f["platforms"])) for f in first}
-    rest = [f for f in mission.failures if (f["constraint"], tuple(f["platforms"])) not in said]
+    def key(f):  # a vehicle's station keeping is said apart from its other turning failures
+        return f["constraint"], tuple(f["platforms"]), bool(f.get("station"))
+
+    said = {key(f) for f in first}
+    rest = [f for f in mission.failures if key(f) not in said]
     return dataclasses.replace(mission, failures=first + rest,
                                feasible=mission.feasible if feasible is None else feasible)
 
@@ -464,7 +467,8 @@ def _failures(problem: Problem, ev: Evaluation, paths: list[np.ndarray], flown: 
                 at_speed = f"{p.speed_mps:g} m/s" + (f" (-{band:g} % within the envelope)" if band > 0 else "")
                 medium = "current" if vehicles[k].surface else "wind"
                 out.append({
-                    "constraint": "turning", "platforms": [p.id], "at": end, "drift_m": drift,
+                    "constraint": "turning", "platforms": [p.id], "station": True, "at": end, "drift_m": drift,
+                    "where_m": [[float(c) for c in (p.start if end == "start" else p.finish)]],
                     "message": (f"{p.id}: cannot hold its {end} {wait}: the {medium} there is stronger than its "
                                 f"{at_speed}, and it may drift {drift:.1f} m while it waits"),
                 })

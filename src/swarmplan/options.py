@@ -160,7 +160,12 @@ class PlanOptions(BaseModel):
             asked = {**base, **given}  # an option given either way must be the paper's
             for key, value in PAPER.items():
                 mine = asked.get(key)
-                if mine is not None and (tuple(mine) if isinstance(mine, list) else mine) != value:
+                if key == "tolerance" and mine is not None:
+                    try:  # a list or a {delay_s, speed_pct} block alike (a bad one: refused below)
+                        mine = check_tolerance(mine)
+                    except ValueError:
+                        mine = None
+                if mine is not None and mine != value:
                     raise ScenarioError(f"{key}: --paper runs the paper's method with {key}={value!r}; "
                                         f"drop one of them")
             given = {**given, **PAPER}

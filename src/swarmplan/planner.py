@@ -20,7 +20,7 @@ from .errors import ScenarioError
 from .limits import PairLimits
 from .mission import Checker, Mission, with_failures_first
 from .plan import Plan, two_or_more, build_plan, format_against, plan_of
-from .problem import ARC_TOL_M, Objective, Problem, effective_clearance
+from .problem import ARC_TOL_M, Objective, Problem, effective_clearance, platform_flows
 from .io.flows import check_cover
 from .io.loader import load_scenario
 from .layers import assign_layers
@@ -93,7 +93,7 @@ def plan(scenario: Scenario | dict | str | None = None, options: PlanOptions | N
     # shortest paths, the routes the search starts from.
     routes = seed_paths(sc) if sc.layered else None
     sc = assign_layers(sc, opts.tolerance, routes)
-    impossible = structural_failures(sc, _fixed_end_margin(opts.constraint_mode))
+    impossible = structural_failures(sc, _fixed_end_margin(opts.constraint_mode), opts.tolerance)
     if impossible:
         return _impossible_plan(sc, opts, impossible, seed=None if rng is not None else opts.seed)
     sc, paths = _choose_waypoints(sc, opts, routes)
@@ -269,18 +269,22 @@ def _fixed_end_margin(constraint_mode: str) -> float:
     return 2.0 * ARC_TOL_M if constraint_mode == "flyable" else 0.0
 
 
-def structural_failures(sc: Scenario, margin: float = 0.0) -> list[dict]:
+def structural_failures(sc: Scenario, margin: float = 0.0, tolerance: tuple[float, float] = (0.0, 0.0)
+                        ) -> list[dict]:
     """Conflicts no routes can avoid: where everybody is at the same moment.
 
     At ``t = 0`` every platform is at its start, and at the common arrival every one is
     at its finish (eq. 14; with an arrival window, once the last has arrived), whatever
     the routes and holds.  A pair farther apart there than its
-    link range, or closer than its separation, makes every plan infeasible.
+    link range, or closer than its separation, makes every plan infeasible.  So does,
+    under an execution envelope (which makes every vehicle wait at both ends), a steady
+    flow stronger than a vehicle's slowest speed in it: it cannot hold station there.
 
     Parameters
     ----------
     margin : metres by which the checks tighten the pair limits (separation grown,
         range shrunk), as the verdict applies them
+    tolerance : (delay_s, speed_pct), the envelope the plan is checked for
 
     Returns
     -------
@@ -314,6 +318,19 @@ def structural_failures(sc: Scenario, margin: float = 0.0) -> list[dict]:
                         float(limit),
                         "message": (f"{a.id}-{b.id}: {end} points {dist} m apart, {what}; no routes can "
                                     f"fix this (everybody is at its {end} at {moment})")})
+    if tolerance[0] > 0.0 or tolerance[1] > 0.0:
+        flows = np.hypot(*platform_flows(sc).T)
+        for k, p in enumerate(sc.platforms):
+            slowest = p.speed_mps * (1.0 - tolerance[1] / 100.0)
+            if flows[k] > slowest:
+                medium = "current" if sc.domains[p.domain].kind == "surface" else "wind"
+                out.append({"constraint": "turning", "platforms": [p.id], "structural": True, "station": True,
+                            "at": "start",
+                            "where_m": [list(map(float, p.start))],
+                            "message": (f"{p.id}: cannot hold station at its start or finish: the {flows[k]:g} m/s "
+                                        f"{medium} is stronger than its {slowest:g} m/s (-{tolerance[1]:g} % within "
+                                        f"the envelope), and within the envelope every vehicle waits at both; no "
+                                        f"routes can fix this")})
     return out
 
 
@@ -323,7 +340,7 @@ def _impossible_plan(sc: Scenario, opts, impossible: list[dict], seed) -> Plan:
     problem = _problem(sc, opts)
     straight = [np.linspace(p.start, p.finish, p.waypoints + 2) for p in sc.platforms]
     info = {"algorithm": opts.algorithm, "asked": opts.asked, "seed": seed, "evaluations": 0, "wall_s": 0.0,
-            "interrupted": False, "message": f"structurally infeasible ({len(impossible)} pair conflicts at the "
+            "interrupted": False, "message": f"structurally infeasible ({len(impossible)} conflicts at the "
                                              f"starts or finishes): search skipped"}
     mission = with_failures_first(Checker.of(problem).mission(problem.encode(straight)), impossible, feasible=False)
     out = plan_of(mission, solver=info, history={})
@@ -551,7 +568,7 @@ def _mission_of(sc: Scenario, problem: Problem, x: np.ndarray) -> Mission:
     """The checked mission of a candidate, structural failures said first (as plan() does:
     no routes could fix these)."""
     mission = Checker.of(problem).mission(x)
-    impossible = structural_failures(sc, _fixed_end_margin(problem.constraint_mode))
+    impossible = structural_failures(sc, _fixed_end_margin(problem.constraint_mode), problem.tolerance)
     return with_failures_first(mission, impossible) if impossible else mission
 
 

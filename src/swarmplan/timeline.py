@@ -183,7 +183,7 @@ def hold_drift(x, y, t0, t1, v, wx, wy, fdata, fshape, fmeta):
     flow is linear in time between the field's time nodes, so its strength is largest at
     a node or at an end of the wait: those are what is sampled.
     """
-    if not t1 > t0:
+    if not t1 > t0 + 1e-9 * (1.0 + abs(t1)):  # no wait (or one of rounding: ends computed apart)
         return 0.0
     if fshape[0] < 0:
         peak = math.hypot(wx, wy)

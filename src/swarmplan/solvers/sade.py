@@ -19,6 +19,8 @@ def mutation_factor(G: int, Gm: int, F0: float) -> float:
     """The paper's eq. 20 for generation ``G`` (1-based) of ``Gm``; a run given more
     evaluations than ``NP (Gm + 1)`` keeps the last generation's factor after ``Gm``
     (eq. 20 divides by zero at ``G = Gm + 1``)."""
+    if Gm < 1:  # no schedule to follow: the constant factor
+        return F0
     lam = math.exp(1.0 - Gm / max(Gm + 1.0 - G, 1.0))
     return 2.0**lam * F0
 
