@@ -208,3 +208,26 @@ def test_the_chunk_index_gives_what_a_scan_of_every_edge_gives_on_a_detailed_coa
         mine = violation(a, b, poly=star, want_inside=keep_out)
         theirs = cost(tuple(a), tuple(b), [tuple(p) for p in star])
         assert mine == pytest.approx(theirs, rel=1e-6, abs=1e-6)
+
+
+def test_a_circle_is_judged_on_its_boundary_up_to_rounding_as_a_polygon_is():
+    # A start on a keep-in circle, or a leg tangent to a keep-out circle, came out a hair
+    # off by rounding (1e-13 m outside, 2e-5 m of chord inside) in about half the cases,
+    # and any violation above 0 fails the plan.
+    from swarmplan.geometry import segment_circle_length
+
+    rng = np.random.default_rng(0)
+    for _ in range(500):
+        th = rng.uniform(0, 2 * math.pi)
+        cx, cy = rng.uniform(-5e4, 5e4, 2)
+        r = rng.uniform(100, 5000)
+        ax, ay = cx + r * math.cos(th), cy + r * math.sin(th)
+        bx, by = cx + 0.3 * r * math.cos(th + 2), cy + 0.3 * r * math.sin(th + 2)
+        assert segment_circle_length(ax, ay, bx, by, cx, cy, r, False) == 0.0  # keep-in: from its edge inwards
+        ux, uy = -math.sin(th), math.cos(th)
+        assert segment_circle_length(ax - 500 * ux, ay - 500 * uy, ax + 500 * ux, ay + 500 * uy, cx, cy, r, True) == 0.0
+        # a micrometre inside is no rounding: it counts, with its length
+        ix, iy = ax - 1e-6 * math.cos(th), ay - 1e-6 * math.sin(th)
+        assert segment_circle_length(ix - 500 * ux, iy - 500 * uy, ix + 500 * ux, iy + 500 * uy, cx, cy, r, True) > 0.02
+        ox, oy = cx + (r + 1e-6) * math.cos(th), cy + (r + 1e-6) * math.sin(th)
+        assert segment_circle_length(ox, oy, bx, by, cx, cy, r, False) > 0.0

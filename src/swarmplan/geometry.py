@@ -241,7 +241,9 @@ def segment_circle_length(ax, ay, bx, by, cx, cy, r, want_inside):
     -------
     float, metres.  A segment tangent to the circle has zero inside; one shorter than
     the on-edge tolerance is a point and costs 0, and one shorter than ``_TINY`` is
-    judged by its midpoint, as in segment_polygon_length.
+    judged by its midpoint, as in segment_polygon_length.  As there, a piece no deeper
+    than the on-edge tolerance (of the segment's and the circle's size) is on the
+    boundary and costs 0: rounding puts a start on the circle, or a tangent, a hair off.
     """
     dx = bx - ax
     dy = by - ay
@@ -250,6 +252,7 @@ def segment_circle_length(ax, ay, bx, by, cx, cy, r, want_inside):
         seg_len = math.hypot(dx, dy)  # the squares may have underflowed (to 0)
     if seg_len <= _ON_EDGE_REL * (abs(ax) + abs(ay) + abs(bx) + abs(by) + seg_len):
         return 0.0
+    tol = _ON_EDGE_REL * (abs(ax) + abs(ay) + abs(bx) + abs(by) + seg_len + abs(cx) + abs(cy) + r)
     # |A + t d - C|^2 = r^2  ->  t = t_mid -/+ half, in units of the segment.  A segment
     # shorter than _TINY is judged by its midpoint (all inside or all outside).
     fx = ax - cx
@@ -269,14 +272,17 @@ def segment_circle_length(ax, ay, bx, by, cx, cy, r, want_inside):
         # deepest point: the point of the piece closest to the centre
         tc = min(t1, max(t0, t_mid))
         depth = r - math.hypot(fx + tc * dx, fy + tc * dy)
-        return (t1 - t0) * seg_len + depth
+        return (t1 - t0) * seg_len + depth if depth > tol else 0.0
     if t1 <= t0:  # entirely outside
-        return seg_len + max(0.0, max(math.hypot(fx, fy), math.hypot(bx - cx, by - cy)) - r)
+        depth = max(math.hypot(fx, fy), math.hypot(bx - cx, by - cy)) - r
+        return seg_len + depth if depth > tol else 0.0
     total = 0.0
-    if t0 > 0.0:  # piece before entering; deepest outside point is its start A
-        total += t0 * seg_len + math.hypot(fx, fy) - r
-    if t1 < 1.0:
-        total += (1.0 - t1) * seg_len + math.hypot(bx - cx, by - cy) - r
+    depth = math.hypot(fx, fy) - r
+    if t0 > 0.0 and depth > tol:  # piece before entering; deepest outside point is its start A
+        total += t0 * seg_len + depth
+    depth = math.hypot(bx - cx, by - cy) - r
+    if t1 < 1.0 and depth > tol:
+        total += (1.0 - t1) * seg_len + depth
     return total
 
 
