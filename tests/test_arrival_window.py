@@ -136,6 +136,9 @@ def test_the_plan_file_carries_the_holds_and_the_check_judges_them(tmp_path, cli
     assert abs(holds[0] - holds[1]) >= 14.14
     checked = swarmplan.check(str(sc_file), str(plan_file))
     assert checked.feasible and checked.holds.tolist() == holds
+    # check says it judged the plan by its own window, wider than its scenario's
+    r = cli("check", str(sc_file), str(plan_file))
+    assert r.returncode == 0 and "arrival window it was made for (60 s" in r.stderr and "scenario's (0 s)" in r.stderr
     # The same routes with both holds 0 collide: the check uses the file's holds.
     for p in data["platforms"]:
         p["hold_s"] = 0.0

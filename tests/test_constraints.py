@@ -207,6 +207,19 @@ def test_path_one_metre_inside_a_circle_keep_out():
     assert buffered < chord - 0.1
 
 
+def test_a_flyable_geofence_failure_names_the_routes_leg():
+    # The kernels count segments of the flown path (its sampled arcs): a keep-out on the
+    # last leg was named "waypoint 9 -> waypoint 10" on a route of three waypoints.
+    box = {"type": "polygon", "points": [[2900, 1800], [3100, 1800], [3100, 2200], [2900, 2200]]}
+    d = open_water([platform("S1", "sea", [0, 0], [3000, 3000], turn=200.0, waypoints=3)], keep_out=[box])
+    route = [[0, 0], [1000, 0], [2000, 1000], [3000, 1000], [3000, 3000]]
+    problem = Problem(load_scenario(d), constraint_mode="flyable")
+    x = problem.encode([np.asarray(route, dtype=float)])
+    (f,) = failures(build_plan(problem, x), "geofence")
+    assert f["segment"] == ["waypoint 3", "finish"] and "segment waypoint 3 -> finish" in f["message"]
+    assert 2900 <= f["where_m"][0][0] <= 3100 and 1800 <= f["where_m"][0][1] <= 2200
+
+
 def test_tangent_to_a_circular_keep_in_is_inside():
     d = open_water([platform("S1", "sea", [-400, 0], [400, 0])],
                    keep_in={"type": "circle", "center": [0, 0], "radius": 1000})
@@ -504,3 +517,9 @@ def test_flyable_repeat_within_rounding_is_a_repeat():
     near[2] = [1000.0, 1e-3]
     _, _, _, ev2, _ = _flyable_run(near)
     assert ev2.violation[0, 0, TURN] != pytest.approx(ev0.violation[0, 0, TURN], rel=1e-3)
+
+
+def test_a_limit_of_zero_is_printed():
+    from swarmplan.mission import format_against
+
+    assert format_against(0.5, 0.0) == ("0.5", "0") and format_against(99.96, 100.0) == ("99.96", "100.00")

@@ -140,6 +140,25 @@ def test_a_vehicle_that_cannot_hold_against_the_current_while_it_waits_fails():
     assert pr1.evaluate(x1[None, :], exact=True).feasible[0]
 
 
+def test_holding_station_meets_the_strongest_flow_of_the_wait_between_the_fields_time_nodes():
+    # A field of one cell: 0, 3 and 0 m/s east at t = 0, 1800 and 3600 s.  Its strength is
+    # linear between the nodes, so the strongest moment of a wait is a node or one of its ends.
+    from swarmplan.timeline import hold_drift
+
+    data = np.array([[0.0, 0.0], [3.0, 0.0], [0.0, 0.0]])
+    shape = np.array([0, 3, 1, 1], dtype=np.int64)
+    meta = np.array([0.0, 0.0, 100.0, 100.0, 0.0, 1800.0, 1e12])
+    v = 1.9
+    assert hold_drift(0.0, 0.0, 0.0, 3000.0, v, 0.0, 0.0, data, shape, meta) == pytest.approx((3.0 - v) * 3000.0)
+    # ends alone (1.0 m/s at 3000 s) would have missed it; a wait before the peak is held
+    assert hold_drift(0.0, 0.0, 0.0, 1000.0, v, 0.0, 0.0, data, shape, meta) == 0.0
+    assert hold_drift(0.0, 0.0, 0.0, 1500.0, v, 0.0, 0.0, data, shape, meta) == pytest.approx((2.5 - v) * 1500.0)
+    assert hold_drift(0.0, 0.0, 500.0, 500.0, v, 0.0, 0.0, data, shape, meta) == 0.0  # no wait
+    # a steady flow (no field): its own strength
+    none = np.full(4, -1, dtype=np.int64)
+    assert hold_drift(0.0, 0.0, 0.0, 10.0, v, 2.0, 0.0, data, none, meta) == pytest.approx(1.0)
+
+
 def test_a_steady_flow_a_vehicle_cannot_hold_against_under_an_envelope_is_structural(tmp_path):
     # Within an envelope every vehicle waits at its start and at its finish: no route can
     # save a 1.5 m/s boat in a 2 m/s current, so the search is skipped and the plan says why.
@@ -581,7 +600,14 @@ def test_an_arrival_window_lengthens_the_times_a_forecast_must_cover(tmp_path, c
     r = cli("plan", path, "-q", "-o", out, "--arrival-window", "3600")
     assert r.returncode == 2 and not out.exists() and r.stderr.count("\n") == 1, r.stderr
     assert r.stderr.startswith("error: arrival_window_s: with 3600 s") and "Traceback" not in r.stderr
-    assert swarmplan.plan(sc, seed=1, max_evaluations=200, arrival_window_s=60).feasible  # within the cover
+    made = swarmplan.plan(sc, seed=1, max_evaluations=200, arrival_window_s=60)
+    assert made.feasible  # within the cover
+    # A plan made for a wider window is checked by that window: the file must cover it too
+    # (it was sampled past its end, with edge values).
+    wide = made.to_dict()
+    wide["arrival_window_s"] = 3600.0
+    with pytest.raises(swarmplan.ScenarioError, match=r"^arrival_window_s: with 3600 s .*day\.nc ends 24\.0 h"):
+        swarmplan.check(sc, wide)
     spec["hold_edges"] = True
     held = swarmplan.load_scenario(file_scenario(tmp_path, [[(0.0, 0.0), (1000.0, 0.0)]], [5.0], spec))
     assert swarmplan.plan(held, seed=1, max_evaluations=200, arrival_window_s=3600).feasible

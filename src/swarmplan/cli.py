@@ -240,11 +240,23 @@ def check_cmd(
         err.print(f"note: the plan was made for a different scenario ({escape(str(made_for.get('name')))!r}, "
                   f"{escape(str(made_for.get('sha256')))[:19]}); checking it against {escape(str(scenario))}",
                   highlight=False, soft_wrap=True)
+    window = planned.arrival_window_s or 0.0
+    own = _scenario_window(scenario) if window > 0.0 else 0.0
+    if window > own:
+        err.print(f"note: the plan is checked with the arrival window it was made for ({window:g} s: arrivals "
+                  f"spread over it), wider than its scenario's ({own:g} s)", highlight=False, soft_wrap=True)
     _summary(result)
     _held_line(scenario, result)
     if tolerances:
         _tolerance_table(tol)
     raise typer.Exit(0 if result.feasible else 1)
+
+
+def _scenario_window(scenario: Path) -> float:
+    """The scenario's own ``arrival_window_s``, seconds (0 for none)."""
+    from .io.loader import load_scenario
+
+    return load_scenario(scenario).window_s
 
 
 @app.command("robustness")

@@ -390,7 +390,7 @@ def format_against(value: float, limit: float) -> tuple[str, str]:
     for digits in range(1, 7):
         a, b = f"{value:.{digits}f}", f"{limit:.{digits}f}"
         if a != b:
-            return a, b.rstrip("0").rstrip(".") if digits == 1 else b
+            return a, (b.rstrip("0").rstrip(".") or "0") if digits == 1 else b
     return f"{value:.6g}", f"{limit:.6g}"
 
 
@@ -416,6 +416,15 @@ def _fence_point(problem: Problem, k: int, checked: np.ndarray, seg: int, fence:
         return checked[seg:seg + 2].mean(axis=0).tolist()
     pt = max(parts, key=lambda g: g.length).interpolate(0.5, normalized=True)
     return [pt.x, pt.y]
+
+
+def _leg_near(path: np.ndarray, point) -> int:
+    """The leg of ``path`` (k, 2) nearest to ``point``: its first point's index."""
+    a, b = path[:-1], path[1:]
+    d = b - a
+    t = np.clip(np.einsum("ij,ij->i", np.asarray(point) - a, d) / np.maximum(np.einsum("ij,ij->i", d, d), 1e-300),
+                0.0, 1.0)
+    return int(np.argmin(np.hypot(*(a + t[:, None] * d - point).T))) if len(d) else 0
 
 
 def envelope_text(tolerance: tuple[float, float]) -> str:
@@ -451,13 +460,15 @@ def _failures(problem: Problem, ev: Evaluation, paths: list[np.ndarray], flown: 
     for k, p in enumerate(sc.platforms):
         m = len(paths[k])
         if vehicles[k].unflyable_m > 0.0:
-            w = float(np.hypot(*vehicles[k].flow))
+            # A gridded flow has no one speed (Vehicle.flow is the steady one, 0 there).
+            gridded = problem.tables.field_of[k] >= 0
+            w = "gridded" if gridded else f"{float(np.hypot(*vehicles[k].flow)):g} m/s"
             band = problem.tolerance[1]
             at_speed = f"{p.speed_mps:g} m/s" + (f" (-{band:g} % within the envelope)" if band > 0 else "")
             out.append({
                 "constraint": "turning", "platforms": [p.id], "unflyable_m": vehicles[k].unflyable_m,
                 "message": (f"{p.id}: {vehicles[k].unflyable_m:.1f} m of its path cannot be flown in the "
-                            f"{w:g} m/s {'current' if vehicles[k].surface else 'wind'} at {at_speed}: the "
+                            f"{w} {'current' if vehicles[k].surface else 'wind'} at {at_speed}: the "
                             f"cross-flow exceeds its speed or it makes no headway"),
             })
         for end, drift, wait in (("start", vehicles[k].drift_m[0], "before it departs"),
@@ -474,14 +485,17 @@ def _failures(problem: Problem, ev: Evaluation, paths: list[np.ndarray], flown: 
                 })
         if raw.geofence[0, k] > 0.0:
             fence = int(raw.geo_fence[0, k])
-            seg = int(raw.geo_seg[0, k])
+            spot = _fence_point(problem, k, checked[k], int(raw.geo_seg[0, k]), fence)
+            # The kernels count segments of the checked path (in flyable mode its sampled
+            # arcs): the failure names the route's leg there.
+            seg = _leg_near(paths[k], spot) if problem.flyable else int(raw.geo_seg[0, k])
             name = f"{p.domain} keep-in" if fence == KEEP_IN else f"{p.domain} keep_out[{fence}]"
             where = "outside the" if fence == KEEP_IN else "inside"
             out.append({
                 "constraint": "geofence", "platforms": [p.id], "fence": name,
                 "segment": [_point_name(seg, m), _point_name(seg + 1, m)],
                 "violation_m": float(raw.geofence[0, k]),
-                "where_m": [_fence_point(problem, k, checked[k], seg, fence)],
+                "where_m": [spot],
                 "message": (f"{p.id}: geo-fence violation {raw.geofence[0, k]:.1f} m (length plus depth of path "
                             f"where it may not go); worst: segment {_point_name(seg, m)} -> "
                             f"{_point_name(seg + 1, m)} {where} {name}"),

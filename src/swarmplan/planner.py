@@ -743,7 +743,10 @@ def plan_problem(scenario: Scenario | dict | str | None, plan: Plan | dict | str
     held = dict(zip((p["id"] for p in plan.platforms), plan_holds(plan)))
     holds = np.array([held[p.id] for p in sc.platforms])
     if (plan.arrival_window_s or 0.0) != sc.window_s:  # the window the plan was made for
+        widened = (plan.arrival_window_s or 0.0) > sc.window_s
         sc = sc.model_copy(update={"arrival_window_s": plan.arrival_window_s or None})
+        if widened:  # a forecast file was checked to cover the scenario's own window only
+            check_cover(sc)
     time_check = time_check or plan.time_check
     if tolerance is None:  # the plan's own envelope, unless the check cannot see one
         tolerance = plan.envelope if time_check == "continuous" else (0.0, 0.0)
