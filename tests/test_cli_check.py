@@ -43,6 +43,13 @@ def test_check_of_a_good_plan_file_agrees_with_the_plan(cli, tmp_path, plan_dict
     assert res.stderr == ""
 
 
+def test_a_discrete_re_check_says_it_drops_the_plans_envelope(cli, tmp_path, plan_dict):
+    assert plan_dict["tolerance"] == {"delay_s": 10.0, "speed_pct": 5.0}
+    res = cli("check", LAKE, write_plan(tmp_path, plan_dict), "--time-check", "discrete")
+    assert res.returncode in (0, 1), res.stderr
+    assert "the discrete check has no execution envelope" in res.stderr and "up to 10 s late" in res.stderr
+
+
 def test_check_unknown_platform(cli, tmp_path, plan_dict):
     d = copy.deepcopy(plan_dict)
     extra = copy.deepcopy(d["platforms"][0])

@@ -240,6 +240,10 @@ def check_cmd(
         err.print(f"note: the plan was made for a different scenario ({escape(str(made_for.get('name')))!r}, "
                   f"{escape(str(made_for.get('sha256')))[:19]}); checking it against {escape(str(scenario))}",
                   highlight=False, soft_wrap=True)
+    if time_check == "discrete" and envelope is None and planned.time_check != "discrete" and any(planned.envelope):
+        delay, pct = planned.envelope
+        err.print(f"note: the discrete check has no execution envelope: the plan, made for departures up to {delay:g} s "
+                  f"late and speeds within {pct:g} %, is checked as scheduled", highlight=False, soft_wrap=True)
     window = planned.arrival_window_s or 0.0
     own = _scenario_window(scenario) if window > 0.0 else 0.0
     if window > own:
