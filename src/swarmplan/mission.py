@@ -374,12 +374,20 @@ HELD_DELAY_STEP_S = 0.1
 
 def with_failures_first(mission: Mission, first: list[dict], feasible: bool | None = None) -> Mission:
     """The mission with ``first`` (structural failures) said before its own failures,
-    without saying a pair's failure twice."""
+    without saying a pair's failure twice (the check's own is kept when it is worse: a
+    pair too close at its starts may meet closer still on the way)."""
     def key(f):  # a vehicle's station keeping is said apart from its other turning failures
         return f["constraint"], tuple(f["platforms"]), bool(f.get("station"))
 
-    said = {key(f) for f in first}
-    rest = [f for f in mission.failures if key(f) not in said]
+    def worse(f, g) -> bool:  # the check's own failure of a pair is worse than the structural one
+        if "distance_m" not in f or "distance_m" not in g:
+            return False
+        if f["constraint"] == "collision":
+            return f["distance_m"] < g["distance_m"] - 1e-9  # closer elsewhere than at the ends
+        return f["constraint"] == "communication" and f["distance_m"] > g["distance_m"] + 1e-9
+
+    said = {key(f): f for f in first}
+    rest = [f for f in mission.failures if key(f) not in said or worse(f, said[key(f)])]
     return dataclasses.replace(mission, failures=first + rest,
                                feasible=mission.feasible if feasible is None else feasible)
 
