@@ -140,6 +140,17 @@ def test_a_vehicle_that_cannot_hold_against_the_current_while_it_waits_fails():
     assert pr1.evaluate(x1[None, :], exact=True).feasible[0]
 
 
+def test_robustness_fails_a_vehicle_that_cannot_hold_its_start_as_the_check_does():
+    # The rollouts' static turning verdict left out the drift: robustness called the plan
+    # sound in every rollout that the check rejects.
+    paths = [[(0.0, 0.0), (1000.0, 0.0)], [(0.0, 500.0), (2500.0, 500.0)]]
+    sc = scenario(paths, [1.5, 3.0], flow(2.0, 90))
+    plan = swarmplan.plan(sc, seed=1, tolerance=(0.0, 0.0), max_evaluations=200)
+    assert not plan.feasible and any(f.get("station") for f in plan.failures)
+    result = swarmplan.robustness(plan, sc, rollouts=8, in_process=True)
+    assert result.summary["probability"]["turning"] == 0.0 and result.summary["probability"]["all"] == 0.0
+
+
 def test_holding_station_meets_the_strongest_flow_of_the_wait_between_the_fields_time_nodes():
     # A field of one cell: 0, 3 and 0 m/s east at t = 0, 1800 and 3600 s.  Its strength is
     # linear between the nodes, so the strongest moment of a wait is a node or one of its ends.

@@ -400,20 +400,26 @@ def _drift_of(tb, p, dep, travel, fast, t_end):
     return at_start, at_finish
 
 
-def hold_drifts(tables: Tables, dep: np.ndarray, travel: np.ndarray, fast: np.ndarray, t_end: float) -> np.ndarray:
+def hold_drifts(tables: Tables, travel: np.ndarray, holds: np.ndarray, fast: np.ndarray,
+                slow: np.ndarray) -> np.ndarray:
     """(n, 2) metres each platform may drift while it waits at its start and at its finish
-    (:func:`_drift_of`; 0 where it holds against its flow).
+    (:func:`_drift_of`; 0 where it holds against its flow), timed as the kernels time it.
 
     Parameters
     ----------
-    dep, travel : (n,) seconds, departures and travel times as the kernels time them
-    fast : (n,) the envelope's fast pace factors (:func:`checked_times`)
-    t_end : seconds, the last moment any vehicle may still be under way
+    travel, holds : (n,) seconds, travel times as the kernels time them, and holds
+    fast, slow : (n,) the envelope's pace factors (:func:`checked_times`)
     """
-    out = np.zeros((len(dep), 2))
-    if tables.flowing:
-        for p in range(len(dep)):
-            out[p] = _drift_of(tables, p, float(dep[p]), float(travel[p]), float(fast[p]), float(t_end))
+    n = len(travel)
+    out = np.zeros((n, 2))
+    if not tables.flowing:
+        return out
+    dep = np.zeros(n)
+    t_end = departures_into(np.asarray(travel, dtype=float), dep, 0.0, np.asarray(holds, dtype=float))
+    if tables.env_delay > 0.0 or tables.env_speed > 0.0:  # the last moment anybody may be under way
+        t_end = max(t_end, float((dep + tables.env_delay + travel / slow).max(initial=0.0)))
+    for p in range(n):
+        out[p] = _drift_of(tables, p, float(dep[p]), float(travel[p]), float(fast[p]), float(t_end))
     return out
 
 

@@ -289,10 +289,7 @@ class Checker:
                 cruise = [still[off[k]:off[k + 1]].copy() for k in range(len(sc.platforms))]
             fp, fc, fo = flown_arrays(problem.tables, x)
             flown_t = checked_times(problem.tables, fp, fc, fo, holds)[0][fo[1:] - 1]
-            last = t_end  # the last moment anybody may be under way, as the kernels take it
-            if problem.tolerance[0] > 0.0 or problem.tolerance[1] > 0.0:
-                last = max(last, float((depart + problem.tolerance[0] + travel / slow).max(initial=0.0)))
-            drift = hold_drifts(problem.tables, depart, travel, fast, last)
+            drift = hold_drifts(problem.tables, travel, holds, fast, slow)
         vehicles = []
         altitudes = sc.altitudes()
         for k, (p, path) in enumerate(zip(sc.platforms, paths)):

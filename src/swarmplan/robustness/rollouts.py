@@ -32,7 +32,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..constraints import Tables, checked_paths, checked_times, pair_extremes_timed
+from ..constraints import Tables, checked_paths, checked_times, hold_drifts, pair_extremes_timed
 from ..timeline import departures, leg_times_batch
 from .model import ErrorModel
 
@@ -137,7 +137,10 @@ def mission(plan, scenario=None, constraint_mode: str | None = None) -> Mission:
         surface=np.array([sc.domains[p.domain].kind == "surface" for p in sc.platforms]),
         speed=speed, departure=departures(ev.travel_time[0], holds), length=length, pts=pts, off=off,
         seg_len=seg_len, seg_dir=seg_dir, seg_owner=owner, tables=problem.tables, safe=safe,
-        reach=problem.range_checked.copy(), fence_ok=ev.raw.geofence[0] <= 0.0, turning_ok=ev.raw.turning[0] <= 0.0,
+        reach=problem.range_checked.copy(), fence_ok=ev.raw.geofence[0] <= 0.0,
+        # as the check: a vehicle that cannot hold station at its start or finish fails its turning
+        turning_ok=(ev.raw.turning[0] + hold_drifts(problem.tables, ev.travel_time[0], holds, fast, slow).sum(axis=1))
+        <= 0.0,
         constraint_mode=problem.constraint_mode, scenario=sc.name, tolerance=problem.tolerance,
         flow=problem.tables.flow.copy(), cum=cum, planned_times=planned, env_fast=fast, env_slow=slow)
 
