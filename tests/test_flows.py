@@ -404,6 +404,24 @@ def test_a_gridded_field_equal_to_a_steady_one_gives_the_same_plan(tmp_path):
     assert [p["travel_time_s"] for p in a.platforms] == [p["travel_time_s"] for p in b.platforms]
 
 
+def test_a_flow_file_scenario_hashes_and_reloads_the_same_however_its_path_was_typed(tmp_path, monkeypatch):
+    # The hash held the flow file's path as typed: a plan made with `plan s.json` was refused
+    # by a later check ("has changed since this plan was made"), which reloads the scenario
+    # from its absolute path.  And a resolved scenario (its grid read) could not be loaded
+    # again: its `file` key was taken for a file to read (studies load them so).
+    w = swarmplan.scenario.flow_vector(0.7, 60)
+    write_field(tmp_path / "c.nc", BIG, BIG, np.array([[w[0], 0.0], [0.0, w[0]]]), np.full((2, 2), w[1]))
+    paths = [[(-800.0, 0.0), (0.0, 100.0), (800.0, 0.0)]]
+    path = file_scenario(tmp_path, paths, [5.0], {"file": "c.nc"})
+    absolute = swarmplan.load_scenario(path)
+    monkeypatch.chdir(tmp_path)
+    relative = swarmplan.load_scenario("sc.json")
+    assert relative.content_hash() == absolute.content_hash()
+    again = swarmplan.load_scenario(absolute.to_dict())
+    assert again.content_hash() == absolute.content_hash()
+    assert again.domains["sea"].flow.grid == absolute.domains["sea"].flow.grid
+
+
 def test_a_current_changing_along_a_leg_matches_the_integral(tmp_path):
     # u = a + b x from x = 0 to 4000 m, a boat east at 5 m/s: T = ln((v + a + b L) / (v + a)) / b
     a0, slope, v, L = -0.5, 2e-4, 5.0, 4000.0

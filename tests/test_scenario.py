@@ -181,6 +181,17 @@ def test_paper_lake_round_trips_through_yaml(tmp_path, lake):
     assert load_scenario(f) == lake
 
 
+def test_a_scenario_with_a_link_not_needed_round_trips():
+    # to_dict dropped an override's null range, and the dump could not be loaded again
+    # ("communication_overrides[0].range_m: is required"): studies load scenarios so.
+    d = minimal()
+    d["communication_overrides"] = [{"between": ["S1", "A1"], "range_m": None}]
+    d["communication_range_m"]["sea-sea"] = None
+    sc = load_scenario(d)
+    assert sc.to_dict()["communication_overrides"] == [{"between": ["S1", "A1"], "range_m": None}]
+    assert load_scenario(sc.to_dict()) == sc
+
+
 # -- unreadable and truncated files -------------------------------------------------
 
 

@@ -649,7 +649,11 @@ class Scenario(_Model):
 
     def to_dict(self) -> dict[str, Any]:
         """The scenario in the JSON contract form."""
-        return self.model_dump(mode="json", exclude_none=True)
+        out = self.model_dump(mode="json", exclude_none=True)
+        # An override's null range ("no link needed") is a value, not an absent field.
+        for entry, given in zip(out.get("communication_overrides", []), self.communication_overrides):
+            entry["range_m"] = given.range_m
+        return out
 
     def __eq__(self, other: object) -> bool:
         # The same scenario wherever it was read from: where it came from is not compared.
@@ -659,7 +663,7 @@ class Scenario(_Model):
 
     def content_hash(self) -> str:
         """``sha256:<hex>`` of the problem this scenario poses: domains and their fences
-        (as validated, so chart files count by their content), platforms, link ranges,
+        (as validated, so chart and flow files count by their content), platforms, link ranges,
         time step and CRS. Its name, description, solver block, execution envelope,
         waypoint counts and platforms' altitude layers are left out: renaming a scenario or
         changing its search settings does not change which plans are valid (a plan records
@@ -672,6 +676,11 @@ class Scenario(_Model):
         # so is its altitude layer: the plan records both, and the check judges them.
         body["platforms"] = [{k: v for k, v in p.items() if k not in ("waypoints", "altitude_m")}
                              for p in body["platforms"]]
+        # A gridded flow counts by its grid: where its file was (a path as typed, relative or
+        # not) and the text of its start time (in the grid's times) are not the problem.
+        for dom in (body.get("domains") or {}).values():
+            if isinstance(dom.get("flow"), dict) and "grid" in dom["flow"]:
+                dom["flow"] = {k: v for k, v in dom["flow"].items() if k not in ("file", "valid_from")}
         text = json.dumps(body, sort_keys=True, separators=(",", ":"), allow_nan=False)
         return "sha256:" + hashlib.sha256(text.encode()).hexdigest()
 

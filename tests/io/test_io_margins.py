@@ -49,6 +49,15 @@ def test_domain_margin_moves_every_inline_fence_to_its_safe_side():
     assert d.fence_margins() == {"keep_in": 20.0, "keep_out": [20.0, 20.0]}
 
 
+def test_a_circle_whose_radius_is_written_as_text_gets_its_margin():
+    # YAML reads `radius: 1e3` as the text "1e3", which the model takes as 1000 m: the margin
+    # skipped it, so routes kept no margin from that buoy and the plan said 0.
+    raw = lake(fence_margin_m=20)
+    raw["domains"]["sea"]["keep_out"][1]["radius"] = "50"
+    buoy = sea(raw).keep_out[1]
+    assert buoy.radius == 70 and buoy.outline_radius == 50 and buoy.applied_margin_m == 20
+
+
 def test_fence_margin_overrides_the_domain_and_zero_changes_nothing():
     raw = lake(fence_margin_m=20)
     raw["domains"]["sea"]["keep_out"][1] = {**BUOY, "fence_margin_m": 0}

@@ -160,6 +160,31 @@ def test_import_qgc_says_the_rule_and_its_file_works_as_it_says(cli, tmp_path):
         read_fence_record(tmp_path / "fences.json", inclusion="union")
 
 
+def test_a_fences_file_whose_points_carry_an_altitude_reads_the_same_fence(cli, tmp_path):
+    # [lon, lat, alt] points are allowed in a fences file; they were reshaped two values at a
+    # time, so a keep-in of 4 vertices became 6 points of mixed longitudes, latitudes and heights.
+    source = plan_with(tmp_path, 3, [EAST], name="ardu.plan")
+    assert cli("import-qgc", source, "-o", tmp_path / "fences.json").returncode == 0
+    written = json.loads((tmp_path / "fences.json").read_text())
+    tall = copy.deepcopy(written)
+    tall["keep_in"]["points"] = [[*p, 50.0] for p in tall["keep_in"]["points"]]
+    for f in tall["keep_out"]:
+        if f["type"] == "polygon":
+            f["points"] = [[*p, 50.0] for p in f["points"]]
+        else:
+            f["center"] = [*f["center"], 50.0]
+    (tmp_path / "tall.json").write_text(json.dumps(tall))
+    scenario = json.loads((EXAMPLE / "scenario.json").read_text())
+    scenario["platforms"] = [{"id": "A1", "domain": "air", "start": [174.16, -35.27], "finish": [174.19, -35.23],
+                              "speed_mps": 18.0, "min_turn_radius_m": 60, "safety_radius_m": 30, "waypoints": 2}]
+    loaded = []
+    for name in ("fences.json", "tall.json"):
+        scenario["domains"]["air"]["qgc_fence"] = name
+        (tmp_path / "scenario.json").write_text(json.dumps(scenario))
+        loaded.append(load_scenario(tmp_path / "scenario.json").domains["air"])
+    assert loaded[1].keep_in == loaded[0].keep_in and loaded[1].keep_out == loaded[0].keep_out
+
+
 def test_import_qgc_of_an_empty_fence_says_how_to_use_it(cli, tmp_path):
     res = cli("import-qgc", plan_with(tmp_path, 12, geoFence={}), "-o", tmp_path / "f.json")
     assert res.returncode == 0

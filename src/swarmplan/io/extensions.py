@@ -52,7 +52,8 @@ def uses_extensions(raw: dict) -> bool:
     for domain in domains_of(raw).values():
         if isinstance(domain, dict) and ("qgc_fence" in domain or "fence_margin_m" in domain):
             return True
-        if isinstance(domain, dict) and isinstance(domain.get("flow"), dict) and "file" in domain["flow"]:
+        flow = domain.get("flow") if isinstance(domain, dict) else None
+        if isinstance(flow, dict) and "file" in flow and "grid" not in flow:  # one already read: its grid
             return True
         if any(f.get("type") == "file" or "fence_margin_m" in f for _, f in fences_of(domain)):
             return True

@@ -56,8 +56,9 @@ EXTRA_HINT = "pip install 'swarmplan[flows]'"
 
 
 def is_file_flow(flow) -> bool:
-    """True for a ``{"file": ...}`` flow (to be read here), False for a steady one."""
-    return isinstance(flow, dict) and "file" in flow
+    """True for a ``{"file": ...}`` flow (to be read here); False for a steady one, and for
+    one already read (its ``grid`` holds the field; ``file`` only says where it came from)."""
+    return isinstance(flow, dict) and "file" in flow and "grid" not in flow
 
 
 def _missing(module: str, what: str, field: str) -> ScenarioError:

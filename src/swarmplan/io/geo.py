@@ -27,7 +27,6 @@ from swarmplan.errors import ScenarioError, ScenarioWarning, brief
 WGS84 = "EPSG:4326"
 
 
-@lru_cache(maxsize=64)
 def parse_crs(crs: str, field: str = "crs") -> pyproj.CRS:
     """Parse a CRS string, or raise ScenarioError naming ``field``.
 
@@ -45,8 +44,14 @@ def parse_crs(crs: str, field: str = "crs") -> pyproj.CRS:
     field : str
         Field name used in the error message.
     """
-    if not isinstance(crs, str) or not crs.strip():
+    if not isinstance(crs, str) or not crs.strip():  # before the cache: a dict or a list cannot be its key
         raise ScenarioError(f"{field}: must be a CRS string such as 'EPSG:4326', got {brief(crs)}")
+    return _parsed_crs(crs, field)
+
+
+@lru_cache(maxsize=64)
+def _parsed_crs(crs: str, field: str) -> pyproj.CRS:
+    """:func:`parse_crs` of a string (parsing a CRS takes milliseconds: cached)."""
     try:
         parsed = pyproj.CRS.from_user_input(crs)
     except CRSError:

@@ -159,6 +159,11 @@ def apply_margin(fence: dict, role: str, margin: float, field: str, origin: str 
     kind = fence.get("type")
     if kind == "circle":
         radius = fence.get("radius")
+        if isinstance(radius, str):  # the model reads "1000" (and YAML's 1e3) as 1000: so does the margin
+            try:
+                radius = float(radius)
+            except ValueError:
+                return out
         if isinstance(radius, bool) or not isinstance(radius, (int, float)) or not radius > 0:
             return out  # the model names the bad radius
         new = radius + margin if role == "keep_out" else radius - margin

@@ -217,10 +217,11 @@ def _qgc_fences(domain: dict, field: str, base_dir: Path, frame: _Frame, domain_
 
     def local(fence, role, what):
         out = dict(fence)
+        # A fences file's points may carry an altitude ([lon, lat, alt]): the fence is the lon/lat.
         if fence["type"] == "polygon":
-            out["points"] = frame.from_wgs84(fence["points"], field).tolist()
+            out["points"] = frame.from_wgs84([list(p[:2]) for p in fence["points"]], field).tolist()
         else:
-            out["center"] = frame.from_wgs84([fence["center"]], field)[0].tolist()
+            out["center"] = frame.from_wgs84([list(fence["center"][:2])], field)[0].tolist()
         return apply_margin(out, role, margin, f"{what} of {spec['path']} ({field})", origin)
 
     keep_in = None if record["keep_in"] is None else local(record["keep_in"], "keep_in", "the keep-in")
@@ -332,7 +333,7 @@ def resolve_scenario(raw: dict, base_dir: Path, *, report: list | None = None) -
             name: _resolve_domain(d, f"domains.{name}", Path(base_dir), frame, report) if isinstance(d, dict) else d
             for name, d in domains.items()
         }
-    for name, d in (out.get("domains") or {}).items():
+    for name, d in _domains(out).items():  # not a mapping: the model says so
         if isinstance(d, dict) and is_file_flow(d.get("flow")):
             d["flow"] = _file_flow(d, name, out, Path(base_dir), frame)
     if frame.src is not None:
