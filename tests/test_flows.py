@@ -455,6 +455,16 @@ def test_time_interpolation_from_valid_from(tmp_path):
     spec["valid_from"] = "2025-03-01T09:00:00Z"  # an earlier start meets a weaker current
     slower = swarmplan.load_scenario(file_scenario(tmp_path, [[(0.0, 0.0), (L, 0.0)]], [v], spec))
     assert Problem(slower).evaluate(x[None, :], exact=True).travel_time[0, 0] > got + 50
+    # An unquoted YAML time is read as a datetime: the same start (it was refused as not text).
+    import yaml
+
+    raw = json.loads(file_scenario(tmp_path, [[(0.0, 0.0), (L, 0.0)]], [v], spec).read_text())
+    text = yaml.safe_dump(raw).replace("valid_from: '2025-03-01T09:00:00Z'", "valid_from: 2025-03-01T09:00:00Z")
+    assert "valid_from: 2025-03-01T09:00:00Z" in text
+    (tmp_path / "sc.yaml").write_text(text)
+    from_yaml = swarmplan.load_scenario(tmp_path / "sc.yaml")
+    assert from_yaml.domains["sea"].flow.grid == slower.domains["sea"].flow.grid
+    assert from_yaml.domains["sea"].flow.valid_from == "2025-03-01T09:00:00Z"
 
 
 def test_a_file_that_misses_the_area_or_the_times_is_refused(tmp_path, cli):

@@ -618,6 +618,12 @@ def test_mission_reader_lists_what_it_does_not_read(tmp_path):
     back = read_qgc_mission(path)
     assert back["ignored"] == [20, "ComplexItem"] and len(back["waypoints"]) == 2 and back["wait"] is None
     assert back["arrival_s"][0] == 0.0 and back["arrival_s"][1] == pytest.approx(9_109.6 / 5.0, rel=1e-3)
+    # a home or a waypoint without an altitude (null) is at 0 (it was float(None): a traceback)
+    doc["mission"]["plannedHomePosition"] = [-35.2, 174.1, None]
+    doc["mission"]["items"][1]["params"] = [0, 2, 0, None, -35.2, 174.1, None]
+    path.write_text(json.dumps(doc))
+    back = read_qgc_mission(path)
+    assert back["home"][2] == 0.0 and back["waypoints"][0][2] == 0.0
     doc["mission"]["items"][1]["params"] = [0, 2, 0, None, -35.2]
     path.write_text(json.dumps(doc))
     with pytest.raises(ScenarioError, match=r"^m\.plan: mission\.items\[1\]\.params: must be 7 numbers"):

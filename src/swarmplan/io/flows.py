@@ -261,9 +261,10 @@ def resolve_flow(spec: dict, field: str, base_dir: Path, bounds: tuple, horizon_
                     "t0_s": float(axis[0]), "dt_s": dt, "nt": int(len(axis)),
                     "u": [float(a) for a in comp[0].ravel()], "v": [float(a) for a in comp[1].ravel()]},
            "hold_edges": hold, "file": str(path)}
-    for key in ("tolerance_mps", "valid_from"):
-        if key in spec:
-            out[key] = spec[key]
+    if "tolerance_mps" in spec:
+        out["tolerance_mps"] = spec["tolerance_mps"]
+    if "valid_from" in spec:  # as text (an unquoted YAML time is read as a datetime)
+        out["valid_from"] = _utc(spec["valid_from"], f"{field}.valid_from").isoformat().replace("+00:00", "Z")
     return out
 
 

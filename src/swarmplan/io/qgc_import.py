@@ -394,7 +394,8 @@ def _position(item: dict, params: list, field: str) -> list[float]:
     lat_lon_alt = params[4:7] if params[4] is not None else item.get("coordinate")
     if not isinstance(lat_lon_alt, list) or len(lat_lon_alt) != 3:
         raise ScenarioError(f"{field}.params: params 5-7 must be latitude, longitude, altitude")
-    return _lonlat(lat_lon_alt, field) + [float(lat_lon_alt[2] or 0.0)]
+    alt = lat_lon_alt[2]
+    return _lonlat(lat_lon_alt, field) + [float(alt) if _number(alt) else 0.0]  # null: no altitude given
 
 
 def _utc_wait(wait: dict, reached_s: float, start_time) -> float | None:
@@ -463,7 +464,8 @@ def read_qgc_mission(plan_path, *, start_time=None) -> dict:
         raise ScenarioError(f"{name}: mission: must be an object")
     home = mission.get("plannedHomePosition")
     out = {
-        "home": _lonlat(home, f"{name}: mission.plannedHomePosition") + [float(home[2]) if len(home) > 2 else 0.0],
+        "home": _lonlat(home, f"{name}: mission.plannedHomePosition")
+        + [float(home[2]) if len(home) > 2 and _number(home[2]) else 0.0],
         "waypoints": [], "takeoff": None, "speed_mps": None, "speed_type": None, "told_speed_mps": None, "wait": None, "finish": None,
         "departure_s": None, "arrival_s": None, "ignored": [],
         "vehicle_type": mission.get("vehicleType"),
