@@ -170,6 +170,21 @@ def test_other_errors_inside_an_atomic_write_pass_through(tmp_path):
     assert list(tmp_path.iterdir()) == []
 
 
+def test_an_atomic_write_keeps_the_mode_of_the_file_it_replaces_and_syncs_it(tmp_path, monkeypatch):
+    # A plan kept private (0600) became readable by all (0666 less the umask) when replaced.
+    target = tmp_path / "plan.json"
+    target.write_text("old")
+    os.chmod(target, 0o600)
+    synced = []
+    real = os.fsync
+    monkeypatch.setattr(files.os, "fsync", lambda fd: (synced.append(fd), real(fd)))
+    write_text_atomic(target, "new")
+    assert target.read_text() == "new" and (os.stat(target).st_mode & 0o777) == 0o600 and synced
+    fresh = tmp_path / "fresh.json"
+    write_text_atomic(fresh, "x")
+    assert (os.stat(fresh).st_mode & 0o777) == 0o666 & ~files._umask()
+
+
 # -- magnitudes: values outside the documented ranges are refused, the field named -----
 
 
