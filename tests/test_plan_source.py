@@ -31,7 +31,7 @@ def made(tmp_path_factory):
 def test_the_plan_records_name_path_and_hash(made):
     sc_file, _, plan = made
     sc = swarmplan.load_scenario(sc_file)
-    assert plan.source == {"name": sc.name, "path": str(sc_file.resolve()), "builtin": False,
+    assert plan.source == {"name": sc.name, "path": str(sc_file.absolute()), "builtin": False,
                            "sha256": sc.content_hash()}
     assert plan.source["sha256"].startswith("sha256:") and len(plan.source["sha256"]) == 7 + 64
     builtin = swarmplan.plan(None, max_evaluations=300).source
@@ -87,6 +87,23 @@ def test_a_changed_scenario_file_is_refused(made, tmp_path):
     moved.unlink()
     with pytest.raises(ScenarioError, match="no longer there"):
         scenario_for_plan(source, None)
+
+
+def test_a_linked_scenario_is_found_again_where_it_was_read(tmp_path):
+    # A scenario read through a link names its files from the link's folder; the plan recorded
+    # the link's target, so every later command looked for them beside the target.
+    from pathlib import Path
+
+    example = Path(__file__).resolve().parents[1] / "examples" / "qgc_fence"
+    here, there = tmp_path / "here", tmp_path / "there"
+    here.mkdir(), there.mkdir()
+    (here / "fence.plan").write_bytes((example / "fence.plan").read_bytes())
+    (there / "scenario.json").write_text((example / "scenario.json").read_text())
+    (here / "scenario.json").symlink_to(there / "scenario.json")
+    plan = swarmplan.plan(str(here / "scenario.json"), max_evaluations=300)
+    assert plan.source["path"] == str(here / "scenario.json")
+    again, note = scenario_for_plan(plan.source, None)
+    assert again.content_hash() == plan.source["sha256"] and note is None
 
 
 def test_old_plans_without_a_record_fall_back_to_the_builtin_with_a_note():

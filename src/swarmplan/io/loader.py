@@ -96,7 +96,9 @@ def load_scenario(source: str | Path | dict | Scenario | None = None) -> Scenari
     if source is None:
         sc._builtin = True
     elif not isinstance(source, dict):
-        sc._path = str(Path(source).resolve())
+        # Absolute, links kept: the files it names are found from the folder it was read
+        # in (a linked scenario's charts beside the link, not beside its target).
+        sc._path = str(Path(source).absolute())
     return sc
 
 
