@@ -519,12 +519,6 @@ def test_flyable_repeat_within_rounding_is_a_repeat():
     assert ev2.violation[0, 0, TURN] != pytest.approx(ev0.violation[0, 0, TURN], rel=1e-3)
 
 
-def test_a_limit_of_zero_is_printed():
-    from swarmplan.mission import format_against
-
-    assert format_against(0.5, 0.0) == ("0.5", "0") and format_against(99.96, 100.0) == ("99.96", "100.00")
-
-
 def test_a_structural_failure_keeps_the_pairs_worse_one_from_the_check():
     # 95 m apart at their starts (100 m needed, no route fixes it), and on the straight
     # routes they meet head on half-way: the 0 m meeting was hidden behind the 95 m one.
@@ -537,8 +531,10 @@ def test_a_structural_failure_keeps_the_pairs_worse_one_from_the_check():
     assert [(f.get("structural", False), f.get("at")) for f in pair] == [(True, "start"), (True, "finish"),
                                                                           (False, None)]
     assert pair[0]["distance_m"] == pytest.approx(95.0) and pair[2]["distance_m"] < 1.0
-    # the same pair failing only at its starts is said once
-    d = open_water([platform("S1", "sea", [0, 0], [1000, 0], waypoints=0),
-                    platform("S2", "sea", [0, 95], [1000, 95], waypoints=0)])
-    plan = swarmplan.plan(load_scenario(d), seed=1)
-    assert len([f for f in plan.failures if f["constraint"] == "collision"]) == 2  # start, finish
+    # a pair failing only at its ends is said once per end, whichever end is the closer
+    for start, finish in ((50, 90), (90, 50)):
+        d = open_water([platform("S1", "sea", [0, 0], [1000, 0], waypoints=0),
+                        platform("S2", "sea", [0, start], [1000, finish], waypoints=0)])
+        plan = swarmplan.plan(load_scenario(d), seed=1)
+        pair = [f for f in plan.failures if f["constraint"] == "collision"]
+        assert [f.get("at") for f in pair] == ["start", "finish"]

@@ -190,6 +190,16 @@ def test_a_scenario_with_a_link_not_needed_round_trips():
     sc = load_scenario(d)
     assert sc.to_dict()["communication_overrides"] == [{"between": ["S1", "A1"], "range_m": None}]
     assert load_scenario(sc.to_dict()) == sc
+    # and its hash is what it was (the null range was left out of it): its plans stay valid
+    body = sc.to_dict()
+    body["communication_overrides"] = [{"between": ["S1", "A1"]}]
+    for key in ("name", "description", "solver", "tolerance", "arrival_window_s"):
+        body.pop(key, None)
+    body["platforms"] = [{k: v for k, v in p.items() if k not in ("waypoints", "altitude_m")} for p in body["platforms"]]
+    import hashlib
+
+    text = json.dumps(body, sort_keys=True, separators=(",", ":"), allow_nan=False)
+    assert sc.content_hash() == "sha256:" + hashlib.sha256(text.encode()).hexdigest()
 
 
 # -- unreadable and truncated files -------------------------------------------------

@@ -227,6 +227,8 @@ def check_cmd(
         planned = Plan.read(plan_file)
         made_for = planned.source
         result = check(scenario, planned, time_check=time_check, constraint_mode=mode, tolerance=envelope)
+        window = planned.arrival_window_s or 0.0
+        own = _scenario_window(scenario) if window > 0.0 else 0.0
         if tolerances:
             from .robustness import tolerances as exact_tolerances
 
@@ -244,8 +246,6 @@ def check_cmd(
         delay, pct = planned.envelope
         err.print(f"note: the discrete check has no execution envelope: the plan, made for departures up to {delay:g} s "
                   f"late and speeds within {pct:g} %, is checked as scheduled", highlight=False, soft_wrap=True)
-    window = planned.arrival_window_s or 0.0
-    own = _scenario_window(scenario) if window > 0.0 else 0.0
     if window > own:
         err.print(f"note: the plan is checked with the arrival window it was made for ({window:g} s: arrivals "
                   f"spread over it), wider than its scenario's ({own:g} s)", highlight=False, soft_wrap=True)

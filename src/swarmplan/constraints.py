@@ -415,11 +415,12 @@ def hold_drifts(tables: Tables, travel: np.ndarray, holds: np.ndarray, fast: np.
     if not tables.flowing:
         return out
     dep = np.zeros(n)
-    t_end = departures_into(np.asarray(travel, dtype=float), dep, 0.0, np.asarray(holds, dtype=float))
+    t_end = departures_into(np.asarray(travel, dtype=float), dep, tables.t_floor, np.asarray(holds, dtype=float))
     if tables.env_delay > 0.0 or tables.env_speed > 0.0:  # the last moment anybody may be under way
         t_end = max(t_end, float((dep + tables.env_delay + travel / slow).max(initial=0.0)))
     for p in range(n):
-        out[p] = _drift_of(tables, p, float(dep[p]), float(travel[p]), float(fast[p]), float(t_end))
+        if tables.active[p]:
+            out[p] = _drift_of(tables, p, float(dep[p]), float(travel[p]), float(fast[p]), float(t_end))
     return out
 
 

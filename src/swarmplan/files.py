@@ -344,16 +344,16 @@ def atomic_path(path: str | Path, suffix: str | None = None) -> Iterator[Path]:
                                    dir=path.parent)
         os.close(fd)
         tmp_path = Path(tmp)
-        # mkstemp makes 0600: give the usual mode, or the mode of the file it replaces
-        # (a plan kept private stays private).
+        yield tmp_path
+        with open(tmp_path, "rb+") as written:  # on the disk before it takes the name: a power cut
+            os.fsync(written.fileno())           # leaves the old file or the new, never an empty one
+        # mkstemp makes 0600: give the usual mode, or the mode of the file it replaces (a plan
+        # kept private stays private); after the writing, which a read-only mode would stop.
         try:
             mode = stat.S_IMODE(os.stat(path).st_mode) if path.is_file() else 0o666 & ~_umask()
         except OSError:
             mode = 0o666 & ~_umask()
         os.chmod(tmp_path, mode)
-        yield tmp_path
-        with open(tmp_path, "rb") as written:  # on the disk before it takes the name: a power cut
-            os.fsync(written.fileno())          # leaves the old file or the new, never an empty one
         os.replace(tmp_path, path)
     except BaseException as exc:
         if tmp_path is not None:

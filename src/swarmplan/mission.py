@@ -376,14 +376,17 @@ def with_failures_first(mission: Mission, first: list[dict], feasible: bool | No
     def key(f):  # a vehicle's station keeping is said apart from its other turning failures
         return f["constraint"], tuple(f["platforms"]), bool(f.get("station"))
 
-    def worse(f, g) -> bool:  # the check's own failure of a pair is worse than the structural one
-        if "distance_m" not in f or "distance_m" not in g:
-            return False
-        if f["constraint"] == "collision":
-            return f["distance_m"] < g["distance_m"] - 1e-9  # closer elsewhere than at the ends
-        return f["constraint"] == "communication" and f["distance_m"] > g["distance_m"] + 1e-9
+    said: dict = {}  # each key's structural failures (a pair's start and finish)
+    for f in first:
+        said.setdefault(key(f), []).append(f)
 
-    said = {key(f): f for f in first}
+    def worse(f, given) -> bool:  # the check's own failure of a pair is worse than every structural one
+        if "distance_m" not in f or any("distance_m" not in g for g in given):
+            return False
+        if f["constraint"] == "collision":  # closer elsewhere than at the ends
+            return f["distance_m"] < min(g["distance_m"] for g in given) - 1e-9
+        return f["constraint"] == "communication" and f["distance_m"] > max(g["distance_m"] for g in given) + 1e-9
+
     rest = [f for f in mission.failures if key(f) not in said or worse(f, said[key(f)])]
     return dataclasses.replace(mission, failures=first + rest,
                                feasible=mission.feasible if feasible is None else feasible)
@@ -395,7 +398,7 @@ def format_against(value: float, limit: float) -> tuple[str, str]:
     for digits in range(1, 7):
         a, b = f"{value:.{digits}f}", f"{limit:.{digits}f}"
         if a != b:
-            return a, (b.rstrip("0").rstrip(".") or "0") if digits == 1 else b
+            return a, b.rstrip("0").rstrip(".") if digits == 1 else b
     return f"{value:.6g}", f"{limit:.6g}"
 
 

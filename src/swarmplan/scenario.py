@@ -676,6 +676,10 @@ class Scenario(_Model):
         # so is its altitude layer: the plan records both, and the check judges them.
         body["platforms"] = [{k: v for k, v in p.items() if k not in ("waypoints", "altitude_m")}
                              for p in body["platforms"]]
+        # An override's null range was absent from the dump before it was kept: hashed so still.
+        for entry in body.get("communication_overrides", []):
+            if entry.get("range_m") is None:
+                entry.pop("range_m", None)
         # A gridded flow counts by its grid: where its file was (a path as typed, relative or
         # not) and the text of its start time (in the grid's times) are not the problem.
         for dom in (body.get("domains") or {}).values():

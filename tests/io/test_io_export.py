@@ -624,6 +624,11 @@ def test_mission_reader_lists_what_it_does_not_read(tmp_path):
     path.write_text(json.dumps(doc))
     back = read_qgc_mission(path)
     assert back["home"][2] == 0.0 and back["waypoints"][0][2] == 0.0
+    doc["mission"]["plannedHomePosition"] = [-35.2, 174.1, "high"]
+    path.write_text(json.dumps(doc))
+    with pytest.raises(ScenarioError, match=r"plannedHomePosition: the altitude must be a number of metres or null"):
+        read_qgc_mission(path)
+    doc["mission"]["plannedHomePosition"] = [-35.2, 174.1, 0]
     doc["mission"]["items"][1]["params"] = [0, 2, 0, None, -35.2]
     path.write_text(json.dumps(doc))
     with pytest.raises(ScenarioError, match=r"^m\.plan: mission\.items\[1\]\.params: must be 7 numbers"):

@@ -394,8 +394,20 @@ def _position(item: dict, params: list, field: str) -> list[float]:
     lat_lon_alt = params[4:7] if params[4] is not None else item.get("coordinate")
     if not isinstance(lat_lon_alt, list) or len(lat_lon_alt) != 3:
         raise ScenarioError(f"{field}.params: params 5-7 must be latitude, longitude, altitude")
-    alt = lat_lon_alt[2]
-    return _lonlat(lat_lon_alt, field) + [float(alt) if _number(alt) else 0.0]  # null: no altitude given
+    return _lonlat(lat_lon_alt, field) + [_altitude(lat_lon_alt[2], field)]
+
+
+def _altitude(alt, field: str) -> float:
+    """A position's altitude, metres: 0 for none (null), else a finite number."""
+    if alt is None:
+        return 0.0
+    try:
+        value = float(alt)
+    except (TypeError, ValueError):
+        value = math.nan
+    if isinstance(alt, bool) or not math.isfinite(value):
+        raise ScenarioError(f"{field}: the altitude must be a number of metres or null, got {brief(alt)}")
+    return value
 
 
 def _utc_wait(wait: dict, reached_s: float, start_time) -> float | None:
@@ -465,7 +477,7 @@ def read_qgc_mission(plan_path, *, start_time=None) -> dict:
     home = mission.get("plannedHomePosition")
     out = {
         "home": _lonlat(home, f"{name}: mission.plannedHomePosition")
-        + [float(home[2]) if len(home) > 2 and _number(home[2]) else 0.0],
+        + [_altitude(home[2], f"{name}: mission.plannedHomePosition") if len(home) > 2 else 0.0],
         "waypoints": [], "takeoff": None, "speed_mps": None, "speed_type": None, "told_speed_mps": None, "wait": None, "finish": None,
         "departure_s": None, "arrival_s": None, "ignored": [],
         "vehicle_type": mission.get("vehicleType"),
