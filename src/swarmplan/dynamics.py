@@ -168,7 +168,9 @@ def turn_angles(points) -> np.ndarray:
 
 
 def corner_speeds(angles, speed_mps: float, dyn: Dynamics) -> np.ndarray:
-    """The highest speed through each corner, m/s (``angles`` in radians, see the module notes)."""
+    """The highest speed through each corner between long legs, m/s (``angles`` in
+    radians, see the module notes; short legs cap the radius further, as
+    :func:`waypoint_speeds_into` does)."""
     th = np.asarray(angles, dtype=float)
     if math.isinf(dyn.lateral_accel_mps2):
         return np.full(th.shape, float(speed_mps))
@@ -244,7 +246,8 @@ def leg_time_nb(u0, u1, length, v, row):
 @njit(cache=True)
 def waypoint_speeds_into(pts, o, m, v, row, u):
     """The speed at each point of the path ``pts[o:o + m]``, m/s, into ``u[:m]``: the
-    start and the stop, each corner's :func:`corner_speeds`, then made reachable."""
+    start and the stop, each corner's :func:`corner_speeds` with its radius capped by its
+    legs (the module notes), then made reachable."""
     u[0] = v if row[5] > 0.0 else 0.0
     u[m - 1] = v if row[6] <= 0.0 else 0.0
     for k in range(1, m - 1):
