@@ -165,6 +165,27 @@ def test_the_nominal_rollout_reproduces_the_plan_with_dynamics():
     assert times[0] == pytest.approx(planned, rel=1e-12, abs=1e-9)
 
 
+def test_a_rollout_at_no_error_is_where_the_check_measured_a_start_from_rest():
+    # S2 crosses S1's first leg 20 m ahead of S1's start just after S1 leaves from rest.
+    # The rollouts moved S1 at constant speed between its passing times, ahead of both its
+    # ramp and the check's held coordinate: 9.5 m from S2 where the check measured 12.5 m,
+    # so the plan the check passes failed in its own nominal rollout.
+    from swarmplan.plan import plan_of
+    from swarmplan.robustness import rollouts
+
+    paths = [[(0.0, 0.0), (1000.0, 0.0), (2000.0, 0.0)], [(20.0, -800.0), (20.0, 0.0), (20.0, 1610.0)]]
+    pr, x, checked_mission = checked(paths, [5.0, 4.0], safety=5.5)
+    assert checked_mission.feasible
+    m = rollouts.mission(plan_of(checked_mission), pr.scenario)
+    nominal = rollouts.as_planned(m)
+    assert nominal.collision[0, 0] >= 0.0  # 18.7 m apart, 11 m needed
+    loose = rollouts.timed(m, m.planned_times[None, :], np.zeros((1, m.n)), np.ones(1, dtype=bool), np.full(1, -1))
+    assert loose.collision[0, 0] < 0.0  # the old motion: 9.5 m
+    # and the Monte-Carlo rollouts with no error at all agree
+    out = rollouts.simulate(m, np.ones((1, m.n)), np.zeros((1, m.n)))
+    assert out.collision[0, 0] == pytest.approx(nominal.collision[0, 0], abs=1e-9)
+
+
 def test_a_bad_timing_is_refused_in_one_line(tmp_path, cli):
     raw = json.loads(json.dumps(scenario(PATHS, [5.0, 4.0], timing=None).to_dict()))
     raw["timing"] = "fast"

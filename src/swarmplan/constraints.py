@@ -1470,6 +1470,37 @@ def checked_times(tables: Tables, pts: np.ndarray, cum: np.ndarray, off: np.ndar
     return times, unflyable, fast, slow
 
 
+def checked_ramps(tables: Tables, pts: np.ndarray, cum: np.ndarray, off: np.ndarray,
+                  holds: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """(shift, tail) (n,) seconds of each platform's start from rest and final stop, as
+    the kernels time them (:func:`checked_times`; zeros at constant speed)."""
+    n = off.shape[0] - 1
+    times = np.empty(len(pts))
+    travel, dep, unflyable, fast, slow, dev, shift, tail = (np.zeros(n) for _ in range(8))
+    tb = tables._replace(active=np.ones(n, dtype=np.int64))
+    hold = np.zeros(n) if holds is None else np.ascontiguousarray(holds, dtype=np.float64)
+    _timing(np.ascontiguousarray(pts, dtype=np.float64), np.ascontiguousarray(cum, dtype=np.float64),
+            np.ascontiguousarray(off, dtype=np.int64), tb, times, travel, dep, unflyable, fast, slow, dev, shift,
+            tail, hold)
+    return shift, tail
+
+
+def hold_ramps(times: np.ndarray, off: np.ndarray, shift: np.ndarray, tail: np.ndarray) -> np.ndarray:
+    """The pair checks' time coordinate from true passing times (:func:`_hold_ramps`):
+    ``times`` (R, N) seconds after departure, each platform's points after its start
+    ``shift`` (R, n) seconds sooner and its finish ``tail`` seconds sooner still.  A
+    platform flown on it departs ``shift`` seconds later: it waits at its start through
+    its ramp from rest, then passes its points when it truly does (0 ``shift`` and
+    ``tail``, constant speed: the times as they are).  A copy."""
+    out = np.array(times, dtype=float, copy=True)
+    for p in range(len(off) - 1):
+        o, last = int(off[p]), int(off[p + 1]) - 1
+        if last > o:
+            out[:, o + 1:last + 1] -= shift[:, p:p + 1]
+            out[:, last] -= tail[:, p]
+    return out
+
+
 def _polyline_arrays(tables: Tables, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     n_pts = tables.pt_off[tables.speed.shape[0]]
     pts = np.empty((n_pts, 2))

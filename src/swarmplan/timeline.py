@@ -332,7 +332,7 @@ def leg_times_into(pts, cum, o, m, v, wx, wy, spread, tcum, fdata, fshape, fmeta
 
 
 @njit(cache=True)
-def leg_times_batch(pts, cum, off, v, flow, spread, times, unflyable, fast, slow, dyn):
+def leg_times_batch(pts, cum, off, v, flow, spread, times, unflyable, fast, slow, dyn, shift, tail):
     """:func:`leg_times_into` for every platform of several timings.
 
     Parameters
@@ -342,6 +342,7 @@ def leg_times_batch(pts, cum, off, v, flow, spread, times, unflyable, fast, slow
     spread : fraction, the envelope's speed band
     times : (R, N) receives seconds after departure; unflyable, fast, slow : (R, n)
     dyn : (n, DYN_COLS) each platform's dynamics (zeros: constant speed)
+    shift, tail : (R, n) receive the seconds of the start from rest and of the final stop
     """
     n = off.shape[0] - 1
     none = np.zeros((0, 2))
@@ -350,11 +351,13 @@ def leg_times_batch(pts, cum, off, v, flow, spread, times, unflyable, fast, slow
     for r in range(v.shape[0]):
         for p in range(n):
             o = off[p]
-            u, f, s, _, _, _ = leg_times_into(pts, cum, o, off[p + 1] - o, v[r, p], flow[r, p, 0], flow[r, p, 1], spread,
-                                        times[r], none, steady, meta, 0.0, dyn[p])
+            u, f, s, _, sh, ta = leg_times_into(pts, cum, o, off[p + 1] - o, v[r, p], flow[r, p, 0], flow[r, p, 1],
+                                                spread, times[r], none, steady, meta, 0.0, dyn[p])
             unflyable[r, p] = u
             fast[r, p] = f
             slow[r, p] = s
+            shift[r, p] = sh
+            tail[r, p] = ta
 
 
 @njit(cache=True, inline="always")

@@ -97,8 +97,8 @@ def _margin_fn(sub: Mission, p: int, make: Callable[[float], tuple[np.ndarray, n
 
     def margin(x: float):
         factor, delay = make(x)
-        times, ok = passing_each(sub, factor[None, :], flow)
-        out = as_planned(sub, p, times, delay[p:p + 1], ok[:, p])
+        times, ok, ramps = passing_each(sub, factor[None, :], flow)
+        out = as_planned(sub, p, times, delay[p:p + 1], ok[:, p], ramps)
         if not out.flyable[0]:
             return -math.inf, ("unflyable", -1)
         col = np.where(np.isnan(out.collision[0]), np.inf, out.collision[0])

@@ -32,7 +32,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..constraints import Tables, checked_paths, checked_times, hold_drifts, pair_extremes_timed
+from ..constraints import (Tables, checked_paths, checked_ramps, checked_times, hold_drifts, hold_ramps,
+                           pair_extremes_timed)
 from ..timeline import departures, leg_times_batch
 from .model import ErrorModel
 
@@ -72,6 +73,7 @@ class Mission:
     planned_times: np.ndarray | None = None  # (N,) s after departure, the plan's passing times
     env_fast: np.ndarray | None = None  # (n,) the envelope's fastest progress relative to the plan
     env_slow: np.ndarray | None = None  # (n,) and its slowest (leg_times_into)
+    ramps: tuple | None = None  # ((n,), (n,)) s, the planned start from rest and final stop (timing: dynamics)
 
     @property
     def n(self) -> int:
@@ -124,6 +126,7 @@ def mission(plan, scenario=None, constraint_mode: str | None = None) -> Mission:
     length = cum[off[1:] - 1]
     holds = problem.holds(x)
     planned, _, fast, slow = checked_times(problem.tables, pts, cum, off, holds)
+    ramps = checked_ramps(problem.tables, pts, cum, off, holds) if problem.tables.dyn.any() else None
     owner = np.full(len(pts) - 1, -1, dtype=np.int64)
     for p in range(n):
         owner[off[p]:off[p + 1] - 1] = p
@@ -142,7 +145,7 @@ def mission(plan, scenario=None, constraint_mode: str | None = None) -> Mission:
         turning_ok=(ev.raw.turning[0] + hold_drifts(problem.tables, ev.travel_time[0], holds, fast, slow).sum(axis=1))
         <= 0.0,
         constraint_mode=problem.constraint_mode, scenario=sc.name, tolerance=problem.tolerance,
-        flow=problem.tables.flow.copy(), cum=cum, planned_times=planned, env_fast=fast, env_slow=slow)
+        flow=problem.tables.flow.copy(), cum=cum, planned_times=planned, env_fast=fast, env_slow=slow, ramps=ramps)
 
 
 # -- re-timing and checking ---------------------------------------------------------
@@ -174,25 +177,27 @@ def passing_times(m: Mission, factor: np.ndarray, flow: np.ndarray) -> tuple[np.
     flyable : (R,) bool
     unflyable_vehicle : (R,) int, the first vehicle with an unflyable leg (-1: none)
     """
-    times, ok = passing_each(m, factor, flow)
+    times, ok, _ = passing_each(m, factor, flow)
     flyable = ok.all(axis=1)
     bad = np.where(flyable, -1, np.argmin(ok, axis=1)) if m.n else np.full(len(flyable), -1)
     return times, flyable, bad
 
 
-def passing_each(m: Mission, factor: np.ndarray, flow: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(times (R, N) s, flyable (R, n) bool per vehicle) of :func:`passing_times`."""
+def passing_each(m: Mission, factor: np.ndarray, flow: np.ndarray) -> tuple[np.ndarray, np.ndarray, tuple | None]:
+    """(times (R, N) s, flyable (R, n) bool per vehicle, ramps) of :func:`passing_times`;
+    ``ramps`` (shift, tail), each (R, n) s, the start from rest and final stop of each
+    vehicle's speed profile (None at constant speed: :func:`timed` flies them as the check does)."""
     factor = np.atleast_2d(np.asarray(factor, dtype=float))
     R = factor.shape[0]
     flow = np.ascontiguousarray(np.broadcast_to(np.asarray(flow, dtype=float), (R, m.n, 2)))
     times = np.zeros((R, len(m.pts)))
-    unflyable, fast, slow = (np.empty((R, m.n)) for _ in range(3))
+    unflyable, fast, slow, shift, tail = (np.empty((R, m.n)) for _ in range(5))
     moving = factor > 0.0  # the ground speed of a negative speed would pass for its opposite's
     # The planning kernels' one leg-duration computation (ground speed per piece, the
     # vehicles' dynamics when the scenario times them so).
     leg_times_batch(m.pts, m.cum, m.off, m.speed[None, :] * np.where(moving, factor, 1.0), flow, 0.0, times,
-                    unflyable, fast, slow, m.tables.dyn)
-    return times, (unflyable <= 0.0) & moving
+                    unflyable, fast, slow, m.tables.dyn, shift, tail)
+    return times, (unflyable <= 0.0) & moving, (shift, tail) if m.tables.dyn.any() else None
 
 
 def simulate(m: Mission, factor: np.ndarray, delay: np.ndarray, flow: np.ndarray | None = None) -> Outcome:
@@ -208,32 +213,50 @@ def simulate(m: Mission, factor: np.ndarray, delay: np.ndarray, flow: np.ndarray
     -------
     Outcome
     """
-    times, flyable, bad = passing_times(m, factor, np.zeros((m.n, 2)) if flow is None else flow)
-    return timed(m, times, delay, flyable, bad)
+    times, ok, ramps = passing_each(m, factor, np.zeros((m.n, 2)) if flow is None else flow)
+    flyable = ok.all(axis=1)
+    bad = np.where(flyable, -1, np.argmin(ok, axis=1)) if m.n else np.full(len(flyable), -1)
+    return timed(m, times, delay, flyable, bad, ramps)
 
 
 def as_planned(m: Mission, moved: int | None = None, times: np.ndarray | None = None,
-               delay: np.ndarray | None = None, flyable: np.ndarray | None = None) -> Outcome:
+               delay: np.ndarray | None = None, flyable: np.ndarray | None = None,
+               ramps: tuple | None = None) -> Outcome:
     """The plan flown as planned (its own passing times, in its own flow): every vehicle,
     or every vehicle but ``moved``, which passes its points at ``times`` (R, N) s (its
-    columns are used) after a departure ``delay`` (R,) s late, ``flyable`` (R,) bool."""
+    columns are used) after a departure ``delay`` (R,) s late, ``flyable`` (R,) bool, with
+    its speed profile's ``ramps`` (:func:`passing_each`)."""
+    planned_ramps = None if m.ramps is None else (m.ramps[0][None, :], m.ramps[1][None, :])
     if moved is None:
-        return timed(m, m.planned_times[None, :], np.zeros((1, m.n)), np.ones(1, dtype=bool), np.full(1, -1))
+        return timed(m, m.planned_times[None, :], np.zeros((1, m.n)), np.ones(1, dtype=bool), np.full(1, -1),
+                     planned_ramps)
     R = times.shape[0]
     planned = np.repeat(m.planned_times[None, :], R, axis=0)
     own = slice(int(m.off[moved]), int(m.off[moved + 1]))
     planned[:, own] = times[:, own]
     late = np.zeros((R, m.n))
     late[:, moved] = delay
-    return timed(m, planned, late, flyable, np.where(flyable, -1, moved))
+    if planned_ramps is not None:
+        shift, tail = (np.repeat(r, R, axis=0) for r in planned_ramps)
+        if ramps is not None:
+            shift[:, moved], tail[:, moved] = ramps[0][:, moved], ramps[1][:, moved]
+        planned_ramps = (shift, tail)
+    return timed(m, planned, late, flyable, np.where(flyable, -1, moved), planned_ramps)
 
 
-def timed(m: Mission, times: np.ndarray, delay: np.ndarray, flyable: np.ndarray, bad: np.ndarray) -> Outcome:
+def timed(m: Mission, times: np.ndarray, delay: np.ndarray, flyable: np.ndarray, bad: np.ndarray,
+          ramps: tuple | None = None) -> Outcome:
     """Measure every pair of ``m`` whose vehicles pass their points at ``times`` (R, N) s
     after departures ``delay`` (R, n) s late (``flyable`` (R,) bool, ``bad`` (R,) the
-    first unflyable vehicle or -1)."""
+    first unflyable vehicle or -1).  With ``ramps`` (shift, tail), each (R, n) s, a speed
+    profile's start from rest and stop: the vehicles move on the check's time coordinate
+    (:func:`~swarmplan.constraints.hold_ramps`), waiting at their starts through the ramp,
+    so a rollout at no error is where the check measured it."""
     delay = np.atleast_2d(np.asarray(delay, dtype=float))
     dep = m.departure[None, :] + delay
+    if ramps is not None:
+        times = hold_ramps(times, m.off, ramps[0], ramps[1])
+        dep = dep + ramps[0]
     dmin, tmin, dmax, tmax = pair_extremes_timed(m.tables, m.pts, m.off, np.ascontiguousarray(times), dep)
     with np.errstate(invalid="ignore"):
         collision = dmin - m.safe[None, :]
@@ -298,9 +321,10 @@ def run_chunk(m: Mission, errors: ErrorModel, seed: np.random.SeedSequence, size
     e = rng.normal(0.0, errors.speed_sd, size=(size, n))
     d = rng.uniform(0.0, errors.delay_max_s, size=(size, n))
     flow = errors.flows(m.surface)
-    times, ok = passing_each(m, 1.0 + e, flow)
+    times, ok, ramps = passing_each(m, 1.0 + e, flow)
     flyable = ok.all(axis=1)
-    out = timed(m, times, d, flyable, np.where(flyable, -1, np.argmin(ok, axis=1)) if n else np.full(size, -1))
+    out = timed(m, times, d, flyable, np.where(flyable, -1, np.argmin(ok, axis=1)) if n else np.full(size, -1),
+                ramps)
     col_fail, link_fail = _fails(out)
     static_ok = bool(m.fence_ok.all() and m.turning_ok.all())
     pair_fail = col_fail | link_fail
@@ -312,7 +336,7 @@ def run_chunk(m: Mission, errors: ErrorModel, seed: np.random.SeedSequence, size
     involved[rows, m.pair_j[cols]] = True
     alone = np.zeros((size, n), dtype=bool)
     for p in range(n):  # p with its errors, everybody else as planned (in the plan's own flow)
-        o = as_planned(m.restricted(m.pairs_of(p)), p, times, d[:, p], ok[:, p])
+        o = as_planned(m.restricted(m.pairs_of(p)), p, times, d[:, p], ok[:, p], ramps)
         cf, lf = _fails(o)
         alone[:, p] = ~o.flyable | cf.any(axis=1) | lf.any(axis=1) | ~m.fence_ok[p] | ~m.turning_ok[p]
     worst_col, worst_col_pair = _worst(out.collision)
