@@ -184,6 +184,15 @@ def test_a_rollout_at_no_error_is_where_the_check_measured_a_start_from_rest():
     # and the Monte-Carlo rollouts with no error at all agree
     out = rollouts.simulate(m, np.ones((1, m.n)), np.zeros((1, m.n)))
     assert out.collision[0, 0] == pytest.approx(nominal.collision[0, 0], abs=1e-9)
+    # Its delay search steps by its fastest speed as flown (a ramp on that coordinate is a
+    # quicker piece than the true one); a speed error changes the ramps: no speed search.
+    from swarmplan.robustness.certified import _fastest, tolerances_of
+
+    true_fastest = max(float(np.max(np.diff(m.cum[a:b]) / np.diff(m.planned_times[a:b])))
+                       for a, b in zip(m.off[:-1], m.off[1:]))
+    assert max(_fastest(m, p) for p in range(m.n)) > true_fastest
+    found = tolerances_of(m)
+    assert [t["speed_searched"] for t in found] == [False, False] and all("delay_s" in t for t in found)
 
 
 def test_a_bad_timing_is_refused_in_one_line(tmp_path, cli):

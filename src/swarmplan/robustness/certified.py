@@ -27,6 +27,7 @@ from typing import Callable, NamedTuple, Optional
 
 import numpy as np
 
+from ..constraints import hold_ramps
 from .rollouts import Mission, as_planned, mission, passing_each
 
 #: Metres: the tolerance searches resolve each margin to this (see the module docstring).
@@ -127,9 +128,14 @@ def delay_cap(m: Mission, p: int) -> float:
 
 
 def _fastest(m: Mission, p: int) -> float:
-    """m/s: vehicle ``p``'s fastest ground speed as planned (over its pieces)."""
+    """m/s: vehicle ``p``'s fastest ground speed as planned (over its pieces), as it is
+    flown: on the check's time coordinate, whose ramps from rest and to a stop are quicker
+    pieces than the true ones (:func:`~swarmplan.robustness.rollouts.timed`)."""
     own = slice(int(m.off[p]), int(m.off[p + 1]))
-    took, length = np.diff(m.planned_times[own]), np.diff(m.cum[own])
+    times = m.planned_times
+    if m.ramps is not None:
+        times = hold_ramps(times[None, :], m.off, m.ramps[0][None, :], m.ramps[1][None, :])[0]
+    took, length = np.diff(times[own]), np.diff(m.cum[own])
     moving = (length > 0.0) & (took > 0.0)
     return float((length[moving] / took[moving]).max(initial=m.speed[p]))
 
@@ -147,7 +153,8 @@ def tolerances_of(m: Mission, tol_m: float = TOL_M) -> list[dict]:
     ``speed_error_plus`` and ``speed_error_minus`` (relative, e.g. 0.05 = 5 % faster,
     -0.04 = 4 % slower; ``None``: beyond the searched factor), their brackets; what fails
     first (``limited_by``); ``holds_as_planned`` (its constraints hold at no error);
-    ``speed_searched`` False for a vehicle in a current or wind (no speed tolerances),
+    ``speed_searched`` False for a vehicle in a current or wind or timed by its dynamics
+    (no speed tolerances),
     ``searched`` False in a gridded one (nothing certified).
     """
     out = []
@@ -156,6 +163,9 @@ def tolerances_of(m: Mission, tol_m: float = TOL_M) -> list[dict]:
         sub = m.restricted(pairs)
         ones, zeros = np.ones(m.n), np.zeros(m.n)
         flowing, gridded = _flows_on(m, p)
+        # A speed error through a flow, or under the vehicle's dynamics (its ramps change
+        # with its speed, and stop fitting a short leg at once), has no bound to step by.
+        unstepped = flowing or bool(m.tables.dyn[p].any())
 
         def delayed(x, p=p):
             d = zeros.copy()
@@ -192,13 +202,13 @@ def tolerances_of(m: Mission, tol_m: float = TOL_M) -> list[dict]:
         else:
             u_cap = math.log(SPEED_FACTOR_CAP)
             searches = {"delay": first_failure(_margin_fn(sub, p, delayed), _fastest(m, p), delay_cap(m, p), tol_m)}
-            if flowing:
+            if unstepped:
                 searches.update(plus=None, minus=None)
             else:
                 searches.update(plus=first_failure(_margin_fn(sub, p, scaled), m.length[p], u_cap, tol_m),
                                 minus=first_failure(_margin_fn(sub, p, lambda u, p=p: scaled(u, p, -1.0)),
                                                     m.length[p], u_cap, tol_m))
-        if flowing:
+        if unstepped:
             entry["speed_searched"] = False
         b = searches["delay"]
         entry["delay_s"], entry["delay_s_bracket"] = _value(b, lambda x: x, unlimited=True)
