@@ -231,6 +231,8 @@ MAGNITUDES = [
     ("id-newline", _p0(id="U1\nerror: fake"), r"platforms[0].id: must not contain control characters (found '\n')"),
     ("id-bidi", _p0(id="U1\u202e"), r"platforms[0].id: must not contain control characters (found '\u202e')"),
     ("name-escape", lambda d: d.update(name="lake\x07"), r"name: must not contain control characters (found '\x07')"),
+    ("domain-named-polygon", lambda d: d["domains"].update(polygon={**d["domains"]["air"], "altitude_m": -5}),
+     "domains.polygon.altitude_m: must be >= 0"),  # a name, not the tag pydantic puts after keep_in
     ("domain-name-escape", lambda d: d.update(domains={**d["domains"], "\x1bsea": d["domains"]["sea"]}),
      r"domains.'\x1bsea': must not contain control characters (found '\x1b')"),
 ]

@@ -61,12 +61,25 @@ class FieldError(ValueError):
 # -- validation errors as one line ----------------------------------------------
 
 
+#: The tags pydantic puts in a location after a field that holds a union: not what the user wrote.
+_TAGS = {"keep_in": ("circle", "polygon"), "keep_out": ("circle", "polygon"), "flow": ("steady_flow", "gridded_flow")}
+
+
+def _is_tag(loc: tuple, k: int) -> bool:
+    """Whether ``loc[k]`` is a union's tag: right after ``keep_in`` or ``flow``, or after an
+    index of ``keep_out`` (a domain or key the user named ``polygon`` is not one)."""
+    field = loc[k - 1] if k >= 1 and not isinstance(loc[k - 1], int) else loc[k - 2] if k >= 2 else None
+    if k >= 1 and isinstance(loc[k - 1], int) and field != "keep_out":
+        return False
+    return loc[k] in _TAGS.get(field, ())
+
+
 def _loc(loc: tuple) -> str:
     out = ""
-    for part in loc:
+    for k, part in enumerate(loc):
         if isinstance(part, int):
             out += f"[{part}]"
-        elif part in ("circle", "polygon", "[key]", "steady_flow", "gridded_flow"):
+        elif part == "[key]" or _is_tag(loc, k):
             continue  # discriminator tag or pydantic's mark of a key: not what the user wrote
         else:
             try:
