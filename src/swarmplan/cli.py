@@ -562,10 +562,12 @@ def export_cmd(
                                            finish=finish, margin_m=margin, fence_items=fence_items,
                                            air_temp_c=air_temp)
         texts = {}  # built (and checked) before anything is written
+        flown = {m.id: m.route for m in missions}  # the missions' routes, drawn as they fly
         if fmt in ("geojson", "all"):
-            texts["plan.geojson"] = io.geojson_text(sc_raw, mission, base_dir=base, crs=crs)
+            texts["plan.geojson"] = io.geojson_text(sc_raw, mission, base_dir=base, crs=crs, routes=flown)
         if fmt in ("kml", "all"):
-            texts["plan.kml"] = io.kml_document(sc_raw, mission, base_dir=base, crs=crs, start_time=start)
+            texts["plan.kml"] = io.kml_document(sc_raw, mission, base_dir=base, crs=crs, start_time=start,
+                                                routes=flown)
         # Every file goes into a folder beside the output first, then all move in together:
         # a failure (or a file that must not be replaced) leaves the output folder as it was.
         with staged_folder(output, inputs, kind="export", changes=changes) as staging:
@@ -573,7 +575,7 @@ def export_cmd(
             if fmt in ("csv", "all"):
                 geo_csv = io.export_inputs(sc_raw, mission, base, crs, "CSV export")[2] if geographic else None
                 written += io.export_schedule_files(mission, staging, geo=geo_csv, start_time=start,
-                                                    routes={m.id: m.route for m in missions})
+                                                    routes=flown)
             written += [write_text_atomic(staging / name, text) for name, text in texts.items()]
             if missions:
                 written += io.write_qgc_plans(missions, geo, staging, scenario_name=mission.name,

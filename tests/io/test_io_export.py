@@ -605,6 +605,41 @@ def test_the_geojson_draws_the_routes_the_missions_fly(example_plans, tmp_path, 
             assert len(flown) > len(platform["path"])  # the arcs' chords
 
 
+def test_an_export_of_all_draws_the_routes_its_missions_fly(example_plans, tmp_path, monkeypatch):
+    # The missions may tighten a flyable route's chords to keep a fence's margin; the KML and
+    # GeoJSON written beside them drew the 0.5 m chords instead.  Here a mission's route is
+    # moved by 1e-4 degree, as a tightening would change it: the drawings follow it.
+    import dataclasses
+
+    from swarmplan.cli import app
+    from swarmplan.io import qgc
+    from typer.testing import CliRunner
+
+    scenario, plan, geo = example_plans["paper_lake_flyable"]
+    (tmp_path / "s.json").write_text(json.dumps(scenario))
+    (tmp_path / "p.json").write_text(json.dumps(plan))
+    real = qgc.vehicle_missions
+
+    def moved(*args, **kw):
+        return [dataclasses.replace(m, route=dataclasses.replace(m.route, lonlat=m.route.lonlat + 1e-4))
+                for m in real(*args, **kw)]
+
+    monkeypatch.setattr(qgc, "vehicle_missions", moved)
+    monkeypatch.setattr("swarmplan.io.vehicle_missions", moved, raising=False)
+    out = tmp_path / "out"
+    r = CliRunner().invoke(app, ["export", str(tmp_path / "p.json"), "--scenario", str(tmp_path / "s.json"),
+                                 "--crs", LOCAL_CRS, "-o", str(out)])
+    assert r.exit_code == 0, r.output
+    doc = json.loads((out / "plan.geojson").read_text())
+    rows = list(csv.DictReader((out / "waypoints.csv").open()))
+    for f in (f for f in doc["features"] if f["properties"]["kind"] == "path"):
+        mine = np.array([[float(r["lon"]), float(r["lat"])] for r in rows if r["id"] == f["properties"]["id"]])
+        assert np.abs(np.asarray(f["geometry"]["coordinates"]) - mine).max() < 1e-7
+    kml = ET.parse(out / "plan.kml").getroot().iter("{http://www.opengis.net/kml/2.2}coordinates")
+    first = rows[0]
+    assert any(f"{float(first['lon']):.6f}"[:9] in (c.text or "") for c in kml)
+
+
 def test_mission_reader_lists_what_it_does_not_read(tmp_path):
     doc = {"fileType": "Plan", "version": 1, "geoFence": {}, "rallyPoints": {"points": [], "version": 2},
            "mission": {"version": 2, "firmwareType": 3, "plannedHomePosition": [-35.2, 174.1, 0], "items": [

@@ -67,7 +67,7 @@ def _fence_features(scenario: dict, geo: dict) -> list[dict]:
     return features
 
 
-def _path_features(mission, geo: dict) -> list[dict]:
+def _path_features(mission, geo: dict, routes: dict | None = None) -> list[dict]:
     features = []
     for v in mission.vehicles:
         props = {"kind": "path", "id": v.id, "domain": v.domain, "departure_s": v.departure_s,
@@ -75,7 +75,8 @@ def _path_features(mission, geo: dict) -> list[dict]:
                  "speed_mps": v.speed_mps, "plan_feasible": mission.feasible}
         # The route the vehicle flies, as the KML draws it: in flyable mode the checked flown
         # path (its arcs as chords), not the polyline's corners.
-        route = mission_route(v, mission.constraint_mode, lonlat_of=lambda xy: to_geographic(xy, geo))
+        route = (routes or {}).get(v.id) or mission_route(v, mission.constraint_mode,
+                                                           lonlat_of=lambda xy: to_geographic(xy, geo))
         coords = _positions(route.lonlat)
         if mission.scenario.layered:  # altitude layers: each position's z, metres above ground
             props["altitude_m"] = v.altitude_m
@@ -85,10 +86,12 @@ def _path_features(mission, geo: dict) -> list[dict]:
     return features
 
 
-def geojson_dict(scenario: dict, plan, *, base_dir=None, crs: str | None = None) -> dict:
-    """The FeatureCollection written by :func:`export_geojson`."""
+def geojson_dict(scenario: dict, plan, *, base_dir=None, crs: str | None = None, routes: dict | None = None) -> dict:
+    """The FeatureCollection written by :func:`export_geojson` (``routes``: as for
+    :func:`swarmplan.io.kml.kml_document`)."""
     scenario, mission, geo = export_inputs(scenario, plan, base_dir, crs, "GeoJSON (RFC 7946, WGS84 only)")
-    doc = {"type": "FeatureCollection", "features": _path_features(mission, geo) + _fence_features(scenario, geo)}
+    doc = {"type": "FeatureCollection",
+           "features": _path_features(mission, geo, routes) + _fence_features(scenario, geo)}
     # A foreign member (RFC 7946 section 6.1): readers that know it see the verdict.
     doc["swarmplan"] = {"scenario": mission.name, "feasible": mission.feasible, "warning": mission.warning()}
     return doc
@@ -135,6 +138,6 @@ def export_geojson(scenario: dict, plan, path, *, base_dir=None, crs: str | None
     return write_text_atomic(path, geojson_text(scenario, plan, base_dir=base_dir, crs=crs))
 
 
-def geojson_text(scenario: dict, plan, *, base_dir=None, crs: str | None = None) -> str:
+def geojson_text(scenario: dict, plan, *, base_dir=None, crs: str | None = None, routes: dict | None = None) -> str:
     """The text :func:`export_geojson` writes (JSON, no NaN or Infinity)."""
-    return json.dumps(geojson_dict(scenario, plan, base_dir=base_dir, crs=crs), allow_nan=False) + "\n"
+    return json.dumps(geojson_dict(scenario, plan, base_dir=base_dir, crs=crs, routes=routes), allow_nan=False) + "\n"

@@ -34,10 +34,13 @@ def _text(value) -> str:
 
 
 def kml_document(scenario: dict, plan, *, base_dir=None, crs: str | None = None,
-                 start_time: datetime | None = None) -> str:
-    """The KML text written by :func:`export_kml`."""
+                 start_time: datetime | None = None, routes: dict | None = None) -> str:
+    """The KML text written by :func:`export_kml`; ``routes`` {id: MissionRoute}, the
+    missions' own routes when they are exported beside it (their chords may have been
+    tightened to keep a fence's margin), else each checked vehicle's at 0.5 m."""
     import simplekml  # only for this export
 
+    flown = dict(routes or {})  # (``routes`` names the KML folder below)
     scenario, mission, geo = export_inputs(scenario, plan, base_dir, crs, "KML export")
     verdict = "" if mission.feasible else " (NOT FEASIBLE)"
     kml = simplekml.Kml(name=_text(mission.name) + verdict)
@@ -61,7 +64,8 @@ def kml_document(scenario: dict, plan, *, base_dir=None, crs: str | None = None,
     routes = kml.newfolder(name="routes")
     for n, v in enumerate(mission.vehicles):
         pid = _text(v.id)
-        route = mission_route(v, mission.constraint_mode, lonlat_of=lambda xy: to_geographic(xy, geo))
+        route = flown.get(v.id) or mission_route(v, mission.constraint_mode,
+                                                 lonlat_of=lambda xy: to_geographic(xy, geo))
         coords = [(float(lon), float(lat), v.altitude_m) for lon, lat in route.lonlat]
         folder = routes.newfolder(name=pid)
         altmode = simplekml.AltitudeMode.clamptoground if v.surface else simplekml.AltitudeMode.relativetoground
