@@ -253,7 +253,10 @@ def test_path_lonlat_moved_onto_a_keep_out_is_refused_and_never_exported(cli, tm
     doc = json.loads((tmp_path / "out" / "A1.plan").read_text())
     wps = np.array([i["params"][5:3:-1] for i in doc["mission"]["items"] if i["command"] in (16, 19)])
     expect = to_geographic(np.asarray(plan["platforms"][0]["path"]), sc.geo)
-    assert np.abs(wps - expect).max() < 1e-8  # the checked path, not the file's lon/lat
+    # the checked path's corners, not the file's lon/lat (with points put into a long leg
+    # where it bows in lon/lat)
+    hit = [int(np.flatnonzero(np.abs(wps - e).max(axis=1) < 1e-8)[0]) for e in expect]
+    assert hit == sorted(hit) and hit[0] == 0 and hit[-1] == len(wps) - 1
     assert not shapely.Polygon(to_geographic(np.asarray(fence.exterior.coords), sc.geo)).contains(
         shapely.MultiPoint(wps))
 

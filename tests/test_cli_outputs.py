@@ -5,6 +5,9 @@ from __future__ import annotations
 import csv
 import json
 
+import numpy as np
+
+from swarmplan.io.geo import transform_xy
 from swarmplan.report import FIGURES, GIF_NAME, HTML_NAME
 
 
@@ -46,6 +49,11 @@ def test_export_schedule_matches_the_plan(cli, tmp_path):
     mission = json.loads((tmp_path / "qgc" / "U1.plan").read_text())
     assert mission["fileType"] == "Plan" and mission["geoFence"]["version"] == 2
     waypoints = [i for i in mission["mission"]["items"] if i["command"] in (16, 19)]  # start (a loiter) and route
-    assert len(waypoints) == len(plan["platforms"][0]["path"])
+    # the path's points in order, with points put into the legs that bow in lon/lat (the
+    # lake's metres as UTM 60S lie 490 km west of its central meridian)
+    lonlat = np.array([i["params"][5:3:-1] for i in waypoints])
+    corners = transform_xy(plan["platforms"][0]["path"], "EPSG:32760", "EPSG:4326")
+    hit = [int(np.flatnonzero(np.abs(lonlat - c).max(axis=1) < 1e-8)[0]) for c in corners]
+    assert hit == sorted(hit) and hit[0] == 0 and hit[-1] == len(waypoints) - 1
     row = next(line.split() for line in res.stdout.splitlines() if line.split()[:1] == ["U1"])
     assert row[:3] == ["U1", "plane", "2/8/1"] and "ArduPilot missions" in res.stdout  # the table's row

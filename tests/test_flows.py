@@ -572,7 +572,9 @@ def test_missions_and_waypoints_follow_the_flow(lake_in_flows, tmp_path, cli):
         Problem(swarmplan.load_scenario(sc_path)).encode(swarmplan.Plan.read(plan_path).paths))
     rows = list(csv.DictReader((tmp_path / "out" / "waypoints.csv").open()))
     for v in checked.vehicles:
-        mine = [r for r in rows if r["id"] == v.id]
+        # the checked path's points (a long leg also gets points in between: it bows in lon/lat)
+        corners = {(round(float(x), 3), round(float(y), 3)) for x, y in v.checked_path}
+        mine = [r for r in rows if r["id"] == v.id and (float(r["x_m"]), float(r["y_m"])) in corners]
         times = v.passing_times()
         assert [float(r["arrival_s"]) for r in mine] == pytest.approx(times, abs=1e-3)
         fast, slow = v.envelope_pace

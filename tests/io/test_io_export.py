@@ -20,7 +20,7 @@ from shapely.geometry import LineString, Point, Polygon
 
 import swarmplan
 from swarmplan.errors import ScenarioError
-from swarmplan.io import from_geographic, parse_start_time, resolve_scenario
+from swarmplan.io import from_geographic, parse_start_time, resolve_scenario, to_geographic
 from swarmplan.io.firmware import LIMITS, Margins, fit_fences, firmware_limits
 from swarmplan.io._common import as_mission
 from swarmplan.io.kml import export_kml
@@ -72,11 +72,36 @@ def _local(latlon, geo) -> np.ndarray:
     return from_geographic(np.asarray(latlon, dtype=float)[:, ::-1], geo)
 
 
+def _read(lonlat, geo, closed: bool) -> np.ndarray:
+    """Lon/lat points as an autopilot reads them, each side straight in lon/lat (which bows
+    on the local plane): 64 points a side, on the local plane."""
+    ll = np.asarray(lonlat, dtype=float)
+    if closed:
+        ll = np.vstack([ll, ll[:1]])
+    u = np.linspace(0.0, 1.0, 65)[:-1]
+    dense = (ll[:-1, None, :] + u[None, :, None] * (ll[1:] - ll[:-1])[:, None, :]).reshape(-1, 2)
+    return from_geographic(dense if closed else np.vstack([dense, ll[-1:]]), geo)
+
+
+def _assert_follows(lonlat, platform: dict, geo: dict, tol: float = 0.5) -> None:
+    """A polyline route written in lon/lat: the plan's path corners in order, points put
+    in on its legs, and each leg as flown (straight in lon/lat) within ``tol`` metres of
+    the checked path."""
+    lonlat = np.asarray(lonlat, dtype=float)
+    corners = to_geographic(platform["path"], geo)
+    hit = [int(np.flatnonzero(np.abs(lonlat - c).max(axis=1) < 1e-7)[0]) for c in corners]
+    assert hit == sorted(hit) and hit[0] == 0 and hit[-1] == len(lonlat) - 1
+    path = LineString(platform["path"])
+    assert shapely.distance(shapely.points(from_geographic(lonlat, geo)), path).max() < 1e-3  # 1e-9 degree files
+    assert shapely.distance(shapely.points(_read(lonlat, geo, False)), path).max() <= tol
+
+
 def _exported_fences(doc: dict, geo: dict):
-    """The file's fences on the local plane: (inclusions, exclusions) as shapely geometries."""
+    """The file's fences on the local plane as the autopilot reads them: (inclusions,
+    exclusions) as shapely geometries."""
     inc, exc = [], []
     for p in doc["geoFence"]["polygons"]:
-        (inc if p["inclusion"] else exc).append(Polygon(_local(p["polygon"], geo)))
+        (inc if p["inclusion"] else exc).append(Polygon(_read(np.asarray(p["polygon"])[:, ::-1], geo, True)))
     for c in doc["geoFence"]["circles"]:
         disc = Point(_local([c["circle"]["center"]], geo)[0]).buffer(c["circle"]["radius"], quad_segs=256)
         (inc if c["inclusion"] else exc).append(disc)
@@ -84,8 +109,9 @@ def _exported_fences(doc: dict, geo: dict):
 
 
 def _route(doc: dict, geo: dict) -> LineString:
+    """The mission's route as flown: each leg straight in lon/lat."""
     items = [i for i in doc["mission"]["items"] if i["command"] in (16, 19)]
-    return LineString(_local([i["params"][4:6] for i in items], geo))
+    return LineString(_read(np.asarray([i["params"][4:6] for i in items])[:, ::-1], geo, False))
 
 
 def _as_written(f: dict) -> dict:
@@ -97,9 +123,13 @@ def _as_written(f: dict) -> dict:
     return {**f, "need": 0.0}  # no margin, or a chart's, which is in the fence
 
 
-def _shape(f):
+def _shape(f, geo=None):
+    """A fence on the local plane; with ``geo``, as an autopilot reads its vertices written
+    in lon/lat (each side straight in lon/lat)."""
     if f["type"] == "circle":
         return Point(f["center"]).buffer(f["radius"], quad_segs=256)
+    if geo is not None:
+        return Polygon(_read(to_geographic(f["points"], geo), geo, True))
     return Polygon(f["points"])
 
 
@@ -108,12 +138,13 @@ def _known_margin(f: dict) -> float:
     return f["applied_margin_m"] - f["chart_simplify_m"] if f.get("chart_simplify_m") is not None else 0.0
 
 
-def _written_free_space(scenario: dict, domain: str):
-    """Free space as written; a chart's fences moved back by the margin they keep from the chart."""
+def _written_free_space(scenario: dict, domain: str, geo: dict):
+    """Free space as written, read in lon/lat; a chart's fences moved back by the margin they
+    keep from the chart."""
     d = scenario["domains"][domain]
 
     def shape(f, sign):
-        return _shape(_as_written(f)).buffer(sign * _known_margin(f), quad_segs=64)
+        return _shape(_as_written(f), geo).buffer(sign * _known_margin(f), quad_segs=64)
 
     return shape(d["keep_in"], 1).difference(shapely.union_all([shape(f, -1) for f in d.get("keep_out", [])]))
 
@@ -150,13 +181,13 @@ def test_every_example_fits_the_firmware_and_stays_in_its_fence(example_plans, t
         assert all(route.distance(e) >= need for e in exc), (name, platform["id"])
         # conservative: the exported free space lies inside the scenario's as written
         free = inc[0].difference(shapely.union_all(exc)) if exc else inc[0]
-        assert _written_free_space(scenario, platform["domain"]).buffer(0.01).covers(free)
+        assert _written_free_space(scenario, platform["domain"], geo).buffer(0.01).covers(free)
         # and the route keeps each fence's own margin from it as written
         d = scenario["domains"][platform["domain"]]
         keep_in = _as_written(d["keep_in"])
-        assert _shape(keep_in).exterior.distance(route) >= keep_in["need"] - FILE_M
+        assert _shape(keep_in, geo).exterior.distance(route) >= keep_in["need"] - FILE_M
         for f in map(_as_written, d.get("keep_out", [])):
-            assert route.distance(_shape(f)) >= f["need"] - FILE_M, (name, platform["id"])
+            assert route.distance(_shape(f, geo)) >= f["need"] - FILE_M, (name, platform["id"])
 
 
 def test_bay_of_islands_fences_are_fitted_for_ardupilot_rover_and_px4(example_plans, tmp_path):
@@ -236,8 +267,8 @@ def test_a_mission_replayed_from_the_plan_file_keeps_the_schedule(example_plans,
         if start is not None:
             utc = parse_start_time(mine[-1]["arrival_utc"])
             assert abs((utc - START).total_seconds() - platform["arrival_s"]) < 0.01
-        if name == "paper_lake":  # polyline: the waypoints are the plan's path
-            assert len(flown) == len(platform["path"])
+        if name == "paper_lake":  # polyline: the waypoints are the plan's path, long legs split
+            _assert_follows([(lon, lat) for lat, lon, _ in flown], platform, geo)
 
 
 def test_mission_layout_per_vehicle_type_and_firmware(tmp_path, geo_scenario, make_plan):
@@ -388,7 +419,7 @@ def test_schedule_csv_has_utc_columns_with_a_start_time(tmp_path, geo_scenario, 
 
 
 def test_kml_parses_and_has_the_route_coordinates(tmp_path, example_plans):
-    scenario, plan, _ = example_plans["bay_of_islands"]
+    scenario, plan, geo = example_plans["bay_of_islands"]
     path = export_kml(scenario, plan, tmp_path / "plan.kml", start_time=START)
     ns = {"k": "http://www.opengis.net/kml/2.2", "gx": "http://www.google.com/kml/ext/2.2"}
     root = ET.parse(path).getroot()
@@ -397,10 +428,10 @@ def test_kml_parses_and_has_the_route_coordinates(tmp_path, example_plans):
         line = marks[f"{p['id']} route"]
         coords = np.array([[float(v) for v in c.split(",")]
                            for c in line.findtext(".//k:LineString/k:coordinates", namespaces=ns).split()])
-        assert np.abs(coords[:, :2] - np.asarray(p["path_lonlat"])).max() < 1e-7
+        _assert_follows(coords[:, :2], p, geo)
         assert line.findtext(".//k:TimeSpan/k:begin", namespaces=ns).startswith("2025-03-01T09:")
         whens = marks[f"{p['id']} track"].findall(".//k:when", namespaces=ns)
-        assert len(whens) == len(p["path"])
+        assert len(whens) == len(coords)
         for end in ("start", "finish"):
             assert f"{p['id']} {end}" in marks
     fences = [m for name, m in marks.items() if "keep-" in name]

@@ -48,7 +48,7 @@ from shapely.geometry import Polygon
 
 from swarmplan import fences
 from swarmplan.errors import ScenarioError, ScenarioWarning
-from swarmplan.io.geo import transform_xy
+from swarmplan.io.geo import lonlat_step_deg, parse_crs, transform_xy
 from swarmplan.io.margins import margin_value
 
 #: Keys a ``{"type": "file"}`` fence may have.
@@ -417,6 +417,9 @@ def read_chart(spec: dict, field: str, base_dir: Path, scenario_crs, local_crs, 
         info["features"] += len(geoms)
         parts, _ = _flatten(geoms, np.arange(len(geoms)))
         if src_crs is not None and src_crs != local_crs and len(parts):
+            if parse_crs(src_crs).is_geographic:  # a lon/lat side bows on the plane: follow it
+                lat = np.abs(shapely.bounds(parts)[:, 1::2]).max()
+                parts = shapely.segmentize(parts, lonlat_step_deg(lat))
             parts = shapely.transform(parts, lambda c, s=src_crs: transform_xy(c, s, local_crs))
         kinds = shapely.get_type_id(parts) if len(parts) else np.array([], dtype=int)
         info["areas"] += int(np.sum(kinds == 3))

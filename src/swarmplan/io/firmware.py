@@ -283,13 +283,29 @@ class FittedFences:
 
 
 def _census(keep_in: dict | None, keep_out: list[dict]) -> tuple[list[int], int]:
+    """(each polygon's vertices as written, circles)."""
     fences = ([keep_in] if keep_in else []) + list(keep_out)
-    return [len(f["points"]) for f in fences if f["type"] == "polygon"], sum(f["type"] == "circle" for f in fences)
+    return ([f.get("written_vertices", len(f["points"])) for f in fences if f["type"] == "polygon"],
+            sum(f["type"] == "circle" for f in fences))
 
 
 def _counts(keep_in, keep_out) -> tuple[int, int, int]:
     vertices, circles = _census(keep_in, keep_out)
     return len(vertices), sum(vertices), circles
+
+
+def _as_written(keep_in: dict | None, keep_out: list[dict], written) -> tuple[dict | None, list[dict]]:
+    """The fences as the firmware will read them (``written``: see :func:`fit_fences`)."""
+    if written is None:
+        return keep_in, list(keep_out)
+
+    def one(f):
+        if f is None or f["type"] != "polygon":
+            return f
+        ring, count = written(np.asarray(f["points"], dtype=float))
+        return {**f, "points": np.asarray(ring, dtype=float).tolist(), "written_vertices": int(count)}
+
+    return one(keep_in), [one(f) for f in keep_out]
 
 
 def _shape(fence: dict, role: str) -> shapely.Geometry:
@@ -404,7 +420,7 @@ def _corridor_candidate(keep_in, keep_out, route: LineString, width: float, hull
 
 def fit_fences(keep_in: dict, keep_out: list[dict], route_xy, limits: FirmwareLimits, *,
                margin_m: float = 0.0, margins: Margins | None = None, return_point: bool = False,
-               who: str = "route") -> FittedFences:
+               who: str = "route", written=None) -> FittedFences:
     """One vehicle's fences, made to fit ``limits``; the route re-checked against them.
 
     The route must first keep its clearance from each of the domain's fences as given
@@ -436,6 +452,11 @@ def fit_fences(keep_in: dict, keep_out: list[dict], route_xy, limits: FirmwareLi
         A breach return point is exported too (one fence item, 9 bytes on ArduPilot).
     who : str
         The vehicle, for messages.
+    written : callable, optional
+        A polygon's ring (k, 2) local metres -> (the ring as the firmware reads it back,
+        local metres; the vertices it is written with). A lon/lat export's sides are
+        read straight in lon/lat, which bows on the plane: every fence, given and
+        fitted, is counted and checked as read. Default: as it is.
 
     Raises
     ------
@@ -448,6 +469,7 @@ def fit_fences(keep_in: dict, keep_out: list[dict], route_xy, limits: FirmwareLi
     if len(need.keep_out) != len(keep_out):
         raise ValueError(f"{len(need.keep_out)} keep-out margins for {len(keep_out)} keep-outs")
     route = LineString(np.asarray(route_xy, dtype=float))
+    keep_in, keep_out = _as_written(keep_in, keep_out, written)
     before = _counts(keep_in, keep_out)
     each = fence_clearances(route_xy, keep_in, keep_out)
     for (c, name), req in zip(each, need.values(keep_in is not None)):
@@ -464,7 +486,8 @@ def fit_fences(keep_in: dict, keep_out: list[dict], route_xy, limits: FirmwareLi
             cand = _corridor_candidate(keep_in, keep_out, route, width, floor)
             if cand is None:
                 continue
-            inc, outs, hulls = cand
+            inc, outs = _as_written(*cand[:2], written)
+            hulls = cand[2]
             problems = limits.fence_problems(*_census(inc, outs), return_point)
             if not problems:
                 if not original.buffer(1e-6).covers(free_space(inc, outs)):  # never less safe than the scenario

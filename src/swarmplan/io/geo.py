@@ -14,6 +14,7 @@ a zone edge (scale error up to 1e-3) and gives seven-digit coordinates.
 
 from __future__ import annotations
 
+import math
 import warnings
 from functools import lru_cache
 
@@ -137,6 +138,151 @@ def transform_xy(xy, src: str, dst: str) -> np.ndarray:
     if not np.all(np.isfinite(out)):
         raise ScenarioError(f"crs: points fall outside the area of use of {brief(src)} -> {brief(dst)}")
     return out
+
+
+#: How far a side drawn straight in lon/lat may stray from its chord on the local plane
+#: (metres) before points are put in between (:func:`follow_edges`).  Autopilots enforce
+#: a polygon fence and fly a leg as straight in lon/lat (ArduPilot on its north-east offsets,
+#: PX4's fence on the degrees), and GeoJSON draws a line so: on the plane such a side bows
+#: from its chord by about ``L**2 tan(lat) / 8R`` (4.6 m for an 18 km side at 35 degrees,
+#: 340 m for 100 km at 60).  Half of the export's round-trip allowance (1 cm).
+EDGE_TOLERANCE_M = 0.005
+
+
+def follow_edges(xy, other, local_crs: str, other_crs: str, *, straight: str, closed: bool,
+                 tol: float = EDGE_TOLERANCE_M) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Put points in a polyline's sides so that they are straight in both CRSs within ``tol``.
+
+    Each side from one vertex to the next is straight in one of the two CRSs
+    (``straight``); it is split into pieces until, in the other, the straight piece
+    between its ends strays from it by at most ``tol`` metres (measured on the local
+    plane, at the piece's middle, where the bow between two such lines is largest).
+
+    Parameters
+    ----------
+    xy : array_like, shape (n, 2)
+        The vertices on the local plane, metres.
+    other : array_like, shape (n, 2)
+        The same vertices in ``other_crs`` (lon/lat, or another projected CRS).
+    local_crs, other_crs : str
+    straight : {"local", "other"}
+        Where the sides are straight: ``"other"`` for a fence given in lon/lat (the
+        plane's polygon must follow its sides), ``"local"`` for a checked route or fence
+        written out in lon/lat (the lon/lat polyline must follow its chords).
+    closed : bool
+        A ring: the side from the last vertex back to the first is split too.
+    tol : float
+        Metres.
+
+    Returns
+    -------
+    xy, other : ndarray, shape (m, 2)
+        The vertices with the points put in, in both CRSs (the given vertices among them).
+    at : ndarray, shape (m,)
+        Where each lies on the given polyline: vertex ``i`` is ``i``, a point a fraction
+        ``u`` along the side from vertex ``i`` is ``i + u`` (to interpolate times).
+    """
+    xy = np.asarray(xy, dtype=float).reshape(-1, 2)
+    other = np.asarray(other, dtype=float).reshape(-1, 2)
+    at = np.arange(len(xy), dtype=float)
+    if len(xy) < 2 or local_crs == other_crs:
+        return xy.copy(), other.copy(), at
+    if closed:
+        xy, other, at = np.vstack([xy, xy[:1]]), np.vstack([other, other[:1]]), np.append(at, len(xy))
+    for _ in range(8):  # a bow falls as the square of the piece: one split nearly always does
+        mid = transform_xy(0.5 * (other[:-1] + other[1:]), other_crs, local_crs)
+        bow = np.hypot(*(mid - 0.5 * (xy[:-1] + xy[1:])).T)
+        pieces = np.where(bow > tol, np.ceil(np.sqrt(bow / tol)), 1.0).astype(int)
+        if (pieces == 1).all():
+            break
+        u = np.concatenate([np.arange(k) / k for k in pieces])  # each side's own 0, 1/k, ...
+        side = np.repeat(np.arange(len(pieces)), pieces)
+        new_at = at[side] + u * (at[side + 1] - at[side])
+        if straight == "other":
+            new_other = other[side] + u[:, None] * (other[side + 1] - other[side])
+            inner = u > 0
+            new_xy = xy[side].copy()
+            new_xy[inner] = transform_xy(new_other[inner], other_crs, local_crs)
+        else:
+            new_xy = xy[side] + u[:, None] * (xy[side + 1] - xy[side])
+            inner = u > 0
+            new_other = other[side].copy()
+            new_other[inner] = transform_xy(new_xy[inner], local_crs, other_crs)
+        xy, other, at = (np.vstack([new_xy, xy[-1:]]), np.vstack([new_other, other[-1:]]),
+                         np.append(new_at, at[-1]))
+    if closed:
+        xy, other, at = xy[:-1], other[:-1], at[:-1]
+    return xy, other, at
+
+
+def lonlat_step_deg(max_abs_lat: float, tol: float = EDGE_TOLERANCE_M) -> float:
+    """The longest lon/lat side (degrees) whose bow on a local plane stays within ``tol``
+    metres up to latitude ``max_abs_lat``: ``sqrt(8 R tol / tan(lat))`` over a degree of
+    latitude (a degree of longitude is shorter: the step is safe along either), at most
+    0.01 degree (the plane's own curvature of a side far from its centre: 1 mm at 300 km).
+    For densifying many rings at once (a chart's), where :func:`follow_edges` per side is slow."""
+    t = math.tan(math.radians(min(abs(float(max_abs_lat)), 89.0)))
+    metres = math.sqrt(8.0 * 6_371_000.0 * tol / max(t, 1e-3))
+    return min(metres / 111_320.0, 0.01)
+
+
+#: Degrees within which a vertex on the lon/lat line of its neighbours is left out of a
+#: written ring (:func:`lonlat_ring`): the points :func:`follow_edges` put into a lon/lat
+#: fence's sides (1e-9 degree: 0.1 mm).
+COLLINEAR_DEG = 1e-9
+
+
+def lonlat_ring(xy, geo: dict, *, follow: bool = True, tol: float = EDGE_TOLERANCE_M) -> np.ndarray:
+    """A ring on the local plane written in lon/lat, where each side is read straight.
+
+    Vertices that lie on the lon/lat line of their neighbours (within
+    :data:`COLLINEAR_DEG`: the points put into the sides of a fence given in lon/lat)
+    are left out, so a fence drawn in lon/lat is written with the vertices it was given.
+
+    Parameters
+    ----------
+    xy : array_like, shape (n, 2)
+        The ring, local metres, not closed.
+    geo : dict
+        The ``geo`` block (``local_crs``).
+    follow : bool
+        Put points in where a side's lon/lat line would stray from its chord on the
+        plane by more than ``tol`` metres (:func:`follow_edges`), so the ring is read as
+        the plane's; without, its vertices only (an autopilot's fence storage is small:
+        :func:`read_ring` says where it then lies).
+
+    Returns
+    -------
+    ndarray, shape (m, 2)
+        Lon/lat, not closed.
+    """
+    xy = np.asarray(xy, dtype=float).reshape(-1, 2)
+    local = _geo_local_crs(geo)
+    lonlat = transform_xy(xy, local, WGS84)
+    if follow:
+        _, lonlat, _ = follow_edges(xy, lonlat, local, WGS84, straight="local", closed=True, tol=tol)
+    while len(lonlat) > 3:  # drop the vertices on their neighbours' line (one pass may leave some)
+        prev, nxt = np.roll(lonlat, 1, axis=0), np.roll(lonlat, -1, axis=0)
+        d, e = nxt - prev, lonlat - prev
+        span = np.hypot(*d.T)
+        off = np.abs(d[:, 0] * e[:, 1] - d[:, 1] * e[:, 0]) / np.where(span > 0, span, 1.0)
+        inside = ((e * d).sum(axis=1) > 0) & ((e * d).sum(axis=1) < span ** 2)  # between them, not past
+        drop = (off <= COLLINEAR_DEG) & inside & (span > 0)
+        drop &= ~np.roll(drop, 1)  # never two neighbours at once: each judged on kept points
+        if not drop.any():
+            break
+        lonlat = lonlat[~drop]
+    return lonlat
+
+
+def read_ring(lonlat, geo: dict, *, closed: bool = True, tol: float = EDGE_TOLERANCE_M) -> np.ndarray:
+    """Where a lon/lat ring (an exported fence) or polyline (``closed=False``: a mission's
+    legs) lies on the local plane as an autopilot enforces or flies it, each side straight
+    in lon/lat: (m, 2) metres, the sides' bows followed within ``tol`` (:func:`follow_edges`)."""
+    lonlat = np.asarray(lonlat, dtype=float).reshape(-1, 2)
+    local = _geo_local_crs(geo)
+    return follow_edges(transform_xy(lonlat, WGS84, local), lonlat, local, WGS84, straight="other", closed=closed,
+                        tol=tol)[0]
 
 
 def local_plane(lon0: float, lat0: float) -> str:

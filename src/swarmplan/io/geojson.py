@@ -18,7 +18,7 @@ from shapely.geometry import Polygon
 from swarmplan.fences import INNER, OUTER, as_polygon
 from swarmplan.files import write_text_atomic
 from swarmplan.io._common import export_inputs, written_fences
-from swarmplan.io.geo import to_geographic
+from swarmplan.io.geo import lonlat_ring, to_geographic
 from swarmplan.io.schedule import mission_route
 
 #: Decimal places of a position: 1e-7 degree is about 1 cm.
@@ -62,7 +62,7 @@ def _fence_features(scenario: dict, geo: dict) -> list[dict]:
                 props["radius_m"] = float(fence["radius"])
                 props["center"] = _positions(to_geographic([fence["center"]], geo))[0]
             ring = fence_ring_local(fence, keep_out=kind == "keep_out")
-            geometry = _polygon_geometry(to_geographic(ring, geo))
+            geometry = _polygon_geometry(lonlat_ring(ring, geo))
             features.append({"type": "Feature", "geometry": geometry, "properties": props})
     return features
 
@@ -75,8 +75,7 @@ def _path_features(mission, geo: dict, routes: dict | None = None) -> list[dict]
                  "speed_mps": v.speed_mps, "plan_feasible": mission.feasible}
         # The route the vehicle flies, as the KML draws it: in flyable mode the checked flown
         # path (its arcs as chords), not the polyline's corners.
-        route = (routes or {}).get(v.id) or mission_route(v, mission.constraint_mode,
-                                                           lonlat_of=lambda xy: to_geographic(xy, geo))
+        route = (routes or {}).get(v.id) or mission_route(v, mission.constraint_mode, geo=geo)
         coords = _positions(route.lonlat)
         if mission.scenario.layered:  # altitude layers: each position's z, metres above ground
             props["altitude_m"] = v.altitude_m

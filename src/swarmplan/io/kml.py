@@ -21,7 +21,7 @@ import numpy as np
 
 from swarmplan.files import write_text_atomic
 from swarmplan.io._common import export_inputs, written_fences
-from swarmplan.io.geo import to_geographic
+from swarmplan.io.geo import lonlat_ring, to_geographic
 from swarmplan.io.geojson import fence_ring_local
 from swarmplan.io.schedule import checked_lonlat, mission_route, utc
 
@@ -52,7 +52,7 @@ def kml_document(scenario: dict, plan, *, base_dir=None, crs: str | None = None,
         keep_in, keep_out = written_fences(scenario, domain)
         for kind, k, fence in ([("keep-in", 0, keep_in)] if keep_in else []) + \
                 [("keep-out", j, f) for j, f in enumerate(keep_out)]:
-            ring = checked_lonlat(to_geographic(fence_ring_local(fence, keep_out=kind == "keep-out"), geo),
+            ring = checked_lonlat(lonlat_ring(fence_ring_local(fence, keep_out=kind == "keep-out"), geo),
                                   f"domains.{domain}.{kind}[{k}]")
             poly = folder.newpolygon(name=f"{_text(domain)} {kind}" + (f" {k}" if kind == "keep-out" else ""),
                                      outerboundaryis=[tuple(p) for p in np.vstack([ring, ring[:1]])])
@@ -64,8 +64,7 @@ def kml_document(scenario: dict, plan, *, base_dir=None, crs: str | None = None,
     routes = kml.newfolder(name="routes")
     for n, v in enumerate(mission.vehicles):
         pid = _text(v.id)
-        route = flown.get(v.id) or mission_route(v, mission.constraint_mode,
-                                                 lonlat_of=lambda xy: to_geographic(xy, geo))
+        route = flown.get(v.id) or mission_route(v, mission.constraint_mode, geo=geo)
         coords = [(float(lon), float(lat), v.altitude_m) for lon, lat in route.lonlat]
         folder = routes.newfolder(name=pid)
         altmode = simplekml.AltitudeMode.clamptoground if v.surface else simplekml.AltitudeMode.relativetoground

@@ -61,7 +61,7 @@ from swarmplan.io._common import as_mission, export_inputs, written_fences
 from swarmplan.io.firmware import (DEFAULT_FIRMWARE, FIRMWARE_NAMES, MAV_AUTOPILOT, MAV_TYPE, FirmwareLimits,
                                    FittedFences, Margins,
                                    RouteTooClose, firmware_limits, fit_fences, free_space, route_clearance)
-from swarmplan.io.geo import from_geographic, to_geographic
+from swarmplan.io.geo import from_geographic, lonlat_ring, read_ring, to_geographic
 from swarmplan.io.params import (ISA_TEMP_C, PLANE_LOITER_RADIUS_M, Param, check_air_temp, equivalent_airspeed,
                                  param_file_text, parameter_notes, vehicle_parameters)
 from swarmplan.io.qgc_import import (MAV_CMD_DO_CHANGE_SPEED, MAV_CMD_NAV_DELAY, MAV_CMD_NAV_LAND,
@@ -126,7 +126,7 @@ def _qgc_fence_item(fence: dict, inclusion: bool, geo: dict) -> tuple[str, dict]
         radius = float(fence["radius"]) / _scale(geo, center[1], center[0])
         item = {"circle": {"center": center, "radius": radius}, "inclusion": inclusion, "version": 1}
         return "circles", item
-    lonlat = checked_lonlat(to_geographic(fence["points"], geo), "fence vertices")
+    lonlat = checked_lonlat(lonlat_ring(fence["points"], geo, follow=False), "fence vertices")
     # The guide asks for clockwise vertices: reverse a counter-clockwise ring.
     if shapely.is_ccw(shapely.linearrings(np.vstack([lonlat, lonlat[:1]]))):
         lonlat = lonlat[::-1]
@@ -331,16 +331,34 @@ def _loiter_notes(pid: str, vtype: str, limits: FirmwareLimits, route, fences: F
     return out
 
 
+def _written(geo: dict, follow: bool):
+    """A fence's ring as ArduPilot and PX4 read it once written in lon/lat (each side
+    straight in lon/lat), and its vertices as written (:func:`lonlat_ring`)."""
+    def written(ring):
+        lonlat = lonlat_ring(ring, geo, follow=follow)
+        return read_ring(lonlat, geo), len(lonlat)
+
+    return written
+
+
 def _fitted_route(vehicle, mode, geo, keep_in, keep_out, limits, margins, return_point, pid):
-    """The mission route and its fences; flyable chords tighten until they keep the margin."""
-    for k, tol in enumerate(ARC_TOLERANCES_M if mode == "flyable" else ARC_TOLERANCES_M[:1]):
-        route = mission_route(vehicle, mode, lonlat_of=lambda xy: to_geographic(xy, geo), tolerance_m=tol)
-        try:
-            return route, fit_fences(keep_in, keep_out, route.xy, limits, margins=margins, return_point=return_point,
-                                     who=pid)
-        except RouteTooClose:
-            if k == len(ARC_TOLERANCES_M) - 1 or mode != "flyable":
-                raise
+    """The mission route and its fences, both as the firmware reads them (each leg and
+    side straight in lon/lat, which bows on the plane): the route's chords of its arcs
+    and the points put into its long legs (:func:`mission_route`) tighten until it
+    keeps the margin. Fences are written with their own vertices first; when the route
+    comes too close to one as read (a side drawn straight on the plane), with points put
+    into their sides (:func:`lonlat_ring`)."""
+    tolerances = ARC_TOLERANCES_M
+    for k, tol in enumerate(tolerances):
+        route = mission_route(vehicle, mode, geo=geo, tolerance_m=tol)
+        flown = read_ring(route.lonlat, geo, closed=False)  # its legs as flown: straight in lon/lat
+        for follow in (False, True):
+            try:
+                return route, fit_fences(keep_in, keep_out, flown, limits, margins=margins,
+                                         return_point=return_point, who=pid, written=_written(geo, follow))
+            except RouteTooClose:
+                if follow and k == len(tolerances) - 1:
+                    raise
 
 
 def planned_margins(keep_in: dict | None, keep_out: list[dict], margin_m: float | None = None) -> Margins:

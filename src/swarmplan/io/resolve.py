@@ -106,12 +106,26 @@ class _Frame:
 
         return transform_xy(arr, self.src, self.local)
 
-    def from_wgs84(self, lonlat, field: str) -> np.ndarray:
+    def ring_to_local(self, xy) -> np.ndarray:
+        """A polygon's ring on the local plane, its sides following the straight sides
+        it has in the scenario's CRS (a lon/lat side bows on the plane: points are put in)."""
+        arr = np.asarray(xy, dtype=float).reshape(-1, 2)
+        if self.src is None:
+            return arr.copy()
+        from swarmplan.io.geo import follow_edges
+
+        return follow_edges(self.to_local(arr), arr, self.local, self.src, straight="other", closed=True)[0]
+
+    def from_wgs84(self, lonlat, field: str, ring: bool = False) -> np.ndarray:
         if self.local is None:
             raise ScenarioError(f"{field}: QGroundControl fences are lon/lat; give the scenario a top-level \"crs\"")
-        from swarmplan.io.geo import WGS84, transform_xy
+        from swarmplan.io.geo import WGS84, follow_edges, transform_xy
 
-        return transform_xy(lonlat, WGS84, self.local)
+        xy = transform_xy(lonlat, WGS84, self.local)
+        if ring:  # a fence's sides are straight in lon/lat, as its autopilot enforces them
+            xy = follow_edges(xy, np.asarray(lonlat, dtype=float), self.local, WGS84, straight="other",
+                              closed=True)[0]
+        return xy
 
 
 def _frame(raw: dict) -> _Frame:
@@ -165,7 +179,7 @@ def _warn_degree_radii(raw: dict) -> None:
 def _explicit_fence(fence: dict, field: str, frame: _Frame, role: str, domain_m: float | None) -> dict:
     out = dict(fence)
     if fence.get("type") == "polygon" and "points" in fence:
-        out["points"] = frame.to_local(_points(fence["points"], f"{field}.points", single=False)).tolist()
+        out["points"] = frame.ring_to_local(_points(fence["points"], f"{field}.points", single=False)).tolist()
     elif fence.get("type") == "circle" and "center" in fence:
         out["center"] = frame.to_local(_points(fence["center"], f"{field}.center", single=True))[0].tolist()
     margin, origin = fence_margin(fence, field, domain_m, "inline")
@@ -219,7 +233,7 @@ def _qgc_fences(domain: dict, field: str, base_dir: Path, frame: _Frame, domain_
         out = dict(fence)
         # A fences file's points may carry an altitude ([lon, lat, alt]): the fence is the lon/lat.
         if fence["type"] == "polygon":
-            out["points"] = frame.from_wgs84([list(p[:2]) for p in fence["points"]], field).tolist()
+            out["points"] = frame.from_wgs84([list(p[:2]) for p in fence["points"]], field, ring=True).tolist()
         else:
             out["center"] = frame.from_wgs84([list(fence["center"][:2])], field)[0].tolist()
         return apply_margin(out, role, margin, f"{what} of {spec['path']} ({field})", origin)

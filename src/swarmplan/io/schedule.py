@@ -155,7 +155,7 @@ def _cumulative(xy: np.ndarray) -> np.ndarray:
     return np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(xy, axis=0).T))])
 
 
-def mission_route(vehicle, constraint_mode: str = "polyline", *, lonlat_of=None,
+def mission_route(vehicle, constraint_mode: str = "polyline", *, geo: dict | None = None,
                   tolerance_m: float = ARC_TOLERANCES_M[0]) -> MissionRoute:
     """Waypoints and planned arrival times of one checked vehicle.
 
@@ -166,10 +166,16 @@ def mission_route(vehicle, constraint_mode: str = "polyline", *, lonlat_of=None,
     constraint_mode : str
         ``"polyline"`` (the path's corners are the waypoints) or ``"flyable"`` (the
         flown path, arcs as chords within ``tolerance_m`` of them).
-    lonlat_of : callable, optional
-        Local metres (k, 2) -> lon/lat (k, 2).
+    geo : dict, optional
+        The ``geo`` block (``local_crs``) of a lon/lat export. An autopilot flies a leg
+        straight in lon/lat, which bows away from the checked leg on the local plane
+        (1.4 m for 10 km east-west at 35 degrees): long legs get points in between, so
+        the lon/lat legs stay within ``tolerance_m`` of the checked ones
+        (:func:`swarmplan.io.geo.follow_edges`; their times interpolated along the leg,
+        their ground speed the leg's).
     tolerance_m : float
-        Flyable mode: largest distance between the flown path and the chords, metres.
+        Largest distance between the checked path and what the mission flies, metres:
+        flyable mode's chords of its arcs, and a lon/lat leg's bow.
     """
     dense = vehicle.checked_path
     times = vehicle.passing_times()
@@ -180,10 +186,7 @@ def mission_route(vehicle, constraint_mode: str = "polyline", *, lonlat_of=None,
         idx = _subset_index(dense, kept)
     else:
         idx = np.arange(len(dense))
-    arrival = times[idx]
-    lonlat = None
-    if lonlat_of is not None:
-        lonlat = checked_lonlat(lonlat_of(dense[idx]), f"platforms[{vehicle.id}] route (as lon/lat)")
+    xy, arrival = dense[idx], times[idx]
     ground = None
     if getattr(vehicle, "leg_times_s", None) is not None:
         # Each leg's ground speed to hold: distance over time at cruise (the timing model's
@@ -193,7 +196,18 @@ def mission_route(vehicle, constraint_mode: str = "polyline", *, lonlat_of=None,
         along = _cumulative(dense)[idx]
         took = np.diff(arrival if cruise is None else np.asarray(cruise, dtype=float)[idx])
         ground = np.divide(np.diff(along), took, out=np.full(len(took), float(vehicle.speed_mps)), where=took > 0)
-    return MissionRoute(xy=dense[idx], lonlat=lonlat, arrival_s=arrival, departure_s=vehicle.departure_s,
+    lonlat = None
+    if geo is not None:
+        from swarmplan.io.geo import WGS84, follow_edges, to_geographic
+
+        where = f"platforms[{vehicle.id}] route (as lon/lat)"
+        xy, lonlat, at = follow_edges(xy, checked_lonlat(to_geographic(xy, geo), where), geo["local_crs"], WGS84,
+                                      straight="local", closed=False, tol=tolerance_m)
+        lonlat = checked_lonlat(lonlat, where)
+        arrival = np.interp(at, np.arange(len(arrival)), arrival)
+        if ground is not None:
+            ground = ground[np.floor(at[:-1]).astype(int)]  # each piece on its leg
+    return MissionRoute(xy=xy, lonlat=lonlat, arrival_s=arrival, departure_s=vehicle.departure_s,
                         speed_mps=vehicle.speed_mps, pace=getattr(vehicle, "envelope_pace", None), ground_mps=ground)
 
 
@@ -308,16 +322,9 @@ def export_schedule_files(mission, out_dir, *, geo: dict | None = None,
     routes : dict, optional
         id -> :class:`MissionRoute` the missions fly (default: :func:`mission_route`).
     """
-    lonlat_of = None
-    if geo is not None:
-        from swarmplan.io.geo import to_geographic
-
-        def lonlat_of(xy):
-            return to_geographic(xy, geo)
-
     rows = []
     for v in mission.vehicles:
-        route = (routes or {}).get(v.id) or mission_route(v, mission.constraint_mode, lonlat_of=lonlat_of)
+        route = (routes or {}).get(v.id) or mission_route(v, mission.constraint_mode, geo=geo)
         rows.append((v.id, route, v.altitude_m))
     out_dir = Path(out_dir)
     return [export_schedule_csv(mission, out_dir / "schedule.csv", start_time=start_time),

@@ -1,0 +1,90 @@
+"""A side straight in lon/lat is not straight on the local plane: it bows from the chord
+between its ends by about ``L**2 tan(lat) / 8R`` (425 m for the 112 km sides below, at 60
+degrees north). Autopilots enforce a fence and fly a leg straight in lon/lat, and GeoJSON
+draws them so: the planner must check fences given in lon/lat along their lon/lat sides,
+and the exports must write a checked leg or side so that, read straight in lon/lat, it is
+still the checked one."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import shapely
+from io_samples import hand_plan
+from shapely.geometry import LineString, Point, Polygon
+
+from swarmplan.io import export_qgc_plans, from_geographic, resolve_scenario
+from swarmplan.io.geo import EDGE_TOLERANCE_M
+
+KEEP_IN = [[9.0, 59.6], [11.0, 59.6], [11.0, 60.4], [9.0, 60.4]]
+
+
+def _scenario() -> dict:
+    return {
+        "name": "north-sea", "crs": "EPSG:4326", "time_step_s": 5.0,
+        "domains": {"sea": {"keep_in": {"type": "polygon", "points": KEEP_IN}, "keep_out": []}},
+        "communication_range_m": {"sea-sea": 50000},
+        "platforms": [{"id": "S1", "domain": "sea", "start": [9.2, 60.0], "finish": [10.8, 60.0],
+                       "speed_mps": 10.0, "min_turn_radius_m": 40, "safety_radius_m": 20, "waypoints": 1}],
+    }
+
+
+def _side(a, b, geo, n=4001) -> np.ndarray:
+    """A side straight in lon/lat, densely, on the local plane."""
+    u = np.linspace(0.0, 1.0, n)[:, None]
+    return from_geographic(np.asarray(a) + u * (np.subtract(b, a)), geo)
+
+
+def test_a_lon_lat_fence_is_checked_along_its_lon_lat_sides(tmp_path):
+    sc = resolve_scenario(_scenario(), tmp_path)
+    geo = sc["geo"]
+    ring = Polygon(sc["domains"]["sea"]["keep_in"]["points"])
+    for a, b in zip(KEEP_IN, KEEP_IN[1:] + KEEP_IN[:1]):
+        side = _side(a, b, geo)
+        assert shapely.distance(shapely.points(side), ring.exterior).max() <= EDGE_TOLERANCE_M + 1e-6
+    # Half-way along the north side (60.4 N), 100 m south of the chord between its corners:
+    # 325 m north of the fence as drawn and enforced, so outside it.
+    corners = from_geographic([KEEP_IN[2], KEEP_IN[3]], geo)
+    chord = LineString(corners)
+    mid = np.asarray(chord.interpolate(0.5, normalized=True).coords[0])
+    outside = Point(mid + [0.0, -100.0])
+    true_side = LineString(_side(KEEP_IN[2], KEEP_IN[3], geo))
+    assert true_side.distance(Point(mid)) > 400.0  # the bow the chord would miss
+    assert not ring.contains(outside)
+
+
+def test_an_exported_mission_flies_the_checked_legs_when_read_straight_in_lon_lat(tmp_path):
+    sc = resolve_scenario(_scenario(), tmp_path)
+    plan = hand_plan(sc)
+    paths = export_qgc_plans(sc, plan, tmp_path / "out", schedule=False, firmware="ardupilot")
+    doc = json.loads(next(p for p in paths if p.suffix == ".plan").read_text())
+    items = [i["params"][4:6] for i in doc["mission"]["items"] if i["command"] in (16, 19)]
+    lonlat = np.asarray(items)[:, ::-1]
+    checked = LineString(plan["platforms"][0]["path"])
+    flown = np.vstack([_side(a, b, sc["geo"], 201) for a, b in zip(lonlat[:-1], lonlat[1:])])
+    # 45 km legs at 60 N: straight in lon/lat between the corners they bow by ~70 m
+    assert shapely.distance(shapely.points(flown), checked).max() <= 0.5
+    assert len(items) > 3
+    # the fence keeps the four corners it was given (the points put into its sides to
+    # check it are on its lon/lat lines: not written)
+    (fence,) = doc["geoFence"]["polygons"]
+    written = np.asarray(fence["polygon"])[:, ::-1]
+    assert len(written) == 4
+    assert all(np.abs(written - c).max(axis=1).min() < 1e-7 for c in KEEP_IN)
+
+
+def test_a_chart_in_lon_lat_is_checked_along_its_lon_lat_sides(tmp_path):
+    import pyogrio
+
+    path = tmp_path / "water.gpkg"
+    pyogrio.raw.write(path, geometry=shapely.to_wkb([Polygon(KEEP_IN)]), field_data=[np.array(["sea"], dtype=object)],
+                      fields=["name"], layer="water", driver="GPKG", geometry_type="Polygon", crs="EPSG:4326")
+    raw = _scenario()
+    raw["domains"]["sea"]["keep_in"] = {"type": "file", "path": path.name, "layer": "water", "margin_m": 0,
+                                        "simplify_m": 0}
+    sc = resolve_scenario(raw, tmp_path)
+    ring = Polygon(sc["domains"]["sea"]["keep_in"]["points"])
+    for a, b in zip(KEEP_IN, KEEP_IN[1:] + KEEP_IN[:1]):
+        side = _side(a, b, sc["geo"])
+        assert shapely.distance(shapely.points(side), ring.exterior).max() <= EDGE_TOLERANCE_M + 1e-6
