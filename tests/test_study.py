@@ -217,3 +217,33 @@ def test_listing_a_large_study_reports_its_progress(tmp_path):
     assert len(ex.runs) == 2500 and len({r.key for r in ex.runs}) == 2500
     assert calls[0] == (1000, 2500) and calls[-1] == (2500, 2500)
     assert [d for d, _ in calls] == sorted(d for d, _ in calls)
+
+
+def test_a_scheduler_without_workers_is_refused_in_one_line(monkeypatch):
+    """Dask would queue the tasks for ever (no-workers-timeout: none): refused, naming it."""
+    import swarmplan.cluster as cl
+
+    monkeypatch.setattr(cl, "WORKERS_WAIT_S", 0.5)
+    with distributed.LocalCluster(n_workers=0, dashboard_address=None) as empty:
+        with pytest.raises(ScenarioError, match=r"--scheduler: .* has no workers"):
+            with connect(scheduler=empty.scheduler_address):
+                pass
+
+
+def test_tasks_the_cluster_cancels_are_an_error_not_results(cluster):
+    """A scheduler that restarts or a dropped connection cancels the tasks: that is no
+    result of theirs (a study would keep a 'failed' row for each, and never run them again
+    on resume); the run stops with a one-line error after what did finish."""
+    from swarmplan.cluster import ClusterLost, run_tasks
+
+    client = cluster[1]
+    keys = [f"swarmplan-test-cancel-{k}" for k in range(3)]
+    done = []
+
+    def on_done(f):
+        done.append((f.index, f.error))
+        client.cancel([distributed.Future(k, client) for k in keys[1:]])
+
+    with pytest.raises(ClusterLost, match="cancelled the tasks.*2 of 3 not done"):
+        run_tasks(client, time.sleep, [(0.0,), (5.0,), (5.0,)], on_done, keys=keys)
+    assert done == [(0, None)]

@@ -11,10 +11,11 @@ from __future__ import annotations
 import logging
 import os
 import signal
+from concurrent.futures import CancelledError
 from contextlib import contextmanager
 from typing import Any, Callable, Iterator, NamedTuple, Optional, Sequence
 
-from .errors import ScenarioError
+from .errors import ScenarioError, one_line_error
 
 
 def default_workers() -> int:
@@ -58,9 +59,10 @@ def connect(scheduler: Optional[str] = None, local_workers: Optional[int] = None
     if scheduler is not None:
         try:
             client = Client(scheduler, timeout="10s")
-        except (OSError, TimeoutError, ValueError) as exc:
-            raise ScenarioError(f"--scheduler: cannot reach {scheduler}: {exc}") from None
+        except Exception as exc:  # OSError, TimeoutError, a port out of range (OverflowError), ...
+            raise ScenarioError(f"--scheduler: cannot reach {scheduler}: {one_line_error(exc)}") from None
         with _closing(client):
+            _has_workers(client, scheduler)
             yield client
         return
     n = local_workers or default_workers()
@@ -95,6 +97,25 @@ def connect(scheduler: Optional[str] = None, local_workers: Optional[int] = None
         raise
     else:
         cluster.close()
+
+
+#: Seconds a scheduler without workers is given to get one before the run is refused
+#: (Dask would queue the tasks for ever: its no-workers-timeout is none by default).
+WORKERS_WAIT_S = 10.0
+
+
+def _has_workers(client, scheduler: str) -> None:
+    """Refuse a scheduler that has no worker, after :data:`WORKERS_WAIT_S` of waiting for one."""
+    try:
+        client.wait_for_workers(1, timeout=WORKERS_WAIT_S)
+    except Exception:  # TimeoutError, or the connection went meanwhile
+        raise ScenarioError(f"--scheduler: {scheduler} has no workers (none joined within {WORKERS_WAIT_S:g} s); "
+                            "start some with `dask worker " + scheduler + "`") from None
+
+
+class ClusterLost(ScenarioError):
+    """The cluster cancelled tasks of a run (its scheduler restarted, the connection
+    dropped): not a result of the tasks, so nothing is recorded for them."""
 
 
 @contextmanager
@@ -204,6 +225,10 @@ def run_tasks(client, fn: Callable, tasks: Sequence[tuple], on_done: Callable[[F
             k = pending.pop(fut.key)
             try:
                 result, error = fut.result(), None
+            except CancelledError as exc:  # the cluster's doing, not the task's: nothing to record
+                pending[fut.key] = k
+                raise ClusterLost(f"the Dask cluster cancelled the tasks ({one_line_error(exc)}); "
+                                  f"{len(pending)} of {len(futures)} not done") from None
             except Exception as exc:  # KilledWorker, or the task raised
                 result, error = None, exc
             fut.release()
@@ -211,4 +236,7 @@ def run_tasks(client, fn: Callable, tasks: Sequence[tuple], on_done: Callable[[F
     finally:
         left = [f for f in futures if f.key in pending]
         if left or scattered:
-            client.cancel(left + scattered)
+            try:
+                client.cancel(left + scattered)
+            except Exception:  # a lost connection: the error that got us here is the one to report
+                pass

@@ -47,3 +47,10 @@ class ScenarioWarning(UserWarning):
     """A likely mistake in a scenario that is still usable as written (e.g. coordinates
     that look like degrees in a scenario without a ``crs``). The command line prints it as
     one ``warning:`` line."""
+
+
+def one_line_error(exc: BaseException) -> str:
+    """``Type: message`` on one line (whitespace folded, at most 300 characters)."""
+    text = " ".join(str(exc).split())
+    text = text if len(text) <= 300 else text[:297] + "..."
+    return f"{type(exc).__name__}: {text}" if text else type(exc).__name__

@@ -25,7 +25,7 @@ import numpy as np
 
 from .._callable import make_callable
 from ..cluster import Finished, check_options, connect, describe, run_tasks
-from ..errors import ScenarioError
+from ..errors import ScenarioError, one_line_error
 from .certified import (MAX_STEPS, SPEED_FACTOR_CAP, TOL_M, Bracket, first_failure, tolerances,
                         tolerances_of)
 from .model import FLOW_CONVENTION, ErrorModel, Flow, parse_flow
@@ -129,7 +129,11 @@ def _run(client, m: Mission, errors: ErrorModel, seeds: list, sizes: list[int],
 
     def collect(f: Finished) -> None:
         if f.error is not None:
-            raise f.error
+            if client is None:
+                raise f.error
+            # on a cluster: a worker that died (KilledWorker), one without swarmplan, ...
+            raise ScenarioError(f"rollout chunk {f.index + 1} of {len(sizes)} failed on the cluster: "
+                                f"{one_line_error(f.error)}") from None
         chunks[f.index] = f.result
         done[0] += sizes[f.index]
         if progress:

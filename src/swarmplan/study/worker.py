@@ -6,6 +6,7 @@ import math
 import time
 
 from .. import planner
+from ..errors import one_line_error
 from ..options import PlanOptions
 
 
@@ -51,9 +52,3 @@ def _worker_address() -> str | None:
 
 def _finite(v) -> float | None:
     return float(v) if v is not None and math.isfinite(v) else None
-
-
-def one_line_error(exc: BaseException) -> str:
-    text = " ".join(str(exc).split())
-    text = text if len(text) <= 300 else text[:297] + "..."
-    return f"{type(exc).__name__}: {text}" if text else type(exc).__name__
