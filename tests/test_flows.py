@@ -151,6 +151,25 @@ def test_robustness_fails_a_vehicle_that_cannot_hold_its_start_as_the_check_does
     assert result.summary["probability"]["turning"] == 0.0 and result.summary["probability"]["all"] == 0.0
 
 
+def test_robustness_holds_station_in_each_rollouts_own_current_and_speed():
+    # Planned in still water; flown in a current toward the east (downstream on every leg,
+    # so every leg can be flown): S1 (1.5 m/s) waits at its start for S2's longer trip and
+    # cannot hold there against 2 m/s, nor, in some rollouts, against 1.5 m/s at a speed
+    # error that slows it.  The rollouts measured only the legs.
+    paths = [[(0.0, 0.0), (1000.0, 0.0)], [(0.0, 500.0), (2500.0, 500.0)]]
+    sc = scenario(paths, [1.5, 3.0])
+    plan = swarmplan.plan(sc, seed=1, tolerance=(0.0, 0.0), max_evaluations=200)
+    assert plan.feasible
+    strong = swarmplan.robustness(plan, sc, rollouts=40, speed_sd=0.0, delay_max=0.0, current="2,90",
+                                  in_process=True).summary["probability"]
+    assert strong["flyable"] == 1.0 and strong["turning"] == 0.0 and strong["all"] == 0.0
+    edge = swarmplan.robustness(plan, sc, rollouts=400, speed_sd=0.03, delay_max=0.0, current="1.5,90",
+                                in_process=True).summary["probability"]
+    assert 0.3 < edge["all"] < 0.7 and edge["all"] == edge["turning"]  # S1 slowed (e < 0) drifts
+    weak = swarmplan.robustness(plan, sc, rollouts=40, current="1,90", in_process=True).summary["probability"]
+    assert weak["all"] == 1.0 and weak["turning"] == 1.0
+
+
 def test_holding_station_meets_the_strongest_flow_of_the_wait_between_the_fields_time_nodes():
     # A field of one cell: 0, 3 and 0 m/s east at t = 0, 1800 and 3600 s.  Its strength is
     # linear between the nodes, so the strongest moment of a wait is a node or one of its ends.

@@ -266,6 +266,26 @@ def timed(m: Mission, times: np.ndarray, delay: np.ndarray, flyable: np.ndarray,
     return Outcome(flyable, bad, collision, link, tmin, tmax)
 
 
+def holds_station(m: Mission, factor: np.ndarray, delay: np.ndarray, times: np.ndarray,
+                  flow: np.ndarray) -> np.ndarray:
+    """(R, n) bool: each vehicle holds its start while it waits to depart and its finish
+    after it arrives, in each rollout's flow at that rollout's speed (as the check does for
+    the plan's: ``timeline.hold_drift``).  A vehicle that waits somewhere in a flow
+    stronger than its speed drifts away.
+
+    Parameters
+    ----------
+    factor : (R, n) its speed over the planned one
+    delay : (R, n) s, departure delays
+    times : (R, N) s, passing times after departure (:func:`passing_times`)
+    flow : (n, 2) m/s, the steady flow on each vehicle
+    """
+    arrival = m.departure[None, :] + delay + times[:, m.off[1:] - 1]
+    waits = (m.departure[None, :] + delay > 0.0) | (arrival < arrival.max(axis=1, initial=0.0)[:, None])
+    strong = np.hypot(flow[:, 0], flow[:, 1])[None, :] > m.speed[None, :] * factor
+    return ~(waits & strong)
+
+
 def inside_envelope(m: Mission, times: np.ndarray, delay: np.ndarray) -> np.ndarray:
     """Rollouts that stayed inside the plan's execution envelope: every vehicle left at
     most ``delay_s`` late and covered every leg at a ground speed within ``speed_pct`` of
@@ -327,8 +347,9 @@ def run_chunk(m: Mission, errors: ErrorModel, seed: np.random.SeedSequence, size
                 ramps)
     col_fail, link_fail = _fails(out)
     static_ok = bool(m.fence_ok.all() and m.turning_ok.all())
+    station = holds_station(m, 1.0 + e, d, times, flow)
     pair_fail = col_fail | link_fail
-    holds = out.flyable & ~pair_fail.any(axis=1) & static_ok
+    holds = out.flyable & ~pair_fail.any(axis=1) & static_ok & station.all(axis=1)
     inside = flyable & inside_envelope(m, times, d)
     involved = np.zeros((size, n), dtype=bool)  # the vehicle is in a failing pair
     rows, cols = np.nonzero(pair_fail)
@@ -338,11 +359,13 @@ def run_chunk(m: Mission, errors: ErrorModel, seed: np.random.SeedSequence, size
     for p in range(n):  # p with its errors, everybody else as planned (in the plan's own flow)
         o = as_planned(m.restricted(m.pairs_of(p)), p, times, d[:, p], ok[:, p], ramps)
         cf, lf = _fails(o)
-        alone[:, p] = ~o.flyable | cf.any(axis=1) | lf.any(axis=1) | ~m.fence_ok[p] | ~m.turning_ok[p]
+        alone[:, p] = (~o.flyable | cf.any(axis=1) | lf.any(axis=1) | ~m.fence_ok[p] | ~m.turning_ok[p]
+                       | ~station[:, p])
     worst_col, worst_col_pair = _worst(out.collision)
     worst_link, worst_link_pair = _worst(out.link)
     return {
         "speed_error": e, "delay_s": d, "holds": holds, "flyable": out.flyable, "inside_envelope": inside,
+        "station_ok": station.all(axis=1),
         "unflyable_vehicle": out.unflyable_vehicle,
         "collision_ok": out.flyable & ~col_fail.any(axis=1), "link_ok": out.flyable & ~link_fail.any(axis=1),
         "worst_collision_margin_m": worst_col, "worst_collision_pair": worst_col_pair,

@@ -98,7 +98,7 @@ def summarise(m: Mission, errors: ErrorModel, chunks: list[dict], tol: list[dict
     cat = {k: np.concatenate([c[k] for c in chunks]) for k in (
         "speed_error", "delay_s", "holds", "flyable", "unflyable_vehicle", "collision_ok", "link_ok",
         "worst_collision_margin_m", "worst_collision_pair", "worst_link_margin_m", "worst_link_pair",
-        "fails_alone", "involved", "inside_envelope")}
+        "fails_alone", "involved", "inside_envelope", "station_ok")}
     R = len(cat["holds"])
     pair_col_fail = sum(c["pair_collision_fail"] for c in chunks)
     pair_link_fail = sum(c["pair_link_fail"] for c in chunks)
@@ -108,7 +108,8 @@ def summarise(m: Mission, errors: ErrorModel, chunks: list[dict], tol: list[dict
     nominal = as_planned(m)  # its own passing times, in its own flow
 
     fence_p = float(m.fence_ok.all())
-    turn_p = float(m.turning_ok.all())
+    # turning: the arcs and, per rollout, station keeping in that rollout's flow and speeds
+    turn_p = float(m.turning_ok.all()) * float(cat["station_ok"].mean())
     probability = {"all": float(cat["holds"].mean()), "collision": float(cat["collision_ok"].mean()),
                    "communication": float(cat["link_ok"].mean()), "geofence": fence_p, "turning": turn_p,
                    "flyable": float(cat["flyable"].mean())}
@@ -169,7 +170,7 @@ def summarise(m: Mission, errors: ErrorModel, chunks: list[dict], tol: list[dict
     rollouts = {"rollout": np.arange(R), "chunk": np.concatenate([np.full(len(c["holds"]), k)
                                                                    for k, c in enumerate(chunks)]),
                 "holds": cat["holds"], "flyable": cat["flyable"], "inside_envelope": cat["inside_envelope"],
-                "collision_ok": cat["collision_ok"],
+                "station_ok": cat["station_ok"], "collision_ok": cat["collision_ok"],
                 "link_ok": cat["link_ok"], "worst_collision_margin_m": cat["worst_collision_margin_m"],
                 "worst_collision_pair": _pair_names(m, cat["worst_collision_pair"]),
                 "worst_link_margin_m": cat["worst_link_margin_m"],
