@@ -400,3 +400,32 @@ def test_time_slab_boxes_hold_every_timing_in_the_envelope(seed, tolerance):
     p = np.column_stack([np.interp(arc, cum, pts[:, 0]), np.interp(arc, cum, pts[:, 1])])
     b = box[np.minimum((t / t_end * slabs).astype(int), slabs - 1)]
     assert (p >= b[:, :2] - 1e-6).all() and (p <= b[:, 2:] + 1e-6).all()
+
+
+@pytest.mark.parametrize("flowing", [False, True])
+@pytest.mark.parametrize("seed", range(4))
+def test_a_pair_failure_under_the_envelope_is_placed_where_its_worst_case_is(seed, flowing):
+    # where_m gave each vehicle's scheduled position at the failure's moment, which may be
+    # kilometres apart when the envelope's worst case has them metres apart; it is now the
+    # closest (a link: farthest) points of the stretches each can occupy then, exactly the
+    # distance the failure states.
+    from swarmplan.mission import Checker
+
+    rng = np.random.default_rng(seed)
+    paths = [[tuple(rng.uniform(-800, 800, 2)) for _ in range(4)] for _ in range(3)]
+    speeds = list(rng.uniform(4.0, 12.0, 3))
+    plats = [platform(f"S{k + 1}", "sea", p[0], p[-1], speed=v, turn=1.0, safety=60.0, waypoints=2)
+             for k, (p, v) in enumerate(zip(paths, speeds))]
+    raw = open_water(plats, ranges={"sea-sea": 900.0})
+    if flowing:  # a current: the envelope bounds each one's pace along its planned times
+        raw["domains"]["sea"]["flow"] = {"speed_mps": 1.5, "toward_deg": float(rng.uniform(0.0, 360.0))}
+    pr = Problem(swarmplan.load_scenario(raw), tolerance=(10.0, 5.0))
+    x = pr.encode([np.asarray(p, dtype=float) for p in paths])
+    failures = [f for f in Checker.of(pr).mission(x).failures if f["constraint"] in ("collision", "communication")]
+    assert failures
+    for f in failures:
+        a, b = np.asarray(f["where_m"], dtype=float)
+        if f["distance_m"] > 0.0:
+            assert math.hypot(*(a - b)) == pytest.approx(f["distance_m"], rel=1e-6, abs=1e-6), f["message"]
+        else:  # they can meet there
+            assert math.hypot(*(a - b)) < 1e-6

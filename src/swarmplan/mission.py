@@ -443,6 +443,24 @@ def envelope_text(tolerance: tuple[float, float]) -> str:
     return f" within the envelope (departing up to {delay:g} s late, speed +-{pct:g} %)"
 
 
+def _stretch(v: Vehicle, path: np.ndarray, t: float, tolerance: tuple[float, float]) -> np.ndarray:
+    """(k, 2) metres: the stretch of its checked ``path`` a vehicle can occupy at time ``t``
+    inside the envelope (departing up to ``delay_s`` late, at its planned pace times
+    ``envelope_pace`` or ``1 +- speed_pct / 100``), as the pair kernels bound it."""
+    delay, pct = tolerance
+    tau = v.passing_times() - v.departure_s  # its nominal time coordinate, s
+    fast, slow = v.envelope_pace if v.envelope_pace is not None else (1.0 + pct / 100.0, 1.0 - pct / 100.0)
+    lo = float(np.clip(slow * (t - v.departure_s - delay), 0.0, tau[-1]))
+    hi = float(np.clip(fast * (t - v.departure_s), lo, tau[-1]))
+    ends = positions_passing(path, tau, [lo, hi])
+    return np.vstack([ends[:1], path[(tau > lo) & (tau < hi)], ends[1:]])
+
+
+def _geometry(points: np.ndarray):
+    """A polyline's points as a shapely geometry (a point when they coincide)."""
+    return shapely.Point(points[0]) if np.allclose(points, points[0]) else shapely.LineString(points)
+
+
 def _failures(problem: Problem, ev: Evaluation, paths: list[np.ndarray], flown: list[np.ndarray],
               depart: np.ndarray, vehicles: list[Vehicle]) -> list[dict]:
     """One entry per failed check, saying what failed, where and by how much.
@@ -463,6 +481,19 @@ def _failures(problem: Problem, ev: Evaluation, paths: list[np.ndarray], flown: 
         if vehicles[i].leg_times_s is not None:
             return positions_passing(checked[i], vehicles[i].passing_times(), [t])[0].tolist()
         return positions_at(checked[i], speeds[i], float(depart[i]), [t])[0].tolist()
+
+    def extreme(i: int, j: int, t: float, far: bool) -> list[list[float]]:
+        """Where the two are at ``t``: as scheduled, or under an envelope the closest
+        (``far``: farthest) points of the stretches each can occupy then."""
+        if not envelope:
+            return [at(i, t), at(j, t)]
+        a, b = (_stretch(vehicles[k], checked[k], t, problem.tolerance) for k in (i, j))
+        if far:  # the farthest points of two polylines are vertices of both
+            d = np.hypot(*(a[:, None, :] - b[None, :, :]).transpose(2, 0, 1))
+            p, q = np.unravel_index(int(np.argmax(d)), d.shape)
+            return [a[p].tolist(), b[q].tolist()]
+        pa, pb = shapely.get_coordinates(shapely.shortest_line(_geometry(a), _geometry(b)))
+        return [pa.tolist(), pb.tolist()]
 
     out = []
     for k, p in enumerate(sc.platforms):
@@ -537,7 +568,7 @@ def _failures(problem: Problem, ev: Evaluation, paths: list[np.ndarray], flown: 
             out.append({
                 "constraint": "collision", "platforms": [a.id, b.id],
                 "distance_m": closest, "time_s": float(raw.tmin[0, q]), "required_m": need,
-                "where_m": [at(i, raw.tmin[0, q]), at(j, raw.tmin[0, q])],
+                "where_m": extreme(i, j, float(raw.tmin[0, q]), far=False),
                 "message": (f"{a.id}-{b.id}: {can} {d} m apart at t={raw.tmin[0, q]:.1f} s{envelope}, "
                             f"need >= {shown} m ({why})"),
             })
@@ -551,7 +582,7 @@ def _failures(problem: Problem, ev: Evaluation, paths: list[np.ndarray], flown: 
             out.append({
                 "constraint": "communication", "platforms": [a.id, b.id],
                 "distance_m": float(raw.dmax[0, q]), "time_s": float(raw.tmax[0, q]), "range_m": limit,
-                "where_m": [at(i, raw.tmax[0, q]), at(j, raw.tmax[0, q])],
+                "where_m": extreme(i, j, float(raw.tmax[0, q]), far=True),
                 "message": (f"{a.id}-{b.id}: {can.replace('come', 'be')} {d} m apart at t={raw.tmax[0, q]:.1f} s"
                             f"{envelope}, link range {shown} m{why}"),
             })
