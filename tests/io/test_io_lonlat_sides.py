@@ -88,3 +88,21 @@ def test_a_chart_in_lon_lat_is_checked_along_its_lon_lat_sides(tmp_path):
     for a, b in zip(KEEP_IN, KEEP_IN[1:] + KEEP_IN[:1]):
         side = _side(a, b, sc["geo"])
         assert shapely.distance(shapely.points(side), ring.exterior).max() <= EDGE_TOLERANCE_M + 1e-6
+
+
+def test_a_side_across_the_antimeridian_is_followed_the_short_way():
+    # 179.9 E to 179.9 W is an 11 km side, not one around the globe (a metric scenario
+    # exported with --crs may sit there).
+    from swarmplan.io.geo import WGS84, follow_edges, local_plane, transform_xy
+
+    plane = local_plane(180.0, 60.0)
+    ends = np.array([[179.9, 60.0], [-179.9, 60.0]])
+    for straight in ("other", "local"):
+        xy, lonlat, _ = follow_edges(transform_xy(ends, WGS84, plane), ends, plane, WGS84, straight=straight,
+                                     closed=False)
+        assert 10 < len(xy) < 100 and np.all(np.abs(lonlat[:, 0]) >= 179.9 - 1e-9)
+        assert np.hypot(*np.diff(xy, axis=0).T).sum() < 11_200.0
+    u = np.linspace(0.0, 0.2, 201)
+    side = transform_xy(np.column_stack([(179.9 + u + 180.0) % 360.0 - 180.0, np.full_like(u, 60.0)]), WGS84, plane)
+    xy = follow_edges(transform_xy(ends, WGS84, plane), ends, plane, WGS84, straight="other", closed=False)[0]
+    assert shapely.distance(shapely.points(side), LineString(xy)).max() <= EDGE_TOLERANCE_M + 1e-6

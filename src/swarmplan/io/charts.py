@@ -139,7 +139,7 @@ def _number(spec: dict, key: str, field: str, default: float = 0.0) -> float:
     return float(value)
 
 
-def clip_polygon(clip, field: str, to_local) -> Polygon:
+def clip_polygon(clip, field: str, to_local, geographic: bool = False) -> Polygon:
     """The ``clip`` area of interest as a polygon on the local plane.
 
     Parameters
@@ -151,6 +151,9 @@ def clip_polygon(clip, field: str, to_local) -> Polygon:
         Field name for errors.
     to_local : callable
         ``(n, 2) array -> (n, 2) array`` from the scenario CRS to the local plane.
+    geographic : bool
+        The scenario CRS is lon/lat: its sides are cut short enough to bow less than
+        :data:`swarmplan.io.geo.EDGE_TOLERANCE_M` on the plane (:func:`lonlat_step_deg`).
     """
     try:
         arr = np.asarray(clip, dtype=float)
@@ -169,7 +172,10 @@ def clip_polygon(clip, field: str, to_local) -> Polygon:
         )
     # Densify before reprojecting: a straight lon/lat edge is curved on the plane.
     xmin, ymin, xmax, ymax = poly.bounds
-    poly = shapely.segmentize(poly, max(xmax - xmin, ymax - ymin) / 64.0)
+    step = max(xmax - xmin, ymax - ymin) / 64.0
+    if geographic:
+        step = min(step, lonlat_step_deg(max(abs(ymin), abs(ymax))))
+    poly = shapely.segmentize(poly, step)
     local = shapely.make_valid(shapely.transform(poly, to_local))
     parts = polygons_of(local)
     if not parts:
@@ -602,7 +608,8 @@ def chart_fences(spec: dict, *, role: str, field: str, base_dir: Path, scenario_
     if optional and role != "keep_out":
         raise ScenarioError(f"{field}.optional: only a keep-out can be optional (a domain needs its keep-in)")
     clip = spec.get("clip")
-    clip_local = None if clip is None else clip_polygon(clip, field, to_local)
+    geographic = scenario_crs is not None and parse_crs(scenario_crs).is_geographic
+    clip_local = None if clip is None else clip_polygon(clip, field, to_local, geographic)
     if invert and clip_local is None:
         raise ScenarioError(f"{field}.clip: needed with invert (water = clip area minus land)")
     reach = margin + _number(spec, "buffer_m", field) if role == "keep_out" else 0.0

@@ -491,7 +491,13 @@ def fit_fences(keep_in: dict, keep_out: list[dict], route_xy, limits: FirmwareLi
             problems = limits.fence_problems(*_census(inc, outs), return_point)
             if not problems:
                 if not original.buffer(1e-6).covers(free_space(inc, outs)):  # never less safe than the scenario
-                    raise ScenarioError(f"{who}: internal error: the fitted fence is not inside the scenario's")
+                    if written is None:
+                        raise ScenarioError(f"{who}: internal error: the fitted fence is not inside the scenario's")
+                    # as read: a long corridor side written straight on the plane bows out
+                    # in lon/lat, over an island the corridor left out; the next, or with
+                    # points put into the sides (the caller's retry)
+                    problems = ["its corridor as read in lon/lat reaches past the scenario's fences"]
+                    continue
                 return _checked(inc, outs, width, hulls, route, limits, need, return_point, who, before)
     raise ScenarioError(
         f"{who}: its fences ({before[0]} polygons, {before[1]} vertices, {before[2]} circles) do not fit "

@@ -189,17 +189,36 @@ def follow_edges(xy, other, local_crs: str, other_crs: str, *, straight: str, cl
         return xy.copy(), other.copy(), at
     if closed:
         xy, other, at = np.vstack([xy, xy[:1]]), np.vstack([other, other[:1]]), np.append(at, len(xy))
+    lonlat = parse_crs(other_crs).is_geographic  # longitudes: a side across the antimeridian is short
+
+    def toward(k):  # (m, 2) each side's step in the other CRS, from vertex k to k + 1
+        d = other[k + 1] - other[k]
+        if lonlat:
+            d[:, 0] = (d[:, 0] + 180.0) % 360.0 - 180.0
+        return d
+
+    def wrapped(pts):
+        if lonlat:
+            pts[:, 0] = (pts[:, 0] + 180.0) % 360.0 - 180.0
+        return pts
+
     for _ in range(8):  # a bow falls as the square of the piece: one split nearly always does
-        mid = transform_xy(0.5 * (other[:-1] + other[1:]), other_crs, local_crs)
-        bow = np.hypot(*(mid - 0.5 * (xy[:-1] + xy[1:])).T)
+        k = np.arange(len(xy) - 1)
+        mid = transform_xy(wrapped(other[:-1] + 0.5 * toward(k)), other_crs, local_crs)
+        # how far the other CRS's straight side strays across the plane's chord at its middle
+        chord = xy[1:] - xy[:-1]
+        span = np.hypot(*chord.T)
+        rel = mid - xy[:-1]
+        across = np.abs(chord[:, 0] * rel[:, 1] - chord[:, 1] * rel[:, 0]) / np.where(span > 0, span, 1.0)
+        bow = np.where(span > 0, across, np.hypot(*rel.T))
         pieces = np.where(bow > tol, np.ceil(np.sqrt(bow / tol)), 1.0).astype(int)
         if (pieces == 1).all():
             break
-        u = np.concatenate([np.arange(k) / k for k in pieces])  # each side's own 0, 1/k, ...
+        u = np.concatenate([np.arange(n) / n for n in pieces])  # each side's own 0, 1/n, ...
         side = np.repeat(np.arange(len(pieces)), pieces)
         new_at = at[side] + u * (at[side + 1] - at[side])
         if straight == "other":
-            new_other = other[side] + u[:, None] * (other[side + 1] - other[side])
+            new_other = wrapped(other[side] + u[:, None] * toward(side))
             inner = u > 0
             new_xy = xy[side].copy()
             new_xy[inner] = transform_xy(new_other[inner], other_crs, local_crs)
@@ -232,7 +251,8 @@ def lonlat_step_deg(max_abs_lat: float, tol: float = EDGE_TOLERANCE_M) -> float:
 COLLINEAR_DEG = 1e-9
 
 
-def lonlat_ring(xy, geo: dict, *, follow: bool = True, tol: float = EDGE_TOLERANCE_M) -> np.ndarray:
+def lonlat_ring(xy, geo: dict, *, follow: bool = True, merge: bool = True,
+                tol: float = EDGE_TOLERANCE_M) -> np.ndarray:
     """A ring on the local plane written in lon/lat, where each side is read straight.
 
     Vertices that lie on the lon/lat line of their neighbours (within
@@ -250,6 +270,9 @@ def lonlat_ring(xy, geo: dict, *, follow: bool = True, tol: float = EDGE_TOLERAN
         plane by more than ``tol`` metres (:func:`follow_edges`), so the ring is read as
         the plane's; without, its vertices only (an autopilot's fence storage is small:
         :func:`read_ring` says where it then lies).
+    merge : bool
+        Leave out the vertices on their neighbours' lon/lat line (False: a drawing for a
+        viewer that may not draw sides straight in lon/lat, such as KML's).
 
     Returns
     -------
@@ -261,14 +284,20 @@ def lonlat_ring(xy, geo: dict, *, follow: bool = True, tol: float = EDGE_TOLERAN
     lonlat = transform_xy(xy, local, WGS84)
     if follow:
         _, lonlat, _ = follow_edges(xy, lonlat, local, WGS84, straight="local", closed=True, tol=tol)
-    while len(lonlat) > 3:  # drop the vertices on their neighbours' line (one pass may leave some)
+    while merge and len(lonlat) > 3:  # drop the vertices on their neighbours' line
         prev, nxt = np.roll(lonlat, 1, axis=0), np.roll(lonlat, -1, axis=0)
         d, e = nxt - prev, lonlat - prev
         span = np.hypot(*d.T)
         off = np.abs(d[:, 0] * e[:, 1] - d[:, 1] * e[:, 0]) / np.where(span > 0, span, 1.0)
         inside = ((e * d).sum(axis=1) > 0) & ((e * d).sum(axis=1) < span ** 2)  # between them, not past
-        drop = (off <= COLLINEAR_DEG) & inside & (span > 0)
-        drop &= ~np.roll(drop, 1)  # never two neighbours at once: each judged on kept points
+        line = (off <= COLLINEAR_DEG) & inside & (span > 0)
+        # never two neighbours at once (each is judged with both neighbours kept): every
+        # other one of a run of them, so a side's points go in a few passes
+        idx = np.arange(len(line))
+        run = idx - np.maximum.accumulate(np.where(line, -1, idx)) - 1
+        drop = line & (run % 2 == 0)
+        if drop[0] and drop[-1]:
+            drop[-1] = False
         if not drop.any():
             break
         lonlat = lonlat[~drop]

@@ -52,7 +52,8 @@ def kml_document(scenario: dict, plan, *, base_dir=None, crs: str | None = None,
         keep_in, keep_out = written_fences(scenario, domain)
         for kind, k, fence in ([("keep-in", 0, keep_in)] if keep_in else []) + \
                 [("keep-out", j, f) for j, f in enumerate(keep_out)]:
-            ring = checked_lonlat(lonlat_ring(fence_ring_local(fence, keep_out=kind == "keep-out"), geo),
+            # every point (KML viewers need not draw a side straight in lon/lat)
+            ring = checked_lonlat(lonlat_ring(fence_ring_local(fence, keep_out=kind == "keep-out"), geo, merge=False),
                                   f"domains.{domain}.{kind}[{k}]")
             poly = folder.newpolygon(name=f"{_text(domain)} {kind}" + (f" {k}" if kind == "keep-out" else ""),
                                      outerboundaryis=[tuple(p) for p in np.vstack([ring, ring[:1]])])

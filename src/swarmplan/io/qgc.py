@@ -346,10 +346,9 @@ def _fitted_route(vehicle, mode, geo, keep_in, keep_out, limits, margins, return
     side straight in lon/lat, which bows on the plane): the route's chords of its arcs
     and the points put into its long legs (:func:`mission_route`) tighten until it
     keeps the margin. Fences are written with their own vertices first; when the route
-    comes too close to one as read (a side drawn straight on the plane), with points put
-    into their sides (:func:`lonlat_ring`)."""
-    tolerances = ARC_TOLERANCES_M
-    for k, tol in enumerate(tolerances):
+    comes too close to one as read (a side drawn straight on the plane), or no corridor
+    fits, with points put into the sides of every fence (:func:`lonlat_ring`)."""
+    for k, tol in enumerate(ARC_TOLERANCES_M):
         route = mission_route(vehicle, mode, geo=geo, tolerance_m=tol)
         flown = read_ring(route.lonlat, geo, closed=False)  # its legs as flown: straight in lon/lat
         for follow in (False, True):
@@ -357,7 +356,10 @@ def _fitted_route(vehicle, mode, geo, keep_in, keep_out, limits, margins, return
                 return route, fit_fences(keep_in, keep_out, flown, limits, margins=margins,
                                          return_point=return_point, who=pid, written=_written(geo, follow))
             except RouteTooClose:
-                if follow and k == len(tolerances) - 1:
+                if follow and k == len(ARC_TOLERANCES_M) - 1:
+                    raise
+            except ScenarioError:  # no corridor fits: with points put into the sides, or give up
+                if follow:
                     raise
 
 
