@@ -219,13 +219,15 @@ def test_listing_a_large_study_reports_its_progress(tmp_path):
     assert [d for d, _ in calls] == sorted(d for d, _ in calls)
 
 
-def test_a_scheduler_without_workers_is_refused_in_one_line(monkeypatch):
-    """Dask would queue the tasks for ever (no-workers-timeout: none): refused, naming it."""
+def test_a_scheduler_without_workers_is_said_not_waited_on_silently(monkeypatch):
+    """Dask queues the tasks for ever (no-workers-timeout: none) with no word: the user is
+    told, naming it (an adaptive cluster may still add workers once the tasks queue)."""
     import swarmplan.cluster as cl
+    from swarmplan.errors import ScenarioWarning
 
     monkeypatch.setattr(cl, "WORKERS_WAIT_S", 0.5)
     with distributed.LocalCluster(n_workers=0, dashboard_address=None) as empty:
-        with pytest.raises(ScenarioError, match=r"--scheduler: .* has no workers"):
+        with pytest.warns(ScenarioWarning, match=r"--scheduler: .* has no workers"):
             with connect(scheduler=empty.scheduler_address):
                 pass
 

@@ -11,11 +11,12 @@ from __future__ import annotations
 import logging
 import os
 import signal
+import warnings
 from concurrent.futures import CancelledError
 from contextlib import contextmanager
 from typing import Any, Callable, Iterator, NamedTuple, Optional, Sequence
 
-from .errors import ScenarioError, one_line_error
+from .errors import ScenarioError, ScenarioWarning, one_line_error
 
 
 def default_workers() -> int:
@@ -99,18 +100,20 @@ def connect(scheduler: Optional[str] = None, local_workers: Optional[int] = None
         cluster.close()
 
 
-#: Seconds a scheduler without workers is given to get one before the run is refused
-#: (Dask would queue the tasks for ever: its no-workers-timeout is none by default).
+#: Seconds a scheduler without workers is given to get one before the user is told
+#: (Dask queues the tasks for ever: its no-workers-timeout is none by default).
 WORKERS_WAIT_S = 10.0
 
 
 def _has_workers(client, scheduler: str) -> None:
-    """Refuse a scheduler that has no worker, after :data:`WORKERS_WAIT_S` of waiting for one."""
+    """Say so when a scheduler has no worker after :data:`WORKERS_WAIT_S` of waiting for
+    one: the run waits for one to join (an adaptive cluster adds them once tasks queue)."""
     try:
         client.wait_for_workers(1, timeout=WORKERS_WAIT_S)
     except Exception:  # TimeoutError, or the connection went meanwhile
-        raise ScenarioError(f"--scheduler: {scheduler} has no workers (none joined within {WORKERS_WAIT_S:g} s); "
-                            "start some with `dask worker " + scheduler + "`") from None
+        warnings.warn(f"--scheduler: {scheduler} has no workers (none joined within {WORKERS_WAIT_S:g} s); the "
+                      f"tasks wait for one: start some with `dask worker {scheduler}`, or Ctrl-C", ScenarioWarning,
+                      stacklevel=3)
 
 
 class ClusterLost(ScenarioError):
@@ -225,8 +228,13 @@ def run_tasks(client, fn: Callable, tasks: Sequence[tuple], on_done: Callable[[F
             k = pending.pop(fut.key)
             try:
                 result, error = fut.result(), None
-            except CancelledError as exc:  # the cluster's doing, not the task's: nothing to record
-                pending[fut.key] = k
+            except CancelledError as exc:
+                if fut.status != "cancelled":  # the task itself raised it: its result
+                    result, error = None, exc
+                    fut.release()
+                    on_done(Finished(k, result, error))
+                    continue
+                pending[fut.key] = k  # the cluster's doing, not the task's: nothing to record
                 raise ClusterLost(f"the Dask cluster cancelled the tasks ({one_line_error(exc)}); "
                                   f"{len(pending)} of {len(futures)} not done") from None
             except Exception as exc:  # KilledWorker, or the task raised

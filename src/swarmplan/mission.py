@@ -458,7 +458,7 @@ def _stretch(v: Vehicle, path: np.ndarray, t: float, tolerance: tuple[float, flo
 
 def _geometry(points: np.ndarray):
     """A polyline's points as a shapely geometry (a point when they coincide)."""
-    return shapely.Point(points[0]) if np.allclose(points, points[0]) else shapely.LineString(points)
+    return shapely.Point(points[0]) if not np.ptp(points, axis=0).any() else shapely.LineString(points)
 
 
 def _failures(problem: Problem, ev: Evaluation, paths: list[np.ndarray], flown: list[np.ndarray],
@@ -485,7 +485,8 @@ def _failures(problem: Problem, ev: Evaluation, paths: list[np.ndarray], flown: 
     def extreme(i: int, j: int, t: float, far: bool) -> list[list[float]]:
         """Where the two are at ``t``: as scheduled, or under an envelope the closest
         (``far``: farthest) points of the stretches each can occupy then."""
-        if not envelope:
+        timed = problem.tables.dyn[i].any() or problem.tables.dyn[j].any()
+        if not envelope or timed:  # dynamics: the kernels' held time coordinate, not this one's
             return [at(i, t), at(j, t)]
         a, b = (_stretch(vehicles[k], checked[k], t, problem.tolerance) for k in (i, j))
         if far:  # the farthest points of two polylines are vertices of both

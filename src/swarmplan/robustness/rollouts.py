@@ -281,9 +281,21 @@ def holds_station(m: Mission, factor: np.ndarray, delay: np.ndarray, times: np.n
     flow : (n, 2) m/s, the steady flow on each vehicle
     """
     arrival = m.departure[None, :] + delay + times[:, m.off[1:] - 1]
-    waits = (m.departure[None, :] + delay > 0.0) | (arrival < arrival.max(axis=1, initial=0.0)[:, None])
-    strong = np.hypot(flow[:, 0], flow[:, 1])[None, :] > m.speed[None, :] * factor
-    return ~(waits & strong)
+    return ~(_waits(m.departure[None, :] + delay, arrival, arrival.max(axis=1, initial=0.0)[:, None])
+             & _too_strong(m, factor, flow))
+
+
+def _waits(departure, arrival, last) -> np.ndarray:
+    """It waits at its start (departs after t = 0) or at its finish (arrives before
+    ``last``), beyond rounding (as ``timeline.hold_drift``, which ignores a wait of 1e-9)."""
+    eps = 1e-9 * np.maximum(1.0, np.abs(last))
+    return (departure > eps) | (arrival < last - eps)
+
+
+def _too_strong(m: Mission, factor: np.ndarray, flow: np.ndarray) -> np.ndarray:
+    """(R, n) the flow on it is stronger than its speed (still air and water: never)."""
+    w = np.hypot(flow[:, 0], flow[:, 1])[None, :]
+    return (w > 0.0) & (w > m.speed[None, :] * factor)
 
 
 def inside_envelope(m: Mission, times: np.ndarray, delay: np.ndarray) -> np.ndarray:
@@ -347,7 +359,7 @@ def run_chunk(m: Mission, errors: ErrorModel, seed: np.random.SeedSequence, size
                 ramps)
     col_fail, link_fail = _fails(out)
     static_ok = bool(m.fence_ok.all() and m.turning_ok.all())
-    station = holds_station(m, 1.0 + e, d, times, flow)
+    station = holds_station(m, 1.0 + e, d, times, flow) | ~flyable[:, None]  # unflyable: failed already
     pair_fail = col_fail | link_fail
     holds = out.flyable & ~pair_fail.any(axis=1) & static_ok & station.all(axis=1)
     inside = flyable & inside_envelope(m, times, d)
@@ -356,11 +368,18 @@ def run_chunk(m: Mission, errors: ErrorModel, seed: np.random.SeedSequence, size
     involved[rows, m.pair_i[cols]] = True
     involved[rows, m.pair_j[cols]] = True
     alone = np.zeros((size, n), dtype=bool)
+    # alone: p with its errors, the others on their planned arrivals (its finish wait is
+    # until the last of them)
+    strong = _too_strong(m, 1.0 + e, flow)
+    planned_end = m.departure + (m.planned_times[m.off[1:] - 1] if m.planned_times is not None else m.length / m.speed)
     for p in range(n):  # p with its errors, everybody else as planned (in the plan's own flow)
         o = as_planned(m.restricted(m.pairs_of(p)), p, times, d[:, p], ok[:, p], ramps)
         cf, lf = _fails(o)
+        others = np.max(np.delete(planned_end, p), initial=0.0)
+        drifts = ok[:, p] & strong[:, p] & _waits(m.departure[p] + d[:, p],
+                                                  m.departure[p] + d[:, p] + times[:, m.off[p + 1] - 1], others)
         alone[:, p] = (~o.flyable | cf.any(axis=1) | lf.any(axis=1) | ~m.fence_ok[p] | ~m.turning_ok[p]
-                       | ~station[:, p])
+                       | drifts)
     worst_col, worst_col_pair = _worst(out.collision)
     worst_link, worst_link_pair = _worst(out.link)
     return {
