@@ -41,6 +41,8 @@ EXAMPLES = {
 }
 #: The planner's clearance the export allows (io/qgc.py MARGIN_TOLERANCE_M), and the file's rounding.
 TOL_M, FILE_M = 0.01, 1e-3
+#: Degrees an autopilot holds a position to (MAVLink MISSION_ITEM_INT: integers of 1e-7 degree).
+STORED_DEG = 1e-7
 START = parse_start_time("2025-03-01T09:30:00Z")
 
 
@@ -73,9 +75,9 @@ def _local(latlon, geo) -> np.ndarray:
 
 
 def _read(lonlat, geo, closed: bool) -> np.ndarray:
-    """Lon/lat points as an autopilot reads them, each side straight in lon/lat (which bows
-    on the local plane): 64 points a side, on the local plane."""
-    ll = np.asarray(lonlat, dtype=float)
+    """Lon/lat points as an autopilot reads them, each stored to 1e-7 degree and each side
+    straight in lon/lat (which bows on the local plane): 64 points a side, on the local plane."""
+    ll = np.round(np.asarray(lonlat, dtype=float) / STORED_DEG) * STORED_DEG
     if closed:
         ll = np.vstack([ll, ll[:1]])
     u = np.linspace(0.0, 1.0, 65)[:-1]

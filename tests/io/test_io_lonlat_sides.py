@@ -106,3 +106,23 @@ def test_a_side_across_the_antimeridian_is_followed_the_short_way():
     side = transform_xy(np.column_stack([(179.9 + u + 180.0) % 360.0 - 180.0, np.full_like(u, 60.0)]), WGS84, plane)
     xy = follow_edges(transform_xy(ends, WGS84, plane), ends, plane, WGS84, straight="other", closed=False)[0]
     assert shapely.distance(shapely.points(side), LineString(xy)).max() <= EDGE_TOLERANCE_M + 1e-6
+
+
+def test_a_fence_is_checked_where_the_autopilot_stores_its_vertices(tmp_path):
+    # MAVLink's MISSION_ITEM_INT carries positions as integers of 1e-7 degree (up to
+    # 0.56 cm off the file's 1e-9): the export measures the fence and the route so stored.
+    from swarmplan.io.qgc import STORED_DEG, _written, stored
+    from swarmplan.io.geo import to_geographic
+
+    sc = resolve_scenario(_scenario(), tmp_path)
+    geo = sc["geo"]
+    corners = np.asarray(KEEP_IN) + [3.7e-8, -2.1e-8]  # off the 1e-7 degree grid
+    read, count = _written(geo, False)(from_geographic(corners, geo))
+    assert count == 4
+    lonlat = to_geographic(read, geo)
+    for c in corners:
+        k = int(np.argmin(np.abs(lonlat - c).max(axis=1)))
+        grid = lonlat[k] / STORED_DEG
+        assert np.abs(grid - np.round(grid)).max() < 1e-4  # as stored, not as computed
+        assert 0 < np.abs(lonlat[k] - c).max() <= STORED_DEG / 2 + 1e-12
+    assert np.array_equal(stored(stored(corners)), stored(corners))

@@ -195,6 +195,10 @@ class RouteTooClose(ScenarioError):
 
 #: Widths tried for the corridor around a route (metres), widest first.
 CORRIDOR_WIDTHS_M = (5000.0, 2000.0, 1000.0, 500.0, 250.0, 120.0, 60.0)
+#: How far a fitted fence as read may reach past the scenario's free space, metres: a
+#: corridor's new vertices on a fence's side, stored to 1e-7 degree (``written``), move
+#: by up to 0.8 cm (the route is checked against the fence as read, so it keeps its margin).
+AS_READ_TOLERANCE_M = 0.01
 #: A circle as a polygon (a keep-in clipped to a corridor, the free space checked) is at
 #: most this far from it, metres: inside a keep-in, containing a keep-out.
 CIRCLE_TOLERANCE_M = 0.001
@@ -490,7 +494,8 @@ def fit_fences(keep_in: dict, keep_out: list[dict], route_xy, limits: FirmwareLi
             hulls = cand[2]
             problems = limits.fence_problems(*_census(inc, outs), return_point)
             if not problems:
-                if not original.buffer(1e-6).covers(free_space(inc, outs)):  # never less safe than the scenario
+                slack = 1e-6 if written is None else AS_READ_TOLERANCE_M
+                if not original.buffer(slack).covers(free_space(inc, outs)):  # never less safe than the scenario
                     if written is None:
                         raise ScenarioError(f"{who}: internal error: the fitted fence is not inside the scenario's")
                     # as read: a long corridor side written straight on the plane bows out

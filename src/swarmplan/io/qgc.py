@@ -86,9 +86,13 @@ ACCEPTANCE_RADIUS_M = 2.0
 TAKEOFF_PITCH_DEG = 15.0
 FINISHES = ("none", "loiter", "land")
 #: What the default clearance leaves of a fence's planned margin (metres): the planner's
-#: routes may touch the fence with its margin, and the round trip through lon/lat and the
-#: 1e-9 degree rounding of the file move points by well under a millimetre.
+#: routes may touch the fence with its margin, and the autopilot's storage moves points
+#: by up to half of :data:`STORED_DEG` (the route and the fences are checked so stored).
 MARGIN_TOLERANCE_M = 0.01
+#: Degrees to which ArduPilot and PX4 hold a position sent to them (MAVLink's
+#: MISSION_ITEM_INT carries latitude and longitude as integers of 1e-7 degree: a point
+#: moves by up to 0.56 cm); the file's own 1e-9 degree is finer.
+STORED_DEG = 1e-7
 #: Why one inclusion fence (printed with the export).
 INCLUSION_NOTE = ("one inclusion fence per mission: ArduPilot intersects several inclusion fences "
                   "(unless FENCE_OPTIONS has INCLUSION_UNION) and PX4 unions them, so only one means the same area")
@@ -331,12 +335,18 @@ def _loiter_notes(pid: str, vtype: str, limits: FirmwareLimits, route, fences: F
     return out
 
 
+def stored(lonlat) -> np.ndarray:
+    """Lon/lat points (n, 2) as the autopilot holds them: rounded to :data:`STORED_DEG`."""
+    return np.round(np.asarray(lonlat, dtype=float) / STORED_DEG) * STORED_DEG
+
+
 def _written(geo: dict, follow: bool):
-    """A fence's ring as ArduPilot and PX4 read it once written in lon/lat (each side
-    straight in lon/lat), and its vertices as written (:func:`lonlat_ring`)."""
+    """A fence's ring as ArduPilot and PX4 read it once written in lon/lat (each vertex
+    stored to 1e-7 degree, each side straight in lon/lat), and its vertices as written
+    (:func:`lonlat_ring`)."""
     def written(ring):
         lonlat = lonlat_ring(ring, geo, follow=follow)
-        return read_ring(lonlat, geo), len(lonlat)
+        return read_ring(stored(lonlat), geo), len(lonlat)
 
     return written
 
@@ -350,7 +360,7 @@ def _fitted_route(vehicle, mode, geo, keep_in, keep_out, limits, margins, return
     fits, with points put into the sides of every fence (:func:`lonlat_ring`)."""
     for k, tol in enumerate(ARC_TOLERANCES_M):
         route = mission_route(vehicle, mode, geo=geo, tolerance_m=tol)
-        flown = read_ring(route.lonlat, geo, closed=False)  # its legs as flown: straight in lon/lat
+        flown = read_ring(stored(route.lonlat), geo, closed=False)  # its legs as flown: straight in lon/lat
         for follow in (False, True):
             try:
                 return route, fit_fences(keep_in, keep_out, flown, limits, margins=margins,
