@@ -194,8 +194,11 @@ def test_an_infeasible_plan_is_not_exported_unless_allowed_and_then_says_so(cli,
     res = cli("export", collision_only, "-o", tmp_path / "out", *CRS, "--allow-infeasible")
     assert res.returncode == 0, res.stderr
     assert "warning: NOT FEASIBLE" in res.stderr
-    rows = list(csv.DictReader((tmp_path / "out" / "schedule.csv").open()))
-    assert rows and {r["plan_feasible"] for r in rows} == {"false"}
+    for name in ("schedule.csv", "waypoints.csv"):
+        rows = list(csv.DictReader((tmp_path / "out" / name).open()))
+        assert rows and {r["plan_feasible"] for r in rows} == {"false"}, name
+    params = list((tmp_path / "out").glob("*.param"))
+    assert params and all("# NOT FEASIBLE" in p.read_text() for p in params)
     docs = [json.loads(p.read_text()) for p in (tmp_path / "out").glob("*.plan")]
     assert docs and all(d["swarmplan"]["plan_feasible"] is False and "NOT FEASIBLE" in d["swarmplan"]["warning"]
                         for d in docs)

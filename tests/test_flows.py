@@ -151,6 +151,22 @@ def test_robustness_fails_a_vehicle_that_cannot_hold_its_start_as_the_check_does
     assert result.summary["probability"]["turning"] == 0.0 and result.summary["probability"]["all"] == 0.0
 
 
+def test_robustness_judges_station_keeping_in_each_rollouts_flow_not_the_plans():
+    # Planned in a 2 m/s current S1 (1.5 m/s) cannot hold its start; flown in still water
+    # every rollout holds it.  The plan's own drift was still counted in every rollout.
+    paths = [[(0.0, 0.0), (1000.0, 0.0)], [(0.0, 500.0), (2500.0, 500.0)]]
+    sc = scenario(paths, [1.5, 3.0], flow(2.0, 90))
+    plan = swarmplan.plan(sc, seed=1, tolerance=(0.0, 0.0), max_evaluations=200)
+    assert not plan.feasible and all(f.get("station") for f in plan.failures if f["constraint"] == "turning")
+    still = swarmplan.robustness(plan, sc, rollouts=20, speed_sd=0.0, delay_max=0.0, current="0,90",
+                                 in_process=True)
+    p = still.summary["probability"]
+    assert p["flyable"] == 1.0 and p["turning"] == 1.0 and p["all"] == 1.0
+    # the certified tolerances stay the plan's own: S1 fails whatever its timing
+    s1 = [e for e in still.summary["tolerances"]["vehicles"] if e["id"] == "S1"][0]
+    assert s1["holds_as_planned"] is False and s1["limited_by"]["delay"] == "turning"
+
+
 def test_robustness_holds_station_in_each_rollouts_own_current_and_speed():
     # Planned in still water; flown in a current toward the east (downstream on every leg,
     # so every leg can be flown): S1 (1.5 m/s) waits at its start for S2's longer trip and

@@ -604,13 +604,13 @@ def test_a_mission_read_back_gives_the_same_route_and_timing(example_plans, tmp_
         # reached (ArduPilot would wait a day): seconds then (qgc.UTC_DELAY_S_MIN).
         utc = start is not None and firmware == "ardupilot" and platform["departure_s"] >= 60.0
         assert wait == ("loiter" if air and firmware == "ardupilot" else "utc" if utc else "delay")
-        # timing: within the 0.5 s of UTC's whole seconds; a loiter's whole seconds, rounded
-        # up (AP_Mission keeps an integer), at most 1 s late; else to the centisecond
-        if wait == "loiter":
+        # timing: UTC's whole seconds and a loiter's (AP_Mission keeps an integer), rounded
+        # up: at most 1 s late, never early; else to the centisecond
+        if wait in ("loiter", "utc"):
             assert 0.0 <= back["departure_s"] - platform["departure_s"] < 1.0
             assert -0.01 <= back["arrival_s"][-1] - platform["arrival_s"] < 1.01
             continue
-        tol = 0.51 if wait == "utc" else 0.01
+        tol = 0.01
         assert back["departure_s"] == pytest.approx(platform["departure_s"], abs=tol)
         assert back["arrival_s"][-1] == pytest.approx(platform["arrival_s"], abs=tol + 0.01)
         planned = np.array([float(r["arrival_s"]) for r in mine])
@@ -755,3 +755,14 @@ def test_a_planes_loiter_circle_near_its_fence_is_noted(tmp_path, geo_scenario, 
     sc = resolve_scenario(far, Path("."))
     assert not [n for m in vehicle_missions(sc, make_plan(sc), sc["geo"], firmware="ardupilot", finish="loiter")
                 for n in m.notes if "loiters at its" in n]
+
+
+def test_an_aircraft_above_the_air_models_reach_is_one_line_not_a_traceback(tmp_path):
+    # The equivalent airspeed's standard atmosphere ends at the tropopause: at 50 km its
+    # pressure formula took a negative number to a fractional power (a TypeError).
+    sc = swarmplan.load_scenario(None).to_dict()
+    sc["domains"]["air"]["altitude_m"] = 50_000.0
+    plan = swarmplan.plan(sc, seed=1, max_evaluations=300, tolerance=(0, 0)).to_dict()
+    with pytest.raises(ScenarioError, match=r"^U\d+: altitude_m 50000: its equivalent airspeed .* up to 11000 m$"):
+        export_qgc_plans(sc, plan, tmp_path / "out", crs=LOCAL_CRS)
+    assert not (tmp_path / "out").exists() or not any((tmp_path / "out").iterdir())

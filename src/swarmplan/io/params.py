@@ -48,6 +48,9 @@ ISA_TEMP_C = 15.0
 #: Air temperatures an export accepts, degrees C at sea level.
 AIR_TEMP_RANGE_C = (-60.0, 60.0)
 _SEA_LEVEL_PA, _SEA_LEVEL_DENSITY, _GAS_CONSTANT, _LAPSE_K_PER_M = 101_325.0, 1.225, 287.053, 0.0065
+#: Highest altitude the air model holds for (metres): the standard atmosphere's lapse
+#: rate ends at the tropopause.
+TROPOPAUSE_M = 11_000.0
 
 
 def check_air_temp(air_temp_c) -> float:
@@ -83,8 +86,15 @@ def equivalent_airspeed(true_airspeed_mps: float, altitude_m: float, air_temp_c:
     -------
     float
         Equivalent airspeed, m/s.
+
+    Raises
+    ------
+    ValueError
+        ``altitude_m`` above :data:`TROPOPAUSE_M`, where the lapse rate no longer holds.
     """
     h = max(0.0, float(altitude_m))
+    if not h <= TROPOPAUSE_M:
+        raise ValueError(f"altitude {altitude_m!r} m is above the tropopause ({TROPOPAUSE_M:g} m)")
     pressure = _SEA_LEVEL_PA * (1.0 - _LAPSE_K_PER_M * h / 288.15) ** 5.25588
     density = pressure / (_GAS_CONSTANT * (float(air_temp_c) + 273.15 - _LAPSE_K_PER_M * h))
     return float(true_airspeed_mps) * math.sqrt(density / _SEA_LEVEL_DENSITY)

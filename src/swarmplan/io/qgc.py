@@ -62,8 +62,8 @@ from swarmplan.io.firmware import (DEFAULT_FIRMWARE, FIRMWARE_NAMES, MAV_AUTOPIL
                                    FittedFences, Margins,
                                    RouteTooClose, firmware_limits, fit_fences, free_space, route_clearance)
 from swarmplan.io.geo import from_geographic, lonlat_ring, read_ring, to_geographic
-from swarmplan.io.params import (ISA_TEMP_C, PLANE_LOITER_RADIUS_M, Param, check_air_temp, equivalent_airspeed,
-                                 param_file_text, parameter_notes, vehicle_parameters)
+from swarmplan.io.params import (ISA_TEMP_C, PLANE_LOITER_RADIUS_M, TROPOPAUSE_M, Param, check_air_temp,
+                                 equivalent_airspeed, param_file_text, parameter_notes, vehicle_parameters)
 from swarmplan.io.qgc_import import (MAV_CMD_DO_CHANGE_SPEED, MAV_CMD_NAV_DELAY, MAV_CMD_NAV_LAND,
                                      MAV_CMD_NAV_LOITER_TIME, MAV_CMD_NAV_LOITER_UNLIM, MAV_CMD_NAV_TAKEOFF,
                                      MAV_CMD_NAV_VTOL_LAND, MAV_CMD_NAV_VTOL_TAKEOFF, MAV_CMD_NAV_WAYPOINT,
@@ -250,9 +250,10 @@ def _wait_item(pid: str, vtype: str, limits: FirmwareLimits, departure_s: float,
     late = start is not None and departure_s >= UTC_DELAY_S_MAX - 0.5  # that time of day comes round sooner
     soon = start is not None and departure_s < UTC_DELAY_S_MIN  # that time of day may have passed already
     if start is not None and limits.absolute_delay and not late and not soon:
-        # whole seconds of UTC (ArduPilot stores hour/min/sec as integers): the departure
-        # moves by at most 0.5 s
-        when = later(start, departure_s, timedelta(seconds=1))
+        # whole seconds of UTC (ArduPilot stores hour/min/sec as integers), rounded up: the
+        # departure moves up to 1 s later (the envelope's delay_s allows lateness), never
+        # earlier (which no envelope allows)
+        when = later(start, departure_s, timedelta(seconds=1), up=True)
         item = _item(MAV_CMD_NAV_DELAY, [-1, when.hour, when.minute, when.second, 0, 0, 0], MAV_FRAME_MISSION)
         return item, {"kind": "utc", "utc": utc(when, 0.0)}, None
     item = _item(MAV_CMD_NAV_DELAY, [departure_s, -1, -1, -1, 0, 0, 0], MAV_FRAME_MISSION)
@@ -517,6 +518,9 @@ def vehicle_missions(scenario: dict, plan, geo: dict, *, firmware: str = DEFAULT
         route, fences = _fitted_route(vehicle, mode, geo, keep_in, keep_out, limits, margins, breach is not None,
                                       pid)
         alt = vehicle.altitude_m
+        if not SPEED_TYPE[vtype] and not alt <= TROPOPAUSE_M:
+            raise ScenarioError(f"{pid}: altitude_m {alt:g}: its equivalent airspeed is worked out in the standard "
+                                f"atmosphere's troposphere, up to {TROPOPAUSE_M:g} m")
         airspeed = None if SPEED_TYPE[vtype] else round(equivalent_airspeed(route.speed_mps, alt, air_temp_c), 3)
         items, wait, notes = _mission_items(pid, vtype, limits, route, alt, start_time, finish, airspeed)
         if airspeed is not None:
@@ -732,6 +736,6 @@ def write_qgc_plans(missions: list[VehicleMission], geo: dict, out_dir, *, scena
     written = [write_text_atomic(out_dir / name, doc) for name, doc in zip(names, docs)]
     for m, name in zip(missions, names):
         header = [f"{m.id}: {m.limits.label} parameters the swarmplan mission {name} assumes",
-                  f"load with MAVProxy: param load {name[:-5]}.param"]
+                  f"load with MAVProxy: param load {name[:-5]}.param", *([m.warning] if m.warning else [])]
         written.append(write_text_atomic(out_dir / (name[:-5] + ".param"), param_file_text(m.params, header)))
     return written

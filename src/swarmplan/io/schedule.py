@@ -33,7 +33,7 @@ SCHEDULE_COLUMNS = ("id", "domain", "departure_s", "arrival_s", "travel_time_s",
                     "plan_feasible")
 #: Column order of :func:`export_waypoints_csv`.
 WAYPOINT_COLUMNS = ("id", "seq", "x_m", "y_m", "lon", "lat", "alt_m", "arrival_s", "arrival_utc",
-                    "earliest_s", "latest_s", "earliest_utc", "latest_utc")
+                    "earliest_s", "latest_s", "earliest_utc", "latest_utc", "plan_feasible")
 #: Largest distance between a turn arc and the chords a flyable mission flies instead, metres
 #: (the exporter tries them in turn until the chords keep the route's margin from the fences).
 ARC_TOLERANCES_M = (0.5, 0.1, 0.02, 0.005)
@@ -64,11 +64,13 @@ def parse_start_time(text: str | None) -> datetime | None:
         raise ScenarioError(f"--start-time: {str(text)[:40]!r} is outside the years 1 to 9999 in UTC") from None
 
 
-def later(start: datetime, seconds: float, step: timedelta = timedelta(microseconds=1)) -> datetime:
-    """``start + seconds`` rounded to the nearest ``step`` (half up), a UTC time.
+def later(start: datetime, seconds: float, step: timedelta = timedelta(microseconds=1), *,
+          up: bool = False) -> datetime:
+    """``start + seconds`` rounded to the nearest ``step`` (half up; ``up``: the next
+    ``step`` at or after it), a UTC time.
 
     ``step`` divides a second (a millisecond for the written times, a second for
-    ArduPilot's time-of-day delay).
+    ArduPilot's time-of-day delay, rounded up: a departure may be late, never early).
 
     Raises
     ------
@@ -80,7 +82,7 @@ def later(start: datetime, seconds: float, step: timedelta = timedelta(microseco
         when = start + timedelta(seconds=float(seconds))
         unit = step // timedelta(microseconds=1)
         rest = when.microsecond % unit
-        return when - timedelta(microseconds=rest) + (step if 2 * rest >= unit else timedelta(0))
+        return when - timedelta(microseconds=rest) + (step if (rest > 0 if up else 2 * rest >= unit) else timedelta(0))
     except (OverflowError, ValueError):
         raise ScenarioError(f"--start-time: {start.isoformat()} plus {float(seconds):.6g} s of the mission is "
                             "past the year 9999; give an earlier start") from None
@@ -272,7 +274,8 @@ def envelope_times(route: MissionRoute, tolerance: tuple[float, float]) -> tuple
 
 
 def export_waypoints_csv(routes: list[tuple[str, MissionRoute, float]], path, *,
-                         start_time: datetime | None = None, tolerance: tuple[float, float] = (0.0, 0.0)) -> Path:
+                         start_time: datetime | None = None, tolerance: tuple[float, float] = (0.0, 0.0),
+                         feasible: bool = True) -> Path:
     """Write every mission waypoint with its planned arrival time.
 
     Parameters
@@ -283,6 +286,7 @@ def export_waypoints_csv(routes: list[tuple[str, MissionRoute, float]], path, *,
     start_time : datetime, optional
         UTC of the mission start (fills the ``*_utc`` columns).
     tolerance : (delay_s, speed_pct), the plan's execution envelope
+    feasible : the plan's verdict as checked (``plan_feasible`` on every row)
 
     Returns
     -------
@@ -291,7 +295,8 @@ def export_waypoints_csv(routes: list[tuple[str, MissionRoute, float]], path, *,
         from 0 (its start), ``x_m``/``y_m`` local metres, ``lon``/``lat`` degrees (empty
         without geographic coordinates), ``arrival_s`` seconds from mission start as
         planned, ``earliest_s``/``latest_s`` the window in which the vehicle passes there
-        anywhere inside the envelope (:func:`envelope_times`).
+        anywhere inside the envelope (:func:`envelope_times`), ``plan_feasible`` ``true``,
+        or ``false`` for a plan exported although it is not feasible.
     """
     rows = [WAYPOINT_COLUMNS]
     for pid, route, alt in routes:
@@ -302,7 +307,8 @@ def export_waypoints_csv(routes: list[tuple[str, MissionRoute, float]], path, *,
             rows.append([pid, k, round(float(x), 3), round(float(y), 3),
                          None if lon is None else round(float(lon), 9), None if lat is None else round(float(lat), 9),
                          alt, round(t, 3), utc(start_time, t) or None, round(t0, 3), round(t1, 3),
-                         utc(start_time, t0) or None, utc(start_time, t1) or None])
+                         utc(start_time, t0) or None, utc(start_time, t1) or None,
+                         "true" if feasible else "false"])
     return write_text_atomic(path, _csv(rows))
 
 
@@ -329,4 +335,4 @@ def export_schedule_files(mission, out_dir, *, geo: dict | None = None,
     out_dir = Path(out_dir)
     return [export_schedule_csv(mission, out_dir / "schedule.csv", start_time=start_time),
             export_waypoints_csv(rows, out_dir / "waypoints.csv", start_time=start_time,
-                                 tolerance=mission.tolerance)]
+                                 tolerance=mission.tolerance, feasible=mission.feasible)]

@@ -178,7 +178,8 @@ def tolerances_of(m: Mission, tol_m: float = TOL_M) -> list[dict]:
             return f, zeros
 
         entry = {"id": m.ids[p]}
-        static = bool(m.fence_ok[p] and m.turning_ok[p])
+        # as the check: a vehicle that cannot hold station in the plan's flow fails its turning
+        static = bool(m.fence_ok[p] and m.turning_ok[p] and (m.station_ok is None or m.station_ok[p]))
         if not static:  # its path fails whatever the timing
             why = "geofence" if not m.fence_ok[p] else "turning"
             entry.update(holds_as_planned=False, delay_s=0.0, delay_s_bracket=[0.0, 0.0], speed_error_plus=0.0,

@@ -64,7 +64,7 @@ class Mission:
     safe: np.ndarray  # (P,) m, separation as checked; NaN: no collision check
     reach: np.ndarray  # (P,) m, link range as checked; inf: no link needed
     fence_ok: np.ndarray  # (n,) bool, geo-fence holds (timing does not change it)
-    turning_ok: np.ndarray  # (n,) bool, turning (flyable: arcs fit) holds
+    turning_ok: np.ndarray  # (n,) bool, turning (flyable: arcs fit) holds, whatever the flow
     constraint_mode: str = "polyline"
     scenario: str = ""  # the scenario's name
     tolerance: tuple = (0.0, 0.0)  # the execution envelope (delay_s, speed_pct) the plan was checked for
@@ -74,6 +74,9 @@ class Mission:
     env_fast: np.ndarray | None = None  # (n,) the envelope's fastest progress relative to the plan
     env_slow: np.ndarray | None = None  # (n,) and its slowest (leg_times_into)
     ramps: tuple | None = None  # ((n,), (n,)) s, the planned start from rest and final stop (timing: dynamics)
+    #: (n,) bool, holds station at its start and finish in the plan's own flow, as the check
+    #: judges it (each rollout judges its own: :func:`holds_station`)
+    station_ok: np.ndarray | None = None
 
     @property
     def n(self) -> int:
@@ -141,9 +144,9 @@ def mission(plan, scenario=None, constraint_mode: str | None = None) -> Mission:
         speed=speed, departure=departures(ev.travel_time[0], holds), length=length, pts=pts, off=off,
         seg_len=seg_len, seg_dir=seg_dir, seg_owner=owner, tables=problem.tables, safe=safe,
         reach=problem.range_checked.copy(), fence_ok=ev.raw.geofence[0] <= 0.0,
-        # as the check: a vehicle that cannot hold station at its start or finish fails its turning
-        turning_ok=(ev.raw.turning[0] + hold_drifts(problem.tables, ev.travel_time[0], holds, fast, slow).sum(axis=1))
-        <= 0.0,
+        # the arcs only: station keeping depends on each rollout's flow and speeds
+        turning_ok=ev.raw.turning[0] <= 0.0,
+        station_ok=hold_drifts(problem.tables, ev.travel_time[0], holds, fast, slow).sum(axis=1) <= 0.0,
         constraint_mode=problem.constraint_mode, scenario=sc.name, tolerance=problem.tolerance,
         flow=problem.tables.flow.copy(), cum=cum, planned_times=planned, env_fast=fast, env_slow=slow, ramps=ramps)
 
