@@ -261,3 +261,42 @@ def test_check_output_refuses_read_only_and_links_in_one_line(tmp_path):
     link.symlink_to(tmp_path / "missing.json")  # even a dangling one
     with pytest.raises(ScenarioError, match=r"^-o .*link\.json: is a symbolic link"):
         check_output(link)
+
+
+_KILLED_EXPORT = """
+import os, sys
+from pathlib import Path
+from swarmplan.files import staged_folder
+out, after = Path(sys.argv[1]), int(sys.argv[2])
+real, moves = os.replace, []
+def replace(src, dst):
+    if Path(dst).parent == out and 'replaced' not in str(src):
+        moves.append(dst)
+        if len(moves) > after:
+            os._exit(9)  # killed: no Python left to put anything back
+    return real(src, dst)
+os.replace = replace
+with staged_folder(out, kind="export") as staging:
+    for name in ("U1.plan", "U4.plan"):
+        (staging / name).write_text("second " + name)
+"""
+
+
+def test_an_export_killed_half_way_leaves_no_mission_that_a_later_export_keeps(tmp_path):
+    # The record moved in first: killed then, the folder said {U1, U4} beside the first
+    # export's U2 and U3, which no later export removed (a stale mission among new ones).
+    import subprocess
+    import sys
+
+    for after in range(6):
+        out = tmp_path / f"out{after}"
+        with staged_folder(out, kind="export") as staging:
+            for name in ("U1.plan", "U2.plan", "U3.plan"):
+                (staging / name).write_text("first " + name)
+        (out / "mine.txt").write_text("the user's")
+        run = subprocess.run([sys.executable, "-c", _KILLED_EXPORT, str(out), str(after)], capture_output=True)
+        assert run.returncode in (0, 9), run.stderr
+        with staged_folder(out, kind="export") as staging:  # the next export: U1 only
+            (staging / "U1.plan").write_text("third U1.plan")
+        left = sorted(p.name for p in out.iterdir() if not p.name.startswith("."))
+        assert left == ["U1.plan", "mine.txt"], (after, left)

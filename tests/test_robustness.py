@@ -509,6 +509,19 @@ def test_a_failed_write_leaves_the_folder_as_it_was(tmp_path, hand, monkeypatch)
     assert (out / "robustness.json").read_text() == "old"
 
 
+def test_the_files_are_never_written_over_the_runs_own_inputs(tmp_path, hand):
+    # The command checked its inputs before the rollouts, the write itself never.
+    sc, plan = hand
+    res = swarmplan.robustness(plan, sc, rollouts=20, in_process=True)
+    out = tmp_path / "out"
+    out.mkdir()
+    kept = out / "robustness.json"
+    kept.write_text("the scenario, say")
+    with pytest.raises(swarmplan.ScenarioError, match=r"robustness\.json.*input"):
+        res.write(out, inputs=[kept])
+    assert kept.read_text() == "the scenario, say" and sorted(p.name for p in out.iterdir()) == ["robustness.json"]
+
+
 #: ``swarmplan robustness`` with a Ctrl-C as its local cluster starts: the SIGINT goes to
 #: the whole process group (as a terminal's does) right after the first worker process
 #: is spawned, while it is still importing.

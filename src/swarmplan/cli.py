@@ -293,8 +293,8 @@ def robustness_cmd(
 
     try:
         check_output_dir(output)
+        inputs = _inputs(_scenario_path(scenario, Plan.read(plan_file)), plan_file)
         if output.is_dir():  # what is there must be files we may replace
-            inputs = _inputs(_scenario_path(scenario, Plan.read(plan_file)), plan_file)
             for name in OUTPUT_FILES:
                 check_output(output / name, inputs=inputs)
         bar = None if quiet else Progress(TextColumn("rollouts"), MofNCompleteColumn(), BarColumn(),
@@ -314,7 +314,7 @@ def robustness_cmd(
         finally:
             if bar is not None and task[0] is not None:
                 bar.stop()
-        result.write(output)  # the three files at once, or none
+        result.write(output, inputs)  # the three files at once, or none
     except ScenarioError as exc:
         _fail(str(exc))
     except KeyboardInterrupt:  # the cluster is closed by now; its workers ignore Ctrl-C

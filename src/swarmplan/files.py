@@ -426,8 +426,7 @@ def staged_folder(folder: str | Path, inputs=(), option: str = "-o", kind: str |
         yield staging
         names = sorted(p.name for p in staging.iterdir())
         if kind is not None:
-            (staging / written_record(kind)).write_text(
-                json.dumps({"format": WRITTEN_FORMAT, "files": names}, indent=1) + "\n", encoding="utf-8")
+            _write_record(staging / written_record(kind), names)
         removed = _move_in(staging, folder, named, inputs, option, kind)
         if changes is not None:
             changes["removed"] = removed
@@ -447,10 +446,28 @@ def staged_folder(folder: str | Path, inputs=(), option: str = "-o", kind: str |
             shutil.rmtree(staging, ignore_errors=True)
 
 
+def _write_record(path: Path, names) -> None:
+    path.write_text(json.dumps({"format": WRITTEN_FORMAT, "files": sorted(names)}, indent=1) + "\n",
+                    encoding="utf-8")
+
+
+def _synced(folder: Path) -> None:
+    """Every file in ``folder`` on the disk (a power cut after a move leaves it whole)."""
+    for p in folder.iterdir():
+        if p.is_file() and not p.is_symlink():
+            with open(p, "rb") as f:
+                os.fsync(f.fileno())
+
+
 def _move_in(staging: Path, folder: Path, named: Path, inputs, option: str, kind: str | None) -> list[str]:
     """Move the files of ``staging`` into ``folder``, and remove the earlier files of
     ``kind`` it does not hold: all, or none (see :func:`staged_folder`).  Returns the
-    names removed."""
+    names removed.
+
+    A run killed half-way (no Python left to undo it) leaves a record that names every
+    file either output may have left: the record first names both outputs' files, and
+    names only the new ones once everything has moved."""
+    _synced(staging)
     names = sorted(p.name for p in staging.iterdir())
     if not (folder.exists() or folder.is_symlink()):
         os.chmod(staging, 0o777 & ~_umask())  # mkdtemp makes 0700; give the usual mode
@@ -458,13 +475,25 @@ def _move_in(staging: Path, folder: Path, named: Path, inputs, option: str, kind
         return []
     for name in names:  # every refusal before the first move
         check_output(named / name, inputs, option)
-    stale = [name for name in _earlier_files(folder, kind) if name not in names and _ours(named / name, inputs)]
+    earlier = _earlier_files(folder, kind)
+    stale = [name for name in earlier if name not in names and _ours(named / name, inputs)]
+    record = written_record(kind) if kind is not None else None
+    order = [n for n in names if n != record]
+    if record is not None:  # both outputs' files named first, the new ones last
+        both = Path(tempfile.mkdtemp(prefix=".record.", dir=staging)) / record
+        _write_record(both, set(order) | set(earlier))
+        _synced(both.parent)
+        order = [both, *order, *stale, record]
+    else:
+        order = [*order, *stale]
     kept = Path(tempfile.mkdtemp(prefix=".replaced.", dir=staging))
     moved: list[tuple[Path, Path | None]] = []
     removed: list[str] = []
     try:
         fresh: set = set()
-        for name in [*names, *stale]:
+        for k, item in enumerate(order):
+            source = item if isinstance(item, Path) else staging / item
+            name = source.name
             target, old = folder / name, None
             if name not in names:
                 # On a case-insensitive disk an earlier S1.plan may be the new s1.plan.
@@ -475,14 +504,14 @@ def _move_in(staging: Path, folder: Path, named: Path, inputs, option: str, kind
                 if (info.st_dev, info.st_ino) in fresh:
                     continue
             if target.exists():
-                old = kept / name
+                old = kept / f"{k}.{name}"  # the record is replaced twice
                 try:
                     os.link(target, old)  # the old file stays in place until replaced
                 except OSError:
                     shutil.copy2(target, old)
             moved.append((target, old))  # before the change: a Ctrl-C right after it is undone too
             if name in names:
-                os.replace(staging / name, target)
+                os.replace(source, target)
                 info = target.stat()
                 fresh.add((info.st_dev, info.st_ino))
             else:

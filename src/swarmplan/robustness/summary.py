@@ -60,16 +60,17 @@ class RobustnessResult:
     def to_dict(self) -> dict:
         return self.summary
 
-    def write(self, folder: str | Path) -> list[Path]:
+    def write(self, folder: str | Path, inputs=()) -> list[Path]:
         """Write ``robustness.json``, ``rollouts.parquet`` and ``robustness.png`` to
         ``folder`` (made if missing): each into a temporary file first, and the three
         replace what is there only once all are written (an error or Ctrl-C on the way
-        leaves the folder as it was)."""
+        leaves the folder as it was). ``inputs``: the files the run read (the plan, its
+        scenario), which are never replaced (:func:`swarmplan.files.staged_folder`)."""
         from ..report.robustness import robustness_figure
 
         folder = Path(folder)
         text = json.dumps(json_ready(self.summary), indent=1, allow_nan=False) + "\n"
-        with staged_folder(folder) as staging:  # the three move in together, or none does
+        with staged_folder(folder, inputs=inputs) as staging:  # the three move in together, or none does
             (staging / "robustness.json").write_text(text, encoding="utf-8")
             self.to_frame().to_parquet(staging / "rollouts.parquet", engine="pyarrow", index=False)
             robustness_figure(self).savefig(staging / "robustness.png", dpi=110, format="png")
