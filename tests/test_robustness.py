@@ -509,6 +509,18 @@ def test_a_failed_write_leaves_the_folder_as_it_was(tmp_path, hand, monkeypatch)
     assert (out / "robustness.json").read_text() == "old"
 
 
+def test_a_scenario_other_than_the_plans_own_is_refused(lake_plan):
+    # --scenario was checked for ids, starts and finishes only: other fences or limits
+    # were rolled out as if the plan had been made for them.
+    sc = swarmplan.load_scenario(None).to_dict()
+    sc["platforms"][0]["safety_radius_m"] += 1.0
+    with pytest.raises(swarmplan.ScenarioError,
+                       match=r"^--scenario: scenario 'paper-lake' is not the scenario this plan was made for"):
+        swarmplan.robustness(lake_plan, sc, rollouts=4, in_process=True)
+    same = swarmplan.robustness(lake_plan, swarmplan.load_scenario(None), rollouts=4, in_process=True)
+    assert same.summary["model"]["rollouts"] == 4
+
+
 def test_the_files_are_never_written_over_the_runs_own_inputs(tmp_path, hand):
     # The command checked its inputs before the rollouts, the write itself never.
     sc, plan = hand

@@ -178,8 +178,9 @@ def scenario_for_plan(source: dict | None, given: str | Path | None,
     if given is not None:
         sc = load_scenario(given)
         if source and source.get("sha256") and source["sha256"] != sc.content_hash():
-            raise ScenarioError(f"{option}: {given} is not the scenario this plan was made for "
-                                f"({_describe(source)}; {given} poses a different problem: "
+            named = given if isinstance(given, (str, Path)) else f"scenario {sc.name!r}"
+            raise ScenarioError(f"{option}: {named} is not the scenario this plan was made for "
+                                f"({_describe(source)}; {named} poses a different problem: "
                                 f"{sc.content_hash()[:19]}); omit {option} to use the plan's own")
         return sc, None
     if not source:

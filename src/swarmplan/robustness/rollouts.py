@@ -110,16 +110,16 @@ def mission(plan, scenario=None, constraint_mode: str | None = None) -> Mission:
     Raises
     ------
     ScenarioError
-        The plan does not fit the scenario (as ``swarmplan check``), or ``scenario`` is
-        None and the plan's own cannot be found (see :func:`swarmplan.io.scenario_for_plan`).
+        The plan does not fit the scenario (as ``swarmplan check``), ``scenario`` is not
+        the one the plan records it was made for (its content differs), or ``scenario``
+        is None and the plan's own cannot be found (see :func:`swarmplan.io.scenario_for_plan`).
     """
     from ..io.loader import scenario_for_plan
     from ..plan import Plan
     from ..planner import plan_problem
 
-    if scenario is None:
-        plan = plan if isinstance(plan, Plan) else Plan.from_dict(plan) if isinstance(plan, dict) else Plan.read(plan)
-        scenario = scenario_for_plan(plan.source, None)[0]
+    plan = plan if isinstance(plan, Plan) else Plan.from_dict(plan) if isinstance(plan, dict) else Plan.read(plan)
+    scenario = scenario_for_plan(plan.source, scenario)[0]
 
     sc, _, problem, x = plan_problem(scenario, plan, time_check="continuous", constraint_mode=constraint_mode)
     ev = problem.evaluate(x[None, :], exact=True)
