@@ -465,3 +465,30 @@ def test_a_start_that_fails_half_way_disarms_who_has_not_moved_and_records_who_h
     rows = list(csv.DictReader((tmp_path / "rep" / "flown.csv").open()))
     assert {r["id"] for r in rows} == {"S1", "S2"}
     assert all(r["flown_s"] == "" for r in rows if r["id"] == "S2")
+
+
+def test_a_schedule_timed_by_ardupilots_model_is_not_sent_to_a_px4_copter(tmp_path):
+    # The check times legs with ArduPilot's defaults; PX4's copter ramps and corners
+    # otherwise (MPC_ACC_HOR 3 m/s^2), so its missions were sent a schedule nobody checked.
+    from swarmplan.errors import ScenarioError
+    from swarmplan.io import export_qgc_plans
+
+    air = {"keep_in": SCENARIO["domains"]["sea"]["keep_in"], "keep_out": [], "kind": "air", "altitude_m": 60}
+    drones = [{**p, "id": "A" + p["id"][1:], "domain": "air", "vehicle_type": "copter"}
+              for p in SCENARIO["platforms"]]
+    raw = {**SCENARIO, "timing": "dynamics", "domains": {"air": air}, "communication_range_m": {"air-air": 8000},
+           "platforms": drones}
+    plan = swarmplan.plan(raw, seed=1, max_evaluations=300, tolerance=(0, 0))
+    assert plan.feasible
+    with pytest.raises(ScenarioError, match=r"^A1: its schedule is timed by ArduPilot's copter model .*PX4's differs "
+                                            r"\(accel_mps2 3, .*lateral_accel_mps2 3\)"):
+        export_qgc_plans(raw, plan, tmp_path / "px4", firmware="px4")
+    assert not (tmp_path / "px4").exists()
+    assert export_qgc_plans(raw, plan, tmp_path / "ap", firmware="ardupilot")
+    # the platforms timed with PX4's values: the same model on both firmwares
+    from swarmplan.dynamics import dynamics_for
+
+    px4 = {k: v for k, v in vars(dynamics_for("copter", "px4")).items() if k != "sources"}
+    timed = {**raw, "platforms": [{**p, "dynamics": px4} for p in drones]}
+    plan = swarmplan.plan(timed, seed=1, max_evaluations=300, tolerance=(0, 0))
+    assert export_qgc_plans(timed, plan, tmp_path / "px4", firmware="px4")

@@ -506,6 +506,7 @@ def vehicle_missions(scenario: dict, plan, geo: dict, *, firmware: str = DEFAULT
                                      and 0 <= margin_m <= 10_000):
         raise ScenarioError(f"--margin: must be a number of metres from 0 to 10000, not {margin_m!r}")
     mission = as_mission(scenario, plan)
+    _timed_for(mission, firmware)
     mode = mission.constraint_mode
     missions = []
     for vehicle in mission.vehicles:
@@ -548,6 +549,33 @@ def vehicle_missions(scenario: dict, plan, geo: dict, *, firmware: str = DEFAULT
         missions.append(VehicleMission(pid, domain, vtype, limits, route, fences, alt, items, wait, notes,
                                        breach, rally, mission.feasible, mission.warning(), params, told))
     return missions
+
+
+def _timed_for(mission, firmware: str) -> None:
+    """Refuse a schedule timed by another firmware's vehicle model than ``firmware``'s.
+
+    Under ``timing: dynamics`` the check times every leg with ArduPilot's defaults
+    (:func:`swarmplan.dynamics.dynamics_for`) and the platform's overrides; a vehicle
+    whose firmware ramps or corners otherwise (PX4's copters) would not fly the checked
+    schedule.
+    """
+    from dataclasses import asdict
+
+    from swarmplan.dynamics import dynamics_for
+
+    sc = mission.scenario
+    if sc.timing != "dynamics" or firmware == "ardupilot":
+        return
+    for p, vehicle in zip(sc.platforms, mission.vehicles):
+        over = p.dynamics.model_dump() if p.dynamics is not None else None
+        checked = asdict(dynamics_for(vehicle.vehicle_type, "ardupilot", over))
+        flown = asdict(dynamics_for(vehicle.vehicle_type, firmware, over))
+        differ = {k: v for k, v in flown.items() if k != "sources" and v != checked[k]}
+        if differ:
+            values = ", ".join(f"{k} {v:g}" for k, v in differ.items())
+            raise ScenarioError(f"{vehicle.id}: its schedule is timed by ArduPilot's {vehicle.vehicle_type} model "
+                                f"(timing: dynamics), and {FIRMWARE_NAMES[firmware]}'s differs ({values}): give the "
+                                "platform those values in its dynamics and plan again, or export for ArduPilot")
 
 
 def qgc_plan_dict(mission: VehicleMission, geo: dict, *, scenario_name: str | None = None,
