@@ -309,3 +309,28 @@ def test_a_plan_of_the_built_in_scenario_exports_its_fences_whatever_path_it_nam
         assert res.returncode == 0, res.stderr
     assert d["source"]["builtin"] is True
     assert (tmp_path / "own" / "plan.geojson").read_text() == (tmp_path / "named" / "plan.geojson").read_text()
+
+
+def test_a_plan_made_with_the_discrete_check_is_exported_only_if_it_holds_in_continuous_time(cli, tmp_path):
+    # Two aircraft at 40 m/s on parallel tracks 50 m apart meet at t = 122.5 s, between the
+    # 5 s samples: the discrete plan says feasible, and export sent it on that word.
+    from swarmplan.plan import build_plan
+    from swarmplan.problem import Problem
+
+    big = {"type": "polygon", "points": [[-20000, -20000], [20000, -20000], [20000, 20000], [-20000, 20000]]}
+    raw = {"name": "head-on", "time_step_s": 5.0, "domains": {"air": {"altitude_m": 500, "keep_in": big}},
+           "communication_range_m": {"air-air": None},
+           "platforms": [{"id": i, "domain": "air", "start": s, "finish": f, "speed_mps": 40.0,
+                          "min_turn_radius_m": 50.0, "safety_radius_m": 100.0, "waypoints": 0}
+                         for i, s, f in (("A", [0, 0], [9800, 0]), ("B", [9800, 50], [0, 50]))]}
+    (tmp_path / "head-on.json").write_text(json.dumps(raw))
+    sc = swarmplan.load_scenario(tmp_path / "head-on.json")
+    pr = Problem(sc, time_check="discrete", tolerance=(0.0, 0.0))
+    plan = build_plan(pr, pr.encode([np.array([[0.0, 0.0], [9800.0, 0.0]]), np.array([[9800.0, 50.0], [0.0, 50.0]])]))
+    assert plan.feasible and plan.time_check == "discrete"
+    plan.write(tmp_path / "plan.json")
+    line = _refused(cli("export", tmp_path / "plan.json", "--format", "csv", "-o", tmp_path / "out"),
+                    "in continuous time", "discrete check", "A-B", "--allow-infeasible")
+    assert "122.5" in line and not (tmp_path / "out").exists()
+    # its own check still says what it was made with
+    assert cli("check", tmp_path / "head-on.json", tmp_path / "plan.json").returncode == 0

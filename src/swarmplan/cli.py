@@ -443,20 +443,25 @@ def _verified_mission(plan: Plan, sc, allow_infeasible: bool, what: str):
     A plan that is infeasible as checked (``export``), or whose file states another
     number than its check (departures, speeds, times, lengths, flown or lon/lat paths,
     the ``feasible`` flag), is refused in one line naming the first disagreement,
-    unless ``allow_infeasible``; then a warning says what is ignored.
+    unless ``allow_infeasible``; then a warning says what is ignored.  What is exported
+    or flown is checked in continuous time, whatever check the plan was made with (the
+    discrete check's samples miss a meeting between them).
     """
     from .planner import checked_mission
 
-    mission = checked_mission(sc, plan)
+    sent = what in ("export", "fly")
+    mission = checked_mission(sc, plan, time_check="continuous" if sent else None)
     stated = list(mission.disagreements)
     if sc.geo:
         from .io._common import lonlat_disagreements
 
         stated += lonlat_disagreements(plan, mission, dict(sc.geo))
-    infeasible = not mission.feasible and what in ("export", "fly")
+    infeasible = not mission.feasible and sent
     if not allow_infeasible and infeasible:
         first = mission.failures[0]["message"] if mission.failures else "a constraint fails"
-        raise ScenarioError(f"plan: not feasible as checked against its scenario ({first}); {what} refuses it "
+        how = (" in continuous time (it was made with the discrete check, which looks at its time samples only)"
+               if plan.time_check != "continuous" else "")
+        raise ScenarioError(f"plan: not feasible as checked against its scenario{how} ({first}); {what} refuses it "
                             f"(--allow-infeasible writes it, marked NOT FEASIBLE)")
     if not allow_infeasible and stated:
         more = f" (and {len(stated) - 1} more)" if len(stated) > 1 else ""
