@@ -269,17 +269,30 @@ def test_same_seed_same_rollouts_on_one_or_two_workers(client, hand):
 
 
 def test_same_seed_same_results_as_before(hand):
-    """The numbers this seed gave before the module was split into a package (so a
+    """The numbers this seed gave since the samples were drawn in blocks of rollouts (so a
     refactoring that changes the samples or the checks shows here)."""
     sc, plan = hand
     res = swarmplan.robustness(plan, sc, rollouts=300, speed_sd=0.05, delay_max=8.0, current="0.7,30", seed=11,
                                chunk_size=100, in_process=True)
     frame = res.to_frame()
-    assert res.probability == pytest.approx(0.6566666666666666, abs=1e-15)
-    assert frame["delay_s:S1"].sum() == pytest.approx(1213.0184982470355, rel=1e-13)
-    assert frame["speed_error:S2"].sum() == pytest.approx(-0.1788004746217583, rel=1e-12)
-    assert frame["worst_collision_margin_m"].min() == pytest.approx(-98.98595243915038, rel=1e-12)
+    assert res.probability == pytest.approx(0.6833333333333333, abs=1e-15)
+    assert frame["delay_s:S1"].sum() == pytest.approx(1256.3287525265555, rel=1e-13)
+    assert frame["speed_error:S2"].sum() == pytest.approx(-0.5787665820911467, rel=1e-12)
+    assert frame["worst_collision_margin_m"].min() == pytest.approx(-98.50662076876206, rel=1e-12)
     assert res.tolerances[0]["delay_s"] == pytest.approx(5.85786419241971, rel=1e-12)
+
+
+def test_a_rollouts_errors_depend_on_the_seed_and_its_index_alone(hand):
+    # One Generator per chunk: chunk_size 100 and 250 drew other rollouts from one seed,
+    # and 500 rollouts changed the delays of the first 300's last chunk.
+    sc, plan = hand
+    kw = dict(speed_sd=0.05, delay_max=8.0, current="0.7,30", seed=11, in_process=True)
+    frames = [swarmplan.robustness(plan, sc, rollouts=r, chunk_size=c, **kw).to_frame().drop(columns="chunk")
+              for r, c in ((300, 100), (300, 37), (300, 250), (500, 250))]
+    for other in frames[1:3]:
+        pd.testing.assert_frame_equal(other, frames[0])
+    pd.testing.assert_frame_equal(frames[3].iloc[:300], frames[0])
+    assert len(frames[3]) == 500 and not frames[3].iloc[300:].duplicated().any()
 
 
 def test_a_speed_factor_at_or_below_zero_is_unflyable(hand):

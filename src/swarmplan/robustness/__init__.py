@@ -54,8 +54,9 @@ def robustness(plan, scenario=None, *, rollouts: int = 1000, speed_sd: float = 0
     current, wind : ``"SPEED,DIRECTION"``, a pair or a :class:`Flow` (see
         :data:`FLOW_CONVENTION`); None: the flow the plan was made in (its scenario's
         domains' ``flow``), still water or air if it has none
-    seed : the samples depend on it and on ``chunk_size`` alone (each chunk draws from its own
-        generator, spawned from the seed), not on the workers or the order chunks run in
+    seed : each rollout's errors depend on it and the rollout's index alone
+        (:func:`~swarmplan.robustness.rollouts.draws`), not on ``chunk_size``, the workers
+        or the order chunks run in; more rollouts keep the first ones
     scheduler, local_workers : where the chunks run (:func:`swarmplan.cluster.connect`)
     client : a ``distributed.Client`` to use instead (not closed here)
     in_process : run the chunks here, one after another (no Dask; same results)
@@ -78,15 +79,15 @@ def robustness(plan, scenario=None, *, rollouts: int = 1000, speed_sd: float = 0
     t0 = time.perf_counter()
     tol = tolerances_of(m)  # also compiles the timed kernel here, before any worker needs it
     tol_wall = time.perf_counter() - t0
-    sizes = [min(chunk_size, rollouts - k) for k in range(0, rollouts, chunk_size)]
-    seeds = np.random.SeedSequence(seed).spawn(len(sizes))
+    tasks = [(int(seed), k, min(chunk_size, rollouts - k)) for k in range(0, rollouts, chunk_size)]
     if in_process:
-        chunks, wall, where = *_run(None, m, errors, seeds, sizes, progress), "in-process"
+        chunks, wall, where = *_run(None, m, errors, tasks, progress), "in-process"
     elif client is not None:
-        chunks, wall, where = *_run(client, m, errors, seeds, sizes, progress), describe(client)
+        chunks, wall, where = *_run(client, m, errors, tasks, progress), describe(client)
     else:
         with connect(scheduler, local_workers) as c:
-            chunks, wall, where = *_run(c, m, errors, seeds, sizes, progress), describe(c)
+            chunks, wall, where = *_run(c, m, errors, tasks, progress), describe(c)
+    sizes = [t[2] for t in tasks]
     return summarise(m, errors, chunks, tol, dict(seed=seed, rollouts=rollouts, chunk_size=chunk_size,
                                                   chunks=len(sizes), wall_s=wall, tolerance_wall_s=tol_wall,
                                                   rollouts_per_s=rollouts / wall if wall > 0 else None,
@@ -119,11 +120,12 @@ def as_planned(errors: ErrorModel, m: Mission, current: bool, wind: bool) -> Err
     return errors
 
 
-def _run(client, m: Mission, errors: ErrorModel, seeds: list, sizes: list[int],
+def _run(client, m: Mission, errors: ErrorModel, tasks: list[tuple[int, int, int]],
          progress: Callable[[int, int], None] | None) -> tuple[list[dict], float]:
-    """The chunks (on ``client``, or here when None), in chunk order whichever worker ran
-    them; and their wall time (on a cluster from the mission's scatter to the last
-    result), s."""
+    """The chunks (``tasks``: (seed, first rollout, rollouts) each; on ``client``, or here
+    when None), in chunk order whichever worker ran them; and their wall time (on a
+    cluster from the mission's scatter to the last result), s."""
+    sizes = [t[2] for t in tasks]
     chunks: list = [None] * len(sizes)
     done = [0]
 
@@ -140,7 +142,7 @@ def _run(client, m: Mission, errors: ErrorModel, seeds: list, sizes: list[int],
             progress(done[0], sum(sizes))
 
     t0 = time.perf_counter()
-    run_tasks(client, run_chunk, list(zip(seeds, sizes)), collect, shared=(m, errors))
+    run_tasks(client, run_chunk, tasks, collect, shared=(m, errors))
     return chunks, time.perf_counter() - t0
 
 

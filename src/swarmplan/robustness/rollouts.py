@@ -37,8 +37,7 @@ from ..constraints import (Tables, checked_paths, checked_ramps, checked_times, 
 from ..timeline import departures, leg_times_batch
 from .model import ErrorModel
 
-#: Rollouts per task: fixed, so the samples (one Generator per chunk) do not depend on
-#: how many workers run them.
+#: Rollouts per task (the samples do not depend on it: :data:`DRAW_BLOCK`).
 CHUNK_SIZE = 250
 
 
@@ -343,18 +342,39 @@ def _fails(out: Outcome) -> tuple[np.ndarray, np.ndarray]:
 # -- Monte-Carlo chunks -------------------------------------------------------------
 
 
-def run_chunk(m: Mission, errors: ErrorModel, seed: np.random.SeedSequence, size: int) -> dict:
-    """One task: ``size`` rollouts from their own Generator; everything the summary needs.
+#: Rollouts drawn from one Generator (its own child of the seed): a rollout's errors
+#: depend on the seed and its index alone, however the rollouts are cut into chunks, and
+#: more rollouts keep the first ones.
+DRAW_BLOCK = 64
+
+
+def draws(errors: ErrorModel, seed: int, start: int, size: int, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Speed errors (fractions) and departure delays (s) of rollouts ``start`` to
+    ``start + size - 1``: (size, n) each, from the blocks of :data:`DRAW_BLOCK` rollouts
+    they fall in (block ``b`` draws from ``SeedSequence(seed, spawn_key=(b,))``, its
+    speed errors first)."""
+    e, d = np.empty((size, n)), np.empty((size, n))
+    for b in range(start // DRAW_BLOCK, (start + size - 1) // DRAW_BLOCK + 1):
+        rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(b,)))
+        eb = rng.normal(0.0, errors.speed_sd, size=(DRAW_BLOCK, n))
+        db = rng.uniform(0.0, errors.delay_max_s, size=(DRAW_BLOCK, n))
+        lo, hi = max(start, b * DRAW_BLOCK), min(start + size, (b + 1) * DRAW_BLOCK)
+        e[lo - start:hi - start] = eb[lo - b * DRAW_BLOCK:hi - b * DRAW_BLOCK]
+        d[lo - start:hi - start] = db[lo - b * DRAW_BLOCK:hi - b * DRAW_BLOCK]
+    return e, d
+
+
+def run_chunk(m: Mission, errors: ErrorModel, seed: int, start: int, size: int) -> dict:
+    """One task: rollouts ``start`` to ``start + size - 1`` (their errors: :func:`draws`);
+    everything the summary needs.
 
     Returns
     -------
     dict of arrays: per rollout (``R = size``) and per pair counts (see the keys).
     """
     t0 = time.perf_counter()
-    rng = np.random.default_rng(seed)
     n = m.n
-    e = rng.normal(0.0, errors.speed_sd, size=(size, n))
-    d = rng.uniform(0.0, errors.delay_max_s, size=(size, n))
+    e, d = draws(errors, seed, start, size, n)
     flow = errors.flows(m.surface)
     times, ok, ramps = passing_each(m, 1.0 + e, flow)
     flyable = ok.all(axis=1)
