@@ -505,6 +505,21 @@ def test_a_plan_checked_without_its_envelope_fails_inside_it(envelope_plan):
     assert res.summary["envelope"]["inside_failed"] > 0
 
 
+def test_the_figure_counts_unflyable_rollouts_as_the_summary_does(hand):
+    # A 9.8 m/s current across 10 m/s boats: some rollouts cannot be flown. The summary
+    # counts them as failing every pair; the figure's share left them out.
+    from swarmplan.report.robustness import robustness_figure
+
+    sc, plan = hand
+    res = swarmplan.robustness(plan, sc, rollouts=200, speed_sd=0.05, current="9.8,0", in_process=True)
+    p, unflyable = res.summary["probability"], res.summary["unflyable"]["rollouts"]
+    assert 0 < unflyable < 200 and p["collision"] <= p["flyable"] < 1.0
+    titles = [ax.get_title() for ax in robustness_figure(res).axes[:2]]
+    assert f"fails in {100 * (1 - p['collision']):.1f} %, {unflyable} unflyable among them" in titles[0]
+    assert f"fails in {100 * (1 - p['communication']):.1f} %, {unflyable} unflyable among them" in titles[1]
+    assert "flyable rollouts" in res.summary["worst_margin_m"]["over"]
+
+
 def test_a_failed_write_leaves_the_folder_as_it_was(tmp_path, hand, monkeypatch):
     sc, plan = hand
     res = swarmplan.robustness(plan, sc, rollouts=50, in_process=True)

@@ -28,17 +28,22 @@ def robustness_figure(result) -> Figure:
                  f"speed error sd {model['speed_sd']:g}, delay U(0, {model['delay_max_s']:g}) s, current "
                  f"{model['current']['speed_mps']:g} m/s toward {model['current']['toward_deg']:g} deg, wind "
                  f"{model['wind']['speed_mps']:g} m/s toward {model['wind']['toward_deg']:g} deg", fontsize=10)
-    for ax, key, title, colour in (
-            (axes[0, 0], "worst_collision_margin_m", "collision: closest approach - separation needed", "tab:blue"),
-            (axes[0, 1], "worst_link_margin_m", "link: range - largest distance", "tab:orange")):
+    unflyable = int((~np.asarray(frame["flyable"], dtype=bool)).sum())
+    for ax, key, ok, title, colour in (
+            (axes[0, 0], "worst_collision_margin_m", "collision_ok", "collision: closest approach - separation needed",
+             "tab:blue"),
+            (axes[0, 1], "worst_link_margin_m", "link_ok", "link: range - largest distance", "tab:orange")):
         v = np.asarray(frame[key], dtype=float)
         v = v[np.isfinite(v)]
         if v.size:
             ax.hist(v, bins=50, color=colour, gid=f"hist:{key}")
             ax.axvline(0.0, color="red", lw=1.2, label="limit (< 0 fails)")
             ax.legend(fontsize=8)
-            share = float((v < 0).mean())
-            ax.set_title(f"Worst {title}\nper rollout: fails in {100 * share:.1f} %", fontsize=10)
+            # as the summary counts: an unflyable rollout fails every pair (its margins are
+            # not drawn: none was measured)
+            share = 1.0 - float(np.asarray(frame[ok], dtype=bool).mean())
+            more = f", {unflyable} unflyable among them" if unflyable else ""
+            ax.set_title(f"Worst {title}\nper rollout: fails in {100 * share:.1f} %{more}", fontsize=10)
         else:
             ax.set_title(f"Worst {title}: no such limit", fontsize=10)
         ax.set_xlabel("metres")

@@ -151,7 +151,8 @@ def summarise(m: Mission, errors: ErrorModel, chunks: list[dict], tol: list[dict
                              "late and flew every leg within speed_pct of its planned ground speed; a plan that "
                              "holds its envelope holds for each of them"},
         "worst_margin_m": {"collision": _quantiles(cat["worst_collision_margin_m"]),
-                           "communication": _quantiles(cat["worst_link_margin_m"])},
+                           "communication": _quantiles(cat["worst_link_margin_m"]),
+                           "over": "the flyable rollouts (an unflyable one has no margins; it fails every pair)"},
         "pairs": pairs,
         "vehicles": sorted(vehicles, key=lambda v: v["rank"]),
         "ranking": "failure_rate_alone: share of rollouts failing a constraint of the vehicle when only it is "
