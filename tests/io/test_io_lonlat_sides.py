@@ -10,7 +10,9 @@ from __future__ import annotations
 import json
 
 import numpy as np
+import pytest
 import shapely
+import swarmplan
 from io_samples import hand_plan
 from shapely.geometry import LineString, Point, Polygon
 
@@ -126,3 +128,37 @@ def test_a_fence_is_checked_where_the_autopilot_stores_its_vertices(tmp_path):
         assert np.abs(grid - np.round(grid)).max() < 1e-4  # as stored, not as computed
         assert 0 < np.abs(lonlat[k] - c).max() <= STORED_DEG / 2 + 1e-12
     assert np.array_equal(stored(stored(corners)), stored(corners))
+
+
+def test_a_pair_the_check_passes_is_not_broken_by_its_missions_legs_as_flown(tmp_path):
+    # S2 waits at its start 40.3 m south of S1's 45 km leg (40 m needed) while S1 passes.
+    # Read straight in lon/lat (a parallel: south of the plane's chord), S1's leg split for
+    # 0.5 m bows one piece 0.47 m south right there: flown, the pair came 39.8 m apart.
+    # The export now checks each pair as flown.
+    from swarmplan.io.qgc import ARC_TOLERANCES_M, mission_route
+
+    raw = _scenario()
+    raw["platforms"].append({**raw["platforms"][0], "id": "S2", "start": [9.3, 59.9], "finish": [9.3, 59.8]})
+    raw["communication_range_m"] = {"sea-sea": 200000}
+    sc = resolve_scenario(raw, tmp_path)
+    geo = sc["geo"]
+    a, b = (np.asarray(sc["platforms"][0][k], dtype=float) for k in ("start", "finish"))
+    mid = (a + b) / 2
+    pieces = 12  # S1's first leg at 0.5 m: 67 m of bow in 12 pieces of 0.47 m
+    p = a + (mid - a) * 0.5 / pieces - [0.0, 40.3]  # by the middle of its first piece
+    sc["platforms"][1].update(start=p.tolist(), finish=(p - [0.0, 2000.0]).tolist())
+    plan = {"platforms": [{"id": "S1", "path": [a.tolist(), mid.tolist(), b.tolist()]},
+                          {"id": "S2", "path": [p.tolist(), (p - [0.0, 1000.0]).tolist(), (p - [0.0, 2000.0]).tolist()]}]}
+    checked = swarmplan.check(sc, plan)
+    assert checked.feasible and checked.pairs[0]["min_distance_m"] == pytest.approx(40.3, abs=1e-6)
+    from swarmplan.planner import checked_mission
+
+    coarse = mission_route(checked_mission(sc, plan).vehicles[0], geo=geo, tolerance_m=ARC_TOLERANCES_M[0])
+    assert len(coarse.xy) == 2 * pieces + 1  # the split this case is built on
+    paths = export_qgc_plans(sc, plan, tmp_path / "out", schedule=False, firmware="ardupilot")
+    doc = json.loads(next(q for q in paths if q.name.startswith("S1")).read_text())
+    items = np.asarray([i["params"][4:6] for i in doc["mission"]["items"] if i["command"] in (16, 19)])[:, ::-1]
+    items = np.round(items / 1e-7) * 1e-7  # as the autopilot stores them
+    flown = np.vstack([_side(u, v, geo, 2001) for u, v in zip(items[:-1], items[1:])])
+    assert shapely.distance(shapely.points(flown), Point(p)).min() >= 40.0 - 0.02
+    assert len(items) > 2 * pieces + 1  # S1 got its route at a finer tolerance

@@ -61,7 +61,7 @@ from swarmplan.io._common import as_mission, export_inputs, written_fences
 from swarmplan.io.firmware import (DEFAULT_FIRMWARE, FIRMWARE_NAMES, MAV_AUTOPILOT, MAV_TYPE, FirmwareLimits,
                                    FittedFences, Margins,
                                    RouteTooClose, firmware_limits, fit_fences, free_space, route_clearance)
-from swarmplan.io.geo import from_geographic, lonlat_ring, read_ring, to_geographic
+from swarmplan.io.geo import WGS84, follow_edges, from_geographic, lonlat_ring, read_ring, to_geographic
 from swarmplan.io.params import (ISA_TEMP_C, PLANE_LOITER_RADIUS_M, TROPOPAUSE_M, Param, check_air_temp,
                                  equivalent_airspeed, param_file_text, parameter_notes, vehicle_parameters)
 from swarmplan.io.qgc_import import (MAV_CMD_DO_CHANGE_SPEED, MAV_CMD_NAV_DELAY, MAV_CMD_NAV_LAND,
@@ -71,6 +71,7 @@ from swarmplan.io.qgc_import import (MAV_CMD_DO_CHANGE_SPEED, MAV_CMD_NAV_DELAY,
 from swarmplan.io.schedule import (ARC_TOLERANCES_M, MissionRoute, checked_lonlat, export_schedule_files, later,
                                    mission_route, utc)
 from swarmplan.scenario import VEHICLE_TYPES
+from swarmplan.timeline import positions_passing
 
 __all__ = ["export_qgc_plans", "fence_cells", "import_qgc_fences", "mission_notes", "plan_file_names", "planned_margins", "qgc_geofence",
            "read_qgc_mission", "vehicle_missions", "write_qgc_plans"]
@@ -352,14 +353,15 @@ def _written(geo: dict, follow: bool):
     return written
 
 
-def _fitted_route(vehicle, mode, geo, keep_in, keep_out, limits, margins, return_point, pid):
+def _fitted_route(vehicle, mode, geo, keep_in, keep_out, limits, margins, return_point, pid, start: int = 0):
     """The mission route and its fences, both as the firmware reads them (each leg and
     side straight in lon/lat, which bows on the plane): the route's chords of its arcs
     and the points put into its long legs (:func:`mission_route`) tighten until it
-    keeps the margin. Fences are written with their own vertices first; when the route
-    comes too close to one as read (a side drawn straight on the plane), or no corridor
-    fits, with points put into the sides of every fence (:func:`lonlat_ring`)."""
-    for k, tol in enumerate(ARC_TOLERANCES_M):
+    keeps the margin, from ``ARC_TOLERANCES_M[start]`` on. Fences are written with their
+    own vertices first; when the route comes too close to one as read (a side drawn
+    straight on the plane), or no corridor fits, with points put into the sides of every
+    fence (:func:`lonlat_ring`)."""
+    for k, tol in enumerate(ARC_TOLERANCES_M[start:], start):
         route = mission_route(vehicle, mode, geo=geo, tolerance_m=tol)
         flown = read_ring(stored(route.lonlat), geo, closed=False)  # its legs as flown: straight in lon/lat
         for follow in (False, True):
@@ -372,6 +374,49 @@ def _fitted_route(vehicle, mode, geo, keep_in, keep_out, limits, margins, return
             except ScenarioError:  # no corridor fits: with points put into the sides, or give up
                 if follow:
                     raise
+
+
+def flown_deviation(vehicle, route: MissionRoute, geo: dict) -> float:
+    """How far, metres, a vehicle flying its mission is from where the check had it, at
+    the same moment of its schedule (or the same progress, under any speed factor).
+
+    The mission as flown: its points as the autopilot stores them (:func:`stored`), each
+    leg straight in lon/lat (:func:`~swarmplan.io.geo.read_ring`), passed at the times
+    the route gives its points, uniformly along each leg. Both motions are linear
+    between the times either passes a point, so their distance is largest at one of
+    those times: the maximum over them is exact.
+    """
+    lonlat = stored(route.lonlat)
+    local = geo["local_crs"]
+    pts, _, at = follow_edges(from_geographic(lonlat, geo), lonlat, local, WGS84, straight="other", closed=False)
+    flown_t = np.interp(at, np.arange(len(route.arrival_s)), np.asarray(route.arrival_s, dtype=float))
+    checked, checked_t = np.asarray(vehicle.checked_path, dtype=float), vehicle.passing_times()
+    if len(checked) < 2:
+        checked, checked_t = np.repeat(checked[:1], 2, axis=0), np.repeat(checked_t[:1], 2)
+    when = np.union1d(flown_t, checked_t)
+    return float(np.hypot(*(positions_passing(pts, flown_t, when) - positions_passing(checked, checked_t, when)).T)
+                 .max(initial=0.0))
+
+
+def _pairs_flown_too_close(mission, deviation: np.ndarray) -> list[tuple[int, str, float, float]]:
+    """Pairs the check passes that their missions as flown may break: (pair, "collision"
+    or "communication", metres the two may move, metres the check leaves) each.
+
+    Each vehicle of a pair may be :func:`flown_deviation` from where the check had it;
+    as for the fences, :data:`MARGIN_TOLERANCE_M` of it is allowed each (the planner's
+    clearance; the autopilot's storage moves a point by up to 0.56 cm).
+    """
+    lim = mission.limits
+    move = deviation[lim.pair_i] + deviation[lim.pair_j]
+    allowed = 2.0 * MARGIN_TOLERANCE_M + lim.tighten_m  # the check's own tightening covers as much
+    col_left, link_left = lim.margins(mission.min_distance_m, mission.max_distance_m)  # as checked, >= 0 if held
+    out = []
+    for q in np.flatnonzero(move > allowed):
+        for kind, left, has in (("collision", col_left[q], lim.has_separation[q]),
+                                ("communication", link_left[q], lim.has_range[q])):
+            if has and 0.0 <= left < move[q] - allowed:
+                out.append((int(q), kind, float(move[q]), float(left + allowed)))
+    return out
 
 
 def planned_margins(keep_in: dict | None, keep_out: list[dict], margin_m: float | None = None) -> Margins:
@@ -497,7 +542,8 @@ def vehicle_missions(scenario: dict, plan, geo: dict, *, firmware: str = DEFAULT
     ------
     ScenarioError
         A vehicle's fences, rally points or mission do not fit, its route is too close
-        to its fences, bad lon/lat in the plan, an unknown option.
+        to its fences, a pair the check passes that the missions as flown may break
+        (:func:`flown_deviation`), bad lon/lat in the plan, an unknown option.
     """
     air_temp_c = check_air_temp(air_temp_c)
     if finish not in FINISHES:
@@ -507,17 +553,11 @@ def vehicle_missions(scenario: dict, plan, geo: dict, *, firmware: str = DEFAULT
         raise ScenarioError(f"--margin: must be a number of metres from 0 to 10000, not {margin_m!r}")
     mission = as_mission(scenario, plan)
     _timed_for(mission, firmware)
-    mode = mission.constraint_mode
+    fitted = _fitted_routes(scenario, mission, geo, firmware, fence_items, margin_m)
     missions = []
-    for vehicle in mission.vehicles:
+    for vehicle, (route, fences, limits, margins, breach, rally) in zip(mission.vehicles, fitted):
         pid, domain, vtype = vehicle.id, vehicle.domain, vehicle.vehicle_type
-        spec = scenario["domains"][domain]
-        limits = firmware_limits(firmware, vtype, fence_items=fence_items)
         keep_in, keep_out = written_fences(scenario, domain)
-        breach, rally = _qgc_extras(spec, domain, limits, pid)
-        margins = planned_margins(keep_in, keep_out, margin_m)
-        route, fences = _fitted_route(vehicle, mode, geo, keep_in, keep_out, limits, margins, breach is not None,
-                                      pid)
         alt = vehicle.altitude_m
         if not SPEED_TYPE[vtype] and not alt <= TROPOPAUSE_M:
             raise ScenarioError(f"{pid}: altitude_m {alt:g}: its equivalent airspeed is worked out in the standard "
@@ -549,6 +589,53 @@ def vehicle_missions(scenario: dict, plan, geo: dict, *, firmware: str = DEFAULT
         missions.append(VehicleMission(pid, domain, vtype, limits, route, fences, alt, items, wait, notes,
                                        breach, rally, mission.feasible, mission.warning(), params, told))
     return missions
+
+
+def _fitted_routes(scenario: dict, mission, geo: dict, firmware: str, fence_items, margin_m) -> list[tuple]:
+    """Every vehicle's mission route and fences (:func:`_fitted_route`), with the pairs
+    checked as flown: a vehicle in a pair its missions may break
+    (:func:`_pairs_flown_too_close`) gets its route again at the next tolerance.
+    Returns (route, fences, limits, margins, breach return, rally points) per vehicle.
+
+    Raises
+    ------
+    ScenarioError
+        A pair the check passes that its missions may break at the finest tolerance.
+    """
+    mode = mission.constraint_mode
+    parts, level = [], np.zeros(len(mission.vehicles), dtype=int)
+    for vehicle in mission.vehicles:
+        limits = firmware_limits(firmware, vehicle.vehicle_type, fence_items=fence_items)
+        keep_in, keep_out = written_fences(scenario, vehicle.domain)
+        breach, rally = _qgc_extras(scenario["domains"][vehicle.domain], vehicle.domain, limits, vehicle.id)
+        parts.append((keep_in, keep_out, limits, planned_margins(keep_in, keep_out, margin_m), breach, rally))
+
+    def fit(k: int):
+        keep_in, keep_out, limits, margins, breach, _ = parts[k]
+        v = mission.vehicles[k]
+        return _fitted_route(v, mode, geo, keep_in, keep_out, limits, margins, breach is not None, v.id, level[k])
+
+    out = [fit(k) for k in range(len(parts))]
+    deviation = np.array([flown_deviation(v, r, geo) for v, (r, _) in zip(mission.vehicles, out)])
+    while True:
+        bad = _pairs_flown_too_close(mission, deviation)
+        if not bad:
+            break
+        lim = mission.limits
+        again = sorted({int(k) for q, *_ in bad for k in (lim.pair_i[q], lim.pair_j[q])
+                        if level[k] < len(ARC_TOLERANCES_M) - 1})
+        if not again:
+            q, kind, move, left = bad[0]
+            a, b = mission.vehicles[lim.pair_i[q]].id, mission.vehicles[lim.pair_j[q]].id
+            what = "separation" if kind == "collision" else "link range"
+            raise ScenarioError(f"{a}-{b}: flown as exported (each leg straight in lon/lat, points stored to 1e-7 "
+                                f"degree) the two may be {move:.3f} m from where the check had them, more than the "
+                                f"{left:.3f} m it leaves them within their {what}: plan with more room between them")
+        for k in again:
+            level[k] += 1
+            out[k] = fit(k)
+            deviation[k] = flown_deviation(mission.vehicles[k], out[k][0], geo)
+    return [(route, fences, p[2], p[3], p[4], p[5]) for (route, fences), p in zip(out, parts)]
 
 
 def _timed_for(mission, firmware: str) -> None:
