@@ -766,3 +766,25 @@ def test_an_aircraft_above_the_air_models_reach_is_one_line_not_a_traceback(tmp_
     with pytest.raises(ScenarioError, match=r"^U\d+: altitude_m 50000: its equivalent airspeed .* up to 11000 m$"):
         export_qgc_plans(sc, plan, tmp_path / "out", crs=LOCAL_CRS)
     assert not (tmp_path / "out").exists() or not any((tmp_path / "out").iterdir())
+
+
+def test_the_api_export_writes_every_file_or_none(example_plans, tmp_path, monkeypatch):
+    # export_qgc_plans wrote the .plan files one by one into the folder, then the CSV
+    # files: a failure on the way left the missions without their schedule.
+    import swarmplan.io.qgc as qgc
+
+    out = tmp_path / "out"
+    scenario, plan, geo = example_plans["bay_of_islands"]
+
+    def broken(*args, **kwargs):
+        raise ScenarioError("disk full, say")
+
+    monkeypatch.setattr(qgc, "export_schedule_files", broken)
+    with pytest.raises(ScenarioError, match="disk full"):
+        export_qgc_plans(scenario, plan, out)
+    assert not out.exists() or not list(out.iterdir())
+    monkeypatch.undo()
+    paths = export_qgc_plans(scenario, plan, out)
+    assert all(p.parent == out and p.exists() for p in paths)
+    assert sorted(p.name for p in out.iterdir() if not p.name.startswith(".")) == sorted(p.name for p in paths)
+    assert {"schedule.csv", "waypoints.csv"} <= {p.name for p in paths}

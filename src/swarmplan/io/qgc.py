@@ -56,7 +56,7 @@ import numpy as np
 import shapely
 
 from swarmplan.errors import ScenarioError, brief
-from swarmplan.files import write_text_atomic
+from swarmplan.files import staged_folder, write_text_atomic
 from swarmplan.io._common import as_mission, export_inputs, written_fences
 from swarmplan.io.firmware import (DEFAULT_FIRMWARE, FIRMWARE_NAMES, MAV_AUTOPILOT, MAV_TYPE, FirmwareLimits,
                                    FittedFences, Margins,
@@ -822,16 +822,23 @@ def export_qgc_plans(
     -------
     list of Path
         The ``.plan`` files in plan order, then the CSV files if written. Every
-        mission is built and checked before the first file is written.
+        mission is built and checked before the first file is written, and the files
+        move into ``out_dir`` together or not at all
+        (:func:`swarmplan.files.staged_folder`: an earlier export's files it does not
+        write again are removed with them).
     """
     scenario, mission, geo = export_inputs(scenario, plan, base_dir, crs, "QGroundControl export")
     missions = vehicle_missions(scenario, mission, geo, firmware=firmware, start_time=start_time, finish=finish,
                                 margin_m=margin_m, fence_items=fence_items, air_temp_c=air_temp_c)
-    written = write_qgc_plans(missions, geo, out_dir, scenario_name=mission.name, start_time=start_time, report=report)
-    if schedule:
-        written += export_schedule_files(mission, out_dir, geo=geo, start_time=start_time,
-                                         routes={m.id: m.route for m in missions})
-    return written
+    out_dir = Path(out_dir)
+    # all the files move in together, or none (as swarmplan export writes them)
+    with staged_folder(out_dir, kind="export") as staging:
+        written = write_qgc_plans(missions, geo, staging, scenario_name=mission.name, start_time=start_time,
+                                  report=report)
+        if schedule:
+            written += export_schedule_files(mission, staging, geo=geo, start_time=start_time,
+                                             routes={m.id: m.route for m in missions})
+    return [out_dir / p.name for p in written]
 
 
 def write_qgc_plans(missions: list[VehicleMission], geo: dict, out_dir, *, scenario_name: str | None = None,
