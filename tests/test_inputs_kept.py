@@ -300,3 +300,28 @@ def test_an_export_killed_half_way_leaves_no_mission_that_a_later_export_keeps(t
             (staging / "U1.plan").write_text("third U1.plan")
         left = sorted(p.name for p in out.iterdir() if not p.name.startswith("."))
         assert left == ["U1.plan", "mine.txt"], (after, left)
+
+
+def test_a_file_changed_since_the_last_output_is_not_removed_as_its(tmp_path):
+    # Files were judged ours by name: a hand-made S3.plan put where the last export wrote
+    # one was removed by the next export that wrote no S3.
+    out = tmp_path / "out"
+    with staged_folder(out, kind="export") as staging:
+        for name in ("S1.plan", "S2.plan", "S3.plan", "S4.plan"):
+            (staging / name).write_text("first " + name)
+    (out / "S3.plan").write_text("the user's own S3")
+    changes: dict = {}
+    with staged_folder(out, kind="export", changes=changes) as staging:
+        (staging / "S1.plan").write_text("second S1.plan")
+    assert changes["removed"] == ["S2.plan", "S4.plan"]
+    assert (out / "S3.plan").read_text() == "the user's own S3"
+    assert "S3.plan" in changes["others"]
+    # and a record that keeps no digests (written before records kept them) goes by name
+    record = json.loads((out / ".swarmplan-export.json").read_text())
+    assert set(record["sha256"]) == {"S1.plan"}
+    with staged_folder(out, kind="export") as staging:
+        (staging / "S5.plan").write_text("third")
+    (out / ".swarmplan-export.json").write_text(json.dumps({"format": record["format"], "files": ["S5.plan"]}))
+    with staged_folder(out, kind="export", changes=changes) as staging:
+        (staging / "S1.plan").write_text("fourth")
+    assert changes["removed"] == ["S5.plan"]

@@ -11,6 +11,7 @@ writes a set of files (an export, a report) into a folder all or nothing, and
 from __future__ import annotations
 
 import contextlib
+import hashlib
 import json
 import os
 import re
@@ -426,7 +427,7 @@ def staged_folder(folder: str | Path, inputs=(), option: str = "-o", kind: str |
         yield staging
         names = sorted(p.name for p in staging.iterdir())
         if kind is not None:
-            _write_record(staging / written_record(kind), names)
+            _write_record(staging / written_record(kind), {n: _digest(staging / n) for n in names})
         removed = _move_in(staging, folder, named, inputs, option, kind)
         if changes is not None:
             changes["removed"] = removed
@@ -446,8 +447,22 @@ def staged_folder(folder: str | Path, inputs=(), option: str = "-o", kind: str |
             shutil.rmtree(staging, ignore_errors=True)
 
 
-def _write_record(path: Path, names) -> None:
-    path.write_text(json.dumps({"format": WRITTEN_FORMAT, "files": sorted(names)}, indent=1) + "\n",
+def _digest(path: Path) -> str | None:
+    """SHA-256 of a plain file's bytes (None for anything else)."""
+    if path.is_symlink() or not path.is_file():
+        return None
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def _write_record(path: Path, files: dict) -> None:
+    """The record of the files an output wrote: their names, and each one's SHA-256 (a
+    file changed since is no longer ours to remove)."""
+    path.write_text(json.dumps({"format": WRITTEN_FORMAT, "files": sorted(files),
+                                "sha256": {n: files[n] for n in sorted(files) if files[n]}}, indent=1) + "\n",
                     encoding="utf-8")
 
 
@@ -476,12 +491,13 @@ def _move_in(staging: Path, folder: Path, named: Path, inputs, option: str, kind
     for name in names:  # every refusal before the first move
         check_output(named / name, inputs, option)
     earlier = _earlier_files(folder, kind)
-    stale = [name for name in earlier if name not in names and _ours(named / name, inputs)]
+    stale = [name for name, digest in earlier.items() if name not in names and _ours(named / name, inputs)
+             and (digest is None or _digest(folder / name) == digest)]  # changed since: the user's now
     record = written_record(kind) if kind is not None else None
     order = [n for n in names if n != record]
     if record is not None:  # both outputs' files named first, the new ones last
         both = Path(tempfile.mkdtemp(prefix=".record.", dir=staging)) / record
-        _write_record(both, set(order) | set(earlier))
+        _write_record(both, {**earlier, **{n: _digest(staging / n) for n in order}})
         _synced(both.parent)
         order = [both, *order, *stale, record]
     else:
@@ -528,24 +544,27 @@ def _move_in(staging: Path, folder: Path, named: Path, inputs, option: str, kind
     return removed
 
 
-def _earlier_files(folder: Path, kind: str | None) -> list[str]:
-    """The files the record of ``kind`` in ``folder`` says the last such output wrote
-    (none without a kind, a record, or a readable one)."""
+def _earlier_files(folder: Path, kind: str | None) -> dict[str, str | None]:
+    """The files the record of ``kind`` in ``folder`` says the last such output wrote,
+    with the SHA-256 each had (None where the record keeps none: a record written before
+    records kept them, or a folder); none without a kind, a record, or a readable one."""
     if kind is None:
-        return []
+        return {}
     record = folder / written_record(kind)
     try:
         if record.is_symlink() or not record.is_file():
-            return []
+            return {}
         data = json.loads(record.read_text(encoding="utf-8"))
     except (OSError, ValueError):
-        return []
+        return {}
     files = data.get("files") if isinstance(data, dict) and data.get("format") == WRITTEN_FORMAT else None
     if not isinstance(files, list):
-        return []
+        return {}
+    digests = data.get("sha256") if isinstance(data.get("sha256"), dict) else {}
     # Plain names only: a record can never reach outside its folder.
-    return sorted({f for f in files if isinstance(f, str) and f not in ("", ".", "..") and Path(f).name == f
-                   and f != written_record(kind)})
+    names = sorted({f for f in files if isinstance(f, str) and f not in ("", ".", "..") and Path(f).name == f
+                    and f != written_record(kind)})
+    return {n: digests[n] if isinstance(digests.get(n), str) else None for n in names}
 
 
 def _ours(path: Path, inputs) -> bool:
