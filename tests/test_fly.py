@@ -492,3 +492,27 @@ def test_a_schedule_timed_by_ardupilots_model_is_not_sent_to_a_px4_copter(tmp_pa
     timed = {**raw, "platforms": [{**p, "dynamics": px4} for p in drones]}
     plan = swarmplan.plan(timed, seed=1, max_evaluations=300, tolerance=(0, 0))
     assert export_qgc_plans(timed, plan, tmp_path / "px4", firmware="px4")
+
+
+def test_an_aircraft_that_cannot_climb_by_its_departure_is_said_to_leave_late(tmp_path):
+    # Every mission starts at t = 0 with its takeoff: the slowest copter departs at 0 and
+    # climbs 60 m at 2.5 m/s first (WPNAV_SPEED_UP), 24 s late; fly's release cannot help.
+    from swarmplan.io import export_qgc_plans
+    from swarmplan.io.qgc import takeoff_note
+
+    assert takeoff_note("A1", "copter", "ardupilot", 60.0, 0.0, 10.0).startswith(
+        "A1 departs 0 s after the start, and its takeoff to 60 m takes at least 24 s at ArduPilot's climb rate "
+        "(WPNAV_SPEED_UP 2.5 m/s): it leaves about 24 s late, more than the envelope's 10 s")
+    assert takeoff_note("A1", "copter", "ardupilot", 60.0, 20.0, 10.0) is None  # 4 s late: inside
+    assert takeoff_note("A1", "plane", "px4", 500.0, 0.0, 10.0).startswith("A1 departs 0 s after the start, and "
+                                                                           "its takeoff to 500 m takes at least 100 s")
+    assert takeoff_note("S1", "boat", "ardupilot", 0.0, 0.0, 0.0) is None
+    air = {"keep_in": SCENARIO["domains"]["sea"]["keep_in"], "keep_out": [], "kind": "air", "altitude_m": 60}
+    drones = [{**p, "id": "A" + p["id"][1:], "domain": "air", "vehicle_type": "copter"} for p in SCENARIO["platforms"]]
+    raw = {**SCENARIO, "domains": {"air": air}, "communication_range_m": {"air-air": 8000}, "platforms": drones}
+    plan = swarmplan.plan(raw, seed=1, max_evaluations=300)
+    first = min(plan.platforms, key=lambda p: p["departure_s"])
+    report: list = []
+    export_qgc_plans(raw, plan, tmp_path / "out", report=report)
+    said = [r for r in report if "takeoff to 60 m" in r]
+    assert len(said) == 1 and said[0].startswith(f"note: {first['id']} departs 0 s after the start")

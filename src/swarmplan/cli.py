@@ -618,7 +618,10 @@ def _flight_crafts(plan_file: Path, scenario: Path | None, firmware: str, finish
     from .fly.session import flight_missions
 
     mission, sc_raw, base, inputs, cautions = _plan_to_fly(plan_file, scenario, False, "fly")
-    return (*flight_missions(mission, sc_raw, base, firmware, finish, air_temp_c), inputs, cautions)
+    crafts, missions, geo = flight_missions(mission, sc_raw, base, firmware, finish, air_temp_c)
+    # fly starts every mission at once: an aircraft still climbing at its departure leaves late
+    cautions += [n for m in missions for n in m.notes if " takeoff to " in n]
+    return crafts, missions, geo, inputs, cautions
 
 
 def _mission_table(missions) -> None:

@@ -314,6 +314,30 @@ def _mission_items(pid: str, vtype: str, limits: FirmwareLimits, route: MissionR
     return [dict(sorted(i.items())) for i in items], what, notes
 
 
+#: (firmware, vehicle type) -> the firmware's default climb rate in a mission's takeoff
+#: (m/s) and its parameter: how soon an aircraft can reach its start's altitude.
+CLIMB_RATES = {("ardupilot", "plane"): (5.0, "TECS_CLMB_MAX"), ("ardupilot", "copter"): (2.5, "WPNAV_SPEED_UP"),
+               ("px4", "plane"): (5.0, "FW_T_CLMB_MAX"), ("px4", "copter"): (3.0, "MPC_Z_V_AUTO_UP")}
+
+
+def takeoff_note(pid: str, vtype: str, firmware: str, altitude_m: float, departure_s: float,
+                 delay_s: float) -> str | None:
+    """A note for an aircraft that cannot be at its start's altitude by its departure:
+    its mission starts at t = 0 with the takeoff, and the climb alone, at the firmware's
+    default rate (:data:`CLIMB_RATES`), takes longer than the envelope's delay allows."""
+    rate = CLIMB_RATES.get((firmware, vtype))
+    if rate is None:
+        return None
+    climb = float(altitude_m) / rate[0]
+    late = climb - float(departure_s)
+    if late <= delay_s:
+        return None
+    return (f"{pid} departs {departure_s:.0f} s after the start, and its takeoff to {altitude_m:g} m takes at least "
+            f"{climb:.0f} s at {FIRMWARE_NAMES[firmware]}'s climb rate ({rate[1]} {rate[0]:g} m/s): it leaves about "
+            f"{late:.0f} s late, more than the envelope's {delay_s:g} s; start its mission that much before the "
+            "others, or plan with a lower altitude")
+
+
 def _loiter_notes(pid: str, vtype: str, limits: FirmwareLimits, route, fences: FittedFences, wait: dict,
                   finish: str, margins: Margins) -> list[str]:
     """A note for each circle a fixed wing flies beside its route that comes closer to its
@@ -575,6 +599,8 @@ def vehicle_missions(scenario: dict, plan, geo: dict, *, firmware: str = DEFAULT
                          "may breach at the firmware's margin there; plan with fence_margin_m of at least "
                          f"{limits.fence_margin_default_m:g} m, or lower FENCE_MARGIN")
         notes += _loiter_notes(pid, vtype, limits, route, fences, wait, finish, margins)
+        climb = takeoff_note(pid, vtype, firmware, alt, float(route.departure_s), float(mission.tolerance[0]))
+        notes += [climb] if climb else []
         notes += _outside_notes(fences, breach, rally, geo) + _margin_notes(mission, domain, keep_in, keep_out)
         if breach is not None and not limits.uses_breach_return:
             notes.append(f"{FIRMWARE_NAMES[limits.firmware]} stores the breach return point as a fence item but does "
