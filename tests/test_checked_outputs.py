@@ -332,5 +332,11 @@ def test_a_plan_made_with_the_discrete_check_is_exported_only_if_it_holds_in_con
     line = _refused(cli("export", tmp_path / "plan.json", "--format", "csv", "-o", tmp_path / "out"),
                     "in continuous time", "discrete check", "A-B", "--allow-infeasible")
     assert "122.5" in line and not (tmp_path / "out").exists()
+    # the API checks it so too: its files say NOT FEASIBLE
+    from swarmplan.io import export_qgc_plans
+
+    paths = export_qgc_plans(raw, plan, tmp_path / "api", crs="EPSG:32760")
+    docs = [json.loads(p.read_text()) for p in paths if p.suffix == ".plan"]
+    assert docs and all(d["swarmplan"]["plan_feasible"] is False for d in docs)
     # its own check still says what it was made with
     assert cli("check", tmp_path / "head-on.json", tmp_path / "plan.json").returncode == 0

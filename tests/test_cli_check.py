@@ -50,6 +50,18 @@ def test_a_discrete_re_check_says_it_drops_the_plans_envelope(cli, tmp_path, pla
     assert "the discrete check has no execution envelope" in res.stderr and "up to 10 s late" in res.stderr
 
 
+def test_check_tolerances_against_another_scenario_as_check_takes_it(cli, tmp_path, plan_dict):
+    # robustness refuses a scenario other than the plan's own; check takes any the plan
+    # fits, and its --tolerances went through the robustness refusal (naming --scenario).
+    d = json.loads(Path(LAKE).read_text())
+    d["platforms"][0]["safety_radius_m"] += 1.0
+    (tmp_path / "edited.json").write_text(json.dumps(d))
+    res = cli("check", tmp_path / "edited.json", write_plan(tmp_path, plan_dict), "--tolerances")
+    assert res.returncode in (0, 1), res.stderr
+    assert "made for a different scenario" in res.stderr and "--scenario" not in res.stderr
+    assert "Exact tolerances, each vehicle alone" in res.stdout
+
+
 def test_check_unknown_platform(cli, tmp_path, plan_dict):
     d = copy.deepcopy(plan_dict)
     extra = copy.deepcopy(d["platforms"][0])

@@ -512,7 +512,23 @@ def test_an_aircraft_that_cannot_climb_by_its_departure_is_said_to_leave_late(tm
     raw = {**SCENARIO, "domains": {"air": air}, "communication_range_m": {"air-air": 8000}, "platforms": drones}
     plan = swarmplan.plan(raw, seed=1, max_evaluations=300)
     first = min(plan.platforms, key=lambda p: p["departure_s"])
+    assert first["departure_s"] == 0.0 and max(p["departure_s"] for p in plan.platforms) > 24.0
+    # exported, a wait in seconds counts from reaching the start: every copter is late
     report: list = []
     export_qgc_plans(raw, plan, tmp_path / "out", report=report)
-    said = [r for r in report if "takeoff to 60 m" in r]
-    assert len(said) == 1 and said[0].startswith(f"note: {first['id']} departs 0 s after the start")
+    said = [r for r in report if " to 60 m takes at least 24 s" in r]
+    assert sorted(r[6:8] for r in said) == ["A1", "A2"]
+    assert all("waits for its departure from when it reaches its start" in r for r in said)
+    # flown by swarmplan fly, which ends each wait at its departure: only the first
+    from swarmplan.fly.session import flight_missions
+    from swarmplan.io.loader import raw_scenario
+    from swarmplan.planner import checked_mission
+
+    (tmp_path / "drones.json").write_text(json.dumps(raw))
+    plan.write(tmp_path / "plan.json")
+    mission = checked_mission(tmp_path / "drones.json", tmp_path / "plan.json")
+    raw_sc, base = raw_scenario(tmp_path / "drones.json")
+    _, missions, _ = flight_missions(mission, raw_sc, base)
+    notes = {m.id: [n for n in m.notes if " takeoff to " in n] for m in missions}
+    assert len(notes[first["id"]]) == 1 and notes[first["id"]][0].startswith(f"{first['id']} departs 0 s after")
+    assert sum(map(len, notes.values())) == 1

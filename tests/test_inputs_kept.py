@@ -277,7 +277,7 @@ def replace(src, dst):
     return real(src, dst)
 os.replace = replace
 with staged_folder(out, kind="export") as staging:
-    for name in ("U1.plan", "U4.plan"):
+    for name in ("U1.plan", "U2.plan", "U4.plan"):
         (staging / name).write_text("second " + name)
 """
 
@@ -288,7 +288,7 @@ def test_an_export_killed_half_way_leaves_no_mission_that_a_later_export_keeps(t
     import subprocess
     import sys
 
-    for after in range(6):
+    for after in range(7):
         out = tmp_path / f"out{after}"
         with staged_folder(out, kind="export") as staging:
             for name in ("U1.plan", "U2.plan", "U3.plan"):

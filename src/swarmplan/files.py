@@ -497,7 +497,8 @@ def _move_in(staging: Path, folder: Path, named: Path, inputs, option: str, kind
     order = [n for n in names if n != record]
     if record is not None:  # both outputs' files named first, the new ones last
         both = Path(tempfile.mkdtemp(prefix=".record.", dir=staging)) / record
-        _write_record(both, {**earlier, **{n: _digest(staging / n) for n in order}})
+        # a name both write goes by name until it has moved (killed before: the old file)
+        _write_record(both, {**earlier, **{n: None if n in earlier else _digest(staging / n) for n in order}})
         _synced(both.parent)
         order = [both, *order, *stale, record]
     else:

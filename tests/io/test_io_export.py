@@ -21,10 +21,10 @@ from shapely.geometry import LineString, Point, Polygon
 import swarmplan
 from swarmplan.errors import ScenarioError
 from swarmplan.io import from_geographic, parse_start_time, resolve_scenario, to_geographic
-from swarmplan.io.firmware import LIMITS, Margins, fit_fences, firmware_limits
+from swarmplan.io.firmware import AS_READ_TOLERANCE_M, LIMITS, Margins, fit_fences, firmware_limits
 from swarmplan.io._common import as_mission
 from swarmplan.io.kml import export_kml
-from swarmplan.io.qgc import export_qgc_plans, plan_file_names, read_qgc_mission, vehicle_missions
+from swarmplan.io.qgc import export_qgc_plans, file_degrees, plan_file_names, read_qgc_mission, vehicle_missions
 from swarmplan.io.schedule import export_schedule_csv
 from swarmplan.scenario import default_kind
 
@@ -41,7 +41,8 @@ EXAMPLES = {
 }
 #: The planner's clearance the export allows (io/qgc.py MARGIN_TOLERANCE_M), and the file's rounding.
 TOL_M, FILE_M = 0.01, 1e-3
-#: Degrees an autopilot holds a position to (MAVLink MISSION_ITEM_INT: integers of 1e-7 degree).
+#: Degrees an autopilot holds a position to (MAVLink MISSION_ITEM_INT: integers of 1e-7
+#: degree, which QGroundControl makes by truncating the file's degrees times 1e7).
 STORED_DEG = 1e-7
 START = parse_start_time("2025-03-01T09:30:00Z")
 
@@ -77,7 +78,7 @@ def _local(latlon, geo) -> np.ndarray:
 def _read(lonlat, geo, closed: bool) -> np.ndarray:
     """Lon/lat points as an autopilot reads them, each stored to 1e-7 degree and each side
     straight in lon/lat (which bows on the local plane): 64 points a side, on the local plane."""
-    ll = np.round(np.asarray(lonlat, dtype=float) / STORED_DEG) * STORED_DEG
+    ll = np.trunc(file_degrees(lonlat) * 1e7) / 1e7  # the file's degrees, then QGC's int32
     if closed:
         ll = np.vstack([ll, ll[:1]])
     u = np.linspace(0.0, 1.0, 65)[:-1]
@@ -181,9 +182,10 @@ def test_every_example_fits_the_firmware_and_stays_in_its_fence(example_plans, t
         need = max(0.0, _least_need(scenario, platform["domain"])) - FILE_M
         assert inc[0].covers(route) and inc[0].exterior.distance(route) >= need, (name, platform["id"])
         assert all(route.distance(e) >= need for e in exc), (name, platform["id"])
-        # conservative: the exported free space lies inside the scenario's as written
+        # conservative: the exported free space lies inside the scenario's as written (a
+        # corridor's new vertices, stored, within AS_READ_TOLERANCE_M)
         free = inc[0].difference(shapely.union_all(exc)) if exc else inc[0]
-        assert _written_free_space(scenario, platform["domain"], geo).buffer(0.01).covers(free)
+        assert _written_free_space(scenario, platform["domain"], geo).buffer(AS_READ_TOLERANCE_M).covers(free)
         # and the route keeps each fence's own margin from it as written
         d = scenario["domains"][platform["domain"]]
         keep_in = _as_written(d["keep_in"])
@@ -474,8 +476,12 @@ def test_exported_fences_are_the_fences_as_written(example_plans, tmp_path):
         for mine, theirs in zip(fence["polygons"], source["polygons"]):
             assert mine["inclusion"] == theirs["inclusion"]
             a, b = np.asarray(mine["polygon"]), np.asarray(theirs["polygon"])
-            # the same vertices (the export writes them clockwise, from any start)
-            assert len(a) == len(b) and max(np.abs(b - v).sum(axis=1).min() for v in a) < 1e-8
+            # the same vertices as the autopilot holds them (QGC truncates degrees times 1e7
+            # into an int32; a corner whose product falls a hair short is written half a step
+            # out, so that it is held as given), clockwise, from any start
+            held, given = np.trunc(a * 1e7), np.round(b * 1e7)
+            assert len(a) == len(b) and all((given == h).all(axis=1).any() for h in held)
+            assert max(np.abs(b - v).sum(axis=1).min() for v in a) < 1e-7
         assert fence["circles"][0]["circle"]["radius"] == pytest.approx(source["circles"][0]["circle"]["radius"])
     # no FENCE_MARGIN note: the 5 m margin is kept from the fence the autopilot enforces
     assert all(">= 4.99 m needed" in r for r in report if " -> " in r)
@@ -502,9 +508,9 @@ def test_default_margin_is_the_plans_margin_from_the_fence_as_written(tmp_path, 
     report = []
     export_qgc_plans(sc, plan, tmp_path / "ok", report=report, schedule=False)
     line = next(r for r in report if r.startswith("S1 "))
-    assert "route clearance 5.00 m (keep_out[0]), >= 4.99 m needed" in line
+    assert re.search(r"route clearance 5\.0[01] m \(keep_out\[0\]\), >= 4\.99 m needed", line), line  # as stored
     sc, plan = _sea_route_beside_its_rock(geo_scenario, make_plan, margin=5.0, gap=4.0)
-    with pytest.raises(ScenarioError, match=r"^S1: its route comes 4\.00 m from its keep_out\[0\], needs >= 4\.99 m "
+    with pytest.raises(ScenarioError, match=r"^S1: its route comes 4\.0[01] m from its keep_out\[0\], needs >= 4\.99 m "
                                             r"\(its planned fence margin less 0\.01 m; --margin overrides\)$"):
         export_qgc_plans(sc, plan, tmp_path / "close")
     assert not (tmp_path / "close").exists()
@@ -594,7 +600,9 @@ def test_a_mission_read_back_gives_the_same_route_and_timing(example_plans, tmp_
         back = read_qgc_mission(path, start_time=start)
         mine = [r for r in rows if r["id"] == platform["id"]]
         lonlat = np.array([[float(r["lon"]), float(r["lat"])] for r in mine])
-        assert np.abs(np.asarray(back["waypoints"])[:, :2] - lonlat).max() < 1e-8  # the same route
+        # the same route (a point whose degrees times 1e7 fall a hair short of the 1e-7 grid
+        # is written half a step out: held the same)
+        assert np.abs(np.asarray(back["waypoints"])[:, :2] - lonlat).max() < 1e-7
         assert back["speed_mps"] == pytest.approx(platform["speed_mps"], rel=1e-9)
         air = (scenario["domains"][platform["domain"]].get("kind") or default_kind(platform["domain"])) == "air"
         assert (back["takeoff"] is not None) == air

@@ -111,8 +111,8 @@ def test_a_side_across_the_antimeridian_is_followed_the_short_way():
 
 
 def test_a_fence_is_checked_where_the_autopilot_stores_its_vertices(tmp_path):
-    # MAVLink's MISSION_ITEM_INT carries positions as integers of 1e-7 degree (up to
-    # 0.56 cm off the file's 1e-9): the export measures the fence and the route so stored.
+    # MAVLink's MISSION_ITEM_INT carries positions as integers of 1e-7 degree (QGC truncates:
+    # up to 1.1 cm off the file's 1e-9): the export measures the fence and the route so stored.
     from swarmplan.io.qgc import STORED_DEG, _written, stored
     from swarmplan.io.geo import to_geographic
 
@@ -126,7 +126,7 @@ def test_a_fence_is_checked_where_the_autopilot_stores_its_vertices(tmp_path):
         k = int(np.argmin(np.abs(lonlat - c).max(axis=1)))
         grid = lonlat[k] / STORED_DEG
         assert np.abs(grid - np.round(grid)).max() < 1e-4  # as stored, not as computed
-        assert 0 < np.abs(lonlat[k] - c).max() <= STORED_DEG / 2 + 1e-12
+        assert 0 < np.abs(lonlat[k] - c).max() < STORED_DEG and (np.abs(lonlat[k]) <= np.abs(c)).all()  # toward 0
     assert np.array_equal(stored(stored(corners)), stored(corners))
 
 
@@ -158,7 +158,7 @@ def test_a_pair_the_check_passes_is_not_broken_by_its_missions_legs_as_flown(tmp
     paths = export_qgc_plans(sc, plan, tmp_path / "out", schedule=False, firmware="ardupilot")
     doc = json.loads(next(q for q in paths if q.name.startswith("S1")).read_text())
     items = np.asarray([i["params"][4:6] for i in doc["mission"]["items"] if i["command"] in (16, 19)])[:, ::-1]
-    items = np.round(items / 1e-7) * 1e-7  # as the autopilot stores them
+    items = np.trunc(items / 1e-7) * 1e-7  # as the autopilot stores them (QGC truncates)
     flown = np.vstack([_side(u, v, geo, 2001) for u, v in zip(items[:-1], items[1:])])
     assert shapely.distance(shapely.points(flown), Point(p)).min() >= 40.0 - 0.02
     assert len(items) > 2 * pieces + 1  # S1 got its route at a finer tolerance

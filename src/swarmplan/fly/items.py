@@ -59,7 +59,9 @@ class Item:
 
 
 def _e7(deg) -> int:
-    return int(round(float(deg) * 1e7))
+    # truncated toward 0, as QGroundControl sends a .plan's degrees (PlanManager): the
+    # export checks the positions so stored (swarmplan.io.qgc.stored)
+    return int(float(deg) * 1e7)
 
 
 def _num(v) -> float:

@@ -85,7 +85,8 @@ def flight_missions(mission, raw_scenario: dict, base_dir, firmware: str = "ardu
     from swarmplan.io import export_inputs, vehicle_missions
 
     basic, _, geo = export_inputs(raw_scenario, mission, base_dir, None, "fly")
-    missions = vehicle_missions(basic, mission, geo, firmware=firmware, finish=finish, air_temp_c=air_temp_c)
+    missions = vehicle_missions(basic, mission, geo, firmware=firmware, finish=finish, air_temp_c=air_temp_c,
+                                released=True)
     return prepare(missions, mission, geo, mission.name), missions, geo
 
 

@@ -32,7 +32,9 @@ def geo_block(mission, scenario: dict, what: str) -> dict:
 
 def as_mission(scenario: dict, plan):
     """The checked mission of a plan for a basic-form scenario: a :class:`~swarmplan.mission.Mission`
-    as it is, else the plan (Plan, dict or file) checked (:func:`swarmplan.planner.checked_mission`).
+    as it is, else the plan (Plan, dict or file) checked (:func:`swarmplan.planner.checked_mission`)
+    in continuous time, whatever check it was made with (the discrete check's samples
+    miss a meeting between them), as ``swarmplan export`` checks it.
 
     Every number an export writes comes from this mission, never from the plan file.
     """
@@ -43,7 +45,7 @@ def as_mission(scenario: dict, plan):
     from swarmplan.io.loader import load_scenario
     from swarmplan.planner import checked_mission
 
-    return checked_mission(load_scenario(scenario), plan)
+    return checked_mission(load_scenario(scenario), plan, time_check="continuous")
 
 
 def lonlat_disagreements(plan, mission, geo: dict | None) -> list[str]:

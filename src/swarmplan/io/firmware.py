@@ -197,8 +197,9 @@ class RouteTooClose(ScenarioError):
 CORRIDOR_WIDTHS_M = (5000.0, 2000.0, 1000.0, 500.0, 250.0, 120.0, 60.0)
 #: How far a fitted fence as read may reach past the scenario's free space, metres: a
 #: corridor's new vertices on a fence's side, stored to 1e-7 degree (``written``), move
-#: by up to 0.8 cm (the route is checked against the fence as read, so it keeps its margin).
-AS_READ_TOLERANCE_M = 0.01
+#: by up to 1.1 cm in latitude and in longitude (the route is checked against the fence
+#: as read, so it keeps its margin).
+AS_READ_TOLERANCE_M = 0.02
 #: A circle as a polygon (a keep-in clipped to a corridor, the free space checked) is at
 #: most this far from it, metres: inside a keep-in, containing a keep-out.
 CIRCLE_TOLERANCE_M = 0.001
@@ -304,8 +305,11 @@ def _as_written(keep_in: dict | None, keep_out: list[dict], written) -> tuple[di
         return keep_in, list(keep_out)
 
     def one(f):
-        if f is None or f["type"] != "polygon":
+        if f is None:
             return f
+        if f["type"] == "circle":  # its centre is stored as a vertex is
+            centre, _ = written(np.asarray([f["center"]], dtype=float))
+            return {**f, "center": np.asarray(centre, dtype=float)[0].tolist()}
         ring, count = written(np.asarray(f["points"], dtype=float))
         return {**f, "points": np.asarray(ring, dtype=float).tolist(), "written_vertices": int(count)}
 

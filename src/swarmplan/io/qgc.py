@@ -88,11 +88,13 @@ TAKEOFF_PITCH_DEG = 15.0
 FINISHES = ("none", "loiter", "land")
 #: What the default clearance leaves of a fence's planned margin (metres): the planner's
 #: routes may touch the fence with its margin, and the autopilot's storage moves points
-#: by up to half of :data:`STORED_DEG` (the route and the fences are checked so stored).
+#: by up to :data:`STORED_DEG` (the route and the fences are checked so stored).
 MARGIN_TOLERANCE_M = 0.01
-#: Degrees to which ArduPilot and PX4 hold a position sent to them (MAVLink's
-#: MISSION_ITEM_INT carries latitude and longitude as integers of 1e-7 degree: a point
-#: moves by up to 0.56 cm); the file's own 1e-9 degree is finer.
+#: Degrees to which ArduPilot and PX4 hold a position sent to them: MAVLink's
+#: MISSION_ITEM_INT carries latitude and longitude as integers of 1e-7 degree, which
+#: QGroundControl makes by truncating (PlanManager: the file's degrees times 1e7 into an
+#: int32), as swarmplan fly does: a point moves toward 0 degrees by up to 1.1 cm in each
+#: of latitude and longitude; the file's own 1e-9 degree is finer.
 STORED_DEG = 1e-7
 #: Why one inclusion fence (printed with the export).
 INCLUSION_NOTE = ("one inclusion fence per mission: ArduPilot intersects several inclusion fences "
@@ -104,9 +106,22 @@ _QGC_DEFAULT_FENCE_ACTION = 2
 # --------------------------------------------------------------------------- fences
 
 
+def file_degrees(deg) -> np.ndarray:
+    """Degrees as the ``.plan`` file writes them: rounded to 1e-9 degree (0.1 mm). A value
+    on the 1e-7 degree grid (a corner given so, or a point as stored, read back) whose
+    product with 1e7 comes out a hair short of its integer, so that truncating it
+    (:func:`stored`) would give the next step toward 0 (1.1 cm off), is written half a
+    step further from 0 instead: the autopilot then holds that grid value itself."""
+    r = np.round(np.asarray(deg, dtype=float), 9)
+    k = np.round(r * 1e7)
+    short = (np.abs(r * 1e7 - k) < 1e-3) & (np.trunc(r * 1e7) != k)
+    return np.where(short, np.round((k + 0.5 * np.sign(k)) / 1e7, 9), r)
+
+
 def _latlon(lonlat, field: str = "lon/lat") -> list[list[float]]:
-    """[[lon, lat], ...] (checked) -> QGC's [[lat, lon], ...], rounded to 1e-9 degree (0.1 mm)."""
-    return np.round(checked_lonlat(lonlat, field)[:, ::-1], 9).tolist()
+    """[[lon, lat], ...] (checked) -> QGC's [[lat, lon], ...], as the file writes them
+    (:func:`file_degrees`)."""
+    return file_degrees(checked_lonlat(lonlat, field)[:, ::-1]).tolist()
 
 
 def _scale(geo: dict, lon: float, lat: float) -> float:
@@ -321,21 +336,25 @@ CLIMB_RATES = {("ardupilot", "plane"): (5.0, "TECS_CLMB_MAX"), ("ardupilot", "co
 
 
 def takeoff_note(pid: str, vtype: str, firmware: str, altitude_m: float, departure_s: float,
-                 delay_s: float) -> str | None:
-    """A note for an aircraft that cannot be at its start's altitude by its departure:
-    its mission starts at t = 0 with the takeoff, and the climb alone, at the firmware's
-    default rate (:data:`CLIMB_RATES`), takes longer than the envelope's delay allows."""
+                 delay_s: float, absolute: bool = True) -> str | None:
+    """A note for an aircraft that leaves later than the envelope's ``delay_s`` because of
+    its climb: its mission starts at t = 0 with the takeoff, which takes at least the
+    altitude over the firmware's default climb rate (:data:`CLIMB_RATES`). A wait that
+    ends at the departure itself (``absolute``: a UTC time, or ``fly`` releasing it) makes
+    up for the climb until then; one counted from reaching the start (seconds, a loiter)
+    comes on top of the whole climb."""
     rate = CLIMB_RATES.get((firmware, vtype))
     if rate is None:
         return None
     climb = float(altitude_m) / rate[0]
-    late = climb - float(departure_s)
+    late = climb - float(departure_s) if absolute else climb
     if late <= delay_s:
         return None
-    return (f"{pid} departs {departure_s:.0f} s after the start, and its takeoff to {altitude_m:g} m takes at least "
-            f"{climb:.0f} s at {FIRMWARE_NAMES[firmware]}'s climb rate ({rate[1]} {rate[0]:g} m/s): it leaves about "
-            f"{late:.0f} s late, more than the envelope's {delay_s:g} s; start its mission that much before the "
-            "others, or plan with a lower altitude")
+    why = (f"departs {departure_s:.0f} s after the start, and its takeoff" if absolute else
+           "waits for its departure from when it reaches its start, after its takeoff")
+    return (f"{pid} {why} to {altitude_m:g} m takes at least {climb:.0f} s at {FIRMWARE_NAMES[firmware]}'s climb "
+            f"rate ({rate[1]} {rate[0]:g} m/s): it leaves about {late:.0f} s late, more than the envelope's "
+            f"{delay_s:g} s; start its mission that much before the others, or plan with a lower altitude")
 
 
 def _loiter_notes(pid: str, vtype: str, limits: FirmwareLimits, route, fences: FittedFences, wait: dict,
@@ -362,13 +381,15 @@ def _loiter_notes(pid: str, vtype: str, limits: FirmwareLimits, route, fences: F
 
 
 def stored(lonlat) -> np.ndarray:
-    """Lon/lat points (n, 2) as the autopilot holds them: rounded to :data:`STORED_DEG`."""
-    return np.round(np.asarray(lonlat, dtype=float) / STORED_DEG) * STORED_DEG
+    """Lon/lat points (n, 2) as the autopilot holds them once sent: the file's degrees
+    (:func:`file_degrees`) truncated toward 0 to :data:`STORED_DEG`, in QGroundControl's
+    arithmetic (``int32(degrees * 1e7)``)."""
+    return np.trunc(file_degrees(lonlat) * 1e7) / 1e7
 
 
 def _written(geo: dict, follow: bool):
     """A fence's ring as ArduPilot and PX4 read it once written in lon/lat (each vertex
-    stored to 1e-7 degree, each side straight in lon/lat), and its vertices as written
+    stored to 1e-7 degree: :func:`stored`; each side straight in lon/lat), and its vertices as written
     (:func:`lonlat_ring`)."""
     def written(ring):
         lonlat = lonlat_ring(ring, geo, follow=follow)
@@ -428,7 +449,7 @@ def _pairs_flown_too_close(mission, deviation: np.ndarray) -> list[tuple[int, st
 
     Each vehicle of a pair may be :func:`flown_deviation` from where the check had it;
     as for the fences, :data:`MARGIN_TOLERANCE_M` of it is allowed each (the planner's
-    clearance; the autopilot's storage moves a point by up to 0.56 cm).
+    clearance; the autopilot's storage moves a point by up to 1.1 cm a coordinate).
     """
     lim = mission.limits
     move = deviation[lim.pair_i] + deviation[lim.pair_j]
@@ -530,7 +551,8 @@ def _margin_notes(mission, domain: str, keep_in: dict | None, keep_out: list[dic
 
 def vehicle_missions(scenario: dict, plan, geo: dict, *, firmware: str = DEFAULT_FIRMWARE,
                      start_time: datetime | None = None, finish: str = "none", margin_m: float | None = None,
-                     fence_items: int | None = None, air_temp_c: float = ISA_TEMP_C) -> list[VehicleMission]:
+                     fence_items: int | None = None, air_temp_c: float = ISA_TEMP_C,
+                     released: bool = False) -> list[VehicleMission]:
     """Every vehicle's mission and fences, checked against the firmware (nothing written).
 
     The fences exported are the domain's fences as written, before their margins
@@ -561,6 +583,9 @@ def vehicle_missions(scenario: dict, plan, geo: dict, *, firmware: str = DEFAULT
         Air temperature at sea level, degrees C: planes and VTOL are told the equivalent
         airspeed of their planned true airspeed at their altitude in that air
         (:func:`swarmplan.io.params.equivalent_airspeed`). Default: the standard 15.
+    released : bool
+        Each wait is ended at its departure by the ground station (``swarmplan fly``), not
+        by the vehicle (its takeoff's time is then made up for: :func:`takeoff_note`).
 
     Raises
     ------
@@ -599,7 +624,8 @@ def vehicle_missions(scenario: dict, plan, geo: dict, *, firmware: str = DEFAULT
                          "may breach at the firmware's margin there; plan with fence_margin_m of at least "
                          f"{limits.fence_margin_default_m:g} m, or lower FENCE_MARGIN")
         notes += _loiter_notes(pid, vtype, limits, route, fences, wait, finish, margins)
-        climb = takeoff_note(pid, vtype, firmware, alt, float(route.departure_s), float(mission.tolerance[0]))
+        climb = takeoff_note(pid, vtype, firmware, alt, float(route.departure_s), float(mission.tolerance[0]),
+                             absolute=released or wait["kind"] == "utc")
         notes += [climb] if climb else []
         notes += _outside_notes(fences, breach, rally, geo) + _margin_notes(mission, domain, keep_in, keep_out)
         if breach is not None and not limits.uses_breach_return:

@@ -247,5 +247,6 @@ def _reason(m: Mission, pairs: np.ndarray, b: Optional[Bracket]) -> Optional[str
 
 def tolerances(plan, scenario=None, constraint_mode: str | None = None) -> list[dict]:
     """Exact per-vehicle delay and speed-error tolerances of a plan (see
-    :func:`tolerances_of`); ``scenario`` None is the plan's own."""
-    return tolerances_of(mission(plan, scenario, constraint_mode))
+    :func:`tolerances_of`) in a scenario it fits, as ``swarmplan check`` takes one;
+    ``scenario`` None is the plan's own."""
+    return tolerances_of(mission(plan, scenario, constraint_mode, own=False))

@@ -101,10 +101,12 @@ class Mission:
         return np.flatnonzero(((self.pair_i == p) | (self.pair_j == p)) & limited)
 
 
-def mission(plan, scenario=None, constraint_mode: str | None = None) -> Mission:
+def mission(plan, scenario=None, constraint_mode: str | None = None, *, own: bool = True) -> Mission:
     """The mission of a plan (file, dict or :class:`~swarmplan.plan.Plan`) in a scenario
     (None: the one the plan records it was made for), judged by the exact continuous
     check in the plan's constraint mode (or ``constraint_mode``: "polyline" or "flyable").
+    ``own``: the scenario must be the plan's own (as for the rollouts); False: any the
+    plan's platforms fit (as ``swarmplan check`` takes one, for its tolerances).
 
     Raises
     ------
@@ -118,7 +120,8 @@ def mission(plan, scenario=None, constraint_mode: str | None = None) -> Mission:
     from ..planner import plan_problem
 
     plan = plan if isinstance(plan, Plan) else Plan.from_dict(plan) if isinstance(plan, dict) else Plan.read(plan)
-    scenario = scenario_for_plan(plan.source, scenario)[0]
+    if own or scenario is None:
+        scenario = scenario_for_plan(plan.source, scenario)[0]
 
     sc, _, problem, x = plan_problem(scenario, plan, time_check="continuous", constraint_mode=constraint_mode)
     ev = problem.evaluate(x[None, :], exact=True)
