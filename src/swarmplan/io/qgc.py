@@ -426,10 +426,11 @@ def flown_deviation(vehicle, route: MissionRoute, geo: dict) -> float:
     the same moment of its schedule (or the same progress, under any speed factor).
 
     The mission as flown: its points as the autopilot stores them (:func:`stored`), each
-    leg straight in lon/lat (:func:`~swarmplan.io.geo.read_ring`), passed at the times
-    the route gives its points, uniformly along each leg. Both motions are linear
-    between the times either passes a point, so their distance is largest at one of
-    those times: the maximum over them is exact.
+    leg straight in lon/lat (followed on the plane within
+    :data:`~swarmplan.io.geo.EDGE_TOLERANCE_M`, as :func:`~swarmplan.io.geo.read_ring`
+    does), passed at the times the route gives its points, uniformly along each leg.
+    Both motions are linear between the times either passes a point, so their distance
+    is largest at one of those times: the maximum over them is exact for that polyline.
     """
     lonlat = stored(route.lonlat)
     local = geo["local_crs"]
