@@ -249,3 +249,31 @@ def test_tasks_the_cluster_cancels_are_an_error_not_results(cluster):
     with pytest.raises(ClusterLost, match="cancelled the tasks.*2 of 3 not done"):
         run_tasks(client, time.sleep, [(0.0,), (5.0,), (5.0,)], on_done, keys=keys)
     assert done == [(0, None)]
+
+
+def test_a_value_many_tasks_share_goes_to_the_cluster_once(cluster, monkeypatch):
+    # A study sent its scenario with every run of it (a chart scenario: megabytes a task).
+    import operator
+
+    from swarmplan.cluster import run_tasks
+
+    client = cluster[1]
+    a, b = {1: "x", 2: "y"}, {3: "z"}
+    sent = []
+    real = client.scatter
+
+    def counting(data, *args, **kwargs):
+        sent.append(data)
+        return real(data, *args, **kwargs)
+
+    monkeypatch.setattr(client, "scatter", counting)
+    got = {}
+    run_tasks(client, operator.getitem, [(a, 1), (a, 2), (b, 3)], lambda f: got.update({f.index: f.result}),
+              once=(0,))
+    assert got == {0: "x", 1: "y", 2: "z"}
+    assert sent == [[a], [b]]  # each distinct value once, as a list of one (a dict alone names futures)
+    for _ in range(50):  # released on the cluster (the scheduler hears of it a moment later)
+        if not [k for k in client.who_has() if str(k).startswith(("dict-", "getitem-"))]:
+            break
+        time.sleep(0.1)
+    assert not [k for k in client.who_has() if str(k).startswith(("dict-", "getitem-"))]

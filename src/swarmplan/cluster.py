@@ -190,7 +190,7 @@ class Finished(NamedTuple):
 
 
 def run_tasks(client, fn: Callable, tasks: Sequence[tuple], on_done: Callable[[Finished], None], *,
-              shared: tuple = (), keys: Optional[Sequence[str]] = None) -> None:
+              shared: tuple = (), keys: Optional[Sequence[str]] = None, once: Sequence[int] = ()) -> None:
     """Run ``fn(*shared, *tasks[k])`` for every ``k``; call ``on_done`` as each finishes.
 
     Parameters
@@ -203,6 +203,9 @@ def run_tasks(client, fn: Callable, tasks: Sequence[tuple], on_done: Callable[[F
         the caller decides what it means
     shared : arguments of every task, sent to every worker once (scattered), not per task
     keys : Dask keys of the tasks (unique; default: random ones)
+    once : positions of task arguments whose values many tasks share (the same object:
+        a study's scenario): each distinct one is sent to the cluster once (scattered),
+        and its tasks get it there, not a copy each
 
     Each result is released on the cluster once handed over.  When this returns or
     raises (``on_done`` raised, Ctrl-C) no task of it is left on the cluster.
@@ -220,8 +223,16 @@ def run_tasks(client, fn: Callable, tasks: Sequence[tuple], on_done: Callable[[F
     scattered = [client.scatter(obj, broadcast=True, hash=False) for obj in shared]
     futures, pending = [], {}
     try:
+        columns = [list(c) for c in zip(*tasks)]
+        sent: dict[int, object] = {}  # id of a value -> its future on the cluster
+        for pos in once:
+            for k, obj in enumerate(columns[pos] if tasks else ()):
+                if id(obj) not in sent:  # a list of one: a dict given to scatter alone is a mapping of names
+                    sent[id(obj)] = client.scatter([obj], hash=False)[0]
+                    scattered.append(sent[id(obj)])
+                columns[pos][k] = sent[id(obj)]
         if tasks:  # one message for all tasks (a study may have 100,000)
-            columns = [[s] * len(tasks) for s in scattered] + [list(c) for c in zip(*tasks)]
+            columns = [[s] * len(tasks) for s in scattered[:len(shared)]] + columns
             futures = client.map(fn, *columns, key=list(keys) if keys is not None else None, pure=False)
         pending = {f.key: k for k, f in enumerate(futures)}
         for fut in as_completed(futures):

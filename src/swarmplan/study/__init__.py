@@ -115,8 +115,9 @@ def _run_all(client, ex: Expanded, todo: list[Run], out_dir: Path, schema, kinds
         if notify is not None:
             notify({**state, "row": row})
 
+    # each scenario goes to the cluster once, not with every run of it
     run_tasks(client, plan_run, [(ex.scenarios[run.scenario].content, run.options) for run in todo], write,
-              keys=[f"swarmplan-run-{run.key}" for run in todo])
+              keys=[f"swarmplan-run-{run.key}" for run in todo], once=(0,))
 
 
 # ``swarmplan.study(...)`` runs a study; ``swarmplan.study.summarize`` etc. stay reachable.
