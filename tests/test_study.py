@@ -264,6 +264,8 @@ def test_a_value_many_tasks_share_goes_to_the_cluster_once(cluster, monkeypatch)
 
     def counting(data, *args, **kwargs):
         sent.append(data)
+        # on every worker: data scattered to one is lost with it, and its tasks cancelled
+        assert kwargs.get("broadcast") is True
         return real(data, *args, **kwargs)
 
     monkeypatch.setattr(client, "scatter", counting)
@@ -271,7 +273,7 @@ def test_a_value_many_tasks_share_goes_to_the_cluster_once(cluster, monkeypatch)
     run_tasks(client, operator.getitem, [(a, 1), (a, 2), (b, 3)], lambda f: got.update({f.index: f.result}),
               once=(0,))
     assert got == {0: "x", 1: "y", 2: "z"}
-    assert sent == [[a], [b]]  # each distinct value once, as a list of one (a dict alone names futures)
+    assert sent == [[a, b]]  # each distinct value once, in a list (a dict alone would name futures)
     for _ in range(50):  # released on the cluster (the scheduler hears of it a moment later)
         if not [k for k in client.who_has() if str(k).startswith(("dict-", "getitem-"))]:
             break

@@ -224,13 +224,14 @@ def run_tasks(client, fn: Callable, tasks: Sequence[tuple], on_done: Callable[[F
     futures, pending = [], {}
     try:
         columns = [list(c) for c in zip(*tasks)]
-        sent: dict[int, object] = {}  # id of a value -> its future on the cluster
-        for pos in once:
-            for k, obj in enumerate(columns[pos] if tasks else ()):
-                if id(obj) not in sent:  # a list of one: a dict given to scatter alone is a mapping of names
-                    sent[id(obj)] = client.scatter([obj], hash=False)[0]
-                    scattered.append(sent[id(obj)])
-                columns[pos][k] = sent[id(obj)]
+        distinct = {id(obj): obj for pos in once for obj in (columns[pos] if tasks else ())}
+        if distinct:
+            # on every worker, as ``shared``: scattered data that only one worker held is
+            # lost with it, and the tasks that need it are cancelled (not retried)
+            sent = dict(zip(distinct, client.scatter(list(distinct.values()), broadcast=True, hash=False)))
+            scattered += list(sent.values())
+            for pos in once:
+                columns[pos] = [sent[id(obj)] for obj in columns[pos]]
         if tasks:  # one message for all tasks (a study may have 100,000)
             columns = [[s] * len(tasks) for s in scattered[:len(shared)]] + columns
             futures = client.map(fn, *columns, key=list(keys) if keys is not None else None, pure=False)

@@ -32,9 +32,10 @@ def geo_block(mission, scenario: dict, what: str) -> dict:
 
 def as_mission(scenario: dict, plan):
     """The checked mission of a plan for a basic-form scenario: a :class:`~swarmplan.mission.Mission`
-    as it is, else the plan (Plan, dict or file) checked (:func:`swarmplan.planner.checked_mission`)
-    in continuous time, whatever check it was made with (the discrete check's samples
-    miss a meeting between them), as ``swarmplan export`` checks it.
+    as it is (the caller's check), else the plan (Plan, dict or file) checked
+    (:func:`swarmplan.planner.checked_mission`) in continuous time, whatever check it was
+    made with (the discrete check's samples miss a meeting between them), as
+    ``swarmplan export`` checks it.
 
     Every number an export writes comes from this mission, never from the plan file.
     """

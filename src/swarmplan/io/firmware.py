@@ -197,9 +197,9 @@ class RouteTooClose(ScenarioError):
 CORRIDOR_WIDTHS_M = (5000.0, 2000.0, 1000.0, 500.0, 250.0, 120.0, 60.0)
 #: How far a fitted fence as read may reach past the scenario's free space, metres: a
 #: corridor's new vertices on a fence's side, stored to 1e-7 degree (``written``), move
-#: by up to 1.1 cm in latitude and in longitude (the route is checked against the fence
-#: as read, so it keeps its margin).
-AS_READ_TOLERANCE_M = 0.02
+#: by up to 1.1 cm in latitude and in longitude (1.6 cm together), and its sides are
+#: read within 5 mm (the route is checked against the fence as read, so it keeps its margin).
+AS_READ_TOLERANCE_M = 0.025
 #: A circle as a polygon (a keep-in clipped to a corridor, the free space checked) is at
 #: most this far from it, metres: inside a keep-in, containing a keep-out.
 CIRCLE_TOLERANCE_M = 0.001
