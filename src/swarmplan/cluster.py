@@ -204,8 +204,8 @@ def run_tasks(client, fn: Callable, tasks: Sequence[tuple], on_done: Callable[[F
     shared : arguments of every task, sent to every worker once (scattered), not per task
     keys : Dask keys of the tasks (unique; default: random ones)
     once : positions of task arguments whose values many tasks share (the same object:
-        a study's scenario): each distinct one is sent to the cluster once (scattered),
-        and its tasks get it there, not a copy each
+        a study's scenario): each distinct one is sent to every worker once (scattered,
+        as ``shared``), and its tasks get it there, not a copy each
 
     Each result is released on the cluster once handed over.  When this returns or
     raises (``on_done`` raised, Ctrl-C) no task of it is left on the cluster.
